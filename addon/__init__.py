@@ -1,0 +1,35 @@
+"""Blender side of Fixed Function: classes registered in order, unregistered
+in reverse."""
+
+import bpy
+
+from . import handlers, panels, properties
+from .operators.add_group import FIXED_FUNCTION_OT_add_group
+from .operators.sync import FIXED_FUNCTION_OT_sync
+
+classes = (
+    *properties.classes,
+    FIXED_FUNCTION_OT_sync,
+    FIXED_FUNCTION_OT_add_group,
+    *panels.classes,
+)
+
+ADD_MENUS = ("NODE_MT_add",)
+
+
+def register() -> None:
+    for cls in classes:
+        bpy.utils.register_class(cls)
+    properties.register()
+    for menu in ADD_MENUS:
+        getattr(bpy.types, menu).append(panels.draw_add_menu)
+    handlers.register()
+
+
+def unregister() -> None:
+    handlers.unregister()
+    for menu in ADD_MENUS:
+        getattr(bpy.types, menu).remove(panels.draw_add_menu)
+    properties.unregister()
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)

@@ -1,0 +1,105 @@
+"""Turn a Blender scene into the plain arrays the NumPy oracle takes."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import bpy
+import numpy as np
+
+from ..core import oracle
+from ..core.lighting import LightParams, MaterialParams, SceneParams
+from . import scene_state
+
+
+@dataclass
+class OracleScene:
+    mesh: oracle.Mesh
+    camera: oracle.Camera
+    materials: list[MaterialParams | None]
+    lights_per_material: list[list[LightParams]]
+    scene: SceneParams
+
+    def render(self, samples_per_axis: int = 1):
+        return oracle.render(self.mesh, self.camera, self.materials, self.lights_per_material,
+                             self.scene, samples_per_axis)
+
+
+def camera_from_scene(scene: bpy.types.Scene) -> oracle.Camera:
+    if scene.camera is None:
+        raise ValueError(f"scene {scene.name!r} has no camera")
+    render = scene.render
+    scale = render.resolution_percentage / 100.0
+    width, height = int(render.resolution_x * scale), int(render.resolution_y * scale)
+    frame = np.array([tuple(v) for v in scene.camera.data.view_frame(scene=scene)], float)
+    return oracle.Camera(matrix=np.array(scene.camera.matrix_world, float), frame=frame,
+                         width=width, height=height, orthographic=scene.camera.data.type == "ORTHO")
+
+
+def _object_triangles(obj: bpy.types.Object, depsgraph) -> tuple[np.ndarray, ...]:
+    evaluated = obj.evaluated_get(depsgraph)
+    mesh = evaluated.to_mesh()
+    try:
+        mesh.calc_loop_triangles()
+        count = len(mesh.loop_triangles)
+        verts = np.empty(len(mesh.vertices) * 3)
+        mesh.vertices.foreach_get("co", verts)
+        tri_verts = np.empty(count * 3, dtype=np.int32)
+        mesh.loop_triangles.foreach_get("vertices", tri_verts)
+        split = np.empty(count * 9)
+        mesh.loop_triangles.foreach_get("split_normals", split)
+        smooth = np.empty(count, dtype=bool)
+        mesh.loop_triangles.foreach_get("use_smooth", smooth)
+        mat_index = np.empty(count, dtype=np.int32)
+        mesh.loop_triangles.foreach_get("material_index", mat_index)
+    finally:
+        evaluated.to_mesh_clear()
+    m = np.array(obj.matrix_world, float)
+    local = verts.reshape(-1, 3)[tri_verts.reshape(-1, 3)]           # (T, 3, 3)
+    world = local @ m[:3, :3].T + m[:3, 3]
+    winding = np.sign(np.linalg.det(m[:3, :3])) or 1.0
+    normal_matrix = np.linalg.inv(m[:3, :3]).T
+    # Cycles bakes the object transform into the mesh: each corner normal is
+    # transformed by the inverse transpose and normalized before interpolation.
+    normals = oracle._normalize(split.reshape(-1, 3, 3) @ normal_matrix.T)
+    # Flat faces shade with the triangle's own normal, as Cycles does.
+    flat = np.cross(world[:, 1] - world[:, 0], world[:, 2] - world[:, 0]) * winding
+    normals[~smooth] = flat[~smooth, None, :]
+    return world, normals, np.full(count, winding), mat_index
+
+
+def oracle_scene(scene: bpy.types.Scene, lights_for=None) -> OracleScene:
+    """Every mesh object of ``scene`` as one triangle soup.  Material slots
+    not using fixed-function lighting become ``None``.  ``lights_for(obj,
+    material, lights)`` picks a material's lights (all of them by default)."""
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    params = scene_state.scene_params(scene)
+    lights = [scene_state.light_params(o) for o in scene_state.light_objects(scene)]
+    parts, materials, lights_per_material, index_of = [], [], [], {}
+    for obj in scene.objects:
+        if obj.type != "MESH" or not scene_state._renders(obj):
+            continue
+        world, normals, winding, slot_index = _object_triangles(obj, depsgraph)
+        global_index = np.full(len(slot_index), -1, dtype=np.int64)
+        for slot_number, slot in enumerate(obj.material_slots):
+            mat = slot.material
+            if mat not in index_of:
+                index_of[mat] = len(materials)
+                enabled = mat is not None and mat.fixed_function.enabled
+                materials.append(scene_state.material_params(mat) if enabled else None)
+                lights_per_material.append(lights if lights_for is None or not enabled
+                                           else lights_for(obj, mat, lights))
+            global_index[slot_index == slot_number] = index_of[mat]
+        if not obj.material_slots:
+            index_of.setdefault(None, len(materials))
+            if len(materials) == index_of[None]:
+                materials.append(None)
+                lights_per_material.append([])
+            global_index[:] = index_of[None]
+        parts.append((world, normals, winding, global_index))
+    if parts:
+        mesh = oracle.Mesh(*(np.concatenate(arrays) for arrays in zip(*parts)))
+    else:
+        mesh = oracle.Mesh(np.zeros((0, 3, 3)), np.zeros((0, 3, 3)), np.zeros(0), np.zeros(0, int))
+    return OracleScene(mesh=mesh, camera=camera_from_scene(scene), materials=materials,
+                       lights_per_material=lights_per_material, scene=params)

@@ -1,0 +1,93 @@
+"""Properties-editor panels and the Shader Editor's Add-menu entry."""
+
+import bpy
+
+from ..nodes.groups import BUILDERS
+
+
+def _draw_props(layout, owner, names):
+    layout.use_property_split = True
+    layout.use_property_decorate = False
+    for name in names:
+        layout.prop(owner, name)
+
+
+class MATERIAL_PT_fixed_function(bpy.types.Panel):
+    bl_label = "Fixed Function"
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    bl_context = "material"
+
+    @classmethod
+    def poll(cls, context):
+        return context.material is not None
+
+    def draw_header(self, context):
+        self.layout.prop(context.material.fixed_function, "enabled", text="")
+
+    def draw(self, context):
+        ff = context.material.fixed_function
+        layout = self.layout
+        layout.active = ff.enabled
+        _draw_props(layout, ff, ("model", "ambient", "diffuse", "specular", "emission", "shininess"))
+        layout.operator("fixed_function.sync", icon="FILE_REFRESH")
+
+
+class DATA_PT_fixed_function_light(bpy.types.Panel):
+    bl_label = "Fixed Function"
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    bl_context = "data"
+
+    @classmethod
+    def poll(cls, context):
+        return context.light is not None
+
+    def draw(self, context):
+        light = context.light
+        layout = self.layout
+        _draw_props(layout, light.fixed_function, ("space", "ambient", "diffuse", "specular"))
+        col = layout.column(heading="Attenuation")
+        if light.type == "SUN":
+            col.label(text="Directional light: no attenuation", icon="INFO")
+        else:
+            _draw_props(col, light.fixed_function, ("constant_attenuation", "linear_attenuation",
+                                                    "quadratic_attenuation"))
+        if light.type == "SPOT":
+            _draw_props(layout, light.fixed_function, ("spot_exponent",))
+            layout.label(text="Cutoff is half the Spot Size; Blend is ignored", icon="INFO")
+        if light.type == "AREA":
+            layout.label(text="Area lights act as a point light at their centre", icon="INFO")
+        layout.label(text="Light colour tints every term; power is not used", icon="INFO")
+
+
+class SCENE_PT_fixed_function(bpy.types.Panel):
+    bl_label = "Fixed Function"
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    bl_context = "scene"
+
+    def draw(self, context):
+        layout = self.layout
+        _draw_props(layout, context.scene.fixed_function,
+                    ("global_ambient", "local_viewer", "two_sided", "clamp", "cull_threshold"))
+        layout.operator("fixed_function.sync", icon="FILE_REFRESH")
+
+
+class NODE_MT_fixed_function_add(bpy.types.Menu):
+    bl_label = "Fixed Function"
+
+    def draw(self, context):
+        for name in BUILDERS:
+            self.layout.operator("fixed_function.add_group", text=name).group = name
+
+
+def draw_add_menu(self, context):
+    space = context.space_data
+    if space is not None and getattr(space, "tree_type", "") == "ShaderNodeTree":
+        self.layout.separator()
+        self.layout.menu(NODE_MT_fixed_function_add.__name__)
+
+
+classes = (MATERIAL_PT_fixed_function, DATA_PT_fixed_function_light, SCENE_PT_fixed_function,
+           NODE_MT_fixed_function_add)

@@ -1,0 +1,99 @@
+"""Fixed-function settings on scenes, materials and lights (GL defaults).
+
+Changing a setting re-syncs the scene, so what an artist sees follows the
+panel at once.  Values arriving through the Python API are clamped by RNA
+to the ranges below; non-finite values are replaced when read (see
+``scene_state``), never passed on to a render.
+"""
+
+from __future__ import annotations
+
+import bpy
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty
+
+
+def _resync(self, context: bpy.types.Context) -> None:
+    from . import sync
+    if context is not None and context.scene is not None:
+        sync.sync_scene(context.scene)
+
+
+def _colour(name: str, default: float, description: str) -> FloatVectorProperty:
+    return FloatVectorProperty(name=name, subtype="COLOR", size=3, min=0.0, soft_max=1.0,
+                               default=(default,) * 3, description=description, update=_resync)
+
+
+class FixedFunctionScene(bpy.types.PropertyGroup):
+    global_ambient: _colour("Global Ambient", 0.2, "GL_LIGHT_MODEL_AMBIENT: ambient light with no source")
+    local_viewer: BoolProperty(name="Local Viewer", default=False, update=_resync,
+                               description="Specular view vector from each point to the camera "
+                                           "(GL_LIGHT_MODEL_LOCAL_VIEWER); off: the camera's backward axis")
+    two_sided: BoolProperty(name="Two Sided", default=False, update=_resync,
+                            description="Light back faces with the flipped normal (GL_LIGHT_MODEL_TWO_SIDE)")
+    clamp: BoolProperty(name="Clamp", default=True, update=_resync,
+                        description="Clamp the lit colour to [0, 1], as fixed-function hardware does")
+    cull_threshold: FloatProperty(name="Cull Threshold", default=1.0 / 512.0, min=0.0, max=1.0,
+                                  precision=5, update=_resync,
+                                  description="Leave a light out of an object's materials where its attenuated, "
+                                              "spot-limited contribution stays below this everywhere on the object "
+                                              "(0 keeps every light)")
+
+
+MODEL_ITEMS = [
+    ("LAMBERT", "Lambert", "Ambient and diffuse only"),
+    ("PHONG", "Phong", "Specular from the reflected vector: (r.v)^n"),
+    ("BLINN_PHONG", "Blinn-Phong", "Specular from the half vector: (n.h)^n (the OpenGL model)"),
+]
+
+
+class FixedFunctionMaterial(bpy.types.PropertyGroup):
+    enabled: BoolProperty(name="Fixed Function", default=False, update=_resync,
+                          description="Light this material with fixed-function lighting "
+                                      "(the original nodes are kept and come back when turned off)")
+    model: EnumProperty(name="Model", items=MODEL_ITEMS, default="BLINN_PHONG", update=_resync)
+    ambient: _colour("Ambient", 0.2, "GL_AMBIENT of the material")
+    diffuse: _colour("Diffuse", 0.8, "GL_DIFFUSE of the material")
+    specular: _colour("Specular", 0.0, "GL_SPECULAR of the material")
+    emission: _colour("Emission", 0.0, "GL_EMISSION of the material")
+    shininess: FloatProperty(name="Shininess", default=0.0, min=0.0, max=1e6, soft_max=128.0,
+                             update=_resync, description="GL_SHININESS: specular exponent (GL allows 0 to 128)")
+
+
+SPACE_ITEMS = [
+    ("WORLD", "World", "Fixed in the world"),
+    ("CAMERA", "Camera", "Transform read in the active camera's frame: a headlight"),
+]
+
+
+class FixedFunctionLight(bpy.types.PropertyGroup):
+    ambient: _colour("Ambient", 0.0, "GL_AMBIENT of the light (times the light colour)")
+    diffuse: _colour("Diffuse", 1.0, "GL_DIFFUSE of the light (times the light colour)")
+    specular: _colour("Specular", 1.0, "GL_SPECULAR of the light (times the light colour)")
+    constant_attenuation: FloatProperty(name="Constant", default=1.0, min=0.0, max=1e9, soft_max=10.0,
+                                        update=_resync, description="kc in 1 / (kc + kl d + kq d^2)")
+    linear_attenuation: FloatProperty(name="Linear", default=0.0, min=0.0, max=1e9, soft_max=10.0,
+                                      update=_resync, description="kl in 1 / (kc + kl d + kq d^2)")
+    quadratic_attenuation: FloatProperty(name="Quadratic", default=0.0, min=0.0, max=1e9, soft_max=10.0,
+                                         update=_resync, description="kq in 1 / (kc + kl d + kq d^2)")
+    spot_exponent: FloatProperty(name="Spot Exponent", default=0.0, min=0.0, max=128.0, update=_resync,
+                                 description="GL_SPOT_EXPONENT: falloff from the cone's axis (0 to 128)")
+    space: EnumProperty(name="Space", items=SPACE_ITEMS, default="WORLD", update=_resync)
+
+
+classes = (FixedFunctionScene, FixedFunctionMaterial, FixedFunctionLight)
+
+POINTERS = (
+    (bpy.types.Scene, FixedFunctionScene),
+    (bpy.types.Material, FixedFunctionMaterial),
+    (bpy.types.Light, FixedFunctionLight),
+)
+
+
+def register() -> None:
+    for owner, group in POINTERS:
+        owner.fixed_function = bpy.props.PointerProperty(type=group)
+
+
+def unregister() -> None:
+    for owner, _group in reversed(POINTERS):
+        del owner.fixed_function

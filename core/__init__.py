@@ -1,0 +1,1 @@
+"""Blender-free core: lighting state and key, the NumPy oracle."""

@@ -1,0 +1,188 @@
+"""Fixed-function lighting state, independent of Blender.
+
+Plain dataclasses describe the scene, lights and materials the way OpenGL 2.1
+(section 2.14.1) sees them.  From them comes a small *state key*, in the spirit
+of Mesa's fixed-function vertex program: it says exactly which terms a
+material's lighting needs, so the node generator emits only those and a sync
+can tell from the key alone whether anything has to be rebuilt.  The numeric
+values (colour products, attenuation coefficients...) live apart from the key:
+changing them updates sockets, never the tree's structure.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Sequence
+
+RGB = tuple[float, float, float]
+
+MODELS = ("LAMBERT", "PHONG", "BLINN_PHONG")
+LIGHT_KINDS = ("DIRECTIONAL", "POINT", "SPOT")
+SPACES = ("WORLD", "CAMERA")
+
+#: Smallest attenuation denominator: kc + kl*d + kq*d^2 is floored here, so
+#: kc = kl = kq = 0 (or a light on the surface with kc = 0) gives a finite
+#: factor of at most 1 / ATTENUATION_FLOOR instead of a division by zero.
+ATTENUATION_FLOOR = 1e-6
+
+
+def _rgb(value: Sequence[float]) -> RGB:
+    r, g, b = (float(c) for c in value[:3])
+    return (r, g, b)
+
+
+def _mul(a: RGB, b: RGB) -> RGB:
+    return (a[0] * b[0], a[1] * b[1], a[2] * b[2])
+
+
+def _is_zero(c: RGB) -> bool:
+    return c[0] == 0.0 and c[1] == 0.0 and c[2] == 0.0
+
+
+@dataclass(frozen=True)
+class SceneParams:
+    global_ambient: RGB = (0.2, 0.2, 0.2)
+    local_viewer: bool = False
+    two_sided: bool = False
+    clamp: bool = True
+
+
+@dataclass(frozen=True)
+class LightParams:
+    """One GL light.  Colours are already the Blender light colour times the
+    fixed-function term colour.  ``matrix`` is the light's 4x4 matrix (row
+    major) in the frame named by ``space``."""
+
+    name: str
+    kind: str = "POINT"
+    space: str = "WORLD"
+    ambient: RGB = (0.0, 0.0, 0.0)
+    diffuse: RGB = (1.0, 1.0, 1.0)
+    specular: RGB = (1.0, 1.0, 1.0)
+    constant_attenuation: float = 1.0
+    linear_attenuation: float = 0.0
+    quadratic_attenuation: float = 0.0
+    spot_cutoff: float = math.pi  # radians, GL convention: pi means no cone
+    spot_exponent: float = 0.0
+    matrix: tuple = field(default=((1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0),
+                                   (0.0, 0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 1.0)))
+
+    @property
+    def positional(self) -> bool:
+        return self.kind != "DIRECTIONAL"
+
+    @property
+    def attenuated(self) -> bool:
+        """GL applies attenuation to positional lights; (1, 0, 0) is a no-op."""
+        return self.positional and (self.constant_attenuation, self.linear_attenuation,
+                                    self.quadratic_attenuation) != (1.0, 0.0, 0.0)
+
+    @property
+    def spot_cos_cutoff(self) -> float:
+        return math.cos(min(self.spot_cutoff, math.pi / 2.0))
+
+
+@dataclass(frozen=True)
+class MaterialParams:
+    name: str
+    model: str = "BLINN_PHONG"
+    ambient: RGB = (0.2, 0.2, 0.2)
+    diffuse: RGB = (0.8, 0.8, 0.8)
+    specular: RGB = (0.0, 0.0, 0.0)
+    emission: RGB = (0.0, 0.0, 0.0)
+    shininess: float = 0.0
+
+
+# --------------------------------------------------------------------------
+# State key: which terms exist.  Equal keys mean equal tree structure.
+
+
+@dataclass(frozen=True)
+class LightKey:
+    name: str
+    kind: str
+    space: str
+    attenuation: bool
+    ambient: bool
+    diffuse: bool
+    specular: bool
+
+
+@dataclass(frozen=True)
+class MaterialKey:
+    model: str
+    local_viewer: bool
+    two_sided: bool
+    clamp: bool
+    base: bool
+    lights: tuple[LightKey, ...]
+
+    @property
+    def needs_normal(self) -> bool:
+        return any(lk.diffuse or lk.specular for lk in self.lights)
+
+    @property
+    def needs_view(self) -> bool:
+        return any(lk.specular for lk in self.lights)
+
+    @property
+    def needs_position(self) -> bool:
+        return (any(lk.kind != "DIRECTIONAL" for lk in self.lights)
+                or (self.needs_view and self.local_viewer))
+
+    def digest(self) -> str:
+        """A stable text form, stored on the material to detect changes."""
+        return repr(self)
+
+
+@dataclass(frozen=True)
+class LightProducts:
+    """Per light and material, the products GL precomputes (Mesa does too)."""
+
+    ambient: RGB
+    diffuse: RGB
+    specular: RGB
+
+
+def light_products(material: MaterialParams, light: LightParams) -> LightProducts:
+    specular = _mul(material.specular, light.specular)
+    if material.model == "LAMBERT":
+        specular = (0.0, 0.0, 0.0)
+    return LightProducts(
+        ambient=_mul(material.ambient, light.ambient),
+        diffuse=_mul(material.diffuse, light.diffuse),
+        specular=specular,
+    )
+
+
+def base_colour(material: MaterialParams, scene: SceneParams) -> RGB:
+    """Emission plus the material's share of the global ambient light."""
+    amb = _mul(material.ambient, scene.global_ambient)
+    e = material.emission
+    return (e[0] + amb[0], e[1] + amb[1], e[2] + amb[2])
+
+
+def material_key(material: MaterialParams, lights: Sequence[LightParams],
+                 scene: SceneParams) -> MaterialKey:
+    light_keys = []
+    for light in lights:
+        products = light_products(material, light)
+        ambient, diffuse, specular = (not _is_zero(products.ambient),
+                                      not _is_zero(products.diffuse),
+                                      not _is_zero(products.specular))
+        if not (ambient or diffuse or specular):
+            continue  # this light adds nothing to this material
+        light_keys.append(LightKey(
+            name=light.name, kind=light.kind, space=light.space,
+            attenuation=light.attenuated, ambient=ambient, diffuse=diffuse,
+            specular=specular))
+    model = material.model if any(lk.specular for lk in light_keys) else "LAMBERT"
+    return MaterialKey(
+        model=model,
+        local_viewer=scene.local_viewer and model != "LAMBERT",
+        two_sided=scene.two_sided,
+        clamp=scene.clamp,
+        base=not _is_zero(base_colour(material, scene)),
+        lights=tuple(light_keys),
+    )

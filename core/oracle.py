@@ -1,0 +1,276 @@
+"""Float64 reference renderer for fixed-function lighting (NumPy only).
+
+It knows nothing of Blender or of the node trees: it takes plain arrays and
+evaluates the OpenGL 2.1 lighting equation (section 2.14.1) per pixel.
+
+``shade`` lights given surface points; ``cast_rays`` finds those points for
+a pinhole or orthographic camera (rays through pixel centres, Moller-Trumbore
+triangle hits, barycentric normal interpolation); ``render`` does both.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from .lighting import (ATTENUATION_FLOOR, LightParams, MaterialParams,
+                       SceneParams, base_colour, light_products)
+
+#: Pixels whose n.l or spot cosine lies this close to a switching point are
+#: reported as *ambiguous*: float32 and float64 may legitimately fall on
+#: different sides there, so comparisons count them apart.
+DECISION_MARGIN = 1e-5
+
+
+@dataclass
+class Camera:
+    """``matrix``: 4x4 camera-to-world; ``frame``: the four view-frame corners
+    in camera space (top-right, bottom-right, bottom-left, top-left), as
+    Blender's ``Camera.view_frame`` gives them."""
+
+    matrix: np.ndarray
+    frame: np.ndarray
+    width: int
+    height: int
+    orthographic: bool = False
+
+    @property
+    def position(self) -> np.ndarray:
+        return np.asarray(self.matrix, float)[:3, 3]
+
+    @property
+    def backward(self) -> np.ndarray:
+        return _normalize(np.asarray(self.matrix, float)[:3, 2])
+
+
+@dataclass
+class Mesh:
+    """World-space triangles (T, 3, 3), their corner normals (T, 3, 3, world
+    space, any length), the sign making winding agree with the object's
+    orientation (T,), and a material index per triangle (T,)."""
+
+    triangles: np.ndarray
+    normals: np.ndarray
+    winding: np.ndarray
+    material_index: np.ndarray
+
+
+@dataclass
+class Surface:
+    """What a camera ray hit, per pixel (flattened, row 0 at the top)."""
+
+    hit: np.ndarray          # (N,) bool
+    position: np.ndarray     # (N, 3)
+    normal: np.ndarray       # (N, 3) interpolated front normal, unit length
+    backfacing: np.ndarray   # (N,) bool
+    material_index: np.ndarray  # (N,) int, -1 where nothing was hit
+
+
+@dataclass
+class Shading:
+    colour: np.ndarray       # (N, 3)
+    ambiguous: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+
+
+def _normalize(v: np.ndarray) -> np.ndarray:
+    """Unit vectors; zero vectors stay zero (as Blender's Vector Math does)."""
+    v = np.asarray(v, float)
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(n > 0.0, v / np.where(n > 0.0, n, 1.0), 0.0)
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.sum(a * b, axis=-1)
+
+
+def _power(base: np.ndarray, exponent: float) -> np.ndarray:
+    """``base ** exponent`` for base >= 0 with 0^0 = 1 (C's powf)."""
+    with np.errstate(over="ignore", under="ignore", divide="ignore"):
+        return np.power(base, exponent)
+
+
+def light_frame(light: LightParams, camera_matrix: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """World-space position and unit +Z axis of a light.  A CAMERA-space light
+    has its matrix read in the camera's frame (GL's identity-modelview light)."""
+    m = np.asarray(light.matrix, float)
+    if light.space == "CAMERA" and camera_matrix is not None:
+        m = np.asarray(camera_matrix, float) @ m
+    return m[:3, 3].copy(), _normalize(m[:3, 2])
+
+
+def shade(position: np.ndarray, normal: np.ndarray, backfacing: np.ndarray,
+          material: MaterialParams, lights: Sequence[LightParams],
+          scene: SceneParams, camera_matrix: np.ndarray) -> Shading:
+    """Colour of surface points lit by ``lights``.
+
+    ``normal`` is the front-face normal; one-sided lighting uses it on back
+    faces too, two-sided lighting flips it there (as GL does)."""
+    p = np.asarray(position, float)
+    n = _normalize(normal)
+    back = np.asarray(backfacing, bool)
+    if scene.two_sided:
+        n = np.where(back[:, None], -n, n)
+    cam = np.asarray(camera_matrix, float)
+    if scene.local_viewer:
+        v = _normalize(cam[:3, 3] - p)
+    else:
+        v = np.broadcast_to(_normalize(cam[:3, 2]), p.shape)
+
+    colour = np.broadcast_to(np.asarray(base_colour(material, scene)), p.shape).copy()
+    ambiguous = np.zeros(len(p), bool)
+    for light in lights:
+        prod = light_products(material, light)
+        lpos, axis = light_frame(light, cam)
+        if light.positional:
+            to_light = lpos - p
+            dist = np.linalg.norm(to_light, axis=-1)
+            l = _normalize(to_light)
+        else:
+            dist = np.zeros(len(p))
+            l = np.broadcast_to(axis, p.shape)
+        factor = np.ones(len(p))
+        if light.attenuated:
+            den = (light.constant_attenuation + light.linear_attenuation * dist
+                   + light.quadratic_attenuation * dist * dist)
+            factor = 1.0 / np.maximum(den, ATTENUATION_FLOOR)
+        if light.kind == "SPOT":
+            cos_angle = _dot(-l, -axis)
+            cut = light.spot_cos_cutoff
+            inside = cos_angle >= cut
+            factor = factor * np.where(inside, _power(np.maximum(cos_angle, 0.0), light.spot_exponent), 0.0)
+            ambiguous |= np.abs(cos_angle - cut) < DECISION_MARGIN
+        ndl = _dot(n, l)
+        ambiguous |= np.abs(ndl) < DECISION_MARGIN
+        term = np.broadcast_to(np.asarray(prod.ambient), p.shape) + np.maximum(ndl, 0.0)[:, None] * np.asarray(prod.diffuse)
+        if any(prod.specular):
+            if material.model == "PHONG":
+                r = 2.0 * ndl[:, None] * n - l
+                cos_spec = _dot(r, v)
+            else:
+                cos_spec = _dot(n, _normalize(l + v))
+            spec = np.where(ndl > 0.0, _power(np.maximum(cos_spec, 0.0), material.shininess), 0.0)
+            term = term + spec[:, None] * np.asarray(prod.specular)
+        colour += factor[:, None] * term
+    if scene.clamp:
+        colour = np.clip(colour, 0.0, 1.0)
+    return Shading(colour=colour, ambiguous=ambiguous)
+
+
+# --------------------------------------------------------------------------
+# Ray casting
+
+
+def camera_rays(camera: Camera, offsets: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Ray origins and unit directions through the pixel centres (row 0 at
+    the top), or through ``offsets`` (K, 2) in pixels from each corner."""
+    if offsets is None:
+        offsets = np.array([[0.5, 0.5]])
+    m = np.asarray(camera.matrix, float)
+    tr, br, bl, tl = (np.asarray(c, float) for c in camera.frame)
+    xs = np.arange(camera.width, dtype=float)
+    ys = np.arange(camera.height, dtype=float)
+    u = (xs[None, None, :] + offsets[:, 0, None, None]) / camera.width   # (K,1,W)
+    w = (ys[None, :, None] + offsets[:, 1, None, None]) / camera.height  # (K,H,1)
+    local = (tl + u[..., None] * (tr - tl) + w[..., None] * (bl - tl)).reshape(-1, 3)
+    if camera.orthographic:
+        origins_local = local.copy()
+        origins_local[:, 2] = 0.0
+        dirs_local = np.broadcast_to([0.0, 0.0, -1.0], local.shape)
+    else:
+        origins_local = np.zeros_like(local)
+        dirs_local = local
+    origins = origins_local @ m[:3, :3].T + m[:3, 3]
+    dirs = _normalize(dirs_local @ m[:3, :3].T)
+    return origins, dirs
+
+
+def cast_rays(mesh: Mesh, origins: np.ndarray, dirs: np.ndarray, chunk: int = 4096) -> Surface:
+    """Nearest triangle hit per ray (Moller-Trumbore, both sides)."""
+    tris = np.asarray(mesh.triangles, float)
+    v0 = tris[:, 0]
+    e1 = tris[:, 1] - v0
+    e2 = tris[:, 2] - v0
+    count = len(origins)
+    best_t = np.full(count, np.inf)
+    best_tri = np.full(count, -1)
+    best_uv = np.zeros((count, 2))
+    for start in range(0, count, chunk):
+        o = origins[start:start + chunk, None, :]
+        d = dirs[start:start + chunk, None, :]
+        pvec = np.cross(d, e2[None])
+        det = _dot(e1[None], pvec)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / det
+            tvec = o - v0[None]
+            u = _dot(tvec, pvec) * inv
+            qvec = np.cross(tvec, e1[None])
+            v = _dot(d, qvec) * inv
+            t = _dot(e2[None], qvec) * inv
+        ok = (np.abs(det) > 1e-300) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 1e-9)
+        t = np.where(ok, t, np.inf)
+        idx = np.argmin(t, axis=1)
+        rows = np.arange(len(idx))
+        tmin = t[rows, idx]
+        sl = slice(start, start + len(idx))
+        best_t[sl] = tmin
+        best_tri[sl] = np.where(np.isfinite(tmin), idx, -1)
+        best_uv[sl, 0] = u[rows, idx]
+        best_uv[sl, 1] = v[rows, idx]
+    hit = best_tri >= 0
+    tri = np.where(hit, best_tri, 0)
+    bu, bv = best_uv[:, 0], best_uv[:, 1]
+    weights = np.stack([1.0 - bu - bv, bu, bv], axis=-1)
+    position = origins + dirs * np.where(hit, best_t, 0.0)[:, None]
+    normal = _normalize(np.einsum("nk,nkc->nc", weights, np.asarray(mesh.normals, float)[tri]))
+    geometric = np.cross(e1, e2) * np.asarray(mesh.winding, float)[:, None]
+    backfacing = _dot(geometric[tri], dirs) > 0.0
+    material_index = np.where(hit, np.asarray(mesh.material_index)[tri], -1)
+    return Surface(hit=hit, position=position, normal=normal,
+                   backfacing=backfacing & hit, material_index=material_index)
+
+
+def shade_surface(surface: Surface, materials: Sequence[MaterialParams | None],
+                  lights_per_material: Sequence[Sequence[LightParams]],
+                  scene: SceneParams, camera_matrix: np.ndarray,
+                  background: Sequence[float] = (0.0, 0.0, 0.0)) -> Shading:
+    """Shade every hit pixel with its material; misses get ``background``.
+    A material slot of ``None`` (not fixed-function) is left as background
+    and marked ambiguous so comparisons skip it."""
+    count = len(surface.hit)
+    colour = np.broadcast_to(np.asarray(background, float), (count, 3)).copy()
+    ambiguous = np.zeros(count, bool)
+    for index, material in enumerate(materials):
+        sel = surface.hit & (surface.material_index == index)
+        if not sel.any():
+            continue
+        if material is None:
+            ambiguous |= sel
+            continue
+        result = shade(surface.position[sel], surface.normal[sel], surface.backfacing[sel],
+                       material, lights_per_material[index], scene, camera_matrix)
+        colour[sel] = result.colour
+        ambiguous[sel] = result.ambiguous
+    return Shading(colour=colour, ambiguous=ambiguous)
+
+
+def render(mesh: Mesh, camera: Camera, materials: Sequence[MaterialParams | None],
+           lights_per_material: Sequence[Sequence[LightParams]], scene: SceneParams,
+           samples_per_axis: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Image (H, W, 3), coverage (H, W) and ambiguity (H, W) masks.
+
+    ``samples_per_axis`` > 1 averages a regular grid of sub-pixel rays: the
+    anti-aliased reference for edge error."""
+    k = samples_per_axis
+    grid = (np.arange(k) + 0.5) / k
+    offsets = np.stack(np.meshgrid(grid, grid), axis=-1).reshape(-1, 2)
+    origins, dirs = camera_rays(camera, offsets)
+    surface = cast_rays(mesh, origins, dirs)
+    shading = shade_surface(surface, materials, lights_per_material, scene, camera.matrix)
+    shape = (len(offsets), camera.height, camera.width)
+    image = shading.colour.reshape(shape + (3,)).mean(axis=0)
+    coverage = surface.hit.reshape(shape).mean(axis=0)
+    ambiguous = shading.ambiguous.reshape(shape).any(axis=0)
+    return image, coverage, ambiguous

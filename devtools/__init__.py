@@ -1,0 +1,2 @@
+"""Development helpers shared by tests, examples and the benchmark (not
+shipped in the extension)."""

@@ -1,0 +1,138 @@
+"""Build, install and drive the extension the way an artist's Blender does.
+
+``load_extension()`` must run before anything imports bpy: it points
+BLENDER_USER_RESOURCES at a throw-away folder, builds the zip with
+Blender's own extension tool, installs it from that zip and returns the
+installed module (``bl_ext.user_default.fixed_function``).
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+MODULE = "bl_ext.user_default.fixed_function"
+
+
+def extension_tool() -> Path:
+    import importlib.util
+    spec = importlib.util.find_spec("bpy")
+    if spec is None or spec.origin is None:
+        raise RuntimeError("the bpy module is not installed (pip install -r requirements.txt)")
+    return Path(spec.origin).parent / "5.0" / "scripts" / "addons_core" / "bl_pkg" / "cli" / "blender_ext.py"
+
+
+def run_extension_tool(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(extension_tool()), *args], capture_output=True, text=True)
+
+
+def build_zip(output_dir: Path) -> Path:
+    output_dir.mkdir(parents=True, exist_ok=True)
+    result = run_extension_tool("build", "--source-dir", str(ROOT), "--output-dir", str(output_dir))
+    if result.returncode != 0:
+        raise RuntimeError(f"extension build failed:\n{result.stdout}\n{result.stderr}")
+    zips = sorted(output_dir.glob("fixed_function-*.zip"))
+    if not zips:
+        raise RuntimeError(f"extension build wrote no zip:\n{result.stdout}")
+    return zips[-1]
+
+
+def load_extension(workdir: Path | None = None):
+    """Build, install and enable the extension in a fresh user folder."""
+    if "bpy" in sys.modules and MODULE in sys.modules:
+        return sys.modules[MODULE]
+    workdir = Path(workdir or tempfile.mkdtemp(prefix="ff-user-"))
+    if "bpy" in sys.modules and "BLENDER_USER_RESOURCES" not in os.environ:
+        raise RuntimeError("load_extension() must run before bpy is imported")
+    os.environ.setdefault("BLENDER_USER_RESOURCES", str(workdir / "user"))
+    package = build_zip(workdir / "dist")
+    import bpy
+    result = bpy.ops.extensions.package_install_files(filepath=str(package), repo="user_default",
+                                                      enable_on_install=True)
+    if result != {"FINISHED"}:
+        raise RuntimeError(f"installing {package} failed: {result}")
+    return importlib.import_module(MODULE)
+
+
+def new_scene():
+    """An empty file (installed extensions stay enabled)."""
+    import bpy
+    bpy.ops.wm.read_homefile(use_empty=True)
+    return bpy.context.scene
+
+
+def configure_exact_render(scene, width: int, height: int, engine: str = "CYCLES", samples: int = 1) -> None:
+    """Pixel-centre sampling and plain linear float output, for oracle
+    comparison: 1 sample, box filter 0.01 px, no denoising, black world."""
+    import bpy
+    scene.render.engine = "CYCLES" if engine == "CYCLES" else "BLENDER_EEVEE"
+    scene.render.resolution_x, scene.render.resolution_y = width, height
+    scene.render.resolution_percentage = 100
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = samples
+    scene.cycles.use_denoising = False
+    scene.cycles.use_adaptive_sampling = False
+    scene.cycles.pixel_filter_type = "BOX"
+    scene.cycles.filter_width = 0.01
+    scene.cycles.max_bounces = 0
+    scene.render.film_transparent = True  # alpha 0 exactly where nothing was hit
+    if engine != "CYCLES":
+        scene.eevee.taa_render_samples = samples
+        scene.render.filter_size = 0.0
+    scene.view_settings.view_transform = "Standard"
+    scene.view_settings.look = "None"
+    scene.view_settings.exposure = 0.0
+    scene.view_settings.gamma = 1.0
+    scene.render.dither_intensity = 0.0
+    if scene.world is None:
+        scene.world = bpy.data.worlds.new("Black")
+    scene.world.color = (0.0, 0.0, 0.0)
+    settings = scene.render.image_settings
+    settings.media_type = "MULTI_LAYER_IMAGE"
+    settings.file_format = "OPEN_EXR_MULTILAYER"
+    settings.color_depth = "32"
+    settings.exr_codec = "ZIP"
+
+
+def read_exr_passes(path: Path) -> dict[str, np.ndarray]:
+    """Every pass of a multilayer (multi-part) EXR, by layer.pass name, as
+    float arrays (H, W, C) with row 0 at the top."""
+    import OpenImageIO as oiio
+    image = oiio.ImageInput.open(str(path))
+    if image is None:
+        raise IOError(f"cannot open {path}: {oiio.geterror()}")
+    passes = {}
+    try:
+        sub = 0
+        while image.seek_subimage(sub, 0):
+            spec = image.spec()
+            pixels = image.read_image(sub, 0, 0, spec.nchannels, "float")
+            name = spec.get_string_attribute("name") or f"part{sub}"
+            passes[name] = np.asarray(pixels).reshape(spec.height, spec.width, spec.nchannels)
+            sub += 1
+    finally:
+        image.close()
+    return passes
+
+
+def render_passes(scene, path: Path) -> tuple[dict[str, np.ndarray], float]:
+    """Render ``scene`` to a multilayer EXR at ``path``; passes and seconds."""
+    import bpy
+    scene.render.filepath = str(path)
+    start = time.perf_counter()
+    bpy.ops.render.render(write_still=True, scene=scene.name)
+    seconds = time.perf_counter() - start
+    return read_exr_passes(path), seconds
+
+
+def combined(passes: dict[str, np.ndarray]) -> np.ndarray:
+    key = next(k for k in passes if k.endswith("Combined"))
+    return passes[key]

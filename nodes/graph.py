@@ -1,0 +1,89 @@
+"""Terse node-tree building: math on sockets, constants set in place.
+
+Every helper takes either an output socket (linked) or a plain value (set as
+the input's default), so builders read like the formulas they implement.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import bpy
+
+Socket = Any  # bpy.types.NodeSocket or a constant
+
+
+class Graph:
+    def __init__(self, tree: bpy.types.NodeTree, prefix: str = "", parent: bpy.types.Node | None = None):
+        self.tree = tree
+        self.prefix = prefix
+        self.parent = parent
+        self._column = 0
+
+    def node(self, idname: str, name: str | None = None, **props) -> bpy.types.Node:
+        node = self.tree.nodes.new(idname)
+        if name:
+            node.name = node.label = self.prefix + name
+        elif self.prefix:
+            node.name = self.prefix + node.name
+        for key, value in props.items():
+            setattr(node, key, value)
+        if self.parent is not None:
+            node.parent = self.parent
+        node.location = (self._column * 180.0, -(len(self.tree.nodes) % 6) * 140.0)
+        self._column += 1
+        return node
+
+    def feed(self, socket_in: bpy.types.NodeSocket, value: Socket) -> None:
+        if isinstance(value, bpy.types.NodeSocket):
+            self.tree.links.new(value, socket_in)
+        else:
+            socket_in.default_value = value
+
+    def math(self, op: str, a: Socket, b: Socket = 0.0, c: Socket = 0.0, name: str | None = None) -> Socket:
+        node = self.node("ShaderNodeMath", name, operation=op)
+        for socket, value in zip(node.inputs, (a, b, c)):
+            self.feed(socket, value)
+        return node.outputs[0]
+
+    def vmath(self, op: str, a: Socket, b: Socket = (0.0, 0.0, 0.0), scale: Socket = 1.0,
+              name: str | None = None) -> Socket:
+        node = self.node("ShaderNodeVectorMath", name, operation=op)
+        self.feed(node.inputs[0], a)
+        self.feed(node.inputs[1], b)
+        self.feed(node.inputs[3], scale)
+        scalar = op in {"DOT_PRODUCT", "LENGTH", "DISTANCE"}
+        return node.outputs[1] if scalar else node.outputs[0]
+
+    def group(self, node_tree: bpy.types.NodeTree, name: str, **inputs: Socket) -> bpy.types.Node:
+        node = self.node("ShaderNodeGroup", name)
+        node.node_tree = node_tree
+        for key, value in inputs.items():
+            self.feed(node.inputs[key], value)
+        return node
+
+    def transform(self, vector: Socket, kind: str, source: str, target: str) -> Socket:
+        node = self.node("ShaderNodeVectorTransform", vector_type=kind,
+                         convert_from=source, convert_to=target)
+        self.feed(node.inputs[0], vector)
+        return node.outputs[0]
+
+
+def new_group(name: str, inputs: list[tuple[str, str, Any]], outputs: list[tuple[str, str]],
+              tree: bpy.types.NodeTree | None = None) -> tuple[bpy.types.NodeTree, Graph, bpy.types.Node, bpy.types.Node]:
+    """A shader node group with the given interface (emptied first when an
+    existing ``tree`` is rebuilt in place, so users of it keep their link)."""
+    if tree is None:
+        tree = bpy.data.node_groups.new(name, "ShaderNodeTree")
+    tree.nodes.clear()
+    tree.interface.clear()
+    for sock_name, sock_type in outputs:
+        tree.interface.new_socket(sock_name, in_out="OUTPUT", socket_type=sock_type)
+    for sock_name, sock_type, default in inputs:
+        item = tree.interface.new_socket(sock_name, in_out="INPUT", socket_type=sock_type)
+        if default is not None:
+            item.default_value = default
+    graph = Graph(tree)
+    group_in = graph.node("NodeGroupInput")
+    group_out = graph.node("NodeGroupOutput")
+    return tree, graph, group_in, group_out

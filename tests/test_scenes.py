@@ -1,0 +1,114 @@
+"""Whole scenes rendered by Cycles through the installed add-on, against the
+float64 oracle: at the render's own shading points (AOVs) and by the
+oracle's own ray casting."""
+
+import math
+
+import pytest
+
+from devtools import harness, scenes
+
+AOV_TOLERANCE = 1e-4
+RAY_INTERIOR_TOLERANCE = 1e-3
+
+LIGHT_SETUPS = {
+    "SUN": dict(kind="SUN", location=(3.0, -4.0, 3.0)),
+    "POINT": dict(kind="POINT", location=(2.0, -2.5, 1.5), quadratic_attenuation=0.05, linear_attenuation=0.1),
+    "SPOT": dict(kind="SPOT", location=(1.5, -3.0, 2.0), spot_size=math.radians(50), spot_exponent=8.0,
+                 constant_attenuation=0.5, quadratic_attenuation=0.02),
+    "AREA": dict(kind="AREA", location=(-2.0, -2.0, 2.0)),
+}
+
+
+def build(scene, model="BLINN_PHONG", lights=("POINT",), back_plane=True, **scene_flags):
+    for key, value in scene_flags.items():
+        setattr(scene.fixed_function, key, value)
+    scenes.add_camera(scene, location=(0.5, -6.0, 1.0), lens=45)
+    mat = scenes.ff_material("Surface", model=model, ambient=(0.2, 0.15, 0.1), diffuse=(0.8, 0.5, 0.3),
+                             specular=(0.9, 0.9, 0.9), shininess=24.0, emission=(0.02, 0.0, 0.03))
+    scenes.add_sphere(scene, mat, segments=24, rings=12)
+    if back_plane:
+        plane = scenes.add_plane(scene, mat, location=(0.0, 2.0, 0.0), size=6.0)
+        plane.rotation_euler = (-math.pi / 2, 0.0, 0.0)  # normal +Y: the camera sees its back
+    for name in lights:
+        setup = dict(LIGHT_SETUPS[name])
+        scenes.add_light(scene, name=f"{name} light", ambient=(0.1, 0.1, 0.1), **setup)
+    harness.configure_exact_render(scene, 40, 40)
+    return mat
+
+
+def check(result, min_covered=400):
+    assert result["covered"] > min_covered
+    assert result["ambiguous"] < 0.05 * result["covered"]
+    assert result["aov_max"] <= AOV_TOLERANCE, result["aov_max"]
+    assert result["interior_pixels"] > min_covered // 2
+    assert result["ray_interior_max"] <= RAY_INTERIOR_TOLERANCE, result["ray_interior_max"]
+
+
+@pytest.mark.parametrize("light", sorted(LIGHT_SETUPS))
+@pytest.mark.parametrize("model", ["LAMBERT", "PHONG", "BLINN_PHONG"])
+def test_model_and_light_kind(scene, compare, model, light):
+    build(scene, model, (light,))
+    result = compare(scene)
+    print(f"{model} {light}: aov max {result['aov_max']:.2e}, interior {result['ray_interior_max']:.2e}, "
+          f"silhouette {result['ray_silhouette_max']:.2e}")
+    check(result)
+
+
+@pytest.mark.parametrize("flags", [
+    dict(local_viewer=True),
+    dict(two_sided=True),
+    dict(clamp=False),
+    dict(global_ambient=(0.0, 0.0, 0.0)),
+    dict(local_viewer=True, two_sided=True, clamp=False),
+], ids=lambda f: "+".join(f))
+def test_scene_flags(scene, compare, flags):
+    build(scene, "BLINN_PHONG", ("POINT", "SUN"), **flags)
+    check(compare(scene))
+
+
+def test_flags_change_the_image(scene, compare):
+    """The flags are not ignored: each one changes pixels the oracle predicts."""
+    build(scene, "PHONG", ("POINT",))
+    base = compare(scene, raycast=False)["image"]
+    for flag, value in (("local_viewer", True), ("two_sided", True)):
+        setattr(scene.fixed_function, flag, value)
+        changed = compare(scene, raycast=False)
+        assert abs(changed["image"] - base).max() > 0.05, flag
+        setattr(scene.fixed_function, flag, not value)
+
+
+def test_camera_space_headlight(scene, compare):
+    mat = build(scene, "BLINN_PHONG", ())
+    headlight = scenes.add_light(scene, "POINT", location=(0.0, 0.0, 0.0), name="Headlight",
+                                 space="CAMERA")
+    headlight.rotation_euler = (0.0, 0.0, 0.0)
+    spot = scenes.add_light(scene, "SPOT", location=(0.3, 0.2, 0.0), name="Head spot", space="CAMERA",
+                            spot_size=math.radians(30), spot_exponent=2.0)
+    spot.rotation_euler = (0.0, 0.0, 0.0)
+    assert mat.fixed_function.enabled
+    check(compare(scene))
+
+
+def test_several_lights_and_light_colour(scene, compare):
+    build(scene, "BLINN_PHONG", ("SUN", "POINT", "SPOT", "AREA"))
+    scene.objects["POINT light"].data.color = (1.0, 0.2, 0.2)
+    scene.objects["SUN light"].data.fixed_function.specular = (0.0, 0.5, 1.0)
+    check(compare(scene))
+
+
+def test_non_uniform_scale(scene, compare):
+    build(scene, "PHONG", ("POINT",), back_plane=False)
+    sphere = scene.objects["Sphere"]
+    sphere.scale = (1.6, 0.5, 0.8)
+    sphere.rotation_euler = (0.3, 0.2, 0.5)
+    check(compare(scene), min_covered=150)
+
+
+def test_hidden_light_is_left_out(scene, compare):
+    build(scene, "LAMBERT", ("POINT", "SUN"))
+    scene.objects["SUN light"].hide_render = True
+    result = compare(scene)
+    check(result)
+    mat = scene.objects["Sphere"].material_slots[0].material
+    assert not any("L1" in n.name for n in mat.node_tree.nodes)
