@@ -2,6 +2,7 @@
 
 import bpy
 
+from ..nodes import material as material_tree
 from ..nodes.groups import BUILDERS
 
 
@@ -30,6 +31,8 @@ class MATERIAL_PT_fixed_function(bpy.types.Panel):
         layout = self.layout
         layout.active = ff.enabled
         _draw_props(layout, ff, ("model", "ambient", "diffuse", "specular", "emission", "shininess"))
+        for engine in material_tree.shadowed_engines(context.material):
+            layout.label(text=f"This material's own {engine.title()} output still wins there", icon="ERROR")
         layout.operator("fixed_function.sync", icon="FILE_REFRESH")
 
 

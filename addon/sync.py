@@ -56,14 +56,14 @@ def _sync(scene: bpy.types.Scene) -> SyncReport:
     objects = scene_state.light_objects(scene)
     lights = [scene_state.light_params(o) for o in objects]
     users = scene_state.scene_materials(scene)
-    if not any(m.fixed_function.enabled for m in users) and not any(_has_generated(m) for m in users):
+    if not any(m.fixed_function.enabled for m in users) and not any(material_tree.has_generated(m) for m in users):
         return report
     lights_tree, report.lights_rebuilt = ensure_scene_lights(scene, lights, {o.name: o for o in objects})
     for material in users:
         if material.node_tree is None:
             continue
         if not material.fixed_function.enabled:
-            if _has_generated(material):
+            if material_tree.has_generated(material):
                 material_tree.restore(material)
                 report.restored += 1
             continue
@@ -71,7 +71,7 @@ def _sync(scene: bpy.types.Scene) -> SyncReport:
         key = material_key(mparams, lights, params)
         tree = material.node_tree
         if (report.lights_rebuilt or material.get(material_tree.KEY_PROP) != key.digest()
-                or material_tree.OUTPUT_NAME not in tree.nodes):
+                or not material_tree.has_generated(material)):
             material_tree.remember_artist_output(material)
             material_tree.build(material, key, lights_tree, lights)
             report.rebuilt += 1
@@ -79,8 +79,4 @@ def _sync(scene: bpy.types.Scene) -> SyncReport:
         report.values_written += material_tree.write_values(tree, values)
     return report
 
-
-def _has_generated(material: bpy.types.Material) -> bool:
-    tree = material.node_tree
-    return tree is not None and material_tree.OUTPUT_NAME in tree.nodes
 

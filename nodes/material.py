@@ -24,6 +24,7 @@ from .scene_lights import output_names
 
 PREFIX = "FF "
 OUTPUT_NAME = PREFIX + "Output"
+ENGINE_TARGETS = {"CYCLES", "EEVEE"}
 FRAME_NAME = PREFIX + "Frame"
 KEY_PROP = "ff_key"
 PREVIOUS_OUTPUT_PROP = "ff_previous_output"
@@ -122,13 +123,29 @@ def build(material: bpy.types.Material, key: MaterialKey, lights_tree: bpy.types
         g.feed(emission.inputs["Color"], total)
     else:
         emission.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)
-    output = g.node("ShaderNodeOutputMaterial", "Output")
-    output.name = OUTPUT_NAME
-    output.target = "ALL"
-    tree.links.new(emission.outputs[0], output.inputs["Surface"])
+    # Blender picks, per engine, an output of that exact target over an ALL
+    # one, then the active one, then the first.  Only one output per tree is
+    # active, so where the artist has engine outputs we add one per engine and
+    # make active the one the artist's outputs would contest.
+    contested = sorted(_artist_outputs(tree).keys() & ENGINE_TARGETS)
+    targets = ["ALL"] if not contested else sorted(ENGINE_TARGETS)
+    outputs = {}
+    for target in targets:
+        output = g.node("ShaderNodeOutputMaterial", "Output" if target == "ALL" else f"Output {target}")
+        output.target = target
+        tree.links.new(emission.outputs[0], output.inputs["Surface"])
+        outputs[target] = output
     _place_beside_artist(tree, frame)
-    output.is_active_output = True
+    outputs[contested[0] if contested else "ALL"].is_active_output = True
     material[KEY_PROP] = key.digest()
+
+
+def _artist_outputs(tree: bpy.types.NodeTree) -> dict[str, list[bpy.types.Node]]:
+    outputs: dict[str, list[bpy.types.Node]] = {}
+    for node in tree.nodes:
+        if node.bl_idname == "ShaderNodeOutputMaterial" and not is_generated(node):
+            outputs.setdefault(node.target, []).append(node)
+    return outputs
 
 
 def _place_beside_artist(tree: bpy.types.NodeTree, frame: bpy.types.Node) -> None:
@@ -211,9 +228,25 @@ def restore(material: bpy.types.Material) -> None:
 
 
 def remember_artist_output(material: bpy.types.Material) -> None:
-    tree = material.node_tree
+    """Record the artist's active output, once, before the generated
+    outputs take over."""
     if PREVIOUS_OUTPUT_PROP in material:
         return
-    active = next((n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"
-                   and n.is_active_output and not is_generated(n)), None)
+    active = next((n for nodes in _artist_outputs(material.node_tree).values() for n in nodes
+                   if n.is_active_output), None)
     material[PREVIOUS_OUTPUT_PROP] = active.name if active is not None else ""
+
+
+def shadowed_engines(material: bpy.types.Material) -> list[str]:
+    """Engines for which an artist's output still wins over the generated
+    one (a material with separate Cycles and EEVEE outputs of its own)."""
+    if not has_generated(material):
+        return []
+    tree = material.node_tree
+    return [t for t in sorted(ENGINE_TARGETS)
+            if tree.get_output_node(t) is None or not is_generated(tree.get_output_node(t))]
+
+
+def has_generated(material: bpy.types.Material) -> bool:
+    tree = material.node_tree
+    return tree is not None and FRAME_NAME in tree.nodes

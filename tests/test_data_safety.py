@@ -1,0 +1,107 @@
+"""Turning fixed-function lighting on never destroys the artist's nodes;
+turning it off gives the original output back exactly; files save, reload
+and still render with the add-on disabled."""
+
+import bpy
+import numpy as np
+
+from devtools import harness, scenes
+
+MODULE = harness.MODULE
+
+
+def _artist_material():
+    mat = bpy.data.materials.new("Artist")
+    tree = mat.node_tree
+    bsdf = tree.nodes["Principled BSDF"]
+    bsdf.inputs["Base Color"].default_value = (0.9, 0.1, 0.2, 1.0)
+    bsdf.inputs["Roughness"].default_value = 0.33
+    noise = tree.nodes.new("ShaderNodeTexNoise")
+    noise.name = "My Noise"
+    tree.links.new(noise.outputs["Fac"], bsdf.inputs["Metallic"])
+    second = tree.nodes.new("ShaderNodeOutputMaterial")
+    second.name = "Cycles Output"
+    second.target = "CYCLES"
+    return mat
+
+
+def _snapshot(mat):
+    tree = mat.node_tree
+    nodes = {}
+    for n in tree.nodes:
+        if n.name.startswith("FF "):
+            continue
+        values = tuple(tuple(s.default_value) if hasattr(s.default_value, "__len__") else s.default_value
+                       for s in n.inputs if hasattr(s, "default_value"))
+        nodes[n.name] = (n.bl_idname, tuple(n.location), values,
+                         getattr(n, "is_active_output", None), getattr(n, "target", None))
+    links = sorted((l.from_node.name, l.from_socket.identifier, l.to_node.name, l.to_socket.identifier)
+                   for l in tree.links if not l.from_node.name.startswith("FF "))
+    return nodes, links
+
+
+def _scene_with(scene, mat):
+    scenes.add_camera(scene)
+    scenes.add_sphere(scene, mat, segments=16, rings=8)
+    scenes.add_light(scene, "POINT")
+    harness.configure_exact_render(scene, 24, 24)
+
+
+def test_enable_keeps_artist_nodes_and_disable_restores_them(scene):
+    mat = _artist_material()
+    _scene_with(scene, mat)
+    original = _snapshot(mat)
+    mat.fixed_function.enabled = True
+    for engine in ("CYCLES", "EEVEE"):  # the artist's Cycles-only output does not win
+        assert mat.node_tree.get_output_node(engine).name.startswith("FF Output")
+    enabled_nodes, enabled_links = _snapshot(mat)
+    assert set(enabled_nodes) == set(original[0]) and enabled_links == original[1]
+    assert {k: v[:3] for k, v in enabled_nodes.items()} == {k: v[:3] for k, v in original[0].items()}
+    mat.fixed_function.enabled = False
+    assert _snapshot(mat) == original
+    assert not any(n.name.startswith("FF ") for n in mat.node_tree.nodes)
+    for _ in range(3):  # toggling repeatedly is just as safe
+        mat.fixed_function.enabled = True
+        mat.fixed_function.enabled = False
+    assert _snapshot(mat) == original
+
+
+def test_save_reload_and_render_with_addon_disabled(scene, render, tmp_path):
+    mat = _artist_material()
+    _scene_with(scene, mat)
+    mat.fixed_function.enabled = True
+    mat.fixed_function.diffuse = (0.3, 0.6, 0.9)
+    mat.fixed_function.specular = (1.0, 1.0, 1.0)
+    mat.fixed_function.shininess = 12.0
+    scene.objects["Point Light"].data.fixed_function.quadratic_attenuation = 0.05
+    bpy.ops.fixed_function.sync()
+    original = _snapshot(mat)
+    generated = sorted(n.name for n in mat.node_tree.nodes if n.name.startswith("FF "))
+    expected = harness.combined(render(scene)[0])
+    path = tmp_path / "saved.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    mat = bpy.data.materials["Artist"]
+    assert mat.fixed_function.enabled and tuple(mat.fixed_function.diffuse) == tuple(np.float32([0.3, 0.6, 0.9]))
+    assert sorted(n.name for n in mat.node_tree.nodes if n.name.startswith("FF ")) == generated
+    assert _snapshot(mat) == original
+    assert not bpy.ops.fixed_function.sync.poll() or not __import__(
+        "bl_ext.user_default.fixed_function.addon.sync", fromlist=["x"]).sync_scene(bpy.context.scene).changed
+    reloaded = harness.combined(render(bpy.context.scene)[0])
+    assert np.abs(reloaded - expected).max() <= 1e-6
+
+    bpy.ops.preferences.addon_disable(module=MODULE)
+    try:
+        bpy.ops.wm.open_mainfile(filepath=str(path))
+        without = harness.combined(render(bpy.context.scene)[0])
+        assert np.abs(without - expected).max() <= 1e-6
+        assert np.abs(expected[..., :3]).max() > 0.2  # really lit, not black
+    finally:
+        bpy.ops.preferences.addon_enable(module=MODULE)
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    mat = bpy.data.materials["Artist"]
+    mat.fixed_function.enabled = False
+    assert _snapshot(mat)[1] == original[1]
+    assert mat.node_tree.nodes["Material Output"].is_active_output

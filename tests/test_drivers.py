@@ -1,0 +1,60 @@
+"""Moving a light or the camera changes the render correctly with no sync."""
+
+import math
+
+import bpy
+import numpy as np
+import pytest
+
+from devtools import harness, scenes
+
+
+@pytest.fixture
+def no_auto_sync(ff):
+    """Take the add-on's update handler out, so nothing but drivers can act."""
+    from bl_ext.user_default.fixed_function.addon import handlers
+    bpy.app.handlers.depsgraph_update_post.remove(handlers.on_depsgraph_update)
+    yield
+    bpy.app.handlers.depsgraph_update_post.append(handlers.on_depsgraph_update)
+
+
+def test_moving_light_and_camera_needs_no_sync(scene, compare, no_auto_sync):
+    cam = scenes.add_camera(scene, location=(0.0, -6.0, 0.5))
+    mat = scenes.ff_material("M", specular=(1, 1, 1), shininess=30.0, diffuse=(0.7, 0.4, 0.2))
+    scenes.add_sphere(scene, mat, segments=24, rings=12)
+    spot = scenes.add_light(scene, "SPOT", location=(2.0, -3.0, 2.0), spot_size=math.radians(40), spot_exponent=4)
+    sun = scenes.add_light(scene, "SUN", location=(-3.0, -1.0, 1.0))
+    head = scenes.add_light(scene, "POINT", name="Head", space="CAMERA", location=(0.0, 0.5, 0.0))
+    harness.configure_exact_render(scene, 40, 40)
+    before = compare(scene, raycast=False)
+    assert before["aov_max"] <= 1e-4
+    nodes_before = [n.name for n in mat.node_tree.nodes]
+
+    scenes.look_at(spot, (-2.0, -3.0, 1.0), (0.3, 0.0, 0.0))
+    scenes.look_at(sun, (1.0, -1.0, 4.0), (0.0, 0.0, 0.0))
+    scenes.look_at(cam, (3.0, -5.0, 1.5), (0.0, 0.0, 0.0))
+    head.location = (0.4, 0.0, 0.0)
+    from devtools.compare import add_geometry_aovs, aov_surface
+    from bl_ext.user_default.fixed_function.addon import oracle_adapter
+    from bl_ext.user_default.fixed_function.core import oracle
+    add_geometry_aovs(scene)  # adds AOV nodes only; no sync runs
+    passes, _ = harness.render_passes(scene, harness.Path(bpy.app.tempdir or "/tmp") / "drivers_after.exr")
+    image = harness.combined(passes)[..., :3].reshape(-1, 3)
+    ref = oracle_adapter.oracle_scene(scene)
+    surface = aov_surface(passes, oracle)
+    shaded = oracle.shade_surface(surface, ref.materials, ref.lights_per_material, ref.scene, ref.camera.matrix)
+    use = surface.hit & ~shaded.ambiguous
+    assert np.abs(image - shaded.colour).max(axis=-1)[use].max() <= 1e-4
+    assert np.abs(image.reshape(before["image"][..., :3].shape) - before["image"][..., :3]).max() > 0.1
+    assert [n.name for n in mat.node_tree.nodes if not n.name.startswith("AOV")] == \
+        [n for n in nodes_before if not n.startswith("AOV")]
+
+
+def test_drivers_use_no_python_expressions(scene):
+    scenes.add_camera(scene)
+    scenes.add_sphere(scene, scenes.ff_material("M"), segments=8, rings=4)
+    scenes.add_light(scene, "SPOT")
+    bpy.ops.fixed_function.sync()
+    drivers = [fc.driver for tree in bpy.data.node_groups if tree.animation_data
+               for fc in tree.animation_data.drivers]
+    assert drivers and all(d.type == "AVERAGE" and len(d.variables) == 1 and d.is_valid for d in drivers)

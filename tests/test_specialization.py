@@ -1,0 +1,116 @@
+"""Skip what the scene doesn't need: the state key and the node counts it
+leads to, and a second sync that touches nothing."""
+
+import math
+
+import bpy
+
+from devtools import harness, scenes
+
+
+def _generated(mat):
+    return [n for n in mat.node_tree.nodes if n.name.startswith("FF ")]
+
+
+def _setup(scene, **material):
+    scenes.add_camera(scene)
+    mat = scenes.ff_material("M", **material)
+    scenes.add_sphere(scene, mat, segments=8, rings=4)
+    harness.configure_exact_render(scene, 8, 8)
+    return mat
+
+
+def test_key_is_pure_and_drops_unused_terms(ff):
+    from bl_ext.user_default.fixed_function.core.lighting import (LightParams, MaterialParams, SceneParams,
+                                                                  material_key)
+    scene = SceneParams()
+    sun = LightParams("sun", kind="DIRECTIONAL")
+    point = LightParams("p", kind="POINT", quadratic_attenuation=1.0)
+    dark = LightParams("dark", kind="POINT", diffuse=(0, 0, 0), specular=(0, 0, 0))
+    shiny = MaterialParams("m", specular=(1, 1, 1))
+    matte = MaterialParams("m", specular=(0, 0, 0))
+    key = material_key(shiny, [sun, point, dark], scene)
+    assert [lk.name for lk in key.lights] == ["sun", "p"]  # 'dark' adds nothing
+    assert key.lights[0].attenuation is False and key.lights[1].attenuation is True
+    assert key.needs_view and key.model == "BLINN_PHONG"
+    matte_key = material_key(matte, [sun], scene)
+    assert not matte_key.needs_view and matte_key.model == "LAMBERT" and not matte_key.lights[0].specular
+    assert material_key(matte, [sun], SceneParams(global_ambient=(0, 0, 0))).base is False  # ka * ga = 0
+    glowing = MaterialParams("m", emission=(0.1, 0, 0))
+    assert material_key(glowing, [sun], SceneParams(global_ambient=(0, 0, 0))).base is True
+    no_base = MaterialParams("m", ambient=(0, 0, 0))
+    assert material_key(no_base, [], SceneParams()).base is False
+
+
+def test_node_count_drops_with_unused_features(scene):
+    mat = _setup(scene, specular=(1.0, 1.0, 1.0), shininess=10.0)
+    spot = scenes.add_light(scene, "SPOT", quadratic_attenuation=0.1, ambient=(0.1, 0.1, 0.1),
+                            spot_size=math.radians(40))
+    bpy.ops.fixed_function.sync()
+    full = len(_generated(mat))
+    names = {n.name for n in _generated(mat)}
+    assert {"FF L0 Specular", "FF L0 Attenuation", "FF L0 Spot", "FF L0 Ambient"} <= names
+
+    mat.fixed_function.specular = (0.0, 0.0, 0.0)
+    no_spec = len(_generated(mat))
+    assert no_spec < full and "FF L0 Specular" not in {n.name for n in _generated(mat)}
+    assert "FF View" not in {n.name for n in _generated(mat)}
+
+    spot.data.type = "POINT"
+    bpy.ops.fixed_function.sync()
+    assert "FF L0 Spot" not in {n.name for n in _generated(mat)}
+    spot.data.fixed_function.quadratic_attenuation = 0.0
+    assert "FF L0 Attenuation" not in {n.name for n in _generated(mat)}
+    spot.data.fixed_function.ambient = (0.0, 0.0, 0.0)
+    assert "FF L0 Ambient" not in {n.name for n in _generated(mat)}
+    spot.data.type = "SUN"
+    bpy.ops.fixed_function.sync()
+    assert "FF L0 Vector" not in {n.name for n in _generated(mat)}
+    minimal = len(_generated(mat))
+    assert minimal < no_spec < full
+
+    mat.fixed_function.model = "LAMBERT"
+    mat.fixed_function.specular = (1.0, 1.0, 1.0)
+    assert "FF L0 Specular" not in {n.name for n in _generated(mat)}
+
+
+def test_second_sync_changes_nothing(scene):
+    from bl_ext.user_default.fixed_function.addon import sync
+    mat = _setup(scene, specular=(1.0, 1.0, 1.0), shininess=10.0)
+    for kind in ("SUN", "POINT", "SPOT"):
+        scenes.add_light(scene, kind, quadratic_attenuation=0.1)
+    first = sync.sync_scene(scene)
+    second = sync.sync_scene(scene)
+    assert not second.changed, second
+    names = [n.name for n in mat.node_tree.nodes]
+    assert sync.sync_scene(scene).rebuilt == 0 and [n.name for n in mat.node_tree.nodes] == names
+    assert first is not second
+
+
+def test_value_change_updates_without_rebuild(scene):
+    from bl_ext.user_default.fixed_function.addon import sync
+    mat = _setup(scene)
+    scenes.add_light(scene, "POINT")
+    sync.sync_scene(scene)
+    lambert = mat.node_tree.nodes["FF L0 Lambert"]
+    mat.fixed_function["diffuse"] = (0.1, 0.2, 0.3)  # no update callback: next sync writes it
+    report = sync.sync_scene(scene)
+    assert report.rebuilt == 0 and report.values_written == 1
+    assert tuple(round(v, 6) for v in lambert.inputs["Color"].default_value[:3]) == (0.1, 0.2, 0.3)
+    assert mat.node_tree.nodes["FF L0 Lambert"] == lambert
+
+
+def test_lights_reach_materials_through_one_shared_group(scene):
+    mats = []
+    scenes.add_camera(scene)
+    for i in range(3):
+        mat = scenes.ff_material(f"M{i}")
+        scenes.add_sphere(scene, mat, location=(i * 2.5, 0, 0), segments=8, rings=4, name=f"S{i}")
+        mats.append(mat)
+    scenes.add_light(scene, "POINT")
+    bpy.ops.fixed_function.sync()
+    groups = {m.node_tree.nodes["FF Lights"].node_tree for m in mats}
+    assert len(groups) == 1
+    (group,) = groups
+    assert len(group.animation_data.drivers) == 6
+    assert all(not fc.driver.use_self and fc.driver.type == "AVERAGE" for fc in group.animation_data.drivers)
