@@ -3,15 +3,21 @@ in reverse."""
 
 import bpy
 
-from . import handlers, panels, properties
+from . import handlers, keymaps, panels, properties
 from .operators.add_group import FIXED_FUNCTION_OT_add_group
+from .operators.navigate import FIXED_FUNCTION_OT_navigate
+from .operators.navigate_step import FIXED_FUNCTION_OT_navigate_step
 from .operators.sync import FIXED_FUNCTION_OT_sync
+from .preferences import FixedFunctionPreferences
 
 classes = (
     *properties.classes,
     FIXED_FUNCTION_OT_sync,
     FIXED_FUNCTION_OT_add_group,
+    FIXED_FUNCTION_OT_navigate_step,
+    FIXED_FUNCTION_OT_navigate,
     *panels.classes,
+    FixedFunctionPreferences,
 )
 
 ADD_MENUS = ("NODE_MT_add",)
@@ -24,9 +30,11 @@ def register() -> None:
     for menu in ADD_MENUS:
         getattr(bpy.types, menu).append(panels.draw_add_menu)
     handlers.register()
+    keymaps.register()
 
 
 def unregister() -> None:
+    keymaps.unregister()
     handlers.unregister()
     for menu in ADD_MENUS:
         getattr(bpy.types, menu).remove(panels.draw_add_menu)

@@ -60,7 +60,7 @@ def main(argv=None) -> int:
     result = compare_render(scene, args.out / "example.exr")
     png = args.out / "example.png"
     pixels = result["image"]
-    _write_png(png, pixels)
+    write_png(png, pixels)
     summary = {
         "engine": args.engine, "size": args.size, "finite": result["finite"],
         "covered_pixels": result["covered"],
@@ -77,7 +77,7 @@ def main(argv=None) -> int:
     return 0 if ok else 1
 
 
-def _write_png(path: Path, pixels) -> None:
+def write_png(path: Path, pixels) -> None:
     """sRGB 8-bit PNG of a linear float image, for viewing."""
     import numpy as np
     import OpenImageIO as oiio

@@ -1,0 +1,314 @@
+"""The five navigation modes against an independent NumPy oracle: motions
+composed from their definitions (axis rotations, quaternions, gluLookAt's
+published construction), after long sequences, through the real operator."""
+
+import itertools
+import math
+import types
+
+import bpy
+import numpy as np
+import pytest
+from mathutils import Matrix
+
+from devtools import harness, scenes
+
+NAV = "bl_ext.user_default.fixed_function.addon"
+
+
+# ---------------------------------------------------------------- oracle
+def rx(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def ry(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+
+def rz(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+def quat_rotation(axis, angle):
+    """Rotation matrix from a unit quaternion (a second, independent route)."""
+    x, y, z = np.asarray(axis, float) / np.linalg.norm(axis) * math.sin(angle / 2)
+    w = math.cos(angle / 2)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def pose(rot, pos):
+    m = np.eye(4)
+    m[:3, :3], m[:3, 3] = rot, pos
+    return m
+
+
+def glu_look_at(eye, center, up):
+    """gluLookAt as published: the view matrix M T(-eye); returns its inverse."""
+    f = np.subtract(center, eye)
+    f = f / np.linalg.norm(f)
+    s = np.cross(f, np.asarray(up) / np.linalg.norm(up))
+    u = np.cross(s / np.linalg.norm(s), f)
+    m = np.eye(4)
+    m[0, :3], m[1, :3], m[2, :3] = s / np.linalg.norm(s), u, -f
+    t = np.eye(4)
+    t[:3, 3] = -np.asarray(eye)
+    return np.linalg.inv(m @ t)
+
+
+def orthonormal_error(m):
+    r = np.asarray(m, float)[:3, :3]
+    return np.abs(r.T @ r - np.eye(3)).max()
+
+
+# ---------------------------------------------------------------- helpers
+@pytest.fixture
+def camera(scene):
+    cam = scenes.add_camera(scene, location=(1.0, -8.0, 2.0), target=(0.0, 0.0, 0.5))
+    bpy.context.view_layer.update()
+    return cam
+
+
+def step(mode, **kwargs):
+    assert bpy.ops.fixed_function.navigate_step(mode=mode, **kwargs) == {"FINISHED"}
+
+
+def world(cam):
+    return np.array(cam.matrix_world, float)
+
+
+RNG = np.random.default_rng(7)
+
+
+# ---------------------------------------------------------------- modes
+def test_rotate_translate_is_absolute_and_order_free(camera):
+    start_angles = np.array(camera.matrix_world.to_euler("XYZ"))
+    start_pos = np.array(camera.location)
+    moves = [dict(rotate=tuple(RNG.normal(0, 0.2, 3)), translate=tuple(RNG.normal(0, 0.5, 3))) for _ in range(6)]
+    start = camera.matrix_world.copy()
+    finals = []
+    for order in (moves, moves[::-1], [moves[i] for i in (2, 0, 5, 1, 4, 3)]):
+        camera.matrix_world = start
+        for key in [k for k in list(camera.keys()) if k.startswith("ff_nav")]:
+            del camera[key]
+        for move in order:
+            step("ROTATE_TRANSLATE", **move)
+        finals.append(world(camera))
+    angles = start_angles + sum(np.array(m["rotate"]) for m in moves)
+    expected = pose(rz(angles[2]) @ ry(angles[1]) @ rx(angles[0]), start_pos + sum(np.array(m["translate"]) for m in moves))
+    for final in finals:
+        assert np.abs(final - expected).max() < 1e-5
+
+
+def test_rotate_translate_rederives_state_after_outside_moves(camera):
+    step("ROTATE_TRANSLATE", rotate=(0.1, 0.0, 0.2))
+    camera.location = (5.0, 5.0, 5.0)  # the artist grabbed it
+    camera.rotation_euler = (1.0, 0.0, 0.3)
+    bpy.context.view_layer.update()
+    before = world(camera)
+    step("ROTATE_TRANSLATE", translate=(1.0, 0.0, 0.0))
+    after = world(camera)
+    assert np.abs(after[:3, :3] - before[:3, :3]).max() < 1e-6  # no jump back
+    assert np.allclose(after[:3, 3], before[:3, 3] + (1.0, 0.0, 0.0), atol=1e-5)
+
+
+def test_lookat_matches_glu_after_a_sequence(camera):
+    eye = np.array(camera.location)
+    target = eye - np.array(camera.matrix_world)[:3, 2][:3] * 10.0
+    for _ in range(20):
+        d_eye, d_target = RNG.normal(0, 0.4, 3), RNG.normal(0, 0.4, 3)
+        step("LOOKAT", translate=tuple(d_eye), target=tuple(d_target))
+        eye, target = eye + d_eye, target + d_target
+    assert np.abs(world(camera) - glu_look_at(eye, target, (0, 0, 1))).max() < 1e-5
+    assert np.allclose(camera["ff_nav_target"], target, atol=1e-5)  # kept per camera
+
+
+def test_lookat_with_up_parallel_to_view_is_finite(camera):
+    camera.location = (0.0, 0.0, 5.0)
+    bpy.context.view_layer.update()
+    camera["ff_nav_target"] = [0.0, 0.0, 0.0]
+    step("LOOKAT")
+    m = world(camera)
+    assert np.isfinite(m).all() and orthonormal_error(m) < 1e-5
+    assert np.linalg.det(m[:3, :3]) == pytest.approx(1.0, abs=1e-5)
+    assert np.allclose(-m[:3, 2], (0, 0, -1), atol=1e-6)  # still looks at the target
+
+
+def test_rolling_ball_single_step(camera):
+    target = np.array([0.0, 0.0, 0.5])
+    camera["ff_nav_target"] = list(target)
+    before = world(camera)
+    dx, dy, radius = 40.0, -25.0, 200.0
+    step("ROLLING_BALL", mouse=(dx, dy), radius=radius)
+    angle = math.atan(math.hypot(dx, dy) / radius)
+    axis = before[:3, :3] @ np.array([-dy, dx, 0.0])
+    turn = quat_rotation(axis, -angle)  # the scene turns +angle: the camera orbits -angle
+    expected = pose(turn @ before[:3, :3], target + turn @ (before[:3, 3] - target))
+    after = world(camera)
+    assert np.abs(after - expected).max() < 1e-5
+    assert np.linalg.norm(after[:3, 3] - target) == pytest.approx(np.linalg.norm(before[:3, 3] - target), abs=1e-5)
+
+
+def test_rolling_ball_drag_right_turns_the_front_of_the_scene_right(camera):
+    camera["ff_nav_target"] = [0.0, 0.0, 0.5]
+    before = world(camera)
+    step("ROLLING_BALL", mouse=(30.0, 0.0))
+    after = world(camera)
+    front = np.array([0.0, 0.0, 0.5]) + 0.3 * before[:3, 2]  # a point on the near side of the target
+    cam_x = lambda m: (np.linalg.inv(m) @ np.append(front, 1.0))[0]
+    assert cam_x(after) > cam_x(before)
+
+
+def test_rolling_ball_closed_loop_is_path_dependent(camera):
+    camera["ff_nav_target"] = [0.0, 0.0, 0.5]
+    before = world(camera)
+    for mouse in ((60.0, 0.0), (0.0, 60.0), (-60.0, 0.0), (0.0, -60.0)):
+        step("ROLLING_BALL", mouse=mouse)
+    after = world(camera)
+    assert np.abs(after[:3, :3] - before[:3, :3]).max() > 1e-3  # a loop leaves a net rotation
+    dist = lambda m: np.linalg.norm(m[:3, 3] - (0.0, 0.0, 0.5))
+    assert dist(after) == pytest.approx(dist(before), abs=1e-5)
+
+
+def test_fly_premultiplies_the_view_and_order_matters(camera):
+    start = world(camera)
+    moves = [(tuple(RNG.normal(0, 0.3, 3)), tuple(RNG.normal(0, 0.5, 3))) for _ in range(30)]
+    expected = start.copy()
+    for rotate, translate in moves:
+        step("FLY", rotate=rotate, translate=translate)
+        increment_inverse = pose(np.eye(3), translate) @ pose(rz(rotate[2]) @ ry(rotate[1]) @ rx(rotate[0]), (0, 0, 0))
+        view = np.linalg.inv(increment_inverse) @ np.linalg.inv(expected)  # V' = I V
+        expected = np.linalg.inv(view)
+    assert np.abs(world(camera) - expected).max() < 1e-4
+    a, b = dict(rotate=(0.0, 0.5, 0.0)), dict(translate=(0.0, 0.0, -2.0))
+    results = []
+    for first, second in ((a, b), (b, a)):
+        camera.matrix_world = Matrix(start.tolist())
+        step("FLY", **first)
+        step("FLY", **second)
+        results.append(world(camera))
+    assert np.abs(results[0] - results[1]).max() > 0.1
+
+
+def test_fly_forward_is_the_cameras_view_direction(camera):
+    before = world(camera)
+    step("FLY", translate=(0.0, 0.0, -1.0))
+    assert np.allclose(world(camera)[:3, 3], before[:3, 3] - before[:3, 2], atol=1e-5)
+
+
+def test_mouselook_clamps_pitch_without_yaw_flip_or_roll(camera):
+    heading = lambda m: math.atan2(-m[1, 2], -m[0, 2])
+    start_heading = heading(world(camera))
+    for _ in range(200):
+        step("MOUSELOOK", mouse=(0.0, 40.0))
+    m = world(camera)
+    forward = -m[:3, 2]
+    assert math.degrees(math.asin(forward[2])) == pytest.approx(89.0, abs=1e-3)
+    assert heading(m) == pytest.approx(start_heading, abs=1e-4)
+    assert abs(m[2, 0]) < 1e-6  # right axis stays horizontal: no roll
+    for _ in range(400):
+        step("MOUSELOOK", mouse=(13.0, -40.0))
+    m = world(camera)
+    assert math.degrees(math.asin(-m[2, 2])) == pytest.approx(-89.0, abs=1e-3)
+    assert abs(m[2, 0]) < 1e-6 and orthonormal_error(m) < 1e-5
+
+
+def test_mouselook_moves_in_the_camera_frame(camera):
+    before = world(camera)
+    step("MOUSELOOK", translate=(0.5, 0.0, -1.0))
+    assert np.allclose(world(camera)[:3, 3], before[:3, 3] + before[:3, 0] * 0.5 - before[:3, 2], atol=1e-5)
+
+
+@pytest.mark.parametrize("mode", ["FLY", "ROLLING_BALL", "MOUSELOOK", "ROTATE_TRANSLATE", "LOOKAT"])
+def test_100000_random_steps_stay_orthonormal_in_float32(ff, mode):
+    """Every pose goes through Blender's float32 Matrix between steps."""
+    from bl_ext.user_default.fixed_function.addon.navigation import Motion, NavState, controller_for
+    controller, state = controller_for(mode), NavState(target=np.zeros(3))
+    matrix = np.array(Matrix.Translation((0.0, -8.0, 1.0)) @ Matrix.Rotation(1.2, 4, "X"), float)
+    rng = np.random.default_rng(11)
+    rotate, translate = rng.normal(0, 0.05, (100_000, 3)), rng.normal(0, 0.05, (100_000, 3))
+    mouse = rng.normal(0, 8.0, (100_000, 2))
+    worst = 0.0
+    for i in range(100_000):
+        motion = Motion(rotate=tuple(rotate[i]), translate=tuple(translate[i]), mouse=tuple(mouse[i]),
+                        target=tuple(translate[i] * 0.1))
+        matrix = np.array(Matrix(controller.step(matrix, motion, state).tolist()), float)  # float32 round trip
+        if i % 1000 == 0:
+            worst = max(worst, orthonormal_error(matrix))
+    worst = max(worst, orthonormal_error(matrix))
+    assert np.isfinite(matrix).all() and worst < 1e-5, worst
+
+
+def test_navigate_step_without_camera_is_a_clear_error(scene):
+    with pytest.raises(RuntimeError, match="no camera"):
+        bpy.ops.fixed_function.navigate_step(mode="FLY")
+
+
+# ---------------------------------------------------------------- modal path, with stand-in events
+def event(kind, value="PRESS", x=0, y=0, shift=False, alt=False):
+    return types.SimpleNamespace(type=kind, value=value, mouse_region_x=x, mouse_region_y=y, shift=shift, alt=alt)
+
+
+def test_held_keys_move_by_elapsed_time_not_frame_rate(ff):
+    from bl_ext.user_default.fixed_function.addon.navigation.events import EventTranslator, Speeds
+    totals = []
+    for ticks in (1, 10, 37):
+        t = EventTranslator("FLY")
+        t.handle(event("W"))
+        totals.append(sum(t.tick(0.5 / ticks).translate[2] for _ in range(ticks)))
+    assert totals == pytest.approx([-Speeds().move * 0.5] * 3)
+
+
+def test_speed_modifiers_wheel_and_release(ff):
+    from bl_ext.user_default.fixed_function.addon.navigation.events import CANCEL, CONFIRM, EventTranslator
+    t = EventTranslator("MOUSELOOK")
+    t.handle(event("D"))
+    base = t.tick(1.0).translate[0]
+    t.handle(event("MOUSEMOVE", value="NOTHING", shift=True))
+    assert t.tick(1.0).translate[0] == pytest.approx(base * 4)
+    t.handle(event("MOUSEMOVE", value="NOTHING", alt=True))
+    assert t.tick(1.0).translate[0] == pytest.approx(base * 0.25)
+    t.handle(event("WHEELUPMOUSE"))
+    t.handle(event("MOUSEMOVE", value="NOTHING"))
+    assert t.tick(1.0).translate[0] == pytest.approx(base * 1.25)
+    t.handle(event("D", "RELEASE"))
+    assert t.tick(1.0).translate == (0.0, 0.0, 0.0)
+    t.handle(event("MOUSEMOVE", value="NOTHING", x=10, y=10))
+    t.handle(event("MOUSEMOVE", value="NOTHING", x=25, y=4))
+    assert t.tick(0.1).mouse == (25.0, 4.0)  # from the last known position, (0, 0)
+    assert t.handle(event("ESC")) == CANCEL and t.handle(event("RIGHTMOUSE")) == CANCEL
+    assert t.handle(event("RET")) == CONFIRM and t.handle(event("LEFTMOUSE")) == CONFIRM
+    assert "Mouse look" in t.header()
+
+
+def test_session_cancel_restores_the_start_pose_exactly(camera):
+    from bl_ext.user_default.fixed_function.addon.navigation_session import CANCEL, CameraTarget, NavigationSession
+    channels = {n: tuple(getattr(camera, n)) for n in CameraTarget.CHANNELS}
+    session = NavigationSession("FLY", CameraTarget(camera), now=0.0)
+    session.handle(event("W"))
+    session.handle(event("MOUSEMOVE", value="NOTHING", x=0, y=0))
+    session.handle(event("MOUSEMOVE", value="NOTHING", x=30, y=12))
+    for i in range(1, 20):
+        session.tick(i / 60.0)
+    assert tuple(camera.location) != channels["location"]
+    assert session.handle(event("ESC")) == CANCEL
+    assert {n: tuple(getattr(camera, n)) for n in CameraTarget.CHANNELS} == channels
+    assert not any(k.startswith("ff_nav") for k in camera.keys())
+
+
+@pytest.mark.parametrize("auto_key", [False, True])
+def test_session_confirm_auto_keys_only_when_asked(scene, camera, auto_key):
+    from bl_ext.user_default.fixed_function.addon.navigation_session import CONFIRM, CameraTarget, NavigationSession
+    scene.tool_settings.use_keyframe_insert_auto = auto_key
+    target = CameraTarget(camera)
+    session = NavigationSession("LOOKAT", target, now=0.0)
+    session.handle(event("D"))
+    session.tick(0.5)
+    assert session.handle(event("RET")) == CONFIRM
+    target.confirm(scene)
+    has_keys = camera.animation_data is not None and camera.animation_data.action is not None
+    assert has_keys == auto_key
