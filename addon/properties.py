@@ -13,9 +13,21 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProp
 
 
 def _resync(self, context: bpy.types.Context) -> None:
+    """Sync what the edited setting can affect: one material for a material
+    setting; nothing for a light not in the scene (so building a scene by
+    script does not rebuild it once per light); the scene otherwise."""
     from . import sync
-    if context is not None and context.scene is not None:
-        sync.sync_scene(context.scene)
+    scene = context.scene if context is not None else None
+    if scene is None:
+        return
+    owner = self.id_data
+    if isinstance(owner, bpy.types.Material):
+        sync.sync_scene(scene, only=owner)
+    elif isinstance(owner, bpy.types.Light):
+        if any(o.data == owner for o in scene.objects if o.type == "LIGHT"):
+            sync.sync_scene(scene)
+    else:
+        sync.sync_scene(scene)
 
 
 def _colour(name: str, default: float, description: str) -> FloatVectorProperty:

@@ -12,6 +12,7 @@ import math
 from typing import Sequence
 
 import bpy
+from mathutils import Vector
 
 from ..core.lighting import LightParams, MaterialParams, SceneParams
 
@@ -74,6 +75,14 @@ def _scaled(colour: Sequence[float], term: Sequence[float], default: float) -> t
     base = _colour(colour, 1.0)
     t = _colour(term, default)
     return (base[0] * t[0], base[1] * t[1], base[2] * t[2])
+
+
+def bounding_sphere(obj: bpy.types.Object) -> tuple[tuple[float, float, float], float]:
+    """World-space centre and radius enclosing the object's bounding box."""
+    m = obj.matrix_world
+    corners = [m @ Vector(c) for c in obj.bound_box]
+    centre = sum(corners, Vector()) / len(corners)
+    return tuple(centre), max((c - centre).length for c in corners)
 
 
 def scene_materials(scene: bpy.types.Scene) -> dict[bpy.types.Material, list[bpy.types.Object]]:

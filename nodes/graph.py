@@ -30,7 +30,7 @@ class Graph:
             setattr(node, key, value)
         if self.parent is not None:
             node.parent = self.parent
-        node.location = (self._column * 180.0, -(len(self.tree.nodes) % 6) * 140.0)
+        node.location = (self._column * 180.0, -(self._column % 6) * 140.0)
         self._column += 1
         return node
 

@@ -19,7 +19,7 @@ import bpy
 from ..core.lighting import (LightParams, MaterialKey, MaterialParams,
                              SceneParams, base_colour, light_products)
 from .graph import Graph
-from .groups import ensure_group
+from .light_groups import Signature, ensure_light_group
 from .scene_lights import output_names
 
 PREFIX = "FF "
@@ -29,9 +29,7 @@ FRAME_NAME = PREFIX + "Frame"
 KEY_PROP = "ff_key"
 PREVIOUS_OUTPUT_PROP = "ff_previous_output"
 
-SPECULAR_GROUPS = {"PHONG": "FF Phong", "BLINN_PHONG": "FF Blinn-Phong"}
-
-Values = dict[tuple[str, int], tuple[float, ...] | float]
+Values = dict[tuple[str, int | str], tuple[float, ...] | float]
 
 
 def _rgba(c) -> tuple[float, float, float, float]:
@@ -84,34 +82,21 @@ def build(material: bpy.types.Material, key: MaterialKey, lights_tree: bpy.types
     total = None
     for lk in key.lights:
         slot = slots[lk.name]
-        tag = light_tag(slot)[len(PREFIX):]
         outs = output_names(lights[slot], slot)
-        if "position" in outs:
-            vec = g.group(ensure_group("FF Light Vector"), tag + "Vector",
-                          **{"Position": position, "Light Position": scene_node.outputs[outs["position"]]})
-            direction, distance = vec.outputs["Direction"], vec.outputs["Distance"]
+        signature = Signature.of(lk, key.model)
+        node = g.group(ensure_light_group(signature), light_tag(slot)[len(PREFIX):].strip())
+        links = {"Color": total, "Normal": normal, "View": view}
+        if signature.positional:
+            links["Position"] = position
+            links["Light Position"] = scene_node.outputs[outs["position"]]
         else:
-            direction, distance = scene_node.outputs[outs["to_light"]], None
-        terms = None
-        if lk.diffuse:
-            terms = g.group(ensure_group("FF Lambert"), tag + "Lambert",
-                            Normal=normal, Direction=direction).outputs["Color"]
-        if lk.specular:
-            spec = g.group(ensure_group(SPECULAR_GROUPS[key.model]), tag + "Specular",
-                           Normal=normal, Direction=direction, View=view).outputs["Color"]
-            terms = spec if terms is None else g.vmath("ADD", terms, spec)
-        if lk.ambient:
-            terms = g.vmath("ADD", terms if terms is not None else (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), name=tag + "Ambient")
-        factor = None
-        if lk.attenuation:
-            factor = g.group(ensure_group("FF Attenuation"), tag + "Attenuation", Distance=distance).outputs["Factor"]
-        if lk.kind == "SPOT":
-            spot = g.group(ensure_group("FF Spotlight"), tag + "Spot", Direction=direction,
-                           **{"Spot Direction": scene_node.outputs[outs["spot_direction"]]}).outputs["Factor"]
-            factor = spot if factor is None else g.math("MULTIPLY", factor, spot)
-        if factor is not None:
-            terms = g.vmath("SCALE", terms, scale=factor)
-        total = terms if total is None else g.vmath("ADD", total, terms)
+            links["To Light"] = scene_node.outputs[outs["to_light"]]
+        if signature.spot:
+            links["Spot Direction"] = scene_node.outputs[outs["spot_direction"]]
+        for name, source in links.items():
+            if source is not None and name in node.inputs:
+                g.feed(node.inputs[name], source)
+        total = node.outputs["Color"]
 
     if key.base:
         total = g.vmath("ADD", total if total is not None else (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), name="Base")
@@ -167,22 +152,22 @@ def material_values(key: MaterialKey, material: MaterialParams, lights: Sequence
     for lk in key.lights:
         slot = slots[lk.name]
         light = lights[slot]
-        tag = light_tag(slot)
+        node = light_tag(slot).strip()
         prod = light_products(material, light)
         if lk.diffuse:
-            values[(tag + "Lambert", 2)] = _rgba(prod.diffuse)
+            values[(node, "Diffuse")] = _rgba(prod.diffuse)
         if lk.specular:
-            values[(tag + "Specular", 3)] = float(material.shininess)
-            values[(tag + "Specular", 4)] = _rgba(prod.specular)
+            values[(node, "Shininess")] = float(material.shininess)
+            values[(node, "Specular")] = _rgba(prod.specular)
         if lk.ambient:
-            values[(tag + "Ambient", 1)] = prod.ambient
+            values[(node, "Ambient")] = _rgba(prod.ambient)
         if lk.attenuation:
-            values[(tag + "Attenuation", 1)] = float(light.constant_attenuation)
-            values[(tag + "Attenuation", 2)] = float(light.linear_attenuation)
-            values[(tag + "Attenuation", 3)] = float(light.quadratic_attenuation)
+            values[(node, "Constant")] = float(light.constant_attenuation)
+            values[(node, "Linear")] = float(light.linear_attenuation)
+            values[(node, "Quadratic")] = float(light.quadratic_attenuation)
         if lk.kind == "SPOT":
-            values[(tag + "Spot", 2)] = float(light.spot_cos_cutoff)
-            values[(tag + "Spot", 3)] = float(light.spot_exponent)
+            values[(node, "Cos Cutoff")] = float(light.spot_cos_cutoff)
+            values[(node, "Exponent")] = float(light.spot_exponent)
     return values
 
 

@@ -9,7 +9,17 @@ from devtools import harness, scenes
 
 
 def _generated(mat):
-    return [n for n in mat.node_tree.nodes if n.name.startswith("FF ")]
+    """Generated nodes, counting those inside each light's shared group."""
+    nodes = [n for n in mat.node_tree.nodes if n.name.startswith("FF ")]
+    inner = [m for n in nodes if n.name.startswith("FF L") and n.bl_idname == "ShaderNodeGroup"
+             for m in n.node_tree.nodes]
+    return nodes + inner
+
+
+def _light(mat, slot=0):
+    """The signature group of a light's node ("FF Light Point Spot Att A D S-Blinn"), or ''."""
+    node = mat.node_tree.nodes.get(f"FF L{slot}")
+    return node.node_tree.name if node is not None else ""
 
 
 def _setup(scene, **material):
@@ -48,30 +58,29 @@ def test_node_count_drops_with_unused_features(scene):
                             spot_size=math.radians(40))
     bpy.ops.fixed_function.sync()
     full = len(_generated(mat))
-    names = {n.name for n in _generated(mat)}
-    assert {"FF L0 Specular", "FF L0 Attenuation", "FF L0 Spot", "FF L0 Ambient"} <= names
+    assert _light(mat) == "FF Light Point Spot Att A D S-Blinn"
 
     mat.fixed_function.specular = (0.0, 0.0, 0.0)
     no_spec = len(_generated(mat))
-    assert no_spec < full and "FF L0 Specular" not in {n.name for n in _generated(mat)}
+    assert no_spec < full and _light(mat) == "FF Light Point Spot Att A D"
     assert "FF View" not in {n.name for n in _generated(mat)}
 
     spot.data.type = "POINT"
     bpy.ops.fixed_function.sync()
-    assert "FF L0 Spot" not in {n.name for n in _generated(mat)}
+    assert _light(mat) == "FF Light Point Att A D"
     spot.data.fixed_function.quadratic_attenuation = 0.0
-    assert "FF L0 Attenuation" not in {n.name for n in _generated(mat)}
+    assert _light(mat) == "FF Light Point A D"
     spot.data.fixed_function.ambient = (0.0, 0.0, 0.0)
-    assert "FF L0 Ambient" not in {n.name for n in _generated(mat)}
+    assert _light(mat) == "FF Light Point D"
     spot.data.type = "SUN"
     bpy.ops.fixed_function.sync()
-    assert "FF L0 Vector" not in {n.name for n in _generated(mat)}
+    assert _light(mat) == "FF Light Sun D"
     minimal = len(_generated(mat))
     assert minimal < no_spec < full
 
     mat.fixed_function.model = "LAMBERT"
     mat.fixed_function.specular = (1.0, 1.0, 1.0)
-    assert "FF L0 Specular" not in {n.name for n in _generated(mat)}
+    assert _light(mat) == "FF Light Sun D"
 
 
 def test_second_sync_changes_nothing(scene):
@@ -92,12 +101,12 @@ def test_value_change_updates_without_rebuild(scene):
     mat = _setup(scene)
     scenes.add_light(scene, "POINT")
     sync.sync_scene(scene)
-    lambert = mat.node_tree.nodes["FF L0 Lambert"]
+    light = mat.node_tree.nodes["FF L0"]
     mat.fixed_function["diffuse"] = (0.1, 0.2, 0.3)  # no update callback: next sync writes it
     report = sync.sync_scene(scene)
     assert report.rebuilt == 0 and report.values_written == 1
-    assert tuple(round(v, 6) for v in lambert.inputs["Color"].default_value[:3]) == (0.1, 0.2, 0.3)
-    assert mat.node_tree.nodes["FF L0 Lambert"] == lambert
+    assert tuple(round(v, 6) for v in light.inputs["Diffuse"].default_value[:3]) == (0.1, 0.2, 0.3)
+    assert mat.node_tree.nodes["FF L0"] == light
 
 
 def test_lights_reach_materials_through_one_shared_group(scene):
@@ -113,4 +122,6 @@ def test_lights_reach_materials_through_one_shared_group(scene):
     assert len(groups) == 1
     (group,) = groups
     assert len(group.animation_data.drivers) == 6
+    # the light's lighting group is shared by every material too
+    assert len({m.node_tree.nodes["FF L0"].node_tree for m in mats}) == 1
     assert all(not fc.driver.use_self and fc.driver.type == "AVERAGE" for fc in group.animation_data.drivers)

@@ -1,0 +1,75 @@
+"""Leave out lights that cannot matter to an object, with an error bound.
+
+For a light and a material, the light's contribution anywhere on an object
+is at most ``att_max * spot_max * max_channel(A + D + S)`` (the colour
+products; n.l and the specular power are at most 1), where ``att_max`` and
+``spot_max`` are taken at the point of the object's bounding sphere nearest
+the light and nearest the cone's axis.  Lights are culled cheapest first
+while the *sum* of their bounds stays below the threshold, so the error of
+leaving them out stays below it on every pixel (clamping only shrinks it).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from .lighting import ATTENUATION_FLOOR, LightParams, MaterialParams, light_products
+from .oracle import light_frame
+
+
+def attenuation_bound(light: LightParams, distance: float) -> float:
+    if not light.attenuated:
+        return 1.0
+    d = max(distance, 0.0)
+    den = light.constant_attenuation + light.linear_attenuation * d + light.quadratic_attenuation * d * d
+    return 1.0 / max(den, ATTENUATION_FLOOR)
+
+
+def spot_bound(light: LightParams, to_centre: np.ndarray, radius: float, axis: np.ndarray) -> float:
+    """Largest spot factor over a sphere; ``axis`` is the light's +Z (the
+    spot shines along -axis)."""
+    if light.kind != "SPOT":
+        return 1.0
+    dist = float(np.linalg.norm(to_centre))
+    if dist <= radius:
+        return 1.0  # the light is inside the sphere
+    cos_centre = float(np.dot(to_centre / dist, -axis))
+    angle = math.acos(max(-1.0, min(1.0, cos_centre)))
+    nearest = max(0.0, angle - math.asin(min(1.0, radius / dist)))
+    if nearest > min(light.spot_cutoff, math.pi / 2):
+        return 0.0
+    return math.cos(nearest) ** light.spot_exponent if light.spot_exponent > 0.0 else 1.0
+
+
+def contribution_bound(material: MaterialParams, light: LightParams, centre: Sequence[float], radius: float,
+                       camera_matrix: np.ndarray | None) -> float:
+    if light.space == "CAMERA":
+        return math.inf  # moves with the camera, which needs no sync: never culled
+    products = light_products(material, light)
+    colour = max(a + d + s for a, d, s in zip(products.ambient, products.diffuse, products.specular))
+    if colour == 0.0:
+        return 0.0
+    position, axis = light_frame(light, camera_matrix)
+    if not light.positional:
+        return colour
+    to_centre = np.asarray(centre, float) - position
+    distance = float(np.linalg.norm(to_centre)) - radius
+    return colour * attenuation_bound(light, distance) * spot_bound(light, to_centre, radius, axis)
+
+
+def kept_lights(material: MaterialParams, lights: Sequence[LightParams], centre: Sequence[float], radius: float,
+                threshold: float, camera_matrix: np.ndarray | None = None) -> list[LightParams]:
+    """The lights to keep for one object, in their original order."""
+    if threshold <= 0.0:
+        return list(lights)
+    bounds = [contribution_bound(material, light, centre, radius, camera_matrix) for light in lights]
+    culled, spent = set(), 0.0
+    for index in sorted(range(len(lights)), key=bounds.__getitem__):
+        if spent + bounds[index] >= threshold:
+            break
+        spent += bounds[index]
+        culled.add(index)
+    return [light for i, light in enumerate(lights) if i not in culled]
