@@ -49,6 +49,9 @@ class FixedFunctionScene(bpy.types.PropertyGroup):
                                   description="Leave a light out of an object's materials where its attenuated, "
                                               "spot-limited contribution stays below this everywhere on the object "
                                               "(0 keeps every light)")
+    specialize: BoolProperty(name="Specialize", default=True, update=_resync,
+                             description="Build only the terms each material needs. Off: evaluate every "
+                                         "term, even zero ones (the same image, slower; for comparison)")
 
 
 MODEL_ITEMS = [

@@ -90,7 +90,9 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None) -> SyncReport
                 report.restored += 1
             continue
         mparams = scene_state.material_params(material)
-        key = material_key(mparams, lights_for(mparams, users[material], lights, scene), params)
+        specialize = scene.fixed_function.specialize
+        used = lights_for(mparams, users[material], lights, scene) if specialize else lights
+        key = material_key(mparams, used, params, specialize)
         tree = material.node_tree
         if (report.lights_rebuilt or material.get(material_tree.KEY_PROP) != key.digest()
                 or not material_tree.has_generated(material)):

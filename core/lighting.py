@@ -164,7 +164,16 @@ def base_colour(material: MaterialParams, scene: SceneParams) -> RGB:
 
 
 def material_key(material: MaterialParams, lights: Sequence[LightParams],
-                 scene: SceneParams) -> MaterialKey:
+                 scene: SceneParams, specialize: bool = True) -> MaterialKey:
+    """The terms ``material`` needs under ``lights``.  ``specialize=False``
+    gives the everything-on key (every term that applies to a light's kind,
+    zero or not), the tree a non-specializing implementation would run."""
+    if not specialize:
+        model = material.model if material.model != "LAMBERT" else "BLINN_PHONG"
+        return MaterialKey(
+            model=model, local_viewer=scene.local_viewer, two_sided=scene.two_sided, clamp=scene.clamp,
+            base=True, lights=tuple(LightKey(name=l.name, kind=l.kind, space=l.space, attenuation=l.positional,
+                                             ambient=True, diffuse=True, specular=True) for l in lights))
     light_keys = []
     for light in lights:
         products = light_products(material, light)

@@ -187,49 +187,110 @@ def camera_rays(camera: Camera, offsets: np.ndarray | None = None) -> tuple[np.n
     return origins, dirs
 
 
-def cast_rays(mesh: Mesh, origins: np.ndarray, dirs: np.ndarray, chunk: int = 4096) -> Surface:
-    """Nearest triangle hit per ray (Moller-Trumbore, both sides)."""
+def _intersect(o: np.ndarray, d: np.ndarray, v0: np.ndarray, e1: np.ndarray, e2: np.ndarray):
+    """Moller-Trumbore, rays (n) against triangles (k): nearest t, its
+    triangle index (into the k given, -1 for none) and barycentric u, v."""
+    o, d = o[:, None, :], d[:, None, :]
+    pvec = np.cross(d, e2[None])
+    det = _dot(e1[None], pvec)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        inv = 1.0 / det
+        tvec = o - v0[None]
+        u = _dot(tvec, pvec) * inv
+        qvec = np.cross(tvec, e1[None])
+        v = _dot(d, qvec) * inv
+        t = _dot(e2[None], qvec) * inv
+    ok = (np.abs(det) > 1e-300) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 1e-9)
+    t = np.where(ok, t, np.inf)
+    idx = np.argmin(t, axis=1)
+    rows = np.arange(len(idx))
+    tmin = t[rows, idx]
+    return tmin, np.where(np.isfinite(tmin), idx, -1), u[rows, idx], v[rows, idx]
+
+
+def _surface(mesh: Mesh, origins, dirs, best_t, best_tri, best_uv) -> Surface:
     tris = np.asarray(mesh.triangles, float)
-    v0 = tris[:, 0]
-    e1 = tris[:, 1] - v0
-    e2 = tris[:, 2] - v0
-    count = len(origins)
-    best_t = np.full(count, np.inf)
-    best_tri = np.full(count, -1)
-    best_uv = np.zeros((count, 2))
-    for start in range(0, count, chunk):
-        o = origins[start:start + chunk, None, :]
-        d = dirs[start:start + chunk, None, :]
-        pvec = np.cross(d, e2[None])
-        det = _dot(e1[None], pvec)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            inv = 1.0 / det
-            tvec = o - v0[None]
-            u = _dot(tvec, pvec) * inv
-            qvec = np.cross(tvec, e1[None])
-            v = _dot(d, qvec) * inv
-            t = _dot(e2[None], qvec) * inv
-        ok = (np.abs(det) > 1e-300) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 1e-9)
-        t = np.where(ok, t, np.inf)
-        idx = np.argmin(t, axis=1)
-        rows = np.arange(len(idx))
-        tmin = t[rows, idx]
-        sl = slice(start, start + len(idx))
-        best_t[sl] = tmin
-        best_tri[sl] = np.where(np.isfinite(tmin), idx, -1)
-        best_uv[sl, 0] = u[rows, idx]
-        best_uv[sl, 1] = v[rows, idx]
     hit = best_tri >= 0
     tri = np.where(hit, best_tri, 0)
     bu, bv = best_uv[:, 0], best_uv[:, 1]
     weights = np.stack([1.0 - bu - bv, bu, bv], axis=-1)
     position = origins + dirs * np.where(hit, best_t, 0.0)[:, None]
+    if len(tris) == 0:
+        zeros = np.zeros((len(origins), 3))
+        return Surface(hit=hit, position=position, normal=zeros, backfacing=np.zeros(len(origins), bool),
+                       material_index=np.full(len(origins), -1))
     normal = _normalize(np.einsum("nk,nkc->nc", weights, np.asarray(mesh.normals, float)[tri]))
-    geometric = np.cross(e1, e2) * np.asarray(mesh.winding, float)[:, None]
-    backfacing = _dot(geometric[tri], dirs) > 0.0
+    t = tris[tri]
+    geometric = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]) * np.asarray(mesh.winding, float)[tri, None]
+    backfacing = (_dot(geometric, dirs) > 0.0) & hit
     material_index = np.where(hit, np.asarray(mesh.material_index)[tri], -1)
-    return Surface(hit=hit, position=position, normal=normal,
-                   backfacing=backfacing & hit, material_index=material_index)
+    return Surface(hit=hit, position=position, normal=normal, backfacing=backfacing, material_index=material_index)
+
+
+def cast_rays(mesh: Mesh, origins: np.ndarray, dirs: np.ndarray, chunk: int = 1024) -> Surface:
+    """Nearest triangle hit per ray (both sides), every ray against every
+    triangle: for arbitrary rays; :func:`render` bins camera rays."""
+    tris = np.asarray(mesh.triangles, float)
+    count = len(origins)
+    best_t, best_tri, best_uv = np.full(count, np.inf), np.full(count, -1), np.zeros((count, 2))
+    if len(tris):
+        v0, e1, e2 = tris[:, 0], tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]
+        for start in range(0, count, chunk):
+            sl = slice(start, start + chunk)
+            best_t[sl], best_tri[sl], best_uv[sl, 0], best_uv[sl, 1] = _intersect(origins[sl], dirs[sl], v0, e1, e2)
+    return _surface(mesh, origins, dirs, best_t, best_tri, best_uv)
+
+
+TILE = 16
+
+
+def _pixel_boxes(tris: np.ndarray, camera: Camera) -> np.ndarray:
+    """Each triangle's pixel bounding box (x0, x1, y0, y1), conservative:
+    a triangle reaching behind a perspective camera covers the whole image."""
+    m = np.asarray(camera.matrix, float)
+    tr, _br, bl, tl = (np.asarray(c, float) for c in camera.frame)
+    local = (tris.reshape(-1, 3) - m[:3, 3]) @ m[:3, :3]
+    local = local.reshape(-1, 3, 3)
+    if camera.orthographic:
+        x, y = local[..., 0], local[..., 1]
+        behind = np.zeros(len(tris), bool)
+    else:
+        depth = -local[..., 2]
+        behind = (depth <= 1e-9).any(axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            scale = -tl[2] / np.where(depth > 1e-9, depth, 1.0)
+        x, y = local[..., 0] * scale, local[..., 1] * scale
+    px = (x - tl[0]) / (tr[0] - tl[0]) * camera.width
+    py = (tl[1] - y) / (tl[1] - bl[1]) * camera.height
+    boxes = np.stack([px.min(axis=1) - 1, px.max(axis=1) + 1, py.min(axis=1) - 1, py.max(axis=1) + 1], axis=1)
+    boxes[behind] = (-np.inf, np.inf, -np.inf, np.inf)
+    return boxes
+
+
+def cast_camera_rays(mesh: Mesh, camera: Camera, offsets: np.ndarray) -> tuple[Surface, np.ndarray]:
+    """Rays through ``offsets`` of every pixel, intersected tile by tile with
+    only the triangles whose pixel box overlaps the tile.  Returns the
+    surface (ordered offset, row, column) and the ray directions."""
+    origins, dirs = camera_rays(camera, offsets)
+    shape = (len(offsets), camera.height, camera.width)
+    count = len(origins)
+    best_t, best_tri, best_uv = np.full(count, np.inf), np.full(count, -1), np.zeros((count, 2))
+    tris = np.asarray(mesh.triangles, float)
+    if len(tris):
+        v0, e1, e2 = tris[:, 0], tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]
+        boxes = _pixel_boxes(tris, camera)
+        index = np.arange(count).reshape(shape)
+        for y0 in range(0, camera.height, TILE):
+            for x0 in range(0, camera.width, TILE):
+                cand = np.nonzero((boxes[:, 1] >= x0) & (boxes[:, 0] <= x0 + TILE)
+                                  & (boxes[:, 3] >= y0) & (boxes[:, 2] <= y0 + TILE))[0]
+                if len(cand) == 0:
+                    continue
+                rays = index[:, y0:y0 + TILE, x0:x0 + TILE].reshape(-1)
+                t, idx, u, v = _intersect(origins[rays], dirs[rays], v0[cand], e1[cand], e2[cand])
+                best_t[rays], best_uv[rays, 0], best_uv[rays, 1] = t, u, v
+                best_tri[rays] = np.where(idx >= 0, cand[np.maximum(idx, 0)], -1)
+    return _surface(mesh, origins, dirs, best_t, best_tri, best_uv), dirs
 
 
 def shade_surface(surface: Surface, materials: Sequence[MaterialParams | None],
@@ -266,8 +327,7 @@ def render(mesh: Mesh, camera: Camera, materials: Sequence[MaterialParams | None
     k = samples_per_axis
     grid = (np.arange(k) + 0.5) / k
     offsets = np.stack(np.meshgrid(grid, grid), axis=-1).reshape(-1, 2)
-    origins, dirs = camera_rays(camera, offsets)
-    surface = cast_rays(mesh, origins, dirs)
+    surface, _dirs = cast_camera_rays(mesh, camera, offsets)
     shading = shade_surface(surface, materials, lights_per_material, scene, camera.matrix)
     shape = (len(offsets), camera.height, camera.width)
     image = shading.colour.reshape(shape + (3,)).mean(axis=0)

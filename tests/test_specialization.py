@@ -125,3 +125,18 @@ def test_lights_reach_materials_through_one_shared_group(scene):
     # the light's lighting group is shared by every material too
     assert len({m.node_tree.nodes["FF L0"].node_tree for m in mats}) == 1
     assert all(not fc.driver.use_self and fc.driver.type == "AVERAGE" for fc in group.animation_data.drivers)
+
+
+def test_everything_on_tree_renders_the_same_image_with_more_nodes(scene, compare):
+    mat = _setup(scene, specular=(0.0, 0.0, 0.0))
+    scenes.add_light(scene, "SUN")
+    scenes.add_light(scene, "POINT", diffuse=(0.0, 0.0, 0.0), specular=(0.0, 0.0, 0.0))  # adds nothing
+    harness.configure_exact_render(scene, 24, 24)
+    special = compare(scene, raycast=False)
+    special_nodes = len(_generated(mat))
+    scene.fixed_function.specialize = False
+    generic = compare(scene, raycast=False)
+    assert len(_generated(mat)) >= 1.5 * special_nodes
+    assert _light(mat, 0) == "FF Light Point Att A D S-Blinn" and _light(mat, 1) == "FF Light Sun A D S-Blinn"
+    assert generic["aov_max"] <= 1e-4
+    assert abs(generic["image"] - special["image"]).max() <= 1e-6
