@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import bpy
 
-import numpy as np
+import hashlib
 
 from ..core import culling
 from ..core.lighting import material_key
@@ -38,6 +38,7 @@ class SyncReport:
 
 
 _syncing = False
+DIGEST_PROP = "ff_sync_digest"
 
 
 def sync_scene(scene: bpy.types.Scene, only: bpy.types.Material | None = None) -> SyncReport:
@@ -52,19 +53,19 @@ def sync_scene(scene: bpy.types.Scene, only: bpy.types.Material | None = None) -
         return _sync(scene, only)
     finally:
         _syncing = False
+DIGEST_PROP = "ff_sync_digest"
 
 
-def lights_for(mparams, objects: list[bpy.types.Object], lights: list, scene: bpy.types.Scene) -> list:
+def lights_for(mparams, objects: list[bpy.types.Object], lights: list, placed: list | None,
+               threshold: float, spheres: dict) -> list:
     """The lights a material needs: the union, over the objects using it, of
     the lights culling keeps for each (scene order)."""
-    threshold = scene.fixed_function.cull_threshold
     if threshold <= 0.0 or not lights:
         return lights
-    camera = np.array(scene.camera.matrix_world, float) if scene.camera else None
     kept = set()
     for obj in objects:
-        centre, radius = scene_state.bounding_sphere(obj)
-        kept.update(light.name for light in culling.kept_lights(mparams, lights, centre, radius, threshold, camera))
+        centre, radius = spheres[obj]
+        kept.update(light.name for light in culling.kept_lights(mparams, placed, centre, radius, threshold))
     return [light for light in lights if light.name in kept]
 
 
@@ -73,34 +74,42 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None) -> SyncReport
     users = scene_state.scene_materials(scene)
     if only is not None:
         users = {only: users[only]} if only in users else {}
-    if not users:
+    users = {m: objs for m, objs in users.items() if m.node_tree is not None}
+    enabled = {m: scene_state.material_params(m) for m in users if m.fixed_function.enabled}
+    stale = [m for m in users if m not in enabled and material_tree.has_generated(m)]
+    if not enabled and not stale:
         return report
     params = scene_state.scene_params(scene)
     objects = scene_state.light_objects(scene)
     lights = [scene_state.light_params(o) for o in objects]
-    if not any(m.fixed_function.enabled for m in users) and not any(material_tree.has_generated(m) for m in users):
-        return report
     lights_tree, report.lights_rebuilt = ensure_scene_lights(scene, lights, {o.name: o for o in objects})
-    for material in users:
-        if material.node_tree is None:
-            continue
-        if not material.fixed_function.enabled:
-            if material_tree.has_generated(material):
-                material_tree.restore(material)
-                report.restored += 1
-            continue
-        mparams = scene_state.material_params(material)
-        specialize = scene.fixed_function.specialize
-        used = lights_for(mparams, users[material], lights, scene) if specialize else lights
+    specialize = scene.fixed_function.specialize
+    threshold = scene.fixed_function.cull_threshold if specialize else 0.0
+    spheres = {o: scene_state.bounding_sphere(o) for m in enabled for o in users[m]} if threshold > 0.0 else {}
+
+    # Everything the result depends on (camera moves do not matter: they
+    # reach the trees through Vector Transform nodes).  Unchanged inputs and
+    # intact trees: nothing to do.
+    digest = hashlib.sha1(repr((params, specialize, threshold, lights, [
+        (m.name, p, [(o.name, spheres.get(o)) for o in users[m]]) for m, p in enabled.items()])).encode()).hexdigest()
+    if (only is None and not stale and not report.lights_rebuilt and scene.get(DIGEST_PROP) == digest
+            and all(material_tree.has_generated(m) for m in enabled)):
+        return report
+
+    for material in stale:
+        material_tree.restore(material)
+        report.restored += 1
+    placed = culling.place(lights, None) if threshold > 0.0 else None
+    for material, mparams in enabled.items():
+        used = lights_for(mparams, users[material], lights, placed, threshold, spheres)
         key = material_key(mparams, used, params, specialize)
-        tree = material.node_tree
         if (report.lights_rebuilt or material.get(material_tree.KEY_PROP) != key.digest()
                 or not material_tree.has_generated(material)):
             material_tree.remember_artist_output(material)
             material_tree.build(material, key, lights_tree, lights)
             report.rebuilt += 1
         values = material_tree.material_values(key, mparams, lights, params)
-        report.values_written += material_tree.write_values(tree, values)
+        report.values_written += material_tree.write_values(material, values)
+    if only is None:
+        scene[DIGEST_PROP] = digest
     return report
-
-

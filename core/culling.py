@@ -28,15 +28,15 @@ def attenuation_bound(light: LightParams, distance: float) -> float:
     return 1.0 / max(den, ATTENUATION_FLOOR)
 
 
-def spot_bound(light: LightParams, to_centre: np.ndarray, radius: float, axis: np.ndarray) -> float:
-    """Largest spot factor over a sphere; ``axis`` is the light's +Z (the
-    spot shines along -axis)."""
+def spot_bound(light: LightParams, to_centre: Sequence[float], radius: float, axis: Sequence[float]) -> float:
+    """Largest spot factor over a sphere; ``axis`` is the light's unit +Z
+    (the spot shines along -axis)."""
     if light.kind != "SPOT":
         return 1.0
-    dist = float(np.linalg.norm(to_centre))
+    dist = math.sqrt(sum(c * c for c in to_centre))
     if dist <= radius:
         return 1.0  # the light is inside the sphere
-    cos_centre = float(np.dot(to_centre / dist, -axis))
+    cos_centre = -sum(c * a for c, a in zip(to_centre, axis)) / dist
     angle = math.acos(max(-1.0, min(1.0, cos_centre)))
     nearest = max(0.0, angle - math.asin(min(1.0, radius / dist)))
     if nearest > min(light.spot_cutoff, math.pi / 2):
@@ -44,32 +44,45 @@ def spot_bound(light: LightParams, to_centre: np.ndarray, radius: float, axis: n
     return math.cos(nearest) ** light.spot_exponent if light.spot_exponent > 0.0 else 1.0
 
 
-def contribution_bound(material: MaterialParams, light: LightParams, centre: Sequence[float], radius: float,
-                       camera_matrix: np.ndarray | None) -> float:
+class PlacedLight:
+    """A light with its world position and axis worked out once per sync."""
+
+    __slots__ = ("light", "position", "axis")
+
+    def __init__(self, light: LightParams, camera_matrix: np.ndarray | None):
+        self.light = light
+        position, axis = light_frame(light, camera_matrix)
+        self.position, self.axis = tuple(position.tolist()), tuple(axis.tolist())
+
+
+def place(lights: Sequence[LightParams], camera_matrix: np.ndarray | None) -> list[PlacedLight]:
+    return [PlacedLight(light, camera_matrix) for light in lights]
+
+
+def contribution_bound(material: MaterialParams, placed: PlacedLight, centre: Sequence[float],
+                       radius: float) -> float:
+    light = placed.light
     if light.space == "CAMERA":
         return math.inf  # moves with the camera, which needs no sync: never culled
     products = light_products(material, light)
     colour = max(a + d + s for a, d, s in zip(products.ambient, products.diffuse, products.specular))
-    if colour == 0.0:
-        return 0.0
-    position, axis = light_frame(light, camera_matrix)
-    if not light.positional:
+    if colour == 0.0 or not light.positional:
         return colour
-    to_centre = np.asarray(centre, float) - position
-    distance = float(np.linalg.norm(to_centre)) - radius
-    return colour * attenuation_bound(light, distance) * spot_bound(light, to_centre, radius, axis)
+    to_centre = tuple(c - p for c, p in zip(centre, placed.position))
+    distance = math.sqrt(sum(c * c for c in to_centre)) - radius
+    return colour * attenuation_bound(light, distance) * spot_bound(light, to_centre, radius, placed.axis)
 
 
-def kept_lights(material: MaterialParams, lights: Sequence[LightParams], centre: Sequence[float], radius: float,
-                threshold: float, camera_matrix: np.ndarray | None = None) -> list[LightParams]:
+def kept_lights(material: MaterialParams, placed: Sequence[PlacedLight], centre: Sequence[float], radius: float,
+                threshold: float) -> list[LightParams]:
     """The lights to keep for one object, in their original order."""
     if threshold <= 0.0:
-        return list(lights)
-    bounds = [contribution_bound(material, light, centre, radius, camera_matrix) for light in lights]
+        return [p.light for p in placed]
+    bounds = [contribution_bound(material, p, centre, radius) for p in placed]
     culled, spent = set(), 0.0
-    for index in sorted(range(len(lights)), key=bounds.__getitem__):
+    for index in sorted(range(len(placed)), key=bounds.__getitem__):
         if spent + bounds[index] >= threshold:
             break
         spent += bounds[index]
         culled.add(index)
-    return [light for i, light in enumerate(lights) if i not in culled]
+    return [p.light for i, p in enumerate(placed) if i not in culled]

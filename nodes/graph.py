@@ -2,6 +2,8 @@
 
 Every helper takes either an output socket (linked) or a plain value (set as
 the input's default), so builders read like the formulas they implement.
+Each node creation, link or socket write costs Blender a tree update, so
+inputs left at ``None`` are not written at all.
 """
 
 from __future__ import annotations
@@ -14,40 +16,43 @@ Socket = Any  # bpy.types.NodeSocket or a constant
 
 
 class Graph:
-    def __init__(self, tree: bpy.types.NodeTree, prefix: str = "", parent: bpy.types.Node | None = None):
+    def __init__(self, tree: bpy.types.NodeTree, prefix: str = "", parent: bpy.types.Node | None = None,
+                 origin: tuple[float, float] = (0.0, 0.0)):
         self.tree = tree
         self.prefix = prefix
         self.parent = parent
+        self.origin = origin
         self._column = 0
 
     def node(self, idname: str, name: str | None = None, **props) -> bpy.types.Node:
+        """A new node; only ``name`` d nodes are renamed (with the prefix)."""
         node = self.tree.nodes.new(idname)
         if name:
-            node.name = node.label = self.prefix + name
-        elif self.prefix:
-            node.name = self.prefix + node.name
+            node.name = self.prefix + name
         for key, value in props.items():
             setattr(node, key, value)
         if self.parent is not None:
             node.parent = self.parent
-        node.location = (self._column * 180.0, -(self._column % 6) * 140.0)
+        node.location = (self.origin[0] + self._column * 180.0, self.origin[1] - (self._column % 6) * 140.0)
         self._column += 1
         return node
 
     def feed(self, socket_in: bpy.types.NodeSocket, value: Socket) -> None:
         if isinstance(value, bpy.types.NodeSocket):
             self.tree.links.new(value, socket_in)
-        else:
+        elif value is not None:
             socket_in.default_value = value
 
-    def math(self, op: str, a: Socket, b: Socket = 0.0, c: Socket = 0.0, name: str | None = None) -> Socket:
+    def math(self, op: str, a: Socket, b: Socket = None, c: Socket = None, name: str | None = None) -> Socket:
+        """Unused inputs keep Blender's default (0.5): pass every input ``op`` reads."""
         node = self.node("ShaderNodeMath", name, operation=op)
         for socket, value in zip(node.inputs, (a, b, c)):
             self.feed(socket, value)
         return node.outputs[0]
 
-    def vmath(self, op: str, a: Socket, b: Socket = (0.0, 0.0, 0.0), scale: Socket = 1.0,
+    def vmath(self, op: str, a: Socket, b: Socket = None, scale: Socket = None,
               name: str | None = None) -> Socket:
+        """Unused inputs keep Blender's defaults ((0, 0, 0) and scale 1)."""
         node = self.node("ShaderNodeVectorMath", name, operation=op)
         self.feed(node.inputs[0], a)
         self.feed(node.inputs[1], b)

@@ -17,7 +17,7 @@ def _is_light_node(node):
 
 def test_bound_holds_at_random_points(ff):
     from bl_ext.user_default.fixed_function.core import oracle
-    from bl_ext.user_default.fixed_function.core.culling import contribution_bound
+    from bl_ext.user_default.fixed_function.core.culling import PlacedLight, contribution_bound
     from bl_ext.user_default.fixed_function.core.lighting import LightParams, MaterialParams, SceneParams
     rng = np.random.default_rng(3)
     material = MaterialParams("m", ambient=(0.3, 0.2, 0.1), diffuse=(0.9, 0.5, 0.2), specular=(1, 1, 1),
@@ -36,7 +36,7 @@ def test_bound_holds_at_random_points(ff):
                             spot_cutoff=rng.uniform(0.05, math.pi / 2), spot_exponent=rng.uniform(0, 20),
                             matrix=tuple(map(tuple, frame)))
         centre, radius = rng.normal(0, 4, 3), rng.uniform(0.1, 2.0)
-        bound = contribution_bound(material, light, centre, radius, np.eye(4))
+        bound = contribution_bound(material, PlacedLight(light, np.eye(4)), centre, radius)
         points = centre + rng.normal(0, 1, (200, 3)) * radius / 2.0
         points = points[np.linalg.norm(points - centre, axis=1) <= radius]
         normals = oracle._normalize(pos - points)  # the brightest orientation: facing the light

@@ -25,18 +25,23 @@ def _artist_material():
     return mat
 
 
+def _generated(node):
+    from bl_ext.user_default.fixed_function.nodes.material import is_generated
+    return is_generated(node)
+
+
 def _snapshot(mat):
     tree = mat.node_tree
     nodes = {}
     for n in tree.nodes:
-        if n.name.startswith("FF "):
+        if _generated(n):
             continue
         values = tuple(tuple(s.default_value) if hasattr(s.default_value, "__len__") else s.default_value
                        for s in n.inputs if hasattr(s, "default_value"))
         nodes[n.name] = (n.bl_idname, tuple(n.location), values,
                          getattr(n, "is_active_output", None), getattr(n, "target", None))
     links = sorted((l.from_node.name, l.from_socket.identifier, l.to_node.name, l.to_socket.identifier)
-                   for l in tree.links if not l.from_node.name.startswith("FF "))
+                   for l in tree.links if not _generated(l.from_node))
     return nodes, links
 
 
@@ -59,7 +64,7 @@ def test_enable_keeps_artist_nodes_and_disable_restores_them(scene):
     assert {k: v[:3] for k, v in enabled_nodes.items()} == {k: v[:3] for k, v in original[0].items()}
     mat.fixed_function.enabled = False
     assert _snapshot(mat) == original
-    assert not any(n.name.startswith("FF ") for n in mat.node_tree.nodes)
+    assert not any(map(_generated, mat.node_tree.nodes))
     for _ in range(3):  # toggling repeatedly is just as safe
         mat.fixed_function.enabled = True
         mat.fixed_function.enabled = False
@@ -76,7 +81,7 @@ def test_save_reload_and_render_with_addon_disabled(scene, render, tmp_path):
     scene.objects["Point Light"].data.fixed_function.quadratic_attenuation = 0.05
     bpy.ops.fixed_function.sync()
     original = _snapshot(mat)
-    generated = sorted(n.name for n in mat.node_tree.nodes if n.name.startswith("FF "))
+    generated = sorted(n.name for n in mat.node_tree.nodes if _generated(n))
     expected = harness.combined(render(scene)[0])
     path = tmp_path / "saved.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(path))
@@ -85,7 +90,7 @@ def test_save_reload_and_render_with_addon_disabled(scene, render, tmp_path):
     bpy.ops.wm.open_mainfile(filepath=str(path))
     mat = bpy.data.materials["Artist"]
     assert mat.fixed_function.enabled and tuple(mat.fixed_function.diffuse) == tuple(np.float32([0.3, 0.6, 0.9]))
-    assert sorted(n.name for n in mat.node_tree.nodes if n.name.startswith("FF ")) == generated
+    assert sorted(n.name for n in mat.node_tree.nodes if _generated(n)) == generated
     assert _snapshot(mat) == original
     assert not bpy.ops.fixed_function.sync.poll() or not __import__(
         "bl_ext.user_default.fixed_function.addon.sync", fromlist=["x"]).sync_scene(bpy.context.scene).changed

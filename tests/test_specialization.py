@@ -10,7 +10,8 @@ from devtools import harness, scenes
 
 def _generated(mat):
     """Generated nodes, counting those inside each light's shared group."""
-    nodes = [n for n in mat.node_tree.nodes if n.name.startswith("FF ")]
+    from bl_ext.user_default.fixed_function.nodes.material import is_generated
+    nodes = [n for n in mat.node_tree.nodes if is_generated(n)]
     inner = [m for n in nodes if n.name.startswith("FF L") and n.bl_idname == "ShaderNodeGroup"
              for m in n.node_tree.nodes]
     return nodes + inner

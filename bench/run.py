@@ -1,0 +1,370 @@
+"""Benchmark: run time against error.
+
+    python bench/run.py [--repeats 5] [--quick] [--no-eevee] [--out bench]
+
+Every time is the median of ``--repeats`` renders, each interleaved with a
+render of the *floor* (the same scene with one constant Emission material,
+same resolution and samples) in the same process, and reported as a ratio
+to it: absolute times drift on shared machines, ratios measured side by
+side much less.  Errors (max and RMS over all pixels) are against the
+float64 oracle supersampled 8 x 8 per pixel, so samples per pixel trade time
+for edge error.  Writes ``results.json``, ``results.md`` and ``plot.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from devtools import harness  # noqa: E402
+
+REFERENCE_GRID = 8  # oracle sub-samples per pixel axis
+
+
+class Bench:
+    def __init__(self, repeats: int, workdir: Path):
+        import bpy
+        self.bpy = bpy
+        self.repeats = repeats
+        self.workdir = workdir
+        self._references: dict = {}
+        self._count = 0
+
+    # ----------------------------------------------------------- scenes
+    def scene(self, lights: int = 8, resolution: int = 128, model: str = "BLINN_PHONG", spp: int = 1,
+              engine: str = "CYCLES", culling: float = 0.0, far_lights: bool = False, specular: float = 0.8):
+        from devtools import scenes
+        bpy = self.bpy
+        scene = harness.new_scene()
+        scene.fixed_function.cull_threshold = culling
+        scenes.add_camera(scene, location=(0.0, -7.0, 2.5), target=(0.0, 0.0, 0.2), lens=40)
+        mat = scenes.ff_material("Bench", model=model, diffuse=(0.7, 0.5, 0.3), specular=(specular,) * 3,
+                                 shininess=32.0)
+        scenes.add_sphere(scene, mat, location=(0.0, 0.0, 0.5), segments=32, rings=16)
+        scenes.add_plane(scene, mat, location=(0.0, 0.0, -0.5), size=6.0, subdivisions=4)
+        rng = np.random.default_rng(1)
+        for i in range(lights):
+            angle = 2 * math.pi * i / lights
+            radius = rng.uniform(6.0, 60.0) if far_lights else 3.0
+            colour = tuple(rng.uniform(0.3, 1.0, 3) / max(1.0, lights / 4.0))
+            scenes.add_light(scene, "POINT", location=(radius * math.cos(angle), radius * math.sin(angle), 2.5),
+                             name=f"L{i:02d}", color=colour, quadratic_attenuation=0.05 if not far_lights else 0.5,
+                             ambient=(0.05, 0.05, 0.05))
+        harness.configure_exact_render(scene, resolution, resolution, engine=engine, samples=spp)
+        if spp > 1:  # anti-aliasing: samples spread over the whole pixel
+            scene.cycles.filter_width = 1.0
+            scene.render.filter_size = 1.0
+        scene.eevee.taa_render_samples = spp
+        bpy.ops.fixed_function.sync()
+        return scene
+
+    def reference(self, scene, key) -> np.ndarray:
+        if key not in self._references:
+            from bl_ext.user_default.fixed_function.addon import oracle_adapter
+            self._references[key] = oracle_adapter.oracle_scene(scene).render(REFERENCE_GRID)[0]
+        return self._references[key]
+
+    # ----------------------------------------------------------- timing
+    def _render(self, scene) -> tuple[np.ndarray, float]:
+        self._count += 1
+        passes, seconds = harness.render_passes(scene, self.workdir / f"r{self._count % 8}.exr")
+        return harness.combined(passes), seconds
+
+    def _with_floor_material(self, scene):
+        bpy = self.bpy
+        floor = bpy.data.materials.get("Floor") or bpy.data.materials.new("Floor")
+        tree = floor.node_tree
+        tree.nodes.clear()
+        emission = tree.nodes.new("ShaderNodeEmission")
+        emission.inputs["Color"].default_value = (0.5, 0.5, 0.5, 1.0)
+        out = tree.nodes.new("ShaderNodeOutputMaterial")
+        tree.links.new(emission.outputs[0], out.inputs["Surface"])
+        saved = [(slot, slot.material) for o in scene.objects for slot in getattr(o, "material_slots", ())]
+        return floor, saved
+
+    def timed(self, scene, first_is_compile: bool = False) -> dict:
+        """Median seconds of the scene and of its floor, interleaved."""
+        floor, saved = self._with_floor_material(scene)
+        times, floor_times, image = [], [], None
+        warm = {}
+        for phase in ("scene", "floor"):  # first renders compile shaders: timed apart
+            self._set_floor(saved, floor, phase == "floor")
+            image_i, seconds = self._render(scene)
+            warm[phase] = seconds
+            if phase == "scene":
+                image = image_i
+        for _ in range(self.repeats):
+            self._set_floor(saved, floor, False)
+            times.append(self._render(scene)[1])
+            self._set_floor(saved, floor, True)
+            floor_times.append(self._render(scene)[1])
+        self._set_floor(saved, floor, False)
+        median, floor_median = statistics.median(times), statistics.median(floor_times)
+        result = {"seconds": median, "floor_seconds": floor_median, "ratio": median / floor_median, "image": image}
+        if first_is_compile:
+            result["compile_seconds"] = max(0.0, warm["scene"] - median)
+            result["floor_compile_seconds"] = max(0.0, warm["floor"] - floor_median)
+        return result
+
+    @staticmethod
+    def _set_floor(saved, floor, on: bool) -> None:
+        for slot, material in saved:
+            slot.material = floor if on else material
+
+    def measure(self, label: str, group: str, ref_key, **scene_args) -> dict:
+        scene = self.scene(**scene_args)
+        timing = self.timed(scene, first_is_compile=scene_args.get("engine") == "EEVEE")
+        reference = self.reference(scene, ref_key)
+        err = np.abs(timing.pop("image")[..., :3] - reference)
+        row = {"label": label, "group": group, **scene_args, **timing,
+               "max_error": float(err.max()), "rms_error": float(np.sqrt(np.mean(err ** 2)))}
+        print(f"  {group:12s} {label:28s} ratio {row['ratio']:6.3f}  max {row['max_error']:.2e}  "
+              f"rms {row['rms_error']:.2e}", flush=True)
+        return row
+
+
+def culling_rows(bench: Bench, thresholds) -> list[dict]:
+    """64 far, strongly attenuated lights: how many each threshold keeps, the
+    time saved and the max error on every pixel (oracle with every light,
+    at the render's own shading points)."""
+    from devtools.compare import compare_render
+    rows = []
+    for threshold in thresholds:
+        scene = bench.scene(lights=64, far_lights=True, culling=threshold, resolution=96)
+        mat = bench.bpy.data.materials["Bench"]
+        kept = sum(1 for n in mat.node_tree.nodes if n.name.startswith("FF L") and n.name[4:].isdigit())
+        timing = bench.timed(scene)
+        timing.pop("image")
+        result = compare_render(scene, bench.workdir / "cull.exr", raycast=False)
+        row = {"label": f"cull {threshold:.5f}", "group": "culling", "threshold": threshold, "lights_kept": kept,
+               **timing, "max_error": result["aov_max_all"], "under_threshold": result["aov_max_all"] < max(threshold, 1e-4)}
+        print(f"  culling      threshold {threshold:.5f} kept {kept:2d}/64 ratio {row['ratio']:6.3f} "
+              f"max error {row['max_error']:.2e}", flush=True)
+        rows.append(row)
+    return rows
+
+
+def principled_rows(bench: Bench, samples, resolution: int = 64) -> list[dict]:
+    """What a user would pick instead: Principled BSDF lit by the same lights as
+    real Blender lights, path traced; noise = RMS against a 1024-sample render."""
+    bpy = bench.bpy
+    scene = bench.scene(lights=8, resolution=resolution)
+    floor_timing = bench.timed(scene)
+    ours_seconds = floor_timing["seconds"]
+    mat = bpy.data.materials["Bench"]
+    mat.fixed_function.enabled = False
+    bsdf = mat.node_tree.nodes["Principled BSDF"]
+    bsdf.inputs["Base Color"].default_value = (0.7, 0.5, 0.3, 1.0)
+    bsdf.inputs["Roughness"].default_value = 0.3
+    for obj in scene.objects:
+        if obj.type == "LIGHT":
+            obj.data.energy = 150.0
+    scene.cycles.max_bounces = 12
+    scene.cycles.filter_width = 1.5
+    scene.cycles.samples = 1024
+    reference, _ = bench._render(scene)
+    rows = [{"label": "ours 1 spp", "group": "principled", "samples": 1, "seconds": ours_seconds,
+             "ratio": floor_timing["ratio"], "noise_rms": 0.0}]
+    for spp in samples:
+        scene.cycles.samples = spp
+        times, noise = [], []
+        for seed in range(bench.repeats):
+            scene.cycles.seed = seed + 1
+            image, seconds = bench._render(scene)
+            times.append(seconds)
+            noise.append(float(np.sqrt(np.mean((image[..., :3] - reference[..., :3]) ** 2))))
+        seconds = statistics.median(times)
+        row = {"label": f"Principled {spp} spp", "group": "principled", "samples": spp, "seconds": seconds,
+               "ratio": seconds / floor_timing["floor_seconds"], "noise_rms": statistics.median(noise)}
+        print(f"  principled   {spp:4d} spp  ratio {row['ratio']:7.2f}  noise rms {row['noise_rms']:.2e}", flush=True)
+        rows.append(row)
+    return rows
+
+
+def timing_rows(bench: Bench) -> dict:
+    from bl_ext.user_default.fixed_function.addon import oracle_adapter, sync
+    from bl_ext.user_default.fixed_function.core import oracle
+    from devtools import scenes
+    bpy = bench.bpy
+    out = {}
+    # the oracle's throughput
+    scene = bench.scene(lights=8, resolution=128)
+    ref = oracle_adapter.oracle_scene(scene)
+    start = time.perf_counter()
+    surface, _ = oracle.cast_camera_rays(ref.mesh, ref.camera, np.array([[0.5, 0.5]]))
+    cast = time.perf_counter() - start
+    start = time.perf_counter()
+    oracle.shade_surface(surface, ref.materials, ref.lights_per_material, ref.scene, ref.camera.matrix)
+    shade = time.perf_counter() - start
+    pixel_lights = int(surface.hit.sum()) * 8
+    out["oracle"] = {"ray_cast_seconds": cast, "shade_seconds": shade,
+                     "pixel_lights_per_second": pixel_lights / shade}
+    # sync of 100 materials x 8 lights, then no-op re-syncs
+    scene = harness.new_scene()
+    scene.fixed_function.cull_threshold = 0.0
+    scenes.add_camera(scene, location=(0.0, -40.0, 5.0))
+    for i in range(100):
+        mat = scenes.ff_material(f"M{i:03d}", specular=(0.5, 0.5, 0.5), shininess=float(i + 1))
+        scenes.add_sphere(scene, mat, location=((i % 10) * 2.5 - 11.0, 0.0, (i // 10) * 2.5 - 11.0),
+                          segments=8, rings=4, name=f"S{i:03d}")
+    for i in range(8):
+        scenes.add_light(scene, ("POINT", "SPOT", "SUN")[i % 3], location=(i * 3.0 - 10.0, -8.0, 6.0),
+                         name=f"L{i}", quadratic_attenuation=0.01)
+    start = time.perf_counter()
+    report = sync.sync_scene(scene)
+    first = time.perf_counter() - start
+    noop = []
+    for _ in range(20):
+        start = time.perf_counter()
+        again = sync.sync_scene(scene)
+        noop.append(time.perf_counter() - start)
+        assert not again.changed
+    out["sync"] = {"materials": 100, "lights": 8, "rebuilt": report.rebuilt, "first_sync_seconds": first,
+                   "noop_resync_seconds": statistics.median(noop)}
+    # a navigation step
+    steps = []
+    for _ in range(200):
+        start = time.perf_counter()
+        bpy.ops.fixed_function.navigate_step(mode="FLY", rotate=(0.0, 0.01, 0.0), translate=(0.0, 0.0, -0.01))
+        steps.append(time.perf_counter() - start)
+    out["navigation_step_seconds"] = statistics.median(steps)
+    assert report.rebuilt == 100, report
+    print(f"  oracle {out['oracle']['pixel_lights_per_second']:.3g} pixel-lights/s; sync 100x8 {first:.3f} s; "
+          f"no-op re-sync {out['sync']['noop_resync_seconds'] * 1e3:.2f} ms; "
+          f"navigation step {out['navigation_step_seconds'] * 1e6:.0f} us", flush=True)
+    return out
+
+
+# ------------------------------------------------------------------- plot
+COLOURS = {"lights": (0.9, 0.4, 0.1), "samples": (0.2, 0.6, 1.0), "resolution": (0.3, 0.8, 0.3),
+           "model": (0.9, 0.8, 0.2), "specialize": (0.8, 0.3, 0.8), "engine": (1.0, 1.0, 1.0),
+           "culling": (0.6, 0.6, 0.6)}
+
+
+def plot(rows: list[dict], path: Path, width: int = 900, height: int = 560) -> None:
+    """Scatter of time ratio (x, linear) against max error (y, log10)."""
+    import OpenImageIO as oiio
+    pts = [r for r in rows if r["group"] in COLOURS and r["max_error"] > 0]
+    image = np.full((height, width, 3), 0.08, np.float32)
+    left, right, top, bottom = 90, width - 200, 30, height - 60
+    xs = [r["ratio"] for r in pts]
+    x0, x1 = 0.0, max(2.0, max(xs) * 1.1)
+    ey = np.log10([r["max_error"] for r in pts])
+    y0, y1 = math.floor(ey.min()), math.ceil(ey.max())
+    if y0 == y1:
+        y1 += 1
+    to_px = lambda x, e: (left + (x - x0) / (x1 - x0) * (right - left), bottom - (e - y0) / (y1 - y0) * (bottom - top))
+    image[top:bottom, left] = image[bottom, left:right] = 0.7
+    buf = oiio.ImageBuf(image)
+    for r, e in zip(pts, ey):
+        px, py = to_px(r["ratio"], e)
+        oiio.ImageBufAlgo.render_box(buf, int(px) - 4, int(py) - 4, int(px) + 4, int(py) + 4, COLOURS[r["group"]], True)
+    text = lambda x, y, s, size=15, colour=(0.85, 0.85, 0.85): oiio.ImageBufAlgo.render_text(
+        buf, int(x), int(y), s, size, "", colour)
+    for e in range(y0, y1 + 1):
+        _, py = to_px(x0, e)
+        text(20, py + 5, f"1e{e}")
+    for tick in np.arange(0.0, x1 + 1e-9, 0.5 if x1 <= 4 else 1.0):
+        px, _ = to_px(tick, y0)
+        text(px - 10, bottom + 22, f"{tick:g}")
+    text(left + 150, height - 12, "render time / floor (median)")
+    text(10, 20, "max error vs 8x8 oracle")
+    for i, (group, colour) in enumerate(COLOURS.items()):
+        oiio.ImageBufAlgo.render_box(buf, right + 30, top + 20 + i * 26 - 10, right + 40, top + 20 + i * 26, colour, True)
+        text(right + 50, top + 20 + i * 26, group, 15, colour)
+    text(right + 20, top + 20 + len(COLOURS) * 26 + 20, "1.5x target", 14)
+    px, _ = to_px(1.5, y0)
+    buf_pixels = buf.get_pixels(oiio.FLOAT)
+    buf_pixels[top:bottom:4, int(px)] = (0.9, 0.2, 0.2)
+    buf = oiio.ImageBuf(buf_pixels)
+    buf.write(str(path), "uint8")
+
+
+def markdown(results: dict) -> str:
+    lines = ["| group | configuration | ratio to floor | max error | RMS error |", "| --- | --- | --- | --- | --- |"]
+    for r in results["renders"]:
+        lines.append(f"| {r['group']} | {r['label']} | {r['ratio']:.3f} | {r['max_error']:.2e} | {r['rms_error']:.2e} |")
+    lines += ["", "| culling threshold | lights kept of 64 | ratio to floor | max error (every pixel) |",
+              "| --- | --- | --- | --- |"]
+    for r in results["culling"]:
+        lines.append(f"| {r['threshold']:.5f} | {r['lights_kept']} | {r['ratio']:.3f} | {r['max_error']:.2e} |")
+    lines += ["", "| baseline | ratio to floor | noise (RMS vs 1024 spp) |", "| --- | --- | --- |"]
+    for r in results["principled"]:
+        lines.append(f"| {r['label']} | {r['ratio']:.2f} | {r['noise_rms']:.2e} |")
+    t = results["timings"]
+    lines += ["", f"- oracle: {t['oracle']['pixel_lights_per_second']:.3g} pixel-lights per second "
+                  f"(ray cast {t['oracle']['ray_cast_seconds']:.3f} s, shade {t['oracle']['shade_seconds']:.3f} s, 128x128, 8 lights)",
+              f"- sync of 100 materials x 8 lights: {t['sync']['first_sync_seconds']:.3f} s (target < 1 s)",
+              f"- no-op re-sync: {t['sync']['noop_resync_seconds'] * 1e3:.2f} ms (target < 10 ms)",
+              f"- navigation step: {t['navigation_step_seconds'] * 1e6:.0f} us"]
+    eight = next(r for r in results["renders"] if r["group"] == "lights" and r["lights"] == 8)
+    lines.append(f"- 8 lights at 1 spp: {eight['ratio']:.3f} x the floor (target <= 1.5)")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--quick", action="store_true", help="fewer configurations and repeats")
+    parser.add_argument("--no-eevee", action="store_true", help="skip EEVEE (slow shader compile here)")
+    parser.add_argument("--out", type=Path, default=ROOT / "bench")
+    args = parser.parse_args(argv)
+    repeats = 3 if args.quick else args.repeats
+    workdir = Path(tempfile.mkdtemp(prefix="ff-bench-"))
+    harness.load_extension(workdir)
+    bench = Bench(repeats, workdir)
+    renders = []
+    light_counts = (1, 8, 64) if args.quick else (1, 2, 4, 8, 16, 64)
+    print("sweeps (median of %d, interleaved with the floor):" % repeats, flush=True)
+    for n in light_counts:
+        renders.append(bench.measure(f"{n} lights", "lights", ("lights", n, 128), lights=n))
+    for spp in ((1, 4, 16) if args.quick else (1, 4, 16, 64)):
+        renders.append(bench.measure(f"{spp} spp", "samples", ("lights", 8, 128), lights=8, spp=spp))
+    for res in ((64, 128) if args.quick else (64, 128, 256)):
+        renders.append(bench.measure(f"{res}x{res}", "resolution", ("lights", 8, res), lights=8, resolution=res))
+    for model in ("LAMBERT", "PHONG", "BLINN_PHONG"):
+        renders.append(bench.measure(model, "model", ("model", model), lights=8, model=model))
+    for specialize in (True, False):  # a matte material: the everything-on tree still runs specular
+        label = "specialized (matte)" if specialize else "everything on (matte)"
+        scene_key = ("matte", 8, 128)
+        row_scene = bench.scene(lights=8, specular=0.0)
+        row_scene.fixed_function.specialize = specialize
+        bench.bpy.ops.fixed_function.sync()
+        timing = bench.timed(row_scene)
+        err = np.abs(timing.pop("image")[..., :3] - bench.reference(row_scene, scene_key))
+        row = {"label": label, "group": "specialize", "lights": 8, **timing, "max_error": float(err.max()),
+               "rms_error": float(np.sqrt(np.mean(err ** 2)))}
+        print(f"  specialize   {label:28s} ratio {row['ratio']:6.3f}  max {row['max_error']:.2e}", flush=True)
+        renders.append(row)
+    if not args.no_eevee:
+        renders.append(bench.measure("EEVEE", "engine", ("lights", 8, 128), lights=8, engine="EEVEE"))
+    culling = culling_rows(bench, (0.0, 1 / 1024, 1 / 512, 1 / 128) if not args.quick else (0.0, 1 / 512))
+    principled = principled_rows(bench, (1, 16) if args.quick else (1, 16, 64, 256))
+    timings = timing_rows(bench)
+    results = {"repeats": repeats, "reference_grid": REFERENCE_GRID, "renders": renders, "culling": culling,
+               "principled": principled, "timings": timings}
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "results.json").write_text(json.dumps(results, indent=2, default=float))
+    (args.out / "results.md").write_text(markdown(results))
+    plot(renders + culling_with_errors(culling), args.out / "plot.png")
+    print(markdown(results))
+    return 0
+
+
+def culling_with_errors(rows):
+    return [dict(r, rms_error=0.0) for r in rows if r["max_error"] > 0]
+
+
+if __name__ == "__main__":
+    sys.exit(main())
