@@ -17,7 +17,6 @@ import hashlib
 from ..core import culling
 from ..core.lighting import material_key
 from ..nodes import material as material_tree
-from ..nodes.scene_lights import ensure_scene_lights
 from . import scene_state
 
 
@@ -26,11 +25,10 @@ class SyncReport:
     rebuilt: int = 0
     values_written: int = 0
     restored: int = 0
-    lights_rebuilt: bool = False
 
     @property
     def changed(self) -> bool:
-        return bool(self.rebuilt or self.values_written or self.restored or self.lights_rebuilt)
+        return bool(self.rebuilt or self.values_written or self.restored)
 
     def summary(self) -> str:
         return (f"{self.rebuilt} rebuilt, {self.values_written} values written, "
@@ -69,6 +67,14 @@ def lights_for(mparams, objects: list[bpy.types.Object], lights: list, placed: l
     return [light for light in lights if light.name in kept]
 
 
+def _evaluate(scene: bpy.types.Scene) -> None:
+    """Bring matrix_world up to date: a script that just moved a light or an
+    object has not had the depsgraph evaluate it yet, and culling reads it."""
+    context_scene = bpy.context.scene
+    layer = bpy.context.view_layer if context_scene == scene else scene.view_layers[0]
+    layer.update()
+
+
 def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None) -> SyncReport:
     report = SyncReport()
     users = scene_state.scene_materials(scene)
@@ -79,10 +85,10 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None) -> SyncReport
     stale = [m for m in users if m not in enabled and material_tree.has_generated(m)]
     if not enabled and not stale:
         return report
+    _evaluate(scene)
     params = scene_state.scene_params(scene)
     objects = scene_state.light_objects(scene)
     lights = [scene_state.light_params(o) for o in objects]
-    lights_tree, report.lights_rebuilt = ensure_scene_lights(scene, lights, {o.name: o for o in objects})
     specialize = scene.fixed_function.specialize
     threshold = scene.fixed_function.cull_threshold if specialize else 0.0
     spheres = {o: scene_state.bounding_sphere(o) for m in enabled for o in users[m]} if threshold > 0.0 else {}
@@ -92,7 +98,7 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None) -> SyncReport
     # intact trees: nothing to do.
     digest = hashlib.sha1(repr((params, specialize, threshold, lights, [
         (m.name, p, [(o.name, spheres.get(o)) for o in users[m]]) for m, p in enabled.items()])).encode()).hexdigest()
-    if (only is None and not stale and not report.lights_rebuilt and scene.get(DIGEST_PROP) == digest
+    if (only is None and not stale and scene.get(DIGEST_PROP) == digest
             and all(material_tree.has_generated(m) for m in enabled)):
         return report
 
@@ -100,13 +106,13 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None) -> SyncReport
         material_tree.restore(material)
         report.restored += 1
     placed = culling.place(lights, None) if threshold > 0.0 else None
+    by_name = {o.name: o for o in objects}
     for material, mparams in enabled.items():
         used = lights_for(mparams, users[material], lights, placed, threshold, spheres)
         key = material_key(mparams, used, params, specialize)
-        if (report.lights_rebuilt or material.get(material_tree.KEY_PROP) != key.digest()
-                or not material_tree.has_generated(material)):
+        if material.get(material_tree.KEY_PROP) != key.digest() or not material_tree.has_generated(material):
             material_tree.remember_artist_output(material)
-            material_tree.build(material, key, lights_tree, lights)
+            material_tree.build(material, key, by_name)
             report.rebuilt += 1
         values = material_tree.material_values(key, mparams, lights, params)
         report.values_written += material_tree.write_values(material, values)

@@ -282,8 +282,10 @@ def plot(rows: list[dict], path: Path, width: int = 900, height: int = 560) -> N
     text(10, 20, "max error vs 8x8 oracle")
     for i, (group, colour) in enumerate(COLOURS.items()):
         oiio.ImageBufAlgo.render_box(buf, right + 30, top + 20 + i * 26 - 10, right + 40, top + 20 + i * 26, colour, True)
-        text(right + 50, top + 20 + i * 26, group, 15, colour)
-    text(right + 20, top + 20 + len(COLOURS) * 26 + 20, "1.5x target", 14)
+        text(right + 50, top + 20 + i * 26, group if group != "culling" else "culling*", 15, colour)
+    text(right + 20, top + 20 + len(COLOURS) * 26 + 20, "dotted: 1.5x target", 14)
+    text(right + 20, top + 20 + len(COLOURS) * 26 + 44, "*error at the render's", 13)
+    text(right + 20, top + 20 + len(COLOURS) * 26 + 62, " own shading points", 13)
     px, _ = to_px(1.5, y0)
     buf_pixels = buf.get_pixels(oiio.FLOAT)
     buf_pixels[top:bottom:4, int(px)] = (0.9, 0.2, 0.2)

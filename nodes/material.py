@@ -19,8 +19,7 @@ import bpy
 from ..core.lighting import (LightParams, MaterialKey, MaterialParams,
                              SceneParams, base_colour, light_products)
 from .graph import Graph
-from .light_groups import Signature, ensure_light_group
-from .scene_lights import output_names
+from .light_instances import ensure_light_instance
 
 PREFIX = "FF "
 OUTPUT_NAME = PREFIX + "Output"
@@ -42,15 +41,14 @@ def is_generated(node: bpy.types.Node) -> bool:
     return node.name.startswith(PREFIX) or (node.parent is not None and node.parent.name == FRAME_NAME)
 
 
-def light_tag(slot: int) -> str:
-    return f"{PREFIX}L{slot} "
+def light_node_name(index: int) -> str:
+    """The node of the key's light number ``index``."""
+    return f"{PREFIX}L{index}"
 
 
-def build(material: bpy.types.Material, key: MaterialKey, lights_tree: bpy.types.NodeTree | None,
-          lights: Sequence[LightParams]) -> None:
-    """Replace the generated part of ``material``'s tree by one for ``key``.
-    ``lights`` are the scene's lights in slot order (as in its light group)."""
-    slots = {light.name: slot for slot, light in enumerate(lights)}
+def build(material: bpy.types.Material, key: MaterialKey, objects: dict[str, bpy.types.Object]) -> None:
+    """Replace the generated part of ``material``'s tree by one for ``key``;
+    ``objects`` maps the key's light names to their objects."""
     tree = material.node_tree
     remove_generated(tree)
     frame = tree.nodes.new("NodeFrame")
@@ -76,26 +74,10 @@ def build(material: bpy.types.Material, key: MaterialKey, lights_tree: bpy.types
         else:
             view = g.vmath("NORMALIZE", g.transform((0.0, 0.0, -1.0), "VECTOR", "CAMERA", "WORLD"), name="View")
 
-    scene_node = None
-    if key.lights and lights_tree is not None:
-        scene_node = g.node("ShaderNodeGroup", "Lights")
-        scene_node.node_tree = lights_tree
-
     total = None
-    for lk in key.lights:
-        slot = slots[lk.name]
-        outs = output_names(lights[slot], slot)
-        signature = Signature.of(lk, key.model)
-        node = g.group(ensure_light_group(signature), light_tag(slot)[len(PREFIX):].strip())
-        links = {"Color": total, "Normal": normal, "View": view}
-        if signature.positional:
-            links["Position"] = position
-            links["Light Position"] = scene_node.outputs[outs["position"]]
-        else:
-            links["To Light"] = scene_node.outputs[outs["to_light"]]
-        if signature.spot:
-            links["Spot Direction"] = scene_node.outputs[outs["spot_direction"]]
-        for name, source in links.items():
+    for index, lk in enumerate(key.lights):
+        node = g.group(ensure_light_instance(objects[lk.name], lk, key.model), f"L{index}")
+        for name, source in (("Color", total), ("Position", position), ("Normal", normal), ("View", view)):
             if source is not None and name in node.inputs:
                 g.feed(node.inputs[name], source)
         total = node.outputs["Color"]
@@ -149,13 +131,12 @@ def material_values(key: MaterialKey, material: MaterialParams, lights: Sequence
                     scene: SceneParams) -> Values:
     """The numbers the generated tree for ``key`` carries, by (node, input)."""
     values: Values = {}
-    slots = {light.name: slot for slot, light in enumerate(lights)}
+    by_name = {light.name: light for light in lights}
     if key.base:
         values[(PREFIX + "Base", 1)] = base_colour(material, scene)
-    for lk in key.lights:
-        slot = slots[lk.name]
-        light = lights[slot]
-        node = light_tag(slot).strip()
+    for index, lk in enumerate(key.lights):
+        light = by_name[lk.name]
+        node = light_node_name(index)
         prod = light_products(material, light)
         if lk.diffuse:
             values[(node, "Diffuse")] = _rgba(prod.diffuse)

@@ -102,3 +102,22 @@ def test_spot_cone_pointing_away_is_culled(scene):
     scenes.look_at(spot, (0.0, -4.0, 0.0), (0.0, 0.0, 0.0))
     bpy.ops.fixed_function.sync()
     assert any(map(_is_light_node, mat.node_tree.nodes))
+
+
+def test_culling_sees_lights_moved_by_a_script_just_before_sync(scene, compare):
+    """Setting location does not update matrix_world until the depsgraph
+    runs; a sync right after must still cull from where the light is."""
+    scenes.add_camera(scene)
+    mat = scenes.ff_material("M")
+    scenes.add_sphere(scene, mat, segments=16, rings=8)
+    lamp = scenes.add_light(scene, "SPOT", location=(0.0, -3.0, 0.0), target=(0.0, 0.0, 0.0),
+                            spot_size=math.radians(40))
+    harness.configure_exact_render(scene, 24, 24)
+    bpy.ops.fixed_function.sync()
+    assert any(map(_is_light_node, mat.node_tree.nodes))
+    scenes.look_at(lamp, (0.0, -3.0, 0.0), (0.0, -9.0, 0.0))  # now aims away: no depsgraph run since
+    lamp.data.fixed_function.spot_exponent = 1.0  # its update callback syncs at once
+    assert not any(map(_is_light_node, mat.node_tree.nodes))
+    scenes.look_at(lamp, (0.0, -3.0, 0.0), (0.0, 0.0, 0.0))
+    result = compare(scene, raycast=False)  # aimed back: kept, and right
+    assert any(map(_is_light_node, mat.node_tree.nodes)) and result["aov_max"] <= 1e-4

@@ -58,3 +58,17 @@ def test_drivers_use_no_python_expressions(scene):
     drivers = [fc.driver for tree in bpy.data.node_groups if tree.animation_data
                for fc in tree.animation_data.drivers]
     assert drivers and all(d.type == "AVERAGE" and len(d.variables) == 1 and d.is_valid for d in drivers)
+
+
+@pytest.mark.parametrize("x", [1.5e-5, 7e-6, 0.5, 2.0, -1.5e-5, 1e5 + 0.123])
+def test_driven_light_position_is_exact(scene, x):
+    """Driver curves carry no keys, so the light's float32 position reaches
+    the tree unchanged (a keyed curve zeroed +1.5e-5 and rounded 0.5 down)."""
+    scenes.add_camera(scene)
+    scenes.add_sphere(scene, scenes.ff_material("M"), segments=8, rings=4)
+    light = scenes.add_light(scene, "POINT", location=(x, -x, 2 * x))
+    bpy.ops.fixed_function.sync()
+    bpy.context.evaluated_depsgraph_get().update()
+    group = bpy.data.materials["M"].node_tree.nodes["FF L0"].node_tree
+    node = group.nodes["matrix col 3"]
+    assert tuple(node.inputs[i].default_value for i in range(3)) == tuple(light.matrix_world.translation)

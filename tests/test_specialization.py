@@ -9,18 +9,22 @@ from devtools import harness, scenes
 
 
 def _generated(mat):
-    """Generated nodes, counting those inside each light's shared group."""
+    """Generated nodes, with every node inside the groups they use."""
     from bl_ext.user_default.fixed_function.nodes.material import is_generated
-    nodes = [n for n in mat.node_tree.nodes if is_generated(n)]
-    inner = [m for n in nodes if n.name.startswith("FF L") and n.bl_idname == "ShaderNodeGroup"
-             for m in n.node_tree.nodes]
-    return nodes + inner
+
+    def expand(nodes):
+        for n in nodes:
+            yield n
+            if n.bl_idname == "ShaderNodeGroup" and n.node_tree is not None:
+                yield from expand(n.node_tree.nodes)
+
+    return list(expand([n for n in mat.node_tree.nodes if is_generated(n)]))
 
 
-def _light(mat, slot=0):
-    """The signature group of a light's node ("FF Light Point Spot Att A D S-Blinn"), or ''."""
-    node = mat.node_tree.nodes.get(f"FF L{slot}")
-    return node.node_tree.name if node is not None else ""
+def _light(mat, index=0):
+    """The signature group inside a light's node ("FF Light Point Spot Att A D S-Blinn"), or ''."""
+    node = mat.node_tree.nodes.get(f"FF L{index}")
+    return node.node_tree.nodes["Lighting"].node_tree.name if node is not None else ""
 
 
 def _setup(scene, **material):
@@ -110,7 +114,7 @@ def test_value_change_updates_without_rebuild(scene):
     assert mat.node_tree.nodes["FF L0"] == light
 
 
-def test_lights_reach_materials_through_one_shared_group(scene):
+def test_each_light_has_one_group_shared_by_all_materials(scene):
     mats = []
     scenes.add_camera(scene)
     for i in range(3):
@@ -119,13 +123,18 @@ def test_lights_reach_materials_through_one_shared_group(scene):
         mats.append(mat)
     scenes.add_light(scene, "POINT")
     bpy.ops.fixed_function.sync()
-    groups = {m.node_tree.nodes["FF Lights"].node_tree for m in mats}
+    groups = {m.node_tree.nodes["FF L0"].node_tree for m in mats}
     assert len(groups) == 1
     (group,) = groups
     assert len(group.animation_data.drivers) == 6
-    # the light's lighting group is shared by every material too
-    assert len({m.node_tree.nodes["FF L0"].node_tree for m in mats}) == 1
     assert all(not fc.driver.use_self and fc.driver.type == "AVERAGE" for fc in group.animation_data.drivers)
+    # adding a light builds its own group; the first light's group stays
+    from bl_ext.user_default.fixed_function.addon import sync
+    scenes.add_light(scene, "SUN", name="Second")
+    report = sync.sync_scene(scene)
+    assert report.rebuilt == 3
+    assert {m.node_tree.nodes["FF L0"].node_tree for m in mats} == {group} or \
+        {m.node_tree.nodes["FF L1"].node_tree for m in mats} == {group}
 
 
 def test_everything_on_tree_renders_the_same_image_with_more_nodes(scene, compare):
