@@ -5,6 +5,7 @@ import bpy
 
 from . import handlers, keymaps, panels, properties
 from .operators.add_group import FIXED_FUNCTION_OT_add_group
+from .operators.apply_preset import FIXED_FUNCTION_OT_apply_preset
 from .operators.navigate import FIXED_FUNCTION_OT_navigate
 from .operators.navigate_step import FIXED_FUNCTION_OT_navigate_step
 from .operators.sync import FIXED_FUNCTION_OT_sync
@@ -14,6 +15,7 @@ classes = (
     *properties.classes,
     FIXED_FUNCTION_OT_sync,
     FIXED_FUNCTION_OT_add_group,
+    FIXED_FUNCTION_OT_apply_preset,
     FIXED_FUNCTION_OT_navigate_step,
     FIXED_FUNCTION_OT_navigate,
     *panels.classes,

@@ -19,6 +19,7 @@ class OracleScene:
     materials: list[MaterialParams | None]
     lights_per_material: list[list[LightParams]]
     scene: SceneParams
+    blender_materials: list  # the bpy material of each entry of ``materials`` (None: no material)
 
     def render(self, samples_per_axis: int = 1):
         return oracle.render(self.mesh, self.camera, self.materials, self.lights_per_material,
@@ -75,7 +76,7 @@ def oracle_scene(scene: bpy.types.Scene, lights_for=None) -> OracleScene:
     depsgraph = bpy.context.evaluated_depsgraph_get()
     params = scene_state.scene_params(scene)
     lights = [scene_state.light_params(o) for o in scene_state.light_objects(scene)]
-    parts, materials, lights_per_material, index_of = [], [], [], {}
+    parts, materials, lights_per_material, index_of, blender_materials = [], [], [], {}, []
     for obj in scene.objects:
         if obj.type != "MESH" or not scene_state._renders(obj):
             continue
@@ -85,6 +86,7 @@ def oracle_scene(scene: bpy.types.Scene, lights_for=None) -> OracleScene:
             mat = slot.material
             if mat not in index_of:
                 index_of[mat] = len(materials)
+                blender_materials.append(mat)
                 enabled = mat is not None and mat.fixed_function.enabled
                 materials.append(scene_state.material_params(mat) if enabled else None)
                 lights_per_material.append(lights if lights_for is None or not enabled
@@ -94,6 +96,7 @@ def oracle_scene(scene: bpy.types.Scene, lights_for=None) -> OracleScene:
             index_of.setdefault(None, len(materials))
             if len(materials) == index_of[None]:
                 materials.append(None)
+                blender_materials.append(None)
                 lights_per_material.append([])
             global_index[:] = index_of[None]
         parts.append((world, normals, winding, global_index))
@@ -102,4 +105,5 @@ def oracle_scene(scene: bpy.types.Scene, lights_for=None) -> OracleScene:
     else:
         mesh = oracle.Mesh(np.zeros((0, 3, 3)), np.zeros((0, 3, 3)), np.zeros(0), np.zeros(0, int))
     return OracleScene(mesh=mesh, camera=camera_from_scene(scene), materials=materials,
-                       lights_per_material=lights_per_material, scene=params)
+                       lights_per_material=lights_per_material, scene=params,
+                       blender_materials=blender_materials)

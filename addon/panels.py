@@ -29,6 +29,7 @@ class MATERIAL_PT_fixed_function(bpy.types.Panel):
     def draw(self, context):
         ff = context.material.fixed_function
         layout = self.layout
+        layout.operator_menu_enum("fixed_function.apply_preset", "preset", text="Preset", icon="PRESET")
         layout.active = ff.enabled
         _draw_props(layout, ff, ("model", "ambient", "diffuse", "specular", "emission", "shininess"))
         for engine in material_tree.shadowed_engines(context.material):

@@ -16,18 +16,22 @@ import numpy as np
 from . import harness
 
 AOVS = (("ff_position", "COLOR", "Position"), ("ff_normal", "COLOR", "Normal"),
-        ("ff_backfacing", "VALUE", "Backfacing"))
+        ("ff_backfacing", "VALUE", "Backfacing"), ("ff_material", "VALUE", None))
 
 
-def add_geometry_aovs(scene) -> None:
-    """Write each pixel's shading position, Blender normal and backfacing flag
-    as AOVs from every material of the scene."""
+def add_geometry_aovs(scene, material_order=None) -> None:
+    """Write each pixel's shading position, Blender normal, backfacing flag
+    and material number (its index in ``material_order`` + 1, for the
+    oracle) as AOVs from every material of the scene.  AOVs work in Cycles
+    and EEVEE alike."""
     layer = scene.view_layers[0]
     for name, kind, _source in AOVS:
         if name not in layer.aovs:
             aov = layer.aovs.add()
             aov.name, aov.type = name, kind
-    for mat in {s.material for o in scene.objects for s in getattr(o, "material_slots", ()) if s.material}:
+    used = {s.material for o in scene.objects for s in getattr(o, "material_slots", ()) if s.material}
+    order = list(material_order) if material_order is not None else sorted(used, key=lambda m: m.name)
+    for mat in used:
         tree = mat.node_tree
         for node in [n for n in tree.nodes if n.name.startswith("AOV ")]:
             tree.nodes.remove(node)
@@ -36,10 +40,15 @@ def add_geometry_aovs(scene) -> None:
         for name, kind, source in AOVS:
             out = tree.nodes.new("ShaderNodeOutputAOV")
             out.name, out.aov_name = f"AOV {name}", name
-            tree.links.new(geometry.outputs[source], out.inputs["Color" if kind == "COLOR" else "Value"])
+            if source is None:
+                out.inputs["Value"].default_value = float(order.index(mat) + 1) if mat in order else 0.0
+            else:
+                tree.links.new(geometry.outputs[source], out.inputs["Color" if kind == "COLOR" else "Value"])
 
 
 def aov_surface(passes: dict, oracle):
+    """The render's own shading points, with the material number each
+    material wrote (minus one: -1 where none did)."""
     def get(name):
         return passes[next(k for k in passes if k.endswith(name))]
 
@@ -48,8 +57,9 @@ def aov_surface(passes: dict, oracle):
     back = get("ff_backfacing")[..., 0].reshape(-1) > 0.5
     normal = get("ff_normal")[..., :3].reshape(-1, 3).astype(float)
     normal = np.where(back[:, None], -normal, normal)  # undo Blender's flip: front normal
+    material_index = np.rint(get("ff_material")[..., 0].reshape(-1)).astype(int) - 1
     return oracle.Surface(hit=hit, position=position, normal=normal, backfacing=back & hit,
-                          material_index=np.zeros(len(hit), int))
+                          material_index=material_index)
 
 
 def interior_mask(hit: np.ndarray) -> np.ndarray:
@@ -63,26 +73,27 @@ def interior_mask(hit: np.ndarray) -> np.ndarray:
 
 
 def compare_render(scene, path: Path, raycast: bool = True) -> dict:
-    """Sync, render to ``path`` and compare.  Assumes one fixed-function
-    material when measuring at AOV points."""
+    """Sync, render to ``path`` and compare.  Each pixel is shaded with the
+    material that wrote it (an AOV, added in memory); materials without
+    fixed-function lighting are left out."""
     import bpy
     from bl_ext.user_default.fixed_function.addon import oracle_adapter
     from bl_ext.user_default.fixed_function.core import oracle
 
     bpy.ops.fixed_function.sync()
-    add_geometry_aovs(scene)
+    ref_scene = oracle_adapter.oracle_scene(scene)
+    add_geometry_aovs(scene, ref_scene.blender_materials)
     passes, seconds = harness.render_passes(scene, path)
     image = harness.combined(passes)
-    ref_scene = oracle_adapter.oracle_scene(scene)
     surface = aov_surface(passes, oracle)
-    index = next(i for i, m in enumerate(ref_scene.materials) if m is not None)
-    shaded = oracle.shade_surface(surface, [ref_scene.materials[index]], [ref_scene.lights_per_material[index]],
+    shaded = oracle.shade_surface(surface, ref_scene.materials, ref_scene.lights_per_material,
                                   ref_scene.scene, ref_scene.camera.matrix)
     aov_err = np.abs(image[..., :3].reshape(-1, 3) - shaded.colour).max(axis=-1)
     use = surface.hit & ~shaded.ambiguous
+    result_rms = float(np.sqrt(np.mean(aov_err[use] ** 2))) if use.any() else 0.0
     result = {"image": image, "seconds": seconds, "finite": bool(np.isfinite(image).all()),
               "covered": int(surface.hit.sum()), "ambiguous": int((surface.hit & shaded.ambiguous).sum()),
-              "aov_max": float(aov_err[use].max()) if use.any() else 0.0,
+              "aov_max": float(aov_err[use].max()) if use.any() else 0.0, "aov_rms": result_rms,
               "aov_max_all": float(aov_err[surface.hit].max()) if surface.hit.any() else 0.0}
     if raycast:
         ref, coverage, ambiguous = ref_scene.render()

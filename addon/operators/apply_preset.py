@@ -1,0 +1,37 @@
+"""``bpy.ops.fixed_function.apply_preset``: one of the classic GL materials,
+or the active material's Principled BSDF converted."""
+
+import bpy
+
+from ...core.presets import PRESETS
+from .. import material_setup
+
+ITEMS = [("CONVERT_PRINCIPLED", "From Principled BSDF", "Convert this material's Principled BSDF")] + [
+    (name.upper().replace(" ", "_"), name.title(), "") for name in PRESETS]
+
+
+class FIXED_FUNCTION_OT_apply_preset(bpy.types.Operator):
+    """Set the material's fixed-function colours from a classic OpenGL material or its Principled BSDF"""
+
+    bl_idname = "fixed_function.apply_preset"
+    bl_label = "Apply Fixed-Function Preset"
+    bl_options = {"REGISTER", "UNDO"}
+
+    preset: bpy.props.EnumProperty(name="Preset", items=ITEMS)
+
+    @classmethod
+    def poll(cls, context):
+        return getattr(context, "material", None) is not None
+
+    def execute(self, context):
+        material = context.material
+        if self.preset == "CONVERT_PRINCIPLED":
+            params = material_setup.principled_params(material)
+            if params is None:
+                self.report({"ERROR"}, f"Material {material.name!r} has no Principled BSDF")
+                return {"CANCELLED"}
+            material_setup.apply_params(material, params)
+        else:
+            material_setup.apply_preset(material, self.preset.replace("_", " ").lower())
+        material.fixed_function.enabled = True
+        return {"FINISHED"}
