@@ -1,0 +1,23 @@
+"""The main job renders every course figure headless, within its bound
+against the oracle, and assembles the contact sheet."""
+
+import json
+import subprocess
+import sys
+
+from conftest import ROOT
+
+
+def test_main_job_renders_every_figure(tmp_path):
+    result = subprocess.run([sys.executable, str(ROOT / "examples" / "main_job.py"), "--size", "40",
+                             "--out", str(tmp_path)], capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert set(summary["figures"]) >= {"lambert", "phong_grid", "phong_vs_blinn", "intensity", "placement",
+                                       "falloff", "spotlights", "flythrough"}
+    for name, figure in summary["figures"].items():
+        assert figure["finite"] and figure["max_error"] <= 1e-4, name
+        assert (tmp_path / f"{name}.png").stat().st_size > 500
+    for extra in ("contact_sheet.png", "intensity_plot.png"):
+        assert (tmp_path / extra).stat().st_size > 5000
+    assert "main job: OK" in result.stdout
