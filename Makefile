@@ -5,7 +5,7 @@ PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: setup demo test test-slow zip
+.PHONY: setup demo test test-slow bench zip
 
 setup: $(VENV)/.installed
 
@@ -23,6 +23,9 @@ test: setup
 
 test-slow: setup
 	$(BIN)/python -m pytest -m slow
+
+bench: setup
+	$(BIN)/python bench/run.py --out bench
 
 zip: setup
 	$(BIN)/python -c 'from devtools import harness; print(harness.build_zip(__import__("pathlib").Path("dist")))'

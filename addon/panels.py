@@ -13,10 +13,15 @@ def _draw_props(layout, owner, names):
         layout.prop(owner, name)
 
 
-class MATERIAL_PT_fixed_function(bpy.types.Panel):
+class _PropertiesPanel:
+    """Where every fixed-function panel lives: the Properties editor."""
+
     bl_label = "Fixed Function"
     bl_space_type = "PROPERTIES"
     bl_region_type = "WINDOW"
+
+
+class MATERIAL_PT_fixed_function(_PropertiesPanel, bpy.types.Panel):
     bl_context = "material"
 
     @classmethod
@@ -37,10 +42,7 @@ class MATERIAL_PT_fixed_function(bpy.types.Panel):
         layout.operator("fixed_function.sync", icon="FILE_REFRESH")
 
 
-class DATA_PT_fixed_function_light(bpy.types.Panel):
-    bl_label = "Fixed Function"
-    bl_space_type = "PROPERTIES"
-    bl_region_type = "WINDOW"
+class DATA_PT_fixed_function_light(_PropertiesPanel, bpy.types.Panel):
     bl_context = "data"
 
     @classmethod
@@ -65,16 +67,13 @@ class DATA_PT_fixed_function_light(bpy.types.Panel):
         layout.label(text="Light colour tints every term; power is not used", icon="INFO")
 
 
-class SCENE_PT_fixed_function(bpy.types.Panel):
-    bl_label = "Fixed Function"
-    bl_space_type = "PROPERTIES"
-    bl_region_type = "WINDOW"
+class SCENE_PT_fixed_function(_PropertiesPanel, bpy.types.Panel):
     bl_context = "scene"
 
     def draw(self, context):
         layout = self.layout
         _draw_props(layout, context.scene.fixed_function,
-                    ("global_ambient", "local_viewer", "two_sided", "clamp", "cull_threshold"))
+                    ("global_ambient", "local_viewer", "two_sided", "clamp", "cull_threshold", "specialize"))
         layout.operator("fixed_function.sync", icon="FILE_REFRESH")
 
 

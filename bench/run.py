@@ -176,17 +176,22 @@ def principled_rows(bench: Bench, samples, resolution: int = 64) -> list[dict]:
     reference, _ = bench._render(scene)
     rows = [{"label": "ours 1 spp", "group": "principled", "samples": 1, "seconds": ours_seconds,
              "ratio": floor_timing["ratio"], "noise_rms": 0.0}]
+    floor, saved = bench._with_floor_material(scene)
     for spp in samples:
-        scene.cycles.samples = spp
-        times, noise = [], []
-        for seed in range(bench.repeats):
-            scene.cycles.seed = seed + 1
+        times, floor_times, noise = [], [], []
+        for seed in range(bench.repeats):  # each Principled render beside a floor render at 1 spp
+            bench._set_floor(saved, floor, False)
+            scene.cycles.samples, scene.cycles.seed = spp, seed + 1
             image, seconds = bench._render(scene)
             times.append(seconds)
             noise.append(float(np.sqrt(np.mean((image[..., :3] - reference[..., :3]) ** 2))))
+            bench._set_floor(saved, floor, True)
+            scene.cycles.samples = 1
+            floor_times.append(bench._render(scene)[1])
+        bench._set_floor(saved, floor, False)
         seconds = statistics.median(times)
         row = {"label": f"Principled {spp} spp", "group": "principled", "samples": spp, "seconds": seconds,
-               "ratio": seconds / floor_timing["floor_seconds"], "noise_rms": statistics.median(noise)}
+               "ratio": seconds / statistics.median(floor_times), "noise_rms": statistics.median(noise)}
         print(f"  principled   {spp:4d} spp  ratio {row['ratio']:7.2f}  noise rms {row['noise_rms']:.2e}", flush=True)
         rows.append(row)
     return rows
@@ -321,11 +326,20 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="fewer configurations and repeats")
     parser.add_argument("--no-eevee", action="store_true", help="skip EEVEE (slow shader compile here)")
     parser.add_argument("--out", type=Path, default=ROOT / "bench")
+    parser.add_argument("--only-principled", action="store_true",
+                        help="re-measure the Principled baseline alone and update results.json")
     args = parser.parse_args(argv)
     repeats = 3 if args.quick else args.repeats
     workdir = Path(tempfile.mkdtemp(prefix="ff-bench-"))
     harness.load_extension(workdir)
     bench = Bench(repeats, workdir)
+    if args.only_principled:
+        results = json.loads((args.out / "results.json").read_text())
+        results["principled"] = principled_rows(bench, (1, 16, 64, 256))
+        (args.out / "results.json").write_text(json.dumps(results, indent=2, default=float))
+        (args.out / "results.md").write_text(markdown(results))
+        print(markdown(results))
+        return 0
     renders = []
     light_counts = (1, 8, 64) if args.quick else (1, 2, 4, 8, 16, 64)
     print("sweeps (median of %d, interleaved with the floor):" % repeats, flush=True)

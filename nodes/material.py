@@ -22,7 +22,6 @@ from .graph import Graph
 from .light_instances import ensure_light_instance
 
 PREFIX = "FF "
-OUTPUT_NAME = PREFIX + "Output"
 ENGINE_TARGETS = {"CYCLES", "EEVEE"}
 FRAME_NAME = PREFIX + "Frame"
 KEY_PROP = "ff_key"

@@ -110,3 +110,19 @@ def test_save_reload_and_render_with_addon_disabled(scene, render, tmp_path):
     mat.fixed_function.enabled = False
     assert _snapshot(mat)[1] == original[1]
     assert mat.node_tree.nodes["Material Output"].is_active_output
+
+
+def test_separate_engine_outputs_are_reported_not_hidden(scene):
+    """With its own Cycles and EEVEE outputs a material can be taken over for
+    one engine only (one active output per tree): the panel is told which."""
+    from bl_ext.user_default.fixed_function.nodes.material import shadowed_engines
+    mat = _artist_material()  # has an ALL and a CYCLES output
+    eevee = mat.node_tree.nodes.new("ShaderNodeOutputMaterial")
+    eevee.name, eevee.target = "EEVEE Output", "EEVEE"
+    _scene_with(scene, mat)
+    original = _snapshot(mat)
+    mat.fixed_function.enabled = True
+    assert mat.node_tree.get_output_node("CYCLES").name.startswith("FF Output")
+    assert shadowed_engines(mat) == ["EEVEE"]
+    mat.fixed_function.enabled = False
+    assert _snapshot(mat) == original and shadowed_engines(mat) == []
