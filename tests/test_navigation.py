@@ -2,8 +2,8 @@
 composed from their definitions (axis rotations, quaternions, gluLookAt's
 published construction), after long sequences, through the real operator."""
 
-import itertools
 import math
+import time
 import types
 
 import bpy
@@ -312,3 +312,34 @@ def test_session_confirm_auto_keys_only_when_asked(scene, camera, auto_key):
     target.confirm(scene)
     has_keys = camera.animation_data is not None and camera.animation_data.action is not None
     assert has_keys == auto_key
+
+
+def test_modal_operator_code_with_stand_in_context(scene, camera):
+    """The operator's own invoke/modal run on stand-ins for what a 3D
+    Viewport gives it (headless Blender has no window or events)."""
+    from bl_ext.user_default.fixed_function.addon.operators.navigate import FIXED_FUNCTION_OT_navigate as Op
+    calls = []
+    wm = types.SimpleNamespace(event_timer_add=lambda *a, **k: "timer",
+                               event_timer_remove=lambda t: calls.append(("timer removed", t)),
+                               modal_handler_add=lambda op: calls.append("modal"))
+    area = types.SimpleNamespace(header_text_set=lambda text: calls.append(("header", text)))
+    ctx = types.SimpleNamespace(region_data=types.SimpleNamespace(view_perspective="CAMERA"), scene=scene,
+                                window_manager=wm, area=area, window=None)
+    start = world(camera)
+    op = types.SimpleNamespace(mode="FLY")
+    assert Op.invoke(op, ctx, event("MOUSEMOVE", "NOTHING")) == {"RUNNING_MODAL"}
+    assert "modal" in calls and any(c[0] == "header" and "Fly" in c[1] for c in calls if isinstance(c, tuple))
+    assert Op.modal(op, ctx, event("W")) == {"RUNNING_MODAL"}
+    time.sleep(0.05)
+    assert Op.modal(op, ctx, event("TIMER", "NOTHING")) == {"RUNNING_MODAL"}
+    moved = world(camera)
+    assert np.linalg.norm(moved[:3, 3] - start[:3, 3]) > 0.05  # flew forward for the elapsed time
+    assert Op.modal(op, ctx, event("ESC")) == {"CANCELLED"}
+    assert np.allclose(np.array([*camera.location]), start[:3, 3], atol=1e-6)
+    assert ("timer removed", "timer") in calls and ("header", None) in calls
+    Op.invoke(op, ctx, event("MOUSEMOVE", "NOTHING"))
+    Op.modal(op, ctx, event("D"))
+    time.sleep(0.02)
+    Op.modal(op, ctx, event("TIMER", "NOTHING"))
+    assert Op.modal(op, ctx, event("RET")) == {"FINISHED"}
+    assert np.linalg.norm(world(camera)[:3, 3] - start[:3, 3]) > 0.01
