@@ -88,10 +88,14 @@ def compare_render(scene, path: Path, raycast: bool = True) -> dict:
     surface = aov_surface(passes, oracle)
     shaded = oracle.shade_surface(surface, ref_scene.materials, ref_scene.lights_per_material,
                                   ref_scene.scene, ref_scene.camera.matrix)
+    # Every covered pixel was written by some material; one that was not
+    # means a shader failed to compile (Cycles renders it black, AOVs too).
+    unwritten = int((surface.hit & (surface.material_index < 0)).sum())
     aov_err = np.abs(image[..., :3].reshape(-1, 3) - shaded.colour).max(axis=-1)
     use = surface.hit & ~shaded.ambiguous
     result_rms = float(np.sqrt(np.mean(aov_err[use] ** 2))) if use.any() else 0.0
-    result = {"image": image, "seconds": seconds, "finite": bool(np.isfinite(image).all()),
+    result = {"image": image, "seconds": seconds, "finite": bool(np.isfinite(image).all()) and unwritten == 0,
+              "unwritten_pixels": unwritten,
               "covered": int(surface.hit.sum()), "ambiguous": int((surface.hit & shaded.ambiguous).sum()),
               "aov_max": float(aov_err[use].max()) if use.any() else 0.0, "aov_rms": result_rms,
               "aov_max_all": float(aov_err[surface.hit].max()) if surface.hit.any() else 0.0}

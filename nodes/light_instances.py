@@ -28,10 +28,18 @@ FLIP_Z = (1.0, 1.0, -1.0)
 INTERNAL = {"Light Position", "To Light", "Spot Direction"}  # fed inside, from the drivers
 
 
-def instance_name(light_name: str, signature: Signature, space: str) -> str:
+#: Chains of more lights than this evaluate each light only after the one
+#: before it.  Cycles' SVM compiler emits every node as soon as its inputs
+#: are ready, so each light's chain-independent part would be computed up
+#: front and held on its 255-float stack until the chain reaches it: past
+#: ~60 lights in one material the shader is "too big" and renders black.
+SEQUENTIAL_AFTER = 32
+
+
+def instance_name(light_name: str, signature: Signature, space: str, sequential: bool = False) -> str:
     """'FF <light> <signature>' within Blender's 63 bytes; long names get a
     hash so two lights never share a group."""
-    code = signature.name[len("FF Light "):] + (" Cam" if space == "CAMERA" else "")
+    code = signature.name[len("FF Light "):] + (" Cam" if space == "CAMERA" else "") + (" Seq" if sequential else "")
     name = light_name
     if len(name.encode()) + len(code) > 56:
         name = name[:24] + "~" + hashlib.sha1(light_name.encode()).hexdigest()[:6]
@@ -56,9 +64,14 @@ def _driven_vector(g: Graph, obj: bpy.types.Object, column: int) -> bpy.types.No
     return node.outputs[0]
 
 
-def ensure_light_instance(obj: bpy.types.Object, light: LightKey, model: str) -> bpy.types.NodeTree:
+def ensure_light_instance(obj: bpy.types.Object, light: LightKey, model: str,
+                          sequential: bool = False) -> bpy.types.NodeTree:
+    """The light's group for this signature.  ``sequential`` makes its
+    surface inputs depend on the incoming colour (adding colour - colour,
+    exactly zero, which Cycles does not fold away), so that Cycles
+    evaluates the lights one after another."""
     signature = Signature.of(light, model)
-    name = instance_name(obj.name, signature, light.space)
+    name = instance_name(obj.name, signature, light.space, sequential)
     tree = bpy.data.node_groups.get(name)
     if (tree is not None and tree.get(VERSION_PROP) == VERSION and tree.get(LIGHT_PROP) == obj.name
             and tree.animation_data is not None and all(fc.driver.variables[0].targets[0].id == obj
@@ -75,9 +88,13 @@ def ensure_light_instance(obj: bpy.types.Object, light: LightKey, model: str) ->
         position = g.transform(g.vmath("MULTIPLY", position, FLIP_Z), "POINT", "CAMERA", "WORLD")
         axis = g.vmath("NORMALIZE", g.transform(g.vmath("MULTIPLY", axis, FLIP_Z), "VECTOR", "CAMERA", "WORLD"))
     node = g.group(shared, "Lighting")
+    zero = g.vmath("SUBTRACT", gi.outputs["Color"], gi.outputs["Color"]) if sequential else None
     for socket in gi.outputs:
         if socket.name and socket.name in node.inputs:
-            g.feed(node.inputs[socket.name], socket)
+            source = socket
+            if zero is not None and socket.name in ("Position", "Normal"):
+                source = g.vmath("ADD", socket, zero)
+            g.feed(node.inputs[socket.name], source)
     if signature.positional:
         g.feed(node.inputs["Light Position"], position)
     else:

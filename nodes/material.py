@@ -19,7 +19,7 @@ import bpy
 from ..core.lighting import (LightParams, MaterialKey, MaterialParams,
                              SceneParams, base_colour, light_products)
 from .graph import Graph
-from .light_instances import ensure_light_instance
+from .light_instances import SEQUENTIAL_AFTER, ensure_light_instance
 
 PREFIX = "FF "
 ENGINE_TARGETS = {"CYCLES", "EEVEE"}
@@ -74,8 +74,9 @@ def build(material: bpy.types.Material, key: MaterialKey, objects: dict[str, bpy
             view = g.vmath("NORMALIZE", g.transform((0.0, 0.0, -1.0), "VECTOR", "CAMERA", "WORLD"), name="View")
 
     total = None
+    sequential = len(key.lights) > SEQUENTIAL_AFTER
     for index, lk in enumerate(key.lights):
-        node = g.group(ensure_light_instance(objects[lk.name], lk, key.model), f"L{index}")
+        node = g.group(ensure_light_instance(objects[lk.name], lk, key.model, sequential), f"L{index}")
         for name, source in (("Color", total), ("Position", position), ("Normal", normal), ("View", view)):
             if source is not None and name in node.inputs:
                 g.feed(node.inputs[name], source)

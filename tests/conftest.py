@@ -57,7 +57,8 @@ def compare(tmp_path):
 
     def _compare(scene, raycast: bool = True):
         result = compare_render(scene, tmp_path / f"compare{next(counter)}.exr", raycast)
-        assert result["finite"], "render has NaN or Inf"
+        assert result["finite"], (f"render has NaN or Inf, or {result['unwritten_pixels']} covered pixels "
+                                  "no material wrote (a shader that failed to compile)")
         return result
 
     return _compare

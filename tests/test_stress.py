@@ -144,13 +144,31 @@ def test_a_thousand_street_lamps(scene, compare):
     _measure("1000 lights (street lamps)", result, 1.0 / 512.0)  # culling's own bound
 
 
+def test_150_lights_in_one_material(scene, compare):
+    """Past 32 lights a material chains them sequentially: without that,
+    Cycles runs out of SVM stack and renders the material black."""
+    _scene(scene)
+    rng = np.random.default_rng(4)
+    for i in range(149):
+        x, y = rng.uniform(-8, 8, 2)
+        scenes.add_light(scene, "POINT", location=(x, y, 3.0), name=f"Many {i:03d}", color=(0.004,) * 3,
+                         quadratic_attenuation=0.05)
+    result = compare(scene, raycast=False)
+    assert result["unwritten_pixels"] == 0 and _kept(scene) == 150
+    lit = result["image"][..., :3][result["image"][..., 3] > 0]
+    assert 0.03 < np.median(lit) < 0.99
+    _measure("150 lights in one material", result, 1e-4)
+
+
 @pytest.mark.slow
 def test_a_thousand_lights_nearly_all_kept(scene, compare):
     """1,000 dim lights close by: culling keeps most, so one material holds
     hundreds of light nodes (minutes here: Blender's cost per node grows
     with the tree)."""
-    _thousand_lights(scene, spread=20.0, attenuation=0.05, colour=0.01, kind="POINT")
+    _thousand_lights(scene, spread=20.0, attenuation=0.05, colour=0.002, kind="POINT")
     result = compare(scene, raycast=False)
+    lit = result["image"][..., :3][result["image"][..., 3] > 0]
+    assert 0.03 < np.median(lit) < 0.99  # lit, and not all saturated by the clamp (which would hide errors)
     print(f"stress 1000 lights: {_kept(scene)} kept by culling, render {result['seconds']:.1f} s")
     assert _kept(scene) > 500
     result["aov_max"] = result["aov_max_all"]
