@@ -78,7 +78,7 @@ def oracle_scene(scene: bpy.types.Scene, lights_for=None) -> OracleScene:
     lights = [scene_state.light_params(o) for o in scene_state.light_objects(scene)]
     parts, materials, lights_per_material, index_of, blender_materials = [], [], [], {}, []
     for obj in scene.objects:
-        if obj.type != "MESH" or not scene_state._renders(obj):
+        if obj.type != "MESH" or not scene_state.renders(obj):
             continue
         world, normals, winding, slot_index = _object_triangles(obj, depsgraph)
         global_index = np.full(len(slot_index), -1, dtype=np.int64)

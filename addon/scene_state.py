@@ -42,7 +42,8 @@ def material_params(material: bpy.types.Material) -> MaterialParams:
                           emission=_colour(ff.emission, 0.0), shininess=max(0.0, _finite(ff.shininess, 0.0)))
 
 
-def _renders(obj: bpy.types.Object) -> bool:
+def renders(obj: bpy.types.Object) -> bool:
+    """Whether the object appears in renders (its own and its collections' flags)."""
     if obj.hide_render:
         return False
     return not obj.users_collection or any(not c.hide_render for c in obj.users_collection)
@@ -50,7 +51,7 @@ def _renders(obj: bpy.types.Object) -> bool:
 
 def light_objects(scene: bpy.types.Scene) -> list[bpy.types.Object]:
     """The scene's rendered lights, sorted by name so slots are stable."""
-    return sorted((o for o in scene.objects if o.type == "LIGHT" and _renders(o)), key=lambda o: o.name)
+    return sorted((o for o in scene.objects if o.type == "LIGHT" and renders(o)), key=lambda o: o.name)
 
 
 def light_params(obj: bpy.types.Object) -> LightParams:

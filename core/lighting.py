@@ -27,11 +27,6 @@ SPACES = ("WORLD", "CAMERA")
 ATTENUATION_FLOOR = 1e-6
 
 
-def _rgb(value: Sequence[float]) -> RGB:
-    r, g, b = (float(c) for c in value[:3])
-    return (r, g, b)
-
-
 def _mul(a: RGB, b: RGB) -> RGB:
     return (a[0] * b[0], a[1] * b[1], a[2] * b[2])
 
@@ -125,11 +120,6 @@ class MaterialKey:
     @property
     def needs_view(self) -> bool:
         return any(lk.specular for lk in self.lights)
-
-    @property
-    def needs_position(self) -> bool:
-        return (any(lk.kind != "DIRECTIONAL" for lk in self.lights)
-                or (self.needs_view and self.local_viewer))
 
     def digest(self) -> str:
         """A stable text form, stored on the material to detect changes."""

@@ -3,9 +3,10 @@
 It knows nothing of Blender or of the node trees: it takes plain arrays and
 evaluates the OpenGL 2.1 lighting equation (section 2.14.1) per pixel.
 
-``shade`` lights given surface points; ``cast_rays`` finds those points for
-a pinhole or orthographic camera (rays through pixel centres, Moller-Trumbore
-triangle hits, barycentric normal interpolation); ``render`` does both.
+``shade`` lights given surface points; ``cast_camera_rays`` finds those
+points for a pinhole or orthographic camera (rays through pixel centres,
+Moller-Trumbore triangle hits, barycentric normal interpolation); ``render``
+does both.
 """
 
 from __future__ import annotations
@@ -35,14 +36,6 @@ class Camera:
     width: int
     height: int
     orthographic: bool = False
-
-    @property
-    def position(self) -> np.ndarray:
-        return np.asarray(self.matrix, float)[:3, 3]
-
-    @property
-    def backward(self) -> np.ndarray:
-        return _normalize(np.asarray(self.matrix, float)[:3, 2])
 
 
 @dataclass
@@ -225,20 +218,6 @@ def _surface(mesh: Mesh, origins, dirs, best_t, best_tri, best_uv) -> Surface:
     backfacing = (_dot(geometric, dirs) > 0.0) & hit
     material_index = np.where(hit, np.asarray(mesh.material_index)[tri], -1)
     return Surface(hit=hit, position=position, normal=normal, backfacing=backfacing, material_index=material_index)
-
-
-def cast_rays(mesh: Mesh, origins: np.ndarray, dirs: np.ndarray, chunk: int = 1024) -> Surface:
-    """Nearest triangle hit per ray (both sides), every ray against every
-    triangle: for arbitrary rays; :func:`render` bins camera rays."""
-    tris = np.asarray(mesh.triangles, float)
-    count = len(origins)
-    best_t, best_tri, best_uv = np.full(count, np.inf), np.full(count, -1), np.zeros((count, 2))
-    if len(tris):
-        v0, e1, e2 = tris[:, 0], tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]
-        for start in range(0, count, chunk):
-            sl = slice(start, start + chunk)
-            best_t[sl], best_tri[sl], best_uv[sl, 0], best_uv[sl, 1] = _intersect(origins[sl], dirs[sl], v0, e1, e2)
-    return _surface(mesh, origins, dirs, best_t, best_tri, best_uv)
 
 
 TILE = 16
