@@ -112,7 +112,7 @@ def shade(position: np.ndarray, normal: np.ndarray, backfacing: np.ndarray,
     else:
         v = np.broadcast_to(_normalize(cam[:3, 2]), p.shape)
 
-    colour = np.broadcast_to(np.asarray(base_colour(material, scene)), p.shape).copy()
+    colour = np.broadcast_to(np.asarray(base_colour(material, scene), float), p.shape).copy()
     ambiguous = np.zeros(len(p), bool)
     for light in lights:
         prod = light_products(material, light)

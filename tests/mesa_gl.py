@@ -1,0 +1,95 @@
+"""Mesa's own fixed-function lighting, as a second, external oracle.
+
+An OSMesa context with identity modelview and projection makes GL eye
+space the oracle's camera space (camera at the origin looking down -Z).
+Points drawn in feedback mode come back with the colour Mesa's lighting
+gave them, which is compared with ``core.oracle.shade`` at the same point
+and normal.  Needs Debian's libosmesa6 and PyOpenGL; ``available()`` says
+whether they are here.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import os
+
+import numpy as np
+
+os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+
+POINT_TOKEN = 1793.0
+_context = None
+
+
+def available() -> str | None:
+    """None when Mesa can be used, else why not."""
+    global _context
+    try:
+        from OpenGL import GL, arrays, osmesa
+    except Exception as error:  # PyOpenGL missing, or no libOSMesa
+        return f"PyOpenGL with OSMesa is not available: {error}"
+    if _context is None:
+        context = osmesa.OSMesaCreateContextExt(osmesa.OSMESA_RGBA, 24, 0, 0, None)
+        pixels = arrays.GLubyteArray.zeros((4, 4, 4))
+        if not context or not osmesa.OSMesaMakeCurrent(context, pixels, GL.GL_UNSIGNED_BYTE, 4, 4):
+            return "cannot create an OSMesa context"
+        _context = (context, pixels)
+    return None
+
+
+def lit_colours(points: np.ndarray, normals: np.ndarray, material, lights, scene) -> np.ndarray:
+    """Mesa's lit colour (RGB) of each point, in eye space."""
+    from OpenGL import GL
+    from OpenGL.raw.GL.VERSION.GL_1_0 import glFeedbackBuffer, glRenderMode
+
+    GL.glMatrixMode(GL.GL_PROJECTION)
+    GL.glLoadIdentity()
+    GL.glMatrixMode(GL.GL_MODELVIEW)
+    GL.glLoadIdentity()
+    GL.glEnable(GL.GL_LIGHTING)
+    GL.glShadeModel(GL.GL_SMOOTH)
+    GL.glLightModelfv(GL.GL_LIGHT_MODEL_AMBIENT, (*scene.global_ambient, 1.0))
+    GL.glLightModeli(GL.GL_LIGHT_MODEL_LOCAL_VIEWER, int(scene.local_viewer))
+    GL.glLightModeli(GL.GL_LIGHT_MODEL_TWO_SIDE, 0)
+    face = GL.GL_FRONT_AND_BACK
+    GL.glMaterialfv(face, GL.GL_AMBIENT, (*material.ambient, 1.0))
+    GL.glMaterialfv(face, GL.GL_DIFFUSE, (*material.diffuse, 1.0))
+    GL.glMaterialfv(face, GL.GL_SPECULAR, (*material.specular, 1.0))
+    GL.glMaterialfv(face, GL.GL_EMISSION, (*material.emission, 1.0))
+    GL.glMaterialf(face, GL.GL_SHININESS, material.shininess)
+    for index in range(8):
+        GL.glDisable(GL.GL_LIGHT0 + index)
+    for index, light in enumerate(lights):
+        gl_light = GL.GL_LIGHT0 + index
+        GL.glEnable(gl_light)
+        m = np.asarray(light.matrix, float)
+        axis = m[:3, 2] / np.linalg.norm(m[:3, 2])
+        position = (*axis, 0.0) if light.kind == "DIRECTIONAL" else (*m[:3, 3], 1.0)
+        GL.glLightfv(gl_light, GL.GL_POSITION, position)
+        GL.glLightfv(gl_light, GL.GL_AMBIENT, (*light.ambient, 1.0))
+        GL.glLightfv(gl_light, GL.GL_DIFFUSE, (*light.diffuse, 1.0))
+        GL.glLightfv(gl_light, GL.GL_SPECULAR, (*light.specular, 1.0))
+        GL.glLightf(gl_light, GL.GL_CONSTANT_ATTENUATION, light.constant_attenuation)
+        GL.glLightf(gl_light, GL.GL_LINEAR_ATTENUATION, light.linear_attenuation)
+        GL.glLightf(gl_light, GL.GL_QUADRATIC_ATTENUATION, light.quadratic_attenuation)
+        if light.kind == "SPOT":
+            GL.glLightfv(gl_light, GL.GL_SPOT_DIRECTION, tuple(-axis))  # the spot shines along -axis
+            GL.glLightf(gl_light, GL.GL_SPOT_CUTOFF, math.degrees(min(light.spot_cutoff, math.pi / 2)))
+            GL.glLightf(gl_light, GL.GL_SPOT_EXPONENT, light.spot_exponent)
+        else:
+            GL.glLightf(gl_light, GL.GL_SPOT_CUTOFF, 180.0)
+    size = 8 * len(points) + 16
+    feedback = (ctypes.c_float * size)()
+    glFeedbackBuffer(size, GL.GL_3D_COLOR, feedback)
+    glRenderMode(GL.GL_FEEDBACK)
+    GL.glBegin(GL.GL_POINTS)
+    for p, n in zip(points, normals):
+        GL.glNormal3f(*n)
+        GL.glVertex3f(*p)
+    GL.glEnd()
+    count = glRenderMode(GL.GL_RENDER)
+    values = np.frombuffer(feedback, np.float32, count).reshape(-1, 8)
+    if len(values) != len(points) or not np.all(values[:, 0] == POINT_TOKEN):
+        raise RuntimeError(f"Mesa returned {len(values)} of {len(points)} points")
+    return values[:, 4:7].astype(float)
