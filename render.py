@@ -195,20 +195,11 @@ def render_frame(scene, path: Path, fmt: str, check: bool, workdir: Path) -> dic
 
 
 def write_image(path: Path, pixels, fmt: str) -> None:
-    import numpy as np
-    import OpenImageIO as oiio
-    if fmt == "exr":
-        data, kind = np.ascontiguousarray(pixels, np.float32), "float"
-    else:
-        rgb = np.clip(pixels[..., :3], 0.0, 1.0)
-        srgb = np.where(rgb <= 0.0031308, 12.92 * rgb, 1.055 * rgb ** (1 / 2.4) - 0.055)
-        alpha = np.clip(pixels[..., 3:4], 0.0, 1.0)
-        data, kind = (np.concatenate([srgb, alpha], axis=-1) * 255.0 + 0.5).astype(np.uint8), "uint8"
-    out = oiio.ImageOutput.create(str(path))
-    if out is None or not out.open(str(path), oiio.ImageSpec(data.shape[1], data.shape[0], data.shape[2], kind)):
-        raise BatchError(f"cannot write {path}: {oiio.geterror()}")
-    out.write_image(data)
-    out.close()
+    from devtools import images
+    try:
+        images.write_image(path, pixels, fmt)
+    except IOError as error:
+        raise BatchError(str(error)) from None
 
 
 def run(args) -> tuple[int, dict]:

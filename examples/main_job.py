@@ -26,7 +26,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "examples"))
 
-from devtools import harness  # noqa: E402
+from devtools import harness, images  # noqa: E402
+from devtools.images import to_srgb  # noqa: E402
 
 BOUNDS = {"CYCLES": 1e-4, "EEVEE": 2e-3}
 
@@ -83,17 +84,8 @@ def tile(images: list[np.ndarray], columns: int, gap: int = 4) -> np.ndarray:
     return sheet
 
 
-def to_srgb(linear: np.ndarray) -> np.ndarray:
-    rgb = np.clip(linear[..., :3], 0.0, 1.0)
-    return np.where(rgb <= 0.0031308, 12.92 * rgb, 1.055 * rgb ** (1 / 2.4) - 0.055).astype(np.float32)
-
-
 def write_png(path: Path, pixels: np.ndarray, srgb: bool = True) -> None:
-    import OpenImageIO as oiio
-    data = to_srgb(pixels) if srgb else np.clip(pixels[..., :3], 0.0, 1.0).astype(np.float32)
-    buf = oiio.ImageBuf(np.ascontiguousarray(data))
-    if not buf.write(str(path), "uint8"):
-        raise IOError(f"cannot write {path}: {buf.geterror()}")
+    images.write_image(path, pixels[..., :3], "png", srgb)
 
 
 def labelled(image_srgb: np.ndarray, caption: str, scale: int = 16) -> np.ndarray:
