@@ -343,3 +343,23 @@ def test_modal_operator_code_with_stand_in_context(scene, camera):
     Op.modal(op, ctx, event("TIMER", "NOTHING"))
     assert Op.modal(op, ctx, event("RET")) == {"FINISHED"}
     assert np.linalg.norm(world(camera)[:3, 3] - start[:3, 3]) > 0.01
+
+
+def test_session_on_a_viewport_view(ff):
+    """Not looking through the camera, the session moves the viewport view:
+    a stand-in RegionView3D with Blender's attribute names."""
+    from mathutils import Quaternion, Vector
+    from bl_ext.user_default.fixed_function.addon.navigation_session import CANCEL, NavigationSession, ViewTarget
+    pose = Matrix.Translation((0.0, -5.0, 1.0)) @ Matrix.Rotation(1.3, 4, "X")
+    rv3d = types.SimpleNamespace(view_matrix=pose.inverted(), view_location=Vector((0.0, 0.0, 0.0)),
+                                 view_rotation=Quaternion((1.0, 0.0, 0.0, 0.0)), view_distance=5.0,
+                                 as_pointer=lambda: 12345)
+    session = NavigationSession("MOUSELOOK", ViewTarget(rv3d), now=0.0)
+    session.handle(event("W"))
+    session.tick(0.5)
+    moved = np.array(rv3d.view_matrix.inverted(), float)
+    expected = np.array(pose, float)[:3, 3] - np.array(pose, float)[:3, 2] * 2.0 * 0.5  # 2 units/s forward
+    assert np.allclose(moved[:3, 3], expected, atol=1e-4) and orthonormal_error(moved) < 1e-5
+    rv3d.view_location, rv3d.view_distance = Vector((9.0, 9.0, 9.0)), 1.0
+    assert session.handle(event("ESC")) == CANCEL
+    assert tuple(rv3d.view_location) == (0.0, 0.0, 0.0) and rv3d.view_distance == 5.0
