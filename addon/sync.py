@@ -1,18 +1,18 @@
 """Bring every fixed-function material of a scene up to date.
 
-Per material the state key (``core.lighting.material_key``) decides whether
-the generated tree is rebuilt; otherwise only numbers that differ are
-written, so a second sync changes nothing.  Materials turned off get the
+A digest of everything a sync reads lets an unchanged scene return at
+once.  Otherwise, per material, the state key (``core.lighting.material_key``)
+decides whether the generated tree is rebuilt, and only numbers that differ
+are written, so a second sync changes nothing.  Materials turned off get the
 artist's output back.
 """
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 
 import bpy
-
-import hashlib
 
 from ..core import culling
 from ..core.lighting import material_key
