@@ -43,11 +43,13 @@ class Bench:
 
     # ----------------------------------------------------------- scenes
     def scene(self, lights: int = 8, resolution: int = 128, model: str = "BLINN_PHONG", spp: int = 1,
-              engine: str = "CYCLES", culling: float = 0.0, far_lights: bool = False, specular: float = 0.8):
+              engine: str = "CYCLES", culling: float = 0.0, far_lights: bool = False, specular: float = 0.8,
+              specialize: bool = True):
         from devtools import scenes
         bpy = self.bpy
         scene = harness.new_scene()
         scene.fixed_function.cull_threshold = culling
+        scene.fixed_function.specialize = specialize
         scenes.add_camera(scene, location=(0.0, -7.0, 2.5), target=(0.0, 0.0, 0.2), lens=40)
         mat = scenes.ff_material("Bench", model=model, diffuse=(0.7, 0.5, 0.3), specular=(specular,) * 3,
                                  shininess=32.0)
@@ -142,8 +144,8 @@ def culling_rows(bench: Bench, thresholds) -> list[dict]:
     rows = []
     for threshold in thresholds:
         scene = bench.scene(lights=64, far_lights=True, culling=threshold, resolution=96)
-        mat = bench.bpy.data.materials["Bench"]
-        kept = sum(1 for n in mat.node_tree.nodes if n.name.startswith("FF L") and n.name[4:].isdigit())
+        from bl_ext.user_default.fixed_function.nodes.material import light_node_count
+        kept = light_node_count(bench.bpy.data.materials["Bench"])
         timing = bench.timed(scene)
         timing.pop("image")
         result = compare_render(scene, bench.workdir / "cull.exr", raycast=False)
@@ -207,7 +209,7 @@ def timing_rows(bench: Bench) -> dict:
     scene = bench.scene(lights=8, resolution=128)
     ref = oracle_adapter.oracle_scene(scene)
     start = time.perf_counter()
-    surface, _ = oracle.cast_camera_rays(ref.mesh, ref.camera, np.array([[0.5, 0.5]]))
+    surface = oracle.cast_camera_rays(ref.mesh, ref.camera, np.array([[0.5, 0.5]]))
     cast = time.perf_counter() - start
     start = time.perf_counter()
     oracle.shade_surface(surface, ref.materials, ref.lights_per_material, ref.scene, ref.camera.matrix)
@@ -353,16 +355,8 @@ def main(argv=None) -> int:
         renders.append(bench.measure(model, "model", ("model", model), lights=8, model=model))
     for specialize in (True, False):  # a matte material: the everything-on tree still runs specular
         label = "specialized (matte)" if specialize else "everything on (matte)"
-        scene_key = ("matte", 8, 128)
-        row_scene = bench.scene(lights=8, specular=0.0)
-        row_scene.fixed_function.specialize = specialize
-        bench.bpy.ops.fixed_function.sync()
-        timing = bench.timed(row_scene)
-        err = np.abs(timing.pop("image")[..., :3] - bench.reference(row_scene, scene_key))
-        row = {"label": label, "group": "specialize", "lights": 8, **timing, "max_error": float(err.max()),
-               "rms_error": float(np.sqrt(np.mean(err ** 2)))}
-        print(f"  specialize   {label:28s} ratio {row['ratio']:6.3f}  max {row['max_error']:.2e}", flush=True)
-        renders.append(row)
+        renders.append(bench.measure(label, "specialize", ("matte", 8, 128), lights=8, specular=0.0,
+                                     specialize=specialize))
     if not args.no_eevee:
         renders.append(bench.measure("EEVEE", "engine", ("lights", 8, 128), lights=8, engine="EEVEE"))
     culling = culling_rows(bench, (0.0, 1 / 1024, 1 / 512, 1 / 128) if not args.quick else (0.0, 1 / 512))

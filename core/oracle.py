@@ -246,10 +246,10 @@ def _pixel_boxes(tris: np.ndarray, camera: Camera) -> np.ndarray:
     return boxes
 
 
-def cast_camera_rays(mesh: Mesh, camera: Camera, offsets: np.ndarray) -> tuple[Surface, np.ndarray]:
+def cast_camera_rays(mesh: Mesh, camera: Camera, offsets: np.ndarray) -> Surface:
     """Rays through ``offsets`` of every pixel, intersected tile by tile with
-    only the triangles whose pixel box overlaps the tile.  Returns the
-    surface (ordered offset, row, column) and the ray directions."""
+    only the triangles whose pixel box overlaps the tile.  The surface is
+    ordered offset, row, column."""
     origins, dirs = camera_rays(camera, offsets)
     shape = (len(offsets), camera.height, camera.width)
     count = len(origins)
@@ -269,7 +269,7 @@ def cast_camera_rays(mesh: Mesh, camera: Camera, offsets: np.ndarray) -> tuple[S
                 t, idx, u, v = _intersect(origins[rays], dirs[rays], v0[cand], e1[cand], e2[cand])
                 best_t[rays], best_uv[rays, 0], best_uv[rays, 1] = t, u, v
                 best_tri[rays] = np.where(idx >= 0, cand[np.maximum(idx, 0)], -1)
-    return _surface(mesh, origins, dirs, best_t, best_tri, best_uv), dirs
+    return _surface(mesh, origins, dirs, best_t, best_tri, best_uv)
 
 
 def shade_surface(surface: Surface, materials: Sequence[MaterialParams | None],
@@ -306,7 +306,7 @@ def render(mesh: Mesh, camera: Camera, materials: Sequence[MaterialParams | None
     k = samples_per_axis
     grid = (np.arange(k) + 0.5) / k
     offsets = np.stack(np.meshgrid(grid, grid), axis=-1).reshape(-1, 2)
-    surface, _dirs = cast_camera_rays(mesh, camera, offsets)
+    surface = cast_camera_rays(mesh, camera, offsets)
     shading = shade_surface(surface, materials, lights_per_material, scene, camera.matrix)
     shape = (len(offsets), camera.height, camera.width)
     image = shading.colour.reshape(shape + (3,)).mean(axis=0)

@@ -45,6 +45,12 @@ def light_node_name(index: int) -> str:
     return f"{PREFIX}L{index}"
 
 
+def light_node_count(material: bpy.types.Material) -> int:
+    """How many lights the material's generated tree holds."""
+    tag = PREFIX + "L"
+    return sum(1 for n in material.node_tree.nodes if n.name.startswith(tag) and n.name[len(tag):].isdigit())
+
+
 def build(material: bpy.types.Material, key: MaterialKey, objects: dict[str, bpy.types.Object]) -> None:
     """Replace the generated part of ``material``'s tree by one for ``key``;
     ``objects`` maps the key's light names to their objects."""

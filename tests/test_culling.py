@@ -11,8 +11,9 @@ import pytest
 from devtools import harness, scenes
 
 
-def _is_light_node(node):
-    return node.name.startswith("FF L") and node.name[4:].isdigit()
+def _lights(mat):
+    from bl_ext.user_default.fixed_function.nodes.material import light_node_count
+    return light_node_count(mat)
 
 
 def test_bound_holds_at_random_points(ff):
@@ -62,16 +63,16 @@ def _far_lights_scene(scene, count=64, threshold=1.0 / 512.0):
 def test_culling_keeps_error_under_the_threshold(scene, compare):
     mat = _far_lights_scene(scene)
     result = compare(scene, raycast=False)  # the oracle uses every light
-    kept = {n.name for n in mat.node_tree.nodes if _is_light_node(n)}
-    assert 0 < len(kept) < 64
-    print(f"culling kept {len(kept)} of 64 lights, max error {result['aov_max']:.2e} (threshold {1/512:.2e})")
+    kept = _lights(mat)
+    assert 0 < kept < 64
+    print(f"culling kept {kept} of 64 lights, max error {result['aov_max']:.2e} (threshold {1/512:.2e})")
     assert result["aov_max_all"] < 1.0 / 512.0
 
 
 def test_threshold_zero_keeps_every_light(scene, compare):
     mat = _far_lights_scene(scene, count=16, threshold=0.0)
     result = compare(scene, raycast=False)
-    assert sum(map(_is_light_node, mat.node_tree.nodes)) == 16
+    assert _lights(mat) == 16
     assert result["aov_max"] <= 1e-4
 
 
@@ -85,10 +86,10 @@ def test_shared_material_gets_the_union_of_its_objects_lights(scene):
         scenes.add_light(scene, "POINT", location=(x, -2.0, 0.0), name=name, quadratic_attenuation=4.0,
                          constant_attenuation=0.0)
     bpy.ops.fixed_function.sync()
-    assert sum(map(_is_light_node, mat.node_tree.nodes)) == 2
+    assert _lights(mat) == 2
     bpy.data.objects.remove(scene.objects["Right"])
     bpy.ops.fixed_function.sync()
-    assert sum(map(_is_light_node, mat.node_tree.nodes)) == 1
+    assert _lights(mat) == 1
 
 
 def test_spot_cone_pointing_away_is_culled(scene):
@@ -98,10 +99,10 @@ def test_spot_cone_pointing_away_is_culled(scene):
     spot = scenes.add_light(scene, "SPOT", location=(0.0, -4.0, 0.0), target=(0.0, -8.0, 0.0),
                             spot_size=math.radians(30))
     bpy.ops.fixed_function.sync()
-    assert not any(map(_is_light_node, mat.node_tree.nodes))
+    assert _lights(mat) == 0
     scenes.look_at(spot, (0.0, -4.0, 0.0), (0.0, 0.0, 0.0))
     bpy.ops.fixed_function.sync()
-    assert any(map(_is_light_node, mat.node_tree.nodes))
+    assert _lights(mat) > 0
 
 
 def test_culling_sees_lights_moved_by_a_script_just_before_sync(scene, compare):
@@ -114,10 +115,10 @@ def test_culling_sees_lights_moved_by_a_script_just_before_sync(scene, compare):
                             spot_size=math.radians(40))
     harness.configure_exact_render(scene, 24, 24)
     bpy.ops.fixed_function.sync()
-    assert any(map(_is_light_node, mat.node_tree.nodes))
+    assert _lights(mat) > 0
     scenes.look_at(lamp, (0.0, -3.0, 0.0), (0.0, -9.0, 0.0))  # now aims away: no depsgraph run since
     lamp.data.fixed_function.spot_exponent = 1.0  # its update callback syncs at once
-    assert not any(map(_is_light_node, mat.node_tree.nodes))
+    assert _lights(mat) == 0
     scenes.look_at(lamp, (0.0, -3.0, 0.0), (0.0, 0.0, 0.0))
     result = compare(scene, raycast=False)  # aimed back: kept, and right
-    assert any(map(_is_light_node, mat.node_tree.nodes)) and result["aov_max"] <= 1e-4
+    assert _lights(mat) > 0 and result["aov_max"] <= 1e-4

@@ -130,7 +130,8 @@ def _thousand_lights(scene, spread: float, attenuation: float, colour: float, ki
 
 
 def _kept(scene) -> int:
-    return sum(1 for n in bpy.data.materials["M"].node_tree.nodes if n.name.startswith("FF L") and n.name[4:].isdigit())
+    from bl_ext.user_default.fixed_function.nodes.material import light_node_count
+    return light_node_count(bpy.data.materials["M"])
 
 
 def test_a_thousand_street_lamps(scene, compare):
