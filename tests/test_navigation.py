@@ -2,18 +2,18 @@
 composed from their definitions (axis rotations, quaternions, gluLookAt's
 published construction), after long sequences, through the real operator."""
 
+import ast
 import math
 import time
 import types
+from pathlib import Path
 
 import bpy
 import numpy as np
 import pytest
 from mathutils import Matrix
 
-from devtools import harness, scenes
-
-NAV = "bl_ext.user_default.fixed_function.addon"
+from devtools import scenes
 
 
 # ---------------------------------------------------------------- oracle
@@ -226,7 +226,7 @@ def test_mouselook_moves_in_the_camera_frame(camera):
 @pytest.mark.parametrize("mode", ["FLY", "ROLLING_BALL", "MOUSELOOK", "ROTATE_TRANSLATE", "LOOKAT"])
 def test_100000_random_steps_stay_orthonormal_in_float32(ff, mode):
     """Every pose goes through Blender's float32 Matrix between steps."""
-    from bl_ext.user_default.fixed_function.addon.navigation import Motion, NavState, controller_for
+    from bl_ext.user_default.fixed_function.core.navigation import Motion, NavState, controller_for
     controller, state = controller_for(mode), NavState(target=np.zeros(3))
     matrix = np.array(Matrix.Translation((0.0, -8.0, 1.0)) @ Matrix.Rotation(1.2, 4, "X"), float)
     rng = np.random.default_rng(11)
@@ -248,13 +248,30 @@ def test_navigate_step_without_camera_is_a_clear_error(scene):
         bpy.ops.fixed_function.navigate_step(mode="FLY")
 
 
+def test_core_navigation_imports_no_blender_module(ff):
+    """The controllers must run without Blender (scripts, other hosts): no
+    bpy, mathutils or bmesh, and nothing from the add-on's bpy side."""
+    files = sorted((Path(ff.__file__).parent / "core" / "navigation").glob("*.py"))
+    assert {f.name for f in files} >= {"__init__.py", "controllers.py", "events.py", "math3d.py"}
+    for path in files:
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Import):
+                roots = {alias.name.split(".")[0] for alias in node.names}
+            elif isinstance(node, ast.ImportFrom):
+                assert node.level <= 2, f"{path.name} imports from outside core: {ast.unparse(node)}"
+                roots = {(node.module or "").split(".")[0]} if node.level == 0 else set()
+            else:
+                continue
+            assert not roots & {"bpy", "mathutils", "bmesh", "gpu"}, f"{path.name}: {ast.unparse(node)}"
+
+
 # ---------------------------------------------------------------- modal path, with stand-in events
 def event(kind, value="PRESS", x=0, y=0, shift=False, alt=False):
     return types.SimpleNamespace(type=kind, value=value, mouse_region_x=x, mouse_region_y=y, shift=shift, alt=alt)
 
 
 def test_held_keys_move_by_elapsed_time_not_frame_rate(ff):
-    from bl_ext.user_default.fixed_function.addon.navigation.events import EventTranslator, Speeds
+    from bl_ext.user_default.fixed_function.core.navigation.events import EventTranslator, Speeds
     totals = []
     for ticks in (1, 10, 37):
         t = EventTranslator("FLY")
@@ -264,7 +281,7 @@ def test_held_keys_move_by_elapsed_time_not_frame_rate(ff):
 
 
 def test_speed_modifiers_wheel_and_release(ff):
-    from bl_ext.user_default.fixed_function.addon.navigation.events import CANCEL, CONFIRM, EventTranslator
+    from bl_ext.user_default.fixed_function.core.navigation.events import CANCEL, CONFIRM, EventTranslator
     t = EventTranslator("MOUSELOOK")
     t.handle(event("D"))
     base = t.tick(1.0).translate[0]
@@ -286,7 +303,7 @@ def test_speed_modifiers_wheel_and_release(ff):
 
 
 def test_session_cancel_restores_the_start_pose_exactly(camera):
-    from bl_ext.user_default.fixed_function.addon.navigation_session import CANCEL, CameraTarget, NavigationSession
+    from bl_ext.user_default.fixed_function.addon.navigation.session import CANCEL, CameraTarget, NavigationSession
     channels = {n: tuple(getattr(camera, n)) for n in CameraTarget.CHANNELS}
     session = NavigationSession("FLY", CameraTarget(camera), now=0.0)
     session.handle(event("W"))
@@ -302,7 +319,7 @@ def test_session_cancel_restores_the_start_pose_exactly(camera):
 
 @pytest.mark.parametrize("auto_key", [False, True])
 def test_session_confirm_auto_keys_only_when_asked(scene, camera, auto_key):
-    from bl_ext.user_default.fixed_function.addon.navigation_session import CONFIRM, CameraTarget, NavigationSession
+    from bl_ext.user_default.fixed_function.addon.navigation.session import CONFIRM, CameraTarget, NavigationSession
     scene.tool_settings.use_keyframe_insert_auto = auto_key
     target = CameraTarget(camera)
     session = NavigationSession("LOOKAT", target, now=0.0)
@@ -349,7 +366,7 @@ def test_session_on_a_viewport_view(ff):
     """Not looking through the camera, the session moves the viewport view:
     a stand-in RegionView3D with Blender's attribute names."""
     from mathutils import Quaternion, Vector
-    from bl_ext.user_default.fixed_function.addon.navigation_session import CANCEL, NavigationSession, ViewTarget
+    from bl_ext.user_default.fixed_function.addon.navigation.session import CANCEL, NavigationSession, ViewTarget
     pose = Matrix.Translation((0.0, -5.0, 1.0)) @ Matrix.Rotation(1.3, 4, "X")
     rv3d = types.SimpleNamespace(view_matrix=pose.inverted(), view_location=Vector((0.0, 0.0, 0.0)),
                                  view_rotation=Quaternion((1.0, 0.0, 0.0, 0.0)), view_distance=5.0,

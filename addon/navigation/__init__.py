@@ -1,4 +1,4 @@
-"""Camera navigation, pure maths: no bpy import, so scripts, the modal
-operator and the tests all drive the same controllers."""
-
-from .controllers import CONTROLLERS, Motion, NavState, controller_for  # noqa: F401
+"""The bpy adapters of camera navigation: :mod:`.state` keeps a camera's
+navigation state in its custom properties and :mod:`.session` drives one
+modal navigation on the camera or a viewport view.  The controllers they
+drive live in ``core.navigation`` and import no bpy."""

@@ -4,8 +4,8 @@ controllers as the modal operator."""
 
 import bpy
 
-from .. import navigation_state
-from ..navigation import CONTROLLERS, Motion, controller_for
+from ...core.navigation import CONTROLLERS, Motion, controller_for
+from ..navigation import state as navigation_state
 
 MODE_ITEMS = [(m, m.replace("_", " ").title(), "") for m in CONTROLLERS]
 

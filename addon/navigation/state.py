@@ -6,7 +6,7 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from .navigation import NavState
+from ...core.navigation import NavState
 
 PROPS = {"target": "ff_nav_target", "angles": "ff_nav_angles", "position": "ff_nav_position",
          "last_matrix": "ff_nav_last"}

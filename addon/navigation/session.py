@@ -12,9 +12,9 @@ import bpy
 import numpy as np
 from mathutils import Matrix
 
-from . import navigation_state
-from .navigation import NavState, controller_for
-from .navigation.events import CANCEL, CONFIRM, EventTranslator
+from ...core.navigation import NavState, controller_for
+from ...core.navigation.events import CANCEL, CONFIRM, EventTranslator
+from . import state as navigation_state
 
 
 class CameraTarget:
