@@ -1,18 +1,23 @@
 """Keep materials in step with edits made outside the add-on's own panels
-(a light's colour, type or visibility, a new light) without a manual sync.
+(a light's colour, type or visibility, a new light, a keyframe) without a
+manual sync.
 
 Transform-only updates need no sync: drivers and Vector Transform nodes
-carry light and camera transforms.  The exception is culling, which depends
-on where lights and objects are, so with culling on a moved light or mesh
-re-syncs (cheaply: an unchanged result is detected from a digest).
+carry light and camera transforms.  The exceptions are culling, which
+depends on where lights and objects are, and instancers, whose lights are
+placed at sync; then a moved object re-syncs (cheaply: an unchanged result
+is detected from a digest).  The handler never raises into Blender: the
+sync reports its own failures, and anything else is one line on stderr.
 """
+
+import sys
 
 import bpy
 from bpy.app.handlers import persistent
 
-from . import sync
+from . import scene_state, sync
 
-WATCHED = (bpy.types.Light, bpy.types.Material, bpy.types.Scene, bpy.types.Collection)
+WATCHED = (bpy.types.Light, bpy.types.Material, bpy.types.Scene, bpy.types.Collection, bpy.types.Action)
 
 
 def needs_sync(update, culling: bool) -> bool:
@@ -21,17 +26,21 @@ def needs_sync(update, culling: bool) -> bool:
         if target.type == "CAMERA":
             return False
         transform_only = update.is_updated_transform and not (update.is_updated_geometry or update.is_updated_shading)
-        return culling or not transform_only
+        instancer = target.instance_type != "NONE" or any(m.type == "NODES" for m in getattr(target, "modifiers", ()))
+        return culling or instancer or not transform_only
     return isinstance(target, WATCHED)
 
 
 @persistent
 def on_depsgraph_update(scene, depsgraph):
-    if bpy.app.is_job_running("RENDER"):
-        return
-    culling = scene.fixed_function.cull_threshold > 0.0
-    if any(needs_sync(update, culling) for update in depsgraph.updates):
-        sync.sync_scene(scene)
+    try:
+        if bpy.app.is_job_running("RENDER"):
+            return
+        culling = scene_state.cull_threshold(scene) > 0.0
+        if any(needs_sync(update, culling) for update in depsgraph.updates):
+            sync.sync_scene(scene)
+    except Exception as error:  # noqa: BLE001 - a handler must not raise into Blender
+        print(f"Fixed Function: update handler: {type(error).__name__}: {error}", file=sys.stderr)
 
 
 def register() -> None:

@@ -9,16 +9,21 @@ from ..core import presets
 from ..core.lighting import MaterialParams
 
 
-def apply_params(material: bpy.types.Material, params: MaterialParams) -> None:
+def apply_params(material: bpy.types.Material, params: MaterialParams,
+                 scene: bpy.types.Scene | None = None) -> None:
+    """Set the material's GL colours; they sync once, together."""
+    from . import sync
+    scene = scene or bpy.context.scene
     ff = material.fixed_function
-    ff.model = params.model
-    ff.ambient, ff.diffuse, ff.specular = params.ambient, params.diffuse, params.specular
-    ff.emission = params.emission
-    ff.shininess = params.shininess
+    with sync.deferred(scene, only=material):
+        ff.model = params.model
+        ff.ambient, ff.diffuse, ff.specular = params.ambient, params.diffuse, params.specular
+        ff.emission = params.emission
+        ff.shininess = params.shininess
 
 
-def apply_preset(material: bpy.types.Material, name: str) -> None:
-    apply_params(material, presets.preset(name))
+def apply_preset(material: bpy.types.Material, name: str, scene: bpy.types.Scene | None = None) -> None:
+    apply_params(material, presets.preset(name), scene)
 
 
 def principled_params(material: bpy.types.Material) -> MaterialParams | None:

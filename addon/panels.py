@@ -4,6 +4,17 @@ import bpy
 
 from ..nodes import material as material_tree
 from ..nodes.groups import BUILDERS
+from . import sync
+
+
+def _draw_report(layout) -> None:
+    """The last sync's error and messages, one line each."""
+    report = sync.last_report
+    if report.error is not None:
+        layout.label(text=report.error, icon="ERROR")
+    for message in report.messages:
+        if message != report.error:
+            layout.label(text=message, icon="INFO")
 
 
 def _draw_props(layout, owner, names):
@@ -39,7 +50,10 @@ class MATERIAL_PT_fixed_function(_PropertiesPanel, bpy.types.Panel):
         _draw_props(layout, ff, ("model", "ambient", "diffuse", "specular", "emission", "shininess"))
         for engine in material_tree.shadowed_engines(context.material):
             layout.label(text=f"This material's own {engine.title()} output still wins there", icon="ERROR")
+        if not sync.writable(context.material):
+            layout.label(text="Linked from a library: its lighting is read, not rebuilt", icon="LIBRARY_DATA_DIRECT")
         layout.operator("fixed_function.sync", icon="FILE_REFRESH")
+        _draw_report(layout)
 
 
 class DATA_PT_fixed_function_light(_PropertiesPanel, bpy.types.Panel):
@@ -75,6 +89,7 @@ class SCENE_PT_fixed_function(_PropertiesPanel, bpy.types.Panel):
         _draw_props(layout, context.scene.fixed_function,
                     ("global_ambient", "local_viewer", "two_sided", "clamp", "cull_threshold", "specialize"))
         layout.operator("fixed_function.sync", icon="FILE_REFRESH")
+        _draw_report(layout)
 
 
 class NODE_MT_fixed_function_add(bpy.types.Menu):

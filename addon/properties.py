@@ -12,19 +12,25 @@ import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty
 
 
+#: Half an 8-bit sRGB step at black, in linear terms (0.5 / 255 / 12.92):
+#: culling keeps every pixel within it of the unculled image.
+DEFAULT_CULL_THRESHOLD = 1.5e-4
+
+
 def _resync(self, context: bpy.types.Context) -> None:
     """Sync what the edited setting can affect: one material for a material
-    setting; nothing for a light not in the scene (so building a scene by
-    script does not rebuild it once per light); the scene otherwise."""
+    setting; nothing for a light no object of a scene uses (so building a
+    scene by script does not rebuild it once per light); the scene
+    otherwise.  Never raises (the sync reports its own failures)."""
     from . import sync
-    scene = context.scene if context is not None else None
+    scene = getattr(context, "scene", None) if context is not None else None
     if scene is None:
         return
     owner = self.id_data
     if isinstance(owner, bpy.types.Material):
         sync.sync_scene(scene, only=owner)
     elif isinstance(owner, bpy.types.Light):
-        if any(o.data == owner for o in scene.objects if o.type == "LIGHT"):
+        if any(o.data == owner and o.users_scene for o in bpy.data.objects if o.type == "LIGHT"):
             sync.sync_scene(scene)
     else:
         sync.sync_scene(scene)
@@ -44,11 +50,12 @@ class FixedFunctionScene(bpy.types.PropertyGroup):
                             description="Light back faces with the flipped normal (GL_LIGHT_MODEL_TWO_SIDE)")
     clamp: BoolProperty(name="Clamp", default=True, update=_resync,
                         description="Clamp the lit colour to [0, 1], as fixed-function hardware does")
-    cull_threshold: FloatProperty(name="Cull Threshold", default=1.0 / 512.0, min=0.0, max=1.0,
-                                  precision=5, update=_resync,
-                                  description="Leave a light out of an object's materials where its attenuated, "
-                                              "spot-limited contribution stays below this everywhere on the object "
-                                              "(0 keeps every light)")
+    cull_threshold: FloatProperty(name="Cull Threshold", default=DEFAULT_CULL_THRESHOLD, min=0.0, max=1.0,
+                                  precision=6, update=_resync,
+                                  description="Leave lights out of an object's materials while the sum of their "
+                                              "attenuated, spot-limited contributions stays below this everywhere "
+                                              "on the object (default: half an 8-bit step at black; 0 keeps every "
+                                              "light; animated lights and moving objects are never culled)")
     specialize: BoolProperty(name="Specialize", default=True, update=_resync,
                              description="Build only the terms each material needs. Off: evaluate every "
                                          "term, even zero ones (the same image, slower; for comparison)")

@@ -1,7 +1,16 @@
-"""Read a Blender scene into the plain parameters of ``core.lighting``.
+"""Read Blender scenes into the plain parameters of ``core.lighting``.
 
 This is the one place that knows how Blender's data maps to GL state; the
-node generator and the oracle adapter both start from what it returns.
+sync and the oracle adapter both start from what it returns.
+
+*Render contexts.*  A light adds light exactly where Blender renders it:
+per view layer, not in a collection excluded from it, not under a
+collection (at any depth) hidden from render, not hidden from render
+itself.  Collection instances are followed (their lights and meshes,
+placed by the instancer); what only evaluation makes (Geometry Nodes
+instances and Set Material, instancing on vertices or faces) is read from
+the view layer's evaluated depsgraph, for objects that render.
+
 Non-finite numbers (NaN, Inf set through the Python API) are replaced here
 by the property's default, so they never reach a node tree.
 """
@@ -9,14 +18,23 @@ by the property's default, so they never reach a node tree.
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from dataclasses import dataclass, field
+from typing import Iterable, Sequence
 
 import bpy
-from mathutils import Vector
+from mathutils import Matrix, Vector
 
 from ..core.lighting import LightParams, MaterialParams, SceneParams
+from ..nodes.light_instances import LightSource
 
 KINDS = {"SUN": "DIRECTIONAL", "POINT": "POINT", "AREA": "POINT", "SPOT": "SPOT"}
+SURFACE_TYPES = {"MESH", "CURVE", "SURFACE", "META", "FONT", "CURVES", "POINTCLOUD", "VOLUME"}
+#: Modifiers whose result cannot change over time by themselves: an object
+#: with only these (and no animation) keeps its bounds, so culling holds on
+#: every frame.
+STATIC_MODIFIERS = {"SUBSURF", "MIRROR", "BEVEL", "SOLIDIFY", "TRIANGULATE", "WEIGHTED_NORMAL", "EDGE_SPLIT",
+                    "DECIMATE", "REMESH", "SMOOTH", "MULTIRES", "WELD", "WIREFRAME", "SKIN", "SCREW"}
+MAX_INSTANCE_DEPTH = 8
 
 
 def _finite(value: float, default: float) -> float:
@@ -29,46 +47,125 @@ def _colour(value: Sequence[float], default: float) -> tuple[float, float, float
     return (r, g, b)
 
 
+# --------------------------------------------------------------------------
+# Animation: which inputs can change over the frame range
+
+
+def animated_paths(owner: bpy.types.ID | None) -> set[str]:
+    """Data paths that an action (active or in the NLA) or a driver of
+    ``owner`` writes."""
+    paths: set[str] = set()
+    data = getattr(owner, "animation_data", None)
+    if data is None:
+        return paths
+    actions = [data.action] + [strip.action for track in data.nla_tracks for strip in track.strips]
+    for action in actions:
+        if action is None:
+            continue
+        for layer in action.layers:
+            for strip in layer.strips:
+                for bag in strip.channelbags:
+                    paths.update(fc.data_path for fc in bag.fcurves)
+    paths.update(fc.data_path for fc in data.drivers)
+    return paths
+
+
+def _any_prefix(paths: Iterable[str], prefixes: Sequence[str]) -> bool:
+    return any(p.startswith(prefix) for p in paths for prefix in prefixes)
+
+
+def transform_animated(obj: bpy.types.Object) -> bool:
+    """Whether the object's placement can change over time: animation,
+    drivers or constraints on it or any parent."""
+    while obj is not None:
+        if obj.constraints or animated_paths(obj):
+            return True
+        obj = obj.parent
+    return False
+
+
+def shape_animated(obj: bpy.types.Object) -> bool:
+    """Whether the object's bounds can change over time besides its
+    transform (deforming or time-dependent modifiers, animated shapes)."""
+    if any(m.type not in STATIC_MODIFIERS for m in getattr(obj, "modifiers", ())):
+        return True
+    data = obj.data
+    keys = getattr(data, "shape_keys", None)
+    return bool(animated_paths(data) or (keys is not None and animated_paths(keys)))
+
+
+LIGHT_PATHS = {
+    "ambient": ("fixed_function.ambient", "color"),
+    "diffuse": ("fixed_function.diffuse", "color"),
+    "specular": ("fixed_function.specular", "color"),
+    "attenuation": ("fixed_function.constant_attenuation", "fixed_function.linear_attenuation",
+                    "fixed_function.quadratic_attenuation"),
+    "spot": ("fixed_function.spot_exponent", "spot_size"),
+}
+
+
+def light_animation(obj: bpy.types.Object, instanced: bool) -> tuple[str, ...]:
+    paths = animated_paths(obj.data)
+    channels = [c for c, prefixes in LIGHT_PATHS.items() if _any_prefix(paths, prefixes)]
+    if not instanced and transform_animated(obj):
+        channels.append("transform")
+    return tuple(channels)
+
+
+def material_animation(material: bpy.types.Material) -> tuple[str, ...]:
+    paths = animated_paths(material)
+    return tuple(c for c in ("ambient", "diffuse", "specular", "emission", "shininess")
+                 if _any_prefix(paths, ("fixed_function." + c,)))
+
+
+# --------------------------------------------------------------------------
+# Parameters
+
+
 def scene_params(scene: bpy.types.Scene) -> SceneParams:
     ff = scene.fixed_function
+    varies = _any_prefix(animated_paths(scene), ("fixed_function.global_ambient",))
     return SceneParams(global_ambient=_colour(ff.global_ambient, 0.2), local_viewer=ff.local_viewer,
-                       two_sided=ff.two_sided, clamp=ff.clamp)
+                       two_sided=ff.two_sided, clamp=ff.clamp, ambient_varies=varies)
+
+
+def cull_threshold(scene: bpy.types.Scene) -> float:
+    """The scene's threshold, NaN or Inf read as the default; 0 without
+    specialization."""
+    from .properties import DEFAULT_CULL_THRESHOLD
+    ff = scene.fixed_function
+    if not ff.specialize:
+        return 0.0
+    value = _finite(ff.cull_threshold, DEFAULT_CULL_THRESHOLD)
+    return min(max(value, 0.0), 1.0)
 
 
 def material_params(material: bpy.types.Material) -> MaterialParams:
     ff = material.fixed_function
-    return MaterialParams(name=material.name, model=ff.model, ambient=_colour(ff.ambient, 0.2),
+    return MaterialParams(name=material.name_full, model=ff.model, ambient=_colour(ff.ambient, 0.2),
                           diffuse=_colour(ff.diffuse, 0.8), specular=_colour(ff.specular, 0.0),
-                          emission=_colour(ff.emission, 0.0), shininess=max(0.0, _finite(ff.shininess, 0.0)))
+                          emission=_colour(ff.emission, 0.0), shininess=max(0.0, _finite(ff.shininess, 0.0)),
+                          animated=material_animation(material))
 
 
-def renders(obj: bpy.types.Object) -> bool:
-    """Whether the object appears in renders (its own and its collections' flags)."""
-    if obj.hide_render:
-        return False
-    return not obj.users_collection or any(not c.hide_render for c in obj.users_collection)
-
-
-def light_objects(scene: bpy.types.Scene) -> list[bpy.types.Object]:
-    """The scene's rendered lights, sorted by name so slots are stable."""
-    return sorted((o for o in scene.objects if o.type == "LIGHT" and renders(o)), key=lambda o: o.name)
-
-
-def light_params(obj: bpy.types.Object) -> LightParams:
-    light = obj.data
+def light_params(source: LightSource, name: str) -> LightParams:
+    light = source.obj.data
     ff = light.fixed_function
     colour = tuple(light.color)
     kind = KINDS.get(light.type, "POINT")
+    matrix = source.matrix if source.matrix is not None else tuple(tuple(row) for row in source.obj.matrix_world)
     return LightParams(
-        name=obj.name, kind=kind, space=ff.space,
+        name=name, kind=kind, space=ff.space,
         ambient=_scaled(colour, ff.ambient, 0.0), diffuse=_scaled(colour, ff.diffuse, 1.0),
         specular=_scaled(colour, ff.specular, 1.0),
         constant_attenuation=max(0.0, _finite(ff.constant_attenuation, 1.0)),
         linear_attenuation=max(0.0, _finite(ff.linear_attenuation, 0.0)),
         quadratic_attenuation=max(0.0, _finite(ff.quadratic_attenuation, 0.0)),
-        spot_cutoff=light.spot_size / 2.0 if kind == "SPOT" else math.pi,
+        spot_cutoff=min(max(_finite(light.spot_size, math.radians(45.0)), 0.0), math.pi) / 2.0
+        if kind == "SPOT" else math.pi,
         spot_exponent=max(0.0, _finite(ff.spot_exponent, 0.0)) if kind == "SPOT" else 0.0,
-        matrix=tuple(tuple(row) for row in obj.matrix_world),
+        matrix=matrix,
+        animated=light_animation(source.obj, source.instance != ""),
     )
 
 
@@ -78,19 +175,168 @@ def _scaled(colour: Sequence[float], term: Sequence[float], default: float) -> t
     return (base[0] * t[0], base[1] * t[1], base[2] * t[2])
 
 
-def bounding_sphere(obj: bpy.types.Object) -> tuple[tuple[float, float, float], float]:
-    """World-space centre and radius enclosing the object's bounding box."""
+def bounding_sphere(obj: bpy.types.Object) -> tuple[tuple[float, float, float], float] | None:
+    """World-space centre and radius enclosing the object's bounding box;
+    None where it is not finite."""
     m = obj.matrix_world
     corners = [m @ Vector(c) for c in obj.bound_box]
     centre = sum(corners, Vector()) / len(corners)
-    return tuple(centre), max((c - centre).length for c in corners)
+    radius = max((c - centre).length for c in corners)
+    if not (all(math.isfinite(x) for x in centre) and math.isfinite(radius)):
+        return None
+    return tuple(centre), radius
 
 
-def scene_materials(scene: bpy.types.Scene) -> dict[bpy.types.Material, list[bpy.types.Object]]:
-    """Materials used by the scene's objects, with the objects using each."""
-    users: dict[bpy.types.Material, list[bpy.types.Object]] = {}
-    for obj in scene.objects:
-        for slot in getattr(obj, "material_slots", ()):
-            if slot.material is not None:
-                users.setdefault(slot.material, []).append(obj)
-    return users
+def _finite_matrix(matrix) -> bool:
+    return all(math.isfinite(x) for row in matrix for x in row)
+
+
+# --------------------------------------------------------------------------
+# What renders
+
+
+@dataclass
+class Use:
+    """One object using a material in a context; ``sphere`` bounds it on
+    every frame, or is None where it cannot (instanced, moving, deforming):
+    then no light is culled for it."""
+
+    obj: bpy.types.Object | None
+    sphere: tuple | None
+
+
+@dataclass
+class RenderContext:
+    """What one view layer of one scene renders."""
+
+    scene: bpy.types.Scene
+    layer: bpy.types.ViewLayer
+    lights: dict[str, LightSource] = field(default_factory=dict)  # by identity, sorted at the end
+    users: dict[bpy.types.Material, list[Use]] = field(default_factory=dict)
+    problems: list[str] = field(default_factory=list)
+    visible: set[int] = field(default_factory=set)  # pointers of objects rendering in their own right
+    instanced: set[tuple[int, int]] = field(default_factory=set)  # (top instancer, object) pointers
+
+    def renders(self, obj: bpy.types.Object, instancer: bpy.types.Object | None = None) -> bool:
+        """Whether ``obj`` (an original object, placed by the top-level
+        ``instancer`` if it is an instance) renders in this context."""
+        if instancer is None:
+            return obj.as_pointer() in self.visible
+        if instancer.instance_type == "COLLECTION":
+            return (instancer.as_pointer(), obj.as_pointer()) in self.instanced
+        return instancer.as_pointer() in self.visible
+
+
+def render_contexts(scenes: Iterable[bpy.types.Scene] | None = None) -> list[RenderContext]:
+    """Every view layer that renders (and the one on screen), of every scene."""
+    window_layer = getattr(bpy.context, "view_layer", None)
+    contexts = []
+    for scene in (bpy.data.scenes if scenes is None else scenes):
+        for layer in scene.view_layers:
+            if layer.use or layer == window_layer:
+                contexts.append(gather(scene, layer))
+    return contexts
+
+
+def gather(scene: bpy.types.Scene, layer: bpy.types.ViewLayer) -> RenderContext:
+    context = RenderContext(scene, layer)
+    walker = _Walker(context)
+    walker.layer_collection(layer.layer_collection)
+    if walker.needs_depsgraph:
+        _evaluated_instances(context)
+    context.lights = dict(sorted(context.lights.items()))
+    return context
+
+
+class _Walker:
+    def __init__(self, context: RenderContext):
+        self.context = context
+        self.seen: set[tuple] = set()
+        self.needs_depsgraph = False
+
+    def layer_collection(self, lc: bpy.types.LayerCollection) -> None:
+        if lc.exclude or lc.collection.hide_render:
+            return
+        for obj in lc.collection.objects:
+            self.object(obj, None, ())
+        for child in lc.children:
+            self.layer_collection(child)
+
+    def collection(self, coll: bpy.types.Collection, matrix: Matrix, chain: tuple) -> None:
+        if coll.hide_render:
+            return
+        for obj in coll.objects:
+            self.object(obj, matrix, chain)
+        for child in coll.children:
+            self.collection(child, matrix, chain)
+
+    def object(self, obj: bpy.types.Object, matrix: Matrix | None, chain: tuple) -> None:
+        key = (obj.as_pointer(), tuple(o.as_pointer() for o in chain))
+        if obj.hide_render or key in self.seen:
+            return
+        self.seen.add(key)
+        world = obj.matrix_world if matrix is None else matrix @ obj.matrix_world
+        if not chain:
+            self.context.visible.add(obj.as_pointer())
+        else:
+            self.context.instanced.add((chain[0].as_pointer(), obj.as_pointer()))
+        if obj.type == "LIGHT":
+            self.light(obj, world, chain)
+        elif obj.type in SURFACE_TYPES:
+            static = not chain and not transform_animated(obj) and not shape_animated(obj)
+            sphere = bounding_sphere(obj) if static else None
+            for slot in obj.material_slots:
+                if slot.material is not None:
+                    self.context.users.setdefault(slot.material, []).append(Use(obj, sphere))
+        if any(m.type == "NODES" for m in getattr(obj, "modifiers", ())) or obj.instance_type in ("VERTS", "FACES") \
+                or getattr(obj, "particle_systems", None):
+            self.needs_depsgraph = True
+        if obj.instance_type == "COLLECTION" and obj.instance_collection is not None \
+                and len(chain) < MAX_INSTANCE_DEPTH:
+            offset = Matrix.Translation(-obj.instance_collection.instance_offset)
+            self.collection(obj.instance_collection, world @ offset, chain + (obj,))
+
+    def light(self, obj: bpy.types.Object, world: Matrix, chain: tuple) -> None:
+        if not _finite_matrix(world):
+            self.context.problems.append(f"Light {obj.name!r} has a non-finite transform: left out")
+            return
+        if not chain:
+            self.context.lights[obj.name_full] = LightSource(obj)
+            return
+        instance = " / ".join(o.name_full for o in chain)
+        self.context.lights[f"{obj.name_full} @ {instance}"] = LightSource(
+            obj, instance, tuple(tuple(row) for row in world))
+
+
+def _evaluated_instances(context: RenderContext) -> None:
+    """Lights and materials that only evaluation makes: Geometry Nodes
+    (instances, Set Material), instancing on vertices, faces or particles."""
+    layer = context.layer
+    layer.update()
+    depsgraph = layer.depsgraph
+    known = {(m, u.obj) for m, uses in context.users.items() for u in uses}
+    for inst in depsgraph.object_instances:
+        obj = inst.object
+        if not inst.is_instance:
+            original = obj.original
+            if not context.renders(original) or obj.type not in SURFACE_TYPES:
+                continue
+            for slot in obj.material_slots:  # evaluated slots: Set Material adds to them
+                if slot.material is not None and (slot.material.original, original) not in known:
+                    context.users.setdefault(slot.material.original, []).append(Use(original, None))
+                    known.add((slot.material.original, original))
+            continue
+        parent = inst.parent.original if inst.parent is not None else None
+        if parent is None or not context.renders(parent) or parent.instance_type == "COLLECTION":
+            continue  # collection instances are followed by the walk, with their visibility rules
+        original = obj.original
+        if obj.type == "LIGHT":
+            matrix = tuple(tuple(row) for row in inst.matrix_world)
+            if _finite_matrix(matrix):
+                instance = f"{parent.name_full} #{','.join(str(i) for i in inst.persistent_id)}"
+                context.lights[f"{original.name_full} @ {instance}"] = LightSource(original, instance, matrix)
+        elif obj.type in SURFACE_TYPES:
+            for slot in obj.material_slots:
+                if slot.material is not None and (slot.material.original, parent) not in known:
+                    context.users.setdefault(slot.material.original, []).append(Use(None, None))
+                    known.add((slot.material.original, parent))

@@ -1,22 +1,34 @@
-"""Bring every fixed-function material of a scene up to date.
+"""Bring every fixed-function material up to date with what renders.
 
-A digest of everything a sync reads lets an unchanged scene return at
-once.  Otherwise, per material, the state key (``core.lighting.material_key``)
+One node tree is shared data: a material used by several scenes or view
+layers holds the union of the lights each of them renders, and a light that
+renders in some of them and not in others is *gated* by the rendering view
+layer (``nodes.light_instances``).  So a sync reads every view layer that
+renders, of every scene (``scene_state.render_contexts``).
+
+A digest of everything a sync reads lets an unchanged file return at once.
+Otherwise, per material, the state key (``core.lighting.material_key``)
 decides whether the generated tree is rebuilt, and only numbers that differ
 are written, so a second sync changes nothing.  Materials turned off get the
-artist's output back.
+artist's output back.  A sync never raises into Blender: a failure is one
+line in the report (``last_report``, shown in the panels) and the previous
+tree stays.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
-from dataclasses import dataclass
+import sys
+from dataclasses import dataclass, field
 
 import bpy
 
 from ..core import culling
-from ..core.lighting import material_key
+from ..core.lighting import LightParams, MaterialParams, SceneParams, material_key
 from ..nodes import material as material_tree
+from ..nodes.light_instances import GATES_PROP, SEQUENTIAL_AFTER, ensure_light_instance
+from ..nodes.tags import UID, Groups
 from . import scene_state
 
 
@@ -25,46 +37,60 @@ class SyncReport:
     rebuilt: int = 0
     values_written: int = 0
     restored: int = 0
+    groups_removed: int = 0
+    messages: list[str] = field(default_factory=list)  # one line each: what was left alone, and why
+    error: str | None = None
 
     @property
     def changed(self) -> bool:
-        return bool(self.rebuilt or self.values_written or self.restored)
+        return bool(self.rebuilt or self.values_written or self.restored or self.groups_removed)
 
     def summary(self) -> str:
-        return (f"{self.rebuilt} rebuilt, {self.values_written} values written, "
+        text = (f"{self.rebuilt} rebuilt, {self.values_written} values written, "
                 f"{self.restored} restored")
+        return text if self.error is None else f"{text}; {self.error}"
 
 
 _syncing = False
-DIGEST_PROP = "ff_sync_digest"
+_deferred = 0
+DIGEST_PROP = "_ff_sync_digest"
+#: The last sync's report, for the panels.
+last_report = SyncReport()
 
 
 def sync_scene(scene: bpy.types.Scene, only: bpy.types.Material | None = None) -> SyncReport:
-    """Sync ``scene``'s materials (or ``only`` that one, if the scene uses
-    it); re-entrant calls (from update handlers fired by the sync itself)
-    return an empty report."""
-    global _syncing
-    if _syncing:
+    """Sync the materials ``scene`` (and every other scene) renders, or
+    ``only`` that one.  Re-entrant calls (from update handlers fired by the
+    sync itself) and calls inside :func:`deferred` return an empty report.
+    Never raises: an error is reported in ``SyncReport.error``."""
+    global _syncing, last_report
+    if _syncing or _deferred:
         return SyncReport()
     _syncing = True
     try:
-        return _sync(scene, only)
+        report = _sync(scene, only)
+    except Exception as error:  # noqa: BLE001 - nothing may reach Blender's update callbacks
+        report = SyncReport(error=f"sync failed: {type(error).__name__}: {error}")
     finally:
         _syncing = False
-DIGEST_PROP = "ff_sync_digest"
+    if report.error is not None:
+        print(f"Fixed Function: {report.error}", file=sys.stderr)
+    last_report = report
+    return report
 
 
-def lights_for(mparams, objects: list[bpy.types.Object], lights: list, placed: list | None,
-               threshold: float, spheres: dict) -> list:
-    """The lights a material needs: the union, over the objects using it, of
-    the lights culling keeps for each (scene order)."""
-    if threshold <= 0.0 or not lights:
-        return lights
-    kept = set()
-    for obj in objects:
-        centre, radius = spheres[obj]
-        kept.update(light.name for light in culling.kept_lights(mparams, placed, centre, radius, threshold))
-    return [light for light in lights if light.name in kept]
+@contextlib.contextmanager
+def deferred(scene: bpy.types.Scene, only: bpy.types.Material | None = None):
+    """Edits made inside sync once, at the end (a preset writes six
+    properties, each of which would sync)."""
+    global _deferred
+    _deferred += 1
+    try:
+        yield
+    finally:
+        _deferred -= 1
+    if _deferred == 0:
+        sync_scene(scene, only)
 
 
 def _evaluate(scene: bpy.types.Scene) -> None:
@@ -75,47 +101,128 @@ def _evaluate(scene: bpy.types.Scene) -> None:
     layer.update()
 
 
+def writable(material: bpy.types.Material) -> bool:
+    return material.library is None and material.override_library is None
+
+
+def culled_lights(mparams: MaterialParams, uses: list, lights: list[LightParams],
+                  placed: dict[str, culling.PlacedLight], threshold: float) -> set[str]:
+    """The lights a material needs in one context: the union, over the
+    objects using it, of the lights culling keeps for each."""
+    if threshold <= 0.0 or not lights or any(use.sphere is None for use in uses):
+        return {light.name for light in lights}
+    order = [placed[light.name] for light in lights]
+    kept: set[str] = set()
+    for use in uses:
+        centre, radius = use.sphere
+        kept.update(light.name for light in culling.kept_lights(mparams, order, centre, radius, threshold))
+    return kept
+
+
+def _params_for(material: bpy.types.Material, scenes: list[bpy.types.Scene], scene: bpy.types.Scene,
+                report: SyncReport) -> SceneParams:
+    """The scene settings a material's tree follows: those of ``scene``
+    when it uses the material, else of the first scene that does.  A
+    global ambient that differs between them is driven per rendering
+    scene; the structural flags cannot be, and are reported."""
+    chosen = scene if scene in scenes or not scenes else scenes[0]
+    params = scene_state.scene_params(chosen)
+    others = [scene_state.scene_params(s) for s in scenes if s != chosen]
+    flags = ("local_viewer", "two_sided", "clamp")
+    differing = [f for f in flags for o in others if getattr(o, f) != getattr(params, f)]
+    if differing:
+        report.messages.append(f"Material {material.name!r} is shared by scenes whose "
+                               f"{', '.join(sorted(set(differing)))} differ: it follows {chosen.name!r}")
+    varies = params.ambient_varies or any(o.ambient_varies or o.global_ambient != params.global_ambient
+                                          for o in others)
+    return SceneParams(params.global_ambient, params.local_viewer, params.two_sided, params.clamp, varies)
+
+
 def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None) -> SyncReport:
     report = SyncReport()
-    users = scene_state.scene_materials(scene)
-    if only is not None:
-        users = {only: users[only]} if only in users else {}
-    users = {m: objs for m, objs in users.items() if m.node_tree is not None}
-    enabled = {m: scene_state.material_params(m) for m in users if m.fixed_function.enabled}
-    stale = [m for m in users if m not in enabled and material_tree.has_generated(m)]
+    _evaluate(scene)
+    contexts = scene_state.render_contexts()
+    if not any(c.scene == scene for c in contexts):
+        contexts.append(scene_state.gather(scene, scene.view_layers[0]))
+    for context in contexts:
+        report.messages.extend(p for p in context.problems if p not in report.messages)
+    users: dict[bpy.types.Material, list] = {}
+    for context in contexts:
+        for mat, uses in context.users.items():
+            users.setdefault(mat, []).append((context, uses))
+    candidates = [only] if only is not None else list(users)
+    candidates = [m for m in candidates if m.node_tree is not None]
+    enabled = {m: scene_state.material_params(m) for m in candidates if m.fixed_function.enabled}
+    stale = [m for m in candidates if m not in enabled and material_tree.has_generated(m)]
     if not enabled and not stale:
         return report
-    _evaluate(scene)
-    params = scene_state.scene_params(scene)
-    objects = scene_state.light_objects(scene)
-    lights = [scene_state.light_params(o) for o in objects]
-    specialize = scene.fixed_function.specialize
-    threshold = scene.fixed_function.cull_threshold if specialize else 0.0
-    spheres = {o: scene_state.bounding_sphere(o) for m in enabled for o in users[m]} if threshold > 0.0 else {}
 
+    sources = {name: src for c in contexts for name, src in c.lights.items()}
+    lights = {name: scene_state.light_params(src, name) for name, src in sources.items()}
+    specialize = scene.fixed_function.specialize
+    threshold = scene_state.cull_threshold(scene)
     # Everything the result depends on (camera moves do not matter: they
     # reach the trees through Vector Transform nodes).  Unchanged inputs and
     # intact trees: nothing to do.
-    digest = hashlib.sha1(repr((params, specialize, threshold, lights, [
-        (m.name, p, [(o.name, spheres.get(o)) for o in users[m]]) for m, p in enabled.items()])).encode()).hexdigest()
+    digest = hashlib.sha1(repr((specialize, threshold, sorted(lights.items()), [
+        (c.scene.name_full, scene_state.scene_params(c.scene), c.layer.name, list(c.lights),
+         sorted((m.name_full, [(u.obj.name_full if u.obj else "", u.sphere) for u in uses])
+                for m, uses in c.users.items() if m in enabled)) for c in contexts],
+        sorted((m.name_full, p) for m, p in enabled.items()))).encode()).hexdigest()
     if (only is None and not stale and scene.get(DIGEST_PROP) == digest
             and all(material_tree.has_generated(m) for m in enabled)):
         return report
 
+    groups = Groups()
     for material in stale:
-        material_tree.restore(material)
-        report.restored += 1
-    placed = culling.place(lights, None) if threshold > 0.0 else None
-    by_name = {o.name: o for o in objects}
-    for material, mparams in enabled.items():
-        used = lights_for(mparams, users[material], lights, placed, threshold, spheres)
-        key = material_key(mparams, used, params, specialize)
-        if material.get(material_tree.KEY_PROP) != key.digest() or not material_tree.has_generated(material):
-            material_tree.remember_artist_output(material)
-            material_tree.build(material, key, by_name)
-            report.rebuilt += 1
-        values = material_tree.material_values(key, mparams, lights, params)
-        report.values_written += material_tree.write_values(material, values)
+        if writable(material):
+            material_tree.restore(material)
+            report.restored += 1
+    placed = {name: culling.PlacedLight(light, None) for name, light in lights.items()} if threshold > 0.0 else {}
+    gates: dict[str, str] = {}  # uid -> light
+    for material, mparams in sorted(enabled.items(), key=lambda item: item[0].name_full):
+        if not writable(material):
+            report.messages.append(f"Material {material.name!r} is linked from a library: read, not rebuilt")
+            continue
+        uses_by_context = users.get(material, [])
+        used: set[str] = set()
+        for context, uses in uses_by_context:
+            used |= culled_lights(mparams, uses, [lights[n] for n in context.lights], placed, threshold)
+        used_lights = [lights[n] for n in sorted(used)]
+        gated = {n for n in used if any(n not in c.lights for c, _ in uses_by_context)}
+        scenes = sorted({c.scene for c, _ in uses_by_context}, key=lambda s: s.name_full)
+        params = _params_for(material, scenes, scene, report)
+        key = material_key(mparams, used_lights, params, specialize)
+        try:
+            if material.get(material_tree.KEY_PROP) != key.digest() or not material_tree.has_generated(material):
+                material_tree.build(material, key, sources, gated, groups)
+                report.rebuilt += 1
+            values = material_tree.material_values(key, mparams, used_lights, params, material, sources)
+            report.values_written += material_tree.write_values(material, values)
+        except Exception as error:  # noqa: BLE001 - one material's failure leaves its previous tree
+            message = f"Material {material.name!r}: {type(error).__name__}: {error} (previous tree kept)"
+            report.error = report.error or message
+            report.messages.append(message)
+            continue
+        sequential = len(key.lights) > SEQUENTIAL_AFTER
+        for lk in key.lights:
+            if lk.name in gated:
+                tree = ensure_light_instance(sources[lk.name], lk, groups, sequential, True)
+                gates[tree[UID]] = lk.name
+    _write_gates(contexts, gates, report)
     if only is None:
+        report.groups_removed = groups.remove_unused()
         scene[DIGEST_PROP] = digest
     return report
+
+
+def _write_gates(contexts: list, gates: dict[str, str], report: SyncReport) -> None:
+    """Each view layer's gate values: 1 where the gated light renders."""
+    for context in contexts:
+        current = context.layer.get(GATES_PROP)
+        values = current.to_dict() if hasattr(current, "to_dict") else {}
+        wanted = dict(values)
+        wanted.update({uid: 1.0 if name in context.lights else 0.0 for uid, name in gates.items()})
+        if wanted != values:
+            context.layer[GATES_PROP] = wanted
+            report.values_written += 1

@@ -73,7 +73,7 @@ class Bench:
 
     def reference(self, scene, key) -> np.ndarray:
         if key not in self._references:
-            from bl_ext.user_default.fixed_function.addon import oracle_adapter
+            from devtools import oracle_adapter
             self._references[key] = oracle_adapter.oracle_scene(scene).render(REFERENCE_GRID)[0]
         return self._references[key]
 
@@ -200,7 +200,8 @@ def principled_rows(bench: Bench, samples, resolution: int = 64) -> list[dict]:
 
 
 def timing_rows(bench: Bench) -> dict:
-    from bl_ext.user_default.fixed_function.addon import oracle_adapter, sync
+    from bl_ext.user_default.fixed_function.addon import sync
+    from devtools import oracle_adapter
     from bl_ext.user_default.fixed_function.core import oracle
     from devtools import scenes
     bpy = bench.bpy

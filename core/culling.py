@@ -16,8 +16,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .lighting import ATTENUATION_FLOOR, LightParams, MaterialParams, light_products
-from .oracle import light_frame
+from .lighting import ATTENUATION_FLOOR, LightParams, MaterialParams, light_frame, light_products
 
 
 def attenuation_bound(light: LightParams, distance: float) -> float:

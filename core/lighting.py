@@ -12,10 +12,18 @@ changing them updates sockets, never the tree's structure.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Sequence
 
+import numpy as np
+
 RGB = tuple[float, float, float]
+
+#: What can change over a frame range, per light and per material: a term
+#: named here is built (and its value driven) even while it is zero, and
+#: culling keeps a light with any of them.
+LIGHT_CHANNELS = ("ambient", "diffuse", "specular", "attenuation", "spot", "transform")
+MATERIAL_CHANNELS = ("ambient", "diffuse", "specular", "emission", "shininess")
 
 MODELS = ("LAMBERT", "PHONG", "BLINN_PHONG")
 LIGHT_KINDS = ("DIRECTIONAL", "POINT", "SPOT")
@@ -41,13 +49,17 @@ class SceneParams:
     local_viewer: bool = False
     two_sided: bool = False
     clamp: bool = True
+    #: the global ambient changes over time, or differs between the scenes
+    #: sharing a material: it is driven, not constant
+    ambient_varies: bool = False
 
 
 @dataclass(frozen=True)
 class LightParams:
     """One GL light.  Colours are already the Blender light colour times the
     fixed-function term colour.  ``matrix`` is the light's 4x4 matrix (row
-    major) in the frame named by ``space``."""
+    major) in the frame named by ``space``.  ``name`` is the light's
+    identity, unique in a scene (instances of one light differ)."""
 
     name: str
     kind: str = "POINT"
@@ -62,6 +74,7 @@ class LightParams:
     spot_exponent: float = 0.0
     matrix: tuple = field(default=((1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0),
                                    (0.0, 0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 1.0)))
+    animated: tuple[str, ...] = ()  # of LIGHT_CHANNELS
 
     @property
     def positional(self) -> bool:
@@ -69,9 +82,10 @@ class LightParams:
 
     @property
     def attenuated(self) -> bool:
-        """GL applies attenuation to positional lights; (1, 0, 0) is a no-op."""
-        return self.positional and (self.constant_attenuation, self.linear_attenuation,
-                                    self.quadratic_attenuation) != (1.0, 0.0, 0.0)
+        """GL applies attenuation to positional lights; (1, 0, 0) is a no-op
+        unless the coefficients are animated."""
+        return self.positional and ("attenuation" in self.animated or (
+            self.constant_attenuation, self.linear_attenuation, self.quadratic_attenuation) != (1.0, 0.0, 0.0))
 
     @property
     def spot_cos_cutoff(self) -> float:
@@ -87,6 +101,7 @@ class MaterialParams:
     specular: RGB = (0.0, 0.0, 0.0)
     emission: RGB = (0.0, 0.0, 0.0)
     shininess: float = 0.0
+    animated: tuple[str, ...] = ()  # of MATERIAL_CHANNELS
 
 
 # --------------------------------------------------------------------------
@@ -95,6 +110,10 @@ class MaterialParams:
 
 @dataclass(frozen=True)
 class LightKey:
+    """Which terms one light needs in one material.  ``model`` is the
+    specular model, "" without specular.  :attr:`signature` drops the
+    light's identity and space: what a shared lighting group depends on."""
+
     name: str
     kind: str
     space: str
@@ -102,6 +121,29 @@ class LightKey:
     ambient: bool
     diffuse: bool
     specular: bool
+    model: str = ""
+
+    @property
+    def positional(self) -> bool:
+        return self.kind != "DIRECTIONAL"
+
+    @property
+    def spot(self) -> bool:
+        return self.kind == "SPOT"
+
+    @property
+    def signature(self) -> "LightKey":
+        return replace(self, name="", space="WORLD")
+
+    @property
+    def code(self) -> str:
+        """A short readable form of the signature ("Point Spot Att A D S-Blinn")."""
+        parts = ["Point" if self.positional else "Sun"]
+        parts += [tag for tag, on in (("Spot", self.spot), ("Att", self.attenuation), ("A", self.ambient),
+                                      ("D", self.diffuse)) if on]
+        if self.specular:
+            parts.append("S-" + {"PHONG": "Phong", "BLINN_PHONG": "Blinn"}[self.model])
+        return " ".join(parts)
 
 
 @dataclass(frozen=True)
@@ -155,33 +197,60 @@ def base_colour(material: MaterialParams, scene: SceneParams) -> RGB:
 
 def material_key(material: MaterialParams, lights: Sequence[LightParams],
                  scene: SceneParams, specialize: bool = True) -> MaterialKey:
-    """The terms ``material`` needs under ``lights``.  ``specialize=False``
-    gives the everything-on key (every term that applies to a light's kind,
-    zero or not), the tree a non-specializing implementation would run."""
+    """The terms ``material`` needs under ``lights``.  A term is needed
+    where its colour product is not zero or one of its factors is animated.
+    ``specialize=False`` gives the everything-on key (every term that
+    applies to a light's kind, zero or not), the tree a non-specializing
+    implementation would run."""
     if not specialize:
         model = material.model if material.model != "LAMBERT" else "BLINN_PHONG"
         return MaterialKey(
             model=model, local_viewer=scene.local_viewer, two_sided=scene.two_sided, clamp=scene.clamp,
             base=True, lights=tuple(LightKey(name=l.name, kind=l.kind, space=l.space, attenuation=l.positional,
-                                             ambient=True, diffuse=True, specular=True) for l in lights))
+                                             ambient=True, diffuse=True, specular=True, model=model)
+                                    for l in lights))
     light_keys = []
     for light in lights:
         products = light_products(material, light)
-        ambient, diffuse, specular = (not _is_zero(products.ambient),
-                                      not _is_zero(products.diffuse),
-                                      not _is_zero(products.specular))
+        ambient, diffuse, specular = (_needed(products.ambient, "ambient", material, light),
+                                      _needed(products.diffuse, "diffuse", material, light),
+                                      _needed(products.specular, "specular", material, light))
+        specular = specular and material.model != "LAMBERT"
         if not (ambient or diffuse or specular):
             continue  # this light adds nothing to this material
         light_keys.append(LightKey(
             name=light.name, kind=light.kind, space=light.space,
             attenuation=light.attenuated, ambient=ambient, diffuse=diffuse,
-            specular=specular))
+            specular=specular, model=material.model if specular else ""))
     model = material.model if any(lk.specular for lk in light_keys) else "LAMBERT"
+    base = (not _is_zero(base_colour(material, scene)) or scene.ambient_varies
+            or bool({"ambient", "emission"} & set(material.animated)))
     return MaterialKey(
         model=model,
         local_viewer=scene.local_viewer and model != "LAMBERT",
         two_sided=scene.two_sided,
         clamp=scene.clamp,
-        base=not _is_zero(base_colour(material, scene)),
+        base=base,
         lights=tuple(light_keys),
     )
+
+
+def _needed(product: RGB, term: str, material: MaterialParams, light: LightParams) -> bool:
+    return not _is_zero(product) or term in material.animated or term in light.animated
+
+
+def normalize(v: np.ndarray) -> np.ndarray:
+    """Unit vectors; zero vectors stay zero (as Blender's Vector Math does)."""
+    v = np.asarray(v, float)
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(n > 0.0, v / np.where(n > 0.0, n, 1.0), 0.0)
+
+
+def light_frame(light: LightParams, camera_matrix: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """World-space position and unit +Z axis of a light.  A CAMERA-space light
+    has its matrix read in the camera's frame (GL's identity-modelview light)."""
+    m = np.asarray(light.matrix, float)
+    if light.space == "CAMERA" and camera_matrix is not None:
+        m = np.asarray(camera_matrix, float) @ m
+    return m[:3, 3].copy(), normalize(m[:3, 2])

@@ -17,7 +17,8 @@ from typing import Sequence
 import numpy as np
 
 from .lighting import (ATTENUATION_FLOOR, LightParams, MaterialParams,
-                       SceneParams, base_colour, light_products)
+                       SceneParams, base_colour, light_frame, light_products)
+from .lighting import normalize as _normalize
 
 #: Pixels whose n.l or spot cosine lies this close to a switching point are
 #: reported as *ambiguous*: float32 and float64 may legitimately fall on
@@ -67,14 +68,6 @@ class Shading:
     ambiguous: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
 
 
-def _normalize(v: np.ndarray) -> np.ndarray:
-    """Unit vectors; zero vectors stay zero (as Blender's Vector Math does)."""
-    v = np.asarray(v, float)
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(n > 0.0, v / np.where(n > 0.0, n, 1.0), 0.0)
-
-
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.sum(a * b, axis=-1)
 
@@ -83,15 +76,6 @@ def _power(base: np.ndarray, exponent: float) -> np.ndarray:
     """``base ** exponent`` for base >= 0 with 0^0 = 1 (C's powf)."""
     with np.errstate(over="ignore", under="ignore", divide="ignore"):
         return np.power(base, exponent)
-
-
-def light_frame(light: LightParams, camera_matrix: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-    """World-space position and unit +Z axis of a light.  A CAMERA-space light
-    has its matrix read in the camera's frame (GL's identity-modelview light)."""
-    m = np.asarray(light.matrix, float)
-    if light.space == "CAMERA" and camera_matrix is not None:
-        m = np.asarray(camera_matrix, float) @ m
-    return m[:3, 3].copy(), _normalize(m[:3, 2])
 
 
 def shade(position: np.ndarray, normal: np.ndarray, backfacing: np.ndarray,

@@ -8,27 +8,44 @@ inputs left at ``None`` are not written at all.
 
 from __future__ import annotations
 
+import struct
 from typing import Any
 
 import bpy
 
+from .tags import SLOT, TAG
+
 Socket = Any  # bpy.types.NodeSocket or a constant
+
+#: Groups made by ``new_group`` since the last ``created.clear()``: what a
+#: failed build removes again.
+created: list[bpy.types.NodeTree] = []
 
 
 class Graph:
     def __init__(self, tree: bpy.types.NodeTree, prefix: str = "", parent: bpy.types.Node | None = None,
-                 origin: tuple[float, float] = (0.0, 0.0)):
+                 origin: tuple[float, float] = (0.0, 0.0), tag: str | None = None):
         self.tree = tree
         self.prefix = prefix
         self.parent = parent
         self.origin = origin
+        self.tag = tag
+        self.named: list[tuple[bpy.types.Node, str]] = []  # display names, to set again after a swap
         self._column = 0
 
-    def node(self, idname: str, name: str | None = None, **props) -> bpy.types.Node:
-        """A new node; only ``name`` d nodes are renamed (with the prefix)."""
+    def node(self, idname: str, name: str | None = None, slot: str | None = None, **props) -> bpy.types.Node:
+        """A new node, tagged when the graph has a tag; only ``name`` d
+        nodes are renamed (with the prefix: a display name, Blender adds a
+        suffix if it is taken).  ``slot`` marks a node whose inputs carry
+        numbers written at sync."""
         node = self.tree.nodes.new(idname)
+        if self.tag is not None:
+            node[TAG] = self.tag
+        if slot is not None:
+            node[SLOT] = slot
         if name:
             node.name = self.prefix + name
+            self.named.append((node, self.prefix + name))
         for key, value in props.items():
             setattr(node, key, value)
         if self.parent is not None:
@@ -51,17 +68,18 @@ class Graph:
         return node.outputs[0]
 
     def vmath(self, op: str, a: Socket, b: Socket = None, scale: Socket = None,
-              name: str | None = None) -> Socket:
+              name: str | None = None, slot: str | None = None) -> Socket:
         """Unused inputs keep Blender's defaults ((0, 0, 0) and scale 1)."""
-        node = self.node("ShaderNodeVectorMath", name, operation=op)
+        node = self.node("ShaderNodeVectorMath", name, slot, operation=op)
         self.feed(node.inputs[0], a)
         self.feed(node.inputs[1], b)
         self.feed(node.inputs[3], scale)
         scalar = op in {"DOT_PRODUCT", "LENGTH", "DISTANCE"}
         return node.outputs[1] if scalar else node.outputs[0]
 
-    def group(self, node_tree: bpy.types.NodeTree, name: str, **inputs: Socket) -> bpy.types.Node:
-        node = self.node("ShaderNodeGroup", name)
+    def group(self, node_tree: bpy.types.NodeTree, name: str, slot: str | None = None,
+              **inputs: Socket) -> bpy.types.Node:
+        node = self.node("ShaderNodeGroup", name, slot)
         node.node_tree = node_tree
         for key, value in inputs.items():
             self.feed(node.inputs[key], value)
@@ -74,14 +92,13 @@ class Graph:
         return node.outputs[0]
 
 
-def new_group(name: str, inputs: list[tuple[str, str, Any]], outputs: list[tuple[str, str]],
-              tree: bpy.types.NodeTree | None = None) -> tuple[bpy.types.NodeTree, Graph, bpy.types.Node, bpy.types.Node]:
-    """A shader node group with the given interface (emptied first when an
-    existing ``tree`` is rebuilt in place, so users of it keep their link)."""
-    if tree is None:
-        tree = bpy.data.node_groups.new(name, "ShaderNodeTree")
-    tree.nodes.clear()
-    tree.interface.clear()
+def new_group(name: str, inputs: list[tuple[str, str, Any]],
+              outputs: list[tuple[str, str]]) -> tuple[bpy.types.NodeTree, Graph, bpy.types.Node, bpy.types.Node]:
+    """A new shader node group with the given interface.  Groups are never
+    rebuilt in place: a replacement is built beside the old one and swapped
+    in only once it is complete (``tags.Groups.adopt``)."""
+    tree = bpy.data.node_groups.new(name, "ShaderNodeTree")
+    created.append(tree)
     for sock_name, sock_type in outputs:
         tree.interface.new_socket(sock_name, in_out="OUTPUT", socket_type=sock_type)
     for sock_name, sock_type, default in inputs:
@@ -92,3 +109,14 @@ def new_group(name: str, inputs: list[tuple[str, str, Any]], outputs: list[tuple
     group_in = graph.node("NodeGroupInput")
     group_out = graph.node("NodeGroupOutput")
     return tree, graph, group_in, group_out
+
+
+def float32(x: float) -> float:
+    return struct.unpack("f", struct.pack("f", float(x)))[0]
+
+
+def holds(current, value) -> bool:
+    """Whether a float32 socket already holds ``value`` (compared as stored)."""
+    if isinstance(value, (int, float)):
+        return current == float32(value)
+    return tuple(current) == tuple(float32(x) for x in value)

@@ -3,30 +3,39 @@ transform, brought in by drivers, feeding the shared signature group.
 
 Drivers (the average of one property, no Python expression, so renders work
 with auto-run scripts off) read the light's matrix, so moving a light
-updates every material with no sync.  A CAMERA-space light's matrix is read
-in the render camera's frame through Vector Transform nodes: shader camera
-space is Blender's camera space with Z flipped, hence the (1, 1, -1) scale.
+updates every material with no sync.  A light reached through an instance
+(a collection instance, Geometry Nodes) has no property a driver could read
+for its placement: its matrix is written as numbers at sync.  A
+CAMERA-space light's matrix is read in the render camera's frame through
+Vector Transform nodes: shader camera space is Blender's camera space with
+Z flipped, hence the (1, 1, -1) scale.
 
-Each light has its own groups, built only for lights some material keeps,
-so adding a light rebuilds nothing else and a thousand mostly culled lights
-cost little.
+A *gated* light renders in some of the view layers that use a material and
+not in others (a material shared by two scenes, a collection excluded from
+one view layer): its contribution is multiplied by a gate that a driver
+reads from the rendering view layer (``view_layer["_ff_gates"][uid]``).
+
+Each light has its own groups, found by tag and light (``tags``), built
+only for lights some material keeps, so adding a light rebuilds nothing
+else and a thousand mostly culled lights cost little.
 """
 
 from __future__ import annotations
 
-import hashlib
+from dataclasses import dataclass
 
 import bpy
 
 from ..core.lighting import LightKey
-from .graph import Graph, new_group
-from .groups import VERSION, VERSION_PROP
-from .light_groups import Signature, ensure_light_group
+from .graph import Graph, holds, new_group
+from .groups import VERSION
+from .light_groups import ensure_light_group, signature_inputs
+from .sockets import S, SURFACE
+from .tags import SLOT, UID, Groups
 
-LIGHT_PROP = "ff_light"
 FLIP_Z = (1.0, 1.0, -1.0)
-INTERNAL = {"Light Position", "To Light", "Spot Direction"}  # fed inside, from the drivers
-
+INTERNAL = {S.LIGHT_POSITION, S.TO_LIGHT, S.SPOT_DIRECTION}  # fed inside, from the light's matrix
+GATES_PROP = "_ff_gates"  # on view layers: {uid: 1.0 where the light renders, 0.0 where it does not}
 
 #: Chains of more lights than this evaluate each light only after the one
 #: before it.  Cycles' SVM compiler emits every node as soon as its inputs
@@ -36,73 +45,129 @@ INTERNAL = {"Light Position", "To Light", "Spot Direction"}  # fed inside, from 
 SEQUENTIAL_AFTER = 32
 
 
-def instance_name(light_name: str, signature: Signature, space: str, sequential: bool = False) -> str:
-    """'FF <light> <signature>' within Blender's 63 bytes; long names get a
-    hash so two lights never share a group."""
-    code = signature.name[len("FF Light "):] + (" Cam" if space == "CAMERA" else "") + (" Seq" if sequential else "")
-    name = light_name
-    if len(name.encode()) + len(code) > 56:
-        name = name[:24] + "~" + hashlib.sha1(light_name.encode()).hexdigest()[:6]
-    return f"FF {name} {code}"
+@dataclass(frozen=True)
+class LightSource:
+    """Where a light comes from: its object, and for a light reached through
+    an instance, which instance (``instance``) and its world matrix."""
+
+    obj: bpy.types.Object
+    instance: str = ""
+    matrix: tuple | None = None  # row-major 4x4, instances only
+
+
+def light_tag(source: LightSource, key: LightKey, sequential: bool, gated: bool) -> str:
+    flags = ("Seq" if sequential else "") + ("Gate" if gated else "")
+    return f"light:{key.code}|{key.space}|{flags}|{source.instance}"
+
+
+def ensure_light_instance(source: LightSource, key: LightKey, groups: Groups, sequential: bool = False,
+                          gated: bool = False) -> bpy.types.NodeTree:
+    """The light's group for ``key``.  ``sequential`` makes its surface
+    inputs depend on the incoming colour (adding colour - colour, exactly
+    zero, which Cycles does not fold away), so that Cycles evaluates the
+    lights one after another."""
+    obj = source.obj
+    tag = light_tag(source, key, sequential, gated)
+
+    def valid(tree: bpy.types.NodeTree) -> bool:
+        drivers = tree.animation_data.drivers if tree.animation_data is not None else ()
+        return all(v.targets[0].id == obj for fc in drivers for v in fc.driver.variables
+                   if v.type == "SINGLE_PROP") and (source.matrix is not None or len(drivers) >= 6)
+
+    tree = groups.build(tag, VERSION, lambda: _build(source, key, groups, sequential, gated, tag),
+                        owner=obj, valid=valid)
+    if source.matrix is not None:
+        _write_matrix(tree, source.matrix)
+    return tree
+
+
+def instance_name(source: LightSource, key: LightKey) -> str:
+    """A display name: 'FF <light> <signature>' (Blender shortens or
+    suffixes it as it needs; nothing looks groups up by name)."""
+    return f"FF {source.obj.name} {key.code}"
+
+
+def _build(source: LightSource, key: LightKey, groups: Groups, sequential: bool, gated: bool,
+           tag: str) -> bpy.types.NodeTree:
+    shared = ensure_light_group(key, groups)
+    inputs = [item for item in signature_inputs(key) if item[0] not in INTERNAL]
+    tree, g, gi, go = new_group(instance_name(source, key), inputs, [(S.COLOR, "NodeSocketColor")])
+    if source.matrix is None:
+        position, z_axis = _driven_vector(g, source.obj, 3), _driven_vector(g, source.obj, 2)
+    else:
+        position, z_axis = (g.node("ShaderNodeCombineXYZ", f"matrix col {c}", slot=f"col {c}").outputs[0]
+                            for c in (3, 2))
+    axis = g.vmath("NORMALIZE", z_axis)
+    if key.space == "CAMERA":
+        position = g.transform(g.vmath("MULTIPLY", position, FLIP_Z), "POINT", "CAMERA", "WORLD")
+        axis = g.vmath("NORMALIZE", g.transform(g.vmath("MULTIPLY", axis, FLIP_Z), "VECTOR", "CAMERA", "WORLD"))
+    node = g.group(shared, "Lighting")
+    colour_in = gi.outputs[S.COLOR]
+    zero = g.vmath("SUBTRACT", colour_in, colour_in) if sequential else None
+    for socket in gi.outputs:
+        if socket.name and socket.name in node.inputs:
+            source_socket = socket
+            if zero is not None and socket.name in (S.POSITION, S.NORMAL):
+                source_socket = g.vmath("ADD", socket, zero)
+            g.feed(node.inputs[socket.name], source_socket)
+    if key.positional:
+        g.feed(node.inputs[S.LIGHT_POSITION], position)
+    else:
+        g.feed(node.inputs[S.TO_LIGHT], axis)
+    if key.spot:
+        g.feed(node.inputs[S.SPOT_DIRECTION], g.vmath("SCALE", axis, scale=-1.0))
+    result = node.outputs[S.COLOR]
+    if gated:
+        tree[UID] = groups.uid_for(tag, source.obj)
+        gate = g.node("ShaderNodeValue", "Gate")
+        _gate_driver(gate, tree[UID])
+        # colour + gate * (lit - colour): the incoming colour where the light does not render
+        result = g.vmath("ADD", colour_in, g.vmath("SCALE", g.vmath("SUBTRACT", result, colour_in),
+                                                   scale=gate.outputs[0]))
+    g.feed(go.inputs[S.COLOR], result)
+    return tree
+
+
+def _gate_driver(node: bpy.types.Node, uid: str) -> None:
+    curve = _keyless_driver(node.outputs[0])
+    target = curve.driver.variables.new()
+    target.type = "CONTEXT_PROP"
+    target.targets[0].context_property = "ACTIVE_VIEW_LAYER"
+    target.targets[0].data_path = f'["{GATES_PROP}"]["{uid}"]'
+    target.targets[0].use_fallback_value = True
+    target.targets[0].fallback_value = 0.0  # a view layer never synced: the light is off there
+
+
+def _keyless_driver(socket: bpy.types.NodeSocket, index: int = -1) -> bpy.types.FCurve:
+    """An AVERAGE driver whose curve has no keys.  A new driver curve maps
+    its value through two Bezier keys, (0, 0) and (1, 1): that costs an ulp
+    and zeroes values near +1e-5.  With no keys the value passes exactly."""
+    curve = socket.driver_add("default_value", index)
+    while curve.keyframe_points:
+        curve.keyframe_points.remove(curve.keyframe_points[0], fast=True)
+    curve.driver.type = "AVERAGE"
+    return curve
 
 
 def _driven_vector(g: Graph, obj: bpy.types.Object, column: int) -> bpy.types.NodeSocket:
     node = g.node("ShaderNodeCombineXYZ", f"matrix col {column}")
     for row in range(3):
-        curve = node.inputs[row].driver_add("default_value")
-        # A new driver curve maps its value through two Bezier keys, (0, 0)
-        # and (1, 1): that costs an ulp and zeroes values near +1e-5.  With
-        # no keys the driver's value passes through exactly.
-        while curve.keyframe_points:
-            curve.keyframe_points.remove(curve.keyframe_points[0], fast=True)
-        driver = curve.driver
-        driver.type = "AVERAGE"
-        var = driver.variables.new()
+        var = _keyless_driver(node.inputs[row]).driver.variables.new()
         var.type = "SINGLE_PROP"
         var.targets[0].id = obj
         var.targets[0].data_path = f"matrix_world[{column}][{row}]"
     return node.outputs[0]
 
 
-def ensure_light_instance(obj: bpy.types.Object, light: LightKey, model: str,
-                          sequential: bool = False) -> bpy.types.NodeTree:
-    """The light's group for this signature.  ``sequential`` makes its
-    surface inputs depend on the incoming colour (adding colour - colour,
-    exactly zero, which Cycles does not fold away), so that Cycles
-    evaluates the lights one after another."""
-    signature = Signature.of(light, model)
-    name = instance_name(obj.name, signature, light.space, sequential)
-    tree = bpy.data.node_groups.get(name)
-    if (tree is not None and tree.get(VERSION_PROP) == VERSION and tree.get(LIGHT_PROP) == obj.name
-            and tree.animation_data is not None and all(fc.driver.variables[0].targets[0].id == obj
-                                                        for fc in tree.animation_data.drivers)):
-        return tree
-    if tree is not None and tree.animation_data is not None:
-        tree.animation_data_clear()
-    shared = ensure_light_group(signature)
-    inputs = [item for item in signature.inputs() if item[0] not in INTERNAL]
-    tree, g, gi, go = new_group(name, inputs, [("Color", "NodeSocketColor")], tree)
-    position = _driven_vector(g, obj, 3)
-    axis = g.vmath("NORMALIZE", _driven_vector(g, obj, 2))
-    if light.space == "CAMERA":
-        position = g.transform(g.vmath("MULTIPLY", position, FLIP_Z), "POINT", "CAMERA", "WORLD")
-        axis = g.vmath("NORMALIZE", g.transform(g.vmath("MULTIPLY", axis, FLIP_Z), "VECTOR", "CAMERA", "WORLD"))
-    node = g.group(shared, "Lighting")
-    zero = g.vmath("SUBTRACT", gi.outputs["Color"], gi.outputs["Color"]) if sequential else None
-    for socket in gi.outputs:
-        if socket.name and socket.name in node.inputs:
-            source = socket
-            if zero is not None and socket.name in ("Position", "Normal"):
-                source = g.vmath("ADD", socket, zero)
-            g.feed(node.inputs[socket.name], source)
-    if signature.positional:
-        g.feed(node.inputs["Light Position"], position)
-    else:
-        g.feed(node.inputs["To Light"], axis)
-    if signature.spot:
-        g.feed(node.inputs["Spot Direction"], g.vmath("SCALE", axis, scale=-1.0))
-    g.feed(go.inputs["Color"], node.outputs["Color"])
-    tree.name = name
-    tree[VERSION_PROP] = VERSION
-    tree[LIGHT_PROP] = obj.name
-    return tree
+def _write_matrix(tree: bpy.types.NodeTree, matrix: tuple) -> None:
+    """An instanced light's placement, as numbers (written only where they
+    differ, so an unchanged sync changes nothing)."""
+    for node in tree.nodes:
+        slot = node.get(SLOT)
+        if slot not in ("col 2", "col 3"):
+            continue
+        column = int(slot[-1])
+        for row in range(3):
+            value = float(matrix[row][column])
+            if not holds(node.inputs[row].default_value, value):
+                node.inputs[row].default_value = value

@@ -1,66 +1,139 @@
 """Per-material lighting tree, generated from a :class:`MaterialKey`.
 
-The generator emits only what the key asks for and names every node whose
-inputs carry numbers, so :func:`material_values` can list those numbers and
-a sync can write them (only where they differ) without rebuilding.
+The generator emits only what the key asks for and tags every generated
+node (``tags``); nodes whose inputs carry numbers also get a slot ("L3",
+"Base"), so :func:`material_values` can list those numbers and a sync can
+write them (only where they differ) without rebuilding.  Names are for
+display only: a node of the artist's is never taken for a generated one,
+whatever it is called.
 
 The generated nodes sit in a frame beside the artist's own nodes and feed a
 Material Output of their own, made active; the artist's output is left as it
-was and becomes active again when fixed-function lighting is turned off.
+was (tagged, so a rename does not lose it) and becomes active again when
+fixed-function lighting is turned off.  A rebuild is built beside the tree
+in use and swapped in only once complete: if building fails, the previous
+tree stays.
+
+A number whose source is animated (a keyframed colour, attenuation, spot
+size...) is not written but *driven*: a driver with a simple expression (no
+Python, so it runs with auto-run off) reads the material's and the light's
+properties each frame, with the value at sync as the fallback where a path
+cannot be read (the add-on disabled).
 """
 
 from __future__ import annotations
 
-import struct
+import math
+from dataclasses import dataclass
 from typing import Sequence
 
 import bpy
 
 from ..core.lighting import (LightParams, MaterialKey, MaterialParams,
                              SceneParams, base_colour, light_products)
-from .graph import Graph
-from .light_instances import SEQUENTIAL_AFTER, ensure_light_instance
+from .graph import Graph, holds
+from .light_instances import SEQUENTIAL_AFTER, LightSource, ensure_light_instance
+from .sockets import S
+from .tags import ARTIST_OUTPUT, BUILDING, GENERATED, SLOT, TAG, Groups, tag_of
 
 PREFIX = "FF "
 ENGINE_TARGETS = {"CYCLES", "EEVEE"}
-FRAME_NAME = PREFIX + "Frame"
-KEY_PROP = "ff_key"
-VALUES_PROP = "ff_values"
-PREVIOUS_OUTPUT_PROP = "ff_previous_output"
-
-Values = dict[tuple[str, int | str], tuple[float, ...] | float]
+KEY_PROP = "_ff_key"
+VALUES_PROP = "_ff_values"
+BASE_SLOT = "Base"
 
 
-def _rgba(c) -> tuple[float, float, float, float]:
-    return (c[0], c[1], c[2], 1.0)
+@dataclass(frozen=True)
+class Variable:
+    """One driver variable: a property of an ID, or of the rendering scene
+    (``id`` None: a Context Property)."""
+
+    name: str
+    id: bpy.types.ID | None
+    path: str
+    fallback: float
+
+    def spec(self) -> tuple:
+        """What the driver reads (the fallback, a value at sync, is not
+        compared: it would change on every frame of an animation)."""
+        return (self.name, self.id.name_full if self.id is not None else "", type(self.id).__name__, self.path)
+
+
+@dataclass(frozen=True)
+class Driven:
+    """A number computed each frame from its sources; ``value`` is what it
+    is at sync (the socket's own value, under the driver)."""
+
+    expression: str
+    variables: tuple[Variable, ...]
+    value: float
+
+    def spec(self) -> tuple:
+        return (self.expression, tuple(v.spec() for v in self.variables))
+
+
+Number = float | Driven
+Values = dict[tuple[str, str], Number | tuple[Number, ...]]
 
 
 def is_generated(node: bpy.types.Node) -> bool:
-    """Named generated nodes carry the prefix; the others sit in its frame."""
-    return node.name.startswith(PREFIX) or (node.parent is not None and node.parent.name == FRAME_NAME)
+    return tag_of(node) == GENERATED
 
 
-def light_node_name(index: int) -> str:
-    """The node of the key's light number ``index``."""
-    return f"{PREFIX}L{index}"
+def generated_nodes(tree: bpy.types.NodeTree) -> list[bpy.types.Node]:
+    return [n for n in tree.nodes if is_generated(n)]
+
+
+def light_slot(index: int) -> str:
+    return f"L{index}"
+
+
+def light_nodes(material: bpy.types.Material) -> list[bpy.types.Node]:
+    """The generated light nodes, in the key's order."""
+    found = {}
+    for node in material.node_tree.nodes:
+        slot = node.get(SLOT)
+        if is_generated(node) and isinstance(slot, str) and slot[:1] == "L" and slot[1:].isdigit():
+            found[int(slot[1:])] = node
+    return [found[i] for i in sorted(found)]
 
 
 def light_node_count(material: bpy.types.Material) -> int:
     """How many lights the material's generated tree holds."""
-    tag = PREFIX + "L"
-    return sum(1 for n in material.node_tree.nodes if n.name.startswith(tag) and n.name[len(tag):].isdigit())
+    return len(light_nodes(material))
 
 
-def build(material: bpy.types.Material, key: MaterialKey, objects: dict[str, bpy.types.Object]) -> None:
+def build(material: bpy.types.Material, key: MaterialKey, sources: dict[str, LightSource], gated: set[str],
+          groups: Groups) -> None:
     """Replace the generated part of ``material``'s tree by one for ``key``;
-    ``objects`` maps the key's light names to their objects."""
+    ``sources`` says where each of the key's lights comes from, ``gated``
+    which of them need a view-layer gate."""
     tree = material.node_tree
-    remove_generated(tree)
-    frame = tree.nodes.new("NodeFrame")
-    frame.name = FRAME_NAME
-    frame.label = "Fixed Function (generated by sync: edits here are replaced)"
-    g = Graph(tree, PREFIX, frame, origin=_below_artist(tree))
+    g = Graph(tree, PREFIX, origin=_below_artist(tree), tag=BUILDING)
+    try:
+        frame = g.node("NodeFrame", "Frame")
+        frame.label = "Fixed Function (generated by sync: edits here are replaced)"
+        g.parent = frame
+        _emit(g, key, sources, gated, groups)
+    except Exception:
+        _remove(tree, BUILDING)
+        raise
+    _remember_artist_output(tree)
+    _remove(tree, GENERATED)
+    for node in tree.nodes:
+        if tag_of(node) == BUILDING:
+            node[TAG] = GENERATED
+    for node, name in g.named:  # built beside the old nodes, they got suffixed names
+        node.name = name
+    outputs = {n.target: n for n in generated_nodes(tree) if n.bl_idname == "ShaderNodeOutputMaterial"}
+    contested = sorted(_artist_outputs(tree).keys() & ENGINE_TARGETS)
+    outputs[contested[0] if contested else "ALL"].is_active_output = True
+    material[KEY_PROP] = key.digest()
+    if VALUES_PROP in material:
+        del material[VALUES_PROP]  # the new sockets hold defaults
 
+
+def _emit(g: Graph, key: MaterialKey, sources: dict[str, LightSource], gated: set[str], groups: Groups) -> None:
     geometry = g.node("ShaderNodeNewGeometry", "Geometry")
     position = geometry.outputs["Position"]
     normal = None
@@ -82,14 +155,15 @@ def build(material: bpy.types.Material, key: MaterialKey, objects: dict[str, bpy
     total = None
     sequential = len(key.lights) > SEQUENTIAL_AFTER
     for index, lk in enumerate(key.lights):
-        node = g.group(ensure_light_instance(objects[lk.name], lk, key.model, sequential), f"L{index}")
-        for name, source in (("Color", total), ("Position", position), ("Normal", normal), ("View", view)):
+        group = ensure_light_instance(sources[lk.name], lk, groups, sequential, lk.name in gated)
+        node = g.group(group, light_slot(index), slot=light_slot(index))
+        for name, source in ((S.COLOR, total), (S.POSITION, position), (S.NORMAL, normal), (S.VIEW, view)):
             if source is not None and name in node.inputs:
                 g.feed(node.inputs[name], source)
-        total = node.outputs["Color"]
+        total = node.outputs[S.COLOR]
 
     if key.base:
-        total = g.vmath("ADD", total, name="Base")
+        total = g.vmath("ADD", total, name=BASE_SLOT, slot=BASE_SLOT)
     emission = g.node("ShaderNodeEmission", "Emission")
     emission.inputs["Strength"].default_value = 1.0
     if total is not None:
@@ -102,24 +176,17 @@ def build(material: bpy.types.Material, key: MaterialKey, objects: dict[str, bpy
     # one, then the active one, then the first.  Only one output per tree is
     # active, so where the artist has engine outputs we add one per engine and
     # make active the one the artist's outputs would contest.
-    contested = sorted(_artist_outputs(tree).keys() & ENGINE_TARGETS)
-    targets = ["ALL"] if not contested else sorted(ENGINE_TARGETS)
-    outputs = {}
-    for target in targets:
+    contested = sorted(_artist_outputs(g.tree).keys() & ENGINE_TARGETS)
+    for target in ["ALL"] if not contested else sorted(ENGINE_TARGETS):
         output = g.node("ShaderNodeOutputMaterial", "Output" if target == "ALL" else f"Output {target}")
         output.target = target
-        tree.links.new(emission.outputs[0], output.inputs["Surface"])
-        outputs[target] = output
-    outputs[contested[0] if contested else "ALL"].is_active_output = True
-    material[KEY_PROP] = key.digest()
-    if VALUES_PROP in material:
-        del material[VALUES_PROP]  # the new sockets hold defaults
+        g.tree.links.new(emission.outputs[0], output.inputs["Surface"])
 
 
 def _artist_outputs(tree: bpy.types.NodeTree) -> dict[str, list[bpy.types.Node]]:
     outputs: dict[str, list[bpy.types.Node]] = {}
     for node in tree.nodes:
-        if node.bl_idname == "ShaderNodeOutputMaterial" and not is_generated(node):
+        if node.bl_idname == "ShaderNodeOutputMaterial" and tag_of(node) not in (GENERATED, BUILDING):
             outputs.setdefault(node.target, []).append(node)
     return outputs
 
@@ -127,96 +194,214 @@ def _artist_outputs(tree: bpy.types.NodeTree) -> dict[str, list[bpy.types.Node]]
 def _below_artist(tree: bpy.types.NodeTree) -> tuple[float, float]:
     """Where the generated nodes start: below the artist's nodes, so neither
     hides the other."""
-    own = [n for n in tree.nodes if n.parent is None and not is_generated(n)]
+    own = [n for n in tree.nodes if n.parent is None and tag_of(n) is None]
     left = min((n.location.x for n in own), default=0.0)
     bottom = min((n.location.y - n.dimensions.y for n in own), default=0.0)
     return (left, bottom - 400.0)
 
 
+def _remember_artist_output(tree: bpy.types.NodeTree) -> None:
+    """Tag the artist's active output, once, before the generated outputs
+    take over (a tag survives the artist renaming it)."""
+    artist = [n for nodes in _artist_outputs(tree).values() for n in nodes]
+    if any(ARTIST_OUTPUT in n for n in artist):
+        return
+    active = next((n for n in artist if n.is_active_output), None)
+    if active is not None:
+        active[ARTIST_OUTPUT] = True
+
+
+def _remove(tree: bpy.types.NodeTree, tag: str) -> None:
+    for node in [n for n in tree.nodes if tag_of(n) == tag]:
+        tree.nodes.remove(node)
+
+
+# --------------------------------------------------------------------------
+# Numbers
+
+
+def _rgba(c) -> tuple:
+    return (c[0], c[1], c[2], 1.0)
+
+
+def _finite(value: float, default: float) -> float:
+    value = float(value)
+    return value if math.isfinite(value) else default
+
+
+def _product(terms: Sequence[tuple[bpy.types.ID, str, float]], channel: int) -> Driven:
+    """The product of ``(id, property path, default)`` terms, one channel."""
+    names = "abcdefgh"
+    variables = []
+    for name, (owner, path, default) in zip(names, terms):
+        index = "" if channel < 0 else f"[{channel}]"
+        current = owner.path_resolve(path)
+        current = current[channel] if channel >= 0 else current
+        variables.append(Variable(name, owner, path + index, _finite(current, default)))
+    return Driven("*".join(names[:len(variables)]), tuple(variables), math.prod(v.fallback for v in variables))
+
+
 def material_values(key: MaterialKey, material: MaterialParams, lights: Sequence[LightParams],
-                    scene: SceneParams) -> Values:
-    """The numbers the generated tree for ``key`` carries, by (node, input)."""
+                    scene: SceneParams, blender_material: bpy.types.Material | None = None,
+                    sources: dict[str, LightSource] | None = None) -> Values:
+    """The numbers the generated tree for ``key`` carries, by (slot, input).
+    Numbers with animated sources are :class:`Driven` (which needs the
+    Blender material and the lights' ``sources``)."""
     values: Values = {}
     by_name = {light.name: light for light in lights}
+    mat_animated = set(material.animated)
     if key.base:
-        values[(PREFIX + "Base", 1)] = base_colour(material, scene)
+        if scene.ambient_varies or {"ambient", "emission"} & mat_animated:
+            values[(BASE_SLOT, 1)] = tuple(Driven("e+a*g", (
+                Variable("e", blender_material, f"fixed_function.emission[{c}]", material.emission[c]),
+                Variable("a", blender_material, f"fixed_function.ambient[{c}]", material.ambient[c]),
+                Variable("g", None, f"fixed_function.global_ambient[{c}]", scene.global_ambient[c])),
+                base_colour(material, scene)[c]) for c in range(3))
+        else:
+            values[(BASE_SLOT, 1)] = base_colour(material, scene)
     for index, lk in enumerate(key.lights):
         light = by_name[lk.name]
-        node = light_node_name(index)
+        slot = light_slot(index)
         prod = light_products(material, light)
+        animated = mat_animated | set(light.animated)
+        data = sources[lk.name].obj.data if animated else None
+
+        def colour(term: str, product):
+            if term not in animated:
+                return _rgba(product)
+            terms = ((blender_material, f"fixed_function.{term}", 0.0), (data, f"fixed_function.{term}", 0.0),
+                     (data, "color", 1.0))
+            return tuple(_product(terms, c) for c in range(3)) + (1.0,)
+
+        def number(owner, path: str, value: float, animated_term: str):
+            return _product(((owner, path, value),), -1) if animated_term in animated else float(value)
+
         if lk.diffuse:
-            values[(node, "Diffuse")] = _rgba(prod.diffuse)
+            values[(slot, S.DIFFUSE)] = colour("diffuse", prod.diffuse)
         if lk.specular:
-            values[(node, "Shininess")] = float(material.shininess)
-            values[(node, "Specular")] = _rgba(prod.specular)
+            values[(slot, S.SHININESS)] = number(blender_material, "fixed_function.shininess", material.shininess,
+                                                 "shininess")
+            values[(slot, S.SPECULAR)] = colour("specular", prod.specular)
         if lk.ambient:
-            values[(node, "Ambient")] = _rgba(prod.ambient)
+            values[(slot, S.AMBIENT)] = colour("ambient", prod.ambient)
         if lk.attenuation:
-            values[(node, "Constant")] = float(light.constant_attenuation)
-            values[(node, "Linear")] = float(light.linear_attenuation)
-            values[(node, "Quadratic")] = float(light.quadratic_attenuation)
-        if lk.kind == "SPOT":
-            values[(node, "Cos Cutoff")] = float(light.spot_cos_cutoff)
-            values[(node, "Exponent")] = float(light.spot_exponent)
+            values[(slot, S.CONSTANT)] = number(data, "fixed_function.constant_attenuation",
+                                                light.constant_attenuation, "attenuation")
+            values[(slot, S.LINEAR)] = number(data, "fixed_function.linear_attenuation",
+                                              light.linear_attenuation, "attenuation")
+            values[(slot, S.QUADRATIC)] = number(data, "fixed_function.quadratic_attenuation",
+                                                 light.quadratic_attenuation, "attenuation")
+        if lk.spot:
+            if "spot" in animated:
+                values[(slot, S.COS_CUTOFF)] = Driven("cos(min(s/2,1.5707963267948966))", (
+                    Variable("s", data, "spot_size", light.spot_cutoff * 2.0),), light.spot_cos_cutoff)
+            else:
+                values[(slot, S.COS_CUTOFF)] = float(light.spot_cos_cutoff)
+            values[(slot, S.EXPONENT)] = number(data, "fixed_function.spot_exponent", light.spot_exponent, "spot")
     return values
 
 
+def _spec(value) -> object:
+    if isinstance(value, Driven):
+        return value.spec()
+    if isinstance(value, tuple):
+        return tuple(_spec(v) for v in value)
+    return value
+
+
 def write_values(material: bpy.types.Material, values: Values) -> int:
-    """Write the values that differ; returns how many were written.  A
-    digest of the last values written skips the socket reads when nothing
-    changed (a no-op sync then costs no RNA access per socket)."""
-    digest = repr(sorted(values.items()))
+    """Write the numbers that differ and set up the drivers that are
+    missing; returns how many were written.  A digest of the last values
+    written skips the socket reads when nothing changed (a no-op sync then
+    costs no RNA access per socket)."""
+    digest = repr(sorted((k, _spec(v)) for k, v in values.items()))
     if material.get(VALUES_PROP) == digest:
         return 0
     tree = material.node_tree
+    slots = {n.get(SLOT): n for n in generated_nodes(tree) if isinstance(n.get(SLOT), str)}
     written = 0
-    for (node_name, index), value in values.items():
-        socket = tree.nodes[node_name].inputs[index]
-        if not _stored_equal(socket.default_value, value):
-            socket.default_value = value
+    for (slot, index), value in values.items():
+        socket = slots[slot].inputs[index]
+        channels = value if isinstance(value, tuple) else (value,)
+        constant = tuple(v.value if isinstance(v, Driven) else v for v in channels)
+        if not isinstance(value, tuple):
+            constant = constant[0]
+        if not holds(socket.default_value, constant) and not any(isinstance(v, Driven) for v in channels):
+            socket.default_value = constant
             written += 1
+        elif not holds(socket.default_value, constant):
+            socket.default_value = constant  # under a driver: what it shows, not a change
+        for channel, number in enumerate(channels):
+            written += _set_driver(tree, socket, channel if isinstance(value, tuple) else -1, number)
     material[VALUES_PROP] = digest
     return written
 
 
-def _float32(x: float) -> float:
-    return struct.unpack("f", struct.pack("f", float(x)))[0]
+def _set_driver(tree: bpy.types.NodeTree, socket: bpy.types.NodeSocket, index: int, number: Number) -> int:
+    """Make the socket channel driven by ``number`` (a :class:`Driven`) or
+    not driven (a constant); 1 if anything changed."""
+    path = socket.path_from_id("default_value")
+    drivers = tree.animation_data.drivers if tree.animation_data is not None else None
+    existing = drivers.find(path, index=max(index, 0)) if drivers is not None else None
+    if not isinstance(number, Driven):
+        if existing is None:
+            return 0
+        socket.driver_remove("default_value", index)
+        return 1
+    if existing is not None and _driver_spec(existing.driver) == number.spec():
+        return 0
+    if existing is not None:
+        socket.driver_remove("default_value", index)
+    curve = socket.driver_add("default_value", index)
+    while curve.keyframe_points:  # see light_instances._keyless_driver
+        curve.keyframe_points.remove(curve.keyframe_points[0], fast=True)
+    driver = curve.driver
+    driver.type = "SCRIPTED"
+    for variable in number.variables:
+        var = driver.variables.new()
+        var.name = variable.name
+        target = var.targets[0]
+        if variable.id is None:
+            var.type = "CONTEXT_PROP"
+            target.context_property = "ACTIVE_SCENE"
+        else:
+            var.type = "SINGLE_PROP"
+            target.id_type = _ID_TYPES[type(variable.id).__name__]
+            target.id = variable.id
+        target.data_path = variable.path
+        target.use_fallback_value = True
+        target.fallback_value = variable.fallback
+    driver.expression = number.expression
+    return 1
 
 
-def _stored_equal(current, value) -> bool:
-    """Whether a float32 socket already holds ``value`` (compared as stored)."""
-    if isinstance(value, float):
-        return current == _float32(value)
-    return tuple(current) == tuple(_float32(x) for x in value)
+_ID_TYPES = {"Material": "MATERIAL", "Scene": "SCENE"}
+_ID_TYPES.update({name: "LIGHT" for name in ("PointLight", "SpotLight", "SunLight", "AreaLight", "Light")})
 
 
-def remove_generated(tree: bpy.types.NodeTree) -> None:
-    for node in [n for n in tree.nodes if is_generated(n)]:
-        tree.nodes.remove(node)
+def _driver_spec(driver: bpy.types.Driver) -> tuple:
+    return (driver.expression, tuple(
+        (v.name, v.targets[0].id.name_full if v.type == "SINGLE_PROP" and v.targets[0].id is not None else "",
+         type(v.targets[0].id).__name__ if v.type == "SINGLE_PROP" else "NoneType", v.targets[0].data_path)
+        for v in driver.variables))
 
 
 def restore(material: bpy.types.Material) -> None:
-    """Take the generated nodes out and make the artist's output active again."""
+    """Take the generated nodes out and make the artist's output active
+    again (the one tagged when the generated one took over)."""
     tree = material.node_tree
     if tree is None:
         return
-    remove_generated(tree)
-    previous = tree.nodes.get(material.get(PREVIOUS_OUTPUT_PROP, ""))
-    if previous is not None and previous.bl_idname == "ShaderNodeOutputMaterial":
-        previous.is_active_output = True
-    for prop in (KEY_PROP, VALUES_PROP, PREVIOUS_OUTPUT_PROP):
+    _remove(tree, GENERATED)
+    _remove(tree, BUILDING)
+    for node in tree.nodes:
+        if ARTIST_OUTPUT in node:
+            if node.bl_idname == "ShaderNodeOutputMaterial":
+                node.is_active_output = True
+            del node[ARTIST_OUTPUT]
+    for prop in (KEY_PROP, VALUES_PROP):
         if prop in material:
             del material[prop]
-
-
-def remember_artist_output(material: bpy.types.Material) -> None:
-    """Record the artist's active output, once, before the generated
-    outputs take over."""
-    if PREVIOUS_OUTPUT_PROP in material:
-        return
-    active = next((n for nodes in _artist_outputs(material.node_tree).values() for n in nodes
-                   if n.is_active_output), None)
-    material[PREVIOUS_OUTPUT_PROP] = active.name if active is not None else ""
 
 
 def shadowed_engines(material: bpy.types.Material) -> list[str]:
@@ -231,4 +416,4 @@ def shadowed_engines(material: bpy.types.Material) -> list[str]:
 
 def has_generated(material: bpy.types.Material) -> bool:
     tree = material.node_tree
-    return tree is not None and FRAME_NAME in tree.nodes
+    return tree is not None and any(is_generated(n) for n in tree.nodes)

@@ -85,7 +85,7 @@ def test_no_camera_and_no_lights(scene, render):
     scene.camera = None
     bpy.data.objects.remove(bpy.data.objects["Camera"])
     assert bpy.ops.fixed_function.sync() == {"FINISHED"}
-    from bl_ext.user_default.fixed_function.addon import oracle_adapter
+    from devtools import oracle_adapter
     with pytest.raises(ValueError, match="no camera"):
         oracle_adapter.oracle_scene(scene)
 

@@ -35,7 +35,7 @@ def test_moving_light_and_camera_needs_no_sync(scene, compare, no_auto_sync):
     scenes.look_at(cam, (3.0, -5.0, 1.5), (0.0, 0.0, 0.0))
     head.location = (0.4, 0.0, 0.0)
     from devtools.compare import add_geometry_aovs, aov_surface
-    from bl_ext.user_default.fixed_function.addon import oracle_adapter
+    from devtools import oracle_adapter
     from bl_ext.user_default.fixed_function.core import oracle
     add_geometry_aovs(scene)  # adds AOV nodes only; no sync runs
     passes, _ = harness.render_passes(scene, harness.Path(bpy.app.tempdir or "/tmp") / "drivers_after.exr")

@@ -136,15 +136,31 @@ def test_group_matches_formula(scene, render, case):
 
 
 def test_groups_are_created_once_and_reused(ff):
-    from bl_ext.user_default.fixed_function.nodes.groups import BUILDERS, VERSION_PROP, ensure_group
+    from bl_ext.user_default.fixed_function.nodes.groups import BUILDERS, ensure_group
+    from bl_ext.user_default.fixed_function.nodes.tags import VERSION_PROP
     harness.new_scene()
     first = {name: ensure_group(name) for name in BUILDERS}
     count = len(bpy.data.node_groups)
     again = {name: ensure_group(name) for name in BUILDERS}
     assert all(first[n] == again[n] for n in BUILDERS)
     assert len(bpy.data.node_groups) == count
-    # an outdated group is rebuilt in place: same datablock, current version
+    # an outdated group is replaced everywhere it is used, then removed
     tree = first["FF Lambert"]
+    mat = bpy.data.materials.new("User")
+    node = mat.node_tree.nodes.new("ShaderNodeGroup")
+    node.node_tree = tree
     tree[VERSION_PROP] = 0
     rebuilt = ensure_group("FF Lambert")
-    assert rebuilt == tree and rebuilt[VERSION_PROP] != 0 and len(bpy.data.node_groups) == count
+    assert rebuilt[VERSION_PROP] != 0 and node.node_tree == rebuilt and len(bpy.data.node_groups) == count
+
+
+def test_an_artists_group_with_the_same_name_is_left_alone(ff):
+    """Groups are found by tag: one of the artist's called "FF Lambert" is
+    neither used nor changed."""
+    from bl_ext.user_default.fixed_function.nodes.groups import ensure_group
+    harness.new_scene()
+    own = bpy.data.node_groups.new("FF Lambert", "ShaderNodeTree")
+    own.nodes.new("ShaderNodeMath").name = "mine"
+    ours = ensure_group("FF Lambert")
+    assert ours != own and [n.name for n in own.nodes] == ["mine"] and own.name == "FF Lambert"
+    assert ensure_group("FF Lambert") == ours

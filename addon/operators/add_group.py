@@ -18,7 +18,7 @@ class FIXED_FUNCTION_OT_add_group(bpy.types.Operator):
     def poll(cls, context):
         space = context.space_data
         return space is not None and space.type == "NODE_EDITOR" and space.tree_type == "ShaderNodeTree" \
-            and space.edit_tree is not None
+            and space.edit_tree is not None and space.edit_tree.is_editable
 
     def invoke(self, context, event):
         self.execute(context)

@@ -4,7 +4,7 @@ or the active material's Principled BSDF converted."""
 import bpy
 
 from ...core.presets import PRESETS
-from .. import material_setup
+from .. import material_setup, sync
 
 ITEMS = [("CONVERT_PRINCIPLED", "From Principled BSDF", "Convert this material's Principled BSDF")] + [
     (name.upper().replace(" ", "_"), name.title(), "") for name in PRESETS]
@@ -21,17 +21,24 @@ class FIXED_FUNCTION_OT_apply_preset(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return getattr(context, "material", None) is not None
+        material = getattr(context, "material", None)
+        if material is not None and not sync.writable(material):
+            cls.poll_message_set("The material is linked from a library")
+            return False
+        return material is not None
 
     def execute(self, context):
         material = context.material
+        params = None
         if self.preset == "CONVERT_PRINCIPLED":
             params = material_setup.principled_params(material)
             if params is None:
                 self.report({"ERROR"}, f"Material {material.name!r} has no Principled BSDF")
                 return {"CANCELLED"}
-            material_setup.apply_params(material, params)
-        else:
-            material_setup.apply_preset(material, self.preset.replace("_", " ").lower())
-        material.fixed_function.enabled = True
+        with sync.deferred(context.scene, only=material):  # one sync for every property set
+            if params is not None:
+                material_setup.apply_params(material, params, context.scene)
+            else:
+                material_setup.apply_preset(material, self.preset.replace("_", " ").lower())
+            material.fixed_function.enabled = True
         return {"FINISHED"}

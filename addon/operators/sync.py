@@ -18,5 +18,10 @@ class FIXED_FUNCTION_OT_sync(bpy.types.Operator):
 
     def execute(self, context):
         report = sync.sync_scene(context.scene)
+        for message in report.messages:
+            self.report({"WARNING"}, "Fixed Function: " + message)
+        if report.error is not None:
+            self.report({"ERROR"}, "Fixed Function: " + report.error)
+            return {"CANCELLED"}
         self.report({"INFO"}, "Fixed Function: " + report.summary())
         return {"FINISHED"}

@@ -1,4 +1,11 @@
-"""Turn a Blender scene into the plain arrays the NumPy oracle takes."""
+"""Turn a Blender scene into the plain arrays the NumPy oracle takes (tests
+and tools only: not shipped).
+
+It reads the scene through the add-on's own ``scene_state`` for what
+renders (lights by view layer, collection visibility, instances), and the
+evaluated depsgraph for geometry, so instanced and Geometry Nodes meshes
+are shaded with the material they render with.
+"""
 
 from __future__ import annotations
 
@@ -7,9 +14,9 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
-from ..core import oracle
-from ..core.lighting import LightParams, MaterialParams, SceneParams
-from . import scene_state
+from bl_ext.user_default.fixed_function.addon import scene_state
+from bl_ext.user_default.fixed_function.core import oracle
+from bl_ext.user_default.fixed_function.core.lighting import LightParams, MaterialParams, SceneParams, normalize
 
 
 @dataclass
@@ -37,8 +44,7 @@ def camera_from_scene(scene: bpy.types.Scene) -> oracle.Camera:
                          width=width, height=height, orthographic=scene.camera.data.type == "ORTHO")
 
 
-def _object_triangles(obj: bpy.types.Object, depsgraph) -> tuple[np.ndarray, ...]:
-    evaluated = obj.evaluated_get(depsgraph)
+def _triangles(evaluated: bpy.types.Object, matrix: np.ndarray) -> tuple[np.ndarray, ...]:
     mesh = evaluated.to_mesh()
     try:
         mesh.calc_loop_triangles()
@@ -55,14 +61,18 @@ def _object_triangles(obj: bpy.types.Object, depsgraph) -> tuple[np.ndarray, ...
         mesh.loop_triangles.foreach_get("material_index", mat_index)
     finally:
         evaluated.to_mesh_clear()
-    m = np.array(obj.matrix_world, float)
+    m = matrix
     local = verts.reshape(-1, 3)[tri_verts.reshape(-1, 3)]           # (T, 3, 3)
     world = local @ m[:3, :3].T + m[:3, 3]
     winding = np.sign(np.linalg.det(m[:3, :3])) or 1.0
-    normal_matrix = np.linalg.inv(m[:3, :3]).T
     # Cycles bakes the object transform into the mesh: each corner normal is
     # transformed by the inverse transpose and normalized before interpolation.
-    normals = oracle._normalize(split.reshape(-1, 3, 3) @ normal_matrix.T)
+    # A singular (zero-scale) transform has no inverse and draws nothing.
+    try:
+        normal_matrix = np.linalg.inv(m[:3, :3]).T
+    except np.linalg.LinAlgError:
+        return np.zeros((0, 3, 3)), np.zeros((0, 3, 3)), np.zeros(0), np.zeros(0, np.int32)
+    normals = normalize(split.reshape(-1, 3, 3) @ normal_matrix.T)
     # Flat faces shade with the triangle's own normal, as Cycles does.
     flat = np.cross(world[:, 1] - world[:, 0], world[:, 2] - world[:, 0]) * winding
     normals[~smooth] = flat[~smooth, None, :]
@@ -70,35 +80,41 @@ def _object_triangles(obj: bpy.types.Object, depsgraph) -> tuple[np.ndarray, ...
 
 
 def oracle_scene(scene: bpy.types.Scene, lights_for=None) -> OracleScene:
-    """Every mesh object of ``scene`` as one triangle soup.  Material slots
-    not using fixed-function lighting become ``None``.  ``lights_for(obj,
-    material, lights)`` picks a material's lights (all of them by default)."""
-    depsgraph = bpy.context.evaluated_depsgraph_get()
+    """Every rendering surface of ``scene``'s current view layer as one
+    triangle soup.  Materials not using fixed-function lighting become
+    ``None``.  ``lights_for(obj, material, lights)`` picks a material's
+    lights (all that render, by default)."""
+    layer = bpy.context.view_layer if bpy.context.scene == scene else scene.view_layers[0]
+    context = scene_state.gather(scene, layer)
+    layer.update()
+    depsgraph = layer.depsgraph
     params = scene_state.scene_params(scene)
-    lights = [scene_state.light_params(o) for o in scene_state.light_objects(scene)]
+    lights = [scene_state.light_params(src, name) for name, src in context.lights.items()]
     parts, materials, lights_per_material, index_of, blender_materials = [], [], [], {}, []
-    for obj in scene.objects:
-        if obj.type != "MESH" or not scene_state.renders(obj):
+
+    def material_number(mat, obj) -> int:
+        if mat not in index_of:
+            index_of[mat] = len(materials)
+            blender_materials.append(mat)
+            enabled = mat is not None and mat.fixed_function.enabled
+            materials.append(scene_state.material_params(mat) if enabled else None)
+            lights_per_material.append(lights if lights_for is None or not enabled
+                                       else lights_for(obj, mat, lights))
+        return index_of[mat]
+
+    for inst in depsgraph.object_instances:
+        evaluated = inst.object
+        if evaluated.type not in scene_state.SURFACE_TYPES:
             continue
-        world, normals, winding, slot_index = _object_triangles(obj, depsgraph)
+        instancer = inst.parent.original if inst.is_instance and inst.parent is not None else None
+        if not context.renders(evaluated.original, instancer):
+            continue
+        world, normals, winding, slot_index = _triangles(evaluated, np.array(inst.matrix_world, float))
         global_index = np.full(len(slot_index), -1, dtype=np.int64)
-        for slot_number, slot in enumerate(obj.material_slots):
-            mat = slot.material
-            if mat not in index_of:
-                index_of[mat] = len(materials)
-                blender_materials.append(mat)
-                enabled = mat is not None and mat.fixed_function.enabled
-                materials.append(scene_state.material_params(mat) if enabled else None)
-                lights_per_material.append(lights if lights_for is None or not enabled
-                                           else lights_for(obj, mat, lights))
-            global_index[slot_index == slot_number] = index_of[mat]
-        if not obj.material_slots:
-            index_of.setdefault(None, len(materials))
-            if len(materials) == index_of[None]:
-                materials.append(None)
-                blender_materials.append(None)
-                lights_per_material.append([])
-            global_index[:] = index_of[None]
+        slots = [s.material.original if s.material is not None else None for s in evaluated.material_slots] or [None]
+        slot_index = np.minimum(slot_index, len(slots) - 1)  # Blender's clamp to the last slot
+        for number, mat in enumerate(slots):
+            global_index[slot_index == number] = material_number(mat, evaluated.original)
         parts.append((world, normals, winding, global_index))
     if parts:
         mesh = oracle.Mesh(*(np.concatenate(arrays) for arrays in zip(*parts)))

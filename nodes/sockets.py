@@ -1,0 +1,28 @@
+"""Socket names of the generated groups, in one table: builders, the
+per-material generator and the value writer all spell them from here."""
+
+
+class S:
+    COLOR = "Color"
+    POSITION = "Position"
+    NORMAL = "Normal"
+    VIEW = "View"
+    DIRECTION = "Direction"
+    DISTANCE = "Distance"
+    FACTOR = "Factor"
+    LIGHT_POSITION = "Light Position"
+    TO_LIGHT = "To Light"
+    SPOT_DIRECTION = "Spot Direction"
+    COS_CUTOFF = "Cos Cutoff"
+    EXPONENT = "Exponent"
+    CONSTANT = "Constant"
+    LINEAR = "Linear"
+    QUADRATIC = "Quadratic"
+    SHININESS = "Shininess"
+    AMBIENT = "Ambient"
+    DIFFUSE = "Diffuse"
+    SPECULAR = "Specular"
+
+
+#: Surface inputs a light's group takes from the material (the rest carry numbers).
+SURFACE = (S.COLOR, S.POSITION, S.NORMAL, S.VIEW)

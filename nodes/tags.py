@@ -1,0 +1,126 @@
+"""Identity by tag: generated node groups and nodes carry hidden ID
+properties saying what they are; names are for display only.
+
+Properties whose names start with "_" are hidden from Blender's custom
+property panels, so an artist does not meet them; any value found there is
+tolerated (an unknown tag is simply not ours).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import uuid
+
+import bpy
+
+TAG = "_ff_tag"             # str: what a generated group or node is
+OWNER = "_ff_light"         # ID pointer: the light object a per-light group belongs to
+UID = "_ff_uid"             # str: a per-light group's persistent id (its gate's key)
+VERSION_PROP = "_ff_version"
+SLOT = "_ff_slot"           # str: on a material's generated node that carries numbers ("L3", "Base")
+ARTIST_OUTPUT = "_ff_artist_output"  # on the artist's output that was active before the generated one
+
+GENERATED = "generated"     # a node of a material's generated lighting
+BUILDING = "building"       # a node of a rebuild not yet swapped in
+
+
+def tag_of(item) -> str | None:
+    value = item.get(TAG)
+    return value if isinstance(value, str) else None
+
+
+def owner_of(tree: bpy.types.NodeTree) -> bpy.types.ID | None:
+    value = tree.get(OWNER)
+    return value if isinstance(value, bpy.types.ID) else None
+
+
+class Groups:
+    """The file's generated node groups by (tag, owner), read once per sync.
+
+    Linked groups are left out: they belong to their library and are
+    never rebuilt here."""
+
+    def __init__(self) -> None:
+        self._by_key: dict[tuple, bpy.types.NodeTree] = {}
+        uids: set[str] = set()
+        for tree in bpy.data.node_groups:
+            tag = tag_of(tree)
+            if tag is None or tree.library is not None or tree.bl_idname != "ShaderNodeTree":
+                continue
+            self._by_key.setdefault(self._key(tag, owner_of(tree)), tree)
+            if tree.get(UID) in uids:  # a copy (duplicated or appended twice): a gate of its own
+                tree[UID] = uuid.uuid4().hex
+            uids.add(tree.get(UID))
+
+    @staticmethod
+    def _key(tag: str, owner: bpy.types.ID | None) -> tuple:
+        return (tag, owner.as_pointer() if owner is not None else 0)
+
+    def get(self, tag: str, owner: bpy.types.ID | None = None, version: int | None = None):
+        """The group with this tag (and owner), if it is at ``version``."""
+        tree = self._by_key.get(self._key(tag, owner))
+        if tree is None or tree.get(VERSION_PROP) != version:
+            return None
+        return tree
+
+    def stale(self, tag: str, owner: bpy.types.ID | None = None):
+        """The group with this tag at any version (to be replaced)."""
+        return self._by_key.get(self._key(tag, owner))
+
+    def build(self, tag: str, version: int, make, owner: bpy.types.ID | None = None,
+              valid=None) -> bpy.types.NodeTree:
+        """The current group for ``tag`` (if ``valid(tree)``, when given),
+        else ``make()``'s, adopted.  If ``make`` fails, whatever it created
+        is removed and the group in use stays as it was."""
+        tree = self.get(tag, owner, version)
+        if tree is not None and (valid is None or valid(tree)):
+            return tree
+        from . import graph
+        start = len(graph.created)
+        try:
+            tree = make()
+        except Exception:
+            for made in graph.created[start:]:
+                with contextlib.suppress(ReferenceError):
+                    bpy.data.node_groups.remove(made)
+            del graph.created[start:]
+            raise
+        del graph.created[start:]
+        self.adopt(tree, tag, version, owner)
+        return tree
+
+    def adopt(self, tree: bpy.types.NodeTree, tag: str, version: int, owner: bpy.types.ID | None = None) -> None:
+        """Tag a newly built group; an older one with the same tag is
+        replaced everywhere it was used, then removed."""
+        old = self._by_key.get(self._key(tag, owner))
+        tree[TAG] = tag
+        tree[VERSION_PROP] = version
+        if owner is not None:
+            tree[OWNER] = owner
+        if not isinstance(tree.get(UID), str):
+            tree[UID] = self.uid_for(tag, owner)
+        if old is not None and old != tree:
+            old.user_remap(tree)
+            bpy.data.node_groups.remove(old)
+        self._by_key[self._key(tag, owner)] = tree
+
+    def uid_for(self, tag: str, owner: bpy.types.ID | None = None) -> str:
+        """The persistent id a group for ``tag`` has or will have: kept
+        from the group it replaces, so drivers keyed by it stay valid."""
+        old = self._by_key.get(self._key(tag, owner))
+        uid = old.get(UID) if old is not None else None
+        return uid if isinstance(uid, str) else uuid.uuid4().hex
+
+    def remove_unused(self) -> int:
+        """Remove generated per-light and signature groups nothing uses any
+        more (a deleted light, a 33rd light turning the chain sequential)."""
+        removed = 0
+        while True:
+            unused = [(key, tree) for key, tree in self._by_key.items()
+                      if tree.users == 0 and (key[0].startswith("light:") or key[0].startswith("signature:"))]
+            if not unused:
+                return removed
+            for key, tree in unused:
+                del self._by_key[key]
+                bpy.data.node_groups.remove(tree)
+                removed += 1
