@@ -248,6 +248,106 @@ def test_navigate_step_without_camera_is_a_clear_error(scene):
         bpy.ops.fixed_function.navigate_step(mode="FLY")
 
 
+# ---------------------------------------------------------------- bad input
+MODES = ["FLY", "ROLLING_BALL", "MOUSELOOK", "ROTATE_TRANSLATE", "LOOKAT"]
+POSE_CHANNELS = ("location", "rotation_euler", "rotation_quaternion", "rotation_axis_angle", "scale")
+
+
+def startup_camera():
+    """Blender's own startup file: Cube, Light and a camera named "Camera"."""
+    bpy.ops.wm.read_homefile()
+    return bpy.context.scene.camera
+
+
+@pytest.fixture(params=["added camera", "startup Camera"])
+def any_camera(request):
+    return startup_camera() if request.param == "startup Camera" else request.getfixturevalue("camera")
+
+
+def clear_state(cam):
+    for key in [k for k in cam.keys() if k.startswith("ff_nav")]:
+        del cam[key]
+
+
+def snapshot(cam):
+    """All that navigation could write: channels, world matrix, ff_nav_* properties."""
+    props = {k: cam[k].to_list() if hasattr(cam[k], "to_list") else cam[k] for k in cam.keys() if k.startswith("ff_nav")}
+    return ({n: tuple(getattr(cam, n)) for n in POSE_CHANNELS}, [tuple(row) for row in cam.matrix_world], props)
+
+
+NON_FINITE = {"nan": math.nan, "inf": math.inf, "-inf": -math.inf}
+ARGUMENT_SIZES = {"rotate": 3, "translate": 3, "mouse": 2, "target": 3, "radius": None}
+
+
+@pytest.mark.parametrize("value", NON_FINITE.values(), ids=NON_FINITE.keys())
+@pytest.mark.parametrize("argument", ARGUMENT_SIZES)
+def test_non_finite_input_is_an_error_and_changes_nothing(any_camera, argument, value):
+    step("ROTATE_TRANSLATE", rotate=(0.1, 0.0, 0.0))  # stored angles, position and last pose
+    step("LOOKAT", target=(0.1, 0.0, 0.0))            # and a look-at target
+    before = snapshot(any_camera)
+    size = ARGUMENT_SIZES[argument]
+    bad = value if size is None else tuple(value if i == 1 else 0.5 for i in range(size))
+    for mode in MODES:
+        with pytest.raises(RuntimeError, match=f"{argument} is not finite"):
+            bpy.ops.fixed_function.navigate_step(mode=mode, **{argument: bad})
+        assert snapshot(any_camera) == before, mode
+
+
+def test_rolling_ball_radius_must_be_positive(camera):
+    before = snapshot(camera)
+    with pytest.raises(RuntimeError, match="radius must be positive"):
+        bpy.ops.fixed_function.navigate_step(mode="ROLLING_BALL", mouse=(10.0, 0.0), radius=0.0)
+    assert snapshot(camera) == before
+
+
+@pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")  # NumPy on the zero axes
+@pytest.mark.parametrize("case", ["zero scale", "overflow"])
+def test_a_step_that_would_give_a_non_finite_pose_is_refused(camera, case):
+    if case == "zero scale":  # a degenerate camera: no axes to move along
+        camera.scale = (0.0, 0.0, 0.0)
+        moves = [("FLY", dict(translate=(0.0, 0.0, -1.0))), ("MOUSELOOK", dict(mouse=(5.0, 0.0))),
+                 ("ROTATE_TRANSLATE", dict(rotate=(0.1, 0.0, 0.0))), ("ROLLING_BALL", dict(mouse=(5.0, 0.0)))]
+    else:  # finite input whose sum leaves float32
+        camera.location = (3e38, 0.0, 0.0)
+        moves = [("ROTATE_TRANSLATE", dict(translate=(3e38, 0.0, 0.0))), ("LOOKAT", dict(translate=(3e38, 0.0, 0.0)))]
+    bpy.context.view_layer.update()
+    before = snapshot(camera)
+    for mode, motion in moves:
+        with pytest.raises(RuntimeError, match="pose that is not finite"):
+            bpy.ops.fixed_function.navigate_step(mode=mode, **motion)
+        assert snapshot(camera) == before, mode
+
+
+STATE_SIZES = {"ff_nav_target": 3, "ff_nav_angles": 3, "ff_nav_position": 3, "ff_nav_last": 16}
+CORRUPT = {"too short": lambda n: [1.0] * (n - 1), "too long": lambda n: [1.0] * (n + 1),
+           "string": lambda n: " ".join(["0"] * n), "number": lambda n: 5.0, "nan": lambda n: [math.nan] + [0.0] * (n - 1),
+           "inf": lambda n: [math.inf] * n, "group": lambda n: {"x": 1.0}}
+
+
+@pytest.mark.parametrize("corrupt", CORRUPT.values(), ids=CORRUPT.keys())
+@pytest.mark.parametrize("prop", STATE_SIZES)
+def test_hand_edited_state_reads_as_fresh(any_camera, prop, corrupt):
+    """A user may type anything into the ff_nav_* custom properties: a
+    wrong one counts as absent, so the step equals one without it (the
+    others stored and the last pose matching, so they are all used)."""
+    start = any_camera.matrix_world.copy()
+    motion = dict(rotate=(0.05, 0.02, -0.03), translate=(0.2, -0.1, 0.3), mouse=(12.0, -7.0), target=(0.1, 0.2, 0.0))
+    for mode in MODES:
+        results = []
+        for stored in (corrupt(STATE_SIZES[prop]), None):
+            any_camera.matrix_world = start
+            clear_state(any_camera)
+            step("LOOKAT", target=(0.1, 0.0, 0.0))
+            step("ROTATE_TRANSLATE", rotate=(0.1, 0.0, 0.0))
+            if stored is None:
+                del any_camera[prop]
+            else:
+                any_camera[prop] = stored
+            step(mode, **motion)
+            results.append(world(any_camera))
+        assert np.isfinite(results[0]).all() and np.abs(results[0] - results[1]).max() < 1e-6, mode
+
+
 def test_core_navigation_imports_no_blender_module(ff):
     """The controllers must run without Blender (scripts, other hosts): no
     bpy, mathutils or bmesh, and nothing from the add-on's bpy side."""

@@ -10,15 +10,30 @@ from ...core.navigation import NavState
 
 PROPS = {"target": "ff_nav_target", "angles": "ff_nav_angles", "position": "ff_nav_position",
          "last_matrix": "ff_nav_last"}
+SIZES = {"target": 3, "angles": 3, "position": 3, "last_matrix": 16}
+
+
+def _stored(obj: bpy.types.Object, prop: str, size: int) -> np.ndarray | None:
+    """The property as ``size`` finite floats, else None: custom properties
+    are editable by hand, and a wrong one must read as absent, not raise."""
+    value = obj.get(prop)
+    if value is None or isinstance(value, str):
+        return None
+    try:
+        array = np.array(value, float)
+    except (TypeError, ValueError):
+        return None
+    return array if array.shape == (size,) and np.isfinite(array).all() else None
 
 
 def load(obj: bpy.types.Object) -> NavState:
-    state = NavState()
-    for attr, prop in PROPS.items():
-        if prop in obj:
-            value = np.array(obj[prop], float)
-            setattr(state, attr, value.reshape(4, 4) if attr == "last_matrix" else value)
-    return state
+    """The stored state; missing or unreadable values start fresh."""
+    values = {attr: _stored(obj, prop, SIZES[attr]) for attr, prop in PROPS.items()}
+    if values["angles"] is None or values["position"] is None:  # Rotate/Translate keeps them as a pair
+        values["angles"] = values["position"] = None
+    if values["last_matrix"] is not None:
+        values["last_matrix"] = values["last_matrix"].reshape(4, 4)
+    return NavState(**values)
 
 
 def save(obj: bpy.types.Object, state: NavState) -> None:

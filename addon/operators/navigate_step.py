@@ -5,16 +5,26 @@ controllers as the modal operator."""
 import bpy
 
 from ...core.navigation import CONTROLLERS, Motion, controller_for
+from ...core.navigation.math3d import representable
 from ..navigation import state as navigation_state
 
 MODE_ITEMS = [(m, m.replace("_", " ").title(), "") for m in CONTROLLERS]
+INPUTS = ("rotate", "translate", "mouse", "target", "radius")
 
 
 class FIXED_FUNCTION_OT_navigate_step(bpy.types.Operator):
-    """Move the scene camera by one increment of a navigation mode"""
+    """Move the scene camera by one increment of a navigation mode.
+
+    Bad input changes nothing: NaN or Inf in any argument (Blender passes
+    an Inf on as +-3.4e38), a rolling-ball radius that is not positive, or
+    a step whose resulting pose is not finite is an ERROR and CANCELLED,
+    with the camera's transform and stored navigation state (``ff_nav_*``)
+    as they were.
+    """
 
     bl_idname = "fixed_function.navigate_step"
     bl_label = "Navigation Step"
+    bl_description = "Move the scene camera by one increment of a navigation mode"
     bl_options = {"REGISTER", "UNDO"}
 
     mode: bpy.props.EnumProperty(name="Mode", items=MODE_ITEMS, default="FLY")
@@ -27,7 +37,8 @@ class FIXED_FUNCTION_OT_navigate_step(bpy.types.Operator):
     mouse: bpy.props.FloatVectorProperty(name="Mouse", size=2, description="Mouse move in pixels, y up")
     target: bpy.props.FloatVectorProperty(name="Target", size=3, subtype="TRANSLATION",
                                           description="Moves the look-at point (Look At, Rolling Ball)")
-    radius: bpy.props.FloatProperty(name="Ball Radius", default=300.0, min=1e-3,
+    # No hard minimum: Blender would clamp a -Inf up to it before execute could refuse it.
+    radius: bpy.props.FloatProperty(name="Ball Radius", default=300.0, soft_min=1e-3,
                                     description="Rolling-ball radius in pixels")
 
     @classmethod
@@ -37,7 +48,16 @@ class FIXED_FUNCTION_OT_navigate_step(bpy.types.Operator):
             return False
         return True
 
+    def refuse(self, message: str) -> set[str]:
+        self.report({"ERROR"}, f"{message}: the camera is unchanged")
+        return {"CANCELLED"}
+
     def execute(self, context):
+        bad = [name for name in INPUTS if not representable(getattr(self, name))]
+        if bad:
+            return self.refuse(f"Navigation input {', '.join(bad)} is not finite (NaN or Inf)")
+        if self.mode == "ROLLING_BALL" and self.radius <= 0.0:
+            return self.refuse(f"Ball radius must be positive, not {self.radius:g}")
         camera = context.scene.camera
         options = {"radius": self.radius} if self.mode == "ROLLING_BALL" else {}
         controller = controller_for(self.mode, **options)
@@ -45,5 +65,8 @@ class FIXED_FUNCTION_OT_navigate_step(bpy.types.Operator):
         motion = Motion(rotate=tuple(self.rotate), translate=tuple(self.translate),
                         mouse=tuple(self.mouse), target=tuple(self.target))
         matrix = controller.step(navigation_state.matrix_of(camera), motion, state)
+        remembered = [v for v in (state.target, state.angles, state.position) if v is not None]
+        if not representable(matrix) or not all(representable(v) for v in remembered):
+            return self.refuse(f"The {self.mode.replace('_', ' ').title()} step gave a pose that is not finite")
         navigation_state.write(camera, matrix, state)
         return {"FINISHED"}

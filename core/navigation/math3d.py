@@ -9,6 +9,14 @@ from typing import Sequence
 import numpy as np
 
 WORLD_UP = np.array([0.0, 0.0, 1.0])
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+def representable(values) -> bool:
+    """Finite and inside float32, which is how Blender stores poses and
+    operator inputs: there an Inf arrives as +-FLOAT32_MAX, and a NaN in a
+    camera matrix turns its location to NaN and its scale to zero."""
+    return bool(np.all(np.abs(np.asarray(values, float)) < FLOAT32_MAX))
 
 
 def rotation(axis: Sequence[float], angle: float) -> np.ndarray:
