@@ -248,7 +248,7 @@ def test_navigate_step_without_camera_is_a_clear_error(scene):
         bpy.ops.fixed_function.navigate_step(mode="FLY")
 
 
-# ---------------------------------------------------------------- bad input
+# ---------------------------------------------------------------- bad input and constraints
 MODES = ["FLY", "ROLLING_BALL", "MOUSELOOK", "ROTATE_TRANSLATE", "LOOKAT"]
 POSE_CHANNELS = ("location", "rotation_euler", "rotation_quaternion", "rotation_axis_angle", "scale")
 
@@ -262,6 +262,15 @@ def startup_camera():
 @pytest.fixture(params=["added camera", "startup Camera"])
 def any_camera(request):
     return startup_camera() if request.param == "startup Camera" else request.getfixturevalue("camera")
+
+
+def aim_point():
+    """The startup scene's Cube, else a new empty at the origin."""
+    obj = bpy.data.objects.get("Cube")
+    if obj is None:
+        obj = bpy.data.objects.new("Aim", None)
+        bpy.context.scene.collection.objects.link(obj)
+    return obj
 
 
 def clear_state(cam):
@@ -348,6 +357,72 @@ def test_hand_edited_state_reads_as_fresh(any_camera, prop, corrupt):
         assert np.isfinite(results[0]).all() and np.abs(results[0] - results[1]).max() < 1e-6, mode
 
 
+def add_constraint(cam, kind, **settings):
+    con = cam.constraints.new(kind)
+    con.target = aim_point()
+    for name, value in settings.items():
+        setattr(con, name, value)
+    bpy.context.view_layer.update()
+    return con
+
+
+ROTATION_CONSTRAINTS = {"TRACK_TO": "Track To", "DAMPED_TRACK": "Damped Track", "LOCKED_TRACK": "Locked Track",
+                        "COPY_ROTATION": "Copy Rotation", "STRETCH_TO": "Stretch To"}
+
+
+@pytest.mark.parametrize("kind", ROTATION_CONSTRAINTS)
+def test_rotation_constraint_warns_and_moves_the_location_only(any_camera, kind, capfd):
+    add_constraint(any_camera, kind)
+    before, kept = world(any_camera), {n: tuple(getattr(any_camera, n)) for n in POSE_CHANNELS[1:]}
+    capfd.readouterr()
+    step("FLY", translate=(0.0, 0.0, -1.0), rotate=(0.0, 0.3, 0.0))
+    assert (f"Warning: Camera '{any_camera.name}' has a {ROTATION_CONSTRAINTS[kind]} constraint that overrides "
+            "its rotation: navigation moves its location only") in capfd.readouterr().out
+    assert {n: tuple(getattr(any_camera, n)) for n in POSE_CHANNELS[1:]} == kept
+    bpy.context.view_layer.update()
+    after = world(any_camera)
+    assert np.allclose(after[:3, 3], before[:3, 3] - before[:3, 2], atol=1e-5)  # along the constrained view
+    if kind == "TRACK_TO":  # and still aimed by the constraint
+        aim = np.array(aim_point().matrix_world.translation) - after[:3, 3]
+        assert np.allclose(-after[:3, 2] / np.linalg.norm(after[:3, 2]), aim / np.linalg.norm(aim), atol=1e-5)
+
+
+def test_startup_camera_with_a_renamed_track_to_names_it(capfd):
+    camera = startup_camera()
+    add_constraint(camera, "TRACK_TO").name = "Aim at cube"
+    capfd.readouterr()
+    step("LOOKAT", translate=(0.5, 0.0, 0.0))
+    assert ("Warning: Camera 'Camera' has a Track To constraint 'Aim at cube' that overrides its rotation"
+            in capfd.readouterr().out)
+
+
+@pytest.mark.parametrize("kind, label", [("CHILD_OF", "Child Of"), ("COPY_TRANSFORMS", "Copy Transforms")])
+def test_whole_transform_constraint_warns_and_leaves_the_camera(any_camera, kind, label, capfd):
+    add_constraint(any_camera, kind)
+    before = snapshot(any_camera)
+    capfd.readouterr()
+    for mode in MODES:
+        assert bpy.ops.fixed_function.navigate_step(mode=mode, translate=(0.0, 0.0, -1.0)) == {"CANCELLED"}
+        assert snapshot(any_camera) == before, mode
+    assert (f"Warning: Camera '{any_camera.name}' has a {label} constraint that overrides its whole transform"
+            in capfd.readouterr().out)
+
+
+@pytest.mark.parametrize("setup", ["disabled", "no influence", "no target", "copy location"])
+def test_constraints_that_leave_the_rotation_alone_do_not_warn(any_camera, setup, capfd):
+    con = any_camera.constraints.new("COPY_LOCATION" if setup == "copy location" else "TRACK_TO")
+    if setup != "no target":
+        con.target = aim_point()
+    con.enabled = setup != "disabled"
+    con.influence = 0.0 if setup == "no influence" else 1.0
+    bpy.context.view_layer.update()
+    rotation = tuple(any_camera.rotation_euler)
+    capfd.readouterr()
+    step("FLY", rotate=(0.0, 0.3, 0.0))
+    assert "Warning" not in capfd.readouterr().out
+    assert tuple(any_camera.rotation_euler) != rotation
+
+
 def test_core_navigation_imports_no_blender_module(ff):
     """The controllers must run without Blender (scripts, other hosts): no
     bpy, mathutils or bmesh, and nothing from the add-on's bpy side."""
@@ -431,17 +506,23 @@ def test_session_confirm_auto_keys_only_when_asked(scene, camera, auto_key):
     assert has_keys == auto_key
 
 
+def stand_in_context(scene, calls):
+    """What a 3D Viewport looking through the camera gives the operator;
+    what it is asked to do goes to ``calls``."""
+    wm = types.SimpleNamespace(event_timer_add=lambda *a, **k: "timer",
+                               event_timer_remove=lambda t: calls.append(("timer removed", t)),
+                               modal_handler_add=lambda op: calls.append("modal"))
+    area = types.SimpleNamespace(header_text_set=lambda text: calls.append(("header", text)))
+    return types.SimpleNamespace(region_data=types.SimpleNamespace(view_perspective="CAMERA"), scene=scene,
+                                 window_manager=wm, area=area, window=None)
+
+
 def test_modal_operator_code_with_stand_in_context(scene, camera):
     """The operator's own invoke/modal run on stand-ins for what a 3D
     Viewport gives it (headless Blender has no window or events)."""
     from bl_ext.user_default.fixed_function.addon.operators.navigate import FIXED_FUNCTION_OT_navigate as Op
     calls = []
-    wm = types.SimpleNamespace(event_timer_add=lambda *a, **k: "timer",
-                               event_timer_remove=lambda t: calls.append(("timer removed", t)),
-                               modal_handler_add=lambda op: calls.append("modal"))
-    area = types.SimpleNamespace(header_text_set=lambda text: calls.append(("header", text)))
-    ctx = types.SimpleNamespace(region_data=types.SimpleNamespace(view_perspective="CAMERA"), scene=scene,
-                                window_manager=wm, area=area, window=None)
+    ctx = stand_in_context(scene, calls)
     start = world(camera)
     op = types.SimpleNamespace(mode="FLY")
     assert Op.invoke(op, ctx, event("MOUSEMOVE", "NOTHING")) == {"RUNNING_MODAL"}
@@ -460,6 +541,35 @@ def test_modal_operator_code_with_stand_in_context(scene, camera):
     Op.modal(op, ctx, event("TIMER", "NOTHING"))
     assert Op.modal(op, ctx, event("RET")) == {"FINISHED"}
     assert np.linalg.norm(world(camera)[:3, 3] - start[:3, 3]) > 0.01
+
+
+@pytest.mark.parametrize("kind, label, keeps_location", [("TRACK_TO", "Track To", True),
+                                                          ("CHILD_OF", "Child Of", False)])
+def test_modal_operator_warns_on_a_constrained_camera(kind, label, keeps_location):
+    """In the startup scene: a Track To camera flies with its location
+    only; a Child Of camera is not navigated at all."""
+    from bl_ext.user_default.fixed_function.addon.operators.navigate import FIXED_FUNCTION_OT_navigate as Op
+    camera = startup_camera()
+    add_constraint(camera, kind)
+    calls, reports = [], []
+    ctx = stand_in_context(bpy.context.scene, calls)
+    op = types.SimpleNamespace(mode="FLY", report=lambda kinds, message: reports.append((kinds, message)))
+    kept, location = {n: tuple(getattr(camera, n)) for n in POSE_CHANNELS[1:]}, tuple(camera.location)
+    result = Op.invoke(op, ctx, event("MOUSEMOVE", "NOTHING"))
+    assert reports == [({"WARNING"}, f"Camera 'Camera' has a {label} constraint that overrides its "
+                        + ("rotation: navigation moves its location only" if keeps_location else
+                           "whole transform: navigation leaves it unchanged (disable the constraint to navigate)"))]
+    if not keeps_location:
+        assert result == {"CANCELLED"} and "modal" not in calls
+        return
+    assert result == {"RUNNING_MODAL"}
+    for key in ("W", "LEFT_ARROW"):
+        Op.modal(op, ctx, event(key))
+    time.sleep(0.05)
+    Op.modal(op, ctx, event("TIMER", "NOTHING"))
+    assert tuple(camera.location) != location
+    assert {n: tuple(getattr(camera, n)) for n in POSE_CHANNELS[1:]} == kept
+    assert Op.modal(op, ctx, event("ESC")) == {"CANCELLED"} and tuple(camera.location) == location
 
 
 def test_session_on_a_viewport_view(ff):

@@ -18,12 +18,16 @@ from . import state as navigation_state
 
 
 class CameraTarget:
-    """The scene camera: pose in matrix_world, state in custom properties."""
+    """The scene camera: pose in matrix_world, state in custom properties.
+    ``override`` is the constraint that sets its rotation, if any: then only
+    the location is written, and the operator warns on invoke (and does not
+    start when the constraint sets the whole transform)."""
 
-    CHANNELS = ("location", "rotation_euler", "rotation_quaternion", "rotation_axis_angle", "scale")
+    CHANNELS = ("location", *navigation_state.ROTATION_AND_SCALE)
 
     def __init__(self, obj: bpy.types.Object):
         self.obj = obj
+        self.override = navigation_state.rotation_override(obj)
         self.state = navigation_state.load(obj)
         self._start = {name: tuple(getattr(obj, name)) for name in self.CHANNELS}
         self._start_props = {p: obj[p] for p in navigation_state.PROPS.values() if p in obj}
@@ -32,7 +36,7 @@ class CameraTarget:
         return navigation_state.matrix_of(self.obj)
 
     def write(self, matrix: np.ndarray) -> None:
-        navigation_state.write(self.obj, matrix, self.state)
+        navigation_state.write(self.obj, matrix, self.state, location_only=self.override is not None)
 
     def restore(self) -> None:
         for name, value in self._start.items():
@@ -54,6 +58,7 @@ class CameraTarget:
 class ViewTarget:
     """A viewport view (RegionView3D): its view matrix is the inverse pose."""
 
+    override = None  # no constraints on a view
     _states: dict[int, NavState] = {}
 
     def __init__(self, rv3d: bpy.types.RegionView3D):

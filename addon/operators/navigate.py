@@ -12,10 +12,16 @@ TICK_SECONDS = 1.0 / 60.0
 
 
 class FIXED_FUNCTION_OT_navigate(bpy.types.Operator):
-    """Navigate the camera or view interactively (five classic modes)"""
+    """Navigate the camera or view interactively (five classic modes).
+
+    Like ``navigate_step``, a camera whose rotation a constraint sets gets a
+    WARNING on invoke and then moves its location only; one whose whole
+    transform a constraint sets gets a WARNING and the operator CANCELLED.
+    """
 
     bl_idname = "fixed_function.navigate"
     bl_label = "Fixed-Function Navigation"
+    bl_description = "Navigate the camera or view interactively (five classic modes)"
     bl_options = {"REGISTER", "UNDO", "BLOCKING", "GRAB_CURSOR"}
 
     mode: bpy.props.EnumProperty(name="Mode", items=MODE_ITEMS, default="FLY")
@@ -28,6 +34,10 @@ class FIXED_FUNCTION_OT_navigate(bpy.types.Operator):
         rv3d = context.region_data
         camera = context.scene.camera
         target = CameraTarget(camera) if rv3d.view_perspective == "CAMERA" and camera else ViewTarget(rv3d)
+        if target.override is not None:
+            self.report({"WARNING"}, target.override.message())
+            if not target.override.keeps_location:
+                return {"CANCELLED"}
         self.session = NavigationSession(self.mode, target, time.perf_counter())
         self.timer = context.window_manager.event_timer_add(TICK_SECONDS, window=context.window)
         context.window_manager.modal_handler_add(self)

@@ -20,6 +20,13 @@ class FIXED_FUNCTION_OT_navigate_step(bpy.types.Operator):
     a step whose resulting pose is not finite is an ERROR and CANCELLED,
     with the camera's transform and stored navigation state (``ff_nav_*``)
     as they were.
+
+    A camera whose rotation a constraint sets (Track To, Damped Track, Locked
+    Track, Copy Rotation, Limit Rotation, Stretch To, Transformation to
+    rotation) gets a WARNING and moves its location only; its rotation stays
+    the constraint's.  One whose whole transform a constraint sets (Child Of,
+    Copy Transforms, Armature, Follow Path with Follow Curve, ...) gets a
+    WARNING and is left unchanged: CANCELLED.
     """
 
     bl_idname = "fixed_function.navigate_step"
@@ -59,6 +66,12 @@ class FIXED_FUNCTION_OT_navigate_step(bpy.types.Operator):
         if self.mode == "ROLLING_BALL" and self.radius <= 0.0:
             return self.refuse(f"Ball radius must be positive, not {self.radius:g}")
         camera = context.scene.camera
+        override = navigation_state.rotation_override(camera)
+        if override is not None and not override.keeps_location:
+            self.report({"WARNING"}, override.message())
+            return {"CANCELLED"}
+        if override is not None:
+            context.evaluated_depsgraph_get()  # matrix_world with the constraint's rotation, as it is now
         options = {"radius": self.radius} if self.mode == "ROLLING_BALL" else {}
         controller = controller_for(self.mode, **options)
         state = navigation_state.load(camera)
@@ -68,5 +81,7 @@ class FIXED_FUNCTION_OT_navigate_step(bpy.types.Operator):
         remembered = [v for v in (state.target, state.angles, state.position) if v is not None]
         if not representable(matrix) or not all(representable(v) for v in remembered):
             return self.refuse(f"The {self.mode.replace('_', ' ').title()} step gave a pose that is not finite")
-        navigation_state.write(camera, matrix, state)
+        navigation_state.write(camera, matrix, state, location_only=override is not None)
+        if override is not None:
+            self.report({"WARNING"}, override.message())
         return {"FINISHED"}
