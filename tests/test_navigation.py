@@ -280,7 +280,8 @@ def clear_state(cam):
 
 def snapshot(cam):
     """All that navigation could write: channels, world matrix, ff_nav_* properties."""
-    props = {k: cam[k].to_list() if hasattr(cam[k], "to_list") else cam[k] for k in cam.keys() if k.startswith("ff_nav")}
+    props = {k: cam[k].to_list() if hasattr(cam[k], "to_list") else cam[k]
+             for k in cam.keys() if k.startswith("ff_nav")}
     return ({n: tuple(getattr(cam, n)) for n in POSE_CHANNELS}, [tuple(row) for row in cam.matrix_world], props)
 
 
@@ -329,8 +330,9 @@ def test_a_step_that_would_give_a_non_finite_pose_is_refused(camera, case):
 
 STATE_SIZES = {"ff_nav_target": 3, "ff_nav_angles": 3, "ff_nav_position": 3, "ff_nav_last": 16}
 CORRUPT = {"too short": lambda n: [1.0] * (n - 1), "too long": lambda n: [1.0] * (n + 1),
-           "string": lambda n: " ".join(["0"] * n), "number": lambda n: 5.0, "nan": lambda n: [math.nan] + [0.0] * (n - 1),
-           "inf": lambda n: [math.inf] * n, "group": lambda n: {"x": 1.0}}
+           "string": lambda n: " ".join(["0"] * n), "number": lambda n: 5.0,
+           "nan": lambda n: [math.nan] + [0.0] * (n - 1), "inf": lambda n: [math.inf] * n,
+           "group": lambda n: {"x": 1.0}}
 
 
 @pytest.mark.parametrize("corrupt", CORRUPT.values(), ids=CORRUPT.keys())
@@ -396,16 +398,22 @@ def test_startup_camera_with_a_renamed_track_to_names_it(capfd):
             in capfd.readouterr().out)
 
 
-@pytest.mark.parametrize("kind, label", [("CHILD_OF", "Child Of"), ("COPY_TRANSFORMS", "Copy Transforms")])
-def test_whole_transform_constraint_warns_and_leaves_the_camera(any_camera, kind, label, capfd):
+@pytest.mark.parametrize("kind, named", [("CHILD_OF", "a Child Of"), ("COPY_TRANSFORMS", "a Copy Transforms")])
+def test_whole_transform_constraint_warns_and_leaves_the_camera(any_camera, kind, named, capfd):
     add_constraint(any_camera, kind)
     before = snapshot(any_camera)
     capfd.readouterr()
     for mode in MODES:
         assert bpy.ops.fixed_function.navigate_step(mode=mode, translate=(0.0, 0.0, -1.0)) == {"CANCELLED"}
         assert snapshot(any_camera) == before, mode
-    assert (f"Warning: Camera '{any_camera.name}' has a {label} constraint that overrides its whole transform"
+    assert (f"Warning: Camera '{any_camera.name}' has {named} constraint that overrides its whole transform"
             in capfd.readouterr().out)
+
+
+def test_override_message_names_the_constraint_with_its_article(ff):
+    from bl_ext.user_default.fixed_function.addon.navigation.state import RotationOverride
+    assert RotationOverride("Cam", "Armature", "Armature", keeps_location=False).message().startswith(
+        "Camera 'Cam' has an Armature constraint that overrides its whole transform")
 
 
 @pytest.mark.parametrize("setup", ["disabled", "no influence", "no target", "copy location"])

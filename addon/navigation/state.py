@@ -96,12 +96,13 @@ class RotationOverride:
     keeps_location: bool
 
     def message(self) -> str:
+        article = "an" if self.label[0] in "AEIOU" else "a"
         named = "" if self.constraint == self.label else f" '{self.constraint}'"
+        which = f"Camera '{self.camera}' has {article} {self.label} constraint{named}"
         if self.keeps_location:
-            return (f"Camera '{self.camera}' has a {self.label} constraint{named} that overrides its rotation: "
-                    "navigation moves its location only")
-        return (f"Camera '{self.camera}' has a {self.label} constraint{named} that overrides its whole "
-                "transform: navigation leaves it unchanged (disable the constraint to navigate)")
+            return f"{which} that overrides its rotation: navigation moves its location only"
+        return (f"{which} that overrides its whole transform: navigation leaves it unchanged "
+                "(disable the constraint to navigate)")
 
 
 def rotation_override(obj: bpy.types.Object) -> RotationOverride | None:
