@@ -31,10 +31,31 @@ def needs_sync(update, culling: bool) -> bool:
     return isinstance(target, WATCHED)
 
 
+_rendering = False
+
+
+@persistent
+def on_render_start(*_args) -> None:
+    """A render (also a blocking one, headless) reads the trees as they are:
+    frame changes during it must not sync."""
+    global _rendering
+    _rendering = True
+
+
+@persistent
+def on_render_end(*_args) -> None:
+    global _rendering
+    _rendering = False
+
+
+RENDER_HANDLERS = (("render_init", on_render_start), ("render_complete", on_render_end),
+                   ("render_cancel", on_render_end))
+
+
 @persistent
 def on_depsgraph_update(scene, depsgraph):
     try:
-        if bpy.app.is_job_running("RENDER"):
+        if _rendering or bpy.app.is_job_running("RENDER"):
             return
         culling = scene_state.cull_threshold(scene) > 0.0
         if any(needs_sync(update, culling) for update in depsgraph.updates):
@@ -45,8 +66,11 @@ def on_depsgraph_update(scene, depsgraph):
 
 def register() -> None:
     bpy.app.handlers.depsgraph_update_post.append(on_depsgraph_update)
+    for name, handler in RENDER_HANDLERS:
+        getattr(bpy.app.handlers, name).append(handler)
 
 
 def unregister() -> None:
-    if on_depsgraph_update in bpy.app.handlers.depsgraph_update_post:
-        bpy.app.handlers.depsgraph_update_post.remove(on_depsgraph_update)
+    for name, handler in (("depsgraph_update_post", on_depsgraph_update),) + RENDER_HANDLERS:
+        if handler in getattr(bpy.app.handlers, name):
+            getattr(bpy.app.handlers, name).remove(handler)

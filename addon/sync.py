@@ -212,6 +212,7 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None) -> SyncReport
     _write_gates(contexts, gates, report)
     if only is None:
         report.groups_removed = groups.remove_unused()
+    if only is None and report.error is None:  # a failed material is tried again next time
         scene[DIGEST_PROP] = digest
     return report
 

@@ -7,6 +7,8 @@ products; n.l and the specular power are at most 1), where ``att_max`` and
 the light and nearest the cone's axis.  Lights are culled cheapest first
 while the *sum* of their bounds stays below the threshold, so the error of
 leaving them out stays below it on every pixel (clamping only shrinks it).
+Animated lights and camera-space lights are never culled: the bound holds
+for one placement only.
 """
 
 from __future__ import annotations
@@ -61,8 +63,8 @@ def place(lights: Sequence[LightParams], camera_matrix: np.ndarray | None) -> li
 def contribution_bound(material: MaterialParams, placed: PlacedLight, centre: Sequence[float],
                        radius: float) -> float:
     light = placed.light
-    if light.space == "CAMERA":
-        return math.inf  # moves with the camera, which needs no sync: never culled
+    if light.space == "CAMERA" or light.animated:
+        return math.inf  # moves with the camera, or changes over time without a sync: never culled
     products = light_products(material, light)
     colour = max(a + d + s for a, d, s in zip(products.ambient, products.diffuse, products.specular))
     if colour == 0.0 or not light.positional:

@@ -79,12 +79,13 @@ def _triangles(evaluated: bpy.types.Object, matrix: np.ndarray) -> tuple[np.ndar
     return world, normals, np.full(count, winding), mat_index
 
 
-def oracle_scene(scene: bpy.types.Scene, lights_for=None) -> OracleScene:
-    """Every rendering surface of ``scene``'s current view layer as one
-    triangle soup.  Materials not using fixed-function lighting become
-    ``None``.  ``lights_for(obj, material, lights)`` picks a material's
-    lights (all that render, by default)."""
-    layer = bpy.context.view_layer if bpy.context.scene == scene else scene.view_layers[0]
+def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewLayer | None = None) -> OracleScene:
+    """Every rendering surface of a view layer of ``scene`` (the current
+    one by default) as one triangle soup.  Materials not using
+    fixed-function lighting become ``None``.  ``lights_for(obj, material,
+    lights)`` picks a material's lights (all that render, by default)."""
+    if layer is None:
+        layer = bpy.context.view_layer if bpy.context.scene == scene else scene.view_layers[0]
     context = scene_state.gather(scene, layer)
     layer.update()
     depsgraph = layer.depsgraph

@@ -42,11 +42,13 @@ class Groups:
 
     def __init__(self) -> None:
         self._by_key: dict[tuple, bpy.types.NodeTree] = {}
+        self._all: list[bpy.types.NodeTree] = []  # every one, also those whose light was deleted
         uids: set[str] = set()
         for tree in bpy.data.node_groups:
             tag = tag_of(tree)
             if tag is None or tree.library is not None or tree.bl_idname != "ShaderNodeTree":
                 continue
+            self._all.append(tree)
             self._by_key.setdefault(self._key(tag, owner_of(tree)), tree)
             if tree.get(UID) in uids:  # a copy (duplicated or appended twice): a gate of its own
                 tree[UID] = uuid.uuid4().hex
@@ -101,8 +103,10 @@ class Groups:
             tree[UID] = self.uid_for(tag, owner)
         if old is not None and old != tree:
             old.user_remap(tree)
+            self._all.remove(old)
             bpy.data.node_groups.remove(old)
         self._by_key[self._key(tag, owner)] = tree
+        self._all.append(tree)
 
     def uid_for(self, tag: str, owner: bpy.types.ID | None = None) -> str:
         """The persistent id a group for ``tag`` has or will have: kept
@@ -112,15 +116,15 @@ class Groups:
         return uid if isinstance(uid, str) else uuid.uuid4().hex
 
     def remove_unused(self) -> int:
-        """Remove generated per-light and signature groups nothing uses any
-        more (a deleted light, a 33rd light turning the chain sequential)."""
+        """Remove generated groups nothing uses any more (a deleted light,
+        a 33rd light turning the chain sequential, a model switched)."""
         removed = 0
         while True:
-            unused = [(key, tree) for key, tree in self._by_key.items()
-                      if tree.users == 0 and (key[0].startswith("light:") or key[0].startswith("signature:"))]
+            unused = [tree for tree in self._all if tree.users == 0]
             if not unused:
                 return removed
-            for key, tree in unused:
-                del self._by_key[key]
+            for tree in unused:
+                self._all.remove(tree)
+                self._by_key = {k: t for k, t in self._by_key.items() if t != tree}
                 bpy.data.node_groups.remove(tree)
                 removed += 1
