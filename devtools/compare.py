@@ -5,6 +5,12 @@ shaded (its own position, normal and backfacing AOVs), so it isolates the
 lighting trees; *ray-cast* lets the oracle find the points itself, which
 adds sub-pixel sampling and tessellation effects, reported separately for
 interior and silhouette pixels.
+
+The AOV measure says what is the renderer and what the measurement: the
+film stores the points to its own precision (EEVEE's is half float), so a
+pixel whose n.l or spot cosine that precision cannot place on one side of
+its switch is counted in a *band*, apart from the interior (the renderer)
+and the silhouettes.
 """
 
 from __future__ import annotations
@@ -18,18 +24,35 @@ from . import harness
 AOVS = (("ff_position", "COLOR", "Position"), ("ff_normal", "COLOR", "Normal"),
         ("ff_backfacing", "VALUE", "Backfacing"), ("ff_material", "VALUE", None))
 
+#: Low-order digits of the position and normal, ``fract(v * scale)``, written
+#: beside them: a half-float film keeps 11 significant bits of a value, so a
+#: position of magnitude 3 is known only to 3e-3, which near a spot cone's edge
+#: or n.l = 0 decides the wrong side.  The fraction, itself stored to 11 bits,
+#: gives the digits below; the coarse value picks the integer part, which is
+#: safe while |v| * 2^-10 < 1 / (2 scale): |position| < 32, any unit normal.
+FINE = {"ff_position": ("ff_position_fine", "Position", 16.0),
+        "ff_normal": ("ff_normal_fine", "Normal", 64.0)}
+
+HALF_EPS = 2.0 ** -10     # half float: 10 stored mantissa bits; within one ulp whether it rounds or truncates
+FLOAT_EPS = 2.0 ** -23    # float32 film (Cycles)
+TINY = 2.0 ** -24         # half float's subnormal spacing: the absolute floor of either
+BAND_LIMIT = 0.05         # more of the covered pixels than this in the band: the measurement is too coarse
+
 
 def add_geometry_aovs(scene, material_order=None) -> None:
     """Write each pixel's shading position, Blender normal, backfacing flag
     and material number (its index in ``material_order`` + 1, for the
-    oracle) as AOVs from every material of the scene.  AOVs work in Cycles
-    and EEVEE alike."""
-    layer = scene.view_layers[0]
-    for name, kind, _source in AOVS:
-        if name not in layer.aovs:
-            aov = layer.aovs.add()
-            aov.name, aov.type = name, kind
+    oracle) as AOVs from every material of the scene, and the position's and
+    normal's low-order digits (``FINE``) for a half-float film.  AOVs work in
+    Cycles and EEVEE alike."""
+    wanted = list(AOVS) + [(fine, "COLOR", None) for fine, _source, _scale in FINE.values()]
+    for layer in scene.view_layers:
+        for name, kind, _source in wanted:
+            if name not in layer.aovs:
+                aov = layer.aovs.add()
+                aov.name, aov.type = name, kind
     used = {s.material for o in scene.objects for s in getattr(o, "material_slots", ()) if s.material}
+    used |= {m for m in material_order or () if m is not None}  # also those only evaluation assigns (Geometry Nodes)
     order = list(material_order) if material_order is not None else sorted(used, key=lambda m: m.name)
     for mat in used:
         tree = mat.node_tree
@@ -44,22 +67,110 @@ def add_geometry_aovs(scene, material_order=None) -> None:
                 out.inputs["Value"].default_value = float(order.index(mat) + 1) if mat in order else 0.0
             else:
                 tree.links.new(geometry.outputs[source], out.inputs["Color" if kind == "COLOR" else "Value"])
+        for fine, source, scale in FINE.values():
+            scaled = tree.nodes.new("ShaderNodeVectorMath")
+            scaled.name, scaled.operation = f"AOV {fine} scale", "SCALE"
+            scaled.inputs["Scale"].default_value = scale  # a power of two: exact
+            tree.links.new(geometry.outputs[source], scaled.inputs[0])
+            fraction = tree.nodes.new("ShaderNodeVectorMath")
+            fraction.name, fraction.operation = f"AOV {fine} fraction", "FRACTION"
+            tree.links.new(scaled.outputs["Vector"], fraction.inputs[0])
+            out = tree.nodes.new("ShaderNodeOutputAOV")
+            out.name, out.aov_name = f"AOV {fine}", fine
+            tree.links.new(fraction.outputs["Vector"], out.inputs["Color"])
+
+
+def _pass(passes: dict, name: str):
+    return next((passes[k] for k in passes if k.endswith("." + name) or k == name), None)
+
+
+def film_epsilon(passes: dict) -> float:
+    """Relative precision of the film, read from the film itself: if every
+    value of the colour and position passes is a half float (EEVEE's film),
+    one half-float ulp; else one float32 ulp (Cycles).  A float32 film that
+    happens to hold only half floats gets the wider band, never a narrower one."""
+    values = [harness.combined(passes)[..., :3], _pass(passes, "ff_position")[..., :3]]
+    with np.errstate(over="ignore"):  # beyond half's range: not a half float
+        half = all(np.array_equal(v, v.astype(np.float16).astype(np.float32)) for v in values)
+    return HALF_EPS if half else FLOAT_EPS
+
+
+def _vector(passes: dict, name: str, eps: float) -> tuple[np.ndarray, np.ndarray]:
+    """A vector AOV (N, 3) and a bound on each component's error (N, 3):
+    the film's own, or, where the ``FINE`` digits are there and the coarse
+    value pins their integer part, the digits' own (``scale`` times smaller)."""
+    coarse = _pass(passes, name)[..., :3].reshape(-1, 3).astype(float)
+    error = np.abs(coarse) * eps + TINY
+    fine_name, _source, scale = FINE.get(name, (None, None, None))
+    fine_pass = _pass(passes, fine_name) if fine_name else None
+    if fine_pass is None or eps <= FLOAT_EPS:  # a float32 film has the digits already
+        return coarse, error
+    fine = fine_pass[..., :3].reshape(-1, 3).astype(float)
+    # The film's rounding of the fraction, and the shader's own (float32) in
+    # taking it: x - floor(x) is inexact for small negative x.
+    fine_error = (np.abs(fine) * eps + FLOAT_EPS + TINY) / scale
+    # The integer part of v * scale: the coarse value must be within half a
+    # step of the truth, with the fine digits' error on top.
+    usable = (error + fine_error) * scale < 0.5
+    whole = np.rint(coarse * scale - fine)
+    refined = (whole + fine) / scale
+    better = usable & (fine_error < error)
+    return np.where(better, refined, coarse), np.where(better, fine_error, error)
 
 
 def aov_surface(passes: dict, oracle):
     """The render's own shading points, with the material number each
     material wrote (minus one: -1 where none did)."""
-    def get(name):
-        return passes[next(k for k in passes if k.endswith(name))]
+    return aov_measurement(passes, oracle)[0]
 
+
+def aov_measurement(passes: dict, oracle):
+    """The render's own shading points (as ``aov_surface``), and bounds on
+    the error the film put into each point's position and unit normal
+    (vector lengths, (N,)), from the film's precision."""
+    eps = film_epsilon(passes)
     hit = harness.combined(passes)[..., 3].reshape(-1) > 0.5
-    position = get("ff_position")[..., :3].reshape(-1, 3).astype(float)
-    back = get("ff_backfacing")[..., 0].reshape(-1) > 0.5
-    normal = get("ff_normal")[..., :3].reshape(-1, 3).astype(float)
+    position, dp = _vector(passes, "ff_position", eps)
+    back = _pass(passes, "ff_backfacing")[..., 0].reshape(-1) > 0.5
+    normal, dn = _vector(passes, "ff_normal", eps)
     normal = np.where(back[:, None], -normal, normal)  # undo Blender's flip: front normal
-    material_index = np.rint(get("ff_material")[..., 0].reshape(-1)).astype(int) - 1
-    return oracle.Surface(hit=hit, position=position, normal=normal, backfacing=back & hit,
-                          material_index=material_index)
+    material_index = np.rint(_pass(passes, "ff_material")[..., 0].reshape(-1)).astype(int) - 1
+    surface = oracle.Surface(hit=hit, position=position, normal=normal, backfacing=back & hit,
+                             material_index=material_index)
+    # Normalising a unit vector with error e keeps e's part across it: the
+    # direction moves by at most |e| (to first order; DECISION_MARGIN covers the rest).
+    return surface, np.linalg.norm(dp, axis=-1), np.linalg.norm(dn, axis=-1)
+
+
+def switching_band(surface, dp: np.ndarray, dn: np.ndarray, materials, lights_per_material,
+                   camera_matrix, oracle) -> np.ndarray:
+    """Pixels the film cannot place on one side of a switching surface:
+    n.l = 0 or a spot's cone, within what the position and normal errors
+    (``dp``, ``dn``) can change them by (a light at distance d turns by at
+    most dp / d) plus the oracle's own ``DECISION_MARGIN``."""
+    band = np.zeros(len(surface.hit), bool)
+    n = surface.normal / np.maximum(np.linalg.norm(surface.normal, axis=-1, keepdims=True), 1e-300)
+    for index, material in enumerate(materials):
+        sel = np.nonzero(surface.hit & (surface.material_index == index))[0]
+        if material is None or not len(sel):
+            continue
+        p = surface.position[sel]
+        for light in lights_per_material[index]:
+            lpos, axis = oracle.light_frame(light, camera_matrix)
+            if light.positional:
+                to_light = lpos - p
+                dist = np.linalg.norm(to_light, axis=-1)
+                l = to_light / np.maximum(dist, 1e-300)[:, None]
+                turn = dp[sel] / np.maximum(dist, 1e-300)
+            else:
+                l, turn = np.broadcast_to(axis, p.shape), 0.0
+            ndl = np.sum(n[sel] * l, axis=-1)
+            near = np.abs(ndl) < oracle.DECISION_MARGIN + dn[sel] + turn
+            if light.kind == "SPOT":
+                cos_angle = np.sum(l * axis, axis=-1)
+                near |= np.abs(cos_angle - light.spot_cos_cutoff) < oracle.DECISION_MARGIN + turn
+            band[sel[near]] = True
+    return band
 
 
 def interior_mask(hit: np.ndarray) -> np.ndarray:
@@ -72,12 +183,72 @@ def interior_mask(hit: np.ndarray) -> np.ndarray:
     return inside
 
 
+def silhouette_mask(hit: np.ndarray, material_index: np.ndarray) -> np.ndarray:
+    """Covered pixels (2D) touching, among their 8 neighbours, a miss or
+    another material: where a filter or a sample off the pixel centre would
+    mix two surfaces."""
+    h, w = hit.shape
+    pad_hit = np.pad(hit, 1, constant_values=False)
+    pad_mat = np.pad(material_index, 1, constant_values=-2)
+    edge = np.zeros_like(hit)
+    for dy in (0, 1, 2):
+        for dx in (0, 1, 2):
+            edge |= ~pad_hit[dy:dy + h, dx:dx + w] | (pad_mat[dy:dy + h, dx:dx + w] != material_index)
+    return hit & edge
+
+
+def _max(values: np.ndarray, mask: np.ndarray) -> float:
+    return float(values[mask].max()) if mask.any() else 0.0
+
+
+def aov_errors(image: np.ndarray, passes: dict, ref_scene, oracle) -> dict:
+    """Error at the render's own shading points, split into what is the
+    renderer and what is the measurement:
+
+    * ``aov_interior_max``: unambiguous pixels away from silhouettes, the
+      renderer's own error (plus the film's rounding of the colour);
+    * ``aov_band_*``: pixels whose n.l or spot cosine the film's precision
+      cannot place on one side of the switch (measurement; fraction of the
+      covered pixels in ``aov_band_fraction``);
+    * ``aov_silhouette_*``: unambiguous pixels touching a miss or another
+      material, reported apart;
+    * ``aov_max``: every unambiguous pixel (interior and silhouette)."""
+    surface, dp, dn = aov_measurement(passes, oracle)
+    shaded = oracle.shade_surface(surface, ref_scene.materials, ref_scene.lights_per_material,
+                                  ref_scene.scene, ref_scene.camera.matrix)
+    # Every covered pixel was written by some material; one that was not
+    # means a shader failed to compile (Cycles renders it black, AOVs too).
+    unwritten = int((surface.hit & (surface.material_index < 0)).sum())
+    # Pixels of materials without fixed-function lighting are left out (the
+    # oracle marks them ambiguous); one no material wrote is kept: it fails.
+    other = np.array([m is None for m in ref_scene.materials] + [False], bool)
+    lit = surface.hit & ~other[np.where(surface.material_index >= 0, surface.material_index, -1)]
+    band = lit & (shaded.ambiguous | switching_band(surface, dp, dn, ref_scene.materials,
+                                                    ref_scene.lights_per_material, ref_scene.camera.matrix,
+                                                    oracle))
+    err = np.abs(image[..., :3].reshape(-1, 3) - shaded.colour).max(axis=-1)
+    use = lit & ~band
+    edge = silhouette_mask(surface.hit.reshape(image.shape[:2]),
+                           surface.material_index.reshape(image.shape[:2])).reshape(-1)
+    covered = int(surface.hit.sum())
+    return {"unwritten_pixels": unwritten, "covered": covered,
+            "ambiguous": int((surface.hit & (shaded.ambiguous | band)).sum()),
+            "aov_max": _max(err, use), "aov_rms": float(np.sqrt(np.mean(err[use] ** 2))) if use.any() else 0.0,
+            "aov_max_all": _max(err, surface.hit),
+            "aov_interior_max": _max(err, use & ~edge), "aov_interior_pixels": int((use & ~edge).sum()),
+            "aov_silhouette_max": _max(err, use & edge), "aov_silhouette_pixels": int((use & edge).sum()),
+            "aov_band_max": _max(err, band), "aov_band_pixels": int(band.sum()),
+            "aov_band_fraction": float(band.sum()) / max(covered, 1),
+            "film_bits": int(round(-np.log2(film_epsilon(passes)))) + 1,
+            "position_error_max": _max(dp, lit), "normal_error_max": _max(dn, lit)}
+
+
 def compare_render(scene, path: Path, raycast: bool = True) -> dict:
     """Sync, render to ``path`` and compare.  Each pixel is shaded with the
     material that wrote it (an AOV, added in memory); materials without
     fixed-function lighting are left out."""
     import bpy
-    from bl_ext.user_default.fixed_function.addon import oracle_adapter
+    from devtools import oracle_adapter
     from bl_ext.user_default.fixed_function.core import oracle
 
     bpy.ops.fixed_function.sync()
@@ -85,24 +256,13 @@ def compare_render(scene, path: Path, raycast: bool = True) -> dict:
     add_geometry_aovs(scene, ref_scene.blender_materials)
     passes, seconds = harness.render_passes(scene, path)
     image = harness.combined(passes)
-    surface = aov_surface(passes, oracle)
-    shaded = oracle.shade_surface(surface, ref_scene.materials, ref_scene.lights_per_material,
-                                  ref_scene.scene, ref_scene.camera.matrix)
-    # Every covered pixel was written by some material; one that was not
-    # means a shader failed to compile (Cycles renders it black, AOVs too).
-    unwritten = int((surface.hit & (surface.material_index < 0)).sum())
-    aov_err = np.abs(image[..., :3].reshape(-1, 3) - shaded.colour).max(axis=-1)
-    use = surface.hit & ~shaded.ambiguous
-    result_rms = float(np.sqrt(np.mean(aov_err[use] ** 2))) if use.any() else 0.0
-    result = {"image": image, "seconds": seconds, "finite": bool(np.isfinite(image).all()) and unwritten == 0,
-              "unwritten_pixels": unwritten,
-              "covered": int(surface.hit.sum()), "ambiguous": int((surface.hit & shaded.ambiguous).sum()),
-              "aov_max": float(aov_err[use].max()) if use.any() else 0.0, "aov_rms": result_rms,
-              "aov_max_all": float(aov_err[surface.hit].max()) if surface.hit.any() else 0.0}
+    errors = aov_errors(image, passes, ref_scene, oracle)
+    result = {"image": image, "seconds": seconds,
+              "finite": bool(np.isfinite(image).all()) and errors["unwritten_pixels"] == 0, **errors}
     if raycast:
         ref, coverage, ambiguous = ref_scene.render()
         err = np.abs(image[..., :3] - ref).max(axis=-1)
-        hit2d = surface.hit.reshape(coverage.shape)
+        hit2d = image[..., 3] > 0.5
         interior = interior_mask(hit2d) & (coverage == 1) & ~ambiguous
         silhouette = (hit2d | (coverage > 0)) & ~interior
         result.update(

@@ -6,9 +6,13 @@ a contact sheet.
 
 Writes out/<figure>.png (panels side by side), out/contact_sheet.png,
 out/intensity_plot.png and out/summary.json, and prints a table of errors
-and times.  Exit status 1 if any panel misses its bound (1e-4 at the
-render's own shading points in Cycles; 2e-3 in EEVEE, whose film is half
-float).
+and times.  Errors are at the render's own shading points (its AOVs), in
+three groups: *renderer* (interior pixels), *silhouette* (touching a miss or
+another material) and *band* (pixels whose n.l or spot cosine the film's
+precision cannot place on one side of the switch: measurement, counted and
+shown, not bounded).  Exit status 1 if a renderer or silhouette error misses
+its bound (1e-4 in Cycles; 2e-3 in EEVEE, whose film is half float) or the
+band holds more than 5% of a panel's covered pixels.
 """
 
 from __future__ import annotations
@@ -27,8 +31,12 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "examples"))
 
 from devtools import harness, images  # noqa: E402
+from devtools.compare import BAND_LIMIT  # noqa: E402
 from devtools.images import to_srgb  # noqa: E402
 
+# EEVEE's film keeps 11 significant bits (and llvmpipe truncates to them): the
+# colour alone carries up to 1e-3 at 1.0, so 2e-3 is twice what the film
+# costs; the position and normal are read to far finer digits (compare.FINE).
 BOUNDS = {"CYCLES": 1e-4, "EEVEE": 2e-3}
 
 
@@ -68,6 +76,10 @@ def render_panel(scene_name: str, params: dict, size: int, engine: str, workdir:
     scenes.SCENES[scene_name](scene, **params)
     width, height = scene.render.resolution_x, scene.render.resolution_y
     harness.configure_exact_render(scene, width, height, engine=engine)
+    # EEVEE packs vertex normals into 10 bits by default: up to 4e-2 off in
+    # phong_grid's sharpest highlight against Cycles (its AOVs carry the same
+    # normal, so only the picture shows it).  Cycles ignores the setting.
+    scene.render.use_high_quality_normals = True
     if frame is not None:
         scene.frame_set(frame)
     result = compare_render(scene, workdir / "panel.exr", raycast=False)
@@ -170,7 +182,8 @@ def main(argv=None) -> int:
     install_seconds = time.perf_counter() - start
     bound = BOUNDS[args.engine]
     summary, sheet_parts, ok = {"engine": args.engine, "bound": bound, "figures": {}}, {}, True
-    print(f"{'figure':16s} {'panels':>6s} {'max error':>10s} {'RMS':>9s} {'render s':>9s}")
+    print(f"{'figure':16s} {'panels':>6s} {'renderer':>9s} {'RMS':>9s} {'silhouette':>10s} "
+          f"{'band px':>8s} {'band %':>7s} {'band max':>9s} {'render s':>9s}")
     for name, (caption, panels) in figures().items():
         size = args.size * SIZE_SCALE.get(name, 1)
         results = [render_panel(scene, params, size, args.engine, workdir) for _label, scene, params in panels]
@@ -178,23 +191,37 @@ def main(argv=None) -> int:
         columns = COLUMNS.get(name, len(images))
         picture = tile(images, columns) if len(images) > 1 else images[0][..., :3]
         write_png(args.out / f"{name}.png", picture)
-        worst = max(r["aov_max"] for r in results)
+        worst = max(r["aov_interior_max"] for r in results)
+        silhouette = max(r["aov_silhouette_max"] for r in results)
+        band = sum(r["aov_band_pixels"] for r in results)
+        band_fraction = max(r["aov_band_fraction"] for r in results)
+        band_max = max(r["aov_band_max"] for r in results)
         rms = float(np.sqrt(np.mean([r["aov_rms"] ** 2 for r in results])))
         seconds = sum(r["seconds"] for r in results)
         finite = all(r["finite"] for r in results)
-        ok &= finite and worst <= bound
+        passed = finite and worst <= bound and silhouette <= bound and band_fraction <= BAND_LIMIT
+        ok &= passed
         summary["figures"][name] = {"caption": caption, "panels": [p[0] for p in panels], "max_error": worst,
+                                    "silhouette_max_error": silhouette, "band_pixels": band,
+                                    "band_fraction": band_fraction, "band_max_error": band_max,
                                     "rms_error": rms, "render_seconds": seconds, "finite": finite,
+                                    "film_bits": min(r["film_bits"] for r in results), "passed": passed,
                                     "image": str(args.out / f"{name}.png")}
         sheet_parts[name] = (caption, to_srgb(picture))
-        print(f"{name:16s} {len(panels):6d} {worst:10.2e} {rms:9.2e} {seconds:9.3f}", flush=True)
+        print(f"{name:16s} {len(panels):6d} {worst:9.2e} {rms:9.2e} {silhouette:10.2e} {band:8d} "
+              f"{100 * band_fraction:6.2f}% {band_max:9.2e} {seconds:9.3f}" + ("" if passed else "  FAIL"), flush=True)
     intensity_plot(args.out / "intensity_plot.png")
     write_png(args.out / "contact_sheet.png", contact_sheet(sheet_parts), srgb=False)
     summary["install_seconds"] = install_seconds
     summary["total_seconds"] = time.perf_counter() - start
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2))
     print(f"contact sheet: {args.out / 'contact_sheet.png'}; total {summary['total_seconds']:.1f} s")
-    print("main job:", "OK" if ok else f"ERROR ABOVE BOUND ({bound:g} at the render's own shading points)")
+    bits = min(f["film_bits"] for f in summary["figures"].values())
+    print(f"renderer: interior pixels; silhouette: pixels at a miss or a material change; both bound {bound:g}. "
+          f"band: n.l or a spot cosine within the film's precision ({bits} bits) of its switch, the measurement's, "
+          f"at most {BAND_LIMIT:.0%} of a panel (band % is the worst panel's)")
+    print("main job:", "OK" if ok else f"ERROR ABOVE BOUND ({bound:g} at the render's own shading points, "
+          f"or more than {BAND_LIMIT:.0%} of a panel in the band)")
     return 0 if ok else 1
 
 
