@@ -56,6 +56,9 @@ _deferred = 0
 DIGEST_PROP = "_ff_sync_digest"
 #: The last sync's report, for the panels.
 last_report = SyncReport()
+#: The messages of the last full sync, with its digest: a sync that finds
+#: nothing changed reports them again.
+_last_messages: list = [None, []]
 
 
 def sync_scene(scene: bpy.types.Scene, only: bpy.types.Material | None = None) -> SyncReport:
@@ -154,7 +157,9 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None) -> SyncReport
     candidates = [m for m in candidates if m.node_tree is not None]
     enabled = {m: scene_state.material_params(m) for m in candidates if m.fixed_function.enabled}
     stale = [m for m in candidates if m not in enabled and material_tree.has_generated(m)]
+    groups = Groups()
     if not enabled and not stale:
+        report.groups_removed = groups.remove_unused()  # a material deleted, or its last user gone
         return report
 
     sources = {name: src for c in contexts for name, src in c.lights.items()}
@@ -170,10 +175,11 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None) -> SyncReport
                 for m, uses in c.users.items() if m in enabled)) for c in contexts],
         sorted((m.name_full, p) for m, p in enabled.items()))).encode()).hexdigest()
     if (only is None and not stale and scene.get(DIGEST_PROP) == digest
-            and all(material_tree.has_generated(m) for m in enabled)):
+            and all(material_tree.intact(m, groups) for m in enabled if writable(m))):
+        if _last_messages[0] == digest:
+            report.messages = list(_last_messages[1])  # still true: the panels keep showing them
         return report
 
-    groups = Groups()
     for material in stale:
         if writable(material):
             material_tree.restore(material)
@@ -194,7 +200,8 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None) -> SyncReport
         params = _params_for(material, scenes, scene, report)
         key = material_key(mparams, used_lights, params, specialize)
         try:
-            if material.get(material_tree.KEY_PROP) != key.digest() or not material_tree.has_generated(material):
+            if (material.get(material_tree.KEY_PROP) != material_tree.build_digest(material, key)
+                    or not material_tree.intact(material, groups)):
                 material_tree.build(material, key, sources, gated, groups)
                 report.rebuilt += 1
             values = material_tree.material_values(key, mparams, used_lights, params, material, sources)
@@ -210,10 +217,10 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None) -> SyncReport
                 tree = ensure_light_instance(sources[lk.name], lk, groups, sequential, True)
                 gates[tree[UID]] = lk.name
     _write_gates(contexts, gates, report)
-    if only is None:
-        report.groups_removed = groups.remove_unused()
+    report.groups_removed = groups.remove_unused()
     if only is None and report.error is None:  # a failed material is tried again next time
         scene[DIGEST_PROP] = digest
+        _last_messages[:] = [digest, list(report.messages)]
     return report
 
 

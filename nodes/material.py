@@ -40,6 +40,7 @@ PREFIX = "FF "
 ENGINE_TARGETS = {"CYCLES", "EEVEE"}
 KEY_PROP = "_ff_key"
 VALUES_PROP = "_ff_values"
+SHAPE_PROP = "_ff_shape"  # generated node and link counts at build: a damaged tree is rebuilt
 BASE_SLOT = "Base"
 
 
@@ -128,9 +129,37 @@ def build(material: bpy.types.Material, key: MaterialKey, sources: dict[str, Lig
     outputs = {n.target: n for n in generated_nodes(tree) if n.bl_idname == "ShaderNodeOutputMaterial"}
     contested = sorted(_artist_outputs(tree).keys() & ENGINE_TARGETS)
     outputs[contested[0] if contested else "ALL"].is_active_output = True
-    material[KEY_PROP] = key.digest()
+    material[KEY_PROP] = build_digest(material, key)
+    material[SHAPE_PROP] = list(_shape(tree))
     if VALUES_PROP in material:
         del material[VALUES_PROP]  # the new sockets hold defaults
+
+
+def build_digest(material: bpy.types.Material, key: MaterialKey) -> str:
+    """What a tree was built for: the key, and which engines the artist's
+    own outputs contest (they decide which generated outputs exist)."""
+    return key.digest() + repr(sorted(_artist_outputs(material.node_tree).keys() & ENGINE_TARGETS))
+
+
+def _shape(tree: bpy.types.NodeTree) -> tuple[int, int]:
+    nodes = generated_nodes(tree)
+    links = sum(1 for link in tree.links if is_generated(link.from_node) and is_generated(link.to_node))
+    return len(nodes), links
+
+
+def intact(material: bpy.types.Material, groups: Groups) -> bool:
+    """Whether the generated tree is as built: its nodes and links all there,
+    its generated output active for the engines it took over, and every
+    group it uses intact (``Groups.intact``)."""
+    tree = material.node_tree
+    if tree is None or list(_shape(tree)) != list(material.get(SHAPE_PROP, ())):
+        return False
+    for node in generated_nodes(tree):
+        if node.bl_idname == "ShaderNodeGroup" and (node.node_tree is None or not groups.intact(node.node_tree)):
+            return False
+    contested = sorted(_artist_outputs(tree).keys() & ENGINE_TARGETS)
+    output = tree.get_output_node(contested[0] if contested else "ALL")
+    return output is not None and is_generated(output)
 
 
 def _emit(g: Graph, key: MaterialKey, sources: dict[str, LightSource], gated: set[str], groups: Groups) -> None:
@@ -399,7 +428,7 @@ def restore(material: bpy.types.Material) -> None:
             if node.bl_idname == "ShaderNodeOutputMaterial":
                 node.is_active_output = True
             del node[ARTIST_OUTPUT]
-    for prop in (KEY_PROP, VALUES_PROP):
+    for prop in (KEY_PROP, VALUES_PROP, SHAPE_PROP):
         if prop in material:
             del material[prop]
 
@@ -415,5 +444,7 @@ def shadowed_engines(material: bpy.types.Material) -> list[str]:
 
 
 def has_generated(material: bpy.types.Material) -> bool:
+    """Whether the add-on manages this material's tree (a node merely
+    carrying a copied tag, in a material never enabled, does not count)."""
     tree = material.node_tree
-    return tree is not None and any(is_generated(n) for n in tree.nodes)
+    return tree is not None and KEY_PROP in material and any(is_generated(n) for n in tree.nodes)

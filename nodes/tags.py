@@ -17,6 +17,7 @@ TAG = "_ff_tag"             # str: what a generated group or node is
 OWNER = "_ff_light"         # ID pointer: the light object a per-light group belongs to
 UID = "_ff_uid"             # str: a per-light group's persistent id (its gate's key)
 VERSION_PROP = "_ff_version"
+NODES = "_ff_nodes"         # int: a generated group's node count as built (a gutted group is rebuilt)
 SLOT = "_ff_slot"           # str: on a material's generated node that carries numbers ("L3", "Base")
 ARTIST_OUTPUT = "_ff_artist_output"  # on the artist's output that was active before the generated one
 
@@ -43,6 +44,7 @@ class Groups:
     def __init__(self) -> None:
         self._by_key: dict[tuple, bpy.types.NodeTree] = {}
         self._all: list[bpy.types.NodeTree] = []  # every one, also those whose light was deleted
+        self._intact: dict[int, bool] = {}
         uids: set[str] = set()
         for tree in bpy.data.node_groups:
             tag = tag_of(tree)
@@ -61,9 +63,22 @@ class Groups:
     def get(self, tag: str, owner: bpy.types.ID | None = None, version: int | None = None):
         """The group with this tag (and owner), if it is at ``version``."""
         tree = self._by_key.get(self._key(tag, owner))
-        if tree is None or tree.get(VERSION_PROP) != version:
+        if tree is None or tree.get(VERSION_PROP) != version or not self.intact(tree):
             return None
         return tree
+
+    def intact(self, tree: bpy.types.NodeTree) -> bool:
+        """Whether a generated group still has the nodes it was built with,
+        and so has every group it uses (checked once per sync)."""
+        known = self._intact.get(tree.as_pointer())
+        if known is not None:
+            return known
+        self._intact[tree.as_pointer()] = True  # a cycle cannot be built, but must not recurse forever
+        ok = tree.get(NODES) == len(tree.nodes) and all(
+            node.node_tree is not None and self.intact(node.node_tree)
+            for node in tree.nodes if node.bl_idname == "ShaderNodeGroup")
+        self._intact[tree.as_pointer()] = ok
+        return ok
 
     def stale(self, tag: str, owner: bpy.types.ID | None = None):
         """The group with this tag at any version (to be replaced)."""
@@ -97,6 +112,8 @@ class Groups:
         old = self._by_key.get(self._key(tag, owner))
         tree[TAG] = tag
         tree[VERSION_PROP] = version
+        tree[NODES] = len(tree.nodes)
+        self._intact[tree.as_pointer()] = True
         if owner is not None:
             tree[OWNER] = owner
         if not isinstance(tree.get(UID), str):

@@ -183,6 +183,111 @@ def test_append_and_link_from_another_file(tmp_path, compare):
     assert result["aov_max"] <= 1e-4
 
 
+def test_no_generated_group_is_left_unused(scene):
+    """Switching models, deleting lights, turning the lighting off, deleting
+    the material: each leaves no generated group behind."""
+    scene = startup()
+    mat = bpy.data.materials["Material"]
+    mat.fixed_function.enabled = True
+    mat.fixed_function.specular = (1.0, 1.0, 1.0)
+    for model in ("PHONG", "BLINN_PHONG", "LAMBERT"):
+        mat.fixed_function.model = model
+        assert orphans() == [], model
+    scenes.add_light(scene, "SPOT", name="Light.001")
+    bpy.ops.fixed_function.sync()
+    for obj in [o for o in scene.objects if o.type == "LIGHT"]:
+        bpy.data.objects.remove(obj)
+    bpy.ops.fixed_function.sync()
+    assert orphans() == []
+    scenes.add_light(scene, "POINT", name="Light")
+    bpy.ops.fixed_function.sync()
+    mat.fixed_function.enabled = False
+    assert orphans() == [] and not [t for t in bpy.data.node_groups if _tags().tag_of(t)]
+    mat.fixed_function.enabled = True
+    bpy.data.materials.remove(mat)
+    bpy.ops.fixed_function.sync()
+    assert orphans() == []
+
+
+def test_sync_repairs_damaged_generated_data(compare):
+    """Deleting a generated group in the Outliner, emptying one, clearing a
+    group node or unlinking the generated output: the next sync sees it."""
+    from bl_ext.user_default.fixed_function.nodes.material import generated_nodes, light_nodes
+    scene = startup()
+    mat = bpy.data.materials["Material"]
+    mat.fixed_function.enabled = True
+    mat.fixed_function.specular = (1.0, 1.0, 1.0)
+    mat.fixed_function.shininess = 30.0
+
+    def model_group():
+        return next(t for t in bpy.data.node_groups if _tags().tag_of(t) == "group:FF Blinn-Phong")
+
+    damages = {
+        "light group deleted": lambda: bpy.data.node_groups.remove(light_nodes(mat)[0].node_tree),
+        "model group emptied": lambda: model_group().nodes.clear(),
+        "group node cleared": lambda: setattr(light_nodes(mat)[0], "node_tree", None),
+        "output unlinked": lambda: mat.node_tree.links.remove(next(
+            l for l in mat.node_tree.links if l.to_node.bl_idname == "ShaderNodeOutputMaterial"
+            and l.to_node in generated_nodes(mat.node_tree))),
+    }
+    assert compare(scene, raycast=False)["aov_max"] <= 1e-4
+    for name, damage in damages.items():
+        damage()
+        result = compare(scene, raycast=False)
+        assert result["covered"] > 100 and result["aov_max"] <= 1e-4, name
+    assert orphans() == []
+
+
+def test_output_targets_changed_after_enabling_are_followed(compare):
+    scene = startup()
+    mat = bpy.data.materials["Material"]
+    mat.fixed_function.enabled = True
+    tree = mat.node_tree
+    tree.nodes["Material Output"].target = "EEVEE"
+    own = tree.nodes.new("ShaderNodeOutputMaterial")
+    own.target = "CYCLES"
+    emission = tree.nodes.new("ShaderNodeEmission")
+    tree.links.new(emission.outputs[0], own.inputs["Surface"])
+    result = compare(scene, raycast=False)
+    assert _tags().tag_of(tree.get_output_node("CYCLES")) == _tags().GENERATED
+    assert result["aov_max"] <= 1e-4
+
+
+def test_a_copied_generated_node_in_another_material_is_the_artists(scene):
+    """Ctrl+C / Ctrl+V copies a node's hidden tag: in a material the add-on
+    does not manage, that node is the artist's and stays."""
+    from bl_ext.user_default.fixed_function.nodes.material import light_nodes
+    scene = startup()
+    mat = bpy.data.materials["Material"]
+    mat.fixed_function.enabled = True
+    source = light_nodes(mat)[0]
+    other = bpy.data.materials.new("Other")
+    pasted = other.node_tree.nodes.new("ShaderNodeGroup")
+    pasted.node_tree = source.node_tree
+    for key in source.keys():
+        pasted[key] = source[key]
+    emission = other.node_tree.nodes.new("ShaderNodeEmission")
+    other.node_tree.links.new(pasted.outputs[0], emission.inputs["Color"])
+    other.node_tree.links.new(emission.outputs[0], other.node_tree.nodes["Material Output"].inputs["Surface"])
+    bpy.data.objects["Cube"].data.materials.append(other)
+    bpy.ops.fixed_function.sync()
+    assert pasted.name in other.node_tree.nodes and pasted.outputs[0].is_linked
+
+
+def test_warnings_stay_in_the_report_while_they_hold(tmp_path):
+    scene = startup()
+    bpy.data.materials["Material"].fixed_function.enabled = True
+    path = tmp_path / "library.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    scene = startup()
+    with bpy.data.libraries.load(str(path), link=True) as (source, target):
+        target.objects = ["Cube"]
+    scene.collection.objects.link(target.objects[0])
+    for _ in range(2):  # the second sync finds nothing changed: the warning still holds
+        bpy.ops.fixed_function.sync()
+        assert any("linked" in m for m in _sync_module().last_report.messages)
+
+
 # --------------------------------------------------------------------------
 # 2. The artist's data is never touched
 
