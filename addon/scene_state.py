@@ -17,6 +17,7 @@ by the property's default, so they never reach a node tree.
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass, field
 from typing import Iterable, Sequence
@@ -104,11 +105,13 @@ LIGHT_PATHS = {
 }
 
 
-def light_animation(obj: bpy.types.Object, instanced: bool) -> tuple[str, ...]:
-    paths = animated_paths(obj.data)
+def light_animation(source: LightSource) -> tuple[str, ...]:
+    paths = animated_paths(source.obj.data)
     channels = [c for c, prefixes in LIGHT_PATHS.items() if _any_prefix(paths, prefixes)]
-    if not instanced and transform_animated(obj):
+    if any(transform_animated(o) for o in (source.obj, *source.chain)):
         channels.append("transform")
+    if source.toggles:
+        channels.append("visibility")
     return tuple(channels)
 
 
@@ -153,7 +156,7 @@ def light_params(source: LightSource, name: str) -> LightParams:
     ff = light.fixed_function
     colour = tuple(light.color)
     kind = KINDS.get(light.type, "POINT")
-    matrix = source.matrix if source.matrix is not None else tuple(tuple(row) for row in source.obj.matrix_world)
+    matrix = source.matrix if source.matrix is not None else tuple(tuple(row) for row in world_matrix(source))
     return LightParams(
         name=name, kind=kind, space=ff.space,
         ambient=_scaled(colour, ff.ambient, 0.0), diffuse=_scaled(colour, ff.diffuse, 1.0),
@@ -165,8 +168,16 @@ def light_params(source: LightSource, name: str) -> LightParams:
         if kind == "SPOT" else math.pi,
         spot_exponent=max(0.0, _finite(ff.spot_exponent, 0.0)) if kind == "SPOT" else 0.0,
         matrix=matrix,
-        animated=light_animation(source.obj, source.instance != ""),
+        animated=light_animation(source),
     )
+
+
+def world_matrix(source: LightSource) -> Matrix:
+    """A light's world matrix: its own, placed by its collection instancers."""
+    world = source.obj.matrix_world.copy()
+    for instancer in reversed(source.chain):
+        world = instancer.matrix_world @ Matrix.Translation(-instancer.instance_collection.instance_offset) @ world
+    return world
 
 
 def _scaled(colour: Sequence[float], term: Sequence[float], default: float) -> tuple[float, float, float]:
@@ -242,8 +253,9 @@ def gather(scene: bpy.types.Scene, layer: bpy.types.ViewLayer) -> RenderContext:
     context = RenderContext(scene, layer)
     walker = _Walker(context)
     walker.layer_collection(layer.layer_collection)
-    if walker.needs_depsgraph:
-        _evaluated_instances(context)
+    if walker.evaluated:
+        with _as_rendered(walker.evaluated):
+            _evaluated_instances(context)
     context.lights = dict(sorted(context.lights.items()))
     return context
 
@@ -252,7 +264,7 @@ class _Walker:
     def __init__(self, context: RenderContext):
         self.context = context
         self.seen: set[tuple] = set()
-        self.needs_depsgraph = False
+        self.evaluated: list[bpy.types.Object] = []  # rendering objects whose result only evaluation knows
 
     def layer_collection(self, lc: bpy.types.LayerCollection) -> None:
         if lc.exclude or lc.collection.hide_render:
@@ -272,7 +284,8 @@ class _Walker:
 
     def object(self, obj: bpy.types.Object, matrix: Matrix | None, chain: tuple) -> None:
         key = (obj.as_pointer(), tuple(o.as_pointer() for o in chain))
-        if obj.hide_render or key in self.seen:
+        toggles = obj.type == "LIGHT" and _any_prefix(animated_paths(obj), ("hide_render",))
+        if (obj.hide_render and not toggles) or key in self.seen:
             return
         self.seen.add(key)
         world = obj.matrix_world if matrix is None else matrix @ obj.matrix_world
@@ -281,31 +294,55 @@ class _Walker:
         else:
             self.context.instanced.add((chain[0].as_pointer(), obj.as_pointer()))
         if obj.type == "LIGHT":
-            self.light(obj, world, chain)
+            self.light(obj, world, chain, toggles)
         elif obj.type in SURFACE_TYPES:
             static = not chain and not transform_animated(obj) and not shape_animated(obj)
             sphere = bounding_sphere(obj) if static else None
             for slot in obj.material_slots:
                 if slot.material is not None:
                     self.context.users.setdefault(slot.material, []).append(Use(obj, sphere))
-        if any(m.type == "NODES" for m in getattr(obj, "modifiers", ())) or obj.instance_type in ("VERTS", "FACES") \
-                or getattr(obj, "particle_systems", None):
-            self.needs_depsgraph = True
+        if not chain and (any(m.type == "NODES" for m in getattr(obj, "modifiers", ()))
+                          or obj.instance_type in ("VERTS", "FACES") or getattr(obj, "particle_systems", None)):
+            self.evaluated.append(obj)
         if obj.instance_type == "COLLECTION" and obj.instance_collection is not None \
                 and len(chain) < MAX_INSTANCE_DEPTH:
             offset = Matrix.Translation(-obj.instance_collection.instance_offset)
             self.collection(obj.instance_collection, world @ offset, chain + (obj,))
 
-    def light(self, obj: bpy.types.Object, world: Matrix, chain: tuple) -> None:
+    def light(self, obj: bpy.types.Object, world: Matrix, chain: tuple, toggles: bool) -> None:
+        """A light, placed by drivers on its matrix and its instancers'."""
         if not _finite_matrix(world):
             self.context.problems.append(f"Light {obj.name!r} has a non-finite transform: left out")
             return
         if not chain:
-            self.context.lights[obj.name_full] = LightSource(obj)
+            self.context.lights[obj.name_full] = LightSource(obj, toggles=toggles)
             return
         instance = " / ".join(o.name_full for o in chain)
-        self.context.lights[f"{obj.name_full} @ {instance}"] = LightSource(
-            obj, instance, tuple(tuple(row) for row in world))
+        self.context.lights[f"{obj.name_full} @ {instance}"] = LightSource(obj, instance, chain=chain,
+                                                                           toggles=toggles)
+
+
+@contextlib.contextmanager
+def _as_rendered(objects: list[bpy.types.Object]):
+    """For one evaluation, the objects' modifiers and viewport visibility as
+    a render has them (the depsgraph scripts can read evaluates for the
+    viewport); everything is put back as it was afterwards."""
+    changed = []
+    for obj in objects:
+        if obj.library is not None:
+            continue
+        for modifier in obj.modifiers:
+            if modifier.show_viewport != modifier.show_render:
+                changed.append((modifier, "show_viewport", modifier.show_viewport))
+                modifier.show_viewport = modifier.show_render
+        if obj.hide_viewport:
+            changed.append((obj, "hide_viewport", True))
+            obj.hide_viewport = False
+    try:
+        yield
+    finally:
+        for owner, attr, value in reversed(changed):
+            setattr(owner, attr, value)
 
 
 def _evaluated_instances(context: RenderContext) -> None:

@@ -200,7 +200,7 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None) -> SyncReport
         params = _params_for(material, scenes, scene, report)
         key = material_key(mparams, used_lights, params, specialize)
         try:
-            if (material.get(material_tree.KEY_PROP) != material_tree.build_digest(material, key)
+            if (material.get(material_tree.KEY_PROP) != material_tree.build_digest(material, key, sources, gated)
                     or not material_tree.intact(material, groups)):
                 material_tree.build(material, key, sources, gated, groups)
                 report.rebuilt += 1

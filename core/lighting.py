@@ -22,7 +22,7 @@ RGB = tuple[float, float, float]
 #: What can change over a frame range, per light and per material: a term
 #: named here is built (and its value driven) even while it is zero, and
 #: culling keeps a light with any of them.
-LIGHT_CHANNELS = ("ambient", "diffuse", "specular", "attenuation", "spot", "transform")
+LIGHT_CHANNELS = ("ambient", "diffuse", "specular", "attenuation", "spot", "transform", "visibility")
 MATERIAL_CHANNELS = ("ambient", "diffuse", "specular", "emission", "shininess")
 
 MODELS = ("LAMBERT", "PHONG", "BLINN_PHONG")

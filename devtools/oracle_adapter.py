@@ -90,7 +90,7 @@ def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewL
     layer.update()
     depsgraph = layer.depsgraph
     params = scene_state.scene_params(scene)
-    lights = [scene_state.light_params(src, name) for name, src in context.lights.items()]
+    lights = [scene_state.light_params(src, name) for name, src in context.lights.items() if src.renders_now()]
     parts, materials, lights_per_material, index_of, blender_materials = [], [], [], {}, []
 
     def material_number(mat, obj) -> int:

@@ -68,11 +68,13 @@ class Graph:
         return node.outputs[0]
 
     def vmath(self, op: str, a: Socket, b: Socket = None, scale: Socket = None,
-              name: str | None = None, slot: str | None = None) -> Socket:
-        """Unused inputs keep Blender's defaults ((0, 0, 0) and scale 1)."""
+              name: str | None = None, slot: str | None = None, c: Socket = None) -> Socket:
+        """Unused inputs keep Blender's defaults ((0, 0, 0) and scale 1);
+        ``c`` is MULTIPLY_ADD's addend."""
         node = self.node("ShaderNodeVectorMath", name, slot, operation=op)
         self.feed(node.inputs[0], a)
         self.feed(node.inputs[1], b)
+        self.feed(node.inputs[2], c)
         self.feed(node.inputs[3], scale)
         scalar = op in {"DOT_PRODUCT", "LENGTH", "DISTANCE"}
         return node.outputs[1] if scalar else node.outputs[0]

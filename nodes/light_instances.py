@@ -3,9 +3,11 @@ transform, brought in by drivers, feeding the shared signature group.
 
 Drivers (the average of one property, no Python expression, so renders work
 with auto-run scripts off) read the light's matrix, so moving a light
-updates every material with no sync.  A light reached through an instance
-(a collection instance, Geometry Nodes) has no property a driver could read
-for its placement: its matrix is written as numbers at sync.  A
+updates every material with no sync.  A light in a collection instance is
+placed by its instancers' matrices, driven too (instancer x offset x ...
+x light).  A light that only evaluation makes (a Geometry Nodes instance)
+has no property a driver could read: its matrix is written at sync.  A
+light whose hide_render is animated is multiplied by 1 - hide_render.  A
 CAMERA-space light's matrix is read in the render camera's frame through
 Vector Transform nodes: shader camera space is Blender's camera space with
 Z flipped, hence the (1, 1, -1) scale.
@@ -47,17 +49,26 @@ SEQUENTIAL_AFTER = 32
 
 @dataclass(frozen=True)
 class LightSource:
-    """Where a light comes from: its object, and for a light reached through
-    an instance, which instance (``instance``) and its world matrix."""
+    """Where a light comes from: its object; for a light reached through an
+    instance, which one (``instance``), and either the collection
+    instancers placing it (``chain``, outermost first) or its world matrix
+    (``matrix``, for instances only evaluation makes).  ``toggles``: its
+    hide_render is animated."""
 
     obj: bpy.types.Object
     instance: str = ""
-    matrix: tuple | None = None  # row-major 4x4, instances only
+    matrix: tuple | None = None  # row-major 4x4
+    chain: tuple = ()
+    toggles: bool = False
+
+    def renders_now(self) -> bool:
+        return not (self.toggles and self.obj.hide_render)
 
 
 def light_tag(source: LightSource, key: LightKey, sequential: bool, gated: bool) -> str:
-    flags = ("Seq" if sequential else "") + ("Gate" if gated else "")
-    return f"light:{key.code}|{key.space}|{flags}|{source.instance}"
+    flags = ("Seq" if sequential else "") + ("Gate" if gated else "") + ("Vis" if source.toggles else "")
+    placed = "Placed" if source.matrix is not None else ""
+    return f"light:{key.code}|{key.space}|{flags}|{placed}|{source.instance}"
 
 
 def ensure_light_instance(source: LightSource, key: LightKey, groups: Groups, sequential: bool = False,
@@ -69,15 +80,19 @@ def ensure_light_instance(source: LightSource, key: LightKey, groups: Groups, se
     obj = source.obj
     tag = light_tag(source, key, sequential, gated)
 
+    targets = {obj, *source.chain}
+
     def valid(tree: bpy.types.NodeTree) -> bool:
         drivers = tree.animation_data.drivers if tree.animation_data is not None else ()
-        return all(v.targets[0].id == obj for fc in drivers for v in fc.driver.variables
-                   if v.type == "SINGLE_PROP") and (source.matrix is not None or len(drivers) >= 6)
+        wanted = (0 if source.matrix is not None else 6) + 12 * len(source.chain)
+        return all(v.targets[0].id in targets for fc in drivers for v in fc.driver.variables
+                   if v.type == "SINGLE_PROP") and len(drivers) >= wanted
 
     tree = groups.build(tag, VERSION, lambda: _build(source, key, groups, sequential, gated, tag),
                         owner=obj, valid=valid)
     if source.matrix is not None:
         _write_matrix(tree, source.matrix)
+    _write_offsets(tree, source.chain)
     return tree
 
 
@@ -97,6 +112,8 @@ def _build(source: LightSource, key: LightKey, groups: Groups, sequential: bool,
     else:
         position, z_axis = (g.node("ShaderNodeCombineXYZ", f"matrix col {c}", slot=f"col {c}").outputs[0]
                             for c in (3, 2))
+    for level in reversed(range(len(source.chain))):  # innermost instancer first
+        position, z_axis = _placed_by(g, source.chain[level], level, position, z_axis)
     axis = g.vmath("NORMALIZE", z_axis)
     if key.space == "CAMERA":
         position = g.transform(g.vmath("MULTIPLY", position, FLIP_Z), "POINT", "CAMERA", "WORLD")
@@ -117,10 +134,11 @@ def _build(source: LightSource, key: LightKey, groups: Groups, sequential: bool,
     if key.spot:
         g.feed(node.inputs[S.SPOT_DIRECTION], g.vmath("SCALE", axis, scale=-1.0))
     result = node.outputs[S.COLOR]
-    if gated:
-        tree[UID] = groups.uid_for(tag, source.obj)
+    if gated or source.toggles:
+        if gated:
+            tree[UID] = groups.uid_for(tag, source.obj)
         gate = g.node("ShaderNodeValue", "Gate")
-        _gate_driver(gate, tree[UID])
+        _gate_driver(gate, tree[UID] if gated else None, source.obj if source.toggles else None)
         # colour + gate * (lit - colour): the incoming colour where the light does not render
         result = g.vmath("ADD", colour_in, g.vmath("SCALE", g.vmath("SUBTRACT", result, colour_in),
                                                    scale=gate.outputs[0]))
@@ -128,14 +146,42 @@ def _build(source: LightSource, key: LightKey, groups: Groups, sequential: bool,
     return tree
 
 
-def _gate_driver(node: bpy.types.Node, uid: str) -> None:
+def _gate_driver(node: bpy.types.Node, uid: str | None, toggled: bpy.types.Object | None) -> None:
+    """1 where the light renders: the rendering view layer's gate (``uid``),
+    times 1 - hide_render of ``toggled`` (a simple expression: no Python)."""
     curve = _keyless_driver(node.outputs[0])
-    target = curve.driver.variables.new()
-    target.type = "CONTEXT_PROP"
-    target.targets[0].context_property = "ACTIVE_VIEW_LAYER"
-    target.targets[0].data_path = f'["{GATES_PROP}"]["{uid}"]'
-    target.targets[0].use_fallback_value = True
-    target.targets[0].fallback_value = 0.0  # a view layer never synced: the light is off there
+    driver = curve.driver
+    if uid is not None:
+        var = driver.variables.new()
+        var.name, var.type = "g", "CONTEXT_PROP"
+        var.targets[0].context_property = "ACTIVE_VIEW_LAYER"
+        var.targets[0].data_path = f'["{GATES_PROP}"]["{uid}"]'
+        var.targets[0].use_fallback_value = True
+        var.targets[0].fallback_value = 0.0  # a view layer never synced: the light is off there
+    if toggled is not None:
+        var = driver.variables.new()
+        var.name, var.type = "h", "SINGLE_PROP"
+        var.targets[0].id = toggled
+        var.targets[0].data_path = "hide_render"
+        driver.type = "SCRIPTED"
+        driver.expression = "g*(1-h)" if uid is not None else "1-h"
+
+
+def _placed_by(g: Graph, instancer: bpy.types.Object, level: int, position, z_axis):
+    """Position and axis as an instancer places them: M (p - offset) and
+    M z, with M its driven matrix and the offset its collection's."""
+    columns = [_driven_vector(g, instancer, c) for c in range(4)]
+    offset = g.node("ShaderNodeCombineXYZ", f"offset {level}", slot=f"offset {level}").outputs[0]
+
+    def apply(vector, origin):
+        xyz = g.node("ShaderNodeSeparateXYZ")
+        g.feed(xyz.inputs[0], vector)
+        out = g.vmath("MULTIPLY_ADD", columns[0], xyz.outputs[0], c=origin) if origin is not None else \
+            g.vmath("SCALE", columns[0], scale=xyz.outputs[0])
+        out = g.vmath("MULTIPLY_ADD", columns[1], xyz.outputs[1], c=out)
+        return g.vmath("MULTIPLY_ADD", columns[2], xyz.outputs[2], c=out)
+
+    return apply(g.vmath("SUBTRACT", position, offset), columns[3]), apply(z_axis, None)
 
 
 def _keyless_driver(socket: bpy.types.NodeSocket, index: int = -1) -> bpy.types.FCurve:
@@ -157,6 +203,19 @@ def _driven_vector(g: Graph, obj: bpy.types.Object, column: int) -> bpy.types.No
         var.targets[0].id = obj
         var.targets[0].data_path = f"matrix_world[{column}][{row}]"
     return node.outputs[0]
+
+
+def _write_offsets(tree: bpy.types.NodeTree, chain: tuple) -> None:
+    """Each instancer's collection offset (written only where it differs)."""
+    if not chain:
+        return
+    for node in tree.nodes:
+        slot = node.get(SLOT)
+        if isinstance(slot, str) and slot.startswith("offset "):
+            offset = chain[int(slot[7:])].instance_collection.instance_offset
+            for axis in range(3):
+                if not holds(node.inputs[axis].default_value, offset[axis]):
+                    node.inputs[axis].default_value = offset[axis]
 
 
 def _write_matrix(tree: bpy.types.NodeTree, matrix: tuple) -> None:

@@ -32,7 +32,7 @@ import bpy
 from ..core.lighting import (LightParams, MaterialKey, MaterialParams,
                              SceneParams, base_colour, light_products)
 from .graph import Graph, holds
-from .light_instances import SEQUENTIAL_AFTER, LightSource, ensure_light_instance
+from .light_instances import SEQUENTIAL_AFTER, LightSource, ensure_light_instance, light_tag
 from .sockets import S
 from .tags import ARTIST_OUTPUT, BUILDING, GENERATED, SLOT, TAG, Groups, tag_of
 
@@ -129,16 +129,20 @@ def build(material: bpy.types.Material, key: MaterialKey, sources: dict[str, Lig
     outputs = {n.target: n for n in generated_nodes(tree) if n.bl_idname == "ShaderNodeOutputMaterial"}
     contested = sorted(_artist_outputs(tree).keys() & ENGINE_TARGETS)
     outputs[contested[0] if contested else "ALL"].is_active_output = True
-    material[KEY_PROP] = build_digest(material, key)
+    material[KEY_PROP] = build_digest(material, key, sources, gated)
     material[SHAPE_PROP] = list(_shape(tree))
     if VALUES_PROP in material:
         del material[VALUES_PROP]  # the new sockets hold defaults
 
 
-def build_digest(material: bpy.types.Material, key: MaterialKey) -> str:
-    """What a tree was built for: the key, and which engines the artist's
-    own outputs contest (they decide which generated outputs exist)."""
-    return key.digest() + repr(sorted(_artist_outputs(material.node_tree).keys() & ENGINE_TARGETS))
+def build_digest(material: bpy.types.Material, key: MaterialKey, sources: dict[str, LightSource],
+                 gated: set[str]) -> str:
+    """What a tree was built for: the key, the lights' groups (gated,
+    placed, toggled...), and which engines the artist's own outputs contest
+    (they decide which generated outputs exist)."""
+    sequential = len(key.lights) > SEQUENTIAL_AFTER
+    lights = [light_tag(sources[lk.name], lk, sequential, lk.name in gated) for lk in key.lights]
+    return key.digest() + repr(lights) + repr(sorted(_artist_outputs(material.node_tree).keys() & ENGINE_TARGETS))
 
 
 def _shape(tree: bpy.types.NodeTree) -> tuple[int, int]:

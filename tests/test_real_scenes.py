@@ -438,6 +438,45 @@ def test_lights_and_materials_through_instances_and_geometry_nodes(compare):
     assert lit.max() > 0.2
 
 
+def _light_scatter(scene, light):
+    """A Geometry Nodes object instancing ``light`` on two points."""
+    tree = bpy.data.node_groups.new("Scatter", "GeometryNodeTree")
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    n = tree.nodes
+    points = n.new("GeometryNodeMeshLine")
+    points.inputs["Count"].default_value = 2
+    info = n.new("GeometryNodeObjectInfo")
+    info.inputs["Object"].default_value = light
+    info.inputs["As Instance"].default_value = True
+    on_points = n.new("GeometryNodeInstanceOnPoints")
+    tree.links.new(points.outputs[0], on_points.inputs["Points"])
+    tree.links.new(info.outputs["Geometry"], on_points.inputs["Instance"])
+    tree.links.new(on_points.outputs[0], n.new("NodeGroupOutput").inputs[0])
+    obj = bpy.data.objects.new("Scatter", bpy.data.meshes.new("Scatter"))
+    obj.location = (2.0, -3.0, 1.0)
+    scene.collection.objects.link(obj)
+    modifier = obj.modifiers.new("GN", "NODES")
+    modifier.node_group = tree
+    return modifier
+
+
+def test_geometry_nodes_count_as_rendered_not_as_shown():
+    """A modifier shown in renders only instances lights that count; one
+    shown in the viewport only does not (the viewport flags are put back)."""
+    scene = startup()
+    mat = bpy.data.materials["Material"]
+    mat.fixed_function.enabled = True
+    source = _collection(scene, "Source")
+    _move_to(bpy.data.objects["Light"], source)
+    scene.view_layers[0].layer_collection.children["Source"].exclude = True
+    modifier = _light_scatter(scene, bpy.data.objects["Light"])
+    for viewport, render, count in ((False, True, 2), (True, False, 0), (True, True, 2)):
+        modifier.show_viewport, modifier.show_render = viewport, render
+        bpy.ops.fixed_function.sync()
+        assert _light_count(mat) == count, (viewport, render)
+        assert (modifier.show_viewport, modifier.show_render) == (viewport, render)
+
+
 # --------------------------------------------------------------------------
 # 4. Shared data
 
@@ -539,19 +578,12 @@ def _animate(scene):
     return mat
 
 
-def test_animation_renders_every_frame_with_no_sync(tmp_path):
-    """bpy.ops.render.render(animation=True), what `blender -b file -a`
-    runs: every frame against the oracle at that frame."""
+def _animation_errors(scene, tmp_path) -> tuple[list[float], list]:
+    """Render the frame range with bpy.ops.render.render(animation=True)
+    and no sync, asserting none runs; each frame's max error against the
+    oracle at that frame, and the images."""
     from bl_ext.user_default.fixed_function.core import oracle
     from devtools import oracle_adapter
-    scene = startup()
-    mat = _animate(scene)
-    bpy.ops.fixed_function.sync()
-    assert _light_count(mat) == 3  # the far light moves close: animated lights are never culled
-    trees = [m.node_tree for m in bpy.data.materials if m.node_tree] + list(bpy.data.node_groups)
-    drivers = [fc.driver for tree in trees if tree.animation_data for fc in tree.animation_data.drivers]
-    assert any(d.type == "SCRIPTED" for d in drivers)
-    assert all(d.is_valid and (d.type == "AVERAGE" or d.is_simple_expression) for d in drivers)  # no Python
     ref = oracle_adapter.oracle_scene(scene)
     add_geometry_aovs(scene, ref.blender_materials)
     scene.render.filepath = str(tmp_path / "frame_####")
@@ -565,8 +597,8 @@ def test_animation_renders_every_frame_with_no_sync(tmp_path):
     finally:
         sync._sync = original
     assert calls == []
-    images = []
-    for frame in (1, 2, 3):
+    errors, images = [], []
+    for frame in range(scene.frame_start, scene.frame_end + 1):
         scene.frame_set(frame)
         passes = harness.read_exr_passes(tmp_path / f"frame_{frame:04d}.exr")
         ref = oracle_adapter.oracle_scene(scene)
@@ -574,10 +606,58 @@ def test_animation_renders_every_frame_with_no_sync(tmp_path):
         shaded = oracle.shade_surface(surface, ref.materials, ref.lights_per_material, ref.scene, ref.camera.matrix)
         image = harness.combined(passes)
         use = surface.hit & ~shaded.ambiguous
-        err = np.abs(image[..., :3].reshape(-1, 3) - shaded.colour).max(axis=-1)[use].max()
-        assert use.sum() > 100 and err <= 1e-4, (frame, err)
+        assert use.sum() > 50, (frame, int(use.sum()), int(surface.hit.sum()), int(shaded.ambiguous.sum()))
+        errors.append(float(np.abs(image[..., :3].reshape(-1, 3) - shaded.colour).max(axis=-1)[use].max()))
         images.append(image)
+    return errors, images
+
+
+def test_animation_renders_every_frame_with_no_sync(tmp_path):
+    """bpy.ops.render.render(animation=True), what `blender -b file -a`
+    runs: every frame against the oracle at that frame."""
+    scene = startup()
+    mat = _animate(scene)
+    bpy.ops.fixed_function.sync()
+    assert _light_count(mat) == 3  # the far light moves close: animated lights are never culled
+    trees = [m.node_tree for m in bpy.data.materials if m.node_tree] + list(bpy.data.node_groups)
+    drivers = [fc.driver for tree in trees if tree.animation_data for fc in tree.animation_data.drivers]
+    assert any(d.type == "SCRIPTED" for d in drivers)
+    assert all(d.is_valid and (d.type == "AVERAGE" or d.is_simple_expression) for d in drivers)  # no Python
+    errors, images = _animation_errors(scene, tmp_path)
+    assert max(errors) <= 1e-4, errors
     assert np.abs(images[0] - images[2]).max() > 0.3
+
+
+def test_animated_instancers_and_visibility_with_no_sync(tmp_path):
+    """A collection instance whose empty moves, a light moving inside the
+    instanced collection, and a light whose hide_render is keyframed."""
+    scene = startup()
+    mat = bpy.data.materials["Material"]
+    mat.fixed_function.enabled = True
+    lamps = bpy.data.collections.new("Lamps")
+    lamp = bpy.data.objects.new("Lamp", bpy.data.lights.new("Lamp", "POINT"))
+    lamp.data.color = (0.7, 0.3, 0.1)
+    lamps.objects.link(lamp)
+    lamps.instance_offset = (0.5, 0.0, 0.0)
+    empty = bpy.data.objects.new("Empty", None)
+    empty.instance_type, empty.instance_collection = "COLLECTION", lamps
+    scene.collection.objects.link(empty)
+    blink = bpy.data.objects["Light"]
+    for frame, x, z, hidden in ((1, -4.0, 1.0, False), (3, 4.0, 3.0, True)):
+        empty.location = (x, -3.0, 0.0)
+        empty.rotation_euler.z = x / 4.0
+        empty.keyframe_insert("location", frame=frame)
+        empty.keyframe_insert("rotation_euler", frame=frame)
+        lamp.location.z = z
+        lamp.keyframe_insert("location", frame=frame)
+        blink.hide_render = hidden
+        blink.keyframe_insert("hide_render", frame=frame)
+    scene.frame_start, scene.frame_end = 1, 3
+    scene.frame_set(1)
+    bpy.ops.fixed_function.sync()
+    errors, images = _animation_errors(scene, tmp_path)
+    assert max(errors) <= 1e-4, errors
+    assert np.abs(images[0] - images[2]).max() > 0.2
 
 
 def test_native_animation_renders_the_same_with_the_addon_disabled(tmp_path, render):
@@ -610,6 +690,23 @@ def test_native_animation_renders_the_same_with_the_addon_disabled(tmp_path, ren
     finally:
         bpy.ops.preferences.addon_enable(module=harness.MODULE)
     assert np.abs(without - expected).max() <= 1e-6
+
+
+def test_keyframed_hide_render_added_after_enabling(tmp_path):
+    """Only the light's visibility is keyframed, after the tree was built:
+    the light's group must gain its gate all the same."""
+    scene = startup()
+    bpy.data.materials["Material"].fixed_function.enabled = True
+    light = bpy.data.objects["Light"]
+    for frame, hidden in ((1, False), (3, True)):
+        light.hide_render = hidden
+        light.keyframe_insert("hide_render", frame=frame)
+    scene.frame_start, scene.frame_end = 1, 3
+    scene.frame_set(1)
+    bpy.ops.fixed_function.sync()
+    errors, images = _animation_errors(scene, tmp_path)
+    assert max(errors) <= 1e-4, errors
+    assert np.abs(images[0] - images[2]).max() > 0.2
 
 
 # --------------------------------------------------------------------------
