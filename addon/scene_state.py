@@ -156,11 +156,14 @@ def light_params(source: LightSource, name: str) -> LightParams:
     ff = light.fixed_function
     colour = tuple(light.color)
     kind = KINDS.get(light.type, "POINT")
+    # Cycles' ray visibility of the light: without diffuse rays it lights no
+    # diffuse (nor ambient) term, without glossy rays no highlight.
+    diffuse_rays, glossy_rays = float(source.obj.visible_diffuse), float(source.obj.visible_glossy)
     matrix = source.matrix if source.matrix is not None else tuple(tuple(row) for row in world_matrix(source))
     return LightParams(
         name=name, kind=kind, space=ff.space,
-        ambient=_scaled(colour, ff.ambient, 0.0), diffuse=_scaled(colour, ff.diffuse, 1.0),
-        specular=_scaled(colour, ff.specular, 1.0),
+        ambient=_scaled(colour, ff.ambient, 0.0, diffuse_rays), diffuse=_scaled(colour, ff.diffuse, 1.0, diffuse_rays),
+        specular=_scaled(colour, ff.specular, 1.0, glossy_rays),
         constant_attenuation=max(0.0, _finite(ff.constant_attenuation, 1.0)),
         linear_attenuation=max(0.0, _finite(ff.linear_attenuation, 0.0)),
         quadratic_attenuation=max(0.0, _finite(ff.quadratic_attenuation, 0.0)),
@@ -168,7 +171,8 @@ def light_params(source: LightSource, name: str) -> LightParams:
         if kind == "SPOT" else math.pi,
         spot_exponent=max(0.0, _finite(ff.spot_exponent, 0.0)) if kind == "SPOT" else 0.0,
         matrix=matrix,
-        animated=light_animation(source),
+        animated=tuple(c for c in light_animation(source)
+                       if (diffuse_rays or c not in ("ambient", "diffuse")) and (glossy_rays or c != "specular")),
     )
 
 
@@ -180,10 +184,11 @@ def world_matrix(source: LightSource) -> Matrix:
     return world
 
 
-def _scaled(colour: Sequence[float], term: Sequence[float], default: float) -> tuple[float, float, float]:
+def _scaled(colour: Sequence[float], term: Sequence[float], default: float,
+            visible: float = 1.0) -> tuple[float, float, float]:
     base = _colour(colour, 1.0)
     t = _colour(term, default)
-    return (base[0] * t[0], base[1] * t[1], base[2] * t[2])
+    return (base[0] * t[0] * visible, base[1] * t[1] * visible, base[2] * t[2] * visible)
 
 
 def bounding_sphere(obj: bpy.types.Object) -> tuple[tuple[float, float, float], float] | None:

@@ -87,6 +87,9 @@ def configure_exact_render(scene, width: int, height: int, engine: str = "CYCLES
     if engine != "CYCLES":
         scene.eevee.taa_render_samples = samples
         scene.render.filter_size = 0.0
+        # EEVEE packs vertex normals into 10 bits by default: a 2e-3 error in
+        # the normal, up to 4e-2 in a sharp highlight (Cycles ignores it).
+        scene.render.use_high_quality_normals = True
     scene.view_settings.view_transform = "Standard"
     scene.view_settings.look = "None"
     scene.view_settings.exposure = 0.0

@@ -75,11 +75,7 @@ def render_panel(scene_name: str, params: dict, size: int, engine: str, workdir:
     scene.render.resolution_x = scene.render.resolution_y = size
     scenes.SCENES[scene_name](scene, **params)
     width, height = scene.render.resolution_x, scene.render.resolution_y
-    harness.configure_exact_render(scene, width, height, engine=engine)
-    # EEVEE packs vertex normals into 10 bits by default: up to 4e-2 off in
-    # phong_grid's sharpest highlight against Cycles (its AOVs carry the same
-    # normal, so only the picture shows it).  Cycles ignores the setting.
-    scene.render.use_high_quality_normals = True
+    harness.configure_exact_render(scene, width, height, engine=engine)  # High Quality Normals for EEVEE
     if frame is not None:
         scene.frame_set(frame)
     result = compare_render(scene, workdir / "panel.exr", raycast=False)

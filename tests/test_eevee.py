@@ -23,7 +23,7 @@ def eevee_scene(scene, high_quality_normals=True, shininess=None):
     mat = build(scene, "BLINN_PHONG", ("POINT", "SPOT"))
     if shininess is not None:
         mat.fixed_function.shininess = shininess
-    harness.configure_exact_render(scene, 40, 40, engine="EEVEE")
+    harness.configure_exact_render(scene, 40, 40, engine="EEVEE")  # turns High Quality Normals on
     # EEVEE packs vertex normals into 10 bits unless told otherwise: a 2e-3
     # error in the normal, 1e-2 in a sharp highlight.
     scene.render.use_high_quality_normals = high_quality_normals

@@ -388,6 +388,24 @@ def test_excluded_and_render_hidden_collections_add_no_light(compare):
     assert result["aov_max"] <= 1e-4 and _light_count(mat) == 2
 
 
+def test_ray_visibility_of_a_light_is_followed(compare):
+    """Cycles' ray visibility: a light seen by no diffuse or glossy ray
+    lights nothing; without glossy rays it makes no highlight."""
+    scene = startup()
+    mat = bpy.data.materials["Material"]
+    mat.fixed_function.enabled = True
+    mat.fixed_function.specular = (1.0, 1.0, 1.0)
+    mat.fixed_function.shininess = 10.0
+    light = bpy.data.objects["Light"]
+    lit = compare(scene, raycast=False)
+    light.visible_glossy = False
+    matte = compare(scene, raycast=False)
+    light.visible_diffuse = False
+    dark = compare(scene, raycast=False)
+    assert max(r["aov_max"] for r in (lit, matte, dark)) <= 1e-4
+    assert _light_count(mat) == 0 and np.abs(lit["image"] - matte["image"]).max() > 0.01
+
+
 def test_lights_and_materials_through_instances_and_geometry_nodes(compare):
     scene = startup(40)
     bpy.data.objects.remove(bpy.data.objects["Light"])
