@@ -259,7 +259,7 @@ def gather(scene: bpy.types.Scene, layer: bpy.types.ViewLayer) -> RenderContext:
     walker = _Walker(context)
     walker.layer_collection(layer.layer_collection)
     if walker.evaluated:
-        with _as_rendered(walker.evaluated):
+        with _as_rendered(walker.evaluated, layer):
             _evaluated_instances(context)
     context.lights = dict(sorted(context.lights.items()))
     return context
@@ -328,10 +328,12 @@ class _Walker:
 
 
 @contextlib.contextmanager
-def _as_rendered(objects: list[bpy.types.Object]):
+def _as_rendered(objects: list[bpy.types.Object], layer: bpy.types.ViewLayer):
     """For one evaluation, the objects' modifiers and viewport visibility as
     a render has them (the depsgraph scripts can read evaluates for the
-    viewport); everything is put back as it was afterwards."""
+    viewport); everything is put back as it was afterwards, and evaluated
+    again at once, while the sync still ignores the updates it causes (else
+    each would start another sync, and so on)."""
     changed = []
     for obj in objects:
         if obj.library is not None:
@@ -348,6 +350,8 @@ def _as_rendered(objects: list[bpy.types.Object]):
     finally:
         for owner, attr, value in reversed(changed):
             setattr(owner, attr, value)
+        if changed:
+            layer.update()
 
 
 def _evaluated_instances(context: RenderContext) -> None:

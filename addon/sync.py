@@ -61,17 +61,21 @@ last_report = SyncReport()
 _last_messages: list = [None, []]
 
 
-def sync_scene(scene: bpy.types.Scene, only: bpy.types.Material | None = None) -> SyncReport:
+def sync_scene(scene: bpy.types.Scene, only: bpy.types.Material | None = None,
+               verify: bool = False) -> SyncReport:
     """Sync the materials ``scene`` (and every other scene) renders, or
-    ``only`` that one.  Re-entrant calls (from update handlers fired by the
-    sync itself) and calls inside :func:`deferred` return an empty report.
-    Never raises: an error is reported in ``SyncReport.error``."""
+    ``only`` that one.  ``verify`` (the Sync operator) also checks, when
+    nothing changed, that every generated tree is intact and repairs it:
+    the automatic syncs on each edit skip that walk over every node.
+    Re-entrant calls (from update handlers fired by the sync itself) and
+    calls inside :func:`deferred` return an empty report.  Never raises: an
+    error is reported in ``SyncReport.error``."""
     global _syncing, last_report
     if _syncing or _deferred:
         return SyncReport()
     _syncing = True
     try:
-        report = _sync(scene, only)
+        report = _sync(scene, only, verify)
     except Exception as error:  # noqa: BLE001 - nothing may reach Blender's update callbacks
         report = SyncReport(error=f"sync failed: {type(error).__name__}: {error}")
     finally:
@@ -141,7 +145,7 @@ def _params_for(material: bpy.types.Material, scenes: list[bpy.types.Scene], sce
     return SceneParams(params.global_ambient, params.local_viewer, params.two_sided, params.clamp, varies)
 
 
-def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None) -> SyncReport:
+def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool) -> SyncReport:
     report = SyncReport()
     _evaluate(scene)
     contexts = scene_state.render_contexts()
@@ -174,8 +178,9 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None) -> SyncReport
          sorted((m.name_full, [(u.obj.name_full if u.obj else "", u.sphere) for u in uses])
                 for m, uses in c.users.items() if m in enabled)) for c in contexts],
         sorted((m.name_full, p) for m, p in enabled.items()))).encode()).hexdigest()
+    check = (lambda m: material_tree.intact(m, groups)) if verify else material_tree.has_generated
     if (only is None and not stale and scene.get(DIGEST_PROP) == digest
-            and all(material_tree.intact(m, groups) for m in enabled if writable(m))):
+            and all(check(m) for m in enabled if writable(m))):
         if _last_messages[0] == digest:
             report.messages = list(_last_messages[1])  # still true: the panels keep showing them
         return report
@@ -185,7 +190,7 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None) -> SyncReport
             material_tree.restore(material)
             report.restored += 1
     placed = {name: culling.PlacedLight(light, None) for name, light in lights.items()} if threshold > 0.0 else {}
-    gates: dict[str, str] = {}  # uid -> light
+    gates: dict[str, tuple[str, bpy.types.NodeTree]] = {}  # uid -> (light, its gated group)
     for material, mparams in sorted(enabled.items(), key=lambda item: item[0].name_full):
         if not writable(material):
             report.messages.append(f"Material {material.name!r} is linked from a library: read, not rebuilt")
@@ -215,22 +220,28 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None) -> SyncReport
         for lk in key.lights:
             if lk.name in gated:
                 tree = ensure_light_instance(sources[lk.name], lk, groups, sequential, True)
-                gates[tree[UID]] = lk.name
+                gates[tree[UID]] = (lk.name, tree)
     _write_gates(contexts, gates, report)
     report.groups_removed = groups.remove_unused()
-    if only is None and report.error is None:  # a failed material is tried again next time
+    if only is None and report.error is None and scene.library is None:  # a failed material is tried again
         scene[DIGEST_PROP] = digest
         _last_messages[:] = [digest, list(report.messages)]
     return report
 
 
-def _write_gates(contexts: list, gates: dict[str, str], report: SyncReport) -> None:
-    """Each view layer's gate values: 1 where the gated light renders."""
+def _write_gates(contexts: list, gates: dict[str, tuple], report: SyncReport) -> None:
+    """Each view layer's gate values: 1 where the gated light renders.  A
+    custom property tags nothing for evaluation, so the gated groups are
+    tagged where a value changed (the viewport then reads the new gate)."""
+    changed: set[str] = set()
     for context in contexts:
         current = context.layer.get(GATES_PROP)
         values = current.to_dict() if hasattr(current, "to_dict") else {}
         wanted = dict(values)
-        wanted.update({uid: 1.0 if name in context.lights else 0.0 for uid, name in gates.items()})
+        wanted.update({uid: 1.0 if name in context.lights else 0.0 for uid, (name, _tree) in gates.items()})
         if wanted != values:
             context.layer[GATES_PROP] = wanted
+            changed.update(uid for uid in wanted if wanted[uid] != values.get(uid))
             report.values_written += 1
+    for uid in changed & gates.keys():
+        gates[uid][1].update_tag()

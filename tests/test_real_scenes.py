@@ -361,15 +361,22 @@ def _move_to(obj, coll):
     coll.objects.link(obj)
 
 
-def test_excluded_and_render_hidden_collections_add_no_light(compare):
-    """A blue sun, a red sun in a collection excluded from the view layer,
-    a green point light two levels under a collection hidden from render,
-    a yellow one hidden itself: the cube is lit blue only."""
+def _unlit_startup():
+    """The startup scene without its light, "Material" on with no ambient:
+    every colour on the cube comes from the lights a test adds."""
     scene = startup()
     bpy.data.objects.remove(bpy.data.objects["Light"])
     mat = bpy.data.materials["Material"]
     mat.fixed_function.enabled = True
     mat.fixed_function.ambient = (0.0, 0.0, 0.0)
+    return scene, mat
+
+
+def test_excluded_and_render_hidden_collections_add_no_light(compare):
+    """A blue sun, a red sun in a collection excluded from the view layer,
+    a green point light two levels under a collection hidden from render,
+    a yellow one hidden itself: the cube is lit blue only."""
+    scene, mat = _unlit_startup()
     scenes.add_light(scene, "SUN", location=(3, -4, 5), color=(0.0, 0.0, 1.0), name="Blue")
     excluded = _collection(scene, "Excluded")
     _move_to(scenes.add_light(scene, "SUN", location=(3, -4, 5), color=(1.0, 0.0, 0.0), name="Red"), excluded)
@@ -435,18 +442,10 @@ def test_lights_and_materials_through_instances_and_geometry_nodes(compare):
     group_in, group_out = n.new("NodeGroupInput"), n.new("NodeGroupOutput")
     set_material = n.new("GeometryNodeSetMaterial")
     set_material.inputs["Material"].default_value = gn_mat
-    points = n.new("GeometryNodeMeshLine")
-    points.inputs["Count"].default_value = 2
-    info = n.new("GeometryNodeObjectInfo")
-    info.inputs["Object"].default_value = sun
-    info.inputs["As Instance"].default_value = True
-    on_points = n.new("GeometryNodeInstanceOnPoints")
     join = n.new("GeometryNodeJoinGeometry")
     links.new(group_in.outputs[0], set_material.inputs["Geometry"])
-    links.new(points.outputs[0], on_points.inputs["Points"])
-    links.new(info.outputs["Geometry"], on_points.inputs["Instance"])
     links.new(set_material.outputs[0], join.inputs[0])
-    links.new(on_points.outputs[0], join.inputs[0])
+    links.new(_instanced_on_two_points(tree, sun), join.inputs[0])
     links.new(join.outputs[0], group_out.inputs[0])
     bpy.data.objects["Cube"].modifiers.new("GN", "NODES").node_group = tree
     result = compare(scene, raycast=False)
@@ -456,20 +455,26 @@ def test_lights_and_materials_through_instances_and_geometry_nodes(compare):
     assert lit.max() > 0.2
 
 
-def _light_scatter(scene, light):
-    """A Geometry Nodes object instancing ``light`` on two points."""
-    tree = bpy.data.node_groups.new("Scatter", "GeometryNodeTree")
-    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+def _instanced_on_two_points(tree, obj):
+    """Nodes in a Geometry Nodes ``tree`` instancing ``obj`` on two points;
+    their output socket."""
     n = tree.nodes
     points = n.new("GeometryNodeMeshLine")
     points.inputs["Count"].default_value = 2
     info = n.new("GeometryNodeObjectInfo")
-    info.inputs["Object"].default_value = light
+    info.inputs["Object"].default_value = obj
     info.inputs["As Instance"].default_value = True
     on_points = n.new("GeometryNodeInstanceOnPoints")
     tree.links.new(points.outputs[0], on_points.inputs["Points"])
     tree.links.new(info.outputs["Geometry"], on_points.inputs["Instance"])
-    tree.links.new(on_points.outputs[0], n.new("NodeGroupOutput").inputs[0])
+    return on_points.outputs[0]
+
+
+def _light_scatter(scene, light):
+    """A Geometry Nodes object instancing ``light`` on two points."""
+    tree = bpy.data.node_groups.new("Scatter", "GeometryNodeTree")
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    tree.links.new(_instanced_on_two_points(tree, light), tree.nodes.new("NodeGroupOutput").inputs[0])
     obj = bpy.data.objects.new("Scatter", bpy.data.meshes.new("Scatter"))
     obj.location = (2.0, -3.0, 1.0)
     scene.collection.objects.link(obj)
@@ -500,11 +505,7 @@ def test_geometry_nodes_count_as_rendered_not_as_shown():
 
 
 def test_a_material_shared_by_two_scenes_renders_each_with_its_own_lights(compare):
-    scene_a = startup()
-    bpy.data.objects.remove(bpy.data.objects["Light"])
-    mat = bpy.data.materials["Material"]
-    mat.fixed_function.enabled = True
-    mat.fixed_function.ambient = (0.0, 0.0, 0.0)
+    scene_a, mat = _unlit_startup()
     scenes.add_light(scene_a, "SUN", location=(3, -4, 5), color=(0.0, 0.2, 1.0), name="Light")
     scene_b = bpy.data.scenes.new("Scene B")
     for obj in (bpy.data.objects["Cube"], bpy.data.objects["Camera"]):
@@ -630,6 +631,17 @@ def _animation_errors(scene, tmp_path) -> tuple[list[float], list]:
     return errors, images
 
 
+def _assert_frames_exact(scene, tmp_path) -> None:
+    """Frames 1 to 3 synced once on frame 1, rendered with no sync: each
+    exact, and the animation visible."""
+    scene.frame_start, scene.frame_end = 1, 3
+    scene.frame_set(1)
+    bpy.ops.fixed_function.sync()
+    errors, images = _animation_errors(scene, tmp_path)
+    assert max(errors) <= 1e-4, errors
+    assert np.abs(images[0] - images[2]).max() > 0.2
+
+
 def test_animation_renders_every_frame_with_no_sync(tmp_path):
     """bpy.ops.render.render(animation=True), what `blender -b file -a`
     runs: every frame against the oracle at that frame."""
@@ -670,12 +682,7 @@ def test_animated_instancers_and_visibility_with_no_sync(tmp_path):
         lamp.keyframe_insert("location", frame=frame)
         blink.hide_render = hidden
         blink.keyframe_insert("hide_render", frame=frame)
-    scene.frame_start, scene.frame_end = 1, 3
-    scene.frame_set(1)
-    bpy.ops.fixed_function.sync()
-    errors, images = _animation_errors(scene, tmp_path)
-    assert max(errors) <= 1e-4, errors
-    assert np.abs(images[0] - images[2]).max() > 0.2
+    _assert_frames_exact(scene, tmp_path)
 
 
 def test_native_animation_renders_the_same_with_the_addon_disabled(tmp_path, render):
@@ -719,12 +726,7 @@ def test_keyframed_hide_render_added_after_enabling(tmp_path):
     for frame, hidden in ((1, False), (3, True)):
         light.hide_render = hidden
         light.keyframe_insert("hide_render", frame=frame)
-    scene.frame_start, scene.frame_end = 1, 3
-    scene.frame_set(1)
-    bpy.ops.fixed_function.sync()
-    errors, images = _animation_errors(scene, tmp_path)
-    assert max(errors) <= 1e-4, errors
-    assert np.abs(images[0] - images[2]).max() > 0.2
+    _assert_frames_exact(scene, tmp_path)
 
 
 # --------------------------------------------------------------------------

@@ -6,7 +6,7 @@ from .. import sync
 
 
 class FIXED_FUNCTION_OT_sync(bpy.types.Operator):
-    """Rebuild or update the fixed-function lighting of every enabled material in the scene"""
+    """Rebuild or update the fixed-function lighting of every enabled material, and repair any damaged generated tree"""
 
     bl_idname = "fixed_function.sync"
     bl_label = "Sync Fixed-Function Lighting"
@@ -17,7 +17,7 @@ class FIXED_FUNCTION_OT_sync(bpy.types.Operator):
         return context.scene is not None
 
     def execute(self, context):
-        report = sync.sync_scene(context.scene)
+        report = sync.sync_scene(context.scene, verify=True)  # also repairs damaged generated trees
         for message in report.messages:
             self.report({"WARNING"}, "Fixed Function: " + message)
         if report.error is not None:
