@@ -25,7 +25,7 @@ from typing import Iterable, Sequence
 import bpy
 from mathutils import Matrix, Vector
 
-from ..core.lighting import LightParams, MaterialParams, SceneParams
+from ..core.lighting import MATERIAL_CHANNELS, LightParams, MaterialParams, SceneParams
 from ..nodes.light_instances import LightSource
 
 KINDS = {"SUN": "DIRECTIONAL", "POINT": "POINT", "AREA": "POINT", "SPOT": "SPOT"}
@@ -117,8 +117,7 @@ def light_animation(source: LightSource) -> tuple[str, ...]:
 
 def material_animation(material: bpy.types.Material) -> tuple[str, ...]:
     paths = animated_paths(material)
-    return tuple(c for c in ("ambient", "diffuse", "specular", "emission", "shininess")
-                 if _any_prefix(paths, ("fixed_function." + c,)))
+    return tuple(c for c in MATERIAL_CHANNELS if _any_prefix(paths, ("fixed_function." + c,)))
 
 
 # --------------------------------------------------------------------------

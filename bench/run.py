@@ -44,7 +44,7 @@ class Bench:
     # ----------------------------------------------------------- scenes
     def scene(self, lights: int = 8, resolution: int = 128, model: str = "BLINN_PHONG", spp: int = 1,
               engine: str = "CYCLES", culling: float = 0.0, far_lights: bool = False, specular: float = 0.8,
-              specialize: bool = True):
+              specialize: bool = True, animated: bool = False):
         from devtools import scenes
         bpy = self.bpy
         scene = harness.new_scene()
@@ -63,6 +63,14 @@ class Bench:
             scenes.add_light(scene, "POINT", location=(radius * math.cos(angle), radius * math.sin(angle), 2.5),
                              name=f"L{i:02d}", color=colour, quadratic_attenuation=0.05 if not far_lights else 0.5,
                              ambient=(0.05, 0.05, 0.05))
+        if animated:  # keyframes on every number the lighting reads: all of them driven
+            for frame in (1, 10):
+                for path in ("diffuse", "specular", "shininess", "ambient"):
+                    mat.fixed_function.keyframe_insert(path, frame=frame)
+                for obj in scene.objects:
+                    if obj.type == "LIGHT":
+                        obj.data.keyframe_insert("color", frame=frame)
+                        obj.data.fixed_function.keyframe_insert("quadratic_attenuation", frame=frame)
         harness.configure_exact_render(scene, resolution, resolution, engine=engine, samples=spp)
         if spp > 1:  # anti-aliasing: samples spread over the whole pixel
             scene.cycles.filter_width = 1.0
@@ -257,6 +265,7 @@ def timing_rows(bench: Bench) -> dict:
 # ------------------------------------------------------------------- plot
 COLOURS = {"lights": (0.9, 0.4, 0.1), "samples": (0.2, 0.6, 1.0), "resolution": (0.3, 0.8, 0.3),
            "model": (0.9, 0.8, 0.2), "specialize": (0.8, 0.3, 0.8), "engine": (1.0, 1.0, 1.0),
+           "animation": (0.2, 0.9, 0.9),
            "culling": (0.6, 0.6, 0.6)}
 
 
@@ -358,9 +367,14 @@ def main(argv=None) -> int:
         label = "specialized (matte)" if specialize else "everything on (matte)"
         renders.append(bench.measure(label, "specialize", ("matte", 8, 128), lights=8, specular=0.0,
                                      specialize=specialize))
+    for animated in (False, True):  # constants Cycles can fold, against values driven every frame
+        label = "animated (driven)" if animated else "still (constants)"
+        renders.append(bench.measure(label, "animation", ("lights", 8, 128), lights=8, animated=animated))
     if not args.no_eevee:
         renders.append(bench.measure("EEVEE", "engine", ("lights", 8, 128), lights=8, engine="EEVEE"))
-    culling = culling_rows(bench, (0.0, 1 / 1024, 1 / 512, 1 / 128) if not args.quick else (0.0, 1 / 512))
+    from bl_ext.user_default.fixed_function.addon.properties import DEFAULT_CULL_THRESHOLD
+    culling = culling_rows(bench, (0.0, DEFAULT_CULL_THRESHOLD, 1 / 1024, 1 / 512, 1 / 128) if not args.quick
+                           else (0.0, DEFAULT_CULL_THRESHOLD))
     principled = principled_rows(bench, (1, 16) if args.quick else (1, 16, 64, 256))
     timings = timing_rows(bench)
     results = {"repeats": repeats, "reference_grid": REFERENCE_GRID, "renders": renders, "culling": culling,
