@@ -1,18 +1,40 @@
 # Two commands on a fresh machine (Python 3.11 on PATH):
 #   make demo   set up, then render the example headless with its error against the oracle and its time
 #   make test   set up, then run the test suite (pytest through the bpy module)
-PYTHON ?= python3.11
-VENV := .venv
+# Two Blenders are tested: 5.0.1, the minimum (Python 3.11, .venv, requirements.txt),
+# and 5.2.3, the current LTS (Python 3.13, .venv/5.2, requirements-5.2.txt).
+# Any target runs on either: `make test` or `make test BLENDER=5.2` (`make test-5.2`).
+# Python is found on PATH (python3.11, python3.13) or through pyenv; PYTHON=... overrides.
+BLENDER ?= 5.0
+PYTHON_VERSION_5.0 := 3.11
+PYTHON_VERSION_5.2 := 3.13
+REQUIREMENTS_5.0 := requirements.txt
+REQUIREMENTS_5.2 := requirements-5.2.txt
+# The 5.2 environment lives inside .venv, which git ignores and the extension's zip leaves out.
+VENV_5.0 := .venv
+VENV_5.2 := .venv/5.2
+
+PYTHON_VERSION ?= $(PYTHON_VERSION_$(BLENDER))
+REQUIREMENTS ?= $(REQUIREMENTS_$(BLENDER))
+VENV ?= $(VENV_$(BLENDER))
+PYTHON ?= $(shell for pyenv in pyenv "$${PYENV_ROOT:-$$HOME/.pyenv}/bin/pyenv"; do \
+              for p in python$(PYTHON_VERSION) "$$($$pyenv prefix $(PYTHON_VERSION) 2>/dev/null | head -n 1)/bin/python$(PYTHON_VERSION)"; do \
+                "$$p" -c 'import sys; print(sys.executable)' 2>/dev/null && exit; done; done)
 BIN := $(VENV)/bin
 
-.PHONY: setup demo test test-slow bench zip
+ifeq ($(REQUIREMENTS),)
+$(error unknown BLENDER=$(BLENDER): 5.0 or 5.2)
+endif
+
+.PHONY: setup demo test test-slow bench zip setup-5.2 test-5.2
 
 setup: $(VENV)/.installed
 
-$(VENV)/.installed: requirements.txt
-	$(PYTHON) -c 'import sys; assert sys.version_info[:2] == (3, 11), "bpy 5.0.1 needs Python 3.11"'
-	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --disable-pip-version-check -r requirements.txt
+$(VENV)/.installed: $(REQUIREMENTS)
+	@test -n "$(PYTHON)" || { echo "Blender $(BLENDER) needs Python $(PYTHON_VERSION): none on PATH or in pyenv (set PYTHON=...)" >&2; exit 1; }
+	"$(PYTHON)" -c 'import sys; assert "%d.%d" % sys.version_info[:2] == "$(PYTHON_VERSION)", "Blender $(BLENDER) needs Python $(PYTHON_VERSION)"'
+	"$(PYTHON)" -m venv $(VENV)
+	$(BIN)/pip install --quiet --disable-pip-version-check -r $(REQUIREMENTS)
 	touch $@
 
 demo: setup
@@ -29,3 +51,6 @@ bench: setup
 
 zip: setup
 	$(BIN)/python -c 'from devtools import harness; print(harness.build_zip(__import__("pathlib").Path("dist")))'
+
+setup-5.2 test-5.2:
+	$(MAKE) $(@:-5.2=) BLENDER=5.2

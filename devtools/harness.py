@@ -23,11 +23,29 @@ MODULE = "bl_ext.user_default.fixed_function"
 
 
 def extension_tool() -> Path:
+    """Blender's extension tool inside the installed bpy module, found
+    without importing bpy (BLENDER_USER_RESOURCES must be set first): the
+    module keeps its scripts in one version folder (``bpy/5.0/``,
+    ``bpy/5.2/``); should there be several, the installed distribution's
+    major.minor picks it."""
+    import importlib.metadata
     import importlib.util
     spec = importlib.util.find_spec("bpy")
     if spec is None or spec.origin is None:
         raise RuntimeError("the bpy module is not installed (pip install -r requirements.txt)")
-    return Path(spec.origin).parent / "5.0" / "scripts" / "addons_core" / "bl_pkg" / "cli" / "blender_ext.py"
+    package = Path(spec.origin).parent
+    tool = Path("scripts", "addons_core", "bl_pkg", "cli", "blender_ext.py")
+    found = sorted(package.glob(f"[0-9]*.[0-9]*/{tool.as_posix()}"))
+    if len(found) == 1:
+        return found[0]
+    try:
+        version = ".".join(importlib.metadata.version("bpy").split(".")[:2])
+    except importlib.metadata.PackageNotFoundError:
+        version = None
+    if version is not None and (package / version / tool).is_file():
+        return package / version / tool
+    raise RuntimeError(f"no single version folder with {tool} in {package} "
+                       f"(found {[str(p.relative_to(package)) for p in found]}, distribution {version})")
 
 
 def run_extension_tool(*args: str) -> subprocess.CompletedProcess:
