@@ -8,6 +8,7 @@ from .operators.add_group import FIXED_FUNCTION_OT_add_group
 from .operators.apply_preset import FIXED_FUNCTION_OT_apply_preset
 from .operators.navigate import FIXED_FUNCTION_OT_navigate
 from .operators.navigate_step import FIXED_FUNCTION_OT_navigate_step
+from .operators.render_settings import FIXED_FUNCTION_OT_render_settings
 from .operators.sync import FIXED_FUNCTION_OT_sync
 from .preferences import FixedFunctionPreferences
 
@@ -18,6 +19,7 @@ classes = (
     FIXED_FUNCTION_OT_apply_preset,
     FIXED_FUNCTION_OT_navigate_step,
     FIXED_FUNCTION_OT_navigate,
+    FIXED_FUNCTION_OT_render_settings,
     *panels.classes,
     FixedFunctionPreferences,
 )

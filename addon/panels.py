@@ -4,7 +4,7 @@ import bpy
 
 from ..nodes import material as material_tree
 from ..nodes.groups import BUILDERS
-from . import sync
+from . import render_settings, sync
 
 
 def _draw_report(layout) -> None:
@@ -89,6 +89,10 @@ class SCENE_PT_fixed_function(_PropertiesPanel, bpy.types.Panel):
         _draw_props(layout, context.scene.fixed_function,
                     ("global_ambient", "local_viewer", "two_sided", "clamp", "cull_threshold", "specialize"))
         layout.operator("fixed_function.sync", icon="FILE_REFRESH")
+        layout.operator("fixed_function.render_settings", icon="RENDER_STILL")
+        note = render_settings.colour_note(context.scene)
+        if note is not None:
+            layout.label(text=note, icon="ERROR")
         _draw_report(layout)
 
 
