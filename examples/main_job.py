@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import tempfile
 import time
@@ -165,6 +166,17 @@ def intensity_plot(path: Path, width: int = 720, height: int = 360) -> None:
     buf.write(str(path), "uint8")
 
 
+def _blender_lines_to(log: Path):
+    """Blender's lines (the install's, each render's "Saved:", each sync's
+    "Info:"), written to descriptor 1 from C and through sys.stdout, go to
+    ``log``; the stream returned is the real standard output, for the table."""
+    sys.stdout.flush()
+    table = os.fdopen(os.dup(1), "w", buffering=1)
+    with open(log, "w") as file:
+        os.dup2(file.fileno(), 1)
+    return table
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=ROOT / "out")
@@ -172,6 +184,7 @@ def main(argv=None) -> int:
     parser.add_argument("--engine", choices=("CYCLES", "EEVEE"), default="CYCLES")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
+    table = _blender_lines_to(args.out / "blender.log")
     start = time.perf_counter()
     workdir = Path(tempfile.mkdtemp(prefix="ff-main-"))
     harness.load_extension(workdir)
@@ -179,7 +192,7 @@ def main(argv=None) -> int:
     bound = BOUNDS[args.engine]
     summary, sheet_parts, ok = {"engine": args.engine, "bound": bound, "figures": {}}, {}, True
     print(f"{'figure':16s} {'panels':>6s} {'renderer':>9s} {'RMS':>9s} {'silhouette':>10s} "
-          f"{'band px':>8s} {'band %':>7s} {'band max':>9s} {'render s':>9s}")
+          f"{'band px':>8s} {'band %':>7s} {'band max':>9s} {'render s':>9s}", file=table)
     for name, (caption, panels) in figures().items():
         size = args.size * SIZE_SCALE.get(name, 1)
         results = [render_panel(scene, params, size, args.engine, workdir) for _label, scene, params in panels]
@@ -205,19 +218,19 @@ def main(argv=None) -> int:
                                     "image": str(args.out / f"{name}.png")}
         sheet_parts[name] = (caption, to_srgb(picture))
         print(f"{name:16s} {len(panels):6d} {worst:9.2e} {rms:9.2e} {silhouette:10.2e} {band:8d} "
-              f"{100 * band_fraction:6.2f}% {band_max:9.2e} {seconds:9.3f}" + ("" if passed else "  FAIL"), flush=True)
+              f"{100 * band_fraction:6.2f}% {band_max:9.2e} {seconds:9.3f}" + ("" if passed else "  FAIL"), file=table)
     intensity_plot(args.out / "intensity_plot.png")
     write_png(args.out / "contact_sheet.png", contact_sheet(sheet_parts), srgb=False)
     summary["install_seconds"] = install_seconds
     summary["total_seconds"] = time.perf_counter() - start
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2))
-    print(f"contact sheet: {args.out / 'contact_sheet.png'}; total {summary['total_seconds']:.1f} s")
+    print(f"contact sheet: {args.out / 'contact_sheet.png'}; total {summary['total_seconds']:.1f} s", file=table)
     bits = min(f["film_bits"] for f in summary["figures"].values())
     print(f"renderer: interior pixels; silhouette: pixels at a miss or a material change; both bound {bound:g}. "
           f"band: n.l or a spot cosine within the film's precision ({bits} bits) of its switch, the measurement's, "
-          f"at most {BAND_LIMIT:.0%} of a panel (band % is the worst panel's)")
+          f"at most {BAND_LIMIT:.0%} of a panel (band % is the worst panel's)", file=table)
     print("main job:", "OK" if ok else f"ERROR ABOVE BOUND ({bound:g} at the render's own shading points, "
-          f"or more than {BAND_LIMIT:.0%} of a panel in the band)")
+          f"or more than {BAND_LIMIT:.0%} of a panel in the band)", file=table)
     return 0 if ok else 1
 
 
