@@ -1,303 +1,213 @@
-"""Batch-render .blend files or example scenes with fixed-function lighting.
+"""Batch-render .blend files or example scenes with fixed-function lighting,
+from this checkout.
 
     python render.py SCENE [options]
 
 SCENE is a .blend file or an example name (--list shows them).  The
 extension is built from this checkout and installed into a throw-away
 user folder first, so nothing of the machine's Blender setup is touched.
+The job itself is the shipped command's (``blender -c fixed_function``,
+addon/batch.py); this wrapper adds the example scenes and --check, which
+compares each frame with the float64 oracle of devtools/ (not shipped).
 
-Output: --output is a path pattern; '#' runs become the zero-padded frame
-number (out/frame_####.png), and a pattern without '#' gets _#### added for
-frame ranges.  Finished frames are kept when a run is interrupted;
---skip-existing resumes.  Errors print one line and exit with status 2
-(130 when interrupted).
+Frames render with the fixed-function settings (one sample at pixel
+centres, no adaptive sampling, denoising or bounces, persistent data, the
+Standard view transform) unless --keep-render-settings.  Standard output
+carries only what programs read (--json -, --list); every failure is one
+line on standard error and status 2 (the job), 1 (a render, or a frame
+--check finds not finite) or 130 (interrupted).
 """
 
 from __future__ import annotations
 
-import argparse
-import json
-import re
+import contextlib
 import signal
-import sys
-import tempfile
-import time
-from pathlib import Path
-
-ROOT = Path(__file__).resolve().parent
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "examples"))
-
-FORMATS = {"png": ".png", "exr": ".exr"}
+import socket
 
 
-class BatchError(Exception):
-    """A problem with the job itself: one line for the user, exit status 2."""
-
-
-def parse_args(argv):
-    parser = argparse.ArgumentParser(prog="render.py", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("scene", nargs="?", help=".blend file or example scene name")
-    parser.add_argument("--list", action="store_true", help="list example scenes and material presets")
-    parser.add_argument("-o", "--output", default="out/render/frame_####", help="output path pattern")
-    parser.add_argument("--format", choices=sorted(FORMATS), default="png",
-                        help="png (8-bit sRGB) or exr (float, linear)")
-    parser.add_argument("--materials", default="all",
-                        help="'all' or comma-separated material names to light with fixed-function lighting")
-    parser.add_argument("--convert-principled", action="store_true",
-                        help="first set those materials' GL colours from their Principled BSDF")
-    parser.add_argument("--preset", help="give those materials a classic OpenGL material (see --list)")
-    parser.add_argument("--engine", choices=("CYCLES", "EEVEE"), help="render engine (default: the file's)")
-    parser.add_argument("--resolution", type=_resolution, help="WIDTHxHEIGHT (default: the file's)")
-    parser.add_argument("--samples", type=int, help="samples per pixel (default: the file's)")
-    frames = parser.add_mutually_exclusive_group()
-    frames.add_argument("--frame", type=int, help="render this frame (default: the current frame)")
-    frames.add_argument("--frames", type=_frame_range, help="render frames START-END")
-    parser.add_argument("--skip-existing", action="store_true", help="skip frames whose output exists")
-    parser.add_argument("--check", action="store_true",
-                        help="compare each frame with the float64 oracle and print its max and RMS error "
-                             "(renders with the comparison settings: 1 sample at pixel centres)")
-    parser.add_argument("--json", metavar="PATH", help="write a JSON summary ('-' for standard output)")
-    return parser.parse_args(argv)
-
-
-def _resolution(text: str) -> tuple[int, int]:
-    match = re.fullmatch(r"(\d+)[xX](\d+)", text)
-    if not match or min(int(match[1]), int(match[2])) < 1:
-        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, got {text!r}")
-    return int(match[1]), int(match[2])
-
-
-def _frame_range(text: str) -> tuple[int, int]:
-    match = re.fullmatch(r"(-?\d+)-(-?\d+)", text)
-    if not match or int(match[1]) > int(match[2]):
-        raise argparse.ArgumentTypeError(f"expected START-END, got {text!r}")
-    return int(match[1]), int(match[2])
-
-
-def output_path(pattern: str, frame: int, extension: str, many: bool) -> Path:
-    if "#" not in pattern and many:
-        pattern += "_####"
-    path = re.sub(r"#+", lambda m: f"{frame:0{len(m.group())}d}", pattern)
-    return Path(path if path.endswith(extension) else path + extension)
-
-
-def check_writable(path: Path) -> None:
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        probe = tempfile.NamedTemporaryFile(dir=path.parent, prefix=".ff-write-test-", delete=True)
-        probe.close()
-    except OSError as error:
-        raise BatchError(f"cannot write to {path.parent}: {error.strerror or error}") from None
-
-
-def progress(done: int, total: int, frame: int, seconds: float, stream=sys.stderr) -> None:
-    width = 24
-    filled = width * done // max(total, 1)
-    end = "\n" if done == total or not stream.isatty() else "\r"
-    stream.write(f"[{'#' * filled}{'-' * (width - filled)}] {done}/{total} frame {frame}: {seconds:.2f} s{end}")
-    stream.flush()
-
-
-def load_scene(name: str):
-    """Open a .blend file or build an example scene; returns the scene."""
-    import bpy
-    from devtools import harness
-    if name.endswith(".blend"):
-        path = Path(name)
-        if not path.is_file():
-            raise BatchError(f"no such file: {name}")
-        try:
-            bpy.ops.wm.open_mainfile(filepath=str(path.resolve()), load_ui=False)
-        except RuntimeError as error:
-            raise BatchError(f"cannot open {name}: {str(error).strip().splitlines()[-1]}") from None
-        return bpy.context.scene
-    import scenes as examples
-    if name not in examples.SCENES:
-        raise BatchError(f"unknown example {name!r}; examples: {', '.join(examples.SCENES)}")
-    scene = harness.new_scene()
-    scene.render.engine = "CYCLES"
-    scene.render.resolution_x, scene.render.resolution_y = 256, 256
-    examples.SCENES[name](scene)
-    return scene
-
-
-def choose_materials(scene, names: str) -> list:
-    used = {s.material for o in scene.objects for s in getattr(o, "material_slots", ()) if s.material}
-    if names == "all":
-        return sorted(used, key=lambda m: m.name)
-    wanted = [n.strip() for n in names.split(",") if n.strip()]
-    by_name = {m.name: m for m in used}
-    missing = [n for n in wanted if n not in by_name]
-    if missing:
-        raise BatchError(f"no material named {', '.join(map(repr, missing))} in scene {scene.name!r}; "
-                         f"materials: {', '.join(sorted(by_name)) or 'none'}")
-    return [by_name[n] for n in wanted]
-
-
-def prepare(scene, args) -> list:
-    from bl_ext.user_default.fixed_function.addon import material_setup
-    from bl_ext.user_default.fixed_function.core import presets
-    if scene.camera is None:
-        raise BatchError(f"scene {scene.name!r} has no camera")
-    materials = choose_materials(scene, args.materials)
-    if args.preset:
-        try:
-            presets.preset(args.preset)
-        except KeyError as error:
-            raise BatchError(error.args[0]) from None
-    for material in materials:
-        if args.convert_principled:
-            params = material_setup.principled_params(material)
-            if params is not None:
-                material_setup.apply_params(material, params)
-        if args.preset:
-            material_setup.apply_preset(material, args.preset)
-        material.fixed_function.enabled = True
-    if args.engine:
-        scene.render.engine = "CYCLES" if args.engine == "CYCLES" else "BLENDER_EEVEE"
-    if args.resolution:
-        scene.render.resolution_x, scene.render.resolution_y = args.resolution
-        scene.render.resolution_percentage = 100
-    if args.samples:
-        scene.cycles.samples = scene.eevee.taa_render_samples = args.samples
-    if args.check:
-        from devtools import harness
-        harness.configure_exact_render(scene, scene.render.resolution_x * scene.render.resolution_percentage // 100,
-                                       scene.render.resolution_y * scene.render.resolution_percentage // 100,
-                                       engine="EEVEE" if scene.render.engine != "CYCLES" else "CYCLES")
-    return materials
-
-
-def render_frame(scene, path: Path, fmt: str, check: bool, workdir: Path) -> dict:
-    import bpy
-    from devtools import harness
-    if check:
-        from devtools.compare import compare_render
-        result = compare_render(scene, workdir / "check.exr", raycast=False)
-        write_image(path, result["image"], fmt)
-        return {"seconds": result["seconds"], "max_error": result["aov_max"], "rms_error": result["aov_rms"],
-                "ambiguous_pixels": result["ambiguous"], "finite": result["finite"]}
-    bpy.ops.fixed_function.sync()
-    settings = scene.render.image_settings
-    if fmt == "exr":
-        settings.media_type = "IMAGE"
-        settings.file_format, settings.color_depth = "OPEN_EXR", "32"
-    else:
-        settings.media_type = "IMAGE"
-        settings.file_format, settings.color_depth, settings.color_mode = "PNG", "8", "RGBA"
-    scene.render.filepath = str(path)
-    scene.render.use_file_extension = False
-    start = time.perf_counter()
-    bpy.ops.render.render(write_still=True, scene=scene.name)
-    return {"seconds": time.perf_counter() - start}
-
-
-def write_image(path: Path, pixels, fmt: str) -> None:
-    from devtools import images
-    try:
-        images.write_image(path, pixels, fmt)
-    except IOError as error:
-        raise BatchError(str(error)) from None
-
-
-def run(args) -> tuple[int, dict]:
-    extension = FORMATS[args.format]
-    frames = list(range(args.frames[0], args.frames[1] + 1)) if args.frames else None
-    many = frames is not None and len(frames) > 1
-    first = output_path(args.output, frames[0] if frames else 0, extension, many)
-    check_writable(first)
-    if args.scene and args.scene.endswith(".blend") and not Path(args.scene).is_file():
-        raise BatchError(f"no such file: {args.scene}")
-    from devtools import harness
-    workdir = Path(tempfile.mkdtemp(prefix="ff-batch-"))
-    harness.load_extension(workdir)
-    if args.list:
-        import scenes as examples
-        from bl_ext.user_default.fixed_function.core.presets import PRESETS
-        print("examples:", ", ".join(examples.SCENES))
-        print("presets:", ", ".join(PRESETS))
-        return 0, {}
-    if not args.scene:
-        raise BatchError("no scene given (a .blend file or an example name; --list shows them)")
-    scene = load_scene(args.scene)
-    materials = prepare(scene, args)
-    if frames is None:
-        frames = [args.frame if args.frame is not None else scene.frame_current]
-    summary = {"scene": args.scene, "engine": scene.render.engine, "materials": [m.name for m in materials],
-               "resolution": [scene.render.resolution_x, scene.render.resolution_y], "frames": []}
-    done = 0
-    stop = StopRequest()
-    with stop:
-        for frame in frames:
-            if stop.signal is not None:
-                break
-            path = output_path(args.output, frame, extension, many)
-            if args.skip_existing and path.exists():
-                summary["frames"].append({"frame": frame, "path": str(path), "skipped": True})
-                done += 1
-                continue
-            scene.frame_set(frame)
-            entry = {"frame": frame, "path": str(path), **render_frame(scene, path, args.format, args.check, workdir)}
-            summary["frames"].append(entry)
-            done += 1
-            if args.check:
-                print(f"frame {frame}: max error {entry['max_error']:.2e}, RMS {entry['rms_error']:.2e}", flush=True)
-            if len(frames) > 1:
-                progress(done, len(frames), frame, entry["seconds"])
-    if stop.signal is not None and done < len(frames):
-        summary["interrupted"] = True
-        sys.stderr.write(f"\ninterrupted after {done} of {len(frames)} frames; finished frames are kept "
-                         f"(rerun with --skip-existing to resume)\n")
-        return 130, summary
-    return 0, summary
-
-
-class StopRequest:
-    """Ctrl-C or SIGTERM ends the job after the frame being rendered (a
-    KeyboardInterrupt raised inside Blender's render callback is swallowed
-    there, so the signal only sets a flag checked between frames)."""
-
-    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+class _EarlySignals:
+    """Ctrl-C and SIGTERM from the first line on, until the job takes over:
+    noted, never raised (a KeyboardInterrupt inside bpy's import crashes
+    it).  Blender's extension installer swaps in a SIGINT handler of its own
+    that swallows the signal, so each one is also counted from the wakeup
+    socket, which Python's C-level handler writes whatever handler runs."""
 
     def __init__(self):
-        self.signal = None
-        self._previous = {}
+        self.received: list[int] = []
+        self._woken: list[int] = []
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda signum, _frame: self.received.append(signum))
+        self._reader, writer = socket.socketpair()
+        writer.setblocking(False)
+        self._writer = writer  # kept open: the wakeup fd must stay valid
+        signal.set_wakeup_fd(writer.fileno(), warn_on_full_buffer=False)
 
-    def _handle(self, signum, _frame):
-        self.signal = signum
-
-    def __enter__(self):
-        for sig in self.SIGNALS:
-            self._previous[sig] = signal.signal(sig, self._handle)
-        return self
-
-    def __exit__(self, *exc):
-        for sig, handler in self._previous.items():
-            signal.signal(sig, handler)
-        return False
-
-
-def main(argv=None) -> int:
-    args = parse_args(argv)
-    try:
-        status, summary = run(args)
-    except BatchError as error:
-        sys.stderr.write(f"render.py: error: {error}\n")
-        return 2
-    if args.json and summary:
-        text = json.dumps(summary, indent=2)
-        if args.json == "-":
-            print(text)
-        else:
-            try:
-                Path(args.json).write_text(text + "\n")
-            except OSError as error:
-                sys.stderr.write(f"render.py: error: cannot write {args.json}: {error.strerror}\n")
-                return 2
-    return status
+    def signals(self) -> list[int]:
+        """Every signal so far, those swallowed by another handler too."""
+        self._reader.setblocking(False)
+        with contextlib.suppress(BlockingIOError):
+            self._woken.extend(self._reader.recv(4096))
+        missing = len(self._woken) - len(self.received)
+        if missing > 0:
+            self.received.extend(self._woken[-missing:])
+        return self.received
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    EARLY = _EarlySignals()
+
+import os  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent
+USAGE = __doc__
+
+
+def _point_stdout_at(fd: int) -> None:
+    """Descriptor 1, where Blender prints from C, now writes to ``fd``."""
+    sys.stdout.flush()
+    os.dup2(fd, 1)
+
+
+def _render_py(batch, harness):
+    """The shipped job with the checkout's example scenes and --check."""
+    import numpy as np
+
+    import scenes as examples
+    from bl_ext.user_default.fixed_function.core import oracle
+    from bl_ext.user_default.fixed_function.core.presets import PRESETS
+    from devtools import compare, images, oracle_adapter
+
+    class RenderPy(batch.Batch):
+        prog = name = "render.py"
+        description = USAGE
+        scene_help = ".blend file or example scene name"
+        list_help = "list the example scenes and material presets"
+
+        def __init__(self):
+            super().__init__()
+            self.workdir = Path(tempfile.mkdtemp(prefix="ff-batch-"))
+
+        def add_arguments(self, parser):
+            parser.add_argument("--check", action="store_true",
+                                help="compare each frame with the float64 oracle and print its max and RMS "
+                                     "error (renders with the comparison settings: 1 sample at pixel centres); "
+                                     "exit status 1 if any frame is not finite")
+
+        def listing(self):
+            return ["examples: " + ", ".join(examples.SCENES), "presets: " + ", ".join(PRESETS)]
+
+        def open_scene(self, name):
+            if name.endswith(".blend"):
+                return super().open_scene(name)
+            if name not in examples.SCENES:
+                raise batch.BatchError(f"unknown example {name!r}; examples: {', '.join(examples.SCENES)}")
+            scene = harness.new_scene()
+            scene.render.engine = "CYCLES"
+            scene.render.resolution_x, scene.render.resolution_y = 256, 256
+            examples.SCENES[name](scene)
+            return scene
+
+        def run(self, args, stop):
+            if args.check and args.keep_render_settings:
+                raise batch.BatchError("--check renders with its own settings: leave out --keep-render-settings")
+            status = super().run(args, stop)
+            bad = [f["frame"] for f in (self.summary or {}).get("frames", ()) if f.get("finite") is False]
+            if bad:
+                raise batch.BatchError(f"not finite (NaN or Inf, or covered pixels no material wrote) in frame"
+                                       f"{'s' if len(bad) > 1 else ''} {', '.join(map(str, bad))}",
+                                       batch.EXIT_FAILED)
+            return status
+
+        def configure(self, scene, args):
+            super().configure(scene, args)
+            if args.check:
+                scale = scene.render.resolution_percentage
+                harness.configure_exact_render(scene, scene.render.resolution_x * scale // 100,
+                                               scene.render.resolution_y * scale // 100,
+                                               engine="CYCLES" if scene.render.engine == "CYCLES" else "EEVEE")
+
+        def render_frame(self, scene, frame, part, args):
+            if not args.check:
+                return super().render_frame(scene, frame, part, args)
+            reference = oracle_adapter.oracle_scene(scene)
+            compare.add_geometry_aovs(scene, reference.blender_materials)
+            try:
+                passes, seconds = harness.render_passes(scene, self.workdir / "check.exr")
+            except RuntimeError as error:
+                raise batch.BatchError(f"frame {frame}: render failed: {error}", batch.EXIT_FAILED) from None
+            image = harness.combined(passes)
+            _assign_unmaterialled(passes, reference)
+            errors = compare.aov_errors(image, passes, reference, oracle)
+            other = _other_pixels(passes, reference)
+            finite = bool(np.isfinite(image).all()) and errors["unwritten_pixels"] == 0
+            images.write_image(part, image, args.format)
+            note = f"; {other} pixels of materials without fixed-function lighting, not compared" if other else ""
+            if not finite:
+                note += f"; NOT FINITE ({errors['unwritten_pixels']} covered pixels no material wrote)"
+            sys.stderr.write(f"frame {frame}: max error {errors['aov_max']:.2e}, RMS {errors['aov_rms']:.2e}{note}\n")
+            return {"seconds": seconds, "max_error": errors["aov_max"], "rms_error": errors["aov_rms"],
+                    "ambiguous_pixels": errors["ambiguous"], "other_pixels": other,
+                    "unwritten_pixels": errors["unwritten_pixels"], "finite": finite}
+
+    def _material_pass(passes):
+        return next(v for k, v in passes.items() if k.endswith("ff_material"))
+
+    def _assign_unmaterialled(passes, reference):
+        """Objects without a material render Blender's default surface, which
+        writes no AOV: their pixels (where the oracle's ray through the pixel
+        centre, or a neighbour's, meets such an object) are given the entry of
+        ``None`` so the comparison counts them apart, not as a failed shader."""
+        slots = [i for i, m in enumerate(reference.blender_materials) if m is None]
+        if not slots:
+            return
+        camera = reference.camera
+        centre = oracle.cast_camera_rays(reference.mesh, camera, np.array([[0.5, 0.5]]))
+        bare = (centre.hit & (centre.material_index == slots[0])).reshape(camera.height, camera.width)
+        padded = np.pad(bare, 1)
+        near = np.zeros_like(bare)
+        for dy in range(3):
+            for dx in range(3):
+                near |= padded[dy:dy + camera.height, dx:dx + camera.width]
+        material = _material_pass(passes)[..., 0]
+        hit = harness.combined(passes)[..., 3] > 0.5
+        material[hit & (np.rint(material) == 0) & near] = slots[0] + 1
+
+    def _other_pixels(passes, reference) -> int:
+        index = np.rint(_material_pass(passes)[..., 0]).astype(int) - 1
+        hit = harness.combined(passes)[..., 3] > 0.5
+        plain = np.array([m is None for m in reference.materials] + [False])
+        return int((hit & (index >= 0) & plain[np.where(index >= 0, index, -1)]).sum())
+
+    return RenderPy()
+
+
+def main(early: _EarlySignals, argv: list[str] | None = None) -> int:
+    """Install the extension from this checkout, then run the job; the exit
+    status.  Standard output carries only what programs read: the install's
+    chatter is dropped, and Blender's lines go to standard error."""
+    stdout = os.fdopen(os.dup(1), "w")
+    with open(os.devnull, "w") as null:
+        _point_stdout_at(null.fileno())
+    sys.path[:0] = [str(ROOT), str(ROOT / "examples")]
+    try:
+        from devtools import harness
+        harness.load_extension(Path(tempfile.mkdtemp(prefix="ff-batch-")))
+        from bl_ext.user_default.fixed_function.addon import batch
+        job = _render_py(batch, harness)
+    except Exception as error:  # noqa: BLE001 - one line, never a traceback
+        if early.signals():
+            sys.stderr.write("render.py: interrupted before the first frame; nothing was written\n")
+            return 130
+        first = (str(error).strip().splitlines() or [type(error).__name__])[0]
+        sys.stderr.write(f"render.py: error: cannot install the extension from this checkout: {first}\n")
+        return 1
+    finally:
+        _point_stdout_at(2)
+    return job.main(sys.argv[1:] if argv is None else argv, stdout=stdout, pending=early.signals())
+
+
+if __name__ == "__main__":
+    sys.exit(main(EARLY))

@@ -3,7 +3,7 @@ in reverse."""
 
 import bpy
 
-from . import handlers, keymaps, panels, properties
+from . import cli, handlers, keymaps, panels, properties
 from .operators.add_group import FIXED_FUNCTION_OT_add_group
 from .operators.apply_preset import FIXED_FUNCTION_OT_apply_preset
 from .operators.navigate import FIXED_FUNCTION_OT_navigate
@@ -35,9 +35,11 @@ def register() -> None:
         getattr(bpy.types, menu).append(panels.draw_add_menu)
     handlers.register()
     keymaps.register()
+    cli.register()
 
 
 def unregister() -> None:
+    cli.unregister()
     keymaps.unregister()
     handlers.unregister()
     for menu in ADD_MENUS:

@@ -1,12 +1,17 @@
-"""The batch command, run as a user runs it: a separate process on real
-files, with its output files, JSON summary, messages and exit status."""
+"""The batch command, run as a user runs it: render.py (and the shipped
+``blender -c fixed_function`` command, as far as the bpy module can run
+it) as a separate process on real files, with its output files, JSON
+summary, messages and exit status."""
 
 import json
 import os
 import signal
 import subprocess
 import sys
+import textwrap
 import time
+import uuid
+from pathlib import Path
 
 import bpy
 import numpy as np
@@ -18,10 +23,16 @@ from devtools import harness, scenes
 RENDER = [sys.executable, str(ROOT / "render.py")]
 
 
-def run(*args, cwd, timeout=300):
+def run(*args, cwd, timeout=300, command=RENDER):
     env = {k: v for k, v in os.environ.items() if k != "BLENDER_USER_RESOURCES"}
-    return subprocess.run([*RENDER, *map(str, args)], cwd=cwd, capture_output=True, text=True,
+    return subprocess.run([*command, *map(str, args)], cwd=cwd, capture_output=True, text=True,
                           timeout=timeout, env=env)
+
+
+def own_lines(stderr, prefix="render.py:"):
+    """The command's own messages (Blender's log lines and the progress bar
+    left out)."""
+    return [line for line in stderr.splitlines() if line.startswith(prefix)]
 
 
 def read(path):
@@ -33,7 +44,8 @@ def read(path):
 @pytest.fixture
 def saved_blend(tmp_path, scene):
     """A .blend with a Principled material ('Paint'), a second one
-    ('Other'), a camera and a spot, saved without the add-on enabled on it."""
+    ('Other'), a camera and a spot, saved without the add-on enabled on it,
+    with Blender's default render settings otherwise (the factory startup's)."""
     scenes.add_camera(scene, location=(0.0, -6.0, 1.0))
     paint = bpy.data.materials.new("Paint")
     bsdf = paint.node_tree.nodes["Principled BSDF"]
@@ -51,6 +63,437 @@ def saved_blend(tmp_path, scene):
     return path
 
 
+@pytest.fixture
+def white_blend(tmp_path):
+    """Blender's startup scene as it comes (AgX, 4096 adaptive samples,
+    denoising), Cycles, with the cube's "Material" a pure GL emission of 1."""
+    bpy.ops.wm.read_homefile()
+    scene = bpy.context.scene
+    scene.render.engine = "CYCLES"
+    material = bpy.data.materials["Material"]
+    ff = material.fixed_function
+    ff.ambient, ff.diffuse, ff.emission = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 1.0, 1.0)
+    ff.enabled = True
+    path = tmp_path / "white.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    return path
+
+
+# --------------------------------------------------------------------------
+# Output a program can read
+
+
+def test_json_on_standard_output_is_all_it_carries(tmp_path):
+    result = run("lambert", "--check", "--resolution", "24x24", "--frames", "1-2", "-o", "out/l",
+                 "--json", "-", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout)  # nothing but the JSON: no STATUS, Info: or Saved: lines
+    assert [f["frame"] for f in summary["frames"]] == [1, 2]
+    assert "max error" in result.stderr and "2/2" in result.stderr
+
+
+def test_main_job_prints_its_table_not_blenders_lines(tmp_path):
+    result = subprocess.run([sys.executable, str(ROOT / "examples" / "main_job.py"), "--size", "16",
+                             "--out", str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    lines = result.stdout.splitlines() + result.stderr.splitlines()
+    assert lines[0].startswith("figure") and lines[-1] == "main job: OK" and len(lines) < 16, lines
+    assert "Saved:" in (tmp_path / "blender.log").read_text()
+
+
+# --------------------------------------------------------------------------
+# Fixed-function render settings
+
+
+def test_fixed_function_render_settings_by_default(tmp_path, white_blend):
+    result = run(white_blend, "--resolution", "32x32", "-o", "out/gl.png", "--json", "-", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    settings = json.loads(result.stdout)["settings"]
+    assert settings == {"engine": "CYCLES", "samples": 1, "adaptive_sampling": False, "denoising": False,
+                        "max_bounces": 0, "persistent_data": True, "view_transform": "Standard", "look": "None"}
+    cube = read(tmp_path / "out" / "gl.png")[12:20, 12:20, :3]
+    assert cube.min() == 1.0  # GL's white, as GL shows it
+    kept = run(white_blend, "--resolution", "32x32", "--keep-render-settings", "--samples", "1",
+               "-o", "out/kept.png", "--json", "-", cwd=tmp_path)
+    assert kept.returncode == 0, kept.stderr
+    settings = json.loads(kept.stdout)["settings"]
+    assert settings["view_transform"] == "AgX" and settings["denoising"] and settings["samples"] == 1
+    assert read(tmp_path / "out" / "kept.png")[12:20, 12:20, :3].max() < 0.85  # AgX's white
+
+
+def test_default_settings_sample_pixel_centres_as_the_check_does(tmp_path):
+    """One sample at each pixel centre: the default render is the oracle-checked one."""
+    plain = run("example", "--resolution", "64x48", "-o", "plain.png", cwd=tmp_path)
+    checked = run("example", "--resolution", "64x48", "--check", "-o", "checked.png", cwd=tmp_path)
+    assert plain.returncode == 0 and checked.returncode == 0, plain.stderr + checked.stderr
+    a, b = read(tmp_path / "plain.png"), read(tmp_path / "checked.png")
+    covered = b[..., 3] == 1.0
+    assert covered.sum() > 1000
+    assert np.abs(a[..., :3] - b[..., :3])[covered].max() <= 1.01 / 255
+
+
+def test_render_settings_operator_and_panel_note(scene):
+    from bl_ext.user_default.fixed_function.addon import render_settings
+    assert render_settings.colour_note(scene) == "The AgX view transform will change GL colours"
+    assert bpy.ops.fixed_function.render_settings() == {"FINISHED"}
+    cycles = scene.cycles
+    assert (cycles.samples, cycles.use_adaptive_sampling, cycles.use_denoising, cycles.max_bounces) == (1, False,
+                                                                                                      False, 0)
+    assert cycles.pixel_filter_type == "BOX" and cycles.filter_width == pytest.approx(0.01)
+    assert scene.render.use_persistent_data and scene.view_settings.view_transform == "Standard"
+    assert render_settings.colour_note(scene) is None
+    bpy.ops.fixed_function.render_settings(samples=16)
+    assert cycles.samples == scene.eevee.taa_render_samples == 16 and cycles.filter_width == 1.0
+    scene.view_settings.exposure = 1.0
+    assert render_settings.colour_note(scene) == "Exposure 1 will change GL colours"
+
+
+# --------------------------------------------------------------------------
+# Every failure is one line and a status
+
+
+@pytest.mark.parametrize("args, message", [
+    (["missing.blend"], "no such file: missing.blend"),
+    (["nonsense_example"], "unknown example 'nonsense_example'"),
+    (["example", "--materials", "Nope"], "no rendered material named 'Nope'"),
+    (["example", "--preset", "unobtainium"], "unknown material preset 'unobtainium'"),
+    (["example", "-o", "/proc/no/such/dir/f"], "cannot write to /proc/no/such/dir"),
+    (["example", "--json", "/proc/no/such/dir/s.json"], "cannot write the JSON summary to /proc/no/such/dir"),
+    (["example", "--samples", "0"], "argument --samples: expected a whole number of at least 1, got '0'"),
+    (["example", "--frames", "3-1"], "expected START-END with START <= END"),
+    (["example", "-o", "f.exr", "--format", "png"], "--output f.exr ends in .exr but --format is png"),
+    (["example", "--check", "--keep-render-settings"], "--check renders with its own settings"),
+])
+def test_clear_one_line_errors(tmp_path, args, message):
+    result = run(*args, cwd=tmp_path)
+    assert result.returncode == 2
+    (line,) = own_lines(result.stderr)
+    assert line.startswith("render.py: error:") and message in line, result.stderr
+    assert "Traceback" not in result.stderr
+    assert not list(tmp_path.rglob("*.png"))  # found before anything rendered
+
+
+def test_scene_without_camera(tmp_path, scene):
+    scenes.add_sphere(scene, bpy.data.materials.new("M"), segments=8, rings=4)
+    path = tmp_path / "nocam.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    result = run(path, cwd=tmp_path)
+    assert result.returncode == 2 and own_lines(result.stderr) == ["render.py: error: scene 'Scene' has no camera"]
+
+
+def test_a_later_frame_that_cannot_be_written(tmp_path, saved_blend):
+    (tmp_path / "out" / "f_0002.png").mkdir(parents=True)  # a folder where frame 2 goes
+    result = run(saved_blend, "--frames", "1-3", "-o", "out/f", "--json", "summary.json", cwd=tmp_path)
+    assert result.returncode == 2
+    assert own_lines(result.stderr) == ["render.py: error: cannot write frame 2 to out/f_0002.png: it is a folder"]
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["f_0001.png", "f_0002.png"]
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert [f["frame"] for f in summary["frames"]] == [1] and "cannot write frame 2" in summary["error"]
+
+
+def test_negative_frames_are_frames(tmp_path, saved_blend):
+    result = run(saved_blend, "--frames", "-2-0", "-o", "out/f_####", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["f_-0001.png", "f_-0002.png", "f_0000.png"]
+
+
+@pytest.mark.parametrize("delay", [0.2, 0.7, 1.6, *(pytest.param(d, marks=pytest.mark.slow)
+                                                     for d in (0.05, 0.4, 1.0, 1.3, 2.5))])
+def test_ctrl_c_at_any_moment_is_one_line_and_130(tmp_path, saved_blend, delay):
+    """From start-up (bpy's import, the extension's install, which swallows
+    SIGINT itself: here about 0.3 to 1 s) through the frames."""
+    proc = subprocess.Popen([*RENDER, str(saved_blend), "--frames", "1-100000", "-o", str(tmp_path / "f_######")],
+                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(delay)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    (line,) = own_lines(err)
+    assert line.startswith("render.py: interrupted "), err
+    assert out == "" and "Traceback" not in err and "INTERRUPT\n" not in err
+
+
+def test_second_ctrl_c_stops_inside_a_long_frame(tmp_path, saved_blend):
+    bpy.ops.wm.open_mainfile(filepath=str(saved_blend))
+    bpy.context.scene.cycles.use_adaptive_sampling = False
+    bpy.context.scene.cycles.samples = 1 << 20  # minutes
+    slow = tmp_path / "slow.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(slow))
+    proc = subprocess.Popen([*RENDER, str(slow), "--keep-render-settings", "-o", str(tmp_path / "out" / "f"),
+                             "--json", "-"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)  # well into the frame
+    proc.send_signal(signal.SIGINT)
+    time.sleep(0.3)
+    start = time.time()
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and time.time() - start < 5.0, err
+    assert own_lines(err) == ["render.py: interrupted after 0 of 1 frames; finished frames are kept "
+                              "(rerun with --skip-existing to resume)"]
+    assert json.loads(out)["interrupted"] and not list((tmp_path / "out").iterdir())  # no partial frame
+
+
+def test_interrupted_run_keeps_frames_and_resumes(tmp_path, saved_blend):
+    out = tmp_path / "anim"
+    proc = subprocess.Popen([*RENDER, str(saved_blend), "--frames", "1-400", "-o", str(out / "f_####")],
+                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list(out.glob("*.png"))) < 3:  # glob of a missing folder is empty
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted after" in err and "--skip-existing" in err
+    kept = sorted(p.name for p in out.glob("*.png"))
+    assert 3 <= len(kept) < 400 and not list(out.glob(".*"))  # whole frames only
+    result = run(saved_blend, "--frames", "1-6", "--skip-existing", "-o", out / "f_####", "--json", "-",
+                 cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    frames = json.loads(result.stdout)["frames"]
+    skipped = {f["frame"] for f in frames if f.get("skipped")}
+    assert skipped == {int(name[2:6]) for name in kept if int(name[2:6]) <= 6}
+    assert len(list(out.glob("*.png"))) >= 6
+
+
+# --------------------------------------------------------------------------
+# --check
+
+
+@pytest.fixture
+def mixed_blend(tmp_path, scene):
+    """A fixed-function sphere beside an object with no material at all and
+    a Principled plane, under a 1000 W point light (whose Cycles light on
+    those two is far above 1), and a zero-scale object."""
+    scenes.add_camera(scene, location=(0.0, -6.0, 0.0))
+    scenes.add_sphere(scene, scenes.ff_material("Lit"), location=(-0.8, 0.0, 0.0), segments=16, rings=8)
+    scenes.add_sphere(scene, None, location=(1.2, 0.0, 0.0), segments=16, rings=8, name="Bare")
+    scenes.add_plane(scene, bpy.data.materials.new("Plain"), location=(0.0, 3.0, 0.0),
+                     size=8.0).rotation_euler = (1.5708, 0.0, 0.0)
+    scenes.add_sphere(scene, scenes.ff_material("Flat"), location=(0.0, 0.0, 1.0), name="Zero").scale = (0, 0, 0)
+    scenes.add_light(scene, "POINT", location=(0.0, -2.0, 1.0)).data.energy = 1000.0
+    scene.render.engine = "CYCLES"
+    scene.render.resolution_x, scene.render.resolution_y = 64, 32
+    path = tmp_path / "mixed.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    return path
+
+
+def test_check_counts_materials_without_fixed_function_apart(tmp_path, mixed_blend):
+    result = run(mixed_blend, "--materials", "Lit,Flat", "--check", "--json", "-", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    (frame,) = json.loads(result.stdout)["frames"]
+    assert frame["finite"] and frame["max_error"] <= 1e-4 and frame["unwritten_pixels"] == 0
+    assert frame["other_pixels"] > 500  # the bare sphere and the Principled plane, not compared
+    assert "pixels of materials without fixed-function lighting, not compared" in result.stderr
+
+
+def test_check_fails_when_a_frame_is_not_finite(tmp_path):
+    """A NaN in the rendered image (put there: Cycles drops non-finite
+    samples itself) makes --check exit 1, with every frame still written."""
+    script = tmp_path / "nan_render.py"
+    script.write_text(textwrap.dedent(f"""
+        import sys
+        sys.path.insert(0, {str(ROOT)!r})
+        import render
+        early = render._EarlySignals()
+        from devtools import harness
+        original = harness.render_passes
+        def with_nan(scene, path):
+            passes, seconds = original(scene, path)
+            harness.combined(passes)[3, 5, 0] = float("nan")
+            return passes, seconds
+        harness.render_passes = with_nan
+        sys.exit(render.main(early))
+    """))
+    result = run("lambert", "--check", "--resolution", "16x16", "--frames", "1-2", "-o", "out/f", "--json", "-",
+                 cwd=tmp_path, command=[sys.executable, str(script)])
+    assert result.returncode == 1, result.stderr
+    assert own_lines(result.stderr) == ["render.py: error: not finite (NaN or Inf, or covered pixels no material "
+                                        "wrote) in frames 1, 2"]
+    assert [f["finite"] for f in json.loads(result.stdout)["frames"]] == [False, False]
+    assert len(list((tmp_path / "out").iterdir())) == 2
+
+
+# --------------------------------------------------------------------------
+# Paths as Blender means them
+
+
+def test_output_paths_as_blender_means_them(tmp_path, saved_blend):
+    result = run(saved_blend, "--frames", "1-2", "-o", "out/fixed.png", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["fixed_0001.png", "fixed_0002.png"]
+    result = run(saved_blend, "-o", "out/still.exr", cwd=tmp_path)  # the format from the extension
+    assert result.returncode == 0 and read(tmp_path / "out" / "still.exr").dtype == np.float32
+
+
+def test_blend_relative_paths_and_skip_existing(tmp_path, saved_blend):
+    folder = f"ff-batch-{uuid.uuid4().hex[:8]}"  # '//' read as '/' would make /<folder>
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    args = ("--frames", "1-2", "-o", f"//{folder}/f_##", "--json", f"//{folder}/summary.json")
+    try:
+        first = run(saved_blend, *args, cwd=elsewhere)
+        again = run(saved_blend, *args, "--skip-existing", cwd=elsewhere)
+        assert not Path("/", folder).exists()
+    finally:
+        if Path("/", folder).is_dir():
+            for p in Path("/", folder).iterdir():
+                p.unlink()
+            Path("/", folder).rmdir()
+    assert first.returncode == 0 and again.returncode == 0, first.stderr + again.stderr
+    beside = saved_blend.parent / folder
+    assert sorted(p.name for p in beside.iterdir()) == ["f_01.png", "f_02.png", "summary.json"]
+    frames = json.loads((beside / "summary.json").read_text())["frames"]
+    assert [f.get("skipped") for f in frames] == [True, True] and frames[0]["path"] == str(beside / "f_01.png")
+    assert not list(elsewhere.iterdir())
+
+
+# --------------------------------------------------------------------------
+# The shipped command
+
+
+CLI_STUB = """
+    # What `blender -c fixed_function ARGS` does, through the bpy module: the
+    # extension installed from its zip (as `blender -c extension install-file`
+    # would, beforehand), then the command it registered called with ARGS.
+    import os, sys
+    os.environ["BLENDER_USER_RESOURCES"] = sys.argv.pop(1)
+    package = sys.argv.pop(1)
+    import bpy
+    commands, register = {}, bpy.utils.register_cli_command
+    def recording(name, execute):
+        commands[name] = execute
+        return register(name, execute)
+    bpy.utils.register_cli_command = recording
+    null, stdout = os.open(os.devnull, os.O_WRONLY), os.dup(1)
+    os.dup2(null, 1)
+    bpy.ops.extensions.package_install_files(filepath=package, repo="user_default", enable_on_install=True)
+    sys.stdout.flush()
+    os.dup2(stdout, 1)
+    sys.exit(commands["fixed_function"](sys.argv[1:]))
+"""
+
+
+def test_shipped_command_from_the_zip_alone(tmp_path, saved_blend):
+    """No checkout: a folder with the zip, the .blend and Blender."""
+    package = harness.build_zip(tmp_path / "dist")
+    stub = tmp_path / "blender_c.py"
+    stub.write_text(textwrap.dedent(CLI_STUB))
+    blender = [sys.executable, "-I", str(stub), str(tmp_path / "user"), str(package)]
+    result = run(saved_blend, "--frames", "1-2", "--materials", "Paint", "--convert-principled", "-o", "out/f.png",
+                 "--json", "-", cwd=tmp_path, command=blender)
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout)
+    assert summary["materials"] == ["Paint"] and summary["settings"]["samples"] == 1
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["f_0001.png", "f_0002.png"]
+    bad = run(saved_blend, "--samples", "0", cwd=tmp_path, command=blender)
+    assert bad.returncode == 2 and own_lines(bad.stderr, "fixed_function:") == [
+        "fixed_function: error: argument --samples: expected a whole number of at least 1, got '0' "
+        "(--help lists the options)"]
+    assert "--keep-render-settings" in run("--help", cwd=tmp_path, command=blender).stdout
+
+
+# --------------------------------------------------------------------------
+# Everything the scene renders
+
+
+@pytest.fixture
+def instanced_blend(tmp_path, scene):
+    """Materials only evaluation or an instance renders: "GN Mat" (green) by
+    a Geometry Nodes Set Material on the left cube, "Inst Mat" (blue) on a
+    plane in a collection the scene holds only as an instance, on the
+    right; "Glow" (an Emission, no Principled BSDF) on a small sphere."""
+    scenes.add_camera(scene, location=(0.0, -6.0, 0.0))
+    scenes.add_light(scene, "SUN", location=(0.0, -5.0, 0.0))
+
+    def principled(name, colour):
+        material = bpy.data.materials.new(name)
+        bsdf = material.node_tree.nodes["Principled BSDF"]
+        bsdf.inputs["Base Color"].default_value = (*colour, 1.0)
+        bsdf.inputs["Roughness"].default_value = 1.0  # matte: no highlight
+        return material
+
+    cube = scenes.add_plane(scene, principled("Base", (1.0, 0.0, 0.0)), location=(-1.2, 0.0, 0.0), size=1.6)
+    cube.rotation_euler = (1.5708, 0.0, 0.0)
+    tree = bpy.data.node_groups.new("Set", "GeometryNodeTree")
+    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    group_in, group_out = tree.nodes.new("NodeGroupInput"), tree.nodes.new("NodeGroupOutput")
+    set_material = tree.nodes.new("GeometryNodeSetMaterial")
+    set_material.inputs["Material"].default_value = principled("GN Mat", (0.0, 0.8, 0.0))
+    tree.links.new(group_in.outputs[0], set_material.inputs["Geometry"])
+    tree.links.new(set_material.outputs[0], group_out.inputs[0])
+    cube.modifiers.new("GN", "NODES").node_group = tree
+    props = bpy.data.collections.new("Props")  # not in the scene: only instanced
+    plane = scenes.add_plane(scene, principled("Inst Mat", (0.0, 0.0, 0.8)), size=1.6, name="Prop")
+    scene.collection.objects.unlink(plane)
+    props.objects.link(plane)
+    plane.rotation_euler = (1.5708, 0.0, 0.0)
+    empty = bpy.data.objects.new("Props instance", None)
+    empty.instance_type, empty.instance_collection = "COLLECTION", props
+    empty.location = (1.2, 0.0, 0.0)
+    scene.collection.objects.link(empty)
+    glow = bpy.data.materials.new("Glow")
+    tree = glow.node_tree
+    tree.nodes.remove(tree.nodes["Principled BSDF"])
+    tree.links.new(tree.nodes.new("ShaderNodeEmission").outputs[0], tree.nodes["Material Output"].inputs[0])
+    scenes.add_sphere(scene, glow, location=(0.0, 0.0, 1.2), radius=0.2, segments=8, rings=4)
+    scene.render.engine = "CYCLES"
+    scene.render.resolution_x, scene.render.resolution_y = 64, 32
+    path = tmp_path / "instanced.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    return path
+
+
+def test_materials_reached_through_geometry_nodes_and_instances(tmp_path, instanced_blend):
+    everything = run(instanced_blend, "--json", "-", "-o", "all.png", cwd=tmp_path)
+    assert everything.returncode == 0, everything.stderr
+    assert json.loads(everything.stdout)["materials"] == ["Base", "GN Mat", "Glow", "Inst Mat"]
+    result = run(instanced_blend, "--materials", "GN Mat,Inst Mat,Glow", "--convert-principled", "--check",
+                 "-o", "out.png", "--json", "-", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout)
+    assert summary["materials"] == ["GN Mat", "Inst Mat", "Glow"] and summary["not_converted"] == ["Glow"]
+    assert own_lines(result.stderr) == ["render.py: note: no Principled BSDF in 'Glow': its fixed-function "
+                                        "colours are unchanged"]
+    (frame,) = summary["frames"]
+    assert frame["max_error"] <= 1e-4 and frame["finite"] and frame["other_pixels"] == 0
+    image = read(tmp_path / "out.png")
+    left, right = image[8:24, 6:26, :3].mean(axis=(0, 1)), image[8:24, 38:58, :3].mean(axis=(0, 1))
+    assert left[1] > 2 * max(left[0], left[2]) and right[2] > 2 * max(right[0], right[1])  # converted colours
+
+
+def test_materials_linked_from_a_library_are_left_as_they_are(tmp_path, scene):
+    scenes.add_sphere(scene, bpy.data.materials.new("Shared"), segments=8, rings=4, name="Ball")
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "library.blend"))
+    scene = harness.new_scene()
+    scenes.add_camera(scene, location=(0.0, -6.0, 0.0))
+    with bpy.data.libraries.load(str(tmp_path / "library.blend"), link=True) as (_source, linked):
+        linked.objects = ["Ball"]
+    scene.collection.objects.link(linked.objects[0])
+    scenes.add_sphere(scene, bpy.data.materials.new("Local"), location=(1.5, 0.0, 0.0), segments=8, rings=4)
+    scene.render.engine = "CYCLES"
+    scene.render.resolution_x = scene.render.resolution_y = 16
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "shot.blend"))
+    result = run(tmp_path / "shot.blend", "--convert-principled", "-o", "out/f", "--json", "-", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert own_lines(result.stderr) == [
+        "render.py: note: linked from a library, lit as the library has them: 'Shared [library.blend]'"]
+    assert json.loads(result.stdout)["not_converted"] == []
+
+
+def test_principled_conversion_mapping(ff):
+    from bl_ext.user_default.fixed_function.core.presets import from_principled, preset
+    smooth = from_principled((0.2, 0.4, 0.8, 1.0), 0.5, 0.0)
+    assert smooth.diffuse == (0.2, 0.4, 0.8) and smooth.specular == (1.0, 1.0, 1.0) and smooth.shininess == 128.0
+    rough = from_principled((1.0, 1.0, 1.0), 0.5, 1.0)
+    assert rough.specular == (0.0, 0.0, 0.0) and rough.shininess == 1.0
+    mid = from_principled((1.0, 0.0, 0.0), 0.5, 0.5)
+    assert mid.shininess == pytest.approx(2 / 0.0625 - 2) and mid.ambient == (0.25, 0.0, 0.0)
+    assert preset("Brass").shininess == pytest.approx(27.897, abs=1e-3)
+    assert preset("red_rubber").diffuse == (0.5, 0.4, 0.4)
+
+
 def test_example_scene_to_png_with_check_and_json(tmp_path):
     result = run("phong_vs_blinn", "--check", "--resolution", "96x48", "-o", "out/pvb", "--json", "summary.json",
                  cwd=tmp_path)
@@ -58,7 +501,7 @@ def test_example_scene_to_png_with_check_and_json(tmp_path):
     summary = json.loads((tmp_path / "summary.json").read_text())
     (frame,) = summary["frames"]
     assert frame["max_error"] <= 1e-4 and frame["finite"]
-    assert "max error" in result.stdout
+    assert "max error" in result.stderr
     image = read(tmp_path / "out" / "pvb.png")
     assert image.shape == (48, 96, 4) and image[..., :3].max() > 0.5
 
@@ -67,7 +510,7 @@ def test_blend_file_frame_range_with_principled_conversion(tmp_path, saved_blend
     result = run(saved_blend, "--materials", "Paint", "--convert-principled", "--frames", "1-3", "--check",
                  "--format", "exr", "-o", tmp_path / "frames/f_##", "--json", "-", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
-    summary = json.loads(result.stdout[result.stdout.index("{"):])
+    summary = json.loads(result.stdout)
     assert summary["materials"] == ["Paint"] and [f["frame"] for f in summary["frames"]] == [1, 2, 3]
     assert all(f["max_error"] <= 1e-4 for f in summary["frames"])
     assert sorted(p.name for p in (tmp_path / "frames").iterdir()) == ["f_01.exr", "f_02.exr", "f_03.exr"]
@@ -81,61 +524,5 @@ def test_blend_file_frame_range_with_principled_conversion(tmp_path, saved_blend
 def test_preset_by_name(tmp_path, saved_blend):
     result = run(saved_blend, "--preset", "gold", "-o", tmp_path / "gold", "--json", "-", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
-    assert sorted(json.loads(result.stdout[result.stdout.index("{"):])["materials"]) == ["Other", "Paint"]
+    assert sorted(json.loads(result.stdout)["materials"]) == ["Other", "Paint"]
     assert (tmp_path / "gold.png").is_file()
-
-
-@pytest.mark.parametrize("args, message", [
-    (["missing.blend"], "no such file: missing.blend"),
-    (["nonsense_example"], "unknown example 'nonsense_example'"),
-    (["example", "--materials", "Nope"], "no material named 'Nope'"),
-    (["example", "--preset", "unobtainium"], "unknown material preset 'unobtainium'"),
-    (["example", "-o", "/proc/no/such/dir/f"], "cannot write to /proc/no/such/dir"),
-])
-def test_clear_one_line_errors(tmp_path, args, message):
-    result = run(*args, cwd=tmp_path)
-    assert result.returncode == 2
-    lines = [line for line in result.stderr.splitlines() if line.startswith("render.py: error:")]
-    assert len(lines) == 1 and message in lines[0], result.stderr
-
-
-def test_scene_without_camera(tmp_path, scene):
-    scenes.add_sphere(scene, bpy.data.materials.new("M"), segments=8, rings=4)
-    path = tmp_path / "nocam.blend"
-    bpy.ops.wm.save_as_mainfile(filepath=str(path))
-    result = run(path, cwd=tmp_path)
-    assert result.returncode == 2 and "has no camera" in result.stderr
-
-
-def test_interrupted_run_keeps_frames_and_resumes(tmp_path, saved_blend):
-    out = tmp_path / "anim"
-    proc = subprocess.Popen([*RENDER, str(saved_blend), "--frames", "1-40", "-o", str(out / "f_####")],
-                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
-    while time.time() < deadline and len(list(out.glob("*.png"))) < 3:  # glob of a missing folder is empty
-        time.sleep(0.2)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
-    assert "interrupted after" in err and "--skip-existing" in err
-    kept = sorted(p.name for p in out.glob("*.png"))
-    assert 3 <= len(kept) < 40
-    result = run(saved_blend, "--frames", "1-6", "--skip-existing", "-o", out / "f_####", "--json", "-",
-                 cwd=tmp_path)
-    assert result.returncode == 0, result.stderr
-    frames = json.loads(result.stdout[result.stdout.index("{"):])["frames"]
-    skipped = {f["frame"] for f in frames if f.get("skipped")}
-    assert skipped == {int(name[2:6]) for name in kept if int(name[2:6]) <= 6}
-    assert len(list(out.glob("*.png"))) >= 6
-
-
-def test_principled_conversion_mapping(ff):
-    from bl_ext.user_default.fixed_function.core.presets import from_principled, preset
-    smooth = from_principled((0.2, 0.4, 0.8, 1.0), 0.5, 0.0)
-    assert smooth.diffuse == (0.2, 0.4, 0.8) and smooth.specular == (1.0, 1.0, 1.0) and smooth.shininess == 128.0
-    rough = from_principled((1.0, 1.0, 1.0), 0.5, 1.0)
-    assert rough.specular == (0.0, 0.0, 0.0) and rough.shininess == 1.0
-    mid = from_principled((1.0, 0.0, 0.0), 0.5, 0.5)
-    assert mid.shininess == pytest.approx(2 / 0.0625 - 2) and mid.ambient == (0.25, 0.0, 0.0)
-    assert preset("Brass").shininess == pytest.approx(27.897, abs=1e-3)
-    assert preset("red_rubber").diffuse == (0.5, 0.4, 0.4)
