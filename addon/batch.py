@@ -137,7 +137,9 @@ class StopRequest:
     def __exit__(self, *exc) -> None:
         signal.set_wakeup_fd(self._previous_fd)
         for sig, handler in self._previous.items():
-            signal.signal(sig, handler)
+            # None: a handler set outside Python (Blender's own, in the
+            # blender binary), which Python cannot put back.
+            signal.signal(sig, signal.SIG_DFL if handler is None else handler)
         self._writer.close()  # the watcher's recv returns empty: it ends
         self._thread.join()
         self._reader.close()
