@@ -146,6 +146,36 @@ def test_render_settings_operator_and_panel_note(scene):
     assert cycles.samples == scene.eevee.taa_render_samples == 16 and cycles.filter_width == 1.0
     scene.view_settings.exposure = 1.0
     assert render_settings.colour_note(scene) == "Exposure 1 will change GL colours"
+    assert _scene_panel(scene)[:3] == [("operator", "fixed_function.sync"),
+                                       ("operator", "fixed_function.render_settings"),
+                                       ("label", "Exposure 1 will change GL colours")]  # then the sync's report
+    scene.view_settings.exposure = 0.0
+    assert ("label", "Exposure 1 will change GL colours") not in _scene_panel(scene)
+
+
+def _scene_panel(scene):
+    """What Scene > Fixed Function draws besides its properties (a stand-in
+    layout records it)."""
+    from types import SimpleNamespace
+
+    from bl_ext.user_default.fixed_function.addon import panels
+
+    class Layout:
+        def __init__(self):
+            self.drawn = []
+
+        def prop(self, *_args, **_kw):
+            pass
+
+        def operator(self, idname, **_kw):
+            self.drawn.append(("operator", idname))
+
+        def label(self, text="", **_kw):
+            self.drawn.append(("label", text))
+
+    layout = Layout()
+    panels.SCENE_PT_fixed_function.draw(SimpleNamespace(layout=layout), SimpleNamespace(scene=scene))
+    return layout.drawn
 
 
 # --------------------------------------------------------------------------
