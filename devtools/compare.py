@@ -22,7 +22,7 @@ import numpy as np
 from . import harness
 
 AOVS = (("ff_position", "COLOR", "Position"), ("ff_normal", "COLOR", "Normal"),
-        ("ff_backfacing", "VALUE", "Backfacing"), ("ff_material", "VALUE", None))
+        ("ff_backfacing", "COLOR", "Backfacing"), ("ff_material", "COLOR", None))
 
 #: Low-order digits of the position and normal, ``fract(v * scale)``, written
 #: beside them: a half-float film keeps 11 significant bits of a value, so a
@@ -64,7 +64,8 @@ def add_geometry_aovs(scene, material_order=None) -> None:
             out = tree.nodes.new("ShaderNodeOutputAOV")
             out.name, out.aov_name = f"AOV {name}", name
             if source is None:
-                out.inputs["Value"].default_value = float(order.index(mat) + 1) if mat in order else 0.0
+                number = float(order.index(mat) + 1) if mat in order else 0.0
+                out.inputs["Color"].default_value = (number, number, number, 1.0)
             else:
                 tree.links.new(geometry.outputs[source], out.inputs["Color" if kind == "COLOR" else "Value"])
         for fine, source, scale in FINE.values():

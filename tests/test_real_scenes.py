@@ -769,12 +769,14 @@ def test_nan_cull_threshold_and_broken_bookkeeping_are_tolerated(tmp_path, compa
     assert result["aov_max"] <= 1e-4 and _sync_module().last_report.error is None
     from bl_ext.user_default.fixed_function.nodes.material import generated_nodes
     tags = _tags()
-    for owner, prop, value in ((mat, "_ff_key", 42), (mat, "_ff_values", [1, 2]),
-                               (scene, "_ff_sync_digest", {"a": 1}),
-                               (scene.view_layers[0], "_ff_gates", "junk"),
-                               (generated_nodes(mat.node_tree)[0], tags.SLOT, 3.5),
-                               (light_groups()[0], tags.UID, 7)):
-        owner[prop] = value
+    # Owners are looked up when written: a sync may rebuild the generated
+    # nodes, and a node kept from before is freed memory.
+    for owner, prop, value in ((lambda: mat, "_ff_key", 42), (lambda: mat, "_ff_values", [1, 2]),
+                               (lambda: scene, "_ff_sync_digest", {"a": 1}),
+                               (lambda: scene.view_layers[0], "_ff_gates", "junk"),
+                               (lambda: generated_nodes(mat.node_tree)[0], tags.SLOT, 3.5),
+                               (lambda: light_groups()[0], tags.UID, 7)):
+        owner()[prop] = value
         result = compare(scene, raycast=False)
         assert _sync_module().last_report.error is None, (prop, _sync_module().last_report.error)
         assert result["aov_max"] <= 1e-4, prop
