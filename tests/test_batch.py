@@ -289,6 +289,14 @@ def test_interrupted_run_keeps_frames_and_resumes(tmp_path, saved_blend):
 # --check
 
 
+def _saved_small(scene, path):
+    """The scene saved as a 64 x 32 Cycles file."""
+    scene.render.engine = "CYCLES"
+    scene.render.resolution_x, scene.render.resolution_y = 64, 32
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    return path
+
+
 @pytest.fixture
 def mixed_blend(tmp_path, scene):
     """A fixed-function sphere beside an object with no material at all and
@@ -301,11 +309,7 @@ def mixed_blend(tmp_path, scene):
                      size=8.0).rotation_euler = (1.5708, 0.0, 0.0)
     scenes.add_sphere(scene, scenes.ff_material("Flat"), location=(0.0, 0.0, 1.0), name="Zero").scale = (0, 0, 0)
     scenes.add_light(scene, "POINT", location=(0.0, -2.0, 1.0)).data.energy = 1000.0
-    scene.render.engine = "CYCLES"
-    scene.render.resolution_x, scene.render.resolution_y = 64, 32
-    path = tmp_path / "mixed.blend"
-    bpy.ops.wm.save_as_mainfile(filepath=str(path))
-    return path
+    return _saved_small(scene, tmp_path / "mixed.blend")
 
 
 def test_check_counts_materials_without_fixed_function_apart(tmp_path, mixed_blend):
@@ -468,11 +472,7 @@ def instanced_blend(tmp_path, scene):
     tree.nodes.remove(tree.nodes["Principled BSDF"])
     tree.links.new(tree.nodes.new("ShaderNodeEmission").outputs[0], tree.nodes["Material Output"].inputs[0])
     scenes.add_sphere(scene, glow, location=(0.0, 0.0, 1.2), radius=0.2, segments=8, rings=4)
-    scene.render.engine = "CYCLES"
-    scene.render.resolution_x, scene.render.resolution_y = 64, 32
-    path = tmp_path / "instanced.blend"
-    bpy.ops.wm.save_as_mainfile(filepath=str(path))
-    return path
+    return _saved_small(scene, tmp_path / "instanced.blend")
 
 
 def test_materials_reached_through_geometry_nodes_and_instances(tmp_path, instanced_blend):
