@@ -25,7 +25,7 @@ from typing import Iterable, Sequence
 import bpy
 from mathutils import Matrix, Vector
 
-from ..core.lighting import MATERIAL_CHANNELS, LightParams, MaterialParams, SceneParams
+from ..core.lighting import MATERIAL_CHANNELS, LightParams, MaterialParams, SceneParams, finite
 from ..nodes.light_instances import LightSource
 
 KINDS = {"SUN": "DIRECTIONAL", "POINT": "POINT", "AREA": "POINT", "SPOT": "SPOT"}
@@ -38,13 +38,8 @@ STATIC_MODIFIERS = {"SUBSURF", "MIRROR", "BEVEL", "SOLIDIFY", "TRIANGULATE", "WE
 MAX_INSTANCE_DEPTH = 8
 
 
-def _finite(value: float, default: float) -> float:
-    value = float(value)
-    return value if math.isfinite(value) else default
-
-
 def _colour(value: Sequence[float], default: float) -> tuple[float, float, float]:
-    r, g, b = (max(0.0, _finite(c, default)) for c in value[:3])
+    r, g, b = (max(0.0, finite(c, default)) for c in value[:3])
     return (r, g, b)
 
 
@@ -138,7 +133,7 @@ def cull_threshold(scene: bpy.types.Scene) -> float:
     ff = scene.fixed_function
     if not ff.specialize:
         return 0.0
-    value = _finite(ff.cull_threshold, DEFAULT_CULL_THRESHOLD)
+    value = finite(ff.cull_threshold, DEFAULT_CULL_THRESHOLD)
     return min(max(value, 0.0), 1.0)
 
 
@@ -146,7 +141,7 @@ def material_params(material: bpy.types.Material) -> MaterialParams:
     ff = material.fixed_function
     return MaterialParams(name=material.name_full, model=ff.model, ambient=_colour(ff.ambient, 0.2),
                           diffuse=_colour(ff.diffuse, 0.8), specular=_colour(ff.specular, 0.0),
-                          emission=_colour(ff.emission, 0.0), shininess=max(0.0, _finite(ff.shininess, 0.0)),
+                          emission=_colour(ff.emission, 0.0), shininess=max(0.0, finite(ff.shininess, 0.0)),
                           animated=material_animation(material))
 
 
@@ -163,12 +158,12 @@ def light_params(source: LightSource, name: str) -> LightParams:
         name=name, kind=kind, space=ff.space,
         ambient=_scaled(colour, ff.ambient, 0.0, diffuse_rays), diffuse=_scaled(colour, ff.diffuse, 1.0, diffuse_rays),
         specular=_scaled(colour, ff.specular, 1.0, glossy_rays),
-        constant_attenuation=max(0.0, _finite(ff.constant_attenuation, 1.0)),
-        linear_attenuation=max(0.0, _finite(ff.linear_attenuation, 0.0)),
-        quadratic_attenuation=max(0.0, _finite(ff.quadratic_attenuation, 0.0)),
-        spot_cutoff=min(max(_finite(light.spot_size, math.radians(45.0)), 0.0), math.pi) / 2.0
+        constant_attenuation=max(0.0, finite(ff.constant_attenuation, 1.0)),
+        linear_attenuation=max(0.0, finite(ff.linear_attenuation, 0.0)),
+        quadratic_attenuation=max(0.0, finite(ff.quadratic_attenuation, 0.0)),
+        spot_cutoff=min(max(finite(light.spot_size, math.radians(45.0)), 0.0), math.pi) / 2.0
         if kind == "SPOT" else math.pi,
-        spot_exponent=max(0.0, _finite(ff.spot_exponent, 0.0)) if kind == "SPOT" else 0.0,
+        spot_exponent=max(0.0, finite(ff.spot_exponent, 0.0)) if kind == "SPOT" else 0.0,
         matrix=matrix,
         animated=tuple(c for c in light_animation(source)
                        if (diffuse_rays or c not in ("ambient", "diffuse")) and (glossy_rays or c != "specular")),

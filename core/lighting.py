@@ -35,6 +35,13 @@ SPACES = ("WORLD", "CAMERA")
 ATTENUATION_FLOOR = 1e-6
 
 
+def finite(value: float, default: float) -> float:
+    """``value``, or ``default`` where it is NaN or infinite (read from
+    Blender, where the Python API can set either)."""
+    value = float(value)
+    return value if math.isfinite(value) else default
+
+
 def _mul(a: RGB, b: RGB) -> RGB:
     return (a[0] * b[0], a[1] * b[1], a[2] * b[2])
 

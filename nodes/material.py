@@ -30,7 +30,7 @@ from typing import Sequence
 import bpy
 
 from ..core.lighting import (LightParams, MaterialKey, MaterialParams,
-                             SceneParams, base_colour, light_products)
+                             SceneParams, base_colour, finite, light_products)
 from .graph import Graph, holds
 from .light_instances import SEQUENTIAL_AFTER, LightSource, ensure_light_instance, light_tag
 from .sockets import S
@@ -257,11 +257,6 @@ def _rgba(c) -> tuple:
     return (c[0], c[1], c[2], 1.0)
 
 
-def _finite(value: float, default: float) -> float:
-    value = float(value)
-    return value if math.isfinite(value) else default
-
-
 def _product(terms: Sequence[tuple[bpy.types.ID, str, float]], channel: int) -> Driven:
     """The product of ``(id, property path, default)`` terms, one channel."""
     names = "abcdefgh"
@@ -270,7 +265,7 @@ def _product(terms: Sequence[tuple[bpy.types.ID, str, float]], channel: int) -> 
         index = "" if channel < 0 else f"[{channel}]"
         current = owner.path_resolve(path)
         current = current[channel] if channel >= 0 else current
-        variables.append(Variable(name, owner, path + index, _finite(current, default)))
+        variables.append(Variable(name, owner, path + index, finite(current, default)))
     return Driven("*".join(names[:len(variables)]), tuple(variables), math.prod(v.fallback for v in variables))
 
 
