@@ -28,12 +28,12 @@ def _resync(self, context: bpy.types.Context) -> None:
         return
     owner = self.id_data
     if isinstance(owner, bpy.types.Material):
-        sync.sync_scene(scene, only=owner)
+        sync.sync_scene(scene, only=owner, edited=self)
     elif isinstance(owner, bpy.types.Light):
         if any(o.data == owner and o.users_scene for o in bpy.data.objects if o.type == "LIGHT"):
-            sync.sync_scene(scene)
+            sync.sync_scene(scene, edited=self)
     else:
-        sync.sync_scene(scene)
+        sync.sync_scene(scene, edited=self)
 
 
 def _colour(name: str, default: float, description: str) -> FloatVectorProperty:

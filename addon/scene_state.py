@@ -110,6 +110,23 @@ def light_animation(source: LightSource) -> tuple[str, ...]:
     return tuple(channels)
 
 
+def light_limits(obj: bpy.types.Object) -> list[str]:
+    """What a light does that the lighting cannot follow without a sync per
+    frame, or at all: one line each, for the report."""
+    problems = []
+    if _any_prefix(animated_paths(obj.data), ("type",)):
+        problems.append(f"Light {obj.name!r} has its type animated: the lighting follows the type at sync "
+                        "(sync each frame, as render.py does)")
+    if _any_prefix(animated_paths(obj), ("visible_diffuse", "visible_glossy")):
+        problems.append(f"Light {obj.name!r} has its ray visibility animated: the lighting follows it at sync "
+                        "(sync each frame, as render.py does)")
+    linking = getattr(obj, "light_linking", None)
+    if linking is not None and (linking.receiver_collection is not None or linking.blocker_collection is not None):
+        problems.append(f"Light {obj.name!r} uses light linking, which fixed-function lighting does not follow: "
+                        "it lights every object")
+    return problems
+
+
 def material_animation(material: bpy.types.Material) -> tuple[str, ...]:
     paths = animated_paths(material)
     return tuple(c for c in MATERIAL_CHANNELS if _any_prefix(paths, ("fixed_function." + c,)))
@@ -313,6 +330,7 @@ class _Walker:
         if not _finite_matrix(world):
             self.context.problems.append(f"Light {obj.name!r} has a non-finite transform: left out")
             return
+        self.context.problems.extend(light_limits(obj))
         if not chain:
             self.context.lights[obj.name_full] = LightSource(obj, toggles=toggles)
             return

@@ -62,12 +62,16 @@ _last_messages: list = [None, []]
 
 
 def sync_scene(scene: bpy.types.Scene, only: bpy.types.Material | None = None,
-               verify: bool = False) -> SyncReport:
+               verify: bool = False, edited: bpy.types.PropertyGroup | None = None) -> SyncReport:
     """Sync the materials ``scene`` (and every other scene) renders, or
     ``only`` that one.  ``verify`` (the Sync operator) also checks, when
     nothing changed, that every generated tree is intact and repairs it:
     the automatic syncs on each edit skip that walk over every node.
-    Re-entrant calls (from update handlers fired by the sync itself) and
+    The view layer is evaluated first, so that objects a script just moved
+    are where culling reads them; ``edited`` (from an update callback) is
+    the settings group just edited, whose values survive that evaluation
+    (it would put an animated one back to its curve's value before the edit
+    is keyed).  Re-entrant calls (from update handlers fired by the sync itself) and
     calls inside :func:`deferred` return an empty report.  Never raises: an
     error is reported in ``SyncReport.error``."""
     global _syncing, last_report
@@ -75,7 +79,7 @@ def sync_scene(scene: bpy.types.Scene, only: bpy.types.Material | None = None,
         return SyncReport()
     _syncing = True
     try:
-        report = _sync(scene, only, verify)
+        report = _sync(scene, only, verify, edited)
     except Exception as error:  # noqa: BLE001 - nothing may reach Blender's update callbacks
         report = SyncReport(error=f"sync failed: {type(error).__name__}: {error}")
     finally:
@@ -100,12 +104,23 @@ def deferred(scene: bpy.types.Scene, only: bpy.types.Material | None = None):
         sync_scene(scene, only)
 
 
-def _evaluate(scene: bpy.types.Scene) -> None:
+def _evaluate(scene: bpy.types.Scene, edited: bpy.types.PropertyGroup | None = None) -> None:
     """Bring matrix_world up to date: a script that just moved a light or an
-    object has not had the depsgraph evaluate it yet, and culling reads it."""
+    object has not had the depsgraph evaluate it yet, and culling reads it.
+    The ``edited`` group's values are put back where the evaluation reset
+    them from their animation."""
+    names = [p.identifier for p in edited.bl_rna.properties if not p.is_readonly] if edited is not None else []
+    values = {name: _value(getattr(edited, name)) for name in names}
     context_scene = bpy.context.scene
     layer = bpy.context.view_layer if context_scene == scene else scene.view_layers[0]
     layer.update()
+    for name, value in values.items():
+        if _value(getattr(edited, name)) != value:
+            setattr(edited, name, value)
+
+
+def _value(value):
+    return tuple(value) if hasattr(value, "__len__") and not isinstance(value, str) else value
 
 
 def writable(material: bpy.types.Material) -> bool:
@@ -145,9 +160,10 @@ def _params_for(material: bpy.types.Material, scenes: list[bpy.types.Scene], sce
     return SceneParams(params.global_ambient, params.local_viewer, params.two_sided, params.clamp, varies)
 
 
-def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool) -> SyncReport:
+def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
+          edited: bpy.types.PropertyGroup | None) -> SyncReport:
     report = SyncReport()
-    _evaluate(scene)
+    _evaluate(scene, edited)
     contexts = scene_state.render_contexts()
     if not any(c.scene == scene for c in contexts):
         contexts.append(scene_state.gather(scene, scene.view_layers[0]))
@@ -193,8 +209,12 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool)
     gates: dict[str, tuple[str, bpy.types.NodeTree]] = {}  # uid -> (light, its gated group)
     for material, mparams in sorted(enabled.items(), key=lambda item: item[0].name_full):
         if not writable(material):
-            report.messages.append(f"Material {material.name!r} is linked from a library: read, not rebuilt")
+            what = "is a library override" if material.override_library is not None else "is linked from a library"
+            report.messages.append(f"Material {material.name_full!r} {what}: read, not rebuilt")
             continue
+        if "fixed_function.enabled" in scene_state.animated_paths(material):
+            report.messages.append(f"Material {material.name!r} has Fixed Function keyframed on and off: "
+                                   "the tree follows it at sync (sync each frame, as render.py does)")
         uses_by_context = users.get(material, [])
         used: set[str] = set()
         for context, uses in uses_by_context:

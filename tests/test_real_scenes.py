@@ -729,6 +729,36 @@ def test_keyframed_hide_render_added_after_enabling(tmp_path):
     _assert_frames_exact(scene, tmp_path)
 
 
+def test_editing_a_keyed_property_is_not_undone_by_the_sync():
+    """Setting a keyframed setting syncs from its update callback; that
+    sync must not evaluate the animation back over the new value before the
+    artist keys it."""
+    scene = startup()
+    bpy.data.materials["Material"].fixed_function.enabled = True
+    ff = scene.fixed_function
+    ff.global_ambient = (0.0, 0.0, 0.0)
+    ff.keyframe_insert("global_ambient", frame=1)
+    ff.global_ambient = (1.0, 0.0, 0.0)
+    assert tuple(ff.global_ambient) == (1.0, 0.0, 0.0)
+    ff.keyframe_insert("global_ambient", frame=3)
+    scene.frame_set(3)
+    assert tuple(ff.global_ambient) == (1.0, 0.0, 0.0)
+
+
+def test_what_the_lighting_cannot_follow_is_said():
+    """A keyframed light type or ray visibility needs a sync per frame, and
+    light linking is not followed at all: each is one line in the report."""
+    scene = startup()
+    bpy.data.materials["Material"].fixed_function.enabled = True
+    light = bpy.data.objects["Light"]
+    light.data.keyframe_insert("type", frame=1)
+    light.keyframe_insert("visible_glossy", frame=1)
+    light.light_linking.receiver_collection = bpy.data.collections.new("Receivers")
+    bpy.ops.fixed_function.sync()
+    messages = " ".join(_sync_module().last_report.messages)
+    assert "type animated" in messages and "ray visibility animated" in messages and "light linking" in messages
+
+
 # --------------------------------------------------------------------------
 # 6. Culling you cannot see
 
