@@ -270,8 +270,8 @@ def _product(terms: Sequence[tuple[bpy.types.ID, str, float]], channel: int) -> 
 
 
 def material_values(key: MaterialKey, material: MaterialParams, lights: Sequence[LightParams],
-                    scene: SceneParams, blender_material: bpy.types.Material | None = None,
-                    sources: dict[str, LightSource] | None = None) -> Values:
+                    scene: SceneParams, blender_material: bpy.types.Material,
+                    sources: dict[str, LightSource]) -> Values:
     """The numbers the generated tree for ``key`` carries, by (slot, input).
     Numbers with animated sources are :class:`Driven` (which needs the
     Blender material and the lights' ``sources``)."""
