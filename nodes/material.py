@@ -127,7 +127,7 @@ def build(material: bpy.types.Material, key: MaterialKey, sources: dict[str, Lig
     for node, name in g.named:  # built beside the old nodes, they got suffixed names
         node.name = name
     outputs = {n.target: n for n in generated_nodes(tree) if n.bl_idname == "ShaderNodeOutputMaterial"}
-    contested = sorted(_artist_outputs(tree).keys() & ENGINE_TARGETS)
+    contested = _contested(tree)
     outputs[contested[0] if contested else "ALL"].is_active_output = True
     material[KEY_PROP] = build_digest(material, key, sources, gated)
     material[SHAPE_PROP] = list(_shape(tree))
@@ -142,7 +142,7 @@ def build_digest(material: bpy.types.Material, key: MaterialKey, sources: dict[s
     (they decide which generated outputs exist)."""
     sequential = len(key.lights) > SEQUENTIAL_AFTER
     lights = [light_tag(sources[lk.name], lk, sequential, lk.name in gated) for lk in key.lights]
-    return key.digest() + repr(lights) + repr(sorted(_artist_outputs(material.node_tree).keys() & ENGINE_TARGETS))
+    return key.digest() + repr(lights) + repr(_contested(material.node_tree))
 
 
 def _shape(tree: bpy.types.NodeTree) -> tuple[int, int]:
@@ -161,7 +161,7 @@ def intact(material: bpy.types.Material, groups: Groups) -> bool:
     for node in generated_nodes(tree):
         if node.bl_idname == "ShaderNodeGroup" and (node.node_tree is None or not groups.intact(node.node_tree)):
             return False
-    contested = sorted(_artist_outputs(tree).keys() & ENGINE_TARGETS)
+    contested = _contested(tree)
     output = tree.get_output_node(contested[0] if contested else "ALL")
     return output is not None and is_generated(output)
 
@@ -209,7 +209,7 @@ def _emit(g: Graph, key: MaterialKey, sources: dict[str, LightSource], gated: se
     # one, then the active one, then the first.  Only one output per tree is
     # active, so where the artist has engine outputs we add one per engine and
     # make active the one the artist's outputs would contest.
-    contested = sorted(_artist_outputs(g.tree).keys() & ENGINE_TARGETS)
+    contested = _contested(g.tree)
     for target in ["ALL"] if not contested else sorted(ENGINE_TARGETS):
         output = g.node("ShaderNodeOutputMaterial", "Output" if target == "ALL" else f"Output {target}")
         output.target = target
@@ -222,6 +222,12 @@ def _artist_outputs(tree: bpy.types.NodeTree) -> dict[str, list[bpy.types.Node]]
         if node.bl_idname == "ShaderNodeOutputMaterial" and tag_of(node) not in (GENERATED, BUILDING):
             outputs.setdefault(node.target, []).append(node)
     return outputs
+
+
+def _contested(tree: bpy.types.NodeTree) -> list[str]:
+    """The engines for which the artist has an output of that exact target
+    (Blender prefers it there over any other)."""
+    return sorted(_artist_outputs(tree).keys() & ENGINE_TARGETS)
 
 
 def _below_artist(tree: bpy.types.NodeTree) -> tuple[float, float]:
