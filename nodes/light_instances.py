@@ -32,7 +32,7 @@ from ..core.lighting import LightKey
 from .graph import Graph, holds, new_group
 from .groups import VERSION
 from .light_groups import ensure_light_group, signature_inputs
-from .sockets import S, SURFACE
+from .sockets import S
 from .tags import SLOT, UID, Groups
 
 FLIP_Z = (1.0, 1.0, -1.0)
@@ -90,9 +90,7 @@ def ensure_light_instance(source: LightSource, key: LightKey, groups: Groups, se
 
     tree = groups.build(tag, VERSION, lambda: _build(source, key, groups, sequential, gated, tag),
                         owner=obj, valid=valid)
-    if source.matrix is not None:
-        _write_matrix(tree, source.matrix)
-    _write_offsets(tree, source.chain)
+    _write_placement(tree, source)
     return tree
 
 
@@ -205,28 +203,20 @@ def _driven_vector(g: Graph, obj: bpy.types.Object, column: int) -> bpy.types.No
     return node.outputs[0]
 
 
-def _write_offsets(tree: bpy.types.NodeTree, chain: tuple) -> None:
-    """Each instancer's collection offset (written only where it differs)."""
-    if not chain:
+def _write_placement(tree: bpy.types.NodeTree, source: LightSource) -> None:
+    """The numbers placing a light that drivers cannot: an instanced
+    light's matrix columns and each instancer's collection offset (written
+    only where they differ, so an unchanged sync changes nothing)."""
+    vectors = {f"offset {level}": tuple(instancer.instance_collection.instance_offset)
+               for level, instancer in enumerate(source.chain)}
+    if source.matrix is not None:
+        vectors.update({f"col {c}": tuple(source.matrix[row][c] for row in range(3)) for c in (2, 3)})
+    if not vectors:
         return
     for node in tree.nodes:
         slot = node.get(SLOT)
-        if isinstance(slot, str) and slot.startswith("offset "):
-            offset = chain[int(slot[7:])].instance_collection.instance_offset
-            for axis in range(3):
-                if not holds(node.inputs[axis].default_value, offset[axis]):
-                    node.inputs[axis].default_value = offset[axis]
-
-
-def _write_matrix(tree: bpy.types.NodeTree, matrix: tuple) -> None:
-    """An instanced light's placement, as numbers (written only where they
-    differ, so an unchanged sync changes nothing)."""
-    for node in tree.nodes:
-        slot = node.get(SLOT)
-        if slot not in ("col 2", "col 3"):
+        if not isinstance(slot, str) or slot not in vectors:
             continue
-        column = int(slot[-1])
-        for row in range(3):
-            value = float(matrix[row][column])
-            if not holds(node.inputs[row].default_value, value):
-                node.inputs[row].default_value = value
+        for axis, value in enumerate(vectors[slot]):
+            if not holds(node.inputs[axis].default_value, value):
+                node.inputs[axis].default_value = value

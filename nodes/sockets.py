@@ -22,7 +22,3 @@ class S:
     AMBIENT = "Ambient"
     DIFFUSE = "Diffuse"
     SPECULAR = "Specular"
-
-
-#: Surface inputs a light's group takes from the material (the rest carry numbers).
-SURFACE = (S.COLOR, S.POSITION, S.NORMAL, S.VIEW)

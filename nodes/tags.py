@@ -80,10 +80,6 @@ class Groups:
         self._intact[tree.as_pointer()] = ok
         return ok
 
-    def stale(self, tag: str, owner: bpy.types.ID | None = None):
-        """The group with this tag at any version (to be replaced)."""
-        return self._by_key.get(self._key(tag, owner))
-
     def build(self, tag: str, version: int, make, owner: bpy.types.ID | None = None,
               valid=None) -> bpy.types.NodeTree:
         """The current group for ``tag`` (if ``valid(tree)``, when given),
@@ -140,8 +136,9 @@ class Groups:
             unused = [tree for tree in self._all if tree.users == 0]
             if not unused:
                 return removed
+            gone = {tree.as_pointer() for tree in unused}
+            self._all = [t for t in self._all if t.as_pointer() not in gone]
+            self._by_key = {k: t for k, t in self._by_key.items() if t.as_pointer() not in gone}
             for tree in unused:
-                self._all.remove(tree)
-                self._by_key = {k: t for k, t in self._by_key.items() if t != tree}
                 bpy.data.node_groups.remove(tree)
-                removed += 1
+            removed += len(unused)
