@@ -88,31 +88,23 @@ def new_scene():
 
 
 def configure_exact_render(scene, width: int, height: int, engine: str = "CYCLES", samples: int = 1) -> None:
-    """Pixel-centre sampling and plain linear float output, for oracle
-    comparison: 1 sample, box filter 0.01 px, no denoising, black world."""
+    """The add-on's own fixed-function render settings (no adaptive
+    sampling, denoising or bounces, Standard view, High Quality Normals),
+    with what the oracle comparison adds: the box filter of 0.01 px at any
+    sample count (callers spreading samples widen it themselves), each
+    render reading the scene afresh, transparent film, black world and
+    plain linear float output."""
     import bpy
+    from bl_ext.user_default.fixed_function.addon import render_settings
     scene.render.engine = "CYCLES" if engine == "CYCLES" else "BLENDER_EEVEE"
     scene.render.resolution_x, scene.render.resolution_y = width, height
     scene.render.resolution_percentage = 100
     scene.cycles.device = "CPU"
-    scene.cycles.samples = samples
-    scene.cycles.use_denoising = False
-    scene.cycles.use_adaptive_sampling = False
-    scene.cycles.pixel_filter_type = "BOX"
-    scene.cycles.filter_width = 0.01
-    scene.cycles.max_bounces = 0
+    render_settings.apply(scene, samples)
+    scene.cycles.filter_width = render_settings.CENTRE_FILTER_WIDTH
+    scene.render.filter_size = 0.0
+    scene.render.use_persistent_data = False
     scene.render.film_transparent = True  # alpha 0 exactly where nothing was hit
-    if engine != "CYCLES":
-        scene.eevee.taa_render_samples = samples
-        scene.render.filter_size = 0.0
-        # EEVEE packs vertex normals into 10 bits by default: a 2e-3 error in
-        # the normal, up to 4e-2 in a sharp highlight (Cycles ignores it).
-        scene.render.use_high_quality_normals = True
-    scene.view_settings.view_transform = "Standard"
-    scene.view_settings.look = "None"
-    scene.view_settings.exposure = 0.0
-    scene.view_settings.gamma = 1.0
-    scene.render.dither_intensity = 0.0
     if scene.world is None:
         scene.world = bpy.data.worlds.new("Black")
     scene.world.color = (0.0, 0.0, 0.0)
