@@ -47,7 +47,7 @@ class MATERIAL_PT_fixed_function(_PropertiesPanel, bpy.types.Panel):
         layout = self.layout
         layout.operator_menu_enum("fixed_function.apply_preset", "preset", text="Preset", icon="PRESET")
         layout.active = ff.enabled
-        _draw_props(layout, ff, ("model", "ambient", "diffuse", "specular", "emission", "shininess"))
+        _draw_props(layout, ff, ("model", "shade_model", "ambient", "diffuse", "specular", "emission", "shininess"))
         for engine in material_tree.shadowed_engines(context.material):
             layout.label(text=f"This material's own {engine.title()} output still wins there", icon="ERROR")
         if not sync.writable(context.material):

@@ -68,6 +68,14 @@ MODEL_ITEMS = [
 ]
 
 
+SHADE_MODEL_ITEMS = [
+    ("PIXEL", "Per Pixel", "Light every pixel (the ideal the fixed-function pipeline approximated)"),
+    ("SMOOTH", "Smooth (Gouraud)", "glShadeModel(GL_SMOOTH): light each face corner, interpolate the colours "
+                                   "across each triangle"),
+    ("FLAT", "Flat", "glShadeModel(GL_FLAT): each face takes the lit colour of its last corner"),
+]
+
+
 class FixedFunctionMaterial(bpy.types.PropertyGroup):
     enabled: BoolProperty(name="Fixed Function", default=False, update=_resync,
                           description="Light this material with fixed-function lighting "
@@ -79,6 +87,10 @@ class FixedFunctionMaterial(bpy.types.PropertyGroup):
     emission: _colour("Emission", 0.0, "GL_EMISSION of the material")
     shininess: FloatProperty(name="Shininess", default=0.0, min=0.0, max=1e6, soft_max=128.0,
                              update=_resync, description="GL_SHININESS: specular exponent (GL allows 0 to 128)")
+    shade_model: EnumProperty(name="Shading", items=SHADE_MODEL_ITEMS, default="PIXEL", update=_resync,
+                              description="Where lighting is evaluated: per pixel, or per vertex as the "
+                                          "fixed-function pipeline did (meshes only: a generated Geometry "
+                                          "Nodes modifier lights each corner)")
 
 
 SPACE_ITEMS = [

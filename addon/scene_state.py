@@ -27,6 +27,7 @@ from mathutils import Matrix, Vector
 
 from ..core.lighting import MATERIAL_CHANNELS, LightParams, MaterialParams, SceneParams, finite
 from ..nodes.light_instances import LightSource
+from ..nodes.vertex_lighting import is_generated_group
 
 KINDS = {"SUN": "DIRECTIONAL", "POINT": "POINT", "AREA": "POINT", "SPOT": "SPOT"}
 SURFACE_TYPES = {"MESH", "CURVE", "SURFACE", "META", "FONT", "CURVES", "POINTCLOUD", "VOLUME"}
@@ -83,8 +84,9 @@ def transform_animated(obj: bpy.types.Object) -> bool:
 def shape_animated(obj: bpy.types.Object) -> bool:
     """Whether the object's bounds can change over time besides its
     transform (deforming or time-dependent modifiers, animated shapes)."""
-    if any(m.type not in STATIC_MODIFIERS for m in getattr(obj, "modifiers", ())):
-        return True
+    if any(m.type not in STATIC_MODIFIERS and not (m.type == "NODES" and is_generated_group(m.node_group))
+           for m in getattr(obj, "modifiers", ())):
+        return True  # the generated per-vertex lighting changes no bounds
     data = obj.data
     keys = getattr(data, "shape_keys", None)
     return bool(animated_paths(data) or (keys is not None and animated_paths(keys)))

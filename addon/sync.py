@@ -27,7 +27,9 @@ import bpy
 from ..core import culling
 from ..core.lighting import LightParams, MaterialParams, SceneParams, material_key
 from ..nodes import material as material_tree
+from ..nodes import vertex_lighting
 from ..nodes.light_instances import GATES_PROP, SEQUENTIAL_AFTER, ensure_light_instance
+from ..nodes import tags
 from ..nodes.tags import UID, Groups
 from . import scene_state
 
@@ -163,6 +165,9 @@ def _params_for(material: bpy.types.Material, scenes: list[bpy.types.Scene], sce
 def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
           edited: bpy.types.PropertyGroup | None) -> SyncReport:
     report = SyncReport()
+    if only is not None and (_shade_model(only) != "PIXEL" or any(
+            vertex_lighting.generated_modifiers(o) for o in bpy.data.objects)):
+        only = None  # an object's modifier lights all its vertex-lit materials together
     _evaluate(scene, edited)
     contexts = scene_state.render_contexts()
     if not any(c.scene == scene for c in contexts):
@@ -177,9 +182,14 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
     candidates = [m for m in candidates if m.node_tree is not None]
     enabled = {m: scene_state.material_params(m) for m in candidates if m.fixed_function.enabled}
     stale = [m for m in candidates if m not in enabled and material_tree.has_generated(m)]
+    shade_models = {m: _shade_model(m) for m in enabled}
+    vertex_objects = _vertex_objects(users, shade_models) if only is None else None
     groups = Groups()
     if not enabled and not stale:
         report.groups_removed = groups.remove_unused()  # a material deleted, or its last user gone
+        if vertex_objects is not None:
+            report.restored += _remove_vertex_modifiers(set())
+            report.groups_removed += vertex_lighting.remove_unused_groups()
         return report
 
     sources = {name: src for c in contexts for name, src in c.lights.items()}
@@ -193,10 +203,10 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
         (c.scene.name_full, scene_state.scene_params(c.scene), c.layer.name, list(c.lights),
          sorted((m.name_full, [(u.obj.name_full if u.obj else "", u.sphere) for u in uses])
                 for m, uses in c.users.items() if m in enabled)) for c in contexts],
-        sorted((m.name_full, p) for m, p in enabled.items()))).encode()).hexdigest()
+        sorted((m.name_full, p, shade_models[m]) for m, p in enabled.items()))).encode()).hexdigest()
     check = (lambda m: material_tree.intact(m, groups)) if verify else material_tree.has_generated
     if (only is None and not stale and scene.get(DIGEST_PROP) == digest
-            and all(check(m) for m in enabled if writable(m))):
+            and all(check(m) for m in enabled if writable(m)) and _vertex_intact(vertex_objects)):
         if _last_messages[0] == digest:
             report.messages = list(_last_messages[1])  # still true: the panels keep showing them
         return report
@@ -207,6 +217,7 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
             report.restored += 1
     placed = {name: culling.PlacedLight(light, None) for name, light in lights.items()} if threshold > 0.0 else {}
     gates: dict[str, tuple[str, bpy.types.NodeTree]] = {}  # uid -> (light, its gated group)
+    vertex_params: dict[bpy.types.Material, SceneParams] = {}
     for material, mparams in sorted(enabled.items(), key=lambda item: item[0].name_full):
         if not writable(material):
             what = "is a library override" if material.override_library is not None else "is linked from a library"
@@ -224,12 +235,17 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
         scenes = sorted({c.scene for c, _ in uses_by_context}, key=lambda s: s.name_full)
         params = _params_for(material, scenes, scene, report)
         key = material_key(mparams, used_lights, params, specialize)
+        emit = None
+        if shade_models[material] != "PIXEL":  # lit per vertex: the tree reads the corner colours
+            key, emit, gated = vertex_lighting.shader_key(key, shade_models[material]), vertex_lighting.emit_material, set()
+            vertex_params[material] = params
         try:
             if (material.get(material_tree.KEY_PROP) != material_tree.build_digest(material, key, sources, gated)
                     or not material_tree.intact(material, groups)):
-                material_tree.build(material, key, sources, gated, groups)
+                material_tree.build(material, key, sources, gated, groups, emit)
                 report.rebuilt += 1
-            values = material_tree.material_values(key, mparams, used_lights, params, material, sources)
+            values = ({} if emit is not None else
+                      material_tree.material_values(key, mparams, used_lights, params, material, sources))
             report.values_written += material_tree.write_values(material, values)
         except Exception as error:  # noqa: BLE001 - one material's failure leaves its previous tree
             message = f"Material {material.name!r}: {type(error).__name__}: {error} (previous tree kept)"
@@ -242,7 +258,12 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
                 tree = ensure_light_instance(sources[lk.name], lk, groups, sequential, True)
                 gates[tree[UID]] = (lk.name, tree)
     _write_gates(contexts, gates, report)
+    if vertex_objects is not None:
+        _sync_vertex_objects(vertex_objects, enabled, vertex_params, lights, sources, placed, threshold,
+                             specialize, report)
     report.groups_removed = groups.remove_unused()
+    if vertex_objects is not None:
+        report.groups_removed += vertex_lighting.remove_unused_groups()
     if only is None and report.error is None and scene.library is None:  # a failed material is tried again
         scene[DIGEST_PROP] = digest
         _last_messages[:] = [digest, list(report.messages)]
@@ -265,3 +286,119 @@ def _write_gates(contexts: list, gates: dict[str, tuple], report: SyncReport) ->
             report.values_written += 1
     for uid in changed & gates.keys():
         gates[uid][1].update_tag()
+
+
+# --------------------------------------------------------------------------
+# Per-vertex lighting: the objects' generated modifiers
+
+
+def _shade_model(material: bpy.types.Material) -> str:
+    model = getattr(material.fixed_function, "shade_model", "PIXEL")
+    return model if model in vertex_lighting.VERTEX_MODELS else "PIXEL"
+
+
+@dataclass
+class _VertexUse:
+    """An object that needs per-vertex colours: per material, the contexts
+    and uses it renders with."""
+
+    obj: bpy.types.Object
+    materials: dict = field(default_factory=dict)  # material -> [(context, use)]
+
+
+def _vertex_objects(users: dict, shade_models: dict) -> dict:
+    """The objects using a vertex-lit material, by object, with the uses
+    each renders by (``None`` for an object that cannot be lit per vertex,
+    with why)."""
+    found: dict = {}
+    for material, model in shade_models.items():
+        if model == "PIXEL":
+            continue
+        for context, uses in users.get(material, []):
+            for use in uses:
+                if use.obj is None:
+                    key = ("instance", material.name_full)
+                    found.setdefault(key, f"Material {material.name!r} is lit per vertex on an object only "
+                                          "Geometry Nodes instance: it has no vertex colours there (renders black)")
+                    continue
+                if use.obj.type != "MESH":
+                    found.setdefault(("type", use.obj.name_full),
+                                     f"Object {use.obj.name!r} is a {use.obj.type.lower()}, not a mesh: per-vertex "
+                                     f"lighting (material {material.name!r}) needs a mesh; convert it to a mesh or "
+                                     "shade the material per pixel (it renders black)")
+                    continue
+                entry = found.setdefault(use.obj, _VertexUse(use.obj))
+                entry.materials.setdefault(material, []).append((context, use))
+    return found
+
+
+def _vertex_intact(vertex_objects: dict | None) -> bool:
+    """For the sync's shortcut: every object needing a modifier has one,
+    last and intact, and no other object has one."""
+    if vertex_objects is None:
+        return True
+    needed = {o for o in vertex_objects if isinstance(o, bpy.types.Object) and o.library is None}
+    for obj in bpy.data.objects:
+        mods = vertex_lighting.generated_modifiers(obj)
+        if obj.library is not None:
+            continue
+        if (obj in needed) != bool(mods):
+            return False
+        if mods and (len(mods) != 1 or obj.modifiers[-1] != mods[0]
+                     or mods[0].node_group.get(tags.NODES) != len(mods[0].node_group.nodes)):
+            return False
+    return True
+
+
+def _remove_vertex_modifiers(keep: set) -> int:
+    removed = 0
+    for obj in bpy.data.objects:
+        if obj.library is None and obj not in keep and vertex_lighting.remove(obj):
+            removed += 1
+    return removed
+
+
+def _sync_vertex_objects(vertex_objects: dict, enabled: dict, vertex_params: dict, lights: dict, sources: dict,
+                         placed: dict, threshold: float, specialize: bool, report: SyncReport) -> None:
+    """Each object's modifier lights its corners for its vertex-lit
+    materials, with the lights culling keeps for that object alone."""
+    keep = set()
+    for obj, need in sorted(vertex_objects.items(), key=lambda item: str(item[0])
+                            if not isinstance(item[0], bpy.types.Object) else item[0].name_full):
+        if not isinstance(obj, bpy.types.Object):
+            report.messages.append(need)
+            continue
+        if obj.library is not None or obj.override_library is not None:
+            report.messages.append(f"Object {obj.name_full!r} is linked from a library: its per-vertex lighting "
+                                   "modifier cannot be added")
+            continue
+        entries = []
+        for material, context_uses in sorted(need.materials.items(), key=lambda item: item[0].name_full):
+            if material not in vertex_params:
+                continue
+            mparams, params = enabled[material], vertex_params[material]
+            if any(c.instanced and any(pair[1] == obj.as_pointer() for pair in c.instanced) for c, _u in context_uses):
+                message = (f"Object {obj.name!r} is also instanced (a collection instance): its per-vertex lighting "
+                           "is computed where the object itself stands")
+                if message not in report.messages:
+                    report.messages.append(message)
+            used: set[str] = set()
+            for context, use in context_uses:
+                used |= culled_lights(mparams, [use], [lights[n] for n in context.lights], placed, threshold)
+            names = sorted(used)
+            key = material_key(mparams, [lights[n] for n in names], params, specialize)
+            kept = [lk.name for lk in key.lights]
+            entries.append(vertex_lighting.Entry(
+                material=material, shade_model=_shade_model(material), key=key, params=mparams, scene=params,
+                lights=tuple(lights[n] for n in kept), sources=tuple(sources[n] for n in kept)))
+        if not entries:
+            continue
+        keep.add(obj)
+        try:
+            if vertex_lighting.ensure(obj, entries):
+                report.rebuilt += 1
+        except Exception as error:  # noqa: BLE001 - one object's failure leaves its previous modifier
+            message = f"Object {obj.name!r}: per-vertex lighting: {type(error).__name__}: {error}"
+            report.error = report.error or message
+            report.messages.append(message)
+    report.restored += _remove_vertex_modifiers(keep)

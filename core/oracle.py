@@ -60,6 +60,8 @@ class Surface:
     normal: np.ndarray       # (N, 3) interpolated front normal, unit length
     backfacing: np.ndarray   # (N,) bool
     material_index: np.ndarray  # (N,) int, -1 where nothing was hit
+    triangle: np.ndarray | None = None  # (N,) the hit triangle, -1 where none (from ray casting)
+    weights: np.ndarray | None = None   # (N, 3) barycentric weights of its corners (from ray casting)
 
 
 @dataclass
@@ -201,7 +203,8 @@ def _surface(mesh: Mesh, origins, dirs, best_t, best_tri, best_uv) -> Surface:
     geometric = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]) * np.asarray(mesh.winding, float)[tri, None]
     backfacing = (_dot(geometric, dirs) > 0.0) & hit
     material_index = np.where(hit, np.asarray(mesh.material_index)[tri], -1)
-    return Surface(hit=hit, position=position, normal=normal, backfacing=backfacing, material_index=material_index)
+    return Surface(hit=hit, position=position, normal=normal, backfacing=backfacing, material_index=material_index,
+                   triangle=np.where(hit, tri, -1), weights=weights)
 
 
 TILE = 16

@@ -1,0 +1,140 @@
+"""Per-vertex lighting, as the fixed-function pipeline lit (NumPy only).
+
+OpenGL 2.1 lights vertices (section 2.14: lighting is part of vertex
+processing), clamps each vertex colour, then interpolates the colours across
+the primitive (``glShadeModel(GL_SMOOTH)``, Gouraud) or gives the whole
+primitive the colour of its *provoking* vertex, the last one
+(``GL_FLAT``).  Here a vertex is a face corner with its corner normal (split
+normals are GL's split vertices) and a Blender face is the primitive: FLAT
+takes the colour of the face's last corner, for triangles, quads and n-gons
+alike.
+
+The lit colour of a corner is :func:`core.oracle.shade` at the corner's
+position and normal, the same equation and numbers the per-pixel path uses.
+With two-sided lighting each corner has two colours, lit with its normal and
+with the flipped one; a back-facing pixel interpolates the second, as GL
+colours a back-facing polygon with the back colours of its vertices.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from .lighting import LightParams, MaterialParams, SceneParams
+from .oracle import Camera, Mesh, Shading, cast_camera_rays, shade
+
+SHADE_MODELS = ("PIXEL", "SMOOTH", "FLAT")
+
+
+@dataclass
+class VertexMesh:
+    """World-space loop triangles with what per-vertex lighting needs:
+    ``corner_normals`` (T, 3, 3) are the corners' own (split) normals, not
+    the triangle's; ``provoking_position`` and ``provoking_normal`` (T, 3)
+    are those of the last corner of the face each triangle belongs to."""
+
+    triangles: np.ndarray
+    corner_normals: np.ndarray
+    winding: np.ndarray
+    material_index: np.ndarray
+    provoking_position: np.ndarray
+    provoking_normal: np.ndarray
+
+    def mesh(self) -> Mesh:
+        return Mesh(self.triangles, self.corner_normals, self.winding, self.material_index)
+
+
+def corner_colours(position: np.ndarray, normal: np.ndarray, material: MaterialParams,
+                   lights: Sequence[LightParams], scene: SceneParams,
+                   camera_matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Front and back lit colours of vertices (N, 3) each, clamped per vertex
+    when the scene clamps, and which vertices lie within ``DECISION_MARGIN``
+    of a switch.  One-sided lighting uses the front normal on back faces:
+    the back colour is the front one."""
+    position = np.asarray(position, float).reshape(-1, 3)
+    normal = np.asarray(normal, float).reshape(-1, 3)
+    front = shade(position, normal, np.zeros(len(position), bool), material, lights, scene, camera_matrix)
+    if not scene.two_sided:
+        return front.colour, front.colour, front.ambiguous
+    back = shade(position, normal, np.ones(len(position), bool), material, lights, scene, camera_matrix)
+    return front.colour, back.colour, front.ambiguous | back.ambiguous
+
+
+def shade_vertex(vmesh: VertexMesh, triangle: np.ndarray, weights: np.ndarray, backfacing: np.ndarray,
+                 shade_model: str, material: MaterialParams, lights: Sequence[LightParams],
+                 scene: SceneParams, camera_matrix: np.ndarray) -> Shading:
+    """Colour at points given by their loop ``triangle`` (N,) and barycentric
+    ``weights`` (N, 3) over its corners: the corners' lit colours
+    interpolated (SMOOTH) or the provoking corner's (FLAT).  A point is
+    ambiguous where any corner it reads is."""
+    triangle = np.asarray(triangle, int)
+    back = np.asarray(backfacing, bool)
+    if shade_model == "FLAT":
+        front, rear, ambiguous = corner_colours(vmesh.provoking_position[triangle],
+                                                vmesh.provoking_normal[triangle], material, lights, scene,
+                                                camera_matrix)
+        return Shading(colour=np.where(back[:, None], rear, front), ambiguous=ambiguous)
+    corners = vmesh.triangles[triangle].reshape(-1, 3)
+    normals = vmesh.corner_normals[triangle].reshape(-1, 3)
+    front, rear, ambiguous = corner_colours(corners, normals, material, lights, scene, camera_matrix)
+    chosen = np.where(np.repeat(back, 3)[:, None], rear, front).reshape(-1, 3, 3)
+    colour = np.einsum("nk,nkc->nc", np.asarray(weights, float), chosen)
+    return Shading(colour=colour, ambiguous=ambiguous.reshape(-1, 3).any(axis=1))
+
+
+def barycentric(triangles: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Barycentric weights (N, 3) of points (N, 3) in triangles (N, 3, 3),
+    after projecting each point onto its triangle's plane."""
+    t = np.asarray(triangles, float)
+    p = np.asarray(points, float)
+    e1, e2, d = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0], p - t[:, 0]
+    d11, d12, d22 = (np.sum(e1 * e1, -1), np.sum(e1 * e2, -1), np.sum(e2 * e2, -1))
+    dp1, dp2 = np.sum(d * e1, -1), np.sum(d * e2, -1)
+    den = d11 * d22 - d12 * d12
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = np.where(den > 0, (d22 * dp1 - d12 * dp2) / np.where(den > 0, den, 1.0), 0.0)
+        v = np.where(den > 0, (d11 * dp2 - d12 * dp1) / np.where(den > 0, den, 1.0), 0.0)
+    return np.stack([1.0 - u - v, u, v], axis=-1)
+
+
+def render(vmesh: VertexMesh, camera: Camera, materials: Sequence[MaterialParams | None],
+           shade_models: Sequence[str], lights_per_material: Sequence[Sequence[LightParams]],
+           scene: SceneParams, positions: np.ndarray | None = None) -> dict:
+    """Per-vertex (or, for PIXEL materials, per-pixel) colours at the pixel
+    centres: ``image`` (H, W, 3), ``hit``, ``ambiguous``, the loop triangle
+    of each pixel and its barycentric weights.  ``positions`` (H*W, 3), the
+    render's own shading points where known, give the weights (the ray's
+    triangle is kept): what the renderer interpolated, not the pixel centre."""
+    surface = cast_camera_rays(vmesh.mesh(), camera, np.array([[0.5, 0.5]]))
+    hit = surface.hit
+    if surface.triangle is None:  # no triangles at all
+        surface.triangle, surface.weights = np.full(len(hit), -1), np.zeros((len(hit), 3))
+    tri = np.where(hit, surface.triangle, 0)
+    weights = surface.weights
+    if positions is not None:
+        weights = np.where(hit[:, None], barycentric(vmesh.triangles[tri], positions), weights)
+    colour = np.zeros((len(hit), 3))
+    ambiguous = np.zeros(len(hit), bool)
+    for index, material in enumerate(materials):
+        sel = hit & (surface.material_index == index)
+        if not sel.any():
+            continue
+        if material is None:
+            ambiguous |= sel
+            continue
+        model = shade_models[index]
+        if model == "PIXEL":
+            shading = shade(surface.position[sel], surface.normal[sel], surface.backfacing[sel], material,
+                            lights_per_material[index], scene, camera.matrix)
+        else:
+            shading = shade_vertex(vmesh, tri[sel], weights[sel], surface.backfacing[sel], model, material,
+                                   lights_per_material[index], scene, camera.matrix)
+        colour[sel] = shading.colour
+        ambiguous[sel] = shading.ambiguous
+    shape = (camera.height, camera.width)
+    return {"image": colour.reshape(shape + (3,)), "hit": hit.reshape(shape), "ambiguous": ambiguous.reshape(shape),
+            "triangle": np.where(hit, surface.triangle, -1).reshape(shape), "weights": weights.reshape(shape + (3,))}
+

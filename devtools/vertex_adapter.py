@@ -1,0 +1,139 @@
+"""A Blender scene as the per-vertex oracle sees it (tests and tools only).
+
+Every rendering mesh's loop triangles in world space with their corners'
+own normals (``Mesh.corner_normals``: split normals) and each triangle's
+provoking corner (its face's last), from the evaluated depsgraph; and, per
+object, the corner colours the generated modifier stored, to compare with
+the oracle's corner by corner.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import bpy
+import numpy as np
+
+from bl_ext.user_default.fixed_function.addon import scene_state
+from bl_ext.user_default.fixed_function.core import vertex
+from bl_ext.user_default.fixed_function.core.lighting import LightParams, MaterialParams, SceneParams, normalize
+from bl_ext.user_default.fixed_function.nodes import vertex_lighting
+
+from . import oracle_adapter
+
+
+@dataclass
+class Corners:
+    """One object's corners in world space, with the stored colours."""
+
+    name: str
+    position: np.ndarray   # (C, 3)
+    normal: np.ndarray     # (C, 3) unit
+    provoking: np.ndarray  # (C,) the index of the last corner of each corner's face
+    material_index: np.ndarray  # (C,) into VertexScene.materials
+    front: np.ndarray | None    # (C, 3) stored colours, None if the attribute is missing
+    back: np.ndarray | None
+
+
+@dataclass
+class VertexScene:
+    mesh: vertex.VertexMesh
+    corners: list[Corners]
+    camera: object
+    materials: list[MaterialParams | None]
+    shade_models: list[str]
+    lights_per_material: list[list[LightParams]]
+    scene: SceneParams
+    blender_materials: list
+
+    def render(self, positions: np.ndarray | None = None) -> dict:
+        return vertex.render(self.mesh, self.camera, self.materials, self.shade_models, self.lights_per_material,
+                             self.scene, positions)
+
+    def corner_reference(self, corners: Corners) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The oracle's front and back colours of every corner of ``corners``
+        (for FLAT materials, of its face's last corner), and ambiguity."""
+        count = len(corners.position)
+        front, back, ambiguous = np.zeros((count, 3)), np.zeros((count, 3)), np.zeros(count, bool)
+        for index, material in enumerate(self.materials):
+            sel = corners.material_index == index
+            if material is None or not sel.any() or self.shade_models[index] == "PIXEL":
+                continue
+            source = corners.provoking[sel] if self.shade_models[index] == "FLAT" else np.nonzero(sel)[0]
+            f, b, amb = vertex.corner_colours(corners.position[source], corners.normal[source], material,
+                                              self.lights_per_material[index], self.scene, self.camera.matrix)
+            front[sel], back[sel], ambiguous[sel] = f, b, amb
+        return front, back, ambiguous
+
+
+def _attribute(mesh: bpy.types.Mesh, name: str) -> np.ndarray | None:
+    attribute = mesh.attributes.get(name)
+    if attribute is None or attribute.domain != "CORNER":
+        return None
+    values = np.empty(len(attribute.data) * 4, np.float32)
+    attribute.data.foreach_get("color", values)
+    return values.reshape(-1, 4)[:, :3].astype(float)
+
+
+def vertex_scene(scene: bpy.types.Scene) -> VertexScene:
+    """Every rendering mesh of the current view layer, per corner and per
+    loop triangle, with the materials' parameters and shade models."""
+    base = oracle_adapter.oracle_scene(scene)
+    layer = bpy.context.view_layer if bpy.context.scene == scene else scene.view_layers[0]
+    context = scene_state.gather(scene, layer)
+    depsgraph = layer.depsgraph
+    index_of = {m: i for i, m in enumerate(base.blender_materials)}
+    parts, corner_sets = [], []
+    for inst in depsgraph.object_instances:
+        evaluated = inst.object
+        if evaluated.type != "MESH":
+            continue
+        instancer = inst.parent.original if inst.is_instance and inst.parent is not None else None
+        if not context.renders(evaluated.original, instancer):
+            continue
+        m = np.array(inst.matrix_world, float)
+        mesh = evaluated.to_mesh()
+        try:
+            mesh.calc_loop_triangles()
+            verts = np.empty(len(mesh.vertices) * 3)
+            mesh.vertices.foreach_get("co", verts)
+            corner_verts = np.empty(len(mesh.loops), np.int32)
+            mesh.loops.foreach_get("vertex_index", corner_verts)
+            normals = np.empty(len(mesh.loops) * 3)
+            mesh.corner_normals.foreach_get("vector", normals)
+            starts = np.empty(len(mesh.polygons), np.int32)
+            totals = np.empty(len(mesh.polygons), np.int32)
+            mesh.polygons.foreach_get("loop_start", starts)
+            mesh.polygons.foreach_get("loop_total", totals)
+            face_materials = np.empty(len(mesh.polygons), np.int32)
+            mesh.polygons.foreach_get("material_index", face_materials)
+            tri_loops = np.empty(len(mesh.loop_triangles) * 3, np.int32)
+            mesh.loop_triangles.foreach_get("loops", tri_loops)
+            tri_faces = np.empty(len(mesh.loop_triangles), np.int32)
+            mesh.loop_triangles.foreach_get("polygon_index", tri_faces)
+            front, back = _attribute(mesh, vertex_lighting.FRONT), _attribute(mesh, vertex_lighting.BACK)
+        finally:
+            evaluated.to_mesh_clear()
+        position = verts.reshape(-1, 3)[corner_verts] @ m[:3, :3].T + m[:3, 3]
+        normal = normalize(normals.reshape(-1, 3) @ np.linalg.inv(m[:3, :3]))  # n' = M^-T n
+        face_of_corner = np.repeat(np.arange(len(starts)), totals)
+        provoking = (starts + totals - 1)[face_of_corner]
+        slots = [s.material.original if s.material is not None else None for s in evaluated.material_slots] or [None]
+        slot_of_face = np.minimum(face_materials, len(slots) - 1)
+        global_of_slot = np.array([index_of.get(mat, -1) for mat in slots])
+        corner_material = global_of_slot[slot_of_face][face_of_corner]
+        corner_sets.append(Corners(evaluated.original.name, position, normal, provoking, corner_material, front, back))
+        loops = tri_loops.reshape(-1, 3)
+        winding = np.sign(np.linalg.det(m[:3, :3])) or 1.0
+        last = (starts + totals - 1)[tri_faces]
+        parts.append((position[loops], normal[loops], np.full(len(loops), winding),
+                      global_of_slot[slot_of_face[tri_faces]], position[last], normal[last]))
+    if parts:
+        vmesh = vertex.VertexMesh(*(np.concatenate(arrays) for arrays in zip(*parts)))
+    else:
+        empty = np.zeros((0, 3, 3))
+        vmesh = vertex.VertexMesh(empty, empty, np.zeros(0), np.zeros(0, int), np.zeros((0, 3)), np.zeros((0, 3)))
+    shade_models = [m.fixed_function.shade_model if m is not None and base.materials[i] is not None else "PIXEL"
+                    for i, m in enumerate(base.blender_materials)]
+    return VertexScene(vmesh, corner_sets, base.camera, base.materials, shade_models, base.lights_per_material,
+                       base.scene, base.blender_materials)

@@ -1,0 +1,368 @@
+"""Per-vertex lighting (GL_SMOOTH, GL_FLAT) through Geometry Nodes.
+
+A material whose shade model is SMOOTH or FLAT does not light pixels: its
+generated shader tree reads the lit colour of each face corner from a
+colour attribute (``FRONT``; ``BACK`` too with two-sided lighting, picked by
+Backfacing), which Cycles and EEVEE interpolate across each triangle.  The
+colours come from a generated node group on a Geometry Nodes modifier added
+last to each mesh object using such a material:
+
+* positions and corner normals are the mesh's after the object's own
+  modifiers (split normals: sharp edges, flat faces and custom normals are
+  GL's split vertices), brought to world space by the object's matrix
+  (Self Object, the inverse transpose for normals);
+* each light's matrix comes live from Object Info (a light reached through
+  an instance: its matrix at sync), the viewer from Active Camera, so moving
+  lights or the camera needs no sync;
+* the GL equation per corner, with the numbers of the per-pixel path
+  (``light_products``, ``base_colour``, the attenuation floor, the spot
+  cutoff), clamped per corner when the scene clamps, as GL clamps each
+  vertex colour before interpolation;
+* FLAT gives every corner of a face the colour of the face's last corner,
+  GL's provoking vertex of a triangle or quad (an n-gon too takes its last
+  corner, where GL's polygon would take its first vertex);
+* one Store Named Attribute per material, selected by Material Selection, so
+  an object's materials of different shade models each get their own.
+
+The group is tagged (``tags``) with its object as owner; the modifier is
+found by its group's tag, never by name, and the artist's modifiers, their
+order and settings are left as they are.  Lights that cannot reach an
+object are culled for that object alone.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Sequence
+
+import bpy
+
+from ..core.lighting import (ATTENUATION_FLOOR, LightKey, LightParams, MaterialKey, MaterialParams,
+                             SceneParams, base_colour, light_products)
+from .graph import Graph
+from .light_instances import LightSource
+from .tags import NODES, OWNER, TAG, VERSION_PROP, tag_of, owner_of
+
+TREE_TAG = "vertex_lighting"
+VERSION = 1
+FRONT = "ff_vertex_colour"
+BACK = "ff_vertex_back"
+MODIFIER_NAME = "FF Vertex Lighting"
+DIGEST_PROP = "_ff_vertex_digest"
+VERTEX_MODELS = ("SMOOTH", "FLAT")
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One material of an object lit per vertex: its key (which terms,
+    which lights, for this object), numbers, lights and where they come from."""
+
+    material: bpy.types.Material
+    shade_model: str
+    key: MaterialKey
+    params: MaterialParams
+    scene: SceneParams
+    lights: tuple[LightParams, ...]
+    sources: tuple[LightSource, ...]
+
+    def spec(self) -> tuple:
+        """Everything the group depends on, as plain values."""
+        return (self.material.name_full, self.shade_model, self.key.digest(), self.params, self.scene,
+                self.lights, tuple((s.obj.name_full, s.instance, s.matrix is not None) for s in self.sources))
+
+
+def shader_key(key: MaterialKey, shade_model: str) -> MaterialKey:
+    """The key of a vertex-lit material's shader tree: it reads colours, so
+    only the shade model and two-sidedness shape it (no lights)."""
+    return replace(key, model=f"VERTEX_{shade_model}", local_viewer=False, clamp=False, base=False, lights=())
+
+
+def is_vertex_key(key: MaterialKey) -> bool:
+    return key.model.startswith("VERTEX_")
+
+
+# --------------------------------------------------------------------------
+# The material's side: read the corner colours
+
+
+def emit_material(g: Graph, key: MaterialKey, sources, gated, groups) -> None:
+    """The shader of a vertex-lit material: the corner colour attribute (the
+    back one on back faces with two-sided lighting) as emission."""
+    from .material import ENGINE_TARGETS, _contested
+    front = g.node("ShaderNodeAttribute", "Vertex Colour", attribute_type="GEOMETRY", attribute_name=FRONT)
+    colour = front.outputs["Color"]
+    if key.two_sided:
+        back = g.node("ShaderNodeAttribute", "Vertex Back Colour", attribute_type="GEOMETRY", attribute_name=BACK)
+        geometry = g.node("ShaderNodeNewGeometry", "Geometry")
+        difference = g.vmath("SUBTRACT", back.outputs["Color"], colour)
+        colour = g.vmath("MULTIPLY_ADD", difference, geometry.outputs["Backfacing"], c=colour, name="Side")
+    emission = g.node("ShaderNodeEmission", "Emission")
+    emission.inputs["Strength"].default_value = 1.0
+    g.feed(emission.inputs["Color"], colour)
+    contested = _contested(g.tree)
+    for target in ["ALL"] if not contested else sorted(ENGINE_TARGETS):
+        output = g.node("ShaderNodeOutputMaterial", "Output" if target == "ALL" else f"Output {target}")
+        output.target = target
+        g.tree.links.new(emission.outputs[0], output.inputs["Surface"])
+
+
+# --------------------------------------------------------------------------
+# The object's side: light every corner
+
+
+def _matrix_constant(g: Graph, matrix) -> bpy.types.NodeSocket:
+    node = g.node("FunctionNodeCombineMatrix")
+    for row in range(4):
+        for col in range(4):
+            node.inputs[col * 4 + row].default_value = float(matrix[row][col])
+    return node.outputs[0]
+
+
+def _object_transform(g: Graph, obj_socket_or_id) -> bpy.types.Node:
+    info = g.node("GeometryNodeObjectInfo", transform_space="ORIGINAL")
+    g.feed(info.inputs["Object"], obj_socket_or_id)
+    return info
+
+
+def _transform_point(g: Graph, vector, matrix):
+    node = g.node("FunctionNodeTransformPoint")
+    g.feed(node.inputs[0], vector)
+    g.feed(node.inputs[1], matrix)
+    return node.outputs[0]
+
+
+def _transform_direction(g: Graph, vector, matrix):
+    node = g.node("FunctionNodeTransformDirection")
+    g.feed(node.inputs[0], vector)
+    g.feed(node.inputs[1], matrix)
+    return node.outputs[0]
+
+
+class _Frame:
+    """The world-space surface and viewer, shared by every material."""
+
+    def __init__(self, g: Graph):
+        self.g = g
+        self_info = _object_transform(g, g.node("GeometryNodeSelfObject").outputs[0])
+        matrix = self_info.outputs["Transform"]
+        self.position = _transform_point(g, g.node("GeometryNodeInputPosition").outputs[0], matrix)
+        normal_node = g.node("GeometryNodeInputNormal")
+        if hasattr(normal_node, "legacy_corner_normals"):
+            normal_node.legacy_corner_normals = False
+        invert = g.node("FunctionNodeInvertMatrix")
+        g.feed(invert.inputs[0], matrix)
+        transpose = g.node("FunctionNodeTransposeMatrix")
+        g.feed(transpose.inputs[0], invert.outputs[0])
+        self.normal = g.vmath("NORMALIZE", _transform_direction(g, normal_node.outputs["Normal"], transpose.outputs[0]))
+        self.camera = _object_transform(g, g.node("GeometryNodeInputActiveCamera").outputs[0])
+        self._views: dict[bool, object] = {}
+
+    def view(self, local: bool):
+        if local not in self._views:
+            g = self.g
+            if local:
+                self._views[local] = g.vmath("NORMALIZE", g.vmath("SUBTRACT", self.camera.outputs["Location"],
+                                                                  self.position))
+            else:
+                self._views[local] = g.vmath("NORMALIZE", _transform_direction(
+                    g, (0.0, 0.0, 1.0), self.camera.outputs["Transform"]))
+        return self._views[local]
+
+
+def _light_matrix(g: Graph, frame: _Frame, light: LightParams, source: LightSource):
+    if source.matrix is None and not source.chain:
+        matrix = _object_transform(g, source.obj).outputs["Transform"]
+    else:
+        matrix = _matrix_constant(g, light.matrix)  # placed by instances: written at sync
+    if light.space == "CAMERA":
+        product = g.node("FunctionNodeMatrixMultiply")
+        g.feed(product.inputs[0], frame.camera.outputs["Transform"])
+        g.feed(product.inputs[1], matrix)
+        matrix = product.outputs[0]
+    return matrix
+
+
+def _light_terms(g: Graph, frame: _Frame, lk: LightKey, light: LightParams, source: LightSource,
+                 material: MaterialParams, normals: list, view) -> list:
+    """This light's contribution for each of ``normals``."""
+    prod = light_products(material, light)
+    matrix = _light_matrix(g, frame, light, source)
+    axis = g.vmath("NORMALIZE", _transform_direction(g, (0.0, 0.0, 1.0), matrix))
+    if light.positional:
+        to_light = g.vmath("SUBTRACT", _transform_point(g, (0.0, 0.0, 0.0), matrix), frame.position)
+        direction = g.vmath("NORMALIZE", to_light)
+        distance = g.vmath("LENGTH", to_light)
+    else:
+        direction, distance = axis, None
+    factor = None
+    if lk.attenuation:
+        inner = g.math("MULTIPLY_ADD", light.quadratic_attenuation, distance, light.linear_attenuation)
+        den = g.math("MULTIPLY_ADD", inner, distance, light.constant_attenuation)
+        factor = g.math("DIVIDE", 1.0, g.math("MAXIMUM", den, ATTENUATION_FLOOR))
+    if lk.spot:
+        cos_angle = g.vmath("DOT_PRODUCT", direction, axis)  # -l . spot direction, the spot shining along -axis
+        inside = g.math("SUBTRACT", 1.0, g.math("LESS_THAN", cos_angle, light.spot_cos_cutoff))
+        falloff = g.math("POWER", g.math("MAXIMUM", cos_angle, 0.0), light.spot_exponent)
+        spot = g.math("MULTIPLY", inside, falloff)
+        factor = spot if factor is None else g.math("MULTIPLY", factor, spot)
+    results = []
+    for n in normals:
+        terms = None
+        ndl = g.vmath("DOT_PRODUCT", n, direction) if (lk.diffuse or lk.specular) else None
+        if lk.diffuse:
+            terms = g.vmath("SCALE", prod.diffuse, scale=g.math("MAXIMUM", ndl, 0.0))
+        if lk.specular:
+            if lk.model == "PHONG":
+                reflected = g.vmath("SUBTRACT", g.vmath("SCALE", n, scale=g.math("MULTIPLY", ndl, 2.0)), direction)
+                cosine = g.vmath("DOT_PRODUCT", reflected, view)
+            else:
+                cosine = g.vmath("DOT_PRODUCT", n, g.vmath("NORMALIZE", g.vmath("ADD", direction, view)))
+            power = g.math("POWER", g.math("MAXIMUM", cosine, 0.0), material.shininess)
+            spec = g.vmath("SCALE", prod.specular, scale=g.math("MULTIPLY", g.math("GREATER_THAN", ndl, 0.0), power))
+            terms = spec if terms is None else g.vmath("ADD", terms, spec)
+        if lk.ambient:
+            terms = prod.ambient if terms is None else g.vmath("ADD", terms, prod.ambient)
+        if factor is not None:
+            terms = g.vmath("SCALE", terms, scale=factor)
+        results.append(terms)
+    return results
+
+
+def _last_corner(g: Graph):
+    """The index of the last corner of each corner's face."""
+    index = g.node("GeometryNodeInputIndex").outputs[0]
+    face = g.node("GeometryNodeFaceOfCorner")
+    g.feed(face.inputs[0], index)
+    corners = g.node("GeometryNodeCornersOfFace")
+    g.feed(corners.inputs["Face Index"], face.outputs["Face Index"])
+    first = g.math("SUBTRACT", index, face.outputs["Index in Face"])
+    return g.math("SUBTRACT", g.math("ADD", first, corners.outputs["Total"]), 1.0)
+
+
+def _entry_colours(g: Graph, frame: _Frame, entry: Entry) -> list:
+    """The clamped corner colour fields of one material (front, and back
+    with two-sided lighting)."""
+    key = entry.key
+    normals = [frame.normal]
+    if key.two_sided:
+        normals.append(g.vmath("SCALE", frame.normal, scale=-1.0))
+    view = frame.view(key.local_viewer) if key.needs_view else None
+    base = base_colour(entry.params, entry.scene) if key.base else (0.0, 0.0, 0.0)
+    totals = [base for _ in normals]
+    by_name = {light.name: (light, source) for light, source in zip(entry.lights, entry.sources)}
+    for lk in key.lights:
+        light, source = by_name[lk.name]
+        for side, term in enumerate(_light_terms(g, frame, lk, light, source, entry.params, normals, view)):
+            totals[side] = g.vmath("ADD", totals[side], term)
+    colours = []
+    for total in totals:
+        if key.clamp:
+            total = g.vmath("MAXIMUM", g.vmath("MINIMUM", total, (1.0, 1.0, 1.0)), (0.0, 0.0, 0.0))
+        if entry.shade_model == "FLAT":
+            at = g.node("GeometryNodeFieldAtIndex", domain="CORNER", data_type="FLOAT_VECTOR")
+            g.feed(at.inputs["Index"], _last_corner(g))
+            g.feed(at.inputs["Value"], total)
+            total = at.outputs[0]
+        colours.append(total)
+    return colours
+
+
+def build_group(obj: bpy.types.Object, entries: Sequence[Entry]) -> bpy.types.NodeTree:
+    """A new modifier group lighting ``obj``'s corners for ``entries``."""
+    tree = bpy.data.node_groups.new(f"FF Vertex Lighting {obj.name}", "GeometryNodeTree")
+    try:
+        tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+        tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+        tree.is_modifier = True
+        g = Graph(tree)
+        group_in, group_out = g.node("NodeGroupInput"), g.node("NodeGroupOutput")
+        geometry = group_in.outputs[0]
+        frame = _Frame(g)
+        for entry in entries:
+            selection = g.node("GeometryNodeMaterialSelection")
+            selection.inputs[0].default_value = entry.material
+            for name, colour in zip((FRONT, BACK), _entry_colours(g, frame, entry)):
+                store = g.node("GeometryNodeStoreNamedAttribute", data_type="FLOAT_COLOR", domain="CORNER")
+                g.feed(store.inputs["Geometry"], geometry)
+                g.feed(store.inputs["Selection"], selection.outputs[0])
+                store.inputs["Name"].default_value = name
+                g.feed(store.inputs["Value"], colour)
+                geometry = store.outputs[0]
+        g.feed(group_out.inputs[0], geometry)
+    except Exception:
+        bpy.data.node_groups.remove(tree)
+        raise
+    tree[TAG] = TREE_TAG
+    tree[OWNER] = obj
+    tree[VERSION_PROP] = VERSION
+    tree[NODES] = len(tree.nodes)
+    return tree
+
+
+# --------------------------------------------------------------------------
+# Modifiers
+
+
+def is_generated_group(tree: bpy.types.NodeTree | None) -> bool:
+    return tree is not None and tag_of(tree) == TREE_TAG
+
+
+def generated_modifiers(obj: bpy.types.Object) -> list[bpy.types.Modifier]:
+    """The object's generated vertex-lighting modifiers (found by their
+    group's tag)."""
+    return [m for m in getattr(obj, "modifiers", ()) if m.type == "NODES" and is_generated_group(m.node_group)]
+
+
+def digest(entries: Sequence[Entry]) -> str:
+    return repr((VERSION, [e.spec() for e in entries]))
+
+
+def current(obj: bpy.types.Object, entries: Sequence[Entry]) -> bool:
+    """Whether the object's modifier is there, last, and its group built for
+    ``entries`` and intact."""
+    mods = generated_modifiers(obj)
+    if len(mods) != 1 or obj.modifiers[-1] != mods[0] or not mods[0].show_render:
+        return False
+    tree = mods[0].node_group
+    return (owner_of(tree) == obj and tree.get(DIGEST_PROP) == digest(entries)
+            and tree.get(NODES) == len(tree.nodes) and tree.get(VERSION_PROP) == VERSION)
+
+
+def ensure(obj: bpy.types.Object, entries: Sequence[Entry]) -> bool:
+    """Bring ``obj``'s modifier up to date; True if anything changed.  The
+    group is built first, so a failed build leaves the previous one."""
+    if current(obj, entries):
+        return False
+    tree = build_group(obj, entries)
+    tree[DIGEST_PROP] = digest(entries)
+    mods = generated_modifiers(obj)
+    modifier = mods[0] if mods else obj.modifiers.new(MODIFIER_NAME, "NODES")
+    for extra in mods[1:]:
+        obj.modifiers.remove(extra)
+    old = modifier.node_group
+    modifier.node_group = tree
+    modifier.show_render = modifier.show_viewport = True
+    index = list(obj.modifiers).index(modifier)
+    if index != len(obj.modifiers) - 1:
+        obj.modifiers.move(index, len(obj.modifiers) - 1)
+    if old is not None and old != tree and is_generated_group(old) and old.users == 0:
+        bpy.data.node_groups.remove(old)
+    return True
+
+
+def remove(obj: bpy.types.Object) -> bool:
+    """Take the generated modifier off ``obj`` (its group goes when unused)."""
+    mods = generated_modifiers(obj)
+    for modifier in mods:
+        tree = modifier.node_group
+        obj.modifiers.remove(modifier)
+        if tree is not None and tree.users == 0:
+            bpy.data.node_groups.remove(tree)
+    return bool(mods)
+
+
+def remove_unused_groups() -> int:
+    unused = [t for t in bpy.data.node_groups if is_generated_group(t) and t.users == 0 and t.library is None]
+    for tree in unused:
+        bpy.data.node_groups.remove(tree)
+    return len(unused)
