@@ -102,12 +102,13 @@ def barycentric(triangles: np.ndarray, points: np.ndarray) -> np.ndarray:
 
 def render(vmesh: VertexMesh, camera: Camera, materials: Sequence[MaterialParams | None],
            shade_models: Sequence[str], lights_per_material: Sequence[Sequence[LightParams]],
-           scene: SceneParams, positions: np.ndarray | None = None) -> dict:
+           scene: SceneParams, positions: np.ndarray | None = None, normals: np.ndarray | None = None) -> dict:
     """Per-vertex (or, for PIXEL materials, per-pixel) colours at the pixel
     centres: ``image`` (H, W, 3), ``hit``, ``ambiguous``, the loop triangle
     of each pixel and its barycentric weights.  ``positions`` (H*W, 3), the
     render's own shading points where known, give the weights (the ray's
-    triangle is kept): what the renderer interpolated, not the pixel centre."""
+    triangle is kept): what the renderer interpolated, not the pixel centre;
+    ``normals`` (front normals) likewise shade PIXEL materials."""
     surface = cast_camera_rays(vmesh.mesh(), camera, np.array([[0.5, 0.5]]))
     hit = surface.hit
     if surface.triangle is None:  # no triangles at all
@@ -127,7 +128,9 @@ def render(vmesh: VertexMesh, camera: Camera, materials: Sequence[MaterialParams
             continue
         model = shade_models[index]
         if model == "PIXEL":
-            shading = shade(surface.position[sel], surface.normal[sel], surface.backfacing[sel], material,
+            at = (surface.position if positions is None else positions)[sel]
+            normal = (surface.normal if normals is None else normals)[sel]
+            shading = shade(at, normal, surface.backfacing[sel], material,
                             lights_per_material[index], scene, camera.matrix)
         else:
             shading = shade_vertex(vmesh, tri[sel], weights[sel], surface.backfacing[sel], model, material,

@@ -46,9 +46,9 @@ class VertexScene:
     scene: SceneParams
     blender_materials: list
 
-    def render(self, positions: np.ndarray | None = None) -> dict:
+    def render(self, positions: np.ndarray | None = None, normals: np.ndarray | None = None) -> dict:
         return vertex.render(self.mesh, self.camera, self.materials, self.shade_models, self.lights_per_material,
-                             self.scene, positions)
+                             self.scene, positions, normals)
 
     def corner_reference(self, corners: Corners) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The oracle's front and back colours of every corner of ``corners``
@@ -137,3 +137,59 @@ def vertex_scene(scene: bpy.types.Scene) -> VertexScene:
                     for i, m in enumerate(base.blender_materials)]
     return VertexScene(vmesh, corner_sets, base.camera, base.materials, shade_models, base.lights_per_material,
                        base.scene, base.blender_materials)
+
+
+#: A render's shading point this far outside the oracle ray's triangle (in
+#: barycentric weight) lies on its neighbour: across a face edge where the
+#: colour may jump (flat faces, split normals, FLAT), it is not compared.
+EDGE_MARGIN = 1e-5
+
+
+def measure(scene: bpy.types.Scene, path, render: bool = True) -> dict:
+    """Sync, then compare the corner colours the modifiers stored with the
+    oracle's, corner by corner; with ``render``, render to ``path`` and
+    compare every covered pixel away from silhouettes with the oracle's
+    interpolation at the render's own shading points."""
+    from . import compare, harness
+    bpy.ops.fixed_function.sync()
+    reference = vertex_scene(scene)
+    result: dict = {"corners": {}, "corner_max": 0.0, "missing": []}
+    for corners in reference.corners:
+        front, back, ambiguous = reference.corner_reference(corners)
+        vertex_lit = np.isin(corners.material_index, [i for i, m in enumerate(reference.shade_models)
+                                                      if m != "PIXEL" and reference.materials[i] is not None])
+        if not vertex_lit.any():
+            continue
+        if corners.front is None:
+            result["missing"].append(corners.name)
+            continue
+        use = vertex_lit & ~ambiguous
+        err = np.abs(corners.front - front).max(axis=-1)
+        if reference.scene.two_sided:
+            if corners.back is None:
+                result["missing"].append(corners.name + " (back)")
+                continue
+            err = np.maximum(err, np.abs(corners.back - back).max(axis=-1))
+        worst = float(err[use].max()) if use.any() else 0.0
+        result["corners"][corners.name] = (worst, int(use.sum()), int((vertex_lit & ambiguous).sum()))
+        result["corner_max"] = max(result["corner_max"], worst)
+    result["reference"] = reference
+    if not render:
+        return result
+    compare.add_geometry_aovs(scene, reference.blender_materials)
+    passes, seconds = harness.render_passes(scene, path)
+    image = harness.combined(passes)
+    from bl_ext.user_default.fixed_function.core import oracle
+    surface = compare.aov_surface(passes, oracle)
+    ref = reference.render(surface.position, surface.normal)
+    hit = image[..., 3] > 0.5
+    materials = np.rint(compare._pass(passes, "ff_material")[..., 0]).astype(int) - 1
+    inner = hit & ref["hit"] & ~compare.silhouette_mask(hit, materials)
+    on_edge = ref["weights"].min(axis=-1) < -EDGE_MARGIN
+    use = inner & ~ref["ambiguous"] & ~on_edge
+    err = np.abs(image[..., :3] - ref["image"]).max(axis=-1)
+    result.update(image=image, oracle=ref["image"], seconds=seconds, finite=bool(np.isfinite(image).all()),
+                  covered=int(hit.sum()), pixels=int(use.sum()), edge_pixels=int((inner & on_edge).sum()),
+                  render_max=float(err[use].max()) if use.any() else 0.0,
+                  render_max_all=float(err[hit & ref["hit"]].max()) if (hit & ref["hit"]).any() else 0.0)
+    return result

@@ -38,13 +38,17 @@ def available() -> str | None:
     return None
 
 
-def lit_colours(points: np.ndarray, normals: np.ndarray, material, lights, scene) -> np.ndarray:
-    """Mesa's lit colour (RGB) of each point, in eye space."""
+def lit_colours(points: np.ndarray, normals: np.ndarray, material, lights, scene, extent: float = 1.0) -> np.ndarray:
+    """Mesa's lit colour (RGB) of each point, in eye space; points must lie
+    within ``extent`` of the eye on each axis (an orthographic projection
+    that keeps them from being clipped: it does not enter the lighting)."""
     from OpenGL import GL
     from OpenGL.raw.GL.VERSION.GL_1_0 import glFeedbackBuffer, glRenderMode
 
     GL.glMatrixMode(GL.GL_PROJECTION)
     GL.glLoadIdentity()
+    if extent != 1.0:
+        GL.glOrtho(-extent, extent, -extent, extent, -extent, extent)
     GL.glMatrixMode(GL.GL_MODELVIEW)
     GL.glLoadIdentity()
     GL.glEnable(GL.GL_LIGHTING)
