@@ -139,10 +139,12 @@ def vertex_scene(scene: bpy.types.Scene) -> VertexScene:
                        base.scene, base.blender_materials)
 
 
-#: A render's shading point this far outside the oracle ray's triangle (in
-#: barycentric weight) lies on its neighbour: across a face edge where the
-#: colour may jump (flat faces, split normals, FLAT), it is not compared.
-EDGE_MARGIN = 1e-5
+#: A render's shading point within this barycentric weight of the oracle
+#: ray's triangle's edge, or outside it, may lie on the neighbour: across a
+#: face edge the colour may jump (flat faces, split normals, FLAT), so it is
+#: counted apart (``edge_pixels``), not compared.  (Cycles was seen to give a
+#: point 3e-5 inside one face the other face's colour.)
+EDGE_MARGIN = 1e-4
 
 
 def measure(scene: bpy.types.Scene, path, render: bool = True) -> dict:
@@ -185,11 +187,29 @@ def measure(scene: bpy.types.Scene, path, render: bool = True) -> dict:
     hit = image[..., 3] > 0.5
     materials = np.rint(compare._pass(passes, "ff_material")[..., 0]).astype(int) - 1
     inner = hit & ref["hit"] & ~compare.silhouette_mask(hit, materials)
-    on_edge = ref["weights"].min(axis=-1) < -EDGE_MARGIN
+    on_edge = ref["weights"].min(axis=-1) < EDGE_MARGIN
     use = inner & ~ref["ambiguous"] & ~on_edge
     err = np.abs(image[..., :3] - ref["image"]).max(axis=-1)
+    silhouette = hit & ref["hit"] & ~inner & ~ref["ambiguous"] & ~on_edge
     result.update(image=image, oracle=ref["image"], seconds=seconds, finite=bool(np.isfinite(image).all()),
                   covered=int(hit.sum()), pixels=int(use.sum()), edge_pixels=int((inner & on_edge).sum()),
                   render_max=float(err[use].max()) if use.any() else 0.0,
+                  render_rms=float(np.sqrt(np.mean(err[use] ** 2))) if use.any() else 0.0,
+                  silhouette_max=float(err[silhouette].max()) if silhouette.any() else 0.0,
+                  edge_max=float(err[inner & on_edge].max()) if (inner & on_edge).any() else 0.0,
+                  film_bits=int(round(-np.log2(compare.film_epsilon(passes)))) + 1,
                   render_max_all=float(err[hit & ref["hit"]].max()) if (hit & ref["hit"]).any() else 0.0)
     return result
+
+
+def panel_result(scene: bpy.types.Scene, path) -> dict:
+    """:func:`measure` in the main job's terms (``compare.aov_errors``' keys):
+    *renderer* is every pixel away from silhouettes, *silhouette* the rest the
+    oracle's ray also hit; the band is the pixels on a face edge (``EDGE_MARGIN``)."""
+    result = measure(scene, path)
+    return {"image": result["image"], "seconds": result["seconds"],
+            "finite": result["finite"] and not result["missing"] and result["corner_max"] <= 1e-4,
+            "aov_interior_max": max(result["render_max"], result["corner_max"]), "aov_rms": result["render_rms"],
+            "aov_silhouette_max": result["silhouette_max"], "aov_band_pixels": result["edge_pixels"],
+            "aov_band_fraction": result["edge_pixels"] / max(result["covered"], 1),
+            "aov_band_max": result["edge_max"], "film_bits": result["film_bits"]}

@@ -60,11 +60,15 @@ def figures():
         "flythrough": ("Fly-through recorded with navigate_step: frames 1, 8, 16, 24",
                        [(f"frame {f}", "flythrough", {"frame": f}) for f in (1, 8, 16, 24)]),
         "example": ("Brass (the classic GL table) under a sun, a spot and a headlight", [("", "example", {})]),
+        "gouraud": ("The Phong grid on 12 x 6 spheres: per pixel (top) against Gouraud, GL_SMOOTH (bottom)",
+                    [(m.lower(), "phong_grid", {"shade_model": m, "segments": 12}) for m in ("PIXEL", "SMOOTH")]),
+        "flat": ("GL_FLAT: the brass example on a 16 x 8 sphere, each face the colour of its last corner",
+                 [("", "example", {"shade_model": "FLAT", "segments": 16})]),
     }
 
 
-COLUMNS = {"intensity": 4, "placement": 3, "spotlights": 3}
-SIZE_SCALE = {"phong_grid": 4, "phong_vs_blinn": 3, "example": 2}  # single-panel figures, drawn larger
+COLUMNS = {"intensity": 4, "placement": 3, "spotlights": 3, "gouraud": 1}
+SIZE_SCALE = {"phong_grid": 4, "phong_vs_blinn": 3, "example": 2, "gouraud": 3, "flat": 2}  # drawn larger
 
 
 def render_panel(scene_name: str, params: dict, size: int, engine: str, workdir: Path):
@@ -79,6 +83,9 @@ def render_panel(scene_name: str, params: dict, size: int, engine: str, workdir:
     harness.configure_exact_render(scene, width, height, engine=engine)  # High Quality Normals for EEVEE
     if frame is not None:
         scene.frame_set(frame)
+    if params.get("shade_model", "PIXEL") != "PIXEL":  # lit per vertex: against the per-vertex oracle
+        from devtools import vertex_adapter
+        return vertex_adapter.panel_result(scene, workdir / "panel.exr")
     result = compare_render(scene, workdir / "panel.exr", raycast=False)
     return result
 

@@ -22,14 +22,15 @@ def _sun_at(scene, angle_degrees: float, elevation: float = 0.0, name: str = "Su
     return scenes.add_light(scene, "SUN", location=tuple(5.0 * c for c in direction), name=name, **props)
 
 
-def example(scene) -> None:
+def example(scene, shade_model: str = "PIXEL", segments: int = 48) -> None:
     """A Blinn-Phong brass sphere and floor under a sun, an attenuated spot
-    and a camera headlight."""
+    and a camera headlight; ``shade_model`` FLAT on a ``segments`` sphere
+    gives GL_FLAT's faceted look."""
     scenes.add_camera(scene, location=(3.0, -6.5, 2.5), target=(0.0, 0.0, 0.3), lens=40)
-    brass = scenes.ff_material("Brass")
+    brass = scenes.ff_material("Brass", shade_model=shade_model)
     from bl_ext.user_default.fixed_function.addon import material_setup
     material_setup.apply_preset(brass, "brass")
-    scenes.add_sphere(scene, brass, location=(0.0, 0.0, 0.5), segments=48, rings=24)
+    scenes.add_sphere(scene, brass, location=(0.0, 0.0, 0.5), segments=segments, rings=segments // 2)
     scenes.add_plane(scene, brass, location=(0.0, 0.0, -0.5), size=8.0, subdivisions=8)
     scenes.add_light(scene, "SUN", location=(-4.0, -2.0, 5.0), color=(0.6, 0.6, 0.7))
     scenes.add_light(scene, "SPOT", location=(2.5, -2.0, 3.0), target=(0.0, 0.0, 0.0),
@@ -52,16 +53,18 @@ SHININESS = (5.0, 10.0, 25.0, 50.0, 100.0)
 SPECULAR = (0.2, 0.5, 1.0)
 
 
-def phong_grid(scene, model: str = "PHONG") -> None:
-    """Spheres varying n_shiny across and k_s down, one light."""
+def phong_grid(scene, model: str = "PHONG", shade_model: str = "PIXEL", segments: int = 32) -> None:
+    """Spheres varying n_shiny across and k_s down, one light; lit per
+    pixel or, with ``shade_model`` SMOOTH, per vertex (Gouraud), on spheres
+    of ``segments`` x ``segments / 2``."""
     cam = scenes.add_camera(scene, location=(0.0, -20.0, 0.0))
     cam.data.type, cam.data.ortho_scale = "ORTHO", 11.0
     for row, ks in enumerate(SPECULAR):
         for col, n in enumerate(SHININESS):
             mat = scenes.ff_material(f"ks {ks} n {n:g}", model=model, diffuse=(0.55, 0.1, 0.1),
-                                     specular=(ks, ks, ks), shininess=n)
+                                     specular=(ks, ks, ks), shininess=n, shade_model=shade_model)
             scenes.add_sphere(scene, mat, location=((col - 2) * 2.2, 0.0, (1 - row) * 2.2), radius=0.95,
-                              segments=32, rings=16, name=f"Sphere {row}{col}")
+                              segments=segments, rings=segments // 2, name=f"Sphere {row}{col}")
     _sun_at(scene, -25.0, elevation=25.0)
     scene.render.resolution_y = scene.render.resolution_x * 3 // 5
 

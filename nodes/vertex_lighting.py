@@ -66,9 +66,17 @@ class Entry:
     sources: tuple[LightSource, ...]
 
     def spec(self) -> tuple:
-        """Everything the group depends on, as plain values."""
+        """Everything the group depends on, as plain values (not the matrix
+        of a light Object Info reads live: moving it rebuilds nothing)."""
+        lights = tuple(replace(light, matrix=None) if _live(source) else light
+                       for light, source in zip(self.lights, self.sources))
         return (self.material.name_full, self.shade_model, self.key.digest(), self.params, self.scene,
-                self.lights, tuple((s.obj.name_full, s.instance, s.matrix is not None) for s in self.sources))
+                lights, tuple((s.obj.name_full, s.instance, s.matrix is not None) for s in self.sources))
+
+
+def _live(source: LightSource) -> bool:
+    """Whether the light's own matrix places it (Object Info reads it)."""
+    return source.matrix is None and not source.chain
 
 
 def shader_key(key: MaterialKey, shade_model: str) -> MaterialKey:
@@ -170,7 +178,7 @@ class _Frame:
 
 
 def _light_matrix(g: Graph, frame: _Frame, light: LightParams, source: LightSource):
-    if source.matrix is None and not source.chain:
+    if _live(source):
         matrix = _object_transform(g, source.obj).outputs["Transform"]
     else:
         matrix = _matrix_constant(g, light.matrix)  # placed by instances: written at sync
