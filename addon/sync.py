@@ -29,7 +29,6 @@ from ..core.lighting import LightParams, MaterialParams, SceneParams, material_k
 from ..nodes import material as material_tree
 from ..nodes import vertex_lighting
 from ..nodes.light_instances import GATES_PROP, SEQUENTIAL_AFTER, ensure_light_instance
-from ..nodes import tags
 from ..nodes.tags import UID, Groups
 from . import scene_state
 
@@ -344,8 +343,7 @@ def _vertex_intact(vertex_objects: dict | None) -> bool:
             continue
         if (obj in needed) != bool(mods):
             return False
-        if mods and (len(mods) != 1 or obj.modifiers[-1] != mods[0]
-                     or mods[0].node_group.get(tags.NODES) != len(mods[0].node_group.nodes)):
+        if mods and (len(mods) != 1 or obj.modifiers[-1] != mods[0] or not vertex_lighting.intact(mods[0].node_group)):
             return False
     return True
 

@@ -190,50 +190,123 @@ def _light_matrix(g: Graph, frame: _Frame, light: LightParams, source: LightSour
     return matrix
 
 
-def _light_terms(g: Graph, frame: _Frame, lk: LightKey, light: LightParams, source: LightSource,
-                 material: MaterialParams, normals: list, view) -> list:
-    """This light's contribution for each of ``normals``."""
-    prod = light_products(material, light)
-    matrix = _light_matrix(g, frame, light, source)
-    axis = g.vmath("NORMALIZE", _transform_direction(g, (0.0, 0.0, 1.0), matrix))
-    if light.positional:
-        to_light = g.vmath("SUBTRACT", _transform_point(g, (0.0, 0.0, 0.0), matrix), frame.position)
+V, F, M = "NodeSocketVector", "NodeSocketFloat", "NodeSocketMatrix"
+SIDES = ("Colour", "Back Colour")
+
+
+def _signature_inputs(lk: LightKey, two_sided: bool) -> list[tuple[str, str]]:
+    """The interface of a light signature's group: the colours it adds to,
+    the surface, the light's matrix and its numbers."""
+    sockets = [(side, V) for side in SIDES[:1 + two_sided]] + [("Position", V), ("Matrix", M)]
+    if lk.diffuse or lk.specular:
+        sockets.append(("Normal", V))
+    if lk.specular:
+        sockets += [("View", V), ("Specular", V), ("Shininess", F)]
+    if lk.diffuse:
+        sockets.append(("Diffuse", V))
+    if lk.ambient:
+        sockets.append(("Ambient", V))
+    if lk.attenuation:
+        sockets += [("Constant", F), ("Linear", F), ("Quadratic", F)]
+    if lk.spot:
+        sockets += [("Cos Cutoff", F), ("Exponent", F)]
+    return sockets
+
+
+def signature_tag(lk: LightKey, two_sided: bool) -> str:
+    return f"vertex_light:{lk.signature.code}|{'two' if two_sided else 'one'}-sided"
+
+
+def _signature_group(lk: LightKey, two_sided: bool) -> bpy.types.NodeTree:
+    """The shared group lighting corners for one light signature (found by
+    its tag; built once per file): the GL equation with the numbers of the
+    per-pixel groups (``nodes.groups``)."""
+    tag = signature_tag(lk, two_sided)
+    for tree in bpy.data.node_groups:
+        if (tree.bl_idname == "GeometryNodeTree" and tree.library is None and tag_of(tree) == tag
+                and tree.get(VERSION_PROP) == VERSION and tree.get(NODES) == len(tree.nodes)):
+            return tree
+    tree = bpy.data.node_groups.new(f"FF Vertex Light {lk.signature.code}" + (" Two-Sided" if two_sided else ""),
+                                    "GeometryNodeTree")
+    try:
+        for name, kind in (("Colour", V), ("Back Colour", V))[:1 + two_sided]:
+            tree.interface.new_socket(name, in_out="OUTPUT", socket_type=kind)
+        for name, kind in _signature_inputs(lk, two_sided):
+            tree.interface.new_socket(name, in_out="INPUT", socket_type=kind)
+        g = Graph(tree)
+        gi, go = g.node("NodeGroupInput"), g.node("NodeGroupOutput")
+        i = gi.outputs
+        _light_equation(g, lk, two_sided, i, go)
+    except Exception:
+        bpy.data.node_groups.remove(tree)
+        raise
+    tree[TAG] = tag
+    tree[VERSION_PROP] = VERSION
+    tree[NODES] = len(tree.nodes)
+    return tree
+
+
+def _light_equation(g: Graph, lk: LightKey, two_sided: bool, i, go) -> None:
+    axis = g.vmath("NORMALIZE", _transform_direction(g, (0.0, 0.0, 1.0), i["Matrix"]))
+    if lk.positional:
+        to_light = g.vmath("SUBTRACT", _transform_point(g, (0.0, 0.0, 0.0), i["Matrix"]), i["Position"])
         direction = g.vmath("NORMALIZE", to_light)
         distance = g.vmath("LENGTH", to_light)
     else:
         direction, distance = axis, None
     factor = None
-    if lk.attenuation:
-        inner = g.math("MULTIPLY_ADD", light.quadratic_attenuation, distance, light.linear_attenuation)
-        den = g.math("MULTIPLY_ADD", inner, distance, light.constant_attenuation)
+    if lk.attenuation:  # kc + d (kl + d kq), floored (nodes.groups._attenuation)
+        inner = g.math("MULTIPLY_ADD", i["Quadratic"], distance, i["Linear"])
+        den = g.math("MULTIPLY_ADD", inner, distance, i["Constant"])
         factor = g.math("DIVIDE", 1.0, g.math("MAXIMUM", den, ATTENUATION_FLOOR))
     if lk.spot:
         cos_angle = g.vmath("DOT_PRODUCT", direction, axis)  # -l . spot direction, the spot shining along -axis
-        inside = g.math("SUBTRACT", 1.0, g.math("LESS_THAN", cos_angle, light.spot_cos_cutoff))
-        falloff = g.math("POWER", g.math("MAXIMUM", cos_angle, 0.0), light.spot_exponent)
+        inside = g.math("SUBTRACT", 1.0, g.math("LESS_THAN", cos_angle, i["Cos Cutoff"]))
+        falloff = g.math("POWER", g.math("MAXIMUM", cos_angle, 0.0), i["Exponent"])
         spot = g.math("MULTIPLY", inside, falloff)
         factor = spot if factor is None else g.math("MULTIPLY", factor, spot)
-    results = []
-    for n in normals:
+    normals = []
+    if lk.diffuse or lk.specular:
+        normals = [i["Normal"]] + ([g.vmath("SCALE", i["Normal"], scale=-1.0)] if two_sided else [])
+    for side, name in enumerate(SIDES[:1 + two_sided]):
         terms = None
-        ndl = g.vmath("DOT_PRODUCT", n, direction) if (lk.diffuse or lk.specular) else None
+        if normals:
+            n = normals[side]
+            ndl = g.vmath("DOT_PRODUCT", n, direction)
         if lk.diffuse:
-            terms = g.vmath("SCALE", prod.diffuse, scale=g.math("MAXIMUM", ndl, 0.0))
+            terms = g.vmath("SCALE", i["Diffuse"], scale=g.math("MAXIMUM", ndl, 0.0))
         if lk.specular:
             if lk.model == "PHONG":
                 reflected = g.vmath("SUBTRACT", g.vmath("SCALE", n, scale=g.math("MULTIPLY", ndl, 2.0)), direction)
-                cosine = g.vmath("DOT_PRODUCT", reflected, view)
+                cosine = g.vmath("DOT_PRODUCT", reflected, i["View"])
             else:
-                cosine = g.vmath("DOT_PRODUCT", n, g.vmath("NORMALIZE", g.vmath("ADD", direction, view)))
-            power = g.math("POWER", g.math("MAXIMUM", cosine, 0.0), material.shininess)
-            spec = g.vmath("SCALE", prod.specular, scale=g.math("MULTIPLY", g.math("GREATER_THAN", ndl, 0.0), power))
+                cosine = g.vmath("DOT_PRODUCT", n, g.vmath("NORMALIZE", g.vmath("ADD", direction, i["View"])))
+            power = g.math("POWER", g.math("MAXIMUM", cosine, 0.0), i["Shininess"])
+            spec = g.vmath("SCALE", i["Specular"], scale=g.math("MULTIPLY", g.math("GREATER_THAN", ndl, 0.0), power))
             terms = spec if terms is None else g.vmath("ADD", terms, spec)
         if lk.ambient:
-            terms = prod.ambient if terms is None else g.vmath("ADD", terms, prod.ambient)
+            terms = i["Ambient"] if terms is None else g.vmath("ADD", terms, i["Ambient"])
         if factor is not None:
             terms = g.vmath("SCALE", terms, scale=factor)
-        results.append(terms)
-    return results
+        g.feed(go.inputs[name], g.vmath("ADD", i[name], terms))
+
+
+def _light_values(lk: LightKey, light: LightParams, material: MaterialParams) -> dict:
+    """The numbers a light's group node carries, by input name."""
+    prod = light_products(material, light)
+    values: dict = {}
+    if lk.specular:
+        values.update(Specular=prod.specular, Shininess=material.shininess)
+    if lk.diffuse:
+        values["Diffuse"] = prod.diffuse
+    if lk.ambient:
+        values["Ambient"] = prod.ambient
+    if lk.attenuation:
+        values.update(Constant=light.constant_attenuation, Linear=light.linear_attenuation,
+                      Quadratic=light.quadratic_attenuation)
+    if lk.spot:
+        values.update({"Cos Cutoff": light.spot_cos_cutoff, "Exponent": light.spot_exponent})
+    return values
 
 
 def _last_corner(g: Graph):
@@ -249,19 +322,24 @@ def _last_corner(g: Graph):
 
 def _entry_colours(g: Graph, frame: _Frame, entry: Entry) -> list:
     """The clamped corner colour fields of one material (front, and back
-    with two-sided lighting)."""
+    with two-sided lighting): one signature group node per light, chained."""
     key = entry.key
-    normals = [frame.normal]
-    if key.two_sided:
-        normals.append(g.vmath("SCALE", frame.normal, scale=-1.0))
+    sides = 1 + key.two_sided
     view = frame.view(key.local_viewer) if key.needs_view else None
     base = base_colour(entry.params, entry.scene) if key.base else (0.0, 0.0, 0.0)
-    totals = [base for _ in normals]
+    totals = [base] * sides
     by_name = {light.name: (light, source) for light, source in zip(entry.lights, entry.sources)}
     for lk in key.lights:
         light, source = by_name[lk.name]
-        for side, term in enumerate(_light_terms(g, frame, lk, light, source, entry.params, normals, view)):
-            totals[side] = g.vmath("ADD", totals[side], term)
+        node = g.node("GeometryNodeGroup")
+        node.node_tree = _signature_group(lk, key.two_sided)
+        inputs = {"Position": frame.position, "Matrix": _light_matrix(g, frame, light, source),
+                  "Normal": frame.normal, "View": view, **_light_values(lk, light, entry.params)}
+        inputs.update(zip(SIDES, totals))
+        for name, value in inputs.items():
+            if name in node.inputs and value is not None:
+                g.feed(node.inputs[name], value)
+        totals = [node.outputs[name] for name in SIDES[:sides]]
     colours = []
     for total in totals:
         if key.clamp:
@@ -312,7 +390,13 @@ def build_group(obj: bpy.types.Object, entries: Sequence[Entry]) -> bpy.types.No
 
 
 def is_generated_group(tree: bpy.types.NodeTree | None) -> bool:
+    """A generated modifier group (an object's)."""
     return tree is not None and tag_of(tree) == TREE_TAG
+
+
+def _is_signature_group(tree: bpy.types.NodeTree) -> bool:
+    tag = tag_of(tree)
+    return tag is not None and tag.startswith("vertex_light:")
 
 
 def generated_modifiers(obj: bpy.types.Object) -> list[bpy.types.Modifier]:
@@ -332,8 +416,15 @@ def current(obj: bpy.types.Object, entries: Sequence[Entry]) -> bool:
     if len(mods) != 1 or obj.modifiers[-1] != mods[0] or not mods[0].show_render:
         return False
     tree = mods[0].node_group
-    return (owner_of(tree) == obj and tree.get(DIGEST_PROP) == digest(entries)
-            and tree.get(NODES) == len(tree.nodes) and tree.get(VERSION_PROP) == VERSION)
+    return owner_of(tree) == obj and tree.get(DIGEST_PROP) == digest(entries) and intact(tree)
+
+
+def intact(tree: bpy.types.NodeTree) -> bool:
+    """Whether a generated modifier group and the signature groups it uses
+    still have the nodes they were built with."""
+    return tree.get(VERSION_PROP) == VERSION and tree.get(NODES) == len(tree.nodes) and all(
+        node.node_tree is not None and node.node_tree.get(NODES) == len(node.node_tree.nodes)
+        for node in tree.nodes if node.bl_idname == "GeometryNodeGroup")
 
 
 def ensure(obj: bpy.types.Object, entries: Sequence[Entry]) -> bool:
@@ -370,7 +461,11 @@ def remove(obj: bpy.types.Object) -> bool:
 
 
 def remove_unused_groups() -> int:
-    unused = [t for t in bpy.data.node_groups if is_generated_group(t) and t.users == 0 and t.library is None]
-    for tree in unused:
-        bpy.data.node_groups.remove(tree)
-    return len(unused)
+    """Remove generated modifier and light-signature groups nothing uses."""
+    removed = 0
+    for kind in (is_generated_group, _is_signature_group):  # modifier groups first: they use the others
+        unused = [t for t in bpy.data.node_groups if kind(t) and t.users == 0 and t.library is None]
+        for tree in unused:
+            bpy.data.node_groups.remove(tree)
+        removed += len(unused)
+    return removed
