@@ -487,11 +487,13 @@ class Batch:
                 if not sync.writable(material):
                     continue
                 if args.convert_principled:
-                    params = material_setup.principled_params(material)
-                    if params is None:
+                    conversion = material_setup.principled_conversion(material)
+                    if conversion is None:
                         unconverted.append(material.name)
                     else:
-                        material_setup.apply_params(material, params, scene)
+                        material_setup.apply_conversion(material, conversion, scene)
+                        for note in conversion.notes:
+                            self._say(f"note: {material.name!r}: {note}")
                 if args.preset:
                     material_setup.apply_preset(material, args.preset, scene)
                 material.fixed_function.enabled = True

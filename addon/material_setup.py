@@ -3,15 +3,21 @@ Blender material's fixed-function settings."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field, replace
+
 import bpy
 
 from ..core import presets
 from ..core.lighting import MaterialParams
+from ..nodes import material as material_tree
+from ..nodes.sockets import S
+from ..nodes.tags import SLOT
+from ..nodes.texture import FEEDS, relink
 
 
 def apply_params(material: bpy.types.Material, params: MaterialParams,
                  scene: bpy.types.Scene | None = None) -> None:
-    """Set the material's GL colours; they sync once, together."""
+    """Set the material's GL colours and texture mode; they sync once, together."""
     from . import sync
     scene = scene or bpy.context.scene
     ff = material.fixed_function
@@ -20,27 +26,85 @@ def apply_params(material: bpy.types.Material, params: MaterialParams,
         ff.ambient, ff.diffuse, ff.specular = params.ambient, params.diffuse, params.specular
         ff.emission = params.emission
         ff.shininess = params.shininess
+        ff.texture_mode = params.texture_mode
 
 
 def apply_preset(material: bpy.types.Material, name: str, scene: bpy.types.Scene | None = None) -> None:
-    apply_params(material, presets.preset(name), scene)
+    apply_params(material, replace(presets.preset(name), texture_mode=material.fixed_function.texture_mode), scene)
 
 
-def principled_params(material: bpy.types.Material) -> MaterialParams | None:
-    """GL parameters from the material's Principled BSDF (the one feeding its
-    active output, else the first), or None when it has none.  Linked
-    inputs (textures) contribute their unlinked default values."""
+@dataclass
+class Conversion:
+    """A Principled BSDF read as a GL material: its parameters, what feeds
+    its Base Color and Alpha (kept as the texture: node, output
+    identifier), and a line for each input that could not be converted."""
+
+    params: MaterialParams
+    texture: dict[str, tuple[bpy.types.Node, str]] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+
+def _principled(material: bpy.types.Material) -> bpy.types.Node | None:
+    """The Principled BSDF feeding the active output, else the first."""
     tree = material.node_tree
     if tree is None:
         return None
     output = tree.get_output_node("ALL")
-    bsdf = None
     if output is not None and output.inputs["Surface"].is_linked:
         source = output.inputs["Surface"].links[0].from_node
-        bsdf = source if source.bl_idname == "ShaderNodeBsdfPrincipled" else None
-    bsdf = bsdf or next((n for n in tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled"), None)
+        if source.bl_idname == "ShaderNodeBsdfPrincipled":
+            return source
+    return next((n for n in tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled"), None)
+
+
+def principled_conversion(material: bpy.types.Material) -> Conversion | None:
+    """GL parameters from the material's Principled BSDF, or None when it
+    has none.  What is linked to Base Color becomes the texture (MODULATE
+    over a white diffuse), with what is linked to Alpha as its alpha; other
+    linked inputs contribute their unlinked values, and say so."""
+    bsdf = _principled(material)
     if bsdf is None:
         return None
-    return presets.from_principled(bsdf.inputs["Base Color"].default_value,
-                                   bsdf.inputs["Specular IOR Level"].default_value,
-                                   bsdf.inputs["Roughness"].default_value)
+    inputs = bsdf.inputs
+    base = inputs["Base Color"]
+    params = presets.from_principled(base.default_value, inputs["Specular IOR Level"].default_value,
+                                     inputs["Roughness"].default_value)
+    conversion = Conversion(params)
+    if base.is_linked:
+        link = base.links[0]
+        conversion.texture[S.TEXTURE_COLOR] = (link.from_node, link.from_socket.identifier)
+        if inputs["Alpha"].is_linked:
+            alpha = inputs["Alpha"].links[0]
+            conversion.texture[S.TEXTURE_ALPHA] = (alpha.from_node, alpha.from_socket.identifier)
+        white = presets.from_principled((1.0, 1.0, 1.0), inputs["Specular IOR Level"].default_value,
+                                        inputs["Roughness"].default_value)
+        conversion.params = replace(white, texture_mode="MODULATE")
+    for name in ("Roughness", "Specular IOR Level"):
+        if inputs[name].is_linked:
+            conversion.notes.append(f"{name} is linked: its unlinked value {inputs[name].default_value:.3g} is used")
+    if inputs["Metallic"].is_linked or inputs["Metallic"].default_value > 0.0:
+        conversion.notes.append("Metallic is not converted (GL has no metals: use a preset such as gold)")
+    if inputs["Normal"].is_linked:
+        conversion.notes.append("Normal is linked: normal maps are not converted")
+    emission = inputs["Emission Color"]
+    if inputs["Emission Strength"].default_value > 0.0 and (emission.is_linked or any(emission.default_value[:3])):
+        conversion.notes.append("Emission is not converted (set the fixed-function Emission)")
+    return conversion
+
+
+def apply_conversion(material: bpy.types.Material, conversion: Conversion,
+                     scene: bpy.types.Scene | None = None) -> None:
+    """Apply a conversion: its parameters, and its texture remembered on the
+    artist's node (``nodes.texture.FEEDS``) so the generated Texture node is
+    linked from it."""
+    for name, (node, identifier) in conversion.texture.items():
+        feeds = node.get(FEEDS)
+        wanted = feeds.to_dict() if hasattr(feeds, "to_dict") else {}
+        wanted[name] = identifier
+        node[FEEDS] = wanted
+    apply_params(material, conversion.params, scene)
+    if material.node_tree is not None:
+        texture = next((n for n in material_tree.generated_nodes(material.node_tree)
+                        if n.get(SLOT) == material_tree.TEXTURE_SLOT), None)
+        if texture is not None:
+            relink(material.node_tree, texture, replace=True)

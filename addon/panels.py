@@ -48,12 +48,32 @@ class MATERIAL_PT_fixed_function(_PropertiesPanel, bpy.types.Panel):
         layout.operator_menu_enum("fixed_function.apply_preset", "preset", text="Preset", icon="PRESET")
         layout.active = ff.enabled
         _draw_props(layout, ff, ("model", "ambient", "diffuse", "specular", "emission", "shininess"))
+        col = layout.column(heading="glColor")
+        _draw_props(col, ff, ("color_material",))
+        if ff.color_material != "NONE":
+            _draw_props(col, ff, ("color_source",))
+            if ff.color_source == "ATTRIBUTE":
+                mesh = _active_mesh(context)
+                if mesh is not None:
+                    col.prop_search(ff, "color_attribute", mesh, "color_attributes", text="Color Attribute")
+                else:
+                    _draw_props(col, ff, ("color_attribute",))
+        _draw_props(layout, ff, ("texture_mode",))
+        if ff.texture_mode != "NONE":
+            layout.label(text="Link a texture into the generated Texture node's inputs", icon="TEXTURE")
         for engine in material_tree.shadowed_engines(context.material):
             layout.label(text=f"This material's own {engine.title()} output still wins there", icon="ERROR")
         if not sync.writable(context.material):
             layout.label(text="Linked from a library: its lighting is read, not rebuilt", icon="LIBRARY_DATA_DIRECT")
         layout.operator("fixed_function.sync", icon="FILE_REFRESH")
         _draw_report(layout)
+
+
+def _active_mesh(context):
+    """The active object's mesh, whose colour attributes the name field
+    offers (None: a plain text field)."""
+    obj = getattr(context, "object", None)
+    return obj.data if obj is not None and obj.type == "MESH" else None
 
 
 class DATA_PT_fixed_function_light(_PropertiesPanel, bpy.types.Panel):
@@ -87,7 +107,8 @@ class SCENE_PT_fixed_function(_PropertiesPanel, bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         _draw_props(layout, context.scene.fixed_function,
-                    ("global_ambient", "local_viewer", "two_sided", "clamp", "cull_threshold", "specialize"))
+                    ("global_ambient", "local_viewer", "two_sided", "clamp", "separate_specular", "cull_threshold",
+                     "specialize"))
         layout.operator("fixed_function.sync", icon="FILE_REFRESH")
         layout.operator("fixed_function.render_settings", icon="RENDER_STILL")
         note = render_settings.colour_note(context.scene)

@@ -9,7 +9,7 @@ to the ranges below; non-finite values are replaced when read (see
 from __future__ import annotations
 
 import bpy
-from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, StringProperty
 
 
 #: Half an 8-bit sRGB step at black, in linear terms (0.5 / 255 / 12.92):
@@ -56,6 +56,10 @@ class FixedFunctionScene(bpy.types.PropertyGroup):
                                               "attenuated, spot-limited contributions stays below this everywhere "
                                               "on the object (default: half an 8-bit step at black; 0 keeps every "
                                               "light; animated lights and moving objects are never culled)")
+    separate_specular: BoolProperty(name="Separate Specular", default=False, update=_resync,
+                                    description="GL_SEPARATE_SPECULAR_COLOR: add the specular terms after "
+                                                "texturing, so highlights stay white on dark textures "
+                                                "(GL_LIGHT_MODEL_COLOR_CONTROL)")
     specialize: BoolProperty(name="Specialize", default=True, update=_resync,
                              description="Build only the terms each material needs. Off: evaluate every "
                                          "term, even zero ones (the same image, slower; for comparison)")
@@ -65,6 +69,29 @@ MODEL_ITEMS = [
     ("LAMBERT", "Lambert", "Ambient and diffuse only"),
     ("PHONG", "Phong", "Specular from the reflected vector: (r.v)^n"),
     ("BLINN_PHONG", "Blinn-Phong", "Specular from the half vector: (n.h)^n (the OpenGL model)"),
+]
+
+
+COLOR_MATERIAL_ITEMS = [
+    ("NONE", "None", "The material's own colours (GL_COLOR_MATERIAL disabled)"),
+    ("AMBIENT_AND_DIFFUSE", "Ambient and Diffuse", "The current colour is the ambient and diffuse colour "
+                                                   "(glColorMaterial's default mode)"),
+    ("AMBIENT", "Ambient", "The current colour is the ambient colour"),
+    ("DIFFUSE", "Diffuse", "The current colour is the diffuse colour"),
+    ("SPECULAR", "Specular", "The current colour is the specular colour"),
+    ("EMISSION", "Emission", "The current colour is the emission colour"),
+]
+COLOR_SOURCE_ITEMS = [
+    ("ATTRIBUTE", "Color Attribute", "A colour attribute of the mesh, per vertex or corner (glColor per vertex)"),
+    ("OBJECT", "Object Color", "The object's colour (Object Properties > Viewport Display > Color): "
+                               "one material for many objects in different colours"),
+]
+TEXTURE_MODE_ITEMS = [
+    ("NONE", "None", "No texture"),
+    ("MODULATE", "Modulate", "Lit colour times the texture colour"),
+    ("REPLACE", "Replace", "The texture colour, unlit"),
+    ("DECAL", "Decal", "The texture over the lit colour, by its alpha"),
+    ("ADD", "Add", "Lit colour plus the texture colour"),
 ]
 
 
@@ -79,6 +106,16 @@ class FixedFunctionMaterial(bpy.types.PropertyGroup):
     emission: _colour("Emission", 0.0, "GL_EMISSION of the material")
     shininess: FloatProperty(name="Shininess", default=0.0, min=0.0, max=1e6, soft_max=128.0,
                              update=_resync, description="GL_SHININESS: specular exponent (GL allows 0 to 128)")
+    color_material: EnumProperty(name="Color Material", items=COLOR_MATERIAL_ITEMS, default="NONE", update=_resync,
+                                 description="GL_COLOR_MATERIAL: which material colour follows the current colour")
+    color_source: EnumProperty(name="Color Source", items=COLOR_SOURCE_ITEMS, default="ATTRIBUTE", update=_resync,
+                               description="Where the current colour (glColor) comes from")
+    color_attribute: StringProperty(name="Color Attribute", default="", update=_resync,
+                                    description="The colour attribute's name; empty: the mesh's default "
+                                                "(render) colour attribute")
+    texture_mode: EnumProperty(name="Texture", items=TEXTURE_MODE_ITEMS, default="NONE", update=_resync,
+                               description="GL_TEXTURE_ENV_MODE: how the texture linked into the generated "
+                                           "Texture node combines with the lit colour")
 
 
 SPACE_ITEMS = [

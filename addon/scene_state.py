@@ -140,7 +140,8 @@ def scene_params(scene: bpy.types.Scene) -> SceneParams:
     ff = scene.fixed_function
     varies = _any_prefix(animated_paths(scene), ("fixed_function.global_ambient",))
     return SceneParams(global_ambient=_colour(ff.global_ambient, 0.2), local_viewer=ff.local_viewer,
-                       two_sided=ff.two_sided, clamp=ff.clamp, ambient_varies=varies)
+                       two_sided=ff.two_sided, clamp=ff.clamp, ambient_varies=varies,
+                       separate_specular=ff.separate_specular)
 
 
 def cull_threshold(scene: bpy.types.Scene) -> float:
@@ -159,7 +160,9 @@ def material_params(material: bpy.types.Material) -> MaterialParams:
     return MaterialParams(name=material.name_full, model=ff.model, ambient=_colour(ff.ambient, 0.2),
                           diffuse=_colour(ff.diffuse, 0.8), specular=_colour(ff.specular, 0.0),
                           emission=_colour(ff.emission, 0.0), shininess=max(0.0, finite(ff.shininess, 0.0)),
-                          animated=material_animation(material))
+                          animated=material_animation(material), color_material=ff.color_material,
+                          color_source=ff.color_source, color_attribute=ff.color_attribute,
+                          texture_mode=ff.texture_mode)
 
 
 def light_params(source: LightSource, name: str) -> LightParams:

@@ -20,7 +20,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import bpy
 
@@ -150,14 +150,14 @@ def _params_for(material: bpy.types.Material, scenes: list[bpy.types.Scene], sce
     chosen = scene if scene in scenes or not scenes else scenes[0]
     params = scene_state.scene_params(chosen)
     others = [scene_state.scene_params(s) for s in scenes if s != chosen]
-    flags = ("local_viewer", "two_sided", "clamp")
+    flags = ("local_viewer", "two_sided", "clamp", "separate_specular")
     differing = [f for f in flags for o in others if getattr(o, f) != getattr(params, f)]
     if differing:
         report.messages.append(f"Material {material.name!r} is shared by scenes whose "
                                f"{', '.join(sorted(set(differing)))} differ: it follows {chosen.name!r}")
     varies = params.ambient_varies or any(o.ambient_varies or o.global_ambient != params.global_ambient
                                           for o in others)
-    return SceneParams(params.global_ambient, params.local_viewer, params.two_sided, params.clamp, varies)
+    return replace(params, ambient_varies=varies)
 
 
 def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
@@ -237,7 +237,8 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
             report.messages.append(message)
             continue
         sequential = len(key.lights) > SEQUENTIAL_AFTER
-        for lk in key.lights:
+        primary, secondary = material_tree.chains(key)
+        for _slot, lk in primary + secondary:
             if lk.name in gated:
                 tree = ensure_light_instance(sources[lk.name], lk, groups, sequential, True)
                 gates[tree[UID]] = (lk.name, tree)

@@ -4,7 +4,9 @@ For a light and a material, the light's contribution anywhere on an object
 is at most ``att_max * spot_max * max_channel(A + D + S)`` (the colour
 products; n.l and the specular power are at most 1), where ``att_max`` and
 ``spot_max`` are taken at the point of the object's bounding sphere nearest
-the light and nearest the cone's axis.  Lights are culled cheapest first
+the light and nearest the cone's axis.  A colour that follows glColor is
+taken at its largest (white); a texture in [0, 1] only scales, replaces or
+adds to the lit colour, so the bound holds through it.  Lights are culled cheapest first
 while the *sum* of their bounds stays below the threshold, so the error of
 leaving them out stays below it on every pixel (clamping only shrinks it).
 Animated lights and camera-space lights are never culled: the bound holds
@@ -65,7 +67,7 @@ def contribution_bound(material: MaterialParams, placed: PlacedLight, centre: Se
     light = placed.light
     if light.space == "CAMERA" or light.animated:
         return math.inf  # moves with the camera, or changes over time without a sync: never culled
-    products = light_products(material, light)
+    products = light_products(material.at_most(), light)
     colour = max(a + d + s for a, d, s in zip(products.ambient, products.diffuse, products.specular))
     if colour == 0.0 or not light.positional:
         return colour

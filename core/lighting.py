@@ -29,6 +29,15 @@ MODELS = ("LAMBERT", "PHONG", "BLINN_PHONG")
 LIGHT_KINDS = ("DIRECTIONAL", "POINT", "SPOT")
 SPACES = ("WORLD", "CAMERA")
 
+#: glColorMaterial: which material colours follow the current colour
+#: (glColor), by mode.
+COLOR_MATERIAL = {"NONE": (), "AMBIENT_AND_DIFFUSE": ("ambient", "diffuse"), "AMBIENT": ("ambient",),
+                  "DIFFUSE": ("diffuse",), "SPECULAR": ("specular",), "EMISSION": ("emission",)}
+#: Where the current colour comes from: a colour attribute, or the object's colour.
+COLOR_SOURCES = ("ATTRIBUTE", "OBJECT")
+#: The GL texture environment (GL 2.1 table 3.22, RGB and RGBA textures).
+TEXTURE_MODES = ("NONE", "MODULATE", "REPLACE", "DECAL", "ADD")
+
 #: Smallest attenuation denominator: kc + kl*d + kq*d^2 is floored here, so
 #: kc = kl = kq = 0 (or a light on the surface with kc = 0) gives a finite
 #: factor of at most 1 / ATTENUATION_FLOOR instead of a division by zero.
@@ -59,6 +68,8 @@ class SceneParams:
     #: the global ambient changes over time, or differs between the scenes
     #: sharing a material: it is driven, not constant
     ambient_varies: bool = False
+    #: GL_SEPARATE_SPECULAR_COLOR: the specular terms are added after texturing
+    separate_specular: bool = False
 
 
 @dataclass(frozen=True)
@@ -109,6 +120,29 @@ class MaterialParams:
     emission: RGB = (0.0, 0.0, 0.0)
     shininess: float = 0.0
     animated: tuple[str, ...] = ()  # of MATERIAL_CHANNELS
+    color_material: str = "NONE"  # of COLOR_MATERIAL
+    color_source: str = "ATTRIBUTE"  # of COLOR_SOURCES
+    color_attribute: str = ""  # "" is the mesh's default (render) colour attribute
+    texture_mode: str = "NONE"  # of TEXTURE_MODES
+
+    @property
+    def tracked(self) -> tuple[str, ...]:
+        """The material colours the current colour replaces."""
+        return COLOR_MATERIAL.get(self.color_material, ())
+
+    @property
+    def colour_source(self) -> str:
+        """Which current colour the lighting reads ("" for none): a key
+        field, since it decides which node feeds the tracked terms."""
+        if not self.tracked:
+            return ""
+        return "OBJECT" if self.color_source == "OBJECT" else "ATTRIBUTE:" + self.color_attribute
+
+    def at_most(self) -> "MaterialParams":
+        """This material with its tracked colours at their largest (white,
+        the current colour being clamped to [0, 1]): what the state key and
+        culling must allow for, since the colour varies per point."""
+        return replace(self, **{term: (1.0, 1.0, 1.0) for term in self.tracked}) if self.tracked else self
 
 
 # --------------------------------------------------------------------------
@@ -161,6 +195,14 @@ class MaterialKey:
     clamp: bool
     base: bool
     lights: tuple[LightKey, ...]
+    #: glColorMaterial mode (``COLOR_MATERIAL``) and where the colour comes from
+    color_material: str = "NONE"
+    colour_source: str = ""
+    texture: str = "NONE"
+    #: the specular terms are summed apart and added after the texture
+    #: (only where there is a texture and a specular term: otherwise the
+    #: same image either way)
+    separate_specular: bool = False
 
     @property
     def needs_normal(self) -> bool:
@@ -209,16 +251,21 @@ def material_key(material: MaterialParams, lights: Sequence[LightParams],
     ``specialize=False`` gives the everything-on key (every term that
     applies to a light's kind, zero or not), the tree a non-specializing
     implementation would run."""
+    texture = material.texture_mode if material.texture_mode in TEXTURE_MODES else "NONE"
+    colour = dict(color_material=material.color_material if material.tracked else "NONE",
+                  colour_source=material.colour_source, texture=texture)
     if not specialize:
         model = material.model if material.model != "LAMBERT" else "BLINN_PHONG"
         return MaterialKey(
             model=model, local_viewer=scene.local_viewer, two_sided=scene.two_sided, clamp=scene.clamp,
             base=True, lights=tuple(LightKey(name=l.name, kind=l.kind, space=l.space, attenuation=l.positional,
                                              ambient=True, diffuse=True, specular=True, model=model)
-                                    for l in lights))
+                                    for l in lights),
+            separate_specular=scene.separate_specular and texture != "NONE" and bool(lights), **colour)
     light_keys = []
+    probe = material.at_most()
     for light in lights:
-        products = light_products(material, light)
+        products = light_products(probe, light)
         ambient, diffuse, specular = (_needed(products.ambient, "ambient", material, light),
                                       _needed(products.diffuse, "diffuse", material, light),
                                       _needed(products.specular, "specular", material, light))
@@ -230,7 +277,7 @@ def material_key(material: MaterialParams, lights: Sequence[LightParams],
             attenuation=light.attenuated, ambient=ambient, diffuse=diffuse,
             specular=specular, model=material.model if specular else ""))
     model = material.model if any(lk.specular for lk in light_keys) else "LAMBERT"
-    base = (not _is_zero(base_colour(material, scene)) or scene.ambient_varies
+    base = (not _is_zero(base_colour(probe, scene)) or scene.ambient_varies
             or bool({"ambient", "emission"} & set(material.animated)))
     return MaterialKey(
         model=model,
@@ -239,6 +286,8 @@ def material_key(material: MaterialParams, lights: Sequence[LightParams],
         clamp=scene.clamp,
         base=base,
         lights=tuple(light_keys),
+        separate_specular=scene.separate_specular and texture != "NONE" and any(lk.specular for lk in light_keys),
+        **colour,
     )
 
 

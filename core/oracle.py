@@ -16,8 +16,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .lighting import (ATTENUATION_FLOOR, LightParams, MaterialParams,
-                       SceneParams, base_colour, light_frame, light_products)
+from .lighting import ATTENUATION_FLOOR, LightParams, MaterialParams, SceneParams, light_frame
 from .lighting import normalize as _normalize
 
 #: Pixels whose n.l or spot cosine lies this close to a switching point are
@@ -43,12 +42,15 @@ class Camera:
 class Mesh:
     """World-space triangles (T, 3, 3), their corner normals (T, 3, 3, world
     space, any length), the sign making winding agree with the object's
-    orientation (T,), and a material index per triangle (T,)."""
+    orientation (T,), a material index per triangle (T,), and optionally a
+    current colour (glColor) per corner (T, 3, 3), interpolated like the
+    normals."""
 
     triangles: np.ndarray
     normals: np.ndarray
     winding: np.ndarray
     material_index: np.ndarray
+    colours: np.ndarray | None = None
 
 
 @dataclass
@@ -60,6 +62,7 @@ class Surface:
     normal: np.ndarray       # (N, 3) interpolated front normal, unit length
     backfacing: np.ndarray   # (N,) bool
     material_index: np.ndarray  # (N,) int, -1 where nothing was hit
+    colour: np.ndarray | None = None  # (N, 3) interpolated current colour, if the mesh has one
 
 
 @dataclass
@@ -80,11 +83,17 @@ def _power(base: np.ndarray, exponent: float) -> np.ndarray:
 
 def shade(position: np.ndarray, normal: np.ndarray, backfacing: np.ndarray,
           material: MaterialParams, lights: Sequence[LightParams],
-          scene: SceneParams, camera_matrix: np.ndarray) -> Shading:
+          scene: SceneParams, camera_matrix: np.ndarray,
+          colour: np.ndarray | None = None, texture: np.ndarray | None = None) -> Shading:
     """Colour of surface points lit by ``lights``.
 
     ``normal`` is the front-face normal; one-sided lighting uses it on back
-    faces too, two-sided lighting flips it there (as GL does)."""
+    faces too, two-sided lighting flips it there (as GL does).  ``colour``
+    (N, 3) is the current colour (glColor) at each point, which replaces
+    the material colours ``material.color_material`` names; ``texture``
+    (N, 4) is the texture's colour and alpha there, combined with the lit
+    colour by ``material.texture_mode`` (both clamped to [0, 1] first, the
+    range GL gives them)."""
     p = np.asarray(position, float)
     n = _normalize(normal)
     back = np.asarray(backfacing, bool)
@@ -96,10 +105,14 @@ def shade(position: np.ndarray, normal: np.ndarray, backfacing: np.ndarray,
     else:
         v = np.broadcast_to(_normalize(cam[:3, 2]), p.shape)
 
-    colour = np.broadcast_to(np.asarray(base_colour(material, scene), float), p.shape).copy()
+    # The material's colours per point: its own, or the current colour where tracked.
+    current = np.clip(np.asarray(colour, float)[:, :3], 0.0, 1.0) if colour is not None else np.ones(p.shape)
+    mat = {term: current if term in material.tracked else np.broadcast_to(getattr(material, term), p.shape)
+           for term in ("ambient", "diffuse", "specular", "emission")}
+    primary = mat["emission"] + mat["ambient"] * np.asarray(scene.global_ambient, float)
+    secondary = np.zeros(p.shape)
     ambiguous = np.zeros(len(p), bool)
     for light in lights:
-        prod = light_products(material, light)
         lpos, axis = light_frame(light, cam)
         if light.positional:
             to_light = lpos - p
@@ -121,19 +134,46 @@ def shade(position: np.ndarray, normal: np.ndarray, backfacing: np.ndarray,
             ambiguous |= np.abs(cos_angle - cut) < DECISION_MARGIN
         ndl = _dot(n, l)
         ambiguous |= np.abs(ndl) < DECISION_MARGIN
-        term = np.broadcast_to(np.asarray(prod.ambient), p.shape) + np.maximum(ndl, 0.0)[:, None] * np.asarray(prod.diffuse)
-        if any(prod.specular):
+        term = mat["ambient"] * np.asarray(light.ambient) + np.maximum(ndl, 0.0)[:, None] * (
+            mat["diffuse"] * np.asarray(light.diffuse))
+        primary = primary + factor[:, None] * term
+        if material.model != "LAMBERT" and (any(light.specular) and (material.specular != (0.0, 0.0, 0.0)
+                                                                     or "specular" in material.tracked)):
             if material.model == "PHONG":
                 r = 2.0 * ndl[:, None] * n - l
                 cos_spec = _dot(r, v)
             else:
                 cos_spec = _dot(n, _normalize(l + v))
             spec = np.where(ndl > 0.0, _power(np.maximum(cos_spec, 0.0), material.shininess), 0.0)
-            term = term + spec[:, None] * np.asarray(prod.specular)
-        colour += factor[:, None] * term
-    if scene.clamp:
-        colour = np.clip(colour, 0.0, 1.0)
-    return Shading(colour=colour, ambiguous=ambiguous)
+            secondary = secondary + (factor * spec)[:, None] * (mat["specular"] * np.asarray(light.specular))
+    result = texture_environment(primary, secondary, material.texture_mode, texture, scene)
+    return Shading(colour=result, ambiguous=ambiguous)
+
+
+def texture_environment(primary: np.ndarray, secondary: np.ndarray, mode: str, texture: np.ndarray | None,
+                        scene: SceneParams) -> np.ndarray:
+    """The lit colour through GL's texture environment (GL 2.1 table 3.22,
+    an RGBA texture; an RGB one is alpha 1) and colour sum (section 3.9).
+    The lit colour is clamped before texturing, as GL clamps vertex
+    colours; with separate specular the specular sum is added after."""
+    clamp = (lambda c: np.clip(c, 0.0, 1.0)) if scene.clamp else (lambda c: c)
+    if mode == "NONE" or mode not in ("MODULATE", "REPLACE", "DECAL", "ADD"):
+        return clamp(primary + secondary)
+    if scene.separate_specular:
+        lit, after = clamp(primary), clamp(secondary)
+    else:
+        lit, after = clamp(primary + secondary), np.zeros_like(primary)
+    tex = np.ones((len(lit), 4)) if texture is None else np.clip(np.asarray(texture, float), 0.0, 1.0)
+    ct, at = tex[:, :3], tex[:, 3:4]
+    if mode == "MODULATE":
+        out = lit * ct
+    elif mode == "REPLACE":
+        out = np.broadcast_to(ct, lit.shape).copy()
+    elif mode == "DECAL":
+        out = lit * (1.0 - at) + ct * at
+    else:  # ADD
+        out = clamp(lit + ct)
+    return clamp(out + after)
 
 
 # --------------------------------------------------------------------------
@@ -201,7 +241,11 @@ def _surface(mesh: Mesh, origins, dirs, best_t, best_tri, best_uv) -> Surface:
     geometric = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]) * np.asarray(mesh.winding, float)[tri, None]
     backfacing = (_dot(geometric, dirs) > 0.0) & hit
     material_index = np.where(hit, np.asarray(mesh.material_index)[tri], -1)
-    return Surface(hit=hit, position=position, normal=normal, backfacing=backfacing, material_index=material_index)
+    colour = None
+    if mesh.colours is not None:
+        colour = np.einsum("nk,nkc->nc", weights, np.asarray(mesh.colours, float)[tri])
+    return Surface(hit=hit, position=position, normal=normal, backfacing=backfacing, material_index=material_index,
+                   colour=colour)
 
 
 TILE = 16
@@ -259,10 +303,13 @@ def cast_camera_rays(mesh: Mesh, camera: Camera, offsets: np.ndarray) -> Surface
 def shade_surface(surface: Surface, materials: Sequence[MaterialParams | None],
                   lights_per_material: Sequence[Sequence[LightParams]],
                   scene: SceneParams, camera_matrix: np.ndarray,
-                  background: Sequence[float] = (0.0, 0.0, 0.0)) -> Shading:
+                  background: Sequence[float] = (0.0, 0.0, 0.0),
+                  colour: np.ndarray | None = None, texture: np.ndarray | None = None) -> Shading:
     """Shade every hit pixel with its material; misses get ``background``.
     A material slot of ``None`` (not fixed-function) is left as background
-    and marked ambiguous so comparisons skip it."""
+    and marked ambiguous so comparisons skip it.  ``colour`` and
+    ``texture`` (per pixel) default to the surface's own colour, if any."""
+    current = surface.colour if colour is None else colour
     count = len(surface.hit)
     colour = np.broadcast_to(np.asarray(background, float), (count, 3)).copy()
     ambiguous = np.zeros(count, bool)
@@ -274,7 +321,9 @@ def shade_surface(surface: Surface, materials: Sequence[MaterialParams | None],
             ambiguous |= sel
             continue
         result = shade(surface.position[sel], surface.normal[sel], surface.backfacing[sel],
-                       material, lights_per_material[index], scene, camera_matrix)
+                       material, lights_per_material[index], scene, camera_matrix,
+                       colour=None if current is None else current[sel],
+                       texture=None if texture is None else texture[sel])
         colour[sel] = result.colour
         ambiguous[sel] = result.ambiguous
     return Shading(colour=colour, ambiguous=ambiguous)

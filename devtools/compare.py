@@ -39,6 +39,35 @@ TINY = 2.0 ** -24         # half float's subnormal spacing: the absolute floor o
 BAND_LIMIT = 0.05         # more of the covered pixels than this in the band: the measurement is too coarse
 
 
+#: The current colour (glColor) and the texture each pixel's material read,
+#: for the oracle to take as inputs: from the generated tree's current-colour
+#: node and from whatever feeds its Texture node.
+INPUT_AOVS = ("ff_colour", "ff_texture", "ff_texture_alpha")
+
+
+def _input_aovs(tree) -> None:
+    slots = {n.get("_ff_slot"): n for n in tree.nodes
+             if n.get("_ff_tag") == "generated" and isinstance(n.get("_ff_slot"), str)}
+    sources = {}
+    if "Colour" in slots:
+        sources["ff_colour"] = slots["Colour"].outputs[0]
+    texture = slots.get("Texture")
+    if texture is not None:
+        for aov, name in (("ff_texture", "Texture Color"), ("ff_texture_alpha", "Texture Alpha")):
+            socket = texture.inputs[name]
+            sources[aov] = socket.links[0].from_socket if socket.is_linked else socket.default_value
+    for aov in INPUT_AOVS:
+        if aov not in sources:
+            continue
+        out = tree.nodes.new("ShaderNodeOutputAOV")
+        out.name, out.aov_name = f"AOV {aov}", aov
+        value = sources[aov]
+        if hasattr(value, "is_output"):
+            tree.links.new(value, out.inputs["Color"])
+        else:
+            out.inputs["Color"].default_value = tuple(value)[:4] if hasattr(value, "__len__") else (value,) * 3 + (1.0,)
+
+
 def add_geometry_aovs(scene, material_order=None) -> None:
     """Write each pixel's shading position, Blender normal, backfacing flag
     and material number (its index in ``material_order`` + 1, for the
@@ -46,6 +75,7 @@ def add_geometry_aovs(scene, material_order=None) -> None:
     normal's low-order digits (``FINE``) for a half-float film.  AOVs work in
     Cycles and EEVEE alike."""
     wanted = list(AOVS) + [(fine, "COLOR", None) for fine, _source, _scale in FINE.values()]
+    wanted += [(name, "COLOR", None) for name in INPUT_AOVS]
     for layer in scene.view_layers:
         for name, kind, _source in wanted:
             if name not in layer.aovs:
@@ -79,6 +109,7 @@ def add_geometry_aovs(scene, material_order=None) -> None:
             out = tree.nodes.new("ShaderNodeOutputAOV")
             out.name, out.aov_name = f"AOV {fine}", fine
             tree.links.new(fraction.outputs["Vector"], out.inputs["Color"])
+        _input_aovs(tree)
 
 
 def _pass(passes: dict, name: str):
@@ -141,6 +172,15 @@ def aov_measurement(passes: dict, oracle):
     # Normalising a unit vector with error e keeps e's part across it: the
     # direction moves by at most |e| (to first order; DECISION_MARGIN covers the rest).
     return surface, np.linalg.norm(dp, axis=-1), np.linalg.norm(dn, axis=-1)
+
+
+def aov_inputs(passes: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Each pixel's current colour (N, 3) and texture colour and alpha
+    (N, 4), as its material read them (zero where it read none)."""
+    colour = _pass(passes, "ff_colour")[..., :3].reshape(-1, 3).astype(float)
+    texture = np.concatenate([_pass(passes, "ff_texture")[..., :3].reshape(-1, 3),
+                              _pass(passes, "ff_texture_alpha")[..., :1].reshape(-1, 1)], axis=1).astype(float)
+    return colour, texture
 
 
 def switching_band(surface, dp: np.ndarray, dn: np.ndarray, materials, lights_per_material,
@@ -215,8 +255,9 @@ def aov_errors(image: np.ndarray, passes: dict, ref_scene, oracle) -> dict:
       material, reported apart;
     * ``aov_max``: every unambiguous pixel (interior and silhouette)."""
     surface, dp, dn = aov_measurement(passes, oracle)
+    colour, texture = aov_inputs(passes)
     shaded = oracle.shade_surface(surface, ref_scene.materials, ref_scene.lights_per_material,
-                                  ref_scene.scene, ref_scene.camera.matrix)
+                                  ref_scene.scene, ref_scene.camera.matrix, colour=colour, texture=texture)
     # Every covered pixel was written by some material; one that was not
     # means a shader failed to compile (Cycles renders it black, AOVs too).
     unwritten = int((surface.hit & (surface.material_index < 0)).sum())

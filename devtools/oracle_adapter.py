@@ -44,7 +44,11 @@ def camera_from_scene(scene: bpy.types.Scene) -> oracle.Camera:
                          width=width, height=height, orthographic=scene.camera.data.type == "ORTHO")
 
 
-def _triangles(evaluated: bpy.types.Object, matrix: np.ndarray) -> tuple[np.ndarray, ...]:
+def _triangles(evaluated: bpy.types.Object, matrix: np.ndarray, attributes=()) -> tuple[np.ndarray, ...]:
+    """World triangles, corner normals, winding, slot per triangle, and for
+    each name in ``attributes`` the colour attribute at every corner
+    (T, 3, 3; "" is the default colour attribute; zero where missing, as
+    Cycles reads a missing attribute)."""
     mesh = evaluated.to_mesh()
     try:
         mesh.calc_loop_triangles()
@@ -53,12 +57,15 @@ def _triangles(evaluated: bpy.types.Object, matrix: np.ndarray) -> tuple[np.ndar
         mesh.vertices.foreach_get("co", verts)
         tri_verts = np.empty(count * 3, dtype=np.int32)
         mesh.loop_triangles.foreach_get("vertices", tri_verts)
+        tri_loops = np.empty(count * 3, dtype=np.int32)
+        mesh.loop_triangles.foreach_get("loops", tri_loops)
         split = np.empty(count * 9)
         mesh.loop_triangles.foreach_get("split_normals", split)
         smooth = np.empty(count, dtype=bool)
         mesh.loop_triangles.foreach_get("use_smooth", smooth)
         mat_index = np.empty(count, dtype=np.int32)
         mesh.loop_triangles.foreach_get("material_index", mat_index)
+        colours = {name: _corner_colours(mesh, name, tri_verts, tri_loops) for name in attributes}
     finally:
         evaluated.to_mesh_clear()
     m = matrix
@@ -71,12 +78,29 @@ def _triangles(evaluated: bpy.types.Object, matrix: np.ndarray) -> tuple[np.ndar
     try:
         normal_matrix = np.linalg.inv(m[:3, :3]).T
     except np.linalg.LinAlgError:
-        return np.zeros((0, 3, 3)), np.zeros((0, 3, 3)), np.zeros(0), np.zeros(0, np.int32)
+        return np.zeros((0, 3, 3)), np.zeros((0, 3, 3)), np.zeros(0), np.zeros(0, np.int32), {}
     normals = normalize(split.reshape(-1, 3, 3) @ normal_matrix.T)
     # Flat faces shade with the triangle's own normal, as Cycles does.
     flat = np.cross(world[:, 1] - world[:, 0], world[:, 2] - world[:, 0]) * winding
     normals[~smooth] = flat[~smooth, None, :]
-    return world, normals, np.full(count, winding), mat_index
+    return world, normals, np.full(count, winding), mat_index, colours
+
+
+def _corner_colours(mesh: bpy.types.Mesh, name: str, tri_verts: np.ndarray, tri_loops: np.ndarray) -> np.ndarray:
+    attribute = mesh.color_attributes.get(name or mesh.color_attributes.default_color_name or "")
+    if attribute is None or attribute.domain not in ("POINT", "CORNER"):
+        return np.zeros((len(tri_verts) // 3, 3, 3))
+    values = np.empty(len(attribute.data) * 4)
+    attribute.data.foreach_get("color", values)  # linear, whatever the storage
+    index = tri_verts if attribute.domain == "POINT" else tri_loops
+    return values.reshape(-1, 4)[index, :3].reshape(-1, 3, 3)
+
+
+def _colour_source(material) -> str | None:
+    """The current colour a material reads ("OBJECT", "ATTRIBUTE:name"), or None."""
+    if material is None or not material.fixed_function.enabled:
+        return None
+    return scene_state.material_params(material).colour_source or None
 
 
 def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewLayer | None = None) -> OracleScene:
@@ -110,17 +134,25 @@ def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewL
         instancer = inst.parent.original if inst.is_instance and inst.parent is not None else None
         if not context.renders(evaluated.original, instancer):
             continue
-        world, normals, winding, slot_index = _triangles(evaluated, np.array(inst.matrix_world, float))
-        global_index = np.full(len(slot_index), -1, dtype=np.int64)
         slots = [s.material.original if s.material is not None else None for s in evaluated.material_slots] or [None]
+        wanted = {_colour_source(mat) for mat in slots} - {None, "OBJECT"}
+        world, normals, winding, slot_index, attributes = _triangles(
+            evaluated, np.array(inst.matrix_world, float), sorted(a.partition(":")[2] for a in wanted))
+        global_index = np.full(len(slot_index), -1, dtype=np.int64)
         slot_index = np.minimum(slot_index, len(slots) - 1)  # Blender's clamp to the last slot
+        colours = np.zeros((len(slot_index), 3, 3))
         for number, mat in enumerate(slots):
             global_index[slot_index == number] = material_number(mat, evaluated.original)
-        parts.append((world, normals, winding, global_index))
+            source = _colour_source(mat)
+            if source == "OBJECT":
+                colours[slot_index == number] = tuple(evaluated.color)[:3]
+            elif source is not None:
+                colours[slot_index == number] = attributes.get(source.partition(":")[2], colours)[slot_index == number]
+        parts.append((world, normals, winding, global_index, colours))
     if parts:
         mesh = oracle.Mesh(*(np.concatenate(arrays) for arrays in zip(*parts)))
     else:
-        mesh = oracle.Mesh(np.zeros((0, 3, 3)), np.zeros((0, 3, 3)), np.zeros(0), np.zeros(0, int))
+        mesh = oracle.Mesh(np.zeros((0, 3, 3)), np.zeros((0, 3, 3)), np.zeros(0), np.zeros(0, int), np.zeros((0, 3, 3)))
     return OracleScene(mesh=mesh, camera=camera_from_scene(scene), materials=materials,
                        lights_per_material=lights_per_material, scene=params,
                        blender_materials=blender_materials)

@@ -24,17 +24,18 @@ cannot be read (the add-on disabled).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Sequence
 
 import bpy
 
-from ..core.lighting import (LightParams, MaterialKey, MaterialParams,
+from ..core.lighting import (COLOR_MATERIAL, LightKey, LightParams, MaterialKey, MaterialParams,
                              SceneParams, base_colour, finite, light_products)
 from .graph import Graph, holds
 from .light_instances import SEQUENTIAL_AFTER, LightSource, ensure_light_instance, light_tag
 from .sockets import S
 from .tags import ARTIST_OUTPUT, BUILDING, GENERATED, SLOT, TAG, Groups, tag_of
+from .texture import ensure_texture_group, relink, remember_links
 
 PREFIX = "FF "
 ENGINE_TARGETS = {"CYCLES", "EEVEE"}
@@ -120,12 +121,16 @@ def build(material: bpy.types.Material, key: MaterialKey, sources: dict[str, Lig
         _remove(tree, BUILDING)
         raise
     _remember_artist_output(tree)
+    remember_links(tree)
     _remove(tree, GENERATED)
     for node in tree.nodes:
         if tag_of(node) == BUILDING:
             node[TAG] = GENERATED
     for node, name in g.named:  # built beside the old nodes, they got suffixed names
         node.name = name
+    texture = next((n for n in generated_nodes(tree) if n.get(SLOT) == TEXTURE_SLOT), None)
+    if texture is not None:
+        relink(tree, texture)
     outputs = {n.target: n for n in generated_nodes(tree) if n.bl_idname == "ShaderNodeOutputMaterial"}
     contested = _contested(tree)
     outputs[contested[0] if contested else "ALL"].is_active_output = True
@@ -141,7 +146,8 @@ def build_digest(material: bpy.types.Material, key: MaterialKey, sources: dict[s
     placed, toggled...), and which engines the artist's own outputs contest
     (they decide which generated outputs exist)."""
     sequential = len(key.lights) > SEQUENTIAL_AFTER
-    lights = [light_tag(sources[lk.name], lk, sequential, lk.name in gated) for lk in key.lights]
+    primary, secondary = chains(key)
+    lights = [light_tag(sources[lk.name], lk, sequential, lk.name in gated) for _slot, lk in primary + secondary]
     return key.digest() + repr(lights) + repr(_contested(material.node_tree))
 
 
@@ -166,6 +172,32 @@ def intact(material: bpy.types.Material, groups: Groups) -> bool:
     return output is not None and is_generated(output)
 
 
+#: The light input each tracked material colour (glColorMaterial) feeds.
+TRACKED_INPUTS = {"ambient": S.AMBIENT, "diffuse": S.DIFFUSE, "specular": S.SPECULAR}
+COLOUR_SLOT = "Colour"
+TEXTURE_SLOT = "Texture"
+
+
+def chains(key: MaterialKey) -> tuple[list[tuple[str, LightKey]], list[tuple[str, LightKey]]]:
+    """The light nodes a tree for ``key`` holds, by slot: one chain, or,
+    with separate specular, the lights' ambient and diffuse terms in one
+    and their specular terms in a second (summed apart, added after the
+    texture)."""
+    if not key.separate_specular:
+        return [(light_slot(i), lk) for i, lk in enumerate(key.lights)], []
+    primary = [(light_slot(i), replace(lk, specular=False, model="")) for i, lk in enumerate(key.lights)
+               if lk.ambient or lk.diffuse]
+    secondary = [(f"S{i}", replace(lk, ambient=False, diffuse=False)) for i, lk in enumerate(key.lights)
+                 if lk.specular]
+    return primary, secondary
+
+
+def tracked_slot(slot: str, term: str) -> str:
+    """The slot of the node multiplying the current colour by a light's
+    ``term`` colour (glColorMaterial)."""
+    return f"{slot} {term}"
+
+
 def _emit(g: Graph, key: MaterialKey, sources: dict[str, LightSource], gated: set[str], groups: Groups) -> None:
     geometry = g.node("ShaderNodeNewGeometry", "Geometry")
     position = geometry.outputs["Position"]
@@ -184,25 +216,47 @@ def _emit(g: Graph, key: MaterialKey, sources: dict[str, LightSource], gated: se
             view = g.vmath("NORMALIZE", g.vmath("SUBTRACT", eye, position), name="View")
         else:
             view = g.vmath("NORMALIZE", g.transform((0.0, 0.0, -1.0), "VECTOR", "CAMERA", "WORLD"), name="View")
+    tracked = COLOR_MATERIAL.get(key.color_material, ())
+    current = _current_colour(g, key.colour_source) if tracked else None
 
-    total = None
     sequential = len(key.lights) > SEQUENTIAL_AFTER
-    for index, lk in enumerate(key.lights):
-        group = ensure_light_instance(sources[lk.name], lk, groups, sequential, lk.name in gated)
-        node = g.group(group, light_slot(index), slot=light_slot(index))
-        for name, source in ((S.COLOR, total), (S.POSITION, position), (S.NORMAL, normal), (S.VIEW, view)):
-            if source is not None and name in node.inputs:
-                g.feed(node.inputs[name], source)
-        total = node.outputs[S.COLOR]
 
+    def chain(entries) -> bpy.types.NodeSocket | None:
+        total = None
+        for slot, lk in entries:
+            group = ensure_light_instance(sources[lk.name], lk, groups, sequential, lk.name in gated)
+            node = g.group(group, slot, slot=slot)
+            for name, source in ((S.COLOR, total), (S.POSITION, position), (S.NORMAL, normal), (S.VIEW, view)):
+                if source is not None and name in node.inputs:
+                    g.feed(node.inputs[name], source)
+            for term in tracked:
+                if term in TRACKED_INPUTS and TRACKED_INPUTS[term] in node.inputs:
+                    g.feed(node.inputs[TRACKED_INPUTS[term]],
+                           g.vmath("MULTIPLY", current, slot=tracked_slot(slot, term)))
+            total = node.outputs[S.COLOR]
+        return total
+
+    primary, secondary = chains(key)
+    total = chain(primary)
     if key.base:
-        total = g.vmath("ADD", total, name=BASE_SLOT, slot=BASE_SLOT)
+        if {"ambient", "emission"} & set(tracked):
+            base = g.vmath("MULTIPLY_ADD", current, name=BASE_SLOT, slot=BASE_SLOT)
+            total = base if total is None else g.vmath("ADD", total, base)
+        else:
+            total = g.vmath("ADD", total, name=BASE_SLOT, slot=BASE_SLOT)
+    clamp = (lambda c: g.vmath("MAXIMUM", g.vmath("MINIMUM", c, (1.0, 1.0, 1.0)), (0.0, 0.0, 0.0))) \
+        if key.clamp else (lambda c: c)
+    if key.texture != "NONE":
+        texture = g.group(ensure_texture_group(key.texture, groups), TEXTURE_SLOT, slot=TEXTURE_SLOT)
+        g.feed(texture.inputs[S.COLOR], clamp(total) if total is not None else (0.0, 0.0, 0.0, 1.0))
+        total = texture.outputs[S.COLOR]
+        specular = chain(secondary)
+        if specular is not None:
+            total = g.vmath("ADD", total, clamp(specular))
     emission = g.node("ShaderNodeEmission", "Emission")
     emission.inputs["Strength"].default_value = 1.0
     if total is not None:
-        if key.clamp:
-            total = g.vmath("MAXIMUM", g.vmath("MINIMUM", total, (1.0, 1.0, 1.0)), (0.0, 0.0, 0.0))
-        g.feed(emission.inputs["Color"], total)
+        g.feed(emission.inputs["Color"], clamp(total))
     else:
         emission.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)
     # Blender picks, per engine, an output of that exact target over an ALL
@@ -214,6 +268,19 @@ def _emit(g: Graph, key: MaterialKey, sources: dict[str, LightSource], gated: se
         output = g.node("ShaderNodeOutputMaterial", "Output" if target == "ALL" else f"Output {target}")
         output.target = target
         g.tree.links.new(emission.outputs[0], output.inputs["Surface"])
+
+
+def _current_colour(g: Graph, source: str) -> bpy.types.NodeSocket:
+    """The current colour (glColor), clamped to [0, 1] (which also keeps a
+    NaN in a colour attribute out of the lighting): a colour attribute by
+    name ("" reads the mesh's default colour attribute, as Blender's Color
+    Attribute node does), or the object's colour."""
+    if source == "OBJECT":
+        node = g.node("ShaderNodeAttribute", "Object Colour", attribute_type="OBJECT", attribute_name="color")
+    else:
+        node = g.node("ShaderNodeVertexColor", "Colour Attribute", layer_name=source.partition(":")[2])
+    return g.vmath("MAXIMUM", g.vmath("MINIMUM", node.outputs["Color"], (1.0, 1.0, 1.0)), (0.0, 0.0, 0.0),
+                   name="Current Colour", slot=COLOUR_SLOT)
 
 
 def _artist_outputs(tree: bpy.types.NodeTree) -> dict[str, list[bpy.types.Node]]:
@@ -284,40 +351,40 @@ def material_values(key: MaterialKey, material: MaterialParams, lights: Sequence
     values: Values = {}
     by_name = {light.name: light for light in lights}
     mat_animated = set(material.animated)
+    tracked = COLOR_MATERIAL.get(key.color_material, ())
     if key.base:
-        if scene.ambient_varies or {"ambient", "emission"} & mat_animated:
-            values[(BASE_SLOT, 1)] = tuple(Driven("e+a*g", (
-                Variable("e", blender_material, f"fixed_function.emission[{c}]", material.emission[c]),
-                Variable("a", blender_material, f"fixed_function.ambient[{c}]", material.ambient[c]),
-                Variable("g", None, f"fixed_function.global_ambient[{c}]", scene.global_ambient[c])),
-                base_colour(material, scene)[c]) for c in range(3))
-        else:
-            values[(BASE_SLOT, 1)] = base_colour(material, scene)
-    for index, lk in enumerate(key.lights):
+        values.update(_base_values(material, scene, blender_material, tracked))
+    primary, secondary = chains(key)
+    for slot, lk in primary + secondary:
         light = by_name[lk.name]
-        slot = light_slot(index)
         prod = light_products(material, light)
         animated = mat_animated | set(light.animated)
         data = sources[lk.name].obj.data if animated else None
 
-        def colour(term: str, product):
-            if term not in animated:
-                return _rgba(product)
-            terms = ((blender_material, f"fixed_function.{term}", 0.0), (data, f"fixed_function.{term}", 0.0),
-                     (data, "color", 1.0))
-            return tuple(_product(terms, c) for c in range(3)) + (1.0,)
+        def colour(term: str, product, socket: str) -> None:
+            if term in tracked:  # the current colour times the light's colour, per point
+                own = set(light.animated)
+                light_colour = getattr(light, term)
+                values[(tracked_slot(slot, term), 1)] = tuple(light_colour) if term not in own else tuple(
+                    _product(((data, f"fixed_function.{term}", 0.0), (data, "color", 1.0)), c) for c in range(3))
+            elif term not in animated:
+                values[(slot, socket)] = _rgba(product)
+            else:
+                terms = ((blender_material, f"fixed_function.{term}", 0.0), (data, f"fixed_function.{term}", 0.0),
+                         (data, "color", 1.0))
+                values[(slot, socket)] = tuple(_product(terms, c) for c in range(3)) + (1.0,)
 
         def number(owner, path: str, value: float, animated_term: str):
             return _product(((owner, path, value),), -1) if animated_term in animated else float(value)
 
         if lk.diffuse:
-            values[(slot, S.DIFFUSE)] = colour("diffuse", prod.diffuse)
+            colour("diffuse", prod.diffuse, S.DIFFUSE)
         if lk.specular:
             values[(slot, S.SHININESS)] = number(blender_material, "fixed_function.shininess", material.shininess,
                                                  "shininess")
-            values[(slot, S.SPECULAR)] = colour("specular", prod.specular)
+            colour("specular", prod.specular, S.SPECULAR)
         if lk.ambient:
-            values[(slot, S.AMBIENT)] = colour("ambient", prod.ambient)
+            colour("ambient", prod.ambient, S.AMBIENT)
         if lk.attenuation:
             values[(slot, S.CONSTANT)] = number(data, "fixed_function.constant_attenuation",
                                                 light.constant_attenuation, "attenuation")
@@ -333,6 +400,33 @@ def material_values(key: MaterialKey, material: MaterialParams, lights: Sequence
                 values[(slot, S.COS_CUTOFF)] = float(light.spot_cos_cutoff)
             values[(slot, S.EXPONENT)] = number(data, "fixed_function.spot_exponent", light.spot_exponent, "spot")
     return values
+
+
+def _base_values(material: MaterialParams, scene: SceneParams, blender_material: bpy.types.Material,
+                 tracked: tuple[str, ...]) -> Values:
+    """Emission plus the material's share of the global ambient; where the
+    current colour is the ambient or the emission colour, the factor and
+    the addend that multiply and add it (``current * a + b``)."""
+    driven = scene.ambient_varies or bool({"ambient", "emission"} & set(material.animated))
+
+    def var(name: str, channel: int) -> Variable:
+        if name == "g":
+            return Variable("g", None, f"fixed_function.global_ambient[{channel}]", scene.global_ambient[channel])
+        term = {"e": "emission", "a": "ambient"}[name]
+        return Variable(name, blender_material, f"fixed_function.{term}[{channel}]", getattr(material, term)[channel])
+
+    def channels(expression: str, value) -> tuple:
+        if not driven:
+            return tuple(value)
+        names = sorted(set(expression) & {"e", "a", "g"})
+        return tuple(Driven(expression, tuple(var(n, c) for n in names), value[c]) for c in range(3))
+
+    if "ambient" in tracked:
+        return {(BASE_SLOT, 1): channels("g", scene.global_ambient), (BASE_SLOT, 2): channels("e", material.emission)}
+    if "emission" in tracked:
+        share = tuple(a * g for a, g in zip(material.ambient, scene.global_ambient))
+        return {(BASE_SLOT, 1): (1.0, 1.0, 1.0), (BASE_SLOT, 2): channels("a*g", share)}
+    return {(BASE_SLOT, 1): channels("e+a*g", base_colour(material, scene))}
 
 
 def _spec(value) -> object:
@@ -426,6 +520,7 @@ def restore(material: bpy.types.Material) -> None:
     tree = material.node_tree
     if tree is None:
         return
+    remember_links(tree)  # a texture linked in comes back when the lighting is turned on again
     _remove(tree, GENERATED)
     _remove(tree, BUILDING)
     for node in tree.nodes:

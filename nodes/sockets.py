@@ -22,3 +22,5 @@ class S:
     AMBIENT = "Ambient"
     DIFFUSE = "Diffuse"
     SPECULAR = "Specular"
+    TEXTURE_COLOR = "Texture Color"
+    TEXTURE_ALPHA = "Texture Alpha"

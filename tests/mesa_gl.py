@@ -38,8 +38,15 @@ def available() -> str | None:
     return None
 
 
-def lit_colours(points: np.ndarray, normals: np.ndarray, material, lights, scene) -> np.ndarray:
-    """Mesa's lit colour (RGB) of each point, in eye space."""
+COLOR_MATERIAL_MODES = {"AMBIENT_AND_DIFFUSE": "GL_AMBIENT_AND_DIFFUSE", "AMBIENT": "GL_AMBIENT",
+                        "DIFFUSE": "GL_DIFFUSE", "SPECULAR": "GL_SPECULAR", "EMISSION": "GL_EMISSION"}
+
+
+def lit_colours(points: np.ndarray, normals: np.ndarray, material, lights, scene,
+                colours: np.ndarray | None = None) -> np.ndarray:
+    """Mesa's lit colour (RGB) of each point, in eye space; with
+    ``colours`` (N, 3), each point's glColor, tracked as
+    ``material.color_material`` says (GL_COLOR_MATERIAL)."""
     from OpenGL import GL
     from OpenGL.raw.GL.VERSION.GL_1_0 import glFeedbackBuffer, glRenderMode
 
@@ -58,6 +65,10 @@ def lit_colours(points: np.ndarray, normals: np.ndarray, material, lights, scene
     GL.glMaterialfv(face, GL.GL_SPECULAR, (*material.specular, 1.0))
     GL.glMaterialfv(face, GL.GL_EMISSION, (*material.emission, 1.0))
     GL.glMaterialf(face, GL.GL_SHININESS, material.shininess)
+    GL.glDisable(GL.GL_COLOR_MATERIAL)
+    if colours is not None and material.color_material in COLOR_MATERIAL_MODES:
+        GL.glColorMaterial(face, getattr(GL, COLOR_MATERIAL_MODES[material.color_material]))
+        GL.glEnable(GL.GL_COLOR_MATERIAL)
     for index in range(8):
         GL.glDisable(GL.GL_LIGHT0 + index)
     for index, light in enumerate(lights):
@@ -84,11 +95,14 @@ def lit_colours(points: np.ndarray, normals: np.ndarray, material, lights, scene
     glFeedbackBuffer(size, GL.GL_3D_COLOR, feedback)
     glRenderMode(GL.GL_FEEDBACK)
     GL.glBegin(GL.GL_POINTS)
-    for p, n in zip(points, normals):
+    for index, (p, n) in enumerate(zip(points, normals)):
+        if colours is not None:
+            GL.glColor3f(*colours[index])
         GL.glNormal3f(*n)
         GL.glVertex3f(*p)
     GL.glEnd()
     count = glRenderMode(GL.GL_RENDER)
+    GL.glDisable(GL.GL_COLOR_MATERIAL)
     values = np.frombuffer(feedback, np.float32, count).reshape(-1, 8)
     if len(values) != len(points) or not np.all(values[:, 0] == POINT_TOKEN):
         raise RuntimeError(f"Mesa returned {len(values)} of {len(points)} points")

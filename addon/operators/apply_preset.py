@@ -29,16 +29,18 @@ class FIXED_FUNCTION_OT_apply_preset(bpy.types.Operator):
 
     def execute(self, context):
         material = context.material
-        params = None
+        conversion = None
         if self.preset == "CONVERT_PRINCIPLED":
-            params = material_setup.principled_params(material)
-            if params is None:
+            conversion = material_setup.principled_conversion(material)
+            if conversion is None:
                 self.report({"ERROR"}, f"Material {material.name!r} has no Principled BSDF")
                 return {"CANCELLED"}
         with sync.deferred(context.scene, only=material):  # one sync for every property set
-            if params is not None:
-                material_setup.apply_params(material, params, context.scene)
+            if conversion is not None:
+                material_setup.apply_conversion(material, conversion, context.scene)
             else:
                 material_setup.apply_preset(material, self.preset.replace("_", " ").lower())
             material.fixed_function.enabled = True
+        if conversion is not None and conversion.notes:
+            self.report({"WARNING"}, f"Material {material.name!r}: " + "; ".join(conversion.notes))
         return {"FINISHED"}

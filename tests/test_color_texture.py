@@ -1,0 +1,285 @@
+"""glColor and textures: GL_COLOR_MATERIAL from a colour attribute or the
+object's colour, the texture environment, and the separate specular colour,
+rendered by Cycles and compared per pixel with the oracle (the colour and
+texture each pixel read come through AOVs; the ray-cast measure reads the
+colour attribute from the mesh itself), and the colour-material equations
+against Mesa's own."""
+
+import math
+
+import bpy
+import numpy as np
+import pytest
+
+import mesa_gl
+from devtools import harness, scenes
+
+AOV_TOLERANCE = 1e-4
+RAY_INTERIOR_TOLERANCE = 1e-3
+MODES = ("AMBIENT_AND_DIFFUSE", "AMBIENT", "DIFFUSE", "SPECULAR", "EMISSION")
+TEXTURE_MODES = ("MODULATE", "REPLACE", "DECAL", "ADD")
+
+
+def _modules():
+    from bl_ext.user_default.fixed_function.addon import material_setup, sync
+    from bl_ext.user_default.fixed_function.nodes import material as material_tree
+    return material_setup, sync, material_tree
+
+
+def colour_attribute(obj, name="Col", domain="POINT", kind="FLOAT_COLOR", seed=0, low=0.0, high=1.0):
+    """A random colour attribute (linear values as the API reads them)."""
+    attribute = obj.data.color_attributes.new(name, kind, domain)
+    values = np.random.default_rng(seed).uniform(low, high, (len(attribute.data), 4))
+    values[:, 3] = 1.0
+    attribute.data.foreach_set("color", values.ravel())
+    return attribute
+
+
+def lit_scene(scene, size=40, **material):
+    scenes.add_camera(scene, location=(0.5, -6.0, 1.0), lens=45)
+    settings = dict(model="BLINN_PHONG", ambient=(0.2, 0.15, 0.1), diffuse=(0.8, 0.5, 0.3),
+                    specular=(0.9, 0.9, 0.9), shininess=24.0, emission=(0.02, 0.0, 0.03))
+    settings.update(material)
+    mat = scenes.ff_material("Surface", **settings)
+    sphere = scenes.add_sphere(scene, mat, segments=24, rings=12)
+    scenes.add_light(scene, "POINT", location=(2.0, -2.5, 1.5), name="Point", ambient=(0.1, 0.1, 0.1),
+                     quadratic_attenuation=0.05)
+    scenes.add_light(scene, "SPOT", location=(-1.5, -3.0, 2.0), name="Spot", spot_size=math.radians(50),
+                     spot_exponent=4.0, color=(0.6, 0.8, 1.0))
+    scenes.add_light(scene, "SUN", location=(0.0, -3.0, 3.0), name="Sun", color=(0.4, 0.4, 0.3))
+    harness.configure_exact_render(scene, size, size)
+    return mat, sphere
+
+
+def texture_node(material):
+    _setup, _sync, material_tree = _modules()
+    return next(n for n in material_tree.generated_nodes(material.node_tree) if n.get("_ff_slot") == "Texture")
+
+
+def image_texture(material, alpha=True, seed=1, low=0.0, high=1.0):
+    """An 8 x 8 image texture with random colours and alpha, linked into the
+    generated Texture node."""
+    image = bpy.data.images.new("Tex", 8, 8, alpha=alpha, float_buffer=True)
+    pixels = np.random.default_rng(seed).uniform(low, high, (64, 4))
+    if not alpha:
+        pixels[:, 3] = 1.0
+    image.pixels.foreach_set(pixels.ravel().astype(np.float32))
+    tree = material.node_tree
+    node = tree.nodes.new("ShaderNodeTexImage")
+    node.image, node.interpolation = image, "Closest"
+    target = texture_node(material)
+    tree.links.new(node.outputs["Color"], target.inputs["Texture Color"])
+    tree.links.new(node.outputs["Alpha"], target.inputs["Texture Alpha"])
+    return node
+
+
+def procedural_texture(material):
+    tree = material.node_tree
+    noise = tree.nodes.new("ShaderNodeTexNoise")
+    noise.inputs["Scale"].default_value = 3.0
+    wave = tree.nodes.new("ShaderNodeTexWave")
+    target = texture_node(material)
+    tree.links.new(noise.outputs["Color"], target.inputs["Texture Color"])
+    tree.links.new(wave.outputs["Fac"], target.inputs["Texture Alpha"])
+    return noise
+
+
+def check(result, raycast=True, min_covered=150):
+    assert result["covered"] > min_covered
+    assert result["ambiguous"] < 0.05 * result["covered"]
+    assert result["aov_max"] <= AOV_TOLERANCE, result["aov_max"]
+    if raycast:
+        assert result["ray_interior_max"] <= RAY_INTERIOR_TOLERANCE, result["ray_interior_max"]
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_colour_material_from_a_colour_attribute(scene, compare, mode):
+    """Each glColorMaterial mode, from a per-vertex colour attribute; the
+    ray-cast measure interpolates the attribute from the mesh, so a wrong
+    attribute (or none) read by the tree fails there."""
+    mat, sphere = lit_scene(scene)
+    colour_attribute(sphere, seed=3)
+    mat.fixed_function.color_material = mode
+    result = compare(scene)
+    print(f"{mode}: aov {result['aov_max']:.2e}, ray interior {result['ray_interior_max']:.2e}")
+    check(result)
+    plain = mat.fixed_function.color_material
+    assert plain == mode
+
+
+@pytest.mark.parametrize("domain, kind, name", [("CORNER", "BYTE_COLOR", ""), ("POINT", "FLOAT_COLOR", "Paint")])
+def test_colour_attribute_by_name_or_default(scene, compare, domain, kind, name):
+    """A named attribute is read by name (not the default one); an empty
+    name reads the mesh's default colour attribute; byte colours are read
+    as linear values."""
+    mat, sphere = lit_scene(scene)
+    colour_attribute(sphere, "Other", seed=11)  # the default unless a name says otherwise
+    colour_attribute(sphere, "Paint" if name else "Col", domain, kind, seed=5)
+    if not name:
+        sphere.data.color_attributes.render_color_index = 1
+        sphere.data.color_attributes.active_color_index = 1
+    mat.fixed_function.color_material = "AMBIENT_AND_DIFFUSE"
+    mat.fixed_function.color_attribute = name
+    check(compare(scene))
+
+
+def test_object_colour_one_material_for_many_objects(scene, compare):
+    """OBJECT colour: three spheres in three colours share one material and
+    one tree; recolouring an object rebuilds nothing."""
+    _setup, sync, material_tree = _modules()
+    mat, sphere = lit_scene(scene, size=48, color_material="AMBIENT_AND_DIFFUSE", color_source="OBJECT")
+    sphere.scale = (0.6, 0.6, 0.6)
+    sphere.location.x = -1.5
+    sphere.color = (1.0, 0.1, 0.1, 1.0)
+    for x, colour in ((0.0, (0.1, 1.0, 0.2, 1.0)), (1.5, (0.2, 0.3, 1.0, 1.0))):
+        other = scenes.add_sphere(scene, mat, location=(x, 0.0, 0.0), radius=0.6, segments=24, rings=12,
+                                  name="Other")
+        other.color = colour
+    result = compare(scene)
+    check(result)
+    image = result["image"]
+    left, right = image[:, :16][image[:, :16, 3] > 0.5], image[:, 32:][image[:, 32:, 3] > 0.5]
+    assert left[:, 0].mean() > 2 * left[:, 2].mean()  # the red one is red, on the left
+    assert right[:, 2].mean() > 2 * right[:, 0].mean()  # the blue one on the right
+    sphere.color = (0.0, 0.0, 0.0, 1.0)
+    report = sync.sync_scene(scene)
+    assert report.rebuilt == 0 and report.values_written == 0
+    assert len([m for m in bpy.data.materials if m.fixed_function.enabled]) == 1
+
+
+@pytest.mark.parametrize("mode", TEXTURE_MODES)
+@pytest.mark.parametrize("texture", ["image", "procedural"])
+def test_texture_environment(scene, compare, mode, texture):
+    mat, _sphere = lit_scene(scene, texture_mode=mode)
+    bpy.ops.fixed_function.sync()
+    (image_texture if texture == "image" else procedural_texture)(mat)
+    result = compare(scene, raycast=False)
+    print(f"{mode} {texture}: aov {result['aov_max']:.2e}")
+    check(result, raycast=False)
+
+
+@pytest.mark.parametrize("separate", [False, True])
+def test_separate_specular_keeps_highlights_white_on_dark_textures(scene, compare, separate):
+    """A dark texture, modulated: the highlight is darkened with it unless
+    the specular colour is separate (added after texturing)."""
+    scene.fixed_function.separate_specular = separate
+    mat, _sphere = lit_scene(scene, texture_mode="MODULATE", specular=(1.0, 1.0, 1.0), shininess=16.0)
+    bpy.ops.fixed_function.sync()
+    image_texture(mat, alpha=False, low=0.05, high=0.15)
+    result = compare(scene, raycast=False)
+    check(result, raycast=False)
+    brightest = result["image"][..., :3].max()
+    print(f"separate {separate}: brightest {brightest:.3f}")
+    assert (brightest > 0.9) if separate else (brightest < 0.2)
+
+
+def test_colour_texture_and_separate_specular_together(scene, compare):
+    scene.fixed_function.separate_specular = True
+    scene.fixed_function.local_viewer = True
+    mat, sphere = lit_scene(scene, texture_mode="DECAL", color_material="SPECULAR")
+    colour_attribute(sphere, seed=8)
+    bpy.ops.fixed_function.sync()
+    image_texture(mat)
+    check(compare(scene, raycast=False), raycast=False)
+
+
+def test_texture_link_survives_rebuilds_and_turning_off_and_on(scene, compare):
+    mat, _sphere = lit_scene(scene, texture_mode="MODULATE")
+    bpy.ops.fixed_function.sync()
+    node = image_texture(mat)
+
+    def source():
+        socket = texture_node(mat).inputs["Texture Color"]
+        return socket.links[0].from_node if socket.is_linked else None
+
+    mat.fixed_function.model = "PHONG"  # a rebuild
+    assert source() == node
+    mat.fixed_function.enabled = False
+    assert node.name in mat.node_tree.nodes  # the artist's texture node stays
+    mat.fixed_function.enabled = True
+    assert source() == node
+    check(compare(scene, raycast=False), raycast=False)
+    mat.node_tree.links.remove(texture_node(mat).inputs["Texture Color"].links[0])
+    mat.fixed_function.model = "BLINN_PHONG"  # unlinked by the artist: stays unlinked
+    assert source() is None
+
+
+def test_convert_principled_keeps_the_base_color_texture(scene, compare):
+    """From Principled BSDF: the Image Texture on Base Color becomes the
+    texture (MODULATE over a white diffuse), not the socket's grey, and
+    what could not be converted is said."""
+    mat, _sphere = lit_scene(scene)
+    mat.fixed_function.enabled = False
+    tree = mat.node_tree
+    bsdf = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
+    image = bpy.data.images.new("Wood", 8, 8, float_buffer=True)
+    image.pixels.foreach_set(np.random.default_rng(4).uniform(0.2, 1.0, 256).astype(np.float32))
+    tex = tree.nodes.new("ShaderNodeTexImage")
+    tex.image = image
+    tree.links.new(tex.outputs["Color"], bsdf.inputs["Base Color"])
+    tree.links.new(tree.nodes.new("ShaderNodeTexNoise").outputs["Fac"], bsdf.inputs["Roughness"])
+    with bpy.context.temp_override(material=mat, scene=scene):
+        assert bpy.ops.fixed_function.apply_preset(preset="CONVERT_PRINCIPLED") == {"FINISHED"}
+    material_setup, _sync, _tree = _modules()
+    notes = material_setup.principled_conversion(mat).notes
+    assert any(note.startswith("Roughness is linked") for note in notes)
+    ff = mat.fixed_function
+    assert ff.enabled and ff.texture_mode == "MODULATE" and tuple(ff.diffuse) == (1.0, 1.0, 1.0)
+    assert texture_node(mat).inputs["Texture Color"].links[0].from_node == tex
+    check(compare(scene, raycast=False), raycast=False)
+
+
+def test_startup_cube_with_vertex_colours_and_bad_values(compare):
+    """Blender's startup Cube: a colour attribute painted with NaN, Inf and
+    out-of-range values, and a material asking for a missing attribute
+    name: no NaN, the colours clamped to [0, 1] as GL's range."""
+    bpy.ops.wm.read_homefile()
+    scene = bpy.context.scene
+    harness.configure_exact_render(scene, 32, 32)
+    cube = bpy.data.objects["Cube"]
+    attribute = colour_attribute(cube, seed=2, low=-0.5, high=1.8)
+    values = np.empty(len(attribute.data) * 4)
+    attribute.data.foreach_get("color", values)
+    values[0:3] = (np.nan, np.inf, -np.inf)
+    attribute.data.foreach_set("color", values)
+    mat = bpy.data.materials["Material"]
+    mat.fixed_function.enabled = True
+    mat.fixed_function.color_material = "DIFFUSE"
+    result = compare(scene, raycast=False)
+    assert result["finite"]
+    mat.fixed_function.color_attribute = "No Such Attribute"
+    result = compare(scene, raycast=False)
+    assert result["finite"] and result["aov_max"] <= AOV_TOLERANCE
+
+
+def test_culling_allows_for_the_tracked_colour(scene):
+    """A material whose own diffuse is black but follows glColor still
+    needs every light: the colour it gets can be white."""
+    _setup, _sync, material_tree = _modules()
+    mat, _sphere = lit_scene(scene, diffuse=(0.0, 0.0, 0.0), ambient=(0.0, 0.0, 0.0), specular=(0.0, 0.0, 0.0))
+    bpy.ops.fixed_function.sync()
+    assert material_tree.light_node_count(mat) == 0
+    mat.fixed_function.color_material = "DIFFUSE"
+    assert material_tree.light_node_count(mat) == 3
+
+
+@pytest.mark.skipif(mesa_gl.available() is not None, reason=mesa_gl.available() or "")
+@pytest.mark.parametrize("mode", MODES)
+def test_colour_material_matches_mesa(ff, mode):
+    """Mesa's GL_COLOR_MATERIAL, one glColor per point, against the oracle."""
+    import dataclasses
+    from bl_ext.user_default.fixed_function.core import oracle
+    from test_mesa_oracle import TOLERANCE, _case
+    for seed in range(4):
+        material, gl_scene, lights, points, normals = _case(seed)
+        material = dataclasses.replace(material, color_material=mode)
+        colours = np.random.default_rng(seed + 100).uniform(0.0, 1.0, (len(points), 3))
+        mesa = mesa_gl.lit_colours(points, normals, material, lights, gl_scene, colours)
+        ours = oracle.shade(points, normals, np.zeros(len(points), bool), material, lights, gl_scene, np.eye(4),
+                            colour=colours)
+        plain = oracle.shade(points, normals, np.zeros(len(points), bool), material, lights, gl_scene, np.eye(4))
+        use = ~ours.ambiguous
+        err = np.abs(mesa - ours.colour).max(axis=1)[use].max()
+        print(f"{mode} seed {seed}: max |Mesa - oracle| {err:.2e}")
+        assert err <= TOLERANCE
+        assert np.abs(ours.colour - plain.colour).max() > 10 * TOLERANCE  # the colour did matter
