@@ -262,6 +262,47 @@ def timing_rows(bench: Bench) -> dict:
     return out
 
 
+def object_colour_rows(bench: Bench, count: int = 100, lights: int = 8) -> list[dict]:
+    """``count`` spheres in ``count`` colours, as ``count`` materials
+    against one material whose diffuse follows the object's colour
+    (GL_COLOR_MATERIAL): first sync and render time of each (the render
+    median of the repeats, the first render, which compiles, apart)."""
+    from bl_ext.user_default.fixed_function.addon import sync
+    from devtools import scenes
+    rows = []
+    for shared in (False, True):
+        scene = harness.new_scene()
+        scene.fixed_function.cull_threshold = 0.0
+        scenes.add_camera(scene, location=(0.0, -40.0, 0.0), lens=50)
+        rng = np.random.default_rng(7)
+        one = scenes.ff_material("Shared", specular=(0.5, 0.5, 0.5), shininess=16.0,
+                                 color_material="AMBIENT_AND_DIFFUSE", color_source="OBJECT") if shared else None
+        for i in range(count):
+            colour = tuple(rng.uniform(0.1, 1.0, 3))
+            mat = one or scenes.ff_material(f"M{i:03d}", specular=(0.5, 0.5, 0.5), shininess=16.0,
+                                            ambient=colour, diffuse=colour)
+            obj = scenes.add_sphere(scene, mat, location=((i % 10) * 2.5 - 11.25, 0.0, (i // 10) * 2.5 - 11.25),
+                                    segments=16, rings=8, name=f"S{i:03d}")
+            obj.color = colour + (1.0,)
+        for i in range(lights):
+            scenes.add_light(scene, ("POINT", "SPOT", "SUN")[i % 3], location=(i * 3.0 - 10.0, -8.0, 6.0),
+                             name=f"L{i}", quadratic_attenuation=0.01)
+        harness.configure_exact_render(scene, 256, 256)
+        start = time.perf_counter()  # every material was built before the lights came: all rebuilt
+        report = sync.sync_scene(scene)
+        sync_seconds = time.perf_counter() - start
+        first = bench._render(scene)[1]
+        renders = [bench._render(scene)[1] for _ in range(bench.repeats)]
+        row = {"label": "1 material, object colour" if shared else f"{count} materials", "objects": count,
+               "lights": lights, "materials": 1 if shared else count, "rebuilt": report.rebuilt,
+               "sync_seconds": sync_seconds, "first_render_seconds": first,
+               "render_seconds": statistics.median(renders)}
+        print(f"  colours      {row['label']:28s} sync {sync_seconds:.3f} s ({report.rebuilt} built), first render "
+              f"{first:.2f} s, render {row['render_seconds']:.3f} s", flush=True)
+        rows.append(row)
+    return rows
+
+
 # ------------------------------------------------------------------- plot
 COLOURS = {"lights": (0.9, 0.4, 0.1), "samples": (0.2, 0.6, 1.0), "resolution": (0.3, 0.8, 0.3),
            "model": (0.9, 0.8, 0.2), "specialize": (0.8, 0.3, 0.8), "engine": (1.0, 1.0, 1.0),
@@ -321,6 +362,12 @@ def markdown(results: dict) -> str:
     lines += ["", "| baseline | ratio to floor | noise (RMS vs 1024 spp) |", "| --- | --- | --- |"]
     for r in results["principled"]:
         lines.append(f"| {r['label']} | {r['ratio']:.2f} | {r['noise_rms']:.2e} |")
+    if results.get("object_colour"):
+        lines += ["", "| 100 spheres in 100 colours, 8 lights, 256x256 | materials | first sync | first render "
+                      "(compiles) | render |", "| --- | --- | --- | --- | --- |"]
+        for r in results["object_colour"]:
+            lines.append(f"| {r['label']} | {r['materials']} | {r['sync_seconds']:.3f} s | "
+                         f"{r['first_render_seconds']:.2f} s | {r['render_seconds']:.3f} s |")
     t = results["timings"]
     lines += ["", f"- oracle: {t['oracle']['pixel_lights_per_second']:.3g} pixel-lights per second "
                   f"(ray cast {t['oracle']['ray_cast_seconds']:.3f} s, shade {t['oracle']['shade_seconds']:.3f} s, 128x128, 8 lights)",
@@ -340,14 +387,19 @@ def main(argv=None) -> int:
     parser.add_argument("--out", type=Path, default=ROOT / "bench")
     parser.add_argument("--only-principled", action="store_true",
                         help="re-measure the Principled baseline alone and update results.json")
+    parser.add_argument("--only-colour", action="store_true",
+                        help="re-measure the object-colour rows alone and update results.json")
     args = parser.parse_args(argv)
     repeats = 3 if args.quick else args.repeats
     workdir = Path(tempfile.mkdtemp(prefix="ff-bench-"))
     harness.load_extension(workdir)
     bench = Bench(repeats, workdir)
-    if args.only_principled:
+    if args.only_principled or args.only_colour:
         results = json.loads((args.out / "results.json").read_text())
-        results["principled"] = principled_rows(bench, (1, 16, 64, 256))
+        if args.only_principled:
+            results["principled"] = principled_rows(bench, (1, 16, 64, 256))
+        if args.only_colour:
+            results["object_colour"] = object_colour_rows(bench)
         (args.out / "results.json").write_text(json.dumps(results, indent=2, default=float))
         (args.out / "results.md").write_text(markdown(results))
         print(markdown(results))
@@ -377,8 +429,9 @@ def main(argv=None) -> int:
                            else (0.0, DEFAULT_CULL_THRESHOLD))
     principled = principled_rows(bench, (1, 16) if args.quick else (1, 16, 64, 256))
     timings = timing_rows(bench)
+    object_colour = object_colour_rows(bench)
     results = {"repeats": repeats, "reference_grid": REFERENCE_GRID, "renders": renders, "culling": culling,
-               "principled": principled, "timings": timings}
+               "principled": principled, "timings": timings, "object_colour": object_colour}
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "results.json").write_text(json.dumps(results, indent=2, default=float))
     (args.out / "results.md").write_text(markdown(results))

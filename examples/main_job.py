@@ -59,12 +59,16 @@ def figures():
                        [(f"{c} / {e}", "spotlights", {"cutoff": c, "exponent": e}) for e in (0, 16) for c in (15, 30, 45)]),
         "flythrough": ("Fly-through recorded with navigate_step: frames 1, 8, 16, 24",
                        [(f"frame {f}", "flythrough", {"frame": f}) for f in (1, 8, 16, 24)]),
+        "textured": ("A dark image texture, modulated: separate specular off (left) and on (right)",
+                     [(f"separate {'on' if on else 'off'}", "textured", {"separate": on}) for on in (False, True)]),
+        "vertex_colours": ("glColor: a colour attribute (left), the objects' own colours, one material (right)",
+                           [("", "vertex_colours", {})]),
         "example": ("Brass (the classic GL table) under a sun, a spot and a headlight", [("", "example", {})]),
     }
 
 
 COLUMNS = {"intensity": 4, "placement": 3, "spotlights": 3}
-SIZE_SCALE = {"phong_grid": 4, "phong_vs_blinn": 3, "example": 2}  # single-panel figures, drawn larger
+SIZE_SCALE = {"phong_grid": 4, "phong_vs_blinn": 3, "example": 2, "vertex_colours": 2}  # single-panel figures, drawn larger
 
 
 def render_panel(scene_name: str, params: dict, size: int, engine: str, workdir: Path):

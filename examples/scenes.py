@@ -136,6 +136,80 @@ def spotlights(scene, cutoff: float = 30.0, exponent: float = 2.0) -> None:
     scene.fixed_function.global_ambient = (0.0, 0.0, 0.0)
 
 
+def _checker_image(name: str, size: int = 64, squares: int = 8):
+    """A two-tone wood-like checker as an image datablock (packed in the file)."""
+    import numpy as np
+    y, x = np.mgrid[0:size, 0:size]
+    odd = ((x * squares // size) + (y * squares // size)) % 2 == 1
+    grain = 0.85 + 0.15 * np.sin(x * 0.9 + np.sin(y * 0.3) * 2.0)
+    rgb = np.where(odd[..., None], (0.35, 0.18, 0.07), (0.12, 0.06, 0.02)) * grain[..., None]
+    pixels = np.concatenate([rgb, np.ones((size, size, 1))], axis=-1).astype(np.float32)
+    image = bpy.data.images.new(name, size, size, float_buffer=True)
+    image.pixels.foreach_set(pixels.ravel())
+    image.pack()
+    return image
+
+
+def link_texture(material, colour_output, alpha_output=None) -> None:
+    """Link a texture into the material's generated Texture node (after a sync)."""
+    bpy.ops.fixed_function.sync()
+    target = next(n for n in material.node_tree.nodes
+                  if n.get("_ff_tag") == "generated" and n.get("_ff_slot") == "Texture")
+    material.node_tree.links.new(colour_output, target.inputs["Texture Color"])
+    if alpha_output is not None:
+        material.node_tree.links.new(alpha_output, target.inputs["Texture Alpha"])
+
+
+def textured(scene, separate: bool = False) -> None:
+    """A dark checker image texture, modulated, on a shiny sphere and floor:
+    without separate specular the highlight is darkened with the texture,
+    with it the highlight stays white."""
+    scene.fixed_function.separate_specular = separate
+    scenes.add_camera(scene, location=(0.0, -6.5, 2.2), target=(0.0, 0.0, 0.2), lens=40)
+    mat = scenes.ff_material("Textured", model="BLINN_PHONG", ambient=(0.3, 0.3, 0.3), diffuse=(1.0, 1.0, 1.0),
+                             specular=(1.0, 1.0, 1.0), shininess=30.0, texture_mode="MODULATE")
+    scenes.add_sphere(scene, mat, location=(0.0, 0.0, 0.5), segments=48, rings=24)
+    scenes.add_plane(scene, mat, location=(0.0, 0.0, -0.5), size=6.0, subdivisions=4)
+    scenes.add_light(scene, "POINT", location=(-2.0, -3.0, 3.0), quadratic_attenuation=0.02)
+    _sun_at(scene, 20.0, elevation=30.0, color=(0.5, 0.5, 0.5))
+    tree = mat.node_tree
+    coords = tree.nodes.new("ShaderNodeTexCoord")
+    image = tree.nodes.new("ShaderNodeTexImage")
+    image.image = _checker_image("Checker")
+    image.location = (-300.0, 300.0)
+    tree.links.new(coords.outputs["Generated"], image.inputs["Vector"])
+    link_texture(mat, image.outputs["Color"])
+
+
+def vertex_colours(scene) -> None:
+    """glColor two ways: a sphere painted through a colour attribute (ambient
+    and diffuse follow it), and three spheres sharing one material whose
+    colour is each object's own."""
+    import numpy as np
+    scenes.add_camera(scene, location=(0.0, -9.0, 1.0), target=(0.0, 0.0, 0.0), lens=40)
+    painted = scenes.ff_material("Painted", specular=(0.6, 0.6, 0.6), shininess=40.0,
+                                 color_material="AMBIENT_AND_DIFFUSE")
+    sphere = scenes.add_sphere(scene, painted, location=(-1.3, 0.0, 0.6), segments=48, rings=24, name="Painted")
+    attribute = sphere.data.color_attributes.new("Col", "FLOAT_COLOR", "POINT")
+    co = np.empty(len(sphere.data.vertices) * 3)
+    sphere.data.vertices.foreach_get("co", co)
+    co = co.reshape(-1, 3)
+    hue = (np.arctan2(co[:, 1], co[:, 0]) / (2.0 * np.pi)) % 1.0
+    rgb = np.clip(np.abs((hue[:, None] * 6.0 + (0.0, 4.0, 2.0)) % 6.0 - 3.0) - 1.0, 0.0, 1.0)
+    rgb = rgb * (0.6 + 0.4 * (co[:, 2:3] + 1.0) / 2.0)
+    attribute.data.foreach_set("color", np.concatenate([rgb, np.ones((len(rgb), 1))], axis=1).ravel())
+    shared = scenes.ff_material("By Object", specular=(0.4, 0.4, 0.4), shininess=20.0,
+                                color_material="AMBIENT_AND_DIFFUSE", color_source="OBJECT")
+    for i, colour in enumerate(((0.9, 0.2, 0.1), (0.1, 0.7, 0.2), (0.15, 0.3, 0.9))):
+        obj = scenes.add_sphere(scene, shared, location=(1.2 + (i % 2) * 1.0, 0.0, 1.1 - i * 0.9), radius=0.45,
+                                segments=32, rings=16, name=f"Object {i}")
+        obj.color = colour + (1.0,)
+    _sun_at(scene, -30.0, elevation=30.0)
+    scenes.add_light(scene, "POINT", name="Headlight", location=(0.0, 0.0, 0.0), space="CAMERA",
+                     diffuse=(0.2, 0.2, 0.2), specular=(0.3, 0.3, 0.3))
+    scene.render.resolution_y = scene.render.resolution_x * 3 // 4
+
+
 def flythrough(scene, frames: int = 24) -> None:
     """The example scene with a fly-through recorded as camera keyframes by
     ``navigate_step`` (FLY, then MOUSELOOK)."""
@@ -159,5 +233,5 @@ def flythrough(scene, frames: int = 24) -> None:
 SCENES = {
     "example": example, "lambert": lambert, "phong_grid": phong_grid, "phong_vs_blinn": phong_vs_blinn,
     "intensity": intensity, "placement": placement, "falloff": falloff, "spotlights": spotlights,
-    "flythrough": flythrough,
+    "flythrough": flythrough, "textured": textured, "vertex_colours": vertex_colours,
 }

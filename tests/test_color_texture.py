@@ -283,3 +283,23 @@ def test_colour_material_matches_mesa(ff, mode):
         print(f"{mode} seed {seed}: max |Mesa - oracle| {err:.2e}")
         assert err <= TOLERANCE
         assert np.abs(ours.colour - plain.colour).max() > 10 * TOLERANCE  # the colour did matter
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("source", ["ATTRIBUTE", "OBJECT"])
+def test_eevee_colour_and_texture(scene, compare, source):
+    """EEVEE reads the same colour and texture (its half-float film stores
+    the colour and texture AOVs to 11 bits: EEVEE's 2e-3 bound holds)."""
+    from test_eevee import EEVEE_TOLERANCE
+    scene.fixed_function.separate_specular = True
+    mat, sphere = lit_scene(scene, texture_mode="MODULATE", color_material="AMBIENT_AND_DIFFUSE",
+                            color_source=source)
+    colour_attribute(sphere, seed=6)
+    sphere.color = (0.9, 0.5, 0.2, 1.0)
+    bpy.ops.fixed_function.sync()
+    image_texture(mat, low=0.3)
+    harness.configure_exact_render(scene, 40, 40, engine="EEVEE")
+    result = compare(scene, raycast=False)
+    print(f"EEVEE {source}: interior {result['aov_interior_max']:.2e}, band {result['aov_band_pixels']} px")
+    assert result["covered"] > 150
+    assert result["aov_interior_max"] <= EEVEE_TOLERANCE
