@@ -5,6 +5,7 @@ texture each pixel read come through AOVs; the ray-cast measure reads the
 colour attribute from the mesh itself), and the colour-material equations
 against Mesa's own."""
 
+import json
 import math
 
 import bpy
@@ -303,3 +304,34 @@ def test_eevee_colour_and_texture(scene, compare, source):
     print(f"EEVEE {source}: interior {result['aov_interior_max']:.2e}, band {result['aov_band_pixels']} px")
     assert result["covered"] > 150
     assert result["aov_interior_max"] <= EEVEE_TOLERANCE
+
+
+def test_batch_convert_principled_keeps_the_texture_and_says_what_it_could_not(tmp_path, scene):
+    """``render.py --convert-principled --check`` on a saved file whose
+    Principled BSDF has an image on Base Color and a texture on Roughness."""
+    from test_batch import own_lines, run
+    mat, _sphere = lit_scene(scene)
+    mat.fixed_function.enabled = False
+    tree = mat.node_tree
+    bsdf = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
+    image = bpy.data.images.new("Red", 8, 8, float_buffer=True)
+    image.pixels.foreach_set(np.tile(np.float32([1.0, 0.05, 0.05, 1.0]), 64))  # the socket itself stays grey
+    image.pack()
+    tex = tree.nodes.new("ShaderNodeTexImage")
+    tex.image = image
+    tree.links.new(tex.outputs["Color"], bsdf.inputs["Base Color"])
+    tree.links.new(tree.nodes.new("ShaderNodeTexNoise").outputs["Fac"], bsdf.inputs["Roughness"])
+    scene.render.engine = "CYCLES"
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "painted.blend"))
+    result = run(tmp_path / "painted.blend", "--convert-principled", "--check", "-o", "out.png", "--json", "-",
+                 cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert own_lines(result.stderr) == ["render.py: note: 'Surface': Roughness is linked: its unlinked value "
+                                        "0.5 is used"]
+    (frame,) = json.loads(result.stdout)["frames"]
+    assert frame["max_error"] <= 1e-4 and frame["finite"]
+    # The red image, not the socket's grey, colours the sphere.
+    import OpenImageIO as oiio
+    pixels = np.asarray(oiio.ImageBuf(str(tmp_path / "out.png")).get_pixels(oiio.FLOAT))
+    lit = pixels[pixels[..., 3] > 0.5][:, :3]
+    assert np.median(lit[:, 2]) < 0.5 * np.median(lit[:, 0])
