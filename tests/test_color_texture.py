@@ -335,3 +335,66 @@ def test_batch_convert_principled_keeps_the_texture_and_says_what_it_could_not(t
     pixels = np.asarray(oiio.ImageBuf(str(tmp_path / "out.png")).get_pixels(oiio.FLOAT))
     lit = pixels[pixels[..., 3] > 0.5][:, :3]
     assert np.median(lit[:, 2]) < 0.5 * np.median(lit[:, 0])
+
+
+def test_material_panel_shows_the_colour_and_texture_settings(scene):
+    """The material panel draws the new settings, each a real property, and
+    offers the active mesh's colour attributes by name."""
+    from types import SimpleNamespace
+    from bl_ext.user_default.fixed_function.addon import panels
+
+    class Layout:
+        def __init__(self):
+            self.drawn = []
+
+        def column(self, **_kw):
+            return self
+
+        def prop(self, owner, name, **_kw):
+            assert hasattr(owner, name), name
+            self.drawn.append(name)
+
+        def prop_search(self, owner, name, search_owner, search_name, **_kw):
+            assert hasattr(owner, name) and hasattr(search_owner, search_name)
+            self.drawn.append(f"{name} in {search_name}")
+
+        def operator(self, *_args, **_kw):
+            pass
+
+        operator_menu_enum = label = operator
+
+    mat, sphere = lit_scene(scene, color_material="DIFFUSE", texture_mode="DECAL")
+    layout = Layout()
+    context = SimpleNamespace(material=mat, object=sphere, scene=scene)
+    panels.MATERIAL_PT_fixed_function.draw(SimpleNamespace(layout=layout), context)
+    assert {"color_material", "color_source", "color_attribute in color_attributes",
+            "texture_mode"} <= set(layout.drawn)
+    layout = Layout()
+    panels.SCENE_PT_fixed_function.draw(SimpleNamespace(layout=layout), SimpleNamespace(scene=scene))
+    assert "separate_specular" in layout.drawn
+
+
+def test_animated_light_and_object_colours_render_with_no_sync(tmp_path):
+    """Blender's startup scene: the Cube's "Material" follows a colour
+    attribute, a second cube's material its keyframed object colour, under
+    the keyframed "Light": every frame exact with no sync."""
+    from test_real_scenes import _assert_frames_exact, startup
+    scene = startup()
+    cube = bpy.data.objects["Cube"]
+    colour_attribute(cube, seed=9)
+    mat = bpy.data.materials["Material"]
+    mat.fixed_function.enabled = True
+    mat.fixed_function.color_material = "AMBIENT_AND_DIFFUSE"
+    other = cube.copy()
+    other.data = cube.data.copy()
+    other.location = (2.5, 0.0, 0.0)
+    scene.collection.objects.link(other)
+    by_object = scenes.ff_material("By Object", color_material="DIFFUSE", color_source="OBJECT")
+    other.data.materials[0] = by_object
+    light = bpy.data.objects["Light"]
+    for frame, colour, tint in ((1, (1.0, 1.0, 1.0), (1.0, 0.2, 0.2, 1.0)), (3, (0.2, 0.4, 1.0), (0.2, 1.0, 0.2, 1.0))):
+        light.data.color = colour
+        light.data.keyframe_insert("color", frame=frame)
+        other.color = tint
+        other.keyframe_insert("color", frame=frame)
+    _assert_frames_exact(scene, tmp_path)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from devtools import harness, scenes
-from devtools.compare import add_geometry_aovs, aov_surface
+from devtools.compare import add_geometry_aovs, aov_inputs, aov_surface
 
 PKG = "bl_ext.user_default.fixed_function"
 
@@ -622,7 +622,9 @@ def _animation_errors(scene, tmp_path) -> tuple[list[float], list]:
         passes = harness.read_exr_passes(tmp_path / f"frame_{frame:04d}.exr")
         ref = oracle_adapter.oracle_scene(scene)
         surface = aov_surface(passes, oracle)
-        shaded = oracle.shade_surface(surface, ref.materials, ref.lights_per_material, ref.scene, ref.camera.matrix)
+        colour, texture = aov_inputs(passes)
+        shaded = oracle.shade_surface(surface, ref.materials, ref.lights_per_material, ref.scene, ref.camera.matrix,
+                                      colour=colour, texture=texture)
         image = harness.combined(passes)
         use = surface.hit & ~shaded.ambiguous
         assert use.sum() > 50, (frame, int(use.sum()), int(surface.hit.sum()), int(shaded.ambiguous.sum()))
