@@ -241,7 +241,7 @@ def test_startup_cube_with_vertex_colours_and_bad_values(compare):
     attribute = colour_attribute(cube, seed=2, low=-0.5, high=1.8)
     values = np.empty(len(attribute.data) * 4)
     attribute.data.foreach_get("color", values)
-    values[0:3] = (np.nan, np.inf, -np.inf)
+    values[0::12], values[1::12], values[6::12] = np.nan, np.inf, -np.inf  # on every corner of the cube
     attribute.data.foreach_set("color", values)
     mat = bpy.data.materials["Material"]
     mat.fixed_function.enabled = True
