@@ -94,6 +94,20 @@ def shade(position: np.ndarray, normal: np.ndarray, backfacing: np.ndarray,
     (N, 4) is the texture's colour and alpha there, combined with the lit
     colour by ``material.texture_mode`` (both clamped to [0, 1] first, the
     range GL gives them)."""
+    primary, secondary, ambiguous = light_terms(position, normal, backfacing, material, lights, scene,
+                                                camera_matrix, colour)
+    result = texture_environment(primary, secondary, material.texture_mode, texture, scene)
+    return Shading(colour=result, ambiguous=ambiguous)
+
+
+def light_terms(position: np.ndarray, normal: np.ndarray, backfacing: np.ndarray,
+                material: MaterialParams, lights: Sequence[LightParams], scene: SceneParams,
+                camera_matrix: np.ndarray, colour: np.ndarray | None = None
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The lit colour's two sums before any clamping: *primary* (emission,
+    ambient and diffuse terms) and *secondary* (the specular terms), as GL
+    keeps them apart for GL_SEPARATE_SPECULAR_COLOR; and which points lie
+    within ``DECISION_MARGIN`` of a switch (n.l = 0, a spot's cone)."""
     p = np.asarray(position, float)
     n = _normalize(normal)
     back = np.asarray(backfacing, bool)
@@ -146,8 +160,7 @@ def shade(position: np.ndarray, normal: np.ndarray, backfacing: np.ndarray,
                 cos_spec = _dot(n, _normalize(l + v))
             spec = np.where(ndl > 0.0, _power(np.maximum(cos_spec, 0.0), material.shininess), 0.0)
             secondary = secondary + (factor * spec)[:, None] * (mat["specular"] * np.asarray(light.specular))
-    result = texture_environment(primary, secondary, material.texture_mode, texture, scene)
-    return Shading(colour=result, ambiguous=ambiguous)
+    return primary, secondary, ambiguous
 
 
 def texture_environment(primary: np.ndarray, secondary: np.ndarray, mode: str, texture: np.ndarray | None,
