@@ -275,7 +275,7 @@ def test_colour_material_matches_mesa(ff, mode):
         material, gl_scene, lights, points, normals = _case(seed)
         material = dataclasses.replace(material, color_material=mode)
         colours = np.random.default_rng(seed + 100).uniform(0.0, 1.0, (len(points), 3))
-        mesa = mesa_gl.lit_colours(points, normals, material, lights, gl_scene, colours)
+        mesa = mesa_gl.lit_colours(points, normals, material, lights, gl_scene, colours=colours)
         ours = oracle.shade(points, normals, np.zeros(len(points), bool), material, lights, gl_scene, np.eye(4),
                             colour=colours)
         plain = oracle.shade(points, normals, np.zeros(len(points), bool), material, lights, gl_scene, np.eye(4))
