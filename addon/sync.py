@@ -236,7 +236,9 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
         key = material_key(mparams, used_lights, params, specialize)
         emit = None
         if shade_models[material] != "PIXEL":  # lit per vertex: the tree reads the corner colours
-            key, emit, gated = vertex_lighting.shader_key(key, shade_models[material]), vertex_lighting.emit_material, set()
+            separate = vertex_lighting.separate_specular(mparams, params)
+            key = vertex_lighting.shader_key(key, shade_models[material], separate)
+            emit, gated = vertex_lighting.emit_material, set()
             vertex_params[material] = params
         try:
             if (material.get(material_tree.KEY_PROP) != material_tree.build_digest(material, key, sources, gated)
@@ -387,9 +389,11 @@ def _sync_vertex_objects(vertex_objects: dict, enabled: dict, vertex_params: dic
             names = sorted(used)
             key = material_key(mparams, [lights[n] for n in names], params, specialize)
             kept = [lk.name for lk in key.lights]
+            attribute = mparams.color_attribute or obj.data.color_attributes.default_color_name or ""
             entries.append(vertex_lighting.Entry(
                 material=material, shade_model=_shade_model(material), key=key, params=mparams, scene=params,
-                lights=tuple(lights[n] for n in kept), sources=tuple(sources[n] for n in kept)))
+                lights=tuple(lights[n] for n in kept), sources=tuple(sources[n] for n in kept),
+                attribute=attribute if mparams.tracked and mparams.color_source != "OBJECT" else ""))
         if not entries:
             continue
         keep.add(obj)

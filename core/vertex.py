@@ -24,7 +24,7 @@ from typing import Sequence
 import numpy as np
 
 from .lighting import LightParams, MaterialParams, SceneParams
-from .oracle import Camera, Mesh, Shading, cast_camera_rays, shade
+from .oracle import Camera, Mesh, Shading, cast_camera_rays, light_terms, shade, texture_environment
 
 SHADE_MODELS = ("PIXEL", "SMOOTH", "FLAT")
 
@@ -42,47 +42,88 @@ class VertexMesh:
     material_index: np.ndarray
     provoking_position: np.ndarray
     provoking_normal: np.ndarray
+    colours: np.ndarray | None = None          # (T, 3, 3) the corners' current colours (glColor)
+    provoking_colour: np.ndarray | None = None  # (T, 3) the provoking corner's
 
     def mesh(self) -> Mesh:
         return Mesh(self.triangles, self.corner_normals, self.winding, self.material_index)
 
 
+@dataclass
+class CornerColours:
+    """The lit colours of vertices (N, 3) each: front and back, and their
+    specular parts where GL_SEPARATE_SPECULAR_COLOR keeps them apart (zero
+    otherwise); each clamped per vertex when the scene clamps."""
+
+    front: np.ndarray
+    back: np.ndarray
+    front_specular: np.ndarray
+    back_specular: np.ndarray
+    ambiguous: np.ndarray
+
+
+def separate_specular(material: MaterialParams, scene: SceneParams) -> bool:
+    """Whether vertices carry their specular sum apart: per vertex this
+    changes the image even without a texture (GL sums the two colours per
+    fragment, after interpolating each)."""
+    return scene.separate_specular and material.model != "LAMBERT"
+
+
 def corner_colours(position: np.ndarray, normal: np.ndarray, material: MaterialParams,
-                   lights: Sequence[LightParams], scene: SceneParams,
-                   camera_matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Front and back lit colours of vertices (N, 3) each, clamped per vertex
-    when the scene clamps, and which vertices lie within ``DECISION_MARGIN``
-    of a switch.  One-sided lighting uses the front normal on back faces:
-    the back colour is the front one."""
+                   lights: Sequence[LightParams], scene: SceneParams, camera_matrix: np.ndarray,
+                   colour: np.ndarray | None = None) -> CornerColours:
+    """Front and back lit colours of vertices, and which vertices lie within
+    ``DECISION_MARGIN`` of a switch; ``colour`` (N, 3) is each vertex's
+    current colour (glColor).  One-sided lighting uses the front normal on
+    back faces: the back colour is the front one."""
     position = np.asarray(position, float).reshape(-1, 3)
     normal = np.asarray(normal, float).reshape(-1, 3)
-    front = shade(position, normal, np.zeros(len(position), bool), material, lights, scene, camera_matrix)
+    separate = separate_specular(material, scene)
+    clamp = (lambda c: np.clip(c, 0.0, 1.0)) if scene.clamp else (lambda c: c)
+
+    def side(backfacing: bool):
+        primary, secondary, ambiguous = light_terms(position, normal, np.full(len(position), backfacing), material,
+                                                    lights, scene, camera_matrix, colour)
+        if separate:
+            return clamp(primary), clamp(secondary), ambiguous
+        return clamp(primary + secondary), np.zeros_like(primary), ambiguous
+
+    front, front_specular, ambiguous = side(False)
     if not scene.two_sided:
-        return front.colour, front.colour, front.ambiguous
-    back = shade(position, normal, np.ones(len(position), bool), material, lights, scene, camera_matrix)
-    return front.colour, back.colour, front.ambiguous | back.ambiguous
+        return CornerColours(front, front, front_specular, front_specular, ambiguous)
+    back, back_specular, back_ambiguous = side(True)
+    return CornerColours(front, back, front_specular, back_specular, ambiguous | back_ambiguous)
 
 
 def shade_vertex(vmesh: VertexMesh, triangle: np.ndarray, weights: np.ndarray, backfacing: np.ndarray,
                  shade_model: str, material: MaterialParams, lights: Sequence[LightParams],
-                 scene: SceneParams, camera_matrix: np.ndarray) -> Shading:
+                 scene: SceneParams, camera_matrix: np.ndarray, texture: np.ndarray | None = None) -> Shading:
     """Colour at points given by their loop ``triangle`` (N,) and barycentric
     ``weights`` (N, 3) over its corners: the corners' lit colours
-    interpolated (SMOOTH) or the provoking corner's (FLAT).  A point is
-    ambiguous where any corner it reads is."""
+    interpolated (SMOOTH) or the provoking corner's (FLAT), then through
+    the texture environment with the point's ``texture`` (N, 4), as GL
+    textures fragments.  A point is ambiguous where any corner it reads is."""
     triangle = np.asarray(triangle, int)
     back = np.asarray(backfacing, bool)
     if shade_model == "FLAT":
-        front, rear, ambiguous = corner_colours(vmesh.provoking_position[triangle],
-                                                vmesh.provoking_normal[triangle], material, lights, scene,
-                                                camera_matrix)
-        return Shading(colour=np.where(back[:, None], rear, front), ambiguous=ambiguous)
-    corners = vmesh.triangles[triangle].reshape(-1, 3)
-    normals = vmesh.corner_normals[triangle].reshape(-1, 3)
-    front, rear, ambiguous = corner_colours(corners, normals, material, lights, scene, camera_matrix)
-    chosen = np.where(np.repeat(back, 3)[:, None], rear, front).reshape(-1, 3, 3)
-    colour = np.einsum("nk,nkc->nc", np.asarray(weights, float), chosen)
-    return Shading(colour=colour, ambiguous=ambiguous.reshape(-1, 3).any(axis=1))
+        colour = vmesh.provoking_colour[triangle] if vmesh.provoking_colour is not None else None
+        c = corner_colours(vmesh.provoking_position[triangle], vmesh.provoking_normal[triangle], material, lights,
+                           scene, camera_matrix, colour)
+        primary = np.where(back[:, None], c.back, c.front)
+        secondary = np.where(back[:, None], c.back_specular, c.front_specular)
+        ambiguous = c.ambiguous
+    else:
+        corners = vmesh.triangles[triangle].reshape(-1, 3)
+        normals = vmesh.corner_normals[triangle].reshape(-1, 3)
+        colour = vmesh.colours[triangle].reshape(-1, 3) if vmesh.colours is not None else None
+        c = corner_colours(corners, normals, material, lights, scene, camera_matrix, colour)
+        back3 = np.repeat(back, 3)[:, None]
+        w = np.asarray(weights, float)
+        primary = np.einsum("nk,nkc->nc", w, np.where(back3, c.back, c.front).reshape(-1, 3, 3))
+        secondary = np.einsum("nk,nkc->nc", w, np.where(back3, c.back_specular, c.front_specular).reshape(-1, 3, 3))
+        ambiguous = c.ambiguous.reshape(-1, 3).any(axis=1)
+    return Shading(colour=texture_environment(primary, secondary, material.texture_mode, texture, scene),
+                   ambiguous=ambiguous)
 
 
 def barycentric(triangles: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -102,13 +143,16 @@ def barycentric(triangles: np.ndarray, points: np.ndarray) -> np.ndarray:
 
 def render(vmesh: VertexMesh, camera: Camera, materials: Sequence[MaterialParams | None],
            shade_models: Sequence[str], lights_per_material: Sequence[Sequence[LightParams]],
-           scene: SceneParams, positions: np.ndarray | None = None, normals: np.ndarray | None = None) -> dict:
+           scene: SceneParams, positions: np.ndarray | None = None, normals: np.ndarray | None = None,
+           colour: np.ndarray | None = None, texture: np.ndarray | None = None) -> dict:
     """Per-vertex (or, for PIXEL materials, per-pixel) colours at the pixel
     centres: ``image`` (H, W, 3), ``hit``, ``ambiguous``, the loop triangle
     of each pixel and its barycentric weights.  ``positions`` (H*W, 3), the
     render's own shading points where known, give the weights (the ray's
     triangle is kept): what the renderer interpolated, not the pixel centre;
-    ``normals`` (front normals) likewise shade PIXEL materials."""
+    ``normals`` (front normals) likewise shade PIXEL materials, with the
+    current ``colour`` (H*W, 3) the render read there; ``texture`` (H*W, 4)
+    is each pixel's texture colour and alpha."""
     surface = cast_camera_rays(vmesh.mesh(), camera, np.array([[0.5, 0.5]]))
     hit = surface.hit
     if surface.triangle is None:  # no triangles at all
@@ -131,10 +175,13 @@ def render(vmesh: VertexMesh, camera: Camera, materials: Sequence[MaterialParams
             at = (surface.position if positions is None else positions)[sel]
             normal = (surface.normal if normals is None else normals)[sel]
             shading = shade(at, normal, surface.backfacing[sel], material,
-                            lights_per_material[index], scene, camera.matrix)
+                            lights_per_material[index], scene, camera.matrix,
+                            colour=None if colour is None else colour[sel],
+                            texture=None if texture is None else texture[sel])
         else:
             shading = shade_vertex(vmesh, tri[sel], weights[sel], surface.backfacing[sel], model, material,
-                                   lights_per_material[index], scene, camera.matrix)
+                                   lights_per_material[index], scene, camera.matrix,
+                                   texture=None if texture is None else texture[sel])
         colour[sel] = shading.colour
         ambiguous[sel] = shading.ambiguous
     shape = (camera.height, camera.width)

@@ -33,6 +33,9 @@ class Corners:
     material_index: np.ndarray  # (C,) into VertexScene.materials
     front: np.ndarray | None    # (C, 3) stored colours, None if the attribute is missing
     back: np.ndarray | None
+    colour: np.ndarray          # (C, 3) each corner's current colour (glColor), zero where none is read
+    front_specular: np.ndarray | None = None  # stored specular parts (separate specular)
+    back_specular: np.ndarray | None = None
 
 
 @dataclass
@@ -46,24 +49,27 @@ class VertexScene:
     scene: SceneParams
     blender_materials: list
 
-    def render(self, positions: np.ndarray | None = None, normals: np.ndarray | None = None) -> dict:
+    def render(self, positions: np.ndarray | None = None, normals: np.ndarray | None = None,
+               colour: np.ndarray | None = None, texture: np.ndarray | None = None) -> dict:
         return vertex.render(self.mesh, self.camera, self.materials, self.shade_models, self.lights_per_material,
-                             self.scene, positions, normals)
+                             self.scene, positions, normals, colour, texture)
 
-    def corner_reference(self, corners: Corners) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The oracle's front and back colours of every corner of ``corners``
-        (for FLAT materials, of its face's last corner), and ambiguity."""
+    def corner_reference(self, corners: Corners) -> vertex.CornerColours:
+        """The oracle's colours of every corner of ``corners`` (for FLAT
+        materials, of its face's last corner), and ambiguity."""
         count = len(corners.position)
-        front, back, ambiguous = np.zeros((count, 3)), np.zeros((count, 3)), np.zeros(count, bool)
+        out = vertex.CornerColours(*(np.zeros((count, 3)) for _ in range(4)), np.zeros(count, bool))
         for index, material in enumerate(self.materials):
             sel = corners.material_index == index
             if material is None or not sel.any() or self.shade_models[index] == "PIXEL":
                 continue
             source = corners.provoking[sel] if self.shade_models[index] == "FLAT" else np.nonzero(sel)[0]
-            f, b, amb = vertex.corner_colours(corners.position[source], corners.normal[source], material,
-                                              self.lights_per_material[index], self.scene, self.camera.matrix)
-            front[sel], back[sel], ambiguous[sel] = f, b, amb
-        return front, back, ambiguous
+            c = vertex.corner_colours(corners.position[source], corners.normal[source], material,
+                                      self.lights_per_material[index], self.scene, self.camera.matrix,
+                                      corners.colour[source])
+            for name in ("front", "back", "front_specular", "back_specular", "ambiguous"):
+                getattr(out, name)[sel] = getattr(c, name)
+        return out
 
 
 def _attribute(mesh: bpy.types.Mesh, name: str) -> np.ndarray | None:
@@ -73,6 +79,30 @@ def _attribute(mesh: bpy.types.Mesh, name: str) -> np.ndarray | None:
     values = np.empty(len(attribute.data) * 4, np.float32)
     attribute.data.foreach_get("color", values)
     return values.reshape(-1, 4)[:, :3].astype(float)
+
+
+def _current_colours(evaluated, mesh: bpy.types.Mesh, corner_verts: np.ndarray, slots: list,
+                     corner_slot: np.ndarray) -> np.ndarray:
+    """Each corner's current colour, as its material reads it: a colour
+    attribute (by name, or the default one) or the object's colour."""
+    colours = np.zeros((len(corner_verts), 3))
+    for number, material in enumerate(slots):
+        source = oracle_adapter._colour_source(material)
+        sel = corner_slot == number
+        if source is None or not sel.any():
+            continue
+        if source == "OBJECT":
+            colours[sel] = tuple(evaluated.color)[:3]
+            continue
+        name = source.partition(":")[2] or mesh.color_attributes.default_color_name or ""
+        attribute = mesh.color_attributes.get(name)
+        if attribute is None or attribute.domain not in ("POINT", "CORNER"):
+            continue
+        values = np.empty(len(attribute.data) * 4)
+        attribute.data.foreach_get("color", values)
+        values = values.reshape(-1, 4)[:, :3]
+        colours[sel] = (values[corner_verts] if attribute.domain == "POINT" else values)[sel]
+    return colours
 
 
 def vertex_scene(scene: bpy.types.Scene) -> VertexScene:
@@ -112,27 +142,34 @@ def vertex_scene(scene: bpy.types.Scene) -> VertexScene:
             tri_faces = np.empty(len(mesh.loop_triangles), np.int32)
             mesh.loop_triangles.foreach_get("polygon_index", tri_faces)
             front, back = _attribute(mesh, vertex_lighting.FRONT), _attribute(mesh, vertex_lighting.BACK)
+            specular = (_attribute(mesh, vertex_lighting.FRONT_SPECULAR), _attribute(mesh, vertex_lighting.BACK_SPECULAR))
+            slots = [s.material.original if s.material is not None else None
+                     for s in evaluated.material_slots] or [None]
+            corner_slot = np.minimum(np.repeat(face_materials, totals), len(slots) - 1)
+            colour = _current_colours(evaluated, mesh, corner_verts, slots, corner_slot)
         finally:
             evaluated.to_mesh_clear()
         position = verts.reshape(-1, 3)[corner_verts] @ m[:3, :3].T + m[:3, 3]
         normal = normalize(normals.reshape(-1, 3) @ np.linalg.inv(m[:3, :3]))  # n' = M^-T n
         face_of_corner = np.repeat(np.arange(len(starts)), totals)
         provoking = (starts + totals - 1)[face_of_corner]
-        slots = [s.material.original if s.material is not None else None for s in evaluated.material_slots] or [None]
         slot_of_face = np.minimum(face_materials, len(slots) - 1)
         global_of_slot = np.array([index_of.get(mat, -1) for mat in slots])
         corner_material = global_of_slot[slot_of_face][face_of_corner]
-        corner_sets.append(Corners(evaluated.original.name, position, normal, provoking, corner_material, front, back))
+        corner_sets.append(Corners(evaluated.original.name, position, normal, provoking, corner_material, front, back,
+                                   colour, *specular))
         loops = tri_loops.reshape(-1, 3)
         winding = np.sign(np.linalg.det(m[:3, :3])) or 1.0
         last = (starts + totals - 1)[tri_faces]
         parts.append((position[loops], normal[loops], np.full(len(loops), winding),
-                      global_of_slot[slot_of_face[tri_faces]], position[last], normal[last]))
+                      global_of_slot[slot_of_face[tri_faces]], position[last], normal[last], colour[loops],
+                      colour[last]))
     if parts:
         vmesh = vertex.VertexMesh(*(np.concatenate(arrays) for arrays in zip(*parts)))
     else:
         empty = np.zeros((0, 3, 3))
-        vmesh = vertex.VertexMesh(empty, empty, np.zeros(0), np.zeros(0, int), np.zeros((0, 3)), np.zeros((0, 3)))
+        vmesh = vertex.VertexMesh(empty, empty, np.zeros(0), np.zeros(0, int), np.zeros((0, 3)), np.zeros((0, 3)),
+                                  empty, np.zeros((0, 3)))
     shade_models = [m.fixed_function.shade_model if m is not None and base.materials[i] is not None else "PIXEL"
                     for i, m in enumerate(base.blender_materials)]
     return VertexScene(vmesh, corner_sets, base.camera, base.materials, shade_models, base.lights_per_material,
@@ -157,7 +194,7 @@ def measure(scene: bpy.types.Scene, path, render: bool = True) -> dict:
     reference = vertex_scene(scene)
     result: dict = {"corners": {}, "corner_max": 0.0, "missing": []}
     for corners in reference.corners:
-        front, back, ambiguous = reference.corner_reference(corners)
+        expected = reference.corner_reference(corners)
         vertex_lit = np.isin(corners.material_index, [i for i, m in enumerate(reference.shade_models)
                                                       if m != "PIXEL" and reference.materials[i] is not None])
         if not vertex_lit.any():
@@ -165,15 +202,24 @@ def measure(scene: bpy.types.Scene, path, render: bool = True) -> dict:
         if corners.front is None:
             result["missing"].append(corners.name)
             continue
-        use = vertex_lit & ~ambiguous
-        err = np.abs(corners.front - front).max(axis=-1)
+        use = vertex_lit & ~expected.ambiguous
+        err = np.abs(corners.front - expected.front).max(axis=-1)
         if reference.scene.two_sided:
             if corners.back is None:
                 result["missing"].append(corners.name + " (back)")
                 continue
-            err = np.maximum(err, np.abs(corners.back - back).max(axis=-1))
+            err = np.maximum(err, np.abs(corners.back - expected.back).max(axis=-1))
+        separate = any(vertex.separate_specular(m, reference.scene) for i, m in enumerate(reference.materials)
+                       if m is not None and reference.shade_models[i] != "PIXEL")
+        if separate:
+            if corners.front_specular is None:
+                result["missing"].append(corners.name + " (specular)")
+                continue
+            err = np.maximum(err, np.abs(corners.front_specular - expected.front_specular).max(axis=-1))
+            if reference.scene.two_sided and corners.back_specular is not None:
+                err = np.maximum(err, np.abs(corners.back_specular - expected.back_specular).max(axis=-1))
         worst = float(err[use].max()) if use.any() else 0.0
-        result["corners"][corners.name] = (worst, int(use.sum()), int((vertex_lit & ambiguous).sum()))
+        result["corners"][corners.name] = (worst, int(use.sum()), int((vertex_lit & expected.ambiguous).sum()))
         result["corner_max"] = max(result["corner_max"], worst)
     result["reference"] = reference
     if not render:
@@ -183,7 +229,8 @@ def measure(scene: bpy.types.Scene, path, render: bool = True) -> dict:
     image = harness.combined(passes)
     from bl_ext.user_default.fixed_function.core import oracle
     surface = compare.aov_surface(passes, oracle)
-    ref = reference.render(surface.position, surface.normal)
+    colour, texture = compare.aov_inputs(passes)
+    ref = reference.render(surface.position, surface.normal, colour, texture)
     hit = image[..., 3] > 0.5
     materials = np.rint(compare._pass(passes, "ff_material")[..., 0]).astype(int) - 1
     inner = hit & ref["hit"] & ~compare.silhouette_mask(hit, materials)

@@ -39,14 +39,18 @@ import bpy
 
 from ..core.lighting import (ATTENUATION_FLOOR, LightKey, LightParams, MaterialKey, MaterialParams,
                              SceneParams, base_colour, light_products)
+from ..core.vertex import separate_specular
 from .graph import Graph
-from .light_instances import LightSource
+from .light_instances import LightSource, _keyless_driver
 from .tags import NODES, OWNER, TAG, VERSION_PROP, tag_of, owner_of
 
 TREE_TAG = "vertex_lighting"
 VERSION = 1
 FRONT = "ff_vertex_colour"
 BACK = "ff_vertex_back"
+#: The specular sums, apart, where GL_SEPARATE_SPECULAR_COLOR adds them after texturing.
+FRONT_SPECULAR = "ff_vertex_specular"
+BACK_SPECULAR = "ff_vertex_back_specular"
 MODIFIER_NAME = "FF Vertex Lighting"
 DIGEST_PROP = "_ff_vertex_digest"
 VERTEX_MODELS = ("SMOOTH", "FLAT")
@@ -64,6 +68,13 @@ class Entry:
     scene: SceneParams
     lights: tuple[LightParams, ...]
     sources: tuple[LightSource, ...]
+    #: the colour attribute the current colour (glColor) is read from, by
+    #: name (the mesh's default one resolved at sync), where it is tracked
+    attribute: str = ""
+
+    @property
+    def separate(self) -> bool:
+        return separate_specular(self.params, self.scene)
 
     def spec(self) -> tuple:
         """Everything the group depends on, as plain values (not the matrix
@@ -71,7 +82,8 @@ class Entry:
         lights = tuple(replace(light, matrix=None) if _live(source) else light
                        for light, source in zip(self.lights, self.sources))
         return (self.material.name_full, self.shade_model, self.key.digest(), self.params, self.scene,
-                lights, tuple((s.obj.name_full, s.instance, s.matrix is not None) for s in self.sources))
+                lights, tuple((s.obj.name_full, s.instance, s.matrix is not None) for s in self.sources),
+                self.attribute)
 
 
 def _live(source: LightSource) -> bool:
@@ -79,10 +91,14 @@ def _live(source: LightSource) -> bool:
     return source.matrix is None and not source.chain
 
 
-def shader_key(key: MaterialKey, shade_model: str) -> MaterialKey:
+def shader_key(key: MaterialKey, shade_model: str, separate: bool) -> MaterialKey:
     """The key of a vertex-lit material's shader tree: it reads colours, so
-    only the shade model and two-sidedness shape it (no lights)."""
-    return replace(key, model=f"VERTEX_{shade_model}", local_viewer=False, clamp=False, base=False, lights=())
+    only the shade model, two-sidedness, the texture and whether the
+    specular sum is read apart shape it (no lights); clamping matters only
+    after a texture (the corner colours are clamped already)."""
+    return replace(key, model=f"VERTEX_{shade_model}", local_viewer=False,
+                   clamp=key.clamp and (key.texture != "NONE" or separate), base=False, lights=(),
+                   separate_specular=separate)
 
 
 def is_vertex_key(key: MaterialKey) -> bool:
@@ -95,15 +111,31 @@ def is_vertex_key(key: MaterialKey) -> bool:
 
 def emit_material(g: Graph, key: MaterialKey, sources, gated, groups) -> None:
     """The shader of a vertex-lit material: the corner colour attribute (the
-    back one on back faces with two-sided lighting) as emission."""
-    from .material import ENGINE_TARGETS, _contested
-    front = g.node("ShaderNodeAttribute", "Vertex Colour", attribute_type="GEOMETRY", attribute_name=FRONT)
-    colour = front.outputs["Color"]
-    if key.two_sided:
-        back = g.node("ShaderNodeAttribute", "Vertex Back Colour", attribute_type="GEOMETRY", attribute_name=BACK)
-        geometry = g.node("ShaderNodeNewGeometry", "Geometry")
-        difference = g.vmath("SUBTRACT", back.outputs["Color"], colour)
-        colour = g.vmath("MULTIPLY_ADD", difference, geometry.outputs["Backfacing"], c=colour, name="Side")
+    back one on back faces with two-sided lighting), through the texture
+    environment per pixel, with the specular sum added after it where it is
+    kept apart, as emission."""
+    from .material import ENGINE_TARGETS, TEXTURE_SLOT, _contested
+    from .texture import ensure_texture_group
+    geometry = g.node("ShaderNodeNewGeometry", "Geometry") if key.two_sided else None
+
+    def read(front_name: str, back_name: str, label: str):
+        front = g.node("ShaderNodeAttribute", label, attribute_type="GEOMETRY", attribute_name=front_name)
+        colour = front.outputs["Color"]
+        if key.two_sided:
+            back = g.node("ShaderNodeAttribute", label + " Back", attribute_type="GEOMETRY", attribute_name=back_name)
+            difference = g.vmath("SUBTRACT", back.outputs["Color"], colour)
+            colour = g.vmath("MULTIPLY_ADD", difference, geometry.outputs["Backfacing"], c=colour, name=label + " Side")
+        return colour
+
+    colour = read(FRONT, BACK, "Vertex Colour")
+    if key.texture != "NONE":
+        texture = g.group(ensure_texture_group(key.texture, groups), TEXTURE_SLOT, slot=TEXTURE_SLOT)
+        g.feed(texture.inputs["Color"], colour)
+        colour = texture.outputs["Color"]
+    if key.separate_specular:
+        colour = g.vmath("ADD", colour, read(FRONT_SPECULAR, BACK_SPECULAR, "Vertex Specular"))
+    if key.clamp:
+        colour = g.vmath("MAXIMUM", g.vmath("MINIMUM", colour, (1.0, 1.0, 1.0)), (0.0, 0.0, 0.0))
     emission = g.node("ShaderNodeEmission", "Emission")
     emission.inputs["Strength"].default_value = 1.0
     g.feed(emission.inputs["Color"], colour)
@@ -320,28 +352,77 @@ def _last_corner(g: Graph):
     return g.math("SUBTRACT", g.math("ADD", first, corners.outputs["Total"]), 1.0)
 
 
-def _entry_colours(g: Graph, frame: _Frame, entry: Entry) -> list:
-    """The clamped corner colour fields of one material (front, and back
-    with two-sided lighting): one signature group node per light, chained."""
+def _current_colour(g: Graph, entry: Entry, obj: bpy.types.Object):
+    """The current colour (glColor) at each corner, clamped to [0, 1]: the
+    colour attribute (a point attribute is read at its corners), or the
+    object's colour through drivers (so keyframes on it need no sync)."""
+    if entry.params.color_source == "OBJECT":
+        node = g.node("ShaderNodeCombineXYZ")
+        for channel in range(3):
+            var = _keyless_driver(node.inputs[channel]).driver.variables.new()
+            var.type = "SINGLE_PROP"
+            var.targets[0].id = obj
+            var.targets[0].data_path = f"color[{channel}]"
+        colour = node.outputs[0]
+    else:
+        node = g.node("GeometryNodeInputNamedAttribute", data_type="FLOAT_COLOR")
+        node.inputs["Name"].default_value = entry.attribute
+        colour = node.outputs["Attribute"]
+    return g.vmath("MAXIMUM", g.vmath("MINIMUM", colour, (1.0, 1.0, 1.0)), (0.0, 0.0, 0.0))
+
+
+def _chains(key: MaterialKey, separate: bool) -> tuple[list[LightKey], list[LightKey]]:
+    """The lights' terms in one chain, or, with the specular sum kept apart,
+    the ambient and diffuse terms in one and the specular terms in another."""
+    if not separate:
+        return list(key.lights), []
+    return ([replace(lk, specular=False, model="") for lk in key.lights if lk.ambient or lk.diffuse],
+            [replace(lk, ambient=False, diffuse=False) for lk in key.lights if lk.specular])
+
+
+def _entry_colours(g: Graph, frame: _Frame, entry: Entry, obj: bpy.types.Object) -> list:
+    """The corner colour fields of one material, by attribute name (front,
+    back with two-sided lighting, and their specular parts where those are
+    kept apart), each clamped per corner when the scene clamps: one
+    signature group node per light, chained."""
     key = entry.key
     sides = 1 + key.two_sided
     view = frame.view(key.local_viewer) if key.needs_view else None
+    tracked = entry.params.tracked
+    current = _current_colour(g, entry, obj) if tracked else None
     base = base_colour(entry.params, entry.scene) if key.base else (0.0, 0.0, 0.0)
-    totals = [base] * sides
+    if key.base and "ambient" in tracked:
+        base = g.vmath("MULTIPLY_ADD", current, entry.scene.global_ambient, c=entry.params.emission)
+    elif key.base and "emission" in tracked:
+        share = tuple(a * b for a, b in zip(entry.params.ambient, entry.scene.global_ambient))
+        base = g.vmath("ADD", current, share)
     by_name = {light.name: (light, source) for light, source in zip(entry.lights, entry.sources)}
-    for lk in key.lights:
-        light, source = by_name[lk.name]
-        node = g.node("GeometryNodeGroup")
-        node.node_tree = _signature_group(lk, key.two_sided)
-        inputs = {"Position": frame.position, "Matrix": _light_matrix(g, frame, light, source),
-                  "Normal": frame.normal, "View": view, **_light_values(lk, light, entry.params)}
-        inputs.update(zip(SIDES, totals))
-        for name, value in inputs.items():
-            if name in node.inputs and value is not None:
-                g.feed(node.inputs[name], value)
-        totals = [node.outputs[name] for name in SIDES[:sides]]
+
+    def chain(light_keys: list[LightKey], start) -> list:
+        totals = [start] * sides
+        for lk in light_keys:
+            light, source = by_name[lk.name]
+            node = g.node("GeometryNodeGroup")
+            node.node_tree = _signature_group(lk, key.two_sided)
+            values = _light_values(lk, light, entry.params)
+            for term in tracked:  # the current colour times the light's colour, per corner
+                if term.title() in values:
+                    values[term.title()] = g.vmath("MULTIPLY", current, getattr(light, term))
+            inputs = {"Position": frame.position, "Matrix": _light_matrix(g, frame, light, source),
+                      "Normal": frame.normal, "View": view, **values}
+            inputs.update(zip(SIDES, totals))
+            for name, value in inputs.items():
+                if name in node.inputs and value is not None:
+                    g.feed(node.inputs[name], value)
+            totals = [node.outputs[name] for name in SIDES[:sides]]
+        return totals
+
+    primary, secondary = _chains(key, entry.separate)
+    fields = list(zip((FRONT, BACK), chain(primary, base)))
+    if entry.separate:
+        fields += list(zip((FRONT_SPECULAR, BACK_SPECULAR), chain(secondary, (0.0, 0.0, 0.0))))
     colours = []
-    for total in totals:
+    for name, total in fields:
         if key.clamp:
             total = g.vmath("MAXIMUM", g.vmath("MINIMUM", total, (1.0, 1.0, 1.0)), (0.0, 0.0, 0.0))
         if entry.shade_model == "FLAT":
@@ -349,7 +430,7 @@ def _entry_colours(g: Graph, frame: _Frame, entry: Entry) -> list:
             g.feed(at.inputs["Index"], _last_corner(g))
             g.feed(at.inputs["Value"], total)
             total = at.outputs[0]
-        colours.append(total)
+        colours.append((name, total))
     return colours
 
 
@@ -367,7 +448,7 @@ def build_group(obj: bpy.types.Object, entries: Sequence[Entry]) -> bpy.types.No
         for entry in entries:
             selection = g.node("GeometryNodeMaterialSelection")
             selection.inputs[0].default_value = entry.material
-            for name, colour in zip((FRONT, BACK), _entry_colours(g, frame, entry)):
+            for name, colour in _entry_colours(g, frame, entry, obj):
                 store = g.node("GeometryNodeStoreNamedAttribute", data_type="FLOAT_COLOR", domain="CORNER")
                 g.feed(store.inputs["Geometry"], geometry)
                 g.feed(store.inputs["Selection"], selection.outputs[0])

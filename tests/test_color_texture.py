@@ -398,3 +398,84 @@ def test_animated_light_and_object_colours_render_with_no_sync(tmp_path):
         other.color = tint
         other.keyframe_insert("color", frame=frame)
     _assert_frames_exact(scene, tmp_path)
+
+
+# --------------------------------------------------------------------------
+# Per vertex: glColor read at the corners, the texture per pixel
+
+
+def _vertex_check(result, pixels=150):
+    from test_vertex_lighting import CORNER_TOLERANCE, RENDER_TOLERANCE
+    assert result["finite"] and not result["missing"], result["missing"]
+    assert result["corner_max"] <= CORNER_TOLERANCE, result["corner_max"]
+    assert result["pixels"] > pixels
+    assert result["render_max"] <= RENDER_TOLERANCE, result["render_max"]
+
+
+@pytest.mark.parametrize("shade_model", ["SMOOTH", "FLAT"])
+@pytest.mark.parametrize("mode, source", [("AMBIENT_AND_DIFFUSE", "ATTRIBUTE"), ("SPECULAR", "ATTRIBUTE"),
+                                          ("EMISSION", "ATTRIBUTE"), ("DIFFUSE", "OBJECT")])
+def test_per_vertex_colour_material(scene, tmp_path, shade_model, mode, source):
+    """GL lights each vertex with its own glColor: the stored corner colours
+    and the render against the per-vertex oracle fed the mesh's colours."""
+    from devtools import vertex_adapter
+    mat, sphere = lit_scene(scene, size=48, shade_model=shade_model, color_material=mode, color_source=source)
+    colour_attribute(sphere, "Paint", seed=12)
+    colour_attribute(sphere, "Other", "CORNER", "BYTE_COLOR", seed=13)
+    mat.fixed_function.color_attribute = "Paint"
+    sphere.color = (0.2, 0.9, 0.4, 1.0)
+    result = vertex_adapter.measure(scene, tmp_path / "v.exr")
+    print(f"{shade_model} {mode} {source}: corners {result['corner_max']:.1e}, render {result['render_max']:.1e}")
+    _vertex_check(result)
+    colours = result["reference"].corners[0].colour  # what the oracle fed the corners: the named attribute
+    if source == "OBJECT":
+        assert np.abs(colours - (0.2, 0.9, 0.4)).max() < 1e-6
+    else:
+        assert np.ptp(colours, axis=0).min() > 0.5
+
+
+@pytest.mark.parametrize("separate", [False, True])
+@pytest.mark.parametrize("texture_mode", ["NONE", "MODULATE", "DECAL"])
+def test_per_vertex_texture_and_separate_specular(scene, tmp_path, separate, texture_mode):
+    """The texture applies per pixel to the interpolated colour; with
+    separate specular the corners carry their specular sums apart, which
+    changes the image even without a texture where a corner's colour clips."""
+    from devtools import vertex_adapter
+    scene.fixed_function.separate_specular = separate
+    mat, _sphere = lit_scene(scene, size=48, shade_model="SMOOTH", texture_mode=texture_mode,
+                             diffuse=(1.0, 0.9, 0.8), specular=(1.0, 1.0, 1.0), shininess=6.0)
+    if texture_mode != "NONE":
+        bpy.ops.fixed_function.sync()
+        image_texture(mat, low=0.2)
+    result = vertex_adapter.measure(scene, tmp_path / "v.exr")
+    _vertex_check(result)
+    corners = result["reference"].corners[0]
+    if separate:
+        assert corners.front_specular is not None and corners.front_specular.max() > 0.5
+        clipped = (corners.front + corners.front_specular).max(axis=-1) > 1.0
+        assert clipped.any()  # where GL's two sums differ from one clamped sum
+
+
+@pytest.mark.skipif(mesa_gl.available() is not None, reason=mesa_gl.available() or "")
+def test_per_vertex_colour_material_matches_mesa(scene):
+    """Mesa's per-vertex lighting with GL_COLOR_MATERIAL and one glColor per
+    vertex (feedback mode) against the corner colours the modifier stored."""
+    import dataclasses
+    from devtools import vertex_adapter
+    from test_vertex_lighting import _eye
+    mat, sphere = lit_scene(scene, shade_model="SMOOTH", color_material="AMBIENT_AND_DIFFUSE")
+    colour_attribute(sphere, seed=21)
+    result = vertex_adapter.measure(scene, None, render=False)
+    reference = result["reference"]
+    camera = np.asarray(reference.camera.matrix, float)
+    corners = reference.corners[0]
+    material, lights = reference.materials[0], reference.lights_per_material[0]
+    eye_lights = [dataclasses.replace(light, matrix=_eye(light.matrix, camera)) for light in lights]
+    p = np.c_[corners.position, np.ones(len(corners.position))] @ np.linalg.inv(camera).T
+    n = corners.normal @ camera[:3, :3]
+    mesa = mesa_gl.lit_colours(p[:, :3], n, material, eye_lights, reference.scene, extent=100.0,
+                               colours=corners.colour)
+    ambiguous = reference.corner_reference(corners).ambiguous
+    err = np.abs(mesa - corners.front).max(axis=-1)[~ambiguous]
+    print(f"max |Mesa - stored corner colour| {err.max():.2e} over {len(err)} corners")
+    assert len(err) > 100 and err.max() <= 2e-4

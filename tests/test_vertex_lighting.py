@@ -181,7 +181,7 @@ def test_corner_colours_match_mesa(scene, case):
         p = np.c_[corners.position[source], np.ones(len(source))] @ np.linalg.inv(camera).T
         n = corners.normal[source] @ camera[:3, :3]
         mesa = mesa_gl.lit_colours(p[:, :3], n, material, eye_lights, reference.scene, extent=100.0)
-        _front, _back, ambiguous = reference.corner_reference(corners)
+        ambiguous = reference.corner_reference(corners).ambiguous
         err = np.abs(mesa - corners.front).max(axis=-1)[~ambiguous]
         worst = max(worst, float(err.max()))
     print(f"{case}: max |Mesa - stored corner colour| {worst:.2e}")
@@ -301,8 +301,8 @@ def test_animated_light_and_camera_render_without_a_sync(scene, tmp_path, no_aut
     # Measure without syncing: the reference is read, the modifier left as it is.
     reference = vertex_adapter.vertex_scene(scene)
     corners = reference.corners[0]
-    front, _back, ambiguous = reference.corner_reference(corners)
-    assert np.abs(corners.front - front).max(axis=-1)[~ambiguous].max() <= CORNER_TOLERANCE
+    expected = reference.corner_reference(corners)
+    assert np.abs(corners.front - expected.front).max(axis=-1)[~expected.ambiguous].max() <= CORNER_TOLERANCE
     assert np.abs(corners.front - first["reference"].corners[0].front).max() > 0.1  # it did move
     assert obj.modifiers[-1].node_group == group
 
