@@ -9,10 +9,8 @@ import bpy
 
 from ..core import presets
 from ..core.lighting import MaterialParams
-from ..nodes import material as material_tree
+from ..nodes import texture
 from ..nodes.sockets import S
-from ..nodes.tags import SLOT
-from ..nodes.texture import FEEDS, relink
 
 
 def apply_params(material: bpy.types.Material, params: MaterialParams,
@@ -82,6 +80,18 @@ def principled_conversion(material: bpy.types.Material) -> Conversion | None:
     for name in ("Roughness", "Specular IOR Level"):
         if inputs[name].is_linked:
             conversion.notes.append(f"{name} is linked: its unlinked value {inputs[name].default_value:.3g} is used")
+    alpha = inputs["Alpha"]
+    if alpha.is_linked and not base.is_linked:
+        conversion.notes.append("Alpha is linked but Base Color is not: the alpha is not converted")
+    elif alpha.is_linked:
+        conversion.notes.append("Alpha becomes the texture's alpha, which acts through Decal only: with "
+                                "Modulate the surface stays opaque (GL's blending is off)")
+    elif alpha.default_value < 1.0:
+        conversion.notes.append(f"Alpha {alpha.default_value:.3g} is not converted: the surface stays opaque "
+                                "(GL's blending is off)")
+    for name in ("Transmission Weight", "Coat Weight", "Subsurface Weight", "Sheen Weight"):
+        if name in inputs and (inputs[name].is_linked or inputs[name].default_value > 0.0):
+            conversion.notes.append(f"{name.replace(' Weight', '')} is not converted")
     if inputs["Metallic"].is_linked or inputs["Metallic"].default_value > 0.0:
         conversion.notes.append("Metallic is not converted (GL has no metals: use a preset such as gold)")
     if inputs["Normal"].is_linked:
@@ -95,16 +105,8 @@ def principled_conversion(material: bpy.types.Material) -> Conversion | None:
 def apply_conversion(material: bpy.types.Material, conversion: Conversion,
                      scene: bpy.types.Scene | None = None) -> None:
     """Apply a conversion: its parameters, and its texture remembered on the
-    artist's node (``nodes.texture.FEEDS``) so the generated Texture node is
-    linked from it."""
-    for name, (node, identifier) in conversion.texture.items():
-        feeds = node.get(FEEDS)
-        wanted = feeds.to_dict() if hasattr(feeds, "to_dict") else {}
-        wanted[name] = identifier
-        node[FEEDS] = wanted
-    apply_params(material, conversion.params, scene)
+    artist's node (``nodes.texture``), so the generated Texture node is
+    linked from it (and from nothing it was linked from before)."""
     if material.node_tree is not None:
-        texture = next((n for n in material_tree.generated_nodes(material.node_tree)
-                        if n.get(SLOT) == material_tree.TEXTURE_SLOT), None)
-        if texture is not None:
-            relink(material.node_tree, texture, replace=True)
+        texture.remember(material, conversion.texture)
+    apply_params(material, conversion.params, scene)

@@ -110,6 +110,25 @@ def light_animation(source: LightSource) -> tuple[str, ...]:
     return tuple(channels)
 
 
+#: Settings that shape a tree (which nodes exist), not numbers in it: a
+#: keyframe on one is followed at sync only.
+MATERIAL_SHAPING = ("enabled", "model", "color_material", "color_source", "texture_mode")
+SCENE_SHAPING = ("local_viewer", "two_sided", "clamp", "separate_specular", "specialize")
+
+
+def shaping_limits(owner: bpy.types.ID) -> list[str]:
+    """The keyframed settings of a material or scene that shape its trees:
+    one line each, for the report."""
+    names = MATERIAL_SHAPING if isinstance(owner, bpy.types.Material) else SCENE_SHAPING
+    paths = animated_paths(owner)
+    keyed = [name for name in names if f"fixed_function.{name}" in paths]
+    if not keyed:
+        return []
+    kind = "Material" if isinstance(owner, bpy.types.Material) else "Scene"
+    return [f"{kind} {owner.name!r} has {', '.join(keyed)} keyframed: the tree follows "
+            f"{'it' if len(keyed) == 1 else 'them'} at sync (sync each frame, as render.py does)"]
+
+
 def light_limits(obj: bpy.types.Object) -> list[str]:
     """What a light does that the lighting cannot follow without a sync per
     frame, or at all: one line each, for the report."""

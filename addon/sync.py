@@ -27,6 +27,7 @@ import bpy
 from ..core import culling
 from ..core.lighting import LightParams, MaterialParams, SceneParams, material_key
 from ..nodes import material as material_tree
+from ..nodes import texture
 from ..nodes.light_instances import GATES_PROP, SEQUENTIAL_AFTER, ensure_light_instance
 from ..nodes.tags import UID, Groups
 from . import scene_state
@@ -169,6 +170,8 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
         contexts.append(scene_state.gather(scene, scene.view_layers[0]))
     for context in contexts:
         report.messages.extend(p for p in context.problems if p not in report.messages)
+    for each in sorted({c.scene for c in contexts}, key=lambda s: s.name_full):
+        report.messages.extend(scene_state.shaping_limits(each))
     users: dict[bpy.types.Material, list] = {}
     for context in contexts:
         for mat, uses in context.users.items():
@@ -212,9 +215,7 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
             what = "is a library override" if material.override_library is not None else "is linked from a library"
             report.messages.append(f"Material {material.name_full!r} {what}: read, not rebuilt")
             continue
-        if "fixed_function.enabled" in scene_state.animated_paths(material):
-            report.messages.append(f"Material {material.name!r} has Fixed Function keyframed on and off: "
-                                   "the tree follows it at sync (sync each frame, as render.py does)")
+        report.messages.extend(scene_state.shaping_limits(material))
         uses_by_context = users.get(material, [])
         used: set[str] = set()
         for context, uses in uses_by_context:
@@ -225,6 +226,7 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
         params = _params_for(material, scenes, scene, report)
         key = material_key(mparams, used_lights, params, specialize)
         try:
+            texture.remember_links(material)  # what the artist linked into the Texture node, kept for a rebuild
             if (material.get(material_tree.KEY_PROP) != material_tree.build_digest(material, key, sources, gated)
                     or not material_tree.intact(material, groups)):
                 material_tree.build(material, key, sources, gated, groups)

@@ -71,6 +71,13 @@ class Shading:
     ambiguous: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
 
 
+def unit_range(values) -> np.ndarray:
+    """Values clamped to [0, 1] as the generated trees clamp a colour or a
+    texture (Vector Math minimum then maximum): a NaN becomes 1."""
+    values = np.asarray(values, float)
+    return np.where(np.isnan(values), 1.0, np.clip(values, 0.0, 1.0))
+
+
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.sum(a * b, axis=-1)
 
@@ -93,7 +100,7 @@ def shade(position: np.ndarray, normal: np.ndarray, backfacing: np.ndarray,
     the material colours ``material.color_material`` names; ``texture``
     (N, 4) is the texture's colour and alpha there, combined with the lit
     colour by ``material.texture_mode`` (both clamped to [0, 1] first, the
-    range GL gives them)."""
+    range GL gives them; a NaN reads as 1, as in the trees)."""
     primary, secondary, ambiguous = light_terms(position, normal, backfacing, material, lights, scene,
                                                 camera_matrix, colour)
     result = texture_environment(primary, secondary, material.texture_mode, texture, scene)
@@ -120,7 +127,7 @@ def light_terms(position: np.ndarray, normal: np.ndarray, backfacing: np.ndarray
         v = np.broadcast_to(_normalize(cam[:3, 2]), p.shape)
 
     # The material's colours per point: its own, or the current colour where tracked.
-    current = np.clip(np.asarray(colour, float)[:, :3], 0.0, 1.0) if colour is not None else np.ones(p.shape)
+    current = unit_range(np.asarray(colour, float)[:, :3]) if colour is not None else np.ones(p.shape)
     mat = {term: current if term in material.tracked else np.broadcast_to(getattr(material, term), p.shape)
            for term in ("ambient", "diffuse", "specular", "emission")}
     primary = mat["emission"] + mat["ambient"] * np.asarray(scene.global_ambient, float)
@@ -176,7 +183,7 @@ def texture_environment(primary: np.ndarray, secondary: np.ndarray, mode: str, t
         lit, after = clamp(primary), clamp(secondary)
     else:
         lit, after = clamp(primary + secondary), np.zeros_like(primary)
-    tex = np.ones((len(lit), 4)) if texture is None else np.clip(np.asarray(texture, float), 0.0, 1.0)
+    tex = np.ones((len(lit), 4)) if texture is None else unit_range(texture)
     ct, at = tex[:, :3], tex[:, 3:4]
     if mode == "MODULATE":
         out = lit * ct

@@ -54,8 +54,18 @@ def _input_aovs(tree) -> None:
     texture = slots.get("Texture")
     if texture is not None:
         for aov, name in (("ff_texture", "Texture Color"), ("ff_texture_alpha", "Texture Alpha")):
-            socket = texture.inputs[name]
-            sources[aov] = socket.links[0].from_socket if socket.is_linked else socket.default_value
+            socket = texture.inputs.get(name)
+            if socket is None:
+                continue
+            links = [link for link in socket.links if not link.is_muted]
+            sources[aov] = links[0].from_socket if links else socket.default_value
+        alpha = sources.get("ff_texture_alpha")
+        if hasattr(alpha, "is_output"):  # through a float input, so Blender converts it as the texture's input does
+            as_float = tree.nodes.new("ShaderNodeMath")
+            as_float.name, as_float.operation = "AOV ff_texture_alpha float", "ADD"
+            tree.links.new(alpha, as_float.inputs[0])
+            as_float.inputs[1].default_value = 0.0
+            sources["ff_texture_alpha"] = as_float.outputs[0]
     for aov in INPUT_AOVS:
         if aov not in sources:
             continue

@@ -35,7 +35,7 @@ from .graph import Graph, holds
 from .light_instances import SEQUENTIAL_AFTER, LightSource, ensure_light_instance, light_tag
 from .sockets import S
 from .tags import ARTIST_OUTPUT, BUILDING, GENERATED, SLOT, TAG, Groups, tag_of
-from .texture import ensure_texture_group, relink, remember_links
+from .texture import ensure_texture_group, relink, remember_links, texture_node
 
 PREFIX = "FF "
 ENGINE_TARGETS = {"CYCLES", "EEVEE"}
@@ -121,16 +121,16 @@ def build(material: bpy.types.Material, key: MaterialKey, sources: dict[str, Lig
         _remove(tree, BUILDING)
         raise
     _remember_artist_output(tree)
-    remember_links(tree)
+    remember_links(material)
     _remove(tree, GENERATED)
     for node in tree.nodes:
         if tag_of(node) == BUILDING:
             node[TAG] = GENERATED
     for node, name in g.named:  # built beside the old nodes, they got suffixed names
         node.name = name
-    texture = next((n for n in generated_nodes(tree) if n.get(SLOT) == TEXTURE_SLOT), None)
+    texture = texture_node(tree)
     if texture is not None:
-        relink(tree, texture)
+        relink(material, texture)
     outputs = {n.target: n for n in generated_nodes(tree) if n.bl_idname == "ShaderNodeOutputMaterial"}
     contested = _contested(tree)
     outputs[contested[0] if contested else "ALL"].is_active_output = True
@@ -363,10 +363,13 @@ def material_values(key: MaterialKey, material: MaterialParams, lights: Sequence
 
         def colour(term: str, product, socket: str) -> None:
             if term in tracked:  # the current colour times the light's colour, per point
-                own = set(light.animated)
-                light_colour = getattr(light, term)
-                values[(tracked_slot(slot, term), 1)] = tuple(light_colour) if term not in own else tuple(
-                    _product(((data, f"fixed_function.{term}", 0.0), (data, "color", 1.0)), c) for c in range(3))
+                if term == "specular" and material.model == "LAMBERT":
+                    values[(tracked_slot(slot, term), 1)] = (0.0, 0.0, 0.0)  # no highlight, whatever the colour
+                elif term not in light.animated:
+                    values[(tracked_slot(slot, term), 1)] = tuple(getattr(light, term))
+                else:
+                    values[(tracked_slot(slot, term), 1)] = tuple(
+                        _product(((data, f"fixed_function.{term}", 0.0), (data, "color", 1.0)), c) for c in range(3))
             elif term not in animated:
                 values[(slot, socket)] = _rgba(product)
             else:
@@ -520,7 +523,7 @@ def restore(material: bpy.types.Material) -> None:
     tree = material.node_tree
     if tree is None:
         return
-    remember_links(tree)  # a texture linked in comes back when the lighting is turned on again
+    remember_links(material)  # a texture linked in comes back when the lighting is turned on again
     _remove(tree, GENERATED)
     _remove(tree, BUILDING)
     for node in tree.nodes:

@@ -22,7 +22,8 @@ from .tags import GENERATED, SLOT, TAG, Groups
 VERSION = 1
 C, F = "NodeSocketColor", "NodeSocketFloat"
 WHITE = (1.0, 1.0, 1.0, 1.0)
-FEEDS = "_ff_texture_feeds"  # on an artist's node: {texture input name: output identifier}
+#: on an artist's node: {"material": the material, texture input name: {"output": identifier, "muted": 0 or 1}}
+FEEDS = "_ff_texture_feeds"
 INPUTS = (S.TEXTURE_COLOR, S.TEXTURE_ALPHA)
 
 
@@ -51,34 +52,71 @@ def _build(mode: str) -> bpy.types.NodeTree:
     return tree
 
 
-def remember_links(tree: bpy.types.NodeTree) -> None:
-    """Record, on the artist's nodes, what feeds the generated texture
-    node now (the links as they are are the truth: an unlinked texture is
-    forgotten).  Without a generated texture node, the records stay."""
-    texture = [n for n in tree.nodes if n.get(TAG) == GENERATED and n.get(SLOT) == "Texture"]
-    if not texture:
+def texture_node(tree: bpy.types.NodeTree) -> bpy.types.Node | None:
+    """The generated Texture node of a material's tree, if any."""
+    return next((n for n in tree.nodes if n.get(TAG) == GENERATED and n.get(SLOT) == "Texture"), None)
+
+
+def _records(node: bpy.types.Node, material: bpy.types.Material) -> dict:
+    """The texture inputs ``node`` feeds in ``material``, by input name:
+    {"output": identifier, "muted": 0 or 1}.  A record made for another
+    material (the node copied there) is not this one's."""
+    feeds = node.get(FEEDS)
+    if node.get(TAG) is not None or not hasattr(feeds, "keys") or feeds.get("material") != material:
+        return {}
+    return {name: feeds[name] for name in INPUTS if hasattr(feeds.get(name), "keys")}
+
+
+def remember_links(material: bpy.types.Material) -> None:
+    """Record, on the artist's nodes, what feeds the generated Texture node
+    now (the links as they are are the truth: an unlinked texture is
+    forgotten, a muted link is remembered muted).  Without a generated
+    Texture node, or with a damaged one, the records stay as they were."""
+    tree = material.node_tree
+    texture = texture_node(tree)
+    if texture is None or any(name not in texture.inputs for name in INPUTS):
         return
-    feeds: dict[bpy.types.Node, dict[str, str]] = {}
+    feeds: dict[bpy.types.Node, dict] = {}
     for name in INPUTS:
-        for link in texture[0].inputs[name].links:
+        for link in texture.inputs[name].links:
             if link.from_node.get(TAG) is None:
-                feeds.setdefault(link.from_node, {})[name] = link.from_socket.identifier
+                feeds.setdefault(link.from_node, {"material": material})[name] = {
+                    "output": link.from_socket.identifier, "muted": int(link.is_muted)}
     for node in tree.nodes:
-        if FEEDS in node and node not in feeds:
+        if node not in feeds and _records(node, material):
             del node[FEEDS]
     for node, wanted in feeds.items():
-        node[FEEDS] = wanted
+        current = node.get(FEEDS)
+        if not hasattr(current, "to_dict") or current.to_dict() != wanted:  # written only when it changed
+            node[FEEDS] = wanted
 
 
-def relink(tree: bpy.types.NodeTree, texture: bpy.types.Node, replace: bool = False) -> None:
-    """Link the artist's remembered texture outputs into ``texture`` (over
-    what is linked there now, with ``replace``)."""
+def remember(material: bpy.types.Material, feeds: dict[str, tuple[bpy.types.Node, str]]) -> None:
+    """Make ``feeds`` (texture input name -> the artist's node and output
+    identifier) the material's whole texture, forgetting what fed it
+    before, and link it where the Texture node exists."""
+    tree = material.node_tree
     for node in tree.nodes:
-        wanted = node.get(FEEDS)
-        if node.get(TAG) is not None or not hasattr(wanted, "keys"):
-            continue
+        if _records(node, material):
+            del node[FEEDS]
+    for name, (node, identifier) in feeds.items():
+        records = _records(node, material)
+        node[FEEDS] = {"material": material, **records, name: {"output": identifier, "muted": 0}}
+    texture = texture_node(tree)
+    if texture is not None and all(name in texture.inputs for name in INPUTS):
         for name in INPUTS:
-            identifier = wanted.get(name)
-            output = next((o for o in node.outputs if o.identifier == identifier), None)
-            if output is not None and (replace or not texture.inputs[name].is_linked):
-                tree.links.new(output, texture.inputs[name])
+            for link in list(texture.inputs[name].links):
+                tree.links.remove(link)
+        relink(material, texture)
+
+
+def relink(material: bpy.types.Material, texture: bpy.types.Node) -> None:
+    """Link the artist's remembered texture outputs into ``texture``, muted
+    where they were (the first node by name, should two claim an input)."""
+    tree = material.node_tree
+    for node in sorted(tree.nodes, key=lambda n: n.name):
+        for name, record in _records(node, material).items():
+            output = next((o for o in node.outputs if o.identifier == record.get("output")), None)
+            if output is not None and name in texture.inputs and not texture.inputs[name].is_linked:
+                link = tree.links.new(output, texture.inputs[name])
+                link.is_muted = bool(record.get("muted", 0))

@@ -398,3 +398,165 @@ def test_animated_light_and_object_colours_render_with_no_sync(tmp_path):
         other.color = tint
         other.keyframe_insert("color", frame=frame)
     _assert_frames_exact(scene, tmp_path)
+
+
+# --------------------------------------------------------------------------
+# Found by a new user's tries (each failed before its fix)
+
+
+def test_a_damaged_texture_node_is_repaired_and_turning_off_still_restores(scene, compare):
+    _setup, sync, material_tree = _modules()
+    mat, _sphere = lit_scene(scene, texture_mode="MODULATE")
+    bpy.ops.fixed_function.sync()
+    image = image_texture(mat)
+    scene.fixed_function.two_sided = True  # a sync: the link is remembered
+    texture_node(mat).node_tree = None  # the artist clears the generated node's group
+    report = sync.sync_scene(scene, verify=True)
+    assert report.error is None and report.rebuilt == 1
+    assert texture_node(mat).inputs["Texture Color"].links[0].from_node == image  # linked again
+    check(compare(scene, raycast=False), raycast=False)
+    group = texture_node(mat).node_tree
+    group.interface.items_tree["Texture Color"].name = "Renamed"  # the shared group's input renamed
+    assert sync.sync_scene(scene, verify=True).error is None
+    mat.fixed_function.enabled = False
+    assert sync.last_report.error is None
+    assert not material_tree.generated_nodes(mat.node_tree)
+    assert mat.node_tree.get_output_node("ALL").name == "Material Output"
+
+
+def test_lambert_has_no_highlight_whatever_the_colour_and_specialization(scene, compare):
+    images = []
+    for specialize in (True, False):
+        scene = harness.new_scene()
+        scene.fixed_function.specialize = specialize
+        mat, sphere = lit_scene(scene, model="LAMBERT", color_material="SPECULAR")
+        colour_attribute(sphere, seed=1)
+        result = compare(scene)
+        check(result)
+        images.append(result["image"])
+    assert np.abs(images[0] - images[1]).max() < 1e-5
+
+
+def test_converting_again_follows_the_new_base_color(scene):
+    material_setup, _sync, _tree = _modules()
+    mat, _sphere = lit_scene(scene)
+    mat.fixed_function.enabled = False
+    tree = mat.node_tree
+    bsdf = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
+    first, second = tree.nodes.new("ShaderNodeTexImage"), tree.nodes.new("ShaderNodeTexChecker")
+    tree.links.new(first.outputs["Color"], bsdf.inputs["Base Color"])
+    tree.links.new(first.outputs["Alpha"], bsdf.inputs["Alpha"])
+    material_setup.apply_conversion(mat, material_setup.principled_conversion(mat), scene)
+    mat.fixed_function.enabled = True
+    target = texture_node(mat)
+    assert target.inputs["Texture Alpha"].links[0].from_node == first
+    tree.links.new(second.outputs["Color"], bsdf.inputs["Base Color"])
+    tree.links.remove(bsdf.inputs["Alpha"].links[0])
+    material_setup.apply_conversion(mat, material_setup.principled_conversion(mat), scene)
+    target = texture_node(mat)
+    assert target.inputs["Texture Color"].links[0].from_node == second
+    assert not target.inputs["Texture Alpha"].is_linked
+    mat.fixed_function.model = "PHONG"  # a rebuild keeps it so
+    assert texture_node(mat).inputs["Texture Color"].links[0].from_node == second
+
+
+def test_a_muted_texture_link_stays_muted(scene, compare):
+    mat, _sphere = lit_scene(scene, texture_mode="MODULATE")
+    bpy.ops.fixed_function.sync()
+    image_texture(mat)
+    for link in texture_node(mat).inputs["Texture Color"].links:
+        link.is_muted = True
+    check(compare(scene, raycast=False), raycast=False)  # the oracle reads no texture colour either
+    mat.fixed_function.model = "PHONG"  # a rebuild
+    mat.fixed_function.enabled = False
+    mat.fixed_function.enabled = True
+    (link,) = texture_node(mat).inputs["Texture Color"].links
+    assert link.is_muted
+    check(compare(scene, raycast=False), raycast=False)
+
+
+def test_keyframed_tree_shaping_settings_are_reported(scene):
+    _setup, sync, _tree = _modules()
+    mat, _sphere = lit_scene(scene, texture_mode="MODULATE")
+    mat.fixed_function.keyframe_insert("texture_mode", frame=1)
+    mat.fixed_function.keyframe_insert("color_material", frame=1)
+    scene.fixed_function.keyframe_insert("separate_specular", frame=1)
+    report = sync.sync_scene(scene)
+    assert ("Material 'Surface' has color_material, texture_mode keyframed: the tree follows them at sync "
+            "(sync each frame, as render.py does)") in report.messages
+    assert any(m.startswith("Scene 'Scene' has separate_specular keyframed") for m in report.messages)
+
+
+def test_a_nan_texture_alpha_renders_white_in_decal_never_nan(scene, render):
+    """DECAL with a NaN alpha (set through Python): the render is finite,
+    white, as the README says (the final clamp takes the NaN to 1)."""
+    mat, _sphere = lit_scene(scene, texture_mode="DECAL", ambient=(0.0, 0.0, 0.0), diffuse=(0.0, 0.0, 0.0),
+                             specular=(0.0, 0.0, 0.0), emission=(0.1, 0.1, 0.1))
+    bpy.ops.fixed_function.sync()
+    rgb = mat.node_tree.nodes.new("ShaderNodeRGB")
+    rgb.outputs[0].default_value = (0.9, 0.5, 0.2, 1.0)
+    mat.node_tree.links.new(rgb.outputs[0], texture_node(mat).inputs["Texture Color"])
+    texture_node(mat).inputs["Texture Alpha"].default_value = float("nan")
+    image = harness.combined(render(scene)[0])
+    assert np.isfinite(image).all()
+    lit = image[image[..., 3] > 0.5][:, :3]
+    assert np.abs(lit - 1.0).max() < 1e-6
+
+
+def test_nan_colours_compare_exactly_and_nan_textures_finite(scene, compare):
+    """A NaN in a colour attribute spreads over the triangles touching it
+    and is clamped to 1, in Cycles and in the oracle (both measures exact);
+    a NaN texture value (a socket set through Python) renders finite, and
+    the oracle gives a number for it too (Cycles takes such a constant to 0
+    in one place and 1 in another, so no bound is claimed there)."""
+    mat, sphere = lit_scene(scene, texture_mode="MODULATE", color_material="DIFFUSE")
+    attribute = colour_attribute(sphere, seed=4)
+    values = np.empty(len(attribute.data) * 4)
+    attribute.data.foreach_get("color", values)
+    values[0::8] = np.nan
+    attribute.data.foreach_set("color", values)
+    check(compare(scene))
+    bpy.ops.fixed_function.sync()
+    nan = mat.node_tree.nodes.new("ShaderNodeValue")
+    nan.outputs[0].default_value = float("nan")
+    mat.node_tree.links.new(nan.outputs[0], texture_node(mat).inputs["Texture Color"])
+    result = compare(scene)
+    assert result["finite"] and np.isfinite(result["aov_max"]) and np.isfinite(result["ray_interior_max"])
+
+
+def test_an_alpha_from_a_colour_output_is_compared_as_blender_converts_it(scene, compare):
+    mat, _sphere = lit_scene(scene, texture_mode="DECAL")
+    bpy.ops.fixed_function.sync()
+    noise = mat.node_tree.nodes.new("ShaderNodeTexNoise")
+    mat.node_tree.links.new(noise.outputs["Color"], texture_node(mat).inputs["Texture Alpha"])
+    check(compare(scene, raycast=False), raycast=False)
+
+
+def test_convert_principled_says_what_it_drops(scene):
+    material_setup, _sync, _tree = _modules()
+    mat = bpy.data.materials.new("Glass")
+    bsdf = mat.node_tree.nodes["Principled BSDF"]
+    bsdf.inputs["Alpha"].default_value = 0.4
+    bsdf.inputs["Transmission Weight"].default_value = 1.0
+    bsdf.inputs["Coat Weight"].default_value = 0.5
+    notes = material_setup.principled_conversion(mat).notes
+    assert "Alpha 0.4 is not converted: the surface stays opaque (GL's blending is off)" in notes
+    assert {"Transmission is not converted", "Coat is not converted"} <= set(notes)
+    mat.node_tree.links.new(mat.node_tree.nodes.new("ShaderNodeTexNoise").outputs["Fac"], bsdf.inputs["Alpha"])
+    notes = material_setup.principled_conversion(mat).notes
+    assert "Alpha is linked but Base Color is not: the alpha is not converted" in notes
+
+
+def test_a_texture_record_copied_into_another_material_links_nothing(scene):
+    mat, sphere = lit_scene(scene, texture_mode="MODULATE")
+    bpy.ops.fixed_function.sync()
+    checker = mat.node_tree.nodes.new("ShaderNodeTexChecker")
+    mat.node_tree.links.new(checker.outputs["Color"], texture_node(mat).inputs["Texture Color"])
+    mat.fixed_function.model = "PHONG"  # a rebuild records the feed on the checker
+    other = bpy.data.materials.new("Other")
+    pasted = other.node_tree.nodes.new("ShaderNodeTexChecker")
+    pasted["_ff_texture_feeds"] = checker["_ff_texture_feeds"].to_dict()  # what copy and paste carries
+    sphere.data.materials.append(other)
+    other.fixed_function.enabled = True
+    other.fixed_function.texture_mode = "MODULATE"
+    assert not texture_node(other).inputs["Texture Color"].is_linked
