@@ -406,7 +406,7 @@ def _entry_colours(g: Graph, frame: _Frame, entry: Entry, obj: bpy.types.Object)
             node.node_tree = _signature_group(lk, key.two_sided)
             values = _light_values(lk, light, entry.params)
             for term in tracked:  # the current colour times the light's colour, per corner
-                if term.title() in values:
+                if term.title() in values and not (term == "specular" and entry.params.model == "LAMBERT"):
                     values[term.title()] = g.vmath("MULTIPLY", current, getattr(light, term))
             inputs = {"Position": frame.position, "Matrix": _light_matrix(g, frame, light, source),
                       "Normal": frame.normal, "View": view, **values}
