@@ -377,12 +377,16 @@ def main(argv=None) -> int:
                            else (0.0, DEFAULT_CULL_THRESHOLD))
     principled = principled_rows(bench, (1, 16) if args.quick else (1, 16, 64, 256))
     timings = timing_rows(bench)
+    import shade_models
+    print("shade models (PIXEL, SMOOTH, FLAT):", flush=True)
+    shade = shade_models.rows(bench, args.quick)
     results = {"repeats": repeats, "reference_grid": REFERENCE_GRID, "renders": renders, "culling": culling,
                "principled": principled, "timings": timings}
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "results.json").write_text(json.dumps(results, indent=2, default=float))
     (args.out / "results.md").write_text(markdown(results))
     plot(renders + culling_with_errors(culling), args.out / "plot.png")
+    shade_models.write(shade, args.out)  # results.json's shade_models rows, shade_models.md and .png
     print(markdown(results))
     return 0
 

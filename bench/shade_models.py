@@ -17,6 +17,7 @@ writes ``shade_models.png``; ``bench/run.py`` runs it too.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import statistics
@@ -39,9 +40,12 @@ MODELS = ("PIXEL", "SMOOTH", "FLAT")
 MODEL_COLOURS = {"PIXEL": (1.0, 1.0, 1.0), "SMOOTH": (0.2, 0.6, 1.0), "FLAT": (0.9, 0.4, 0.1)}
 
 
-def build(bench, model: str, tessellation: tuple[int, int], lights: int, resolution: int = 128):
+def build(bench, model: str, tessellation: tuple[int, int], lights: int, resolution: int = 128,
+          emission_sampling: str = "AUTO"):
     """A sphere lit by ``lights`` point lights around it, Blinn-Phong with a
-    sharp highlight (the hardest case for Gouraud)."""
+    sharp highlight (the hardest case for Gouraud).  ``emission_sampling``
+    is Cycles' setting for the material and the floor's (Blender's default
+    AUTO puts every triangle of an emissive material in the light tree)."""
     from devtools import scenes
     bpy = bench.bpy
     scene = harness.new_scene()
@@ -59,7 +63,25 @@ def build(bench, model: str, tessellation: tuple[int, int], lights: int, resolut
                          name=f"L{i:02d}", color=colour, quadratic_attenuation=0.05, ambient=(0.05, 0.05, 0.05))
     harness.configure_exact_render(scene, resolution, resolution)
     bpy.ops.fixed_function.sync()
+    floor = bpy.data.materials.get("Floor") or bpy.data.materials.new("Floor")  # Bench.timed's floor
+    for material in (mat, floor):
+        material.cycles.emission_sampling = emission_sampling
     return scene, sphere
+
+
+@contextlib.contextmanager
+def no_sync_handler(bpy):
+    """The add-on's depsgraph handler off: swapping in the floor material
+    would otherwise re-sync (and take the modifier off, then build it again)."""
+    from bl_ext.user_default.fixed_function.addon import handlers
+    handler_on = handlers.on_depsgraph_update in bpy.app.handlers.depsgraph_update_post
+    if handler_on:
+        bpy.app.handlers.depsgraph_update_post.remove(handlers.on_depsgraph_update)
+    try:
+        yield
+    finally:
+        if handler_on:
+            bpy.app.handlers.depsgraph_update_post.append(handlers.on_depsgraph_update)
 
 
 def evaluation_ms(bench, scene, obj, repeats: int) -> float:
@@ -80,47 +102,45 @@ def evaluation_ms(bench, scene, obj, repeats: int) -> float:
             values.append(time.perf_counter() - start)
         return statistics.median(values)
 
-    from bl_ext.user_default.fixed_function.addon import handlers
-    bpy = bench.bpy
-    handler_on = handlers.on_depsgraph_update in bpy.app.handlers.depsgraph_update_post
-    if handler_on:  # time the evaluation, not the add-on's update handler
-        bpy.app.handlers.depsgraph_update_post.remove(handlers.on_depsgraph_update)
-    try:
+    with no_sync_handler(bench.bpy):  # time the evaluation, not the add-on's update handler
         with_modifier = timed()
         mods[0].show_viewport = False
         without = timed()
         mods[0].show_viewport = True
         layer.update()
-    finally:
-        if handler_on:
-            bpy.app.handlers.depsgraph_update_post.append(handlers.on_depsgraph_update)
     return max(0.0, with_modifier - without) * 1e3
 
 
 def rows(bench, quick: bool = False) -> list[dict]:
+    """Every shade model on every mesh with 1, 8 and 64 lights; then the
+    dense mesh at 8 lights with emission sampling off (the cause of most of
+    the dense mesh's render time)."""
     from devtools import oracle_adapter
     out = []
     meshes = list(TESSELLATION[::2] if quick else TESSELLATION) + [DENSE]
-    for tessellation in meshes:
-        for lights in (1, 8, 64):
-            reference = None
-            for model in MODELS:
-                scene, sphere = build(bench, model, tessellation, lights)
-                if reference is None:  # the per-pixel oracle at the pixel centres, of this mesh
-                    reference = oracle_adapter.oracle_scene(scene).render(1)
+    configurations = [(t, n, "AUTO") for t in meshes for n in (1, 8, 64)] + [(DENSE, 8, "NONE")]
+    for tessellation, lights, sampling in configurations:
+        reference = None
+        for model in MODELS:
+            scene, sphere = build(bench, model, tessellation, lights, emission_sampling=sampling)
+            if reference is None:  # the per-pixel oracle at the pixel centres, of this mesh
+                reference = oracle_adapter.oracle_scene(scene).render(1)
+            with no_sync_handler(bench.bpy):
                 timing = bench.timed(scene)
-                image = timing.pop("image")
-                hit = (image[..., 3] > 0.5) & (reference[1] > 0)
-                err = np.abs(image[..., :3] - reference[0]).max(axis=-1)[hit]
-                corners = len(sphere.data.loops)
-                ms = evaluation_ms(bench, scene, sphere, bench.repeats)
-                row = {"group": "shade_models", "label": f"{model} {tessellation[0]}x{tessellation[1]} {lights} lights",
-                       "model": model, "segments": tessellation[0], "rings": tessellation[1],
-                       "vertices": len(sphere.data.vertices), "corners": corners, "lights": lights, **timing,
-                       "gn_ms": ms, "max_error": float(err.max()), "rms_error": float(np.sqrt(np.mean(err ** 2)))}
-                print(f"  {row['label']:32s} ratio {row['ratio']:6.3f}  GN {ms:8.2f} ms  "
-                      f"max {row['max_error']:.2e}  rms {row['rms_error']:.2e}", flush=True)
-                out.append(row)
+            image = timing.pop("image")
+            hit = (image[..., 3] > 0.5) & (reference[1] > 0)
+            err = np.abs(image[..., :3] - reference[0]).max(axis=-1)[hit]
+            corners = len(sphere.data.loops)
+            ms = evaluation_ms(bench, scene, sphere, bench.repeats)
+            label = f"{model} {tessellation[0]}x{tessellation[1]} {lights} lights" + (
+                "" if sampling == "AUTO" else " emission sampling off")
+            row = {"group": "shade_models", "label": label, "emission_sampling": sampling,
+                   "model": model, "segments": tessellation[0], "rings": tessellation[1],
+                   "vertices": len(sphere.data.vertices), "corners": corners, "lights": lights, **timing,
+                   "gn_ms": ms, "max_error": float(err.max()), "rms_error": float(np.sqrt(np.mean(err ** 2)))}
+            print(f"  {row['label']:32s} ratio {row['ratio']:6.3f}  GN {ms:8.2f} ms  "
+                  f"max {row['max_error']:.2e}  rms {row['rms_error']:.2e}", flush=True)
+            out.append(row)
     return out
 
 
@@ -128,9 +148,11 @@ def markdown(rows_: list[dict]) -> str:
     lines = ["| shade model | sphere | corners | lights | ratio to floor | GN ms per frame | max error vs per-pixel | RMS |",
              "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows_:
-        lines.append(f"| {r['model']} | {r['segments']}x{r['rings']} | {r['corners']} | {r['lights']} | "
+        sampling = "" if r.get("emission_sampling", "AUTO") == "AUTO" else " (emission sampling off)"
+        lines.append(f"| {r['model']} | {r['segments']}x{r['rings']}{sampling} | {r['corners']} | {r['lights']} | "
                      f"{r['ratio']:.3f} | {r['gn_ms']:.1f} | {r['max_error']:.2e} | {r['rms_error']:.2e} |")
-    smooth8 = [r for r in rows_ if r["model"] == "SMOOTH" and r["lights"] == 8]
+    smooth8 = [r for r in rows_ if r["model"] == "SMOOTH" and r["lights"] == 8
+               and r.get("emission_sampling", "AUTO") == "AUTO"]
     dense8 = [r for r in smooth8 if r["segments"] == DENSE[0]]
     if smooth8:
         lines.append("")
@@ -175,6 +197,7 @@ def plot(rows_: list[dict], path: Path, width: int = 1100, height: int = 480) ->
         text(x0 + 60, y1 + 42, xlabel)
         text(x0, y0 - 10, ylabel)
 
+    rows_ = [r for r in rows_ if r.get("emission_sampling", "AUTO") == "AUTO"]
     left = [(r["corners"], r["max_error"], MODEL_COLOURS[r["model"]], {1: 2, 8: 4, 64: 6}[r["lights"]]) for r in rows_]
     panel(80, 480, 40, 400, left, "corners (log)", "max error vs per-pixel oracle")
     right = [(r["corners"] * r["lights"], r["gn_ms"], MODEL_COLOURS[r["model"]], 4) for r in rows_
