@@ -37,8 +37,7 @@ from typing import Sequence
 
 import bpy
 
-from ..core.lighting import (ATTENUATION_FLOOR, LightKey, LightParams, MaterialKey, MaterialParams,
-                             SceneParams, base_colour, light_products)
+from ..core.lighting import ATTENUATION_FLOOR, LightKey, LightParams, MaterialKey, MaterialParams, SceneParams
 from .graph import Graph
 from .light_instances import LightSource
 from .tags import NODES, OWNER, TAG, VERSION_PROP, tag_of, owner_of
@@ -291,24 +290,6 @@ def _light_equation(g: Graph, lk: LightKey, two_sided: bool, i, go) -> None:
         g.feed(go.inputs[name], g.vmath("ADD", i[name], terms))
 
 
-def _light_values(lk: LightKey, light: LightParams, material: MaterialParams) -> dict:
-    """The numbers a light's group node carries, by input name."""
-    prod = light_products(material, light)
-    values: dict = {}
-    if lk.specular:
-        values.update(Specular=prod.specular, Shininess=material.shininess)
-    if lk.diffuse:
-        values["Diffuse"] = prod.diffuse
-    if lk.ambient:
-        values["Ambient"] = prod.ambient
-    if lk.attenuation:
-        values.update(Constant=light.constant_attenuation, Linear=light.linear_attenuation,
-                      Quadratic=light.quadratic_attenuation)
-    if lk.spot:
-        values.update({"Cos Cutoff": light.spot_cos_cutoff, "Exponent": light.spot_exponent})
-    return values
-
-
 def _last_corner(g: Graph):
     """The index of the last corner of each corner's face."""
     index = g.node("GeometryNodeInputIndex").outputs[0]
@@ -320,25 +301,46 @@ def _last_corner(g: Graph):
     return g.math("SUBTRACT", g.math("ADD", first, corners.outputs["Total"]), 1.0)
 
 
+def _feed_number(g: Graph, socket: bpy.types.NodeSocket, value) -> None:
+    """A number of ``material_values`` into a socket: a constant, or its
+    value at sync under a driver (``nodes.material.Driven``) that follows
+    its animated source each frame with no sync."""
+    from .material import Driven, _set_driver
+    channels = value[:3] if isinstance(value, tuple) else (value,)
+    constant = tuple(v.value if isinstance(v, Driven) else v for v in channels)
+    socket.default_value = constant if isinstance(value, tuple) else constant[0]
+    for channel, number in enumerate(channels):
+        if isinstance(number, Driven):
+            _set_driver(g.tree, socket, channel if isinstance(value, tuple) else -1, number)
+
+
 def _entry_colours(g: Graph, frame: _Frame, entry: Entry) -> list:
     """The clamped corner colour fields of one material (front, and back
-    with two-sided lighting): one signature group node per light, chained."""
+    with two-sided lighting): one signature group node per light, chained,
+    carrying the numbers the per-pixel tree would (``material_values``)."""
+    from .material import BASE_SLOT, light_slot, material_values
     key = entry.key
     sides = 1 + key.two_sided
     view = frame.view(key.local_viewer) if key.needs_view else None
-    base = base_colour(entry.params, entry.scene) if key.base else (0.0, 0.0, 0.0)
-    totals = [base] * sides
-    by_name = {light.name: (light, source) for light, source in zip(entry.lights, entry.sources)}
-    for lk in key.lights:
-        light, source = by_name[lk.name]
+    sources = {light.name: source for light, source in zip(entry.lights, entry.sources)}
+    values = material_values(key, entry.params, entry.lights, entry.scene, entry.material, sources)
+    base = g.node("ShaderNodeVectorMath", "Base", operation="ADD")
+    if key.base:
+        _feed_number(g, base.inputs[0], values[(BASE_SLOT, 1)])
+    totals = [base.outputs[0]] * sides
+    by_name = {light.name: light for light in entry.lights}
+    for index, lk in enumerate(key.lights):
+        light, source = by_name[lk.name], sources[lk.name]
         node = g.node("GeometryNodeGroup")
         node.node_tree = _signature_group(lk, key.two_sided)
-        inputs = {"Position": frame.position, "Matrix": _light_matrix(g, frame, light, source),
-                  "Normal": frame.normal, "View": view, **_light_values(lk, light, entry.params)}
-        inputs.update(zip(SIDES, totals))
-        for name, value in inputs.items():
+        links = {"Position": frame.position, "Matrix": _light_matrix(g, frame, light, source),
+                 "Normal": frame.normal, "View": view, **dict(zip(SIDES, totals))}
+        for name, value in links.items():
             if name in node.inputs and value is not None:
                 g.feed(node.inputs[name], value)
+        for (slot, name), value in values.items():
+            if slot == light_slot(index):
+                _feed_number(g, node.inputs[name], value)
         totals = [node.outputs[name] for name in SIDES[:sides]]
     colours = []
     for total in totals:

@@ -350,3 +350,32 @@ def test_eevee_reads_the_corner_colours(scene, tmp_path):
     result = vertex_adapter.measure(scene, tmp_path / "eevee.exr")
     print(f"EEVEE: render max {result['render_max']:.2e} over {result['pixels']} px")
     assert result["render_max"] <= 2e-3 and result["pixels"] > 0.5 * result["covered"]
+
+
+def test_keyframed_colours_follow_without_a_sync(scene, no_auto_sync):
+    """Keyframed material and light colours, attenuation and spot size reach
+    the corners each frame through drivers on the modifier group's inputs."""
+    _case_scene(scene, "smooth-sphere")
+    mat = bpy.data.materials["Vertex"]
+    spot = bpy.data.objects["Spot Light"]
+    point = bpy.data.objects["Point Light"]
+    for frame, diffuse, colour, size, kq in ((1, (0.7, 0.5, 0.3), (0.9, 0.5, 0.2), 50.0, 0.05),
+                                              (10, (0.1, 0.8, 0.9), (0.2, 1.0, 0.4), 80.0, 0.6)):
+        mat.fixed_function.diffuse = diffuse
+        mat.fixed_function.keyframe_insert("diffuse", frame=frame)
+        spot.data.color = colour
+        spot.data.keyframe_insert("color", frame=frame)
+        spot.data.spot_size = math.radians(size)
+        spot.data.keyframe_insert("spot_size", frame=frame)
+        point.data.fixed_function.quadratic_attenuation = kq
+        point.data.fixed_function.keyframe_insert("quadratic_attenuation", frame=frame)
+    scene.frame_set(1)
+    from bl_ext.user_default.fixed_function.addon import sync
+    sync.sync_scene(scene)
+    start = vertex_adapter.vertex_scene(scene).corners[0].front
+    scene.frame_set(7)
+    reference = vertex_adapter.vertex_scene(scene)
+    corners = reference.corners[0]
+    front, _back, ambiguous = reference.corner_reference(corners)
+    assert np.abs(corners.front - front).max(axis=-1)[~ambiguous].max() <= CORNER_TOLERANCE
+    assert np.abs(corners.front - start).max() > 0.1
