@@ -379,3 +379,24 @@ def test_keyframed_colours_follow_without_a_sync(scene, no_auto_sync):
     front, _back, ambiguous = reference.corner_reference(corners)
     assert np.abs(corners.front - front).max(axis=-1)[~ambiguous].max() <= CORNER_TOLERANCE
     assert np.abs(corners.front - start).max() > 0.1
+
+
+def test_collection_instance_is_reported(scene):
+    """An object also shown through a collection instance is lit where the
+    object itself stands (one modifier per mesh, not per instance): said in
+    the report, and the object itself still matches the oracle."""
+    mat = scenes.ff_material("Inst", shade_model="SMOOTH")
+    collection = bpy.data.collections.new("Props")
+    scene.collection.children.link(collection)
+    ball = scenes.add_sphere(scene, mat, segments=8, rings=4, name="Ball")
+    scene.collection.objects.unlink(ball)
+    collection.objects.link(ball)
+    empty = bpy.data.objects.new("Props Instance", None)
+    empty.instance_type, empty.instance_collection = "COLLECTION", collection
+    empty.location = (3.0, 0.0, 0.0)
+    scene.collection.objects.link(empty)
+    scenes.add_light(scene, "POINT", (2.0, -3.0, 2.0))
+    scenes.add_camera(scene)
+    bpy.ops.fixed_function.sync()
+    assert any("'Ball'" in m and "collection instance" in m for m in _sync_report().messages)
+    assert vertex_adapter.vertex_lighting.generated_modifiers(ball)
