@@ -65,12 +65,17 @@ class Entry:
     sources: tuple[LightSource, ...]
 
     def spec(self) -> tuple:
-        """Everything the group depends on, as plain values (not the matrix
-        of a light Object Info reads live: moving it rebuilds nothing)."""
-        lights = tuple(replace(light, matrix=None) if _live(source) else light
-                       for light, source in zip(self.lights, self.sources))
-        return (self.material.name_full, self.shade_model, self.key.digest(), self.params, self.scene,
-                lights, tuple((s.obj.name_full, s.instance, s.matrix is not None) for s in self.sources))
+        """Everything the group depends on, as plain values: the numbers as
+        ``material_values`` gives them (an animated one by its driver, not
+        its value this frame, so a sync per frame rebuilds nothing) and the
+        matrices written at sync (not those Object Info reads live)."""
+        from .material import _spec, material_values
+        sources = {light.name: source for light, source in zip(self.lights, self.sources)}
+        values = material_values(self.key, self.params, self.lights, self.scene, self.material, sources)
+        return (self.material.name_full, self.shade_model, self.key.digest(),
+                repr(sorted((k, _spec(v)) for k, v in values.items())),
+                tuple((s.obj.name_full, s.instance, None if _live(s) else light.matrix)
+                      for light, s in zip(self.lights, self.sources)))
 
 
 def _live(source: LightSource) -> bool:

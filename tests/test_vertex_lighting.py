@@ -373,12 +373,15 @@ def test_keyframed_colours_follow_without_a_sync(scene, no_auto_sync):
     from bl_ext.user_default.fixed_function.addon import sync
     sync.sync_scene(scene)
     start = vertex_adapter.vertex_scene(scene).corners[0].front
+    group = bpy.data.objects["Sphere"].modifiers[-1].node_group
     scene.frame_set(7)
     reference = vertex_adapter.vertex_scene(scene)
     corners = reference.corners[0]
     front, _back, ambiguous = reference.corner_reference(corners)
     assert np.abs(corners.front - front).max(axis=-1)[~ambiguous].max() <= CORNER_TOLERANCE
     assert np.abs(corners.front - start).max() > 0.1
+    sync.sync_scene(scene)  # as render.py does each frame: the drivers stay, nothing is rebuilt
+    assert bpy.data.objects["Sphere"].modifiers[-1].node_group == group
 
 
 def test_collection_instance_is_reported(scene):
