@@ -141,6 +141,11 @@ def _render_py(batch, harness):
             image = harness.combined(passes)
             _assign_unmaterialled(passes, reference)
             errors = compare.aov_errors(image, passes, reference, oracle)
+            if any(m is not None and m.fixed_function.enabled and m.fixed_function.shade_model != "PIXEL"
+                   for m in reference.blender_materials):  # lit per vertex: against the per-vertex oracle
+                from devtools import vertex_adapter
+                vertex = vertex_adapter.render_errors(vertex_adapter.vertex_scene(scene), passes)
+                errors.update(aov_max=vertex["render_max"], aov_rms=vertex["render_rms"])
             other = _other_pixels(passes, reference)
             finite = bool(np.isfinite(image).all()) and errors["unwritten_pixels"] == 0
             images.write_image(part, image, args.format)

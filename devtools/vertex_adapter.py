@@ -180,8 +180,18 @@ def measure(scene: bpy.types.Scene, path, render: bool = True) -> dict:
         return result
     compare.add_geometry_aovs(scene, reference.blender_materials)
     passes, seconds = harness.render_passes(scene, path)
-    image = harness.combined(passes)
+    result.update(render_errors(reference, passes), seconds=seconds)
+    return result
+
+
+def render_errors(reference: VertexScene, passes: dict) -> dict:
+    """A render's passes (with ``compare``'s AOVs) against ``reference`` at
+    the render's own shading points: per-vertex materials interpolated over
+    the oracle ray's loop triangle, per-pixel ones shaded there."""
     from bl_ext.user_default.fixed_function.core import oracle
+
+    from . import compare, harness
+    image = harness.combined(passes)
     surface = compare.aov_surface(passes, oracle)
     ref = reference.render(surface.position, surface.normal)
     hit = image[..., 3] > 0.5
@@ -191,15 +201,14 @@ def measure(scene: bpy.types.Scene, path, render: bool = True) -> dict:
     use = inner & ~ref["ambiguous"] & ~on_edge
     err = np.abs(image[..., :3] - ref["image"]).max(axis=-1)
     silhouette = hit & ref["hit"] & ~inner & ~ref["ambiguous"] & ~on_edge
-    result.update(image=image, oracle=ref["image"], seconds=seconds, finite=bool(np.isfinite(image).all()),
-                  covered=int(hit.sum()), pixels=int(use.sum()), edge_pixels=int((inner & on_edge).sum()),
-                  render_max=float(err[use].max()) if use.any() else 0.0,
-                  render_rms=float(np.sqrt(np.mean(err[use] ** 2))) if use.any() else 0.0,
-                  silhouette_max=float(err[silhouette].max()) if silhouette.any() else 0.0,
-                  edge_max=float(err[inner & on_edge].max()) if (inner & on_edge).any() else 0.0,
-                  film_bits=int(round(-np.log2(compare.film_epsilon(passes)))) + 1,
-                  render_max_all=float(err[hit & ref["hit"]].max()) if (hit & ref["hit"]).any() else 0.0)
-    return result
+    return dict(image=image, oracle=ref["image"], finite=bool(np.isfinite(image).all()),
+                covered=int(hit.sum()), pixels=int(use.sum()), edge_pixels=int((inner & on_edge).sum()),
+                render_max=float(err[use].max()) if use.any() else 0.0,
+                render_rms=float(np.sqrt(np.mean(err[use] ** 2))) if use.any() else 0.0,
+                silhouette_max=float(err[silhouette].max()) if silhouette.any() else 0.0,
+                edge_max=float(err[inner & on_edge].max()) if (inner & on_edge).any() else 0.0,
+                film_bits=int(round(-np.log2(compare.film_epsilon(passes)))) + 1,
+                render_max_all=float(err[hit & ref["hit"]].max()) if (hit & ref["hit"]).any() else 0.0)
 
 
 def panel_result(scene: bpy.types.Scene, path) -> dict:

@@ -403,3 +403,30 @@ def test_collection_instance_is_reported(scene):
     bpy.ops.fixed_function.sync()
     assert any("'Ball'" in m and "collection instance" in m for m in _sync_report().messages)
     assert vertex_adapter.vertex_lighting.generated_modifiers(ball)
+
+
+def test_render_py_check_measures_vertex_lighting_against_the_per_vertex_oracle(ff, tmp_path):
+    """`render.py --check` on the startup Cube lit per vertex: the frame is
+    measured against the per-vertex oracle (against the per-pixel one it
+    read 9.4e-3, Gouraud's own difference)."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+    bpy.ops.wm.read_homefile()
+    mat = bpy.data.materials["Material"]
+    mat.fixed_function.enabled = True
+    mat.fixed_function.shade_model = "SMOOTH"
+    mat.fixed_function.specular, mat.fixed_function.shininess = (1.0, 1.0, 1.0), 10.0
+    bpy.context.scene.render.resolution_x, bpy.context.scene.render.resolution_y = 64, 48
+    path = tmp_path / "cube.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    env = {k: v for k, v in os.environ.items() if k != "BLENDER_USER_RESOURCES"}
+    result = subprocess.run([sys.executable, str(ROOT / "render.py"), str(path), "--check", "--engine", "CYCLES",
+                             "-o", str(tmp_path / "f"), "--json", "-"], cwd=tmp_path, capture_output=True,
+                            text=True, timeout=300, env=env)
+    assert result.returncode == 0, result.stderr[-2000:]
+    (frame,) = json.loads(result.stdout)["frames"]
+    assert frame["finite"] and frame["max_error"] <= 1e-4
