@@ -386,7 +386,7 @@ def main(argv=None) -> int:
     (args.out / "results.json").write_text(json.dumps(results, indent=2, default=float))
     (args.out / "results.md").write_text(markdown(results))
     plot(renders + culling_with_errors(culling), args.out / "plot.png")
-    shade_models.write(shade, args.out)  # results.json's shade_models rows, shade_models.md and .png
+    shade_models.write(shade, args.out)  # shade_models.json, .md and .png
     print(markdown(results))
     return 0
 

@@ -10,8 +10,8 @@ meshes and converges as the mesh refines).
 
     python bench/shade_models.py [--repeats 3] [--quick] [--out bench]
 
-updates ``results.json`` and ``results.md`` (the ``shade_models`` rows) and
-writes ``shade_models.png``; ``bench/run.py`` runs it too.
+writes ``shade_models.json``, ``shade_models.md`` and ``shade_models.png``
+beside ``results.*``; ``bench/run.py`` (``make bench``) runs it too.
 """
 
 from __future__ import annotations
@@ -229,13 +229,9 @@ def main(argv=None) -> int:
 
 
 def write(measured: list[dict], out: Path) -> None:
-    """Put the rows into ``results.json`` (kept with the other groups) and
-    the table beside ``results.md``; draw ``shade_models.png``."""
+    """The rows as ``shade_models.json`` and ``shade_models.md``, and the plot."""
     out.mkdir(parents=True, exist_ok=True)
-    path = out / "results.json"
-    results = json.loads(path.read_text()) if path.exists() else {}
-    results["shade_models"] = measured
-    path.write_text(json.dumps(results, indent=2, default=float))
+    (out / "shade_models.json").write_text(json.dumps({"shade_models": measured}, indent=2, default=float))
     (out / "shade_models.md").write_text(markdown(measured))
     plot(measured, out / "shade_models.png")
 

@@ -89,10 +89,6 @@ def shader_key(key: MaterialKey, shade_model: str) -> MaterialKey:
     return replace(key, model=f"VERTEX_{shade_model}", local_viewer=False, clamp=False, base=False, lights=())
 
 
-def is_vertex_key(key: MaterialKey) -> bool:
-    return key.model.startswith("VERTEX_")
-
-
 # --------------------------------------------------------------------------
 # The material's side: read the corner colours
 

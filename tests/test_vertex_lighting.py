@@ -430,3 +430,34 @@ def test_render_py_check_measures_vertex_lighting_against_the_per_vertex_oracle(
     assert result.returncode == 0, result.stderr[-2000:]
     (frame,) = json.loads(result.stdout)["frames"]
     assert frame["finite"] and frame["max_error"] <= 1e-4
+
+
+def test_material_panel_offers_the_three_shade_models(scene):
+    """Material > Fixed Function draws Shading, whose items are the three
+    shade models (a stand-in layout records what the panel draws)."""
+    from types import SimpleNamespace
+
+    from bl_ext.user_default.fixed_function.addon import panels
+    mat = scenes.ff_material("Panel")
+
+    class Layout(SimpleNamespace):
+        def __init__(self):
+            super().__init__(drawn=[], use_property_split=False, use_property_decorate=False, active=True)
+
+        def prop(self, owner, name, **_kw):
+            self.drawn.append(name)
+
+        def column(self, **_kw):
+            return self
+
+        def operator(self, *_args, **_kw):
+            pass
+
+        operator_menu_enum = label = operator
+
+    layout = Layout()
+    panels.MATERIAL_PT_fixed_function.draw(SimpleNamespace(layout=layout), SimpleNamespace(material=mat))
+    assert "shade_model" in layout.drawn
+    items = mat.fixed_function.bl_rna.properties["shade_model"].enum_items
+    assert [item.identifier for item in items] == ["PIXEL", "SMOOTH", "FLAT"]
+    assert mat.fixed_function.shade_model == "PIXEL"  # the default: today's behaviour
