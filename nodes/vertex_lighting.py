@@ -18,9 +18,10 @@ last to each mesh object using such a material:
   (``light_products``, ``base_colour``, the attenuation floor, the spot
   cutoff), clamped per corner when the scene clamps, as GL clamps each
   vertex colour before interpolation;
-* FLAT gives every corner of a face the colour of the face's last corner,
-  GL's provoking vertex of a triangle or quad (an n-gon too takes its last
-  corner, where GL's polygon would take its first vertex);
+* FLAT lights only each face's last corner, GL's provoking vertex of a
+  triangle or quad (an n-gon too takes its last corner, where GL's polygon
+  would take its first vertex), and copies its colour to the face's other
+  corners;
 * one Store Named Attribute per material, selected by Material Selection, so
   an object's materials of different shade models each get their own.
 
@@ -43,7 +44,7 @@ from .light_instances import LightSource
 from .tags import NODES, OWNER, TAG, VERSION_PROP, tag_of, owner_of
 
 TREE_TAG = "vertex_lighting"
-VERSION = 1
+VERSION = 2
 FRONT = "ff_vertex_colour"
 BACK = "ff_vertex_back"
 MODIFIER_NAME = "FF Vertex Lighting"
@@ -343,17 +344,18 @@ def _entry_colours(g: Graph, frame: _Frame, entry: Entry) -> list:
             if slot == light_slot(index):
                 _feed_number(g, node.inputs[name], value)
         totals = [node.outputs[name] for name in SIDES[:sides]]
-    colours = []
-    for total in totals:
-        if key.clamp:
-            total = g.vmath("MAXIMUM", g.vmath("MINIMUM", total, (1.0, 1.0, 1.0)), (0.0, 0.0, 0.0))
-        if entry.shade_model == "FLAT":
-            at = g.node("GeometryNodeFieldAtIndex", domain="CORNER", data_type="FLOAT_VECTOR")
-            g.feed(at.inputs["Index"], _last_corner(g))
-            g.feed(at.inputs["Value"], total)
-            total = at.outputs[0]
-        colours.append(total)
-    return colours
+    if key.clamp:
+        totals = [g.vmath("MAXIMUM", g.vmath("MINIMUM", t, (1.0, 1.0, 1.0)), (0.0, 0.0, 0.0)) for t in totals]
+    return totals
+
+
+def _store(g: Graph, geometry, selection, name: str, colour):
+    store = g.node("GeometryNodeStoreNamedAttribute", data_type="FLOAT_COLOR", domain="CORNER")
+    g.feed(store.inputs["Geometry"], geometry)
+    g.feed(store.inputs["Selection"], selection)
+    store.inputs["Name"].default_value = name
+    g.feed(store.inputs["Value"], colour)
+    return store.outputs[0]
 
 
 def build_group(obj: bpy.types.Object, entries: Sequence[Entry]) -> bpy.types.NodeTree:
@@ -370,13 +372,28 @@ def build_group(obj: bpy.types.Object, entries: Sequence[Entry]) -> bpy.types.No
         for entry in entries:
             selection = g.node("GeometryNodeMaterialSelection")
             selection.inputs[0].default_value = entry.material
-            for name, colour in zip((FRONT, BACK), _entry_colours(g, frame, entry)):
-                store = g.node("GeometryNodeStoreNamedAttribute", data_type="FLOAT_COLOR", domain="CORNER")
-                g.feed(store.inputs["Geometry"], geometry)
-                g.feed(store.inputs["Selection"], selection.outputs[0])
-                store.inputs["Name"].default_value = name
-                g.feed(store.inputs["Value"], colour)
-                geometry = store.outputs[0]
+            selected = selection.outputs[0]
+            colours = _entry_colours(g, frame, entry)
+            names = (FRONT, BACK)[:len(colours)]
+            if entry.shade_model == "FLAT":
+                # Light the provoking corners only (one a face), then copy
+                # each face's to its other corners.
+                last = _last_corner(g)
+                provoking = g.node("FunctionNodeBooleanMath", operation="AND")
+                g.feed(provoking.inputs[0], selected)
+                g.feed(provoking.inputs[1], g.math("COMPARE", g.node("GeometryNodeInputIndex").outputs[0], last, 0.0))
+                for name, colour in zip(names, colours):
+                    geometry = _store(g, geometry, provoking.outputs[0], name, colour)
+                colours = []
+                for name in names:
+                    stored = g.node("GeometryNodeInputNamedAttribute", data_type="FLOAT_COLOR")
+                    stored.inputs["Name"].default_value = name
+                    at = g.node("GeometryNodeFieldAtIndex", domain="CORNER", data_type="FLOAT_COLOR")
+                    g.feed(at.inputs["Index"], last)
+                    g.feed(at.inputs["Value"], stored.outputs["Attribute"])
+                    colours.append(at.outputs[0])
+            for name, colour in zip(names, colours):
+                geometry = _store(g, geometry, selected, name, colour)
         g.feed(group_out.inputs[0], geometry)
     except Exception:
         bpy.data.node_groups.remove(tree)
