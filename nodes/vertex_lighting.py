@@ -18,6 +18,8 @@ last to each mesh object using such a material:
   (``light_products``, ``base_colour``, the attenuation floor, the spot
   cutoff), clamped per corner when the scene clamps, as GL clamps each
   vertex colour before interpolation;
+* SMOOTH lights each smooth, unsplit vertex once, in the point domain, and
+  copies its colour to its corners; split corners are lit each on its own;
 * FLAT lights only each face's last corner, GL's provoking vertex of a
   triangle or quad (an n-gon too takes its last corner, where GL's polygon
   would take its first vertex), and copies its colour to the face's other
@@ -44,7 +46,7 @@ from .light_instances import LightSource
 from .tags import NODES, OWNER, TAG, VERSION_PROP, tag_of, owner_of
 
 TREE_TAG = "vertex_lighting"
-VERSION = 2
+VERSION = 3
 FRONT = "ff_vertex_colour"
 BACK = "ff_vertex_back"
 MODIFIER_NAME = "FF Vertex Lighting"
@@ -349,8 +351,42 @@ def _entry_colours(g: Graph, frame: _Frame, entry: Entry) -> list:
     return totals
 
 
-def _store(g: Graph, geometry, selection, name: str, colour):
-    store = g.node("GeometryNodeStoreNamedAttribute", data_type="FLOAT_COLOR", domain="CORNER")
+TEMPORARY, TEMPORARY_BACK = "ff_vertex_point", "ff_vertex_point_back"
+
+
+def _shared_vertices(g: Graph, geometry, selected, names, colours):
+    """SMOOTH: a corner whose normal is its vertex's (a smooth, unsplit
+    vertex) has the colour of the vertex, so the colours are lit once per
+    vertex, in the point domain (the same fields there read the vertex's
+    position and normal), and copied to those corners; the other corners,
+    split by sharp edges, flat faces or custom normals, are lit each on
+    its own.  Returns the geometry with the shared corners written, their
+    split corners' colours, and the selection of those."""
+    normal = g.node("GeometryNodeInputNormal")
+    if hasattr(normal, "legacy_corner_normals"):
+        normal.legacy_corner_normals = False
+    at_vertex = g.node("GeometryNodeFieldOnDomain", domain="POINT", data_type="FLOAT_VECTOR")
+    g.feed(at_vertex.inputs[0], normal.outputs["Normal"])
+    same = g.node("FunctionNodeCompare", data_type="VECTOR", mode="ELEMENT", operation="EQUAL")
+    g.feed(same.inputs[4], normal.outputs["Normal"])
+    g.feed(same.inputs[5], at_vertex.outputs[0])
+    same.inputs[12].default_value = 0.0
+    shared = g.node("FunctionNodeBooleanMath", operation="AND")
+    g.feed(shared.inputs[0], selected)
+    g.feed(shared.inputs[1], same.outputs[0])
+    split = g.node("FunctionNodeBooleanMath", operation="NIMPLY")  # selected and not the same
+    g.feed(split.inputs[0], selected)
+    g.feed(split.inputs[1], same.outputs[0])
+    for name, temporary, colour in zip(names, (TEMPORARY, TEMPORARY_BACK), colours):
+        geometry = _store(g, geometry, None, temporary, colour, domain="POINT")
+        stored = g.node("GeometryNodeInputNamedAttribute", data_type="FLOAT_COLOR")
+        stored.inputs["Name"].default_value = temporary
+        geometry = _store(g, geometry, shared.outputs[0], name, stored.outputs["Attribute"])
+    return geometry, colours, split.outputs[0]
+
+
+def _store(g: Graph, geometry, selection, name: str, colour, domain: str = "CORNER"):
+    store = g.node("GeometryNodeStoreNamedAttribute", data_type="FLOAT_COLOR", domain=domain)
     g.feed(store.inputs["Geometry"], geometry)
     g.feed(store.inputs["Selection"], selection)
     store.inputs["Name"].default_value = name
@@ -392,8 +428,17 @@ def build_group(obj: bpy.types.Object, entries: Sequence[Entry]) -> bpy.types.No
                     g.feed(at.inputs["Index"], last)
                     g.feed(at.inputs["Value"], stored.outputs["Attribute"])
                     colours.append(at.outputs[0])
+            else:
+                geometry, colours, selected = _shared_vertices(g, geometry, selected, names, colours)
             for name, colour in zip(names, colours):
                 geometry = _store(g, geometry, selected, name, colour)
+        for name in (TEMPORARY, TEMPORARY_BACK):
+            if any(n.bl_idname == "GeometryNodeStoreNamedAttribute" and n.inputs["Name"].default_value == name
+                   for n in tree.nodes):
+                remove = g.node("GeometryNodeRemoveAttribute")
+                g.feed(remove.inputs["Geometry"], geometry)
+                remove.inputs["Name"].default_value = name
+                geometry = remove.outputs[0]
         g.feed(group_out.inputs[0], geometry)
     except Exception:
         bpy.data.node_groups.remove(tree)

@@ -105,6 +105,12 @@ def test_vertex_lighting_matches_oracle(scene, tmp_path, case):
         corners = result["reference"].corners[0]
         assert np.abs(corners.back - corners.front).max() > 0.1
     assert vertex_adapter.vertex_lighting.generated_modifiers(obj)
+    evaluated = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    names = set(evaluated.data.attributes.keys())
+    two = CASES[case][4]
+    assert {"ff_vertex_colour", "ff_vertex_back"} & names == ({"ff_vertex_colour", "ff_vertex_back"} if two
+                                                              else {"ff_vertex_colour"})
+    assert not {"ff_vertex_point", "ff_vertex_point_back"} & names  # the per-vertex pass leaves nothing behind
 
 
 def test_gouraud_differs_from_per_pixel_on_a_coarse_sphere(scene, tmp_path):
