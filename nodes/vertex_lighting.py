@@ -368,9 +368,10 @@ def _shared_vertices(g: Graph, geometry, selected, names, colours):
     at_vertex = g.node("GeometryNodeFieldOnDomain", domain="POINT", data_type="FLOAT_VECTOR")
     g.feed(at_vertex.inputs[0], normal.outputs["Normal"])
     same = g.node("FunctionNodeCompare", data_type="VECTOR", mode="ELEMENT", operation="EQUAL")
-    g.feed(same.inputs[4], normal.outputs["Normal"])
-    g.feed(same.inputs[5], at_vertex.outputs[0])
-    same.inputs[12].default_value = 0.0
+    a, b = [socket for socket in same.inputs if socket.enabled and socket.name in ("A", "B")]  # 5.0 keeps every type's
+    g.feed(a, normal.outputs["Normal"])
+    g.feed(b, at_vertex.outputs[0])
+    same.inputs["Epsilon"].default_value = 0.0
     shared = g.node("FunctionNodeBooleanMath", operation="AND")
     g.feed(shared.inputs[0], selected)
     g.feed(shared.inputs[1], same.outputs[0])
