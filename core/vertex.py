@@ -26,8 +26,6 @@ import numpy as np
 from .lighting import LightParams, MaterialParams, SceneParams
 from .oracle import Camera, Mesh, Shading, cast_camera_rays, shade
 
-SHADE_MODELS = ("PIXEL", "SMOOTH", "FLAT")
-
 
 @dataclass
 class VertexMesh:

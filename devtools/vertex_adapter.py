@@ -207,8 +207,7 @@ def render_errors(reference: VertexScene, passes: dict) -> dict:
                 render_rms=float(np.sqrt(np.mean(err[use] ** 2))) if use.any() else 0.0,
                 silhouette_max=float(err[silhouette].max()) if silhouette.any() else 0.0,
                 edge_max=float(err[inner & on_edge].max()) if (inner & on_edge).any() else 0.0,
-                film_bits=int(round(-np.log2(compare.film_epsilon(passes)))) + 1,
-                render_max_all=float(err[hit & ref["hit"]].max()) if (hit & ref["hit"]).any() else 0.0)
+                film_bits=int(round(-np.log2(compare.film_epsilon(passes)))) + 1)
 
 
 def panel_result(scene: bpy.types.Scene, path) -> dict:
