@@ -18,9 +18,12 @@ last to each mesh object using such a material:
   (``light_products``, ``base_colour``, the attenuation floor, the spot
   cutoff), clamped per corner when the scene clamps, as GL clamps each
   vertex colour before interpolation;
-* FLAT gives every corner of a face the colour of the face's last corner,
-  GL's provoking vertex of a triangle or quad (an n-gon too takes its last
-  corner, where GL's polygon would take its first vertex);
+* SMOOTH lights each smooth, unsplit vertex once, in the point domain, and
+  copies its colour to its corners; split corners are lit each on its own;
+* FLAT lights only each face's last corner, GL's provoking vertex of a
+  triangle or quad (an n-gon too takes its last corner, where GL's polygon
+  would take its first vertex), and copies its colour to the face's other
+  corners;
 * one Store Named Attribute per material, selected by Material Selection, so
   an object's materials of different shade models each get their own.
 
@@ -37,15 +40,14 @@ from typing import Sequence
 
 import bpy
 
-from ..core.lighting import (ATTENUATION_FLOOR, LightKey, LightParams, MaterialKey, MaterialParams,
-                             SceneParams, base_colour, light_products)
+from ..core.lighting import ATTENUATION_FLOOR, LightKey, LightParams, MaterialKey, MaterialParams, SceneParams
 from ..core.vertex import separate_specular
 from .graph import Graph
 from .light_instances import LightSource, _keyless_driver
 from .tags import NODES, OWNER, TAG, VERSION_PROP, tag_of, owner_of
 
 TREE_TAG = "vertex_lighting"
-VERSION = 1
+VERSION = 3
 FRONT = "ff_vertex_colour"
 BACK = "ff_vertex_back"
 #: The specular sums, apart, where GL_SEPARATE_SPECULAR_COLOR adds them after texturing.
@@ -74,16 +76,31 @@ class Entry:
 
     @property
     def separate(self) -> bool:
+        """The corners carry their specular sums apart (separate specular)."""
         return separate_specular(self.params, self.scene)
 
+    @property
+    def lit_key(self) -> MaterialKey:
+        """The key the corners are lit by: the material's, with the specular
+        sums apart where separate specular asks (per vertex that matters
+        even without a texture)."""
+        return replace(self.key, separate_specular=self.separate)
+
+    def values(self) -> dict:
+        from .material import material_values
+        sources = {light.name: source for light, source in zip(self.lights, self.sources)}
+        return material_values(self.lit_key, self.params, self.lights, self.scene, self.material, sources)
+
     def spec(self) -> tuple:
-        """Everything the group depends on, as plain values (not the matrix
-        of a light Object Info reads live: moving it rebuilds nothing)."""
-        lights = tuple(replace(light, matrix=None) if _live(source) else light
-                       for light, source in zip(self.lights, self.sources))
-        return (self.material.name_full, self.shade_model, self.key.digest(), self.params, self.scene,
-                lights, tuple((s.obj.name_full, s.instance, s.matrix is not None) for s in self.sources),
-                self.attribute)
+        """Everything the group depends on, as plain values: the numbers as
+        ``material_values`` gives them (an animated one by its driver, not
+        its value this frame, so a sync per frame rebuilds nothing) and the
+        matrices written at sync (not those Object Info reads live)."""
+        from .material import _spec
+        return (self.material.name_full, self.shade_model, self.lit_key.digest(),
+                repr(sorted((k, _spec(v)) for k, v in self.values().items())),
+                tuple((s.obj.name_full, s.instance, None if _live(s) else light.matrix)
+                      for light, s in zip(self.lights, self.sources)), self.attribute)
 
 
 def _live(source: LightSource) -> bool:
@@ -99,10 +116,6 @@ def shader_key(key: MaterialKey, shade_model: str, separate: bool) -> MaterialKe
     return replace(key, model=f"VERTEX_{shade_model}", local_viewer=False,
                    clamp=key.clamp and (key.texture != "NONE" or separate), base=False, lights=(),
                    separate_specular=separate)
-
-
-def is_vertex_key(key: MaterialKey) -> bool:
-    return key.model.startswith("VERTEX_")
 
 
 # --------------------------------------------------------------------------
@@ -323,24 +336,6 @@ def _light_equation(g: Graph, lk: LightKey, two_sided: bool, i, go) -> None:
         g.feed(go.inputs[name], g.vmath("ADD", i[name], terms))
 
 
-def _light_values(lk: LightKey, light: LightParams, material: MaterialParams) -> dict:
-    """The numbers a light's group node carries, by input name."""
-    prod = light_products(material, light)
-    values: dict = {}
-    if lk.specular:
-        values.update(Specular=prod.specular, Shininess=material.shininess)
-    if lk.diffuse:
-        values["Diffuse"] = prod.diffuse
-    if lk.ambient:
-        values["Ambient"] = prod.ambient
-    if lk.attenuation:
-        values.update(Constant=light.constant_attenuation, Linear=light.linear_attenuation,
-                      Quadratic=light.quadratic_attenuation)
-    if lk.spot:
-        values.update({"Cos Cutoff": light.spot_cos_cutoff, "Exponent": light.spot_exponent})
-    return values
-
-
 def _last_corner(g: Graph):
     """The index of the last corner of each corner's face."""
     index = g.node("GeometryNodeInputIndex").outputs[0]
@@ -350,6 +345,19 @@ def _last_corner(g: Graph):
     g.feed(corners.inputs["Face Index"], face.outputs["Face Index"])
     first = g.math("SUBTRACT", index, face.outputs["Index in Face"])
     return g.math("SUBTRACT", g.math("ADD", first, corners.outputs["Total"]), 1.0)
+
+
+def _feed_number(g: Graph, socket: bpy.types.NodeSocket, value) -> None:
+    """A number of ``material_values`` into a socket: a constant, or its
+    value at sync under a driver (``nodes.material.Driven``) that follows
+    its animated source each frame with no sync."""
+    from .material import Driven, _set_driver
+    channels = value[:3] if isinstance(value, tuple) else (value,)
+    constant = tuple(v.value if isinstance(v, Driven) else v for v in channels)
+    socket.default_value = constant if isinstance(value, tuple) else constant[0]
+    for channel, number in enumerate(channels):
+        if isinstance(number, Driven):
+            _set_driver(g.tree, socket, channel if isinstance(value, tuple) else -1, number)
 
 
 def _current_colour(g: Graph, entry: Entry, obj: bpy.types.Object):
@@ -371,67 +379,134 @@ def _current_colour(g: Graph, entry: Entry, obj: bpy.types.Object):
     return g.vmath("MAXIMUM", g.vmath("MINIMUM", colour, (1.0, 1.0, 1.0)), (0.0, 0.0, 0.0))
 
 
-def _chains(key: MaterialKey, separate: bool) -> tuple[list[LightKey], list[LightKey]]:
-    """The lights' terms in one chain, or, with the specular sum kept apart,
-    the ambient and diffuse terms in one and the specular terms in another."""
-    if not separate:
-        return list(key.lights), []
-    return ([replace(lk, specular=False, model="") for lk in key.lights if lk.ambient or lk.diffuse],
-            [replace(lk, ambient=False, diffuse=False) for lk in key.lights if lk.specular])
+#: The light input each tracked material colour (glColorMaterial) feeds.
+TRACKED_INPUTS = {"ambient": "Ambient", "diffuse": "Diffuse", "specular": "Specular"}
 
 
 def _entry_colours(g: Graph, frame: _Frame, entry: Entry, obj: bpy.types.Object) -> list:
-    """The corner colour fields of one material, by attribute name (front,
-    back with two-sided lighting, and their specular parts where those are
-    kept apart), each clamped per corner when the scene clamps: one
-    signature group node per light, chained."""
-    key = entry.key
+    """The corner colour fields of one material, clamped per corner when the
+    scene clamps (front, back with two-sided lighting, and their specular
+    sums where those are apart): one signature group node per light,
+    chained, carrying the numbers the per-pixel tree would
+    (``material_values``); a tracked colour is the current colour times the
+    light's, per corner."""
+    from .material import BASE_SLOT, chains, material_values, tracked_slot
+    key = entry.lit_key
     sides = 1 + key.two_sided
     view = frame.view(key.local_viewer) if key.needs_view else None
+    sources = {light.name: source for light, source in zip(entry.lights, entry.sources)}
+    values = entry.values()
     tracked = entry.params.tracked
     current = _current_colour(g, entry, obj) if tracked else None
-    base = base_colour(entry.params, entry.scene) if key.base else (0.0, 0.0, 0.0)
-    if key.base and "ambient" in tracked:
-        base = g.vmath("MULTIPLY_ADD", current, entry.scene.global_ambient, c=entry.params.emission)
-    elif key.base and "emission" in tracked:
-        share = tuple(a * b for a, b in zip(entry.params.ambient, entry.scene.global_ambient))
-        base = g.vmath("ADD", current, share)
-    by_name = {light.name: (light, source) for light, source in zip(entry.lights, entry.sources)}
+    if (BASE_SLOT, 2) in values:  # the current colour times a factor, plus the rest
+        base = g.vmath("MULTIPLY_ADD", current)
+        _feed_number(g, base.node.inputs[1], values[(BASE_SLOT, 1)])
+        _feed_number(g, base.node.inputs[2], values[(BASE_SLOT, 2)])
+        start = base
+    else:
+        node = g.node("ShaderNodeVectorMath", "Base", operation="ADD")
+        if key.base:
+            _feed_number(g, node.inputs[0], values[(BASE_SLOT, 1)])
+        start = node.outputs[0]
+    by_name = {light.name: light for light in entry.lights}
 
-    def chain(light_keys: list[LightKey], start) -> list:
-        totals = [start] * sides
-        for lk in light_keys:
-            light, source = by_name[lk.name]
+    def chain(entries, first) -> list:
+        totals = [first] * sides
+        for slot, lk in entries:
+            light, source = by_name[lk.name], sources[lk.name]
             node = g.node("GeometryNodeGroup")
             node.node_tree = _signature_group(lk, key.two_sided)
-            values = _light_values(lk, light, entry.params)
-            for term in tracked:  # the current colour times the light's colour, per corner
-                if term.title() in values and not (term == "specular" and entry.params.model == "LAMBERT"):
-                    values[term.title()] = g.vmath("MULTIPLY", current, getattr(light, term))
-            inputs = {"Position": frame.position, "Matrix": _light_matrix(g, frame, light, source),
-                      "Normal": frame.normal, "View": view, **values}
-            inputs.update(zip(SIDES, totals))
-            for name, value in inputs.items():
+            links = {"Position": frame.position, "Matrix": _light_matrix(g, frame, light, source),
+                     "Normal": frame.normal, "View": view, **dict(zip(SIDES, totals))}
+            for name, value in links.items():
                 if name in node.inputs and value is not None:
                     g.feed(node.inputs[name], value)
+            for (value_slot, name), value in values.items():
+                if value_slot == slot:
+                    _feed_number(g, node.inputs[name], value)
+            for term in tracked:
+                if (tracked_slot(slot, term), 1) in values and TRACKED_INPUTS[term] in node.inputs:
+                    product = g.vmath("MULTIPLY", current)
+                    _feed_number(g, product.node.inputs[1], values[(tracked_slot(slot, term), 1)])
+                    g.feed(node.inputs[TRACKED_INPUTS[term]], product)
             totals = [node.outputs[name] for name in SIDES[:sides]]
         return totals
 
-    primary, secondary = _chains(key, entry.separate)
-    fields = list(zip((FRONT, BACK), chain(primary, base)))
-    if entry.separate:
-        fields += list(zip((FRONT_SPECULAR, BACK_SPECULAR), chain(secondary, (0.0, 0.0, 0.0))))
-    colours = []
-    for name, total in fields:
-        if key.clamp:
-            total = g.vmath("MAXIMUM", g.vmath("MINIMUM", total, (1.0, 1.0, 1.0)), (0.0, 0.0, 0.0))
-        if entry.shade_model == "FLAT":
-            at = g.node("GeometryNodeFieldAtIndex", domain="CORNER", data_type="FLOAT_VECTOR")
-            g.feed(at.inputs["Index"], _last_corner(g))
-            g.feed(at.inputs["Value"], total)
-            total = at.outputs[0]
-        colours.append((name, total))
-    return colours
+    primary, secondary = chains(key)
+    totals = chain(primary, start)
+    if key.separate_specular:
+        totals += chain(secondary, (0.0, 0.0, 0.0))
+    if key.clamp:
+        totals = [g.vmath("MAXIMUM", g.vmath("MINIMUM", t, (1.0, 1.0, 1.0)), (0.0, 0.0, 0.0)) for t in totals]
+    return totals
+
+
+def _names(entry: Entry) -> tuple[str, ...]:
+    """The corner attributes an entry writes, in ``_entry_colours``' order."""
+    sides = 1 + entry.key.two_sided
+    names = (FRONT, BACK)[:sides]
+    return names + (FRONT_SPECULAR, BACK_SPECULAR)[:sides] if entry.separate else names
+
+
+TEMPORARY = "ff_vertex_point_"  # + the index of the colour: a vertex's colour before it is copied to its corners
+
+
+def _same_at_vertex(g: Graph, field, data_type: str = "FLOAT_VECTOR"):
+    """Whether a corner's value of ``field`` is its vertex's (exactly)."""
+    at_vertex = g.node("GeometryNodeFieldOnDomain", domain="POINT", data_type=data_type)
+    g.feed(at_vertex.inputs[0], field)
+    same = g.node("FunctionNodeCompare", data_type="VECTOR", mode="ELEMENT", operation="EQUAL")
+    a, b = [socket for socket in same.inputs if socket.enabled and socket.name in ("A", "B")]  # 5.0 keeps every type's
+    g.feed(a, field)
+    g.feed(b, at_vertex.outputs[0])
+    same.inputs["Epsilon"].default_value = 0.0
+    return same.outputs[0]
+
+
+def _shared_vertices(g: Graph, geometry, selected, names, colours, entry: Entry | None = None):
+    """SMOOTH: a corner whose normal is its vertex's (a smooth, unsplit
+    vertex) has the colour of the vertex, so the colours are lit once per
+    vertex, in the point domain (the same fields there read the vertex's
+    position and normal), and copied to those corners; the other corners,
+    split by sharp edges, flat faces or custom normals, are lit each on
+    its own.  With a current colour from a colour attribute (``entry``),
+    a corner is shared only where its colour is its vertex's too (a corner
+    attribute may give one vertex several glColors: GL's split vertices).
+    Returns the geometry with the shared corners written, their split
+    corners' colours, and the selection of those."""
+    normal = g.node("GeometryNodeInputNormal")
+    if hasattr(normal, "legacy_corner_normals"):
+        normal.legacy_corner_normals = False
+    same = _same_at_vertex(g, normal.outputs["Normal"])
+    if entry is not None and entry.params.color_source != "OBJECT":
+        attribute = g.node("GeometryNodeInputNamedAttribute", data_type="FLOAT_COLOR")
+        attribute.inputs["Name"].default_value = entry.attribute
+        both = g.node("FunctionNodeBooleanMath", operation="AND")
+        g.feed(both.inputs[0], same)
+        g.feed(both.inputs[1], _same_at_vertex(g, attribute.outputs["Attribute"], "FLOAT_COLOR"))
+        same = both.outputs[0]
+    shared = g.node("FunctionNodeBooleanMath", operation="AND")
+    g.feed(shared.inputs[0], selected)
+    g.feed(shared.inputs[1], same)
+    split = g.node("FunctionNodeBooleanMath", operation="NIMPLY")  # selected and not the same
+    g.feed(split.inputs[0], selected)
+    g.feed(split.inputs[1], same)
+    for index, (name, colour) in enumerate(zip(names, colours)):
+        temporary = f"{TEMPORARY}{index}"
+        geometry = _store(g, geometry, None, temporary, colour, domain="POINT")
+        stored = g.node("GeometryNodeInputNamedAttribute", data_type="FLOAT_COLOR")
+        stored.inputs["Name"].default_value = temporary
+        geometry = _store(g, geometry, shared.outputs[0], name, stored.outputs["Attribute"])
+    return geometry, colours, split.outputs[0]
+
+
+def _store(g: Graph, geometry, selection, name: str, colour, domain: str = "CORNER"):
+    store = g.node("GeometryNodeStoreNamedAttribute", data_type="FLOAT_COLOR", domain=domain)
+    g.feed(store.inputs["Geometry"], geometry)
+    g.feed(store.inputs["Selection"], selection)
+    store.inputs["Name"].default_value = name
+    g.feed(store.inputs["Value"], colour)
+    return store.outputs[0]
 
 
 def build_group(obj: bpy.types.Object, entries: Sequence[Entry]) -> bpy.types.NodeTree:
@@ -448,13 +523,38 @@ def build_group(obj: bpy.types.Object, entries: Sequence[Entry]) -> bpy.types.No
         for entry in entries:
             selection = g.node("GeometryNodeMaterialSelection")
             selection.inputs[0].default_value = entry.material
-            for name, colour in _entry_colours(g, frame, entry, obj):
-                store = g.node("GeometryNodeStoreNamedAttribute", data_type="FLOAT_COLOR", domain="CORNER")
-                g.feed(store.inputs["Geometry"], geometry)
-                g.feed(store.inputs["Selection"], selection.outputs[0])
-                store.inputs["Name"].default_value = name
-                g.feed(store.inputs["Value"], colour)
-                geometry = store.outputs[0]
+            selected = selection.outputs[0]
+            colours = _entry_colours(g, frame, entry, obj)
+            names = _names(entry)
+            if entry.shade_model == "FLAT":
+                # Light the provoking corners only (one a face), then copy
+                # each face's to its other corners.
+                last = _last_corner(g)
+                provoking = g.node("FunctionNodeBooleanMath", operation="AND")
+                g.feed(provoking.inputs[0], selected)
+                g.feed(provoking.inputs[1], g.math("COMPARE", g.node("GeometryNodeInputIndex").outputs[0], last, 0.0))
+                for name, colour in zip(names, colours):
+                    geometry = _store(g, geometry, provoking.outputs[0], name, colour)
+                colours = []
+                for name in names:
+                    stored = g.node("GeometryNodeInputNamedAttribute", data_type="FLOAT_COLOR")
+                    stored.inputs["Name"].default_value = name
+                    at = g.node("GeometryNodeFieldAtIndex", domain="CORNER", data_type="FLOAT_COLOR")
+                    g.feed(at.inputs["Index"], last)
+                    g.feed(at.inputs["Value"], stored.outputs["Attribute"])
+                    colours.append(at.outputs[0])
+            else:
+                geometry, colours, selected = _shared_vertices(g, geometry, selected, names, colours,
+                                                               entry if entry.params.tracked else None)
+            for name, colour in zip(names, colours):
+                geometry = _store(g, geometry, selected, name, colour)
+        for name in (f"{TEMPORARY}{index}" for index in range(4)):
+            if any(n.bl_idname == "GeometryNodeStoreNamedAttribute" and n.inputs["Name"].default_value == name
+                   for n in tree.nodes):
+                remove = g.node("GeometryNodeRemoveAttribute")
+                g.feed(remove.inputs["Geometry"], geometry)
+                remove.inputs["Name"].default_value = name
+                geometry = remove.outputs[0]
         g.feed(group_out.inputs[0], geometry)
     except Exception:
         bpy.data.node_groups.remove(tree)

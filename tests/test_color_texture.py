@@ -640,3 +640,13 @@ def test_a_texture_record_copied_into_another_material_links_nothing(scene):
     other.fixed_function.enabled = True
     other.fixed_function.texture_mode = "MODULATE"
     assert not texture_node(other).inputs["Texture Color"].is_linked
+
+
+def test_per_vertex_corner_colours_split_smooth_vertices(scene, tmp_path):
+    """A corner colour attribute gives one smooth vertex several glColors:
+    GL's split vertices, each lit with its own colour."""
+    from devtools import vertex_adapter
+    mat, sphere = lit_scene(scene, size=48, shade_model="SMOOTH", color_material="AMBIENT_AND_DIFFUSE")
+    colour_attribute(sphere, "Col", "CORNER", seed=31)
+    result = vertex_adapter.measure(scene, tmp_path / "v.exr")
+    _vertex_check(result)

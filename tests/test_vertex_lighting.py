@@ -105,6 +105,12 @@ def test_vertex_lighting_matches_oracle(scene, tmp_path, case):
         corners = result["reference"].corners[0]
         assert np.abs(corners.back - corners.front).max() > 0.1
     assert vertex_adapter.vertex_lighting.generated_modifiers(obj)
+    evaluated = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    names = set(evaluated.data.attributes.keys())
+    two = CASES[case][4]
+    assert {"ff_vertex_colour", "ff_vertex_back"} & names == ({"ff_vertex_colour", "ff_vertex_back"} if two
+                                                              else {"ff_vertex_colour"})
+    assert not {"ff_vertex_point", "ff_vertex_point_back"} & names  # the per-vertex pass leaves nothing behind
 
 
 def test_gouraud_differs_from_per_pixel_on_a_coarse_sphere(scene, tmp_path):
@@ -350,3 +356,114 @@ def test_eevee_reads_the_corner_colours(scene, tmp_path):
     result = vertex_adapter.measure(scene, tmp_path / "eevee.exr")
     print(f"EEVEE: render max {result['render_max']:.2e} over {result['pixels']} px")
     assert result["render_max"] <= 2e-3 and result["pixels"] > 0.5 * result["covered"]
+
+
+def test_keyframed_colours_follow_without_a_sync(scene, no_auto_sync):
+    """Keyframed material and light colours, attenuation and spot size reach
+    the corners each frame through drivers on the modifier group's inputs."""
+    _case_scene(scene, "smooth-sphere")
+    mat = bpy.data.materials["Vertex"]
+    spot = bpy.data.objects["Spot Light"]
+    point = bpy.data.objects["Point Light"]
+    for frame, diffuse, colour, size, kq in ((1, (0.7, 0.5, 0.3), (0.9, 0.5, 0.2), 50.0, 0.05),
+                                              (10, (0.1, 0.8, 0.9), (0.2, 1.0, 0.4), 80.0, 0.6)):
+        mat.fixed_function.diffuse = diffuse
+        mat.fixed_function.keyframe_insert("diffuse", frame=frame)
+        spot.data.color = colour
+        spot.data.keyframe_insert("color", frame=frame)
+        spot.data.spot_size = math.radians(size)
+        spot.data.keyframe_insert("spot_size", frame=frame)
+        point.data.fixed_function.quadratic_attenuation = kq
+        point.data.fixed_function.keyframe_insert("quadratic_attenuation", frame=frame)
+    scene.frame_set(1)
+    from bl_ext.user_default.fixed_function.addon import sync
+    sync.sync_scene(scene)
+    start = vertex_adapter.vertex_scene(scene).corners[0].front
+    group = bpy.data.objects["Sphere"].modifiers[-1].node_group
+    scene.frame_set(7)
+    reference = vertex_adapter.vertex_scene(scene)
+    corners = reference.corners[0]
+    expected = reference.corner_reference(corners)
+    assert np.abs(corners.front - expected.front).max(axis=-1)[~expected.ambiguous].max() <= CORNER_TOLERANCE
+    assert np.abs(corners.front - start).max() > 0.1
+    sync.sync_scene(scene)  # as render.py does each frame: the drivers stay, nothing is rebuilt
+    assert bpy.data.objects["Sphere"].modifiers[-1].node_group == group
+
+
+def test_collection_instance_is_reported(scene):
+    """An object also shown through a collection instance is lit where the
+    object itself stands (one modifier per mesh, not per instance): said in
+    the report, and the object itself still matches the oracle."""
+    mat = scenes.ff_material("Inst", shade_model="SMOOTH")
+    collection = bpy.data.collections.new("Props")
+    scene.collection.children.link(collection)
+    ball = scenes.add_sphere(scene, mat, segments=8, rings=4, name="Ball")
+    scene.collection.objects.unlink(ball)
+    collection.objects.link(ball)
+    empty = bpy.data.objects.new("Props Instance", None)
+    empty.instance_type, empty.instance_collection = "COLLECTION", collection
+    empty.location = (3.0, 0.0, 0.0)
+    scene.collection.objects.link(empty)
+    scenes.add_light(scene, "POINT", (2.0, -3.0, 2.0))
+    scenes.add_camera(scene)
+    bpy.ops.fixed_function.sync()
+    assert any("'Ball'" in m and "collection instance" in m for m in _sync_report().messages)
+    assert vertex_adapter.vertex_lighting.generated_modifiers(ball)
+
+
+def test_render_py_check_measures_vertex_lighting_against_the_per_vertex_oracle(ff, tmp_path):
+    """`render.py --check` on the startup Cube lit per vertex: the frame is
+    measured against the per-vertex oracle (against the per-pixel one it
+    read 9.4e-3, Gouraud's own difference)."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+    bpy.ops.wm.read_homefile()
+    mat = bpy.data.materials["Material"]
+    mat.fixed_function.enabled = True
+    mat.fixed_function.shade_model = "SMOOTH"
+    mat.fixed_function.specular, mat.fixed_function.shininess = (1.0, 1.0, 1.0), 10.0
+    bpy.context.scene.render.resolution_x, bpy.context.scene.render.resolution_y = 64, 48
+    path = tmp_path / "cube.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    env = {k: v for k, v in os.environ.items() if k != "BLENDER_USER_RESOURCES"}
+    result = subprocess.run([sys.executable, str(ROOT / "render.py"), str(path), "--check", "--engine", "CYCLES",
+                             "-o", str(tmp_path / "f"), "--json", "-"], cwd=tmp_path, capture_output=True,
+                            text=True, timeout=300, env=env)
+    assert result.returncode == 0, result.stderr[-2000:]
+    (frame,) = json.loads(result.stdout)["frames"]
+    assert frame["finite"] and frame["max_error"] <= 1e-4
+
+
+def test_material_panel_offers_the_three_shade_models(scene):
+    """Material > Fixed Function draws Shading, whose items are the three
+    shade models (a stand-in layout records what the panel draws)."""
+    from types import SimpleNamespace
+
+    from bl_ext.user_default.fixed_function.addon import panels
+    mat = scenes.ff_material("Panel")
+
+    class Layout(SimpleNamespace):
+        def __init__(self):
+            super().__init__(drawn=[], use_property_split=False, use_property_decorate=False, active=True)
+
+        def prop(self, owner, name, **_kw):
+            self.drawn.append(name)
+
+        def column(self, **_kw):
+            return self
+
+        def operator(self, *_args, **_kw):
+            pass
+
+        operator_menu_enum = label = operator
+
+    layout = Layout()
+    panels.MATERIAL_PT_fixed_function.draw(SimpleNamespace(layout=layout), SimpleNamespace(material=mat))
+    assert "shade_model" in layout.drawn
+    items = mat.fixed_function.bl_rna.properties["shade_model"].enum_items
+    assert [item.identifier for item in items] == ["PIXEL", "SMOOTH", "FLAT"]
+    assert mat.fixed_function.shade_model == "PIXEL"  # the default: today's behaviour
