@@ -97,7 +97,7 @@ def test_main_job_prints_its_table_not_blenders_lines(tmp_path):
                              "--out", str(tmp_path)], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
     lines = result.stdout.splitlines() + result.stderr.splitlines()
-    assert lines[0].startswith("figure") and lines[-1] == "main job: OK" and len(lines) < 16, lines
+    assert lines[0].startswith("figure") and lines[-1] == "main job: OK" and len(lines) < 24, lines  # a line a figure
     assert "Saved:" in (tmp_path / "blender.log").read_text()
 
 
