@@ -41,6 +41,7 @@ ENGINE_TARGETS = {"CYCLES", "EEVEE"}
 KEY_PROP = "_ff_key"
 VALUES_PROP = "_ff_values"
 SHAPE_PROP = "_ff_shape"  # generated node and link counts at build: a damaged tree is rebuilt
+EMISSION_SAMPLING_PROP = "_ff_emission_sampling"  # the artist's Cycles emission sampling, back on disable
 BASE_SLOT = "Base"
 
 
@@ -129,6 +130,7 @@ def build(material: bpy.types.Material, key: MaterialKey, sources: dict[str, Lig
     outputs = {n.target: n for n in generated_nodes(tree) if n.bl_idname == "ShaderNodeOutputMaterial"}
     contested = _contested(tree)
     outputs[contested[0] if contested else "ALL"].is_active_output = True
+    _no_light_source(material)
     material[KEY_PROP] = build_digest(material, key, sources, gated)
     material[SHAPE_PROP] = list(_shape(tree))
     if VALUES_PROP in material:
@@ -433,9 +435,30 @@ def restore(material: bpy.types.Material) -> None:
             if node.bl_idname == "ShaderNodeOutputMaterial":
                 node.is_active_output = True
             del node[ARTIST_OUTPUT]
+    _restore_emission_sampling(material)
     for prop in (KEY_PROP, VALUES_PROP, SHAPE_PROP):
         if prop in material:
             del material[prop]
+
+
+def _no_light_source(material: bpy.types.Material) -> None:
+    """A GL-lit surface is not a light source: with emission sampling on,
+    Cycles adds every triangle of an emissive, non-constant material to its
+    light tree (time spent for nothing).  The artist's setting is kept,
+    once, and put back on disable."""
+    if EMISSION_SAMPLING_PROP not in material:
+        material[EMISSION_SAMPLING_PROP] = material.cycles.emission_sampling
+    if material.cycles.emission_sampling != "NONE":
+        material.cycles.emission_sampling = "NONE"
+
+
+def _restore_emission_sampling(material: bpy.types.Material) -> None:
+    saved = material.get(EMISSION_SAMPLING_PROP)
+    if EMISSION_SAMPLING_PROP in material:
+        del material[EMISSION_SAMPLING_PROP]
+    items = material.cycles.bl_rna.properties["emission_sampling"].enum_items.keys()
+    if isinstance(saved, str) and saved in items:  # an edited value is not the artist's: left as it is
+        material.cycles.emission_sampling = saved
 
 
 def shadowed_engines(material: bpy.types.Material) -> list[str]:
