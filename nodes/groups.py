@@ -18,7 +18,7 @@ from .graph import new_group
 from .sockets import S
 from .tags import Groups
 
-VERSION = 2
+VERSION = 3
 
 V, F, C = "NodeSocketVector", "NodeSocketFloat", "NodeSocketColor"
 WHITE = (1.0, 1.0, 1.0, 1.0)

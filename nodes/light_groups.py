@@ -2,8 +2,8 @@
 
 Mesa's fixed-function vertex program generates code per state key and
 caches it; here the signature of a lit term (``LightKey.signature``: light
-kind, which terms, model) selects a node group built from the reusable FF
-groups.  A material then holds one group node per light, chained: each adds
+kind, which terms, model) selects a node group written out in plain Vector
+Math and Math nodes, as few per pixel as they allow.  A material then holds one group node per light, chained: each adds
 its light's contribution to the colour it receives.  Small material trees
 keep sync fast, since Blender's per-node cost grows with the size of the
 tree.
@@ -13,15 +13,14 @@ from __future__ import annotations
 
 import bpy
 
-from ..core.lighting import LightKey
+from ..core.lighting import ATTENUATION_FLOOR, LightKey
 from .graph import new_group
-from .groups import VERSION, ensure_group
+from .groups import VERSION
 from .sockets import S
 from .tags import Groups
 
 V, F, C = "NodeSocketVector", "NodeSocketFloat", "NodeSocketColor"
 BLACK = (0.0, 0.0, 0.0, 1.0)
-SPECULAR_GROUPS = {"PHONG": "FF Phong", "BLINN_PHONG": "FF Blinn-Phong"}
 
 
 def signature_inputs(key: LightKey) -> list[tuple[str, str, object]]:
@@ -29,7 +28,7 @@ def signature_inputs(key: LightKey) -> list[tuple[str, str, object]]:
     sockets = [(S.COLOR, C, BLACK)]
     sockets.append((S.POSITION, V, None) if key.positional else (S.TO_LIGHT, V, None))
     if key.spot:
-        sockets += [(S.SPOT_DIRECTION, V, None), (S.COS_CUTOFF, F, 0.0), (S.EXPONENT, F, 0.0)]
+        sockets += [(S.AXIS, V, None), (S.COS_CUTOFF, F, 0.0), (S.EXPONENT, F, 0.0)]
     if key.attenuation:
         sockets += [(S.CONSTANT, F, 1.0), (S.LINEAR, F, 0.0), (S.QUADRATIC, F, 0.0)]
     if key.positional:
@@ -37,7 +36,8 @@ def signature_inputs(key: LightKey) -> list[tuple[str, str, object]]:
     if key.diffuse or key.specular:
         sockets.append((S.NORMAL, V, None))
     if key.specular:
-        sockets += [(S.VIEW, V, None), (S.SHININESS, F, 0.0), (S.SPECULAR, C, BLACK)]
+        sockets += [(S.MIRROR if key.model == "PHONG" else S.VIEW, V, None), (S.SHININESS, F, 0.0),
+                    (S.SPECULAR, C, BLACK)]
     if key.diffuse:
         sockets.append((S.DIFFUSE, C, BLACK))
     if key.ambient:
@@ -48,40 +48,52 @@ def signature_inputs(key: LightKey) -> list[tuple[str, str, object]]:
 def ensure_light_group(key: LightKey, groups: Groups) -> bpy.types.NodeTree:
     """The shared group of ``key``'s signature."""
     signature = key.signature
-    return groups.build("signature:" + signature.code, VERSION, lambda: _build(signature, groups))
+    return groups.build("signature:" + signature.code, VERSION, lambda: _build(signature))
 
 
-def _build(key: LightKey, groups: Groups) -> bpy.types.NodeTree:
+def _build(key: LightKey) -> bpy.types.NodeTree:
+    """The light's contribution in as few per-pixel nodes as Vector Math and
+    Math allow (Cycles' SVM interprets each node for every pixel): n.l once
+    for both terms, ``ambient + diffuse max(n.l, 0)`` and ``+ specular s``
+    as MULTIPLY_ADDs, the factor applied while adding to the colour."""
     tree, g, gi, go = new_group("FF Light " + key.code, signature_inputs(key), [(S.COLOR, C)])
     i = gi.outputs
     if key.positional:
-        vec = g.group(ensure_group("FF Light Vector", groups), "Vector",
-                      **{S.POSITION: i[S.POSITION], S.LIGHT_POSITION: i[S.LIGHT_POSITION]})
-        direction, distance = vec.outputs[S.DIRECTION], vec.outputs[S.DISTANCE]
+        to_light = g.vmath("SUBTRACT", i[S.LIGHT_POSITION], i[S.POSITION])
+        direction, distance = g.vmath("NORMALIZE", to_light), g.vmath("LENGTH", to_light)
     else:
         direction, distance = i[S.TO_LIGHT], None
-    terms = None
+    terms = i[S.AMBIENT] if key.ambient else None
+    ndl = g.vmath("DOT_PRODUCT", i[S.NORMAL], direction) if key.diffuse or key.specular else None
     if key.diffuse:
-        terms = g.group(ensure_group("FF Lambert", groups), "Lambert", **{
-            S.NORMAL: i[S.NORMAL], S.DIRECTION: direction, S.COLOR: i[S.DIFFUSE]}).outputs[S.COLOR]
+        lit = g.math("MAXIMUM", ndl, 0.0)
+        terms = g.vmath("MULTIPLY_ADD", i[S.DIFFUSE], lit, c=terms) if terms is not None else \
+            g.vmath("SCALE", i[S.DIFFUSE], scale=lit)
     if key.specular:
-        spec = g.group(ensure_group(SPECULAR_GROUPS[key.model], groups), "Specular", **{
-            S.NORMAL: i[S.NORMAL], S.DIRECTION: direction, S.VIEW: i[S.VIEW], S.SHININESS: i[S.SHININESS],
-            S.COLOR: i[S.SPECULAR]}).outputs[S.COLOR]
-        terms = spec if terms is None else g.vmath("ADD", terms, spec)
-    if key.ambient:
-        terms = i[S.AMBIENT] if terms is None else g.vmath("ADD", terms, i[S.AMBIENT])
+        if key.model == "PHONG":  # r . v = reflect(-v, n) . l, the mirrored view shared by the material
+            cosine = g.vmath("DOT_PRODUCT", i[S.MIRROR], direction)
+        else:
+            cosine = g.vmath("DOT_PRODUCT", i[S.NORMAL], g.vmath("NORMALIZE", g.vmath("ADD", direction, i[S.VIEW])))
+        power = g.math("POWER", g.math("MAXIMUM", cosine, 0.0), i[S.SHININESS])
+        strength = g.math("MULTIPLY", g.math("GREATER_THAN", ndl, 0.0), power)  # none where n.l <= 0
+        terms = g.vmath("MULTIPLY_ADD", i[S.SPECULAR], strength, c=terms) if terms is not None else \
+            g.vmath("SCALE", i[S.SPECULAR], scale=strength)
     factor = None
     if key.attenuation:
-        factor = g.group(ensure_group("FF Attenuation", groups), "Attenuation", **{
-            S.DISTANCE: distance, S.CONSTANT: i[S.CONSTANT], S.LINEAR: i[S.LINEAR],
-            S.QUADRATIC: i[S.QUADRATIC]}).outputs[S.FACTOR]
+        d = distance
+        den = g.math("MULTIPLY_ADD", g.math("MULTIPLY_ADD", i[S.QUADRATIC], d, i[S.LINEAR]), d, i[S.CONSTANT])
+        factor = g.math("DIVIDE", 1.0, g.math("MAXIMUM", den, ATTENUATION_FLOOR))
     if key.spot:
-        spot = g.group(ensure_group("FF Spotlight", groups), "Spot", **{
-            S.DIRECTION: direction, S.SPOT_DIRECTION: i[S.SPOT_DIRECTION], S.COS_CUTOFF: i[S.COS_CUTOFF],
-            S.EXPONENT: i[S.EXPONENT]}).outputs[S.FACTOR]
+        # cos of the angle between the spot direction (-axis) and the ray from
+        # the light (-l): l . axis.  Inside the cone it exceeds cos(cutoff) >= 0,
+        # so the power needs no clamp (outside, Cycles' power is finite and x 0).
+        cosine = g.vmath("DOT_PRODUCT", direction, i[S.AXIS])
+        spot = g.math("MULTIPLY", g.math("GREATER_THAN", cosine, i[S.COS_CUTOFF]),
+                      g.math("POWER", cosine, i[S.EXPONENT]))
         factor = spot if factor is None else g.math("MULTIPLY", factor, spot)
     if factor is not None:
-        terms = g.vmath("SCALE", terms, scale=factor)
-    g.feed(go.inputs[S.COLOR], g.vmath("ADD", i[S.COLOR], terms))
+        total = g.vmath("MULTIPLY_ADD", terms, factor, c=i[S.COLOR])
+    else:
+        total = g.vmath("ADD", i[S.COLOR], terms)
+    g.feed(go.inputs[S.COLOR], total)
     return tree

@@ -36,7 +36,7 @@ from .sockets import S
 from .tags import SLOT, UID, Groups
 
 FLIP_Z = (1.0, 1.0, -1.0)
-INTERNAL = {S.LIGHT_POSITION, S.TO_LIGHT, S.SPOT_DIRECTION}  # fed inside, from the light's matrix
+INTERNAL = {S.LIGHT_POSITION, S.TO_LIGHT, S.AXIS}  # fed inside, from the light's matrix
 GATES_PROP = "_ff_gates"  # on view layers: {uid: 1.0 where the light renders, 0.0 where it does not}
 
 #: Chains of more lights than this evaluate each light only after the one
@@ -130,7 +130,7 @@ def _build(source: LightSource, key: LightKey, groups: Groups, sequential: bool,
     else:
         g.feed(node.inputs[S.TO_LIGHT], axis)
     if key.spot:
-        g.feed(node.inputs[S.SPOT_DIRECTION], g.vmath("SCALE", axis, scale=-1.0))
+        g.feed(node.inputs[S.AXIS], axis)
     result = node.outputs[S.COLOR]
     if gated or source.toggles:
         if gated:

@@ -186,13 +186,15 @@ def _emit(g: Graph, key: MaterialKey, sources: dict[str, LightSource], gated: se
             view = g.vmath("NORMALIZE", g.vmath("SUBTRACT", eye, position), name="View")
         else:
             view = g.vmath("NORMALIZE", g.transform((0.0, 0.0, -1.0), "VECTOR", "CAMERA", "WORLD"), name="View")
+    mirror = g.vmath("REFLECT", g.vmath("SCALE", view, scale=-1.0), normal) if key.model == "PHONG" else None
 
     total = None
     sequential = len(key.lights) > SEQUENTIAL_AFTER
     for index, lk in enumerate(key.lights):
         group = ensure_light_instance(sources[lk.name], lk, groups, sequential, lk.name in gated)
         node = g.group(group, light_slot(index), slot=light_slot(index))
-        for name, source in ((S.COLOR, total), (S.POSITION, position), (S.NORMAL, normal), (S.VIEW, view)):
+        for name, source in ((S.COLOR, total), (S.POSITION, position), (S.NORMAL, normal), (S.VIEW, view),
+                             (S.MIRROR, mirror)):
             if source is not None and name in node.inputs:
                 g.feed(node.inputs[name], source)
         total = node.outputs[S.COLOR]

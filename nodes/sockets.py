@@ -7,12 +7,14 @@ class S:
     POSITION = "Position"
     NORMAL = "Normal"
     VIEW = "View"
+    MIRROR = "Mirrored View"  # reflect(-view, normal), Phong's: r . v = mirror . l
     DIRECTION = "Direction"
     DISTANCE = "Distance"
     FACTOR = "Factor"
     LIGHT_POSITION = "Light Position"
     TO_LIGHT = "To Light"
     SPOT_DIRECTION = "Spot Direction"
+    AXIS = "Axis"  # a light's unit +Z: a spot shines along -Axis
     COS_CUTOFF = "Cos Cutoff"
     EXPONENT = "Exponent"
     CONSTANT = "Constant"

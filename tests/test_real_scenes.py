@@ -219,12 +219,12 @@ def test_sync_repairs_damaged_generated_data(compare):
     mat.fixed_function.specular = (1.0, 1.0, 1.0)
     mat.fixed_function.shininess = 30.0
 
-    def model_group():
-        return next(t for t in bpy.data.node_groups if _tags().tag_of(t) == "group:FF Blinn-Phong")
+    def signature_group():  # the shared group inside the light's own group
+        return next(t for t in bpy.data.node_groups if (_tags().tag_of(t) or "").startswith("signature:"))
 
     damages = {
         "light group deleted": lambda: bpy.data.node_groups.remove(light_nodes(mat)[0].node_tree),
-        "model group emptied": lambda: model_group().nodes.clear(),
+        "signature group emptied": lambda: signature_group().nodes.clear(),
         "group node cleared": lambda: setattr(light_nodes(mat)[0], "node_tree", None),
         "output unlinked": lambda: mat.node_tree.links.remove(next(
             l for l in mat.node_tree.links if l.to_node.bl_idname == "ShaderNodeOutputMaterial"
