@@ -27,6 +27,7 @@ import bpy
 from ..core import culling
 from ..core.lighting import LightParams, MaterialParams, SceneParams, material_key
 from ..nodes import material as material_tree
+from ..nodes import osl
 from ..nodes.light_instances import GATES_PROP, SEQUENTIAL_AFTER, ensure_light_instance
 from ..nodes.tags import UID, Groups
 from . import scene_state
@@ -179,7 +180,7 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
     stale = [m for m in candidates if m not in enabled and material_tree.has_generated(m)]
     groups = Groups()
     if not enabled and not stale:
-        report.groups_removed = groups.remove_unused()  # a material deleted, or its last user gone
+        report.groups_removed = groups.remove_unused() + osl.remove_unused_texts()  # a material deleted
         return report
 
     sources = {name: src for c in contexts for name, src in c.lights.items()}
@@ -190,7 +191,8 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
     # reach the trees through Vector Transform nodes).  Unchanged inputs and
     # intact trees: nothing to do.
     digest = hashlib.sha1(repr((specialize, threshold, sorted(lights.items()), [
-        (c.scene.name_full, scene_state.scene_params(c.scene), c.layer.name, list(c.lights),
+        (c.scene.name_full, scene_state.scene_params(c.scene), osl.shading_with_osl(c.scene), c.layer.name,
+         list(c.lights),
          sorted((m.name_full, [(u.obj.name_full if u.obj else "", u.sphere) for u in uses])
                 for m, uses in c.users.items() if m in enabled)) for c in contexts],
         sorted((m.name_full, p) for m, p in enabled.items()))).encode()).hexdigest()
@@ -224,10 +226,12 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
         scenes = sorted({c.scene for c, _ in uses_by_context}, key=lambda s: s.name_full)
         params = _params_for(material, scenes, scene, report)
         key = material_key(mparams, used_lights, params, specialize)
+        use_osl = _osl_for(material, scenes, report)
         try:
-            if (material.get(material_tree.KEY_PROP) != material_tree.build_digest(material, key, sources, gated)
+            if (material.get(material_tree.KEY_PROP) != material_tree.build_digest(material, key, sources, gated,
+                                                                                   use_osl)
                     or not material_tree.intact(material, groups)):
-                material_tree.build(material, key, sources, gated, groups)
+                material_tree.build(material, key, sources, gated, groups, use_osl)
                 report.rebuilt += 1
             values = material_tree.material_values(key, mparams, used_lights, params, material, sources)
             report.values_written += material_tree.write_values(material, values)
@@ -243,10 +247,29 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
                 gates[tree[UID]] = (lk.name, tree)
     _write_gates(contexts, gates, report)
     report.groups_removed = groups.remove_unused()
+    if report.rebuilt or report.restored:
+        report.groups_removed += osl.remove_unused_texts()
     if only is None and report.error is None and scene.library is None:  # a failed material is tried again
         scene[DIGEST_PROP] = digest
         _last_messages[:] = [digest, list(report.messages)]
     return report
+
+
+def _osl_for(material: bpy.types.Material, scenes: list[bpy.types.Scene], report: SyncReport) -> bool:
+    """Whether the material gets the OSL shader for Cycles: some scene using
+    it renders with OSL on the CPU and none renders Cycles without it (SVM
+    renders a Script node black); the compiler must be there."""
+    if not any(osl.shading_with_osl(s) for s in scenes):
+        return False
+    if any(s.render.engine == "CYCLES" and not osl.shading_with_osl(s) for s in scenes):
+        report.messages.append(f"Material {material.name!r} is shared by scenes rendering Cycles with and "
+                               "without OSL: node tree only")
+        return False
+    problem = osl.unavailable()
+    if problem:
+        report.messages.append(f"OSL shader not built ({problem}): node tree only")
+        return False
+    return True
 
 
 def _write_gates(contexts: list, gates: dict[str, tuple], report: SyncReport) -> None:

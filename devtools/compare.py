@@ -244,6 +244,38 @@ def aov_errors(image: np.ndarray, passes: dict, ref_scene, oracle) -> dict:
             "position_error_max": _max(dp, lit), "normal_error_max": _max(dn, lit)}
 
 
+def _renders_osl(scene) -> bool:
+    from bl_ext.user_default.fixed_function.nodes import osl
+    return osl.shading_with_osl(scene)
+
+
+def _osl_render(scene, path: Path) -> tuple[dict, np.ndarray, float]:
+    """The OSL render's colour, with the shading points of an SVM render of
+    the same frame: Cycles writes no AOVs under OSL.  Rays at pixel centres
+    do not depend on the shading system, and that is checked: both renders'
+    own Position passes must agree exactly on every pixel."""
+    layers = list(scene.view_layers)
+    saved = [layer.use_pass_position for layer in layers]
+    for layer in layers:
+        layer.use_pass_position = True
+    try:
+        osl_passes, seconds = harness.render_passes(scene, path)
+        scene.cycles.shading_system = False
+        try:
+            passes, _ = harness.render_passes(scene, path.with_name(path.stem + "_points.exr"))
+        finally:
+            scene.cycles.shading_system = True
+            import bpy
+            bpy.ops.fixed_function.sync()
+    finally:
+        for layer, value in zip(layers, saved):
+            layer.use_pass_position = value
+    points, osl_points = _pass(passes, "Position"), _pass(osl_passes, "Position")
+    if points is None or osl_points is None or not np.array_equal(points, osl_points):
+        raise AssertionError("the OSL and SVM renders shaded different points: the AOVs cannot stand in")
+    return passes, harness.combined(osl_passes), seconds
+
+
 def compare_render(scene, path: Path, raycast: bool = True) -> dict:
     """Sync, render to ``path`` and compare.  Each pixel is shaded with the
     material that wrote it (an AOV, added in memory); materials without
@@ -255,8 +287,11 @@ def compare_render(scene, path: Path, raycast: bool = True) -> dict:
     bpy.ops.fixed_function.sync()
     ref_scene = oracle_adapter.oracle_scene(scene)
     add_geometry_aovs(scene, ref_scene.blender_materials)
-    passes, seconds = harness.render_passes(scene, path)
-    image = harness.combined(passes)
+    if _renders_osl(scene):
+        passes, image, seconds = _osl_render(scene, path)
+    else:
+        passes, seconds = harness.render_passes(scene, path)
+        image = harness.combined(passes)
     errors = aov_errors(image, passes, ref_scene, oracle)
     result = {"image": image, "seconds": seconds,
               "finite": bool(np.isfinite(image).all()) and errors["unwritten_pixels"] == 0, **errors}

@@ -37,6 +37,7 @@ from .tags import SLOT, UID, Groups
 
 FLIP_Z = (1.0, 1.0, -1.0)
 INTERNAL = {S.LIGHT_POSITION, S.TO_LIGHT, S.AXIS}  # fed inside, from the light's matrix
+GATE = "Gate"  # output of a gated or toggled light's group: 1 where it renders
 GATES_PROP = "_ff_gates"  # on view layers: {uid: 1.0 where the light renders, 0.0 where it does not}
 
 #: Chains of more lights than this evaluate each light only after the one
@@ -94,6 +95,18 @@ def ensure_light_instance(source: LightSource, key: LightKey, groups: Groups, se
     return tree
 
 
+def frame_outputs(source: LightSource, key: LightKey, gated: bool) -> list[tuple[str, str]]:
+    """The group's outputs: the colour with the light added, and the light's
+    world-space frame (and gate) as the OSL backend reads them."""
+    outputs = [(S.COLOR, "NodeSocketColor")]
+    outputs.append((S.LIGHT_POSITION, "NodeSocketVector") if key.positional else (S.TO_LIGHT, "NodeSocketVector"))
+    if key.spot:
+        outputs.append((S.AXIS, "NodeSocketVector"))
+    if gated or source.toggles:
+        outputs.append((GATE, "NodeSocketFloat"))
+    return outputs
+
+
 def instance_name(source: LightSource, key: LightKey) -> str:
     """A display name: 'FF <light> <signature>' (Blender shortens or
     suffixes it as it needs; nothing looks groups up by name)."""
@@ -104,7 +117,7 @@ def _build(source: LightSource, key: LightKey, groups: Groups, sequential: bool,
            tag: str) -> bpy.types.NodeTree:
     shared = ensure_light_group(key, groups)
     inputs = [item for item in signature_inputs(key) if item[0] not in INTERNAL]
-    tree, g, gi, go = new_group(instance_name(source, key), inputs, [(S.COLOR, "NodeSocketColor")])
+    tree, g, gi, go = new_group(instance_name(source, key), inputs, frame_outputs(source, key, gated))
     if source.matrix is None:
         position, z_axis = _driven_vector(g, source.obj, 3), _driven_vector(g, source.obj, 2)
     else:
@@ -125,12 +138,12 @@ def _build(source: LightSource, key: LightKey, groups: Groups, sequential: bool,
             if zero is not None and socket.name in (S.POSITION, S.NORMAL):
                 source_socket = g.vmath("ADD", socket, zero)
             g.feed(node.inputs[socket.name], source_socket)
-    if key.positional:
-        g.feed(node.inputs[S.LIGHT_POSITION], position)
-    else:
-        g.feed(node.inputs[S.TO_LIGHT], axis)
+    frame = {S.LIGHT_POSITION: position} if key.positional else {S.TO_LIGHT: axis}
     if key.spot:
-        g.feed(node.inputs[S.AXIS], axis)
+        frame[S.AXIS] = axis
+    for name, socket in frame.items():
+        g.feed(node.inputs[name], socket)
+        g.feed(go.inputs[name], socket)  # the light's frame, for the OSL shader
     result = node.outputs[S.COLOR]
     if gated or source.toggles:
         if gated:
@@ -140,6 +153,7 @@ def _build(source: LightSource, key: LightKey, groups: Groups, sequential: bool,
         # colour + gate * (lit - colour): the incoming colour where the light does not render
         result = g.vmath("ADD", colour_in, g.vmath("SCALE", g.vmath("SUBTRACT", result, colour_in),
                                                    scale=gate.outputs[0]))
+        g.feed(go.inputs[GATE], gate.outputs[0])
     g.feed(go.inputs[S.COLOR], result)
     return tree
 
