@@ -44,7 +44,7 @@ class Bench:
     # ----------------------------------------------------------- scenes
     def scene(self, lights: int = 8, resolution: int = 128, model: str = "BLINN_PHONG", spp: int = 1,
               engine: str = "CYCLES", culling: float = 0.0, far_lights: bool = False, specular: float = 0.8,
-              specialize: bool = True, animated: bool = False):
+              specialize: bool = True, animated: bool = False, osl: bool = False):
         from devtools import scenes
         bpy = self.bpy
         scene = harness.new_scene()
@@ -76,7 +76,10 @@ class Bench:
             scene.cycles.filter_width = 1.0
             scene.render.filter_size = 1.0
         scene.eevee.taa_render_samples = spp
+        scene.cycles.shading_system = osl
+        start = time.perf_counter()
         bpy.ops.fixed_function.sync()
+        self.sync_seconds = time.perf_counter() - start  # the first sync: builds (and compiles) everything
         return scene
 
     def reference(self, scene, key) -> np.ndarray:
@@ -204,6 +207,29 @@ def principled_rows(bench: Bench, samples, resolution: int = 64) -> list[dict]:
                "ratio": seconds / statistics.median(floor_times), "noise_rms": statistics.median(noise)}
         print(f"  principled   {spp:4d} spp  ratio {row['ratio']:7.2f}  noise rms {row['noise_rms']:.2e}", flush=True)
         rows.append(row)
+    return rows
+
+
+def backend_rows(bench: Bench, configurations=((8, 128), (1, 512), (8, 512), (64, 512))) -> list[dict]:
+    """SVM (the node tree) against OSL (the generated shader) on Cycles CPU:
+    each scene's time, as a ratio to the floor rendered with the same
+    shading system and to the SVM floor, and its first render's extra time
+    (shader compile: OSL's JIT, SVM's node compile)."""
+    rows = []
+    for n, resolution in configurations:
+        timings = {}
+        for backend in ("SVM", "OSL"):
+            scene = bench.scene(lights=n, resolution=resolution, osl=backend == "OSL")
+            timings[backend] = dict(bench.timed(scene, first_is_compile=True), sync_seconds=bench.sync_seconds)
+            timings[backend].pop("image")
+        for backend, t in timings.items():
+            row = {"label": f"{backend} {n} lights {resolution}px", "group": "backend", "backend": backend,
+                   "lights": n, "resolution": resolution, **t,
+                   "ratio_svm_floor": t["seconds"] / timings["SVM"]["floor_seconds"]}
+            print(f"  backend      {row['label']:24s} {t['seconds']:.4f} s  ratio {t['ratio']:6.3f} "
+                  f"(to the SVM floor {row['ratio_svm_floor']:6.3f})  first render +{t['compile_seconds']:.3f} s, "
+                  f"sync {t['sync_seconds']:.3f} s", flush=True)
+            rows.append(row)
     return rows
 
 

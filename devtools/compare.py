@@ -249,30 +249,47 @@ def _renders_osl(scene) -> bool:
     return osl.shading_with_osl(scene)
 
 
-def _osl_render(scene, path: Path) -> tuple[dict, np.ndarray, float]:
-    """The OSL render's colour, with the shading points of an SVM render of
-    the same frame: Cycles writes no AOVs under OSL.  Rays at pixel centres
-    do not depend on the shading system, and that is checked: both renders'
-    own Position passes must agree exactly on every pixel."""
+def render_with_points(scene, path: Path) -> tuple[dict, np.ndarray, float]:
+    """Render: the passes with the shading points (AOVs), the colour and
+    the seconds.  Cycles writes no AOVs under OSL, so an OSL render's colour
+    comes with the shading points of an SVM render of the same frame, synced
+    for SVM after the OSL render (and back after it).  Rays at pixel centres
+    do not depend on the shading system, and that is checked: the OSL
+    render's Position pass must agree exactly with the SVM render's position AOV on
+    every pixel it wrote."""
+    import bpy
+    if not _renders_osl(scene):
+        passes, seconds = harness.render_passes(scene, path)
+        return passes, harness.combined(passes), seconds
     layers = list(scene.view_layers)
     saved = [layer.use_pass_position for layer in layers]
     for layer in layers:
         layer.use_pass_position = True
     try:
         osl_passes, seconds = harness.render_passes(scene, path)
-        scene.cycles.shading_system = False
-        try:
-            passes, _ = harness.render_passes(scene, path.with_name(path.stem + "_points.exr"))
-        finally:
-            scene.cycles.shading_system = True
-            import bpy
-            bpy.ops.fixed_function.sync()
     finally:
         for layer, value in zip(layers, saved):
             layer.use_pass_position = value
-    points, osl_points = _pass(passes, "Position"), _pass(osl_passes, "Position")
-    if points is None or osl_points is None or not np.array_equal(points, osl_points):
+    scene.cycles.shading_system = False
+    try:
+        bpy.ops.fixed_function.sync()
+        passes, _ = harness.render_passes(scene, path.with_name(path.stem + "_points.exr"))
+    finally:
+        scene.cycles.shading_system = True
+        bpy.ops.fixed_function.sync()
+    # Where the tree's colour is constant black, SVM gives the surface no
+    # closure: Cycles leaves its Position pass zero and lets the ray pass on
+    # (alpha 0, the AOVs summed over both hits).  There the OSL colour must
+    # be black; everywhere else the points must agree exactly.
+    image, svm_alpha = harness.combined(osl_passes), harness.combined(passes)[..., 3]
+    points, osl_points = _pass(passes, "ff_position")[..., :3], _pass(osl_passes, "Position")
+    if osl_points is None:
+        raise AssertionError("the OSL render has no Position pass")
+    written = (image[..., 3] > 0.5) & (svm_alpha > 0.5) & (osl_points[..., :3] != 0.0).any(axis=-1)
+    if not np.array_equal(points[written], osl_points[..., :3][written]):
         raise AssertionError("the OSL and SVM renders shaded different points: the AOVs cannot stand in")
+    if np.abs(image[(image[..., 3] > 0.5) & (svm_alpha <= 0.5)][:, :3]).max(initial=0.0) > 0.0:
+        raise AssertionError("the OSL render lit pixels the SVM render left without a closure")
     return passes, harness.combined(osl_passes), seconds
 
 
@@ -287,11 +304,7 @@ def compare_render(scene, path: Path, raycast: bool = True) -> dict:
     bpy.ops.fixed_function.sync()
     ref_scene = oracle_adapter.oracle_scene(scene)
     add_geometry_aovs(scene, ref_scene.blender_materials)
-    if _renders_osl(scene):
-        passes, image, seconds = _osl_render(scene, path)
-    else:
-        passes, seconds = harness.render_passes(scene, path)
-        image = harness.combined(passes)
+    passes, image, seconds = render_with_points(scene, path)
     errors = aov_errors(image, passes, ref_scene, oracle)
     result = {"image": image, "seconds": seconds,
               "finite": bool(np.isfinite(image).all()) and errors["unwritten_pixels"] == 0, **errors}

@@ -49,16 +49,55 @@ def render(tmp_path):
     return _render
 
 
+#: Per-pixel checks that also run with the OSL backend in the default run
+#: (files, or file::test); every other comparison runs there under -m slow.
+OSL_BY_DEFAULT = ("test_scenes.py", "test_stress.py", "test_osl.py",
+                  "test_drivers.py::test_moving_light_and_camera_needs_no_sync",
+                  "test_real_scenes.py::test_startup_scene_enable_and_switch_models")
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        callspec = getattr(item, "callspec", None)
+        if callspec is None or callspec.params.get("backend") != "osl":
+            continue
+        name = item.nodeid.split("/")[-1].split("[")[0]
+        if not any(name == wanted or name.split("::")[0] == wanted for wanted in OSL_BY_DEFAULT):
+            item.add_marker(pytest.mark.slow)
+
+
+@pytest.fixture(params=["svm", "osl"])
+def backend(request):
+    """Which Cycles shading system the comparison renders with: SVM (the
+    node tree) or OSL (the generated shader, ``nodes/osl.py``)."""
+    return request.param
+
+
 @pytest.fixture
-def compare(tmp_path):
+def compare(tmp_path, backend):
     """compare(scene) -> errors of the add-on's render against the oracle
-    (see devtools.compare); a render with NaN or Inf fails at once."""
+    (see devtools.compare); a render with NaN or Inf fails at once.  With
+    the OSL backend the scene renders with Open Shading Language on the CPU
+    and the scene's fixed-function materials must have their OSL shader."""
     counter = iter(range(10_000))
 
     def _compare(scene, raycast: bool = True):
+        if backend == "osl":
+            if scene.render.engine != "CYCLES":
+                pytest.skip("OSL is a Cycles backend")
+            scene.cycles.shading_system = True
         result = compare_render(scene, tmp_path / f"compare{next(counter)}.exr", raycast)
         assert result["finite"], (f"render has NaN or Inf, or {result['unwritten_pixels']} covered pixels "
                                   "no material wrote (a shader that failed to compile)")
+        if backend == "osl" and len(bpy.data.scenes) == 1:  # (a material shared with an SVM scene has none)
+            assert _osl_materials(scene), "the OSL backend was not used"
         return result
 
     return _compare
+
+
+def _osl_materials(scene) -> list:
+    from bl_ext.user_default.fixed_function.nodes import material as material_tree, osl
+    used = {s.material for o in scene.objects for s in getattr(o, "material_slots", ()) if s.material}
+    return [m for m in used if material_tree.has_generated(m) and any(
+        n.get("_ff_slot") == osl.SCRIPT_SLOT for n in material_tree.generated_nodes(m.node_tree))]

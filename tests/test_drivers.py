@@ -34,12 +34,12 @@ def test_moving_light_and_camera_needs_no_sync(scene, compare, no_auto_sync):
     scenes.look_at(sun, (1.0, -1.0, 4.0), (0.0, 0.0, 0.0))
     scenes.look_at(cam, (3.0, -5.0, 1.5), (0.0, 0.0, 0.0))
     head.location = (0.4, 0.0, 0.0)
-    from devtools.compare import add_geometry_aovs, aov_surface
+    from devtools.compare import add_geometry_aovs, aov_surface, render_with_points
     from devtools import oracle_adapter
     from bl_ext.user_default.fixed_function.core import oracle
-    add_geometry_aovs(scene)  # adds AOV nodes only; no sync runs
-    passes, _ = harness.render_passes(scene, harness.Path(bpy.app.tempdir or "/tmp") / "drivers_after.exr")
-    image = harness.combined(passes)[..., :3].reshape(-1, 3)
+    add_geometry_aovs(scene)  # adds AOV nodes only; no sync runs (with OSL: after the render, for its points)
+    passes, image, _ = render_with_points(scene, harness.Path(bpy.app.tempdir or "/tmp") / "drivers_after.exr")
+    image = image[..., :3].reshape(-1, 3)
     ref = oracle_adapter.oracle_scene(scene)
     surface = aov_surface(passes, oracle)
     shaded = oracle.shade_surface(surface, ref.materials, ref.lights_per_material, ref.scene, ref.camera.matrix)

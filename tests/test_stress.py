@@ -205,7 +205,7 @@ def test_property_fuzzing_never_breaks_a_render_or_a_file(scene, compare, tmp_pa
     bpy.ops.wm.save_as_mainfile(filepath=str(path))
     bpy.ops.wm.open_mainfile(filepath=str(path))
     mat = bpy.data.materials["M"]
-    assert mat.fixed_function.enabled and mat.node_tree.nodes.get("FF Output") is not None
+    assert mat.fixed_function.enabled and any(n.name.startswith("FF Output") for n in mat.node_tree.nodes)  # OSL: one per engine
     assert bpy.ops.fixed_function.sync() == {"FINISHED"}
     image = harness.combined(harness.render_passes(bpy.context.scene, tmp_path / "after.exr")[0])
     assert np.isfinite(image).all()
