@@ -135,10 +135,10 @@ def _render_py(batch, harness):
             reference = oracle_adapter.oracle_scene(scene)
             compare.add_geometry_aovs(scene, reference.blender_materials)
             try:
-                passes, seconds = harness.render_passes(scene, self.workdir / "check.exr")
+                # under OSL: its colour at an SVM render's shading points (compare.render_with_points)
+                passes, image, seconds = compare.render_with_points(scene, self.workdir / "check.exr")
             except RuntimeError as error:
                 raise batch.BatchError(f"frame {frame}: render failed: {error}", batch.EXIT_FAILED) from None
-            image = harness.combined(passes)
             _assign_unmaterialled(passes, reference)
             errors = compare.aov_errors(image, passes, reference, oracle)
             other = _other_pixels(passes, reference)

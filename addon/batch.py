@@ -31,7 +31,7 @@ from typing import Callable, Sequence, TextIO
 import bpy
 
 from ..core import presets
-from . import material_setup, render_settings, scene_state, sync
+from . import material_setup, render_settings, scene_state, shading, sync
 
 FORMATS = {"png": ".png", "exr": ".exr"}
 #: Blender's frame range (MINAFRAME, MAXFRAME).
@@ -354,6 +354,9 @@ class Batch:
                             help="samples per pixel (default 1: exactly GL, aliased like GL; more antialias)")
         parser.add_argument("--keep-render-settings", action="store_true",
                             help="keep the file's render settings instead of the fixed-function ones")
+        parser.add_argument("--shading", choices=shading.MODES,
+                            help="Cycles CPU shading system: auto (OSL where the measured rule says it is "
+                                 "faster), svm, osl, or the file's; default auto, file with --keep-render-settings")
         frames = parser.add_mutually_exclusive_group()
         frames.add_argument("--frame", type=_frame, help="render this frame (default: the current frame)")
         frames.add_argument("--frames", type=_frame_range, help="render frames START-END (negative allowed)")
@@ -420,6 +423,7 @@ class Batch:
         check_writable(frame_path(pattern, self.frames[0], extension, many), "to")
         materials, unconverted = self.prepare(scene, args)
         self.configure(scene, args)
+        chosen = shading.choose(scene, args.shading or ("file" if args.keep_render_settings else "auto"))
         stop.check()
         self.summary = {"scene": args.scene, "engine": scene.render.engine,
                         "materials": [m.name for m in materials],
@@ -427,6 +431,8 @@ class Batch:
                                        scene.render.resolution_y * scene.render.resolution_percentage // 100],
                         "render_settings": ("file" if args.keep_render_settings else "fixed-function"),
                         "settings": render_settings.settings_summary(scene), "frames": []}
+        if scene.render.engine == "CYCLES":
+            self.summary["shading"] = chosen
         if args.convert_principled:
             self.summary["not_converted"] = unconverted
         start = time.perf_counter()

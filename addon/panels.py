@@ -4,7 +4,7 @@ import bpy
 
 from ..nodes import material as material_tree
 from ..nodes.groups import BUILDERS
-from . import render_settings, sync
+from . import render_settings, shading, sync
 
 
 def _draw_report(layout) -> None:
@@ -93,6 +93,11 @@ class SCENE_PT_fixed_function(_PropertiesPanel, bpy.types.Panel):
         note = render_settings.colour_note(context.scene)
         if note is not None:
             layout.label(text=note, icon="ERROR")
+        if context.scene.render.engine == "CYCLES":
+            layout.prop(context.scene.cycles, "shading_system", text="Open Shading Language (CPU)")
+            line = shading.advice(context.scene)
+            if line is not None:
+                layout.label(text=line, icon="INFO")
         _draw_report(layout)
 
 
