@@ -226,7 +226,7 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
         scenes = sorted({c.scene for c, _ in uses_by_context}, key=lambda s: s.name_full)
         params = _params_for(material, scenes, scene, report)
         key = material_key(mparams, used_lights, params, specialize)
-        use_osl = _osl_for(material, scenes, report)
+        use_osl = _osl_for(material, scenes, len(key.lights), report)
         try:
             if (material.get(material_tree.KEY_PROP) != material_tree.build_digest(material, key, sources, gated,
                                                                                    use_osl)
@@ -255,11 +255,17 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
     return report
 
 
-def _osl_for(material: bpy.types.Material, scenes: list[bpy.types.Scene], report: SyncReport) -> bool:
+def _osl_for(material: bpy.types.Material, scenes: list[bpy.types.Scene], lights: int,
+             report: SyncReport) -> bool:
     """Whether the material gets the OSL shader for Cycles: some scene using
     it renders with OSL on the CPU and none renders Cycles without it (SVM
-    renders a Script node black); the compiler must be there."""
+    renders a Script node black), it has at most ``osl.MAX_LIGHTS`` lights,
+    and the compiler is there."""
     if not any(osl.shading_with_osl(s) for s in scenes):
+        return False
+    if lights > osl.MAX_LIGHTS:
+        report.messages.append(f"Material {material.name!r} has {lights} lights, more than the OSL shader's "
+                               f"{osl.MAX_LIGHTS}: node tree only")
         return False
     if any(s.render.engine == "CYCLES" and not osl.shading_with_osl(s) for s in scenes):
         report.messages.append(f"Material {material.name!r} is shared by scenes rendering Cycles with and "

@@ -1,6 +1,6 @@
 """Benchmark: run time against error.
 
-    python bench/run.py [--repeats 5] [--quick] [--no-eevee] [--out bench]
+    python bench/run.py [--repeats 5] [--quick] [--no-eevee] [--only-backends] [--out bench]
 
 Every time is the median of ``--repeats`` renders, each interleaved with a
 render of the *floor* (the same scene with one constant Emission material,
@@ -214,22 +214,53 @@ def backend_rows(bench: Bench, configurations=((8, 128), (1, 512), (8, 512), (64
     """SVM (the node tree) against OSL (the generated shader) on Cycles CPU:
     each scene's time, as a ratio to the floor rendered with the same
     shading system and to the SVM floor, and its first render's extra time
-    (shader compile: OSL's JIT, SVM's node compile)."""
+    over the median, the time of the same scene at 16 x 16 (what each render
+    pays before shading: OSL compiles its shaders in every render) and the
+    first sync's (building the trees; OSL: also writing and compiling the
+    shader)."""
     rows = []
     for n, resolution in configurations:
         timings = {}
         for backend in ("SVM", "OSL"):
             scene = bench.scene(lights=n, resolution=resolution, osl=backend == "OSL")
             timings[backend] = dict(bench.timed(scene, first_is_compile=True), sync_seconds=bench.sync_seconds)
-            timings[backend].pop("image")
+            image = timings[backend].pop("image")
+            # What every render pays before shading pixels (OSL compiles its
+            # shaders in each render): the same scene at 16 x 16.
+            scene.render.resolution_x = scene.render.resolution_y = 16
+            timings[backend]["start_seconds"] = statistics.median(bench._render(scene)[1] for _ in range(3))
+            scene.render.resolution_x = scene.render.resolution_y = resolution
+            if resolution <= 128:  # the 8 x 8 oracle at 512 x 512 would take minutes
+                err = np.abs(image[..., :3] - bench.reference(scene, ("lights", n, resolution)))
+                timings[backend].update(max_error=float(err.max()), rms_error=float(np.sqrt(np.mean(err ** 2))))
         for backend, t in timings.items():
             row = {"label": f"{backend} {n} lights {resolution}px", "group": "backend", "backend": backend,
                    "lights": n, "resolution": resolution, **t,
                    "ratio_svm_floor": t["seconds"] / timings["SVM"]["floor_seconds"]}
             print(f"  backend      {row['label']:24s} {t['seconds']:.4f} s  ratio {t['ratio']:6.3f} "
                   f"(to the SVM floor {row['ratio_svm_floor']:6.3f})  first render +{t['compile_seconds']:.3f} s, "
-                  f"sync {t['sync_seconds']:.3f} s", flush=True)
+                  f"16x16 render {t['start_seconds']:.3f} s, sync {t['sync_seconds']:.3f} s", flush=True)
             rows.append(row)
+    return rows
+
+
+def emission_sampling_rows(bench: Bench) -> list[dict]:
+    """What emission sampling None (the generated materials' setting) saves
+    over Cycles' default (Auto puts every triangle of an emissive,
+    non-constant material in the light tree): 8 lights, 128 x 128, plus a
+    131,072-triangle sphere."""
+    from devtools import scenes
+    rows = []
+    for mode in ("NONE", "AUTO"):
+        scene = bench.scene(lights=8, resolution=128)
+        mat = bench.bpy.data.materials["Bench"]
+        scenes.add_sphere(scene, mat, location=(1.5, 0.0, 0.3), radius=0.5, segments=512, rings=256, name="Dense")
+        bench.bpy.ops.fixed_function.sync()
+        mat.cycles.emission_sampling = mode
+        t = bench.timed(scene)
+        t.pop("image")
+        rows.append({"label": f"emission sampling {mode}", "group": "emission", "mode": mode, **t})
+        print(f"  emission     {mode:5s} {t['seconds']:.4f} s  ratio {t['ratio']:6.3f}", flush=True)
     return rows
 
 
@@ -291,7 +322,7 @@ def timing_rows(bench: Bench) -> dict:
 # ------------------------------------------------------------------- plot
 COLOURS = {"lights": (0.9, 0.4, 0.1), "samples": (0.2, 0.6, 1.0), "resolution": (0.3, 0.8, 0.3),
            "model": (0.9, 0.8, 0.2), "specialize": (0.8, 0.3, 0.8), "engine": (1.0, 1.0, 1.0),
-           "animation": (0.2, 0.9, 0.9),
+           "animation": (0.2, 0.9, 0.9), "backend": (1.0, 0.5, 0.7),
            "culling": (0.6, 0.6, 0.6)}
 
 
@@ -344,6 +375,17 @@ def markdown(results: dict) -> str:
               "| --- | --- | --- | --- |"]
     for r in results["culling"]:
         lines.append(f"| {r['threshold']:.5f} | {r['lights_kept']} | {r['ratio']:.3f} | {r['max_error']:.2e} |")
+    lines += ["", "| backend | lights | resolution | seconds | ratio to its floor | ratio to the SVM floor "
+                  "| first render extra s | 16x16 render s | first sync s |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in results.get("backends", []):
+        lines.append(f"| {r['backend']} | {r['lights']} | {r['resolution']} | {r['seconds']:.4f} | {r['ratio']:.3f} "
+                     f"| {r['ratio_svm_floor']:.3f} | {r['compile_seconds']:.3f} | {r['start_seconds']:.3f} "
+                     f"| {r['sync_seconds']:.3f} |")
+    lines += ["", "| emission sampling (8 lights, 128 x 128, a 131,072-triangle sphere) | seconds | ratio to floor |",
+              "| --- | --- | --- |"]
+    for r in results.get("emission_sampling", []):
+        lines.append(f"| {r['mode']} | {r['seconds']:.4f} | {r['ratio']:.3f} |")
     lines += ["", "| baseline | ratio to floor | noise (RMS vs 1024 spp) |", "| --- | --- | --- |"]
     for r in results["principled"]:
         lines.append(f"| {r['label']} | {r['ratio']:.2f} | {r['noise_rms']:.2e} |")
@@ -354,7 +396,13 @@ def markdown(results: dict) -> str:
               f"- no-op re-sync: {t['sync']['noop_resync_seconds'] * 1e3:.2f} ms (target < 10 ms)",
               f"- navigation step: {t['navigation_step_seconds'] * 1e6:.0f} us"]
     eight = next(r for r in results["renders"] if r["group"] == "lights" and r["lights"] == 8)
-    lines.append(f"- 8 lights at 1 spp: {eight['ratio']:.3f} x the floor (target <= 1.5)")
+    lines.append(f"- 8 lights at 1 spp (SVM, 128 x 128): {eight['ratio']:.3f} x the floor")
+    for r in results.get("backends", []):
+        if r["resolution"] == 512 and r["lights"] in (8, 64):
+            target = {("OSL", 8): 1.5, ("OSL", 64): 3.0, ("SVM", 8): 3.0}.get((r["backend"], r["lights"]))
+            if target:
+                lines.append(f"- {r['backend']} {r['lights']} lights at 512x512: {r['ratio']:.3f} x its floor "
+                             f"(target <= {target:g}), {r['ratio_svm_floor']:.3f} x the SVM floor")
     return "\n".join(lines) + "\n"
 
 
@@ -366,6 +414,8 @@ def main(argv=None) -> int:
     parser.add_argument("--out", type=Path, default=ROOT / "bench")
     parser.add_argument("--only-principled", action="store_true",
                         help="re-measure the Principled baseline alone and update results.json")
+    parser.add_argument("--only-backends", action="store_true",
+                        help="re-measure SVM against OSL alone and update results.json")
     args = parser.parse_args(argv)
     repeats = 3 if args.quick else args.repeats
     workdir = Path(tempfile.mkdtemp(prefix="ff-bench-"))
@@ -376,6 +426,15 @@ def main(argv=None) -> int:
         results["principled"] = principled_rows(bench, (1, 16, 64, 256))
         (args.out / "results.json").write_text(json.dumps(results, indent=2, default=float))
         (args.out / "results.md").write_text(markdown(results))
+        print(markdown(results))
+        return 0
+    if args.only_backends:
+        results = json.loads((args.out / "results.json").read_text())
+        results["backends"] = backend_rows(bench)
+        (args.out / "results.json").write_text(json.dumps(results, indent=2, default=float))
+        (args.out / "results.md").write_text(markdown(results))
+        plot(results["renders"] + culling_with_errors(results["culling"]) +
+             [r for r in results["backends"] if "max_error" in r], args.out / "plot.png")
         print(markdown(results))
         return 0
     renders = []
@@ -401,14 +460,17 @@ def main(argv=None) -> int:
     from bl_ext.user_default.fixed_function.addon.properties import DEFAULT_CULL_THRESHOLD
     culling = culling_rows(bench, (0.0, DEFAULT_CULL_THRESHOLD, 1 / 1024, 1 / 512, 1 / 128) if not args.quick
                            else (0.0, DEFAULT_CULL_THRESHOLD))
+    emission = emission_sampling_rows(bench)
+    backends = backend_rows(bench, ((8, 128), (8, 512), (64, 512)) if args.quick else
+                            ((1, 128), (8, 128), (64, 128), (1, 512), (8, 512), (64, 512)))
     principled = principled_rows(bench, (1, 16) if args.quick else (1, 16, 64, 256))
     timings = timing_rows(bench)
     results = {"repeats": repeats, "reference_grid": REFERENCE_GRID, "renders": renders, "culling": culling,
-               "principled": principled, "timings": timings}
+               "backends": backends, "emission_sampling": emission, "principled": principled, "timings": timings}
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "results.json").write_text(json.dumps(results, indent=2, default=float))
     (args.out / "results.md").write_text(markdown(results))
-    plot(renders + culling_with_errors(culling), args.out / "plot.png")
+    plot(renders + culling_with_errors(culling) + [r for r in backends if "max_error" in r], args.out / "plot.png")
     print(markdown(results))
     return 0
 

@@ -30,6 +30,11 @@ from .sockets import S
 TEXT_TAG = "_ff_osl"  # on a generated text datablock: the digest of its source
 OUTPUT = "Lit"
 SCRIPT_SLOT = "OSL"
+#: Lights one shader holds at most.  OSL compiles (JIT) the shader at the
+#: start of every render, and that time grows faster than the shader: here
+#: about 1 s at 64 lights, 3 s at 150 and 8 s at 300.  Beyond this the
+#: material keeps the node tree only.
+MAX_LIGHTS = 160
 
 #: The per-light inputs of the shader: the tree's socket names, per term.
 _TYPES = {S.LIGHT_POSITION: "point", S.TO_LIGHT: "vector", S.AXIS: "vector", S.COS_CUTOFF: "float",

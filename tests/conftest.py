@@ -90,14 +90,17 @@ def compare(tmp_path, backend):
         assert result["finite"], (f"render has NaN or Inf, or {result['unwritten_pixels']} covered pixels "
                                   "no material wrote (a shader that failed to compile)")
         if backend == "osl" and len(bpy.data.scenes) == 1:  # (a material shared with an SVM scene has none)
-            assert _osl_materials(scene), "the OSL backend was not used"
+            managed, with_osl = _osl_materials()
+            assert with_osl or not managed, "the OSL backend was not used"
         return result
 
     return _compare
 
 
-def _osl_materials(scene) -> list:
+def _osl_materials() -> tuple[list, list]:
+    """The file's own fixed-function materials (a linked one is read, not
+    rebuilt), and those of them with their OSL shader."""
     from bl_ext.user_default.fixed_function.nodes import material as material_tree, osl
-    used = {s.material for o in scene.objects for s in getattr(o, "material_slots", ()) if s.material}
-    return [m for m in used if material_tree.has_generated(m) and any(
-        n.get("_ff_slot") == osl.SCRIPT_SLOT for n in material_tree.generated_nodes(m.node_tree))]
+    managed = [m for m in bpy.data.materials if m.library is None and material_tree.has_generated(m)]
+    return managed, [m for m in managed if any(n.get("_ff_slot") == osl.SCRIPT_SLOT
+                                               for n in material_tree.generated_nodes(m.node_tree))]

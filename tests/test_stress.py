@@ -162,10 +162,12 @@ def test_150_lights_in_one_material(scene, compare):
 
 
 @pytest.mark.slow
-def test_a_thousand_lights_nearly_all_kept(scene, compare):
+def test_a_thousand_lights_nearly_all_kept(scene, compare, backend):
     """1,000 dim lights close by: culling keeps most, so one material holds
     hundreds of light nodes (minutes here: Blender's cost per node grows
     with the tree)."""
+    if backend == "osl":
+        pytest.skip("more lights than one OSL shader holds (osl.MAX_LIGHTS): the node tree renders, as in SVM")
     _thousand_lights(scene, spread=20.0, attenuation=0.05, colour=0.002, kind="POINT")
     result = compare(scene, raycast=False)
     lit = result["image"][..., :3][result["image"][..., 3] > 0]
