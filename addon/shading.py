@@ -2,13 +2,16 @@
 
 On the CPU, Cycles renders the generated lighting either through its SVM
 (the node tree, every node interpreted per pixel) or with Open Shading
-Language (one generated shader per material, ``nodes/osl.py``).  OSL costs
-more to start and more per pixel for the surface alone, and less per light:
-measured here at 512 x 512 (bench/run.py), a pixel-light costs about 145 ns
-in SVM and 72 ns in OSL, a pixel 330 ns and 460 ns, and an OSL render about
-0.04 s more to start.  So OSL pays where pixels x samples x (lights - 2) is
-large; the rule takes it from one million (lights: the most any
-fixed-function material of the scene holds).
+Language (one generated shader per material, ``nodes/osl.py``).  OSL pays
+at the start of every render, where it compiles its shaders (the material's
+and one per Blender light), and wins per pixel.  Measured here with
+``bench/run.py`` (Cycles CPU, 2 cores): a render starts about 0.03 s +
+0.018 s a light later with OSL; a pixel costs about 0.17 us + 0.147 us a
+light in SVM and 0.3 us + 0.019 us a light in OSL.  OSL is then faster where
+pixels x samples x (0.128 lights - 0.13) us exceeds 0.03 s + 0.018 s x
+lights, which the rule rounds to pixels x samples x (lights - 1) >= 150,000
+x (lights + 2): from about 720 x 720 at two lights, 440 x 440 at eight, 390 x
+390 at 64 (lights: the most any fixed-function material of the scene holds).
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ import bpy
 from ..nodes import material as material_tree
 from ..nodes import osl
 
-PIXEL_LIGHTS = 1_000_000  # pixels x samples x (lights - 2) from which OSL renders faster
+PIXELS = 150_000  # OSL where pixels x samples x (lights - 1) >= PIXELS x (lights + 2)
 MODES = ("auto", "svm", "osl", "file")
 
 
@@ -39,7 +42,8 @@ def osl_faster(scene: bpy.types.Scene) -> bool:
     on the CPU only: a GPU renders with SVM)."""
     if scene.render.engine != "CYCLES" or scene.cycles.device != "CPU":
         return False
-    return pixel_samples(scene) * (most_lights(scene) - 2) >= PIXEL_LIGHTS
+    lights = most_lights(scene)
+    return pixel_samples(scene) * (lights - 1) >= PIXELS * (lights + 2)
 
 
 def choose(scene: bpy.types.Scene, mode: str = "auto") -> str:
