@@ -226,7 +226,7 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
         scenes = sorted({c.scene for c, _ in uses_by_context}, key=lambda s: s.name_full)
         params = _params_for(material, scenes, scene, report)
         key = material_key(mparams, used_lights, params, specialize)
-        use_osl = _osl_for(material, scenes, len(key.lights), report)
+        use_osl = _osl_for(material, scenes, key, sources, gated, report)
         try:
             if (material.get(material_tree.KEY_PROP) != material_tree.build_digest(material, key, sources, gated,
                                                                                    use_osl)
@@ -255,27 +255,29 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
     return report
 
 
-def _osl_for(material: bpy.types.Material, scenes: list[bpy.types.Scene], lights: int,
+def _osl_for(material: bpy.types.Material, scenes: list[bpy.types.Scene], key, sources: dict, gated: set[str],
              report: SyncReport) -> bool:
     """Whether the material gets the OSL shader for Cycles: some scene using
     it renders with OSL on the CPU and none renders Cycles without it (SVM
-    renders a Script node black), it has at most ``osl.MAX_LIGHTS`` lights,
-    and the compiler is there."""
+    renders a Script node black), the shader fits (``osl.too_big``), and the
+    compiler is there.  Where OSL was wanted and the tree alone renders,
+    the material says why (``osl.NODE_TREE_ONLY``)."""
+    reason = ""
     if not any(osl.shading_with_osl(s) for s in scenes):
-        return False
-    if lights > osl.MAX_LIGHTS:
-        report.messages.append(f"Material {material.name!r} has {lights} lights, more than the OSL shader's "
-                               f"{osl.MAX_LIGHTS}: node tree only")
-        return False
-    if any(s.render.engine == "CYCLES" and not osl.shading_with_osl(s) for s in scenes):
-        report.messages.append(f"Material {material.name!r} is shared by scenes rendering Cycles with and "
-                               "without OSL: node tree only")
-        return False
-    problem = osl.unavailable()
-    if problem:
-        report.messages.append(f"OSL shader not built ({problem}): node tree only")
-        return False
-    return True
+        pass
+    elif any(s.render.engine == "CYCLES" and not osl.shading_with_osl(s) for s in scenes):
+        reason = "shared by scenes rendering Cycles with and without OSL"
+    else:
+        reason = osl.too_big(key, [lk.name in gated or sources[lk.name].toggles for lk in key.lights])
+        if not reason and osl.unavailable():
+            reason = f"the OSL shader cannot be compiled here ({osl.unavailable()})"
+    if reason:
+        report.messages.append(f"Material {material.name!r}: {reason}: node tree only")
+        if material.get(osl.NODE_TREE_ONLY) != reason:
+            material[osl.NODE_TREE_ONLY] = reason
+    elif osl.NODE_TREE_ONLY in material:
+        del material[osl.NODE_TREE_ONLY]
+    return not reason and any(osl.shading_with_osl(s) for s in scenes)
 
 
 def _write_gates(contexts: list, gates: dict[str, tuple], report: SyncReport) -> None:

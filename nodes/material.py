@@ -469,7 +469,7 @@ def restore(material: bpy.types.Material) -> None:
                 node.is_active_output = True
             del node[ARTIST_OUTPUT]
     _restore_emission_sampling(material)
-    for prop in (KEY_PROP, VALUES_PROP, SHAPE_PROP):
+    for prop in (KEY_PROP, VALUES_PROP, SHAPE_PROP, osl.NODE_TREE_ONLY):
         if prop in material:
             del material[prop]
 

@@ -35,6 +35,10 @@ SCRIPT_SLOT = "OSL"
 #: about 1 s at 64 lights, 3 s at 150 and 8 s at 300.  Beyond this the
 #: material keeps the node tree only.
 MAX_LIGHTS = 160
+#: Parameters one shader may have: Blender 5.2.3's Cycles aborts the whole
+#: process (std::bitset<128>) on a Script node with more; 5.0.1 renders 521.
+MAX_PARAMETERS = 128 if bpy.app.version >= (5, 1, 0) else None
+NODE_TREE_ONLY = "_ff_osl_skipped"  # on a material OSL was wanted for: why the node tree alone renders
 
 #: The per-light inputs of the shader: the tree's socket names, per term.
 _TYPES = {S.LIGHT_POSITION: "point", S.TO_LIGHT: "vector", S.AXIS: "vector", S.COS_CUTOFF: "float",
@@ -139,6 +143,16 @@ def _light(lk: LightKey, slot: str, gated: bool) -> list[str]:
     lines.append("        total += t" + "".join(" * " + f for f in factor) + ";")
     lines.append("    }")
     return lines
+
+
+def too_big(key: MaterialKey, gated: list[bool]) -> str:
+    """Why ``key``'s shader is too big for OSL here, or ''."""
+    if len(key.lights) > MAX_LIGHTS:
+        return f"{len(key.lights)} lights, more than one OSL shader holds ({MAX_LIGHTS})"
+    count = int(key.base) + 1 + sum(len(light_inputs(lk, g)) for lk, g in zip(key.lights, gated))
+    if MAX_PARAMETERS is not None and count > MAX_PARAMETERS:
+        return f"its OSL shader would have {count} parameters, more than this Blender renders ({MAX_PARAMETERS})"
+    return ""
 
 
 def digest(text: str) -> str:

@@ -91,7 +91,8 @@ def compare(tmp_path, backend):
                                   "no material wrote (a shader that failed to compile)")
         if backend == "osl" and len(bpy.data.scenes) == 1:  # (a material shared with an SVM scene has none)
             managed, with_osl = _osl_materials()
-            assert with_osl or not managed, "the OSL backend was not used"
+            assert with_osl or all("_ff_osl_skipped" in m for m in managed), \
+                "the OSL backend was not used, and the materials do not say why"
         return result
 
     return _compare
