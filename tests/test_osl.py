@@ -134,3 +134,21 @@ def test_the_panel_rule_picks_osl_for_many_lights_at_high_resolution(scene):
     assert "OSL" in shading.advice(scene)
     scene.cycles.device = "GPU"
     assert shading.choose(scene) == "SVM"
+
+
+def test_a_material_too_big_for_one_shader_keeps_the_tree_and_says_why(scene, monkeypatch, compare, backend):
+    """5.2.3's Cycles aborts on a Script node of more than 128 parameters,
+    and OSL's compile in every render grows faster than the shader."""
+    from bl_ext.user_default.fixed_function.nodes import osl
+    if backend == "svm":
+        pytest.skip("an OSL case")
+    mat = _osl_scene(scene)
+    for i in range(3):
+        scenes.add_light(scene, "POINT", name=f"L{i}", location=(3.0 * math.cos(i), -3.0, 3.0 * math.sin(i)))
+    monkeypatch.setattr(osl, "MAX_LIGHTS", 2)
+    result = compare(scene, raycast=False)
+    assert _script(mat) is None and "3 lights" in mat[osl.NODE_TREE_ONLY]
+    assert result["aov_max"] <= 1e-4
+    monkeypatch.setattr(osl, "MAX_LIGHTS", 160)
+    mat.fixed_function.diffuse = (0.5, 0.5, 0.5)  # an edit syncs
+    assert _script(mat) is not None and osl.NODE_TREE_ONLY not in mat
