@@ -114,7 +114,7 @@ def light_animation(source: LightSource) -> tuple[str, ...]:
 
 #: Settings that shape a tree (which nodes exist), not numbers in it: a
 #: keyframe on one is followed at sync only.
-MATERIAL_SHAPING = ("enabled", "model", "color_material", "color_source", "texture_mode")
+MATERIAL_SHAPING = ("enabled", "model", "shade_model", "color_material", "color_source", "texture_mode")
 SCENE_SHAPING = ("local_viewer", "two_sided", "clamp", "separate_specular", "specialize")
 
 

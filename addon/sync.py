@@ -29,6 +29,7 @@ from ..core.lighting import LightParams, MaterialParams, SceneParams, material_k
 from ..nodes import material as material_tree
 from ..nodes import texture
 from ..nodes import vertex_lighting
+from ..nodes import osl
 from ..nodes.light_instances import GATES_PROP, SEQUENTIAL_AFTER, ensure_light_instance
 from ..nodes.tags import UID, Groups
 from . import scene_state
@@ -188,7 +189,7 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
     vertex_objects = _vertex_objects(users, shade_models) if only is None else None
     groups = Groups()
     if not enabled and not stale:
-        report.groups_removed = groups.remove_unused()  # a material deleted, or its last user gone
+        report.groups_removed = groups.remove_unused() + osl.remove_unused_texts()  # a material deleted
         if vertex_objects is not None:
             report.restored += _remove_vertex_modifiers(set())
             report.groups_removed += vertex_lighting.remove_unused_groups()
@@ -202,7 +203,8 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
     # reach the trees through Vector Transform nodes).  Unchanged inputs and
     # intact trees: nothing to do.
     digest = hashlib.sha1(repr((specialize, threshold, sorted(lights.items()), [
-        (c.scene.name_full, scene_state.scene_params(c.scene), c.layer.name, list(c.lights),
+        (c.scene.name_full, scene_state.scene_params(c.scene), osl.shading_with_osl(c.scene), c.layer.name,
+         list(c.lights),
          sorted((m.name_full, [(u.obj.name_full if u.obj else "", u.sphere) for u in uses])
                 for m, uses in c.users.items() if m in enabled)) for c in contexts],
         sorted((m.name_full, p, shade_models[m]) for m, p in enabled.items()))).encode()).hexdigest()
@@ -241,11 +243,13 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
             key = vertex_lighting.shader_key(key, shade_models[material], separate)
             emit, gated = vertex_lighting.emit_material, set()
             vertex_params[material] = params
+        use_osl = emit is None and _osl_for(material, scenes, key, sources, gated, report)
         try:
             texture.remember_links(material)  # what the artist linked into the Texture node, kept for a rebuild
-            if (material.get(material_tree.KEY_PROP) != material_tree.build_digest(material, key, sources, gated)
+            if (material.get(material_tree.KEY_PROP) != material_tree.build_digest(material, key, sources, gated,
+                                                                                   use_osl)
                     or not material_tree.intact(material, groups)):
-                material_tree.build(material, key, sources, gated, groups, emit)
+                material_tree.build(material, key, sources, gated, groups, emit, use_osl)
                 report.rebuilt += 1
             values = ({} if emit is not None else
                       material_tree.material_values(key, mparams, used_lights, params, material, sources))
@@ -268,10 +272,39 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
     report.groups_removed = groups.remove_unused()
     if vertex_objects is not None:
         report.groups_removed += vertex_lighting.remove_unused_groups()
+    if report.rebuilt or report.restored:
+        report.groups_removed += osl.remove_unused_texts()
     if only is None and report.error is None and scene.library is None:  # a failed material is tried again
         scene[DIGEST_PROP] = digest
         _last_messages[:] = [digest, list(report.messages)]
     return report
+
+
+def _osl_for(material: bpy.types.Material, scenes: list[bpy.types.Scene], key, sources: dict, gated: set[str],
+             report: SyncReport) -> bool:
+    """Whether the material gets the OSL shader for Cycles: some scene using
+    it renders with OSL on the CPU and none renders Cycles without it (SVM
+    renders a Script node black), the shader fits (``osl.too_big``), and the
+    compiler is there.  Where OSL was wanted and the tree alone renders,
+    the material says why (``osl.NODE_TREE_ONLY``)."""
+    reason = ""
+    if not any(osl.shading_with_osl(s) for s in scenes):
+        pass
+    elif any(s.render.engine == "CYCLES" and not osl.shading_with_osl(s) for s in scenes):
+        reason = "shared by scenes rendering Cycles with and without OSL"
+    elif key.color_material != "NONE" or key.texture != "NONE":
+        reason = "glColor and textures are not in the OSL shader"
+    else:
+        reason = osl.too_big(key, [lk.name in gated or sources[lk.name].toggles for lk in key.lights])
+        if not reason and osl.unavailable():
+            reason = f"the OSL shader cannot be compiled here ({osl.unavailable()})"
+    if reason:
+        report.messages.append(f"Material {material.name!r}: {reason}: node tree only")
+        if material.get(osl.NODE_TREE_ONLY) != reason:
+            material[osl.NODE_TREE_ONLY] = reason
+    elif osl.NODE_TREE_ONLY in material:
+        del material[osl.NODE_TREE_ONLY]
+    return not reason and any(osl.shading_with_osl(s) for s in scenes)
 
 
 def _write_gates(contexts: list, gates: dict[str, tuple], report: SyncReport) -> None:
