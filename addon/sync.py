@@ -243,7 +243,7 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
             key = vertex_lighting.shader_key(key, shade_models[material], separate)
             emit, gated = vertex_lighting.emit_material, set()
             vertex_params[material] = params
-        use_osl = emit is None and _osl_for(material, scenes, key, sources, gated, report)
+        use_osl = _osl_for(material, scenes, key, sources, gated, report, per_vertex=emit is not None)
         try:
             texture.remember_links(material)  # what the artist linked into the Texture node, kept for a rebuild
             if (material.get(material_tree.KEY_PROP) != material_tree.build_digest(material, key, sources, gated,
@@ -281,7 +281,7 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
 
 
 def _osl_for(material: bpy.types.Material, scenes: list[bpy.types.Scene], key, sources: dict, gated: set[str],
-             report: SyncReport) -> bool:
+             report: SyncReport, per_vertex: bool = False) -> bool:
     """Whether the material gets the OSL shader for Cycles: some scene using
     it renders with OSL on the CPU and none renders Cycles without it (SVM
     renders a Script node black), the shader fits (``osl.too_big``), and the
@@ -292,6 +292,8 @@ def _osl_for(material: bpy.types.Material, scenes: list[bpy.types.Scene], key, s
         pass
     elif any(s.render.engine == "CYCLES" and not osl.shading_with_osl(s) for s in scenes):
         reason = "shared by scenes rendering Cycles with and without OSL"
+    elif per_vertex:
+        reason = "lit per vertex, its tree reads the corners' colours"
     elif key.color_material != "NONE" or key.texture != "NONE":
         reason = "glColor and textures are not in the OSL shader"
     else:
@@ -381,9 +383,17 @@ def _vertex_intact(vertex_objects: dict | None) -> bool:
             continue
         if (obj in needed) != bool(mods):
             return False
-        if mods and (len(mods) != 1 or obj.modifiers[-1] != mods[0] or not vertex_lighting.intact(mods[0].node_group)):
+        if mods and (len(mods) != 1 or obj.modifiers[-1] != mods[0] or not mods[0].show_render
+                     or not vertex_lighting.intact(mods[0].node_group)):
             return False
+        if obj in needed and vertex_lighting.DEFAULT_ATTRIBUTE_PROP in mods[0].node_group and (
+                mods[0].node_group[vertex_lighting.DEFAULT_ATTRIBUTE_PROP] != _default_attribute(obj)):
+            return False  # the mesh's default colour attribute, which a material may read, changed
     return True
+
+
+def _default_attribute(obj: bpy.types.Object) -> str:
+    return obj.data.color_attributes.default_color_name or "" if obj.type == "MESH" else ""
 
 
 def _remove_vertex_modifiers(keep: set) -> int:
@@ -428,7 +438,10 @@ def _sync_vertex_objects(vertex_objects: dict, enabled: dict, vertex_params: dic
             entries.append(vertex_lighting.Entry(
                 material=material, shade_model=_shade_model(material), key=key, params=mparams, scene=params,
                 lights=tuple(lights[n] for n in kept), sources=tuple(sources[n] for n in kept),
-                attribute=attribute if mparams.tracked and mparams.color_source != "OBJECT" else ""))
+                attribute=attribute if mparams.tracked and mparams.color_source != "OBJECT" else "",
+                object_slots=tuple((i, slot.material.name_full if slot.material else "")
+                                   for i, slot in enumerate(obj.material_slots) if slot.link == "OBJECT"),
+                slot_count=len(obj.material_slots)))
         if not entries:
             continue
         keep.add(obj)

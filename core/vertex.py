@@ -159,6 +159,7 @@ def render(vmesh: VertexMesh, camera: Camera, materials: Sequence[MaterialParams
     weights = surface.weights
     if positions is not None:
         weights = np.where(hit[:, None], barycentric(vmesh.triangles[tri], positions), weights)
+    current = colour
     colour = np.zeros((len(hit), 3))
     ambiguous = np.zeros(len(hit), bool)
     for index, material in enumerate(materials):
@@ -174,7 +175,7 @@ def render(vmesh: VertexMesh, camera: Camera, materials: Sequence[MaterialParams
             normal = (surface.normal if normals is None else normals)[sel]
             shading = shade(at, normal, surface.backfacing[sel], material,
                             lights_per_material[index], scene, camera.matrix,
-                            colour=None if colour is None else colour[sel],
+                            colour=None if current is None else current[sel],
                             texture=None if texture is None else texture[sel])
         else:
             shading = shade_vertex(vmesh, tri[sel], weights[sel], surface.backfacing[sel], model, material,

@@ -65,7 +65,9 @@ def _triangles(evaluated: bpy.types.Object, matrix: np.ndarray, attributes=()) -
         mesh.loop_triangles.foreach_get("use_smooth", smooth)
         mat_index = np.empty(count, dtype=np.int32)
         mesh.loop_triangles.foreach_get("material_index", mat_index)
-        colours = {name: _corner_colours(mesh, name, tri_verts, tri_loops) for name in attributes}
+        tri_faces = np.empty(count, dtype=np.int32)
+        mesh.loop_triangles.foreach_get("polygon_index", tri_faces)
+        colours = {name: _corner_colours(mesh, name, tri_verts, tri_loops, tri_faces) for name in attributes}
     finally:
         evaluated.to_mesh_clear()
     m = matrix
@@ -86,13 +88,14 @@ def _triangles(evaluated: bpy.types.Object, matrix: np.ndarray, attributes=()) -
     return world, normals, np.full(count, winding), mat_index, colours
 
 
-def _corner_colours(mesh: bpy.types.Mesh, name: str, tri_verts: np.ndarray, tri_loops: np.ndarray) -> np.ndarray:
-    attribute = mesh.color_attributes.get(name or mesh.color_attributes.default_color_name or "")
-    if attribute is None or attribute.domain not in ("POINT", "CORNER"):
+def _corner_colours(mesh: bpy.types.Mesh, name: str, tri_verts: np.ndarray, tri_loops: np.ndarray,
+                    tri_faces: np.ndarray) -> np.ndarray:
+    attribute = mesh.attributes.get(name or mesh.color_attributes.default_color_name or "")  # a face one too
+    if attribute is None or attribute.domain not in ("POINT", "CORNER", "FACE") or "COLOR" not in attribute.data_type:
         return np.zeros((len(tri_verts) // 3, 3, 3))
     values = np.empty(len(attribute.data) * 4)
     attribute.data.foreach_get("color", values)  # linear, whatever the storage
-    index = tri_verts if attribute.domain == "POINT" else tri_loops
+    index = {"POINT": tri_verts, "CORNER": tri_loops, "FACE": np.repeat(tri_faces, 3)}[attribute.domain]
     return values.reshape(-1, 4)[index, :3].reshape(-1, 3, 3)
 
 

@@ -82,7 +82,7 @@ def _attribute(mesh: bpy.types.Mesh, name: str) -> np.ndarray | None:
 
 
 def _current_colours(evaluated, mesh: bpy.types.Mesh, corner_verts: np.ndarray, slots: list,
-                     corner_slot: np.ndarray) -> np.ndarray:
+                     corner_slot: np.ndarray, corner_face: np.ndarray) -> np.ndarray:
     """Each corner's current colour, as its material reads it: a colour
     attribute (by name, or the default one) or the object's colour."""
     colours = np.zeros((len(corner_verts), 3))
@@ -95,13 +95,15 @@ def _current_colours(evaluated, mesh: bpy.types.Mesh, corner_verts: np.ndarray, 
             colours[sel] = tuple(evaluated.color)[:3]
             continue
         name = source.partition(":")[2] or mesh.color_attributes.default_color_name or ""
-        attribute = mesh.color_attributes.get(name)
-        if attribute is None or attribute.domain not in ("POINT", "CORNER"):
+        attribute = mesh.attributes.get(name)  # color_attributes leaves face attributes out
+        if attribute is None or attribute.domain not in ("POINT", "CORNER", "FACE") or "COLOR" not in attribute.data_type:
             continue
         values = np.empty(len(attribute.data) * 4)
         attribute.data.foreach_get("color", values)
         values = values.reshape(-1, 4)[:, :3]
-        colours[sel] = (values[corner_verts] if attribute.domain == "POINT" else values)[sel]
+        by_corner = {"POINT": values[corner_verts] if attribute.domain == "POINT" else None,
+                     "FACE": values[corner_face] if attribute.domain == "FACE" else None}.get(attribute.domain)
+        colours[sel] = (values if by_corner is None else by_corner)[sel]
     return colours
 
 
@@ -146,7 +148,8 @@ def vertex_scene(scene: bpy.types.Scene) -> VertexScene:
             slots = [s.material.original if s.material is not None else None
                      for s in evaluated.material_slots] or [None]
             corner_slot = np.minimum(np.repeat(face_materials, totals), len(slots) - 1)
-            colour = _current_colours(evaluated, mesh, corner_verts, slots, corner_slot)
+            colour = _current_colours(evaluated, mesh, corner_verts, slots, corner_slot,
+                                      np.repeat(np.arange(len(totals)), totals))
         finally:
             evaluated.to_mesh_clear()
         position = verts.reshape(-1, 3)[corner_verts] @ m[:3, :3].T + m[:3, 3]
@@ -218,7 +221,8 @@ def measure(scene: bpy.types.Scene, path, render: bool = True) -> dict:
             err = np.maximum(err, np.abs(corners.front_specular - expected.front_specular).max(axis=-1))
             if reference.scene.two_sided and corners.back_specular is not None:
                 err = np.maximum(err, np.abs(corners.back_specular - expected.back_specular).max(axis=-1))
-        worst = float(err[use].max()) if use.any() else 0.0
+        worst = float(np.max(err[use])) if use.any() else 0.0
+        worst = worst if np.isfinite(worst) else np.inf  # a NaN corner is the worst error, never hidden by max()
         result["corners"][corners.name] = (worst, int(use.sum()), int((vertex_lit & expected.ambiguous).sum()))
         result["corner_max"] = max(result["corner_max"], worst)
     result["reference"] = reference

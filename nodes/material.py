@@ -302,10 +302,15 @@ def _current_colour(g: Graph, source: str) -> bpy.types.NodeSocket:
     NaN in a colour attribute out of the lighting): a colour attribute by
     name ("" reads the mesh's default colour attribute, as Blender's Color
     Attribute node does), or the object's colour."""
+    name = source.partition(":")[2]
     if source == "OBJECT":
         node = g.node("ShaderNodeAttribute", "Object Colour", attribute_type="OBJECT", attribute_name="color")
+    elif name:
+        # By name through an Attribute node: a Color Attribute node naming
+        # an attribute that is not a colour one (a UV map) crashes Cycles.
+        node = g.node("ShaderNodeAttribute", "Colour Attribute", attribute_type="GEOMETRY", attribute_name=name)
     else:
-        node = g.node("ShaderNodeVertexColor", "Colour Attribute", layer_name=source.partition(":")[2])
+        node = g.node("ShaderNodeVertexColor", "Colour Attribute")
     return g.vmath("MAXIMUM", g.vmath("MINIMUM", node.outputs["Color"], (1.0, 1.0, 1.0)), (0.0, 0.0, 0.0),
                    name="Current Colour", slot=COLOUR_SLOT)
 

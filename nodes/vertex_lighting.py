@@ -55,6 +55,7 @@ FRONT_SPECULAR = "ff_vertex_specular"
 BACK_SPECULAR = "ff_vertex_back_specular"
 MODIFIER_NAME = "FF Vertex Lighting"
 DIGEST_PROP = "_ff_vertex_digest"
+DEFAULT_ATTRIBUTE_PROP = "_ff_default_attribute"  # the mesh's default colour attribute when built
 VERTEX_MODELS = ("SMOOTH", "FLAT")
 
 
@@ -73,6 +74,11 @@ class Entry:
     #: the colour attribute the current colour (glColor) is read from, by
     #: name (the mesh's default one resolved at sync), where it is tracked
     attribute: str = ""
+    #: the object's material slots linked to the object rather than the mesh
+    #: (``object_slots``: {slot index: material}) and its slot count: those
+    #: faces render the object's material whatever the mesh holds
+    object_slots: tuple = ()
+    slot_count: int = 0
 
     @property
     def separate(self) -> bool:
@@ -100,7 +106,8 @@ class Entry:
         return (self.material.name_full, self.shade_model, self.lit_key.digest(),
                 repr(sorted((k, _spec(v)) for k, v in self.values().items())),
                 tuple((s.obj.name_full, s.instance, None if _live(s) else light.matrix)
-                      for light, s in zip(self.lights, self.sources)), self.attribute)
+                      for light, s in zip(self.lights, self.sources)), self.attribute, self.object_slots,
+                self.slot_count)
 
 
 def _live(source: LightSource) -> bool:
@@ -376,7 +383,27 @@ def _current_colour(g: Graph, entry: Entry, obj: bpy.types.Object):
         node = g.node("GeometryNodeInputNamedAttribute", data_type="FLOAT_COLOR")
         node.inputs["Name"].default_value = entry.attribute
         colour = node.outputs["Attribute"]
-    return g.vmath("MAXIMUM", g.vmath("MINIMUM", colour, (1.0, 1.0, 1.0)), (0.0, 0.0, 0.0))
+    return g.vmath("MAXIMUM", g.vmath("MINIMUM", _nan_to_one(g, colour), (1.0, 1.0, 1.0)), (0.0, 0.0, 0.0))
+
+
+def _nan_to_one(g: Graph, vector):
+    """Each NaN channel as 1, as the per-pixel trees' clamp takes it (a
+    Switch, not arithmetic, which would carry the NaN)."""
+    separate = g.node("ShaderNodeSeparateXYZ")
+    g.feed(separate.inputs[0], vector)
+    combine = g.node("ShaderNodeCombineXYZ")
+    for channel in range(3):
+        value = separate.outputs[channel]
+        number = g.node("FunctionNodeCompare", data_type="FLOAT", operation="EQUAL")
+        g.feed(number.inputs["A"], value)
+        g.feed(number.inputs["B"], value)
+        number.inputs["Epsilon"].default_value = 0.0
+        switch = g.node("GeometryNodeSwitch", input_type="FLOAT")
+        g.feed(switch.inputs["Switch"], number.outputs[0])
+        switch.inputs["False"].default_value = 1.0
+        g.feed(switch.inputs["True"], value)
+        g.feed(combine.inputs[channel], switch.outputs[0])
+    return combine.outputs[0]
 
 
 #: The light input each tracked material colour (glColorMaterial) feeds.
@@ -509,6 +536,37 @@ def _store(g: Graph, geometry, selection, name: str, colour, domain: str = "CORN
     return store.outputs[0]
 
 
+def _selection(g: Graph, entry: Entry):
+    """The faces that render ``entry``'s material: those whose material it
+    is in the mesh, but for slots linked to the object, which render the
+    object's material there (Material Selection sees only the mesh's)."""
+    selection = g.node("GeometryNodeMaterialSelection")
+    selection.inputs[0].default_value = entry.material
+    selected = selection.outputs[0]
+    if not entry.object_slots:
+        return selected
+    index = g.math("MINIMUM", g.node("GeometryNodeInputMaterialIndex").outputs[0], float(entry.slot_count - 1))
+
+    def any_of(slots):
+        found = None
+        for slot in slots:
+            match = g.math("COMPARE", index, float(slot), 0.0)
+            found = match if found is None else g.math("MAXIMUM", found, match)
+        return found
+
+    overridden = any_of(slot for slot, _material in entry.object_slots)
+    own = any_of(slot for slot, material in entry.object_slots if material == entry.material.name_full)
+    keep = g.node("FunctionNodeBooleanMath", operation="NIMPLY")  # the mesh's material, not overridden
+    g.feed(keep.inputs[0], selected)
+    g.feed(keep.inputs[1], overridden)
+    if own is None:
+        return keep.outputs[0]
+    both = g.node("FunctionNodeBooleanMath", operation="OR")
+    g.feed(both.inputs[0], keep.outputs[0])
+    g.feed(both.inputs[1], own)
+    return both.outputs[0]
+
+
 def build_group(obj: bpy.types.Object, entries: Sequence[Entry]) -> bpy.types.NodeTree:
     """A new modifier group lighting ``obj``'s corners for ``entries``."""
     tree = bpy.data.node_groups.new(f"FF Vertex Lighting {obj.name}", "GeometryNodeTree")
@@ -521,9 +579,7 @@ def build_group(obj: bpy.types.Object, entries: Sequence[Entry]) -> bpy.types.No
         geometry = group_in.outputs[0]
         frame = _Frame(g)
         for entry in entries:
-            selection = g.node("GeometryNodeMaterialSelection")
-            selection.inputs[0].default_value = entry.material
-            selected = selection.outputs[0]
+            selected = _selection(g, entry)
             colours = _entry_colours(g, frame, entry, obj)
             names = _names(entry)
             if entry.shade_model == "FLAT":
@@ -615,6 +671,7 @@ def ensure(obj: bpy.types.Object, entries: Sequence[Entry]) -> bool:
         return False
     tree = build_group(obj, entries)
     tree[DIGEST_PROP] = digest(entries)
+    tree[DEFAULT_ATTRIBUTE_PROP] = obj.data.color_attributes.default_color_name or ""
     mods = generated_modifiers(obj)
     modifier = mods[0] if mods else obj.modifiers.new(MODIFIER_NAME, "NODES")
     for extra in mods[1:]:
@@ -622,6 +679,8 @@ def ensure(obj: bpy.types.Object, entries: Sequence[Entry]) -> bool:
     old = modifier.node_group
     modifier.node_group = tree
     modifier.show_render = modifier.show_viewport = True
+    if any(m.use_pin_to_last for m in obj.modifiers if m != modifier):
+        modifier.use_pin_to_last = True  # after a modifier pinned last (Smooth by Angle): pinned too, then moved
     index = list(obj.modifiers).index(modifier)
     if index != len(obj.modifiers) - 1:
         obj.modifiers.move(index, len(obj.modifiers) - 1)

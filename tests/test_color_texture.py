@@ -108,7 +108,8 @@ def test_colour_material_from_a_colour_attribute(scene, compare, mode):
     assert plain == mode
 
 
-@pytest.mark.parametrize("domain, kind, name", [("CORNER", "BYTE_COLOR", ""), ("POINT", "FLOAT_COLOR", "Paint")])
+@pytest.mark.parametrize("domain, kind, name", [("CORNER", "BYTE_COLOR", ""), ("POINT", "FLOAT_COLOR", "Paint"),
+                                               ("CORNER", "BYTE_COLOR", "Paint")])
 def test_colour_attribute_by_name_or_default(scene, compare, domain, kind, name):
     """A named attribute is read by name (not the default one); an empty
     name reads the mesh's default colour attribute; byte colours are read
@@ -655,3 +656,149 @@ def test_per_vertex_corner_colours_split_smooth_vertices(scene, tmp_path):
     colour_attribute(sphere, "Col", "CORNER", seed=31)
     result = vertex_adapter.measure(scene, tmp_path / "v.exr")
     _vertex_check(result)
+
+
+# --------------------------------------------------------------------------
+# Found by a new user's tries of the three features together (each failed
+# before its fix)
+
+
+def _startup_cube(size=32):
+    bpy.ops.wm.read_homefile()
+    scene = bpy.context.scene
+    harness.configure_exact_render(scene, size, size)
+    return scene, bpy.data.objects["Cube"], bpy.data.materials["Material"]
+
+
+def test_per_vertex_material_in_a_slot_linked_to_the_object(tmp_path):
+    from devtools import vertex_adapter
+    scene, cube, _material = _startup_cube()
+    smooth = scenes.ff_material("Smooth", shade_model="SMOOTH")
+    cube.material_slots[0].link = "OBJECT"
+    cube.material_slots[0].material = smooth
+    result = vertex_adapter.measure(scene, tmp_path / "v.exr")
+    _vertex_check(result, pixels=40)
+    assert result["image"][..., :3].max() > 0.3  # lit, not black
+
+
+def test_per_vertex_lighting_after_a_modifier_pinned_last(tmp_path):
+    """Shade Auto Smooth adds Smooth by Angle pinned last: the generated
+    modifier is pinned too and goes after it, after every artist modifier."""
+    from devtools import vertex_adapter
+    scene, cube, material = _startup_cube()
+    bpy.context.view_layer.objects.active = cube
+    cube.select_set(True)
+    bpy.ops.object.shade_auto_smooth(angle=1.2)
+    pinned = [m.name for m in cube.modifiers]
+    material.fixed_function.enabled = True
+    material.fixed_function.shade_model = "SMOOTH"
+    result = vertex_adapter.measure(scene, tmp_path / "v.exr")
+    assert [m.name for m in cube.modifiers][:-1] == pinned
+    assert vertex_adapter.vertex_lighting.generated_modifiers(cube) == [cube.modifiers[-1]]
+    _vertex_check(result, pixels=40)
+
+
+def test_per_vertex_default_colour_attribute_is_followed(tmp_path):
+    from devtools import vertex_adapter
+    scene, cube, material = _startup_cube()
+    ff = material.fixed_function
+    ff.enabled, ff.color_material, ff.shade_model = True, "AMBIENT_AND_DIFFUSE", "SMOOTH"
+    bpy.ops.fixed_function.sync()
+    colour_attribute(cube, "A", seed=1)
+    colour_attribute(cube, "B", "CORNER", seed=2)
+    for name in ("A", "B"):
+        cube.data.color_attributes.default_color_name = name
+        _vertex_check(vertex_adapter.measure(scene, tmp_path / f"{name}.exr"), pixels=40)
+    cube.data.color_attributes["B"].name = "B renamed"
+    _vertex_check(vertex_adapter.measure(scene, tmp_path / "renamed.exr"), pixels=40)
+
+
+@pytest.mark.parametrize("source", ["ATTRIBUTE", "OBJECT"])
+def test_per_vertex_nan_colours_read_as_one(tmp_path, source):
+    """A NaN in the current colour is 1 at that corner, as the per-pixel
+    clamp takes it: the stored colours are finite and as the oracle's."""
+    from devtools import vertex_adapter
+    scene, cube, material = _startup_cube()
+    ff = material.fixed_function
+    ff.enabled, ff.color_material, ff.shade_model, ff.color_source = True, "DIFFUSE", "SMOOTH", source
+    attribute = colour_attribute(cube, seed=3)
+    values = np.empty(len(attribute.data) * 4)
+    attribute.data.foreach_get("color", values)
+    values[0::12] = np.nan
+    attribute.data.foreach_set("color", values)
+    cube.color = (float("nan"), -1.0, 5.0, 1.0)
+    result = vertex_adapter.measure(scene, tmp_path / "v.exr")
+    assert np.isfinite(result["reference"].corners[0].front).all()
+    _vertex_check(result, pixels=40)
+
+
+def test_a_uv_map_named_as_the_colour_attribute_renders(tmp_path):
+    """A name that is not a colour attribute (the startup Cube's UV map):
+    read through an Attribute node, it renders; a Color Attribute node naming
+    it crashed Cycles (so the render runs in a process of its own)."""
+    import subprocess
+    import sys
+    from conftest import ROOT
+    script = f"""
+import sys, tempfile, pathlib
+sys.path.insert(0, {str(ROOT)!r})
+from devtools import harness
+harness.load_extension(pathlib.Path(tempfile.mkdtemp()))
+import bpy
+bpy.ops.wm.read_homefile()
+scene = bpy.context.scene
+harness.configure_exact_render(scene, 16, 16)
+ff = bpy.data.materials["Material"].fixed_function
+ff.enabled, ff.color_material, ff.color_attribute = True, "DIFFUSE", "UVMap"
+bpy.ops.fixed_function.sync()
+passes, _ = harness.render_passes(scene, pathlib.Path({str(tmp_path / 'uv.exr')!r}))
+import numpy as np
+print("finite", bool(np.isfinite(harness.combined(passes)).all()))
+"""
+    env = {k: v for k, v in __import__("os").environ.items() if k != "BLENDER_USER_RESOURCES"}
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300, env=env)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "finite True" in result.stdout
+
+
+def test_per_vertex_materials_say_they_keep_the_tree_with_osl(scene):
+    _setup, sync, _tree = _modules()
+    mat, _sphere = lit_scene(scene, shade_model="SMOOTH")
+    scene.cycles.shading_system = True
+    report = sync.sync_scene(scene)
+    assert any("lit per vertex" in m and "node tree only" in m for m in report.messages), report.messages
+
+
+def test_per_vertex_beside_a_per_pixel_glcolor_material(scene, tmp_path):
+    """The per-vertex oracle shades the per-pixel glColor material of the
+    same scene with the colour the render read."""
+    from devtools import vertex_adapter
+    mat, sphere = lit_scene(scene, size=48, shade_model="SMOOTH")
+    sphere.location.x = -1.2
+    sphere.scale = (0.6, 0.6, 0.6)
+    painted = scenes.ff_material("Painted", color_material="AMBIENT_AND_DIFFUSE")
+    other = scenes.add_sphere(scene, painted, location=(1.2, 0.0, 0.0), radius=0.6, segments=24, rings=12,
+                              name="Painted")
+    colour_attribute(other, seed=7)
+    _vertex_check(vertex_adapter.measure(scene, tmp_path / "v.exr"), pixels=100)
+
+
+@pytest.mark.parametrize("shade_model", ["PIXEL", "SMOOTH"])
+def test_a_face_colour_attribute(scene, compare, tmp_path, shade_model):
+    from devtools import vertex_adapter
+    mat, sphere = lit_scene(scene, shade_model=shade_model, color_material="DIFFUSE")
+    colour_attribute(sphere, "Faces", "FACE", seed=9)
+    mat.fixed_function.color_attribute = "Faces"
+    if shade_model == "PIXEL":
+        check(compare(scene))
+    else:
+        _vertex_check(vertex_adapter.measure(scene, tmp_path / "v.exr"), pixels=100)
+
+
+def test_a_generated_modifier_turned_off_for_render_is_turned_back_on(scene, tmp_path):
+    from devtools import vertex_adapter
+    mat, sphere = lit_scene(scene, shade_model="SMOOTH")
+    bpy.ops.fixed_function.sync()
+    sphere.modifiers[-1].show_render = False
+    _vertex_check(vertex_adapter.measure(scene, tmp_path / "v.exr"), pixels=100)
+    assert sphere.modifiers[-1].show_render
