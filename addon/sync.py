@@ -386,14 +386,11 @@ def _vertex_intact(vertex_objects: dict | None) -> bool:
         if mods and (len(mods) != 1 or obj.modifiers[-1] != mods[0] or not mods[0].show_render
                      or not vertex_lighting.intact(mods[0].node_group)):
             return False
-        if obj in needed and vertex_lighting.DEFAULT_ATTRIBUTE_PROP in mods[0].node_group and (
-                mods[0].node_group[vertex_lighting.DEFAULT_ATTRIBUTE_PROP] != _default_attribute(obj)):
+        built_for = mods[0].node_group.get(vertex_lighting.DEFAULT_ATTRIBUTE_PROP) if obj in needed else None
+        if built_for is not None and built_for != vertex_lighting.default_attribute(obj):
             return False  # the mesh's default colour attribute, which a material may read, changed
     return True
 
-
-def _default_attribute(obj: bpy.types.Object) -> str:
-    return obj.data.color_attributes.default_color_name or "" if obj.type == "MESH" else ""
 
 
 def _remove_vertex_modifiers(keep: set) -> int:
@@ -434,7 +431,7 @@ def _sync_vertex_objects(vertex_objects: dict, enabled: dict, vertex_params: dic
             names = sorted(used)
             key = material_key(mparams, [lights[n] for n in names], params, specialize)
             kept = [lk.name for lk in key.lights]
-            attribute = mparams.color_attribute or obj.data.color_attributes.default_color_name or ""
+            attribute = mparams.color_attribute or vertex_lighting.default_attribute(obj)
             entries.append(vertex_lighting.Entry(
                 material=material, shade_model=_shade_model(material), key=key, params=mparams, scene=params,
                 lights=tuple(lights[n] for n in kept), sources=tuple(sources[n] for n in kept),

@@ -155,9 +155,9 @@ def _checker_image(name: str, size: int = 64, squares: int = 8):
 
 def link_texture(material, colour_output, alpha_output=None) -> None:
     """Link a texture into the material's generated Texture node (after a sync)."""
+    from bl_ext.user_default.fixed_function.nodes.texture import texture_node
     bpy.ops.fixed_function.sync()
-    target = next(n for n in material.node_tree.nodes
-                  if n.get("_ff_tag") == "generated" and n.get("_ff_slot") == "Texture")
+    target = texture_node(material.node_tree)
     material.node_tree.links.new(colour_output, target.inputs["Texture Color"])
     if alpha_output is not None:
         material.node_tree.links.new(alpha_output, target.inputs["Texture Alpha"])

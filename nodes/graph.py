@@ -79,6 +79,13 @@ class Graph:
         scalar = op in {"DOT_PRODUCT", "LENGTH", "DISTANCE"}
         return node.outputs[1] if scalar else node.outputs[0]
 
+    def clamp01(self, vector: Socket, name: str | None = None, slot: str | None = None) -> Socket:
+        """``vector`` clamped to [0, 1] per channel: Vector Math minimum, then
+        maximum (the order ``core.oracle.unit_range`` mirrors: a NaN comes
+        out as 1 in Cycles' SVM)."""
+        return self.vmath("MAXIMUM", self.vmath("MINIMUM", vector, (1.0, 1.0, 1.0)), (0.0, 0.0, 0.0),
+                          name=name, slot=slot)
+
     def group(self, node_tree: bpy.types.NodeTree, name: str, slot: str | None = None,
               **inputs: Socket) -> bpy.types.Node:
         node = self.node("ShaderNodeGroup", name, slot)

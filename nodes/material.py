@@ -265,8 +265,7 @@ def _emit(g: Graph, key: MaterialKey, sources: dict[str, LightSource], gated: se
             total = base if total is None else g.vmath("ADD", total, base)
         else:
             total = g.vmath("ADD", total, name=BASE_SLOT, slot=BASE_SLOT)
-    clamp = (lambda c: g.vmath("MAXIMUM", g.vmath("MINIMUM", c, (1.0, 1.0, 1.0)), (0.0, 0.0, 0.0))) \
-        if key.clamp else (lambda c: c)
+    clamp = g.clamp01 if key.clamp else (lambda c: c)
     if key.texture != "NONE":
         texture = g.group(ensure_texture_group(key.texture, groups), TEXTURE_SLOT, slot=TEXTURE_SLOT)
         g.feed(texture.inputs[S.COLOR], clamp(total) if total is not None else (0.0, 0.0, 0.0, 1.0))
@@ -311,8 +310,7 @@ def _current_colour(g: Graph, source: str) -> bpy.types.NodeSocket:
         node = g.node("ShaderNodeAttribute", "Colour Attribute", attribute_type="GEOMETRY", attribute_name=name)
     else:
         node = g.node("ShaderNodeVertexColor", "Colour Attribute")
-    return g.vmath("MAXIMUM", g.vmath("MINIMUM", node.outputs["Color"], (1.0, 1.0, 1.0)), (0.0, 0.0, 0.0),
-                   name="Current Colour", slot=COLOUR_SLOT)
+    return g.clamp01(node.outputs["Color"], name="Current Colour", slot=COLOUR_SLOT)
 
 
 def _artist_outputs(tree: bpy.types.NodeTree) -> dict[str, list[bpy.types.Node]]:

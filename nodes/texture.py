@@ -36,7 +36,7 @@ def _build(mode: str) -> bpy.types.NodeTree:
                                 [(S.COLOR, C, WHITE), (S.TEXTURE_COLOR, C, WHITE), (S.TEXTURE_ALPHA, F, 1.0)],
                                 [(S.COLOR, C)])
     lit = gi.outputs[S.COLOR]
-    ct = g.vmath("MAXIMUM", g.vmath("MINIMUM", gi.outputs[S.TEXTURE_COLOR], (1.0, 1.0, 1.0)), (0.0, 0.0, 0.0))
+    ct = g.clamp01(gi.outputs[S.TEXTURE_COLOR])
     if mode == "MODULATE":
         out = g.vmath("MULTIPLY", lit, ct)
     elif mode == "REPLACE":

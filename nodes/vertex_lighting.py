@@ -155,7 +155,7 @@ def emit_material(g: Graph, key: MaterialKey, sources, gated, groups) -> None:
     if key.separate_specular:
         colour = g.vmath("ADD", colour, read(FRONT_SPECULAR, BACK_SPECULAR, "Vertex Specular"))
     if key.clamp:
-        colour = g.vmath("MAXIMUM", g.vmath("MINIMUM", colour, (1.0, 1.0, 1.0)), (0.0, 0.0, 0.0))
+        colour = g.clamp01(colour)
     emission = g.node("ShaderNodeEmission", "Emission")
     emission.inputs["Strength"].default_value = 1.0
     g.feed(emission.inputs["Color"], colour)
@@ -383,7 +383,7 @@ def _current_colour(g: Graph, entry: Entry, obj: bpy.types.Object):
         node = g.node("GeometryNodeInputNamedAttribute", data_type="FLOAT_COLOR")
         node.inputs["Name"].default_value = entry.attribute
         colour = node.outputs["Attribute"]
-    return g.vmath("MAXIMUM", g.vmath("MINIMUM", _nan_to_one(g, colour), (1.0, 1.0, 1.0)), (0.0, 0.0, 0.0))
+    return g.clamp01(_nan_to_one(g, colour))
 
 
 def _nan_to_one(g: Graph, vector):
@@ -406,10 +406,6 @@ def _nan_to_one(g: Graph, vector):
     return combine.outputs[0]
 
 
-#: The light input each tracked material colour (glColorMaterial) feeds.
-TRACKED_INPUTS = {"ambient": "Ambient", "diffuse": "Diffuse", "specular": "Specular"}
-
-
 def _entry_colours(g: Graph, frame: _Frame, entry: Entry, obj: bpy.types.Object) -> list:
     """The corner colour fields of one material, clamped per corner when the
     scene clamps (front, back with two-sided lighting, and their specular
@@ -417,7 +413,7 @@ def _entry_colours(g: Graph, frame: _Frame, entry: Entry, obj: bpy.types.Object)
     chained, carrying the numbers the per-pixel tree would
     (``material_values``); a tracked colour is the current colour times the
     light's, per corner."""
-    from .material import BASE_SLOT, chains, material_values, tracked_slot
+    from .material import BASE_SLOT, TRACKED_INPUTS, chains, tracked_slot
     key = entry.lit_key
     sides = 1 + key.two_sided
     view = frame.view(key.local_viewer) if key.needs_view else None
@@ -464,7 +460,7 @@ def _entry_colours(g: Graph, frame: _Frame, entry: Entry, obj: bpy.types.Object)
     if key.separate_specular:
         totals += chain(secondary, (0.0, 0.0, 0.0))
     if key.clamp:
-        totals = [g.vmath("MAXIMUM", g.vmath("MINIMUM", t, (1.0, 1.0, 1.0)), (0.0, 0.0, 0.0)) for t in totals]
+        totals = [g.clamp01(t) for t in totals]
     return totals
 
 
@@ -664,6 +660,12 @@ def intact(tree: bpy.types.NodeTree) -> bool:
         for node in tree.nodes if node.bl_idname == "GeometryNodeGroup")
 
 
+def default_attribute(obj: bpy.types.Object) -> str:
+    """The mesh's default colour attribute, by name ("" for none): what a
+    material reading the colour attribute with no name reads."""
+    return (obj.data.color_attributes.default_color_name or "") if obj.type == "MESH" else ""
+
+
 def ensure(obj: bpy.types.Object, entries: Sequence[Entry]) -> bool:
     """Bring ``obj``'s modifier up to date; True if anything changed.  The
     group is built first, so a failed build leaves the previous one."""
@@ -671,7 +673,7 @@ def ensure(obj: bpy.types.Object, entries: Sequence[Entry]) -> bool:
         return False
     tree = build_group(obj, entries)
     tree[DIGEST_PROP] = digest(entries)
-    tree[DEFAULT_ATTRIBUTE_PROP] = obj.data.color_attributes.default_color_name or ""
+    tree[DEFAULT_ATTRIBUTE_PROP] = default_attribute(obj)
     mods = generated_modifiers(obj)
     modifier = mods[0] if mods else obj.modifiers.new(MODIFIER_NAME, "NODES")
     for extra in mods[1:]:

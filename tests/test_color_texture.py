@@ -53,8 +53,8 @@ def lit_scene(scene, size=40, **material):
 
 
 def texture_node(material):
-    _setup, _sync, material_tree = _modules()
-    return next(n for n in material_tree.generated_nodes(material.node_tree) if n.get("_ff_slot") == "Texture")
+    from bl_ext.user_default.fixed_function.nodes import texture
+    return texture.texture_node(material.node_tree)
 
 
 def image_texture(material, alpha=True, seed=1, low=0.0, high=1.0):
