@@ -39,6 +39,15 @@ def scene():
 
 
 @pytest.fixture
+def no_auto_sync(ff):
+    """Take the add-on's update handler out, so nothing but drivers can act."""
+    from bl_ext.user_default.fixed_function.addon import handlers
+    bpy.app.handlers.depsgraph_update_post.remove(handlers.on_depsgraph_update)
+    yield
+    bpy.app.handlers.depsgraph_update_post.append(handlers.on_depsgraph_update)
+
+
+@pytest.fixture
 def render(tmp_path):
     """render(scene) -> (passes, seconds), to a fresh EXR in tmp_path."""
     counter = iter(range(10_000))

@@ -9,15 +9,6 @@ import pytest
 from devtools import harness, scenes
 
 
-@pytest.fixture
-def no_auto_sync(ff):
-    """Take the add-on's update handler out, so nothing but drivers can act."""
-    from bl_ext.user_default.fixed_function.addon import handlers
-    bpy.app.handlers.depsgraph_update_post.remove(handlers.on_depsgraph_update)
-    yield
-    bpy.app.handlers.depsgraph_update_post.append(handlers.on_depsgraph_update)
-
-
 def test_moving_light_and_camera_needs_no_sync(scene, compare, no_auto_sync):
     cam = scenes.add_camera(scene, location=(0.0, -6.0, 0.5))
     mat = scenes.ff_material("M", specular=(1, 1, 1), shininess=30.0, diffuse=(0.7, 0.4, 0.2))

@@ -281,14 +281,6 @@ def test_shared_mesh_two_materials_and_a_text_object(scene, tmp_path):
     assert not text.modifiers if hasattr(text, "modifiers") else True
 
 
-@pytest.fixture
-def no_auto_sync(ff):
-    from bl_ext.user_default.fixed_function.addon import handlers
-    bpy.app.handlers.depsgraph_update_post.remove(handlers.on_depsgraph_update)
-    yield
-    bpy.app.handlers.depsgraph_update_post.append(handlers.on_depsgraph_update)
-
-
 def test_animated_light_and_camera_render_without_a_sync(scene, tmp_path, no_auto_sync):
     """Keyframed light and camera: each frame renders right with no sync
     (Object Info and Active Camera read them live)."""
