@@ -10,7 +10,7 @@ import bpy
 from ..core import presets
 from ..core.lighting import MaterialParams
 from ..nodes import texture
-from ..nodes.sockets import S
+from ..core.sockets import S
 
 
 def apply_params(material: bpy.types.Material, params: MaterialParams,

@@ -26,6 +26,8 @@ import bpy
 
 from ..core import culling
 from ..core.lighting import LightParams, MaterialParams, SceneParams, material_key
+from ..core.plan import chains
+from ..nodes import drivers
 from ..nodes import material as material_tree
 from ..nodes import texture
 from ..nodes import vertex_lighting
@@ -252,7 +254,7 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
                 material_tree.build(material, key, sources, gated, groups, emit, use_osl)
                 report.rebuilt += 1
             values = ({} if emit is not None else
-                      material_tree.material_values(key, mparams, used_lights, params, material, sources))
+                      drivers.material_numbers(key, mparams, used_lights, params, material, sources))
             report.values_written += material_tree.write_values(material, values)
         except Exception as error:  # noqa: BLE001 - one material's failure leaves its previous tree
             message = f"Material {material.name!r}: {type(error).__name__}: {error} (previous tree kept)"
@@ -260,7 +262,7 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
             report.messages.append(message)
             continue
         sequential = len(key.lights) > SEQUENTIAL_AFTER
-        primary, secondary = material_tree.chains(key)
+        primary, secondary = chains(key)
         for _slot, lk in primary + secondary:
             if lk.name in gated:
                 tree = ensure_light_instance(sources[lk.name], lk, groups, sequential, True)

@@ -291,6 +291,13 @@ def material_key(material: MaterialParams, lights: Sequence[LightParams],
     )
 
 
+def separate_specular(material: MaterialParams, scene: SceneParams) -> bool:
+    """Whether vertices carry their specular sum apart: per vertex this
+    changes the image even without a texture (GL sums the two colours per
+    fragment, after interpolating each)."""
+    return scene.separate_specular and material.model != "LAMBERT"
+
+
 def _needed(product: RGB, term: str, material: MaterialParams, light: LightParams) -> bool:
     return not _is_zero(product) or term in material.animated or term in light.animated
 

@@ -23,7 +23,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .lighting import LightParams, MaterialParams, SceneParams
+from .lighting import LightParams, MaterialParams, SceneParams, separate_specular
 from .oracle import Camera, Mesh, Shading, cast_camera_rays, light_terms, shade, texture_environment
 
 
@@ -58,13 +58,6 @@ class CornerColours:
     front_specular: np.ndarray
     back_specular: np.ndarray
     ambiguous: np.ndarray
-
-
-def separate_specular(material: MaterialParams, scene: SceneParams) -> bool:
-    """Whether vertices carry their specular sum apart: per vertex this
-    changes the image even without a texture (GL sums the two colours per
-    fragment, after interpolating each)."""
-    return scene.separate_specular and material.model != "LAMBERT"
 
 
 def corner_colours(position: np.ndarray, normal: np.ndarray, material: MaterialParams,

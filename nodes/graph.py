@@ -15,7 +15,19 @@ import bpy
 
 from .tags import SLOT, TAG
 
-Socket = Any  # bpy.types.NodeSocket or a constant
+Socket = Any  # bpy.types.NodeSocket, a constant or a Number
+
+
+class Number:
+    """A number written at sync (or driven) into the input it feeds, the
+    plan's (slot, name) (``core.plan.numbers``): that input is left at its
+    default and its node tagged with ``slot``, where the sync finds the
+    input by ``name`` (an input's name, or its index)."""
+
+    __slots__ = ("slot", "name")
+
+    def __init__(self, slot: str, name: str | int):
+        self.slot, self.name = slot, name
 
 #: Groups made by ``new_group`` since the last ``created.clear()``: what a
 #: failed build removes again.
@@ -57,6 +69,14 @@ class Graph:
     def feed(self, socket_in: bpy.types.NodeSocket, value: Socket) -> None:
         if isinstance(value, bpy.types.NodeSocket):
             self.tree.links.new(value, socket_in)
+        elif isinstance(value, Number):
+            node = socket_in.node
+            at = list(node.inputs).index(socket_in) if isinstance(value.name, int) else socket_in.name
+            if at != value.name:  # a node of its own, the number in its second input
+                holder = self.node("ShaderNodeVectorMath", slot=value.slot, operation="ADD")
+                self.tree.links.new(holder.outputs[0], socket_in)
+            else:
+                node[SLOT] = value.slot
         elif value is not None:
             socket_in.default_value = value
 

@@ -29,15 +29,16 @@ from dataclasses import dataclass
 import bpy
 
 from ..core.lighting import LightKey
+from .drivers import keyless_driver
 from .graph import Graph, holds, new_group
 from .groups import VERSION
 from .light_groups import ensure_light_group, signature_inputs
-from .sockets import S
+from ..core.sockets import S
 from .tags import SLOT, UID, Groups
 
 FLIP_Z = (1.0, 1.0, -1.0)
-INTERNAL = {S.LIGHT_POSITION, S.TO_LIGHT, S.AXIS}  # fed inside, from the light's matrix
-GATE = "Gate"  # output of a gated or toggled light's group: 1 where it renders
+INTERNAL = {S.LIGHT_POSITION, S.TO_LIGHT, S.AXIS, S.GATE}  # fed inside, from the light's matrix and gate
+GATE = S.GATE  # output of a gated or toggled light's group: 1 where it renders
 GATES_PROP = "_ff_gates"  # on view layers: {uid: 1.0 where the light renders, 0.0 where it does not}
 
 #: Chains of more lights than this evaluate each light only after the one
@@ -115,8 +116,9 @@ def instance_name(source: LightSource, key: LightKey) -> str:
 
 def _build(source: LightSource, key: LightKey, groups: Groups, sequential: bool, gated: bool,
            tag: str) -> bpy.types.NodeTree:
-    shared = ensure_light_group(key, groups)
-    inputs = [item for item in signature_inputs(key) if item[0] not in INTERNAL]
+    with_gate = gated or source.toggles
+    shared = ensure_light_group(key, groups, with_gate)
+    inputs = [item for item in signature_inputs(key, with_gate) if item[0] not in INTERNAL]
     tree, g, gi, go = new_group(instance_name(source, key), inputs, frame_outputs(source, key, gated))
     if source.matrix is None:
         position, z_axis = _driven_vector(g, source.obj, 3), _driven_vector(g, source.obj, 2)
@@ -144,24 +146,21 @@ def _build(source: LightSource, key: LightKey, groups: Groups, sequential: bool,
     for name, socket in frame.items():
         g.feed(node.inputs[name], socket)
         g.feed(go.inputs[name], socket)  # the light's frame, for the OSL shader
-    result = node.outputs[S.COLOR]
-    if gated or source.toggles:
+    if with_gate:  # the light's term times its gate: the incoming colour where it does not render
         if gated:
             tree[UID] = groups.uid_for(tag, source.obj)
         gate = g.node("ShaderNodeValue", "Gate")
         _gate_driver(gate, tree[UID] if gated else None, source.obj if source.toggles else None)
-        # colour + gate * (lit - colour): the incoming colour where the light does not render
-        result = g.vmath("ADD", colour_in, g.vmath("SCALE", g.vmath("SUBTRACT", result, colour_in),
-                                                   scale=gate.outputs[0]))
+        g.feed(node.inputs[S.GATE], gate.outputs[0])
         g.feed(go.inputs[GATE], gate.outputs[0])
-    g.feed(go.inputs[S.COLOR], result)
+    g.feed(go.inputs[S.COLOR], node.outputs[S.COLOR])
     return tree
 
 
 def _gate_driver(node: bpy.types.Node, uid: str | None, toggled: bpy.types.Object | None) -> None:
     """1 where the light renders: the rendering view layer's gate (``uid``),
     times 1 - hide_render of ``toggled`` (a simple expression: no Python)."""
-    curve = _keyless_driver(node.outputs[0])
+    curve = keyless_driver(node.outputs[0])
     driver = curve.driver
     if uid is not None:
         var = driver.variables.new()
@@ -196,21 +195,10 @@ def _placed_by(g: Graph, instancer: bpy.types.Object, level: int, position, z_ax
     return apply(g.vmath("SUBTRACT", position, offset), columns[3]), apply(z_axis, None)
 
 
-def _keyless_driver(socket: bpy.types.NodeSocket, index: int = -1) -> bpy.types.FCurve:
-    """An AVERAGE driver whose curve has no keys.  A new driver curve maps
-    its value through two Bezier keys, (0, 0) and (1, 1): that costs an ulp
-    and zeroes values near +1e-5.  With no keys the value passes exactly."""
-    curve = socket.driver_add("default_value", index)
-    while curve.keyframe_points:
-        curve.keyframe_points.remove(curve.keyframe_points[0], fast=True)
-    curve.driver.type = "AVERAGE"
-    return curve
-
-
 def _driven_vector(g: Graph, obj: bpy.types.Object, column: int) -> bpy.types.NodeSocket:
     node = g.node("ShaderNodeCombineXYZ", f"matrix col {column}")
     for row in range(3):
-        var = _keyless_driver(node.inputs[row]).driver.variables.new()
+        var = keyless_driver(node.inputs[row]).driver.variables.new()
         var.type = "SINGLE_PROP"
         var.targets[0].id = obj
         var.targets[0].data_path = f"matrix_world[{column}][{row}]"

@@ -1,11 +1,12 @@
-"""Per-material lighting tree, generated from a :class:`MaterialKey`.
+"""Per-material lighting tree: the plan's material program for a
+:class:`MaterialKey` (``core.plan``) emitted in nodes (``nodes.emit``).
 
-The generator emits only what the key asks for and tags every generated
-node (``tags``); nodes whose inputs carry numbers also get a slot ("L3",
-"Base"), so :func:`material_values` can list those numbers and a sync can
-write them (only where they differ) without rebuilding.  Names are for
-display only: a node of the artist's is never taken for a generated one,
-whatever it is called.
+The program holds only what the key asks for; every generated node is
+tagged (``tags``), and nodes whose inputs carry numbers also get a slot
+("L3", "Base"), so the plan's numbers (``core.plan.numbers``, with drivers:
+``nodes.drivers``) are written there at sync, only where they differ,
+without rebuilding.  Names are for display only: a node of the artist's is
+never taken for a generated one, whatever it is called.
 
 The generated nodes sit in a frame beside the artist's own nodes and feed a
 Material Output of their own, made active; the artist's output is left as it
@@ -13,28 +14,19 @@ was (tagged, so a rename does not lose it) and becomes active again when
 fixed-function lighting is turned off.  A rebuild is built beside the tree
 in use and swapped in only once complete: if building fails, the previous
 tree stays.
-
-A number whose source is animated (a keyframed colour, attenuation, spot
-size...) is not written but *driven*: a driver with a simple expression (no
-Python, so it runs with auto-run off) reads the material's and the light's
-properties each frame, with the value at sync as the fallback where a path
-cannot be read (the add-on disabled).
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, replace
-from typing import Sequence
-
 import bpy
 
-from ..core.lighting import (COLOR_MATERIAL, LightKey, LightParams, MaterialKey, MaterialParams,
-                             SceneParams, base_colour, finite, light_products)
-from . import osl
-from .graph import Graph, holds
+from ..core.lighting import COLOR_MATERIAL, MaterialKey
+from ..core.plan import BASE, COLOR, chains, material_program
+from ..core.sockets import S
+from . import drivers, osl
+from .emit import emit, socket_default
+from .graph import Graph, Number
 from .light_instances import SEQUENTIAL_AFTER, LightSource, ensure_light_instance, light_tag
-from .sockets import S
 from .tags import ARTIST_OUTPUT, BUILDING, GENERATED, SLOT, TAG, Groups, tag_of
 from .texture import ensure_texture_group, relink, remember_links, texture_node
 
@@ -44,40 +36,7 @@ KEY_PROP = "_ff_key"
 VALUES_PROP = "_ff_values"
 SHAPE_PROP = "_ff_shape"  # generated node and link counts at build: a damaged tree is rebuilt
 EMISSION_SAMPLING_PROP = "_ff_emission_sampling"  # the artist's Cycles emission sampling, back on disable
-BASE_SLOT = "Base"
-
-
-@dataclass(frozen=True)
-class Variable:
-    """One driver variable: a property of an ID, or of the rendering scene
-    (``id`` None: a Context Property)."""
-
-    name: str
-    id: bpy.types.ID | None
-    path: str
-    fallback: float
-
-    def spec(self) -> tuple:
-        """What the driver reads (the fallback, a value at sync, is not
-        compared: it would change on every frame of an animation)."""
-        return (self.name, self.id.name_full if self.id is not None else "", type(self.id).__name__, self.path)
-
-
-@dataclass(frozen=True)
-class Driven:
-    """A number computed each frame from its sources; ``value`` is what it
-    is at sync (the socket's own value, under the driver)."""
-
-    expression: str
-    variables: tuple[Variable, ...]
-    value: float
-
-    def spec(self) -> tuple:
-        return (self.expression, tuple(v.spec() for v in self.variables))
-
-
-Number = float | Driven
-Values = dict[tuple[str, str], Number | tuple[Number, ...]]
+BASE_SLOT = BASE
 
 
 def is_generated(node: bpy.types.Node) -> bool:
@@ -86,10 +45,6 @@ def is_generated(node: bpy.types.Node) -> bool:
 
 def generated_nodes(tree: bpy.types.NodeTree) -> list[bpy.types.Node]:
     return [n for n in tree.nodes if is_generated(n)]
-
-
-def light_slot(index: int) -> str:
-    return f"L{index}"
 
 
 def light_nodes(material: bpy.types.Material) -> list[bpy.types.Node]:
@@ -188,37 +143,24 @@ def _primary_target(tree: bpy.types.NodeTree) -> str:
     return "CYCLES" if any(n.get(SLOT) == osl.SCRIPT_SLOT for n in generated_nodes(tree)) else "ALL"
 
 
-#: The light input each tracked material colour (glColorMaterial) feeds.
-TRACKED_INPUTS = {"ambient": S.AMBIENT, "diffuse": S.DIFFUSE, "specular": S.SPECULAR}
 COLOUR_SLOT = "Colour"
 TEXTURE_SLOT = "Texture"
 
 
-def chains(key: MaterialKey) -> tuple[list[tuple[str, LightKey]], list[tuple[str, LightKey]]]:
-    """The light nodes a tree for ``key`` holds, by slot: one chain, or,
-    with separate specular, the lights' ambient and diffuse terms in one
-    and their specular terms in a second (summed apart, added after the
-    texture)."""
-    if not key.separate_specular:
-        return [(light_slot(i), lk) for i, lk in enumerate(key.lights)], []
-    primary = [(light_slot(i), replace(lk, specular=False, model="")) for i, lk in enumerate(key.lights)
-               if lk.ambient or lk.diffuse]
-    secondary = [(f"S{i}", replace(lk, ambient=False, diffuse=False)) for i, lk in enumerate(key.lights)
-                 if lk.specular]
-    return primary, secondary
-
-
-def tracked_slot(slot: str, term: str) -> str:
-    """The slot of the node multiplying the current colour by a light's
-    ``term`` colour (glColorMaterial)."""
-    return f"{slot} {term}"
-
-
 def _emit(g: Graph, key: MaterialKey, sources: dict[str, LightSource], gated: set[str], groups: Groups,
           use_osl: bool = False) -> None:
+    """The material's program (``core.plan.material_program``) in nodes:
+    the geometry, camera and current colour as its surface inputs, each
+    light call as the light's group node (its numbers written at sync),
+    the texture environment as the mode's group node, which the artist
+    links a texture into."""
+    program = material_program(key)
     geometry = g.node("ShaderNodeNewGeometry", "Geometry")
-    position = geometry.outputs["Position"]
-    normal = None
+    feeds: dict = {}
+    for item in program.program.inputs:
+        if item.number is not None:
+            feeds[item.name] = Number(*item.number)
+    feeds[S.POSITION] = geometry.outputs["Position"]
     if key.needs_normal:
         normal = geometry.outputs["Normal"]
         if not key.two_sided:
@@ -226,74 +168,74 @@ def _emit(g: Graph, key: MaterialKey, sources: dict[str, LightSource], gated: se
             # one-sided lighting uses the front normal there.
             normal = g.vmath("SCALE", normal, scale=g.math("MULTIPLY_ADD", geometry.outputs["Backfacing"], -2.0, 1.0),
                              name="Front Normal")
-    view = None
+        feeds[S.NORMAL] = normal
     if key.needs_view:
         if key.local_viewer:
-            eye = g.transform((0.0, 0.0, 0.0), "POINT", "CAMERA", "WORLD")
-            view = g.vmath("NORMALIZE", g.vmath("SUBTRACT", eye, position), name="View")
+            feeds[S.EYE] = g.transform((0.0, 0.0, 0.0), "POINT", "CAMERA", "WORLD")
         else:
-            view = g.vmath("NORMALIZE", g.transform((0.0, 0.0, -1.0), "VECTOR", "CAMERA", "WORLD"), name="View")
-    mirror = g.vmath("REFLECT", g.vmath("SCALE", view, scale=-1.0), normal) if key.model == "PHONG" else None
-    tracked = COLOR_MATERIAL.get(key.color_material, ())
-    current = _current_colour(g, key.colour_source) if tracked else None
+            feeds[S.VIEW_AXIS] = g.transform((0.0, 0.0, -1.0), "VECTOR", "CAMERA", "WORLD")
+    if COLOR_MATERIAL.get(key.color_material, ()):
+        feeds[S.CURRENT_COLOR] = _current_colour(g, key.colour_source)
 
     sequential = len(key.lights) > SEQUENTIAL_AFTER
+    calls = {call.out: call for call in program.lights}
     lights = []  # the light nodes in the key's order (the OSL shader reads their frames)
 
-    def chain(entries) -> bpy.types.NodeSocket | None:
-        total = None
-        for slot, lk in entries:
-            group = ensure_light_instance(sources[lk.name], lk, groups, sequential, lk.name in gated)
-            node = g.group(group, slot, slot=slot)
-            for name, source in ((S.COLOR, total), (S.POSITION, position), (S.NORMAL, normal), (S.VIEW, view),
-                                 (S.MIRROR, mirror)):
-                if source is not None and name in node.inputs:
-                    g.feed(node.inputs[name], source)
-            lights.append(node)
-            for term in tracked:
-                if term in TRACKED_INPUTS and TRACKED_INPUTS[term] in node.inputs:
-                    g.feed(node.inputs[TRACKED_INPUTS[term]],
-                           g.vmath("MULTIPLY", current, slot=tracked_slot(slot, term)))
-            total = node.outputs[S.COLOR]
-        return total
+    textured = texture_call(key, groups)
 
-    primary, secondary = chains(key)
-    total = chain(primary)
-    if key.base:
-        if {"ambient", "emission"} & set(tracked):
-            base = g.vmath("MULTIPLY_ADD", current, name=BASE_SLOT, slot=BASE_SLOT)
-            total = base if total is None else g.vmath("ADD", total, base)
-        else:
-            total = g.vmath("ADD", total, name=BASE_SLOT, slot=BASE_SLOT)
-    clamp = g.clamp01 if key.clamp else (lambda c: c)
-    if key.texture != "NONE":
-        texture = g.group(ensure_texture_group(key.texture, groups), TEXTURE_SLOT, slot=TEXTURE_SLOT)
-        g.feed(texture.inputs[S.COLOR], clamp(total) if total is not None else (0.0, 0.0, 0.0, 1.0))
-        total = texture.outputs[S.COLOR]
-        specular = chain(secondary)
-        if specular is not None:
-            total = g.vmath("ADD", total, clamp(specular))
-    emission = g.node("ShaderNodeEmission", "Emission")
-    emission.inputs["Strength"].default_value = 1.0
-    if total is not None:
-        g.feed(emission.inputs["Color"], clamp(total))
-    else:
-        emission.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)
-    # Blender picks, per engine, an output of that exact target over an ALL
-    # one, then the active one, then the first.  Only one output per tree is
-    # active, so where the artist has engine outputs we add one per engine and
-    # make active the one the artist's outputs would contest.
-    # With the OSL shader, Cycles gets its own output and EEVEE the tree's.
+    def call(g: Graph, op, resolved: dict) -> dict:
+        light = calls.get(op.out)
+        if light is None:
+            return textured(g, op, resolved)
+        group = ensure_light_instance(sources[light.light], light.key, groups, sequential, light.light in gated)
+        node = g.group(group, light.slot, slot=light.slot)
+        for name, value in resolved.items():
+            if name in node.inputs and not isinstance(value, (tuple, float, int)):
+                g.feed(node.inputs[name], value)
+        lights.append(node)
+        return {S.COLOR: node.outputs[S.COLOR]}
+
+    total = emit(g, program.program, feeds, call)
     script = None
     if use_osl:
         script = osl.emit_script(g, key, lights, [lk.name in gated or sources[lk.name].toggles for lk in key.lights],
                                  BASE_SLOT)
+    output_emission(g, total, script)
+
+
+def texture_call(key: MaterialKey, groups: Groups):
+    """Emits the texture environment's call as the mode's group node, whose
+    texture inputs the artist links (``nodes.emit.Call``)."""
+
+    def call(g: Graph, op, resolved: dict) -> dict:
+        node = g.group(ensure_texture_group(key.texture, groups), TEXTURE_SLOT, slot=TEXTURE_SLOT)
+        g.feed(node.inputs[S.COLOR], _colour_value(resolved[S.COLOR]))
+        return {S.COLOR: node.outputs[S.COLOR]}
+
+    return call
+
+
+def output_emission(g: Graph, colour, script: bpy.types.Node | None = None) -> None:
+    """``colour`` as emission into the generated outputs (Cycles' from the
+    OSL ``script`` where there is one).  Blender picks, per engine, an
+    output of that exact target over an ALL one, then the active one, then
+    the first; only one output per tree is active, so where the artist has
+    engine outputs there is one per engine, the contested one made active
+    at the end of the build."""
+    emission = g.node("ShaderNodeEmission", "Emission")
+    emission.inputs["Strength"].default_value = 1.0
+    g.feed(emission.inputs["Color"], _colour_value(colour))
     contested = _contested(g.tree)
     for target in ["ALL"] if not contested and script is None else sorted(ENGINE_TARGETS):
         output = g.node("ShaderNodeOutputMaterial", "Output" if target == "ALL" else f"Output {target}")
         output.target = target
         surface = script.outputs[osl.OUTPUT] if script is not None and target == "CYCLES" else emission.outputs[0]
         g.tree.links.new(surface, output.inputs["Surface"])
+
+
+def _colour_value(value):
+    """A colour input's feed: a socket or number as it is, a constant RGB with alpha 1."""
+    return socket_default(COLOR, value) if isinstance(value, tuple) else value
 
 
 def _current_colour(g: Graph, source: str) -> bpy.types.NodeSocket:
@@ -356,126 +298,12 @@ def _remove(tree: bpy.types.NodeTree, tag: str) -> None:
 # Numbers
 
 
-def _rgba(c) -> tuple:
-    return (c[0], c[1], c[2], 1.0)
-
-
-def _product(terms: Sequence[tuple[bpy.types.ID, str, float]], channel: int) -> Driven:
-    """The product of ``(id, property path, default)`` terms, one channel."""
-    names = "abcdefgh"
-    variables = []
-    for name, (owner, path, default) in zip(names, terms):
-        index = "" if channel < 0 else f"[{channel}]"
-        current = owner.path_resolve(path)
-        current = current[channel] if channel >= 0 else current
-        variables.append(Variable(name, owner, path + index, finite(current, default)))
-    return Driven("*".join(names[:len(variables)]), tuple(variables), math.prod(v.fallback for v in variables))
-
-
-def material_values(key: MaterialKey, material: MaterialParams, lights: Sequence[LightParams],
-                    scene: SceneParams, blender_material: bpy.types.Material,
-                    sources: dict[str, LightSource]) -> Values:
-    """The numbers the generated tree for ``key`` carries, by (slot, input).
-    Numbers with animated sources are :class:`Driven` (which needs the
-    Blender material and the lights' ``sources``)."""
-    values: Values = {}
-    by_name = {light.name: light for light in lights}
-    mat_animated = set(material.animated)
-    tracked = COLOR_MATERIAL.get(key.color_material, ())
-    if key.base:
-        values.update(_base_values(material, scene, blender_material, tracked))
-    primary, secondary = chains(key)
-    for slot, lk in primary + secondary:
-        light = by_name[lk.name]
-        prod = light_products(material, light)
-        animated = mat_animated | set(light.animated)
-        data = sources[lk.name].obj.data if animated else None
-
-        def colour(term: str, product, socket: str) -> None:
-            if term in tracked:  # the current colour times the light's colour, per point
-                if term == "specular" and material.model == "LAMBERT":
-                    values[(tracked_slot(slot, term), 1)] = (0.0, 0.0, 0.0)  # no highlight, whatever the colour
-                elif term not in light.animated:
-                    values[(tracked_slot(slot, term), 1)] = tuple(getattr(light, term))
-                else:
-                    values[(tracked_slot(slot, term), 1)] = tuple(
-                        _product(((data, f"fixed_function.{term}", 0.0), (data, "color", 1.0)), c) for c in range(3))
-            elif term not in animated:
-                values[(slot, socket)] = _rgba(product)
-            else:
-                terms = ((blender_material, f"fixed_function.{term}", 0.0), (data, f"fixed_function.{term}", 0.0),
-                         (data, "color", 1.0))
-                values[(slot, socket)] = tuple(_product(terms, c) for c in range(3)) + (1.0,)
-
-        def number(owner, path: str, value: float, animated_term: str):
-            return _product(((owner, path, value),), -1) if animated_term in animated else float(value)
-
-        if lk.diffuse:
-            colour("diffuse", prod.diffuse, S.DIFFUSE)
-        if lk.specular:
-            values[(slot, S.SHININESS)] = number(blender_material, "fixed_function.shininess", material.shininess,
-                                                 "shininess")
-            colour("specular", prod.specular, S.SPECULAR)
-        if lk.ambient:
-            colour("ambient", prod.ambient, S.AMBIENT)
-        if lk.attenuation:
-            values[(slot, S.CONSTANT)] = number(data, "fixed_function.constant_attenuation",
-                                                light.constant_attenuation, "attenuation")
-            values[(slot, S.LINEAR)] = number(data, "fixed_function.linear_attenuation",
-                                              light.linear_attenuation, "attenuation")
-            values[(slot, S.QUADRATIC)] = number(data, "fixed_function.quadratic_attenuation",
-                                                 light.quadratic_attenuation, "attenuation")
-        if lk.spot:
-            if "spot" in animated:
-                values[(slot, S.COS_CUTOFF)] = Driven("cos(min(s/2,1.5707963267948966))", (
-                    Variable("s", data, "spot_size", light.spot_cutoff * 2.0),), light.spot_cos_cutoff)
-            else:
-                values[(slot, S.COS_CUTOFF)] = float(light.spot_cos_cutoff)
-            values[(slot, S.EXPONENT)] = number(data, "fixed_function.spot_exponent", light.spot_exponent, "spot")
-    return values
-
-
-def _base_values(material: MaterialParams, scene: SceneParams, blender_material: bpy.types.Material,
-                 tracked: tuple[str, ...]) -> Values:
-    """Emission plus the material's share of the global ambient; where the
-    current colour is the ambient or the emission colour, the factor and
-    the addend that multiply and add it (``current * a + b``)."""
-    driven = scene.ambient_varies or bool({"ambient", "emission"} & set(material.animated))
-
-    def var(name: str, channel: int) -> Variable:
-        if name == "g":
-            return Variable("g", None, f"fixed_function.global_ambient[{channel}]", scene.global_ambient[channel])
-        term = {"e": "emission", "a": "ambient"}[name]
-        return Variable(name, blender_material, f"fixed_function.{term}[{channel}]", getattr(material, term)[channel])
-
-    def channels(expression: str, value) -> tuple:
-        if not driven:
-            return tuple(value)
-        names = sorted(set(expression) & {"e", "a", "g"})
-        return tuple(Driven(expression, tuple(var(n, c) for n in names), value[c]) for c in range(3))
-
-    if "ambient" in tracked:
-        return {(BASE_SLOT, 1): channels("g", scene.global_ambient), (BASE_SLOT, 2): channels("e", material.emission)}
-    if "emission" in tracked:
-        share = tuple(a * g for a, g in zip(material.ambient, scene.global_ambient))
-        return {(BASE_SLOT, 1): (1.0, 1.0, 1.0), (BASE_SLOT, 2): channels("a*g", share)}
-    return {(BASE_SLOT, 1): channels("e+a*g", base_colour(material, scene))}
-
-
-def _spec(value) -> object:
-    if isinstance(value, Driven):
-        return value.spec()
-    if isinstance(value, tuple):
-        return tuple(_spec(v) for v in value)
-    return value
-
-
-def write_values(material: bpy.types.Material, values: Values) -> int:
+def write_values(material: bpy.types.Material, values: drivers.Values) -> int:
     """Write the numbers that differ and set up the drivers that are
     missing; returns how many were written.  A digest of the last values
     written skips the socket reads when nothing changed (a no-op sync then
     costs no RNA access per socket)."""
-    digest = repr(sorted((k, _spec(v)) for k, v in values.items()))
+    digest = drivers.digest(values)
     if material.get(VALUES_PROP) == digest:
         return 0
     tree = material.node_tree
@@ -487,76 +315,9 @@ def write_values(material: bpy.types.Material, values: Values) -> int:
         if script is not None:  # the OSL shader reads the same number
             sockets.append(script.inputs[osl.param(slot, index)])
         for socket in sockets:
-            written += _write(tree, socket, value)
+            written += drivers.write(tree, socket, value)
     material[VALUES_PROP] = digest
     return written
-
-
-def _write(tree: bpy.types.NodeTree, socket: bpy.types.NodeSocket, value) -> int:
-    channels = value if isinstance(value, tuple) else (value,)
-    if isinstance(value, tuple) and len(channels) < len(socket.default_value):
-        channels = channels + (1.0,)  # an RGB into a colour socket (the OSL shader's)
-    constant = tuple(v.value if isinstance(v, Driven) else v for v in channels)
-    if not isinstance(value, tuple):
-        constant = constant[0]
-    written = 0
-    if not holds(socket.default_value, constant) and not any(isinstance(v, Driven) for v in channels):
-        socket.default_value = constant
-        written += 1
-    elif not holds(socket.default_value, constant):
-        socket.default_value = constant  # under a driver: what it shows, not a change
-    for channel, number in enumerate(channels):
-        written += _set_driver(tree, socket, channel if isinstance(value, tuple) else -1, number)
-    return written
-
-
-def _set_driver(tree: bpy.types.NodeTree, socket: bpy.types.NodeSocket, index: int, number: Number) -> int:
-    """Make the socket channel driven by ``number`` (a :class:`Driven`) or
-    not driven (a constant); 1 if anything changed."""
-    path = socket.path_from_id("default_value")
-    drivers = tree.animation_data.drivers if tree.animation_data is not None else None
-    existing = drivers.find(path, index=max(index, 0)) if drivers is not None else None
-    if not isinstance(number, Driven):
-        if existing is None:
-            return 0
-        socket.driver_remove("default_value", index)
-        return 1
-    if existing is not None and _driver_spec(existing.driver) == number.spec():
-        return 0
-    if existing is not None:
-        socket.driver_remove("default_value", index)
-    curve = socket.driver_add("default_value", index)
-    while curve.keyframe_points:  # see light_instances._keyless_driver
-        curve.keyframe_points.remove(curve.keyframe_points[0], fast=True)
-    driver = curve.driver
-    driver.type = "SCRIPTED"
-    for variable in number.variables:
-        var = driver.variables.new()
-        var.name = variable.name
-        target = var.targets[0]
-        if variable.id is None:
-            var.type = "CONTEXT_PROP"
-            target.context_property = "ACTIVE_SCENE"
-        else:
-            var.type = "SINGLE_PROP"
-            target.id_type = _ID_TYPES[type(variable.id).__name__]
-            target.id = variable.id
-        target.data_path = variable.path
-        target.use_fallback_value = True
-        target.fallback_value = variable.fallback
-    driver.expression = number.expression
-    return 1
-
-
-_ID_TYPES = {"Material": "MATERIAL", "Scene": "SCENE"}
-_ID_TYPES.update({name: "LIGHT" for name in ("PointLight", "SpotLight", "SunLight", "AreaLight", "Light")})
-
-
-def _driver_spec(driver: bpy.types.Driver) -> tuple:
-    return (driver.expression, tuple(
-        (v.name, v.targets[0].id.name_full if v.type == "SINGLE_PROP" and v.targets[0].id is not None else "",
-         type(v.targets[0].id).__name__ if v.type == "SINGLE_PROP" else "NoneType", v.targets[0].data_path)
-        for v in driver.variables))
 
 
 def restore(material: bpy.types.Material) -> None:

@@ -2,10 +2,11 @@
 
 Cycles' SVM interprets every node for every pixel; on the CPU with Open
 Shading Language (``scene.cycles.shading_system``) one compiled shader does
-the same lighting in a fraction of the time.  The shader is written from the
-same :class:`MaterialKey` as the node tree, with only the terms and lights
-the key needs, and sits in a Script node whose inputs are fed exactly as the
-tree's are: light positions and axes from the per-light groups' driven
+the same lighting in a fraction of the time.  The shader is the plan's
+material program for the same :class:`MaterialKey` as the node tree
+(``core.plan``), written through the OSL primitive table
+(``core.codegen``), and sits in a Script node whose inputs are fed exactly
+as the tree's are: light positions and axes from the per-light groups' driven
 outputs, numbers written (or driven) at sync into inputs named after the
 tree's own (slot, input) pairs.  The node tree stays for EEVEE and GPU
 renders; the Script node feeds the Cycles output only.
@@ -24,8 +25,10 @@ import sys
 
 import bpy
 
-from ..core.lighting import ATTENUATION_FLOOR, LightKey, MaterialKey
-from .sockets import S
+from ..core import codegen
+from ..core.lighting import MaterialKey
+from ..core.plan import Input, material_program
+from ..core.sockets import S
 
 TEXT_TAG = "_ff_osl"  # on a generated text datablock: the digest of its source
 OUTPUT = "Lit"
@@ -40,12 +43,11 @@ MAX_LIGHTS = 160
 MAX_PARAMETERS = 128 if bpy.app.version >= (5, 1, 0) else None
 NODE_TREE_ONLY = "_ff_osl_skipped"  # on a material OSL was wanted for: why the node tree alone renders
 
-#: The per-light inputs of the shader: the tree's socket names, per term.
-_TYPES = {S.LIGHT_POSITION: "point", S.TO_LIGHT: "vector", S.AXIS: "vector", S.COS_CUTOFF: "float",
-          S.EXPONENT: "float", S.CONSTANT: "float", S.LINEAR: "float", S.QUADRATIC: "float",
-          S.AMBIENT: "color", S.DIFFUSE: "color", S.SPECULAR: "color", S.SHININESS: "float", "Gate": "float"}
-_DEFAULTS = {S.CONSTANT: "1", "Gate": "1"}
-FRAME_INPUTS = (S.LIGHT_POSITION, S.TO_LIGHT, S.AXIS, "Gate")  # fed by links from the light's group
+FRAME_INPUTS = (S.LIGHT_POSITION, S.TO_LIGHT, S.AXIS, S.GATE)  # fed by links from the light's group
+#: Where the shader finds the plan's surface inputs.
+_SURFACE = {S.POSITION: "P", S.NORMAL: "face",
+            S.VIEW_AXIS: 'transform("camera", "world", vector(0, 0, -1))',
+            S.EYE: 'transform("camera", "world", point(0, 0, 0))'}
 
 
 def param(slot: str, name: object) -> str:
@@ -54,102 +56,52 @@ def param(slot: str, name: object) -> str:
     return f"{slot}_{name}".replace(" ", "_")
 
 
-def light_inputs(lk: LightKey, gated: bool) -> list[str]:
-    """The tree's input names a light's part of the shader reads."""
-    names = [S.LIGHT_POSITION if lk.positional else S.TO_LIGHT]
-    if lk.spot:
-        names += [S.AXIS, S.COS_CUTOFF, S.EXPONENT]
-    if lk.attenuation:
-        names += [S.CONSTANT, S.LINEAR, S.QUADRATIC]
-    if lk.ambient:
-        names.append(S.AMBIENT)
-    if lk.diffuse:
-        names.append(S.DIFFUSE)
-    if lk.specular:
-        names += [S.SPECULAR, S.SHININESS]
-    if gated:
-        names.append("Gate")
-    return names
+def _parameter(item: Input) -> str:
+    """A shader parameter declaration for a frame or number input."""
+    type_ = "point" if item.name.endswith(S.LIGHT_POSITION) else codegen.OSL.types[item.type]
+    default = codegen.OSL.constant(item.default, item.type) if item.default is not None else "0"
+    return f"{type_} {item.name.replace(' ', '_')} = {default}"
+
+
+def shader_inputs(key: MaterialKey, gated: tuple[bool, ...]) -> list[Input]:
+    """The plan's frame and number inputs the shader of ``key`` takes as
+    parameters."""
+    program = material_program(key, gated=gated).program
+    return [i for i in program.inputs if i.role != "surface"]
 
 
 def source(key: MaterialKey, gated: tuple[bool, ...], base_slot: str = "Base") -> str:
     """OSL source for ``key`` (``gated[i]``: light i is multiplied by its
-    gate).  Same formulas, order and safe values as the node tree: zero
-    vectors normalise to zero, the attenuation denominator is floored, the
-    specular term is zero where n.l <= 0, 0^0 = 1."""
-    params, body = [], []
-    if key.base:
-        params.append(f"color {param(base_slot, 1)} = 0")
-    for index, lk in enumerate(key.lights):
-        slot = f"L{index}"
-        for name in light_inputs(lk, gated[index]):
-            params.append(f"{_TYPES[name]} {param(slot, name)} = {_DEFAULTS.get(name, '0')}")
-        body += _light(lk, slot, gated[index])
+    gate): the plan's material program (``core.plan``) through the OSL
+    primitive table (``core.codegen``), its numbers and the lights'
+    frames as parameters named after the tree's (slot, input) pairs."""
+    program = material_program(key, gated=gated).program
+    surface = [i.name for i in program.inputs if i.role == "surface"]
+    feeds = {name: _SURFACE[name] for name in surface}
+    feeds.update({i.name: i.name.replace(" ", "_") for i in program.inputs if i.role != "surface"})
+    lines, outputs = codegen.emit(codegen.OSL, program, feeds)
     head = []
-    if key.needs_normal:
+    if S.NORMAL in surface:
         head.append("    vector face = N;" if key.two_sided else "    vector face = backfacing() ? -N : N;")
-    if key.needs_view:
-        if key.local_viewer:
-            head.append('    vector to_eye = safe_normalize(transform("camera", "world", point(0, 0, 0)) - P);')
-        else:
-            head.append('    vector to_eye = safe_normalize(transform("camera", "world", vector(0, 0, -1)));')
-        if key.model == "PHONG":
-            head.append("    vector mirror = reflect(-to_eye, face);  // r . v = mirror . l")
-    tail = []
-    if key.base:
-        tail.append(f"    total += {param(base_slot, 1)};")
-    if key.clamp:
-        tail.append("    total = clamp(total, color(0), color(1));")
+    params = [_parameter(i) for i in program.inputs if i.role != "surface"]
     params.append(f"output closure color {OUTPUT} = 0")
     return "\n".join([
         "// Generated by Fixed Function from the material's state key: edits are replaced at sync.",
-        "vector safe_normalize(vector a) { float l = length(a); return l > 0 ? a / l : vector(0); }",
+        codegen.OSL_PRELUDE,
         "",
         "shader fixed_function(",
         ",\n".join("    " + p for p in params) + ")",
         "{",
-        "    color total = 0;",
-        *head, *body, *tail,
-        f"    {OUTPUT} = total * emission();",
+        *head, *lines,
+        f"    {OUTPUT} = {outputs[S.COLOR]} * emission();",
         "}", ""])
-
-
-def _light(lk: LightKey, slot: str, gated: bool) -> list[str]:
-    p = lambda name: param(slot, name)  # noqa: E731
-    lines = ["    {"]
-    if lk.positional:
-        lines += [f"        vector to_light = {p(S.LIGHT_POSITION)} - P;",
-                  "        vector l = safe_normalize(to_light);"]
-    else:
-        lines.append(f"        vector l = {p(S.TO_LIGHT)};")
-    lines.append(f"        color t = {p(S.AMBIENT) if lk.ambient else '0'};")
-    if lk.diffuse or lk.specular:
-        lines.append("        float ndl = dot(face, l);")
-    if lk.diffuse:
-        lines.append(f"        t += {p(S.DIFFUSE)} * max(ndl, 0.0);")
-    if lk.specular:
-        cosine = "dot(mirror, l)" if lk.model == "PHONG" else "dot(face, safe_normalize(l + to_eye))"
-        lines.append(f"        if (ndl > 0) t += {p(S.SPECULAR)} * pow(max({cosine}, 0.0), {p(S.SHININESS)});")
-    factor = []
-    if lk.attenuation:
-        lines += ["        float d = length(to_light);",
-                  f"        float den = {p(S.CONSTANT)} + d * ({p(S.LINEAR)} + d * {p(S.QUADRATIC)});"]
-        factor.append(f"(1.0 / max(den, {ATTENUATION_FLOOR!r}))")
-    if lk.spot:
-        lines.append(f"        float c = dot(l, {p(S.AXIS)});")
-        factor.append(f"(c >= {p(S.COS_CUTOFF)} ? pow(max(c, 0.0), {p(S.EXPONENT)}) : 0.0)")
-    if gated:
-        factor.append(p("Gate"))
-    lines.append("        total += t" + "".join(" * " + f for f in factor) + ";")
-    lines.append("    }")
-    return lines
 
 
 def too_big(key: MaterialKey, gated: list[bool]) -> str:
     """Why ``key``'s shader is too big for OSL here, or ''."""
     if len(key.lights) > MAX_LIGHTS:
         return f"{len(key.lights)} lights, more than one OSL shader holds ({MAX_LIGHTS})"
-    count = int(key.base) + 1 + sum(len(light_inputs(lk, g)) for lk, g in zip(key.lights, gated))
+    count = len(shader_inputs(key, tuple(gated))) + 1
     if MAX_PARAMETERS is not None and count > MAX_PARAMETERS:
         return f"its OSL shader would have {count} parameters, more than this Blender renders ({MAX_PARAMETERS})"
     return ""

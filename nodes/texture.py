@@ -16,7 +16,7 @@ from __future__ import annotations
 import bpy
 
 from .graph import new_group
-from .sockets import S
+from ..core.sockets import S
 from .tags import GENERATED, SLOT, TAG, Groups
 
 VERSION = 1

@@ -40,14 +40,18 @@ from typing import Sequence
 
 import bpy
 
-from ..core.lighting import ATTENUATION_FLOOR, LightKey, LightParams, MaterialKey, MaterialParams, SceneParams
-from ..core.vertex import separate_specular
-from .graph import Graph
-from .light_instances import LightSource, _keyless_driver
-from .tags import NODES, OWNER, TAG, VERSION_PROP, tag_of, owner_of
+from ..core.lighting import LightKey, LightParams, MaterialKey, MaterialParams, SceneParams, separate_specular
+from ..core.plan import FRAGMENT, SIDES, VERTEX, VERTEX_SPECULAR, light_program, material_program
+from ..core.sockets import S
+from . import drivers
+from .emit import SOCKET_TYPES, emit, emit_outputs, interface
+from .graph import Graph, Number
+from .light_instances import LightSource
+from .tags import NODES, OWNER, SLOT, TAG, VERSION_PROP, owner_of, tag_of
 
 TREE_TAG = "vertex_lighting"
-VERSION = 3
+VERSION = 4
+MATRIX = "Matrix"  # a signature group's input: the light's world matrix
 FRONT = "ff_vertex_colour"
 BACK = "ff_vertex_back"
 #: The specular sums, apart, where GL_SEPARATE_SPECULAR_COLOR adds them after texturing.
@@ -92,19 +96,17 @@ class Entry:
         even without a texture)."""
         return replace(self.key, separate_specular=self.separate)
 
-    def values(self) -> dict:
-        from .material import material_values
+    def values(self) -> drivers.Values:
         sources = {light.name: source for light, source in zip(self.lights, self.sources)}
-        return material_values(self.lit_key, self.params, self.lights, self.scene, self.material, sources)
+        return drivers.material_numbers(self.lit_key, self.params, self.lights, self.scene, self.material, sources)
 
     def spec(self) -> tuple:
         """Everything the group depends on, as plain values: the numbers as
-        ``material_values`` gives them (an animated one by its driver, not
-        its value this frame, so a sync per frame rebuilds nothing) and the
-        matrices written at sync (not those Object Info reads live)."""
-        from .material import _spec
-        return (self.material.name_full, self.shade_model, self.lit_key.digest(),
-                repr(sorted((k, _spec(v)) for k, v in self.values().items())),
+        ``drivers.material_numbers`` gives them (an animated one by its
+        driver, not its value this frame, so a sync per frame rebuilds
+        nothing) and the matrices written at sync (not those Object Info
+        reads live)."""
+        return (self.material.name_full, self.shade_model, self.lit_key.digest(), drivers.digest(self.values()),
                 tuple((s.obj.name_full, s.instance, None if _live(s) else light.matrix)
                       for light, s in zip(self.lights, self.sources)), self.attribute, self.object_slots,
                 self.slot_count)
@@ -130,12 +132,11 @@ def shader_key(key: MaterialKey, shade_model: str, separate: bool) -> MaterialKe
 
 
 def emit_material(g: Graph, key: MaterialKey, sources, gated, groups) -> None:
-    """The shader of a vertex-lit material: the corner colour attribute (the
-    back one on back faces with two-sided lighting), through the texture
-    environment per pixel, with the specular sum added after it where it is
-    kept apart, as emission."""
-    from .material import ENGINE_TARGETS, TEXTURE_SLOT, _contested
-    from .texture import ensure_texture_group
+    """The shader of a vertex-lit material: the plan's FRAGMENT stage
+    (``core.plan``) fed by the corner colour attribute (the back one on
+    back faces with two-sided lighting, picked by Backfacing) and, where
+    it is kept apart, the specular one; the texture environment per pixel."""
+    from .material import output_emission, texture_call
     geometry = g.node("ShaderNodeNewGeometry", "Geometry") if key.two_sided else None
 
     def read(front_name: str, back_name: str, label: str):
@@ -147,23 +148,11 @@ def emit_material(g: Graph, key: MaterialKey, sources, gated, groups) -> None:
             colour = g.vmath("MULTIPLY_ADD", difference, geometry.outputs["Backfacing"], c=colour, name=label + " Side")
         return colour
 
-    colour = read(FRONT, BACK, "Vertex Colour")
-    if key.texture != "NONE":
-        texture = g.group(ensure_texture_group(key.texture, groups), TEXTURE_SLOT, slot=TEXTURE_SLOT)
-        g.feed(texture.inputs["Color"], colour)
-        colour = texture.outputs["Color"]
+    feeds = {S.VERTEX_COLOR: read(FRONT, BACK, "Vertex Colour")}
     if key.separate_specular:
-        colour = g.vmath("ADD", colour, read(FRONT_SPECULAR, BACK_SPECULAR, "Vertex Specular"))
-    if key.clamp:
-        colour = g.clamp01(colour)
-    emission = g.node("ShaderNodeEmission", "Emission")
-    emission.inputs["Strength"].default_value = 1.0
-    g.feed(emission.inputs["Color"], colour)
-    contested = _contested(g.tree)
-    for target in ["ALL"] if not contested else sorted(ENGINE_TARGETS):
-        output = g.node("ShaderNodeOutputMaterial", "Output" if target == "ALL" else f"Output {target}")
-        output.target = target
-        g.tree.links.new(emission.outputs[0], output.inputs["Surface"])
+        feeds[S.VERTEX_SPECULAR] = read(FRONT_SPECULAR, BACK_SPECULAR, "Vertex Specular")
+    program = material_program(key, FRAGMENT).program
+    output_emission(g, emit(g, program, feeds, texture_call(key, groups)))
 
 
 # --------------------------------------------------------------------------
@@ -215,18 +204,6 @@ class _Frame:
         g.feed(transpose.inputs[0], invert.outputs[0])
         self.normal = g.vmath("NORMALIZE", _transform_direction(g, normal_node.outputs["Normal"], transpose.outputs[0]))
         self.camera = _object_transform(g, g.node("GeometryNodeInputActiveCamera").outputs[0])
-        self._views: dict[bool, object] = {}
-
-    def view(self, local: bool):
-        if local not in self._views:
-            g = self.g
-            if local:
-                self._views[local] = g.vmath("NORMALIZE", g.vmath("SUBTRACT", self.camera.outputs["Location"],
-                                                                  self.position))
-            else:
-                self._views[local] = g.vmath("NORMALIZE", _transform_direction(
-                    g, (0.0, 0.0, 1.0), self.camera.outputs["Transform"]))
-        return self._views[local]
 
 
 def _light_matrix(g: Graph, frame: _Frame, light: LightParams, source: LightSource):
@@ -242,53 +219,40 @@ def _light_matrix(g: Graph, frame: _Frame, light: LightParams, source: LightSour
     return matrix
 
 
-V, F, M = "NodeSocketVector", "NodeSocketFloat", "NodeSocketMatrix"
-SIDES = ("Colour", "Back Colour")
-
-
-def _signature_inputs(lk: LightKey, two_sided: bool) -> list[tuple[str, str]]:
-    """The interface of a light signature's group: the colours it adds to,
-    the surface, the light's matrix and its numbers."""
-    sockets = [(side, V) for side in SIDES[:1 + two_sided]] + [("Position", V), ("Matrix", M)]
-    if lk.diffuse or lk.specular:
-        sockets.append(("Normal", V))
-    if lk.specular:
-        sockets += [("View", V), ("Specular", V), ("Shininess", F)]
-    if lk.diffuse:
-        sockets.append(("Diffuse", V))
-    if lk.ambient:
-        sockets.append(("Ambient", V))
-    if lk.attenuation:
-        sockets += [("Constant", F), ("Linear", F), ("Quadratic", F)]
-    if lk.spot:
-        sockets += [("Cos Cutoff", F), ("Exponent", F)]
-    return sockets
-
-
 def signature_tag(lk: LightKey, two_sided: bool) -> str:
     return f"vertex_light:{lk.signature.code}|{'two' if two_sided else 'one'}-sided"
 
 
 def _signature_group(lk: LightKey, two_sided: bool) -> bpy.types.NodeTree:
     """The shared group lighting corners for one light signature (found by
-    its tag; built once per file): the GL equation with the numbers of the
-    per-pixel groups (``nodes.groups``)."""
+    its tag; built once per file): the plan's light program (``core.plan``,
+    both sides with two-sided lighting), the light placed by its matrix."""
     tag = signature_tag(lk, two_sided)
     for tree in bpy.data.node_groups:
         if (tree.bl_idname == "GeometryNodeTree" and tree.library is None and tag_of(tree) == tag
                 and tree.get(VERSION_PROP) == VERSION and tree.get(NODES) == len(tree.nodes)):
             return tree
+    program = light_program(lk, sides=1 + two_sided)
     tree = bpy.data.node_groups.new(f"FF Vertex Light {lk.signature.code}" + (" Two-Sided" if two_sided else ""),
                                     "GeometryNodeTree")
     try:
-        for name, kind in (("Colour", V), ("Back Colour", V))[:1 + two_sided]:
-            tree.interface.new_socket(name, in_out="OUTPUT", socket_type=kind)
-        for name, kind in _signature_inputs(lk, two_sided):
-            tree.interface.new_socket(name, in_out="INPUT", socket_type=kind)
+        for name, _value, type_ in program.outputs:
+            tree.interface.new_socket(name, in_out="OUTPUT", socket_type=SOCKET_TYPES[type_])
+        frame = {S.LIGHT_POSITION, S.TO_LIGHT, S.AXIS}
+        for name, kind, default in interface(program, skip=frame) + [(MATRIX, "NodeSocketMatrix", None)]:
+            item = tree.interface.new_socket(name, in_out="INPUT", socket_type=kind)
+            if default is not None:
+                item.default_value = default
         g = Graph(tree)
         gi, go = g.node("NodeGroupInput"), g.node("NodeGroupOutput")
-        i = gi.outputs
-        _light_equation(g, lk, two_sided, i, go)
+        feeds = {socket.name: socket for socket in gi.outputs if socket.name}
+        matrix = feeds[MATRIX]
+        if lk.positional:
+            feeds[S.LIGHT_POSITION] = _transform_point(g, (0.0, 0.0, 0.0), matrix)
+        if lk.spot or not lk.positional:
+            feeds[S.AXIS] = feeds[S.TO_LIGHT] = g.vmath("NORMALIZE", _transform_direction(g, (0.0, 0.0, 1.0), matrix))
+        for name, socket in emit_outputs(g, program, feeds).items():
+            g.feed(go.inputs[name], socket)
     except Exception:
         bpy.data.node_groups.remove(tree)
         raise
@@ -296,51 +260,6 @@ def _signature_group(lk: LightKey, two_sided: bool) -> bpy.types.NodeTree:
     tree[VERSION_PROP] = VERSION
     tree[NODES] = len(tree.nodes)
     return tree
-
-
-def _light_equation(g: Graph, lk: LightKey, two_sided: bool, i, go) -> None:
-    axis = g.vmath("NORMALIZE", _transform_direction(g, (0.0, 0.0, 1.0), i["Matrix"]))
-    if lk.positional:
-        to_light = g.vmath("SUBTRACT", _transform_point(g, (0.0, 0.0, 0.0), i["Matrix"]), i["Position"])
-        direction = g.vmath("NORMALIZE", to_light)
-        distance = g.vmath("LENGTH", to_light)
-    else:
-        direction, distance = axis, None
-    factor = None
-    if lk.attenuation:  # kc + d (kl + d kq), floored (nodes.groups._attenuation)
-        inner = g.math("MULTIPLY_ADD", i["Quadratic"], distance, i["Linear"])
-        den = g.math("MULTIPLY_ADD", inner, distance, i["Constant"])
-        factor = g.math("DIVIDE", 1.0, g.math("MAXIMUM", den, ATTENUATION_FLOOR))
-    if lk.spot:
-        cos_angle = g.vmath("DOT_PRODUCT", direction, axis)  # -l . spot direction, the spot shining along -axis
-        inside = g.math("SUBTRACT", 1.0, g.math("LESS_THAN", cos_angle, i["Cos Cutoff"]))
-        falloff = g.math("POWER", g.math("MAXIMUM", cos_angle, 0.0), i["Exponent"])
-        spot = g.math("MULTIPLY", inside, falloff)
-        factor = spot if factor is None else g.math("MULTIPLY", factor, spot)
-    normals = []
-    if lk.diffuse or lk.specular:
-        normals = [i["Normal"]] + ([g.vmath("SCALE", i["Normal"], scale=-1.0)] if two_sided else [])
-    for side, name in enumerate(SIDES[:1 + two_sided]):
-        terms = None
-        if normals:
-            n = normals[side]
-            ndl = g.vmath("DOT_PRODUCT", n, direction)
-        if lk.diffuse:
-            terms = g.vmath("SCALE", i["Diffuse"], scale=g.math("MAXIMUM", ndl, 0.0))
-        if lk.specular:
-            if lk.model == "PHONG":
-                reflected = g.vmath("SUBTRACT", g.vmath("SCALE", n, scale=g.math("MULTIPLY", ndl, 2.0)), direction)
-                cosine = g.vmath("DOT_PRODUCT", reflected, i["View"])
-            else:
-                cosine = g.vmath("DOT_PRODUCT", n, g.vmath("NORMALIZE", g.vmath("ADD", direction, i["View"])))
-            power = g.math("POWER", g.math("MAXIMUM", cosine, 0.0), i["Shininess"])
-            spec = g.vmath("SCALE", i["Specular"], scale=g.math("MULTIPLY", g.math("GREATER_THAN", ndl, 0.0), power))
-            terms = spec if terms is None else g.vmath("ADD", terms, spec)
-        if lk.ambient:
-            terms = i["Ambient"] if terms is None else g.vmath("ADD", terms, i["Ambient"])
-        if factor is not None:
-            terms = g.vmath("SCALE", terms, scale=factor)
-        g.feed(go.inputs[name], g.vmath("ADD", i[name], terms))
 
 
 def _last_corner(g: Graph):
@@ -354,19 +273,6 @@ def _last_corner(g: Graph):
     return g.math("SUBTRACT", g.math("ADD", first, corners.outputs["Total"]), 1.0)
 
 
-def _feed_number(g: Graph, socket: bpy.types.NodeSocket, value) -> None:
-    """A number of ``material_values`` into a socket: a constant, or its
-    value at sync under a driver (``nodes.material.Driven``) that follows
-    its animated source each frame with no sync."""
-    from .material import Driven, _set_driver
-    channels = value[:3] if isinstance(value, tuple) else (value,)
-    constant = tuple(v.value if isinstance(v, Driven) else v for v in channels)
-    socket.default_value = constant if isinstance(value, tuple) else constant[0]
-    for channel, number in enumerate(channels):
-        if isinstance(number, Driven):
-            _set_driver(g.tree, socket, channel if isinstance(value, tuple) else -1, number)
-
-
 def _current_colour(g: Graph, entry: Entry, obj: bpy.types.Object):
     """The current colour (glColor) at each corner, clamped to [0, 1]: the
     colour attribute (a point attribute is read at its corners), or the
@@ -374,7 +280,7 @@ def _current_colour(g: Graph, entry: Entry, obj: bpy.types.Object):
     if entry.params.color_source == "OBJECT":
         node = g.node("ShaderNodeCombineXYZ")
         for channel in range(3):
-            var = _keyless_driver(node.inputs[channel]).driver.variables.new()
+            var = drivers.keyless_driver(node.inputs[channel]).driver.variables.new()
             var.type = "SINGLE_PROP"
             var.targets[0].id = obj
             var.targets[0].data_path = f"color[{channel}]"
@@ -406,62 +312,66 @@ def _nan_to_one(g: Graph, vector):
     return combine.outputs[0]
 
 
-def _entry_colours(g: Graph, frame: _Frame, entry: Entry, obj: bpy.types.Object) -> list:
-    """The corner colour fields of one material, clamped per corner when the
-    scene clamps (front, back with two-sided lighting, and their specular
-    sums where those are apart): one signature group node per light,
-    chained, carrying the numbers the per-pixel tree would
-    (``material_values``); a tracked colour is the current colour times the
-    light's, per corner."""
-    from .material import BASE_SLOT, TRACKED_INPUTS, chains, tracked_slot
+def _entry_colours(g: Graph, frame: _Frame, entry: Entry, obj: bpy.types.Object, prefix: str) -> list:
+    """The corner colour fields of one material: the plan's VERTEX stage
+    (front and, with two-sided lighting, back colours, clamped per corner
+    when the scene clamps) and, where the specular sums are apart, its
+    VERTEX_SPECULAR stage.  Each light call is a signature group node; the
+    numbers are left to :func:`write_numbers`, in nodes tagged with their
+    slot after ``prefix``."""
     key = entry.lit_key
     sides = 1 + key.two_sided
-    view = frame.view(key.local_viewer) if key.needs_view else None
-    sources = {light.name: source for light, source in zip(entry.lights, entry.sources)}
-    values = entry.values()
-    tracked = entry.params.tracked
-    current = _current_colour(g, entry, obj) if tracked else None
-    if (BASE_SLOT, 2) in values:  # the current colour times a factor, plus the rest
-        base = g.vmath("MULTIPLY_ADD", current)
-        _feed_number(g, base.node.inputs[1], values[(BASE_SLOT, 1)])
-        _feed_number(g, base.node.inputs[2], values[(BASE_SLOT, 2)])
-        start = base
-    else:
-        node = g.node("ShaderNodeVectorMath", "Base", operation="ADD")
-        if key.base:
-            _feed_number(g, node.inputs[0], values[(BASE_SLOT, 1)])
-        start = node.outputs[0]
-    by_name = {light.name: light for light in entry.lights}
+    by_name = {light.name: (light, source) for light, source in zip(entry.lights, entry.sources)}
+    surface = {S.POSITION: frame.position, S.NORMAL: frame.normal, S.EYE: frame.camera.outputs["Location"],
+               S.VIEW_AXIS: _transform_direction(g, (0.0, 0.0, 1.0), frame.camera.outputs["Transform"])}
+    if entry.params.tracked:
+        surface[S.CURRENT_COLOR] = _current_colour(g, entry, obj)
+    totals = []
+    for stage in (VERTEX, VERTEX_SPECULAR)[:1 + key.separate_specular]:
+        program = material_program(key, stage, sides=sides)
+        calls = {call.out: call for call in program.lights}
+        feeds = dict(surface)
+        feeds.update({i.name: Number(prefix + i.number[0], i.number[1])
+                      for i in program.program.inputs if i.role == "number"})
 
-    def chain(entries, first) -> list:
-        totals = [first] * sides
-        for slot, lk in entries:
-            light, source = by_name[lk.name], sources[lk.name]
-            node = g.node("GeometryNodeGroup")
-            node.node_tree = _signature_group(lk, key.two_sided)
-            links = {"Position": frame.position, "Matrix": _light_matrix(g, frame, light, source),
-                     "Normal": frame.normal, "View": view, **dict(zip(SIDES, totals))}
-            for name, value in links.items():
-                if name in node.inputs and value is not None:
+        def call(g: Graph, op, resolved: dict, calls=calls) -> dict:
+            light_call = calls[op.out]
+            light, source = by_name[light_call.light]
+            node = g.node("GeometryNodeGroup", slot=prefix + light_call.slot)
+            node.node_tree = _signature_group(light_call.key, key.two_sided)
+            g.feed(node.inputs[MATRIX], _light_matrix(g, frame, light, source))
+            for name, value in resolved.items():
+                if name in node.inputs and not isinstance(value, (tuple, float, int)):
                     g.feed(node.inputs[name], value)
-            for (value_slot, name), value in values.items():
-                if value_slot == slot:
-                    _feed_number(g, node.inputs[name], value)
-            for term in tracked:
-                if (tracked_slot(slot, term), 1) in values and TRACKED_INPUTS[term] in node.inputs:
-                    product = g.vmath("MULTIPLY", current)
-                    _feed_number(g, product.node.inputs[1], values[(tracked_slot(slot, term), 1)])
-                    g.feed(node.inputs[TRACKED_INPUTS[term]], product)
-            totals = [node.outputs[name] for name in SIDES[:sides]]
-        return totals
+            return {name: node.outputs[name] for name in SIDES[:sides]}
 
-    primary, secondary = chains(key)
-    totals = chain(primary, start)
-    if key.separate_specular:
-        totals += chain(secondary, (0.0, 0.0, 0.0))
-    if key.clamp:
-        totals = [g.clamp01(t) for t in totals]
-    return totals
+        totals += emit_outputs(g, program.program, feeds, call).values()
+    return [_field(g, total) for total in totals]
+
+
+def _field(g: Graph, value):
+    """A colour field as a socket: a number (a colour with no light) in a
+    node of its own, a constant (black) as itself."""
+    if isinstance(value, Number):
+        holder = g.node("ShaderNodeVectorMath", slot=value.slot, operation="ADD")
+        return holder.outputs[0]
+    return value
+
+
+def write_numbers(tree: bpy.types.NodeTree, entries: Sequence[Entry]) -> int:
+    """Write each entry's numbers (``drivers.material_numbers``) into the
+    modifier group's tagged nodes: constants where they differ, drivers
+    where they are animated; how many changed."""
+    slots: dict[str, list] = {}
+    for node in tree.nodes:
+        if isinstance(node.get(SLOT), str):
+            slots.setdefault(node[SLOT], []).append(node)  # both sides' nodes, with two-sided lighting
+    written = 0
+    for index, entry in enumerate(entries):
+        for (slot, name), value in entry.values().items():
+            for node in slots.get(f"{index}:{slot}", ()):
+                written += drivers.write(tree, node.inputs[name], value)
+    return written
 
 
 def _names(entry: Entry) -> tuple[str, ...]:
@@ -574,9 +484,9 @@ def build_group(obj: bpy.types.Object, entries: Sequence[Entry]) -> bpy.types.No
         group_in, group_out = g.node("NodeGroupInput"), g.node("NodeGroupOutput")
         geometry = group_in.outputs[0]
         frame = _Frame(g)
-        for entry in entries:
+        for index, entry in enumerate(entries):
             selected = _selection(g, entry)
-            colours = _entry_colours(g, frame, entry, obj)
+            colours = _entry_colours(g, frame, entry, obj, f"{index}:")
             names = _names(entry)
             if entry.shade_model == "FLAT":
                 # Light the provoking corners only (one a face), then copy
@@ -672,6 +582,7 @@ def ensure(obj: bpy.types.Object, entries: Sequence[Entry]) -> bool:
     if current(obj, entries):
         return False
     tree = build_group(obj, entries)
+    write_numbers(tree, entries)
     tree[DIGEST_PROP] = digest(entries)
     tree[DEFAULT_ATTRIBUTE_PROP] = default_attribute(obj)
     mods = generated_modifiers(obj)

@@ -111,3 +111,35 @@ def lit_colours(points: np.ndarray, normals: np.ndarray, material, lights, scene
     if len(values) != len(points) or not np.all(values[:, 0] == POINT_TOKEN):
         raise RuntimeError(f"Mesa returned {len(values)} of {len(points)} points")
     return values[:, 4:7].astype(float)
+
+
+def run_fragment(prelude: str, lines: list[str], result: str) -> np.ndarray:
+    """The RGB that a GLSL fragment shader computing ``result`` (from the
+    declarations ``lines``, with ``prelude``'s functions) writes, read back
+    as float from a one-pixel float framebuffer in Mesa."""
+    from OpenGL import GL
+    from OpenGL.GL import shaders
+    source = "\n".join(["#version 130", prelude, "void main()", "{", *lines,
+                        f"    gl_FragColor = vec4({result}, 1.0);", "}"])
+    program = shaders.compileProgram(shaders.compileShader(source, GL.GL_FRAGMENT_SHADER))
+    framebuffer, texture = GL.glGenFramebuffers(1), GL.glGenTextures(1)
+    try:
+        GL.glBindTexture(GL.GL_TEXTURE_2D, texture)
+        GL.glTexImage2D(GL.GL_TEXTURE_2D, 0, GL.GL_RGBA32F, 1, 1, 0, GL.GL_RGBA, GL.GL_FLOAT, None)
+        GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, framebuffer)
+        GL.glFramebufferTexture2D(GL.GL_FRAMEBUFFER, GL.GL_COLOR_ATTACHMENT0, GL.GL_TEXTURE_2D, texture, 0)
+        GL.glViewport(0, 0, 1, 1)
+        GL.glDisable(GL.GL_LIGHTING)
+        GL.glUseProgram(program)
+        GL.glBegin(GL.GL_TRIANGLES)
+        for x, y in ((-1.0, -1.0), (3.0, -1.0), (-1.0, 3.0)):
+            GL.glVertex2f(x, y)
+        GL.glEnd()
+        pixel = GL.glReadPixels(0, 0, 1, 1, GL.GL_RGBA, GL.GL_FLOAT)
+    finally:
+        GL.glUseProgram(0)
+        GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, 0)
+        GL.glDeleteFramebuffers(1, [framebuffer])
+        GL.glDeleteTextures([texture])
+        GL.glDeleteProgram(program)
+    return np.frombuffer(np.asarray(pixel, np.float32).tobytes(), np.float32)[:3].astype(float)

@@ -1,9 +1,11 @@
-"""Socket names of the generated groups, in one table: builders, the
-per-material generator and the value writer all spell them from here."""
+"""The names of the lighting programs' inputs, in one table: the plan
+(``core.plan``), the node groups' sockets, the OSL and GLSL parameters and
+the numbers written at sync all spell them from here."""
 
 
 class S:
     COLOR = "Color"
+    BACK_COLOR = "Back Color"
     POSITION = "Position"
     NORMAL = "Normal"
     VIEW = "View"
@@ -26,3 +28,9 @@ class S:
     SPECULAR = "Specular"
     TEXTURE_COLOR = "Texture Color"
     TEXTURE_ALPHA = "Texture Alpha"
+    GATE = "Gate"  # 1 where a gated light renders in the rendering view layer
+    EYE = "Eye"  # the camera's position (a local viewer)
+    VIEW_AXIS = "View Axis"  # the camera's backward axis (an infinite viewer)
+    CURRENT_COLOR = "Current Color"  # glColor, clamped to [0, 1]
+    VERTEX_COLOR = "Vertex Color"  # per vertex: the lit colour interpolated from the corners
+    VERTEX_SPECULAR = "Vertex Specular"  # ...and its specular sum, where kept apart

@@ -1,0 +1,700 @@
+"""The lighting program of a state key: one description for every backend.
+
+Mesa's fixed-function vertex program (``ffvertex_prog.c``) builds, from a
+state key of structural bits, one program holding only the terms the key
+needs, with the values they share computed once.  Here the same happens in
+two steps.  :func:`light_program` gives the instructions of one light's
+term for a light *signature* (``LightKey.signature``), and
+:func:`material_program` a material's whole program for its
+:class:`MaterialKey`: the shared values (view vector, mirrored view), each
+light as a *call* of its signature's program, the base colour, clamping,
+the texture environment (:func:`texture_program`) and the separate
+specular sum.  Every backend (the per-pixel node trees, the OSL shader, the
+per-vertex Geometry Nodes groups, the render engine's GLSL) emits these
+instructions through a small table of primitives of its own; none writes
+the equation itself.  :func:`evaluate` runs a program in NumPy, the
+primitive table every other one must agree with.
+
+The numbers a program reads (colour products, attenuation, the spot's
+cutoff and exponent, the base colour) are inputs, listed by
+:func:`numbers` under the names the node trees' slots and the OSL and
+GLSL parameters use: changing one never changes a program.
+
+The rules at the edges are stated once, here, and every backend follows
+them because it emits these instructions:
+
+* a zero vector normalises to zero (a light on the surface lights nothing
+  but its ambient term);
+* the diffuse term uses max(n.l, 0); the specular term exists only where
+  n.l > 0 (Mesa's LIT instruction) and raises max(cos, 0);
+* ``pow`` has 0^0 = 1 (C's powf, GL's shininess 0 gives a flat highlight);
+* a spot lights where cos >= cos(cutoff), the edge inside the cone (Mesa
+  zeroes the spot factor only below the cutoff), and raises cos itself,
+  which is at least cos(cutoff) >= 0 wherever it is selected;
+* the attenuation denominator kc + kl d + kq d^2 is floored at
+  :data:`ATTENUATION_FLOOR`, so kc = kl = kq = 0 stays finite.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from .lighting import (ATTENUATION_FLOOR, COLOR_MATERIAL, LightKey, LightParams, MaterialKey, MaterialParams,
+                       SceneParams, base_colour, light_products)
+from .sockets import S
+
+FLOAT, VECTOR, COLOR = "float", "vector", "color"
+
+#: The primitives, with the type of their result ("a": the first
+#: argument's, "b": the second's).  A backend implements each one.
+PRIMITIVES: dict[str, str] = {
+    "add": "a",        # a + b (same types)
+    "sub": "a",        # a - b
+    "mul": "a",        # a * b, per channel for vectors
+    "scale": "a",      # vector a times float b
+    "madd": "a",       # a * b + c; b a float or of a's type, c of a's type
+    "div": FLOAT,      # a / b
+    "max": "a",        # per channel
+    "min": "a",
+    "dot": FLOAT,
+    "length": FLOAT,
+    "normalize": VECTOR,  # a zero vector gives zero
+    "reflect": VECTOR,    # reflect(i, n) = i - 2 (n.i) n
+    "pow": FLOAT,      # a ** b with 0^0 = 1 (a >= 0 wherever the result is used)
+    "gt": FLOAT,       # 1.0 where a > b, else 0.0
+    "ge": FLOAT,       # 1.0 where a >= b, else 0.0
+    "select": "b",     # b where a (a 0/1 from gt or ge) is 1, else zero of b's type
+    "clamp01": "a",    # per channel into [0, 1] (a NaN channel gives 1, as Cycles' min then max)
+    "call": "",        # a sub-program: args (program, ((input, value), ...)); as a value, its first output
+    "part": "",        # args (a call, an output name): that output of the call
+}
+
+Arg = Any  # a value name (str), a float, or a 3-tuple constant
+
+
+@dataclass(frozen=True)
+class Input:
+    """A program input: ``role`` says who supplies it.  *surface*: the
+    point being lit (position, normal, view vectors, the colour a light
+    adds to, the current colour); *frame*: where the light is (its
+    position, the direction to it, its axis); *number*: a per-light or
+    per-material number of :func:`numbers` (written at sync, driven, or a
+    uniform)."""
+
+    name: str
+    type: str
+    role: str
+    default: Any = None
+    #: a material program's number or frame input: its (slot, name), where
+    #: :func:`numbers` and the node trees' slots keep it
+    number: tuple | None = None
+
+
+@dataclass(frozen=True)
+class Op:
+    """One instruction in SSA form: ``out = prim(*args)``, of type ``type``."""
+
+    out: str
+    prim: str
+    args: tuple
+    type: str
+
+
+@dataclass(frozen=True)
+class Program:
+    """Straight-line instructions over named inputs; ``outputs`` name the
+    values the program gives, (name, value, type), the first its result."""
+
+    name: str
+    inputs: tuple[Input, ...]
+    ops: tuple[Op, ...]
+    outputs: tuple[tuple[str, Arg, str], ...]
+
+    @property
+    def result(self) -> Arg:
+        return self.outputs[0][1]
+
+    @property
+    def result_type(self) -> str:
+        return self.outputs[0][2]
+
+
+class Builder:
+    """Instructions with types inferred and identical ones shared (an
+    expression computed once, however often the builder is asked for it)."""
+
+    def __init__(self, name: str):
+        self.name = name
+        self.inputs: list[Input] = []
+        self.ops: list[Op] = []
+        self.types: dict[str, str] = {}
+        self._seen: dict[tuple, str] = {}
+        self._calls: dict[str, Program] = {}
+
+    def input(self, name: str, type_: str, role: str, default: Any = None) -> str:
+        if name not in self.types:
+            self.inputs.append(Input(name, type_, role, default))
+            self.types[name] = type_
+        return name
+
+    def number(self, slot: str, name: str | int, type_: str, role: str = "number", default: Any = None) -> str:
+        """The material's number (or frame) input ``name`` of ``slot``."""
+        full = number_input(slot, name)
+        if full not in self.types:
+            self.inputs.append(Input(full, type_, role, default, (slot, name)))
+            self.types[full] = type_
+        return full
+
+    def type_of(self, arg: Arg) -> str:
+        if isinstance(arg, str):
+            return self.types[arg]
+        return VECTOR if isinstance(arg, tuple) else FLOAT
+
+    def op(self, prim: str, *args: Arg) -> str:
+        key = (prim, args)
+        if key in self._seen:
+            return self._seen[key]
+        rule = PRIMITIVES[prim]
+        type_ = {"a": lambda: self.type_of(args[0]), "b": lambda: self.type_of(args[1])}.get(rule, lambda: rule)()
+        if prim == "call":
+            type_ = args[0].result_type
+            self._calls[f"t{len(self.ops)}"] = args[0]
+        elif prim == "part":
+            type_ = next(t for name, _v, t in self._calls[args[0]].outputs if name == args[1])
+        out = f"t{len(self.ops)}"
+        self.ops.append(Op(out, prim, args, type_))
+        self.types[out] = type_
+        self._seen[key] = out
+        return out
+
+    def program(self, result: Arg, name: str = S.COLOR) -> Program:
+        return self.outputs([(name, result)])
+
+    def outputs(self, outputs: Sequence[tuple[str, Arg]]) -> Program:
+        """The program giving ``outputs``; a constant 3-tuple is a colour."""
+        return Program(self.name, tuple(self.inputs), tuple(self.ops),
+                       tuple((name, value, COLOR if isinstance(value, tuple) else self.type_of(value))
+                             for name, value in outputs))
+
+
+def _accumulate(b: Builder, total: str | None, colour: str, factor: str | None) -> str:
+    """total + colour * factor, as one multiply-add where it can be."""
+    if total is None:
+        return colour if factor is None else b.op("scale", colour, factor)
+    return b.op("add", total, colour) if factor is None else b.op("madd", colour, factor, total)
+
+
+# --------------------------------------------------------------------------
+# The terms: each rule in one place, used by the light programs and by the
+# standalone groups artists add from the Shader Editor's menu.
+
+
+def attenuation(b: Builder, distance: str, constant: Arg, linear: Arg, quadratic: Arg) -> str:
+    """The floored denominator kc + d (kl + d kq)."""
+    return b.op("max", b.op("madd", b.op("madd", quadratic, distance, linear), distance, constant), ATTENUATION_FLOOR)
+
+
+def spot_power(b: Builder, to_light: str, axis: Arg, exponent: Arg) -> tuple[str, str]:
+    """The spot cosine's power and the cosine (``-l`` against the spot
+    direction ``-axis``: l . axis)."""
+    cosine = b.op("dot", to_light, axis)
+    return b.op("pow", cosine, exponent), cosine
+
+
+def specular_cosine(b: Builder, model: str, normal: str, to_light: str, view: str, mirror: str | None) -> str:
+    """(r . v) for Phong, through the shared mirrored view (r . v =
+    reflect(-v, n) . l), or (n . h) for Blinn-Phong."""
+    if model == "PHONG":
+        return b.op("dot", mirror if mirror is not None else b.op("reflect", b.op("scale", view, -1.0), normal),
+                    to_light)
+    return b.op("dot", normal, b.op("normalize", b.op("add", to_light, view)))
+
+
+def specular_strength(b: Builder, cosine: str, shininess: Arg, ndl: str) -> str:
+    return b.op("select", b.op("gt", ndl, 0.0), b.op("pow", b.op("max", cosine, 0.0), shininess))
+
+
+# --------------------------------------------------------------------------
+# One light
+
+
+#: The colours a light program adds to, front and back (two-sided lighting per vertex).
+SIDES = (S.COLOR, S.BACK_COLOR)
+
+
+def light_program(key: LightKey, gated: bool = False, sides: int = 1) -> Program:
+    """The colour a light of signature ``key`` adds to ``Color``:
+    ``Color + factor (ambient + diffuse max(n.l, 0) + specular s)``, with
+    ``factor`` its attenuation, spot factor and (``gated``) its gate.
+    With ``sides`` 2 it also adds the light to ``Back Color`` with the
+    flipped normal (what the light's place decides is shared)."""
+    key = key.signature
+    b = Builder("light " + key.code + (" gated" if gated else "") + (" two-sided" if sides == 2 else ""))
+    normal = b.input(S.NORMAL, VECTOR, "surface") if key.diffuse or key.specular else None
+    normals = [normal]
+    if sides == 2:
+        normals.append(b.op("scale", normal, -1.0) if normal is not None else None)
+    totals = [_light_body(b, key, gated, colour, n) for colour, n in zip(SIDES, normals)]
+    return b.outputs(list(zip(SIDES, totals)))
+
+
+def _light_body(b: Builder, key: LightKey, gated: bool, colour: str, normal: str | None) -> str:
+    colour_in = b.input(colour, COLOR, "surface", (0.0, 0.0, 0.0))
+    if key.positional:
+        to_light = b.op("sub", b.input(S.LIGHT_POSITION, VECTOR, "frame"), b.input(S.POSITION, VECTOR, "surface"))
+        direction = b.op("normalize", to_light)
+    else:
+        to_light, direction = None, b.input(S.TO_LIGHT, VECTOR, "frame")
+    if key.spot:
+        axis = b.input(S.AXIS, VECTOR, "frame")
+        cutoff = b.input(S.COS_CUTOFF, FLOAT, "number", 0.0)
+        exponent = b.input(S.EXPONENT, FLOAT, "number", 0.0)
+    if key.attenuation:
+        kc, kl, kq = (b.input(name, FLOAT, "number", default) for name, default in
+                      ((S.CONSTANT, 1.0), (S.LINEAR, 0.0), (S.QUADRATIC, 0.0)))
+    if key.specular:
+        phong = key.model == "PHONG"
+        view = b.input(S.MIRROR if phong else S.VIEW, VECTOR, "surface")
+        shininess = b.input(S.SHININESS, FLOAT, "number", 0.0)
+        specular = b.input(S.SPECULAR, COLOR, "number", (0.0, 0.0, 0.0))
+    diffuse = b.input(S.DIFFUSE, COLOR, "number", (0.0, 0.0, 0.0)) if key.diffuse else None
+    terms = b.input(S.AMBIENT, COLOR, "number", (0.0, 0.0, 0.0)) if key.ambient else None
+    gate = b.input(S.GATE, FLOAT, "frame", 1.0) if gated else None
+
+    ndl = b.op("dot", normal, direction) if normal is not None else None
+    if diffuse is not None:
+        terms = _accumulate(b, terms, diffuse, b.op("max", ndl, 0.0))
+    if key.specular:
+        # Phong's r . v is the shared mirrored view . l, the same for either side's normal
+        cosine = b.op("dot", view, direction) if phong else specular_cosine(b, key.model, normal, direction, view, None)
+        terms = _accumulate(b, terms, specular, specular_strength(b, cosine, shininess, ndl))
+    factor = None
+    if key.attenuation:
+        denominator = attenuation(b, b.op("length", to_light), kc, kl, kq)
+    if key.spot:
+        power, cosine = spot_power(b, direction, axis, exponent)
+        inside = b.op("ge", cosine, cutoff)
+        factor = b.op("select", inside, b.op("div", power, denominator) if key.attenuation else power)
+    elif key.attenuation:
+        factor = b.op("div", 1.0, denominator)
+    if gate is not None:
+        factor = gate if factor is None else b.op("mul", factor, gate)
+    if terms is None:
+        return colour_in
+    return b.op("add", colour_in, terms) if factor is None else b.op("madd", terms, factor, colour_in)
+
+
+# --------------------------------------------------------------------------
+# The texture environment (GL 2.1 table 3.22: RGB and RGBA textures)
+
+
+def texture_program(mode: str) -> Program:
+    """The lit colour ``Color`` through GL's texture environment with the
+    texture's colour and alpha, both clamped to [0, 1] as a GL texture
+    holds them."""
+    b = Builder("texture " + mode)
+    lit = b.input(S.COLOR, COLOR, "surface", (1.0, 1.0, 1.0))
+    ct = b.op("clamp01", b.input(S.TEXTURE_COLOR, COLOR, "surface", (1.0, 1.0, 1.0)))
+    if mode == "MODULATE":
+        out = b.op("mul", lit, ct)
+    elif mode == "REPLACE":
+        out = ct
+    elif mode == "DECAL":
+        at = b.op("clamp01", b.input(S.TEXTURE_ALPHA, FLOAT, "surface", 1.0))
+        out = b.op("madd", b.op("sub", ct, lit), at, lit)
+    elif mode == "ADD":
+        out = b.op("add", lit, ct)
+    else:
+        raise ValueError(f"unknown texture mode {mode!r}")
+    return b.program(out)
+
+
+# --------------------------------------------------------------------------
+# The groups artists add from the Shader Editor's menu, each one term
+
+
+def _artist_light_vector() -> Program:
+    b = Builder("FF Light Vector")
+    to_light = b.op("sub", b.input(S.LIGHT_POSITION, VECTOR, "surface"), b.input(S.POSITION, VECTOR, "surface"))
+    return b.outputs([(S.DIRECTION, b.op("normalize", to_light)), (S.DISTANCE, b.op("length", to_light))])
+
+
+def _artist_attenuation() -> Program:
+    b = Builder("FF Attenuation")
+    distance = b.input(S.DISTANCE, FLOAT, "surface", 0.0)
+    terms = [b.input(name, FLOAT, "number", default)
+             for name, default in ((S.CONSTANT, 1.0), (S.LINEAR, 0.0), (S.QUADRATIC, 0.0))]
+    return b.program(b.op("div", 1.0, attenuation(b, distance, *terms)), S.FACTOR)
+
+
+def _artist_spotlight() -> Program:
+    """The spot factor of a light shining along ``Spot Direction``; a
+    cutoff cosine below 0 reads as 0 (GL's largest cone, 90 degrees)."""
+    b = Builder("FF Spotlight")
+    direction = b.input(S.DIRECTION, VECTOR, "surface")
+    axis = b.op("scale", b.input(S.SPOT_DIRECTION, VECTOR, "surface"), -1.0)
+    cutoff = b.op("max", b.input(S.COS_CUTOFF, FLOAT, "number", 0.0), 0.0)
+    power, cosine = spot_power(b, direction, axis, b.input(S.EXPONENT, FLOAT, "number", 0.0))
+    return b.program(b.op("select", b.op("ge", cosine, cutoff), power), S.FACTOR)
+
+
+def _artist_lambert() -> Program:
+    b = Builder("FF Lambert")
+    ndl = b.op("dot", b.input(S.NORMAL, VECTOR, "surface"), b.input(S.DIRECTION, VECTOR, "surface"))
+    return b.program(b.op("scale", b.input(S.COLOR, COLOR, "number", (1.0, 1.0, 1.0)), b.op("max", ndl, 0.0)))
+
+
+def _artist_specular(model: str) -> Callable[[], Program]:
+    def build() -> Program:
+        b = Builder("FF Phong" if model == "PHONG" else "FF Blinn-Phong")
+        normal, direction = b.input(S.NORMAL, VECTOR, "surface"), b.input(S.DIRECTION, VECTOR, "surface")
+        view = b.input(S.VIEW, VECTOR, "surface")
+        shininess = b.input(S.SHININESS, FLOAT, "number", 0.0)
+        colour = b.input(S.COLOR, COLOR, "number", (1.0, 1.0, 1.0))
+        cosine = specular_cosine(b, model, normal, direction, view, None)
+        return b.program(b.op("scale", colour, specular_strength(b, cosine, shininess, b.op("dot", normal, direction))))
+    return build
+
+
+#: The standalone groups, by display name.
+ARTIST_GROUPS: dict[str, Callable[[], Program]] = {
+    "FF Light Vector": _artist_light_vector,
+    "FF Attenuation": _artist_attenuation,
+    "FF Spotlight": _artist_spotlight,
+    "FF Lambert": _artist_lambert,
+    "FF Phong": _artist_specular("PHONG"),
+    "FF Blinn-Phong": _artist_specular("BLINN_PHONG"),
+}
+
+
+# --------------------------------------------------------------------------
+# A material
+
+
+#: The light input each tracked material colour (glColorMaterial) feeds.
+TRACKED_INPUTS = {"ambient": S.AMBIENT, "diffuse": S.DIFFUSE, "specular": S.SPECULAR}
+BASE = "Base"
+#: What a material program computes: the displayed colour of a point lit
+#: where it is shaded (SHADE); per vertex, the colour a vertex carries
+#: (VERTEX: its primary sum, with the specular one unless kept apart) and
+#: its specular sum kept apart (VERTEX_SPECULAR), each clamped on its own
+#: as GL clamps vertex colours, then what a fragment makes of them
+#: (FRAGMENT: the texture environment and the colour sum).
+SHADE, VERTEX, VERTEX_SPECULAR, FRAGMENT = "shade", "vertex", "vertex specular", "fragment"
+
+
+def light_slot(index: int) -> str:
+    return f"L{index}"
+
+
+def tracked_slot(slot: str, term: str) -> str:
+    """The slot of the number the current colour multiplies for a light's
+    ``term`` colour (glColorMaterial)."""
+    return f"{slot} {term}"
+
+
+def number_input(slot: str, name: str | int) -> str:
+    """The input name of the number in ``slot`` (its node's input ``name``):
+    ("L0", "Diffuse") -> "L0 Diffuse", ("Base", 1) -> "Base 1"."""
+    return f"{slot} {name}"
+
+
+def chains(key: MaterialKey) -> tuple[list[tuple[str, LightKey]], list[tuple[str, LightKey]]]:
+    """The lights of ``key`` by slot: one chain, or, with separate specular,
+    their ambient and diffuse terms in one and their specular terms in a
+    second (summed apart, added after the texture)."""
+    if not key.separate_specular:
+        return [(light_slot(i), lk) for i, lk in enumerate(key.lights)], []
+    primary = [(light_slot(i), replace(lk, specular=False, model="")) for i, lk in enumerate(key.lights)
+               if lk.ambient or lk.diffuse]
+    secondary = [(f"S{i}", replace(lk, ambient=False, diffuse=False)) for i, lk in enumerate(key.lights)
+                 if lk.specular]
+    return primary, secondary
+
+
+@dataclass(frozen=True)
+class LightCall:
+    """One light of a material program: its slot (where its numbers are),
+    its key (``key.name`` is the light: what places it), its program, and
+    the call instruction's output."""
+
+    slot: str
+    key: LightKey
+    program: Program
+    out: str
+
+    @property
+    def light(self) -> str:
+        return self.key.name
+
+
+@dataclass(frozen=True)
+class MaterialProgram:
+    """A material's program for one stage, with its light calls in order."""
+
+    key: MaterialKey
+    stage: str
+    program: Program
+    lights: tuple[LightCall, ...] = ()
+
+
+def material_program(key: MaterialKey, stage: str = SHADE, gated: Sequence[bool] = (),
+                     sides: int = 1) -> MaterialProgram:
+    """The program of a material with key ``key``.
+
+    Its surface inputs: ``Position``; ``Normal``, the normal lighting uses
+    (the front one, or the flipped one on a back face with two-sided
+    lighting: who draws knows which side it is); ``Eye`` (the camera's
+    position, a local viewer) or ``View Axis`` (the camera's backward
+    axis); ``Current Color`` (glColor, clamped to [0, 1]) where a colour
+    is tracked; ``Texture Color`` and ``Texture Alpha`` with a texture; and
+    at the FRAGMENT stage ``Vertex Color`` and ``Vertex Specular``, the
+    interpolated vertex colours.  Each light's place comes in as frame
+    inputs named after its slot ("L0 Light Position"), its numbers as
+    number inputs ("L0 Diffuse", :func:`numbers`).  At the VERTEX stages
+    ``sides`` 2 gives the back colours too (outputs ``Color`` and ``Back
+    Color``), lit with the flipped normal."""
+    gated = tuple(gated) or (False,) * len(key.lights)
+    gate_of = {lk.name: g for lk, g in zip(key.lights, gated)}
+    b = Builder("material " + stage)
+    calls: list[LightCall] = []
+    tracked = COLOR_MATERIAL.get(key.color_material, ())
+    clamp = (lambda c: b.op("clamp01", c) if isinstance(c, str) else c) if key.clamp else (lambda c: c)
+    if stage == FRAGMENT:
+        total = b.input(S.VERTEX_COLOR, COLOR, "surface", (0.0, 0.0, 0.0))
+        total = _textured(b, key, total)
+        if key.separate_specular:
+            total = b.op("add", total, b.input(S.VERTEX_SPECULAR, COLOR, "surface", (0.0, 0.0, 0.0)))
+        result = clamp(total) if key.texture != "NONE" or key.separate_specular else total
+        return MaterialProgram(key, stage, b.program(result))
+
+    position = b.input(S.POSITION, VECTOR, "surface")
+    normal = b.input(S.NORMAL, VECTOR, "surface") if key.needs_normal else None
+    view = mirror = None
+    if key.needs_view:
+        if key.local_viewer:
+            view = b.op("normalize", b.op("sub", b.input(S.EYE, VECTOR, "surface"), position))
+        else:
+            view = b.op("normalize", b.input(S.VIEW_AXIS, VECTOR, "surface"))
+        if key.model == "PHONG":
+            mirror = b.op("reflect", b.op("scale", view, -1.0), normal)
+    current = b.input(S.CURRENT_COLOR, COLOR, "surface", (1.0, 1.0, 1.0)) if tracked else None
+    surface = {S.POSITION: position, S.NORMAL: normal, S.VIEW: view, S.MIRROR: mirror}
+    zero = (0.0, 0.0, 0.0)
+
+    def chain(entries, totals: list):
+        for slot, lk in entries:
+            program = light_program(lk, gate_of[lk.name], sides)
+            feeds = {side: total if total is not None else zero for side, total in zip(SIDES, totals)}
+            for item in program.inputs:
+                if item.role == "surface" and item.name not in SIDES:
+                    feeds[item.name] = surface[item.name]
+                elif item.role == "frame":
+                    feeds[item.name] = b.number(slot, item.name, item.type, "frame", item.default)
+                elif item.role == "number":
+                    term = next((t for t in tracked if TRACKED_INPUTS.get(t) == item.name), None)
+                    if term is not None:  # the current colour times the light's colour
+                        feeds[item.name] = b.op("mul", current, b.number(tracked_slot(slot, term), 1, COLOR,
+                                                                         default=zero))
+                    else:
+                        feeds[item.name] = b.number(slot, item.name, item.type, default=item.default)
+            call = b.op("call", program, tuple(sorted(feeds.items())))
+            calls.append(LightCall(slot, lk, program, call))
+            totals = [call] + [b.op("part", call, side) for side in SIDES[1:sides]]
+        return totals
+
+    def result(totals) -> MaterialProgram:
+        outputs = [(side, clamp(total) if total is not None else zero) for side, total in zip(SIDES, totals)]
+        return MaterialProgram(key, stage, b.outputs(outputs), tuple(calls))
+
+    primary, secondary = chains(key)
+    if stage == VERTEX_SPECULAR:
+        return result(chain(secondary, [None] * sides))
+    totals = chain(primary, [None] * sides)
+    if key.base:
+        if {"ambient", "emission"} & set(tracked):
+            base = b.op("madd", current, b.number(BASE, 1, COLOR, default=zero), b.number(BASE, 2, COLOR, default=zero))
+        else:
+            base = b.number(BASE, 1, COLOR, default=zero)
+        totals = [base if total is None else b.op("add", total, base) for total in totals]
+    if stage == VERTEX:
+        return result(totals)
+    total = totals[0] if totals[0] is not None else zero
+    if key.texture != "NONE":
+        total = _textured(b, key, clamp(total))
+        specular = chain(secondary, [None])[0]
+        if specular is not None:
+            total = b.op("add", total, clamp(specular))
+    return MaterialProgram(key, stage, b.program(clamp(total)), tuple(calls))
+
+
+def _textured(b: Builder, key: MaterialKey, colour: Arg) -> Arg:
+    """``colour`` through the key's texture environment (a call of
+    :func:`texture_program`), or as it is without a texture."""
+    if key.texture == "NONE":
+        return colour
+    program = texture_program(key.texture)
+    feeds = {S.COLOR: colour}
+    for item in program.inputs:
+        if item.name != S.COLOR:
+            feeds[item.name] = b.input(item.name, item.type, "surface", item.default)
+    return b.op("call", program, tuple(sorted(feeds.items())))
+
+
+# --------------------------------------------------------------------------
+# The numbers
+
+
+Numbers = dict[tuple[str, "str | int"], Any]
+
+
+def numbers(key: MaterialKey, material: MaterialParams, lights: Sequence[LightParams],
+            scene: SceneParams) -> Numbers:
+    """Every number input of ``material_program(key)`` by (slot, name)
+    (its input is ``number_input(slot, name)``), as a float or an RGB
+    tuple: the colour products GL precomputes, attenuation, the spot's
+    cos(cutoff) and exponent, the shininess, and the base colour."""
+    values: Numbers = {}
+    by_name = {light.name: light for light in lights}
+    tracked = COLOR_MATERIAL.get(key.color_material, ())
+    if key.base:
+        values.update(base_numbers(material, scene, tracked))
+    primary, secondary = chains(key)
+    for slot, lk in primary + secondary:
+        light = by_name[lk.name]
+        products = light_products(material, light)
+        for term, name, present in (("diffuse", S.DIFFUSE, lk.diffuse), ("specular", S.SPECULAR, lk.specular),
+                                    ("ambient", S.AMBIENT, lk.ambient)):
+            if not present:
+                continue
+            if term in tracked:  # the current colour times the light's colour, per point
+                lambert = term == "specular" and material.model == "LAMBERT"  # no highlight, whatever the colour
+                values[(tracked_slot(slot, term), 1)] = (0.0, 0.0, 0.0) if lambert else tuple(getattr(light, term))
+            else:
+                values[(slot, name)] = tuple(getattr(products, term))
+        if lk.specular:
+            values[(slot, S.SHININESS)] = float(material.shininess)
+        if lk.attenuation:
+            values[(slot, S.CONSTANT)] = float(light.constant_attenuation)
+            values[(slot, S.LINEAR)] = float(light.linear_attenuation)
+            values[(slot, S.QUADRATIC)] = float(light.quadratic_attenuation)
+        if lk.spot:
+            values[(slot, S.COS_CUTOFF)] = float(light.spot_cos_cutoff)
+            values[(slot, S.EXPONENT)] = float(light.spot_exponent)
+    return values
+
+
+def base_numbers(material: MaterialParams, scene: SceneParams, tracked: Sequence[str]) -> Numbers:
+    """Emission plus the material's share of the global ambient; where the
+    current colour is the ambient or the emission colour, the factor and
+    the addend that multiply and add it (``current * Base 1 + Base 2``)."""
+    if "ambient" in tracked:
+        return {(BASE, 1): tuple(scene.global_ambient), (BASE, 2): tuple(material.emission)}
+    if "emission" in tracked:
+        share = tuple(a * g for a, g in zip(material.ambient, scene.global_ambient))
+        return {(BASE, 1): (1.0, 1.0, 1.0), (BASE, 2): share}
+    return {(BASE, 1): base_colour(material, scene)}
+
+
+# --------------------------------------------------------------------------
+# The reference primitive table: NumPy, float64
+
+
+def _np_normalize(v: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(n > 0.0, v / np.where(n > 0.0, n, 1.0), 0.0)
+
+
+def _np_dot(a, b):
+    return np.sum(np.asarray(a) * np.asarray(b), axis=-1)
+
+
+def _np_scalar(x):
+    """A float broadcast against vectors as a column."""
+    x = np.asarray(x, float)
+    return x[..., None] if x.ndim else x
+
+
+def _np_pow(a, b):
+    with np.errstate(over="ignore", under="ignore", divide="ignore", invalid="ignore"):
+        return np.power(np.asarray(a, float), np.asarray(b, float))
+
+
+def _np_clamp(a):
+    a = np.asarray(a, float)
+    return np.where(np.isnan(a), 1.0, np.clip(a, 0.0, 1.0))
+
+
+def _np_madd(a, b, c, types):
+    if types[1] == FLOAT and types[0] != FLOAT:
+        b = _np_scalar(b)
+    return np.asarray(a) * b + np.asarray(c)
+
+
+NUMPY: dict[str, Callable] = {
+    "add": lambda a, b: np.asarray(a) + np.asarray(b),
+    "sub": lambda a, b: np.asarray(a) - np.asarray(b),
+    "mul": lambda a, b: np.asarray(a) * np.asarray(b),
+    "scale": lambda a, b: np.asarray(a) * _np_scalar(b),
+    "div": lambda a, b: np.asarray(a) / np.asarray(b),
+    "max": lambda a, b: np.maximum(a, b),
+    "min": lambda a, b: np.minimum(a, b),
+    "dot": _np_dot,
+    "length": lambda a: np.linalg.norm(a, axis=-1),
+    "normalize": _np_normalize,
+    "reflect": lambda i, n: np.asarray(i) - 2.0 * _np_scalar(_np_dot(n, i)) * np.asarray(n),
+    "pow": _np_pow,
+    "gt": lambda a, b: (np.asarray(a) > np.asarray(b)).astype(float),
+    "ge": lambda a, b: (np.asarray(a) >= np.asarray(b)).astype(float),
+    "clamp01": _np_clamp,
+}
+
+
+def evaluate(program: Program, inputs: Mapping[str, Any]) -> np.ndarray:
+    """Run ``program`` on arrays (N points: floats (N,), vectors (N, 3)) in
+    float64, missing inputs taking their defaults; its result."""
+    return next(iter(evaluate_outputs(program, inputs).values()))
+
+
+def evaluate_outputs(program: Program, inputs: Mapping[str, Any]) -> dict[str, np.ndarray]:
+    """Every output of ``program`` (see :func:`evaluate`), by name."""
+    values: dict[str, Any] = {}
+    types: dict[str, str] = {}
+    for item in program.inputs:
+        value = inputs.get(item.name, item.default)
+        if value is None:
+            raise KeyError(f"{program.name}: no value for input {item.name!r}")
+        values[item.name] = np.asarray(value, float)
+        types[item.name] = item.type
+
+    def arg(a):
+        if not isinstance(a, str):
+            return np.asarray(a, float)
+        value = values[a]
+        return next(iter(value.values())) if isinstance(value, dict) else value
+
+    for op in program.ops:
+        if op.prim == "call":
+            sub, feeds = op.args
+            result = evaluate_outputs(sub, {k: arg(v) for k, v in feeds})
+        elif op.prim == "part":
+            result = values[op.args[0]][op.args[1]]
+        else:
+            arg_types = [types[a] if isinstance(a, str) else (VECTOR if isinstance(a, tuple) else FLOAT)
+                         for a in op.args]
+            if op.prim == "select":
+                cond, value = arg(op.args[0]), arg(op.args[1])
+                if arg_types[1] != FLOAT:
+                    cond = _np_scalar(cond)
+                result = np.where(cond > 0.5, value, 0.0)
+            elif op.prim == "madd":
+                result = _np_madd(arg(op.args[0]), arg(op.args[1]), arg(op.args[2]), arg_types)
+            else:
+                result = NUMPY[op.prim](*(arg(a) for a in op.args))
+        values[op.out] = result
+        types[op.out] = op.type
+    return {name: arg(value) for name, value, _type in program.outputs}
