@@ -76,7 +76,7 @@ def _render_py(batch, harness):
     import numpy as np
 
     import scenes as examples
-    from bl_ext.user_default.fixed_function.core import oracle
+    import oracle
     from bl_ext.user_default.fixed_function.core.presets import PRESETS
     from devtools import compare, images, oracle_adapter
 

@@ -11,10 +11,7 @@ from __future__ import annotations
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, StringProperty
 
-
-#: Half an 8-bit sRGB step at black, in linear terms (0.5 / 255 / 12.92):
-#: culling keeps every pixel within it of the unculled image.
-DEFAULT_CULL_THRESHOLD = 1.5e-4
+from ..core.culling import DEFAULT_THRESHOLD as DEFAULT_CULL_THRESHOLD
 
 
 def _resync(self, context: bpy.types.Context) -> None:

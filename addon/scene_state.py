@@ -25,6 +25,7 @@ from typing import Iterable, Sequence
 import bpy
 from mathutils import Matrix, Vector
 
+from ..core import culling
 from ..core.lighting import MATERIAL_CHANNELS, LightParams, MaterialParams, SceneParams, finite
 from ..nodes.light_instances import LightSource
 from ..nodes.vertex_lighting import is_generated_group
@@ -168,11 +169,10 @@ def scene_params(scene: bpy.types.Scene) -> SceneParams:
 def cull_threshold(scene: bpy.types.Scene) -> float:
     """The scene's threshold, NaN or Inf read as the default; 0 without
     specialization."""
-    from .properties import DEFAULT_CULL_THRESHOLD
     ff = scene.fixed_function
     if not ff.specialize:
         return 0.0
-    value = finite(ff.cull_threshold, DEFAULT_CULL_THRESHOLD)
+    value = finite(ff.cull_threshold, culling.DEFAULT_THRESHOLD)
     return min(max(value, 0.0), 1.0)
 
 

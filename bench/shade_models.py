@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+sys.path[:0] = [str(ROOT), str(ROOT / "bench")]
 
 from devtools import harness  # noqa: E402
 
@@ -219,8 +219,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     workdir = Path(tempfile.mkdtemp(prefix="ff-bench-"))
     harness.load_extension(workdir)
-    sys.path.insert(0, str(ROOT / "bench"))
-    from run import Bench
+    from timing import Bench
     bench = Bench(args.repeats, workdir)
     measured = rows(bench, args.quick)
     write(measured, args.out)

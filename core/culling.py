@@ -22,6 +22,10 @@ import numpy as np
 
 from .lighting import ATTENUATION_FLOOR, LightParams, MaterialParams, light_frame, light_products
 
+#: Half an 8-bit sRGB step at black, in linear terms (0.5 / 255 / 12.92):
+#: culling keeps every pixel within it of the unculled image.
+DEFAULT_THRESHOLD = 1.5e-4
+
 
 def attenuation_bound(light: LightParams, distance: float) -> float:
     if not light.attenuated:

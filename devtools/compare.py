@@ -122,7 +122,7 @@ def add_geometry_aovs(scene, material_order=None) -> None:
         _input_aovs(tree)
 
 
-def _pass(passes: dict, name: str):
+def pass_named(passes: dict, name: str):
     return next((passes[k] for k in passes if k.endswith("." + name) or k == name), None)
 
 
@@ -131,7 +131,7 @@ def film_epsilon(passes: dict) -> float:
     value of the colour and position passes is a half float (EEVEE's film),
     one half-float ulp; else one float32 ulp (Cycles).  A float32 film that
     happens to hold only half floats gets the wider band, never a narrower one."""
-    values = [harness.combined(passes)[..., :3], _pass(passes, "ff_position")[..., :3]]
+    values = [harness.combined(passes)[..., :3], pass_named(passes, "ff_position")[..., :3]]
     with np.errstate(over="ignore"):  # beyond half's range: not a half float
         half = all(np.array_equal(v, v.astype(np.float16).astype(np.float32)) for v in values)
     return HALF_EPS if half else FLOAT_EPS
@@ -141,10 +141,10 @@ def _vector(passes: dict, name: str, eps: float) -> tuple[np.ndarray, np.ndarray
     """A vector AOV (N, 3) and a bound on each component's error (N, 3):
     the film's own, or, where the ``FINE`` digits are there and the coarse
     value pins their integer part, the digits' own (``scale`` times smaller)."""
-    coarse = _pass(passes, name)[..., :3].reshape(-1, 3).astype(float)
+    coarse = pass_named(passes, name)[..., :3].reshape(-1, 3).astype(float)
     error = np.abs(coarse) * eps + TINY
     fine_name, _source, scale = FINE.get(name, (None, None, None))
-    fine_pass = _pass(passes, fine_name) if fine_name else None
+    fine_pass = pass_named(passes, fine_name) if fine_name else None
     if fine_pass is None or eps <= FLOAT_EPS:  # a float32 film has the digits already
         return coarse, error
     fine = fine_pass[..., :3].reshape(-1, 3).astype(float)
@@ -173,10 +173,10 @@ def aov_measurement(passes: dict, oracle):
     eps = film_epsilon(passes)
     hit = harness.combined(passes)[..., 3].reshape(-1) > 0.5
     position, dp = _vector(passes, "ff_position", eps)
-    back = _pass(passes, "ff_backfacing")[..., 0].reshape(-1) > 0.5
+    back = pass_named(passes, "ff_backfacing")[..., 0].reshape(-1) > 0.5
     normal, dn = _vector(passes, "ff_normal", eps)
     normal = np.where(back[:, None], -normal, normal)  # undo Blender's flip: front normal
-    material_index = np.rint(_pass(passes, "ff_material")[..., 0].reshape(-1)).astype(int) - 1
+    material_index = np.rint(pass_named(passes, "ff_material")[..., 0].reshape(-1)).astype(int) - 1
     surface = oracle.Surface(hit=hit, position=position, normal=normal, backfacing=back & hit,
                              material_index=material_index)
     # Normalising a unit vector with error e keeps e's part across it: the
@@ -187,9 +187,9 @@ def aov_measurement(passes: dict, oracle):
 def aov_inputs(passes: dict) -> tuple[np.ndarray, np.ndarray]:
     """Each pixel's current colour (N, 3) and texture colour and alpha
     (N, 4), as its material read them (zero where it read none)."""
-    colour = _pass(passes, "ff_colour")[..., :3].reshape(-1, 3).astype(float)
-    texture = np.concatenate([_pass(passes, "ff_texture")[..., :3].reshape(-1, 3),
-                              _pass(passes, "ff_texture_alpha")[..., :1].reshape(-1, 1)], axis=1).astype(float)
+    colour = pass_named(passes, "ff_colour")[..., :3].reshape(-1, 3).astype(float)
+    texture = np.concatenate([pass_named(passes, "ff_texture")[..., :3].reshape(-1, 3),
+                              pass_named(passes, "ff_texture_alpha")[..., :1].reshape(-1, 1)], axis=1).astype(float)
     return colour, texture
 
 
@@ -333,7 +333,7 @@ def render_with_points(scene, path: Path) -> tuple[dict, np.ndarray, float]:
     # (alpha 0, the AOVs summed over both hits).  There the OSL colour must
     # be black; everywhere else the points must agree exactly.
     image, svm_alpha = harness.combined(osl_passes), harness.combined(passes)[..., 3]
-    points, osl_points = _pass(passes, "ff_position")[..., :3], _pass(osl_passes, "Position")
+    points, osl_points = pass_named(passes, "ff_position")[..., :3], pass_named(osl_passes, "Position")
     if osl_points is None:
         raise AssertionError("the OSL render has no Position pass")
     written = (image[..., 3] > 0.5) & (svm_alpha > 0.5) & (osl_points[..., :3] != 0.0).any(axis=-1)
@@ -350,7 +350,7 @@ def compare_render(scene, path: Path, raycast: bool = True) -> dict:
     fixed-function lighting are left out."""
     import bpy
     from devtools import oracle_adapter
-    from bl_ext.user_default.fixed_function.core import oracle
+    import oracle
 
     bpy.ops.fixed_function.sync()
     ref_scene = oracle_adapter.oracle_scene(scene)

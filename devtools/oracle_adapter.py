@@ -15,7 +15,7 @@ import bpy
 import numpy as np
 
 from bl_ext.user_default.fixed_function.addon import scene_state
-from bl_ext.user_default.fixed_function.core import oracle
+import oracle
 from bl_ext.user_default.fixed_function.core.lighting import LightParams, MaterialParams, SceneParams, normalize
 
 
@@ -99,7 +99,7 @@ def _corner_colours(mesh: bpy.types.Mesh, name: str, tri_verts: np.ndarray, tri_
     return values.reshape(-1, 4)[index, :3].reshape(-1, 3, 3)
 
 
-def _colour_source(material) -> str | None:
+def colour_source(material) -> str | None:
     """The current colour a material reads ("OBJECT", "ATTRIBUTE:name"), or None."""
     if material is None or not material.fixed_function.enabled:
         return None
@@ -138,7 +138,7 @@ def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewL
         if not context.renders(evaluated.original, instancer):
             continue
         slots = [s.material.original if s.material is not None else None for s in evaluated.material_slots] or [None]
-        wanted = {_colour_source(mat) for mat in slots} - {None, "OBJECT"}
+        wanted = {colour_source(mat) for mat in slots} - {None, "OBJECT"}
         world, normals, winding, slot_index, attributes = _triangles(
             evaluated, np.array(inst.matrix_world, float), sorted(a.partition(":")[2] for a in wanted))
         global_index = np.full(len(slot_index), -1, dtype=np.int64)
@@ -146,7 +146,7 @@ def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewL
         colours = np.zeros((len(slot_index), 3, 3))
         for number, mat in enumerate(slots):
             global_index[slot_index == number] = material_number(mat, evaluated.original)
-            source = _colour_source(mat)
+            source = colour_source(mat)
             if source == "OBJECT":
                 colours[slot_index == number] = tuple(evaluated.color)[:3]
             elif source is not None:

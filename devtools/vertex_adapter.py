@@ -15,7 +15,7 @@ import bpy
 import numpy as np
 
 from bl_ext.user_default.fixed_function.addon import scene_state
-from bl_ext.user_default.fixed_function.core import vertex
+from oracle import vertex
 from bl_ext.user_default.fixed_function.core.lighting import LightParams, MaterialParams, SceneParams, normalize
 from bl_ext.user_default.fixed_function.nodes import vertex_lighting
 
@@ -87,7 +87,7 @@ def _current_colours(evaluated, mesh: bpy.types.Mesh, corner_verts: np.ndarray, 
     attribute (by name, or the default one) or the object's colour."""
     colours = np.zeros((len(corner_verts), 3))
     for number, material in enumerate(slots):
-        source = oracle_adapter._colour_source(material)
+        source = oracle_adapter.colour_source(material)
         sel = corner_slot == number
         if source is None or not sel.any():
             continue
@@ -238,7 +238,7 @@ def render_errors(reference: VertexScene, passes: dict) -> dict:
     """A render's passes (with ``compare``'s AOVs) against ``reference`` at
     the render's own shading points: per-vertex materials interpolated over
     the oracle ray's loop triangle, per-pixel ones shaded there."""
-    from bl_ext.user_default.fixed_function.core import oracle
+    import oracle
 
     from . import compare, harness
     image = harness.combined(passes)
@@ -246,7 +246,7 @@ def render_errors(reference: VertexScene, passes: dict) -> dict:
     colour, texture = compare.aov_inputs(passes)
     ref = reference.render(surface.position, surface.normal, colour, texture)
     hit = image[..., 3] > 0.5
-    materials = np.rint(compare._pass(passes, "ff_material")[..., 0]).astype(int) - 1
+    materials = np.rint(compare.pass_named(passes, "ff_material")[..., 0]).astype(int) - 1
     inner = hit & ref["hit"] & ~compare.silhouette_mask(hit, materials)
     on_edge = ref["weights"].min(axis=-1) < EDGE_MARGIN
     use = inner & ~ref["ambiguous"] & ~on_edge

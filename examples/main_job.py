@@ -140,7 +140,7 @@ def intensity_plot(path: Path, width: int = 720, height: int = 360) -> None:
     equator, ambient, diffuse, specular and total (oracle, float64) for light
     angles 60, 25 and 0 degrees."""
     import OpenImageIO as oiio
-    from bl_ext.user_default.fixed_function.core import oracle
+    import oracle
     from bl_ext.user_default.fixed_function.core.lighting import LightParams, MaterialParams, SceneParams
     theta = np.linspace(-np.pi / 2, np.pi / 2, 400)
     normals = np.stack([np.sin(theta), -np.cos(theta), np.zeros_like(theta)], axis=-1)  # camera at -Y

@@ -13,7 +13,7 @@ from typing import Any
 
 import bpy
 
-from .tags import SLOT, TAG
+from .tags import SLOT, TAG, created
 
 Socket = Any  # bpy.types.NodeSocket, a constant or a Number
 
@@ -29,9 +29,6 @@ class Number:
     def __init__(self, slot: str, name: str | int):
         self.slot, self.name = slot, name
 
-#: Groups made by ``new_group`` since the last ``created.clear()``: what a
-#: failed build removes again.
-created: list[bpy.types.NodeTree] = []
 
 
 class Graph:
@@ -101,7 +98,7 @@ class Graph:
 
     def clamp01(self, vector: Socket, name: str | None = None, slot: str | None = None) -> Socket:
         """``vector`` clamped to [0, 1] per channel: Vector Math minimum, then
-        maximum (the order ``core.oracle.unit_range`` mirrors: a NaN comes
+        maximum (the order the oracle's ``unit_range`` mirrors: a NaN comes
         out as 1 in Cycles' SVM)."""
         return self.vmath("MAXIMUM", self.vmath("MINIMUM", vector, (1.0, 1.0, 1.0)), (0.0, 0.0, 0.0),
                           name=name, slot=slot)

@@ -21,6 +21,10 @@ NODES = "_ff_nodes"         # int: a generated group's node count as built (a gu
 SLOT = "_ff_slot"           # str: on a material's generated node that carries numbers ("L3", "Base")
 ARTIST_OUTPUT = "_ff_artist_output"  # on the artist's output that was active before the generated one
 
+#: Groups made by ``graph.new_group`` during a build: what a failed build
+#: removes again.
+created: list[bpy.types.NodeTree] = []
+
 GENERATED = "generated"     # a node of a material's generated lighting
 BUILDING = "building"       # a node of a rebuild not yet swapped in
 
@@ -88,17 +92,16 @@ class Groups:
         tree = self.get(tag, owner, version)
         if tree is not None and (valid is None or valid(tree)):
             return tree
-        from . import graph
-        start = len(graph.created)
+        start = len(created)
         try:
             tree = make()
         except Exception:
-            for made in graph.created[start:]:
+            for made in created[start:]:
                 with contextlib.suppress(ReferenceError):
                     bpy.data.node_groups.remove(made)
-            del graph.created[start:]
+            del created[start:]
             raise
-        del graph.created[start:]
+        del created[start:]
         self.adopt(tree, tag, version, owner)
         return tree
 

@@ -3,7 +3,7 @@
 An OSMesa context with identity modelview and projection makes GL eye
 space the oracle's camera space (camera at the origin looking down -Z).
 Points drawn in feedback mode come back with the colour Mesa's lighting
-gave them, which is compared with ``core.oracle.shade`` at the same point
+gave them, which is compared with ``oracle.shade`` at the same point
 and normal.  Needs Debian's libosmesa6 and PyOpenGL; ``available()`` says
 whether they are here.
 """

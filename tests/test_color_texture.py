@@ -276,7 +276,7 @@ def test_culling_allows_for_the_tracked_colour(scene):
 def test_colour_material_matches_mesa(ff, mode):
     """Mesa's GL_COLOR_MATERIAL, one glColor per point, against the oracle."""
     import dataclasses
-    from bl_ext.user_default.fixed_function.core import oracle
+    import oracle
     from test_mesa_oracle import TOLERANCE, _case
     for seed in range(4):
         material, gl_scene, lights, points, normals = _case(seed)

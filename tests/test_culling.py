@@ -17,7 +17,7 @@ def _lights(mat):
 
 
 def test_bound_holds_at_random_points(ff):
-    from bl_ext.user_default.fixed_function.core import oracle
+    import oracle
     from bl_ext.user_default.fixed_function.core.culling import PlacedLight, contribution_bound
     from bl_ext.user_default.fixed_function.core.lighting import LightParams, MaterialParams, SceneParams
     rng = np.random.default_rng(3)
@@ -40,7 +40,7 @@ def test_bound_holds_at_random_points(ff):
         bound = contribution_bound(material, PlacedLight(light, np.eye(4)), centre, radius)
         points = centre + rng.normal(0, 1, (200, 3)) * radius / 2.0
         points = points[np.linalg.norm(points - centre, axis=1) <= radius]
-        normals = oracle._normalize(pos - points)  # the brightest orientation: facing the light
+        normals = oracle.normalize(pos - points)  # the brightest orientation: facing the light
         shaded = oracle.shade(points, normals, np.zeros(len(points), bool), material, [light], scene, np.eye(4))
         assert shaded.colour.max() <= bound + 1e-12
 

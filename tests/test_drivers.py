@@ -27,7 +27,7 @@ def test_moving_light_and_camera_needs_no_sync(scene, compare, no_auto_sync):
     head.location = (0.4, 0.0, 0.0)
     from devtools.compare import add_geometry_aovs, aov_surface, render_with_points
     from devtools import oracle_adapter
-    from bl_ext.user_default.fixed_function.core import oracle
+    import oracle
     add_geometry_aovs(scene)  # adds AOV nodes only; no sync runs (with OSL: after the render, for its points)
     passes, image, _ = render_with_points(scene, harness.Path(bpy.app.tempdir or "/tmp") / "drivers_after.exr")
     image = image[..., :3].reshape(-1, 3)

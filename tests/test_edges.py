@@ -91,7 +91,7 @@ def _program_inputs(case):
 
 
 def _oracle(case, tmp_path):
-    from bl_ext.user_default.fixed_function.core import oracle
+    import oracle
     material, light, scene, point, normal, camera = _params(case)
     return oracle.shade(point[None], normal[None], np.zeros(1, bool), material, [light], scene, camera).colour[0]
 

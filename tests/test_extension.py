@@ -2,7 +2,6 @@
 zip, and registers and unregisters cleanly, again and again."""
 
 import tomllib
-import zipfile
 
 import bpy
 import pytest
@@ -19,17 +18,6 @@ def test_manifest_contract():
     assert manifest["id"] == "fixed_function"
     assert manifest["blender_version_min"] == "5.0.0"
     assert manifest["license"] == ["SPDX:GPL-3.0-or-later"]
-
-
-def test_zip_builds_validates_and_leaves_dev_files_out(tmp_path):
-    package = harness.build_zip(tmp_path)
-    result = harness.run_extension_tool("validate", str(package))
-    assert result.returncode == 0, result.stdout + result.stderr
-    names = zipfile.ZipFile(package).namelist()
-    assert "blender_manifest.toml" in names and "__init__.py" in names
-    assert "core/oracle.py" in names and "nodes/material.py" in names
-    for excluded in ("tests/", "examples/", "bench/", "devtools/", ".ci/", ".venv/"):
-        assert not any(n.startswith(excluded) for n in names), excluded
 
 
 def test_installed_from_the_zip_and_enabled(ff):

@@ -62,7 +62,7 @@ def _wire(mat, group_name, inputs, output):
 def _render(scene, render):
     add_geometry_aovs(scene)
     passes, _ = render(scene)
-    from bl_ext.user_default.fixed_function.core import oracle
+    import oracle
     surface = aov_surface(passes, oracle)
     image = harness.combined(passes)[..., :3].reshape(-1, 3)
     assert surface.hit.all()

@@ -54,7 +54,7 @@ def _case(seed, shininess_choices=(1.0, 8.0, 40.0, 128.0)):
 
 @pytest.mark.parametrize("seed", range(12))
 def test_oracle_matches_mesa(ff, seed):
-    from bl_ext.user_default.fixed_function.core import oracle
+    import oracle
     material, scene, lights, points, normals = _case(seed)
     mesa = mesa_gl.lit_colours(points, normals, material, lights, scene)
     ours = oracle.shade(points, normals, np.zeros(len(points), bool), material, lights, scene, np.eye(4))
@@ -71,7 +71,7 @@ def test_shininess_zero_differs_from_mesa_for_positional_lights(ff):
     n.l > 0).  Mesa agrees for directional lights but gives less specular
     for positional ones at shininess 0: a known, measured divergence."""
     import dataclasses
-    from bl_ext.user_default.fixed_function.core import oracle
+    import oracle
     material, scene, lights, points, normals = _case(8)
     material = dataclasses.replace(material, shininess=0.0)
     errors = {}

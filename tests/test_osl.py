@@ -84,7 +84,7 @@ def test_driven_numbers_follow_the_animation_with_no_sync(scene, compare, backen
     from bl_ext.user_default.fixed_function.addon import handlers
     from devtools.compare import add_geometry_aovs, aov_errors, render_with_points
     from devtools import oracle_adapter
-    from bl_ext.user_default.fixed_function.core import oracle
+    import oracle
     mat = _osl_scene(scene, specular=(1.0, 1.0, 1.0), shininess=10.0)
     scene.cycles.shading_system = backend == "osl"
     light = scenes.add_light(scene, "POINT", quadratic_attenuation=0.2)

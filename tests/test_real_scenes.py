@@ -529,7 +529,7 @@ def test_a_material_shared_by_two_scenes_renders_each_with_its_own_lights(compar
 
 def _render_layer(scene, layer, path):
     """Render one view layer alone; its passes and the oracle's shading of them."""
-    from bl_ext.user_default.fixed_function.core import oracle
+    import oracle
     from devtools import oracle_adapter
     for other in scene.view_layers:
         other.use = other == layer
@@ -601,7 +601,7 @@ def _animation_errors(scene, tmp_path) -> tuple[list[float], list]:
     """Render the frame range with bpy.ops.render.render(animation=True)
     and no sync, asserting none runs; each frame's max error against the
     oracle at that frame, and the images."""
-    from bl_ext.user_default.fixed_function.core import oracle
+    import oracle
     from devtools import oracle_adapter
     ref = oracle_adapter.oracle_scene(scene)
     add_geometry_aovs(scene, ref.blender_materials)
@@ -766,7 +766,7 @@ def test_what_the_lighting_cannot_follow_is_said():
 
 
 def test_default_culling_stays_within_half_an_8bit_step_at_black(scene, compare):
-    from bl_ext.user_default.fixed_function.addon.properties import DEFAULT_CULL_THRESHOLD
+    from bl_ext.user_default.fixed_function.core.culling import DEFAULT_THRESHOLD as DEFAULT_CULL_THRESHOLD
     assert scene.fixed_function.cull_threshold == pytest.approx(DEFAULT_CULL_THRESHOLD)
     assert DEFAULT_CULL_THRESHOLD <= 0.5 / 255.0 / 12.92
     scenes.add_camera(scene)

@@ -131,7 +131,7 @@ def test_oracle_interpolates_corner_colours():
     """The oracle's own pieces, on numbers worked by hand: barycentric
     weights of a point, the interpolation of three corner colours, and
     FLAT's provoking corner."""
-    from bl_ext.user_default.fixed_function.core import vertex
+    from oracle import vertex
     from bl_ext.user_default.fixed_function.core.lighting import MaterialParams, SceneParams
     tri = np.array([[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]])
     w = vertex.barycentric(tri, np.array([[0.25, 0.5, 0.3]]))  # off the plane: projected

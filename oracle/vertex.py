@@ -9,7 +9,7 @@ normals are GL's split vertices) and a Blender face is the primitive: FLAT
 takes the colour of the face's last corner, for triangles, quads and n-gons
 alike.
 
-The lit colour of a corner is :func:`core.oracle.shade` at the corner's
+The lit colour of a corner is :func:`oracle.shade` at the corner's
 position and normal, the same equation and numbers the per-pixel path uses.
 With two-sided lighting each corner has two colours, lit with its normal and
 with the flipped one; a back-facing pixel interpolates the second, as GL
@@ -23,8 +23,14 @@ from typing import Sequence
 
 import numpy as np
 
-from .lighting import LightParams, MaterialParams, SceneParams, separate_specular
-from .oracle import Camera, Mesh, Shading, cast_camera_rays, light_terms, shade, texture_environment
+from . import Camera, Mesh, Shading, cast_camera_rays, light_terms, shade, texture_environment
+
+
+def separate_specular(material, scene) -> bool:
+    """Whether vertices carry their specular sum apart: GL sums the primary
+    and secondary colours per fragment, after interpolating each, so per
+    vertex this changes the image even without a texture."""
+    return scene.separate_specular and material.model != "LAMBERT"
 
 
 @dataclass
@@ -60,8 +66,8 @@ class CornerColours:
     ambiguous: np.ndarray
 
 
-def corner_colours(position: np.ndarray, normal: np.ndarray, material: MaterialParams,
-                   lights: Sequence[LightParams], scene: SceneParams, camera_matrix: np.ndarray,
+def corner_colours(position: np.ndarray, normal: np.ndarray, material,
+                   lights: Sequence, scene, camera_matrix: np.ndarray,
                    colour: np.ndarray | None = None) -> CornerColours:
     """Front and back lit colours of vertices, and which vertices lie within
     ``DECISION_MARGIN`` of a switch; ``colour`` (N, 3) is each vertex's
@@ -87,8 +93,8 @@ def corner_colours(position: np.ndarray, normal: np.ndarray, material: MaterialP
 
 
 def shade_vertex(vmesh: VertexMesh, triangle: np.ndarray, weights: np.ndarray, backfacing: np.ndarray,
-                 shade_model: str, material: MaterialParams, lights: Sequence[LightParams],
-                 scene: SceneParams, camera_matrix: np.ndarray, texture: np.ndarray | None = None) -> Shading:
+                 shade_model: str, material, lights: Sequence,
+                 scene, camera_matrix: np.ndarray, texture: np.ndarray | None = None) -> Shading:
     """Colour at points given by their loop ``triangle`` (N,) and barycentric
     ``weights`` (N, 3) over its corners: the corners' lit colours
     interpolated (SMOOTH) or the provoking corner's (FLAT), then through
@@ -132,9 +138,9 @@ def barycentric(triangles: np.ndarray, points: np.ndarray) -> np.ndarray:
     return np.stack([1.0 - u - v, u, v], axis=-1)
 
 
-def render(vmesh: VertexMesh, camera: Camera, materials: Sequence[MaterialParams | None],
-           shade_models: Sequence[str], lights_per_material: Sequence[Sequence[LightParams]],
-           scene: SceneParams, positions: np.ndarray | None = None, normals: np.ndarray | None = None,
+def render(vmesh: VertexMesh, camera: Camera, materials: Sequence,
+           shade_models: Sequence[str], lights_per_material: Sequence,
+           scene, positions: np.ndarray | None = None, normals: np.ndarray | None = None,
            colour: np.ndarray | None = None, texture: np.ndarray | None = None) -> dict:
     """Per-vertex (or, for PIXEL materials, per-pixel) colours at the pixel
     centres: ``image`` (H, W, 3), ``hit``, ``ambiguous``, the loop triangle

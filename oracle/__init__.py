@@ -1,7 +1,11 @@
 """Float64 reference renderer for fixed-function lighting (NumPy only).
 
-It knows nothing of Blender or of the node trees: it takes plain arrays and
-evaluates the OpenGL 2.1 lighting equation (section 2.14.1) per pixel.
+It knows nothing of Blender, of the node trees or of the lighting plan
+every backend is emitted from (``core.plan``): it takes plain arrays and
+the parameters of ``core.lighting`` (read by attribute) and evaluates the
+OpenGL 2.1 lighting equation (section 2.14.1) per pixel, written out here
+on its own, so that it checks the add-on rather than repeats it.  Not
+shipped: the extension's zip leaves this folder out.
 
 ``shade`` lights given surface points; ``cast_camera_rays`` finds those
 points for a pinhole or orthographic camera (rays through pixel centres,
@@ -16,13 +20,31 @@ from typing import Sequence
 
 import numpy as np
 
-from .lighting import ATTENUATION_FLOOR, LightParams, MaterialParams, SceneParams, light_frame
-from .lighting import normalize as _normalize
+#: The floor of the attenuation denominator: the add-on's documented safe
+#: value for kc + kl d + kq d^2 = 0 (GL divides by zero there).
+ATTENUATION_FLOOR = 1e-6
 
 #: Pixels whose n.l or spot cosine lies this close to a switching point are
 #: reported as *ambiguous*: float32 and float64 may legitimately fall on
 #: different sides there, so comparisons count them apart.
 DECISION_MARGIN = 1e-5
+
+
+def normalize(v: np.ndarray) -> np.ndarray:
+    """Unit vectors; zero vectors stay zero."""
+    v = np.asarray(v, float)
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(n > 0.0, v / np.where(n > 0.0, n, 1.0), 0.0)
+
+
+def light_frame(light, camera_matrix: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """World-space position and unit +Z axis of a light.  A CAMERA-space light
+    has its matrix read in the camera's frame (GL's identity-modelview light)."""
+    m = np.asarray(light.matrix, float)
+    if light.space == "CAMERA" and camera_matrix is not None:
+        m = np.asarray(camera_matrix, float) @ m
+    return m[:3, 3].copy(), normalize(m[:3, 2])
 
 
 @dataclass
@@ -91,8 +113,8 @@ def _power(base: np.ndarray, exponent: float) -> np.ndarray:
 
 
 def shade(position: np.ndarray, normal: np.ndarray, backfacing: np.ndarray,
-          material: MaterialParams, lights: Sequence[LightParams],
-          scene: SceneParams, camera_matrix: np.ndarray,
+          material, lights: Sequence,
+          scene, camera_matrix: np.ndarray,
           colour: np.ndarray | None = None, texture: np.ndarray | None = None) -> Shading:
     """Colour of surface points lit by ``lights``.
 
@@ -110,7 +132,7 @@ def shade(position: np.ndarray, normal: np.ndarray, backfacing: np.ndarray,
 
 
 def light_terms(position: np.ndarray, normal: np.ndarray, backfacing: np.ndarray,
-                material: MaterialParams, lights: Sequence[LightParams], scene: SceneParams,
+                material, lights: Sequence, scene,
                 camera_matrix: np.ndarray, colour: np.ndarray | None = None
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The lit colour's two sums before any clamping: *primary* (emission,
@@ -118,15 +140,15 @@ def light_terms(position: np.ndarray, normal: np.ndarray, backfacing: np.ndarray
     keeps them apart for GL_SEPARATE_SPECULAR_COLOR; and which points lie
     within ``DECISION_MARGIN`` of a switch (n.l = 0, a spot's cone)."""
     p = np.asarray(position, float)
-    n = _normalize(normal)
+    n = normalize(normal)
     back = np.asarray(backfacing, bool)
     if scene.two_sided:
         n = np.where(back[:, None], -n, n)
     cam = np.asarray(camera_matrix, float)
     if scene.local_viewer:
-        v = _normalize(cam[:3, 3] - p)
+        v = normalize(cam[:3, 3] - p)
     else:
-        v = np.broadcast_to(_normalize(cam[:3, 2]), p.shape)
+        v = np.broadcast_to(normalize(cam[:3, 2]), p.shape)
 
     # The material's colours per point: its own, or the current colour where tracked.
     current = unit_range(np.asarray(colour, float)[:, :3]) if colour is not None else np.ones(p.shape)
@@ -140,7 +162,7 @@ def light_terms(position: np.ndarray, normal: np.ndarray, backfacing: np.ndarray
         if light.positional:
             to_light = lpos - p
             dist = np.linalg.norm(to_light, axis=-1)
-            l = _normalize(to_light)
+            l = normalize(to_light)
         else:
             dist = np.zeros(len(p))
             l = np.broadcast_to(axis, p.shape)
@@ -166,14 +188,14 @@ def light_terms(position: np.ndarray, normal: np.ndarray, backfacing: np.ndarray
                 r = 2.0 * ndl[:, None] * n - l
                 cos_spec = _dot(r, v)
             else:
-                cos_spec = _dot(n, _normalize(l + v))
+                cos_spec = _dot(n, normalize(l + v))
             spec = np.where(ndl > 0.0, _power(np.maximum(cos_spec, 0.0), material.shininess), 0.0)
             secondary = secondary + (factor * spec)[:, None] * (mat["specular"] * np.asarray(light.specular))
     return primary, secondary, ambiguous
 
 
 def texture_environment(primary: np.ndarray, secondary: np.ndarray, mode: str, texture: np.ndarray | None,
-                        scene: SceneParams) -> np.ndarray:
+                        scene) -> np.ndarray:
     """The lit colour through GL's texture environment (GL 2.1 table 3.22,
     an RGBA texture; an RGB one is alpha 1) and colour sum (section 3.9).
     The lit colour is clamped before texturing, as GL clamps vertex
@@ -222,7 +244,7 @@ def camera_rays(camera: Camera, offsets: np.ndarray | None = None) -> tuple[np.n
         origins_local = np.zeros_like(local)
         dirs_local = local
     origins = origins_local @ m[:3, :3].T + m[:3, 3]
-    dirs = _normalize(dirs_local @ m[:3, :3].T)
+    dirs = normalize(dirs_local @ m[:3, :3].T)
     return origins, dirs
 
 
@@ -258,7 +280,7 @@ def _surface(mesh: Mesh, origins, dirs, best_t, best_tri, best_uv) -> Surface:
         zeros = np.zeros((len(origins), 3))
         return Surface(hit=hit, position=position, normal=zeros, backfacing=np.zeros(len(origins), bool),
                        material_index=np.full(len(origins), -1))
-    normal = _normalize(np.einsum("nk,nkc->nc", weights, np.asarray(mesh.normals, float)[tri]))
+    normal = normalize(np.einsum("nk,nkc->nc", weights, np.asarray(mesh.normals, float)[tri]))
     t = tris[tri]
     geometric = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]) * np.asarray(mesh.winding, float)[tri, None]
     backfacing = (_dot(geometric, dirs) > 0.0) & hit
@@ -322,9 +344,9 @@ def cast_camera_rays(mesh: Mesh, camera: Camera, offsets: np.ndarray) -> Surface
     return _surface(mesh, origins, dirs, best_t, best_tri, best_uv)
 
 
-def shade_surface(surface: Surface, materials: Sequence[MaterialParams | None],
-                  lights_per_material: Sequence[Sequence[LightParams]],
-                  scene: SceneParams, camera_matrix: np.ndarray,
+def shade_surface(surface: Surface, materials: Sequence,
+                  lights_per_material: Sequence,
+                  scene, camera_matrix: np.ndarray,
                   background: Sequence[float] = (0.0, 0.0, 0.0),
                   colour: np.ndarray | None = None, texture: np.ndarray | None = None) -> Shading:
     """Shade every hit pixel with its material; misses get ``background``.
@@ -351,8 +373,8 @@ def shade_surface(surface: Surface, materials: Sequence[MaterialParams | None],
     return Shading(colour=colour, ambiguous=ambiguous)
 
 
-def render(mesh: Mesh, camera: Camera, materials: Sequence[MaterialParams | None],
-           lights_per_material: Sequence[Sequence[LightParams]], scene: SceneParams,
+def render(mesh: Mesh, camera: Camera, materials: Sequence,
+           lights_per_material: Sequence, scene,
            samples_per_axis: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Image (H, W, 3), coverage (H, W) and ambiguity (H, W) masks.
 

@@ -1,0 +1,133 @@
+"""The lighting plan against the oracle, with no Blender.
+
+Every backend is emitted from ``core.plan``; here the plan itself, run by
+its NumPy primitive table, is measured against the float64 oracle (written
+apart, in ``oracle/``): per pixel for every model, viewer, sidedness,
+texture mode, colour-material mode and separate specular, and per vertex
+for the colours a vertex carries (front, back, specular sums apart).
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import replace
+import math
+
+import numpy as np
+import pytest
+
+import oracle
+from core import plan
+from core.lighting import (MODELS, LightParams, MaterialParams, SceneParams, light_frame, material_key,
+                           separate_specular)
+from core.sockets import S
+from oracle import vertex
+
+COUNT = 500
+CAMERA = np.array([[1.0, 0.0, 0.0, 1.0], [0.0, 0.0, -1.0, -8.0], [0.0, 1.0, 0.0, 2.0], [0.0, 0.0, 0.0, 1.0]])
+
+
+def _lights(rng) -> list[LightParams]:
+    lights = []
+    for index, kind in enumerate(("POINT", "SPOT", "DIRECTIONAL", "SPOT", "POINT")):
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        x = np.cross(axis, (0.3, 0.5, 0.7))
+        x /= np.linalg.norm(x)
+        matrix = np.eye(4)
+        matrix[:3, 0], matrix[:3, 1], matrix[:3, 2], matrix[:3, 3] = x, np.cross(axis, x), axis, rng.normal(size=3) * 3
+        lights.append(LightParams(
+            name=f"l{index}", kind=kind, space="CAMERA" if index == 4 else "WORLD", ambient=(0.05, 0.1, 0.02),
+            diffuse=tuple(rng.random(3)), specular=tuple(rng.random(3)), constant_attenuation=0.5,
+            linear_attenuation=0.1 * index, quadratic_attenuation=0.05, spot_cutoff=0.6 if kind == "SPOT" else math.pi,
+            spot_exponent=3.0 * (index % 2) if kind == "SPOT" else 0.0, matrix=tuple(map(tuple, matrix))))
+    return lights
+
+
+def _inputs(key, material, lights, scene, points, normals, colour=None, texture=None) -> dict:
+    """The program's inputs as a renderer supplies them: the surface, the
+    lights' frames, and the plan's numbers."""
+    inputs = {plan.number_input(*k): v for k, v in plan.numbers(key, material, lights, scene).items()}
+    inputs.update({S.POSITION: points, S.NORMAL: normals, S.EYE: CAMERA[:3, 3], S.VIEW_AXIS: CAMERA[:3, 2]})
+    if colour is not None:
+        inputs[S.CURRENT_COLOR] = colour
+    if texture is not None:
+        inputs[S.TEXTURE_COLOR], inputs[S.TEXTURE_ALPHA] = texture[:, :3], texture[:, 3]
+    by_name = {light.name: light for light in lights}
+    for stage in (plan.SHADE, plan.VERTEX, plan.VERTEX_SPECULAR):
+        for call in plan.material_program(key, stage).lights:
+            position, axis = light_frame(by_name[call.light], CAMERA)
+            inputs[plan.number_input(call.slot, S.LIGHT_POSITION)] = position
+            inputs[plan.number_input(call.slot, S.TO_LIGHT)] = axis
+            inputs[plan.number_input(call.slot, S.AXIS)] = axis
+    return inputs
+
+
+@pytest.mark.parametrize("model, local, two_sided", list(itertools.product(MODELS, (False, True), (False, True))))
+def test_each_pixel_as_the_oracle_shades_it(model, local, two_sided):
+    rng = np.random.default_rng(7)
+    lights = _lights(rng)
+    points, normals = rng.normal(size=(COUNT, 3)), rng.normal(size=(COUNT, 3))
+    back = rng.random(COUNT) < 0.3
+    colour, texture = rng.random((COUNT, 3)), rng.random((COUNT, 4))
+    worst = 0.0
+    for texture_mode, separate, colour_material in itertools.product(
+            ("NONE", "MODULATE", "REPLACE", "DECAL", "ADD"), (False, True),
+            ("NONE", "AMBIENT_AND_DIFFUSE", "SPECULAR", "EMISSION")):
+        material = MaterialParams("m", model=model, ambient=(0.2, 0.3, 0.1), diffuse=(0.7, 0.5, 0.4),
+                                  specular=(0.9, 0.8, 0.7), emission=(0.05, 0.0, 0.1), shininess=17.0,
+                                  texture_mode=texture_mode, color_material=colour_material)
+        scene = SceneParams(local_viewer=local, two_sided=two_sided, separate_specular=separate)
+        key = material_key(material, lights, scene)
+        unit = oracle.normalize(normals)
+        lit_normals = np.where(back[:, None], -unit, unit) if two_sided else unit
+        got = plan.evaluate(plan.material_program(key).program,
+                            _inputs(key, material, lights, scene, points, lit_normals, colour, texture))
+        expected = oracle.shade(points, normals, back, material, lights, scene, CAMERA, colour=colour,
+                                texture=texture if texture_mode != "NONE" else None).colour
+        worst = max(worst, float(np.abs(got - expected).max()))
+    assert worst <= 1e-12
+
+
+@pytest.mark.parametrize("model, local, two_sided", list(itertools.product(MODELS, (False, True), (False, True))))
+def test_each_vertex_as_the_oracle_lights_it(model, local, two_sided):
+    rng = np.random.default_rng(11)
+    lights = _lights(rng)
+    points, normals = rng.normal(size=(COUNT, 3)), rng.normal(size=(COUNT, 3))
+    colour = rng.random((COUNT, 3))
+    for separate, colour_material in itertools.product((False, True), ("NONE", "DIFFUSE", "AMBIENT")):
+        material = MaterialParams("m", model=model, ambient=(0.2, 0.3, 0.1), diffuse=(0.7, 0.5, 0.4),
+                                  specular=(0.9, 0.8, 0.7), emission=(0.05, 0.0, 0.1), shininess=17.0,
+                                  color_material=colour_material)
+        scene = SceneParams(local_viewer=local, two_sided=two_sided, separate_specular=separate)
+        key = material_key(material, lights, scene)
+        key = replace(key, separate_specular=separate_specular(material, scene))
+        expected = vertex.corner_colours(points, normals, material, lights, scene, CAMERA, colour)
+        inputs = _inputs(key, material, lights, scene, points, oracle.normalize(normals), colour)
+        sides = 1 + two_sided
+        stages = [(plan.VERTEX, (expected.front, expected.back))]
+        if key.separate_specular:
+            stages.append((plan.VERTEX_SPECULAR, (expected.front_specular, expected.back_specular)))
+        for stage, wanted in stages:
+            got = plan.evaluate_outputs(plan.material_program(key, stage, sides=sides).program, inputs)
+            for side, expect in zip(got.values(), wanted):
+                assert np.abs(side - expect).max() <= 1e-12, (stage, separate, colour_material)
+
+
+def test_the_oracle_states_the_floor_the_add_on_uses():
+    from core.lighting import ATTENUATION_FLOOR
+    assert oracle.ATTENUATION_FLOOR == ATTENUATION_FLOOR
+
+
+def test_a_program_holds_only_the_terms_its_key_needs():
+    """A matte material under a sun computes no power, no view and no
+    distance; a light that adds nothing is not in the program at all."""
+    sun = LightParams("sun", kind="DIRECTIONAL", specular=(0.0, 0.0, 0.0))
+    dark = LightParams("dark", kind="POINT", ambient=(0.0, 0.0, 0.0), diffuse=(0.0, 0.0, 0.0),
+                       specular=(0.0, 0.0, 0.0))
+    key = material_key(MaterialParams("m"), [sun, dark], SceneParams())
+    program = plan.material_program(key)
+    assert [call.light for call in program.lights] == ["sun"]
+    prims = {op.prim for call in program.lights for op in call.program.ops} | {op.prim for op in program.program.ops}
+    assert not prims & {"pow", "length", "normalize", "reflect"}, prims
+    assert S.VIEW_AXIS not in {i.name for i in program.program.inputs}
