@@ -27,24 +27,16 @@ from . import drivers, osl
 from .emit import emit, socket_default
 from .graph import Graph, Number
 from .light_instances import SEQUENTIAL_AFTER, LightSource, ensure_light_instance, light_tag
-from .tags import ARTIST_OUTPUT, BUILDING, GENERATED, SLOT, TAG, Groups, tag_of
+from . import outputs
+from .tags import BUILDING, GENERATED, SLOT, TAG, Groups, generated_nodes, is_generated, tag_of
 from .texture import ensure_texture_group, relink, remember_links, texture_node
 
 PREFIX = "FF "
-ENGINE_TARGETS = {"CYCLES", "EEVEE"}
 KEY_PROP = "_ff_key"
 VALUES_PROP = "_ff_values"
 SHAPE_PROP = "_ff_shape"  # generated node and link counts at build: a damaged tree is rebuilt
 EMISSION_SAMPLING_PROP = "_ff_emission_sampling"  # the artist's Cycles emission sampling, back on disable
 BASE_SLOT = BASE
-
-
-def is_generated(node: bpy.types.Node) -> bool:
-    return tag_of(node) == GENERATED
-
-
-def generated_nodes(tree: bpy.types.NodeTree) -> list[bpy.types.Node]:
-    return [n for n in tree.nodes if is_generated(n)]
 
 
 def light_nodes(material: bpy.types.Material) -> list[bpy.types.Node]:
@@ -82,7 +74,7 @@ def build(material: bpy.types.Material, key: MaterialKey, sources: dict[str, Lig
     except Exception:
         _remove(tree, BUILDING)
         raise
-    _remember_artist_output(tree)
+    outputs.remember_artist_output(tree)
     remember_links(material)
     _remove(tree, GENERATED)
     for node in tree.nodes:
@@ -93,8 +85,8 @@ def build(material: bpy.types.Material, key: MaterialKey, sources: dict[str, Lig
     texture = texture_node(tree)
     if texture is not None:
         relink(material, texture)
-    outputs = {n.target: n for n in generated_nodes(tree) if n.bl_idname == "ShaderNodeOutputMaterial"}
-    outputs[_primary_target(tree)].is_active_output = True
+    generated_outputs = {n.target: n for n in generated_nodes(tree) if n.bl_idname == "ShaderNodeOutputMaterial"}
+    generated_outputs[outputs.primary_target(tree)].is_active_output = True
     _no_light_source(material)
     material[KEY_PROP] = build_digest(material, key, sources, gated, use_osl)
     material[SHAPE_PROP] = list(_shape(tree))
@@ -110,7 +102,7 @@ def build_digest(material: bpy.types.Material, key: MaterialKey, sources: dict[s
     sequential = len(key.lights) > SEQUENTIAL_AFTER
     primary, secondary = chains(key)
     lights = [light_tag(sources[lk.name], lk, sequential, lk.name in gated) for _slot, lk in primary + secondary]
-    return key.digest() + repr(lights) + repr(_contested(material.node_tree)) + ("|OSL" if use_osl else "")
+    return key.digest() + repr(lights) + repr(outputs.contested(material.node_tree)) + ("|OSL" if use_osl else "")
 
 
 def _shape(tree: bpy.types.NodeTree) -> tuple[int, int]:
@@ -129,18 +121,8 @@ def intact(material: bpy.types.Material, groups: Groups) -> bool:
     for node in generated_nodes(tree):
         if node.bl_idname == "ShaderNodeGroup" and (node.node_tree is None or not groups.intact(node.node_tree)):
             return False
-    output = tree.get_output_node(_primary_target(tree))
+    output = tree.get_output_node(outputs.primary_target(tree))
     return output is not None and is_generated(output)
-
-
-def _primary_target(tree: bpy.types.NodeTree) -> str:
-    """The output target the generated outputs are checked and activated by:
-    one per engine where the artist's outputs contest them or the OSL shader
-    feeds Cycles apart, else one for all."""
-    contested = _contested(tree)
-    if contested:
-        return contested[0]
-    return "CYCLES" if any(n.get(SLOT) == osl.SCRIPT_SLOT for n in generated_nodes(tree)) else "ALL"
 
 
 COLOUR_SLOT = "Colour"
@@ -200,7 +182,7 @@ def _emit(g: Graph, key: MaterialKey, sources: dict[str, LightSource], gated: se
     if use_osl:
         script = osl.emit_script(g, key, lights, [lk.name in gated or sources[lk.name].toggles for lk in key.lights],
                                  BASE_SLOT)
-    output_emission(g, total, script)
+    outputs.output_emission(g, total, script)
 
 
 def texture_call(key: MaterialKey, groups: Groups):
@@ -213,24 +195,6 @@ def texture_call(key: MaterialKey, groups: Groups):
         return {S.COLOR: node.outputs[S.COLOR]}
 
     return call
-
-
-def output_emission(g: Graph, colour, script: bpy.types.Node | None = None) -> None:
-    """``colour`` as emission into the generated outputs (Cycles' from the
-    OSL ``script`` where there is one).  Blender picks, per engine, an
-    output of that exact target over an ALL one, then the active one, then
-    the first; only one output per tree is active, so where the artist has
-    engine outputs there is one per engine, the contested one made active
-    at the end of the build."""
-    emission = g.node("ShaderNodeEmission", "Emission")
-    emission.inputs["Strength"].default_value = 1.0
-    g.feed(emission.inputs["Color"], _colour_value(colour))
-    contested = _contested(g.tree)
-    for target in ["ALL"] if not contested and script is None else sorted(ENGINE_TARGETS):
-        output = g.node("ShaderNodeOutputMaterial", "Output" if target == "ALL" else f"Output {target}")
-        output.target = target
-        surface = script.outputs[osl.OUTPUT] if script is not None and target == "CYCLES" else emission.outputs[0]
-        g.tree.links.new(surface, output.inputs["Surface"])
 
 
 def _colour_value(value):
@@ -255,20 +219,6 @@ def _current_colour(g: Graph, source: str) -> bpy.types.NodeSocket:
     return g.clamp01(node.outputs["Color"], name="Current Colour", slot=COLOUR_SLOT)
 
 
-def _artist_outputs(tree: bpy.types.NodeTree) -> dict[str, list[bpy.types.Node]]:
-    outputs: dict[str, list[bpy.types.Node]] = {}
-    for node in tree.nodes:
-        if node.bl_idname == "ShaderNodeOutputMaterial" and tag_of(node) not in (GENERATED, BUILDING):
-            outputs.setdefault(node.target, []).append(node)
-    return outputs
-
-
-def _contested(tree: bpy.types.NodeTree) -> list[str]:
-    """The engines for which the artist has an output of that exact target
-    (Blender prefers it there over any other)."""
-    return sorted(_artist_outputs(tree).keys() & ENGINE_TARGETS)
-
-
 def _below_artist(tree: bpy.types.NodeTree) -> tuple[float, float]:
     """Where the generated nodes start: below the artist's nodes, so neither
     hides the other."""
@@ -276,17 +226,6 @@ def _below_artist(tree: bpy.types.NodeTree) -> tuple[float, float]:
     left = min((n.location.x for n in own), default=0.0)
     bottom = min((n.location.y - n.dimensions.y for n in own), default=0.0)
     return (left, bottom - 400.0)
-
-
-def _remember_artist_output(tree: bpy.types.NodeTree) -> None:
-    """Tag the artist's active output, once, before the generated outputs
-    take over (a tag survives the artist renaming it)."""
-    artist = [n for nodes in _artist_outputs(tree).values() for n in nodes]
-    if any(ARTIST_OUTPUT in n for n in artist):
-        return
-    active = next((n for n in artist if n.is_active_output), None)
-    if active is not None:
-        active[ARTIST_OUTPUT] = True
 
 
 def _remove(tree: bpy.types.NodeTree, tag: str) -> None:
@@ -329,11 +268,7 @@ def restore(material: bpy.types.Material) -> None:
     remember_links(material)  # a texture linked in comes back when the lighting is turned on again
     _remove(tree, GENERATED)
     _remove(tree, BUILDING)
-    for node in tree.nodes:
-        if ARTIST_OUTPUT in node:
-            if node.bl_idname == "ShaderNodeOutputMaterial":
-                node.is_active_output = True
-            del node[ARTIST_OUTPUT]
+    outputs.restore_artist_output(tree)
     _restore_emission_sampling(material)
     for prop in (KEY_PROP, VALUES_PROP, SHAPE_PROP, osl.NODE_TREE_ONLY):
         if prop in material:
@@ -366,7 +301,7 @@ def shadowed_engines(material: bpy.types.Material) -> list[str]:
     if not has_generated(material):
         return []
     tree = material.node_tree
-    return [t for t in sorted(ENGINE_TARGETS)
+    return [t for t in sorted(outputs.ENGINE_TARGETS)
             if tree.get_output_node(t) is None or not is_generated(tree.get_output_node(t))]
 
 

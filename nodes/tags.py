@@ -34,6 +34,15 @@ def tag_of(item) -> str | None:
     return value if isinstance(value, str) else None
 
 
+def is_generated(node: bpy.types.Node) -> bool:
+    """A node of a material's generated lighting."""
+    return tag_of(node) == GENERATED
+
+
+def generated_nodes(tree: bpy.types.NodeTree) -> list[bpy.types.Node]:
+    return [n for n in tree.nodes if is_generated(n)]
+
+
 def owner_of(tree: bpy.types.NodeTree) -> bpy.types.ID | None:
     value = tree.get(OWNER)
     return value if isinstance(value, bpy.types.ID) else None

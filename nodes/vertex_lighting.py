@@ -136,7 +136,8 @@ def emit_material(g: Graph, key: MaterialKey, sources, gated, groups) -> None:
     (``core.plan``) fed by the corner colour attribute (the back one on
     back faces with two-sided lighting, picked by Backfacing) and, where
     it is kept apart, the specular one; the texture environment per pixel."""
-    from .material import output_emission, texture_call
+    from .material import texture_call
+    from .outputs import output_emission
     geometry = g.node("ShaderNodeNewGeometry", "Geometry") if key.two_sided else None
 
     def read(front_name: str, back_name: str, label: str):

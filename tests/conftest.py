@@ -1,9 +1,13 @@
 """The extension is built with Blender's tool and installed from its zip into
-a throw-away user folder before bpy is first imported, exactly as an
-artist's Blender would load it."""
+a throw-away user folder, exactly as an artist's Blender would load it,
+once the collected tests have imported bpy: a run of the bpy-free tests
+alone (``tests/test_plan.py``, ``tests/test_layout.py``...) imports no
+Blender and installs nothing.  The user folder is chosen before anything
+imports bpy, as Blender reads it then."""
 
 from __future__ import annotations
 
+import os
 import sys
 import tempfile
 from pathlib import Path
@@ -17,11 +21,38 @@ sys.path.insert(0, str(ROOT))
 from devtools import harness  # noqa: E402
 
 WORKDIR = Path(tempfile.mkdtemp(prefix="ff-tests-"))
-FF = harness.load_extension(WORKDIR)
+os.environ.setdefault("BLENDER_USER_RESOURCES", str(WORKDIR / "user"))
+#: Modules a test module can import with no Blender.
+BPY_FREE = {"core", "oracle", "mesa_gl", "conftest", "devtools.harness"}
 
-import bpy  # noqa: E402
 
-from devtools.compare import compare_render  # noqa: E402
+def installed():
+    """The extension, built and installed on first use."""
+    return harness.load_extension(WORKDIR)
+
+
+def _needs_blender(path: Path) -> bool:
+    """Whether a test module imports, at its top, anything that needs the
+    extension installed first (bpy, the extension, Blender-side tools)."""
+    import ast
+    for node in ast.parse(path.read_text()).body:
+        if isinstance(node, ast.Import):
+            modules = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0:
+            modules = [f"{node.module}.{alias.name}" for alias in node.names]
+        else:
+            continue
+        for module in modules:
+            root = module.split(".")[0]
+            if root in ("bpy", "bl_ext", "mathutils") or (root == "devtools" and module not in BPY_FREE) or \
+                    root.startswith("test_"):
+                return True
+    return False
+
+
+def pytest_collectstart(collector):
+    if isinstance(collector, pytest.Module) and _needs_blender(Path(collector.path)):
+        installed()
 
 
 def pytest_configure(config):
@@ -30,17 +61,18 @@ def pytest_configure(config):
 
 @pytest.fixture
 def ff():
-    return FF
+    return installed()
 
 
 @pytest.fixture
-def scene():
+def scene(ff):
     return harness.new_scene()
 
 
 @pytest.fixture
 def no_auto_sync(ff):
     """Take the add-on's update handler out, so nothing but drivers can act."""
+    import bpy
     from bl_ext.user_default.fixed_function.addon import handlers
     bpy.app.handlers.depsgraph_update_post.remove(handlers.on_depsgraph_update)
     yield
@@ -63,6 +95,8 @@ def render(tmp_path):
 OSL_BY_DEFAULT = ("test_scenes.py", "test_stress.py", "test_osl.py",
                   "test_drivers.py::test_moving_light_and_camera_needs_no_sync",
                   "test_real_scenes.py::test_startup_scene_enable_and_switch_models")
+#: ...but for these, whose OSL compile alone takes many seconds.
+OSL_SLOW = ("test_stress.py::test_150_lights_in_one_material",)
 
 
 def pytest_collection_modifyitems(config, items):
@@ -71,7 +105,7 @@ def pytest_collection_modifyitems(config, items):
         if callspec is None or callspec.params.get("backend") != "osl":
             continue
         name = item.nodeid.split("/")[-1].split("[")[0]
-        if not any(name == wanted or name.split("::")[0] == wanted for wanted in OSL_BY_DEFAULT):
+        if name in OSL_SLOW or not any(name == wanted or name.split("::")[0] == wanted for wanted in OSL_BY_DEFAULT):
             item.add_marker(pytest.mark.slow)
 
 
@@ -88,6 +122,8 @@ def compare(tmp_path, backend):
     (see devtools.compare); a render with NaN or Inf fails at once.  With
     the OSL backend the scene renders with Open Shading Language on the CPU
     and the scene's fixed-function materials must have their OSL shader."""
+    import bpy
+    from devtools.compare import compare_render
     counter = iter(range(10_000))
 
     def _compare(scene, raycast: bool = True):
@@ -111,6 +147,7 @@ def _osl_materials() -> tuple[list, list]:
     """The file's own fixed-function materials the OSL shader covers (a
     linked one is read, not rebuilt; glColor, textures and per-vertex
     lighting keep the node tree), and those of them with their OSL shader."""
+    import bpy
     from bl_ext.user_default.fixed_function.nodes import material as material_tree, osl
     ff = lambda m: m.fixed_function
     managed = [m for m in bpy.data.materials if m.library is None and material_tree.has_generated(m)

@@ -157,3 +157,15 @@ def test_the_zip_validates_and_ships_no_verification(package):
                 roots |= {(node.module or "").split(".")[0] for node in ast.walk(tree)
                           if isinstance(node, ast.ImportFrom) and node.level == 0}
                 assert not roots & {"oracle", "devtools", "tests"}, name
+
+
+def test_the_bpy_free_tests_run_without_blender(tmp_path):
+    """A run of the bpy-free tests alone imports no Blender module and
+    installs no extension (the conftest installs once a test needs bpy)."""
+    import subprocess
+    import sys
+    script = ("import sys, pytest\n"
+              f"code = pytest.main(['-q', '-p', 'no:cacheprovider', {str(ROOT / 'tests' / 'test_plan.py')!r}])\n"
+              "sys.exit(code or (3 if {'bpy', 'gpu', 'mathutils'} & set(sys.modules) else 0))\n")
+    result = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]

@@ -223,17 +223,19 @@ def test_mouselook_moves_in_the_camera_frame(camera):
     assert np.allclose(world(camera)[:3, 3], before[:3, 3] + before[:3, 0] * 0.5 - before[:3, 2], atol=1e-5)
 
 
+@pytest.mark.parametrize("steps", [10_000, pytest.param(100_000, marks=pytest.mark.slow)])
 @pytest.mark.parametrize("mode", ["FLY", "ROLLING_BALL", "MOUSELOOK", "ROTATE_TRANSLATE", "LOOKAT"])
-def test_100000_random_steps_stay_orthonormal_in_float32(ff, mode):
-    """Every pose goes through Blender's float32 Matrix between steps."""
+def test_random_steps_stay_orthonormal_in_float32(ff, mode, steps):
+    """Every pose goes through Blender's float32 Matrix between steps (10,000
+    steps a mode by default, 100,000 in the slow tier)."""
     from bl_ext.user_default.fixed_function.core.navigation import Motion, NavState, controller_for
     controller, state = controller_for(mode), NavState(target=np.zeros(3))
     matrix = np.array(Matrix.Translation((0.0, -8.0, 1.0)) @ Matrix.Rotation(1.2, 4, "X"), float)
     rng = np.random.default_rng(11)
-    rotate, translate = rng.normal(0, 0.05, (100_000, 3)), rng.normal(0, 0.05, (100_000, 3))
-    mouse = rng.normal(0, 8.0, (100_000, 2))
+    rotate, translate = rng.normal(0, 0.05, (steps, 3)), rng.normal(0, 0.05, (steps, 3))
+    mouse = rng.normal(0, 8.0, (steps, 2))
     worst = 0.0
-    for i in range(100_000):
+    for i in range(steps):
         motion = Motion(rotate=tuple(rotate[i]), translate=tuple(translate[i]), mouse=tuple(mouse[i]),
                         target=tuple(translate[i] * 0.1))
         matrix = np.array(Matrix(controller.step(matrix, motion, state).tolist()), float)  # float32 round trip

@@ -1,0 +1,84 @@
+"""The generated Material Outputs, per engine, beside the artist's.
+
+Blender picks, per engine, an output of that exact target over an ALL one,
+then the active one, then the first.  The generated lighting feeds an
+output of its own, made active; where the artist has outputs for one
+engine (Cycles or EEVEE), or the OSL shader feeds Cycles apart, there is a
+generated output per engine.  The artist's active output is tagged when the
+generated one takes over (a tag survives a rename) and made active again
+when the lighting is turned off.
+"""
+
+from __future__ import annotations
+
+import bpy
+
+from ..core.plan import COLOR
+from . import osl
+from .emit import socket_default
+from .graph import Graph
+from .tags import ARTIST_OUTPUT, BUILDING, GENERATED, SLOT, generated_nodes, tag_of
+
+ENGINE_TARGETS = {"CYCLES", "EEVEE"}
+
+
+def artist_outputs(tree: bpy.types.NodeTree) -> dict[str, list[bpy.types.Node]]:
+    outputs: dict[str, list[bpy.types.Node]] = {}
+    for node in tree.nodes:
+        if node.bl_idname == "ShaderNodeOutputMaterial" and tag_of(node) not in (GENERATED, BUILDING):
+            outputs.setdefault(node.target, []).append(node)
+    return outputs
+
+
+def contested(tree: bpy.types.NodeTree) -> list[str]:
+    """The engines for which the artist has an output of that exact target
+    (Blender prefers it there over any other)."""
+    return sorted(artist_outputs(tree).keys() & ENGINE_TARGETS)
+
+
+def primary_target(tree: bpy.types.NodeTree) -> str:
+    """The output target the generated outputs are checked and activated by:
+    one per engine where the artist's outputs contest them or the OSL shader
+    feeds Cycles apart, else one for all."""
+    engines = contested(tree)
+    if engines:
+        return engines[0]
+    return "CYCLES" if any(n.get(SLOT) == osl.SCRIPT_SLOT for n in generated_nodes(tree)) else "ALL"
+
+
+def output_emission(g: Graph, colour, script: bpy.types.Node | None = None) -> None:
+    """``colour`` as emission into the generated outputs (Cycles' from the
+    OSL ``script`` where there is one).  Blender picks, per engine, an
+    output of that exact target over an ALL one, then the active one, then
+    the first; only one output per tree is active, so where the artist has
+    engine outputs there is one per engine, the contested one made active
+    at the end of the build."""
+    emission = g.node("ShaderNodeEmission", "Emission")
+    emission.inputs["Strength"].default_value = 1.0
+    g.feed(emission.inputs["Color"], socket_default(COLOR, colour) if isinstance(colour, tuple) else colour)
+    engines = contested(g.tree)
+    for target in ["ALL"] if not engines and script is None else sorted(ENGINE_TARGETS):
+        output = g.node("ShaderNodeOutputMaterial", "Output" if target == "ALL" else f"Output {target}")
+        output.target = target
+        surface = script.outputs[osl.OUTPUT] if script is not None and target == "CYCLES" else emission.outputs[0]
+        g.tree.links.new(surface, output.inputs["Surface"])
+
+
+def remember_artist_output(tree: bpy.types.NodeTree) -> None:
+    """Tag the artist's active output, once, before the generated outputs
+    take over (a tag survives the artist renaming it)."""
+    artist = [n for nodes in artist_outputs(tree).values() for n in nodes]
+    if any(ARTIST_OUTPUT in n for n in artist):
+        return
+    active = next((n for n in artist if n.is_active_output), None)
+    if active is not None:
+        active[ARTIST_OUTPUT] = True
+
+
+def restore_artist_output(tree: bpy.types.NodeTree) -> None:
+    """Make the artist's tagged output active again, and untag it."""
+    for node in tree.nodes:
+        if ARTIST_OUTPUT in node:
+            if node.bl_idname == "ShaderNodeOutputMaterial":
+                node.is_active_output = True
+            del node[ARTIST_OUTPUT]
