@@ -36,7 +36,7 @@ from .graph import Graph, holds
 from .light_instances import SEQUENTIAL_AFTER, LightSource, ensure_light_instance, light_tag
 from .sockets import S
 from .tags import ARTIST_OUTPUT, BUILDING, GENERATED, SLOT, TAG, Groups, tag_of
-from .texture import ensure_texture_group, relink, remember_links, texture_node
+from .texture import add_texture_node, relink, remember_links, texture_node
 
 PREFIX = "FF "
 ENGINE_TARGETS = {"CYCLES", "EEVEE"}
@@ -191,7 +191,6 @@ def _primary_target(tree: bpy.types.NodeTree) -> str:
 #: The light input each tracked material colour (glColorMaterial) feeds.
 TRACKED_INPUTS = {"ambient": S.AMBIENT, "diffuse": S.DIFFUSE, "specular": S.SPECULAR}
 COLOUR_SLOT = "Colour"
-TEXTURE_SLOT = "Texture"
 
 
 def chains(key: MaterialKey) -> tuple[list[tuple[str, LightKey]], list[tuple[str, LightKey]]]:
@@ -267,7 +266,7 @@ def _emit(g: Graph, key: MaterialKey, sources: dict[str, LightSource], gated: se
             total = g.vmath("ADD", total, name=BASE_SLOT, slot=BASE_SLOT)
     clamp = g.clamp01 if key.clamp else (lambda c: c)
     if key.texture != "NONE":
-        texture = g.group(ensure_texture_group(key.texture, groups), TEXTURE_SLOT, slot=TEXTURE_SLOT)
+        texture = add_texture_node(g, key.texture, groups)
         g.feed(texture.inputs[S.COLOR], clamp(total) if total is not None else (0.0, 0.0, 0.0, 1.0))
         total = texture.outputs[S.COLOR]
         specular = chain(secondary)

@@ -6,7 +6,7 @@ ADD Cf + Ct.  An RGB texture is one whose alpha is 1 (the unlinked default).
 The texture inputs are clamped to [0, 1], the range a GL texture holds.
 
 The texture itself is whatever the artist links into the generated
-"Texture" node's inputs; the links are remembered on the artist's node by a
+"Texture" node's inputs (labelled so in the editor: ``LABEL``); the links are remembered on the artist's node by a
 tag (``FEEDS``), so a rebuild, or turning the lighting off and on again,
 links it once more.
 """
@@ -25,6 +25,9 @@ WHITE = (1.0, 1.0, 1.0, 1.0)
 #: on an artist's node: {"material": the material, texture input name: {"output": identifier, "muted": 0 or 1}}
 FEEDS = "_ff_texture_feeds"
 INPUTS = (S.TEXTURE_COLOR, S.TEXTURE_ALPHA)
+SLOT_NAME = "Texture"
+#: What the editor shows on the generated Texture node (the README's name for it).
+LABEL = "Texture"
 
 
 def ensure_texture_group(mode: str, groups: Groups) -> bpy.types.NodeTree:
@@ -52,9 +55,18 @@ def _build(mode: str) -> bpy.types.NodeTree:
     return tree
 
 
+def add_texture_node(g, mode: str, groups: Groups) -> bpy.types.Node:
+    """The generated Texture node (its mode's group) in the graph ``g``
+    builds, labelled "Texture" as the editor shows it; the artist links
+    the texture into its Texture Color and Texture Alpha inputs."""
+    node = g.group(ensure_texture_group(mode, groups), SLOT_NAME, slot=SLOT_NAME)
+    node.label = LABEL
+    return node
+
+
 def texture_node(tree: bpy.types.NodeTree) -> bpy.types.Node | None:
     """The generated Texture node of a material's tree, if any."""
-    return next((n for n in tree.nodes if n.get(TAG) == GENERATED and n.get(SLOT) == "Texture"), None)
+    return next((n for n in tree.nodes if n.get(TAG) == GENERATED and n.get(SLOT) == SLOT_NAME), None)
 
 
 def _records(node: bpy.types.Node, material: bpy.types.Material) -> dict:

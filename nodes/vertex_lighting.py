@@ -134,8 +134,8 @@ def emit_material(g: Graph, key: MaterialKey, sources, gated, groups) -> None:
     back one on back faces with two-sided lighting), through the texture
     environment per pixel, with the specular sum added after it where it is
     kept apart, as emission."""
-    from .material import ENGINE_TARGETS, TEXTURE_SLOT, _contested
-    from .texture import ensure_texture_group
+    from .material import ENGINE_TARGETS, _contested
+    from .texture import add_texture_node
     geometry = g.node("ShaderNodeNewGeometry", "Geometry") if key.two_sided else None
 
     def read(front_name: str, back_name: str, label: str):
@@ -149,7 +149,7 @@ def emit_material(g: Graph, key: MaterialKey, sources, gated, groups) -> None:
 
     colour = read(FRONT, BACK, "Vertex Colour")
     if key.texture != "NONE":
-        texture = g.group(ensure_texture_group(key.texture, groups), TEXTURE_SLOT, slot=TEXTURE_SLOT)
+        texture = add_texture_node(g, key.texture, groups)
         g.feed(texture.inputs["Color"], colour)
         colour = texture.outputs["Color"]
     if key.separate_specular:

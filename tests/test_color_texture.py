@@ -808,3 +808,17 @@ def test_a_generated_modifier_turned_off_for_render_is_turned_back_on(scene, tmp
     sphere.modifiers[-1].show_render = False
     _vertex_check(vertex_adapter.measure(scene, tmp_path / "v.exr"), pixels=100)
     assert sphere.modifiers[-1].show_render
+
+
+@pytest.mark.parametrize("shade_model", ["PIXEL", "SMOOTH"])
+def test_the_generated_texture_node_is_labelled_texture(shade_model):
+    """The README names the node to link a texture into "Texture": the
+    node editor shows that label, on Blender's startup Material."""
+    bpy.ops.wm.read_homefile()
+    material = bpy.data.materials["Material"]
+    material.fixed_function.shade_model = shade_model
+    material.fixed_function.texture_mode = "MODULATE"
+    material.fixed_function.enabled = True
+    bpy.ops.fixed_function.sync()
+    (node,) = [n for n in material.node_tree.nodes if n.label == "Texture"]
+    assert node == texture_node(material) and "Texture Color" in node.inputs
