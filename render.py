@@ -57,6 +57,7 @@ if __name__ == "__main__":
     EARLY = _EarlySignals()
 
 import os  # noqa: E402
+import shutil  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -71,8 +72,9 @@ def _point_stdout_at(fd: int) -> None:
     os.dup2(fd, 1)
 
 
-def _render_py(batch, harness):
-    """The shipped job with the checkout's example scenes and --check."""
+def _render_py(batch, harness, workdir: Path):
+    """The shipped job with the checkout's example scenes and --check
+    (whose comparison renders go to ``workdir``)."""
     import numpy as np
 
     import scenes as examples
@@ -88,7 +90,7 @@ def _render_py(batch, harness):
 
         def __init__(self):
             super().__init__()
-            self.workdir = Path(tempfile.mkdtemp(prefix="ff-batch-"))
+            self.workdir = workdir
 
         def add_arguments(self, parser):
             parser.add_argument("--check", action="store_true",
@@ -120,6 +122,10 @@ def _render_py(batch, harness):
                                        f"{'s' if len(bad) > 1 else ''} {', '.join(map(str, bad))}",
                                        batch.EXIT_FAILED)
             return status
+
+        def _abort(self):
+            super()._abort()
+            shutil.rmtree(workdir.parent, ignore_errors=True)  # the process ends at once: nothing else removes it
 
         def configure(self, scene, args):
             super().configure(scene, args)
@@ -189,19 +195,33 @@ def _render_py(batch, harness):
     return RenderPy()
 
 
-def main(early: _EarlySignals, argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, early: _EarlySignals | None = None) -> int:
     """Install the extension from this checkout, then run the job; the exit
-    status.  Standard output carries only what programs read: the install's
-    chatter is dropped, and Blender's lines go to standard error."""
+    status.  ``early`` records the signals that come before the job's own
+    handlers (made here when not given: a caller should make it first
+    thing).  Standard output carries only what programs read: the install's
+    chatter is dropped, and Blender's lines go to standard error.  The
+    job's temporary folder (the extension's user folder, its zip, the
+    --check renders) is removed when it ends."""
+    early = early or _EarlySignals()
+    workdir = Path(tempfile.mkdtemp(prefix="ff-batch-"))
+    try:
+        return _install_and_run(sys.argv[1:] if argv is None else argv, early, workdir)
+    finally:
+        shutil.rmtree(workdir, ignore_errors=True)
+
+
+def _install_and_run(argv: list[str], early: _EarlySignals, workdir: Path) -> int:
     stdout = os.fdopen(os.dup(1), "w")
     with open(os.devnull, "w") as null:
         _point_stdout_at(null.fileno())
     sys.path[:0] = [str(ROOT), str(ROOT / "examples")]
     try:
         from devtools import harness
-        harness.load_extension(Path(tempfile.mkdtemp(prefix="ff-batch-")))
+        harness.load_extension(workdir)
         from bl_ext.user_default.fixed_function.addon import batch
-        job = _render_py(batch, harness)
+        (workdir / "check").mkdir()
+        job = _render_py(batch, harness, workdir / "check")
     except Exception as error:  # noqa: BLE001 - one line, never a traceback
         if early.signals():
             sys.stderr.write("render.py: interrupted before the first frame; nothing was written\n")
@@ -211,8 +231,8 @@ def main(early: _EarlySignals, argv: list[str] | None = None) -> int:
         return 1
     finally:
         _point_stdout_at(2)
-    return job.main(sys.argv[1:] if argv is None else argv, stdout=stdout, pending=early.signals())
+    return job.main(argv, stdout=stdout, pending=early.signals())
 
 
 if __name__ == "__main__":
-    sys.exit(main(EARLY))
+    sys.exit(main(early=EARLY))

@@ -23,8 +23,8 @@ from devtools import harness, scenes
 RENDER = [sys.executable, str(ROOT / "render.py")]
 
 
-def run(*args, cwd, timeout=300, command=RENDER):
-    env = {k: v for k, v in os.environ.items() if k != "BLENDER_USER_RESOURCES"}
+def run(*args, cwd, timeout=300, command=RENDER, env=None):
+    env = {**{k: v for k, v in os.environ.items() if k != "BLENDER_USER_RESOURCES"}, **(env or {})}
     return subprocess.run([*command, *map(str, args)], cwd=cwd, capture_output=True, text=True,
                           timeout=timeout, env=env)
 
@@ -221,6 +221,17 @@ def test_a_later_frame_that_cannot_be_written(tmp_path, saved_blend):
     assert [f["frame"] for f in summary["frames"]] == [1] and "cannot write frame 2" in summary["error"]
 
 
+def test_a_run_leaves_nothing_in_the_temporary_folder(tmp_path, saved_blend):
+    """The job's own temporary folder (the extension's user folder and zip,
+    --check's renders) goes when it ends: --list, a render and a check."""
+    temporary = tmp_path / "tmp"
+    temporary.mkdir()
+    for args in (["--list"], [saved_blend, "-o", "out/f"], ["lambert", "--check", "--resolution", "16x16"]):
+        result = run(*args, cwd=tmp_path, env={"TMPDIR": str(temporary)})
+        assert result.returncode == 0, result.stderr
+        assert not [p.name for p in temporary.iterdir() if p.name.startswith("ff-batch-")], args
+
+
 def test_negative_frames_are_frames(tmp_path, saved_blend):
     result = run(saved_blend, "--frames", "-2-0", "-o", "out/f_####", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
@@ -249,8 +260,11 @@ def test_second_ctrl_c_stops_inside_a_long_frame(tmp_path, saved_blend):
     bpy.context.scene.cycles.samples = 1 << 20  # minutes
     slow = tmp_path / "slow.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(slow))
+    temporary = tmp_path / "tmp"
+    temporary.mkdir()
     proc = subprocess.Popen([*RENDER, str(slow), "--keep-render-settings", "-o", str(tmp_path / "out" / "f"),
-                             "--json", "-"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--json", "-"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "TMPDIR": str(temporary)})
     time.sleep(4.0)  # well into the frame
     proc.send_signal(signal.SIGINT)
     time.sleep(0.3)
@@ -261,6 +275,7 @@ def test_second_ctrl_c_stops_inside_a_long_frame(tmp_path, saved_blend):
     assert own_lines(err) == ["render.py: interrupted after 0 of 1 frames; finished frames are kept "
                               "(rerun with --skip-existing to resume)"]
     assert json.loads(out)["interrupted"] and not list((tmp_path / "out").iterdir())  # no partial frame
+    assert not [p.name for p in temporary.iterdir() if p.name.startswith("ff-batch-")]  # its folder went too
 
 
 def test_interrupted_run_keeps_frames_and_resumes(tmp_path, saved_blend):
@@ -337,7 +352,7 @@ def test_check_fails_when_a_frame_is_not_finite(tmp_path):
             harness.combined(passes)[3, 5, 0] = float("nan")
             return passes, seconds
         harness.render_passes = with_nan
-        sys.exit(render.main(early))
+        sys.exit(render.main(early=early))
     """))
     result = run("lambert", "--check", "--resolution", "16x16", "--frames", "1-2", "-o", "out/f", "--json", "-",
                  cwd=tmp_path, command=[sys.executable, str(script)])

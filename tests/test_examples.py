@@ -21,3 +21,18 @@ def test_main_job_renders_every_figure(tmp_path):
     for extra in ("contact_sheet.png", "intensity_plot.png"):
         assert (tmp_path / extra).stat().st_size > 5000
     assert "main job: OK" in result.stdout
+
+
+def test_fly_through_example_renders_its_frames(tmp_path):
+    """``python examples/fly_through.py``, as the README runs it, on two
+    small frames: the camera recorded by navigate_step moves between them."""
+    import numpy as np
+    import OpenImageIO as oiio
+    out = tmp_path / "fly"
+    result = subprocess.run([sys.executable, str(ROOT / "examples" / "fly_through.py"), "--out", str(out),
+                             "--frames", "2", "--size", "32"], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert sorted(p.name for p in out.iterdir()) == ["frame_0001.png", "frame_0002.png"]
+    first, second = (np.asarray(oiio.ImageBuf(str(out / name)).get_pixels(oiio.FLOAT))
+                     for name in ("frame_0001.png", "frame_0002.png"))
+    assert first[..., :3].max() > 0.2 and np.abs(first - second).max() > 0.05
