@@ -169,6 +169,16 @@ def _resolution(text: str) -> tuple[int, int]:
     return int(match[1]), int(match[2])
 
 
+def _materials(text: str) -> str | list[str]:
+    """'all', or the names of a comma-separated list (at least one)."""
+    if text == "all":
+        return text
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError(f"expected 'all' or comma-separated material names, got {text!r}")
+    return list(dict.fromkeys(names))
+
+
 def _frame(text: str) -> int:
     if not re.fullmatch(r"-?\d+", text) or not FRAME_LIMITS[0] <= int(text) <= FRAME_LIMITS[1]:
         raise argparse.ArgumentTypeError(f"expected a frame from {FRAME_LIMITS[0]} to {FRAME_LIMITS[1]}, "
@@ -342,9 +352,10 @@ class Batch:
                                  "number; '//' is the .blend's folder (default %(default)s)")
         parser.add_argument("--format", choices=sorted(FORMATS),
                             help="png (8-bit) or exr (float, linear); default: the output's extension, else png")
-        parser.add_argument("--materials", default="all",
-                            help="'all' or comma-separated names of rendered materials to light with "
-                                 "fixed-function lighting")
+        parser.add_argument("--materials", default="all", type=_materials,
+                            help="'all' or comma-separated names of rendered materials: light only these with "
+                                 "fixed-function lighting (the file's other materials keep their own shading "
+                                 "for this render)")
         parser.add_argument("--convert-principled", action="store_true",
                             help="first set those materials' GL colours from their Principled BSDF")
         parser.add_argument("--preset", help="give those materials a classic OpenGL material (see --list)")
@@ -473,22 +484,32 @@ class Batch:
         if args.materials == "all":
             materials = list(rendered.values())
         else:
-            wanted = [n.strip() for n in args.materials.split(",") if n.strip()]
-            missing = [n for n in wanted if n not in by_name]
+            missing = [n for n in args.materials if n not in by_name]
             if missing:
                 raise BatchError(f"no rendered material named {', '.join(map(repr, missing))} in scene "
                                  f"{scene.name!r}; materials: {', '.join(m.name for m in rendered.values()) or 'none'}")
-            materials = list(dict.fromkeys(by_name[n] for n in wanted))
+            materials = list(dict.fromkeys(by_name[n] for n in args.materials))
         if args.preset:
             try:
                 presets.preset(args.preset)
             except KeyError as error:
                 raise BatchError(error.args[0]) from None
+        # Only the named materials are lit: others the file lights are
+        # turned off for this render, but for linked ones, which stay as
+        # their library has them (and are listed as lit).
+        others = [m for m in rendered.values() if m not in materials and m.fixed_function.enabled]
+        turned_off = [m for m in others if sync.writable(m)]
+        materials += [m for m in others if not sync.writable(m)]
         linked = [m.name_full for m in materials if not sync.writable(m)]
         if linked:
             self._say(f"note: linked from a library, lit as the library has them: {', '.join(map(repr, linked))}")
+        if turned_off:
+            self._say(f"note: not named in --materials, rendered with their own shading: "
+                      f"{', '.join(repr(m.name) for m in turned_off)}")
         unconverted = []
         with sync.deferred(scene):
+            for material in turned_off:
+                material.fixed_function.enabled = False
             for material in materials:
                 if not sync.writable(material):
                     continue

@@ -203,6 +203,35 @@ def test_clear_one_line_errors(tmp_path, args, message):
     assert not list(tmp_path.rglob("*.png"))  # found before anything rendered
 
 
+@pytest.mark.parametrize("names", ["", ",", " ", " , "])
+def test_an_empty_material_list_is_an_error(tmp_path, names):
+    result = run("example", "--materials", names, cwd=tmp_path)
+    assert result.returncode == 2 and own_lines(result.stderr) == [
+        f"render.py: error: argument --materials: expected 'all' or comma-separated material names, got {names!r} "
+        "(--help lists the options)"], result.stderr
+
+
+def test_materials_lights_only_the_named_ones(tmp_path, saved_blend):
+    """--materials Paint on a file whose "Other" is already lit (a pure
+    red emission): Other renders with its own shading, as the JSON says."""
+    bpy.ops.wm.open_mainfile(filepath=str(saved_blend))
+    ff = bpy.data.materials["Other"].fixed_function
+    ff.ambient, ff.diffuse, ff.emission = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0)
+    ff.enabled = True
+    lit = tmp_path / "lit.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(lit))
+    every = run(lit, "-o", "all.png", "--json", "-", cwd=tmp_path)
+    only = run(lit, "--materials", "Paint", "-o", "paint.png", "--json", "-", cwd=tmp_path)
+    assert every.returncode == 0 and only.returncode == 0, every.stderr + only.stderr
+    assert json.loads(every.stdout)["materials"] == ["Other", "Paint"]
+    assert json.loads(only.stdout)["materials"] == ["Paint"]
+    assert own_lines(only.stderr) == ["render.py: note: not named in --materials, rendered with their own shading: "
+                                      "'Other'"]
+    corner = (slice(0, 6), slice(0, 6), slice(0, 3))  # the plane behind the sphere
+    assert np.all(read(tmp_path / "all.png")[corner] == (1.0, 0.0, 0.0))  # its fixed-function red
+    assert not np.any(np.all(read(tmp_path / "paint.png")[corner] == (1.0, 0.0, 0.0), axis=-1))
+
+
 def test_scene_without_camera(tmp_path, scene):
     scenes.add_sphere(scene, bpy.data.materials.new("M"), segments=8, rings=4)
     path = tmp_path / "nocam.blend"
