@@ -115,9 +115,16 @@ def configure_exact_render(scene, width: int, height: int, engine: str = "CYCLES
     settings.exr_codec = "ZIP"
 
 
+#: The order of a pass's channels, whatever order a file stores them in.
+CHANNEL_ORDER = {name: index for index, name in enumerate("RGBAXYZWUV")}
+
+
 def read_exr_passes(path: Path) -> dict[str, np.ndarray]:
-    """Every pass of a multilayer (multi-part) EXR, by layer.pass name, as
-    float arrays (H, W, C) with row 0 at the top."""
+    """Every pass of a multilayer EXR, by layer.pass name, as float arrays
+    (H, W, C) with row 0 at the top.  Both layouts Blender writes: one part
+    per pass (the default), and one part holding every pass as channels
+    named layer.pass.channel (``use_exr_interleave``, which files saved by
+    Blender before 5.0 have on)."""
     import OpenImageIO as oiio
     image = oiio.ImageInput.open(str(path))
     if image is None:
@@ -127,13 +134,28 @@ def read_exr_passes(path: Path) -> dict[str, np.ndarray]:
         sub = 0
         while image.seek_subimage(sub, 0):
             spec = image.spec()
-            pixels = image.read_image(sub, 0, 0, spec.nchannels, "float")
-            name = spec.get_string_attribute("name") or f"part{sub}"
-            passes[name] = np.asarray(pixels).reshape(spec.height, spec.width, spec.nchannels)
+            pixels = np.asarray(image.read_image(sub, 0, 0, spec.nchannels, "float"))
+            pixels = pixels.reshape(spec.height, spec.width, spec.nchannels)
+            name = spec.get_string_attribute("name")
+            if name:
+                passes[name] = pixels
+            else:
+                passes.update(_split_channels(pixels, list(spec.channelnames)))
             sub += 1
     finally:
         image.close()
     return passes
+
+
+def _split_channels(pixels: np.ndarray, names: list[str]) -> dict[str, np.ndarray]:
+    """One part's channels grouped into passes by their layer.pass prefix
+    (a name without a dot is a pass of its own), each in RGBA / XYZW order."""
+    grouped: dict[str, list[tuple[int, int]]] = {}
+    for index, name in enumerate(names):
+        prefix, dot, channel = name.rpartition(".")
+        key = prefix if dot else name
+        grouped.setdefault(key, []).append((CHANNEL_ORDER.get(channel, len(CHANNEL_ORDER)), index))
+    return {key: pixels[..., [index for _order, index in sorted(channels)]] for key, channels in grouped.items()}
 
 
 def render_passes(scene, path: Path) -> tuple[dict[str, np.ndarray], float]:
