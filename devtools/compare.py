@@ -37,6 +37,15 @@ HALF_EPS = 2.0 ** -10     # half float: 10 stored mantissa bits; within one ulp 
 FLOAT_EPS = 2.0 ** -23    # float32 film (Cycles)
 TINY = 2.0 ** -24         # half float's subnormal spacing: the absolute floor of either
 BAND_LIMIT = 0.05         # more of the covered pixels than this in the band: the measurement is too coarse
+#: The bound a render must stay within at its own shading points, by engine:
+#: Cycles' film is float32; EEVEE's keeps 11 significant bits (and llvmpipe
+#: truncates to them), so its colour alone carries up to 1e-3 at 1.0, and
+#: 2e-3 is twice what the film costs.  The main job and render.py --check
+#: both hold renders to these.
+BOUNDS = {"CYCLES": 1e-4, "EEVEE": 2e-3}
+#: A pixel's material number when several surfaces wrote the AOVs (the ray
+#: passed through one) or the number is no material's.
+SEVERAL = -2
 
 
 #: The current colour (glColor) and the texture each pixel's material read,
@@ -96,8 +105,11 @@ def add_geometry_aovs(scene, material_order=None) -> None:
     order = list(material_order) if material_order is not None else sorted(used, key=lambda m: m.name)
     for mat in used:
         tree = mat.node_tree
+        if tree is None:  # renders Blender's default surface, which writes no AOV
+            continue
         for node in [n for n in tree.nodes if n.name.startswith("AOV ")]:
             tree.nodes.remove(node)
+        _black_stays_opaque(tree)
         geometry = tree.nodes.new("ShaderNodeNewGeometry")
         geometry.name = "AOV Geometry"
         for name, kind, source in AOVS:
@@ -120,6 +132,27 @@ def add_geometry_aovs(scene, material_order=None) -> None:
             out.name, out.aov_name = f"AOV {fine}", fine
             tree.links.new(fraction.outputs["Vector"], out.inputs["Color"])
         _input_aovs(tree)
+
+
+def _black_stays_opaque(tree) -> None:
+    """A generated Emission of constant black is folded away by Cycles; with
+    AOV outputs left in the shader and no closure, Cycles then lets camera
+    rays pass through the surface (it renders opaque black without them).
+    Its colour is fed a zero Cycles cannot fold (1 - Is Camera Ray, exactly
+    0 for the camera rays that shade it), so the comparison renders what
+    the render does."""
+    for node in tree.nodes:
+        colour = node.inputs.get("Color") if node.bl_idname == "ShaderNodeEmission" else None
+        if (colour is None or node.get("_ff_tag") != "generated" or colour.is_linked
+                or any(colour.default_value[:3])):
+            continue
+        ray = tree.nodes.new("ShaderNodeLightPath")
+        ray.name = "AOV black light path"
+        zero = tree.nodes.new("ShaderNodeMath")
+        zero.name, zero.operation = "AOV black zero", "SUBTRACT"
+        zero.inputs[0].default_value = 1.0
+        tree.links.new(ray.outputs["Is Camera Ray"], zero.inputs[1])
+        tree.links.new(zero.outputs[0], colour)
 
 
 def _pass(passes: dict, name: str):
@@ -160,13 +193,25 @@ def _vector(passes: dict, name: str, eps: float) -> tuple[np.ndarray, np.ndarray
     return np.where(better, refined, coarse), np.where(better, fine_error, error)
 
 
-def aov_surface(passes: dict, oracle):
+def material_numbers(passes: dict, count: int | None = None) -> np.ndarray:
+    """Each pixel's material, its index in the comparison's order (N,): -1
+    where no material wrote the AOV, ``SEVERAL`` where more than one surface
+    did (the AOV's alpha counts the writers: a ray passed through one) or the
+    number is none of the ``count`` materials'."""
+    aov = _pass(passes, "ff_material").reshape(-1, 4)
+    value = np.nan_to_num(aov[:, 0], nan=-1.0, posinf=-1.0, neginf=-1.0)
+    number = np.rint(value).astype(np.int64) - 1
+    several = (aov[:, 3] > 1.5) | (number < -1) | ((number >= count) if count is not None else False)
+    return np.where(several, SEVERAL, number)
+
+
+def aov_surface(passes: dict, oracle, count: int | None = None):
     """The render's own shading points, with the material number each
-    material wrote (minus one: -1 where none did)."""
-    return aov_measurement(passes, oracle)[0]
+    material wrote (``material_numbers``: of ``count`` materials)."""
+    return aov_measurement(passes, oracle, count)[0]
 
 
-def aov_measurement(passes: dict, oracle):
+def aov_measurement(passes: dict, oracle, count: int | None = None):
     """The render's own shading points (as ``aov_surface``), and bounds on
     the error the film put into each point's position and unit normal
     (vector lengths, (N,)), from the film's precision."""
@@ -176,7 +221,7 @@ def aov_measurement(passes: dict, oracle):
     back = _pass(passes, "ff_backfacing")[..., 0].reshape(-1) > 0.5
     normal, dn = _vector(passes, "ff_normal", eps)
     normal = np.where(back[:, None], -normal, normal)  # undo Blender's flip: front normal
-    material_index = np.rint(_pass(passes, "ff_material")[..., 0].reshape(-1)).astype(int) - 1
+    material_index = material_numbers(passes, count)
     surface = oracle.Surface(hit=hit, position=position, normal=normal, backfacing=back & hit,
                              material_index=material_index)
     # Normalising a unit vector with error e keeps e's part across it: the
@@ -264,17 +309,19 @@ def aov_errors(image: np.ndarray, passes: dict, ref_scene, oracle) -> dict:
     * ``aov_silhouette_*``: unambiguous pixels touching a miss or another
       material, reported apart;
     * ``aov_max``: every unambiguous pixel (interior and silhouette)."""
-    surface, dp, dn = aov_measurement(passes, oracle)
+    surface, dp, dn = aov_measurement(passes, oracle, len(ref_scene.materials))
     colour, texture = aov_inputs(passes)
     shaded = oracle.shade_surface(surface, ref_scene.materials, ref_scene.lights_per_material,
                                   ref_scene.scene, ref_scene.camera.matrix, colour=colour, texture=texture)
     # Every covered pixel was written by some material; one that was not
     # means a shader failed to compile (Cycles renders it black, AOVs too).
-    unwritten = int((surface.hit & (surface.material_index < 0)).sum())
+    index = surface.material_index
+    unwritten = int((surface.hit & (index == -1)).sum())
+    several = surface.hit & (index == SEVERAL)
     # Pixels of materials without fixed-function lighting are left out (the
-    # oracle marks them ambiguous); one no material wrote is kept: it fails.
-    other = np.array([m is None for m in ref_scene.materials] + [False], bool)
-    lit = surface.hit & ~other[np.where(surface.material_index >= 0, surface.material_index, -1)]
+    # oracle marks them ambiguous), and so are those several surfaces wrote.
+    ours = np.array([m is not None for m in ref_scene.materials] + [False], bool)
+    lit = surface.hit & (index >= 0) & ours[np.where(index >= 0, index, len(ours) - 1)]
     band = lit & (shaded.ambiguous | switching_band(surface, dp, dn, ref_scene.materials,
                                                     ref_scene.lights_per_material, ref_scene.camera.matrix,
                                                     oracle))
@@ -283,7 +330,8 @@ def aov_errors(image: np.ndarray, passes: dict, ref_scene, oracle) -> dict:
     edge = silhouette_mask(surface.hit.reshape(image.shape[:2]),
                            surface.material_index.reshape(image.shape[:2])).reshape(-1)
     covered = int(surface.hit.sum())
-    return {"unwritten_pixels": unwritten, "covered": covered,
+    return {"unwritten_pixels": unwritten, "covered": covered, "several_pixels": int(several.sum()),
+            "compared_pixels": int(use.sum()), "compared_materials": sorted(set(index[use].tolist())),
             "ambiguous": int((surface.hit & (shaded.ambiguous | band)).sum()),
             "aov_max": _max(err, use), "aov_rms": float(np.sqrt(np.mean(err[use] ** 2))) if use.any() else 0.0,
             "aov_max_all": _max(err, surface.hit),

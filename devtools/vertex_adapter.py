@@ -107,11 +107,13 @@ def _current_colours(evaluated, mesh: bpy.types.Mesh, corner_verts: np.ndarray, 
     return colours
 
 
-def vertex_scene(scene: bpy.types.Scene) -> VertexScene:
-    """Every rendering mesh of the current view layer, per corner and per
-    loop triangle, with the materials' parameters and shade models."""
-    base = oracle_adapter.oracle_scene(scene)
-    layer = bpy.context.view_layer if bpy.context.scene == scene else scene.view_layers[0]
+def vertex_scene(scene: bpy.types.Scene, layer: bpy.types.ViewLayer | None = None) -> VertexScene:
+    """Every rendering mesh of a view layer (the current one by default),
+    per corner and per loop triangle, with the materials' parameters and
+    shade models."""
+    if layer is None:
+        layer = bpy.context.view_layer if bpy.context.scene == scene else scene.view_layers[0]
+    base = oracle_adapter.oracle_scene(scene, layer=layer)
     context = scene_state.gather(scene, layer)
     depsgraph = layer.depsgraph
     index_of = {m: i for i, m in enumerate(base.blender_materials)}
@@ -234,26 +236,29 @@ def measure(scene: bpy.types.Scene, path, render: bool = True) -> dict:
     return result
 
 
-def render_errors(reference: VertexScene, passes: dict) -> dict:
+def render_errors(reference: VertexScene, passes: dict, image: np.ndarray | None = None) -> dict:
     """A render's passes (with ``compare``'s AOVs) against ``reference`` at
     the render's own shading points: per-vertex materials interpolated over
-    the oracle ray's loop triangle, per-pixel ones shaded there."""
+    the oracle ray's loop triangle, per-pixel ones shaded there.  ``image``
+    is the colour measured when it is not the passes' own (an OSL render's,
+    whose shading points come from an SVM render: compare.render_with_points)."""
     from bl_ext.user_default.fixed_function.core import oracle
 
     from . import compare, harness
-    image = harness.combined(passes)
-    surface = compare.aov_surface(passes, oracle)
+    image = harness.combined(passes) if image is None else image
+    surface = compare.aov_surface(passes, oracle, len(reference.materials))
     colour, texture = compare.aov_inputs(passes)
     ref = reference.render(surface.position, surface.normal, colour, texture)
     hit = image[..., 3] > 0.5
-    materials = np.rint(compare._pass(passes, "ff_material")[..., 0]).astype(int) - 1
-    inner = hit & ref["hit"] & ~compare.silhouette_mask(hit, materials)
+    materials = surface.material_index.reshape(hit.shape)
+    inner = hit & ref["hit"] & (materials != compare.SEVERAL) & ~compare.silhouette_mask(hit, materials)
     on_edge = ref["weights"].min(axis=-1) < EDGE_MARGIN
     use = inner & ~ref["ambiguous"] & ~on_edge
     err = np.abs(image[..., :3] - ref["image"]).max(axis=-1)
-    silhouette = hit & ref["hit"] & ~inner & ~ref["ambiguous"] & ~on_edge
+    silhouette = hit & ref["hit"] & ~inner & ~ref["ambiguous"] & ~on_edge & (materials != compare.SEVERAL)
     return dict(image=image, oracle=ref["image"], finite=bool(np.isfinite(image).all()),
-                covered=int(hit.sum()), pixels=int(use.sum()), edge_pixels=int((inner & on_edge).sum()),
+                covered=int(hit.sum()), pixels=int(use.sum()), materials=sorted(set(materials[use].tolist())),
+                edge_pixels=int((inner & on_edge).sum()),
                 render_max=float(err[use].max()) if use.any() else 0.0,
                 render_rms=float(np.sqrt(np.mean(err[use] ** 2))) if use.any() else 0.0,
                 silhouette_max=float(err[silhouette].max()) if silhouette.any() else 0.0,
