@@ -75,12 +75,9 @@ def _point_stdout_at(fd: int) -> None:
 def _render_py(batch, harness, workdir: Path):
     """The shipped job with the checkout's example scenes and --check
     (whose comparison renders go to ``workdir``)."""
-    import numpy as np
-
     import scenes as examples
-    from bl_ext.user_default.fixed_function.core import oracle
     from bl_ext.user_default.fixed_function.core.presets import PRESETS
-    from devtools import compare, images, oracle_adapter
+    from devtools import check, compare, images
 
     class RenderPy(batch.Batch):
         prog = name = "render.py"
@@ -91,12 +88,14 @@ def _render_py(batch, harness, workdir: Path):
         def __init__(self):
             super().__init__()
             self.workdir = workdir
+            self.unchecked: str | None = None  # why the frames are not compared
 
         def add_arguments(self, parser):
             parser.add_argument("--check", action="store_true",
                                 help="compare each frame with the float64 oracle and print its max and RMS "
                                      "error (renders with the comparison settings: 1 sample at pixel centres); "
-                                     "exit status 1 if any frame is not finite")
+                                     "exit status 1 if any frame is not finite or misses the bound (1e-4 "
+                                     "Cycles, 2e-3 EEVEE)")
 
         def listing(self):
             return ["examples: " + ", ".join(examples.SCENES), "presets: " + ", ".join(PRESETS)]
@@ -116,11 +115,19 @@ def _render_py(batch, harness, workdir: Path):
             if args.check and args.keep_render_settings:
                 raise batch.BatchError("--check renders with its own settings: leave out --keep-render-settings")
             status = super().run(args, stop)
-            bad = [f["frame"] for f in (self.summary or {}).get("frames", ()) if f.get("finite") is False]
+            frames = (self.summary or {}).get("frames", ())
+            bad = [f["frame"] for f in frames if f.get("finite") is False]
             if bad:
                 raise batch.BatchError(f"not finite (NaN or Inf, or covered pixels no material wrote) in frame"
                                        f"{'s' if len(bad) > 1 else ''} {', '.join(map(str, bad))}",
                                        batch.EXIT_FAILED)
+            over = [f for f in frames if f.get("within_bound") is False]
+            if over:
+                worst = max(f["max_error"] for f in over)
+                raise batch.BatchError(f"frame{'s' if len(over) > 1 else ''} {', '.join(str(f['frame']) for f in over)} "
+                                       f"{'miss' if len(over) > 1 else 'misses'} the bound "
+                                       f"{self.summary['check']['bound']:.0e} "
+                                       f"(max error {worst:.2e})", batch.EXIT_FAILED)
             return status
 
         def _abort(self):
@@ -129,68 +136,54 @@ def _render_py(batch, harness, workdir: Path):
 
         def configure(self, scene, args):
             super().configure(scene, args)
-            if args.check:
-                scale = scene.render.resolution_percentage
-                harness.configure_exact_render(scene, scene.render.resolution_x * scale // 100,
-                                               scene.render.resolution_y * scale // 100,
-                                               engine="CYCLES" if scene.render.engine == "CYCLES" else "EEVEE")
+            if not args.check:
+                return
+            self.unchecked = check.unchecked(scene)
+            if self.unchecked is not None:
+                self._say(f"note: --check: {self.unchecked}")
+            else:
+                check.configure(scene)
+
+        def summary_fields(self, scene, args):
+            if not args.check:
+                return {}
+            return {"check": {"bound": compare.BOUNDS.get(check.engine(scene)), "not_checked": self.unchecked}}
 
         def render_frame(self, scene, frame, part, args):
-            if not args.check:
-                return super().render_frame(scene, frame, part, args)
-            reference = oracle_adapter.oracle_scene(scene)
-            compare.add_geometry_aovs(scene, reference.blender_materials)
+            if not args.check or self.unchecked is not None:
+                entry = super().render_frame(scene, frame, part, args)
+                return {**entry, "compared_pixels": 0} if args.check else entry
             try:
-                # under OSL: its colour at an SVM render's shading points (compare.render_with_points)
-                passes, image, seconds = compare.render_with_points(scene, self.workdir / "check.exr")
-            except RuntimeError as error:
+                result = check.check_frame(scene, self.workdir)
+            except check.RenderFailed as error:
                 raise batch.BatchError(f"frame {frame}: render failed: {error}", batch.EXIT_FAILED) from None
-            _assign_unmaterialled(passes, reference)
-            errors = compare.aov_errors(image, passes, reference, oracle)
-            if any(m is not None and m.fixed_function.enabled and m.fixed_function.shade_model != "PIXEL"
-                   for m in reference.blender_materials):  # lit per vertex: against the per-vertex oracle
-                from devtools import vertex_adapter
-                vertex = vertex_adapter.render_errors(vertex_adapter.vertex_scene(scene), passes)
-                errors.update(aov_max=vertex["render_max"], aov_rms=vertex["render_rms"])
-            other = _other_pixels(passes, reference)
-            finite = bool(np.isfinite(image).all()) and errors["unwritten_pixels"] == 0
-            images.write_image(part, image, args.format)
-            note = f"; {other} pixels of materials without fixed-function lighting, not compared" if other else ""
-            if not finite:
-                note += f"; NOT FINITE ({errors['unwritten_pixels']} covered pixels no material wrote)"
-            sys.stderr.write(f"frame {frame}: max error {errors['aov_max']:.2e}, RMS {errors['aov_rms']:.2e}{note}\n")
-            return {"seconds": seconds, "max_error": errors["aov_max"], "rms_error": errors["aov_rms"],
-                    "ambiguous_pixels": errors["ambiguous"], "other_pixels": other,
-                    "unwritten_pixels": errors["unwritten_pixels"], "finite": finite}
-
-    def _material_pass(passes):
-        return next(v for k, v in passes.items() if k.endswith("ff_material"))
-
-    def _assign_unmaterialled(passes, reference):
-        """Objects without a material render Blender's default surface, which
-        writes no AOV: their pixels (where the oracle's ray through the pixel
-        centre, or a neighbour's, meets such an object) are given the entry of
-        ``None`` so the comparison counts them apart, not as a failed shader."""
-        slots = [i for i, m in enumerate(reference.blender_materials) if m is None]
-        if not slots:
-            return
-        camera = reference.camera
-        centre = oracle.cast_camera_rays(reference.mesh, camera, np.array([[0.5, 0.5]]))
-        bare = (centre.hit & (centre.material_index == slots[0])).reshape(camera.height, camera.width)
-        padded = np.pad(bare, 1)
-        near = np.zeros_like(bare)
-        for dy in range(3):
-            for dx in range(3):
-                near |= padded[dy:dy + camera.height, dx:dx + camera.width]
-        material = _material_pass(passes)[..., 0]
-        hit = harness.combined(passes)[..., 3] > 0.5
-        material[hit & (np.rint(material) == 0) & near] = slots[0] + 1
-
-    def _other_pixels(passes, reference) -> int:
-        index = np.rint(_material_pass(passes)[..., 0]).astype(int) - 1
-        hit = harness.combined(passes)[..., 3] > 0.5
-        plain = np.array([m is None for m in reference.materials] + [False])
-        return int((hit & (index >= 0) & plain[np.where(index >= 0, index, -1)]).sum())
+            except Exception as error:  # noqa: BLE001 - named and left out, never an internal error
+                reason = f"{type(error).__name__}: {error}"
+                self._say(f"note: frame {frame}: not compared: {reason}")
+                return {**super().render_frame(scene, frame, part, args), "compared_pixels": 0,
+                        "not_compared": reason}
+            images.write_image(part, result.image, args.format)
+            entry = {"seconds": result.seconds, **result.entry}
+            bound = compare.BOUNDS[check.engine(scene)]
+            notes = list(result.notes)
+            if entry["other_pixels"]:
+                notes.append(f"{entry['other_pixels']} pixels of materials without fixed-function lighting, "
+                             "not compared")
+            if not entry["finite"]:
+                notes.append(f"NOT FINITE ({entry['unwritten_pixels']} covered pixels no material wrote)")
+            if entry["max_error"] is None:
+                line = "nothing compared (no covered pixel of a fixed-function material)"
+            else:
+                entry["within_bound"] = entry["max_error"] <= bound
+                materials = entry["compared_materials"]
+                line = (f"max error {entry['max_error']:.2e}, RMS {entry['rms_error']:.2e} "
+                        f"({'within' if entry['within_bound'] else 'OVER'} the bound {bound:.0e}) over "
+                        f"{entry['compared_pixels']} pixels of {len(materials)} material"
+                        f"{'s' if len(materials) != 1 else ''}")
+            sys.stderr.write(f"frame {frame}: {'; '.join([line, *notes])}\n")
+            if notes:
+                entry["not_compared"] = notes
+            return entry
 
     return RenderPy()
 

@@ -323,6 +323,10 @@ class Batch:
         else:
             settings.file_format, settings.color_depth, settings.color_mode = "PNG", "8", "RGBA"
 
+    def summary_fields(self, scene: bpy.types.Scene, args: argparse.Namespace) -> dict:
+        """What a subclass adds to the JSON summary (nothing here)."""
+        return {}
+
     def render_frame(self, scene: bpy.types.Scene, frame: int, part: Path, args: argparse.Namespace) -> dict:
         """Render the current frame and write it to ``part`` (OSError when
         that fails); what the summary records of it."""
@@ -441,7 +445,8 @@ class Batch:
                         "resolution": [scene.render.resolution_x * scene.render.resolution_percentage // 100,
                                        scene.render.resolution_y * scene.render.resolution_percentage // 100],
                         "render_settings": ("file" if args.keep_render_settings else "fixed-function"),
-                        "settings": render_settings.settings_summary(scene), "frames": []}
+                        "settings": render_settings.settings_summary(scene),
+                        **self.summary_fields(scene, args), "frames": []}
         if scene.render.engine == "CYCLES":
             self.summary["shading"] = chosen
         if args.convert_principled:

@@ -32,13 +32,8 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "examples"))
 
 from devtools import harness, images  # noqa: E402
-from devtools.compare import BAND_LIMIT  # noqa: E402
+from devtools.compare import BAND_LIMIT, BOUNDS  # noqa: E402
 from devtools.images import to_srgb  # noqa: E402
-
-# EEVEE's film keeps 11 significant bits (and llvmpipe truncates to them): the
-# colour alone carries up to 1e-3 at 1.0, so 2e-3 is twice what the film
-# costs; the position and normal are read to far finer digits (compare.FINE).
-BOUNDS = {"CYCLES": 1e-4, "EEVEE": 2e-3}
 
 
 def figures():

@@ -64,3 +64,230 @@ def test_both_exr_layouts_read_the_same_passes(tmp_path):
     for name, pixels in layouts[False].items():
         assert np.array_equal(layouts[True][name], pixels), name
     assert layouts[True]["ViewLayer.Combined"][..., 3].max() == 1.0  # the cube covers pixels
+
+
+def test_check_on_a_file_saved_with_the_old_exr_layout(tmp_path):
+    """Files saved before Blender 5.0 keep the interleaved EXR layout: their
+    check read every pass as one 'part0' and ended in StopIteration."""
+    _startup()
+    bpy.context.scene.render.image_settings.use_exr_interleave = True
+    result, summary = _checked(tmp_path, _save(tmp_path, "old_layout.blend"))
+    assert result.returncode == 0, result.stderr
+    (frame,) = summary["frames"]
+    assert frame["compared_pixels"] > 200 and frame["compared_materials"] == ["Material"]
+    assert frame["max_error"] <= 1e-4 and frame["within_bound"]
+
+
+# --------------------------------------------------------------------------
+# Imported glTF: black surfaces, anisotropy
+
+
+def _gltf_round_trip(tmp_path):
+    """The startup scene with a card in front of the cube, made of two faces
+    1 mm apart (as imported text is) in a black, fully rough, metallic,
+    anisotropic Principled BSDF: exported with Blender's glTF exporter and
+    imported back into the startup scene, as an artist's asset comes in."""
+    bpy.ops.wm.read_homefile()
+    bpy.ops.mesh.primitive_plane_add(size=1.2, location=(3.0, -3.0, 2.4))
+    card = bpy.context.object
+    card.name = "Card"
+    card.rotation_euler = (math.radians(60), 0.0, math.radians(46))
+    card.modifiers.new("Thick", "SOLIDIFY").thickness = 0.001
+    ink = bpy.data.materials.new("Ink")
+    bsdf = ink.node_tree.nodes["Principled BSDF"]
+    bsdf.inputs["Base Color"].default_value = (0.0, 0.0, 0.0, 1.0)
+    bsdf.inputs["Roughness"].default_value = 1.0
+    bsdf.inputs["Metallic"].default_value = 1.0
+    bsdf.inputs["Anisotropic"].default_value = 0.6
+    card.data.materials.append(ink)
+    asset = tmp_path / "asset.glb"
+    bpy.ops.export_scene.gltf(filepath=str(asset), use_selection=False, export_apply=True)
+    bpy.ops.wm.read_homefile()
+    bpy.data.objects.remove(bpy.data.objects["Cube"])
+    bpy.ops.import_scene.gltf(filepath=str(asset))
+    scene = bpy.context.scene
+    scene.render.engine = "CYCLES"
+    scene.render.resolution_x, scene.render.resolution_y = 64, 48
+    return _save(tmp_path, "imported.blend")
+
+
+def test_check_of_an_imported_gltf_with_a_black_anisotropic_card(tmp_path):
+    """A constant-black material renders opaque black, but with the
+    comparison's AOVs Cycles let camera rays pass through it (no closure),
+    so two layers summed their material numbers: 'IndexError: index 23 is
+    out of bounds'.  Now the comparison renders what the render does."""
+    path = _gltf_round_trip(tmp_path)
+    result, summary = _checked(tmp_path, path, "--materials", "all", "--convert-principled")
+    assert result.returncode == 0, result.stderr
+    (frame,) = summary["frames"]
+    assert "Ink" in frame["compared_materials"] and frame["several_pixels"] == 0
+    assert frame["max_error"] <= 1e-4
+    plain = run(path, "--materials", "all", "--convert-principled", "-o", tmp_path / "plain.exr", cwd=tmp_path)
+    assert plain.returncode == 0, plain.stderr
+    checked, rendered = read(tmp_path / "out" / "f.exr"), read(tmp_path / "plain.exr")
+    covered = checked[..., 3] == 1.0  # the check's film is transparent where nothing is hit
+    assert covered.sum() == frame["compared_pixels"] + frame["ambiguous_pixels"]  # the card's pixels too
+    assert np.abs(checked - rendered)[covered].max() <= 1e-6  # black where the render is black
+
+
+# --------------------------------------------------------------------------
+# What is compared, and what is not
+
+
+def test_a_frame_with_nothing_covered_says_nothing_was_compared(tmp_path):
+    scene = _startup()
+    scene.camera.rotation_euler = (0.0, 0.0, 0.0)  # looking straight down, past the cube
+    scene.camera.location = (6.0, 6.0, 6.0)
+    result, summary = _checked(tmp_path, _save(tmp_path, "away.blend"))
+    assert result.returncode == 0, result.stderr
+    (frame,) = summary["frames"]
+    assert frame["compared_pixels"] == 0 and frame["max_error"] is None and frame["rms_error"] is None
+    assert "frame 1: nothing compared (no covered pixel of a fixed-function material)" in result.stderr
+    assert "max error 0.00e+00" not in result.stderr
+
+
+def test_a_check_names_what_it_compared(tmp_path):
+    scene = _startup()
+    other = bpy.data.materials.new("Plain")
+    bpy.ops.mesh.primitive_plane_add(size=40.0, location=(0.0, 0.0, -1.0))
+    bpy.context.object.data.materials.append(other)
+    result, summary = _checked(tmp_path, _save(tmp_path, "two.blend"), "--materials", "Material")
+    assert result.returncode == 0, result.stderr
+    (frame,) = summary["frames"]
+    assert frame["compared_materials"] == ["Material"] and frame["other_pixels"] > 100
+    (line,) = [line for line in result.stderr.splitlines() if line.startswith("frame 1:")]
+    assert f"over {frame['compared_pixels']} pixels of 1 material;" in line
+    assert f"{frame['other_pixels']} pixels of materials without fixed-function lighting, not compared" in line
+
+
+@pytest.mark.parametrize("what", ["workbench", "panoramic", "empty as camera"])
+def test_what_the_oracle_cannot_compare_is_named_and_the_frames_rendered(tmp_path, what):
+    scene = _startup()
+    if what == "workbench":
+        scene.render.engine = "BLENDER_WORKBENCH"
+        expected = "the BLENDER_WORKBENCH engine is not compared"
+    elif what == "panoramic":
+        scene.camera.data.type = "PANO"
+        expected = "camera 'Camera' is panoramic"
+    else:
+        empty = bpy.data.objects.new("Viewpoint", None)
+        empty.matrix_world = scene.camera.matrix_world
+        scene.collection.objects.link(empty)
+        scene.camera = empty
+        expected = "the scene camera 'Viewpoint' is an object of type EMPTY, not a camera"
+    result, summary = _checked(tmp_path, _save(tmp_path, "unchecked.blend"))
+    assert result.returncode == 0, result.stderr
+    (note,) = [line for line in own_lines(result.stderr) if "--check" in line]
+    assert expected in note
+    assert summary["check"]["not_checked"] in note and summary["frames"][0]["compared_pixels"] == 0
+    assert (tmp_path / "out" / "f.exr").is_file()
+
+
+def test_the_view_layer_compared_is_one_that_renders(tmp_path):
+    """The file's current view layer does not render; the one that does
+    leaves out a collection with a second light.  The check compares that
+    layer, with its own lights and passes."""
+    scene = _startup()
+    fill = bpy.data.collections.new("Fill")
+    scene.collection.children.link(fill)
+    light = bpy.data.objects.new("Fill Light", bpy.data.lights.new("Fill Light", "POINT"))
+    light.location = (-3.0, -3.0, 2.0)
+    fill.objects.link(light)
+    rendering = scene.view_layers.new("Rendering")
+    rendering.layer_collection.children["Fill"].exclude = True
+    scene.view_layers[0].use = False
+    result, summary = _checked(tmp_path, _save(tmp_path, "layers.blend"))
+    assert result.returncode == 0, result.stderr
+    (frame,) = summary["frames"]
+    assert frame["max_error"] <= 1e-4 and frame["compared_pixels"] > 200
+
+
+# --------------------------------------------------------------------------
+# The bound
+
+
+def _off_by(amount):
+    """The startup Material's generated Base colour (emission plus ambient)
+    edited by hand by ``amount`` after its sync, which keeps it (the sync
+    writes a value only when its own inputs change): a wrong shader."""
+    material = bpy.data.materials["Material"]
+    bpy.ops.fixed_function.sync()
+    base = next(n for n in material.node_tree.nodes if n.get("_ff_slot") == "Base")
+    colour = list(base.inputs[1].default_value)
+    colour[0] += amount
+    base.inputs[1].default_value = colour
+
+
+def test_a_cycles_frame_over_the_bound_fails(tmp_path):
+    _startup()
+    _off_by(5e-4)
+    result, summary = _checked(tmp_path, _save(tmp_path, "off.blend"))
+    assert result.returncode == 1, result.stderr
+    (frame,) = summary["frames"]
+    assert frame["within_bound"] is False and 4e-4 < frame["max_error"] < 6e-4
+    assert own_lines(result.stderr)[-1] == (f"render.py: error: frame 1 misses the bound 1e-04 "
+                                            f"(max error {frame['max_error']:.2e})")
+    assert summary["check"]["bound"] == 1e-4 and (tmp_path / "out" / "f.exr").is_file()
+
+
+@pytest.mark.slow
+def test_an_eevee_file_is_held_to_eevees_bound(tmp_path):
+    """EEVEE's half-float film: the startup scene measures above Cycles'
+    1e-4 and within EEVEE's 2e-3; a shader off by 5e-3 fails."""
+    _startup(engine="BLENDER_EEVEE")
+    path = _save(tmp_path, "eevee.blend")
+    result, summary = _checked(tmp_path, path)
+    assert result.returncode == 0, result.stderr
+    (frame,) = summary["frames"]
+    assert summary["check"]["bound"] == 2e-3 and 1e-4 < frame["max_error"] <= 2e-3, frame
+    _off_by(5e-3)
+    result, summary = _checked(tmp_path, _save(tmp_path, "eevee_off.blend"))
+    assert result.returncode == 1 and summary["frames"][0]["within_bound"] is False, result.stderr
+    assert "misses the bound 2e-03" in own_lines(result.stderr)[-1]
+
+
+# --------------------------------------------------------------------------
+# OSL and per-vertex lighting
+
+
+PERTURBED = """
+    # render.py, with the colour of the render that makes the frame (under
+    # OSL, the OSL render; not the SVM render of its shading points) raised
+    # by 0.01: a wrong shader the check must see.
+    import sys
+    sys.path.insert(0, {root!r})
+    import render
+    early = render._EarlySignals()
+    from devtools import harness
+    original = harness.render_passes
+    def perturbed(scene, path):
+        passes, seconds = original(scene, path)
+        if not path.name.endswith("_points.exr"):
+            harness.combined(passes)[..., :3] += 0.01
+        return passes, seconds
+    harness.render_passes = perturbed
+    sys.exit(render.main(early=early))
+"""
+
+
+@pytest.mark.parametrize("shading", ["svm", "osl"])
+def test_each_backend_is_measured_on_its_own_image(tmp_path, shading):
+    """A per-vertex (SMOOTH) material beside a per-pixel one: with OSL the
+    frame is the OSL render, and that is the image measured (the SVM render
+    of its shading points was measured instead: a wrong OSL shader passed)."""
+    scene = _startup()
+    bpy.data.materials["Material"].fixed_function.shade_model = "SMOOTH"
+    bpy.ops.mesh.primitive_uv_sphere_add(radius=0.6, location=(0.0, -2.0, 1.2))
+    pixel = bpy.data.materials.new("Pixel")
+    pixel.fixed_function.enabled = True
+    bpy.context.object.data.materials.append(pixel)
+    path = _save(tmp_path, "vertex.blend")
+    result, summary = _checked(tmp_path, path, "--shading", shading)
+    assert result.returncode == 0, result.stderr
+    assert summary["shading"] == shading.upper() and summary["frames"][0]["max_error"] <= 1e-4
+    script = tmp_path / "perturbed.py"
+    script.write_text(textwrap.dedent(PERTURBED.format(root=str(ROOT))))
+    result = run(path, "--check", "--shading", shading, "-o", tmp_path / "p.exr", "--json", "-", cwd=tmp_path,
+                 command=[sys.executable, str(script)])
+    assert result.returncode == 1, result.stderr
+    assert json.loads(result.stdout)["frames"][0]["max_error"] >= 0.0099

@@ -7,13 +7,13 @@ reports silhouettes apart."""
 import pytest
 
 from devtools import harness
-from devtools.compare import BAND_LIMIT
+from devtools.compare import BAND_LIMIT, BOUNDS
 
 from test_scenes import build
 
 # The colour is stored to 11 significant bits (llvmpipe truncates): up to
 # 1e-3 at 1.0; twice that is left for the renderer.
-EEVEE_TOLERANCE = 2e-3
+EEVEE_TOLERANCE = BOUNDS["EEVEE"]
 # Ray-cast: EEVEE's one sample is at the pixel centre, as the oracle's ray is,
 # so only the colour's rounding is left here too, with High Quality Normals.
 EEVEE_RAY_TOLERANCE = 2e-3

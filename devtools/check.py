@@ -1,0 +1,192 @@
+"""``render.py --check``: one frame against the float64 oracle, at the
+render's own shading points, for any file the job renders.
+
+What it cannot compare it names, one line each, and leaves out: an engine
+other than Cycles and EEVEE, a camera the oracle has no model of, a view
+layer without the passes it reads, a material whose own output renders in
+place of the generated one, pixels several surfaces wrote.  What it
+compared it says: how many pixels, of which materials.  A frame passes
+when its max error is within the engine's bound (``compare.BOUNDS``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import bpy
+import numpy as np
+
+from bl_ext.user_default.fixed_function.core import oracle
+from bl_ext.user_default.fixed_function.nodes import material as material_tree
+
+from . import compare, harness, oracle_adapter
+
+#: Blender's engine name -> the engine the comparison configures and bounds.
+ENGINES = {"CYCLES": "CYCLES", "BLENDER_EEVEE": "EEVEE", "BLENDER_EEVEE_NEXT": "EEVEE"}
+
+
+class RenderFailed(Exception):
+    """The comparison render itself failed (Blender's message)."""
+
+
+def engine(scene: bpy.types.Scene) -> str | None:
+    """The engine the comparison renders and bounds the scene with ("CYCLES"
+    or "EEVEE"), None for one it cannot compare."""
+    return ENGINES.get(scene.render.engine)
+
+
+def unchecked(scene: bpy.types.Scene) -> str | None:
+    """Why no frame of ``scene`` can be compared (one line), or None."""
+    if engine(scene) is None:
+        return (f"the {scene.render.engine} engine is not compared (the oracle compares Cycles and EEVEE): "
+                "frames are rendered, not checked")
+    camera = scene.camera
+    if camera is None or camera.type != "CAMERA":
+        return (f"the scene camera {camera.name!r} is an object of type {camera.type}, not a camera: frames "
+                "are not checked")
+    if camera.data.type not in ("PERSP", "ORTHO"):
+        kind = {"PANO": "panoramic"}.get(camera.data.type, camera.data.type.lower())
+        return (f"camera {camera.name!r} is {kind}: the oracle models perspective and orthographic cameras "
+                "only, so frames are not checked")
+    return None
+
+
+def configure(scene: bpy.types.Scene) -> None:
+    """The comparison's render settings (``harness.configure_exact_render``
+    at the file's resolution), and what would make a frame other than the
+    view layer's render at the frame's time: motion blur, a border, stereo
+    views, the compositor and the sequencer are off."""
+    render = scene.render
+    scale = render.resolution_percentage
+    harness.configure_exact_render(scene, max(1, render.resolution_x * scale // 100),
+                                   max(1, render.resolution_y * scale // 100), engine=engine(scene))
+    render.use_motion_blur = False
+    render.use_border = False
+    render.use_multiview = False
+    render.use_compositing = False
+    render.use_sequencer = False
+
+
+def compared_layer(scene: bpy.types.Scene) -> bpy.types.ViewLayer:
+    """The view layer compared: the window's if it renders, else the first
+    that does (the job refuses a scene with none)."""
+    current = bpy.context.view_layer if bpy.context.scene == scene else None
+    if current is not None and current.use:
+        return current
+    return next((layer for layer in scene.view_layers if layer.use), scene.view_layers[0])
+
+
+@dataclass
+class FrameCheck:
+    """One frame's comparison: the image rendered (to write as the frame),
+    the render's seconds, what the JSON summary records, and the lines
+    naming what was left out."""
+
+    image: np.ndarray
+    seconds: float
+    entry: dict = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+
+def check_frame(scene: bpy.types.Scene, workdir: Path) -> FrameCheck:
+    """Render the current frame with the comparison's AOVs and measure it.
+    Raises RenderFailed when the render fails."""
+    layer = compared_layer(scene)
+    reference = oracle_adapter.oracle_scene(scene, layer=layer)
+    notes = _leave_out(reference, scene)
+    compare.add_geometry_aovs(scene, reference.blender_materials)
+    try:
+        # under OSL: its colour at an SVM render's shading points (compare.render_with_points)
+        all_passes, image, seconds = compare.render_with_points(scene, workdir / "check.exr")
+    except RuntimeError as error:
+        raise RenderFailed(str(error).strip().splitlines()[-1] if str(error).strip() else "RuntimeError") from None
+    passes = {name: value for name, value in all_passes.items() if name.startswith(layer.name + ".")}
+    missing = [name for name in ("Combined", "ff_material", "ff_position", "ff_normal")
+               if compare._pass(passes, name) is None]
+    if missing:
+        return FrameCheck(image, seconds, {"compared_pixels": 0, "max_error": None, "rms_error": None},
+                          [f"view layer {layer.name!r} wrote no {', '.join(missing)} pass: not compared"])
+    if image is harness.combined(all_passes):
+        image = harness.combined(passes)
+    _assign_without_aovs(passes, reference)
+    errors = compare.aov_errors(image, passes, reference, oracle)
+    compared, materials = errors["compared_pixels"], errors["compared_materials"]
+    max_error, rms = errors["aov_max"], errors["aov_rms"]
+    if any(m is not None and reference.materials[i] is not None and m.fixed_function.shade_model != "PIXEL"
+           for i, m in enumerate(reference.blender_materials)):  # lit per vertex: against the per-vertex oracle
+        from . import vertex_adapter
+        vertex = vertex_adapter.vertex_scene(scene, layer)
+        vertex.materials = list(reference.materials)  # what was left out above stays out
+        result = vertex_adapter.render_errors(vertex, passes, image)
+        compared, materials = result["pixels"], result["materials"]
+        max_error, rms = result["render_max"], result["render_rms"]
+    other = int((_covered(passes) & _plain(passes, reference)).sum())
+    finite = bool(np.isfinite(image).all()) and errors["unwritten_pixels"] == 0
+    if errors["several_pixels"]:
+        notes.append(f"{errors['several_pixels']} pixels where several surfaces wrote the comparison's AOVs "
+                     "(a ray passed through one): not compared")
+    entry = {"compared_pixels": compared,
+             "compared_materials": [reference.blender_materials[i].name for i in materials],
+             "max_error": max_error if compared and np.isfinite(max_error) else None,
+             "rms_error": rms if compared and np.isfinite(rms) else None,
+             "ambiguous_pixels": errors["ambiguous"], "other_pixels": other,
+             "several_pixels": errors["several_pixels"], "unwritten_pixels": errors["unwritten_pixels"],
+             "finite": finite}
+    return FrameCheck(image, seconds, entry, notes)
+
+
+def _leave_out(reference: oracle_adapter.OracleScene, scene: bpy.types.Scene) -> list[str]:
+    """Materials the render does not light with the generated tree, set to
+    None in ``reference`` (compared as materials without fixed-function
+    lighting), one line each: an artist's output for the engine that wins
+    over the generated one, or no node tree at all."""
+    notes = []
+    target = engine(scene)
+    for index, material in enumerate(reference.blender_materials):
+        if material is None or reference.materials[index] is None:
+            continue
+        if material.node_tree is None:
+            notes.append(f"material {material.name!r} has no node tree: not compared")
+        elif target in material_tree.shadowed_engines(material):
+            notes.append(f"material {material.name!r} has a {target} output of its own, which renders "
+                         "instead of the fixed-function lighting: not compared")
+        else:
+            continue
+        reference.materials[index] = None
+    return notes
+
+
+def _covered(passes: dict) -> np.ndarray:
+    return harness.combined(passes)[..., 3].reshape(-1) > 0.5
+
+
+def _plain(passes: dict, reference: oracle_adapter.OracleScene) -> np.ndarray:
+    """Pixels of materials without fixed-function lighting (and objects
+    without a material), by the number their AOV carries."""
+    index = compare.material_numbers(passes, len(reference.materials))
+    plain = np.array([m is None for m in reference.materials] + [False], bool)
+    return plain[np.where(index >= 0, index, len(plain) - 1)]
+
+
+def _assign_without_aovs(passes: dict, reference: oracle_adapter.OracleScene) -> None:
+    """Objects without a material, or whose material has no node tree,
+    render Blender's default surface, which writes no AOV: their pixels
+    (where the oracle's ray through the pixel centre, or a neighbour's,
+    meets such an object) get that entry's number, so the comparison counts
+    them apart, not as a failed shader."""
+    slots = [i for i, m in enumerate(reference.blender_materials) if m is None or m.node_tree is None]
+    if not slots:
+        return
+    camera = reference.camera
+    centre = oracle.cast_camera_rays(reference.mesh, camera, np.array([[0.5, 0.5]]))
+    bare = (centre.hit & np.isin(centre.material_index, slots)).reshape(camera.height, camera.width)
+    padded = np.pad(bare, 1)
+    near = np.zeros_like(bare)
+    for dy in range(3):
+        for dx in range(3):
+            near |= padded[dy:dy + camera.height, dx:dx + camera.width]
+    aov = compare._pass(passes, "ff_material")
+    hit = harness.combined(passes)[..., 3] > 0.5
+    unwritten = hit & (np.rint(aov[..., 0]) == 0) & near
+    aov[unwritten] = (slots[0] + 1, slots[0] + 1, slots[0] + 1, 1.0)
