@@ -438,7 +438,9 @@ def _sync_vertex_objects(vertex_objects: dict, enabled: dict, vertex_params: dic
                 attribute=attribute if mparams.tracked and mparams.color_source != "OBJECT" else "",
                 object_slots=tuple((i, slot.material.name_full if slot.material else "")
                                    for i, slot in enumerate(obj.material_slots) if slot.link == "OBJECT"),
-                slot_count=len(obj.material_slots)))
+                slot_count=len(obj.material_slots),
+                last_slot=obj.material_slots[-1].material.name_full
+                if obj.material_slots and obj.material_slots[-1].material else ""))
         if not entries:
             continue
         keep.add(obj)

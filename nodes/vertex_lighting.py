@@ -79,6 +79,9 @@ class Entry:
     #: faces render the object's material whatever the mesh holds
     object_slots: tuple = ()
     slot_count: int = 0
+    #: the material the object's last slot renders: also that of faces
+    #: whose material index is past the last slot, as Blender renders them
+    last_slot: str = ""
 
     @property
     def separate(self) -> bool:
@@ -107,7 +110,7 @@ class Entry:
                 repr(sorted((k, _spec(v)) for k, v in self.values().items())),
                 tuple((s.obj.name_full, s.instance, None if _live(s) else light.matrix)
                       for light, s in zip(self.lights, self.sources)), self.attribute, self.object_slots,
-                self.slot_count)
+                self.slot_count, self.last_slot)
 
 
 def _live(source: LightSource) -> bool:
@@ -534,14 +537,22 @@ def _store(g: Graph, geometry, selection, name: str, colour, domain: str = "CORN
 
 def _selection(g: Graph, entry: Entry):
     """The faces that render ``entry``'s material: those whose material it
-    is in the mesh, but for slots linked to the object, which render the
+    is in the mesh, and those whose index is past the last slot where the
+    last slot renders it (Blender renders them with the last slot's
+    material), but for slots linked to the object, which render the
     object's material there (Material Selection sees only the mesh's)."""
     selection = g.node("GeometryNodeMaterialSelection")
     selection.inputs[0].default_value = entry.material
     selected = selection.outputs[0]
+    material_index = g.node("GeometryNodeInputMaterialIndex").outputs[0] if entry.slot_count else None
+    if material_index is not None and entry.last_slot == entry.material.name_full:
+        past = g.node("FunctionNodeBooleanMath", operation="OR")
+        g.feed(past.inputs[0], selected)
+        g.feed(past.inputs[1], g.math("GREATER_THAN", material_index, entry.slot_count - 0.5))
+        selected = past.outputs[0]
     if not entry.object_slots:
         return selected
-    index = g.math("MINIMUM", g.node("GeometryNodeInputMaterialIndex").outputs[0], float(entry.slot_count - 1))
+    index = g.math("MINIMUM", material_index, float(entry.slot_count - 1))
 
     def any_of(slots):
         found = None

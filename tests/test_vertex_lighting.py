@@ -459,3 +459,24 @@ def test_material_panel_offers_the_three_shade_models(scene):
     items = mat.fixed_function.bl_rna.properties["shade_model"].enum_items
     assert [item.identifier for item in items] == ["PIXEL", "SMOOTH", "FLAT"]
     assert mat.fixed_function.shade_model == "PIXEL"  # the default: today's behaviour
+
+
+@pytest.mark.parametrize("shade_model", ["SMOOTH", "FLAT"])
+def test_faces_past_the_last_slot_render_with_its_material(tmp_path, shade_model):
+    """Blender renders a face whose material index is past the last slot
+    with the last slot's material: the startup Cube, one slot, its faces
+    indexed 0, 1, 0, 1, ... (they rendered exactly black per vertex)."""
+    bpy.ops.wm.read_homefile()
+    scene = bpy.context.scene
+    cube = bpy.data.objects["Cube"]
+    cube.data.polygons.foreach_set("material_index", [i % 2 for i in range(len(cube.data.polygons))])
+    mat = bpy.data.materials["Material"]
+    mat.fixed_function.specular, mat.fixed_function.shininess = (1.0, 1.0, 1.0), 10.0
+    mat.fixed_function.shade_model = shade_model
+    mat.fixed_function.enabled = True
+    harness.configure_exact_render(scene, 48, 36)
+    result = vertex_adapter.measure(scene, tmp_path / "cube.exr")
+    assert result["corner_max"] <= CORNER_TOLERANCE and result["render_max"] <= RENDER_TOLERANCE
+    image = result["image"]
+    covered = image[..., 3] > 0.5
+    assert covered.sum() > 200 and not (image[..., :3].max(axis=-1)[covered] == 0.0).any()  # no black face
