@@ -42,64 +42,181 @@ class Conversion:
     notes: list[str] = field(default_factory=list)
 
 
-def _principled(material: bpy.types.Material) -> bpy.types.Node | None:
-    """The Principled BSDF feeding the active output, else the first."""
+#: How deep node groups are searched for a Principled BSDF.
+MAX_GROUP_DEPTH = 8
+
+
+@dataclass
+class _Found:
+    """A Principled BSDF and the group nodes, outermost first, whose trees
+    lead from the material's tree to it."""
+
+    bsdf: bpy.types.Node
+    chain: tuple[bpy.types.Node, ...] = ()
+
+    @property
+    def where(self) -> str:
+        return " > ".join(repr(node.node_tree.name) for node in self.chain)
+
+
+@dataclass
+class _Input:
+    """One input of the Principled BSDF as the material sees it: the socket
+    whose unlinked value applies (inside a group, its group node's input,
+    followed out through Group Input nodes), what feeds it in the
+    material's own tree, and whether a node inside a group feeds it (which
+    the conversion cannot take as a texture)."""
+
+    socket: bpy.types.NodeSocket
+    link: bpy.types.NodeLink | None = None
+    inside: bool = False
+
+    @property
+    def linked(self) -> bool:
+        return self.link is not None or self.inside
+
+    @property
+    def value(self):
+        return self.socket.default_value
+
+
+def _source(link: bpy.types.NodeLink) -> tuple[bpy.types.Node, bpy.types.NodeSocket]:
+    """The node and output a link comes from, through reroutes."""
+    node, socket = link.from_node, link.from_socket
+    while node.bl_idname == "NodeReroute" and node.inputs[0].is_linked:
+        link = node.inputs[0].links[0]
+        node, socket = link.from_node, link.from_socket
+    return node, socket
+
+
+def _resolve(socket: bpy.types.NodeSocket, chain: tuple[bpy.types.Node, ...]) -> _Input:
+    """``socket`` of the Principled BSDF inside ``chain`` as the material
+    sees it (``_Input``)."""
+    depth = len(chain)
+    while socket.is_linked:
+        link = socket.links[0]
+        node, output = _source(link)
+        if node.bl_idname != "NodeGroupInput" or depth == 0:
+            return _Input(socket, link if depth == 0 else None, inside=depth > 0)
+        depth -= 1
+        outer = next((i for i in chain[depth].inputs if i.identifier == output.identifier), None)
+        if outer is None:
+            return _Input(socket)
+        socket = outer
+    return _Input(socket)
+
+
+def _feeding(socket: bpy.types.NodeSocket, chain: tuple, seen: set) -> _Found | None:
+    """The Principled BSDF whose shader reaches ``socket`` directly or out of
+    node groups (through their Group Output)."""
+    if not socket.is_linked or len(chain) > MAX_GROUP_DEPTH:
+        return None
+    node, output = _source(socket.links[0])
+    if node.bl_idname == "ShaderNodeBsdfPrincipled":
+        return _Found(node, chain)
+    if node.bl_idname == "ShaderNodeGroup" and node.node_tree is not None and node.node_tree not in seen:
+        group_output = next((n for n in node.node_tree.nodes if n.bl_idname == "NodeGroupOutput"
+                             and n.is_active_output), None)
+        inner = next((i for i in group_output.inputs if i.identifier == output.identifier), None) \
+            if group_output is not None else None
+        if inner is not None:
+            return _feeding(inner, chain + (node,), seen | {node.node_tree})
+    return None
+
+
+def _first(tree: bpy.types.NodeTree, chain: tuple, seen: set) -> _Found | None:
+    """The first Principled BSDF in ``tree``, else in its groups, depth first."""
+    for node in tree.nodes:
+        if node.bl_idname == "ShaderNodeBsdfPrincipled":
+            return _Found(node, chain)
+    if len(chain) >= MAX_GROUP_DEPTH:
+        return None
+    for node in tree.nodes:
+        group = node.node_tree if node.bl_idname == "ShaderNodeGroup" else None
+        if group is not None and group not in seen:
+            seen.add(group)
+            found = _first(group, chain + (node,), seen)
+            if found is not None:
+                return found
+    return None
+
+
+def _principled(material: bpy.types.Material) -> _Found | None:
+    """The Principled BSDF feeding the active output (also from inside node
+    groups, at any depth: the glTF importer of Blender 2.8x made
+    'glTF Metallic Roughness' groups), else the first in the tree or its
+    groups."""
     tree = material.node_tree
     if tree is None:
         return None
     output = tree.get_output_node("ALL")
-    if output is not None and output.inputs["Surface"].is_linked:
-        source = output.inputs["Surface"].links[0].from_node
-        if source.bl_idname == "ShaderNodeBsdfPrincipled":
-            return source
-    return next((n for n in tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled"), None)
+    if output is not None:
+        found = _feeding(output.inputs["Surface"], (), set())
+        if found is not None:
+            return found
+    return _first(tree, (), set())
+
+
+def _rgb(value) -> tuple[float, float, float]:
+    """A colour input's value (a float socket feeding a colour: grey)."""
+    return tuple(value[:3]) if hasattr(value, "__len__") else (float(value),) * 3
 
 
 def principled_conversion(material: bpy.types.Material) -> Conversion | None:
-    """GL parameters from the material's Principled BSDF, or None when it
-    has none.  What is linked to Base Color becomes the texture (MODULATE
-    over a white diffuse), with what is linked to Alpha as its alpha; other
-    linked inputs contribute their unlinked values, and say so."""
-    bsdf = _principled(material)
-    if bsdf is None:
+    """GL parameters from the material's Principled BSDF (``_principled``:
+    also inside node groups), or None when it has none.  What is linked to
+    Base Color in the material's tree, also into a group input that leads
+    to it, becomes the texture (MODULATE over a white diffuse), with what is
+    linked to Alpha as its alpha; other linked inputs contribute their
+    unlinked values, and say so."""
+    found = _principled(material)
+    if found is None:
         return None
-    inputs = bsdf.inputs
-    base = inputs["Base Color"]
-    params = presets.from_principled(base.default_value, inputs["Specular IOR Level"].default_value,
-                                     inputs["Roughness"].default_value)
-    conversion = Conversion(params)
-    if base.is_linked:
-        link = base.links[0]
-        conversion.texture[S.TEXTURE_COLOR] = (link.from_node, link.from_socket.identifier)
-        if inputs["Alpha"].is_linked:
-            alpha = inputs["Alpha"].links[0]
-            conversion.texture[S.TEXTURE_ALPHA] = (alpha.from_node, alpha.from_socket.identifier)
-        white = presets.from_principled((1.0, 1.0, 1.0), inputs["Specular IOR Level"].default_value,
-                                        inputs["Roughness"].default_value)
+    inputs = {socket.name: _resolve(socket, found.chain) for socket in found.bsdf.inputs
+              if socket.name in PRINCIPLED_INPUTS}
+    base, alpha = inputs["Base Color"], inputs["Alpha"]
+    specular, roughness = float(inputs["Specular IOR Level"].value), float(inputs["Roughness"].value)
+    conversion = Conversion(presets.from_principled(_rgb(base.value), specular, roughness))
+    if base.link is not None:
+        conversion.texture[S.TEXTURE_COLOR] = (base.link.from_node, base.link.from_socket.identifier)
+        if alpha.link is not None:
+            conversion.texture[S.TEXTURE_ALPHA] = (alpha.link.from_node, alpha.link.from_socket.identifier)
+        white = presets.from_principled((1.0, 1.0, 1.0), specular, roughness)
         conversion.params = replace(white, texture_mode="MODULATE")
+    notes = conversion.notes
+    if found.chain:
+        notes.append(f"its Principled BSDF is inside node group {found.where}")
+    for name in ("Base Color", "Alpha"):
+        if inputs[name].inside:
+            notes.append(f"{name} is computed inside node group {found.where}: its unlinked value is used")
     for name in ("Roughness", "Specular IOR Level"):
-        if inputs[name].is_linked:
-            conversion.notes.append(f"{name} is linked: its unlinked value {inputs[name].default_value:.3g} is used")
-    alpha = inputs["Alpha"]
-    if alpha.is_linked and not base.is_linked:
-        conversion.notes.append("Alpha is linked but Base Color is not: the alpha is not converted")
-    elif alpha.is_linked:
-        conversion.notes.append("Alpha becomes the texture's alpha, which acts through Decal only: with "
-                                "Modulate the surface stays opaque (GL's blending is off)")
-    elif alpha.default_value < 1.0:
-        conversion.notes.append(f"Alpha {alpha.default_value:.3g} is not converted: the surface stays opaque "
-                                "(GL's blending is off)")
+        if inputs[name].linked:
+            notes.append(f"{name} is linked: its unlinked value {float(inputs[name].value):.3g} is used")
+    if alpha.link is not None and base.link is None:
+        notes.append("Alpha is linked but Base Color is not: the alpha is not converted")
+    elif alpha.link is not None:
+        notes.append("Alpha becomes the texture's alpha, which acts through Decal only: with "
+                     "Modulate the surface stays opaque (GL's blending is off)")
+    elif not alpha.linked and float(alpha.value) < 1.0:
+        notes.append(f"Alpha {float(alpha.value):.3g} is not converted: the surface stays opaque "
+                     "(GL's blending is off)")
     for name in ("Transmission Weight", "Coat Weight", "Subsurface Weight", "Sheen Weight"):
-        if name in inputs and (inputs[name].is_linked or inputs[name].default_value > 0.0):
-            conversion.notes.append(f"{name.replace(' Weight', '')} is not converted")
-    if inputs["Metallic"].is_linked or inputs["Metallic"].default_value > 0.0:
-        conversion.notes.append("Metallic is not converted (GL has no metals: use a preset such as gold)")
-    if inputs["Normal"].is_linked:
-        conversion.notes.append("Normal is linked: normal maps are not converted")
+        if name in inputs and (inputs[name].linked or float(inputs[name].value) > 0.0):
+            notes.append(f"{name.replace(' Weight', '')} is not converted")
+    if inputs["Metallic"].linked or float(inputs["Metallic"].value) > 0.0:
+        notes.append("Metallic is not converted (GL has no metals: use a preset such as gold)")
+    if inputs["Normal"].linked:
+        notes.append("Normal is linked: normal maps are not converted")
     emission = inputs["Emission Color"]
-    if inputs["Emission Strength"].default_value > 0.0 and (emission.is_linked or any(emission.default_value[:3])):
-        conversion.notes.append("Emission is not converted (set the fixed-function Emission)")
+    if float(inputs["Emission Strength"].value) > 0.0 and (emission.linked or any(_rgb(emission.value))):
+        notes.append("Emission is not converted (set the fixed-function Emission)")
     return conversion
+
+
+#: The Principled BSDF inputs the conversion reads.
+PRINCIPLED_INPUTS = ("Base Color", "Alpha", "Roughness", "Specular IOR Level", "Metallic", "Normal",
+                     "Transmission Weight", "Coat Weight", "Subsurface Weight", "Sheen Weight",
+                     "Emission Color", "Emission Strength")
 
 
 def apply_conversion(material: bpy.types.Material, conversion: Conversion,

@@ -237,6 +237,64 @@ def test_convert_principled_keeps_the_base_color_texture(scene, compare):
     check(compare(scene, raycast=False), raycast=False)
 
 
+def _grouped_principled(material, depth=2):
+    """The material's Principled BSDF moved inside a node group nested
+    ``depth`` times (as the glTF importer of Blender 2.8x grouped it, and
+    artists group theirs): its Base Color comes from a "Colour" input of
+    each group, out to the outermost group node in the material's tree, and
+    its shader out through each group's output."""
+    tree = material.node_tree
+    output = tree.nodes["Material Output"]
+    tree.nodes.remove(tree.nodes["Principled BSDF"])
+    inner = None
+    for level in range(depth):
+        group = bpy.data.node_groups.new(f"Level {level}", "ShaderNodeTree")
+        group.interface.new_socket("Colour", in_out="INPUT", socket_type="NodeSocketColor")
+        group.interface.new_socket("Shader", in_out="OUTPUT", socket_type="NodeSocketShader")
+        group_in, group_out = group.nodes.new("NodeGroupInput"), group.nodes.new("NodeGroupOutput")
+        if inner is None:
+            bsdf = group.nodes.new("ShaderNodeBsdfPrincipled")
+            bsdf.inputs["Roughness"].default_value = 0.4
+            group.links.new(group_in.outputs["Colour"], bsdf.inputs["Base Color"])
+            group.links.new(bsdf.outputs[0], group_out.inputs["Shader"])
+        else:
+            node = group.nodes.new("ShaderNodeGroup")
+            node.node_tree = inner
+            group.links.new(group_in.outputs["Colour"], node.inputs["Colour"])
+            group.links.new(node.outputs["Shader"], group_out.inputs["Shader"])
+        inner = group
+    outer = tree.nodes.new("ShaderNodeGroup")
+    outer.node_tree = inner
+    outer.inputs["Colour"].default_value = (0.2, 0.5, 0.9, 1.0)
+    tree.links.new(outer.outputs["Shader"], output.inputs["Surface"])
+    return outer
+
+
+def test_a_principled_bsdf_inside_groups_nested_twice_is_converted(scene, compare):
+    """From Principled BSDF finds it inside groups at any depth, with the
+    colour the outermost group node gives it, then the texture linked into
+    that group input in the material's tree ("no Principled BSDF" before)."""
+    mat, _sphere = lit_scene(scene)
+    mat.fixed_function.enabled = False
+    outer = _grouped_principled(mat)
+    material_setup, _sync, _tree = _modules()
+    conversion = material_setup.principled_conversion(mat)
+    assert conversion is not None and conversion.params.diffuse == pytest.approx((0.2, 0.5, 0.9))
+    assert conversion.params.shininess == pytest.approx(2 / 0.4 ** 4 - 2) and not conversion.texture
+    assert "its Principled BSDF is inside node group 'Level 1' > 'Level 0'" in conversion.notes
+    image = bpy.data.images.new("Wood", 8, 8, float_buffer=True)
+    image.pixels.foreach_set(np.random.default_rng(5).uniform(0.2, 1.0, 256).astype(np.float32))
+    tex = mat.node_tree.nodes.new("ShaderNodeTexImage")
+    tex.image, tex.interpolation = image, "Closest"
+    mat.node_tree.links.new(tex.outputs["Color"], outer.inputs["Colour"])
+    with bpy.context.temp_override(material=mat, scene=scene):
+        assert bpy.ops.fixed_function.apply_preset(preset="CONVERT_PRINCIPLED") == {"FINISHED"}
+    ff = mat.fixed_function
+    assert ff.enabled and ff.texture_mode == "MODULATE" and tuple(ff.diffuse) == (1.0, 1.0, 1.0)
+    assert texture_node(mat).inputs["Texture Color"].links[0].from_node == tex
+    check(compare(scene, raycast=False), raycast=False)
+
+
 def test_startup_cube_with_vertex_colours_and_bad_values(compare):
     """Blender's startup Cube: a colour attribute painted with NaN, Inf and
     out-of-range values, and a material asking for a missing attribute
