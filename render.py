@@ -161,7 +161,7 @@ def _render_py(batch, harness, workdir: Path):
                 reason = f"{type(error).__name__}: {error}"
                 self._say(f"note: frame {frame}: not compared: {reason}")
                 return {**super().render_frame(scene, frame, part, args), "compared_pixels": 0,
-                        "not_compared": reason}
+                        "comparison_failed": reason}
             images.write_image(part, result.image, args.format)
             entry = {"seconds": result.seconds, **result.entry}
             bound = compare.BOUNDS[check.engine(scene)]

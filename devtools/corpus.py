@@ -141,15 +141,15 @@ def run_job(blend: Path, args: argparse.Namespace, workdir: Path) -> dict:
     errors = [line.removeprefix("render.py: error: ") for line in result.stderr.splitlines()
               if line.startswith("render.py: error: ")]
     notes = [line for line in result.stderr.splitlines()
-             if line.startswith("render.py: note: --check") or "not compared" in line]
+             if line.startswith("render.py: note: --check") or "not compared" in line or "not checked" in line]
     return {"status": result.returncode, "seconds": round(seconds, 2), "error": errors[-1] if errors else None,
             "notes": notes, "summary": summary}
 
 
 def classify(entry: dict) -> str:
     """One word for the outcome: checked, nothing compared, not checked,
-    over bound, not finite, refused (the job's own error), internal error,
-    timeout, crashed, unprepared."""
+    comparison failed, over bound, not finite, refused (the job's own
+    error), internal error, timeout, crashed, unprepared."""
     if entry.get("prepared") is None:
         return "unprepared"
     status, error = entry["status"], entry.get("error") or ""
@@ -161,8 +161,8 @@ def classify(entry: dict) -> str:
     if status == 0:
         if (entry["summary"].get("check") or {}).get("not_checked"):
             return "not checked"
-        if any(f.get("not_compared") and not f.get("compared_pixels") for f in frames):
-            return "not compared"
+        if any(f.get("comparison_failed") for f in frames):
+            return "comparison failed"
         return "checked" if any(f.get("compared_pixels") for f in frames) else "nothing compared"
     if "misses the bound" in error:
         return "over bound"
@@ -221,7 +221,7 @@ def report(results: list[dict]) -> str:
     outcomes = collections.Counter(r["outcome"] for r in results)
     rendered = sum(1 for r in results if r.get("status") == 0 or r["outcome"] in ("over bound", "not finite"))
     lines = [f"{len(results)} files: {rendered} rendered, {outcomes['checked']} checked, "
-             f"{sum(n for o, n in outcomes.items() if o not in ('checked', 'nothing compared', 'not checked', 'not compared'))}"
+             f"{sum(n for o, n in outcomes.items() if o not in ('checked', 'nothing compared', 'not checked'))}"
              f" failed", "outcomes: " + ", ".join(f"{n} {o}" for o, n in outcomes.most_common())]
     reasons = collections.Counter((r["outcome"], r.get("error") or "") for r in results
                                   if r["outcome"] not in ("checked", "nothing compared"))

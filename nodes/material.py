@@ -44,6 +44,15 @@ KEY_PROP = "_ff_key"
 VALUES_PROP = "_ff_values"
 SHAPE_PROP = "_ff_shape"  # generated node and link counts at build: a damaged tree is rebuilt
 EMISSION_SAMPLING_PROP = "_ff_emission_sampling"  # the artist's Cycles emission sampling, back on disable
+RENDER_METHOD_PROP = "_ff_surface_render_method"  # the artist's EEVEE render method, back on disable
+#: Material settings the generated lighting takes over, each with where the
+#: artist's value is kept (once) until disable puts it back: a GL-lit
+#: surface is not a light source (Cycles' emission sampling on an emissive,
+#: non-constant material puts every triangle in its light tree: time spent
+#: for nothing), and it is opaque with depth, as GL's is with blending off
+#: (EEVEE's Blended method draws it unsorted, without depth or render passes).
+TAKEN_SETTINGS = ((EMISSION_SAMPLING_PROP, "cycles", "emission_sampling", "NONE"),
+                  (RENDER_METHOD_PROP, "", "surface_render_method", "DITHERED"))
 BASE_SLOT = "Base"
 
 
@@ -140,7 +149,7 @@ def build(material: bpy.types.Material, key: MaterialKey, sources: dict[str, Lig
         relink(material, texture)
     outputs = {n.target: n for n in generated_nodes(tree) if n.bl_idname == "ShaderNodeOutputMaterial"}
     outputs[_primary_target(tree)].is_active_output = True
-    _no_light_source(material)
+    _take_settings(material)
     material[KEY_PROP] = build_digest(material, key, sources, gated, use_osl)
     material[SHAPE_PROP] = list(_shape(tree))
     if VALUES_PROP in material:
@@ -572,30 +581,33 @@ def restore(material: bpy.types.Material) -> None:
             if node.bl_idname == "ShaderNodeOutputMaterial":
                 node.is_active_output = True
             del node[ARTIST_OUTPUT]
-    _restore_emission_sampling(material)
+    _restore_settings(material)
     for prop in (KEY_PROP, VALUES_PROP, SHAPE_PROP, osl.NODE_TREE_ONLY):
         if prop in material:
             del material[prop]
 
 
-def _no_light_source(material: bpy.types.Material) -> None:
-    """A GL-lit surface is not a light source: with emission sampling on,
-    Cycles adds every triangle of an emissive, non-constant material to its
-    light tree (time spent for nothing).  The artist's setting is kept,
-    once, and put back on disable."""
-    if EMISSION_SAMPLING_PROP not in material:
-        material[EMISSION_SAMPLING_PROP] = material.cycles.emission_sampling
-    if material.cycles.emission_sampling != "NONE":
-        material.cycles.emission_sampling = "NONE"
+def _take_settings(material: bpy.types.Material) -> None:
+    """Give the material the settings the generated lighting needs
+    (``TAKEN_SETTINGS``), keeping the artist's values, once."""
+    for prop, owner, name, wanted in TAKEN_SETTINGS:
+        holder = getattr(material, owner) if owner else material
+        if prop not in material:
+            material[prop] = getattr(holder, name)
+        if getattr(holder, name) != wanted:
+            setattr(holder, name, wanted)
 
 
-def _restore_emission_sampling(material: bpy.types.Material) -> None:
-    saved = material.get(EMISSION_SAMPLING_PROP)
-    if EMISSION_SAMPLING_PROP in material:
-        del material[EMISSION_SAMPLING_PROP]
-    items = material.cycles.bl_rna.properties["emission_sampling"].enum_items.keys()
-    if isinstance(saved, str) and saved in items:  # an edited value is not the artist's: left as it is
-        material.cycles.emission_sampling = saved
+def _restore_settings(material: bpy.types.Material) -> None:
+    """Put the artist's values of ``TAKEN_SETTINGS`` back (an edited kept
+    value is not the artist's: the setting is left as it is)."""
+    for prop, owner, name, _wanted in TAKEN_SETTINGS:
+        holder = getattr(material, owner) if owner else material
+        saved = material.get(prop)
+        if prop in material:
+            del material[prop]
+        if isinstance(saved, str) and saved in holder.bl_rna.properties[name].enum_items.keys():
+            setattr(holder, name, saved)
 
 
 def shadowed_engines(material: bpy.types.Material) -> list[str]:

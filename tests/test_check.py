@@ -18,7 +18,7 @@ from devtools import harness
 from test_batch import own_lines, read, run
 
 
-def _startup(engine="CYCLES", size=(48, 36)):
+def _startup(engine="CYCLES", size=(48, 36), render_method="DITHERED"):
     """Blender's startup scene (Cube, Light, Camera, "Material"), with the
     startup Material lit by fixed-function lighting."""
     bpy.ops.wm.read_homefile()
@@ -26,6 +26,7 @@ def _startup(engine="CYCLES", size=(48, 36)):
     scene.render.engine = engine
     scene.render.resolution_x, scene.render.resolution_y = size
     material = bpy.data.materials["Material"]
+    material.surface_render_method = render_method
     material.fixed_function.specular, material.fixed_function.shininess = (1.0, 1.0, 1.0), 12.0
     material.fixed_function.enabled = True
     return scene
@@ -233,8 +234,11 @@ def test_a_cycles_frame_over_the_bound_fails(tmp_path):
 @pytest.mark.slow
 def test_an_eevee_file_is_held_to_eevees_bound(tmp_path):
     """EEVEE's half-float film: the startup scene measures above Cycles'
-    1e-4 and within EEVEE's 2e-3; a shader off by 5e-3 fails."""
-    _startup(engine="BLENDER_EEVEE")
+    1e-4 and within EEVEE's 2e-3; a shader off by 5e-3 fails.  Its Material
+    uses EEVEE's Blended method (an imported alpha-blended glTF's), which
+    the lit material leaves for Dithered (Blended writes no render passes:
+    'covered pixels no material wrote', 0.88 off)."""
+    _startup(engine="BLENDER_EEVEE", render_method="BLENDED")
     path = _save(tmp_path, "eevee.blend")
     result, summary = _checked(tmp_path, path)
     assert result.returncode == 0, result.stderr

@@ -126,3 +126,21 @@ def test_separate_engine_outputs_are_reported_not_hidden(scene):
     assert shadowed_engines(mat) == ["EEVEE"]
     mat.fixed_function.enabled = False
     assert _snapshot(mat) == original and shadowed_engines(mat) == []
+
+
+def test_a_blended_material_is_drawn_opaque_while_lit_and_gets_its_method_back():
+    """GL's surfaces are opaque with blending off: EEVEE's Blended render
+    method (the glTF importer's for alpha-blended assets) draws without
+    depth or render passes, so a lit material renders Dithered; the
+    startup Material gets Blended back when the lighting is turned off."""
+    bpy.ops.wm.read_homefile()
+    mat = bpy.data.materials["Material"]
+    mat.surface_render_method = "BLENDED"
+    mat.fixed_function.enabled = True
+    bpy.ops.fixed_function.sync()
+    assert mat.surface_render_method == "DITHERED"
+    mat.fixed_function.diffuse = (0.3, 0.6, 0.9)  # values written, or a rebuild: the artist's method stays kept
+    mat.fixed_function.model = "LAMBERT"
+    assert mat.surface_render_method == "DITHERED"
+    mat.fixed_function.enabled = False
+    assert mat.surface_render_method == "BLENDED"
