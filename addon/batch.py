@@ -287,6 +287,9 @@ class Batch:
         self.partial: Path | None = None
         self.frames: list[int] = []
         self.done = 0
+        #: What the syncs reported the file cannot render right, each once
+        #: (standard error and the JSON's ``warnings``).
+        self.warnings: list[str] = []
 
     # -- hooks -------------------------------------------------------------
 
@@ -446,7 +449,7 @@ class Batch:
                                        scene.render.resolution_y * scene.render.resolution_percentage // 100],
                         "render_settings": ("file" if args.keep_render_settings else "fixed-function"),
                         "settings": render_settings.settings_summary(scene),
-                        **self.summary_fields(scene, args), "frames": []}
+                        **self.summary_fields(scene, args), "warnings": self.warnings, "frames": []}
         if scene.render.engine == "CYCLES":
             self.summary["shading"] = chosen
         if args.convert_principled:
@@ -464,6 +467,7 @@ class Batch:
             report = sync.sync_scene(scene)
             if report.error is not None:
                 raise BatchError(f"frame {frame}: {report.error}", EXIT_FAILED)
+            self._warn(report.messages)
             entry = {"frame": frame, "path": str(path), **self._render_whole(scene, frame, path, args)}
             self.summary["frames"].append(entry)
             self.done += 1
@@ -532,11 +536,9 @@ class Batch:
         if unconverted:
             self._say(f"note: no Principled BSDF in {', '.join(map(repr, unconverted))}: "
                       f"{'its' if len(unconverted) == 1 else 'their'} fixed-function colours are unchanged")
-        report = sync.sync_scene(scene, verify=True)
-        if report.error is not None:
+        report = sync.sync_scene(scene, verify=True)  # its messages come with each frame's sync, under the
+        if report.error is not None:                   # shading system chosen for the render
             raise BatchError(report.error, EXIT_FAILED)
-        for message in report.messages:
-            self._say(f"warning: {message}")
         return materials, unconverted
 
     # -- helpers -----------------------------------------------------------
@@ -564,6 +566,13 @@ class Batch:
             with contextlib.suppress(OSError):
                 part.unlink()
         return entry
+
+    def _warn(self, messages: Sequence[str]) -> None:
+        """Say each message a sync reported, once for the whole job."""
+        for message in messages:
+            if message not in self.warnings:
+                self.warnings.append(message)
+                self._say(f"warning: {message}")
 
     def _say(self, text: str) -> None:
         sys.stderr.write(f"{self.name}: {text}\n")

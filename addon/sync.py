@@ -57,11 +57,12 @@ class SyncReport:
 _syncing = False
 _deferred = 0
 DIGEST_PROP = "_ff_sync_digest"
+#: The messages of the full sync that wrote the digest, saved with it in the
+#: file: a sync that finds nothing changed reports them again, also after
+#: the file is reopened (what a file cannot render right is said every time).
+MESSAGES_PROP = "_ff_sync_messages"
 #: The last sync's report, for the panels.
 last_report = SyncReport()
-#: The messages of the last full sync, with its digest: a sync that finds
-#: nothing changed reports them again.
-_last_messages: list = [None, []]
 
 
 def sync_scene(scene: bpy.types.Scene, only: bpy.types.Material | None = None,
@@ -202,17 +203,21 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
     # Everything the result depends on (camera moves do not matter: they
     # reach the trees through Vector Transform nodes).  Unchanged inputs and
     # intact trees: nothing to do.
+    with_osl = any(osl.shading_with_osl(c.scene) for c in contexts)
     digest = hashlib.sha1(repr((specialize, threshold, sorted(lights.items()), [
         (c.scene.name_full, scene_state.scene_params(c.scene), osl.shading_with_osl(c.scene), c.layer.name,
          list(c.lights),
-         sorted((m.name_full, [(u.obj.name_full if u.obj else "", u.sphere) for u in uses])
+         sorted((m.name_full, [(u.obj.name_full if u.obj else "", u.obj.type if u.obj else "", u.sphere)
+                               for u in uses])
                 for m, uses in c.users.items() if m in enabled)) for c in contexts],
-        sorted((m.name_full, p, shade_models[m]) for m, p in enabled.items()))).encode()).hexdigest()
+        sorted((m.name_full, p, shade_models[m]) for m, p in enabled.items()),
+        osl.unavailable() if with_osl else "")).encode()).hexdigest()
     check = (lambda m: material_tree.intact(m, groups)) if verify else material_tree.has_generated
-    if (only is None and not stale and scene.get(DIGEST_PROP) == digest
+    stored = scene.get(MESSAGES_PROP)
+    if (only is None and not stale and scene.get(DIGEST_PROP) == digest and hasattr(stored, "__len__")
+            and all(isinstance(m, str) for m in stored)
             and all(check(m) for m in enabled if writable(m)) and _vertex_intact(vertex_objects)):
-        if _last_messages[0] == digest:
-            report.messages = list(_last_messages[1])  # still true: the panels keep showing them
+        report.messages = list(stored)  # still true: said again, as the panels keep showing them
         return report
 
     for material in stale:
@@ -276,7 +281,8 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
         report.groups_removed += osl.remove_unused_texts()
     if only is None and report.error is None and scene.library is None:  # a failed material is tried again
         scene[DIGEST_PROP] = digest
-        _last_messages[:] = [digest, list(report.messages)]
+        if list(scene.get(MESSAGES_PROP, ())) != report.messages:
+            scene[MESSAGES_PROP] = list(report.messages)
     return report
 
 

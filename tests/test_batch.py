@@ -556,6 +556,65 @@ def test_materials_linked_from_a_library_are_left_as_they_are(tmp_path, scene):
     assert json.loads(result.stdout)["not_converted"] == []
 
 
+REOPEN_AND_SYNC = """
+    # A fresh Blender (the extension installed as render.py installs it)
+    # opens the file and syncs, as an artist reopening it would.
+    import json, pathlib, sys, tempfile
+    sys.path.insert(0, {root!r})
+    from devtools import harness
+    harness.load_extension(pathlib.Path(tempfile.mkdtemp(prefix="ff-reopen-")))
+    import bpy
+    from bl_ext.user_default.fixed_function.addon import sync
+    bpy.ops.wm.open_mainfile(filepath=sys.argv[1])
+    bpy.ops.fixed_function.sync()
+    print("MESSAGES " + json.dumps(sync.last_report.messages))
+"""
+
+
+def test_what_a_file_cannot_render_right_is_said_after_reopening(tmp_path):
+    """The startup scene lit per vertex with OSL on, a text object in a
+    vertex-lit material and a glColor material: the sync's lines (the font
+    renders black; three materials keep the node tree with OSL) are said
+    again after save and reopen, by the Sync operator and by render.py,
+    whose JSON lists them (they vanished: only a module-level cache kept
+    them, and the OSL lines never reached a batch run)."""
+    bpy.ops.wm.read_homefile()
+    scene = bpy.context.scene
+    scene.render.engine = "CYCLES"
+    scene.render.resolution_x, scene.render.resolution_y = 32, 24
+    scene.cycles.shading_system = True
+    material = bpy.data.materials["Material"]
+    material.fixed_function.shade_model = "SMOOTH"
+    material.fixed_function.enabled = True
+    lettering = scenes.ff_material("Lettering", shade_model="SMOOTH")
+    text = bpy.data.objects.new("Title", bpy.data.curves.new("Title", "FONT"))
+    text.data.materials.append(lettering)
+    text.location = (0.0, -1.5, 1.2)
+    scene.collection.objects.link(text)
+    scenes.add_sphere(scene, scenes.ff_material("Painted", color_material="AMBIENT_AND_DIFFUSE"),
+                      location=(0.0, -2.0, -1.0), radius=0.4, segments=8, rings=4)
+    from bl_ext.user_default.fixed_function.addon import sync
+    first = sync.sync_scene(scene, verify=True)
+    expected = [m for m in sync.sync_scene(scene).messages]
+    assert any("'Title' is a font, not a mesh" in m for m in expected), expected
+    assert sum(m.endswith("node tree only") for m in expected) == 3, expected
+    assert first.messages == expected
+    path = tmp_path / "messages.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    script = tmp_path / "reopen.py"
+    script.write_text(textwrap.dedent(REOPEN_AND_SYNC.format(root=str(ROOT))))
+    reopened = run(path, cwd=tmp_path, command=[sys.executable, str(script)])
+    assert reopened.returncode == 0, reopened.stderr
+    (line,) = [line for line in reopened.stdout.splitlines() if line.startswith("MESSAGES ")]
+    assert json.loads(line.removeprefix("MESSAGES ")) == expected
+    result = run(path, "--shading", "file", "-o", "out/f.png", "--json", "-", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout)
+    assert summary["shading"] == "OSL" and summary["warnings"] == expected
+    assert [line for line in own_lines(result.stderr) if line.startswith("render.py: warning: ")] == [
+        f"render.py: warning: {message}" for message in expected]
+
+
 def test_principled_conversion_mapping(ff):
     from bl_ext.user_default.fixed_function.core.presets import from_principled, preset
     smooth = from_principled((0.2, 0.4, 0.8, 1.0), 0.5, 0.0)
