@@ -15,31 +15,48 @@ centres, no adaptive sampling, denoising or bounces, persistent data, the
 Standard view transform) unless --keep-render-settings.  Standard output
 carries only what programs read (--json -, --list); every failure is one
 line on standard error and status 2 (the job), 1 (a render, or a frame
---check finds not finite) or 130 (interrupted).
+--check finds not finite or over its bound) or 130 (interrupted).
 """
 
 from __future__ import annotations
 
-import contextlib
-import signal
-import socket
+try:  # before anything else: from here on a Ctrl-C or SIGTERM is the job's, noted, never raised
+    _FIRST: list[int] = []  # signals before _EarlySignals takes over
+    import _signal  # built in: nothing is loaded before the handlers are in
+    import os  # loaded with the interpreter
+    if __name__ == "__main__":
+        if os.environ.get("FF_TEST_SIGNAL_AT") == "start":  # test hook (see _test_signal): before the handlers
+            os.kill(os.getpid(), _signal.SIGINT)
+        for _sig in (_signal.SIGINT, _signal.SIGTERM):
+            _signal.signal(_sig, lambda signum, _frame: _FIRST.append(signum))
+        if hasattr(_signal, "pthread_sigmask"):  # a signal that came, blocked, before the process ran comes now
+            _signal.pthread_sigmask(_signal.SIG_UNBLOCK, {_signal.SIGINT, _signal.SIGTERM})
+except KeyboardInterrupt:  # a Ctrl-C before the handlers went in
+    _FIRST.append(2)
+
+import contextlib  # noqa: E402
+import signal  # noqa: E402
+import socket  # noqa: E402
 
 
 class _EarlySignals:
     """Ctrl-C and SIGTERM from the first line on, until the job takes over:
     noted, never raised (a KeyboardInterrupt inside bpy's import crashes
-    it).  Blender's extension installer swaps in a SIGINT handler of its own
-    that swallows the signal, so each one is also counted from the wakeup
-    socket, which Python's C-level handler writes whatever handler runs."""
+    it).  ``received`` holds those noted before (the first lines' own
+    handler).  Blender's extension installer swaps in a SIGINT handler of
+    its own that swallows the signal, so each one is also counted from the
+    wakeup socket, which Python's C-level handler writes whatever handler
+    runs."""
 
-    def __init__(self):
-        self.received: list[int] = []
+    def __init__(self, received: list[int] | None = None):
+        self.received: list[int] = received if received is not None else []
+        self._before = len(self.received)  # noted before the wakeup socket could count them
         self._woken: list[int] = []
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, lambda signum, _frame: self.received.append(signum))
         self._reader, writer = socket.socketpair()
         writer.setblocking(False)
         self._writer = writer  # kept open: the wakeup fd must stay valid
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda signum, _frame: self.received.append(signum))
         signal.set_wakeup_fd(writer.fileno(), warn_on_full_buffer=False)
 
     def signals(self) -> list[int]:
@@ -47,16 +64,15 @@ class _EarlySignals:
         self._reader.setblocking(False)
         with contextlib.suppress(BlockingIOError):
             self._woken.extend(self._reader.recv(4096))
-        missing = len(self._woken) - len(self.received)
+        missing = len(self._woken) - (len(self.received) - self._before)
         if missing > 0:
             self.received.extend(self._woken[-missing:])
         return self.received
 
 
 if __name__ == "__main__":
-    EARLY = _EarlySignals()
+    EARLY = _EarlySignals(_FIRST)
 
-import os  # noqa: E402
 import shutil  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
@@ -64,6 +80,31 @@ from pathlib import Path  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent
 USAGE = __doc__
+#: Test hook: the job sends itself SIGINT at this point of its start-up or
+#: run ("start", "handlers", "bpy", "install", "installed", "open", "frame"),
+#: so a test of Ctrl-C at any moment does not depend on timing.
+TEST_SIGNAL = "FF_TEST_SIGNAL_AT"
+
+
+def _test_signal(point: str) -> None:
+    """SIGINT now, if the test hook asks for it at ``point``; at "install",
+    as soon as Blender's extension installer puts in its own SIGINT handler
+    (which swallows it)."""
+    if os.environ.get(TEST_SIGNAL) != point:
+        return
+    if point != "install":
+        os.kill(os.getpid(), signal.SIGINT)
+        return
+    original = signal.signal
+
+    def as_installed(signum, handler):
+        previous = original(signum, handler)
+        if signum == signal.SIGINT and getattr(handler, "__qualname__", "").startswith("CheckSIGINT_Context"):
+            signal.signal = original
+            os.kill(os.getpid(), signal.SIGINT)
+        return previous
+
+    signal.signal = as_installed
 
 
 def _point_stdout_at(fd: int) -> None:
@@ -102,7 +143,9 @@ def _render_py(batch, harness, workdir: Path):
 
         def open_scene(self, name):
             if name.endswith(".blend"):
-                return super().open_scene(name)
+                scene = super().open_scene(name)
+                _test_signal("open")
+                return scene
             if name not in examples.SCENES:
                 raise batch.BatchError(f"unknown example {name!r}; examples: {', '.join(examples.SCENES)}")
             scene = harness.new_scene()
@@ -152,6 +195,8 @@ def _render_py(batch, harness, workdir: Path):
         def render_frame(self, scene, frame, part, args):
             if not args.check or self.unchecked is not None:
                 entry = super().render_frame(scene, frame, part, args)
+                if not self.done:
+                    _test_signal("frame")
                 return {**entry, "compared_pixels": 0} if args.check else entry
             try:
                 result = check.check_frame(scene, self.workdir)
@@ -197,6 +242,7 @@ def main(argv: list[str] | None = None, early: _EarlySignals | None = None) -> i
     job's temporary folder (the extension's user folder, its zip, the
     --check renders) is removed when it ends."""
     early = early or _EarlySignals()
+    _test_signal("handlers")
     workdir = Path(tempfile.mkdtemp(prefix="ff-batch-"))
     try:
         return _install_and_run(sys.argv[1:] if argv is None else argv, early, workdir)
@@ -211,7 +257,10 @@ def _install_and_run(argv: list[str], early: _EarlySignals, workdir: Path) -> in
     sys.path[:0] = [str(ROOT), str(ROOT / "examples")]
     try:
         from devtools import harness
+        _test_signal("bpy")
+        _test_signal("install")
         harness.load_extension(workdir)
+        _test_signal("installed")
         from bl_ext.user_default.fixed_function.addon import batch
         (workdir / "check").mkdir()
         job = _render_py(batch, harness, workdir / "check")

@@ -267,20 +267,55 @@ def test_negative_frames_are_frames(tmp_path, saved_blend):
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["f_-0001.png", "f_-0002.png", "f_0000.png"]
 
 
-@pytest.mark.parametrize("delay", [0.2, 0.7, 1.6, *(pytest.param(d, marks=pytest.mark.slow)
-                                                     for d in (0.05, 0.4, 1.0, 1.3, 2.5))])
-def test_ctrl_c_at_any_moment_is_one_line_and_130(tmp_path, saved_blend, delay):
-    """From start-up (bpy's import, the extension's install, which swallows
-    SIGINT itself: here about 0.3 to 1 s) through the frames."""
+def _as_a_terminal_starts_it():
+    """A terminal's foreground job starts with SIGINT at its default, also
+    where pytest itself runs with SIGINT ignored (started in the background
+    of a script), whose children would inherit the ignore."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+@pytest.mark.parametrize("point, line", [
+    *((p, "render.py: interrupted before the first frame; nothing was written")
+      for p in ("start", "handlers", "bpy", "install", "installed", "open")),
+    ("frame", "render.py: interrupted after 1 of 100000 frames; finished frames are kept "
+              "(rerun with --skip-existing to resume)")])
+def test_ctrl_c_at_any_moment_is_one_line_and_130(tmp_path, saved_blend, point, line):
+    """The job sends itself SIGINT at each point of start-up and rendering
+    (render.py's test hook, so no timing decides it): before its handlers
+    (render.py's first line, the first milliseconds), before bpy's import,
+    inside the extension's install (whose own handler swallows the signal),
+    after it, after opening the file, after the first frame."""
+    env = {**os.environ, "FF_TEST_SIGNAL_AT": point}
     proc = subprocess.Popen([*RENDER, str(saved_blend), "--frames", "1-100000", "-o", str(tmp_path / "f_######")],
-                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(delay)
-    proc.send_signal(signal.SIGINT)
+                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            preexec_fn=_as_a_terminal_starts_it)
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
-    (line,) = own_lines(err)
-    assert line.startswith("render.py: interrupted "), err
+    assert own_lines(err) == [line], err
     assert out == "" and "Traceback" not in err and "INTERRUPT\n" not in err
+
+
+def test_a_signal_at_the_first_instant_ends_the_job(tmp_path, saved_blend):
+    """SIGINT sent the moment the process exists, held (blocked, as a parent
+    may start it) until render.py's first line has its handlers in: it ends
+    the job (it waited blocked forever, and one arriving unblocked before
+    the handlers raised a KeyboardInterrupt, or was lost where the parent
+    ignored SIGINT)."""
+    def blocked():
+        _as_a_terminal_starts_it()
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+
+    proc = subprocess.Popen([*RENDER, str(saved_blend), "--frames", "1-100000", "-o", str(tmp_path / "f_######")],
+                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=blocked)
+    proc.send_signal(signal.SIGINT)  # Popen returns once the child has started render.py's interpreter
+    try:
+        out, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err
+    assert own_lines(err) == ["render.py: interrupted before the first frame; nothing was written"], err
+    assert out == "" and "Traceback" not in err
 
 
 def test_second_ctrl_c_stops_inside_a_long_frame(tmp_path, saved_blend):
