@@ -202,7 +202,9 @@ def test_property_fuzzing_never_breaks_a_render_or_a_file(scene, compare, tmp_pa
                 setattr(owner, name, tuple(FUZZ[i] for i in rng.integers(len(FUZZ), size=3)))
         result = compare(scene, raycast=False)
         assert result["finite"], round_
-        assert result["aov_max"] <= 1.0 / 512.0 + 1e-4, round_  # culling may drop a light: its bound
+        # culling may drop a light: its bound, the threshold as read (fuzzed too: up to 1)
+        from bl_ext.user_default.fixed_function.addon.scene_state import cull_threshold
+        assert result["aov_max"] <= max(1.0 / 512.0, cull_threshold(scene)) + 1e-4, round_
     path = tmp_path / "fuzzed.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(path))
     bpy.ops.wm.open_mainfile(filepath=str(path))
