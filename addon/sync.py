@@ -281,7 +281,8 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
         report.groups_removed += osl.remove_unused_texts()
     if only is None and report.error is None and scene.library is None:  # a failed material is tried again
         scene[DIGEST_PROP] = digest
-        if list(scene.get(MESSAGES_PROP, ())) != report.messages:
+        stored = scene.get(MESSAGES_PROP)
+        if stored is None or list(stored) != report.messages:
             scene[MESSAGES_PROP] = list(report.messages)
     return report
 
