@@ -251,14 +251,16 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
         use_osl = _osl_for(material, scenes, key, sources, gated, report, per_vertex=emit is not None)
         try:
             texture.remember_links(material)  # what the artist linked into the Texture node, kept for a rebuild
+            values = ({} if emit is not None else
+                      material_tree.material_values(key, mparams, used_lights, params, material, sources))
+            numbers = material_tree.values_digest(values)
             if (material.get(material_tree.KEY_PROP) != material_tree.build_digest(material, key, sources, gated,
                                                                                    use_osl)
                     or not material_tree.intact(material, groups)):
-                material_tree.build(material, key, sources, gated, groups, emit, use_osl)
+                report.values_written += material_tree.build(material, key, sources, gated, groups, emit, use_osl,
+                                                             values, numbers)
                 report.rebuilt += 1
-            values = ({} if emit is not None else
-                      material_tree.material_values(key, mparams, used_lights, params, material, sources))
-            report.values_written += material_tree.write_values(material, values)
+            report.values_written += material_tree.write_values(material, values, numbers)
         except Exception as error:  # noqa: BLE001 - one material's failure leaves its previous tree
             message = f"Material {material.name!r}: {type(error).__name__}: {error} (previous tree kept)"
             report.error = report.error or message

@@ -2,8 +2,12 @@
 
 Every helper takes either an output socket (linked) or a plain value (set as
 the input's default), so builders read like the formulas they implement.
-Each node creation, link or socket write costs Blender a tree update, so
-inputs left at ``None`` are not written at all.
+Each node creation, link or socket write costs Blender an update of the
+whole tree (it grows with the tree: about 25 us on an empty material, 85 us
+on a built one), so inputs left at ``None`` are not written at all, a
+graph can hold its links back until its nodes and numbers are in
+(``deferred``), and vectors and colours go in without an update
+(``set_vector``).
 """
 
 from __future__ import annotations
@@ -22,9 +26,21 @@ Socket = Any  # bpy.types.NodeSocket or a constant
 created: list[bpy.types.NodeTree] = []
 
 
+def set_vector(socket: bpy.types.NodeSocket, values) -> None:
+    """Write a socket's vector or colour in place, without the tree update
+    an assignment costs (the caller tags the tree for update once,
+    ``NodeTree.update_tag``, after its writes); a value Blender gives as a
+    mathutils vector is assigned."""
+    current = socket.default_value
+    if hasattr(current, "foreach_set"):
+        current.foreach_set(tuple(values))
+    else:
+        socket.default_value = values
+
+
 class Graph:
     def __init__(self, tree: bpy.types.NodeTree, prefix: str = "", parent: bpy.types.Node | None = None,
-                 origin: tuple[float, float] = (0.0, 0.0), tag: str | None = None):
+                 origin: tuple[float, float] = (0.0, 0.0), tag: str | None = None, deferred: bool = False):
         self.tree = tree
         self.prefix = prefix
         self.parent = parent
@@ -32,6 +48,9 @@ class Graph:
         self.tag = tag
         self.named: list[tuple[bpy.types.Node, str]] = []  # display names, to set again after a swap
         self._column = 0
+        #: links held back until ``link_deferred`` (``deferred``): each costs
+        #: an update of the whole tree, cheaper once the nodes are all in
+        self._links: list[tuple[bpy.types.NodeSocket, bpy.types.NodeSocket]] | None = [] if deferred else None
 
     def node(self, idname: str, name: str | None = None, slot: str | None = None, **props) -> bpy.types.Node:
         """A new node, tagged when the graph has a tag; only ``name`` d
@@ -56,9 +75,20 @@ class Graph:
 
     def feed(self, socket_in: bpy.types.NodeSocket, value: Socket) -> None:
         if isinstance(value, bpy.types.NodeSocket):
-            self.tree.links.new(value, socket_in)
+            if self._links is not None:
+                self._links.append((value, socket_in))
+            else:
+                self.tree.links.new(value, socket_in)
+        elif isinstance(value, tuple) and self._links is not None:
+            set_vector(socket_in, value)  # the links still to come update the tree
         elif value is not None:
             socket_in.default_value = value
+
+    def link_deferred(self) -> None:
+        """Make the links held back (a deferred graph), in order."""
+        links, self._links = self._links or [], None
+        for source, target in links:
+            self.tree.links.new(source, target)
 
     def math(self, op: str, a: Socket, b: Socket = None, c: Socket = None, name: str | None = None) -> Socket:
         """Unused inputs keep Blender's default (0.5): pass every input ``op`` reads."""
