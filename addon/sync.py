@@ -167,9 +167,6 @@ def _params_for(material: bpy.types.Material, scenes: list[bpy.types.Scene], sce
 def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
           edited: bpy.types.PropertyGroup | None) -> SyncReport:
     report = SyncReport()
-    if only is not None and (_shade_model(only) != "PIXEL" or any(
-            vertex_lighting.generated_modifiers(o) for o in bpy.data.objects)):
-        only = None  # an object's modifier lights all its vertex-lit materials together
     _evaluate(scene, edited)
     contexts = scene_state.render_contexts()
     if not any(c.scene == scene for c in contexts):
@@ -187,13 +184,20 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
     enabled = {m: scene_state.material_params(m) for m in candidates if m.fixed_function.enabled}
     stale = [m for m in candidates if m not in enabled and material_tree.has_generated(m)]
     shade_models = {m: _shade_model(m) for m in enabled}
-    vertex_objects = _vertex_objects(users, shade_models) if only is None else None
+    # The objects whose per-vertex modifiers this sync brings up to date:
+    # every one, or (one material edited) those using it, whose modifier
+    # lights all their vertex-lit materials together.
+    affected = None if only is None else {use.obj for _c, uses in users.get(only, ()) for use in uses if use.obj}
+    vertex_enabled = dict(enabled) if only is None else {
+        m: scene_state.material_params(m) for m in users
+        if m.fixed_function.enabled and _shade_model(m) != "PIXEL" and m.node_tree is not None
+        and any(use.obj in affected for _c, uses in users[m] for use in uses)}
+    vertex_objects = _vertex_objects(users, {m: _shade_model(m) for m in vertex_enabled}, affected)
     groups = Groups()
     if not enabled and not stale:
         report.groups_removed = groups.remove_unused() + osl.remove_unused_texts()  # a material deleted
-        if vertex_objects is not None:
-            report.restored += _remove_vertex_modifiers(set())
-            report.groups_removed += vertex_lighting.remove_unused_groups()
+        report.restored += _remove_vertex_modifiers(set(), affected)
+        report.groups_removed += vertex_lighting.remove_unused_groups()
         return report
 
     sources = {name: src for c in contexts for name, src in c.lights.items()}
@@ -216,7 +220,7 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
     stored = scene.get(MESSAGES_PROP)
     if (only is None and not stale and scene.get(DIGEST_PROP) == digest and hasattr(stored, "__len__")
             and all(isinstance(m, str) for m in stored)
-            and all(check(m) for m in enabled if writable(m)) and _vertex_intact(vertex_objects)):
+            and all(check(m) for m in enabled if writable(m)) and _vertex_intact(vertex_objects, verify)):
         report.messages = list(stored)  # still true: said again, as the panels keep showing them
         return report
 
@@ -235,8 +239,8 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
         report.messages.extend(scene_state.shaping_limits(material))
         uses_by_context = users.get(material, [])
         used: set[str] = set()
-        for context, uses in uses_by_context:
-            used |= culled_lights(mparams, uses, [lights[n] for n in context.lights], placed, threshold)
+        for context, uses in uses_by_context if shade_models[material] == "PIXEL" else ():  # (per vertex: the
+            used |= culled_lights(mparams, uses, [lights[n] for n in context.lights], placed, threshold)  # modifier's)
         used_lights = [lights[n] for n in sorted(used)]
         gated = {n for n in used if any(n not in c.lights for c, _ in uses_by_context)}
         scenes = sorted({c.scene for c, _ in uses_by_context}, key=lambda s: s.name_full)
@@ -273,12 +277,13 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
                 tree = ensure_light_instance(sources[lk.name], lk, groups, sequential, True)
                 gates[tree[UID]] = (lk.name, tree)
     _write_gates(contexts, gates, report)
-    if vertex_objects is not None:
-        _sync_vertex_objects(vertex_objects, enabled, vertex_params, lights, sources, placed, threshold,
-                             specialize, report)
+    for material in vertex_enabled.keys() - vertex_params.keys():  # lit on an edited material's objects
+        scenes = sorted({c.scene for c, _ in users.get(material, [])}, key=lambda s: s.name_full)
+        vertex_params[material] = _params_for(material, scenes, scene, report)
+    _sync_vertex_objects(vertex_objects, vertex_enabled, vertex_params, lights, sources, placed, threshold,
+                         specialize, report, affected, verify)
     report.groups_removed = groups.remove_unused()
-    if vertex_objects is not None:
-        report.groups_removed += vertex_lighting.remove_unused_groups()
+    report.groups_removed += vertex_lighting.remove_unused_groups()
     if report.rebuilt or report.restored:
         report.groups_removed += osl.remove_unused_texts()
     if only is None and report.error is None and scene.library is None:  # a failed material is tried again
@@ -354,16 +359,18 @@ class _VertexUse:
     materials: dict = field(default_factory=dict)  # material -> [(context, use)]
 
 
-def _vertex_objects(users: dict, shade_models: dict) -> dict:
-    """The objects using a vertex-lit material, by object, with the uses
-    each renders by (``None`` for an object that cannot be lit per vertex,
-    with why)."""
+def _vertex_objects(users: dict, shade_models: dict, among: set | None = None) -> dict:
+    """The objects using a vertex-lit material (of those ``among``, when
+    given), by object, with the uses each renders by (a message for one that
+    cannot be lit per vertex, with why)."""
     found: dict = {}
     for material, model in shade_models.items():
         if model == "PIXEL":
             continue
         for context, uses in users.get(material, []):
             for use in uses:
+                if among is not None and use.obj not in among:
+                    continue
                 if use.obj is None:
                     key = ("instance", material.name_full)
                     found.setdefault(key, f"Material {material.name!r} is lit per vertex on an object only "
@@ -380,11 +387,11 @@ def _vertex_objects(users: dict, shade_models: dict) -> dict:
     return found
 
 
-def _vertex_intact(vertex_objects: dict | None) -> bool:
+def _vertex_intact(vertex_objects: dict, verify: bool = True) -> bool:
     """For the sync's shortcut: every object needing a modifier has one,
-    last and intact, and no other object has one."""
-    if vertex_objects is None:
-        return True
+    last (and, with ``verify``, with every node its group and the groups it
+    uses were built with; else its group's own node count), and no other
+    object has one."""
     needed = {o for o in vertex_objects if isinstance(o, bpy.types.Object) and o.library is None}
     for obj in bpy.data.objects:
         mods = vertex_lighting.generated_modifiers(obj)
@@ -393,7 +400,8 @@ def _vertex_intact(vertex_objects: dict | None) -> bool:
         if (obj in needed) != bool(mods):
             return False
         if mods and (len(mods) != 1 or obj.modifiers[-1] != mods[0] or not mods[0].show_render
-                     or not vertex_lighting.intact(mods[0].node_group)):
+                     or not (vertex_lighting.intact(mods[0].node_group) if verify else
+                             mods[0].node_group.get(vertex_lighting.NODES) == len(mods[0].node_group.nodes))):
             return False
         built_for = mods[0].node_group.get(vertex_lighting.DEFAULT_ATTRIBUTE_PROP) if obj in needed else None
         if built_for is not None and built_for != vertex_lighting.default_attribute(obj):
@@ -402,19 +410,32 @@ def _vertex_intact(vertex_objects: dict | None) -> bool:
 
 
 
-def _remove_vertex_modifiers(keep: set) -> int:
+def _remove_vertex_modifiers(keep: set, among: set | None = None) -> int:
+    """Take the generated modifier off the objects (``among`` them, when
+    given) that are not to ``keep`` one."""
     removed = 0
-    for obj in bpy.data.objects:
+    for obj in bpy.data.objects if among is None else among:
         if obj.library is None and obj not in keep and vertex_lighting.remove(obj):
             removed += 1
     return removed
 
 
 def _sync_vertex_objects(vertex_objects: dict, enabled: dict, vertex_params: dict, lights: dict, sources: dict,
-                         placed: dict, threshold: float, specialize: bool, report: SyncReport) -> None:
+                         placed: dict, threshold: float, specialize: bool, report: SyncReport,
+                         among: set | None = None, verify: bool = True) -> None:
     """Each object's modifier lights its corners for its vertex-lit
-    materials, with the lights culling keeps for that object alone."""
+    materials, with the lights culling keeps for that object alone (of the
+    objects ``among``, when given; ``verify`` also checks every group's
+    nodes).  Objects lit by a material with the same lights share its
+    numbers (``vertex_lighting.Shared``), and objects lit alike (linked
+    duplicates, say) share one group, whose numbers a colour edit writes
+    once."""
     keep = set()
+    shared: dict = {}  # objects lit by a material with the same lights: their numbers
+    plans: dict[tuple, tuple[list, list]] = {}  # objects lit alike: (entries, objects)
+    keys: dict = {}
+    by_context: dict = {}
+    models = {m: _shade_model(m) for m in enabled}
     for obj, need in sorted(vertex_objects.items(), key=lambda item: str(item[0])
                             if not isinstance(item[0], bpy.types.Object) else item[0].name_full):
         if not isinstance(obj, bpy.types.Object):
@@ -424,7 +445,12 @@ def _sync_vertex_objects(vertex_objects: dict, enabled: dict, vertex_params: dic
             report.messages.append(f"Object {obj.name_full!r} is linked from a library: its per-vertex lighting "
                                    "modifier cannot be added")
             continue
-        entries = []
+        parts, fields = [], []
+        default = vertex_lighting.default_attribute(obj)
+        slots = obj.material_slots
+        object_slots = tuple((i, slot.material.name_full if slot.material else "")
+                             for i, slot in enumerate(slots) if slot.link == "OBJECT")
+        last_slot = slots[-1].material.name_full if slots and slots[-1].material else ""
         for material, context_uses in sorted(need.materials.items(), key=lambda item: item[0].name_full):
             if material not in vertex_params:
                 continue
@@ -436,28 +462,40 @@ def _sync_vertex_objects(vertex_objects: dict, enabled: dict, vertex_params: dic
                     report.messages.append(message)
             used: set[str] = set()
             for context, use in context_uses:
-                used |= culled_lights(mparams, [use], [lights[n] for n in context.lights], placed, threshold)
-            names = sorted(used)
-            key = material_key(mparams, [lights[n] for n in names], params, specialize)
-            kept = [lk.name for lk in key.lights]
-            attribute = mparams.color_attribute or vertex_lighting.default_attribute(obj)
-            entries.append(vertex_lighting.Entry(
-                material=material, shade_model=_shade_model(material), key=key, params=mparams, scene=params,
+                if id(context) not in by_context:
+                    by_context[id(context)] = [lights[n] for n in context.lights]
+                used |= culled_lights(mparams, [use], by_context[id(context)], placed, threshold)
+            names = tuple(sorted(used))
+            if (material, names) not in keys:  # objects with the same lights share the key (and its identity)
+                keys[material, names] = material_key(mparams, [lights[n] for n in names], params, specialize)
+            key = keys[material, names]
+            kept = tuple(lk.name for lk in key.lights)
+            by_object = mparams.tracked and mparams.color_source == "OBJECT"
+            entry = dict(
+                material=material, shade_model=models[material], key=key, params=mparams, scene=params,
                 lights=tuple(lights[n] for n in kept), sources=tuple(sources[n] for n in kept),
-                attribute=attribute if mparams.tracked and mparams.color_source != "OBJECT" else "",
-                object_slots=tuple((i, slot.material.name_full if slot.material else "")
-                                   for i, slot in enumerate(obj.material_slots) if slot.link == "OBJECT"),
-                slot_count=len(obj.material_slots),
-                last_slot=obj.material_slots[-1].material.name_full
-                if obj.material_slots and obj.material_slots[-1].material else ""))
-        if not entries:
-            continue
-        keep.add(obj)
+                attribute=(mparams.color_attribute or default) if mparams.tracked and not by_object else "",
+                object_slots=object_slots, slot_count=len(slots), last_slot=last_slot,
+                default_attribute=default, colour_object=obj.name_full if by_object else "")
+            alike = (material, key, kept)
+            if alike not in shared:
+                shared[alike] = vertex_lighting.Entry(**entry).share()
+            parts.append((id(shared[alike]), entry["attribute"], entry["colour_object"]))
+            fields.append(dict(entry, shared=shared[alike]))
+        if fields:
+            keep.add(obj)
+            plan = (tuple(parts), default, object_slots, len(slots), last_slot)
+            if plan not in plans:
+                plans[plan] = ([vertex_lighting.Entry(**f) for f in fields], [])
+            plans[plan][1].append(obj)
+    for entries, objects in plans.values():  # objects lit alike share one group
         try:
-            if vertex_lighting.ensure(obj, entries):
-                report.rebuilt += 1
-        except Exception as error:  # noqa: BLE001 - one object's failure leaves its previous modifier
-            message = f"Object {obj.name!r}: per-vertex lighting: {type(error).__name__}: {error}"
+            changed, written = vertex_lighting.ensure(objects, entries, verify)
+            report.rebuilt += changed
+            report.values_written += written
+        except Exception as error:  # noqa: BLE001 - a failed build leaves the previous modifiers
+            names = ", ".join(repr(o.name) for o in objects[:3]) + (f" and {len(objects) - 3} more" if len(objects) > 3 else "")
+            message = f"Object{'s' if len(objects) > 1 else ''} {names}: per-vertex lighting: {type(error).__name__}: {error}"
             report.error = report.error or message
             report.messages.append(message)
-    report.restored += _remove_vertex_modifiers(keep)
+    report.restored += _remove_vertex_modifiers(keep, among)

@@ -1,6 +1,6 @@
 """Benchmark: run time against error.
 
-    python bench/run.py [--repeats 5] [--quick] [--no-eevee] [--only-backends] [--out bench]
+    python bench/run.py [--repeats 5] [--quick] [--no-eevee] [--only-backends] [--only-edits] [--out bench]
 
 Every time is the median of ``--repeats`` renders, each interleaved with a
 render of the *floor* (the same scene with one constant Emission material,
@@ -360,6 +360,45 @@ def object_colour_rows(bench: Bench, count: int = 100, lights: int = 8) -> list[
     return rows
 
 
+def edit_rows(bench: Bench, count: int = 100, edits: int = 7) -> list[dict]:
+    """One colour edit (the material panel's diffuse, whose update syncs) on
+    a material shared by ``count`` linked duplicates of the startup Cube,
+    lit per pixel and per vertex (SMOOTH): the median edit, and the
+    evaluation it leaves for the next redraw or render (the per-vertex
+    modifiers run again)."""
+    bpy = bench.bpy
+    rows = []
+    for model in ("PIXEL", "SMOOTH"):
+        bpy.ops.wm.read_homefile()
+        scene = bpy.context.scene
+        cube = bpy.data.objects["Cube"]
+        material = bpy.data.materials["Material"]
+        material.fixed_function.shade_model = model
+        material.fixed_function.enabled = True
+        for i in range(count - 1):
+            duplicate = cube.copy()  # a linked duplicate: the same mesh
+            duplicate.location = ((i % 10) * 2.5 - 11.0, (i // 10) * 2.5, 0.0)
+            scene.collection.objects.link(duplicate)
+        bpy.ops.fixed_function.sync()
+        layer = bpy.context.view_layer
+        times, evaluations = [], []
+        for k in range(edits):
+            layer.update()
+            start = time.perf_counter()
+            material.fixed_function.diffuse = (0.2 + 0.1 * k, 0.5, 0.3)
+            times.append(time.perf_counter() - start)
+            start = time.perf_counter()
+            layer.update()
+            evaluations.append(time.perf_counter() - start)
+        groups = {o.modifiers[-1].node_group.name for o in scene.objects if o.type == "MESH" and o.modifiers}
+        rows.append({"label": f"edit one colour: {model}, shared by {count} objects", "shade_model": model,
+                     "objects": count, "edit_seconds": statistics.median(times),
+                     "evaluate_seconds": statistics.median(evaluations), "modifier_groups": len(groups)})
+        print(f"  edit         {model:6s} {count} objects: edit {rows[-1]['edit_seconds'] * 1e3:.2f} ms, then "
+              f"evaluation {rows[-1]['evaluate_seconds'] * 1e3:.2f} ms ({len(groups)} modifier groups)", flush=True)
+    return rows
+
+
 # ------------------------------------------------------------------- plot
 COLOURS = {"lights": (0.9, 0.4, 0.1), "samples": (0.2, 0.6, 1.0), "resolution": (0.3, 0.8, 0.3),
            "model": (0.9, 0.8, 0.2), "specialize": (0.8, 0.3, 0.8), "engine": (1.0, 1.0, 1.0),
@@ -436,6 +475,15 @@ def markdown(results: dict) -> str:
         for r in results["object_colour"]:
             lines.append(f"| {r['label']} | {r['materials']} | {r['sync_seconds']:.3f} s | "
                          f"{r['first_render_seconds']:.2f} s | {r['render_seconds']:.3f} s |")
+    if results.get("edits"):
+        lines += ["", "| edit one colour, a material shared by 100 linked duplicates | edit | then evaluation | "
+                      "modifier groups |", "| --- | --- | --- | --- |"]
+        for r in results["edits"]:
+            lines.append(f"| {r['shade_model']} | {r['edit_seconds'] * 1e3:.2f} ms | {r['evaluate_seconds'] * 1e3:.2f} ms "
+                         f"| {r['modifier_groups']} |")
+        pixel, smooth = (next(r for r in results["edits"] if r["shade_model"] == m) for m in ("PIXEL", "SMOOTH"))
+        lines.append(f"\nSMOOTH edit: {smooth['edit_seconds'] / pixel['edit_seconds']:.1f} x the PIXEL edit "
+                     "(target <= 2)")
     t = results["timings"]
     lines += ["", f"- oracle: {t['oracle']['pixel_lights_per_second']:.3g} pixel-lights per second "
                   f"(ray cast {t['oracle']['ray_cast_seconds']:.3f} s, shade {t['oracle']['shade_seconds']:.3f} s, 128x128, 8 lights)",
@@ -465,17 +513,22 @@ def main(argv=None) -> int:
                         help="re-measure the object-colour rows alone and update results.json")
     parser.add_argument("--only-backends", action="store_true",
                         help="re-measure SVM against OSL alone and update results.json")
+    parser.add_argument("--only-edits", action="store_true",
+                        help="re-measure the colour edit (PIXEL against SMOOTH, 100 objects) alone and update "
+                             "results.json")
     args = parser.parse_args(argv)
     repeats = 3 if args.quick else args.repeats
     workdir = Path(tempfile.mkdtemp(prefix="ff-bench-"))
     harness.load_extension(workdir)
     bench = Bench(repeats, workdir)
-    if args.only_principled or args.only_colour:
+    if args.only_principled or args.only_colour or args.only_edits:
         results = json.loads((args.out / "results.json").read_text())
         if args.only_principled:
             results["principled"] = principled_rows(bench, (1, 16, 64, 256))
         if args.only_colour:
             results["object_colour"] = object_colour_rows(bench)
+        if args.only_edits:
+            results["edits"] = edit_rows(bench)
         (args.out / "results.json").write_text(json.dumps(results, indent=2, default=float))
         (args.out / "results.md").write_text(markdown(results))
         print(markdown(results))
@@ -518,12 +571,13 @@ def main(argv=None) -> int:
     principled = principled_rows(bench, (1, 16) if args.quick else (1, 16, 64, 256))
     timings = timing_rows(bench)
     object_colour = object_colour_rows(bench)
+    edits = edit_rows(bench)
     import shade_models
     print("shade models (PIXEL, SMOOTH, FLAT):", flush=True)
     shade = shade_models.rows(bench, args.quick)
     results = {"repeats": repeats, "reference_grid": REFERENCE_GRID, "renders": renders, "culling": culling,
                "backends": backends, "emission_sampling": emission, "principled": principled, "timings": timings,
-               "object_colour": object_colour}
+               "object_colour": object_colour, "edits": edits}
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "results.json").write_text(json.dumps(results, indent=2, default=float))
     (args.out / "results.md").write_text(markdown(results))

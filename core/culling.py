@@ -16,6 +16,7 @@ for one placement only.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from typing import Sequence
 
 import numpy as np
@@ -62,13 +63,21 @@ def place(lights: Sequence[LightParams], camera_matrix: np.ndarray | None) -> li
     return [PlacedLight(light, camera_matrix) for light in lights]
 
 
+@lru_cache(maxsize=4096)
+def colour_bound(material: MaterialParams, light: LightParams) -> float:
+    """The largest channel of the light's colour products with the
+    material (its tracked colours at their largest): the same for every
+    object, so worked out once."""
+    products = light_products(material.at_most(), light)
+    return max(a + d + s for a, d, s in zip(products.ambient, products.diffuse, products.specular))
+
+
 def contribution_bound(material: MaterialParams, placed: PlacedLight, centre: Sequence[float],
                        radius: float) -> float:
     light = placed.light
     if light.space == "CAMERA" or light.animated:
         return math.inf  # moves with the camera, or changes over time without a sync: never culled
-    products = light_products(material.at_most(), light)
-    colour = max(a + d + s for a, d, s in zip(products.ambient, products.diffuse, products.specular))
+    colour = colour_bound(material, light)
     if colour == 0.0 or not light.positional:
         return colour
     to_centre = tuple(c - p for c, p in zip(centre, placed.position))

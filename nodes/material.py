@@ -573,6 +573,8 @@ def write_number(tree: bpy.types.NodeTree, socket: bpy.types.NodeSocket, value, 
 def _set_driver(tree: bpy.types.NodeTree, socket: bpy.types.NodeSocket, index: int, number: Number) -> int:
     """Make the socket channel driven by ``number`` (a :class:`Driven`) or
     not driven (a constant); 1 if anything changed."""
+    if tree.animation_data is None and not isinstance(number, Driven):
+        return 0  # no driver in the tree, none wanted
     path = socket.path_from_id("default_value")
     drivers = tree.animation_data.drivers if tree.animation_data is not None else None
     existing = drivers.find(path, index=max(index, 0)) if drivers is not None else None

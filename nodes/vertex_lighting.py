@@ -27,15 +27,20 @@ last to each mesh object using such a material:
 * one Store Named Attribute per material, selected by Material Selection, so
   an object's materials of different shade models each get their own.
 
-The group is tagged (``tags``) with its object as owner; the modifier is
-found by its group's tag, never by name, and the artist's modifiers, their
-order and settings are left as they are.  Lights that cannot reach an
-object are culled for that object alone.
+The group is tagged (``tags``) with the structure it was built for (not its
+numbers): objects lit alike (the same materials, lights, slots and colour
+attribute: linked duplicates, say) share one group, and a number change (a
+colour in the panel) is written into the group's number nodes, found by
+their slot (``write_numbers``), not rebuilt.  The modifier is found by its
+group's tag, never by name, and the artist's modifiers, their order and
+settings are left as they are.  Lights that cannot reach an object are
+culled for that object alone.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import Sequence
 
 import bpy
@@ -44,19 +49,33 @@ from ..core.lighting import ATTENUATION_FLOOR, LightKey, LightParams, MaterialKe
 from ..core.vertex import separate_specular
 from .graph import Graph
 from .light_instances import LightSource, _keyless_driver
-from .tags import NODES, OWNER, TAG, VERSION_PROP, tag_of, owner_of
+from .material import (BASE_SLOT, ENGINE_TARGETS, TRACKED_INPUTS, _contested, chains, material_values,
+                       tracked_slot, values_digest, write_number)
+from .tags import NODES, SLOT, TAG, VERSION_PROP, tag_of
 
 TREE_TAG = "vertex_lighting"
-VERSION = 3
+VERSION = 4
 FRONT = "ff_vertex_colour"
 BACK = "ff_vertex_back"
 #: The specular sums, apart, where GL_SEPARATE_SPECULAR_COLOR adds them after texturing.
 FRONT_SPECULAR = "ff_vertex_specular"
 BACK_SPECULAR = "ff_vertex_back_specular"
 MODIFIER_NAME = "FF Vertex Lighting"
-DIGEST_PROP = "_ff_vertex_digest"
+DIGEST_PROP = "_ff_vertex_digest"  # what the group was built for: structure only, no numbers
+VALUES_PROP = "_ff_vertex_values"  # the numbers last written into it
 DEFAULT_ATTRIBUTE_PROP = "_ff_default_attribute"  # the mesh's default colour attribute when built
 VERTEX_MODELS = ("SMOOTH", "FLAT")
+
+
+@dataclass
+class Shared:
+    """What the objects lit by one material with the same lights share,
+    computed once a sync: the numbers (``Entry.values``), their digest, and
+    the part of a group's structure they fix."""
+
+    numbers: dict
+    numbers_digest: str
+    structure: str
 
 
 @dataclass(frozen=True)
@@ -82,13 +101,21 @@ class Entry:
     #: the material the object's last slot renders: also that of faces
     #: whose material index is past the last slot, as Blender renders them
     last_slot: str = ""
+    #: the mesh's default colour attribute (the group is shared only by
+    #: objects whose meshes have the same), and the object whose colour the
+    #: current colour is (its group reads it through drivers: its own)
+    default_attribute: str = ""
+    colour_object: str = ""
+    #: what objects sharing the material and its lights share (``share``),
+    #: where the sync computed it already
+    shared: Shared | None = field(default=None, compare=False)
 
     @property
     def separate(self) -> bool:
         """The corners carry their specular sums apart (separate specular)."""
         return separate_specular(self.params, self.scene)
 
-    @property
+    @cached_property
     def lit_key(self) -> MaterialKey:
         """The key the corners are lit by: the material's, with the specular
         sums apart where separate specular asks (per vertex that matters
@@ -96,21 +123,34 @@ class Entry:
         return replace(self.key, separate_specular=self.separate)
 
     def values(self) -> dict:
-        from .material import material_values
+        """The numbers the corners are lit with, by (slot, input), as
+        ``material_values`` gives the per-pixel tree's."""
+        if self.shared is not None:
+            return self.shared.numbers
         sources = {light.name: source for light, source in zip(self.lights, self.sources)}
         return material_values(self.lit_key, self.params, self.lights, self.scene, self.material, sources)
 
-    def spec(self) -> tuple:
-        """Everything the group depends on, as plain values: the numbers as
-        ``material_values`` gives them (an animated one by its driver, not
-        its value this frame, so a sync per frame rebuilds nothing) and the
-        matrices written at sync (not those Object Info reads live)."""
-        from .material import _spec
-        return (self.material.name_full, self.shade_model, self.lit_key.digest(),
-                repr(sorted((k, _spec(v)) for k, v in self.values().items())),
-                tuple((s.obj.name_full, s.instance, None if _live(s) else light.matrix)
-                      for light, s in zip(self.lights, self.sources)), self.attribute, self.object_slots,
-                self.slot_count, self.last_slot)
+    def share(self) -> Shared:
+        """What objects lit by this entry's material and lights share."""
+        numbers = self.values()
+        return Shared(numbers, values_digest(numbers), self._lighting())
+
+    def _lighting(self) -> str:
+        return repr((self.material.name_full, self.shade_model, self.lit_key.digest(),
+                     tuple((s.obj.name_full, s.instance, None if _live(s) else light.matrix)
+                           for light, s in zip(self.lights, self.sources))))
+
+    def numbers_digest(self) -> str:
+        """``material.values_digest`` of the numbers."""
+        return (self.shared or self.share()).numbers_digest
+
+    def structure(self) -> tuple:
+        """What the group's nodes depend on, as plain values (its numbers
+        are written into it: ``write_numbers``): the key, which lights from
+        where, the matrices written at sync (not those Object Info reads
+        live), the colour attribute and the slots."""
+        return (self.shared.structure if self.shared is not None else self._lighting(), self.attribute,
+                self.object_slots, self.slot_count, self.last_slot, self.default_attribute, self.colour_object)
 
 
 def _live(source: LightSource) -> bool:
@@ -137,7 +177,6 @@ def emit_material(g: Graph, key: MaterialKey, sources, gated, groups) -> None:
     back one on back faces with two-sided lighting), through the texture
     environment per pixel, with the specular sum added after it where it is
     kept apart, as emission."""
-    from .material import ENGINE_TARGETS, _contested
     from .texture import add_texture_node
     geometry = g.node("ShaderNodeNewGeometry", "Geometry") if key.two_sided else None
 
@@ -357,17 +396,38 @@ def _last_corner(g: Graph):
     return g.math("SUBTRACT", g.math("ADD", first, corners.outputs["Total"]), 1.0)
 
 
-def _feed_number(g: Graph, socket: bpy.types.NodeSocket, value) -> None:
-    """A number of ``material_values`` into a socket: a constant, or its
-    value at sync under a driver (``nodes.material.Driven``) that follows
-    its animated source each frame with no sync."""
-    from .material import Driven, _set_driver
-    channels = value[:3] if isinstance(value, tuple) else (value,)
-    constant = tuple(v.value if isinstance(v, Driven) else v for v in channels)
-    socket.default_value = constant if isinstance(value, tuple) else constant[0]
-    for channel, number in enumerate(channels):
-        if isinstance(number, Driven):
-            _set_driver(g.tree, socket, channel if isinstance(value, tuple) else -1, number)
+def _number_node(node: bpy.types.Node, entry_index: int, slot: str) -> bpy.types.Node:
+    """Tag and name a node whose inputs carry the numbers of ``slot`` of the
+    object's ``entry_index``-th material: ``write_numbers`` finds it by
+    name (one lookup, not a walk over the group's nodes)."""
+    node[SLOT] = number_slot(entry_index, slot)
+    node.name = node[SLOT]
+    return node
+
+
+def number_slot(entry_index: int, slot: str) -> str:
+    return f"FF {entry_index}:{slot}"
+
+
+def write_numbers(tree: bpy.types.NodeTree, entries: Sequence[Entry]) -> int:
+    """Write the entries' numbers that differ into the group's tagged
+    number nodes, and set up or remove their drivers (a number whose source
+    is animated follows it each frame with no sync); how many were written.
+    A digest of the numbers last written skips a group whose numbers are
+    unchanged."""
+    digest = repr([entry.numbers_digest() for entry in entries])
+    if tree.get(VALUES_PROP) == digest:
+        return 0
+    written = 0
+    for index, entry in enumerate(entries):
+        for (slot, name), value in entry.values().items():
+            node = tree.nodes.get(number_slot(index, slot))
+            if node is not None:
+                written += write_number(tree, node.inputs[name], value)  # by name, or the base's by position
+    if written:
+        tree.update_tag()  # vectors were written in place (graph.set_vector): the objects re-evaluate
+    tree[VALUES_PROP] = digest
+    return written
 
 
 def _current_colour(g: Graph, entry: Entry, obj: bpy.types.Object):
@@ -409,30 +469,28 @@ def _nan_to_one(g: Graph, vector):
     return combine.outputs[0]
 
 
-def _entry_colours(g: Graph, frame: _Frame, entry: Entry, obj: bpy.types.Object) -> list:
+def _entry_colours(g: Graph, frame: _Frame, entry: Entry, obj: bpy.types.Object, index: int) -> list:
     """The corner colour fields of one material, clamped per corner when the
     scene clamps (front, back with two-sided lighting, and their specular
     sums where those are apart): one signature group node per light,
     chained, carrying the numbers the per-pixel tree would
-    (``material_values``); a tracked colour is the current colour times the
-    light's, per corner."""
-    from .material import BASE_SLOT, TRACKED_INPUTS, chains, tracked_slot
+    (``material_values``) in nodes tagged by slot (``_number_node``); a
+    tracked colour is the current colour times the light's, per corner."""
     key = entry.lit_key
     sides = 1 + key.two_sided
     view = frame.view(key.local_viewer) if key.needs_view else None
     sources = {light.name: source for light, source in zip(entry.lights, entry.sources)}
-    values = entry.values()
+    values = entry.values()  # which numbers there are (written after: write_numbers)
     tracked = entry.params.tracked
     current = _current_colour(g, entry, obj) if tracked else None
     if (BASE_SLOT, 2) in values:  # the current colour times a factor, plus the rest
         base = g.vmath("MULTIPLY_ADD", current)
-        _feed_number(g, base.node.inputs[1], values[(BASE_SLOT, 1)])
-        _feed_number(g, base.node.inputs[2], values[(BASE_SLOT, 2)])
+        _number_node(base.node, index, BASE_SLOT)
         start = base
-    else:
-        node = g.node("ShaderNodeVectorMath", "Base", operation="ADD")
+    else:  # (0, 0, 0) + the base colour (input 1, as in the per-pixel tree)
+        node = g.node("ShaderNodeVectorMath", operation="ADD")
         if key.base:
-            _feed_number(g, node.inputs[0], values[(BASE_SLOT, 1)])
+            _number_node(node, index, BASE_SLOT)
         start = node.outputs[0]
     by_name = {light.name: light for light in entry.lights}
 
@@ -442,18 +500,16 @@ def _entry_colours(g: Graph, frame: _Frame, entry: Entry, obj: bpy.types.Object)
             light, source = by_name[lk.name], sources[lk.name]
             node = g.node("GeometryNodeGroup")
             node.node_tree = _signature_group(lk, key.two_sided)
+            _number_node(node, index, slot)
             links = {"Position": frame.position, "Matrix": _light_matrix(g, frame, light, source),
                      "Normal": frame.normal, "View": view, **dict(zip(SIDES, totals))}
             for name, value in links.items():
                 if name in node.inputs and value is not None:
                     g.feed(node.inputs[name], value)
-            for (value_slot, name), value in values.items():
-                if value_slot == slot:
-                    _feed_number(g, node.inputs[name], value)
             for term in tracked:
                 if (tracked_slot(slot, term), 1) in values and TRACKED_INPUTS[term] in node.inputs:
                     product = g.vmath("MULTIPLY", current)
-                    _feed_number(g, product.node.inputs[1], values[(tracked_slot(slot, term), 1)])
+                    _number_node(product.node, index, tracked_slot(slot, term))
                     g.feed(node.inputs[TRACKED_INPUTS[term]], product)
             totals = [node.outputs[name] for name in SIDES[:sides]]
         return totals
@@ -585,9 +641,9 @@ def build_group(obj: bpy.types.Object, entries: Sequence[Entry]) -> bpy.types.No
         group_in, group_out = g.node("NodeGroupInput"), g.node("NodeGroupOutput")
         geometry = group_in.outputs[0]
         frame = _Frame(g)
-        for entry in entries:
+        for index, entry in enumerate(entries):
             selected = _selection(g, entry)
-            colours = _entry_colours(g, frame, entry, obj)
+            colours = _entry_colours(g, frame, entry, obj, index)
             names = _names(entry)
             if entry.shade_model == "FLAT":
                 # Light the provoking corners only (one a face), then copy
@@ -623,7 +679,6 @@ def build_group(obj: bpy.types.Object, entries: Sequence[Entry]) -> bpy.types.No
         bpy.data.node_groups.remove(tree)
         raise
     tree[TAG] = TREE_TAG
-    tree[OWNER] = obj
     tree[VERSION_PROP] = VERSION
     tree[NODES] = len(tree.nodes)
     return tree
@@ -634,7 +689,7 @@ def build_group(obj: bpy.types.Object, entries: Sequence[Entry]) -> bpy.types.No
 
 
 def is_generated_group(tree: bpy.types.NodeTree | None) -> bool:
-    """A generated modifier group (an object's)."""
+    """A generated modifier group (of the objects lit alike)."""
     return tree is not None and tag_of(tree) == TREE_TAG
 
 
@@ -650,17 +705,15 @@ def generated_modifiers(obj: bpy.types.Object) -> list[bpy.types.Modifier]:
 
 
 def digest(entries: Sequence[Entry]) -> str:
-    return repr((VERSION, [e.spec() for e in entries]))
+    """What a group is built for: the entries' structure (``Entry.structure``)."""
+    return repr((VERSION, [e.structure() for e in entries]))
 
 
-def current(obj: bpy.types.Object, entries: Sequence[Entry]) -> bool:
-    """Whether the object's modifier is there, last, and its group built for
-    ``entries`` and intact."""
-    mods = generated_modifiers(obj)
-    if len(mods) != 1 or obj.modifiers[-1] != mods[0] or not mods[0].show_render:
-        return False
-    tree = mods[0].node_group
-    return owner_of(tree) == obj and tree.get(DIGEST_PROP) == digest(entries) and intact(tree)
+def _usable(tree: bpy.types.NodeTree | None, wanted: str, verify: bool) -> bool:
+    """Whether ``tree`` is a generated group built for the structure digest
+    ``wanted`` (and, with ``verify``, intact; else with its own node count)."""
+    return (is_generated_group(tree) and tree.library is None and tree.get(DIGEST_PROP) == wanted
+            and (intact(tree) if verify else tree.get(NODES) == len(tree.nodes)))
 
 
 def intact(tree: bpy.types.NodeTree) -> bool:
@@ -677,20 +730,39 @@ def default_attribute(obj: bpy.types.Object) -> str:
     return (obj.data.color_attributes.default_color_name or "") if obj.type == "MESH" else ""
 
 
-def ensure(obj: bpy.types.Object, entries: Sequence[Entry]) -> bool:
-    """Bring ``obj``'s modifier up to date; True if anything changed.  The
-    group is built first, so a failed build leaves the previous one."""
-    if current(obj, entries):
+def ensure(objects: Sequence[bpy.types.Object], entries: Sequence[Entry], verify: bool = True) -> tuple[int, int]:
+    """Give ``objects``, whose corners ``entries`` light alike (the same
+    structure digest, so the same numbers), one up-to-date modifier group:
+    one that some of them already use if it was built for that structure,
+    else a new one (built first, so a failed build leaves the previous
+    ones); its numbers written once.  How many objects' modifiers changed,
+    and how many numbers were written."""
+    wanted = digest(entries)
+    found = [generated_modifiers(obj) for obj in objects]
+    tree = next((mods[0].node_group for mods in found if mods and _usable(mods[0].node_group, wanted, verify)),
+                None)
+    if tree is None:
+        tree = build_group(objects[0], entries)
+        tree[DIGEST_PROP] = wanted
+        tree[DEFAULT_ATTRIBUTE_PROP] = default_attribute(objects[0])
+    written = write_numbers(tree, entries)
+    changed = sum(_attach(obj, mods, tree) for obj, mods in zip(objects, found))
+    return changed, written
+
+
+def _attach(obj: bpy.types.Object, mods: list[bpy.types.Modifier], tree: bpy.types.NodeTree) -> bool:
+    """Make ``tree`` the group of the object's one generated modifier, last
+    (after a modifier pinned last, pinned too) and on for render; whether
+    anything changed.  A group no object uses any more is removed."""
+    if (len(mods) == 1 and mods[0].node_group == tree and obj.modifiers[-1] == mods[0]
+            and mods[0].show_render and mods[0].show_viewport):
         return False
-    tree = build_group(obj, entries)
-    tree[DIGEST_PROP] = digest(entries)
-    tree[DEFAULT_ATTRIBUTE_PROP] = default_attribute(obj)
-    mods = generated_modifiers(obj)
     modifier = mods[0] if mods else obj.modifiers.new(MODIFIER_NAME, "NODES")
     for extra in mods[1:]:
         obj.modifiers.remove(extra)
     old = modifier.node_group
-    modifier.node_group = tree
+    if old != tree:
+        modifier.node_group = tree
     modifier.show_render = modifier.show_viewport = True
     if any(m.use_pin_to_last for m in obj.modifiers if m != modifier):
         modifier.use_pin_to_last = True  # after a modifier pinned last (Smooth by Angle): pinned too, then moved

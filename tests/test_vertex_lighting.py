@@ -480,3 +480,34 @@ def test_faces_past_the_last_slot_render_with_its_material(tmp_path, shade_model
     image = result["image"]
     covered = image[..., 3] > 0.5
     assert covered.sum() > 200 and not (image[..., :3].max(axis=-1)[covered] == 0.0).any()  # no black face
+
+
+def test_a_colour_edit_writes_numbers_into_the_shared_group(tmp_path):
+    """The startup Cube and five linked duplicates lit per vertex share one
+    modifier group; a diffuse edit in the panel writes numbers into it, and
+    rebuilds nothing (it replaced every object's group: 1.8 to 2.6 s for
+    100 cubes); the render still matches the per-vertex oracle."""
+    from bl_ext.user_default.fixed_function.addon import sync
+    bpy.ops.wm.read_homefile()
+    scene = bpy.context.scene
+    cube = bpy.data.objects["Cube"]
+    for i in range(5):
+        duplicate = cube.copy()  # Alt+D: the same mesh
+        duplicate.location = (2.5 * (i - 2), 3.0, -1.0)
+        scene.collection.objects.link(duplicate)
+    mat = bpy.data.materials["Material"]
+    mat.fixed_function.specular, mat.fixed_function.shininess = (1.0, 1.0, 1.0), 10.0
+    mat.fixed_function.shade_model = "SMOOTH"
+    mat.fixed_function.enabled = True
+    harness.configure_exact_render(scene, 64, 48)
+    cubes = [o for o in scene.objects if o.type == "MESH"]
+    (group,) = {o.modifiers[-1].node_group for o in cubes}
+    groups = set(bpy.data.node_groups)
+    mat.fixed_function.diffuse = (0.9, 0.3, 0.1)  # the panel's edit: its update syncs
+    assert sync.last_report.rebuilt == 0 and sync.last_report.values_written > 0, sync.last_report
+    assert {o.modifiers[-1].node_group for o in cubes} == {group} and set(bpy.data.node_groups) == groups
+    light = next(n for n in group.nodes if n.get("_ff_slot") == vertex_adapter.vertex_lighting.number_slot(0, "L0"))
+    assert tuple(light.inputs["Diffuse"].default_value) == pytest.approx((0.9, 0.3, 0.1), abs=1e-6)
+    result = vertex_adapter.measure(scene, tmp_path / "edited.exr")
+    assert result["corner_max"] <= CORNER_TOLERANCE and result["render_max"] <= RENDER_TOLERANCE
+    assert result["pixels"] > 500
