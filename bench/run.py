@@ -1,6 +1,7 @@
 """Benchmark: run time against error.
 
-    python bench/run.py [--repeats 5] [--quick] [--no-eevee] [--only-backends] [--only-edits] [--out bench]
+    python bench/run.py [--repeats 5] [--quick] [--no-eevee] [--only-backends] [--only-timings] [--only-edits]
+                        [--out bench]
 
 Every time is the median of ``--repeats`` renders, each interleaved with a
 render of the *floor* (the same scene with one constant Emission material,
@@ -283,20 +284,24 @@ def timing_rows(bench: Bench) -> dict:
     pixel_lights = int(surface.hit.sum()) * 8
     out["oracle"] = {"ray_cast_seconds": cast, "shade_seconds": shade,
                      "pixel_lights_per_second": pixel_lights / shade}
-    # sync of 100 materials x 8 lights, then no-op re-syncs
-    scene = harness.new_scene()
-    scene.fixed_function.cull_threshold = 0.0
-    scenes.add_camera(scene, location=(0.0, -40.0, 5.0))
-    for i in range(100):
-        mat = scenes.ff_material(f"M{i:03d}", specular=(0.5, 0.5, 0.5), shininess=float(i + 1))
-        scenes.add_sphere(scene, mat, location=((i % 10) * 2.5 - 11.0, 0.0, (i // 10) * 2.5 - 11.0),
-                          segments=8, rings=4, name=f"S{i:03d}")
-    for i in range(8):
-        scenes.add_light(scene, ("POINT", "SPOT", "SUN")[i % 3], location=(i * 3.0 - 10.0, -8.0, 6.0),
-                         name=f"L{i}", quadratic_attenuation=0.01)
-    start = time.perf_counter()
-    report = sync.sync_scene(scene)
-    first = time.perf_counter() - start
+    # sync of 100 materials x 8 lights (every material built before the
+    # lights came: all rebuilt; the median of 3 such scenes), then no-op re-syncs
+    firsts = []
+    for _ in range(3):
+        scene = harness.new_scene()
+        scene.fixed_function.cull_threshold = 0.0
+        scenes.add_camera(scene, location=(0.0, -40.0, 5.0))
+        for i in range(100):
+            mat = scenes.ff_material(f"M{i:03d}", specular=(0.5, 0.5, 0.5), shininess=float(i + 1))
+            scenes.add_sphere(scene, mat, location=((i % 10) * 2.5 - 11.0, 0.0, (i // 10) * 2.5 - 11.0),
+                              segments=8, rings=4, name=f"S{i:03d}")
+        for i in range(8):
+            scenes.add_light(scene, ("POINT", "SPOT", "SUN")[i % 3], location=(i * 3.0 - 10.0, -8.0, 6.0),
+                             name=f"L{i}", quadratic_attenuation=0.01)
+        start = time.perf_counter()
+        report = sync.sync_scene(scene)
+        firsts.append(time.perf_counter() - start)
+    first = statistics.median(firsts)
     noop = []
     for _ in range(20):
         start = time.perf_counter()
@@ -513,6 +518,9 @@ def main(argv=None) -> int:
                         help="re-measure the object-colour rows alone and update results.json")
     parser.add_argument("--only-backends", action="store_true",
                         help="re-measure SVM against OSL alone and update results.json")
+    parser.add_argument("--only-timings", action="store_true",
+                        help="re-measure the oracle, the sync of 100 materials x 8 lights, the no-op re-sync and a "
+                             "navigation step alone and update results.json")
     parser.add_argument("--only-edits", action="store_true",
                         help="re-measure the colour edit (PIXEL against SMOOTH, 100 objects) alone and update "
                              "results.json")
@@ -521,8 +529,10 @@ def main(argv=None) -> int:
     workdir = Path(tempfile.mkdtemp(prefix="ff-bench-"))
     harness.load_extension(workdir)
     bench = Bench(repeats, workdir)
-    if args.only_principled or args.only_colour or args.only_edits:
+    if args.only_principled or args.only_colour or args.only_edits or args.only_timings:
         results = json.loads((args.out / "results.json").read_text())
+        if args.only_timings:
+            results["timings"] = timing_rows(bench)
         if args.only_principled:
             results["principled"] = principled_rows(bench, (1, 16, 64, 256))
         if args.only_colour:
