@@ -203,7 +203,7 @@ def _render_py(batch, harness, workdir: Path):
             except check.RenderFailed as error:
                 raise batch.BatchError(f"frame {frame}: render failed: {error}", batch.EXIT_FAILED) from None
             except Exception as error:  # noqa: BLE001 - named and left out, never an internal error
-                reason = f"{type(error).__name__}: {error}"
+                reason = str(error) if isinstance(error, check.NotCompared) else f"{type(error).__name__}: {error}"
                 self._say(f"note: frame {frame}: not compared: {reason}")
                 return {**super().render_frame(scene, frame, part, args), "compared_pixels": 0,
                         "comparison_failed": reason}

@@ -30,6 +30,11 @@ class RenderFailed(Exception):
     """The comparison render itself failed (Blender's message)."""
 
 
+class NotCompared(Exception):
+    """What makes a frame impossible to compare (one line); the frame is
+    rendered as the job renders it."""
+
+
 def engine(scene: bpy.types.Scene) -> str | None:
     """The engine the comparison renders and bounds the scene with ("CYCLES"
     or "EEVEE"), None for one it cannot compare."""
@@ -98,17 +103,15 @@ def check_frame(scene: bpy.types.Scene, workdir: Path) -> FrameCheck:
     compare.add_geometry_aovs(scene, reference.blender_materials)
     try:
         # under OSL: its colour at an SVM render's shading points (compare.render_with_points)
-        all_passes, image, seconds = compare.render_with_points(scene, workdir / "check.exr")
+        passes, image, seconds = compare.render_with_points(scene, workdir / "check.exr", layer.name)
     except RuntimeError as error:
         raise RenderFailed(str(error).strip().splitlines()[-1] if str(error).strip() else "RuntimeError") from None
-    passes = {name: value for name, value in all_passes.items() if name.startswith(layer.name + ".")}
+    except StopIteration:  # no Combined pass for the layer
+        passes, image, seconds = {}, None, 0.0
     missing = [name for name in ("Combined", "ff_material", "ff_position", "ff_normal")
                if compare._pass(passes, name) is None]
     if missing:
-        return FrameCheck(image, seconds, {"compared_pixels": 0, "max_error": None, "rms_error": None},
-                          [f"view layer {layer.name!r} wrote no {', '.join(missing)} pass: not compared"])
-    if image is harness.combined(all_passes):
-        image = harness.combined(passes)
+        raise NotCompared(f"view layer {layer.name!r} wrote no {', '.join(missing)} pass")
     _assign_without_aovs(passes, reference)
     errors = compare.aov_errors(image, passes, reference, oracle)
     compared, materials = errors["compared_pixels"], errors["compared_materials"]

@@ -348,17 +348,19 @@ def _renders_osl(scene) -> bool:
     return osl.shading_with_osl(scene)
 
 
-def render_with_points(scene, path: Path) -> tuple[dict, np.ndarray, float]:
+def render_with_points(scene, path: Path, layer_name: str | None = None) -> tuple[dict, np.ndarray, float]:
     """Render: the passes with the shading points (AOVs), the colour and
-    the seconds.  Cycles writes no AOVs under OSL, so an OSL render's colour
-    comes with the shading points of an SVM render of the same frame, synced
-    for SVM after the OSL render (and back after it).  Rays at pixel centres
-    do not depend on the shading system, and that is checked: the OSL
-    render's Position pass must agree exactly with the SVM render's position AOV on
-    every pixel it wrote."""
+    the seconds (of view layer ``layer_name`` only, when given).  Cycles writes
+    no AOVs under OSL, so an OSL render's colour comes with the shading
+    points of an SVM render of the same frame, synced for SVM after the OSL
+    render (and back after it).  Rays at pixel centres do not depend on the
+    shading system, and that is checked: the OSL render's Position pass
+    must agree exactly with the SVM render's position AOV on every pixel it
+    wrote."""
     import bpy
     if not _renders_osl(scene):
         passes, seconds = harness.render_passes(scene, path)
+        passes = harness.layer_passes(passes, layer_name)
         return passes, harness.combined(passes), seconds
     layers = list(scene.view_layers)
     saved = [layer.use_pass_position for layer in layers]
@@ -376,6 +378,7 @@ def render_with_points(scene, path: Path) -> tuple[dict, np.ndarray, float]:
     finally:
         scene.cycles.shading_system = True
         bpy.ops.fixed_function.sync()
+    osl_passes, passes = harness.layer_passes(osl_passes, layer_name), harness.layer_passes(passes, layer_name)
     # Where the tree's colour is constant black, SVM gives the surface no
     # closure: Cycles leaves its Position pass zero and lets the ray pass on
     # (alpha 0, the AOVs summed over both hits).  There the OSL colour must

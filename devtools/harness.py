@@ -168,6 +168,11 @@ def render_passes(scene, path: Path) -> tuple[dict[str, np.ndarray], float]:
     return read_exr_passes(path), seconds
 
 
+def layer_passes(passes: dict[str, np.ndarray], layer: str | None) -> dict[str, np.ndarray]:
+    """The passes of view layer ``layer`` (all of them for None)."""
+    return passes if layer is None else {k: v for k, v in passes.items() if k.startswith(layer + ".")}
+
+
 def combined(passes: dict[str, np.ndarray]) -> np.ndarray:
     key = next(k for k in passes if k.endswith("Combined"))
     return passes[key]
