@@ -44,11 +44,10 @@ def camera_from_scene(scene: bpy.types.Scene) -> oracle.Camera:
                          width=width, height=height, orthographic=scene.camera.data.type == "ORTHO")
 
 
-def _triangles(evaluated: bpy.types.Object, matrix: np.ndarray, attributes=()) -> tuple[np.ndarray, ...]:
-    """World triangles, corner normals, winding, slot per triangle, and for
-    each name in ``attributes`` the colour attribute at every corner
-    (T, 3, 3; "" is the default colour attribute; zero where missing, as
-    Cycles reads a missing attribute)."""
+def _local_triangles(evaluated: bpy.types.Object, attributes: tuple) -> tuple[np.ndarray, ...]:
+    """An evaluated mesh's loop triangles in its own space: corners (T, 3,
+    3), split normals, smooth flags, slot per triangle, and each named colour
+    attribute at every corner (see ``_triangles``)."""
     mesh = evaluated.to_mesh()
     try:
         mesh.calc_loop_triangles()
@@ -70,18 +69,46 @@ def _triangles(evaluated: bpy.types.Object, matrix: np.ndarray, attributes=()) -
         colours = {name: _corner_colours(mesh, name, tri_verts, tri_loops, tri_faces) for name in attributes}
     finally:
         evaluated.to_mesh_clear()
+    local = verts.reshape(-1, 3)[tri_verts.reshape(-1, 3)]
+    return local, split.reshape(-1, 3, 3), smooth, mat_index, colours
+
+
+def _inverse_transpose(m: np.ndarray) -> np.ndarray | None:
+    """(M^-1)^T of a 3 x 3 matrix, from its cofactors; None when singular."""
+    cofactors = np.array([np.cross(m[1], m[2]), np.cross(m[2], m[0]), np.cross(m[0], m[1])])
+    det = float(np.dot(m[0], cofactors[0]))
+    if det == 0.0 or not np.isfinite(det):
+        return None
+    return cofactors / det
+
+
+def _triangles(evaluated: bpy.types.Object, matrix: np.ndarray, attributes=(),
+               meshes: dict | None = None) -> tuple[np.ndarray, ...]:
+    """World triangles, corner normals, winding, slot per triangle, and for
+    each name in ``attributes`` the colour attribute at every corner
+    (T, 3, 3; "" is the default colour attribute; zero where missing, as
+    Cycles reads a missing attribute).  ``meshes`` keeps each evaluated mesh
+    read once, for the objects and instances that share it."""
+    attributes = tuple(attributes)
+    key = (evaluated.data.as_pointer() if evaluated.data is not None else evaluated.as_pointer(), attributes)
+    if meshes is None or key not in meshes:
+        local_mesh = _local_triangles(evaluated, attributes)
+        if meshes is not None and evaluated.type == "MESH":
+            meshes[key] = local_mesh
+    else:
+        local_mesh = meshes[key]
+    local, split, smooth, mat_index, colours = local_mesh
+    count = len(local)
     m = matrix
-    local = verts.reshape(-1, 3)[tri_verts.reshape(-1, 3)]           # (T, 3, 3)
     world = local @ m[:3, :3].T + m[:3, 3]
     winding = np.sign(np.linalg.det(m[:3, :3])) or 1.0
     # Cycles bakes the object transform into the mesh: each corner normal is
     # transformed by the inverse transpose and normalized before interpolation.
     # A singular (zero-scale) transform has no inverse and draws nothing.
-    try:
-        normal_matrix = np.linalg.inv(m[:3, :3]).T
-    except np.linalg.LinAlgError:
+    normal_matrix = _inverse_transpose(m[:3, :3])
+    if normal_matrix is None:
         return np.zeros((0, 3, 3)), np.zeros((0, 3, 3)), np.zeros(0), np.zeros(0, np.int32), {}
-    normals = normalize(split.reshape(-1, 3, 3) @ normal_matrix.T)
+    normals = normalize(split @ normal_matrix.T)
     # Flat faces shade with the triangle's own normal, as Cycles does.
     flat = np.cross(world[:, 1] - world[:, 0], world[:, 2] - world[:, 0]) * winding
     normals[~smooth] = flat[~smooth, None, :]
@@ -119,6 +146,7 @@ def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewL
     params = scene_state.scene_params(scene)
     lights = [scene_state.light_params(src, name) for name, src in context.lights.items() if src.renders_now()]
     parts, materials, lights_per_material, index_of, blender_materials = [], [], [], {}, []
+    meshes: dict = {}  # evaluated meshes read once (linked duplicates, instances)
 
     def material_number(mat, obj) -> int:
         if mat not in index_of:
@@ -140,7 +168,8 @@ def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewL
         slots = [s.material.original if s.material is not None else None for s in evaluated.material_slots] or [None]
         wanted = {_colour_source(mat) for mat in slots} - {None, "OBJECT"}
         world, normals, winding, slot_index, attributes = _triangles(
-            evaluated, np.array(inst.matrix_world, float), sorted(a.partition(":")[2] for a in wanted))
+            evaluated, np.array(inst.matrix_world, float), sorted(a.partition(":")[2] for a in wanted),
+            None if inst.is_instance else meshes)
         global_index = np.full(len(slot_index), -1, dtype=np.int64)
         slot_index = np.minimum(slot_index, len(slots) - 1)  # Blender's clamp to the last slot
         colours = np.zeros((len(slot_index), 3, 3))

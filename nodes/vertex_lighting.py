@@ -396,16 +396,17 @@ def _last_corner(g: Graph):
     return g.math("SUBTRACT", g.math("ADD", first, corners.outputs["Total"]), 1.0)
 
 
-def _number_node(node: bpy.types.Node, entry_index: int, slot: str) -> bpy.types.Node:
+def _number_node(node: bpy.types.Node, entry_index: int, slot: str) -> None:
     """Tag and name a node whose inputs carry the numbers of ``slot`` of the
-    object's ``entry_index``-th material: ``write_numbers`` finds it by
+    group's ``entry_index``-th material: ``write_numbers`` finds it by
     name (one lookup, not a walk over the group's nodes)."""
     node[SLOT] = number_slot(entry_index, slot)
     node.name = node[SLOT]
-    return node
 
 
 def number_slot(entry_index: int, slot: str) -> str:
+    """The tag and name of the node carrying ``slot``'s numbers (``material_values``'
+    slots) of the group's ``entry_index``-th material."""
     return f"FF {entry_index}:{slot}"
 
 

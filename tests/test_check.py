@@ -203,6 +203,24 @@ def test_the_view_layer_compared_is_one_that_renders(tmp_path):
     assert frame["max_error"] <= 1e-4 and frame["compared_pixels"] > 200
 
 
+def test_linked_duplicates_are_compared_each_where_it_stands(tmp_path):
+    """The oracle reads a mesh its objects share once (a file of 1,900
+    linked teapots took minutes) and places each object with its own
+    matrix: duplicates moved, turned and scaled unevenly compare within
+    the bound."""
+    scene = _startup(size=(64, 48))
+    cube = bpy.data.objects["Cube"]
+    for location, rotation, scale in (((2.5, -1.0, 0.5), (0.3, 0.2, 0.9), (0.4, 1.0, 0.7)),
+                                      ((-2.0, 1.5, -0.5), (1.1, -0.4, 0.0), (0.8, 0.3, 1.2))):
+        duplicate = cube.copy()
+        duplicate.location, duplicate.rotation_euler, duplicate.scale = location, rotation, scale
+        scene.collection.objects.link(duplicate)
+    result, summary = _checked(tmp_path, _save(tmp_path, "duplicates.blend"))
+    assert result.returncode == 0, result.stderr
+    (frame,) = summary["frames"]
+    assert frame["max_error"] <= 1e-4 and frame["compared_pixels"] > 500
+
+
 # --------------------------------------------------------------------------
 # The bound
 
