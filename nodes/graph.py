@@ -63,7 +63,8 @@ class Graph:
         if slot is not None:
             node[SLOT] = slot
         if name:
-            node.name = self.prefix + name
+            if self._links is None:  # a deferred graph's caller names its nodes once they are swapped in
+                node.name = self.prefix + name
             self.named.append((node, self.prefix + name))
         for key, value in props.items():
             setattr(node, key, value)

@@ -149,9 +149,8 @@ def build(material: bpy.types.Material, key: MaterialKey, sources: dict[str, Lig
     for node in tree.nodes:
         if tag_of(node) == BUILDING:
             node[TAG] = GENERATED
-    for node, name in g.named:  # built beside the old nodes, they got suffixed names
-        if node.name != name:
-            node.name = name
+    for node, name in g.named:  # named once the old nodes are gone: no suffix to take off
+        node.name = name
     texture = texture_node(tree)
     if texture is not None:
         relink(material, texture)
