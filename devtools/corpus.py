@@ -44,9 +44,24 @@ from mathutils import Vector
 
 source, target = sys.argv[1], sys.argv[2]
 
-def aim(scene, objects):
-    """Point the scene camera at the objects' bounds, from its own side."""
-    corners = [o.matrix_world @ Vector(c) for o in objects for c in o.bound_box]
+def rendered_corners(scene, only=None):
+    """World bounding-box corners of what renders as geometry (instances,
+    collection instances and bones' children too), of ``only`` objects
+    when given."""
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    corners = []
+    for inst in depsgraph.object_instances:
+        obj = inst.object
+        if obj.type != "MESH" or (only is not None and obj.original not in only and not inst.is_instance):
+            continue
+        corners += [inst.matrix_world @ Vector(c) for c in obj.bound_box]
+    return corners
+
+
+def aim(scene, objects=None):
+    """Point the scene camera at the bounds of what renders (of
+    ``objects`` when given), from its own side."""
+    corners = rendered_corners(scene, None if objects is None else set(objects))
     if not corners:
         return
     low = Vector([min(c[i] for c in corners) for i in range(3)])
@@ -86,7 +101,7 @@ else:
     scene.collection.objects.link(camera)
     camera.location = (7.0, -7.0, 5.0)
     scene.camera = camera
-    aim(scene, [o for o in scene.objects if o.type == "MESH" and not o.hide_render])
+    aim(scene)
     print("PREPARED camera added")
 bpy.ops.wm.save_as_mainfile(filepath=target)
 '''
