@@ -39,6 +39,7 @@ COMMANDS = {
     "make bench": "test_readme.py::test_the_benchmark_runs",
     "python bench/run.py": "test_readme.py::test_the_benchmark_runs",
     "python bench/run.py --only-colour": "test_readme.py::test_the_colour_benchmark_runs",
+    "python bench/run.py --only-edits": "test_readme.py::test_the_edit_benchmark_runs",
     "python bench/nodes.py": "test_readme.py::test_the_node_count_runs",
     "python bench/shade_models.py --repeats 3": "test_readme.py::test_the_shade_model_benchmark_runs",
     "python examples/fly_through.py": "test_examples.py::test_fly_through_example_renders_its_frames",
@@ -206,6 +207,14 @@ def test_the_colour_benchmark_runs(tmp_path):
     colour = _bench(readme_line("python bench/run.py --only-colour"), tmp_path)
     assert colour.returncode == 0, colour.stderr[-2000:]
     assert len(json.loads((tmp_path / "results.json").read_text())["object_colour"]) == 2
+
+
+def test_the_edit_benchmark_runs(tmp_path):
+    result = _bench(readme_line("python bench/run.py --only-edits"), tmp_path)
+    assert result.returncode == 0, result.stderr[-2000:]
+    edits = {r["shade_model"]: r for r in json.loads((tmp_path / "results.json").read_text())["edits"]}
+    assert edits["SMOOTH"]["modifier_groups"] == 1 and edits["PIXEL"]["modifier_groups"] == 0
+    assert "SMOOTH edit: " in (tmp_path / "results.md").read_text()
 
 
 @pytest.mark.slow
