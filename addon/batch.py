@@ -425,6 +425,9 @@ class Batch:
         stop.check()
         if scene.camera is None:
             raise BatchError(f"scene {scene.name!r} has no camera")
+        if scene.camera.type != "CAMERA":  # Blender 5.2.3 crashes rendering through one
+            raise BatchError(f"scene {scene.name!r} has the {scene.camera.type.lower()} {scene.camera.name!r} as "
+                             "its camera, not a camera object")
         # Paths as Blender means them: '//' is the .blend's folder.  Both are
         # proved writable before anything renders.
         pattern = bpy.path.abspath(args.output)

@@ -2,7 +2,8 @@
 render's own shading points, for any file the job renders.
 
 What it cannot compare it names, one line each, and leaves out: an engine
-other than Cycles and EEVEE, a camera the oracle has no model of, a view
+other than Cycles and EEVEE, a camera the oracle has no model of (a
+panoramic one), a view
 layer without the passes it reads, a material whose own output renders in
 place of the generated one, pixels several surfaces wrote.  What it
 compared it says: how many pixels, of which materials.  A frame passes
@@ -46,10 +47,7 @@ def unchecked(scene: bpy.types.Scene) -> str | None:
     if engine(scene) is None:
         return (f"the {scene.render.engine} engine is not compared (the oracle compares Cycles and EEVEE): "
                 "frames are rendered, not checked")
-    camera = scene.camera
-    if camera is None or camera.type != "CAMERA":
-        return (f"the scene camera {camera.name!r} is an object of type {camera.type}, not a camera: frames "
-                "are not checked")
+    camera = scene.camera  # a camera object: the job refuses any other
     if camera.data.type not in ("PERSP", "ORTHO"):
         kind = {"PANO": "panoramic"}.get(camera.data.type, camera.data.type.lower())
         return (f"camera {camera.name!r} is {kind}: the oracle models perspective and orthographic cameras "

@@ -240,6 +240,22 @@ def test_scene_without_camera(tmp_path, scene):
     assert result.returncode == 2 and own_lines(result.stderr) == ["render.py: error: scene 'Scene' has no camera"]
 
 
+def test_a_scene_camera_that_is_not_a_camera_object(tmp_path):
+    """The startup scene with an empty as its camera (Blender lets any
+    object be one; 5.2.3 crashes rendering through it): one line, status 2."""
+    bpy.ops.wm.read_homefile()
+    scene = bpy.context.scene
+    empty = bpy.data.objects.new("Viewpoint", None)
+    empty.matrix_world = scene.camera.matrix_world
+    scene.collection.objects.link(empty)
+    scene.camera = empty
+    path = tmp_path / "viewpoint.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    result = run(path, "--check", cwd=tmp_path)
+    assert result.returncode == 2 and own_lines(result.stderr) == [
+        "render.py: error: scene 'Scene' has the empty 'Viewpoint' as its camera, not a camera object"], result.stderr
+
+
 def test_a_later_frame_that_cannot_be_written(tmp_path, saved_blend):
     (tmp_path / "out" / "f_0002.png").mkdir(parents=True)  # a folder where frame 2 goes
     result = run(saved_blend, "--frames", "1-3", "-o", "out/f", "--json", "summary.json", cwd=tmp_path)

@@ -161,21 +161,15 @@ def test_a_check_names_what_it_compared(tmp_path):
     assert f"{frame['other_pixels']} pixels of materials without fixed-function lighting, not compared" in line
 
 
-@pytest.mark.parametrize("what", ["workbench", "panoramic", "empty as camera"])
+@pytest.mark.parametrize("what", ["workbench", "panoramic"])
 def test_what_the_oracle_cannot_compare_is_named_and_the_frames_rendered(tmp_path, what):
     scene = _startup()
     if what == "workbench":
         scene.render.engine = "BLENDER_WORKBENCH"
         expected = "the BLENDER_WORKBENCH engine is not compared"
-    elif what == "panoramic":
+    else:
         scene.camera.data.type = "PANO"
         expected = "camera 'Camera' is panoramic"
-    else:
-        empty = bpy.data.objects.new("Viewpoint", None)
-        empty.matrix_world = scene.camera.matrix_world
-        scene.collection.objects.link(empty)
-        scene.camera = empty
-        expected = "the scene camera 'Viewpoint' is an object of type EMPTY, not a camera"
     result, summary = _checked(tmp_path, _save(tmp_path, "unchecked.blend"))
     assert result.returncode == 0, result.stderr
     (note,) = [line for line in own_lines(result.stderr) if "--check" in line]
