@@ -47,8 +47,16 @@ def camera_from_scene(scene: bpy.types.Scene) -> oracle.Camera:
 def _local_triangles(evaluated: bpy.types.Object, attributes: tuple) -> tuple[np.ndarray, ...]:
     """An evaluated mesh's loop triangles in its own space: corners (T, 3,
     3), split normals, smooth flags, slot per triangle, and each named colour
-    attribute at every corner (see ``_triangles``)."""
-    mesh = evaluated.to_mesh()
+    attribute at every corner (see ``_triangles``).  Geometry with no mesh
+    to give (hair curves, point clouds, volumes) has no triangles: its
+    pixels are shaded at the render's own points all the same."""
+    try:
+        mesh = evaluated.to_mesh()
+    except RuntimeError:  # "Object does not have geometry data"
+        mesh = None
+    if mesh is None:
+        empty = np.zeros((0, 3, 3))
+        return empty, empty, np.zeros(0, bool), np.zeros(0, np.int32), {name: empty for name in attributes}
     try:
         mesh.calc_loop_triangles()
         count = len(mesh.loop_triangles)

@@ -197,6 +197,25 @@ def test_the_view_layer_compared_is_one_that_renders(tmp_path):
     assert frame["max_error"] <= 1e-4 and frame["compared_pixels"] > 200
 
 
+def test_hair_curves_in_a_lit_material_are_compared(tmp_path):
+    """Hair curves have no mesh for the oracle to read ('Object does not
+    have geometry data' left the frame not compared): their pixels are
+    shaded at the render's own points like any others."""
+    scene = _startup(size=(48, 36))
+    hair = bpy.data.hair_curves.new("Hair")
+    hair.add_curves([4] * 12)
+    points = np.random.default_rng(1).uniform(-1.0, 1.0, (48, 3)) * (1.5, 0.2, 1.0)
+    hair.position_data.foreach_set("vector", points.ravel())
+    hair.materials.append(bpy.data.materials["Material"])
+    curves = bpy.data.objects.new("Hair", hair)
+    curves.location = (1.0, -3.0, 1.0)
+    scene.collection.objects.link(curves)
+    result, summary = _checked(tmp_path, _save(tmp_path, "hair.blend"))
+    assert result.returncode == 0 and not own_lines(result.stderr), result.stderr
+    (frame,) = summary["frames"]
+    assert "comparison_failed" not in frame and frame["max_error"] <= 1e-4 and frame["compared_pixels"] > 200, frame
+
+
 def test_linked_duplicates_are_compared_each_where_it_stands(tmp_path):
     """The oracle reads a mesh its objects share once (a file of 1,900
     linked teapots took minutes) and places each object with its own
