@@ -122,6 +122,9 @@ def check_frame(scene: bpy.types.Scene, workdir: Path) -> FrameCheck:
         result = vertex_adapter.render_errors(vertex, passes, image)
         compared, materials = result["pixels"], result["materials"]
         max_error, rms = result["render_max"], result["render_rms"]
+        if result["elsewhere_pixels"]:
+            notes.append(f"{result['elsewhere_pixels']} pixels of geometry the per-vertex oracle has no corners of "
+                         "(not a mesh: it renders black, as the sync says): not compared")
     other = int((_covered(passes) & _plain(passes, reference)).sum())
     finite = bool(np.isfinite(image).all()) and errors["unwritten_pixels"] == 0
     if errors["several_pixels"]:

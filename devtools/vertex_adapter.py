@@ -120,8 +120,8 @@ def vertex_scene(scene: bpy.types.Scene, layer: bpy.types.ViewLayer | None = Non
     parts, corner_sets = [], []
     for inst in depsgraph.object_instances:
         evaluated = inst.object
-        if evaluated.type != "MESH":
-            continue
+        if evaluated.type != "MESH" or evaluated.original.type != "MESH":
+            continue  # a font, curve or metaball evaluates to a mesh, but no modifier lights its corners
         instancer = inst.parent.original if inst.is_instance and inst.parent is not None else None
         if not context.renders(evaluated.original, instancer):
             continue
@@ -180,6 +180,10 @@ def vertex_scene(scene: bpy.types.Scene, layer: bpy.types.ViewLayer | None = Non
     return VertexScene(vmesh, corner_sets, base.camera, base.materials, shade_models, base.lights_per_material,
                        base.scene, base.blender_materials)
 
+
+#: A render's shading point farther than this (relative to its distance
+#: from the origin) from the oracle ray's hit lies on other geometry.
+SAME_POINT = 1e-3
 
 #: A render's shading point within this barycentric weight of the oracle
 #: ray's triangle's edge, or outside it, may lie on the neighbour: across a
@@ -251,13 +255,22 @@ def render_errors(reference: VertexScene, passes: dict, image: np.ndarray | None
     ref = reference.render(surface.position, surface.normal, colour, texture)
     hit = image[..., 3] > 0.5
     materials = surface.material_index.reshape(hit.shape)
-    inner = hit & ref["hit"] & (materials != compare.SEVERAL) & ~compare.silhouette_mask(hit, materials)
+    # The render's shading point on the oracle's surface: not where the render
+    # shows geometry the oracle has no corners of (a font, a curve, a
+    # metaball in a vertex-lit material: it renders black) in front of it.
+    points = surface.position.reshape(ref["position"].shape)
+    gap = np.linalg.norm(points - ref["position"], axis=-1)
+    elsewhere = hit & ref["hit"] & (gap > SAME_POINT * (1.0 + np.linalg.norm(ref["position"], axis=-1)))
+    inner = (hit & ref["hit"] & ~elsewhere & (materials != compare.SEVERAL)
+             & ~compare.silhouette_mask(hit, materials))
     on_edge = ref["weights"].min(axis=-1) < EDGE_MARGIN
     use = inner & ~ref["ambiguous"] & ~on_edge
     err = np.abs(image[..., :3] - ref["image"]).max(axis=-1)
-    silhouette = hit & ref["hit"] & ~inner & ~ref["ambiguous"] & ~on_edge & (materials != compare.SEVERAL)
+    silhouette = (hit & ref["hit"] & ~inner & ~elsewhere & ~ref["ambiguous"] & ~on_edge
+                  & (materials != compare.SEVERAL))
     return dict(image=image, oracle=ref["image"], finite=bool(np.isfinite(image).all()),
                 covered=int(hit.sum()), pixels=int(use.sum()), materials=sorted(set(materials[use].tolist())),
+                elsewhere_pixels=int(elsewhere.sum()),
                 edge_pixels=int((inner & on_edge).sum()),
                 render_max=float(err[use].max()) if use.any() else 0.0,
                 render_rms=float(np.sqrt(np.mean(err[use] ** 2))) if use.any() else 0.0,

@@ -197,6 +197,26 @@ def test_the_view_layer_compared_is_one_that_renders(tmp_path):
     assert frame["max_error"] <= 1e-4 and frame["compared_pixels"] > 200
 
 
+def test_a_font_in_a_vertex_lit_material_is_left_out_not_failed(tmp_path):
+    """A text object in front of the startup Cube, both in the Material lit
+    per vertex: the font has no corners to light and renders black, as the
+    sync says; the per-vertex oracle read its evaluated mesh as lit corners
+    (0.77 off: the frame failed its bound), and now names its pixels."""
+    _startup(size=(48, 36))
+    material = bpy.data.materials["Material"]
+    material.fixed_function.shade_model = "SMOOTH"
+    text = bpy.data.objects.new("Title", bpy.data.curves.new("Title", "FONT"))
+    text.data.materials.append(material)
+    text.location = (-0.5, -1.5, 1.2)
+    bpy.context.scene.collection.objects.link(text)
+    result, summary = _checked(tmp_path, _save(tmp_path, "font.blend"))
+    assert result.returncode == 0, result.stderr
+    (frame,) = summary["frames"]
+    assert frame["max_error"] <= 1e-4 and frame["compared_pixels"] > 100
+    assert any("pixels of geometry the per-vertex oracle has no corners of" in n for n in frame["not_compared"])
+    assert "'Title' is a font, not a mesh" in "".join(summary["warnings"])
+
+
 def test_hair_curves_in_a_lit_material_are_compared(tmp_path):
     """Hair curves have no mesh for the oracle to read ('Object does not
     have geometry data' left the frame not compared): their pixels are
