@@ -161,8 +161,8 @@ def _render_py(batch, harness, workdir: Path):
             frames = (self.summary or {}).get("frames", ())
             bad = [f["frame"] for f in frames if f.get("finite") is False]
             if bad:
-                raise batch.BatchError(f"not finite (NaN or Inf, or covered pixels no material wrote) in frame"
-                                       f"{'s' if len(bad) > 1 else ''} {', '.join(map(str, bad))}",
+                raise batch.BatchError("not finite (NaN or Inf, or a material that wrote none of its pixels) in "
+                                       f"frame{'s' if len(bad) > 1 else ''} {', '.join(map(str, bad))}",
                                        batch.EXIT_FAILED)
             over = [f for f in frames if f.get("within_bound") is False]
             if over:
@@ -214,8 +214,8 @@ def _render_py(batch, harness, workdir: Path):
             if entry["other_pixels"]:
                 notes.append(f"{entry['other_pixels']} pixels of materials without fixed-function lighting, "
                              "not compared")
-            if not entry["finite"]:
-                notes.append(f"NOT FINITE ({entry['unwritten_pixels']} covered pixels no material wrote)")
+            if not entry["finite"] and not any(n.startswith("NOT FINITE") for n in notes):
+                notes.append("NOT FINITE (NaN or Inf in the image)")
             if entry["max_error"] is None:
                 line = "nothing compared (no covered pixel of a fixed-function material)"
             else:

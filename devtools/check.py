@@ -110,7 +110,7 @@ def check_frame(scene: bpy.types.Scene, workdir: Path) -> FrameCheck:
                if compare._pass(passes, name) is None]
     if missing:
         raise NotCompared(f"view layer {layer.name!r} wrote no {', '.join(missing)} pass")
-    _assign_without_aovs(passes, reference)
+    centre = _assign_without_aovs(passes, reference)
     errors = compare.aov_errors(image, passes, reference, oracle)
     compared, materials = errors["compared_pixels"], errors["compared_materials"]
     max_error, rms = errors["aov_max"], errors["aov_rms"]
@@ -126,7 +126,14 @@ def check_frame(scene: bpy.types.Scene, workdir: Path) -> FrameCheck:
             notes.append(f"{result['elsewhere_pixels']} pixels of geometry the per-vertex oracle has no corners of "
                          "(not a mesh: it renders black, as the sync says): not compared")
     other = int((_covered(passes) & _plain(passes, reference)).sum())
-    finite = bool(np.isfinite(image).all()) and errors["unwritten_pixels"] == 0
+    failed = _silent_materials(passes, reference, centre)
+    finite = bool(np.isfinite(image).all()) and not failed
+    if failed:
+        notes.append(f"NOT FINITE: {', '.join(map(repr, failed))} wrote none of the pixels the oracle sees "
+                     f"{'it' if len(failed) == 1 else 'them'} cover (a shader that failed to compile)")
+    elif errors["unwritten_pixels"]:
+        notes.append(f"{errors['unwritten_pixels']} covered pixels no material wrote (geometry without a material "
+                     "the oracle has no mesh of: a point cloud, a volume): not compared")
     if errors["several_pixels"]:
         notes.append(f"{errors['several_pixels']} pixels where several surfaces wrote the comparison's AOVs "
                      "(a ray passed through one): not compared")
@@ -173,17 +180,30 @@ def _plain(passes: dict, reference: oracle_adapter.OracleScene) -> np.ndarray:
     return plain[np.where(index >= 0, index, len(plain) - 1)]
 
 
-def _assign_without_aovs(passes: dict, reference: oracle_adapter.OracleScene) -> None:
+def _silent_materials(passes: dict, reference: oracle_adapter.OracleScene, centre) -> list[str]:
+    """The fixed-function materials that wrote no pixel though the oracle's
+    rays through the pixel centres meet them at a few: a shader that failed
+    to compile renders black and writes no AOV.  (A covered pixel no
+    material wrote is not one by itself: Blender's default surface of
+    geometry the oracle has no mesh of writes none either.)"""
+    written = set(compare.material_numbers(passes, len(reference.materials)).tolist())
+    seen = np.bincount(centre.material_index[centre.hit & (centre.material_index >= 0)],
+                       minlength=len(reference.materials))
+    return [reference.blender_materials[i].name for i, m in enumerate(reference.materials)
+            if m is not None and seen[i] >= 4 and i not in written]
+
+
+def _assign_without_aovs(passes: dict, reference: oracle_adapter.OracleScene):
     """Objects without a material, or whose material has no node tree,
     render Blender's default surface, which writes no AOV: their pixels
     (where the oracle's ray through the pixel centre, or a neighbour's,
     meets such an object) get that entry's number, so the comparison counts
-    them apart, not as a failed shader."""
-    slots = [i for i, m in enumerate(reference.blender_materials) if m is None or m.node_tree is None]
-    if not slots:
-        return
+    them apart, not as a failed shader.  The centre rays, for more."""
     camera = reference.camera
     centre = oracle.cast_camera_rays(reference.mesh, camera, np.array([[0.5, 0.5]]))
+    slots = [i for i, m in enumerate(reference.blender_materials) if m is None or m.node_tree is None]
+    if not slots:
+        return centre
     bare = (centre.hit & np.isin(centre.material_index, slots)).reshape(camera.height, camera.width)
     padded = np.pad(bare, 1)
     near = np.zeros_like(bare)
@@ -194,3 +214,4 @@ def _assign_without_aovs(passes: dict, reference: oracle_adapter.OracleScene) ->
     hit = harness.combined(passes)[..., 3] > 0.5
     unwritten = hit & (np.rint(aov[..., 0]) == 0) & near
     aov[unwritten] = (slots[0] + 1, slots[0] + 1, slots[0] + 1, 1.0)
+    return centre

@@ -26,6 +26,7 @@ import collections
 import json
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -224,6 +225,18 @@ def main(argv: list[str] | None = None) -> int:
     return 1 if any(r["outcome"] in ("internal error", "timeout", "crashed") for r in results) else 0
 
 
+def _left_out(notes: list[str]) -> set[str]:
+    """What a file's check left out, one clause each, numbers as N (so that
+    files group by reason)."""
+    clauses = set()
+    for note in notes:
+        note = re.sub(r"^(render\.py: note: )?(--check: )?(frame -?\d+: )?", "", note)
+        for clause in note.split("; "):
+            if re.search(r"not compared|not checked|nothing compared", clause):
+                clauses.add(re.sub(r"\d+(\.\d+)?(e[+-]\d+)?", "N", clause))
+    return clauses
+
+
 def _worst(results: list[dict]) -> tuple[float, str] | None:
     """The largest max error any checked frame measured, and its file."""
     found = [(f["max_error"], r["file"]) for r in results for f in ((r.get("summary") or {}).get("frames") or [])
@@ -242,9 +255,9 @@ def report(results: list[dict]) -> str:
                                   if r["outcome"] not in ("checked", "nothing compared"))
     for (outcome, reason), count in reasons.most_common():
         lines.append(f"  {count:4d} {outcome}: {reason or '-'}")
-    notes = collections.Counter(note.split(": ", 2)[-1] for r in results for note in r.get("notes", ()))
+    notes = collections.Counter(clause for r in results for clause in _left_out(r.get("notes", ())))
     for note, count in notes.most_common(12):
-        lines.append(f"  {count:4d} note: {note}")
+        lines.append(f"  {count:4d} files: {note}")
     worst = _worst(results)
     if worst:
         lines.append(f"worst max error: {worst[0]:.3e} ({worst[1]})")

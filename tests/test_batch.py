@@ -437,8 +437,8 @@ def test_check_fails_when_a_frame_is_not_finite(tmp_path):
     result = run("lambert", "--check", "--resolution", "16x16", "--frames", "1-2", "-o", "out/f", "--json", "-",
                  cwd=tmp_path, command=[sys.executable, str(script)])
     assert result.returncode == 1, result.stderr
-    assert own_lines(result.stderr) == ["render.py: error: not finite (NaN or Inf, or covered pixels no material "
-                                        "wrote) in frames 1, 2"]
+    assert own_lines(result.stderr) == ["render.py: error: not finite (NaN or Inf, or a material that wrote none "
+                                        "of its pixels) in frames 1, 2"]
     assert [f["finite"] for f in json.loads(result.stdout)["frames"]] == [False, False]
     assert len(list((tmp_path / "out").iterdir())) == 2
 

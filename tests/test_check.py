@@ -217,6 +217,64 @@ def test_a_font_in_a_vertex_lit_material_is_left_out_not_failed(tmp_path):
     assert "'Title' is a font, not a mesh" in "".join(summary["warnings"])
 
 
+def test_points_without_a_material_are_not_a_failed_shader(tmp_path):
+    """A Geometry Nodes modifier adds the startup Cube's vertices as points
+    with no material (Blender's default surface writes no AOV, and the
+    oracle has no mesh of points): the frame is compared, the points named
+    (it was 'not finite: covered pixels no material wrote')."""
+    _startup(size=(48, 36))
+    tree = bpy.data.node_groups.new("Points", "GeometryNodeTree")
+    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    group_in, group_out = tree.nodes.new("NodeGroupInput"), tree.nodes.new("NodeGroupOutput")
+    points, join = tree.nodes.new("GeometryNodeMeshToPoints"), tree.nodes.new("GeometryNodeJoinGeometry")
+    transform = tree.nodes.new("GeometryNodeTransform")
+    transform.inputs["Translation"].default_value = (0.0, -2.0, 0.5)
+    points.inputs["Radius"].default_value = 0.25
+    tree.links.new(group_in.outputs[0], points.inputs["Mesh"])
+    tree.links.new(points.outputs[0], transform.inputs[0])
+    tree.links.new(group_in.outputs[0], join.inputs[0])
+    tree.links.new(transform.outputs[0], join.inputs[0])
+    tree.links.new(join.outputs[0], group_out.inputs[0])
+    bpy.data.objects["Cube"].modifiers.new("Points", "NODES").node_group = tree
+    result, summary = _checked(tmp_path, _save(tmp_path, "points.blend"))
+    assert result.returncode == 0, result.stderr
+    (frame,) = summary["frames"]
+    assert frame["finite"] and frame["max_error"] <= 1e-4 and frame["unwritten_pixels"] > 0
+    assert any("covered pixels no material wrote" in note for note in frame["not_compared"])
+
+
+SILENT = """
+    # render.py with the startup Material's comparison outputs left out, as
+    # a shader that failed to compile writes none: the check must fail.
+    import sys
+    sys.path.insert(0, {root!r})
+    import render
+    early = render._EarlySignals()
+    from devtools import compare
+    original = compare.add_geometry_aovs
+    def without_material(scene, order=None):
+        original(scene, order)
+        tree = __import__("bpy").data.materials["Material"].node_tree
+        for node in [n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputAOV"]:
+            tree.nodes.remove(node)
+    compare.add_geometry_aovs = without_material
+    sys.exit(render.main(early=early))
+"""
+
+
+def test_a_material_that_writes_none_of_its_pixels_fails(tmp_path):
+    _startup()
+    path = _save(tmp_path, "silent.blend")
+    script = tmp_path / "silent.py"
+    script.write_text(textwrap.dedent(SILENT.format(root=str(ROOT))))
+    result = run(path, "--check", "-o", tmp_path / "s.exr", "--json", "-", cwd=tmp_path,
+                 command=[sys.executable, str(script)])
+    assert result.returncode == 1, result.stderr
+    assert "NOT FINITE: 'Material' wrote none of the pixels the oracle sees it cover" in result.stderr
+    assert json.loads(result.stdout)["frames"][0]["finite"] is False
+
+
 def test_hair_curves_in_a_lit_material_are_compared(tmp_path):
     """Hair curves have no mesh for the oracle to read ('Object does not
     have geometry data' left the frame not compared): their pixels are
