@@ -271,6 +271,9 @@ def _surface(mesh: Mesh, origins, dirs, best_t, best_tri, best_uv) -> Surface:
 
 
 TILE = 16
+#: Triangles intersected with a tile's rays at once: a tile of a scene of
+#: millions of triangles needs gigabytes otherwise.
+CHUNK = 4096
 
 
 def _pixel_boxes(tris: np.ndarray, camera: Camera) -> np.ndarray:
@@ -316,9 +319,13 @@ def cast_camera_rays(mesh: Mesh, camera: Camera, offsets: np.ndarray) -> Surface
                 if len(cand) == 0:
                     continue
                 rays = index[:, y0:y0 + TILE, x0:x0 + TILE].reshape(-1)
-                t, idx, u, v = _intersect(origins[rays], dirs[rays], v0[cand], e1[cand], e2[cand])
-                best_t[rays], best_uv[rays, 0], best_uv[rays, 1] = t, u, v
-                best_tri[rays] = np.where(idx >= 0, cand[np.maximum(idx, 0)], -1)
+                for start in range(0, len(cand), CHUNK):  # bounded memory: rays x CHUNK at a time
+                    part = cand[start:start + CHUNK]
+                    t, idx, u, v = _intersect(origins[rays], dirs[rays], v0[part], e1[part], e2[part])
+                    nearer = t < best_t[rays]
+                    at = rays[nearer]
+                    best_t[at], best_uv[at, 0], best_uv[at, 1] = t[nearer], u[nearer], v[nearer]
+                    best_tri[at] = part[idx[nearer]]
     return _surface(mesh, origins, dirs, best_t, best_tri, best_uv)
 
 

@@ -110,7 +110,13 @@ def check_frame(scene: bpy.types.Scene, workdir: Path) -> FrameCheck:
                if compare._pass(passes, name) is None]
     if missing:
         raise NotCompared(f"view layer {layer.name!r} wrote no {', '.join(missing)} pass")
-    centre = _assign_without_aovs(passes, reference)
+    # Pixels no material wrote, if any, need the oracle's own rays (costly on
+    # millions of triangles): objects without a material, or a failed shader.
+    unwritten = _covered(passes) & (compare.material_numbers(passes, len(reference.materials)) == -1)
+    centre = None
+    if unwritten.any():
+        centre = oracle.cast_camera_rays(reference.mesh, reference.camera, np.array([[0.5, 0.5]]))
+        _assign_without_aovs(passes, reference, centre)
     errors = compare.aov_errors(image, passes, reference, oracle)
     compared, materials = errors["compared_pixels"], errors["compared_materials"]
     max_error, rms = errors["aov_max"], errors["aov_rms"]
@@ -126,7 +132,7 @@ def check_frame(scene: bpy.types.Scene, workdir: Path) -> FrameCheck:
             notes.append(f"{result['elsewhere_pixels']} pixels of geometry the per-vertex oracle has no corners of "
                          "(not a mesh: it renders black, as the sync says): not compared")
     other = int((_covered(passes) & _plain(passes, reference)).sum())
-    failed = _silent_materials(passes, reference, centre)
+    failed = _silent_materials(passes, reference, centre) if errors["unwritten_pixels"] else []
     finite = bool(np.isfinite(image).all()) and not failed
     if failed:
         notes.append(f"NOT FINITE: {', '.join(map(repr, failed))} wrote none of the pixels the oracle sees "
@@ -193,17 +199,16 @@ def _silent_materials(passes: dict, reference: oracle_adapter.OracleScene, centr
             if m is not None and seen[i] >= 4 and i not in written]
 
 
-def _assign_without_aovs(passes: dict, reference: oracle_adapter.OracleScene):
+def _assign_without_aovs(passes: dict, reference: oracle_adapter.OracleScene, centre) -> None:
     """Objects without a material, or whose material has no node tree,
     render Blender's default surface, which writes no AOV: their pixels
-    (where the oracle's ray through the pixel centre, or a neighbour's,
-    meets such an object) get that entry's number, so the comparison counts
-    them apart, not as a failed shader.  The centre rays, for more."""
+    (where the oracle's ray through the pixel centre, ``centre``, or a
+    neighbour's, meets such an object) get that entry's number, so the
+    comparison counts them apart, not as a failed shader."""
     camera = reference.camera
-    centre = oracle.cast_camera_rays(reference.mesh, camera, np.array([[0.5, 0.5]]))
     slots = [i for i, m in enumerate(reference.blender_materials) if m is None or m.node_tree is None]
     if not slots:
-        return centre
+        return
     bare = (centre.hit & np.isin(centre.material_index, slots)).reshape(camera.height, camera.width)
     padded = np.pad(bare, 1)
     near = np.zeros_like(bare)
@@ -214,4 +219,3 @@ def _assign_without_aovs(passes: dict, reference: oracle_adapter.OracleScene):
     hit = harness.combined(passes)[..., 3] > 0.5
     unwritten = hit & (np.rint(aov[..., 0]) == 0) & near
     aov[unwritten] = (slots[0] + 1, slots[0] + 1, slots[0] + 1, 1.0)
-    return centre

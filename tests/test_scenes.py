@@ -112,3 +112,23 @@ def test_hidden_light_is_left_out(scene, compare):
     check(result)
     mat = scene.objects["Sphere"].material_slots[0].material
     assert not any("L1" in n.name for n in mat.node_tree.nodes)
+
+
+def test_the_oracle_ray_cast_in_chunks_finds_the_same_hits(scene, monkeypatch):
+    """The oracle intersects a tile's rays with its triangles a chunk at a
+    time (a file of 1,900 teapots needed 22 GB at once): tiny chunks give
+    the nearest hits one pass over every triangle gives."""
+    import numpy as np
+
+    from bl_ext.user_default.fixed_function.core import oracle
+    from devtools import oracle_adapter
+    build(scene, "BLINN_PHONG", ("POINT",))
+    scenes.add_sphere(scene, scenes.ff_material("Behind"), location=(0.3, 1.5, 0.2), segments=24, rings=12)
+    reference = oracle_adapter.oracle_scene(scene)
+    offsets = np.array([[0.5, 0.5], [0.25, 0.75]])
+    monkeypatch.setattr(oracle, "CHUNK", 10 ** 9)
+    whole = oracle.cast_camera_rays(reference.mesh, reference.camera, offsets)
+    monkeypatch.setattr(oracle, "CHUNK", 7)
+    chunked = oracle.cast_camera_rays(reference.mesh, reference.camera, offsets)
+    assert whole.hit.sum() > 500 and np.array_equal(whole.hit, chunked.hit)
+    assert np.array_equal(whole.triangle, chunked.triangle) and np.array_equal(whole.position, chunked.position)
