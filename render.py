@@ -8,38 +8,55 @@ extension is built from this checkout and installed into a throw-away
 user folder first, so nothing of the machine's Blender setup is touched.
 The job itself is the shipped command's (``blender -c fixed_function``,
 addon/batch.py); this wrapper adds the example scenes and --check, which
-compares each frame with the float64 oracle of devtools/ (not shipped).
+compares each frame with the float64 oracle of oracle/ (not shipped).
 
 Frames render with the fixed-function settings (one sample at pixel
 centres, no adaptive sampling, denoising or bounces, persistent data, the
 Standard view transform) unless --keep-render-settings.  Standard output
 carries only what programs read (--json -, --list); every failure is one
 line on standard error and status 2 (the job), 1 (a render, or a frame
---check finds not finite) or 130 (interrupted).
+--check finds not finite or over its bound) or 130 (interrupted).
 """
 
 from __future__ import annotations
 
-import contextlib
-import signal
-import socket
+try:  # before anything else: from here on a Ctrl-C or SIGTERM is the job's, noted, never raised
+    _FIRST: list[int] = []  # signals before _EarlySignals takes over
+    import _signal  # built in: nothing is loaded before the handlers are in
+    import os  # loaded with the interpreter
+    if __name__ == "__main__":
+        if os.environ.get("FF_TEST_SIGNAL_AT") == "start":  # test hook (see _test_signal): before the handlers
+            os.kill(os.getpid(), _signal.SIGINT)
+        for _sig in (_signal.SIGINT, _signal.SIGTERM):
+            _signal.signal(_sig, lambda signum, _frame: _FIRST.append(signum))
+        if hasattr(_signal, "pthread_sigmask"):  # a signal that came, blocked, before the process ran comes now
+            _signal.pthread_sigmask(_signal.SIG_UNBLOCK, {_signal.SIGINT, _signal.SIGTERM})
+except KeyboardInterrupt:  # a Ctrl-C before the handlers went in
+    _FIRST.append(2)
+
+import contextlib  # noqa: E402
+import signal  # noqa: E402
+import socket  # noqa: E402
 
 
 class _EarlySignals:
     """Ctrl-C and SIGTERM from the first line on, until the job takes over:
     noted, never raised (a KeyboardInterrupt inside bpy's import crashes
-    it).  Blender's extension installer swaps in a SIGINT handler of its own
-    that swallows the signal, so each one is also counted from the wakeup
-    socket, which Python's C-level handler writes whatever handler runs."""
+    it).  ``received`` holds those noted before (the first lines' own
+    handler).  Blender's extension installer swaps in a SIGINT handler of
+    its own that swallows the signal, so each one is also counted from the
+    wakeup socket, which Python's C-level handler writes whatever handler
+    runs."""
 
-    def __init__(self):
-        self.received: list[int] = []
+    def __init__(self, received: list[int] | None = None):
+        self.received: list[int] = received if received is not None else []
+        self._before = len(self.received)  # noted before the wakeup socket could count them
         self._woken: list[int] = []
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, lambda signum, _frame: self.received.append(signum))
         self._reader, writer = socket.socketpair()
         writer.setblocking(False)
         self._writer = writer  # kept open: the wakeup fd must stay valid
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda signum, _frame: self.received.append(signum))
         signal.set_wakeup_fd(writer.fileno(), warn_on_full_buffer=False)
 
     def signals(self) -> list[int]:
@@ -47,22 +64,47 @@ class _EarlySignals:
         self._reader.setblocking(False)
         with contextlib.suppress(BlockingIOError):
             self._woken.extend(self._reader.recv(4096))
-        missing = len(self._woken) - len(self.received)
+        missing = len(self._woken) - (len(self.received) - self._before)
         if missing > 0:
             self.received.extend(self._woken[-missing:])
         return self.received
 
 
 if __name__ == "__main__":
-    EARLY = _EarlySignals()
+    EARLY = _EarlySignals(_FIRST)
 
-import os  # noqa: E402
+import shutil  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent
 USAGE = __doc__
+#: Test hook: the job sends itself SIGINT at this point of its start-up or
+#: run ("start", "handlers", "bpy", "install", "installed", "open", "frame"),
+#: so a test of Ctrl-C at any moment does not depend on timing.
+TEST_SIGNAL = "FF_TEST_SIGNAL_AT"
+
+
+def _test_signal(point: str) -> None:
+    """SIGINT now, if the test hook asks for it at ``point``; at "install",
+    as soon as Blender's extension installer puts in its own SIGINT handler
+    (which swallows it)."""
+    if os.environ.get(TEST_SIGNAL) != point:
+        return
+    if point != "install":
+        os.kill(os.getpid(), signal.SIGINT)
+        return
+    original = signal.signal
+
+    def as_installed(signum, handler):
+        previous = original(signum, handler)
+        if signum == signal.SIGINT and getattr(handler, "__qualname__", "").startswith("CheckSIGINT_Context"):
+            signal.signal = original
+            os.kill(os.getpid(), signal.SIGINT)
+        return previous
+
+    signal.signal = as_installed
 
 
 def _point_stdout_at(fd: int) -> None:
@@ -71,14 +113,12 @@ def _point_stdout_at(fd: int) -> None:
     os.dup2(fd, 1)
 
 
-def _render_py(batch, harness):
-    """The shipped job with the checkout's example scenes and --check."""
-    import numpy as np
-
+def _render_py(batch, harness, workdir: Path):
+    """The shipped job with the checkout's example scenes and --check
+    (whose comparison renders go to ``workdir``)."""
     import scenes as examples
-    import oracle
     from bl_ext.user_default.fixed_function.core.presets import PRESETS
-    from devtools import compare, images, oracle_adapter
+    from devtools import check, compare, images
 
     class RenderPy(batch.Batch):
         prog = name = "render.py"
@@ -88,20 +128,24 @@ def _render_py(batch, harness):
 
         def __init__(self):
             super().__init__()
-            self.workdir = Path(tempfile.mkdtemp(prefix="ff-batch-"))
+            self.workdir = workdir
+            self.unchecked: str | None = None  # why the frames are not compared
 
         def add_arguments(self, parser):
             parser.add_argument("--check", action="store_true",
                                 help="compare each frame with the float64 oracle and print its max and RMS "
                                      "error (renders with the comparison settings: 1 sample at pixel centres); "
-                                     "exit status 1 if any frame is not finite")
+                                     "exit status 1 if any frame is not finite or misses the bound (1e-4 "
+                                     "Cycles, 2e-3 EEVEE)")
 
         def listing(self):
             return ["examples: " + ", ".join(examples.SCENES), "presets: " + ", ".join(PRESETS)]
 
         def open_scene(self, name):
             if name.endswith(".blend"):
-                return super().open_scene(name)
+                scene = super().open_scene(name)
+                _test_signal("open")
+                return scene
             if name not in examples.SCENES:
                 raise batch.BatchError(f"unknown example {name!r}; examples: {', '.join(examples.SCENES)}")
             scene = harness.new_scene()
@@ -114,94 +158,112 @@ def _render_py(batch, harness):
             if args.check and args.keep_render_settings:
                 raise batch.BatchError("--check renders with its own settings: leave out --keep-render-settings")
             status = super().run(args, stop)
-            bad = [f["frame"] for f in (self.summary or {}).get("frames", ()) if f.get("finite") is False]
+            frames = (self.summary or {}).get("frames", ())
+            bad = [f["frame"] for f in frames if f.get("finite") is False]
             if bad:
-                raise batch.BatchError(f"not finite (NaN or Inf, or covered pixels no material wrote) in frame"
-                                       f"{'s' if len(bad) > 1 else ''} {', '.join(map(str, bad))}",
+                raise batch.BatchError("not finite (NaN or Inf, or a material that wrote none of its pixels) in "
+                                       f"frame{'s' if len(bad) > 1 else ''} {', '.join(map(str, bad))}",
                                        batch.EXIT_FAILED)
+            over = [f for f in frames if f.get("within_bound") is False]
+            if over:
+                worst = max(f["max_error"] for f in over)
+                raise batch.BatchError(f"frame{'s' if len(over) > 1 else ''} {', '.join(str(f['frame']) for f in over)} "
+                                       f"{'miss' if len(over) > 1 else 'misses'} the bound "
+                                       f"{self.summary['check']['bound']:.0e} "
+                                       f"(max error {worst:.2e})", batch.EXIT_FAILED)
             return status
+
+        def _abort(self):
+            super()._abort()
+            shutil.rmtree(workdir.parent, ignore_errors=True)  # the process ends at once: nothing else removes it
 
         def configure(self, scene, args):
             super().configure(scene, args)
-            if args.check:
-                scale = scene.render.resolution_percentage
-                harness.configure_exact_render(scene, scene.render.resolution_x * scale // 100,
-                                               scene.render.resolution_y * scale // 100,
-                                               engine="CYCLES" if scene.render.engine == "CYCLES" else "EEVEE")
+            if not args.check:
+                return
+            self.unchecked = check.unchecked(scene)
+            if self.unchecked is not None:
+                self._say(f"note: --check: {self.unchecked}")
+            else:
+                check.configure(scene)
+
+        def summary_fields(self, scene, args):
+            if not args.check:
+                return {}
+            return {"check": {"bound": compare.BOUNDS.get(check.engine(scene)), "not_checked": self.unchecked}}
 
         def render_frame(self, scene, frame, part, args):
-            if not args.check:
-                return super().render_frame(scene, frame, part, args)
-            reference = oracle_adapter.oracle_scene(scene)
-            compare.add_geometry_aovs(scene, reference.blender_materials)
+            if not args.check or self.unchecked is not None:
+                entry = super().render_frame(scene, frame, part, args)
+                if not self.done:
+                    _test_signal("frame")
+                return {**entry, "compared_pixels": 0} if args.check else entry
             try:
-                # under OSL: its colour at an SVM render's shading points (compare.render_with_points)
-                passes, image, seconds = compare.render_with_points(scene, self.workdir / "check.exr")
-            except RuntimeError as error:
+                result = check.check_frame(scene, self.workdir)
+            except check.RenderFailed as error:
                 raise batch.BatchError(f"frame {frame}: render failed: {error}", batch.EXIT_FAILED) from None
-            _assign_unmaterialled(passes, reference)
-            errors = compare.aov_errors(image, passes, reference, oracle)
-            if any(m is not None and m.fixed_function.enabled and m.fixed_function.shade_model != "PIXEL"
-                   for m in reference.blender_materials):  # lit per vertex: against the per-vertex oracle
-                from devtools import vertex_adapter
-                vertex = vertex_adapter.render_errors(vertex_adapter.vertex_scene(scene), passes)
-                errors.update(aov_max=vertex["render_max"], aov_rms=vertex["render_rms"])
-            other = _other_pixels(passes, reference)
-            finite = bool(np.isfinite(image).all()) and errors["unwritten_pixels"] == 0
-            images.write_image(part, image, args.format)
-            note = f"; {other} pixels of materials without fixed-function lighting, not compared" if other else ""
-            if not finite:
-                note += f"; NOT FINITE ({errors['unwritten_pixels']} covered pixels no material wrote)"
-            sys.stderr.write(f"frame {frame}: max error {errors['aov_max']:.2e}, RMS {errors['aov_rms']:.2e}{note}\n")
-            return {"seconds": seconds, "max_error": errors["aov_max"], "rms_error": errors["aov_rms"],
-                    "ambiguous_pixels": errors["ambiguous"], "other_pixels": other,
-                    "unwritten_pixels": errors["unwritten_pixels"], "finite": finite}
-
-    def _material_pass(passes):
-        return next(v for k, v in passes.items() if k.endswith("ff_material"))
-
-    def _assign_unmaterialled(passes, reference):
-        """Objects without a material render Blender's default surface, which
-        writes no AOV: their pixels (where the oracle's ray through the pixel
-        centre, or a neighbour's, meets such an object) are given the entry of
-        ``None`` so the comparison counts them apart, not as a failed shader."""
-        slots = [i for i, m in enumerate(reference.blender_materials) if m is None]
-        if not slots:
-            return
-        camera = reference.camera
-        centre = oracle.cast_camera_rays(reference.mesh, camera, np.array([[0.5, 0.5]]))
-        bare = (centre.hit & (centre.material_index == slots[0])).reshape(camera.height, camera.width)
-        padded = np.pad(bare, 1)
-        near = np.zeros_like(bare)
-        for dy in range(3):
-            for dx in range(3):
-                near |= padded[dy:dy + camera.height, dx:dx + camera.width]
-        material = _material_pass(passes)[..., 0]
-        hit = harness.combined(passes)[..., 3] > 0.5
-        material[hit & (np.rint(material) == 0) & near] = slots[0] + 1
-
-    def _other_pixels(passes, reference) -> int:
-        index = np.rint(_material_pass(passes)[..., 0]).astype(int) - 1
-        hit = harness.combined(passes)[..., 3] > 0.5
-        plain = np.array([m is None for m in reference.materials] + [False])
-        return int((hit & (index >= 0) & plain[np.where(index >= 0, index, -1)]).sum())
+            except Exception as error:  # noqa: BLE001 - named and left out, never an internal error
+                reason = str(error) if isinstance(error, check.NotCompared) else f"{type(error).__name__}: {error}"
+                self._say(f"note: frame {frame}: not compared: {reason}")
+                return {**super().render_frame(scene, frame, part, args), "compared_pixels": 0,
+                        "comparison_failed": reason}
+            images.write_image(part, result.image, args.format)
+            entry = {"seconds": result.seconds, **result.entry}
+            bound = compare.BOUNDS[check.engine(scene)]
+            notes = list(result.notes)
+            if entry["other_pixels"]:
+                notes.append(f"{entry['other_pixels']} pixels of materials without fixed-function lighting, "
+                             "not compared")
+            if not entry["finite"] and not any(n.startswith("NOT FINITE") for n in notes):
+                notes.append("NOT FINITE (NaN or Inf in the image)")
+            if entry["max_error"] is None:
+                line = "nothing compared (no covered pixel of a fixed-function material)"
+            else:
+                entry["within_bound"] = entry["max_error"] <= bound
+                materials = entry["compared_materials"]
+                line = (f"max error {entry['max_error']:.2e}, RMS {entry['rms_error']:.2e} "
+                        f"({'within' if entry['within_bound'] else 'OVER'} the bound {bound:.0e}) over "
+                        f"{entry['compared_pixels']} pixels of {len(materials)} material"
+                        f"{'s' if len(materials) != 1 else ''}")
+            sys.stderr.write(f"frame {frame}: {'; '.join([line, *notes])}\n")
+            if notes:
+                entry["not_compared"] = notes
+            return entry
 
     return RenderPy()
 
 
-def main(early: _EarlySignals, argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, early: _EarlySignals | None = None) -> int:
     """Install the extension from this checkout, then run the job; the exit
-    status.  Standard output carries only what programs read: the install's
-    chatter is dropped, and Blender's lines go to standard error."""
+    status.  ``early`` records the signals that come before the job's own
+    handlers (made here when not given: a caller should make it first
+    thing).  Standard output carries only what programs read: the install's
+    chatter is dropped, and Blender's lines go to standard error.  The
+    job's temporary folder (the extension's user folder, its zip, the
+    --check renders) is removed when it ends."""
+    early = early or _EarlySignals()
+    _test_signal("handlers")
+    workdir = Path(tempfile.mkdtemp(prefix="ff-batch-"))
+    try:
+        return _install_and_run(sys.argv[1:] if argv is None else argv, early, workdir)
+    finally:
+        shutil.rmtree(workdir, ignore_errors=True)
+
+
+def _install_and_run(argv: list[str], early: _EarlySignals, workdir: Path) -> int:
     stdout = os.fdopen(os.dup(1), "w")
     with open(os.devnull, "w") as null:
         _point_stdout_at(null.fileno())
     sys.path[:0] = [str(ROOT), str(ROOT / "examples")]
     try:
         from devtools import harness
-        harness.load_extension(Path(tempfile.mkdtemp(prefix="ff-batch-")))
+        _test_signal("bpy")
+        _test_signal("install")
+        harness.load_extension(workdir)
+        _test_signal("installed")
         from bl_ext.user_default.fixed_function.addon import batch
-        job = _render_py(batch, harness)
+        (workdir / "check").mkdir()
+        job = _render_py(batch, harness, workdir / "check")
     except Exception as error:  # noqa: BLE001 - one line, never a traceback
         if early.signals():
             sys.stderr.write("render.py: interrupted before the first frame; nothing was written\n")
@@ -211,8 +273,8 @@ def main(early: _EarlySignals, argv: list[str] | None = None) -> int:
         return 1
     finally:
         _point_stdout_at(2)
-    return job.main(sys.argv[1:] if argv is None else argv, stdout=stdout, pending=early.signals())
+    return job.main(argv, stdout=stdout, pending=early.signals())
 
 
 if __name__ == "__main__":
-    sys.exit(main(EARLY))
+    sys.exit(main(early=EARLY))

@@ -169,6 +169,16 @@ def _resolution(text: str) -> tuple[int, int]:
     return int(match[1]), int(match[2])
 
 
+def _materials(text: str) -> str | list[str]:
+    """'all', or the names of a comma-separated list (at least one)."""
+    if text == "all":
+        return text
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError(f"expected 'all' or comma-separated material names, got {text!r}")
+    return list(dict.fromkeys(names))
+
+
 def _frame(text: str) -> int:
     if not re.fullmatch(r"-?\d+", text) or not FRAME_LIMITS[0] <= int(text) <= FRAME_LIMITS[1]:
         raise argparse.ArgumentTypeError(f"expected a frame from {FRAME_LIMITS[0]} to {FRAME_LIMITS[1]}, "
@@ -277,6 +287,9 @@ class Batch:
         self.partial: Path | None = None
         self.frames: list[int] = []
         self.done = 0
+        #: What the syncs reported the file cannot render right, each once
+        #: (standard error and the JSON's ``warnings``).
+        self.warnings: list[str] = []
 
     # -- hooks -------------------------------------------------------------
 
@@ -313,6 +326,10 @@ class Batch:
         else:
             settings.file_format, settings.color_depth, settings.color_mode = "PNG", "8", "RGBA"
 
+    def summary_fields(self, scene: bpy.types.Scene, args: argparse.Namespace) -> dict:
+        """What a subclass adds to the JSON summary (nothing here)."""
+        return {}
+
     def render_frame(self, scene: bpy.types.Scene, frame: int, part: Path, args: argparse.Namespace) -> dict:
         """Render the current frame and write it to ``part`` (OSError when
         that fails); what the summary records of it."""
@@ -342,9 +359,10 @@ class Batch:
                                  "number; '//' is the .blend's folder (default %(default)s)")
         parser.add_argument("--format", choices=sorted(FORMATS),
                             help="png (8-bit) or exr (float, linear); default: the output's extension, else png")
-        parser.add_argument("--materials", default="all",
-                            help="'all' or comma-separated names of rendered materials to light with "
-                                 "fixed-function lighting")
+        parser.add_argument("--materials", default="all", type=_materials,
+                            help="'all' or comma-separated names of rendered materials: light only these with "
+                                 "fixed-function lighting (the file's other materials keep their own shading "
+                                 "for this render)")
         parser.add_argument("--convert-principled", action="store_true",
                             help="first set those materials' GL colours from their Principled BSDF")
         parser.add_argument("--preset", help="give those materials a classic OpenGL material (see --list)")
@@ -407,6 +425,9 @@ class Batch:
         stop.check()
         if scene.camera is None:
             raise BatchError(f"scene {scene.name!r} has no camera")
+        if scene.camera.type != "CAMERA":  # Blender 5.2.3 crashes rendering through one
+            raise BatchError(f"scene {scene.name!r} has the {scene.camera.type.lower()} {scene.camera.name!r} as "
+                             "its camera, not a camera object")
         # Paths as Blender means them: '//' is the .blend's folder.  Both are
         # proved writable before anything renders.
         pattern = bpy.path.abspath(args.output)
@@ -430,7 +451,8 @@ class Batch:
                         "resolution": [scene.render.resolution_x * scene.render.resolution_percentage // 100,
                                        scene.render.resolution_y * scene.render.resolution_percentage // 100],
                         "render_settings": ("file" if args.keep_render_settings else "fixed-function"),
-                        "settings": render_settings.settings_summary(scene), "frames": []}
+                        "settings": render_settings.settings_summary(scene),
+                        **self.summary_fields(scene, args), "warnings": self.warnings, "frames": []}
         if scene.render.engine == "CYCLES":
             self.summary["shading"] = chosen
         if args.convert_principled:
@@ -448,6 +470,7 @@ class Batch:
             report = sync.sync_scene(scene)
             if report.error is not None:
                 raise BatchError(f"frame {frame}: {report.error}", EXIT_FAILED)
+            self._warn(report.messages)
             entry = {"frame": frame, "path": str(path), **self._render_whole(scene, frame, path, args)}
             self.summary["frames"].append(entry)
             self.done += 1
@@ -473,22 +496,32 @@ class Batch:
         if args.materials == "all":
             materials = list(rendered.values())
         else:
-            wanted = [n.strip() for n in args.materials.split(",") if n.strip()]
-            missing = [n for n in wanted if n not in by_name]
+            missing = [n for n in args.materials if n not in by_name]
             if missing:
                 raise BatchError(f"no rendered material named {', '.join(map(repr, missing))} in scene "
                                  f"{scene.name!r}; materials: {', '.join(m.name for m in rendered.values()) or 'none'}")
-            materials = list(dict.fromkeys(by_name[n] for n in wanted))
+            materials = list(dict.fromkeys(by_name[n] for n in args.materials))
         if args.preset:
             try:
                 presets.preset(args.preset)
             except KeyError as error:
                 raise BatchError(error.args[0]) from None
+        # Only the named materials are lit: others the file lights are
+        # turned off for this render, but for linked ones, which stay as
+        # their library has them (and are listed as lit).
+        others = [m for m in rendered.values() if m not in materials and m.fixed_function.enabled]
+        turned_off = [m for m in others if sync.writable(m)]
+        materials += [m for m in others if not sync.writable(m)]
         linked = [m.name_full for m in materials if not sync.writable(m)]
         if linked:
             self._say(f"note: linked from a library, lit as the library has them: {', '.join(map(repr, linked))}")
+        if turned_off:
+            self._say(f"note: not named in --materials, rendered with their own shading: "
+                      f"{', '.join(repr(m.name) for m in turned_off)}")
         unconverted = []
         with sync.deferred(scene):
+            for material in turned_off:
+                material.fixed_function.enabled = False
             for material in materials:
                 if not sync.writable(material):
                     continue
@@ -506,11 +539,9 @@ class Batch:
         if unconverted:
             self._say(f"note: no Principled BSDF in {', '.join(map(repr, unconverted))}: "
                       f"{'its' if len(unconverted) == 1 else 'their'} fixed-function colours are unchanged")
-        report = sync.sync_scene(scene, verify=True)
-        if report.error is not None:
+        report = sync.sync_scene(scene, verify=True)  # its messages come with each frame's sync, under the
+        if report.error is not None:                   # shading system chosen for the render
             raise BatchError(report.error, EXIT_FAILED)
-        for message in report.messages:
-            self._say(f"warning: {message}")
         return materials, unconverted
 
     # -- helpers -----------------------------------------------------------
@@ -538,6 +569,13 @@ class Batch:
             with contextlib.suppress(OSError):
                 part.unlink()
         return entry
+
+    def _warn(self, messages: Sequence[str]) -> None:
+        """Say each message a sync reported, once for the whole job."""
+        for message in messages:
+            if message not in self.warnings:
+                self.warnings.append(message)
+                self._say(f"warning: {message}")
 
     def _say(self, text: str) -> None:
         sys.stderr.write(f"{self.name}: {text}\n")

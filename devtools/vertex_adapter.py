@@ -107,19 +107,21 @@ def _current_colours(evaluated, mesh: bpy.types.Mesh, corner_verts: np.ndarray, 
     return colours
 
 
-def vertex_scene(scene: bpy.types.Scene) -> VertexScene:
-    """Every rendering mesh of the current view layer, per corner and per
-    loop triangle, with the materials' parameters and shade models."""
-    base = oracle_adapter.oracle_scene(scene)
-    layer = bpy.context.view_layer if bpy.context.scene == scene else scene.view_layers[0]
+def vertex_scene(scene: bpy.types.Scene, layer: bpy.types.ViewLayer | None = None) -> VertexScene:
+    """Every rendering mesh of a view layer (the current one by default),
+    per corner and per loop triangle, with the materials' parameters and
+    shade models."""
+    if layer is None:
+        layer = bpy.context.view_layer if bpy.context.scene == scene else scene.view_layers[0]
+    base = oracle_adapter.oracle_scene(scene, layer=layer)
     context = scene_state.gather(scene, layer)
     depsgraph = layer.depsgraph
     index_of = {m: i for i, m in enumerate(base.blender_materials)}
     parts, corner_sets = [], []
     for inst in depsgraph.object_instances:
         evaluated = inst.object
-        if evaluated.type != "MESH":
-            continue
+        if evaluated.type != "MESH" or evaluated.original.type != "MESH":
+            continue  # a font, curve or metaball evaluates to a mesh, but no modifier lights its corners
         instancer = inst.parent.original if inst.is_instance and inst.parent is not None else None
         if not context.renders(evaluated.original, instancer):
             continue
@@ -179,6 +181,10 @@ def vertex_scene(scene: bpy.types.Scene) -> VertexScene:
                        base.scene, base.blender_materials)
 
 
+#: A render's shading point farther than this (relative to its distance
+#: from the origin) from the oracle ray's hit lies on other geometry.
+SAME_POINT = 1e-3
+
 #: A render's shading point within this barycentric weight of the oracle
 #: ray's triangle's edge, or outside it, may lie on the neighbour: across a
 #: face edge the colour may jump (flat faces, split normals, FLAT), so it is
@@ -234,26 +240,38 @@ def measure(scene: bpy.types.Scene, path, render: bool = True) -> dict:
     return result
 
 
-def render_errors(reference: VertexScene, passes: dict) -> dict:
+def render_errors(reference: VertexScene, passes: dict, image: np.ndarray | None = None) -> dict:
     """A render's passes (with ``compare``'s AOVs) against ``reference`` at
     the render's own shading points: per-vertex materials interpolated over
-    the oracle ray's loop triangle, per-pixel ones shaded there."""
+    the oracle ray's loop triangle, per-pixel ones shaded there.  ``image``
+    is the colour measured when it is not the passes' own (an OSL render's,
+    whose shading points come from an SVM render: compare.render_with_points)."""
     import oracle
 
     from . import compare, harness
-    image = harness.combined(passes)
-    surface = compare.aov_surface(passes, oracle)
+    image = harness.combined(passes) if image is None else image
+    surface = compare.aov_surface(passes, oracle, len(reference.materials))
     colour, texture = compare.aov_inputs(passes)
     ref = reference.render(surface.position, surface.normal, colour, texture)
     hit = image[..., 3] > 0.5
-    materials = np.rint(compare.pass_named(passes, "ff_material")[..., 0]).astype(int) - 1
-    inner = hit & ref["hit"] & ~compare.silhouette_mask(hit, materials)
+    materials = surface.material_index.reshape(hit.shape)
+    # The render's shading point on the oracle's surface: not where the render
+    # shows geometry the oracle has no corners of (a font, a curve, a
+    # metaball in a vertex-lit material: it renders black) in front of it.
+    points = surface.position.reshape(ref["position"].shape)
+    gap = np.linalg.norm(points - ref["position"], axis=-1)
+    elsewhere = hit & ref["hit"] & (gap > SAME_POINT * (1.0 + np.linalg.norm(ref["position"], axis=-1)))
+    inner = (hit & ref["hit"] & ~elsewhere & (materials != compare.SEVERAL)
+             & ~compare.silhouette_mask(hit, materials))
     on_edge = ref["weights"].min(axis=-1) < EDGE_MARGIN
     use = inner & ~ref["ambiguous"] & ~on_edge
     err = np.abs(image[..., :3] - ref["image"]).max(axis=-1)
-    silhouette = hit & ref["hit"] & ~inner & ~ref["ambiguous"] & ~on_edge
+    silhouette = (hit & ref["hit"] & ~inner & ~elsewhere & ~ref["ambiguous"] & ~on_edge
+                  & (materials != compare.SEVERAL))
     return dict(image=image, oracle=ref["image"], finite=bool(np.isfinite(image).all()),
-                covered=int(hit.sum()), pixels=int(use.sum()), edge_pixels=int((inner & on_edge).sum()),
+                covered=int(hit.sum()), pixels=int(use.sum()), materials=sorted(set(materials[use].tolist())),
+                elsewhere_pixels=int(elsewhere.sum()),
+                edge_pixels=int((inner & on_edge).sum()),
                 render_max=float(err[use].max()) if use.any() else 0.0,
                 render_rms=float(np.sqrt(np.mean(err[use] ** 2))) if use.any() else 0.0,
                 silhouette_max=float(err[silhouette].max()) if silhouette.any() else 0.0,

@@ -21,7 +21,7 @@ import bpy
 from ..core.lighting import COLOR_MATERIAL, LightParams, MaterialKey, MaterialParams, SceneParams, finite
 from ..core.plan import BASE, base_numbers, chains, numbers, tracked_slot
 from ..core.sockets import S
-from .graph import holds
+from .graph import holds, set_vector
 
 
 @dataclass(frozen=True)
@@ -158,28 +158,43 @@ def _driven_base(material: MaterialParams, scene: SceneParams, blender_material:
 # Writing
 
 
-def write(tree: bpy.types.ID, socket: bpy.types.NodeSocket, value) -> int:
+def is_driven(value) -> bool:
+    """Whether a number (or any channel of a tuple of them) is driven."""
+    return any(isinstance(v, Driven) for v in (value if isinstance(value, tuple) else (value,)))
+
+
+def write(tree: bpy.types.ID, socket: bpy.types.NodeSocket, value, with_drivers: bool = True) -> int:
     """Write one number (a float, a Driven, or a tuple of them) into
-    ``socket`` of ``tree``'s node: the constant where it differs, a driver
-    where it is driven, none where it is not; how many changed."""
+    ``socket`` of ``tree``'s node: the constant where it differs (a vector
+    or colour in place: ``graph.set_vector``, the caller tags the tree for
+    update), a driver where it is driven, none where it is not
+    (``with_drivers``); how many changed.  An RGB fills a colour socket's
+    alpha with 1, a colour goes into a vector socket as its RGB."""
     channels = value if isinstance(value, tuple) else (value,)
-    if isinstance(value, tuple) and len(channels) < len(socket.default_value):
-        channels = channels + (1.0,)  # an RGB into a colour socket
+    current = socket.default_value
+    if isinstance(value, tuple):
+        size = len(current)
+        channels = channels[:size] + (1.0,) * (size - len(channels))
     constant = tuple(v.value if isinstance(v, Driven) else v for v in channels)
-    if not isinstance(value, tuple):
-        constant = constant[0]
     written = 0
-    if not holds(socket.default_value, constant):
-        socket.default_value = constant  # under a driver: what it shows, not a change
-        written += not any(isinstance(v, Driven) for v in channels)
-    for channel, number in enumerate(channels):
-        written += set_driver(tree, socket, channel if isinstance(value, tuple) else -1, number)
+    if isinstance(value, tuple):
+        if not holds(current, constant):
+            set_vector(socket, constant)
+            written += not is_driven(value)  # under a driver: what it shows, not a change
+    elif not holds(current, constant[0]):
+        socket.default_value = constant[0]
+        written += not is_driven(value)
+    if with_drivers:
+        for channel, number in enumerate(channels):
+            written += set_driver(tree, socket, channel if isinstance(value, tuple) else -1, number)
     return written
 
 
 def set_driver(tree: bpy.types.ID, socket: bpy.types.NodeSocket, index: int, number: Number) -> int:
     """Make the socket channel driven by ``number`` (a :class:`Driven`) or
     not driven (a constant); 1 if anything changed."""
+    if tree.animation_data is None and not isinstance(number, Driven):
+        return 0  # no driver in the tree, none wanted
     path = socket.path_from_id("default_value")
     drivers = tree.animation_data.drivers if tree.animation_data is not None else None
     existing = drivers.find(path, index=max(index, 0)) if drivers is not None else None

@@ -164,7 +164,7 @@ def emit_script(g, key: MaterialKey, lights: list[bpy.types.Node], gated: list[b
         for name in FRAME_INPUTS:
             target = param(f"L{index}", name)
             if target in node.inputs and name in light.outputs:
-                g.tree.links.new(light.outputs[name], node.inputs[target])
+                g.feed(node.inputs[target], light.outputs[name])
     return node
 
 

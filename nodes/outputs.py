@@ -61,7 +61,7 @@ def output_emission(g: Graph, colour, script: bpy.types.Node | None = None) -> N
         output = g.node("ShaderNodeOutputMaterial", "Output" if target == "ALL" else f"Output {target}")
         output.target = target
         surface = script.outputs[osl.OUTPUT] if script is not None and target == "CYCLES" else emission.outputs[0]
-        g.tree.links.new(surface, output.inputs["Surface"])
+        g.feed(output.inputs["Surface"], surface)
 
 
 def remember_artist_output(tree: bpy.types.NodeTree) -> None:

@@ -27,15 +27,20 @@ last to each mesh object using such a material:
 * one Store Named Attribute per material, selected by Material Selection, so
   an object's materials of different shade models each get their own.
 
-The group is tagged (``tags``) with its object as owner; the modifier is
-found by its group's tag, never by name, and the artist's modifiers, their
-order and settings are left as they are.  Lights that cannot reach an
-object are culled for that object alone.
+The group is tagged (``tags``) with the structure it was built for (not its
+numbers): objects lit alike (the same materials, lights, slots and colour
+attribute: linked duplicates, say) share one group, and a number change (a
+colour in the panel) is written into the group's number nodes, found by
+their slot (``write_numbers``), not rebuilt.  The modifier is found by its
+group's tag, never by name, and the artist's modifiers, their order and
+settings are left as they are.  Lights that cannot reach an object are
+culled for that object alone.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import Sequence
 
 import bpy
@@ -47,10 +52,10 @@ from . import drivers
 from .emit import SOCKET_TYPES, emit, emit_outputs, interface
 from .graph import Graph, Number
 from .light_instances import LightSource
-from .tags import NODES, OWNER, SLOT, TAG, VERSION_PROP, owner_of, tag_of
+from .tags import NODES, SLOT, TAG, VERSION_PROP, tag_of
 
 TREE_TAG = "vertex_lighting"
-VERSION = 4
+VERSION = 5
 MATRIX = "Matrix"  # a signature group's input: the light's world matrix
 FRONT = "ff_vertex_colour"
 BACK = "ff_vertex_back"
@@ -58,9 +63,21 @@ BACK = "ff_vertex_back"
 FRONT_SPECULAR = "ff_vertex_specular"
 BACK_SPECULAR = "ff_vertex_back_specular"
 MODIFIER_NAME = "FF Vertex Lighting"
-DIGEST_PROP = "_ff_vertex_digest"
+DIGEST_PROP = "_ff_vertex_digest"  # what the group was built for: structure only, no numbers
+VALUES_PROP = "_ff_vertex_values"  # the numbers last written into it
 DEFAULT_ATTRIBUTE_PROP = "_ff_default_attribute"  # the mesh's default colour attribute when built
 VERTEX_MODELS = ("SMOOTH", "FLAT")
+
+
+@dataclass
+class Shared:
+    """What the objects lit by one material with the same lights share,
+    computed once a sync: the numbers (``Entry.values``), their digest, and
+    the part of a group's structure they fix."""
+
+    numbers: dict
+    numbers_digest: str
+    structure: str
 
 
 @dataclass(frozen=True)
@@ -83,13 +100,24 @@ class Entry:
     #: faces render the object's material whatever the mesh holds
     object_slots: tuple = ()
     slot_count: int = 0
+    #: the material the object's last slot renders: also that of faces
+    #: whose material index is past the last slot, as Blender renders them
+    last_slot: str = ""
+    #: the mesh's default colour attribute (the group is shared only by
+    #: objects whose meshes have the same), and the object whose colour the
+    #: current colour is (its group reads it through drivers: its own)
+    default_attribute: str = ""
+    colour_object: str = ""
+    #: what objects sharing the material and its lights share (``share``),
+    #: where the sync computed it already
+    shared: Shared | None = field(default=None, compare=False)
 
     @property
     def separate(self) -> bool:
         """The corners carry their specular sums apart (separate specular)."""
         return separate_specular(self.params, self.scene)
 
-    @property
+    @cached_property
     def lit_key(self) -> MaterialKey:
         """The key the corners are lit by: the material's, with the specular
         sums apart where separate specular asks (per vertex that matters
@@ -97,19 +125,34 @@ class Entry:
         return replace(self.key, separate_specular=self.separate)
 
     def values(self) -> drivers.Values:
+        """The numbers the corners are lit with, by (slot, input), as
+        ``drivers.material_numbers`` gives the per-pixel tree's."""
+        if self.shared is not None:
+            return self.shared.numbers
         sources = {light.name: source for light, source in zip(self.lights, self.sources)}
         return drivers.material_numbers(self.lit_key, self.params, self.lights, self.scene, self.material, sources)
 
-    def spec(self) -> tuple:
-        """Everything the group depends on, as plain values: the numbers as
-        ``drivers.material_numbers`` gives them (an animated one by its
-        driver, not its value this frame, so a sync per frame rebuilds
-        nothing) and the matrices written at sync (not those Object Info
-        reads live)."""
-        return (self.material.name_full, self.shade_model, self.lit_key.digest(), drivers.digest(self.values()),
-                tuple((s.obj.name_full, s.instance, None if _live(s) else light.matrix)
-                      for light, s in zip(self.lights, self.sources)), self.attribute, self.object_slots,
-                self.slot_count)
+    def share(self) -> Shared:
+        """What objects lit by this entry's material and lights share."""
+        numbers = self.values()
+        return Shared(numbers, drivers.digest(numbers), self._lighting())
+
+    def _lighting(self) -> str:
+        return repr((self.material.name_full, self.shade_model, self.lit_key.digest(),
+                     tuple((s.obj.name_full, s.instance, None if _live(s) else light.matrix)
+                           for light, s in zip(self.lights, self.sources))))
+
+    def numbers_digest(self) -> str:
+        """``drivers.digest`` of the numbers."""
+        return (self.shared or self.share()).numbers_digest
+
+    def structure(self) -> tuple:
+        """What the group's nodes depend on, as plain values (its numbers
+        are written into it: ``write_numbers``): the key, which lights from
+        where, the matrices written at sync (not those Object Info reads
+        live), the colour attribute and the slots."""
+        return (self.shared.structure if self.shared is not None else self._lighting(), self.attribute,
+                self.object_slots, self.slot_count, self.last_slot, self.default_attribute, self.colour_object)
 
 
 def _live(source: LightSource) -> bool:
@@ -362,7 +405,12 @@ def _field(g: Graph, value):
 def write_numbers(tree: bpy.types.NodeTree, entries: Sequence[Entry]) -> int:
     """Write each entry's numbers (``drivers.material_numbers``) into the
     modifier group's tagged nodes: constants where they differ, drivers
-    where they are animated; how many changed."""
+    where they are animated (a number whose source is animated follows it
+    each frame with no sync); how many changed.  A digest of the numbers
+    last written skips a group whose numbers are unchanged."""
+    digest = repr([entry.numbers_digest() for entry in entries])
+    if tree.get(VALUES_PROP) == digest:
+        return 0
     slots: dict[str, list] = {}
     for node in tree.nodes:
         if isinstance(node.get(SLOT), str):
@@ -372,6 +420,9 @@ def write_numbers(tree: bpy.types.NodeTree, entries: Sequence[Entry]) -> int:
         for (slot, name), value in entry.values().items():
             for node in slots.get(f"{index}:{slot}", ()):
                 written += drivers.write(tree, node.inputs[name], value)
+    if written:
+        tree.update_tag()  # vectors were written in place (graph.set_vector): the objects re-evaluate
+    tree[VALUES_PROP] = digest
     return written
 
 
@@ -445,14 +496,22 @@ def _store(g: Graph, geometry, selection, name: str, colour, domain: str = "CORN
 
 def _selection(g: Graph, entry: Entry):
     """The faces that render ``entry``'s material: those whose material it
-    is in the mesh, but for slots linked to the object, which render the
+    is in the mesh, and those whose index is past the last slot where the
+    last slot renders it (Blender renders them with the last slot's
+    material), but for slots linked to the object, which render the
     object's material there (Material Selection sees only the mesh's)."""
     selection = g.node("GeometryNodeMaterialSelection")
     selection.inputs[0].default_value = entry.material
     selected = selection.outputs[0]
+    material_index = g.node("GeometryNodeInputMaterialIndex").outputs[0] if entry.slot_count else None
+    if material_index is not None and entry.last_slot == entry.material.name_full:
+        past = g.node("FunctionNodeBooleanMath", operation="OR")
+        g.feed(past.inputs[0], selected)
+        g.feed(past.inputs[1], g.math("GREATER_THAN", material_index, entry.slot_count - 0.5))
+        selected = past.outputs[0]
     if not entry.object_slots:
         return selected
-    index = g.math("MINIMUM", g.node("GeometryNodeInputMaterialIndex").outputs[0], float(entry.slot_count - 1))
+    index = g.math("MINIMUM", material_index, float(entry.slot_count - 1))
 
     def any_of(slots):
         found = None
@@ -523,7 +582,6 @@ def build_group(obj: bpy.types.Object, entries: Sequence[Entry]) -> bpy.types.No
         bpy.data.node_groups.remove(tree)
         raise
     tree[TAG] = TREE_TAG
-    tree[OWNER] = obj
     tree[VERSION_PROP] = VERSION
     tree[NODES] = len(tree.nodes)
     return tree
@@ -534,7 +592,7 @@ def build_group(obj: bpy.types.Object, entries: Sequence[Entry]) -> bpy.types.No
 
 
 def is_generated_group(tree: bpy.types.NodeTree | None) -> bool:
-    """A generated modifier group (an object's)."""
+    """A generated modifier group (of the objects lit alike)."""
     return tree is not None and tag_of(tree) == TREE_TAG
 
 
@@ -550,17 +608,15 @@ def generated_modifiers(obj: bpy.types.Object) -> list[bpy.types.Modifier]:
 
 
 def digest(entries: Sequence[Entry]) -> str:
-    return repr((VERSION, [e.spec() for e in entries]))
+    """What a group is built for: the entries' structure (``Entry.structure``)."""
+    return repr((VERSION, [e.structure() for e in entries]))
 
 
-def current(obj: bpy.types.Object, entries: Sequence[Entry]) -> bool:
-    """Whether the object's modifier is there, last, and its group built for
-    ``entries`` and intact."""
-    mods = generated_modifiers(obj)
-    if len(mods) != 1 or obj.modifiers[-1] != mods[0] or not mods[0].show_render:
-        return False
-    tree = mods[0].node_group
-    return owner_of(tree) == obj and tree.get(DIGEST_PROP) == digest(entries) and intact(tree)
+def _usable(tree: bpy.types.NodeTree | None, wanted: str, verify: bool) -> bool:
+    """Whether ``tree`` is a generated group built for the structure digest
+    ``wanted`` (and, with ``verify``, intact; else with its own node count)."""
+    return (is_generated_group(tree) and tree.library is None and tree.get(DIGEST_PROP) == wanted
+            and (intact(tree) if verify else tree.get(NODES) == len(tree.nodes)))
 
 
 def intact(tree: bpy.types.NodeTree) -> bool:
@@ -577,21 +633,39 @@ def default_attribute(obj: bpy.types.Object) -> str:
     return (obj.data.color_attributes.default_color_name or "") if obj.type == "MESH" else ""
 
 
-def ensure(obj: bpy.types.Object, entries: Sequence[Entry]) -> bool:
-    """Bring ``obj``'s modifier up to date; True if anything changed.  The
-    group is built first, so a failed build leaves the previous one."""
-    if current(obj, entries):
+def ensure(objects: Sequence[bpy.types.Object], entries: Sequence[Entry], verify: bool = True) -> tuple[int, int]:
+    """Give ``objects``, whose corners ``entries`` light alike (the same
+    structure digest, so the same numbers), one up-to-date modifier group:
+    one that some of them already use if it was built for that structure,
+    else a new one (built first, so a failed build leaves the previous
+    ones); its numbers written once.  How many objects' modifiers changed,
+    and how many numbers were written."""
+    wanted = digest(entries)
+    found = [generated_modifiers(obj) for obj in objects]
+    tree = next((mods[0].node_group for mods in found if mods and _usable(mods[0].node_group, wanted, verify)),
+                None)
+    if tree is None:
+        tree = build_group(objects[0], entries)
+        tree[DIGEST_PROP] = wanted
+        tree[DEFAULT_ATTRIBUTE_PROP] = default_attribute(objects[0])
+    written = write_numbers(tree, entries)
+    changed = sum(_attach(obj, mods, tree) for obj, mods in zip(objects, found))
+    return changed, written
+
+
+def _attach(obj: bpy.types.Object, mods: list[bpy.types.Modifier], tree: bpy.types.NodeTree) -> bool:
+    """Make ``tree`` the group of the object's one generated modifier, last
+    (after a modifier pinned last, pinned too) and on for render; whether
+    anything changed.  A group no object uses any more is removed."""
+    if (len(mods) == 1 and mods[0].node_group == tree and obj.modifiers[-1] == mods[0]
+            and mods[0].show_render and mods[0].show_viewport):
         return False
-    tree = build_group(obj, entries)
-    write_numbers(tree, entries)
-    tree[DIGEST_PROP] = digest(entries)
-    tree[DEFAULT_ATTRIBUTE_PROP] = default_attribute(obj)
-    mods = generated_modifiers(obj)
     modifier = mods[0] if mods else obj.modifiers.new(MODIFIER_NAME, "NODES")
     for extra in mods[1:]:
         obj.modifiers.remove(extra)
     old = modifier.node_group
-    modifier.node_group = tree
+    if old != tree:
+        modifier.node_group = tree
     modifier.show_render = modifier.show_viewport = True
     if any(m.use_pin_to_last for m in obj.modifiers if m != modifier):
         modifier.use_pin_to_last = True  # after a modifier pinned last (Smooth by Angle): pinned too, then moved

@@ -23,8 +23,8 @@ from devtools import harness, scenes
 RENDER = [sys.executable, str(ROOT / "render.py")]
 
 
-def run(*args, cwd, timeout=300, command=RENDER):
-    env = {k: v for k, v in os.environ.items() if k != "BLENDER_USER_RESOURCES"}
+def run(*args, cwd, timeout=300, command=RENDER, env=None):
+    env = {**{k: v for k, v in os.environ.items() if k != "BLENDER_USER_RESOURCES"}, **(env or {})}
     return subprocess.run([*command, *map(str, args)], cwd=cwd, capture_output=True, text=True,
                           timeout=timeout, env=env)
 
@@ -203,12 +203,57 @@ def test_clear_one_line_errors(tmp_path, args, message):
     assert not list(tmp_path.rglob("*.png"))  # found before anything rendered
 
 
+@pytest.mark.parametrize("names", ["", ",", " ", " , "])
+def test_an_empty_material_list_is_an_error(tmp_path, names):
+    result = run("example", "--materials", names, cwd=tmp_path)
+    assert result.returncode == 2 and own_lines(result.stderr) == [
+        f"render.py: error: argument --materials: expected 'all' or comma-separated material names, got {names!r} "
+        "(--help lists the options)"], result.stderr
+
+
+def test_materials_lights_only_the_named_ones(tmp_path, saved_blend):
+    """--materials Paint on a file whose "Other" is already lit (a pure
+    red emission): Other renders with its own shading, as the JSON says."""
+    bpy.ops.wm.open_mainfile(filepath=str(saved_blend))
+    ff = bpy.data.materials["Other"].fixed_function
+    ff.ambient, ff.diffuse, ff.emission = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0)
+    ff.enabled = True
+    lit = tmp_path / "lit.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(lit))
+    every = run(lit, "-o", "all.png", "--json", "-", cwd=tmp_path)
+    only = run(lit, "--materials", "Paint", "-o", "paint.png", "--json", "-", cwd=tmp_path)
+    assert every.returncode == 0 and only.returncode == 0, every.stderr + only.stderr
+    assert json.loads(every.stdout)["materials"] == ["Other", "Paint"]
+    assert json.loads(only.stdout)["materials"] == ["Paint"]
+    assert own_lines(only.stderr) == ["render.py: note: not named in --materials, rendered with their own shading: "
+                                      "'Other'"]
+    corner = (slice(0, 6), slice(0, 6), slice(0, 3))  # the plane behind the sphere
+    assert np.all(read(tmp_path / "all.png")[corner] == (1.0, 0.0, 0.0))  # its fixed-function red
+    assert not np.any(np.all(read(tmp_path / "paint.png")[corner] == (1.0, 0.0, 0.0), axis=-1))
+
+
 def test_scene_without_camera(tmp_path, scene):
     scenes.add_sphere(scene, bpy.data.materials.new("M"), segments=8, rings=4)
     path = tmp_path / "nocam.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(path))
     result = run(path, cwd=tmp_path)
     assert result.returncode == 2 and own_lines(result.stderr) == ["render.py: error: scene 'Scene' has no camera"]
+
+
+def test_a_scene_camera_that_is_not_a_camera_object(tmp_path):
+    """The startup scene with an empty as its camera (Blender lets any
+    object be one; 5.2.3 crashes rendering through it): one line, status 2."""
+    bpy.ops.wm.read_homefile()
+    scene = bpy.context.scene
+    empty = bpy.data.objects.new("Viewpoint", None)
+    empty.matrix_world = scene.camera.matrix_world
+    scene.collection.objects.link(empty)
+    scene.camera = empty
+    path = tmp_path / "viewpoint.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    result = run(path, "--check", cwd=tmp_path)
+    assert result.returncode == 2 and own_lines(result.stderr) == [
+        "render.py: error: scene 'Scene' has the empty 'Viewpoint' as its camera, not a camera object"], result.stderr
 
 
 def test_a_later_frame_that_cannot_be_written(tmp_path, saved_blend):
@@ -221,26 +266,72 @@ def test_a_later_frame_that_cannot_be_written(tmp_path, saved_blend):
     assert [f["frame"] for f in summary["frames"]] == [1] and "cannot write frame 2" in summary["error"]
 
 
+def test_a_run_leaves_nothing_in_the_temporary_folder(tmp_path, saved_blend):
+    """The job's own temporary folder (the extension's user folder and zip,
+    --check's renders) goes when it ends: --list, a render and a check."""
+    temporary = tmp_path / "tmp"
+    temporary.mkdir()
+    for args in (["--list"], [saved_blend, "-o", "out/f"], ["lambert", "--check", "--resolution", "16x16"]):
+        result = run(*args, cwd=tmp_path, env={"TMPDIR": str(temporary)})
+        assert result.returncode == 0, result.stderr
+        assert not [p.name for p in temporary.iterdir() if p.name.startswith("ff-batch-")], args
+
+
 def test_negative_frames_are_frames(tmp_path, saved_blend):
     result = run(saved_blend, "--frames", "-2-0", "-o", "out/f_####", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["f_-0001.png", "f_-0002.png", "f_0000.png"]
 
 
-@pytest.mark.parametrize("delay", [0.2, 0.7, 1.6, *(pytest.param(d, marks=pytest.mark.slow)
-                                                     for d in (0.05, 0.4, 1.0, 1.3, 2.5))])
-def test_ctrl_c_at_any_moment_is_one_line_and_130(tmp_path, saved_blend, delay):
-    """From start-up (bpy's import, the extension's install, which swallows
-    SIGINT itself: here about 0.3 to 1 s) through the frames."""
+def _as_a_terminal_starts_it():
+    """A terminal's foreground job starts with SIGINT at its default, also
+    where pytest itself runs with SIGINT ignored (started in the background
+    of a script), whose children would inherit the ignore."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+@pytest.mark.parametrize("point, line", [
+    *((p, "render.py: interrupted before the first frame; nothing was written")
+      for p in ("start", "handlers", "bpy", "install", "installed", "open")),
+    ("frame", "render.py: interrupted after 1 of 100000 frames; finished frames are kept "
+              "(rerun with --skip-existing to resume)")])
+def test_ctrl_c_at_any_moment_is_one_line_and_130(tmp_path, saved_blend, point, line):
+    """The job sends itself SIGINT at each point of start-up and rendering
+    (render.py's test hook, so no timing decides it): before its handlers
+    (render.py's first line, the first milliseconds), before bpy's import,
+    inside the extension's install (whose own handler swallows the signal),
+    after it, after opening the file, after the first frame."""
+    env = {**os.environ, "FF_TEST_SIGNAL_AT": point}
     proc = subprocess.Popen([*RENDER, str(saved_blend), "--frames", "1-100000", "-o", str(tmp_path / "f_######")],
-                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(delay)
-    proc.send_signal(signal.SIGINT)
+                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            preexec_fn=_as_a_terminal_starts_it)
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
-    (line,) = own_lines(err)
-    assert line.startswith("render.py: interrupted "), err
+    assert own_lines(err) == [line], err
     assert out == "" and "Traceback" not in err and "INTERRUPT\n" not in err
+
+
+def test_a_signal_at_the_first_instant_ends_the_job(tmp_path, saved_blend):
+    """SIGINT sent the moment the process exists, held (blocked, as a parent
+    may start it) until render.py's first line has its handlers in: it ends
+    the job (it waited blocked forever, and one arriving unblocked before
+    the handlers raised a KeyboardInterrupt, or was lost where the parent
+    ignored SIGINT)."""
+    def blocked():
+        _as_a_terminal_starts_it()
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+
+    proc = subprocess.Popen([*RENDER, str(saved_blend), "--frames", "1-100000", "-o", str(tmp_path / "f_######")],
+                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=blocked)
+    proc.send_signal(signal.SIGINT)  # Popen returns once the child has started render.py's interpreter
+    try:
+        out, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err
+    assert own_lines(err) == ["render.py: interrupted before the first frame; nothing was written"], err
+    assert out == "" and "Traceback" not in err
 
 
 def test_second_ctrl_c_stops_inside_a_long_frame(tmp_path, saved_blend):
@@ -249,8 +340,11 @@ def test_second_ctrl_c_stops_inside_a_long_frame(tmp_path, saved_blend):
     bpy.context.scene.cycles.samples = 1 << 20  # minutes
     slow = tmp_path / "slow.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(slow))
+    temporary = tmp_path / "tmp"
+    temporary.mkdir()
     proc = subprocess.Popen([*RENDER, str(slow), "--keep-render-settings", "-o", str(tmp_path / "out" / "f"),
-                             "--json", "-"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--json", "-"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "TMPDIR": str(temporary)})
     time.sleep(4.0)  # well into the frame
     proc.send_signal(signal.SIGINT)
     time.sleep(0.3)
@@ -261,6 +355,7 @@ def test_second_ctrl_c_stops_inside_a_long_frame(tmp_path, saved_blend):
     assert own_lines(err) == ["render.py: interrupted after 0 of 1 frames; finished frames are kept "
                               "(rerun with --skip-existing to resume)"]
     assert json.loads(out)["interrupted"] and not list((tmp_path / "out").iterdir())  # no partial frame
+    assert not [p.name for p in temporary.iterdir() if p.name.startswith("ff-batch-")]  # its folder went too
 
 
 def test_interrupted_run_keeps_frames_and_resumes(tmp_path, saved_blend):
@@ -337,13 +432,13 @@ def test_check_fails_when_a_frame_is_not_finite(tmp_path):
             harness.combined(passes)[3, 5, 0] = float("nan")
             return passes, seconds
         harness.render_passes = with_nan
-        sys.exit(render.main(early))
+        sys.exit(render.main(early=early))
     """))
     result = run("lambert", "--check", "--resolution", "16x16", "--frames", "1-2", "-o", "out/f", "--json", "-",
                  cwd=tmp_path, command=[sys.executable, str(script)])
     assert result.returncode == 1, result.stderr
-    assert own_lines(result.stderr) == ["render.py: error: not finite (NaN or Inf, or covered pixels no material "
-                                        "wrote) in frames 1, 2"]
+    assert own_lines(result.stderr) == ["render.py: error: not finite (NaN or Inf, or a material that wrote none "
+                                        "of its pixels) in frames 1, 2"]
     assert [f["finite"] for f in json.loads(result.stdout)["frames"]] == [False, False]
     assert len(list((tmp_path / "out").iterdir())) == 2
 
@@ -510,6 +605,65 @@ def test_materials_linked_from_a_library_are_left_as_they_are(tmp_path, scene):
     assert own_lines(result.stderr) == [
         "render.py: note: linked from a library, lit as the library has them: 'Shared [library.blend]'"]
     assert json.loads(result.stdout)["not_converted"] == []
+
+
+REOPEN_AND_SYNC = """
+    # A fresh Blender (the extension installed as render.py installs it)
+    # opens the file and syncs, as an artist reopening it would.
+    import json, pathlib, sys, tempfile
+    sys.path.insert(0, {root!r})
+    from devtools import harness
+    harness.load_extension(pathlib.Path(tempfile.mkdtemp(prefix="ff-reopen-")))
+    import bpy
+    from bl_ext.user_default.fixed_function.addon import sync
+    bpy.ops.wm.open_mainfile(filepath=sys.argv[1])
+    bpy.ops.fixed_function.sync()
+    print("MESSAGES " + json.dumps(sync.last_report.messages))
+"""
+
+
+def test_what_a_file_cannot_render_right_is_said_after_reopening(tmp_path):
+    """The startup scene lit per vertex with OSL on, a text object in a
+    vertex-lit material and a glColor material: the sync's lines (the font
+    renders black; three materials keep the node tree with OSL) are said
+    again after save and reopen, by the Sync operator and by render.py,
+    whose JSON lists them (they vanished: only a module-level cache kept
+    them, and the OSL lines never reached a batch run)."""
+    bpy.ops.wm.read_homefile()
+    scene = bpy.context.scene
+    scene.render.engine = "CYCLES"
+    scene.render.resolution_x, scene.render.resolution_y = 32, 24
+    scene.cycles.shading_system = True
+    material = bpy.data.materials["Material"]
+    material.fixed_function.shade_model = "SMOOTH"
+    material.fixed_function.enabled = True
+    lettering = scenes.ff_material("Lettering", shade_model="SMOOTH")
+    text = bpy.data.objects.new("Title", bpy.data.curves.new("Title", "FONT"))
+    text.data.materials.append(lettering)
+    text.location = (0.0, -1.5, 1.2)
+    scene.collection.objects.link(text)
+    scenes.add_sphere(scene, scenes.ff_material("Painted", color_material="AMBIENT_AND_DIFFUSE"),
+                      location=(0.0, -2.0, -1.0), radius=0.4, segments=8, rings=4)
+    from bl_ext.user_default.fixed_function.addon import sync
+    first = sync.sync_scene(scene, verify=True)
+    expected = [m for m in sync.sync_scene(scene).messages]
+    assert any("'Title' is a font, not a mesh" in m for m in expected), expected
+    assert sum(m.endswith("node tree only") for m in expected) == 3, expected
+    assert first.messages == expected
+    path = tmp_path / "messages.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    script = tmp_path / "reopen.py"
+    script.write_text(textwrap.dedent(REOPEN_AND_SYNC.format(root=str(ROOT))))
+    reopened = run(path, cwd=tmp_path, command=[sys.executable, str(script)])
+    assert reopened.returncode == 0, reopened.stderr
+    (line,) = [line for line in reopened.stdout.splitlines() if line.startswith("MESSAGES ")]
+    assert json.loads(line.removeprefix("MESSAGES ")) == expected
+    result = run(path, "--shading", "file", "-o", "out/f.png", "--json", "-", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout)
+    assert summary["shading"] == "OSL" and summary["warnings"] == expected
+    assert [line for line in own_lines(result.stderr) if line.startswith("render.py: warning: ")] == [
+        f"render.py: warning: {message}" for message in expected]
 
 
 def test_principled_conversion_mapping(ff):

@@ -1,0 +1,221 @@
+"""``render.py --check``: one frame against the float64 oracle, at the
+render's own shading points, for any file the job renders.
+
+What it cannot compare it names, one line each, and leaves out: an engine
+other than Cycles and EEVEE, a camera the oracle has no model of (a
+panoramic one), a view
+layer without the passes it reads, a material whose own output renders in
+place of the generated one, pixels several surfaces wrote.  What it
+compared it says: how many pixels, of which materials.  A frame passes
+when its max error is within the engine's bound (``compare.BOUNDS``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import bpy
+import numpy as np
+
+import oracle
+from bl_ext.user_default.fixed_function.nodes import material as material_tree
+
+from . import compare, harness, oracle_adapter
+
+#: Blender's engine name -> the engine the comparison configures and bounds.
+ENGINES = {"CYCLES": "CYCLES", "BLENDER_EEVEE": "EEVEE", "BLENDER_EEVEE_NEXT": "EEVEE"}
+
+
+class RenderFailed(Exception):
+    """The comparison render itself failed (Blender's message)."""
+
+
+class NotCompared(Exception):
+    """What makes a frame impossible to compare (one line); the frame is
+    rendered as the job renders it."""
+
+
+def engine(scene: bpy.types.Scene) -> str | None:
+    """The engine the comparison renders and bounds the scene with ("CYCLES"
+    or "EEVEE"), None for one it cannot compare."""
+    return ENGINES.get(scene.render.engine)
+
+
+def unchecked(scene: bpy.types.Scene) -> str | None:
+    """Why no frame of ``scene`` can be compared (one line), or None."""
+    if engine(scene) is None:
+        return (f"the {scene.render.engine} engine is not compared (the oracle compares Cycles and EEVEE): "
+                "frames are rendered, not checked")
+    camera = scene.camera  # a camera object: the job refuses any other
+    if camera.data.type not in ("PERSP", "ORTHO"):
+        kind = {"PANO": "panoramic"}.get(camera.data.type, camera.data.type.lower())
+        return (f"camera {camera.name!r} is {kind}: the oracle models perspective and orthographic cameras "
+                "only, so frames are not checked")
+    return None
+
+
+def configure(scene: bpy.types.Scene) -> None:
+    """The comparison's render settings (``harness.configure_exact_render``
+    at the file's resolution), and what would make a frame other than the
+    view layer's render at the frame's time: motion blur, a border, stereo
+    views, the compositor and the sequencer are off."""
+    render = scene.render
+    scale = render.resolution_percentage
+    harness.configure_exact_render(scene, max(1, render.resolution_x * scale // 100),
+                                   max(1, render.resolution_y * scale // 100), engine=engine(scene))
+    render.use_motion_blur = False
+    render.use_border = False
+    render.use_multiview = False
+    render.use_compositing = False
+    render.use_sequencer = False
+
+
+def compared_layer(scene: bpy.types.Scene) -> bpy.types.ViewLayer:
+    """The view layer compared: the window's if it renders, else the first
+    that does (the job refuses a scene with none)."""
+    current = bpy.context.view_layer if bpy.context.scene == scene else None
+    if current is not None and current.use:
+        return current
+    return next((layer for layer in scene.view_layers if layer.use), scene.view_layers[0])
+
+
+@dataclass
+class FrameCheck:
+    """One frame's comparison: the image rendered (to write as the frame),
+    the render's seconds, what the JSON summary records, and the lines
+    naming what was left out."""
+
+    image: np.ndarray
+    seconds: float
+    entry: dict = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+
+def check_frame(scene: bpy.types.Scene, workdir: Path) -> FrameCheck:
+    """Render the current frame with the comparison's AOVs and measure it.
+    Raises RenderFailed when the render fails."""
+    layer = compared_layer(scene)
+    reference = oracle_adapter.oracle_scene(scene, layer=layer)
+    notes = _leave_out(reference, scene)
+    compare.add_geometry_aovs(scene, reference.blender_materials)
+    try:
+        # under OSL: its colour at an SVM render's shading points (compare.render_with_points)
+        passes, image, seconds = compare.render_with_points(scene, workdir / "check.exr", layer.name)
+    except RuntimeError as error:
+        raise RenderFailed(str(error).strip().splitlines()[-1] if str(error).strip() else "RuntimeError") from None
+    except StopIteration:  # no Combined pass for the layer
+        passes, image, seconds = {}, None, 0.0
+    missing = [name for name in ("Combined", "ff_material", "ff_position", "ff_normal")
+               if compare.pass_named(passes, name) is None]
+    if missing:
+        raise NotCompared(f"view layer {layer.name!r} wrote no {', '.join(missing)} pass")
+    # Pixels no material wrote, if any, need the oracle's own rays (costly on
+    # millions of triangles): objects without a material, or a failed shader.
+    unwritten = _covered(passes) & (compare.material_numbers(passes, len(reference.materials)) == -1)
+    centre = None
+    if unwritten.any():
+        centre = oracle.cast_camera_rays(reference.mesh, reference.camera, np.array([[0.5, 0.5]]))
+        _assign_without_aovs(passes, reference, centre)
+    errors = compare.aov_errors(image, passes, reference, oracle)
+    compared, materials = errors["compared_pixels"], errors["compared_materials"]
+    max_error, rms = errors["aov_max"], errors["aov_rms"]
+    if any(m is not None and reference.materials[i] is not None and m.fixed_function.shade_model != "PIXEL"
+           for i, m in enumerate(reference.blender_materials)):  # lit per vertex: against the per-vertex oracle
+        from . import vertex_adapter
+        vertex = vertex_adapter.vertex_scene(scene, layer)
+        vertex.materials = list(reference.materials)  # what was left out above stays out
+        result = vertex_adapter.render_errors(vertex, passes, image)
+        compared, materials = result["pixels"], result["materials"]
+        max_error, rms = result["render_max"], result["render_rms"]
+        if result["elsewhere_pixels"]:
+            notes.append(f"{result['elsewhere_pixels']} pixels of geometry the per-vertex oracle has no corners of "
+                         "(not a mesh: it renders black, as the sync says): not compared")
+    other = int((_covered(passes) & _plain(passes, reference)).sum())
+    failed = _silent_materials(passes, reference, centre) if errors["unwritten_pixels"] else []
+    finite = bool(np.isfinite(image).all()) and not failed
+    if failed:
+        notes.append(f"NOT FINITE: {', '.join(map(repr, failed))} wrote none of the pixels the oracle sees "
+                     f"{'it' if len(failed) == 1 else 'them'} cover (a shader that failed to compile)")
+    elif errors["unwritten_pixels"]:
+        notes.append(f"{errors['unwritten_pixels']} covered pixels no material wrote (geometry without a material "
+                     "the oracle has no mesh of: a point cloud, a volume): not compared")
+    if errors["several_pixels"]:
+        notes.append(f"{errors['several_pixels']} pixels where several surfaces wrote the comparison's AOVs "
+                     "(a ray passed through one): not compared")
+    entry = {"compared_pixels": compared,
+             "compared_materials": [reference.blender_materials[i].name for i in materials],
+             "max_error": max_error if compared and np.isfinite(max_error) else None,
+             "rms_error": rms if compared and np.isfinite(rms) else None,
+             "ambiguous_pixels": errors["ambiguous"], "other_pixels": other,
+             "several_pixels": errors["several_pixels"], "unwritten_pixels": errors["unwritten_pixels"],
+             "finite": finite}
+    return FrameCheck(image, seconds, entry, notes)
+
+
+def _leave_out(reference: oracle_adapter.OracleScene, scene: bpy.types.Scene) -> list[str]:
+    """Materials the render does not light with the generated tree, set to
+    None in ``reference`` (compared as materials without fixed-function
+    lighting), one line each: an artist's output for the engine that wins
+    over the generated one, or no node tree at all."""
+    notes = []
+    target = engine(scene)
+    for index, material in enumerate(reference.blender_materials):
+        if material is None or reference.materials[index] is None:
+            continue
+        if material.node_tree is None:
+            notes.append(f"material {material.name!r} has no node tree: not compared")
+        elif target in material_tree.shadowed_engines(material):
+            notes.append(f"material {material.name!r} has a {target} output of its own, which renders "
+                         "instead of the fixed-function lighting: not compared")
+        else:
+            continue
+        reference.materials[index] = None
+    return notes
+
+
+def _covered(passes: dict) -> np.ndarray:
+    return harness.combined(passes)[..., 3].reshape(-1) > 0.5
+
+
+def _plain(passes: dict, reference: oracle_adapter.OracleScene) -> np.ndarray:
+    """Pixels of materials without fixed-function lighting (and objects
+    without a material), by the number their AOV carries."""
+    index = compare.material_numbers(passes, len(reference.materials))
+    plain = np.array([m is None for m in reference.materials] + [False], bool)
+    return plain[np.where(index >= 0, index, len(plain) - 1)]
+
+
+def _silent_materials(passes: dict, reference: oracle_adapter.OracleScene, centre) -> list[str]:
+    """The fixed-function materials that wrote no pixel though the oracle's
+    rays through the pixel centres meet them at a few: a shader that failed
+    to compile renders black and writes no AOV.  (A covered pixel no
+    material wrote is not one by itself: Blender's default surface of
+    geometry the oracle has no mesh of writes none either.)"""
+    written = set(compare.material_numbers(passes, len(reference.materials)).tolist())
+    seen = np.bincount(centre.material_index[centre.hit & (centre.material_index >= 0)],
+                       minlength=len(reference.materials))
+    return [reference.blender_materials[i].name for i, m in enumerate(reference.materials)
+            if m is not None and seen[i] >= 4 and i not in written]
+
+
+def _assign_without_aovs(passes: dict, reference: oracle_adapter.OracleScene, centre) -> None:
+    """Objects without a material, or whose material has no node tree,
+    render Blender's default surface, which writes no AOV: their pixels
+    (where the oracle's ray through the pixel centre, ``centre``, or a
+    neighbour's, meets such an object) get that entry's number, so the
+    comparison counts them apart, not as a failed shader."""
+    camera = reference.camera
+    slots = [i for i, m in enumerate(reference.blender_materials) if m is None or m.node_tree is None]
+    if not slots:
+        return
+    bare = (centre.hit & np.isin(centre.material_index, slots)).reshape(camera.height, camera.width)
+    padded = np.pad(bare, 1)
+    near = np.zeros_like(bare)
+    for dy in range(3):
+        for dx in range(3):
+            near |= padded[dy:dy + camera.height, dx:dx + camera.width]
+    aov = compare.pass_named(passes, "ff_material")
+    hit = harness.combined(passes)[..., 3] > 0.5
+    unwritten = hit & (np.rint(aov[..., 0]) == 0) & near
+    aov[unwritten] = (slots[0] + 1, slots[0] + 1, slots[0] + 1, 1.0)
