@@ -107,6 +107,7 @@ def emit(language: Language, program: Program, feeds: Mapping[str, str], prefix:
             return values[a]
         return language.constant(a, type_)
 
+    calls: dict[str, dict[str, str]] = {}  # a call's outputs, for its parts
     for op in program.ops:
         name = prefix + op.out
         if op.prim == "call":
@@ -115,7 +116,10 @@ def emit(language: Language, program: Program, feeds: Mapping[str, str], prefix:
             resolved = {k: arg(v, sub_types[k]) for k, v in sub_feeds}
             sub_lines, outputs = emit(language, sub, resolved, name + "_", indent)
             lines += sub_lines
+            calls[op.out] = outputs
             expression = outputs[sub.outputs[0][0]]
+        elif op.prim == "part":
+            expression = calls[op.args[0]][op.args[1]]
         else:
             arg_types = _argument_types(op, types)
             args = [arg(a, t) for a, t in zip(op.args, arg_types)]

@@ -38,12 +38,13 @@ them because it emits these instructions:
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from functools import lru_cache
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
 from .lighting import (ATTENUATION_FLOOR, COLOR_MATERIAL, LightKey, LightParams, MaterialKey, MaterialParams,
-                       SceneParams, base_colour, light_products)
+                       SceneParams, base_colour, light_frame, light_products)
 from .sockets import S
 
 FLOAT, VECTOR, COLOR = "float", "vector", "color"
@@ -529,6 +530,37 @@ def material_program(key: MaterialKey, stage: str = SHADE, gated: Sequence[bool]
         if specular is not None:
             total = b.op("add", total, clamp(specular))
     return MaterialProgram(key, stage, b.program(clamp(total)), tuple(calls))
+
+
+def structural_key(key: MaterialKey) -> MaterialKey:
+    """``key`` without the identities of its lights (each its signature) and
+    with only the kind of its colour source: what a program depends on.
+    Mesa caches its vertex programs by such a key; equal structural keys
+    give equal programs (``material_program``), whichever lights and
+    colour attribute fill them in."""
+    source = key.colour_source.partition(":")[0]
+    return replace(key, lights=tuple(lk.signature for lk in key.lights), colour_source=source)
+
+
+def frames(key: MaterialKey, lights: Sequence[LightParams], camera_matrix: np.ndarray | None) -> Numbers:
+    """Every frame input of ``material_program(key)`` (any stage) by
+    (slot, name): each light's world-space position, the unit direction to
+    a directional light and a spot's axis (``light_frame``: a CAMERA-space
+    light is read in the camera's frame).  What a renderer writes where the
+    node trees read a light's matrix live."""
+    by_name = {light.name: light for light in lights}
+    values: Numbers = {}
+    primary, secondary = chains(key)
+    for slot, lk in primary + secondary:
+        position, axis = light_frame(by_name[lk.name], camera_matrix)
+        for name in _frame_inputs(lk.signature):
+            values[(slot, name)] = tuple(float(v) for v in (position if name == S.LIGHT_POSITION else axis))
+    return values
+
+
+@lru_cache(maxsize=None)
+def _frame_inputs(signature: LightKey) -> tuple[str, ...]:
+    return tuple(item.name for item in light_program(signature).inputs if item.role == "frame")
 
 
 def _textured(b: Builder, key: MaterialKey, colour: Arg) -> Arg:
