@@ -1,0 +1,85 @@
+"""The camera as GL projects: matrices from Blender's view frame (NumPy only).
+
+Blender's ``Camera.view_frame`` gives the four corners of the image in
+camera space, with the lens, sensor fit, shift and pixel aspect already in
+them; the float64 oracle casts its rays through them.  The projection here
+is built from the same corners (``glFrustum`` for a perspective camera,
+``glOrtho`` for an orthographic one), so a pixel centre of the raster is
+the oracle's ray, and the near and far planes are the camera's clipping.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+
+def projection(frame: Sequence[Sequence[float]], orthographic: bool, near: float, far: float) -> np.ndarray:
+    """The 4x4 projection (row major, GL clip space) of a camera whose view
+    frame corners are ``frame`` (top-right, bottom-right, bottom-left,
+    top-left, camera space, looking down -Z)."""
+    tr, br, _bl, tl = (np.asarray(c, float) for c in frame)
+    left, right, bottom, top = tl[0], tr[0], br[1], tr[1]
+    near, far = float(near), float(far)
+    m = np.zeros((4, 4))
+    if orthographic:
+        m[0, 0], m[0, 3] = 2.0 / (right - left), -(right + left) / (right - left)
+        m[1, 1], m[1, 3] = 2.0 / (top - bottom), -(top + bottom) / (top - bottom)
+        m[2, 2], m[2, 3], m[3, 3] = -2.0 / (far - near), -(far + near) / (far - near), 1.0
+        return m
+    m[2, 2] = -(far + near) / (far - near)
+    depth = -tr[2]  # the frame's plane: the corners scale to any other
+    m[0, 0], m[0, 2] = 2.0 * depth / (right - left), (right + left) / (right - left)
+    m[1, 1], m[1, 2] = 2.0 * depth / (top - bottom), (top + bottom) / (top - bottom)
+    m[2, 3], m[3, 2] = -2.0 * far * near / (far - near), -1.0
+    return m
+
+
+def jittered(matrix: np.ndarray, offset: Sequence[float], width: int, height: int) -> np.ndarray:
+    """``matrix`` with the image moved by ``offset`` pixels (x right, y
+    up): the sample at a pixel's centre plus ``offset`` lands on the pixel
+    centre of the raster."""
+    shift = np.eye(4)
+    shift[0, 3] = -2.0 * float(offset[0]) / width
+    shift[1, 3] = -2.0 * float(offset[1]) / height
+    return shift @ np.asarray(matrix, float)
+
+
+def sample_offsets(count: int) -> np.ndarray:
+    """``count`` sub-pixel offsets (count, 2) from the pixel centre, in
+    (-0.5, 0.5): the centre itself for one sample (GL's aliased image, the
+    oracle's rays), else a Hammersley set, one sample in each of ``count``
+    columns of the pixel and (for a power of two) each of ``count`` rows,
+    averaged with equal weights like Cycles' box filter of width 1."""
+    if count < 1:
+        raise ValueError(f"samples must be at least 1, got {count}")
+    if count == 1:
+        return np.zeros((1, 2))
+    index = np.arange(count)
+    x = (index + 0.5) / count
+    y = np.zeros(count)
+    bit, rest = 0.5, index.copy()
+    while rest.any():  # the radical inverse in base 2 (van der Corput)
+        y += bit * (rest & 1)
+        rest >>= 1
+        bit /= 2.0
+    return np.stack([x, y + 0.5 / count], axis=1) - 0.5
+
+
+def view_axis(camera_matrix: np.ndarray) -> np.ndarray:
+    """The camera's backward axis (its +Z), unit: the view vector of an
+    infinite viewer."""
+    axis = np.asarray(camera_matrix, float)[:3, 2]
+    length = float(np.linalg.norm(axis))
+    return axis / length if length > 0.0 and math.isfinite(length) else np.array([0.0, 0.0, 1.0])
+
+
+def normal_matrix(model: np.ndarray) -> np.ndarray | None:
+    """The inverse transpose of ``model``'s 3x3 (normals to world space),
+    or None for a singular transform (it draws nothing, as in Cycles)."""
+    linear = np.asarray(model, float)[:3, :3]
+    if not np.isfinite(linear).all() or abs(np.linalg.det(linear)) < 1e-300:
+        return None
+    return np.linalg.inv(linear).T

@@ -1,0 +1,346 @@
+"""The render engine's programs: vertex and fragment GLSL from the plan.
+
+A rasteriser lights where OpenGL 2.1 lit: per vertex (GL_SMOOTH: the
+vertex colours interpolated, GL_FLAT: each face the colour of its last
+corner), or, as this project's PIXEL shade model asks, per fragment.  For
+each it writes the plan's stages (``core.plan``) through ``core.codegen``:
+SHADE in the fragment shader, or VERTEX (and VERTEX_SPECULAR, the specular
+sum kept apart) in the vertex shader and FRAGMENT after interpolation.
+The program holds only what its key needs, as Mesa's fixed-function
+vertex programs do, and reads every number from uniform blocks, so an
+edit or a keyframe changes numbers, never the program.
+
+Three blocks: the *frame* (view and projection, the viewer), the *object*
+(its matrices, its colour, whether its transform mirrors) and the
+*material* (``core.uniforms``: the plan's number and frame inputs).  The
+texture is sampled by hand (``texelFetch``) with Cycles' own conventions
+for its interpolation and extension, so an image reads the same here as in
+the node path.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from functools import lru_cache
+from typing import Mapping
+
+from .codegen import GLSL, GLSL_PRELUDE, emit
+from .lighting import MaterialKey
+from .plan import (FRAGMENT, SHADE, SIDES, VERTEX, VERTEX_SPECULAR, MaterialProgram, material_program,
+                   structural_key)
+from .sockets import S
+from .uniforms import MAX_SLOTS, UniformLayout, layout
+
+SHADINGS = ("PIXEL", "SMOOTH", "FLAT")
+INTERPOLATIONS = ("CLOSEST", "LINEAR", "CUBIC")
+EXTENSIONS = ("REPEAT", "EXTEND", "CLIP", "MIRROR")
+
+#: Vertex attributes, by name: what ``core.streams`` fills.
+POSITION, NORMAL, COLOUR, UV = "ff_position", "ff_normal", "ff_colour", "ff_uv"
+#: GL_FLAT: what the face's last corner lights with, on every corner of the face.
+LIGHT_POSITION, LIGHT_NORMAL, LIGHT_COLOUR = "ff_light_position", "ff_light_normal", "ff_light_colour"
+ATTRIBUTE_TYPES = {POSITION: "vec3", NORMAL: "vec3", COLOUR: "vec4", UV: "vec2", LIGHT_POSITION: "vec3",
+                   LIGHT_NORMAL: "vec3", LIGHT_COLOUR: "vec4"}
+
+#: The blocks: GLSL struct names and the instance names the sources read.
+FRAME_BLOCK, OBJECT_BLOCK, MATERIAL_BLOCK = ("FFFrame", "ff_frame"), ("FFObject", "ff_object"), \
+    ("FFMaterial", "ff_material")
+FRAME_STRUCT = "struct FFFrame { mat4 view_projection; mat4 view; vec4 eye; vec4 view_axis; };"
+OBJECT_STRUCT = "struct FFObject { mat4 model; mat4 normal_matrix; vec4 colour; vec4 facing; };"
+SAMPLER = "ff_image"
+#: Fragment outputs: the colour, and the depth along the view axis (Blender's Depth pass).
+COLOUR_OUT, DEPTH_OUT = "ff_out_colour", "ff_out_depth"
+
+
+@dataclass(frozen=True)
+class TextureKey:
+    """How the image is read (Cycles' Image Texture settings), and which of
+    the texture inputs it feeds: Texture Alpha its alpha (``alpha``),
+    Texture Color its colour (``colour``); an input it does not feed keeps
+    its default (white, opaque)."""
+
+    interpolation: str = "LINEAR"
+    extension: str = "REPEAT"
+    alpha: bool = False
+    colour: bool = True
+
+
+@dataclass(frozen=True)
+class DrawKey:
+    """What a program depends on: the material's structural key, where it
+    is lit, whether the vertex specular sum is kept apart (separate
+    specular per vertex), where the current colour comes from ("",
+    "ATTRIBUTE", "OBJECT") and the texture it samples (None: none, or one
+    the engine cannot draw: the texture inputs keep their defaults, white
+    and opaque)."""
+
+    material: MaterialKey
+    shading: str = "PIXEL"
+    separate: bool = False
+    colour: str = ""
+    texture: TextureKey | None = None
+
+    @staticmethod
+    def of(key: MaterialKey, shading: str, separate: bool = False, texture: TextureKey | None = None) -> "DrawKey":
+        """The draw key of a material with state key ``key`` (light
+        identities dropped: ``plan.structural_key``)."""
+        if shading not in SHADINGS:
+            raise ValueError(f"unknown shading {shading!r}")
+        structural = structural_key(key)
+        return DrawKey(structural, shading, separate and shading != "PIXEL", structural.colour_source,
+                       texture if key.texture != "NONE" else None)
+
+
+@dataclass(frozen=True)
+class ProgramSource:
+    """A program as GLSL: its vertex attributes, the values it hands from
+    vertex to fragment (name, type, "smooth" or "flat"), the material
+    block's layout, and the two stages' sources (declarations and main,
+    the blocks and interfaces declared by whoever compiles it)."""
+
+    key: DrawKey
+    attributes: tuple[tuple[str, str], ...]
+    varyings: tuple[tuple[str, str, str], ...]
+    layout: UniformLayout
+    vertex: str
+    fragment: str
+    #: the plan's programs it runs, whose light calls name the lights' slots
+    stages: tuple[MaterialProgram, ...]
+
+    @property
+    def samples_texture(self) -> bool:
+        return self.key.texture is not None
+
+    @property
+    def material_struct(self) -> str:
+        return f"struct FFMaterial {{ vec4 v[{max(self.layout.slots, 1)}]; }};"
+
+
+class TooManyNumbers(ValueError):
+    """The material's numbers do not fit one uniform block."""
+
+
+def stages(key: DrawKey, sides: int) -> tuple[MaterialProgram, ...]:
+    """The plan's programs a draw key runs: SHADE per pixel; per vertex
+    VERTEX (and VERTEX_SPECULAR when kept apart) then FRAGMENT."""
+    material = key.material
+    if key.shading == "PIXEL":
+        return (material_program(material, SHADE),)
+    lit = replace(material, separate_specular=key.separate)
+    programs = [material_program(lit, VERTEX, sides=sides)]
+    if key.separate:
+        programs.append(material_program(lit, VERTEX_SPECULAR, sides=sides))
+    programs.append(material_program(lit, FRAGMENT))
+    return tuple(programs)
+
+
+def number_inputs(programs) -> list:
+    return [item for program in programs for item in program.program.inputs if item.role in ("number", "frame")]
+
+
+def fitting_lights(key: MaterialKey, shading: str, separate: bool = False) -> int:
+    """How many of ``key``'s lights (from the first) one program holds:
+    all of them, unless their numbers exceed one uniform block.  What a
+    renderer keeps of a material lit by more (the lights are sorted by
+    name, so which ones is defined)."""
+    return _fitting(structural_key(key), shading, separate)
+
+
+@lru_cache(maxsize=1024)
+def _fitting(key: MaterialKey, shading: str, separate: bool) -> int:
+    def fits(count: int) -> bool:
+        trial = DrawKey.of(replace(key, lights=key.lights[:count]), shading, separate)
+        return layout(number_inputs(stages(trial, 2 if key.two_sided else 1))).slots <= MAX_SLOTS
+    if fits(len(key.lights)):
+        return len(key.lights)
+    low, high = 0, len(key.lights)  # fits(low), not fits(high)
+    while high - low > 1:
+        middle = (low + high) // 2
+        low, high = (middle, high) if fits(middle) else (low, middle)
+    return low
+
+
+def program_source(key: DrawKey) -> ProgramSource:
+    """The GLSL of ``key``; :class:`TooManyNumbers` if its numbers exceed
+    one uniform block (``uniforms.MAX_SLOTS``)."""
+    sides = 2 if key.material.two_sided else 1
+    programs = stages(key, sides)
+    block = layout(number_inputs(programs))
+    if block.slots > MAX_SLOTS:
+        raise TooManyNumbers(f"{block.slots} uniform slots, one block holds {MAX_SLOTS}")
+    numbers = {item.name: block.expression(item.name, MATERIAL_BLOCK[1] + ".v") for item in number_inputs(programs)}
+    if key.shading == "PIXEL":
+        return _per_pixel(key, programs[0], block, numbers)
+    return _per_vertex(key, programs, block, numbers, sides)
+
+
+def _viewer(material: MaterialKey) -> dict[str, str]:
+    return {S.EYE: f"{FRAME_BLOCK[1]}.eye.xyz", S.VIEW_AXIS: f"{FRAME_BLOCK[1]}.view_axis.xyz"}
+
+
+def _current_colour(key: DrawKey, varying: str) -> str:
+    """glColor, clamped to [0, 1] (a NaN channel reads 1) where it is read."""
+    source = f"{OBJECT_BLOCK[1]}.colour.rgb" if key.colour == "OBJECT" else f"{varying}.rgb"
+    return f"ff_clamp01({source})"
+
+
+def _texture_feeds(key: DrawKey) -> tuple[list[str], dict[str, str]]:
+    if key.texture is None:
+        return [], {}
+    feeds = {}
+    if key.texture.colour:
+        feeds[S.TEXTURE_COLOR] = "ff_texel.rgb"
+    if key.texture.alpha:
+        feeds[S.TEXTURE_ALPHA] = "ff_texel.a"
+    return [f"    vec4 ff_texel = ff_sample({UV_VARYING});"], feeds
+
+
+UV_VARYING = "v_uv"
+FACING = f"(gl_FrontFacing != ({OBJECT_BLOCK[1]}.facing.x < 0.0))"  # the face's front, whatever the transform
+
+
+def _vertex_common(lit_at: str) -> list[str]:
+    """The corner's clip position and depth, and ``ff_world``, the world
+    position of ``lit_at`` (the corner itself, or the face's last corner
+    for GL_FLAT)."""
+    model, frame = OBJECT_BLOCK[1] + ".model", FRAME_BLOCK[1]
+    lines = [f"    vec4 ff_raster = {model} * vec4({POSITION}, 1.0);",
+             f"    v_depth = -({frame}.view * ff_raster).z;",
+             f"    gl_Position = {frame}.view_projection * ff_raster;"]
+    if lit_at == POSITION:
+        return lines + ["    vec4 ff_world = ff_raster;"]
+    return lines + [f"    vec4 ff_world = {model} * vec4({lit_at}, 1.0);"]
+
+
+def _world_normal(normal: str) -> str:
+    return f"ff_normalize(mat3({OBJECT_BLOCK[1]}.normal_matrix) * {normal})"
+
+
+def _fragment_end(colour: str) -> list[str]:
+    return [f"    {COLOUR_OUT} = vec4({colour}, 1.0);", f"    {DEPTH_OUT} = v_depth;"]
+
+
+def _per_pixel(key: DrawKey, program: MaterialProgram, block: UniformLayout,
+               numbers: Mapping[str, str]) -> ProgramSource:
+    attributes = [(POSITION, "vec3"), (NORMAL, "vec3")]
+    varyings = [("v_position", "vec3", "smooth"), ("v_normal", "vec3", "smooth"), ("v_depth", "float", "smooth")]
+    vertex = _vertex_common(POSITION) + ["    v_position = ff_world.xyz;",
+                                              f"    v_normal = {_world_normal(NORMAL)};"]
+    feeds = {**numbers, **_viewer(key.material), S.POSITION: "v_position", S.NORMAL: "ff_n"}
+    if key.colour:
+        if key.colour == "ATTRIBUTE":
+            attributes.append((COLOUR, "vec4"))
+            varyings.append(("v_colour", "vec4", "smooth"))
+            vertex.append(f"    v_colour = {COLOUR};")
+        feeds[S.CURRENT_COLOR] = _current_colour(key, "v_colour")
+    texture_lines, texture_feeds = _texture_feeds(key)
+    if texture_lines:
+        attributes.append((UV, "vec2"))
+        varyings.append((UV_VARYING, "vec2", "smooth"))
+        vertex.append(f"    {UV_VARYING} = {UV};")
+    feeds.update(texture_feeds)
+    normal = "    vec3 ff_n = ff_normalize(v_normal);"
+    if key.material.two_sided:  # GL lights a back face with the flipped normal
+        normal = f"    vec3 ff_n = {FACING} ? ff_normalize(v_normal) : -ff_normalize(v_normal);"
+    lines, outputs = emit(GLSL, program.program, _only(program, feeds))
+    fragment = [normal, *texture_lines, *lines, *_fragment_end(outputs[S.COLOR])]
+    return ProgramSource(key, tuple(attributes), tuple(varyings), block, GLSL_PRELUDE + "\n" + _main(vertex),
+                         _prelude(key) + _main(fragment), (program,))
+
+
+def _per_vertex(key: DrawKey, programs, block: UniformLayout, numbers: Mapping[str, str],
+                sides: int) -> ProgramSource:
+    flat = key.shading == "FLAT"
+    position, normal, colour = (LIGHT_POSITION, LIGHT_NORMAL, LIGHT_COLOUR) if flat else (POSITION, NORMAL, COLOUR)
+    attributes = [(POSITION, "vec3")] + ([(LIGHT_POSITION, "vec3")] if flat else []) + [(normal, "vec3")]
+    qualifier = "flat" if flat else "smooth"
+    varyings = [("v_depth", "float", "smooth")]
+    vertex = _vertex_common(position) + [f"    vec3 ff_n = {_world_normal(normal)};"]
+    feeds = {**numbers, **_viewer(key.material), S.POSITION: "ff_world.xyz", S.NORMAL: "ff_n"}
+    if key.colour:
+        if key.colour == "ATTRIBUTE":
+            attributes.append((colour, "vec4"))
+        feeds[S.CURRENT_COLOR] = _current_colour(key, colour)
+    names = {"front": ("v_front", "v_back"), "specular": ("v_front_specular", "v_back_specular")}
+    for program, (front, back) in zip(programs[:-1], names.values()):
+        lines, outputs = emit(GLSL, program.program, _only(program, feeds), prefix=f"{front}_")
+        vertex += lines
+        for name, side in zip((front, back)[:sides], SIDES):
+            varyings.append((name, "vec3", qualifier))
+            vertex.append(f"    {name} = {outputs[side]};")
+    fragment_feeds = {**numbers}
+    fragment = []
+    for stage, (front, back) in zip((S.VERTEX_COLOR, S.VERTEX_SPECULAR), names.values()):
+        if stage == S.VERTEX_SPECULAR and not key.separate:
+            continue
+        value = f"({FACING} ? {front} : {back})" if sides == 2 else front
+        fragment.append(f"    vec3 ff_{stage.lower().replace(' ', '_')} = {value};")
+        fragment_feeds[stage] = f"ff_{stage.lower().replace(' ', '_')}"
+    texture_lines, texture_feeds = _texture_feeds(key)
+    if texture_lines:
+        attributes.append((UV, "vec2"))
+        varyings.append((UV_VARYING, "vec2", "smooth"))
+        vertex.append(f"    {UV_VARYING} = {UV};")
+    fragment_feeds.update(texture_feeds)
+    last = programs[-1]
+    lines, outputs = emit(GLSL, last.program, _only(last, fragment_feeds))
+    fragment += texture_lines + lines + _fragment_end(outputs[S.COLOR])
+    return ProgramSource(key, tuple(attributes), tuple(varyings), block, GLSL_PRELUDE + "\n" + _main(vertex),
+                         _prelude(key) + _main(fragment), tuple(programs))
+
+
+def _only(program: MaterialProgram, feeds: Mapping[str, str]) -> dict[str, str]:
+    """The feeds ``program`` reads (every input it has without a default
+    must be among them)."""
+    return {item.name: feeds[item.name] for item in program.program.inputs if item.name in feeds}
+
+
+def _main(lines: list[str]) -> str:
+    return "void main()\n{\n" + "\n".join(lines) + "\n}\n"
+
+
+def _prelude(key: DrawKey) -> str:
+    return GLSL_PRELUDE + "\n" + (texture_functions(key.texture) if key.texture is not None else "")
+
+
+def texture_functions(texture: TextureKey) -> str:
+    """``vec4 ff_sample(vec2 uv)``: the image at ``uv`` as Cycles reads an
+    Image Texture (``kernel/device/cpu/image.h``): CLOSEST the texel under
+    the point, LINEAR the four around it (x w - 0.5), CUBIC the sixteen
+    around it with cubic B-spline weights; outside the image REPEAT wraps,
+    EXTEND clamps to the edge, CLIP reads transparent black (the closest
+    texel only past [0, 1]) and MIRROR reflects."""
+    if texture.interpolation not in INTERPOLATIONS or texture.extension not in EXTENSIONS:
+        raise ValueError(f"unknown texture settings {texture}")
+    wrap = {  # GLSL's % is undefined for negative operands: floor division instead
+        "REPEAT": "ivec2 ff_wrap(ivec2 p, ivec2 size) { return p - size * ivec2(floor(vec2(p) / vec2(size))); }",
+        "EXTEND": "ivec2 ff_wrap(ivec2 p, ivec2 size) { return clamp(p, ivec2(0), size - 1); }",
+        "CLIP": "ivec2 ff_wrap(ivec2 p, ivec2 size) { return p; }",
+        "MIRROR": ("ivec2 ff_wrap(ivec2 p, ivec2 size) { ivec2 m = abs(p + ivec2(lessThan(p, ivec2(0)))) % (2 * size);"
+                   " return mix(m, 2 * size - m - 1, greaterThanEqual(m, size)); }"),
+    }[texture.extension]
+    fetch = ("vec4 ff_texel_at(ivec2 p, ivec2 size) { p = ff_wrap(p, size); "
+             "return any(lessThan(p, ivec2(0))) || any(greaterThanEqual(p, size)) ? vec4(0.0) "
+             f": texelFetch({SAMPLER}, p, 0); }}")
+    size = f"ivec2 size = textureSize({SAMPLER}, 0);"
+    if texture.extension == "CLIP":
+        closest = (f"{size} if (any(lessThan(uv, vec2(0.0))) || any(greaterThan(uv, vec2(1.0)))) return vec4(0.0); "
+                   f"return texelFetch({SAMPLER}, clamp(ivec2(floor(uv * vec2(size))), ivec2(0), size - 1), 0);")
+    else:
+        closest = f"{size} return ff_texel_at(ivec2(floor(uv * vec2(size))), size);"
+    body = {
+        "CLOSEST": closest,
+        "LINEAR": (f"{size} vec2 x = uv * vec2(size) - 0.5; ivec2 i = ivec2(floor(x)); vec2 t = x - floor(x); "
+                   "return (1.0 - t.y) * ((1.0 - t.x) * ff_texel_at(i, size) + t.x * ff_texel_at(i + ivec2(1, 0), size))"
+                   " + t.y * ((1.0 - t.x) * ff_texel_at(i + ivec2(0, 1), size) "
+                   "+ t.x * ff_texel_at(i + ivec2(1, 1), size));"),
+        "CUBIC": (f"{size} vec2 x = uv * vec2(size) - 0.5; ivec2 i = ivec2(floor(x)); vec2 t = x - floor(x); "
+                  "vec4 u = ff_spline(t.x), v = ff_spline(t.y); vec4 sum = vec4(0.0); "
+                  "for (int b = 0; b < 4; b++) { vec4 row = vec4(0.0); "
+                  "for (int a = 0; a < 4; a++) row += u[a] * ff_texel_at(i + ivec2(a - 1, b - 1), size); "
+                  "sum += v[b] * row; } return sum;"),
+    }[texture.interpolation]
+    spline = ("vec4 ff_spline(float t) { return vec4((((-1.0 / 6.0) * t + 0.5) * t - 0.5) * t + (1.0 / 6.0), "
+              "((0.5 * t - 1.0) * t) * t + (2.0 / 3.0), ((-0.5 * t + 0.5) * t + 0.5) * t + (1.0 / 6.0), "
+              "(1.0 / 6.0) * t * t * t); }")
+    return "\n".join([wrap, fetch, spline, f"vec4 ff_sample(vec2 uv) {{ {body} }}", ""])
