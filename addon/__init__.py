@@ -3,7 +3,7 @@ in reverse."""
 
 import bpy
 
-from . import cli, handlers, keymaps, panels, properties
+from . import cli, engine, handlers, keymaps, panels, properties
 from .operators.add_group import FIXED_FUNCTION_OT_add_group
 from .operators.apply_preset import FIXED_FUNCTION_OT_apply_preset
 from .operators.navigate import FIXED_FUNCTION_OT_navigate
@@ -21,6 +21,7 @@ classes = (
     FIXED_FUNCTION_OT_navigate,
     FIXED_FUNCTION_OT_render_settings,
     *panels.classes,
+    *engine.classes,
     FixedFunctionPreferences,
 )
 
@@ -31,6 +32,7 @@ def register() -> None:
     for cls in classes:
         bpy.utils.register_class(cls)
     properties.register()
+    engine.register()
     for menu in ADD_MENUS:
         getattr(bpy.types, menu).append(panels.draw_add_menu)
     handlers.register()
@@ -44,6 +46,7 @@ def unregister() -> None:
     handlers.unregister()
     for menu in ADD_MENUS:
         getattr(bpy.types, menu).remove(panels.draw_add_menu)
+    engine.unregister()
     properties.unregister()
     for cls in reversed(classes):
         bpy.utils.unregister_class(cls)

@@ -31,6 +31,7 @@ def apply(scene: bpy.types.Scene, samples: int = 1) -> None:
     cycles.pixel_filter_type = "BOX"
     cycles.filter_width = CENTRE_FILTER_WIDTH if samples == 1 else 1.0
     scene.eevee.taa_render_samples = samples
+    scene.fixed_function_render.samples = samples
     scene.render.filter_size = 0.0 if samples == 1 else 1.0
     # EEVEE packs normals into 10 bits by default: sharp highlights move by 1e-2.
     scene.render.use_high_quality_normals = True

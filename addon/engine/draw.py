@@ -1,0 +1,262 @@
+"""Drawing a frame as GL 2.1 drew it: depth test, every triangle once per sample.
+
+:class:`Renderer` keeps what outlives a frame (programs, meshes, textures,
+uniform buffers, the framebuffer); :meth:`Renderer.prepare` brings the
+frame's meshes, textures and programs up (reading only what changed) and
+:meth:`Renderer.draw` draws them under a camera into a float colour and a
+depth image.  Numbers go to uniform buffers: the frame's (view and
+projection, viewer), one per object (matrices, colour) and one per
+material (``core.uniforms``).  Several samples are drawn each with the
+projection moved by a sub-pixel offset and averaged (a box filter one
+pixel wide); one sample is the pixel centre exactly.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import gpu
+import numpy as np
+
+from ...core import plan
+from ...core.projection import jittered, normal_matrix, view_axis
+from ...core.raster import FRAME_BLOCK, MATERIAL_BLOCK, OBJECT_BLOCK, SAMPLER
+from .meshes import MeshCache, Uploaded
+from .programs import Program, ProgramCache
+from .scene import Frame, MaterialDraw
+from .textures import TextureCache
+
+#: Cycles' depth where a pixel sees nothing.
+NO_DEPTH = 1e10
+
+
+@dataclass
+class DrawCall:
+    program: Program
+    uploaded: Uploaded
+    start: int
+    count: int
+    obj: int  # index into the frame's object uniform buffers
+    material: MaterialDraw
+    texture: gpu.types.GPUTexture | None
+
+
+@dataclass
+class Prepared:
+    """A frame ready to draw: its calls, and its materials' numbers
+    (without the camera-dependent light frames)."""
+
+    frame: Frame
+    calls: list[DrawCall]
+    numbers: dict[str, dict]  # material name -> input name -> value
+    programs: dict[str, Program]  # material name -> program
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+class Renderer:
+    """The GPU side of the engine, kept across frames and redraws."""
+
+    def __init__(self):
+        self.programs = ProgramCache()
+        self.meshes = MeshCache()
+        self.textures = TextureCache()
+        self._frame_buffer: gpu.types.GPUUniformBuf | None = None
+        self._object_buffers: list[gpu.types.GPUUniformBuf] = []
+        self._material_buffers: dict[str, tuple[int, gpu.types.GPUUniformBuf]] = {}
+        self._target: tuple | None = None
+
+    # -- preparing ----------------------------------------------------------
+
+    def prepare(self, frame: Frame) -> Prepared:
+        """Upload what ``frame`` draws that is not on the GPU yet (or whose
+        geometry changed), find its programs; one report line per problem."""
+        start = time.perf_counter()
+        reads, uploads = self.meshes.reads, self.meshes.uploads
+        compiled = len(self.programs.compiled)
+        programs: dict[str, Program] = {}
+        numbers: dict[str, dict] = {}
+        for name, material in frame.materials.items():
+            try:
+                programs[name] = self.programs.get(material.draw_key)
+            except Exception as error:  # noqa: BLE001 - one line, never a failed render
+                frame.problems.append(f"Material {material.params.name!r}: its program did not compile "
+                                      f"({type(error).__name__}: {_first_line(error)}): left out")
+                continue
+            numbers[name] = {plan.number_input(slot, n): v for (slot, n), v in
+                             plan.numbers(material.key, material.params, frame.lights, frame.scene).items()}
+        calls: list[DrawCall] = []
+        keep = set()
+        for index, item in enumerate(frame.objects):
+            keep.add(item.geometry)
+            if normal_matrix(item.matrix) is None:
+                continue
+            for slot, material in enumerate(item.slots):
+                program = programs.get(material.name)
+                if program is None:
+                    continue
+                uploaded = self.meshes.uploaded(item.geometry, item.mesh, material.spec, len(item.slots),
+                                                item.flagged, item.obj)
+                if uploaded.batch is None or slot not in uploaded.ranges:
+                    continue
+                texture = None
+                if material.texture is not None:
+                    image = material.texture.image
+                    texture, problem = self.textures.get(image, ("Image", image.name_full) in frame.changed_ids
+                                                         or not frame.changed_ids)
+                    if problem is not None and problem not in frame.problems:
+                        frame.problems.append(problem)
+                first, count = uploaded.ranges[slot]
+                calls.append(DrawCall(program, uploaded, first, count, index, material, texture))
+        self.meshes.keep_only(keep)
+        calls.sort(key=lambda c: id(c.program))
+        prepared = Prepared(frame, calls, numbers, programs)
+        prepared.timings.update(prepare=time.perf_counter() - start, mesh_reads=self.meshes.reads - reads,
+                                mesh_uploads=self.meshes.uploads - uploads,
+                                programs_compiled=len(self.programs.compiled) - compiled)
+        return prepared
+
+    # -- drawing ------------------------------------------------------------
+
+    def draw(self, prepared: Prepared, camera_matrix: np.ndarray, view: np.ndarray, projection: np.ndarray,
+             width: int, height: int, offsets: np.ndarray, should_stop=lambda: False, with_depth: bool = True
+             ) -> tuple[np.ndarray, np.ndarray | None]:
+        """The frame seen through ``view`` and ``projection`` (world to eye,
+        eye to clip; ``camera_matrix`` the viewer's world matrix): colour
+        (H, W, 4) and, ``with_depth``, depth (H, W), row 0 at the bottom,
+        averaged over the sub-pixel ``offsets`` (the depth: the nearest)."""
+        start = time.perf_counter()
+        colour = np.zeros((height, width, 4), np.float64) if len(offsets) > 1 else None
+        depth = np.full((height, width), np.inf, np.float32) if with_depth else None
+        draw_seconds = read_seconds = 0.0
+        for number, offset in enumerate(offsets):
+            if should_stop():
+                break
+            t0 = time.perf_counter()
+            self.draw_target(prepared, camera_matrix, view, projection, width, height, offset, numbers=number == 0)
+            t1 = time.perf_counter()
+            sample, sample_depth = self.read_target(with_depth)
+            t2 = time.perf_counter()
+            draw_seconds += t1 - t0
+            read_seconds += t2 - t1
+            if with_depth:
+                depth = np.minimum(depth, np.where(sample[..., 3] > 0.0, sample_depth, np.inf))
+            if colour is None:
+                colour = sample
+            else:
+                colour += sample
+        if colour is None:
+            colour = np.zeros((height, width, 4), np.float32)
+        elif len(offsets) > 1:
+            colour = (colour / len(offsets)).astype(np.float32)
+        if with_depth:
+            depth[~np.isfinite(depth)] = NO_DEPTH
+        prepared.timings.update(draw=draw_seconds, read_back=read_seconds, frame=time.perf_counter() - start)
+        return colour, depth
+
+    def draw_target(self, prepared: Prepared, camera_matrix: np.ndarray, view: np.ndarray, projection: np.ndarray,
+                    width: int, height: int, offset=(0.0, 0.0), numbers: bool = True) -> gpu.types.GPUTexture:
+        """Draw one sample into the float target (``numbers``: write the
+        objects' and materials' buffers first); its colour texture."""
+        frame = prepared.frame
+        if numbers:
+            self._write_objects(frame)
+            self._write_materials(prepared, camera_matrix)
+        framebuffer, colour_texture, _depth = self._framebuffer(width, height)
+        self._write_frame(view, jittered(projection, offset, width, height), camera_matrix)
+        with framebuffer.bind():
+            framebuffer.clear(color=frame.background, depth=1.0)
+            gpu.state.depth_test_set("LESS_EQUAL")
+            gpu.state.depth_mask_set(True)
+            gpu.state.face_culling_set("NONE")
+            gpu.state.blend_set("NONE")
+            self._draw_calls(prepared)
+            gpu.state.depth_test_set("NONE")
+        return colour_texture
+
+    def read_target(self, with_depth: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+        """The target's colour (H, W, 4) and depth (H, W) (None without
+        ``with_depth``), row 0 at the bottom."""
+        width, height, framebuffer = self._target[:3]
+        with framebuffer.bind():
+            colour = _read(framebuffer, width, height, 4, 0)
+            return colour, _read(framebuffer, width, height, 1, 1) if with_depth else None
+
+    def _draw_calls(self, prepared: Prepared) -> None:
+        bound = None
+        for call in prepared.calls:
+            shader = call.program.shader
+            if shader is not bound:
+                shader.bind()
+                shader.uniform_block(FRAME_BLOCK[1], self._frame_buffer)
+                bound = shader
+            shader.uniform_block(OBJECT_BLOCK[1], self._object_buffers[call.obj])
+            shader.uniform_block(MATERIAL_BLOCK[1], self._material_buffers[call.material.name][1])
+            if call.program.source.samples_texture:
+                shader.uniform_sampler(SAMPLER, call.texture)
+            call.uploaded.batch.draw_range(shader, elem_start=call.start, elem_count=call.count)
+
+    # -- uniform buffers ----------------------------------------------------
+
+    def _write_frame(self, view: np.ndarray, projection: np.ndarray, camera_matrix: np.ndarray) -> None:
+        eye = np.asarray(camera_matrix, float)[:3, 3]
+        data = np.concatenate([_column_major(projection @ view), _column_major(view),
+                               [*eye, 1.0], [*view_axis(camera_matrix), 0.0]]).astype(np.float32).tobytes()
+        if self._frame_buffer is None:
+            self._frame_buffer = gpu.types.GPUUniformBuf(data)
+        else:
+            self._frame_buffer.update(data)
+
+    def _write_objects(self, frame: Frame) -> None:
+        for index, item in enumerate(frame.objects):
+            normals = normal_matrix(item.matrix)
+            if normals is None:
+                normals = np.zeros((3, 3))
+            normal4 = np.eye(4)
+            normal4[:3, :3] = normals
+            facing = -1.0 if np.linalg.det(item.matrix[:3, :3]) < 0.0 else 1.0
+            data = np.concatenate([_column_major(item.matrix), _column_major(normal4), [*item.colour, 1.0],
+                                   [facing, 0.0, 0.0, 0.0]]).astype(np.float32).tobytes()
+            if index < len(self._object_buffers):
+                self._object_buffers[index].update(data)
+            else:
+                self._object_buffers.append(gpu.types.GPUUniformBuf(data))
+
+    def _write_materials(self, prepared: Prepared, camera_matrix: np.ndarray) -> None:
+        frame = prepared.frame
+        for name, program in prepared.programs.items():
+            material = frame.materials[name]
+            values = dict(prepared.numbers[name])
+            for (slot, n), value in plan.frames(material.key, frame.lights, camera_matrix).items():
+                values[plan.number_input(slot, n)] = value
+            data = program.source.layout.pack(values).tobytes()
+            size, buffer = self._material_buffers.get(name, (0, None))
+            if buffer is None or size != len(data):
+                self._material_buffers[name] = (len(data), gpu.types.GPUUniformBuf(data))
+            else:
+                buffer.update(data)
+
+    def _framebuffer(self, width: int, height: int):
+        if self._target is None or self._target[:2] != (width, height):
+            colour = gpu.types.GPUTexture((width, height), format="RGBA32F")
+            depth_value = gpu.types.GPUTexture((width, height), format="R32F")
+            depth = gpu.types.GPUTexture((width, height), format="DEPTH_COMPONENT32F")
+            framebuffer = gpu.types.GPUFrameBuffer(depth_slot=depth, color_slots=(colour, depth_value))
+            self._target = (width, height, framebuffer, colour, depth_value, depth)
+        return self._target[2], self._target[3], self._target[4]
+
+
+def _first_line(error: Exception) -> str:
+    lines = str(error).strip().splitlines()
+    return lines[0] if lines else ""
+
+
+def _column_major(matrix: np.ndarray) -> np.ndarray:
+    return np.asarray(matrix, float).T.ravel()
+
+
+def _read(framebuffer: gpu.types.GPUFrameBuffer, width: int, height: int, channels: int, slot: int) -> np.ndarray:
+    buffer = gpu.types.Buffer("FLOAT", width * height * channels)
+    framebuffer.read_color(0, 0, width, height, channels, slot, "FLOAT", data=buffer)
+    values = np.frombuffer(memoryview(buffer), np.float32)  # the buffer itself: no copy
+    return values.reshape(height, width, channels) if channels > 1 else values.reshape(height, width)

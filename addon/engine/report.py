@@ -1,0 +1,38 @@
+"""The engine's report: one line per problem, the programs it compiled and
+where a frame's time went, kept for the panel and the tests and sent to
+Blender's report (the console, the status bar)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass
+class EngineReport:
+    """What the last frame said: problems (one line each), the programs it
+    compiled (a readable key, seconds), and its timings (seconds, counts)."""
+
+    problems: list[str] = field(default_factory=list)
+    compiled: list[tuple[str, float]] = field(default_factory=list)
+    timings: dict[str, float] = field(default_factory=dict)
+
+    def lines(self) -> list[str]:
+        lines = list(self.problems)
+        lines += [f"compiled the program for {name} in {seconds * 1e3:.1f} ms" for name, seconds in self.compiled]
+        return lines
+
+
+last_report = EngineReport()
+
+
+def describe(key) -> str:
+    """A draw key in a few words: "SMOOTH Blinn-Phong, 3 lights (Point Att A D S-Blinn ...)"."""
+    material = key.material
+    lights = ", ".join(lk.code for lk in material.lights) or "no light"
+    extras = [word for word, on in (("two-sided", material.two_sided), ("local viewer", material.local_viewer),
+                                    (f"glColor {key.colour.lower()}", bool(key.colour)),
+                                    (f"texture {material.texture.lower()}" + ("" if key.texture else " (none drawn)"),
+                                     material.texture != "NONE"),
+                                    ("separate specular", key.separate or material.separate_specular)) if on]
+    return f"{key.shading} {material.model.replace('_', '-').title()}, {len(material.lights)} lights ({lights})" + \
+        (f", {', '.join(extras)}" if extras else "")

@@ -1,0 +1,199 @@
+"""What a frame draws, read from the evaluated depsgraph each frame.
+
+The depsgraph a render (or the viewport) evaluates already follows the
+view layer's rules: collections excluded or hidden from render, objects
+hidden, modifiers shown for render, instances of collections and Geometry
+Nodes, animation at this frame.  Its object instances are what is drawn
+and its lights what lights it (each placed by its instance matrix); the
+numbers come from ``scene_state``'s adapters, read from the evaluated
+datablocks, so keyframes and drivers are followed with no sync.
+
+Each material becomes a :class:`MaterialDraw`: its parameters, its state
+key (``core.lighting.material_key``, every rendering light, no culling:
+the image is exact), the draw key of its program, the stream it draws
+from and its texture.  A material without fixed-function lighting, or a
+slot with none, draws as GL's default material with the material's
+Viewport Display colour as the diffuse colour.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import bpy
+import numpy as np
+
+from ...core.lighting import LightParams, MaterialKey, MaterialParams, SceneParams, material_key, separate_specular
+from ...core.raster import DrawKey, fitting_lights
+from ...nodes.light_instances import LightSource
+from .. import scene_state
+from .meshes import StreamSpec, geometry_key
+from .textures import TextureSource, texture_source
+
+DEFAULT = "default"
+
+
+@dataclass
+class MaterialDraw:
+    """One material as the engine draws it this frame."""
+
+    name: str
+    params: MaterialParams
+    key: MaterialKey  # the state key, with the lights' identities (the numbers' slots)
+    draw_key: DrawKey
+    spec: StreamSpec
+    texture: TextureSource | None = None
+
+
+@dataclass
+class ObjectDraw:
+    """One drawn instance: its mesh, world matrix, colour (glColor for an
+    OBJECT colour source) and the material of each slot."""
+
+    geometry: tuple
+    obj: bpy.types.Object
+    mesh: bpy.types.Mesh
+    matrix: np.ndarray
+    colour: tuple
+    slots: list[MaterialDraw]
+    flagged: bool
+
+
+@dataclass
+class Frame:
+    """A frame's drawing: lights, materials, objects, the viewer-independent
+    settings, and one line per problem for the report."""
+
+    scene: SceneParams
+    lights: list[LightParams]
+    materials: dict[str, MaterialDraw]
+    objects: list[ObjectDraw]
+    background: tuple
+    problems: list[str] = field(default_factory=list)
+    changed_ids: set = field(default_factory=set)
+
+
+def updated_ids(depsgraph: bpy.types.Depsgraph) -> tuple[set, set]:
+    """(geometry, any) changes the depsgraph reports, as (type, name) of
+    the original datablocks."""
+    geometry, anything = set(), set()
+    for update in depsgraph.updates:
+        original = update.id.original
+        name = (type(original).__name__, original.name_full)
+        anything.add(name)
+        if update.is_updated_geometry:
+            geometry.add(name)
+    return geometry, anything
+
+
+def read_frame(depsgraph: bpy.types.Depsgraph, geometry_changed: set | None, changed: set | None) -> Frame:
+    """Everything the depsgraph draws, with ``geometry_changed`` the
+    (type, name) of datablocks whose geometry may have changed (None:
+    every one) and ``changed`` of any that changed (images)."""
+    scene = depsgraph.scene
+    params = scene_state.scene_params(scene)
+    problems: list[str] = []
+    lights = _lights(depsgraph, problems)
+    world = scene.world
+    background = (0.0, 0.0, 0.0, 0.0) if scene.render.film_transparent else \
+        (*(_finite(c) for c in (world.color if world is not None else (0.0, 0.0, 0.0))), 1.0)
+    frame = Frame(params, lights, {}, [], background, problems, changed if changed is not None else set())
+    specialize = scene.fixed_function.specialize
+    for inst in depsgraph.object_instances:
+        obj = inst.object
+        if obj.type not in scene_state.SURFACE_TYPES:
+            continue
+        matrix = np.array(inst.matrix_world, float)
+        if not np.isfinite(matrix).all():
+            problems.append(f"Object {obj.original.name!r} has a non-finite transform: left out")
+            continue
+        mesh = obj.data if obj.type == "MESH" else _converted(obj)
+        if mesh is None:
+            if obj.type != "VOLUME":
+                problems.append(f"Object {obj.original.name!r} ({obj.type.title()}) has no mesh to draw: left out")
+            continue
+        slots = [_material(frame, slot.material, mesh, lights, params, specialize)
+                 for slot in obj.material_slots] or [_material(frame, None, mesh, lights, params, specialize)]
+        key = geometry_key(obj, mesh)
+        flagged = geometry_changed is None or ("Object", obj.original.name_full) in geometry_changed or \
+            ("Mesh", getattr(getattr(mesh, "original", None), "name_full", "")) in geometry_changed
+        colour = tuple(_finite(c, 1.0) for c in obj.color[:3])
+        frame.objects.append(ObjectDraw(key, obj, mesh, matrix, colour, slots, flagged))
+    return frame
+
+
+def _finite(value: float, default: float = 0.0) -> float:
+    value = float(value)
+    return value if math.isfinite(value) else default
+
+
+def _converted(obj: bpy.types.Object) -> bpy.types.Mesh | None:
+    """A curve, surface, text or metaball's evaluated mesh (None where it
+    makes none)."""
+    try:
+        mesh = obj.to_mesh()
+    except RuntimeError:
+        return None
+    return mesh if mesh is not None and len(mesh.polygons) else None
+
+
+def _lights(depsgraph: bpy.types.Depsgraph, problems: list[str]) -> list[LightParams]:
+    """Every light the depsgraph renders, placed by its instance matrix,
+    sorted by identity (as ``scene_state.gather`` sorts them)."""
+    found: dict[str, LightParams] = {}
+    for inst in depsgraph.object_instances:
+        obj = inst.object
+        if obj.type != "LIGHT":
+            continue
+        matrix = tuple(tuple(float(v) for v in row) for row in inst.matrix_world)
+        if not all(math.isfinite(v) for row in matrix for v in row):
+            problems.append(f"Light {obj.original.name!r} has a non-finite transform: left out")
+            continue
+        name = obj.original.name_full
+        if inst.is_instance:
+            parent = inst.parent.original.name_full if inst.parent is not None else ""
+            name = f"{name} @ {parent} #{','.join(str(i) for i in inst.persistent_id)}"
+        found[name] = scene_state.light_params(LightSource(obj, matrix=matrix), name)
+    return [found[name] for name in sorted(found)]
+
+
+def _material(frame: Frame, material: bpy.types.Material | None, mesh, lights: list[LightParams],
+              scene: SceneParams, specialize: bool) -> MaterialDraw:
+    original = material.original if material is not None else None
+    enabled = material is not None and material.fixed_function.enabled
+    if enabled:
+        name = original.name_full
+    else:
+        colour = tuple(_finite(c, 0.8) for c in (material.diffuse_color[:3] if material is not None else (0.8,) * 3))
+        name = f"{DEFAULT}:{colour}"
+    if name in frame.materials:
+        return frame.materials[name]
+    if enabled:
+        params = scene_state.material_params(material)
+        shading = material.fixed_function.shade_model
+    else:
+        params = MaterialParams(name=name, diffuse=tuple(max(c, 0.0) for c in colour))
+        shading = "PIXEL"
+    key = material_key(params, lights, scene, specialize)
+    separate = shading != "PIXEL" and separate_specular(params, scene)
+    held = fitting_lights(key, shading, separate)
+    if held < len(key.lights):
+        frame.problems.append(f"Material {params.name!r} is lit by {len(key.lights)} lights, one program holds "
+                              f"{held}: the {len(key.lights) - held} after {key.lights[held - 1].name!r} are left "
+                              "out" if held else f"Material {params.name!r}: not even one light fits: drawn unlit")
+        key = replace(key, lights=key.lights[:held])
+    texture = None
+    if key.texture != "NONE":
+        texture, problem = texture_source(original)
+        if problem is not None:
+            frame.problems.append(f"Material {original.name!r}: {problem}: drawn untextured (Texture Color white)")
+    draw_key = DrawKey.of(key, shading, separate, texture.key if texture is not None else None)
+    colour_name = None
+    if draw_key.colour == "ATTRIBUTE":
+        colour_name = params.color_attribute
+    kind = shading if shading != "PIXEL" else "PIXEL"
+    spec = StreamSpec(kind, colour_name, texture.coordinates if texture is not None else None)
+    lit = replace(key, separate_specular=separate) if shading != "PIXEL" else key
+    entry = frame.materials[name] = MaterialDraw(name, params, lit, draw_key, spec, texture)
+    return entry

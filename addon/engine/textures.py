@@ -1,0 +1,178 @@
+"""The texture a material's texture environment reads, as the engine draws it.
+
+The artist links an Image Texture node into the generated Texture node's
+inputs (``nodes.texture``); the links are remembered on the artist's node,
+so the engine finds the texture whether or not a sync has built the
+generated node: the live links where the generated node exists, else the
+records.  It draws an image texture with flat projection whose vector is
+unlinked (the UV map Blender renders), a UV Map node, or a Texture
+Coordinate node's UV, Generated or Object output; its colour through the
+Texture Color input and its alpha through Texture Alpha.  Anything else
+(a procedural texture, a Mapping node between) is one line in the report
+and the texture's default: white and opaque, the lit colour as it is.
+
+Images are uploaded as float textures in linear colour (byte images in
+sRGB converted, as Cycles reads them) and sampled by the program itself
+(``core.raster.texture_functions``) with the node's interpolation and
+extension.  An image without pixels reads magenta, Cycles' colour for a
+missing image.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import bpy
+import gpu
+import numpy as np
+
+from ...core.raster import TextureKey
+from ...core.sockets import S
+from ...nodes.tags import TAG
+from ...nodes.texture import FEEDS, texture_node
+
+INTERPOLATION = {"Closest": "CLOSEST", "Linear": "LINEAR", "Cubic": "CUBIC", "Smart": "CUBIC"}
+MISSING = (1.0, 0.0, 1.0, 1.0)
+#: Colour spaces whose values are taken as they are (data, or already linear).
+AS_IS = ("Non-Color", "Linear Rec.709", "Linear CIE-XYZ E", "Linear CIE-XYZ D65", "Linear FilmLight E-Gamut",
+         "Linear Rec.2020", "Linear DCI-P3 D65", "ACEScg", "ACES2065-1", "Raw", "Generic Data")
+
+
+@dataclass(frozen=True)
+class TextureSource:
+    """An image the engine samples for a material: the image, how it is
+    read, and where its coordinates come from (``meshes.Coordinates``)."""
+
+    image: bpy.types.Image
+    key: TextureKey
+    coordinates: tuple
+
+
+def texture_source(material: bpy.types.Material) -> tuple[TextureSource | None, str | None]:
+    """What ``material`` (an original) textures with, or None and why not
+    (None and None: nothing is linked, the texture's default applies
+    silently, as in the node path)."""
+    feeds = _feeds(material)
+    colour, alpha = feeds.get(S.TEXTURE_COLOR), feeds.get(S.TEXTURE_ALPHA)
+    if colour is None and alpha is None:
+        return None, None
+    nodes = {feed[0] for feed in (colour, alpha) if feed is not None}
+    if len(nodes) != 1:
+        return None, "its texture inputs are fed by different nodes"
+    (node,) = nodes
+    if node.bl_idname != "ShaderNodeTexImage" or node.mute:
+        return None, f"its texture is a {'muted ' if node.mute else ''}{node.bl_label} node, not an Image Texture"
+    if colour is not None and colour[1] != "Color" or alpha is not None and alpha[1] != "Alpha":
+        return None, "its texture inputs are not the Image Texture's Color and Alpha outputs"
+    if node.image is None:
+        return None, "its Image Texture has no image"
+    if node.projection != "FLAT":
+        return None, f"its Image Texture uses {node.projection.title()} projection (Flat is drawn)"
+    coordinates, why = _coordinates(node.inputs["Vector"])
+    if coordinates is None:
+        return None, why
+    key = TextureKey(INTERPOLATION.get(node.interpolation, "LINEAR"), node.extension, alpha is not None,
+                     colour is not None)
+    return TextureSource(node.image, key, coordinates), None
+
+
+def _feeds(material: bpy.types.Material) -> dict[str, tuple[bpy.types.Node, str]]:
+    """Texture input -> (the artist's node, its output identifier): the
+    generated node's live links, else the records on the artist's nodes."""
+    tree = material.node_tree
+    if tree is None:
+        return {}
+    generated = texture_node(tree)
+    if generated is not None and any(name in generated.inputs for name in (S.TEXTURE_COLOR, S.TEXTURE_ALPHA)):
+        found = {}
+        for name in (S.TEXTURE_COLOR, S.TEXTURE_ALPHA):
+            socket = generated.inputs.get(name)
+            link = next((l for l in socket.links if not l.is_muted), None) if socket is not None else None
+            if link is not None:
+                found[name] = _through_reroutes(link)
+        return found
+    found = {}
+    for node in sorted(tree.nodes, key=lambda n: n.name):
+        records = node.get(FEEDS)
+        if node.get(TAG) is not None or not hasattr(records, "keys") or records.get("material") != material:
+            continue
+        for name in (S.TEXTURE_COLOR, S.TEXTURE_ALPHA):
+            record = records.get(name)
+            if hasattr(record, "keys") and not record.get("muted", 0) and name not in found:
+                found[name] = (node, record.get("output"))
+    return found
+
+
+def _through_reroutes(link: bpy.types.NodeLink) -> tuple[bpy.types.Node, str]:
+    node, socket = link.from_node, link.from_socket
+    for _ in range(64):
+        if node.bl_idname != "NodeReroute" or not node.inputs[0].links:
+            break
+        upstream = node.inputs[0].links[0]
+        node, socket = upstream.from_node, upstream.from_socket
+    return node, socket.identifier
+
+
+def _coordinates(vector: bpy.types.NodeSocket) -> tuple[tuple | None, str | None]:
+    links = [l for l in vector.links if not l.is_muted]
+    if not links:
+        return ("UV", ""), None
+    node, output = _through_reroutes(links[0])
+    if node.bl_idname == "ShaderNodeUVMap" and not node.mute:
+        return ("UV", node.uv_map), None
+    if node.bl_idname == "ShaderNodeTexCoord" and not node.mute:
+        if output == "UV":
+            return ("UV", ""), None
+        if output == "Generated":
+            return ("GENERATED",), None
+        if output == "Object" and node.object is None:
+            return ("OBJECT",), None
+    return None, f"its Image Texture's vector comes from a {node.bl_label} node's {output} output"
+
+
+class TextureCache:
+    """Images on the GPU by name, uploaded again only when the depsgraph
+    says the image changed and its pixels differ."""
+
+    def __init__(self):
+        self.textures: dict[str, tuple[np.ndarray, gpu.types.GPUTexture]] = {}
+        self.uploads = 0
+
+    def get(self, image: bpy.types.Image, flagged: bool) -> tuple[gpu.types.GPUTexture, str | None]:
+        """The texture of ``image`` and a line for the report if it has no
+        pixels (it reads magenta then)."""
+        cached = self.textures.get(image.name_full)
+        if cached is not None and not flagged:
+            return cached[1], None
+        pixels, problem = image_pixels(image)
+        if cached is not None and cached[0].shape == pixels.shape and np.array_equal(cached[0], pixels):
+            return cached[1], problem
+        height, width = pixels.shape[:2]
+        data = gpu.types.Buffer("FLOAT", width * height * 4, np.ascontiguousarray(pixels, np.float32).ravel())
+        texture = gpu.types.GPUTexture((width, height), format="RGBA32F", data=data)
+        self.textures[image.name_full] = (pixels, texture)
+        self.uploads += 1
+        return texture, problem
+
+
+def image_pixels(image: bpy.types.Image) -> tuple[np.ndarray, str | None]:
+    """The image's texels (H, W, 4), row 0 at the bottom, in linear colour,
+    alpha 1 where the image's alpha is ignored; a magenta texel and why
+    when it has none."""
+    width, height = image.size
+    count = width * height * 4
+    if count == 0 or len(image.pixels) != count:
+        return np.array(MISSING, np.float32).reshape(1, 1, 4), f"image {image.name!r} has no pixels: drawn magenta"
+    pixels = np.empty(count, np.float32)
+    image.pixels.foreach_get(pixels)
+    pixels = pixels.reshape(height, width, 4)
+    space = image.colorspace_settings.name
+    if not image.is_float and space == "sRGB":
+        rgb = pixels[..., :3]
+        pixels[..., :3] = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
+    if image.alpha_mode == "NONE":
+        pixels[..., 3] = 1.0
+    problem = None
+    if not image.is_float and space not in AS_IS and space != "sRGB":
+        problem = f"image {image.name!r} is in {space}: read as it is stored"
+    return pixels, problem
