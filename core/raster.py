@@ -316,8 +316,9 @@ def texture_functions(texture: TextureKey) -> str:
         "REPEAT": "ivec2 ff_wrap(ivec2 p, ivec2 size) { return p - size * ivec2(floor(vec2(p) / vec2(size))); }",
         "EXTEND": "ivec2 ff_wrap(ivec2 p, ivec2 size) { return clamp(p, ivec2(0), size - 1); }",
         "CLIP": "ivec2 ff_wrap(ivec2 p, ivec2 size) { return p; }",
-        "MIRROR": ("ivec2 ff_wrap(ivec2 p, ivec2 size) { ivec2 m = abs(p + ivec2(lessThan(p, ivec2(0)))) % (2 * size);"
-                   " return mix(m, 2 * size - m - 1, greaterThanEqual(m, size)); }"),
+        "MIRROR": ("int ff_mirror(int p, int size) { int m = abs(p + (p < 0 ? 1 : 0)) % (2 * size); "
+                   "return m >= size ? 2 * size - m - 1 : m; }\n"
+                   "ivec2 ff_wrap(ivec2 p, ivec2 size) { return ivec2(ff_mirror(p.x, size.x), ff_mirror(p.y, size.y)); }"),
     }[texture.extension]
     fetch = ("vec4 ff_texel_at(ivec2 p, ivec2 size) { p = ff_wrap(p, size); "
              "return any(lessThan(p, ivec2(0))) || any(greaterThanEqual(p, size)) ? vec4(0.0) "

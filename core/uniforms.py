@@ -48,13 +48,15 @@ class UniformLayout:
 
     def pack(self, values: Mapping[str, Any]) -> np.ndarray:
         """The block's contents (slots, 4) in float32 with ``values`` (by
-        input name, floats or 3-tuples) in their places; an input without a
-        value is zero."""
+        input name, floats or 3-tuples) in their places, each within
+        float32's range (Blender keeps an infinite setting as the largest
+        float); an input without a value is zero."""
         data = np.zeros((max(self.slots, 1), 4), np.float32)
+        largest = float(np.finfo(np.float32).max)
         for name, (slot, lane, count) in self.places.items():
             if name in values:
-                data[slot, lane:lane + count] = np.asarray(values[name], np.float64)[:count] if count > 1 \
-                    else float(values[name])
+                value = np.clip(np.asarray(values[name], np.float64).reshape(-1)[:count], -largest, largest)
+                data[slot, lane:lane + count] = value
         return data
 
 
