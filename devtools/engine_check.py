@@ -1,0 +1,244 @@
+"""The render engine measured against its references (tests, tools and the
+benchmark only: not shipped).
+
+* PIXEL against the float64 oracle at the pixel centres (the oracle's rays
+  are the raster's pixel centres: ``core.projection``);
+* SMOOTH and FLAT against Mesa's own fixed-function pipeline drawing the
+  same faces with the same state (``mesa_pipeline``);
+* any figure against the same figure through the node path in Cycles.
+
+Each splits the covered pixels into *interior* ones, where both images
+see the same surface and the bound holds, and *edge* ones, counted apart:
+silhouettes (a miss or another surface among the 8 neighbours, or the two
+depths disagreeing), and for GL_FLAT a face's edge.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from . import compare, harness, oracle_adapter
+
+ENGINE = "FIXED_FUNCTION"
+
+
+def render(scene, path: Path) -> tuple[np.ndarray, dict, float]:
+    """Render ``scene`` with the engine: the Combined image (H, W, 4, row 0
+    at the top), every pass, and the seconds."""
+    scene.render.engine = ENGINE
+    for layer in scene.view_layers:
+        layer.use_pass_z = True
+    passes, seconds = harness.render_passes(scene, path)
+    return harness.combined(passes), passes, seconds
+
+
+def depth_pass(passes: dict) -> np.ndarray:
+    return next(v for k, v in passes.items() if k.endswith("Depth"))[..., 0]
+
+
+def _neighbours_equal(values: np.ndarray, fill) -> np.ndarray:
+    """Pixels whose 8 neighbours hold the same value as they do."""
+    h, w = values.shape
+    padded = np.pad(values, 1, constant_values=fill)
+    same = np.ones(values.shape, bool)
+    for dy in range(3):
+        for dx in range(3):
+            same &= padded[dy:dy + h, dx:dx + w] == values
+    return same
+
+
+def oracle_errors(scene, image: np.ndarray, passes: dict, offsets: np.ndarray | None = None) -> dict:
+    """``image`` against the oracle at the pixel centres (or the mean over
+    sub-pixel ``offsets`` from them, x right and y up, the engine's
+    samples).  Materials without fixed-function lighting are left out,
+    unless ``default_materials`` says what they draw as (see
+    :func:`with_default_materials`)."""
+    from bl_ext.user_default.fixed_function.core import oracle
+    reference = oracle_adapter.oracle_scene(scene)
+    return _against(reference, scene, image, passes, offsets, oracle)
+
+
+def with_default_materials(scene, image: np.ndarray, passes: dict) -> dict:
+    """As :func:`oracle_errors`, with every material that has no
+    fixed-function lighting (and every object without a material) given
+    GL's default material with its Viewport Display colour as the diffuse
+    colour: what the engine promises to draw for it."""
+    from bl_ext.user_default.fixed_function.core import oracle
+    from bl_ext.user_default.fixed_function.core.lighting import MaterialParams
+    reference = oracle_adapter.oracle_scene(scene)
+    lights = reference.lights_per_material[0] if reference.lights_per_material else []
+    for index, material in enumerate(reference.blender_materials):
+        if reference.materials[index] is None:
+            colour = tuple(material.diffuse_color[:3]) if material is not None else (0.8, 0.8, 0.8)
+            reference.materials[index] = MaterialParams(f"default {index}", diffuse=colour)
+            reference.lights_per_material[index] = lights
+    return _against(reference, scene, image, passes, None, oracle)
+
+
+def _against(reference, scene, image, passes, offsets, oracle) -> dict:
+    camera = reference.camera
+    centre = np.array([[0.5, 0.5]])
+    grid = centre if offsets is None else np.stack([0.5 + offsets[:, 0], 0.5 - offsets[:, 1]], axis=1)
+    surface = oracle.cast_camera_rays(reference.mesh, camera, grid)
+    shading = oracle.shade_surface(surface, reference.materials, reference.lights_per_material, reference.scene,
+                                   camera.matrix)
+    shape = (len(grid), camera.height, camera.width)
+    colour = shading.colour.reshape(shape + (3,)).mean(axis=0)
+    coverage = surface.hit.reshape(shape).mean(axis=0)
+    ambiguous = shading.ambiguous.reshape(shape).any(axis=0)
+    first = slice(0, camera.height * camera.width)
+    material = np.where(surface.hit[first], surface.material_index[first], -1).reshape(shape[1:])
+    to_camera = np.linalg.inv(camera.matrix)
+    points = surface.position[first] @ to_camera[:3, :3].T + to_camera[:3, 3]
+    oracle_depth = np.where(surface.hit[first], -points[:, 2], np.inf).reshape(shape[1:])
+    hit = image[..., 3] > 0.5
+    same_surface = np.abs(depth_pass(passes) - oracle_depth) <= 1e-4 * np.maximum(np.abs(oracle_depth), 1.0)
+    interior = (hit & (coverage == 1) & compare.interior_mask(hit) & _neighbours_equal(material, -2)
+                & same_surface & ~ambiguous)
+    if offsets is not None:  # antialiased: a pixel is interior when every sample saw it covered
+        interior = hit & (coverage == 1) & compare.interior_mask(coverage == 1) & ~ambiguous
+    err = np.abs(image[..., :3] - colour).max(axis=-1)
+    covered = hit | (coverage > 0)
+    return {"max": float(err[interior].max(initial=0.0)), "interior": int(interior.sum()),
+            "edge": int((covered & ~interior & ~ambiguous).sum()),
+            "edge_max": float(err[covered & ~interior].max(initial=0.0)), "ambiguous": int((covered & ambiguous).sum()),
+            "coverage_differs": int(((coverage == 1) != hit)[compare.interior_mask(coverage == 1)].sum()),
+            "finite": bool(np.isfinite(image).all()), "reference": colour, "coverage": coverage}
+
+
+def check_frame(scene, image: np.ndarray, passes: dict) -> dict:
+    """``render.py --check`` with the engine: the frame against the oracle
+    at the pixel centres, the per-vertex one (``core.vertex``) where a
+    material is lit per vertex."""
+    from . import vertex_adapter
+    materials = [m for m in oracle_adapter.oracle_scene(scene).blender_materials if m is not None]
+    if not any(m.fixed_function.enabled and m.fixed_function.shade_model != "PIXEL" for m in materials):
+        return oracle_errors(scene, image, passes)
+    reference = vertex_adapter.vertex_scene(scene).render()
+    hit = image[..., 3] > 0.5
+    interior = hit & reference["hit"] & compare.interior_mask(hit) & ~reference["ambiguous"] \
+        & (reference["weights"].min(axis=-1) > vertex_adapter.EDGE_MARGIN)
+    err = np.abs(image[..., :3] - reference["image"]).max(axis=-1)
+    return {"max": float(err[interior].max(initial=0.0)), "interior": int(interior.sum()),
+            "edge": int((hit & ~interior).sum()), "finite": bool(np.isfinite(image).all())}
+
+
+def mesa_errors(scene, image: np.ndarray, context) -> dict:
+    """``image`` (SMOOTH or FLAT materials) against Mesa's fixed-function
+    pipeline: interior pixels are those whose 8 neighbours Mesa drew with
+    the same face (GL_FLAT) or object (GL_SMOOTH); a pixel of a primitive
+    with a vertex on a switch (n.l = 0, a spot's cone: Mesa leaves the
+    exact cone edge dark) is counted apart."""
+    from . import mesa_pipeline, vertex_adapter
+    reference = mesa_pipeline.mesa_scene(scene)
+    mesa, ids, primitives, seconds = mesa_pipeline.render(context, reference)
+    vertex = vertex_adapter.vertex_scene(scene)
+    near = [vertex.corner_reference(c).ambiguous for c in vertex.corners]  # by object, corner by corner
+    first_corner, counts = [], {}
+    for face in reference.faces:  # faces are in corner order, object by object
+        first_corner.append(counts.get(face.obj, 0))
+        counts[face.obj] = first_corner[-1] + len(face.positions)
+    owner, switching = [], []
+    for number, (index, triangle) in enumerate(primitives):
+        face = reference.faces[index]
+        corners = near[face.obj][first_corner[index]:first_corner[index] + len(face.positions)]
+        owner.append(number if triangle is None else -3 - face.obj)  # a GL_FLAT face, or the object
+        switching.append(bool(corners.any() if triangle is None else corners[face.triangles[triangle]].any()))
+    owner, switching = np.array(owner + [-1]), np.array(switching + [False])
+    region = owner[ids]  # a face for GL_FLAT, the object for GL_SMOOTH
+    hit = mesa[..., 3] > 0.5
+    interior = hit & (image[..., 3] > 0.5) & _neighbours_equal(region, -2) & ~switching[ids]
+    err = np.abs(image[..., :3] - mesa[..., :3]).max(axis=-1)
+    return {"max": float(err[interior].max(initial=0.0)), "interior": int(interior.sum()),
+            "edge": int((hit & ~interior & ~switching[ids]).sum()), "switching": int((hit & switching[ids]).sum()),
+            "edge_max": float(err[hit & ~interior].max(initial=0.0)),
+            "coverage_differs": int((hit != (image[..., 3] > 0.5)).sum()), "mesa_seconds": seconds, "mesa": mesa}
+
+
+#: Cycles' one sample lies within half its box filter (0.01 pixel) of the
+#: pixel centre: within this of it.
+CYCLES_OFFSET = 0.005 * np.sqrt(2.0)
+#: GL_FLAT faces are one colour each: a neighbour further apart is another face.
+FLAT_JUMP = 2e-5
+
+
+def cycles_errors(scene, workdir: Path, jump: float | None = None) -> dict:
+    """The engine's image against the node path's in Cycles (synced), both
+    with the comparison settings.  Cycles samples within 0.005 pixel of the
+    centre, so a pixel's bound is 1e-4 plus the culling threshold plus how
+    much the colour changes over that box (its largest difference to a
+    neighbour times the box's half diagonal, and a little more).  Edge
+    pixels: a miss or another object among the 8 neighbours (Cycles'
+    object index); a switch of the lighting (n.l = 0, a spot's cone) within
+    the box (the oracle's surface at the centres says where); with GL_FLAT
+    materials a neighbour apart (a face's edge), and any neighbour more than
+    ``jump`` apart (a texel's edge, for Closest interpolation)."""
+    import bpy
+    from bl_ext.user_default.fixed_function.addon import scene_state
+    objects = [o for o in scene.objects if o.type not in ("LIGHT", "CAMERA")]
+    for number, obj in enumerate(objects):
+        obj.pass_index = number + 1
+    for layer in scene.view_layers:
+        layer.use_pass_object_index = True
+    engine = scene.render.engine
+    bpy.ops.fixed_function.sync()
+    cycles_passes, cycles_seconds = harness.render_passes(scene, workdir / "cycles.exr")
+    image, passes, seconds = render(scene, workdir / "engine.exr")
+    scene.render.engine = engine
+    cycles = harness.combined(cycles_passes)
+    index = next(v for k, v in cycles_passes.items() if k.endswith("Object Index"))[..., 0]
+    hit = (cycles[..., 3] > 0.5) & (image[..., 3] > 0.5)
+    gradient = _neighbour_difference(image[..., :3])
+    jumps = np.maximum(gradient, _neighbour_difference(cycles[..., :3]))
+    interior = hit & compare.interior_mask(cycles[..., 3] > 0.5) & compare.interior_mask(image[..., 3] > 0.5) \
+        & _neighbours_equal(np.rint(index), -1) & ~_switching(scene)
+    if any(m.fixed_function.enabled and m.fixed_function.shade_model == "FLAT" for m in bpy.data.materials):
+        jump = FLAT_JUMP if jump is None else min(jump, FLAT_JUMP)
+    if jump is not None:
+        interior &= jumps <= jump
+    err = np.abs(image[..., :3] - cycles[..., :3]).max(axis=-1)
+    bound = 1e-4 + scene_state.cull_threshold(scene) + (CYCLES_OFFSET + 5e-4) * gradient
+    return {"max": float(err[interior].max(initial=0.0)), "over_bound": int((interior & (err > bound)).sum()),
+            "interior": int(interior.sum()), "edge": int((hit & ~interior).sum()),
+            "excess": float((err - bound)[interior].max(initial=-1.0)),
+            "coverage_differs": int(((cycles[..., 3] > 0.5) != (image[..., 3] > 0.5)).sum()),
+            "cycles_seconds": cycles_seconds, "seconds": seconds, "image": image, "cycles": cycles}
+
+
+def _switching(scene) -> np.ndarray:
+    """Pixels whose n.l or spot cosine (for some light, at the oracle's
+    point under the pixel centre) is within the change over Cycles' sample
+    box (its difference to the neighbours' times the box's reach) of its
+    switch: 0, or the cone's cutoff."""
+    from bl_ext.user_default.fixed_function.core import oracle
+    reference = oracle_adapter.oracle_scene(scene)
+    camera = reference.camera
+    surface = oracle.cast_camera_rays(reference.mesh, camera, np.array([[0.5, 0.5]]))
+    shape = (camera.height, camera.width)
+    near = np.zeros(shape, bool)
+    lights = {light.name: light for group in reference.lights_per_material for light in group}
+    for light in lights.values():
+        position, axis = oracle.light_frame(light, camera.matrix)
+        to_light = position - surface.position if light.positional else np.broadcast_to(axis, surface.position.shape)
+        l = oracle._normalize(to_light)
+        values = [(np.sum(surface.normal * l, axis=-1), 0.0)]
+        if light.kind == "SPOT":
+            values.append((np.sum(l * axis, axis=-1), light.spot_cos_cutoff))
+        for value, switch in values:
+            field = np.where(surface.hit, value, np.nan).reshape(shape)
+            change = np.nan_to_num(_neighbour_difference(field[..., None]), nan=np.inf)
+            near |= np.abs(field - switch) <= (CYCLES_OFFSET + 5e-4) * change + oracle.DECISION_MARGIN
+    return near
+
+
+def _neighbour_difference(image: np.ndarray) -> np.ndarray:
+    """Each pixel's largest channel difference to its 8 neighbours."""
+    h, w = image.shape[:2]
+    padded = np.pad(image, ((1, 1), (1, 1), (0, 0)), mode="edge")
+    largest = np.zeros((h, w))
+    for dy in range(3):
+        for dx in range(3):
+            largest = np.maximum(largest, np.abs(padded[dy:dy + h, dx:dx + w] - image).max(axis=-1))
+    return largest

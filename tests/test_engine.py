@@ -1,0 +1,537 @@
+"""The Fixed Function render engine against its references: PIXEL against
+the float64 oracle at the pixel centres (within 1e-4), SMOOTH and FLAT
+against Mesa's own fixed-function pipeline drawing the same faces with the
+same state (within 1e-5 in a float framebuffer, edge pixels counted
+apart), on the course's figures, Blender's startup scene and real-scene
+rules; and what it keeps across frames."""
+
+from __future__ import annotations
+
+import math
+
+import bpy
+import numpy as np
+import pytest
+
+from devtools import engine_check, harness, mesa_pipeline, scenes
+
+PIXEL_BOUND = 1e-4
+MESA_BOUND = 1e-5
+
+REASON = mesa_pipeline.available()
+
+
+def _report():
+    from bl_ext.user_default.fixed_function.addon.engine import report
+    return report.last_report
+
+
+def _examples():
+    import sys
+    sys.path.insert(0, str(harness.ROOT / "examples"))
+    import scenes as examples
+    return examples
+
+
+def _figure(name, size=96, **params):
+    scene = harness.new_scene()
+    scene.render.resolution_x = scene.render.resolution_y = size
+    _examples().SCENES[name](scene, **params)
+    harness.configure_exact_render(scene, scene.render.resolution_x, scene.render.resolution_y)
+    return scene
+
+
+PIXEL_FIGURES = {
+    "example (sun, attenuated spot, camera headlight)": ("example", {}),
+    "phong grid (orthographic, Phong)": ("phong_grid", {}),
+    "glColor: colour attribute and object colour": ("vertex_colours", {}),
+    "placement, camera-space light": ("placement", {"space": "CAMERA", "step": 2}),
+    "spotlights": ("spotlights", {"cutoff": 30, "exponent": 16}),
+}
+
+
+@pytest.mark.parametrize("figure", sorted(PIXEL_FIGURES))
+def test_per_pixel_lighting_is_the_oracle_at_pixel_centres(ff, tmp_path, figure):
+    name, params = PIXEL_FIGURES[figure]
+    scene = _figure(name, **params)
+    image, passes, _seconds = engine_check.render(scene, tmp_path / "engine.exr")
+    errors = engine_check.oracle_errors(scene, image, passes)
+    print(f"{figure}: max {errors['max']:.2e} over {errors['interior']} interior pixels, {errors['edge']} edge")
+    assert errors["finite"] and errors["interior"] > 0.3 * (image[..., 3] > 0.5).sum()
+    assert errors["max"] <= PIXEL_BOUND
+
+
+def _vertex_scene(shade_model, two_sided=False, local_viewer=False, color_material="NONE", separate=False,
+                  shininess=32.0, size=(120, 90)):
+    """A smooth sphere (tris at the poles, quads), a cylinder with n-gon
+    caps (its sides flat-shaded), under a point, a spot, a sun and a
+    camera headlight."""
+    import bmesh
+    scene = harness.new_scene()
+    ff = scene.fixed_function
+    ff.two_sided, ff.local_viewer, ff.separate_specular = two_sided, local_viewer, separate
+    scenes.add_camera(scene, location=(0.5, -5.0, 1.5), target=(0.0, 0.0, 0.0), lens=45)
+    material = scenes.ff_material("M", shade_model=shade_model, diffuse=(0.7, 0.5, 0.3), specular=(0.6, 0.6, 0.6),
+                                  shininess=shininess, ambient=(0.3, 0.3, 0.3), color_material=color_material)
+    sphere = scenes.add_sphere(scene, material, location=(-0.8, 0.0, 0.2), segments=24, rings=12)
+    if color_material != "NONE":
+        colours = sphere.data.color_attributes.new("Col", "FLOAT_COLOR", "POINT")
+        rng = np.random.default_rng(0)
+        count = len(sphere.data.vertices)
+        colours.data.foreach_set("color", np.c_[rng.uniform(0, 1, (count, 3)), np.ones(count)].ravel())
+    mesh = bpy.data.meshes.new("Cylinder")
+    bm = bmesh.new()
+    bmesh.ops.create_cone(bm, cap_ends=True, cap_tris=False, segments=10, radius1=0.7, radius2=0.7, depth=1.2)
+    bm.to_mesh(mesh)
+    bm.free()
+    cylinder = bpy.data.objects.new("Cylinder", mesh)
+    mesh.materials.append(material)
+    scene.collection.objects.link(cylinder)
+    cylinder.location, cylinder.rotation_euler = (1.0, 0.3, 0.0), (0.4, 0.3, 0.2)
+    scenes.add_light(scene, "POINT", (2.0, -3.0, 2.0), constant_attenuation=0.6, linear_attenuation=0.15,
+                     quadratic_attenuation=0.05, color=(1.0, 0.9, 0.8))
+    scenes.add_light(scene, "SPOT", (-2.0, -3.0, 1.0), spot_size=math.radians(50), spot_exponent=6.0,
+                     color=(0.9, 0.5, 0.2), ambient=(0.1, 0.1, 0.1))
+    scenes.add_light(scene, "SUN", (0.5, -2.0, 3.0), color=(0.3, 0.4, 1.0))
+    scenes.add_light(scene, "POINT", (0.3, 0.2, 0.0), name="Head", space="CAMERA", color=(0.5, 1.0, 0.5))
+    harness.configure_exact_render(scene, *size)
+    return scene
+
+
+VERTEX_CASES = {
+    "smooth": dict(shade_model="SMOOTH"),
+    "flat: triangles, quads, n-gons": dict(shade_model="FLAT"),
+    "smooth, two-sided, local viewer, glColor": dict(shade_model="SMOOTH", two_sided=True, local_viewer=True,
+                                                     color_material="AMBIENT_AND_DIFFUSE"),
+    "flat, two-sided, glColor of the last corner": dict(shade_model="FLAT", two_sided=True,
+                                                        color_material="DIFFUSE"),
+    "smooth, separate specular": dict(shade_model="SMOOTH", separate=True),
+    "smooth, shininess 128": dict(shade_model="SMOOTH", shininess=128.0),
+}
+
+
+@pytest.mark.skipif(REASON is not None, reason=REASON or "")
+@pytest.mark.parametrize("case", sorted(VERTEX_CASES))
+def test_per_vertex_lighting_is_mesas_fixed_function_pipeline(ff, tmp_path, case):
+    scene = _vertex_scene(**VERTEX_CASES[case])
+    image, _passes, _seconds = engine_check.render(scene, tmp_path / "engine.exr")
+    errors = engine_check.mesa_errors(scene, image, mesa_pipeline.context(120, 90))
+    print(f"{case}: max {errors['max']:.2e} over {errors['interior']} interior pixels; {errors['edge']} edge pixels "
+          f"apart (max {errors['edge_max']:.1e}), {errors['switching']} on a switch, coverage differs at "
+          f"{errors['coverage_differs']}")
+    assert errors["interior"] > 1500
+    assert errors["max"] <= MESA_BOUND
+    assert errors["coverage_differs"] <= 5
+
+
+# --------------------------------------------------------------------------
+# Blender's startup scene, as users have it
+
+
+def _startup(tmp_path, size=(160, 120)):
+    bpy.ops.wm.read_homefile()
+    scene = bpy.context.scene
+    assert {"Cube", "Light", "Camera"} <= set(bpy.data.objects.keys()) and "Material" in bpy.data.materials
+    scene.render.engine = engine_check.ENGINE
+    scene.render.resolution_x, scene.render.resolution_y = size
+    scene.render.resolution_percentage = 100
+    scene.render.image_settings.media_type = "MULTI_LAYER_IMAGE"
+    scene.render.image_settings.file_format = "OPEN_EXR_MULTILAYER"
+    scene.render.image_settings.color_depth = "32"
+    return scene
+
+
+def test_startup_scene_draws_gl_default_material_with_its_viewport_colour(ff, tmp_path):
+    scene = _startup(tmp_path)
+    bpy.data.materials["Material"].diffuse_color = (0.2, 0.6, 0.9, 1.0)
+    image, passes, _seconds = engine_check.render(scene, tmp_path / "startup.exr")
+    errors = engine_check.with_default_materials(scene, image, passes)
+    assert errors["interior"] > 1000 and errors["max"] <= PIXEL_BOUND
+    world = tuple(scene.world.color)
+    assert np.allclose(image[0, 0], (*world, 1.0), atol=1e-6)  # the world's colour behind, opaque
+    scene.render.film_transparent = True
+    image, _passes, _seconds = engine_check.render(scene, tmp_path / "transparent.exr")
+    assert np.all(image[0, 0] == 0.0) and image[60, 80, 3] == 1.0
+    assert not _report().problems
+
+
+@pytest.mark.skipif(REASON is not None, reason=REASON or "")
+def test_startup_cube_lit_per_vertex_is_mesas(ff, tmp_path):
+    scene = _startup(tmp_path, (120, 90))
+    material = bpy.data.materials["Material"]
+    material.fixed_function.enabled = True
+    material.fixed_function.shade_model = "SMOOTH"
+    material.fixed_function.specular = (0.5, 0.5, 0.5)
+    material.fixed_function.shininess = 10.0
+    image, _passes, _seconds = engine_check.render(scene, tmp_path / "cube.exr")
+    errors = engine_check.mesa_errors(scene, image, mesa_pipeline.context(120, 90))
+    assert errors["interior"] > 1000 and errors["max"] <= MESA_BOUND
+
+
+# --------------------------------------------------------------------------
+# What is drawn: the view layer's rules, instances, Geometry Nodes
+
+
+def test_excluded_hidden_and_instanced_as_the_node_path_has_them(scene, tmp_path):
+    """Collections excluded or hidden from render and objects hidden from
+    render neither draw nor light; a collection instance draws its meshes
+    and lights placed by the instancer; Geometry Nodes instances draw with
+    their own material; all as the oracle (``scene_state``'s rules) has it."""
+    scenes.add_camera(scene, location=(0.0, -9.0, 2.0), target=(0.0, 0.0, 0.0))
+    red = scenes.ff_material("Red", diffuse=(0.8, 0.1, 0.1), specular=(0.5, 0.5, 0.5), shininess=20.0)
+    blue = scenes.ff_material("Blue", diffuse=(0.1, 0.2, 0.8))
+    scenes.add_sphere(scene, red, location=(-2.0, 0.0, 0.0), segments=16, rings=8)
+    scenes.add_light(scene, "SUN", (1.0, -2.0, 3.0), color=(0.6, 0.6, 0.6))
+    excluded = bpy.data.collections.new("Excluded")
+    hidden = bpy.data.collections.new("Hidden")
+    source = bpy.data.collections.new("Source")
+    for collection in (excluded, hidden, source):
+        scene.collection.children.link(collection)
+    hidden.hide_render = True
+    for collection, colour in ((excluded, (1.0, 0.0, 0.0)), (hidden, (0.0, 1.0, 0.0))):
+        light = scenes.add_light(scene, "POINT", (0.0, -3.0, 1.0), color=colour, name=f"In {collection.name}")
+        scene.collection.objects.unlink(light)
+        collection.objects.link(light)
+    scene.view_layers[0].layer_collection.children["Excluded"].exclude = True
+    lamp = scenes.add_light(scene, "POINT", (0.0, -1.5, 0.5), color=(1.0, 0.8, 0.2), quadratic_attenuation=0.5,
+                            name="Instanced lamp")
+    ball = scenes.add_sphere(scene, blue, location=(0.0, 0.0, 0.0), radius=0.6, segments=16, rings=8, name="Ball")
+    for obj in (lamp, ball):
+        scene.collection.objects.unlink(obj)
+        source.objects.link(obj)
+    scene.view_layers[0].layer_collection.children["Source"].exclude = True
+    instancer = bpy.data.objects.new("Instancer", None)
+    instancer.instance_type, instancer.instance_collection = "COLLECTION", source
+    instancer.location = (1.5, 0.0, 0.5)
+    scene.collection.objects.link(instancer)
+    ghost = scenes.add_sphere(scene, red, location=(2.5, 0.0, 1.5), radius=0.4, name="Ghost")
+    ghost.hide_render = True
+    grid = scenes.add_plane(scene, blue, location=(0.0, 1.0, -1.2), size=5.0, subdivisions=2, name="Grid")
+    modifier = grid.modifiers.new("Instances", "NODES")
+    modifier.node_group = _instance_on_points(red)
+    harness.configure_exact_render(scene, 96, 64)
+    image, passes, _seconds = engine_check.render(scene, tmp_path / "rules.exr")
+    errors = engine_check.oracle_errors(scene, image, passes)
+    assert errors["interior"] > 1500 and errors["max"] <= PIXEL_BOUND
+    from bl_ext.user_default.fixed_function.addon import scene_state
+    drawn = {name.split(" @ ")[0] for name in scene_state.gather(scene, scene.view_layers[0]).lights}
+    assert drawn == {"Sun Light", "Instanced lamp"}
+
+
+def _instance_on_points(material):
+    """A Geometry Nodes group instancing small cubes with ``material`` on
+    the mesh's points, realized and instanced alike."""
+    tree = bpy.data.node_groups.new("Cubes", "GeometryNodeTree")
+    tree.is_modifier = True
+    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    group_in, group_out = tree.nodes.new("NodeGroupInput"), tree.nodes.new("NodeGroupOutput")
+    cube = tree.nodes.new("GeometryNodeMeshCube")
+    cube.inputs["Size"].default_value = (0.3, 0.3, 0.3)
+    set_material = tree.nodes.new("GeometryNodeSetMaterial")
+    set_material.inputs["Material"].default_value = material
+    tree.links.new(cube.outputs[0], set_material.inputs["Geometry"])
+    on_points = tree.nodes.new("GeometryNodeInstanceOnPoints")
+    tree.links.new(group_in.outputs[0], on_points.inputs["Points"])
+    tree.links.new(set_material.outputs[0], on_points.inputs["Instance"])
+    join = tree.nodes.new("GeometryNodeJoinGeometry")
+    tree.links.new(on_points.outputs[0], join.inputs[0])
+    tree.links.new(group_in.outputs[0], join.inputs[0])
+    tree.links.new(join.outputs[0], group_out.inputs[0])
+    return tree
+
+
+# --------------------------------------------------------------------------
+# Kept across frames: meshes, programs; numbers are uniforms
+
+
+def _timings_per_frame():
+    records = []
+
+    def record(*_args):
+        records.append(dict(_report().timings))
+
+    return records, record
+
+
+def test_animation_renders_every_frame_with_no_sync_and_no_mesh_read(scene, tmp_path, no_auto_sync):
+    """Keyframes on the camera, a light's colour and place, a material's
+    colour and an object's transform: every frame of one animation render
+    is the oracle's for that frame, and only the first reads a mesh or
+    compiles a program."""
+    from bl_ext.user_default.fixed_function.addon import sync
+    camera = scenes.add_camera(scene, location=(0.0, -7.0, 2.0), target=(0.0, 0.0, 0.0))
+    material = scenes.ff_material("Anim", diffuse=(0.7, 0.3, 0.2), specular=(0.6, 0.6, 0.6), shininess=30.0)
+    sphere = scenes.add_sphere(scene, material, segments=24, rings=12)
+    scenes.add_plane(scene, material, location=(0.0, 0.0, -1.0), size=6.0, subdivisions=3)
+    light = scenes.add_light(scene, "POINT", (2.0, -3.0, 2.0), quadratic_attenuation=0.05)
+    for frame, (x, colour, diffuse) in {1: (2.0, (1.0, 1.0, 1.0), (0.7, 0.3, 0.2)),
+                                        3: (-2.0, (0.3, 0.6, 1.0), (0.2, 0.8, 0.3))}.items():
+        light.location.x, light.data.color = x, colour
+        material.fixed_function.diffuse = diffuse
+        camera.location.x = x / 2.0
+        sphere.location.z = frame * 0.2
+        for owner, path in ((light, "location"), (light.data, "color"), (material.fixed_function, "diffuse"),
+                            (camera, "location"), (sphere, "location")):
+            owner.keyframe_insert(path, frame=frame)
+    harness.configure_exact_render(scene, 80, 60)
+    scene.render.engine = engine_check.ENGINE
+    scene.view_layers[0].use_pass_z = True
+    scene.frame_start, scene.frame_end = 1, 3
+    scene.render.filepath = str(tmp_path / "frame_")
+    records, record = _timings_per_frame()
+    bpy.app.handlers.render_post.append(record)
+    synced = sync.last_report
+    try:
+        bpy.ops.render.render(animation=True)
+    finally:
+        bpy.app.handlers.render_post.remove(record)
+    assert sync.last_report is synced  # nothing synced
+    assert [r["mesh_reads"] for r in records] == [2, 0, 0]
+    assert [r["programs_compiled"] for r in records] == [1, 0, 0]
+    for frame in (1, 2, 3):
+        scene.frame_set(frame)
+        passes = harness.read_exr_passes(tmp_path / f"frame_{frame:04d}.exr")
+        errors = engine_check.oracle_errors(scene, harness.combined(passes), passes)
+        assert errors["interior"] > 1000 and errors["max"] <= PIXEL_BOUND, frame
+
+
+def test_only_the_mesh_whose_geometry_changed_is_uploaded_again(scene, tmp_path, no_auto_sync):
+    """A shape key animated on one object: each frame uploads that mesh
+    alone, and draws it as it is at that frame."""
+    scenes.add_camera(scene, location=(0.0, -6.0, 1.0), target=(0.0, 0.0, 0.0))
+    material = scenes.ff_material("Shape", diffuse=(0.6, 0.6, 0.3), shade_model="SMOOTH")
+    still = scenes.add_sphere(scene, material, location=(-1.2, 0.0, 0.0), segments=16, rings=8, name="Still")
+    moving = scenes.add_sphere(scene, material, location=(1.2, 0.0, 0.0), segments=16, rings=8, name="Moving")
+    moving.shape_key_add(name="Basis")
+    key = moving.shape_key_add(name="Stretch")
+    for point in key.data:
+        point.co.z *= 1.6
+    for frame, value in ((1, 0.0), (3, 1.0)):
+        key.value = value
+        key.keyframe_insert("value", frame=frame)
+    scenes.add_light(scene, "SUN", (1.0, -2.0, 2.0))
+    harness.configure_exact_render(scene, 64, 48)
+    scene.render.engine = engine_check.ENGINE
+    scene.frame_start, scene.frame_end = 1, 3
+    scene.render.filepath = str(tmp_path / "shape_")
+    records, record = _timings_per_frame()
+    bpy.app.handlers.render_post.append(record)
+    try:
+        bpy.ops.render.render(animation=True)
+    finally:
+        bpy.app.handlers.render_post.remove(record)
+    assert [r["mesh_reads"] for r in records] == [2, 1, 1]
+    assert [r["mesh_uploads"] for r in records] == [2, 1, 1]
+    scene.frame_set(2)
+    passes = harness.read_exr_passes(tmp_path / "shape_0002.exr")
+    from devtools import vertex_adapter
+    reference = vertex_adapter.vertex_scene(scene).render()
+    image = harness.combined(passes)
+    inner = reference["hit"] & (reference["weights"].min(axis=-1) > 1e-3) & (image[..., 3] > 0.5)
+    assert inner.sum() > 300
+    assert np.abs(image[..., :3] - reference["image"]).max(axis=-1)[inner].max() <= PIXEL_BOUND
+
+
+def test_a_second_render_reuses_meshes_and_programs_an_edit_changes_numbers(scene, tmp_path, no_auto_sync):
+    scenes.add_camera(scene)
+    material = scenes.ff_material("Edit", diffuse=(0.5, 0.5, 0.5), specular=(0.4, 0.4, 0.4), shininess=12.0)
+    scenes.add_sphere(scene, material, segments=16, rings=8)
+    scenes.add_light(scene, "POINT", (2.0, -3.0, 2.0), quadratic_attenuation=0.1)
+    harness.configure_exact_render(scene, 64, 64)
+    engine_check.render(scene, tmp_path / "a.exr")  # the file is new: so are the engine's programs
+    assert _report().compiled and "ms" in _report().lines()[-1]
+    material.fixed_function.diffuse = (0.9, 0.1, 0.1)  # a number
+    image, passes, _seconds = engine_check.render(scene, tmp_path / "b.exr")
+    timings = _report().timings
+    assert (timings["mesh_reads"], timings["mesh_uploads"], timings["programs_compiled"]) == (0, 0, 0)
+    assert engine_check.oracle_errors(scene, image, passes)["max"] <= PIXEL_BOUND
+    material.fixed_function.model = "LAMBERT"  # a term less: another program
+    engine_check.render(scene, tmp_path / "c.exr")
+    assert _report().timings["programs_compiled"] == 1
+
+
+# --------------------------------------------------------------------------
+# Samples, depth, the viewport
+
+
+def test_samples_antialias_as_the_oracle_averaged_over_the_same_offsets(scene, tmp_path):
+    from bl_ext.user_default.fixed_function.core.projection import sample_offsets
+    scenes.add_camera(scene, location=(0.0, -6.0, 0.5))
+    material = scenes.ff_material("AA", diffuse=(0.8, 0.7, 0.2), specular=(0.5, 0.5, 0.5), shininess=16.0)
+    scenes.add_sphere(scene, material, segments=32, rings=16)
+    scenes.add_light(scene, "SUN", (1.0, -2.0, 1.0))
+    harness.configure_exact_render(scene, 64, 64, samples=8)
+    assert scene.fixed_function_render.samples == 8
+    image, passes, _seconds = engine_check.render(scene, tmp_path / "aa.exr")
+    errors = engine_check.oracle_errors(scene, image, passes, offsets=sample_offsets(8))
+    assert errors["max"] <= PIXEL_BOUND and errors["interior"] > 400
+    assert errors["edge_max"] <= 1.0 / 8 + PIXEL_BOUND  # a silhouette pixel: at most one sample sees otherwise
+    edge = (image[..., 3] > 0.0) & (image[..., 3] < 1.0)
+    assert edge.sum() > 50  # silhouettes partly covered
+    assert np.abs(image[..., 3] - errors["coverage"]).max() <= 1.0 / 8 + 1e-6
+
+
+def test_depth_is_the_distance_along_the_view_axis(scene, tmp_path):
+    scenes.add_camera(scene, location=(1.0, -6.0, 2.0), target=(0.0, 0.0, 0.0))
+    material = scenes.ff_material("Z")
+    scenes.add_sphere(scene, material)
+    scenes.add_light(scene, "SUN", (1.0, -2.0, 1.0))
+    harness.configure_exact_render(scene, 48, 48)
+    image, passes, _seconds = engine_check.render(scene, tmp_path / "z.exr")
+    from bl_ext.user_default.fixed_function.core import oracle
+    from devtools import oracle_adapter
+    reference = oracle_adapter.oracle_scene(scene)
+    surface = oracle.cast_camera_rays(reference.mesh, reference.camera, np.array([[0.5, 0.5]]))
+    points = surface.position @ np.linalg.inv(reference.camera.matrix)[:3, :3].T + \
+        np.linalg.inv(reference.camera.matrix)[:3, 3]
+    depth = engine_check.depth_pass(passes).reshape(-1)
+    hit = surface.hit & (image[..., 3].reshape(-1) > 0.5)
+    assert hit.sum() > 250
+    assert np.abs(depth[hit] + points[hit, 2]).max() <= 1e-5 * 7.0
+    assert np.all(depth[~surface.hit & (image[..., 3].reshape(-1) == 0.0)] == 1e10)
+
+
+class _ViewportProbe(bpy.types.RenderEngine):
+    """Runs the viewport's drawing in a GPU context, headless: what
+    view_update and view_draw do, with the matrices a viewport passes."""
+
+    bl_idname = "FF_VIEWPORT_PROBE"
+    bl_label = "Viewport probe"
+    bl_use_gpu_context = True
+    job = None
+
+    def render(self, depsgraph):
+        _ViewportProbe.result = _ViewportProbe.job(depsgraph)
+        result = self.begin_result(0, 0, 4, 4)
+        self.end_result(result)
+
+
+def _in_gpu_context(scene, job):
+    bpy.utils.register_class(_ViewportProbe)
+    engine = scene.render.engine
+    try:
+        _ViewportProbe.job = job
+        scene.render.engine = _ViewportProbe.bl_idname
+        bpy.ops.render.render(scene=scene.name)
+        return _ViewportProbe.result
+    finally:
+        scene.render.engine = engine
+        bpy.utils.unregister_class(_ViewportProbe)
+
+
+def test_viewport_draws_as_f12_and_navigates_without_reading_meshes(scene, tmp_path):
+    """The viewport's drawing, with the camera view's matrices, is the F12
+    image; moving the view redraws without reading a mesh, and is the
+    oracle's image from there; a mesh edit reads that mesh again."""
+    from bl_ext.user_default.fixed_function.addon.engine import viewport
+    camera = scenes.add_camera(scene, location=(0.5, -6.0, 1.5), target=(0.0, 0.0, 0.0))
+    material = scenes.ff_material("View", diffuse=(0.3, 0.6, 0.8), specular=(0.5, 0.5, 0.5), shininess=20.0)
+    scenes.add_sphere(scene, material, segments=24, rings=12)
+    other = scenes.add_plane(scene, scenes.ff_material("Floor", shade_model="FLAT"), location=(0.0, 0.0, -1.0),
+                             size=5.0, subdivisions=3)
+    scenes.add_light(scene, "POINT", (2.0, -3.0, 2.0), quadratic_attenuation=0.05)
+    scenes.add_light(scene, "POINT", (0.0, 0.0, 0.0), name="Head", space="CAMERA", diffuse=(0.3, 0.3, 0.3))
+    harness.configure_exact_render(scene, 80, 60)
+    f12, _passes, _seconds = engine_check.render(scene, tmp_path / "f12.exr")
+    window = np.array(camera.calc_matrix_camera(bpy.context.evaluated_depsgraph_get(), x=80, y=60))
+    turned = camera.matrix_world.copy()
+    turned.translation.x += 0.7
+    state = viewport.ViewportState()
+
+    def draw(depsgraph):
+        state.update(depsgraph)
+        images = []
+        for matrix in (camera.matrix_world, turned):
+            view = viewport.viewport_view(np.linalg.inv(np.array(matrix)), window)
+            state.draw(view, 80, 60)
+            images.append((state.renderer.read_target(False)[0][::-1].copy(), state.renderer.meshes.reads))
+        return images
+
+    (first, reads_first), (moved, reads_moved) = _in_gpu_context(scene, draw)
+    assert reads_first == reads_moved == 2  # navigating reads nothing
+    # Blender's camera matrix for the view, not the engine's: equal to rounding
+    assert np.abs(first - f12).max() <= 1e-5
+    camera.matrix_world = turned
+    image, passes, _seconds = engine_check.render(scene, tmp_path / "turned.exr")
+    assert np.abs(moved - image).max() <= 1e-5
+    assert engine_check.check_frame(scene, moved, passes)["max"] <= PIXEL_BOUND  # the per-vertex oracle
+
+    other.data.vertices[0].co.z += 0.3
+    other.data.update()
+
+    def update_again(depsgraph):
+        state.update(depsgraph)
+        state.draw(viewport.viewport_view(np.linalg.inv(np.array(camera.matrix_world)), window), 80, 60)
+        return state.renderer.meshes.reads
+
+    assert _in_gpu_context(scene, update_again) == 3  # the edited mesh alone
+    _in_gpu_context(scene, lambda _depsgraph: state.release())  # GPU data freed where it lives
+
+
+# --------------------------------------------------------------------------
+# What the engine cannot draw, bad input
+
+
+def test_what_cannot_be_drawn_is_one_line_and_a_defined_fallback(scene, tmp_path):
+    """A procedural texture draws untextured (the texture's default, white),
+    a curve without geometry is left out, both said once; a text object
+    draws through its mesh."""
+    scenes.add_camera(scene, location=(0.0, -8.0, 0.0))
+    textured = scenes.ff_material("Noise", diffuse=(0.8, 0.8, 0.8), texture_mode="MODULATE")
+    scenes.add_sphere(scene, textured, location=(-1.5, 0.0, 0.0), segments=16, rings=8)
+    bpy.ops.fixed_function.sync()
+    from bl_ext.user_default.fixed_function.nodes.texture import texture_node
+    noise = textured.node_tree.nodes.new("ShaderNodeTexNoise")
+    textured.node_tree.links.new(noise.outputs["Color"], texture_node(textured.node_tree).inputs["Texture Color"])
+    curve = bpy.data.objects.new("Empty curve", bpy.data.curves.new("Empty curve", "CURVE"))
+    scene.collection.objects.link(curve)
+    text = bpy.data.objects.new("Text", bpy.data.curves.new("Text", "FONT"))
+    text.data.body = "GL"
+    text.data.materials.append(scenes.ff_material("Letters", diffuse=(0.2, 0.8, 0.2)))
+    text.location, text.rotation_euler = (0.8, 0.0, -0.3), (math.pi / 2, 0.0, 0.0)
+    scene.collection.objects.link(text)
+    scenes.add_light(scene, "SUN", (0.0, -2.0, 1.0))
+    harness.configure_exact_render(scene, 96, 64)
+    image, passes, _seconds = engine_check.render(scene, tmp_path / "fallback.exr")
+    problems = _report().problems
+    assert sum("Noise Texture" in line and "untextured" in line for line in problems) == 1, problems
+    assert sum("'Empty curve'" in line for line in problems) == 1, problems
+    textured.fixed_function.texture_mode = "NONE"
+    bpy.data.objects.remove(curve)  # (the oracle reads meshes only)
+    plain, _passes, _seconds = engine_check.render(scene, tmp_path / "plain.exr")
+    assert np.abs(image - plain).max() <= 1e-6
+    errors = engine_check.oracle_errors(scene, plain, passes)
+    assert errors["max"] <= PIXEL_BOUND and (image[24:40, 50:80, 3] > 0.5).sum() > 20  # the letters drew
+
+
+def test_bad_input_draws_finite_and_as_the_oracle(scene, tmp_path):
+    """NaN and infinite settings (read as their defaults), a NaN and an
+    infinite colour attribute (glColor clamps them: NaN to 1), zero
+    custom normals, degenerate faces and a light on the surface."""
+    scenes.add_camera(scene, location=(0.0, -6.0, 2.0), target=(0.0, 0.0, 0.0))
+    material = scenes.ff_material("Bad", color_material="DIFFUSE", specular=(0.3, 0.3, 0.3), shininess=5.0)
+    for name in ("ambient", "emission"):
+        setattr(material.fixed_function, name, (math.nan, math.inf, 0.5))
+    material.fixed_function.shininess = math.nan
+    plane = scenes.add_plane(scene, material, size=4.0, subdivisions=5)
+    colours = plane.data.color_attributes.new("Col", "FLOAT_COLOR", "POINT")
+    values = np.tile([0.5, 0.3, 0.2, 1.0], (len(plane.data.vertices), 1))
+    values[7], values[20] = (math.nan, 0.2, 0.2, 1.0), (math.inf, -1.0, 0.4, 1.0)
+    colours.data.foreach_set("color", values.ravel())
+    degenerate = bpy.data.meshes.new("Degenerate")
+    degenerate.from_pydata([(0, 0, 0), (1, 0, 0), (2, 0, 0), (0.5, 0, 0.5), (0.5, 0, 0.5)],
+                           [], [(0, 1, 2), (0, 3, 4)])
+    degenerate.materials.append(material)
+    scene.collection.objects.link(bpy.data.objects.new("Degenerate", degenerate))
+    ball = scenes.add_sphere(scene, material, location=(-1.0, 0.0, 1.0), radius=0.5, segments=16, rings=8)
+    on_surface = ball.matrix_world @ ball.data.vertices[40].co
+    scenes.add_light(scene, "POINT", tuple(on_surface), constant_attenuation=0.0, quadratic_attenuation=1.0,
+                     name="On the surface")
+    light = scenes.add_light(scene, "SUN", (1.0, -2.0, 3.0))
+    light.data.fixed_function.diffuse = (math.nan, 0.5, 0.5)
+    harness.configure_exact_render(scene, 80, 60)
+    image, passes, _seconds = engine_check.render(scene, tmp_path / "bad.exr")
+    assert np.isfinite(image).all()
+    errors = engine_check.oracle_errors(scene, image, passes)
+    assert errors["interior"] > 1000 and errors["max"] <= PIXEL_BOUND
