@@ -78,7 +78,7 @@ def _render_py(batch, harness):
     import scenes as examples
     from bl_ext.user_default.fixed_function.core import oracle
     from bl_ext.user_default.fixed_function.core.presets import PRESETS
-    from devtools import compare, images, oracle_adapter
+    from devtools import compare, engine_check, images, oracle_adapter
 
     class RenderPy(batch.Batch):
         prog = name = "render.py"
@@ -125,13 +125,24 @@ def _render_py(batch, harness):
             super().configure(scene, args)
             if args.check:
                 scale = scene.render.resolution_percentage
+                engine = scene.render.engine
                 harness.configure_exact_render(scene, scene.render.resolution_x * scale // 100,
                                                scene.render.resolution_y * scale // 100,
                                                engine="CYCLES" if scene.render.engine == "CYCLES" else "EEVEE")
+                if engine == engine_check.ENGINE:
+                    scene.render.engine = engine
 
         def render_frame(self, scene, frame, part, args):
             if not args.check:
                 return super().render_frame(scene, frame, part, args)
+            if scene.render.engine == engine_check.ENGINE:  # at the pixel centres the engine draws
+                image, passes, seconds = engine_check.render(scene, self.workdir / "check.exr")
+                errors = engine_check.check_frame(scene, image, passes)
+                images.write_image(part, image, args.format)
+                sys.stderr.write(f"frame {frame}: max error {errors['max']:.2e} over {errors['interior']} interior "
+                                 f"pixels ({errors['edge']} edge pixels apart)\n")
+                return {"seconds": seconds, "max_error": errors["max"], "interior_pixels": errors["interior"],
+                        "edge_pixels": errors["edge"], "finite": errors["finite"]}
             reference = oracle_adapter.oracle_scene(scene)
             compare.add_geometry_aovs(scene, reference.blender_materials)
             try:

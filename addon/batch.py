@@ -34,6 +34,9 @@ from ..core import presets
 from . import material_setup, render_settings, scene_state, shading, sync
 
 FORMATS = {"png": ".png", "exr": ".exr"}
+#: --engine: Blender's name for each (the Fixed Function engine reads the
+#: settings itself: no sync per frame).
+ENGINES = {"CYCLES": "CYCLES", "EEVEE": "BLENDER_EEVEE", "FIXED_FUNCTION": "FIXED_FUNCTION"}
 #: Blender's frame range (MINAFRAME, MAXFRAME).
 FRAME_LIMITS = (-1048574, 1048574)
 EXIT_JOB, EXIT_FAILED, EXIT_INTERRUPTED = 2, 1, 130
@@ -306,6 +309,7 @@ class Batch:
             render_settings.apply(scene, args.samples or 1)
         elif args.samples:
             scene.cycles.samples = scene.eevee.taa_render_samples = args.samples
+            scene.fixed_function_render.samples = args.samples
         settings = scene.render.image_settings
         settings.media_type = "IMAGE"
         if args.format == "exr":
@@ -348,7 +352,8 @@ class Batch:
         parser.add_argument("--convert-principled", action="store_true",
                             help="first set those materials' GL colours from their Principled BSDF")
         parser.add_argument("--preset", help="give those materials a classic OpenGL material (see --list)")
-        parser.add_argument("--engine", choices=("CYCLES", "EEVEE"), help="render engine (default: the file's)")
+        parser.add_argument("--engine", choices=tuple(ENGINES), help="render engine (default: the file's; "
+                                                                      "FIXED_FUNCTION draws with the GPU, no sync)")
         parser.add_argument("--resolution", type=_resolution, help="WIDTHxHEIGHT (default: the file's)")
         parser.add_argument("--samples", type=_samples,
                             help="samples per pixel (default 1: exactly GL, aliased like GL; more antialias)")
@@ -445,8 +450,8 @@ class Batch:
                 continue
             check_writable(path, f"frame {frame} to")
             scene.frame_set(frame)
-            report = sync.sync_scene(scene)
-            if report.error is not None:
+            report = sync.sync_scene(scene) if scene.render.engine != ENGINES["FIXED_FUNCTION"] else None
+            if report is not None and report.error is not None:
                 raise BatchError(f"frame {frame}: {report.error}", EXIT_FAILED)
             entry = {"frame": frame, "path": str(path), **self._render_whole(scene, frame, path, args)}
             self.summary["frames"].append(entry)
@@ -464,7 +469,7 @@ class Batch:
         if not any(layer.use for layer in scene.view_layers):
             raise BatchError(f"scene {scene.name!r} has no view layer enabled for rendering")
         if args.engine:
-            scene.render.engine = "CYCLES" if args.engine == "CYCLES" else "BLENDER_EEVEE"
+            scene.render.engine = ENGINES[args.engine]
         if args.resolution:
             scene.render.resolution_x, scene.render.resolution_y = args.resolution
             scene.render.resolution_percentage = 100
