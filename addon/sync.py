@@ -356,6 +356,8 @@ def _vertex_objects(users: dict, shade_models: dict) -> dict:
         if model == "PIXEL":
             continue
         for context, uses in users.get(material, []):
+            if context.scene.render.engine == "FIXED_FUNCTION":
+                continue  # the render engine lights vertices itself: no modifier to evaluate each frame
             for use in uses:
                 if use.obj is None:
                     key = ("instance", material.name_full)

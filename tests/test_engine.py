@@ -535,3 +535,25 @@ def test_bad_input_draws_finite_and_as_the_oracle(scene, tmp_path):
     assert np.isfinite(image).all()
     errors = engine_check.oracle_errors(scene, image, passes)
     assert errors["interior"] > 1000 and errors["max"] <= PIXEL_BOUND
+
+
+def test_the_node_paths_vertex_modifier_is_left_out_while_the_engine_renders(scene, tmp_path):
+    """Per-vertex materials: the engine lights vertices itself, so the
+    node path's Geometry Nodes modifier (evaluated each frame) goes while
+    the scene renders with the engine and comes back for Cycles."""
+    from bl_ext.user_default.fixed_function.nodes import vertex_lighting
+    scenes.add_camera(scene)
+    sphere = scenes.add_sphere(scene, scenes.ff_material("Gouraud", shade_model="SMOOTH"), segments=16, rings=8)
+    scenes.add_light(scene, "SUN", (1.0, -2.0, 1.0))
+    harness.configure_exact_render(scene, 48, 48)
+    bpy.ops.fixed_function.sync()
+    assert vertex_lighting.generated_modifiers(sphere)
+    scene.render.engine = engine_check.ENGINE
+    bpy.context.view_layer.update()  # the update handler syncs
+    assert not vertex_lighting.generated_modifiers(sphere)
+    scene.render.engine = "CYCLES"
+    bpy.context.view_layer.update()
+    assert vertex_lighting.generated_modifiers(sphere)
+    from devtools import vertex_adapter
+    result = vertex_adapter.measure(scene, tmp_path / "cycles.exr")
+    assert result["render_max"] <= PIXEL_BOUND and result["pixels"] > 200
