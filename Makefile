@@ -48,6 +48,7 @@ test-slow: setup
 
 bench: setup
 	$(BIN)/python bench/run.py --out bench
+	$(BIN)/python bench/engine.py --out bench
 
 zip: setup
 	$(BIN)/python -c 'from devtools import harness; print(harness.build_zip(__import__("pathlib").Path("dist")))'

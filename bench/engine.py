@@ -1,0 +1,412 @@
+"""Benchmark: the Fixed Function engine against the node path's renderers and
+Mesa's own fixed-function pipeline, side by side in one run.
+
+    python bench/engine.py [--resolutions 512x512,1920x1080] [--lights 1,8,64]
+                           [--triangles 2k,131k,1M] [--renderers engine,mesa,svm,osl,eevee,floors]
+                           [--repeats 3] [--frames 6] [--out bench]
+
+For each configuration (a UV sphere of about 2k, 131k or 1M triangles,
+Blinn-Phong, lit by 1, 8 or 64 attenuated point lights, at each
+resolution), every time is a median of ``--repeats`` (the engine's of the
+frames of one animation render), measured in the same process one after
+the other:
+
+* the engine per vertex (SMOOTH, what GL drew) and per pixel (PIXEL, the
+  node path's image): the first frame (compiles, uploads) and each frame
+  of an animation (a light moves: no sync, no mesh read), with where the
+  frame's time goes: reading the scene, preparing, submitting the draw,
+  reading the image back (which waits for the rasteriser), and Blender's
+  own handling of the result;
+* Mesa's fixed-function pipeline (OSMesa, ``glDrawElements`` with the same
+  indexed vertices, float read-back; GL has 8 lights: none for 64);
+* Cycles with the generated trees (SVM and OSL) and EEVEE with them
+  (first frame, with its shader compile, then steady), and the
+  constant-Emission floors of Cycles (emission sampling off) and EEVEE.
+
+Rows measured replace those of the same configuration in ``engine.json``,
+so a subset can be measured again; ``engine.md`` and ``engine.png`` are
+written from all rows.  Not a test: timings on a shared machine are noisy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from devtools import harness  # noqa: E402
+
+#: (segments, rings) of the UV sphere: 2 segments (rings - 1) triangles.
+TRIANGLES = {"2k": (32, 33), "131k": (256, 257), "1M": (724, 725)}
+RENDERERS = ("engine", "mesa", "svm", "osl", "eevee", "floors")
+TARGET = ("1920x1080", 8, "131k")
+
+
+def build(tessellation: tuple[int, int], lights: int, width: int, height: int):
+    """The benchmark scene, synced for the node path (PIXEL trees)."""
+    import bpy
+    from devtools import scenes
+    scene = harness.new_scene()
+    scene.fixed_function.cull_threshold = 0.0
+    scenes.add_camera(scene, location=(0.0, -4.2, 0.8), target=(0.0, 0.0, 0.0), lens=40)
+    material = scenes.ff_material("Bench", model="BLINN_PHONG", diffuse=(0.7, 0.5, 0.3), specular=(0.8,) * 3,
+                                  shininess=32.0)
+    scenes.add_sphere(scene, material, segments=tessellation[0], rings=tessellation[1])
+    rng = np.random.default_rng(1)
+    for i in range(lights):
+        angle = 2.0 * math.pi * i / lights
+        colour = tuple(rng.uniform(0.3, 1.0, 3) / max(1.0, lights / 4.0))
+        scenes.add_light(scene, "POINT", location=(3.0 * math.cos(angle), 3.0 * math.sin(angle) - 1.0, 2.0),
+                         name=f"L{i:02d}", color=colour, quadratic_attenuation=0.05, ambient=(0.05, 0.05, 0.05))
+    harness.configure_exact_render(scene, width, height)
+    scene.render.use_persistent_data = True  # Cycles keeps its BVH between frames: its best case
+    for layer in scene.view_layers:
+        layer.use_pass_z = False
+    bpy.ops.fixed_function.sync()
+    return scene, material
+
+
+def _render_seconds(scene) -> float:
+    import bpy
+    start = time.perf_counter()
+    bpy.ops.render.render(write_still=False, scene=scene.name)
+    return time.perf_counter() - start
+
+
+def first_and_steady(scene, repeats: int) -> dict:
+    """The first render (compiles, builds) and the median of the next."""
+    first = _render_seconds(scene)
+    return {"first_seconds": first, "seconds": statistics.median(_render_seconds(scene) for _ in range(repeats))}
+
+
+def animate(scene, frames: int, workdir: Path) -> tuple[np.ndarray, list[dict]]:
+    """Render an animation of ``frames`` + 1 frames in which a light moves
+    (no sync, no mesh changes): each frame's seconds from its start to the
+    next one's (Blender's frame change, the render, the result, the file),
+    the first left out, and the engine's report of each frame."""
+    import bpy
+    from bl_ext.user_default.fixed_function.addon.engine import report
+    light = bpy.data.objects["L00"]
+    for frame in (1, frames + 1):
+        light.location.z = 2.0 + 0.05 * frame
+        light.keyframe_insert("location", frame=frame)
+    scene.frame_start, scene.frame_end = 1, frames + 1
+    settings = scene.render.image_settings
+    settings.media_type, settings.file_format = "IMAGE", "BMP"  # writing the frame: as little as Blender allows
+    scene.render.filepath = str(workdir / "frame_")
+    starts, inside = [], []
+    pre = lambda *_a: starts.append(time.perf_counter())  # noqa: E731
+    post = lambda *_a: inside.append(dict(report.last_report.timings))  # noqa: E731
+    bpy.app.handlers.render_pre.append(pre)
+    bpy.app.handlers.render_post.append(post)
+    try:
+        bpy.ops.render.render(animation=True, scene=scene.name)
+        starts.append(time.perf_counter())
+    finally:
+        bpy.app.handlers.render_pre.remove(pre)
+        bpy.app.handlers.render_post.remove(post)
+    scene.frame_set(1)
+    return np.diff(starts)[1:], inside[1:]  # the animation's first frame compares its meshes: left out
+
+
+def engine_rows(scene, material, shade_model: str, frames: int, workdir: Path) -> dict:
+    """The engine: a first frame from nothing (reading, uploading,
+    compiling), then the frames of an animation, timed whole and inside
+    the engine."""
+    from bl_ext.user_default.fixed_function.addon.engine import final, report
+    scene.render.engine = "FIXED_FUNCTION"
+    material.fixed_function.shade_model = shade_model
+    final.reset()
+    first = _render_seconds(scene)
+    compiled = list(report.last_report.compiled)
+    walls, steady = animate(scene, frames, workdir)
+    parts = {name: statistics.median(t.get(name, 0.0) for t in steady)
+             for name in ("scene", "prepare", "draw", "read_back", "result", "total")}
+    return {"first_seconds": first, "seconds": float(np.median(walls)), "engine_seconds": parts["total"],
+            "parts": parts, "mesh_reads": sum(t.get("mesh_reads", 0) for t in steady),
+            "compile_seconds": [seconds for _name, seconds in compiled],
+            "programs": [name for name, _seconds in compiled]}
+
+
+def floor_row(scene, repeats: int, frames: int, workdir: Path) -> dict:
+    """A floor: F12 (first, then steady) and, for Cycles, an animation
+    frame timed as the engine's are."""
+    result = first_and_steady(scene, repeats)
+    if scene.render.engine == "CYCLES":
+        walls, _inside = animate(scene, frames, workdir)
+        result = {**result, "f12_seconds": result["seconds"], "seconds": float(np.median(walls))}
+    return result
+
+
+def mesa_row(scene, repeats: int) -> dict | None:
+    """Mesa's fixed-function pipeline drawing the sphere's indexed vertices
+    (the SMOOTH stream the engine uploads) with the same state."""
+    import bpy
+    from bl_ext.user_default.fixed_function.addon import scene_state
+    from bl_ext.user_default.fixed_function.addon.engine.meshes import read_mesh
+    from bl_ext.user_default.fixed_function.core.streams import stream
+    from devtools import mesa_pipeline, oracle_adapter
+    if mesa_pipeline.available() is not None:
+        return None
+    layer = scene.view_layers[0]
+    context = scene_state.gather(scene, layer)
+    lights = [scene_state.light_params(src, name) for name, src in context.lights.items()]
+    if len(lights) > mesa_pipeline.MAX_LIGHTS:
+        return None
+    sphere = next(o for o in scene.objects if o.type == "MESH")
+    mesh = sphere.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
+    data = stream(read_mesh(mesh), "SMOOTH", 1)
+    camera = oracle_adapter.camera_from_scene(scene)
+    material = scene_state.material_params(bpy.data.materials["Bench"])
+    state = mesa_pipeline.MesaScene([], [material], ["SMOOTH"], lights, scene_state.scene_params(scene),
+                                    np.asarray(camera.matrix, float), np.asarray(camera.frame, float),
+                                    camera.orthographic, scene.camera.data.clip_start, scene.camera.data.clip_end,
+                                    camera.width, camera.height)
+    context_gl = mesa_pipeline.context(camera.width, camera.height)
+    draw = lambda: mesa_pipeline.draw_arrays(context_gl, state, data.attributes["ff_position"],  # noqa: E731
+                                             data.attributes["ff_normal"], data.indices, material)
+    first = draw()
+    return {"first_seconds": first, "seconds": statistics.median(draw() for _ in range(repeats)),
+            "gl_vertices": data.vertex_count, "gl_triangles": len(data.indices)}
+
+
+def floor_material():
+    import bpy
+    floor = bpy.data.materials.get("Floor") or bpy.data.materials.new("Floor")
+    tree = floor.node_tree
+    tree.nodes.clear()
+    emission = tree.nodes.new("ShaderNodeEmission")
+    emission.inputs["Color"].default_value = (0.5, 0.5, 0.5, 1.0)
+    tree.links.new(emission.outputs[0], tree.nodes.new("ShaderNodeOutputMaterial").inputs["Surface"])
+    floor.cycles.emission_sampling = "NONE"
+    return floor
+
+
+def measure(resolution: str, lights: int, triangles: str, renderers, repeats: int, frames: int,
+            workdir: Path) -> list[dict]:
+    import bpy
+    width, height = (int(v) for v in resolution.split("x"))
+    scene, material = build(TRIANGLES[triangles], lights, width, height)
+    base = {"resolution": resolution, "lights": lights, "triangles": triangles}
+    rows = []
+
+    def row(renderer, result):
+        if result is None:
+            return
+        rows.append({"renderer": renderer, **base, **result})
+        extra = f" (first {result['first_seconds']:.3f} s)" if "first_seconds" in result else ""
+        print(f"  {resolution:>9s} {lights:3d} lights {triangles:>4s}  {renderer:14s} {result['seconds']:8.3f} s"
+              f"{extra}", flush=True)
+
+    if "engine" in renderers:
+        for shade_model in ("SMOOTH", "PIXEL"):
+            row(f"engine {shade_model}", engine_rows(scene, material, shade_model, frames, workdir))
+        material.fixed_function.shade_model = "PIXEL"
+    if "mesa" in renderers:
+        row("mesa", mesa_row(scene, repeats))
+    scene.render.engine = "CYCLES"
+    bpy.ops.fixed_function.sync()
+    if "svm" in renderers:
+        scene.cycles.shading_system = False
+        bpy.ops.fixed_function.sync()
+        row("cycles svm", first_and_steady(scene, repeats))
+    if "osl" in renderers:
+        scene.cycles.shading_system = True
+        bpy.ops.fixed_function.sync()
+        row("cycles osl", first_and_steady(scene, repeats))
+        scene.cycles.shading_system = False
+        bpy.ops.fixed_function.sync()
+    if "eevee" in renderers:
+        scene.render.engine = "BLENDER_EEVEE"
+        row("eevee", first_and_steady(scene, repeats))
+    if "floors" in renderers:
+        sphere = next(o for o in scene.objects if o.type == "MESH")
+        sphere.material_slots[0].material = floor_material()
+        scene.render.engine = "CYCLES"
+        row("cycles floor", floor_row(scene, repeats, frames, workdir))
+        scene.render.engine = "BLENDER_EEVEE"
+        row("eevee floor", floor_row(scene, repeats, frames, workdir))
+    return rows
+
+
+# --------------------------------------------------------------------------
+# Writing
+
+
+def _key(row: dict) -> tuple:
+    return (row["renderer"], row["resolution"], row["lights"], row["triangles"])
+
+
+def _order(row: dict) -> tuple:
+    return (row["resolution"] != "512x512", list(TRIANGLES).index(row["triangles"]), row["lights"])
+
+
+COLUMNS = ("engine SMOOTH", "engine PIXEL", "mesa", "cycles svm", "cycles osl", "cycles floor", "eevee",
+           "eevee floor")
+
+
+def markdown(rows: list[dict]) -> str:
+    by = {_key(r): r for r in rows}
+    configs = sorted({(r["resolution"], r["lights"], r["triangles"]) for r in rows},
+                     key=lambda c: _order({"resolution": c[0], "lights": c[1], "triangles": c[2]}))
+    lines = ["Frame seconds, medians.  The engine and the Cycles floor: an animation frame (frame change, render, "
+             "result, writing the file), the engine's first frame (reading, uploading, compiling) in brackets, the "
+             "floor's F12 in square brackets; EEVEE: F12, its first (with its shader compile) in brackets; the "
+             "others F12.", "",
+             "| resolution | lights | triangles | " + " | ".join(COLUMNS) + " |",
+             "| --- | --- | --- | " + " | ".join("---" for _ in COLUMNS) + " |"]
+    for resolution, lights, triangles in configs:
+        cells = []
+        for column in COLUMNS:
+            r = by.get((column, resolution, lights, triangles))
+            if r is None:
+                cells.append("n/a" if column == "mesa" and lights > 8 else "")
+            elif column.startswith("engine") or column == "eevee":
+                cells.append(f"{r['seconds']:.3f} ({r['first_seconds']:.2f})")
+            elif column == "cycles floor":
+                cells.append(f"{r['seconds']:.3f} [{r['f12_seconds']:.3f}]")
+            else:
+                cells.append(f"{r['seconds']:.3f}")
+        lines.append(f"| {resolution} | {lights} | {triangles} | " + " | ".join(cells) + " |")
+    lines += ["", "Where an engine frame's time goes (medians of the animation's frames, seconds):", "",
+              "| resolution | lights | triangles | shade model | frame | scene | prepare | draw (submit) | "
+              "read-back (waits for the rasteriser) | result (Blender) | rest (frame change, file) | programs, "
+              "compile ms |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for resolution, lights, triangles in configs:
+        for shade in ("SMOOTH", "PIXEL"):
+            r = by.get((f"engine {shade}", resolution, lights, triangles))
+            if r is None:
+                continue
+            p = r["parts"]
+            compile_ms = ", ".join(f"{1e3 * s:.0f}" for s in r["compile_seconds"])
+            lines.append(f"| {resolution} | {lights} | {triangles} | {shade} | {r['seconds']:.3f} | {p['scene']:.3f} | "
+                         f"{p['prepare']:.3f} | {p['draw']:.3f} | {p['read_back']:.3f} | {p['result']:.3f} | "
+                         f"{r['seconds'] - p['total']:.3f} | {len(r['compile_seconds'])}: {compile_ms} |")
+    lines += ["", *targets(by)]
+    return "\n".join(lines) + "\n"
+
+
+def targets(by: dict) -> list[str]:
+    resolution, lights, triangles = TARGET
+    engine = by.get(("engine SMOOTH", resolution, lights, triangles))
+    lines = [f"Targets at {resolution}, {lights} lights, {triangles} triangles:"]
+    if engine is None:
+        return lines + ["- not measured in these rows"]
+    mesa = by.get(("mesa", resolution, lights, triangles))
+    floor = by.get(("cycles floor", resolution, lights, triangles))
+    wide = by.get(("engine SMOOTH", resolution, 64, triangles))
+    if mesa is not None:
+        ratio = engine["seconds"] / mesa["seconds"]
+        lines.append(f"- animation frame {engine['seconds']:.3f} s against Mesa's fixed-function frame "
+                     f"{mesa['seconds']:.3f} s: {ratio:.2f} x (target at most 1.5 x: {'met' if ratio <= 1.5 else 'missed'}); "
+                     f"the engine's own part {engine['engine_seconds']:.3f} s, {engine['engine_seconds'] / mesa['seconds']:.2f} x")
+    if floor is not None:
+        speed = floor["seconds"] / engine["seconds"]
+        lines.append(f"- {speed:.2f} x faster than the Cycles constant-Emission floor's animation frame "
+                     f"({floor['seconds']:.3f} s, emission sampling off; target at least 3 x: "
+                     f"{'met' if speed >= 3.0 else 'missed'}); its F12 {floor['f12_seconds']:.3f} s, "
+                     f"{floor['f12_seconds'] / engine['seconds']:.2f} x")
+    if wide is not None:
+        ratio = wide["seconds"] / engine["seconds"]
+        lines.append(f"- 64 lights per vertex {wide['seconds']:.3f} s, {ratio:.2f} x the 8-light frame "
+                     f"(target at most 2 x: {'met' if ratio <= 2.0 else 'missed'})")
+    return lines
+
+
+PLOT_COLOURS = {"engine SMOOTH": (0.2, 0.9, 0.3), "engine PIXEL": (0.2, 0.6, 1.0), "mesa": (1.0, 1.0, 1.0),
+                "cycles svm": (0.9, 0.4, 0.1), "cycles osl": (0.9, 0.8, 0.2), "cycles floor": (0.6, 0.3, 0.1),
+                "eevee": (0.8, 0.3, 0.8), "eevee floor": (0.5, 0.2, 0.5)}
+
+
+def plot(rows: list[dict], path: Path, width: int = 1100, height: int = 520) -> None:
+    """Frame seconds (log) per configuration, one panel per resolution, one
+    colour per renderer (OpenImageIO draws it: matplotlib is not a
+    dependency)."""
+    import OpenImageIO as oiio
+    image = np.full((height, width, 3), 0.08, np.float32)
+    buf = oiio.ImageBuf(image)
+    text = lambda x, y, s, size=14, colour=(0.85, 0.85, 0.85): oiio.ImageBufAlgo.render_text(  # noqa: E731
+        buf, int(x), int(y), s, size, "", colour)
+    seconds = [r["seconds"] for r in rows if r["seconds"] > 0]
+    if not seconds:
+        buf.write(str(path), "uint8")
+        return
+    y0, y1 = math.floor(math.log10(min(seconds))), math.ceil(math.log10(max(seconds)))
+    y1 = y1 if y1 > y0 else y0 + 1
+    top, bottom, legend = 40, height - 70, 170
+    panels = sorted({r["resolution"] for r in rows}, key=lambda s: s != "512x512")
+    panel_width = (width - legend - 80) // max(len(panels), 1)
+    configs = [(t, l) for t in TRIANGLES for l in (1, 8, 64)]
+    to_y = lambda s: bottom - (math.log10(s) - y0) / (y1 - y0) * (bottom - top)  # noqa: E731
+    for p, resolution in enumerate(panels):
+        left = 80 + p * panel_width
+        oiio.ImageBufAlgo.render_line(buf, left, bottom, left + panel_width - 20, bottom, (0.6, 0.6, 0.6))
+        oiio.ImageBufAlgo.render_line(buf, left, top, left, bottom, (0.6, 0.6, 0.6))
+        text(left + 10, top - 12, resolution, 16)
+        step = (panel_width - 40) / len(configs)
+        for i, (triangles, lights) in enumerate(configs):
+            x = left + 20 + (i + 0.5) * step
+            text(x - 8, bottom + 18, str(lights), 12)
+            if lights == 8:
+                text(x - 14, bottom + 36, triangles, 13)
+            for k, (renderer, colour) in enumerate(PLOT_COLOURS.items()):
+                r = next((r for r in rows if r["renderer"] == renderer and r["resolution"] == resolution
+                          and r["lights"] == lights and r["triangles"] == triangles), None)
+                if r is not None and r["seconds"] > 0:
+                    px, py = int(x - 10 + 20 * k / len(PLOT_COLOURS)), int(to_y(r["seconds"]))
+                    oiio.ImageBufAlgo.render_box(buf, px - 3, py - 3, px + 3, py + 3, colour, True)
+    for e in range(y0, y1 + 1):
+        text(20, to_y(10.0 ** e) + 5, f"1e{e} s", 13)
+    for i, (renderer, colour) in enumerate(PLOT_COLOURS.items()):
+        y = top + 10 + 24 * i
+        oiio.ImageBufAlgo.render_box(buf, width - legend, y - 10, width - legend + 10, y, colour, True)
+        text(width - legend + 18, y, renderer, 14, colour)
+    text(80, height - 10, "frame seconds per configuration: lights (1, 8, 64) under triangles (2k, 131k, 1M)", 14)
+    buf.write(str(path), "uint8")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--resolutions", default="512x512,1920x1080")
+    parser.add_argument("--lights", default="1,8,64")
+    parser.add_argument("--triangles", default=",".join(TRIANGLES))
+    parser.add_argument("--renderers", default=",".join(RENDERERS), help=f"any of {', '.join(RENDERERS)}")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--frames", type=int, default=6, help="animation frames timed for the engine")
+    parser.add_argument("--out", type=Path, default=ROOT / "bench")
+    args = parser.parse_args(argv)
+    renderers = args.renderers.split(",")
+    unknown = set(renderers) - set(RENDERERS) | set(args.triangles.split(",")) - set(TRIANGLES)
+    if unknown:
+        parser.error(f"unknown {', '.join(sorted(unknown))}")
+    workdir = Path(tempfile.mkdtemp(prefix="ff-bench-engine-"))
+    harness.load_extension(workdir)
+    path = args.out / "engine.json"
+    rows = json.loads(path.read_text())["rows"] if path.is_file() else []
+    print("frame seconds, medians (engine: animation frames):", flush=True)
+    for resolution in args.resolutions.split(","):
+        for triangles in args.triangles.split(","):
+            for lights in (int(v) for v in args.lights.split(",")):
+                measured = measure(resolution, lights, triangles, renderers, args.repeats, args.frames, workdir)
+                keys = {_key(r) for r in measured}
+                rows = sorted([r for r in rows if _key(r) not in keys] + measured, key=_order)
+                args.out.mkdir(parents=True, exist_ok=True)
+                path.write_text(json.dumps({"rows": rows}, indent=2))
+                (args.out / "engine.md").write_text(markdown(rows))
+                plot(rows, args.out / "engine.png")
+    print(markdown(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
