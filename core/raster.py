@@ -50,6 +50,10 @@ OBJECT_STRUCT = "struct FFObject { mat4 model; mat4 normal_matrix; vec4 colour; 
 SAMPLER = "ff_image"
 #: Fragment outputs: the colour, and the depth along the view axis (Blender's Depth pass).
 COLOUR_OUT, DEPTH_OUT = "ff_out_colour", "ff_out_depth"
+UV_VARYING = "v_uv"
+#: The face's front as Blender has it, whatever the transform (a mirroring
+#: one turns the winding the rasteriser sees).
+FACING = f"(gl_FrontFacing != ({OBJECT_BLOCK[1]}.facing.x < 0.0))"
 
 
 @dataclass(frozen=True)
@@ -135,6 +139,7 @@ def stages(key: DrawKey, sides: int) -> tuple[MaterialProgram, ...]:
 
 
 def number_inputs(programs) -> list:
+    """The number and frame inputs of ``programs``: what the material block holds."""
     return [item for program in programs for item in program.program.inputs if item.role in ("number", "frame")]
 
 
@@ -174,7 +179,7 @@ def program_source(key: DrawKey) -> ProgramSource:
     return _per_vertex(key, programs, block, numbers, sides)
 
 
-def _viewer(material: MaterialKey) -> dict[str, str]:
+def _viewer() -> dict[str, str]:
     return {S.EYE: f"{FRAME_BLOCK[1]}.eye.xyz", S.VIEW_AXIS: f"{FRAME_BLOCK[1]}.view_axis.xyz"}
 
 
@@ -193,10 +198,6 @@ def _texture_feeds(key: DrawKey) -> tuple[list[str], dict[str, str]]:
     if key.texture.alpha:
         feeds[S.TEXTURE_ALPHA] = "ff_texel.a"
     return [f"    vec4 ff_texel = ff_sample({UV_VARYING});"], feeds
-
-
-UV_VARYING = "v_uv"
-FACING = f"(gl_FrontFacing != ({OBJECT_BLOCK[1]}.facing.x < 0.0))"  # the face's front, whatever the transform
 
 
 def _vertex_common(lit_at: str) -> list[str]:
@@ -226,7 +227,7 @@ def _per_pixel(key: DrawKey, program: MaterialProgram, block: UniformLayout,
     varyings = [("v_position", "vec3", "smooth"), ("v_normal", "vec3", "smooth"), ("v_depth", "float", "smooth")]
     vertex = _vertex_common(POSITION) + ["    v_position = ff_world.xyz;",
                                               f"    v_normal = {_world_normal(NORMAL)};"]
-    feeds = {**numbers, **_viewer(key.material), S.POSITION: "v_position", S.NORMAL: "ff_n"}
+    feeds = {**numbers, **_viewer(), S.POSITION: "v_position", S.NORMAL: "ff_n"}
     if key.colour:
         if key.colour == "ATTRIBUTE":
             attributes.append((COLOUR, "vec4"))
@@ -256,7 +257,7 @@ def _per_vertex(key: DrawKey, programs, block: UniformLayout, numbers: Mapping[s
     qualifier = "flat" if flat else "smooth"
     varyings = [("v_depth", "float", "smooth")]
     vertex = _vertex_common(position) + [f"    vec3 ff_n = {_world_normal(normal)};"]
-    feeds = {**numbers, **_viewer(key.material), S.POSITION: "ff_world.xyz", S.NORMAL: "ff_n"}
+    feeds = {**numbers, **_viewer(), S.POSITION: "ff_world.xyz", S.NORMAL: "ff_n"}
     if key.colour:
         if key.colour == "ATTRIBUTE":
             attributes.append((colour, "vec4"))

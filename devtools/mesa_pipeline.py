@@ -184,7 +184,7 @@ def _lights(scene: MesaScene) -> None:
             GL.glLightf(gl_light, GL.GL_SPOT_CUTOFF, 180.0)
 
 
-def _material(material, scene) -> None:
+def _material(material) -> None:
     from OpenGL import GL
     face = GL.GL_FRONT_AND_BACK
     GL.glMaterialfv(face, GL.GL_AMBIENT, (*material.ambient, 1.0))
@@ -231,7 +231,7 @@ def render(context: Context, scene: MesaScene) -> tuple[np.ndarray, np.ndarray, 
         faces = [f for f in scene.faces if f.material == number]
         if material is None or not faces:
             continue
-        _material(material, params)
+        _material(material)
         _draw(faces, scene.shade_models[number], lit=True)
     GL.glFinish()
     seconds = time.perf_counter() - start
@@ -303,7 +303,6 @@ def mesa_scene(scene) -> MesaScene:
     in world space, with their materials (fixed-function ones; others
     None), shade models, the lights and the camera (``vertex_adapter``
     reads them the node path's way)."""
-    import bpy
     from devtools import vertex_adapter
     reference = vertex_adapter.vertex_scene(scene)
     faces: list[Face] = []
@@ -361,7 +360,7 @@ def draw_arrays(context: Context, scene: MesaScene, positions: np.ndarray, norma
     GL.glEnable(GL.GL_LIGHTING)
     _lights(scene)
     GL.glLightModelfv(GL.GL_LIGHT_MODEL_AMBIENT, (*scene.scene.global_ambient, 1.0))
-    _material(material, scene.scene)
+    _material(material)
     GL.glShadeModel(GL.GL_SMOOTH)
     positions = np.ascontiguousarray(positions, np.float32)
     normals = np.ascontiguousarray(normals, np.float32)

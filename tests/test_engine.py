@@ -402,7 +402,7 @@ class _ViewportProbe(bpy.types.RenderEngine):
     job = None
 
     def render(self, depsgraph):
-        _ViewportProbe.result = _ViewportProbe.job(depsgraph)
+        _ViewportProbe.result = _ViewportProbe.job(self, depsgraph)
         result = self.begin_result(0, 0, 4, 4)
         self.end_result(result)
 
@@ -439,7 +439,7 @@ def test_viewport_draws_as_f12_and_navigates_without_reading_meshes(scene, tmp_p
     turned.translation.x += 0.7
     state = viewport.ViewportState()
 
-    def draw(depsgraph):
+    def draw(_engine, depsgraph):
         state.update(depsgraph)
         images = []
         for matrix in (camera.matrix_world, turned):
@@ -460,13 +460,53 @@ def test_viewport_draws_as_f12_and_navigates_without_reading_meshes(scene, tmp_p
     other.data.vertices[0].co.z += 0.3
     other.data.update()
 
-    def update_again(depsgraph):
+    def update_again(_engine, depsgraph):
         state.update(depsgraph)
         state.draw(viewport.viewport_view(np.linalg.inv(np.array(camera.matrix_world)), window), 80, 60)
         return state.renderer.meshes.reads
 
     assert _in_gpu_context(scene, update_again) == 3  # the edited mesh alone
-    _in_gpu_context(scene, lambda _depsgraph: state.release())  # GPU data freed where it lives
+    _in_gpu_context(scene, lambda _engine, _depsgraph: state.release())  # GPU data freed where it lives
+
+
+def test_view_draw_shows_the_scene_linear_image_in_the_region(scene, tmp_path):
+    """``view_draw`` as Blender calls it (the region's framebuffer bound,
+    pixel-space matrices set up, the RegionView3D's matrices): the region
+    shows the F12 image, scene linear (the viewport's colour management
+    applies the view transform after the engine), opaque where drawn."""
+    import types
+    import gpu
+    from mathutils import Matrix
+    from bl_ext.user_default.fixed_function.addon.engine import viewport
+    camera = scenes.add_camera(scene, location=(0.5, -6.0, 1.5), target=(0.0, 0.0, 0.0))
+    scenes.add_sphere(scene, scenes.ff_material("Shown", diffuse=(0.3, 0.6, 0.8)), segments=24, rings=12)
+    scenes.add_light(scene, "SUN", (1.0, -2.0, 1.0))
+    harness.configure_exact_render(scene, 80, 60)
+    f12, _passes, _seconds = engine_check.render(scene, tmp_path / "f12.exr")
+    window = camera.calc_matrix_camera(bpy.context.evaluated_depsgraph_get(), x=80, y=60)
+
+    def view_draw(engine, depsgraph):
+        context = types.SimpleNamespace(region=types.SimpleNamespace(width=80, height=60),
+                                        region_data=types.SimpleNamespace(
+                                            view_matrix=camera.matrix_world.inverted(), window_matrix=window))
+        region = gpu.types.GPUOffScreen(80, 60, format="RGBA32F")
+        with region.bind(), gpu.matrix.push_pop(), gpu.matrix.push_pop_projection():
+            framebuffer = gpu.state.active_framebuffer_get()
+            framebuffer.clear(color=(0.0, 0.0, 0.0, 0.0))
+            gpu.matrix.load_identity()  # ED_region_pixelspace: one unit a pixel
+            gpu.matrix.load_projection_matrix(Matrix(((2 / 80, 0, 0, -1), (0, 2 / 60, 0, -1), (0, 0, -1, 0),
+                                                      (0, 0, 0, 1))))
+            viewport.view_draw(engine, context, depsgraph)
+            pixels = gpu.types.Buffer("FLOAT", 80 * 60 * 4)
+            framebuffer.read_color(0, 0, 80, 60, 4, 0, "FLOAT", data=pixels)
+        viewport.state_of(engine).release()
+        return np.frombuffer(memoryview(pixels), np.float32).reshape(60, 80, 4)[::-1].copy()
+
+    shown = _in_gpu_context(scene, view_draw)
+    covered = f12[..., 3] > 0.5
+    assert covered.sum() > 500
+    # Blender's camera matrix and its inverse for the view, not the engine's: equal to rounding
+    assert np.abs(shown[covered] - f12[covered]).max() <= 1e-5
 
 
 # --------------------------------------------------------------------------

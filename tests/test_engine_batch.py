@@ -11,7 +11,6 @@ import sys
 
 import bpy
 import numpy as np
-import pytest
 
 from conftest import ROOT
 from devtools import harness

@@ -96,7 +96,7 @@ class Renderer:
                 if program is None:
                     continue
                 uploaded = self.meshes.uploaded(item.geometry, item.mesh, material.spec, len(item.slots),
-                                                item.flagged, item.obj)
+                                                item.flagged)
                 if uploaded.batch is None or slot not in uploaded.ranges:
                     continue
                 texture = None

@@ -68,8 +68,7 @@ class MeshCache:
         self.reads = 0
         self.uploads = 0
 
-    def uploaded(self, key: tuple, mesh: bpy.types.Mesh, spec: StreamSpec, slots: int, flagged: bool,
-                 obj: bpy.types.Object) -> Uploaded:
+    def uploaded(self, key: tuple, mesh: bpy.types.Mesh, spec: StreamSpec, slots: int, flagged: bool) -> Uploaded:
         """The stream of ``mesh`` for ``spec``: from the cache unless
         ``flagged`` (the depsgraph says its geometry changed) and its arrays
         differ from those uploaded."""
@@ -77,14 +76,14 @@ class MeshCache:
         if geometry is not None and flagged:
             if not _same(fingerprint(mesh), geometry.fingerprint):
                 geometry = None
-            elif spec in geometry.extras and not _same(read_extras(mesh, spec, obj), geometry.extras[spec]):
+            elif spec in geometry.extras and not _same(read_extras(mesh, spec), geometry.extras[spec]):
                 geometry.streams.pop(spec, None)
                 geometry.extras.pop(spec, None)
         if geometry is None:
             geometry = self.geometries[key] = Geometry(fingerprint(mesh), read_mesh(mesh))
             self.reads += 1
         if spec not in geometry.streams:
-            extras = geometry.extras.get(spec) or read_extras(mesh, spec, obj)
+            extras = geometry.extras.get(spec) or read_extras(mesh, spec)
             geometry.extras[spec] = extras
             colours, uvs = extras
             arrays = MeshArrays(**{**geometry.base.__dict__, "colours": colours, "uvs": uvs})
@@ -181,7 +180,7 @@ def read_mesh(mesh: bpy.types.Mesh) -> MeshArrays:
                       normals.reshape(-1, 3), starts, sizes, smooth, materials, triangles.reshape(-1, 3), faces)
 
 
-def read_extras(mesh: bpy.types.Mesh, spec: StreamSpec, obj: bpy.types.Object) -> tuple:
+def read_extras(mesh: bpy.types.Mesh, spec: StreamSpec) -> tuple:
     """The colour (C, 4) and texture coordinates (C, 2) per corner that
     ``spec`` asks for (None where it asks for none)."""
     colours = corner_colours(mesh, spec.colour) if spec.colour is not None else None

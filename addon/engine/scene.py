@@ -52,7 +52,6 @@ class ObjectDraw:
     OBJECT colour source) and the material of each slot."""
 
     geometry: tuple
-    obj: bpy.types.Object
     mesh: bpy.types.Mesh
     matrix: np.ndarray
     colour: tuple
@@ -119,7 +118,7 @@ def read_frame(depsgraph: bpy.types.Depsgraph, geometry_changed: set | None, cha
         flagged = geometry_changed is None or ("Object", obj.original.name_full) in geometry_changed or \
             ("Mesh", getattr(getattr(mesh, "original", None), "name_full", "")) in geometry_changed
         colour = tuple(_finite(c, 1.0) for c in obj.color[:3])
-        frame.objects.append(ObjectDraw(key, obj, mesh, matrix, colour, slots, flagged))
+        frame.objects.append(ObjectDraw(key, mesh, matrix, colour, slots, flagged))
     return frame
 
 
@@ -189,11 +188,8 @@ def _material(frame: Frame, material: bpy.types.Material | None, mesh, lights: l
         if problem is not None:
             frame.problems.append(f"Material {original.name!r}: {problem}: drawn untextured (Texture Color white)")
     draw_key = DrawKey.of(key, shading, separate, texture.key if texture is not None else None)
-    colour_name = None
-    if draw_key.colour == "ATTRIBUTE":
-        colour_name = params.color_attribute
-    kind = shading if shading != "PIXEL" else "PIXEL"
-    spec = StreamSpec(kind, colour_name, texture.coordinates if texture is not None else None)
+    colour_name = params.color_attribute if draw_key.colour == "ATTRIBUTE" else None
+    spec = StreamSpec(shading, colour_name, texture.coordinates if texture is not None else None)
     lit = replace(key, separate_specular=separate) if shading != "PIXEL" else key
     entry = frame.materials[name] = MaterialDraw(name, params, lit, draw_key, spec, texture)
     return entry
