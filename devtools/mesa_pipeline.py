@@ -98,15 +98,8 @@ class Context:
         GL.glFramebufferRenderbuffer(GL.GL_FRAMEBUFFER, GL.GL_DEPTH_ATTACHMENT, GL.GL_RENDERBUFFER, self.depth)
 
     def current(self) -> None:
-        """Make this context current.  Mesa's OSMesa and Blender's EGL share
-        one dispatch: after Blender drew, OSMesa still takes its own context
-        for current and would skip the switch, leaving GL calls to go to
-        Blender's; a throw-away context made current first forces it."""
-        from OpenGL import GL, osmesa
-        spare = _spare()
-        osmesa.OSMesaMakeCurrent(spare.context, spare.pixels, GL.GL_UNSIGNED_BYTE, 1, 1)
-        if not osmesa.OSMesaMakeCurrent(self.context, self.pixels, GL.GL_UNSIGNED_BYTE, self.width, self.height):
-            raise RuntimeError("cannot make the OSMesa context current")
+        from OpenGL import GL
+        make_current(self.context, self.pixels, self.width, self.height)
         if getattr(self, "framebuffer", None) is not None:
             GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, self.framebuffer)
 
@@ -119,6 +112,19 @@ class Context:
 
 
 _contexts: dict[tuple[int, int], Context] = {}
+
+
+def make_current(context, pixels, width: int, height: int) -> None:
+    """Make an OSMesa context current.  Mesa's OSMesa and Blender's EGL
+    share one dispatch: after Blender drew with its GPU context, OSMesa
+    still takes its own context for current and would skip the switch,
+    leaving GL calls to go to Blender's; a throw-away context made current
+    first forces it."""
+    from OpenGL import GL, osmesa
+    spare = _spare()
+    osmesa.OSMesaMakeCurrent(spare.context, spare.pixels, GL.GL_UNSIGNED_BYTE, 1, 1)
+    if not osmesa.OSMesaMakeCurrent(context, pixels, GL.GL_UNSIGNED_BYTE, width, height):
+        raise RuntimeError("cannot make the OSMesa context current")
 
 
 class _Spare:

@@ -38,6 +38,13 @@ def available() -> str | None:
     return None
 
 
+def _current() -> None:
+    """This module's context current again: Blender's GPU context (the
+    render engine's) takes the thread's GL while it draws."""
+    from devtools.mesa_pipeline import make_current
+    make_current(*_context, 4, 4)
+
+
 COLOR_MATERIAL_MODES = {"AMBIENT_AND_DIFFUSE": "GL_AMBIENT_AND_DIFFUSE", "AMBIENT": "GL_AMBIENT",
                         "DIFFUSE": "GL_DIFFUSE", "SPECULAR": "GL_SPECULAR", "EMISSION": "GL_EMISSION"}
 
@@ -52,6 +59,7 @@ def lit_colours(points: np.ndarray, normals: np.ndarray, material, lights, scene
     from OpenGL import GL
     from OpenGL.raw.GL.VERSION.GL_1_0 import glFeedbackBuffer, glRenderMode
 
+    _current()
     GL.glMatrixMode(GL.GL_PROJECTION)
     GL.glLoadIdentity()
     if extent != 1.0:
@@ -119,6 +127,7 @@ def run_fragment(prelude: str, lines: list[str], result: str) -> np.ndarray:
     as float from a one-pixel float framebuffer in Mesa."""
     from OpenGL import GL
     from OpenGL.GL import shaders
+    _current()
     source = "\n".join(["#version 130", prelude, "void main()", "{", *lines,
                         f"    gl_FragColor = vec4({result}, 1.0);", "}"])
     program = shaders.compileProgram(shaders.compileShader(source, GL.GL_FRAGMENT_SHADER))

@@ -13,6 +13,8 @@ holds the engine's settings and panels, ``report`` what it says.
 
 from __future__ import annotations
 
+import atexit
+
 import bpy
 
 from . import final, settings, viewport
@@ -54,10 +56,12 @@ classes = (*settings.classes, FixedFunctionRenderEngine)
 def register() -> None:
     settings.register()
     bpy.app.handlers.load_post.append(final.reset)
+    atexit.register(final.release)  # runs before Blender's own exit, registered earlier
 
 
 def unregister() -> None:
+    atexit.unregister(final.release)
     if final.reset in bpy.app.handlers.load_post:
         bpy.app.handlers.load_post.remove(final.reset)
-    final.reset()
+    final.release()
     settings.unregister()

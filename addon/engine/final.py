@@ -35,6 +35,14 @@ def renderer() -> Renderer:
     return _renderer
 
 
+def release() -> None:
+    """Let the session's GPU data go now, while Blender's GPU module is
+    there to free it (on unregister, and at exit before Blender shuts
+    down: a GPU object collected after that crashes the process)."""
+    global _renderer
+    _renderer = None
+
+
 @bpy.app.handlers.persistent
 def reset(*_args) -> None:
     """Start the next render afresh (a file was loaded: its meshes and
