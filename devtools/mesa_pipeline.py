@@ -76,17 +76,52 @@ def available() -> str | None:
     return None
 
 
+class _Shared:
+    """The process's one OSMesa context (tests/mesa_gl.py draws with it
+    too), with two small default buffers to make it current with."""
+
+    def __init__(self):
+        from OpenGL import arrays, osmesa
+        self.context = osmesa.OSMesaCreateContextExt(osmesa.OSMESA_RGBA, 24, 0, 0, None)
+        if not self.context:
+            raise RuntimeError("cannot create an OSMesa context")
+        self.buffers = [arrays.GLubyteArray.zeros((4, 4, 4)) for _ in range(2)]
+        self.turn = 0
+
+
+_shared: list[_Shared] = []
+
+
+def make_current() -> None:
+    """Make the process's OSMesa context current (made on first use).
+    Mesa's OSMesa and Blender's EGL share one dispatch: after Blender drew
+    with its GPU context, OSMesa still takes its context for current and
+    would skip the switch, leaving GL calls to go to Blender's; making it
+    current with the other of its two buffers each time forces the switch."""
+    from OpenGL import GL, osmesa
+    if not _shared:
+        _shared.append(_Shared())
+    shared = _shared[0]
+    shared.turn = 1 - shared.turn
+    if not osmesa.OSMesaMakeCurrent(shared.context, shared.buffers[shared.turn], GL.GL_UNSIGNED_BYTE, 4, 4):
+        raise RuntimeError("cannot make the OSMesa context current")
+
+
+def release_current() -> None:
+    """Leave no OSMesa context current: Blender's GPU code (the render
+    engine's, and its own at exit) finds the thread's GL as it left it."""
+    from OpenGL import GL, osmesa
+    osmesa.OSMesaMakeCurrent(None, None, GL.GL_UNSIGNED_BYTE, 0, 0)
+
+
 class Context:
-    """An OSMesa context with a float framebuffer of one size; made
-    current again before each use (Blender's GPU context takes over the
-    thread's GL while it renders)."""
+    """A float framebuffer of one size in the process's OSMesa context,
+    bound (and the context made current again) before each use."""
 
     def __init__(self, width: int, height: int):
-        from OpenGL import GL, arrays, osmesa
+        from OpenGL import GL
         self.width, self.height = width, height
-        self.context = osmesa.OSMesaCreateContextExt(osmesa.OSMESA_RGBA, 24, 0, 0, None)
-        self.pixels = arrays.GLubyteArray.zeros((height, width, 4))
-        self.current()
+        make_current()
         self.framebuffer, self.texture, self.depth = GL.glGenFramebuffers(1), GL.glGenTextures(1), \
             GL.glGenRenderbuffers(1)
         GL.glBindTexture(GL.GL_TEXTURE_2D, self.texture)
@@ -96,12 +131,12 @@ class Context:
         GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, self.framebuffer)
         GL.glFramebufferTexture2D(GL.GL_FRAMEBUFFER, GL.GL_COLOR_ATTACHMENT0, GL.GL_TEXTURE_2D, self.texture, 0)
         GL.glFramebufferRenderbuffer(GL.GL_FRAMEBUFFER, GL.GL_DEPTH_ATTACHMENT, GL.GL_RENDERBUFFER, self.depth)
+        GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, 0)
 
     def current(self) -> None:
         from OpenGL import GL
-        make_current(self.context, self.pixels, self.width, self.height)
-        if getattr(self, "framebuffer", None) is not None:
-            GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, self.framebuffer)
+        make_current()
+        GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, self.framebuffer)
 
     def read(self) -> np.ndarray:
         """The framebuffer (H, W, 4), row 0 at the top."""
@@ -110,41 +145,18 @@ class Context:
         values = np.frombuffer(np.asarray(pixels, np.float32).tobytes(), np.float32)
         return values.reshape(self.height, self.width, 4)[::-1].copy()
 
+    def done(self) -> None:
+        """The default framebuffer bound again, and no context current."""
+        from OpenGL import GL
+        GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, 0)
+        release_current()
+
 
 _contexts: dict[tuple[int, int], Context] = {}
 
 
-def make_current(context, pixels, width: int, height: int) -> None:
-    """Make an OSMesa context current.  Mesa's OSMesa and Blender's EGL
-    share one dispatch: after Blender drew with its GPU context, OSMesa
-    still takes its own context for current and would skip the switch,
-    leaving GL calls to go to Blender's; a throw-away context made current
-    first forces it."""
-    from OpenGL import GL, osmesa
-    spare = _spare()
-    osmesa.OSMesaMakeCurrent(spare.context, spare.pixels, GL.GL_UNSIGNED_BYTE, 1, 1)
-    if not osmesa.OSMesaMakeCurrent(context, pixels, GL.GL_UNSIGNED_BYTE, width, height):
-        raise RuntimeError("cannot make the OSMesa context current")
-
-
-class _Spare:
-    def __init__(self):
-        from OpenGL import arrays, osmesa
-        self.context = osmesa.OSMesaCreateContextExt(osmesa.OSMESA_RGBA, 0, 0, 0, None)
-        self.pixels = arrays.GLubyteArray.zeros((1, 1, 4))
-
-
-_spares: list[_Spare] = []
-
-
-def _spare() -> _Spare:
-    if not _spares:
-        _spares.append(_Spare())
-    return _spares[0]
-
-
 def context(width: int, height: int) -> Context:
-    """The process's OSMesa context of this size (made once)."""
+    """The framebuffer of this size (made once)."""
     if (width, height) not in _contexts:
         _contexts[(width, height)] = Context(width, height)
     return _contexts[(width, height)]
@@ -256,6 +268,7 @@ def render(context: Context, scene: MesaScene) -> tuple[np.ndarray, np.ndarray, 
             primitives += [(i, None)] if scene.shade_models[number] == "FLAT" else \
                 [(i, t) for t in range(len(scene.faces[i].triangles))]
     ids = np.rint(context.read()[..., 0].astype(np.float64) * ID_SCALE).astype(np.int64) - 1
+    context.done()
     return image, ids, primitives, seconds
 
 
@@ -382,4 +395,5 @@ def draw_arrays(context: Context, scene: MesaScene, positions: np.ndarray, norma
     seconds = time.perf_counter() - start
     GL.glDisableClientState(GL.GL_VERTEX_ARRAY)
     GL.glDisableClientState(GL.GL_NORMAL_ARRAY)
+    context.done()
     return seconds

@@ -26,23 +26,28 @@ def available() -> str | None:
     """None when Mesa can be used, else why not."""
     global _context
     try:
-        from OpenGL import GL, arrays, osmesa
+        from OpenGL import GL, osmesa  # noqa: F401
     except Exception as error:  # PyOpenGL missing, or no libOSMesa
         return f"PyOpenGL with OSMesa is not available: {error}"
     if _context is None:
-        context = osmesa.OSMesaCreateContextExt(osmesa.OSMESA_RGBA, 24, 0, 0, None)
-        pixels = arrays.GLubyteArray.zeros((4, 4, 4))
-        if not context or not osmesa.OSMesaMakeCurrent(context, pixels, GL.GL_UNSIGNED_BYTE, 4, 4):
-            return "cannot create an OSMesa context"
-        _context = (context, pixels)
+        try:
+            _current()
+        except RuntimeError as error:
+            return str(error)
+        from devtools.mesa_pipeline import release_current
+        release_current()
+        _context = True
     return None
 
 
 def _current() -> None:
-    """This module's context current again: Blender's GPU context (the
-    render engine's) takes the thread's GL while it draws."""
+    """The process's OSMesa context (devtools.mesa_pipeline's) current
+    again, with the default framebuffer: Blender's GPU context (the render
+    engine's) takes the thread's GL while it draws."""
+    from OpenGL import GL
     from devtools.mesa_pipeline import make_current
-    make_current(*_context, 4, 4)
+    make_current()
+    GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, 0)
 
 
 COLOR_MATERIAL_MODES = {"AMBIENT_AND_DIFFUSE": "GL_AMBIENT_AND_DIFFUSE", "AMBIENT": "GL_AMBIENT",
@@ -51,6 +56,18 @@ COLOR_MATERIAL_MODES = {"AMBIENT_AND_DIFFUSE": "GL_AMBIENT_AND_DIFFUSE", "AMBIEN
 
 def lit_colours(points: np.ndarray, normals: np.ndarray, material, lights, scene, extent: float = 1.0,
                 colours: np.ndarray | None = None) -> np.ndarray:
+    """:func:`_lit_colours` with the process's OSMesa context current, and
+    none after (Blender's GPU code finds the thread's GL as it left it)."""
+    from devtools.mesa_pipeline import release_current
+    _current()
+    try:
+        return _lit_colours(points, normals, material, lights, scene, extent, colours)
+    finally:
+        release_current()
+
+
+def _lit_colours(points: np.ndarray, normals: np.ndarray, material, lights, scene, extent: float = 1.0,
+                 colours: np.ndarray | None = None) -> np.ndarray:
     """Mesa's lit colour (RGB) of each point, in eye space; points must lie
     within ``extent`` of the eye on each axis (an orthographic projection
     that keeps them from being clipped: it does not enter the lighting).
@@ -59,7 +76,6 @@ def lit_colours(points: np.ndarray, normals: np.ndarray, material, lights, scene
     from OpenGL import GL
     from OpenGL.raw.GL.VERSION.GL_1_0 import glFeedbackBuffer, glRenderMode
 
-    _current()
     GL.glMatrixMode(GL.GL_PROJECTION)
     GL.glLoadIdentity()
     if extent != 1.0:
@@ -122,12 +138,22 @@ def lit_colours(points: np.ndarray, normals: np.ndarray, material, lights, scene
 
 
 def run_fragment(prelude: str, lines: list[str], result: str) -> np.ndarray:
+    """:func:`_run_fragment` with the process's OSMesa context current, and
+    none after."""
+    from devtools.mesa_pipeline import release_current
+    _current()
+    try:
+        return _run_fragment(prelude, lines, result)
+    finally:
+        release_current()
+
+
+def _run_fragment(prelude: str, lines: list[str], result: str) -> np.ndarray:
     """The RGB that a GLSL fragment shader computing ``result`` (from the
     declarations ``lines``, with ``prelude``'s functions) writes, read back
     as float from a one-pixel float framebuffer in Mesa."""
     from OpenGL import GL
     from OpenGL.GL import shaders
-    _current()
     source = "\n".join(["#version 130", prelude, "void main()", "{", *lines,
                         f"    gl_FragColor = vec4({result}, 1.0);", "}"])
     program = shaders.compileProgram(shaders.compileShader(source, GL.GL_FRAGMENT_SHADER))
