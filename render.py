@@ -118,7 +118,7 @@ def _render_py(batch, harness, workdir: Path):
     (whose comparison renders go to ``workdir``)."""
     import scenes as examples
     from bl_ext.user_default.fixed_function.core.presets import PRESETS
-    from devtools import check, compare, images
+    from devtools import check, compare, engine_check, images
 
     class RenderPy(batch.Batch):
         prog = name = "render.py"
@@ -173,6 +173,22 @@ def _render_py(batch, harness, workdir: Path):
                                        f"(max error {worst:.2e})", batch.EXIT_FAILED)
             return status
 
+        def _check_engine_frame(self, scene, frame, part, args):
+            """A frame of the Fixed Function engine against the oracle at the
+            pixel centres (the per-vertex oracle where a material is lit per
+            vertex)."""
+            image, passes, seconds = engine_check.render(scene, self.workdir / "check.exr")
+            errors = engine_check.check_frame(scene, image, passes)
+            images.write_image(part, image, args.format)
+            bound = compare.BOUNDS[engine_check.ENGINE]
+            within = errors["max"] <= bound
+            sys.stderr.write(f"frame {frame}: max error {errors['max']:.2e} "
+                             f"({'within' if within else 'OVER'} the bound {bound:.0e}) over {errors['interior']} "
+                             f"interior pixels ({errors['edge']} edge pixels apart)\n")
+            return {"seconds": seconds, "max_error": errors["max"], "within_bound": within,
+                    "compared_pixels": errors["interior"], "interior_pixels": errors["interior"],
+                    "edge_pixels": errors["edge"], "finite": errors["finite"]}
+
         def _abort(self):
             super()._abort()
             shutil.rmtree(workdir.parent, ignore_errors=True)  # the process ends at once: nothing else removes it
@@ -198,6 +214,8 @@ def _render_py(batch, harness, workdir: Path):
                 if not self.done:
                     _test_signal("frame")
                 return {**entry, "compared_pixels": 0} if args.check else entry
+            if check.engine(scene) == engine_check.ENGINE:  # at the pixel centres the engine draws
+                return self._check_engine_frame(scene, frame, part, args)
             try:
                 result = check.check_frame(scene, self.workdir)
             except check.RenderFailed as error:

@@ -370,6 +370,8 @@ def _vertex_objects(users: dict, shade_models: dict, among: set | None = None) -
         if model == "PIXEL":
             continue
         for context, uses in users.get(material, []):
+            if context.scene.render.engine == "FIXED_FUNCTION":
+                continue  # the render engine lights vertices itself: no modifier to evaluate each frame
             for use in uses:
                 if among is not None and use.obj not in among:
                     continue

@@ -24,7 +24,8 @@ from bl_ext.user_default.fixed_function.nodes import material as material_tree
 from . import compare, harness, oracle_adapter
 
 #: Blender's engine name -> the engine the comparison configures and bounds.
-ENGINES = {"CYCLES": "CYCLES", "BLENDER_EEVEE": "EEVEE", "BLENDER_EEVEE_NEXT": "EEVEE"}
+ENGINES = {"CYCLES": "CYCLES", "BLENDER_EEVEE": "EEVEE", "BLENDER_EEVEE_NEXT": "EEVEE",
+           "FIXED_FUNCTION": "FIXED_FUNCTION"}
 
 
 class RenderFailed(Exception):
@@ -45,7 +46,7 @@ def engine(scene: bpy.types.Scene) -> str | None:
 def unchecked(scene: bpy.types.Scene) -> str | None:
     """Why no frame of ``scene`` can be compared (one line), or None."""
     if engine(scene) is None:
-        return (f"the {scene.render.engine} engine is not compared (the oracle compares Cycles and EEVEE): "
+        return (f"the {scene.render.engine} engine is not compared (the oracle compares Cycles, EEVEE and the Fixed Function engine): "
                 "frames are rendered, not checked")
     camera = scene.camera  # a camera object: the job refuses any other
     if camera.data.type not in ("PERSP", "ORTHO"):
@@ -62,8 +63,12 @@ def configure(scene: bpy.types.Scene) -> None:
     views, the compositor and the sequencer are off."""
     render = scene.render
     scale = render.resolution_percentage
+    compared = engine(scene)
     harness.configure_exact_render(scene, max(1, render.resolution_x * scale // 100),
-                                   max(1, render.resolution_y * scale // 100), engine=engine(scene))
+                                   max(1, render.resolution_y * scale // 100), engine=compared)
+    if compared == "FIXED_FUNCTION":  # the exact settings (colour management, film) kept for it
+        render.engine = compared
+        scene.fixed_function_render.samples = 1
     render.use_motion_blur = False
     render.use_border = False
     render.use_multiview = False

@@ -41,8 +41,9 @@ BAND_LIMIT = 0.05         # more of the covered pixels than this in the band: th
 #: Cycles' film is float32; EEVEE's keeps 11 significant bits (and llvmpipe
 #: truncates to them), so its colour alone carries up to 1e-3 at 1.0, and
 #: 2e-3 is twice what the film costs.  The main job and render.py --check
-#: both hold renders to these.
-BOUNDS = {"CYCLES": 1e-4, "EEVEE": 2e-3}
+#: both hold renders to these; the Fixed Function engine draws in float32 as
+#: Cycles shades.
+BOUNDS = {"CYCLES": 1e-4, "EEVEE": 2e-3, "FIXED_FUNCTION": 1e-4}
 #: A pixel's material number when several surfaces wrote the AOVs (the ray
 #: passed through one) or the number is no material's.
 SEVERAL = -2
