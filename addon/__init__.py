@@ -3,7 +3,7 @@ in reverse."""
 
 import bpy
 
-from . import cli, handlers, keymaps, panels, properties
+from . import cli, handlers, keymaps, manual, panels, properties
 from .operators.add_group import FIXED_FUNCTION_OT_add_group
 from .operators.apply_preset import FIXED_FUNCTION_OT_apply_preset
 from .operators.navigate import FIXED_FUNCTION_OT_navigate
@@ -36,9 +36,11 @@ def register() -> None:
     handlers.register()
     keymaps.register()
     cli.register()
+    manual.register()
 
 
 def unregister() -> None:
+    manual.unregister()
     cli.unregister()
     keymaps.unregister()
     handlers.unregister()

@@ -4,7 +4,7 @@ import bpy
 
 from ..nodes import material as material_tree
 from ..nodes.groups import BUILDERS
-from . import render_settings, shading, sync
+from . import manual, render_settings, shading, sync
 
 
 def _draw_report(layout) -> None:
@@ -25,15 +25,21 @@ def _draw_props(layout, owner, names):
 
 
 class _PropertiesPanel:
-    """Where every fixed-function panel lives: the Properties editor."""
+    """Where every fixed-function panel lives: the Properties editor, with
+    a help button in its header opening its section of the manual."""
 
     bl_label = "Fixed Function"
     bl_space_type = "PROPERTIES"
     bl_region_type = "WINDOW"
+    manual_section = ""
+
+    def draw_header_preset(self, context):
+        manual.help_button(self.layout, self.manual_section)
 
 
 class MATERIAL_PT_fixed_function(_PropertiesPanel, bpy.types.Panel):
     bl_context = "material"
+    manual_section = manual.MATERIAL
 
     @classmethod
     def poll(cls, context):
@@ -78,6 +84,7 @@ def _active_mesh(context):
 
 class DATA_PT_fixed_function_light(_PropertiesPanel, bpy.types.Panel):
     bl_context = "data"
+    manual_section = manual.LIGHT
 
     @classmethod
     def poll(cls, context):
@@ -103,6 +110,7 @@ class DATA_PT_fixed_function_light(_PropertiesPanel, bpy.types.Panel):
 
 class SCENE_PT_fixed_function(_PropertiesPanel, bpy.types.Panel):
     bl_context = "scene"
+    manual_section = manual.SCENE
 
     def draw(self, context):
         layout = self.layout
@@ -128,6 +136,8 @@ class NODE_MT_fixed_function_add(bpy.types.Menu):
     def draw(self, context):
         for name in BUILDERS:
             self.layout.operator("fixed_function.add_group", text=name).group = name
+        self.layout.separator()
+        self.layout.operator("wm.url_open", text="Manual", icon="HELP").url = manual.url(manual.ADD_MENU)
 
 
 def draw_add_menu(self, context):

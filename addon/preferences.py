@@ -2,7 +2,7 @@
 
 import bpy
 
-from . import keymaps
+from . import keymaps, manual
 
 ADDON_PACKAGE = __package__.rpartition(".")[0]
 
@@ -13,7 +13,9 @@ class FixedFunctionPreferences(bpy.types.AddonPreferences):
     def draw(self, context):
         import rna_keymap_ui
         layout = self.layout
-        layout.label(text="Navigation (3D Viewport; through the camera it moves the scene camera):")
+        row = layout.row()
+        row.label(text="Navigation (3D Viewport; through the camera it moves the scene camera):")
+        manual.help_button(row, manual.NAVIGATION)
         keyconfig = context.window_manager.keyconfigs.user
         for keymap, item in keymaps.entries():
             user_keymap = keyconfig.keymaps.get(keymap.name)

@@ -102,7 +102,8 @@ class FixedFunctionMaterial(bpy.types.PropertyGroup):
     enabled: BoolProperty(name="Fixed Function", default=False, update=_resync,
                           description="Light this material with fixed-function lighting "
                                       "(the original nodes are kept and come back when turned off)")
-    model: EnumProperty(name="Model", items=MODEL_ITEMS, default="BLINN_PHONG", update=_resync)
+    model: EnumProperty(name="Model", items=MODEL_ITEMS, default="BLINN_PHONG", update=_resync,
+                        description="The lighting model: Lambert (no specular), Phong or Blinn-Phong (GL's own)")
     ambient: _colour("Ambient", 0.2, "GL_AMBIENT of the material")
     diffuse: _colour("Diffuse", 0.8, "GL_DIFFUSE of the material")
     specular: _colour("Specular", 0.0, "GL_SPECULAR of the material")
@@ -143,7 +144,9 @@ class FixedFunctionLight(bpy.types.PropertyGroup):
                                          update=_resync, description="kq in 1 / (kc + kl d + kq d^2)")
     spot_exponent: FloatProperty(name="Spot Exponent", default=0.0, min=0.0, max=128.0, update=_resync,
                                  description="GL_SPOT_EXPONENT: falloff from the cone's axis (0 to 128)")
-    space: EnumProperty(name="Space", items=SPACE_ITEMS, default="WORLD", update=_resync)
+    space: EnumProperty(name="Space", items=SPACE_ITEMS, default="WORLD", update=_resync,
+                        description="Where the light's transform is read: in the world, or in the active "
+                                    "camera's frame (a headlight)")
 
 
 classes = (FixedFunctionScene, FixedFunctionMaterial, FixedFunctionLight)

@@ -5,6 +5,17 @@ import bpy
 from ...nodes.groups import BUILDERS, ensure_group
 
 
+#: What each group computes, for its tooltip.
+GROUPS = {
+    "FF Light Vector": "The direction and distance from the shading point to a light",
+    "FF Attenuation": "GL's attenuation 1 / (kc + kl d + kq d^2), the denominator floored at 1e-6",
+    "FF Spotlight": "GL's spot factor: cos^exponent inside the cone, 0 outside",
+    "FF Lambert": "The diffuse term: colour times max(n.l, 0)",
+    "FF Phong": "The Phong specular term: colour times (r.v)^n where n.l > 0",
+    "FF Blinn-Phong": "The Blinn-Phong specular term: colour times (n.h)^n where n.l > 0",
+}
+
+
 class FIXED_FUNCTION_OT_add_group(bpy.types.Operator):
     """Add a fixed-function lighting node group"""
 
@@ -12,7 +23,8 @@ class FIXED_FUNCTION_OT_add_group(bpy.types.Operator):
     bl_label = "Add Fixed-Function Group"
     bl_options = {"REGISTER", "UNDO"}
 
-    group: bpy.props.EnumProperty(name="Group", items=[(n, n, "") for n in BUILDERS])
+    group: bpy.props.EnumProperty(name="Group", items=[(n, n, GROUPS.get(n, n)) for n in BUILDERS],
+                                  description="The fixed-function node group to add")
 
     @classmethod
     def poll(cls, context):

@@ -7,7 +7,9 @@ from ...core.presets import PRESETS
 from .. import material_setup, sync
 
 ITEMS = [("CONVERT_PRINCIPLED", "From Principled BSDF", "Convert this material's Principled BSDF")] + [
-    (name.upper().replace(" ", "_"), name.title(), "") for name in PRESETS]
+    (name.upper().replace(" ", "_"), name.title(),
+     f"The classic OpenGL {name} material (Blinn-Phong, shininess {params.shininess:.3g})")
+    for name, params in PRESETS.items()]
 
 
 class FIXED_FUNCTION_OT_apply_preset(bpy.types.Operator):
@@ -17,7 +19,9 @@ class FIXED_FUNCTION_OT_apply_preset(bpy.types.Operator):
     bl_label = "Apply Fixed-Function Preset"
     bl_options = {"REGISTER", "UNDO"}
 
-    preset: bpy.props.EnumProperty(name="Preset", items=ITEMS)
+    preset: bpy.props.EnumProperty(name="Preset", items=ITEMS,
+                                   description="A classic OpenGL material, or this material's Principled BSDF "
+                                               "converted")
 
     @classmethod
     def poll(cls, context):

@@ -24,7 +24,7 @@ class FIXED_FUNCTION_OT_navigate(bpy.types.Operator):
     bl_description = "Navigate the camera or view interactively (five classic modes)"
     bl_options = {"REGISTER", "UNDO", "BLOCKING", "GRAB_CURSOR"}
 
-    mode: bpy.props.EnumProperty(name="Mode", items=MODE_ITEMS, default="FLY")
+    mode: bpy.props.EnumProperty(name="Mode", items=MODE_ITEMS, default="FLY", description="The navigation mode")
 
     @classmethod
     def poll(cls, context):

@@ -8,7 +8,15 @@ from ...core.navigation import CONTROLLERS, Motion, controller_for
 from ...core.navigation.math3d import representable
 from ..navigation import state as navigation_state
 
-MODE_ITEMS = [(m, m.replace("_", " ").title(), "") for m in CONTROLLERS]
+#: What each mode does, for its tooltip.
+MODES = {
+    "ROTATE_TRANSLATE": "Absolute: angles about the world axes and a world position, summed",
+    "LOOKAT": "Absolute: gluLookAt(eye, target, up = +Z); keys move the eye and the target",
+    "ROLLING_BALL": "Relative: the mouse rolls the scene about the target (a rolling ball)",
+    "FLY": "Relative: move and turn in the camera's own frame",
+    "MOUSELOOK": "Relative, first person: the mouse yaws about world up and pitches, never rolls",
+}
+MODE_ITEMS = [(m, m.replace("_", " ").title(), MODES.get(m, "")) for m in CONTROLLERS]
 INPUTS = ("rotate", "translate", "mouse", "target", "radius")
 
 
@@ -34,7 +42,8 @@ class FIXED_FUNCTION_OT_navigate_step(bpy.types.Operator):
     bl_description = "Move the scene camera by one increment of a navigation mode"
     bl_options = {"REGISTER", "UNDO"}
 
-    mode: bpy.props.EnumProperty(name="Mode", items=MODE_ITEMS, default="FLY")
+    mode: bpy.props.EnumProperty(name="Mode", items=MODE_ITEMS, default="FLY",
+                                 description="The navigation mode whose increment to apply")
     rotate: bpy.props.FloatVectorProperty(name="Rotate", size=3, subtype="EULER",
                                           description="Radians about the world axes (Rotate/Translate) "
                                                       "or the camera axes (Fly), X then Y then Z")
