@@ -1,6 +1,6 @@
 """Nodes per light, by kind: what Cycles' SVM interprets for every pixel.
 
-    python bench/nodes.py [--markdown]
+    python bench/nodes.py [--out bench/nodes.md]
 
 Builds one shiny Blinn-Phong material (ambient, attenuation) lit by one
 light of each kind and counts, after group flattening, the nodes each
@@ -89,9 +89,14 @@ def markdown(counts: dict[str, collections.Counter]) -> str:
 
 
 def main(argv=None) -> int:
-    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter).parse_args(argv)
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", type=Path, help="also write the table to this file")
+    args = parser.parse_args(argv)
     harness.load_extension(Path(tempfile.mkdtemp(prefix="ff-nodes-")))
-    print(markdown(measure()))
+    table = markdown(measure())
+    if args.out is not None:
+        args.out.write_text(table + "\n")
+    print(table)
     return 0
 
 

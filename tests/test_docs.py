@@ -209,6 +209,12 @@ def test_quoted_files_exist(page):
     assert not missing, missing
 
 
+def test_quoted_pins_are_the_requirements():
+    pins = {line.strip() for file in ROOT.glob("requirements*.txt") for line in file.read_text().splitlines()}
+    quoted = {span for page in PAGES for span in code_spans(page.read_text()) if re.fullmatch(r"[\w.-]+==[\w.]+", span)}
+    assert quoted and quoted <= pins, quoted - pins
+
+
 def test_generated_numbers_are_what_publish_writes():
     assert not publish.differences(), "\n".join(publish.differences())
     used = {s for page in PAGES for s in publish.sources(page.read_text())}
@@ -360,8 +366,9 @@ def test_code_block_runs(block, scratch, tmp_path, request):
                                                (ROOT / "Makefile").read_text(), re.M), target
         assert (ROOT / ".ci" / "run").stat().st_mode & 0o111
         pytest.skip("runs the test suite itself")
-    if block.kind == "covered-by":
+    if block.kind == "covered-by":  # a long command another test runs (beside it, the suite's own commands)
         assert _covering_test_exists(block.arg), f"no test {block.arg}"
+        assert sum(not SUITE_COMMANDS.match(c) for c in _commands(block.code)) == 1, block.code
         pytest.skip(f"covered by {block.arg}")
     try:
         _run(block, scratch, tmp_path, request)
@@ -375,6 +382,9 @@ def test_code_block_runs(block, scratch, tmp_path, request):
 
 def _run(block: Block, scratch: Path, tmp_path: Path, request) -> None:
     language = RUNNABLE[block.lang]
+    if language == "shell" and re.search(r"^make ", block.code, re.M):
+        if subprocess.run(["make", "-q", "setup"], cwd=scratch, capture_output=True).returncode != 0:
+            pytest.skip("this environment is not the pinned one: make would rebuild it")
     if language == "shell":
         result = subprocess.run(["bash", "-e", "-o", "pipefail", "-c", block.code], cwd=scratch, capture_output=True,
                                 text=True, timeout=900, env=_env(tmp_path))
