@@ -87,48 +87,69 @@ def _row(rows: list[dict], **match) -> dict:
     return found[0]
 
 
+def target(path: str, prefix: str) -> str:
+    """The target the benchmark's summary line starting ``prefix`` states
+    ("target < 1 s"), or ''."""
+    for line in table(path, "summary").splitlines():
+        if line.startswith("- " + prefix):
+            found = re.search(r"\(target ([^)]*)\)", line)
+            return found.group(1).replace("<=", "≤") if found else ""
+    raise PublishError(f"{path} has no summary line starting {prefix!r}")
+
+
+def constant(path: str, name: str):
+    """A module-level constant of a source file, read without importing it."""
+    tree = ast.parse((ROOT / path).read_text())
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and any(getattr(t, "id", "") == name for t in node.targets):
+            return ast.literal_eval(node.value)
+    raise PublishError(f"{path} has no constant {name}")
+
+
 def headline() -> str:
     """The README's figures: accuracy against the oracle and Mesa, speed
-    against the floors."""
+    against the floors (with the benchmark's own targets)."""
     accuracy = _json("bench/accuracy.json")
     results = _json("bench/results.json")
     shade = _json("bench/shade_models.json")["shade_models"]
     h = accuracy["headline"]
-    lines = ["| measure | last measured |", "| --- | --- |"]
+    lines = ["| measure | last measured | bound or target |", "| --- | --- | --- |"]
     for engine in accuracy["main_job"]:
         m = h.get(f"main_job_{engine.lower()}")
         if m:
-            lines.append(f"| main job, {engine}: worst figure against the float64 oracle (bound {m['bound']:g}) "
-                         f"| {m['max_error']:.1e} ({m['figures']} figures"
-                         f"{'' if m['passed'] else ', NOT all within the bound'}) |")
+            lines.append(f"| main job, {engine}: worst of {m['figures']} figures against the float64 oracle "
+                         f"| {m['max_error']:.1e}{'' if m['passed'] else ' (NOT all within the bound)'} "
+                         f"| {m['bound']:g} |")
     if "mesa" in h:
         lines.append(f"| the oracle against Mesa's own fixed-function lighting ({h['mesa']['oracle_cases']} random "
-                     f"cases) | {h['mesa']['oracle_max_difference']:.1e} |")
-        lines.append(f"| every comparison with Mesa ({h['mesa']['lines']}: per pixel, per vertex, glColor) "
-                     f"| {h['mesa']['max_difference']:.1e} |")
+                     f"cases) | {h['mesa']['oracle_max_difference']:.1e} "
+                     f"| {constant('tests/test_mesa_oracle.py', 'TOLERANCE'):g} (Mesa is float32) |")
     svm = _row(results["renders"], group="lights", lights=8)
-    lines.append(f"| SVM, 8 lights, 128 x 128, 1 sample: time / Cycles' constant-Emission floor | {svm['ratio']:.2f} x |")
+    lines.append(f"| SVM, 8 lights, 128 x 128, 1 sample: time / Cycles' constant-Emission floor "
+                 f"| {svm['ratio']:.2f} x | |")
     for backend in ("SVM", "OSL"):
         r = _row(results.get("backends", []), backend=backend, lights=8, resolution=512)
-        lines.append(f"| {backend}, 8 lights, 512 x 512: time / its own floor | {r['ratio']:.2f} x |")
+        lines.append(f"| {backend}, 8 lights, 512 x 512: time / its own floor | {r['ratio']:.2f} x "
+                     f"| {target('bench/results.md', f'{backend} 8 lights at 512x512')} |")
     smooth = [r for r in shade if r["model"] == "SMOOTH" and r["lights"] == 8]
     if smooth:
         corners = [r["corners"] for r in smooth]
         ratios = [r["ratio"] for r in smooth]
         lines.append(f"| Smooth (per vertex), 8 lights, spheres of {min(corners):,} to {max(corners):,} corners: "
-                     f"time / floor | {min(ratios):.2f} to {max(ratios):.2f} x |")
+                     f"time / floor | {min(ratios):.2f} to {max(ratios):.2f} x "
+                     f"| {target('bench/shade_models.md', 'SMOOTH at 8 lights')} |")
     sync = results["timings"]["sync"]
-    lines.append(f"| sync of 100 materials x 8 lights | {sync['first_sync_seconds']:.2f} s |")
-    lines.append(f"| no-op re-sync | {sync['noop_resync_seconds'] * 1e3:.1f} ms |")
+    lines.append(f"| sync of 100 materials x 8 lights | {sync['first_sync_seconds']:.2f} s "
+                 f"| {target('bench/results.md', 'sync of 100 materials')} |")
+    lines.append(f"| no-op re-sync | {sync['noop_resync_seconds'] * 1e3:.1f} ms "
+                 f"| {target('bench/results.md', 'no-op re-sync')} |")
     return "\n".join(lines) + f"\n\nAccuracy measured {accuracy['date']} on {accuracy['machine']}.\n"
 
 
 def shading_rule() -> str:
     """Where the rule of ``addon/shading.py`` switches to OSL (square
     images, one sample), from its constant: arithmetic, not a measurement."""
-    tree = ast.parse((ROOT / "addon" / "shading.py").read_text())
-    pixels = next(node.value.value for node in tree.body if isinstance(node, ast.Assign)
-                  and any(getattr(t, "id", "") == "PIXELS" for t in node.targets))
+    pixels = constant("addon/shading.py", "PIXELS")
     lines = ["| lights a material holds | OSL from (square image, 1 sample) |", "| --- | --- |", "| 1 | never |"]
     for lights in (2, 4, 8, 16, 64):
         side = math.ceil(math.sqrt(pixels * (lights + 2) / (lights - 1)))
