@@ -56,25 +56,32 @@ def run(tier: str, shown: str, command: list[str], tmp: Path) -> dict:
     start = time.perf_counter()
     result = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True)
     seconds = time.perf_counter() - start
+    output = result.stdout + "\n" + result.stderr
     return {"tier": tier, "command": shown, "seconds": seconds, "status": result.returncode,
-            "result": last_line(result.stdout + "\n" + result.stderr) + ("" if result.returncode == 0
-                                                                          else f" (exit status {result.returncode})")}
+            "result": last_line(output) + ("" if result.returncode == 0 else f" (exit status {result.returncode})"),
+            "failed": [line.split(" - ")[0].split(" ", 1)[1] for line in output.splitlines()
+                       if line.startswith(("FAILED ", "ERROR "))]}
 
 
 def markdown(data: dict) -> str:
     lines = [f"Measured {data['date']} on {data['machine']}, bpy {data['bpy']}, by `python bench/tiers.py`.", "",
              "| tier | command | seconds | result |", "| --- | --- | --- | --- |"]
     lines += [f"| {s['tier']} | `{s['command']}` | {s['seconds']:.0f} | {s['result']} |" for s in data["steps"]]
-    return "\n".join(lines) + "\n"
+    failed = [f"- {s['tier']}: `{test}`" for s in data["steps"] for test in s.get("failed", [])]
+    return "\n".join(lines + (["", "Failed:", "", *failed] if failed else [])) + "\n"
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=ROOT / "bench")
-    parser.add_argument("--only", nargs="*", choices=[t for t, _s, _c in TIERS])
+    parser.add_argument("--only", nargs="*", choices=[t for t, _s, _c in TIERS],
+                        help="run these tiers; the others keep their last measurement from --out")
     args = parser.parse_args(argv)
     tmp = Path(tempfile.mkdtemp(prefix="ff-tiers-"))
-    steps = [run(tier, shown, command, tmp) for tier, shown, command in TIERS if not args.only or tier in args.only]
+    last = args.out / "tiers.json"
+    kept = {s["tier"]: s for s in json.loads(last.read_text())["steps"]} if args.only and last.exists() else {}
+    steps = [run(tier, shown, command, tmp) if not args.only or tier in args.only else kept[tier]
+             for tier, shown, command in TIERS if not args.only or tier in args.only or tier in kept]
     data = {"date": datetime.date.today().isoformat(), "machine": machine(),
             "bpy": bpy_version(str(ROOT / ".venv" / "bin" / "python")), "steps": steps}
     args.out.mkdir(parents=True, exist_ok=True)

@@ -387,7 +387,7 @@ def _run(block: Block, scratch: Path, tmp_path: Path, request) -> None:
             pytest.skip("this environment is not the pinned one: make would rebuild it")
     if language == "shell":
         result = subprocess.run(["bash", "-e", "-o", "pipefail", "-c", block.code], cwd=scratch, capture_output=True,
-                                text=True, timeout=900, env=_env(tmp_path))
+                                text=True, timeout=3600 if block.kind == "slow" else 900, env=_env(tmp_path))
         assert result.returncode == 0, f"{block.id}: exit {result.returncode}\n{result.stdout[-2000:]}\n" \
                                        f"{result.stderr[-3000:]}"
     elif block.kind == "process":
