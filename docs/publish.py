@@ -172,6 +172,9 @@ def tiers() -> str:
     lines = ["| tier | command | seconds | result |", "| --- | --- | --- | --- |"]
     for step in data["steps"]:
         lines.append(f"| {step['tier']} | `{step['command']}` | {step['seconds']:.0f} | {step['result']} |")
+    failed = [f"- {step['tier']}: `{test}`" for step in data["steps"] for test in step.get("failed", [])]
+    if failed:
+        lines += ["", "Failed in that run:", "", *failed]
     return "\n".join(lines) + f"\n\nMeasured {data['date']} on {data['machine']}.\n"
 
 
