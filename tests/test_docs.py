@@ -36,9 +36,7 @@ from conftest import ROOT, installed
 sys.path.insert(0, str(ROOT / "docs"))
 import publish  # noqa: E402
 
-#: The pages checked.  The README is left out until it is cut down to the
-#: manual's front page (its last version still carries hand-typed tables).
-PAGES = [p for p in publish.PAGES if p.name != "README.md"]
+PAGES = publish.PAGES
 MANUAL = ROOT / "docs" / "manual"
 #: Files a page may link before they exist, and why.
 PENDING = {"bench/engine.md": "the render engine's benchmark writes it (issue 18)"}
