@@ -3,7 +3,7 @@ in reverse."""
 
 import bpy
 
-from . import cli, engine, handlers, keymaps, panels, properties
+from . import cli, engine, handlers, keymaps, manual, panels, properties
 from .operators.add_group import FIXED_FUNCTION_OT_add_group
 from .operators.apply_preset import FIXED_FUNCTION_OT_apply_preset
 from .operators.navigate import FIXED_FUNCTION_OT_navigate
@@ -38,9 +38,11 @@ def register() -> None:
     handlers.register()
     keymaps.register()
     cli.register()
+    manual.register()
 
 
 def unregister() -> None:
+    manual.unregister()
     cli.unregister()
     keymaps.unregister()
     handlers.unregister()
