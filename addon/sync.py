@@ -30,8 +30,7 @@ from ..core.plan import chains
 from ..nodes import drivers
 from ..nodes import material as material_tree
 from ..nodes import texture
-from ..nodes import vertex_lighting
-from ..nodes import osl
+from ..nodes import osl, vertex_material
 from ..nodes.light_instances import GATES_PROP, SEQUENTIAL_AFTER, ensure_light_instance
 from ..nodes.tags import UID, Groups
 from . import scene_state, sync_plan, vertex_sync
@@ -143,7 +142,7 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
     if not enabled and not stale:
         report.groups_removed = groups.remove_unused() + osl.remove_unused_texts()  # a material deleted
         report.restored += vertex_sync.remove_modifiers(set(), inputs.affected)
-        report.groups_removed += vertex_lighting.remove_unused_groups()
+        report.groups_removed += Groups(vertex_sync.TREE_TYPE).remove_unused()
         return report
     # Unchanged inputs and intact trees: nothing to do.
     check = (lambda m: material_tree.intact(m, groups)) if verify else material_tree.has_generated
@@ -187,10 +186,11 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
     for material in inputs.vertex_enabled.keys() - vertex_params.keys():  # lit on an edited material's objects
         vertex_params[material] = sync_plan.scene_params_for(material, sync_plan.scenes_using(inputs, material),
                                                              scene, report.messages)
+    vertex_groups = Groups(vertex_sync.TREE_TYPE)
     vertex_sync.sync_objects(vertex_objects, inputs.vertex_enabled, vertex_params, inputs.lights, inputs.sources,
-                             inputs.placed, inputs.threshold, inputs.specialize, report, inputs.affected, verify)
-    report.groups_removed = groups.remove_unused()
-    report.groups_removed += vertex_lighting.remove_unused_groups()
+                             inputs.placed, inputs.threshold, inputs.specialize, vertex_groups, report,
+                             inputs.affected, verify)
+    report.groups_removed = groups.remove_unused() + vertex_groups.remove_unused()
     if report.rebuilt or report.restored:
         report.groups_removed += osl.remove_unused_texts()
     if only is None and report.error is None and scene.library is None:  # a failed material is tried again
@@ -205,7 +205,7 @@ def _apply(plan: sync_plan.MaterialPlan, sources: dict, groups: Groups, report: 
     """Build the material's tree where it was built for something else or
     is damaged, and write its numbers."""
     material = plan.material
-    emit = vertex_lighting.emit_material if plan.per_vertex else None
+    emit = vertex_material.emit_material if plan.per_vertex else None
     texture.remember_links(material)  # what the artist linked into the Texture node, kept for a rebuild
     values = ({} if plan.per_vertex else
               drivers.material_numbers(plan.key, plan.params, plan.lights, plan.scene, material, sources))

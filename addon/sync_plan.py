@@ -14,10 +14,10 @@ from dataclasses import dataclass, field, replace
 import bpy
 
 from ..core import culling
-from ..core.lighting import LightParams, MaterialKey, MaterialParams, SceneParams, material_key
+from ..core.lighting import LightParams, MaterialKey, MaterialParams, SceneParams, material_key, separate_specular
 from ..nodes import material as material_tree
 from ..nodes import osl
-from ..nodes import vertex_lighting
+from ..nodes import vertex_material
 from . import scene_state
 
 
@@ -29,7 +29,7 @@ def writable(material: bpy.types.Material) -> bool:
 def shade_model(material: bpy.types.Material) -> str:
     """The material's shade model, PIXEL for anything not lit per vertex."""
     model = getattr(material.fixed_function, "shade_model", "PIXEL")
-    return model if model in vertex_lighting.VERTEX_MODELS else "PIXEL"
+    return model if model in vertex_material.VERTEX_MODELS else "PIXEL"
 
 
 def culled_lights(mparams: MaterialParams, uses: list, lights: list[LightParams],
@@ -186,8 +186,8 @@ def plan_material(inputs: Inputs, material: bpy.types.Material, messages: list[s
     params = scene_params_for(material, scenes, inputs.scene, messages)
     key = material_key(mparams, lights, params, inputs.specialize)
     if per_vertex:  # lit per vertex: the tree reads the corner colours
-        separate = vertex_lighting.separate_specular(mparams, params)
-        key = vertex_lighting.shader_key(key, inputs.shade_models[material], separate)
+        separate = separate_specular(mparams, params)
+        key = vertex_material.shader_key(key, inputs.shade_models[material], separate)
         gated = set()
     reason = osl_reason(scenes, key, inputs.sources, gated, per_vertex)
     if reason:

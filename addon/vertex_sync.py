@@ -11,7 +11,12 @@ import bpy
 
 from ..core.lighting import material_key
 from ..nodes import vertex_lighting
+from ..nodes.tags import Groups
 from .sync_plan import culled_lights, shade_model
+
+#: The generated groups' tree type (``tags.Groups``): the modifier groups and
+#: the light signature groups they use.
+TREE_TYPE = "GeometryNodeTree"
 
 
 @dataclass
@@ -86,12 +91,13 @@ def remove_modifiers(keep: set, among: set | None = None) -> int:
 
 
 def sync_objects(objects: dict, enabled: dict, vertex_params: dict, lights: dict, sources: dict,
-                 placed: dict, threshold: float, specialize: bool, report,
+                 placed: dict, threshold: float, specialize: bool, groups: Groups, report,
                  among: set | None = None, verify: bool = True) -> None:
     """Each object's modifier lights its corners for its vertex-lit
     materials, with the lights culling keeps for that object alone (of the
     objects ``among``, when given; ``verify`` also checks every group's
-    nodes); counts and messages go to ``report`` (a ``sync.SyncReport``).
+    nodes; the signature groups come from ``groups``); counts and messages
+    go to ``report`` (a ``sync.SyncReport``).
     Objects lit by a material with the same lights share its numbers
     (``vertex_lighting.Shared``), and objects lit alike (linked duplicates,
     say) share one group, whose numbers a colour edit writes once."""
@@ -155,7 +161,7 @@ def sync_objects(objects: dict, enabled: dict, vertex_params: dict, lights: dict
             plans[plan][1].append(obj)
     for entries, group_objects in plans.values():  # objects lit alike share one group
         try:
-            changed, written = vertex_lighting.ensure(group_objects, entries, verify)
+            changed, written = vertex_lighting.ensure(group_objects, entries, groups, verify)
             report.rebuilt += changed
             report.values_written += written
         except Exception as error:  # noqa: BLE001 - a failed build leaves the previous modifiers

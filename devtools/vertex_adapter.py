@@ -17,7 +17,7 @@ import numpy as np
 from bl_ext.user_default.fixed_function.addon import scene_state
 from oracle import vertex
 from bl_ext.user_default.fixed_function.core.lighting import LightParams, MaterialParams, SceneParams, normalize
-from bl_ext.user_default.fixed_function.nodes import vertex_lighting
+from bl_ext.user_default.fixed_function.nodes import vertex_material
 
 from . import oracle_adapter
 
@@ -145,8 +145,8 @@ def vertex_scene(scene: bpy.types.Scene, layer: bpy.types.ViewLayer | None = Non
             mesh.loop_triangles.foreach_get("loops", tri_loops)
             tri_faces = np.empty(len(mesh.loop_triangles), np.int32)
             mesh.loop_triangles.foreach_get("polygon_index", tri_faces)
-            front, back = _attribute(mesh, vertex_lighting.FRONT), _attribute(mesh, vertex_lighting.BACK)
-            specular = (_attribute(mesh, vertex_lighting.FRONT_SPECULAR), _attribute(mesh, vertex_lighting.BACK_SPECULAR))
+            front, back = _attribute(mesh, vertex_material.FRONT), _attribute(mesh, vertex_material.BACK)
+            specular = (_attribute(mesh, vertex_material.FRONT_SPECULAR), _attribute(mesh, vertex_material.BACK_SPECULAR))
             slots = [s.material.original if s.material is not None else None
                      for s in evaluated.material_slots] or [None]
             corner_slot = np.minimum(np.repeat(face_materials, totals), len(slots) - 1)

@@ -48,20 +48,27 @@ def owner_of(tree: bpy.types.NodeTree) -> bpy.types.ID | None:
     return value if isinstance(value, bpy.types.ID) else None
 
 
+#: The group node that uses a group of each tree type.
+GROUP_NODES = {"ShaderNodeTree": "ShaderNodeGroup", "GeometryNodeTree": "GeometryNodeGroup"}
+
+
 class Groups:
-    """The file's generated node groups by (tag, owner), read once per sync.
+    """The file's generated node groups of one tree type (the materials'
+    shader groups, or the per-vertex Geometry Nodes groups) by (tag,
+    owner), read once per sync.
 
     Linked groups are left out: they belong to their library and are
     never rebuilt here."""
 
-    def __init__(self) -> None:
+    def __init__(self, tree_type: str = "ShaderNodeTree") -> None:
+        self._group_node = GROUP_NODES[tree_type]
         self._by_key: dict[tuple, bpy.types.NodeTree] = {}
         self._all: list[bpy.types.NodeTree] = []  # every one, also those whose light was deleted
         self._intact: dict[int, bool] = {}
         uids: set[str] = set()
         for tree in bpy.data.node_groups:
             tag = tag_of(tree)
-            if tag is None or tree.library is not None or tree.bl_idname != "ShaderNodeTree":
+            if tag is None or tree.library is not None or tree.bl_idname != tree_type:
                 continue
             self._all.append(tree)
             self._by_key.setdefault(self._key(tag, owner_of(tree)), tree)
@@ -89,7 +96,7 @@ class Groups:
         self._intact[tree.as_pointer()] = True  # a cycle cannot be built, but must not recurse forever
         ok = tree.get(NODES) == len(tree.nodes) and all(
             node.node_tree is not None and self.intact(node.node_tree)
-            for node in tree.nodes if node.bl_idname == "ShaderNodeGroup")
+            for node in tree.nodes if node.bl_idname == self._group_node)
         self._intact[tree.as_pointer()] = ok
         return ok
 
@@ -144,6 +151,7 @@ class Groups:
         """Remove generated groups nothing uses any more (a deleted light,
         a 33rd light turning the chain sequential, a model switched)."""
         removed = 0
+        self._all = [tree for tree in self._all if _exists(tree)]  # a modifier group removed with its modifier
         while True:
             unused = [tree for tree in self._all if tree.users == 0]
             if not unused:
@@ -154,3 +162,11 @@ class Groups:
             for tree in unused:
                 bpy.data.node_groups.remove(tree)
             removed += len(unused)
+
+
+def _exists(tree: bpy.types.NodeTree) -> bool:
+    """Whether a group read earlier is still in the file."""
+    try:
+        return tree.users >= 0
+    except ReferenceError:
+        return False

@@ -1,11 +1,12 @@
-"""Per-vertex lighting (GL_SMOOTH, GL_FLAT) through Geometry Nodes.
+"""Per-vertex lighting (GL_SMOOTH, GL_FLAT): the object's side, a
+generated Geometry Nodes modifier that lights every corner.
 
 A material whose shade model is SMOOTH or FLAT does not light pixels: its
-generated shader tree reads the lit colour of each face corner from a
-colour attribute (``FRONT``; ``BACK`` too with two-sided lighting, picked by
-Backfacing), which Cycles and EEVEE interpolate across each triangle.  The
-colours come from a generated node group on a Geometry Nodes modifier added
-last to each mesh object using such a material:
+generated shader tree (``vertex_material``) reads the lit colour of each
+face corner from colour attributes, which Cycles and EEVEE interpolate
+across each triangle.  The colours come from a generated node group on a
+Geometry Nodes modifier added last to each mesh object using such a
+material:
 
 * positions and corner normals are the mesh's after the object's own
   modifiers (split normals: sharp edges, flat faces and custom normals are
@@ -34,7 +35,9 @@ colour in the panel) is written into the group's number nodes, found by
 their slot (``write_numbers``), not rebuilt.  The modifier is found by its
 group's tag, never by name, and the artist's modifiers, their order and
 settings are left as they are.  Lights that cannot reach an object are
-culled for that object alone.
+culled for that object alone.  The light signature groups the modifier
+groups use are found and adopted through ``tags.Groups``, as the
+per-pixel light groups are.
 """
 
 from __future__ import annotations
@@ -46,27 +49,22 @@ from typing import Sequence
 import bpy
 
 from ..core.lighting import LightKey, LightParams, MaterialKey, MaterialParams, SceneParams, separate_specular
-from ..core.plan import FRAGMENT, SIDES, VERTEX, VERTEX_SPECULAR, light_program, material_program
+from ..core.plan import SIDES, VERTEX, VERTEX_SPECULAR, light_program, material_program
 from ..core.sockets import S
 from . import drivers
-from .emit import SOCKET_TYPES, emit, emit_outputs, interface
+from .emit import SOCKET_TYPES, emit_outputs, interface
 from .graph import Graph, Number
 from .light_instances import LightSource
-from .tags import NODES, SLOT, TAG, VERSION_PROP, tag_of
+from .tags import NODES, SLOT, TAG, VERSION_PROP, Groups, tag_of
+from .vertex_material import BACK, BACK_SPECULAR, FRONT, FRONT_SPECULAR
 
 TREE_TAG = "vertex_lighting"
 VERSION = 5
 MATRIX = "Matrix"  # a signature group's input: the light's world matrix
-FRONT = "ff_vertex_colour"
-BACK = "ff_vertex_back"
-#: The specular sums, apart, where GL_SEPARATE_SPECULAR_COLOR adds them after texturing.
-FRONT_SPECULAR = "ff_vertex_specular"
-BACK_SPECULAR = "ff_vertex_back_specular"
 MODIFIER_NAME = "FF Vertex Lighting"
 DIGEST_PROP = "_ff_vertex_digest"  # what the group was built for: structure only, no numbers
 VALUES_PROP = "_ff_vertex_values"  # the numbers last written into it
 DEFAULT_ATTRIBUTE_PROP = "_ff_default_attribute"  # the mesh's default colour attribute when built
-VERTEX_MODELS = ("SMOOTH", "FLAT")
 
 
 @dataclass
@@ -160,45 +158,6 @@ def _live(source: LightSource) -> bool:
     return source.matrix is None and not source.chain
 
 
-def shader_key(key: MaterialKey, shade_model: str, separate: bool) -> MaterialKey:
-    """The key of a vertex-lit material's shader tree: it reads colours, so
-    only the shade model, two-sidedness, the texture and whether the
-    specular sum is read apart shape it (no lights); clamping matters only
-    after a texture (the corner colours are clamped already)."""
-    return replace(key, model=f"VERTEX_{shade_model}", local_viewer=False,
-                   clamp=key.clamp and (key.texture != "NONE" or separate), base=False, lights=(),
-                   separate_specular=separate)
-
-
-# --------------------------------------------------------------------------
-# The material's side: read the corner colours
-
-
-def emit_material(g: Graph, key: MaterialKey, sources, gated, groups) -> None:
-    """The shader of a vertex-lit material: the plan's FRAGMENT stage
-    (``core.plan``) fed by the corner colour attribute (the back one on
-    back faces with two-sided lighting, picked by Backfacing) and, where
-    it is kept apart, the specular one; the texture environment per pixel."""
-    from .material import texture_call
-    from .outputs import output_emission
-    geometry = g.node("ShaderNodeNewGeometry", "Geometry") if key.two_sided else None
-
-    def read(front_name: str, back_name: str, label: str):
-        front = g.node("ShaderNodeAttribute", label, attribute_type="GEOMETRY", attribute_name=front_name)
-        colour = front.outputs["Color"]
-        if key.two_sided:
-            back = g.node("ShaderNodeAttribute", label + " Back", attribute_type="GEOMETRY", attribute_name=back_name)
-            difference = g.vmath("SUBTRACT", back.outputs["Color"], colour)
-            colour = g.vmath("MULTIPLY_ADD", difference, geometry.outputs["Backfacing"], c=colour, name=label + " Side")
-        return colour
-
-    feeds = {S.VERTEX_COLOR: read(FRONT, BACK, "Vertex Colour")}
-    if key.separate_specular:
-        feeds[S.VERTEX_SPECULAR] = read(FRONT_SPECULAR, BACK_SPECULAR, "Vertex Specular")
-    program = material_program(key, FRAGMENT).program
-    output_emission(g, emit(g, program, feeds, texture_call(key, groups)))
-
-
 # --------------------------------------------------------------------------
 # The object's side: light every corner
 
@@ -267,15 +226,15 @@ def signature_tag(lk: LightKey, two_sided: bool) -> str:
     return f"vertex_light:{lk.signature.code}|{'two' if two_sided else 'one'}-sided"
 
 
-def _signature_group(lk: LightKey, two_sided: bool) -> bpy.types.NodeTree:
+def signature_group(lk: LightKey, two_sided: bool, groups: Groups) -> bpy.types.NodeTree:
     """The shared group lighting corners for one light signature (found by
-    its tag; built once per file): the plan's light program (``core.plan``,
-    both sides with two-sided lighting), the light placed by its matrix."""
-    tag = signature_tag(lk, two_sided)
-    for tree in bpy.data.node_groups:
-        if (tree.bl_idname == "GeometryNodeTree" and tree.library is None and tag_of(tree) == tag
-                and tree.get(VERSION_PROP) == VERSION and tree.get(NODES) == len(tree.nodes)):
-            return tree
+    its tag in ``groups``, the file's Geometry Nodes groups; built once per
+    file): the plan's light program (``core.plan``, both sides with
+    two-sided lighting), the light placed by its matrix."""
+    return groups.build(signature_tag(lk, two_sided), VERSION, lambda: _build_signature_group(lk, two_sided))
+
+
+def _build_signature_group(lk: LightKey, two_sided: bool) -> bpy.types.NodeTree:
     program = light_program(lk, sides=1 + two_sided)
     tree = bpy.data.node_groups.new(f"FF Vertex Light {lk.signature.code}" + (" Two-Sided" if two_sided else ""),
                                     "GeometryNodeTree")
@@ -300,9 +259,6 @@ def _signature_group(lk: LightKey, two_sided: bool) -> bpy.types.NodeTree:
     except Exception:
         bpy.data.node_groups.remove(tree)
         raise
-    tree[TAG] = tag
-    tree[VERSION_PROP] = VERSION
-    tree[NODES] = len(tree.nodes)
     return tree
 
 
@@ -356,7 +312,8 @@ def _nan_to_one(g: Graph, vector):
     return combine.outputs[0]
 
 
-def _entry_colours(g: Graph, frame: _Frame, entry: Entry, obj: bpy.types.Object, prefix: str) -> list:
+def _entry_colours(g: Graph, frame: _Frame, entry: Entry, obj: bpy.types.Object, prefix: str,
+                   groups: Groups) -> list:
     """The corner colour fields of one material: the plan's VERTEX stage
     (front and, with two-sided lighting, back colours, clamped per corner
     when the scene clamps) and, where the specular sums are apart, its
@@ -382,7 +339,7 @@ def _entry_colours(g: Graph, frame: _Frame, entry: Entry, obj: bpy.types.Object,
             light_call = calls[op.out]
             light, source = by_name[light_call.light]
             node = g.node("GeometryNodeGroup", slot=prefix + light_call.slot)
-            node.node_tree = _signature_group(light_call.key, key.two_sided)
+            node.node_tree = signature_group(light_call.key, key.two_sided, groups)
             g.feed(node.inputs[MATRIX], _light_matrix(g, frame, light, source))
             for name, value in resolved.items():
                 if name in node.inputs and not isinstance(value, (tuple, float, int)):
@@ -533,8 +490,9 @@ def _selection(g: Graph, entry: Entry):
     return both.outputs[0]
 
 
-def build_group(obj: bpy.types.Object, entries: Sequence[Entry]) -> bpy.types.NodeTree:
-    """A new modifier group lighting ``obj``'s corners for ``entries``."""
+def build_group(obj: bpy.types.Object, entries: Sequence[Entry], groups: Groups) -> bpy.types.NodeTree:
+    """A new modifier group lighting ``obj``'s corners for ``entries`` (its
+    signature groups from ``groups``)."""
     tree = bpy.data.node_groups.new(f"FF Vertex Lighting {obj.name}", "GeometryNodeTree")
     try:
         tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
@@ -546,7 +504,7 @@ def build_group(obj: bpy.types.Object, entries: Sequence[Entry]) -> bpy.types.No
         frame = _Frame(g)
         for index, entry in enumerate(entries):
             selected = _selection(g, entry)
-            colours = _entry_colours(g, frame, entry, obj, f"{index}:")
+            colours = _entry_colours(g, frame, entry, obj, f"{index}:", groups)
             names = _names(entry)
             if entry.shade_model == "FLAT":
                 # Light the provoking corners only (one a face), then copy
@@ -596,11 +554,6 @@ def is_generated_group(tree: bpy.types.NodeTree | None) -> bool:
     return tree is not None and tag_of(tree) == TREE_TAG
 
 
-def _is_signature_group(tree: bpy.types.NodeTree) -> bool:
-    tag = tag_of(tree)
-    return tag is not None and tag.startswith("vertex_light:")
-
-
 def generated_modifiers(obj: bpy.types.Object) -> list[bpy.types.Modifier]:
     """The object's generated vertex-lighting modifiers (found by their
     group's tag)."""
@@ -633,7 +586,8 @@ def default_attribute(obj: bpy.types.Object) -> str:
     return (obj.data.color_attributes.default_color_name or "") if obj.type == "MESH" else ""
 
 
-def ensure(objects: Sequence[bpy.types.Object], entries: Sequence[Entry], verify: bool = True) -> tuple[int, int]:
+def ensure(objects: Sequence[bpy.types.Object], entries: Sequence[Entry], groups: Groups,
+           verify: bool = True) -> tuple[int, int]:
     """Give ``objects``, whose corners ``entries`` light alike (the same
     structure digest, so the same numbers), one up-to-date modifier group:
     one that some of them already use if it was built for that structure,
@@ -645,7 +599,7 @@ def ensure(objects: Sequence[bpy.types.Object], entries: Sequence[Entry], verify
     tree = next((mods[0].node_group for mods in found if mods and _usable(mods[0].node_group, wanted, verify)),
                 None)
     if tree is None:
-        tree = build_group(objects[0], entries)
+        tree = build_group(objects[0], entries, groups)
         tree[DIGEST_PROP] = wanted
         tree[DEFAULT_ATTRIBUTE_PROP] = default_attribute(objects[0])
     written = write_numbers(tree, entries)
@@ -686,14 +640,3 @@ def remove(obj: bpy.types.Object) -> bool:
         if tree is not None and tree.users == 0:
             bpy.data.node_groups.remove(tree)
     return bool(mods)
-
-
-def remove_unused_groups() -> int:
-    """Remove generated modifier and light-signature groups nothing uses."""
-    removed = 0
-    for kind in (is_generated_group, _is_signature_group):  # modifier groups first: they use the others
-        unused = [t for t in bpy.data.node_groups if kind(t) and t.users == 0 and t.library is None]
-        for tree in unused:
-            bpy.data.node_groups.remove(tree)
-        removed += len(unused)
-    return removed

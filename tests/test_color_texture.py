@@ -14,6 +14,7 @@ import pytest
 
 import mesa_gl
 from devtools import harness, scenes
+from bl_ext.user_default.fixed_function.nodes import vertex_lighting
 
 AOV_TOLERANCE = 1e-4
 RAY_INTERIOR_TOLERANCE = 1e-3
@@ -758,7 +759,7 @@ def test_per_vertex_lighting_after_a_modifier_pinned_last(tmp_path):
     material.fixed_function.shade_model = "SMOOTH"
     result = vertex_adapter.measure(scene, tmp_path / "v.exr")
     assert [m.name for m in cube.modifiers][:-1] == pinned
-    assert vertex_adapter.vertex_lighting.generated_modifiers(cube) == [cube.modifiers[-1]]
+    assert vertex_lighting.generated_modifiers(cube) == [cube.modifiers[-1]]
     _vertex_check(result, pixels=40)
 
 

@@ -166,6 +166,7 @@ def _osl(case, tmp_path):
 
 def _geometry_nodes(case, tmp_path):
     from bl_ext.user_default.fixed_function.nodes import vertex_lighting
+    from bl_ext.user_default.fixed_function.nodes.tags import Groups
     lk, _program, inputs = _program_inputs(case)
     material, light, _scene, _point, _normal, _camera = _params(case)
     scene = harness.new_scene()
@@ -179,7 +180,7 @@ def _geometry_nodes(case, tmp_path):
     tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
     group_in, group_out = tree.nodes.new("NodeGroupInput"), tree.nodes.new("NodeGroupOutput")
     group = tree.nodes.new("GeometryNodeGroup")
-    group.node_tree = vertex_lighting._signature_group(lk, False)
+    group.node_tree = vertex_lighting.signature_group(lk, False, Groups("GeometryNodeTree"))
     matrix = tree.nodes.new("FunctionNodeCombineMatrix")
     for row in range(4):
         for col in range(4):

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from devtools import harness, scenes, vertex_adapter
+from bl_ext.user_default.fixed_function.nodes import vertex_lighting
 
 #: float32 lighting in Geometry Nodes and the shader against float64.
 CORNER_TOLERANCE = 1e-5
@@ -104,7 +105,7 @@ def test_vertex_lighting_matches_oracle(scene, tmp_path, case):
     if CASES[case][4]:  # two-sided: back faces are seen here, lit with their own colours
         corners = result["reference"].corners[0]
         assert np.abs(corners.back - corners.front).max() > 0.1
-    assert vertex_adapter.vertex_lighting.generated_modifiers(obj)
+    assert vertex_lighting.generated_modifiers(obj)
     evaluated = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
     names = set(evaluated.data.attributes.keys())
     two = CASES[case][4]
@@ -213,7 +214,7 @@ def test_startup_cube_smooth_and_back_to_pixel(ff, tmp_path):
     harness.configure_exact_render(scene, 48, 36)
     result = vertex_adapter.measure(scene, tmp_path / "cube.exr")
     assert result["corner_max"] <= CORNER_TOLERANCE and result["render_max"] <= RENDER_TOLERANCE
-    assert [m.name for m in cube.modifiers] == [vertex_adapter.vertex_lighting.MODIFIER_NAME]
+    assert [m.name for m in cube.modifiers] == [vertex_lighting.MODIFIER_NAME]
     group = cube.modifiers[0].node_group
     from bl_ext.user_default.fixed_function.addon import sync
     again = sync.sync_scene(scene, verify=True)
@@ -221,7 +222,7 @@ def test_startup_cube_smooth_and_back_to_pixel(ff, tmp_path):
     mat.fixed_function.shade_model = "FLAT"
     assert vertex_adapter.measure(scene, tmp_path / "flat.exr")["render_max"] <= RENDER_TOLERANCE
     mat.fixed_function.shade_model = "PIXEL"
-    assert not cube.modifiers and not any(vertex_adapter.vertex_lighting.is_generated_group(t)
+    assert not cube.modifiers and not any(vertex_lighting.is_generated_group(t)
                                           for t in bpy.data.node_groups)
     mat.fixed_function.shade_model = "SMOOTH"
     assert len(cube.modifiers) == 1
@@ -239,10 +240,10 @@ def test_artist_modifiers_are_kept_and_lit_after(scene, tmp_path):
     sub = obj.modifiers.new("Soft", "SUBSURF")
     sub.levels = sub.render_levels = 1
     bpy.ops.fixed_function.sync()
-    assert [m.name for m in obj.modifiers] == ["My Bevel", "Soft", vertex_adapter.vertex_lighting.MODIFIER_NAME]
+    assert [m.name for m in obj.modifiers] == ["My Bevel", "Soft", vertex_lighting.MODIFIER_NAME]
     later = obj.modifiers.new("Later", "WEIGHTED_NORMAL")
     bpy.ops.fixed_function.sync()
-    assert [m.name for m in obj.modifiers] == ["My Bevel", "Soft", "Later", vertex_adapter.vertex_lighting.MODIFIER_NAME]
+    assert [m.name for m in obj.modifiers] == ["My Bevel", "Soft", "Later", vertex_lighting.MODIFIER_NAME]
     assert (bevel.width, bevel.segments, sub.levels, later.mode) == (np.float32(0.05), 2, 1, "FACE_AREA")
     result = vertex_adapter.measure(scene, tmp_path / "mods.exr")
     corners = result["reference"].corners[0]
@@ -400,7 +401,7 @@ def test_collection_instance_is_reported(scene):
     scenes.add_camera(scene)
     bpy.ops.fixed_function.sync()
     assert any("'Ball'" in m and "collection instance" in m for m in _sync_report().messages)
-    assert vertex_adapter.vertex_lighting.generated_modifiers(ball)
+    assert vertex_lighting.generated_modifiers(ball)
 
 
 def test_render_py_check_measures_vertex_lighting_against_the_per_vertex_oracle(ff, tmp_path):

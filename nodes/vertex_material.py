@@ -1,0 +1,57 @@
+"""The material's side of per-vertex lighting (GL_SMOOTH, GL_FLAT): its
+shader reads the colours the generated Geometry Nodes modifier
+(``vertex_lighting``) stored on the corners, through the texture
+environment per pixel.  The attribute names here are the contract
+between the two sides."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from ..core.lighting import MaterialKey
+from ..core.plan import FRAGMENT, material_program
+from ..core.sockets import S
+from .emit import emit
+from .graph import Graph
+
+VERTEX_MODELS = ("SMOOTH", "FLAT")
+FRONT = "ff_vertex_colour"
+BACK = "ff_vertex_back"
+#: The specular sums, apart, where GL_SEPARATE_SPECULAR_COLOR adds them after texturing.
+FRONT_SPECULAR = "ff_vertex_specular"
+BACK_SPECULAR = "ff_vertex_back_specular"
+
+
+def shader_key(key: MaterialKey, shade_model: str, separate: bool) -> MaterialKey:
+    """The key of a vertex-lit material's shader tree: it reads colours, so
+    only the shade model, two-sidedness, the texture and whether the
+    specular sum is read apart shape it (no lights); clamping matters only
+    after a texture (the corner colours are clamped already)."""
+    return replace(key, model=f"VERTEX_{shade_model}", local_viewer=False,
+                   clamp=key.clamp and (key.texture != "NONE" or separate), base=False, lights=(),
+                   separate_specular=separate)
+
+
+def emit_material(g: Graph, key: MaterialKey, sources, gated, groups) -> None:
+    """The shader of a vertex-lit material: the plan's FRAGMENT stage
+    (``core.plan``) fed by the corner colour attribute (the back one on
+    back faces with two-sided lighting, picked by Backfacing) and, where
+    it is kept apart, the specular one; the texture environment per pixel."""
+    from .material import texture_call
+    from .outputs import output_emission
+    geometry = g.node("ShaderNodeNewGeometry", "Geometry") if key.two_sided else None
+
+    def read(front_name: str, back_name: str, label: str):
+        front = g.node("ShaderNodeAttribute", label, attribute_type="GEOMETRY", attribute_name=front_name)
+        colour = front.outputs["Color"]
+        if key.two_sided:
+            back = g.node("ShaderNodeAttribute", label + " Back", attribute_type="GEOMETRY", attribute_name=back_name)
+            difference = g.vmath("SUBTRACT", back.outputs["Color"], colour)
+            colour = g.vmath("MULTIPLY_ADD", difference, geometry.outputs["Backfacing"], c=colour, name=label + " Side")
+        return colour
+
+    feeds = {S.VERTEX_COLOR: read(FRONT, BACK, "Vertex Colour")}
+    if key.separate_specular:
+        feeds[S.VERTEX_SPECULAR] = read(FRONT_SPECULAR, BACK_SPECULAR, "Vertex Specular")
+    program = material_program(key, FRAGMENT).program
+    output_emission(g, emit(g, program, feeds, texture_call(key, groups)))
