@@ -77,7 +77,7 @@ def available() -> str | None:
 
 
 class _Shared:
-    """The process's one OSMesa context (tests/mesa_gl.py draws with it
+    """The process's one OSMesa context (devtools/mesa_gl.py draws with it
     too), with two small default buffers to make it current with."""
 
     def __init__(self):

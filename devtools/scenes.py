@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Sequence
 
 import bpy
@@ -78,3 +79,45 @@ def _link(scene, name, mesh, material, location):
     obj.location = location
     scene.collection.objects.link(obj)
     return obj
+
+
+def startup(size: int = 32) -> bpy.types.Scene:
+    """Blender's own startup scene (the Cube with "Material", "Light", the
+    Camera), read as an artist's Blender reads it, rendered exactly at
+    ``size`` x ``size``."""
+    from . import harness
+    bpy.ops.wm.read_homefile()
+    scene = bpy.context.scene
+    harness.configure_exact_render(scene, size, size)
+    return scene
+
+
+#: The lights of ``lit_sphere_scene``, by kind.
+LIGHT_SETUPS = {
+    "SUN": dict(kind="SUN", location=(3.0, -4.0, 3.0)),
+    "POINT": dict(kind="POINT", location=(2.0, -2.5, 1.5), quadratic_attenuation=0.05, linear_attenuation=0.1),
+    "SPOT": dict(kind="SPOT", location=(1.5, -3.0, 2.0), spot_size=math.radians(50), spot_exponent=8.0,
+                 constant_attenuation=0.5, quadratic_attenuation=0.02),
+    "AREA": dict(kind="AREA", location=(-2.0, -2.0, 2.0)),
+}
+
+
+def lit_sphere_scene(scene, model="BLINN_PHONG", lights=("POINT",), back_plane=True, **scene_flags):
+    """A sphere and, behind it, a plane whose back the camera sees, in one
+    fixed-function material ("Surface", returned), lit by ``lights``
+    (``LIGHT_SETUPS``), at 40 x 40 exact render settings."""
+    for key, value in scene_flags.items():
+        setattr(scene.fixed_function, key, value)
+    add_camera(scene, location=(0.5, -6.0, 1.0), lens=45)
+    mat = ff_material("Surface", model=model, ambient=(0.2, 0.15, 0.1), diffuse=(0.8, 0.5, 0.3),
+                             specular=(0.9, 0.9, 0.9), shininess=24.0, emission=(0.02, 0.0, 0.03))
+    add_sphere(scene, mat, segments=24, rings=12)
+    if back_plane:
+        plane = add_plane(scene, mat, location=(0.0, 2.0, 0.0), size=6.0)
+        plane.rotation_euler = (-math.pi / 2, 0.0, 0.0)  # normal +Y: the camera sees its back
+    for name in lights:
+        setup = dict(LIGHT_SETUPS[name])
+        add_light(scene, name=f"{name} light", ambient=(0.1, 0.1, 0.1), **setup)
+    from . import harness
+    harness.configure_exact_render(scene, 40, 40)
+    return mat

@@ -21,6 +21,11 @@ from bl_ext.user_default.fixed_function.nodes import vertex_material
 
 from . import oracle_adapter
 
+#: The corners' float32 lighting in Geometry Nodes against float64.
+CORNER_TOLERANCE = 1e-5
+#: A pixel: that, the film's rounding and the interpolation in float32.
+RENDER_TOLERANCE = 1e-4
+
 
 @dataclass
 class Corners:

@@ -23,7 +23,7 @@ from devtools import harness  # noqa: E402
 WORKDIR = Path(tempfile.mkdtemp(prefix="ff-tests-"))
 os.environ.setdefault("BLENDER_USER_RESOURCES", str(WORKDIR / "user"))
 #: Modules a test module can import with no Blender.
-BPY_FREE = {"core", "oracle", "mesa_gl", "conftest", "devtools.harness"}
+BPY_FREE = {"core", "oracle", "conftest", "devtools.harness", "devtools.mesa_gl"}
 
 
 def installed():
@@ -155,3 +155,63 @@ def _osl_materials() -> tuple[list, list]:
                and ff(m).shade_model == "PIXEL"]  # the shader covers these
     return managed, [m for m in managed if any(n.get("_ff_slot") == osl.SCRIPT_SLOT
                                                for n in material_tree.generated_nodes(m.node_tree))]
+
+
+@pytest.fixture
+def animation_errors(tmp_path):
+    """Render a scene's frame range with bpy.ops.render.render(animation=True)
+    and no sync, asserting none runs; each frame's max error against the
+    oracle at that frame, and the images."""
+
+    def _errors(scene) -> tuple[list[float], list]:
+        import bpy
+        import oracle
+        from bl_ext.user_default.fixed_function.addon import sync
+        from devtools import oracle_adapter
+        from devtools.compare import add_geometry_aovs, aov_inputs, aov_surface
+        ref = oracle_adapter.oracle_scene(scene)
+        add_geometry_aovs(scene, ref.blender_materials)
+        scene.render.filepath = str(tmp_path / "frame_####")
+        bpy.context.view_layer.update()  # the edits above are synced before the render, not during it
+        calls = []
+        original = sync._sync
+        sync._sync = lambda *a: calls.append(a) or original(*a)
+        try:
+            bpy.ops.render.render(animation=True, scene=scene.name)
+        finally:
+            sync._sync = original
+        assert calls == []
+        errors, images = [], []
+        for frame in range(scene.frame_start, scene.frame_end + 1):
+            scene.frame_set(frame)
+            passes = harness.read_exr_passes(tmp_path / f"frame_{frame:04d}.exr")
+            ref = oracle_adapter.oracle_scene(scene)
+            surface = aov_surface(passes, oracle)
+            colour, texture = aov_inputs(passes)
+            shaded = oracle.shade_surface(surface, ref.materials, ref.lights_per_material, ref.scene,
+                                          ref.camera.matrix, colour=colour, texture=texture)
+            image = harness.combined(passes)
+            use = surface.hit & ~shaded.ambiguous
+            assert use.sum() > 50, (frame, int(use.sum()), int(surface.hit.sum()), int(shaded.ambiguous.sum()))
+            errors.append(float(np.abs(image[..., :3].reshape(-1, 3) - shaded.colour).max(axis=-1)[use].max()))
+            images.append(image)
+        return errors, images
+
+    return _errors
+
+
+@pytest.fixture
+def assert_frames_exact(animation_errors):
+    """Frames 1 to 3 of a scene synced once on frame 1, rendered with no
+    sync: each exact, and the animation visible."""
+
+    def _assert(scene) -> None:
+        import bpy
+        scene.frame_start, scene.frame_end = 1, 3
+        scene.frame_set(1)
+        bpy.ops.fixed_function.sync()
+        errors, images = animation_errors(scene)
+        assert max(errors) <= 1e-4, errors
+        assert np.abs(images[0] - images[2]).max() > 0.2
+
+    return _assert

@@ -19,27 +19,7 @@ import pytest
 
 from conftest import ROOT
 from devtools import harness, scenes
-
-RENDER = [sys.executable, str(ROOT / "render.py")]
-
-
-def run(*args, cwd, timeout=300, command=RENDER, env=None):
-    env = {**{k: v for k, v in os.environ.items() if k != "BLENDER_USER_RESOURCES"}, **(env or {})}
-    return subprocess.run([*command, *map(str, args)], cwd=cwd, capture_output=True, text=True,
-                          timeout=timeout, env=env)
-
-
-def own_lines(stderr, prefix="render.py:"):
-    """The command's own messages (Blender's log lines and the progress bar
-    left out)."""
-    return [line for line in stderr.splitlines() if line.startswith(prefix)]
-
-
-def read(path):
-    import OpenImageIO as oiio
-    buf = oiio.ImageBuf(str(path))
-    return np.asarray(buf.get_pixels(oiio.FLOAT))
-
+from devtools.runs import CLI_STUB, RENDER, own_lines, read, run
 
 @pytest.fixture
 def saved_blend(tmp_path, scene):
@@ -90,15 +70,6 @@ def test_json_on_standard_output_is_all_it_carries(tmp_path):
     summary = json.loads(result.stdout)  # nothing but the JSON: no STATUS, Info: or Saved: lines
     assert [f["frame"] for f in summary["frames"]] == [1, 2]
     assert "max error" in result.stderr and "2/2" in result.stderr
-
-
-def test_main_job_prints_its_table_not_blenders_lines(tmp_path):
-    result = subprocess.run([sys.executable, str(ROOT / "examples" / "main_job.py"), "--size", "16",
-                             "--out", str(tmp_path)], capture_output=True, text=True, timeout=300)
-    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
-    lines = result.stdout.splitlines() + result.stderr.splitlines()
-    assert lines[0].startswith("figure") and lines[-1] == "main job: OK" and len(lines) < 24, lines  # a line a figure
-    assert "Saved:" in (tmp_path / "blender.log").read_text()
 
 
 # --------------------------------------------------------------------------
@@ -479,28 +450,6 @@ def test_blend_relative_paths_and_skip_existing(tmp_path, saved_blend):
 
 # --------------------------------------------------------------------------
 # The shipped command
-
-
-CLI_STUB = """
-    # What `blender -c fixed_function ARGS` does, through the bpy module: the
-    # extension installed from its zip (as `blender -c extension install-file`
-    # would, beforehand), then the command it registered called with ARGS.
-    import os, sys
-    os.environ["BLENDER_USER_RESOURCES"] = sys.argv.pop(1)
-    package = sys.argv.pop(1)
-    import bpy
-    commands, register = {}, bpy.utils.register_cli_command
-    def recording(name, execute):
-        commands[name] = execute
-        return register(name, execute)
-    bpy.utils.register_cli_command = recording
-    null, stdout = os.open(os.devnull, os.O_WRONLY), os.dup(1)
-    os.dup2(null, 1)
-    bpy.ops.extensions.package_install_files(filepath=package, repo="user_default", enable_on_install=True)
-    sys.stdout.flush()
-    os.dup2(stdout, 1)
-    sys.exit(commands["fixed_function"](sys.argv[1:]))
-"""
 
 
 def test_shipped_command_from_the_zip_alone(tmp_path, saved_blend):

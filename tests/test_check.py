@@ -15,7 +15,7 @@ import pytest
 
 from conftest import ROOT
 from devtools import harness
-from test_batch import own_lines, read, run
+from devtools.runs import own_lines, read, run
 
 
 def _startup(engine="CYCLES", size=(48, 36), render_method="DITHERED"):

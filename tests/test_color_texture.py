@@ -12,7 +12,7 @@ import bpy
 import numpy as np
 import pytest
 
-import mesa_gl
+from devtools import mesa_gl
 from devtools import harness, scenes
 from bl_ext.user_default.fixed_function.nodes import vertex_lighting
 
@@ -336,9 +336,9 @@ def test_colour_material_matches_mesa(ff, mode):
     """Mesa's GL_COLOR_MATERIAL, one glColor per point, against the oracle."""
     import dataclasses
     import oracle
-    from test_mesa_oracle import TOLERANCE, _case
+    from devtools.mesa_gl import TOLERANCE, random_case
     for seed in range(4):
-        material, gl_scene, lights, points, normals = _case(seed)
+        material, gl_scene, lights, points, normals = random_case(seed)
         material = dataclasses.replace(material, color_material=mode)
         colours = np.random.default_rng(seed + 100).uniform(0.0, 1.0, (len(points), 3))
         mesa = mesa_gl.lit_colours(points, normals, material, lights, gl_scene, colours=colours)
@@ -357,7 +357,7 @@ def test_colour_material_matches_mesa(ff, mode):
 def test_eevee_colour_and_texture(scene, compare, source):
     """EEVEE reads the same colour and texture (its half-float film stores
     the colour and texture AOVs to 11 bits: EEVEE's 2e-3 bound holds)."""
-    from test_eevee import EEVEE_TOLERANCE
+    from devtools.compare import BOUNDS
     scene.fixed_function.separate_specular = True
     mat, sphere = lit_scene(scene, texture_mode="MODULATE", color_material="AMBIENT_AND_DIFFUSE",
                             color_source=source)
@@ -369,13 +369,13 @@ def test_eevee_colour_and_texture(scene, compare, source):
     result = compare(scene, raycast=False)
     print(f"EEVEE {source}: interior {result['aov_interior_max']:.2e}, band {result['aov_band_pixels']} px")
     assert result["covered"] > 150
-    assert result["aov_interior_max"] <= EEVEE_TOLERANCE
+    assert result["aov_interior_max"] <= BOUNDS["EEVEE"]
 
 
 def test_batch_convert_principled_keeps_the_texture_and_says_what_it_could_not(tmp_path, scene):
     """``render.py --convert-principled --check`` on a saved file whose
     Principled BSDF has an image on Base Color and a texture on Roughness."""
-    from test_batch import own_lines, run
+    from devtools.runs import own_lines, run
     mat, _sphere = lit_scene(scene)
     mat.fixed_function.enabled = False
     tree = mat.node_tree
@@ -440,11 +440,11 @@ def test_material_panel_shows_the_colour_and_texture_settings(scene):
     assert "separate_specular" in layout.drawn
 
 
-def test_animated_light_and_object_colours_render_with_no_sync(tmp_path):
+def test_animated_light_and_object_colours_render_with_no_sync(assert_frames_exact):
     """Blender's startup scene: the Cube's "Material" follows a colour
     attribute, a second cube's material its keyframed object colour, under
     the keyframed "Light": every frame exact with no sync."""
-    from test_real_scenes import _assert_frames_exact, startup
+    from devtools.scenes import startup
     scene = startup()
     cube = bpy.data.objects["Cube"]
     colour_attribute(cube, seed=9)
@@ -463,7 +463,7 @@ def test_animated_light_and_object_colours_render_with_no_sync(tmp_path):
         light.data.keyframe_insert("color", frame=frame)
         other.color = tint
         other.keyframe_insert("color", frame=frame)
-    _assert_frames_exact(scene, tmp_path)
+    assert_frames_exact(scene)
 
 
 # --------------------------------------------------------------------------
@@ -471,7 +471,7 @@ def test_animated_light_and_object_colours_render_with_no_sync(tmp_path):
 
 
 def _vertex_check(result, pixels=150):
-    from test_vertex_lighting import CORNER_TOLERANCE, RENDER_TOLERANCE
+    from devtools.vertex_adapter import CORNER_TOLERANCE, RENDER_TOLERANCE
     assert result["finite"] and not result["missing"], result["missing"]
     assert result["corner_max"] <= CORNER_TOLERANCE, result["corner_max"]
     assert result["pixels"] > pixels
@@ -528,7 +528,6 @@ def test_per_vertex_colour_material_matches_mesa(scene):
     vertex (feedback mode) against the corner colours the modifier stored."""
     import dataclasses
     from devtools import vertex_adapter
-    from test_vertex_lighting import _eye
     mat, sphere = lit_scene(scene, shade_model="SMOOTH", color_material="AMBIENT_AND_DIFFUSE")
     colour_attribute(sphere, seed=21)
     result = vertex_adapter.measure(scene, None, render=False)
@@ -536,7 +535,7 @@ def test_per_vertex_colour_material_matches_mesa(scene):
     camera = np.asarray(reference.camera.matrix, float)
     corners = reference.corners[0]
     material, lights = reference.materials[0], reference.lights_per_material[0]
-    eye_lights = [dataclasses.replace(light, matrix=_eye(light.matrix, camera)) for light in lights]
+    eye_lights = [dataclasses.replace(light, matrix=mesa_gl.eye_matrix(light.matrix, camera)) for light in lights]
     p = np.c_[corners.position, np.ones(len(corners.position))] @ np.linalg.inv(camera).T
     n = corners.normal @ camera[:3, :3]
     mesa = mesa_gl.lit_colours(p[:, :3], n, material, eye_lights, reference.scene, extent=100.0,

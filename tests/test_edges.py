@@ -19,7 +19,7 @@ import bpy
 import numpy as np
 import pytest
 
-import mesa_gl
+from devtools import mesa_gl
 from devtools import harness, scenes
 
 LIGHT_AT_TOP = ((1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, 2.0), (0.0, 0.0, 0.0, 1.0))

@@ -9,7 +9,7 @@ import pytest
 from devtools import harness
 from devtools.compare import BAND_LIMIT, BOUNDS
 
-from test_scenes import build
+from devtools.scenes import lit_sphere_scene as build
 
 # The colour is stored to 11 significant bits (llvmpipe truncates): up to
 # 1e-3 at 1.0; twice that is left for the renderer.

@@ -1,5 +1,6 @@
 """The main job renders every course figure headless, within its bound
-against the oracle, and assembles the contact sheet."""
+against the oracle, and assembles the contact sheet (run once per tier:
+its output is checked here whole)."""
 
 import json
 import subprocess
@@ -20,7 +21,9 @@ def test_main_job_renders_every_figure(tmp_path):
         assert (tmp_path / f"{name}.png").stat().st_size > 500
     for extra in ("contact_sheet.png", "intensity_plot.png"):
         assert (tmp_path / extra).stat().st_size > 5000
-    assert "main job: OK" in result.stdout
+    lines = result.stdout.splitlines() + result.stderr.splitlines()  # its table, a line a figure: not Blender's
+    assert lines[0].startswith("figure") and lines[-1] == "main job: OK" and len(lines) < 24, lines
+    assert "Saved:" in (tmp_path / "blender.log").read_text()  # Blender's own lines went to its log
 
 
 def test_fly_through_example_renders_its_frames(tmp_path):

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT
-from test_batch import CLI_STUB, own_lines, read, run
+from devtools.runs import CLI_STUB, own_lines, read, run
 
 README = (ROOT / "README.md").read_text()
 SUITE = "the test suite itself (this run)"

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from devtools import harness, scenes
-from devtools.compare import add_geometry_aovs, aov_inputs, aov_surface
+from devtools.scenes import startup
+from devtools.compare import add_geometry_aovs, aov_surface
 
 PKG = "bl_ext.user_default.fixed_function"
 
@@ -23,14 +24,6 @@ def _sync_module():
 def _tags():
     from bl_ext.user_default.fixed_function.nodes import tags
     return tags
-
-
-def startup(size: int = 32):
-    """Blender's own startup scene (Cube with "Material", "Light", Camera)."""
-    bpy.ops.wm.read_homefile()
-    scene = bpy.context.scene
-    harness.configure_exact_render(scene, size, size)
-    return scene
 
 
 def orphans() -> list[str]:
@@ -597,54 +590,7 @@ def _animate(scene):
     return mat
 
 
-def _animation_errors(scene, tmp_path) -> tuple[list[float], list]:
-    """Render the frame range with bpy.ops.render.render(animation=True)
-    and no sync, asserting none runs; each frame's max error against the
-    oracle at that frame, and the images."""
-    import oracle
-    from devtools import oracle_adapter
-    ref = oracle_adapter.oracle_scene(scene)
-    add_geometry_aovs(scene, ref.blender_materials)
-    scene.render.filepath = str(tmp_path / "frame_####")
-    bpy.context.view_layer.update()  # the edits above are synced before the render, not during it
-    sync = _sync_module()
-    calls = []
-    original = sync._sync
-    sync._sync = lambda *a: calls.append(a) or original(*a)
-    try:
-        bpy.ops.render.render(animation=True, scene=scene.name)
-    finally:
-        sync._sync = original
-    assert calls == []
-    errors, images = [], []
-    for frame in range(scene.frame_start, scene.frame_end + 1):
-        scene.frame_set(frame)
-        passes = harness.read_exr_passes(tmp_path / f"frame_{frame:04d}.exr")
-        ref = oracle_adapter.oracle_scene(scene)
-        surface = aov_surface(passes, oracle)
-        colour, texture = aov_inputs(passes)
-        shaded = oracle.shade_surface(surface, ref.materials, ref.lights_per_material, ref.scene, ref.camera.matrix,
-                                      colour=colour, texture=texture)
-        image = harness.combined(passes)
-        use = surface.hit & ~shaded.ambiguous
-        assert use.sum() > 50, (frame, int(use.sum()), int(surface.hit.sum()), int(shaded.ambiguous.sum()))
-        errors.append(float(np.abs(image[..., :3].reshape(-1, 3) - shaded.colour).max(axis=-1)[use].max()))
-        images.append(image)
-    return errors, images
-
-
-def _assert_frames_exact(scene, tmp_path) -> None:
-    """Frames 1 to 3 synced once on frame 1, rendered with no sync: each
-    exact, and the animation visible."""
-    scene.frame_start, scene.frame_end = 1, 3
-    scene.frame_set(1)
-    bpy.ops.fixed_function.sync()
-    errors, images = _animation_errors(scene, tmp_path)
-    assert max(errors) <= 1e-4, errors
-    assert np.abs(images[0] - images[2]).max() > 0.2
-
-
-def test_animation_renders_every_frame_with_no_sync(tmp_path):
+def test_animation_renders_every_frame_with_no_sync(animation_errors):
     """bpy.ops.render.render(animation=True), what `blender -b file -a`
     runs: every frame against the oracle at that frame."""
     scene = startup()
@@ -655,12 +601,12 @@ def test_animation_renders_every_frame_with_no_sync(tmp_path):
     drivers = [fc.driver for tree in trees if tree.animation_data for fc in tree.animation_data.drivers]
     assert any(d.type == "SCRIPTED" for d in drivers)
     assert all(d.is_valid and (d.type == "AVERAGE" or d.is_simple_expression) for d in drivers)  # no Python
-    errors, images = _animation_errors(scene, tmp_path)
+    errors, images = animation_errors(scene)
     assert max(errors) <= 1e-4, errors
     assert np.abs(images[0] - images[2]).max() > 0.3
 
 
-def test_animated_instancers_and_visibility_with_no_sync(tmp_path):
+def test_animated_instancers_and_visibility_with_no_sync(assert_frames_exact):
     """A collection instance whose empty moves, a light moving inside the
     instanced collection, and a light whose hide_render is keyframed."""
     scene = startup()
@@ -684,7 +630,7 @@ def test_animated_instancers_and_visibility_with_no_sync(tmp_path):
         lamp.keyframe_insert("location", frame=frame)
         blink.hide_render = hidden
         blink.keyframe_insert("hide_render", frame=frame)
-    _assert_frames_exact(scene, tmp_path)
+    assert_frames_exact(scene)
 
 
 def test_native_animation_renders_the_same_with_the_addon_disabled(tmp_path, render):
@@ -719,7 +665,7 @@ def test_native_animation_renders_the_same_with_the_addon_disabled(tmp_path, ren
     assert np.abs(without - expected).max() <= 1e-6
 
 
-def test_keyframed_hide_render_added_after_enabling(tmp_path):
+def test_keyframed_hide_render_added_after_enabling(assert_frames_exact):
     """Only the light's visibility is keyframed, after the tree was built:
     the light's group must gain its gate all the same."""
     scene = startup()
@@ -728,7 +674,7 @@ def test_keyframed_hide_render_added_after_enabling(tmp_path):
     for frame, hidden in ((1, False), (3, True)):
         light.hide_render = hidden
         light.keyframe_insert("hide_render", frame=frame)
-    _assert_frames_exact(scene, tmp_path)
+    assert_frames_exact(scene)
 
 
 def test_editing_a_keyed_property_is_not_undone_by_the_sync():

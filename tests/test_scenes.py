@@ -6,36 +6,12 @@ import math
 
 import pytest
 
-from devtools import harness, scenes
+from devtools import scenes
+from devtools.scenes import LIGHT_SETUPS
+from devtools.scenes import lit_sphere_scene as build
 
 AOV_TOLERANCE = 1e-4
 RAY_INTERIOR_TOLERANCE = 1e-3
-
-LIGHT_SETUPS = {
-    "SUN": dict(kind="SUN", location=(3.0, -4.0, 3.0)),
-    "POINT": dict(kind="POINT", location=(2.0, -2.5, 1.5), quadratic_attenuation=0.05, linear_attenuation=0.1),
-    "SPOT": dict(kind="SPOT", location=(1.5, -3.0, 2.0), spot_size=math.radians(50), spot_exponent=8.0,
-                 constant_attenuation=0.5, quadratic_attenuation=0.02),
-    "AREA": dict(kind="AREA", location=(-2.0, -2.0, 2.0)),
-}
-
-
-def build(scene, model="BLINN_PHONG", lights=("POINT",), back_plane=True, **scene_flags):
-    for key, value in scene_flags.items():
-        setattr(scene.fixed_function, key, value)
-    scenes.add_camera(scene, location=(0.5, -6.0, 1.0), lens=45)
-    mat = scenes.ff_material("Surface", model=model, ambient=(0.2, 0.15, 0.1), diffuse=(0.8, 0.5, 0.3),
-                             specular=(0.9, 0.9, 0.9), shininess=24.0, emission=(0.02, 0.0, 0.03))
-    scenes.add_sphere(scene, mat, segments=24, rings=12)
-    if back_plane:
-        plane = scenes.add_plane(scene, mat, location=(0.0, 2.0, 0.0), size=6.0)
-        plane.rotation_euler = (-math.pi / 2, 0.0, 0.0)  # normal +Y: the camera sees its back
-    for name in lights:
-        setup = dict(LIGHT_SETUPS[name])
-        scenes.add_light(scene, name=f"{name} light", ambient=(0.1, 0.1, 0.1), **setup)
-    harness.configure_exact_render(scene, 40, 40)
-    return mat
-
 
 def check(result, min_covered=400):
     assert result["covered"] > min_covered

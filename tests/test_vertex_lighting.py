@@ -17,10 +17,7 @@ import pytest
 from devtools import harness, scenes, vertex_adapter
 from bl_ext.user_default.fixed_function.nodes import vertex_lighting
 
-#: float32 lighting in Geometry Nodes and the shader against float64.
-CORNER_TOLERANCE = 1e-5
-#: and the film's rounding, and the interpolation in float32.
-RENDER_TOLERANCE = 1e-4
+from devtools.vertex_adapter import CORNER_TOLERANCE, RENDER_TOLERANCE
 
 
 def _sync_report():
@@ -155,10 +152,6 @@ def test_oracle_interpolates_corner_colours():
 # Mesa
 
 
-def _eye(matrix, camera):
-    return tuple(map(tuple, np.linalg.inv(camera) @ np.asarray(matrix, float)))
-
-
 @pytest.mark.parametrize("case", ["smooth-sphere", "flat-faces-blinn-local-flat", "lambert-sharp",
                                   "flat-model-headlight"])
 def test_corner_colours_match_mesa(scene, case):
@@ -168,7 +161,7 @@ def test_corner_colours_match_mesa(scene, case):
     Blinn-Phong (Lambert: no specular), and one-sided here."""
     import dataclasses
 
-    import mesa_gl
+    from devtools import mesa_gl
     reason = mesa_gl.available()
     if reason is not None:
         pytest.skip(reason)
@@ -182,7 +175,8 @@ def test_corner_colours_match_mesa(scene, case):
         material, lights = reference.materials[index], reference.lights_per_material[index]
         if material.model == "LAMBERT":
             material = dataclasses.replace(material, specular=(0.0, 0.0, 0.0))
-        eye_lights = [light if light.space == "CAMERA" else dataclasses.replace(light, matrix=_eye(light.matrix, camera))
+        eye_lights = [light if light.space == "CAMERA" else
+                      dataclasses.replace(light, matrix=mesa_gl.eye_matrix(light.matrix, camera))
                       for light in lights]
         source = corners.provoking if reference.shade_models[index] == "FLAT" else np.arange(len(corners.position))
         p = np.c_[corners.position[source], np.ones(len(source))] @ np.linalg.inv(camera).T

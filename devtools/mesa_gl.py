@@ -178,3 +178,51 @@ def _run_fragment(prelude: str, lines: list[str], result: str) -> np.ndarray:
         GL.glDeleteTextures([texture])
         GL.glDeleteProgram(program)
     return np.frombuffer(np.asarray(pixel, np.float32).tobytes(), np.float32)[:3].astype(float)
+
+# --------------------------------------------------------------------------
+# Random cases and eye space, for the tests that compare with Mesa
+
+# Mesa evaluates in float32 (llvmpipe), with its own pow.
+TOLERANCE = 2e-4
+
+
+def random_light(rng, kind):
+    from bl_ext.user_default.fixed_function.core.lighting import LightParams
+    axis = rng.normal(0, 1, 3)
+    axis /= np.linalg.norm(axis)
+    helper = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
+    helper /= np.linalg.norm(helper)
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2] = helper, np.cross(axis, helper), axis
+    m[:3, 3] = rng.uniform(-1.5, 1.5, 3)
+    if kind == "SPOT":  # aim roughly at the points
+        to_centre = -m[:3, 3] / np.linalg.norm(m[:3, 3])
+        m[:3, 2] = -to_centre
+    colour = lambda: tuple(rng.uniform(0, 1, 3))
+    return LightParams(f"l{kind}", kind=kind, ambient=colour() if rng.random() < 0.5 else (0, 0, 0),
+                       diffuse=colour(), specular=colour(), constant_attenuation=rng.uniform(0.2, 1.5),
+                       linear_attenuation=rng.uniform(0, 1), quadratic_attenuation=rng.uniform(0, 1),
+                       spot_cutoff=math.radians(rng.uniform(10, 90)), spot_exponent=rng.uniform(0, 64),
+                       matrix=tuple(map(tuple, m)))
+
+
+def random_case(seed, shininess_choices=(1.0, 8.0, 40.0, 128.0)):
+    """A random GL material, scene, 1 to 3 lights and 400 points and normals in eye space."""
+    from bl_ext.user_default.fixed_function.core.lighting import MaterialParams, SceneParams
+    rng = np.random.default_rng(seed)
+    material = MaterialParams("m", model="BLINN_PHONG", ambient=tuple(rng.uniform(0, 0.5, 3)),  # GL's own model
+                              diffuse=tuple(rng.uniform(0, 1, 3)), specular=tuple(rng.uniform(0, 1, 3)),
+                              emission=tuple(rng.uniform(0, 0.2, 3)), shininess=float(rng.choice(shininess_choices)))
+    scene = SceneParams(global_ambient=tuple(rng.uniform(0, 0.3, 3)), local_viewer=bool(seed % 2),
+                        two_sided=False, clamp=True)
+    lights = [random_light(rng, kind) for kind in ("DIRECTIONAL", "POINT", "SPOT")[: 1 + seed % 3]]
+    points = rng.uniform(-0.6, 0.6, (400, 3))
+    normals = rng.normal(0, 1, (400, 3))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    return material, scene, lights, points, normals
+
+
+def eye_matrix(matrix, camera) -> tuple:
+    """A world matrix in the eye space of ``camera`` (its world matrix)."""
+    return tuple(map(tuple, np.linalg.inv(camera) @ np.asarray(matrix, float)))
+
