@@ -178,8 +178,54 @@ def tiers() -> str:
     return "\n".join(lines) + f"\n\nMeasured {data['date']} on {data['machine']}.\n"
 
 
+def _engine_table(index: int) -> list[str]:
+    """The lines of ``bench/engine.md``'s table number ``index`` (0: frame
+    seconds of every renderer, 1: where an engine frame's time goes)."""
+    file = ROOT / "bench" / "engine.md"
+    if not file.is_file():
+        raise PublishError("bench/engine.md does not exist (run python bench/engine.py)")
+    found = [block for block in tables(file.read_text()) if block[0].startswith("|")]
+    if len(found) <= index:
+        raise PublishError(f"bench/engine.md has no table {index + 1}")
+    return found[index]
+
+
+def engine_grid() -> str:
+    """The render engine's benchmark: frame seconds of every renderer."""
+    return "\n".join(_engine_table(0)) + "\n"
+
+
+def engine_parts_target() -> str:
+    """Where an engine frame's time goes at the target's size (1920x1080,
+    131k triangles)."""
+    header, rule, *rows = _engine_table(1)
+    picked = [r for r in rows if r.startswith("| 1920x1080 |") and "| 131k |" in r]
+    if not picked:
+        raise PublishError("bench/engine.md has no 1920x1080 rows of 131k triangles")
+    return "\n".join([header, rule, *picked]) + "\n"
+
+
+def engine_figures() -> str:
+    """Every figure by the engine and by the node path in Cycles, as
+    ``python examples/engine_figures.py --size 64`` printed it (saved in
+    ``bench/engine_figures.txt``)."""
+    file = ROOT / "bench" / "engine_figures.txt"
+    if not file.is_file():
+        raise PublishError("bench/engine_figures.txt does not exist (run python examples/engine_figures.py "
+                           "--size 64 > bench/engine_figures.txt)")
+    lines = file.read_text().splitlines()
+    start = next((i for i, line in enumerate(lines) if line.startswith("figure ")), None)
+    end = next((i for i, line in enumerate(lines) if line.startswith("engine figures:")), None)
+    if start is None or end is None or end < start:
+        raise PublishError("bench/engine_figures.txt holds no table of examples/engine_figures.py")
+    return "```text\n" + "\n".join(lines[start:end + 1]) + "\n```\n"
+
+
 SECTIONS: dict[str, Callable[[], str]] = {"headline": headline, "shading-rule": shading_rule,
-                                          "main-job": main_job_table, "tiers": tiers}
+                                          "main-job": main_job_table, "tiers": tiers,
+                                          "engine-grid": engine_grid,
+                                          "engine-parts-target": engine_parts_target,
+                                          "engine-figures": engine_figures}
 
 
 def generate(source: str) -> str:
