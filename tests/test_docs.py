@@ -5,8 +5,9 @@ processes in a scratch folder that mirrors the checkout, Python blocks
 through the bpy module (in this process on Blender's startup file, or in a
 fresh process).  A marker on the line before a block changes that,
 ``<!-- doc-test: KIND [ARGUMENT] -->``: ``startup`` (the default for
-Python), ``process``, ``pytest``, ``blender`` (needs a real Blender
-binary: skipped with that reason), ``suite`` (runs this suite or CI),
+Python), ``process``, ``pytest``, ``blender`` (``blender -c fixed_function``
+run through the bpy module as the zip installs it: no Blender binary
+here), ``suite`` (runs this suite or CI),
 ``covered-by TEST``, ``slow``, ``xfail REASON``.  Besides: every relative
 link and anchor resolves, every quoted file exists, the generated numbers
 are what ``docs/publish.py`` writes, ``docs/figures.py`` makes every
@@ -38,8 +39,8 @@ import publish  # noqa: E402
 
 PAGES = publish.PAGES
 MANUAL = ROOT / "docs" / "manual"
-#: Files a page may link before they exist, and why.
-PENDING = {"bench/engine.md": "the render engine's benchmark writes it (issue 18)"}
+#: Files a page may link before they exist, and why (none now).
+PENDING: dict[str, str] = {}
 RUNNABLE = {"sh": "shell", "bash": "shell", "shell": "shell", "python": "python", "py": "python"}
 INERT = {"text", "json", "toml"}
 KINDS = {"startup", "process", "pytest", "blender", "suite", "covered-by", "slow", "xfail"}
@@ -354,8 +355,8 @@ def _commands(code: str) -> list[str]:
 @pytest.mark.parametrize("block", _block_params())
 def test_code_block_runs(block, scratch, tmp_path, request):
     if block.kind == "blender":
-        assert all(c.startswith("blender ") for c in _commands(block.code)), block.code
-        pytest.skip("needs a real Blender binary: the tests run the bpy module, not `blender`")
+        _run_blender(block, scratch, tmp_path)
+        return
     if block.kind == "suite":
         for command in _commands(block.code):
             assert SUITE_COMMANDS.match(command), command
@@ -376,6 +377,62 @@ def test_code_block_runs(block, scratch, tmp_path, request):
         raise
     if block.kind == "xfail":
         pytest.fail(f"{block.id} passes now: remove its xfail marker ({block.arg})")
+
+
+#: What ``blender -c fixed_function ARGS`` does, through the bpy module.
+CLI_STUB = """
+import os, sys
+os.environ["BLENDER_USER_RESOURCES"] = sys.argv.pop(1)
+package = sys.argv.pop(1)
+import bpy
+commands, register = {}, bpy.utils.register_cli_command
+def recording(name, execute):
+    commands[name] = execute
+    return register(name, execute)
+bpy.utils.register_cli_command = recording
+null, stdout = os.open(os.devnull, os.O_WRONLY), os.dup(1)
+os.dup2(null, 1)
+bpy.ops.extensions.package_install_files(filepath=package, repo="user_default", enable_on_install=True)
+sys.stdout.flush()
+os.dup2(stdout, 1)
+sys.exit(commands["fixed_function"](sys.argv[1:]))
+"""
+_SHIPPED_RUNS: dict[str, subprocess.CompletedProcess] = {}
+
+
+def _run_blender(block: Block, scratch: Path, tmp_path: Path) -> None:
+    """A block of ``blender`` commands, with no Blender binary: ``blender -c
+    extension install-file ... ZIP`` names the zip the checkout builds, and
+    ``blender [-q] -c fixed_function ARGS`` runs the command the extension
+    registers, installed from that zip into a fresh user folder, with the
+    page's ARGS in the scratch checkout (the same command is run once)."""
+    import shlex
+    (package,) = (scratch / "dist").glob("fixed_function-*.zip")
+    commands = _commands(block.code)
+    assert commands and all(c.startswith("blender ") for c in commands), block.code
+    for command in commands:
+        args = shlex.split(command)[1:]
+        if args[:2] == ["-c", "extension"]:
+            assert args[2] == "install-file" and Path(args[-1]).name == package.name, (command, package.name)
+            continue
+        args = args[1:] if args[0] == "-q" else args
+        assert args[:2] == ["-c", "fixed_function"], f"{block.id}: no way to run {command!r} here"
+        if command not in _SHIPPED_RUNS:
+            stub = tmp_path / "blender_c.py"
+            stub.write_text(CLI_STUB)
+            env = _env(tmp_path)
+            env.pop("BLENDER_USER_RESOURCES")
+            _SHIPPED_RUNS[command] = subprocess.run(
+                [sys.executable, "-I", str(stub), str(tmp_path / "user"), str(package), *args[2:]], cwd=scratch,
+                capture_output=True, text=True, timeout=900, env=env)
+        result = _SHIPPED_RUNS[command]
+        assert result.returncode == 0, f"{block.id}: {command}: exit {result.returncode}\n{result.stderr[-3000:]}"
+        assert "fixed_function: error" not in result.stderr, result.stderr[-3000:]
+        if "--json" in args and args[args.index("--json") + 1] == "-":  # standard output is the summary alone
+            summary = json.loads(result.stdout)
+            if "--frames" in args:
+                first, last = map(int, re.fullmatch(r"(-?\d+)-(-?\d+)", args[args.index("--frames") + 1]).groups())
+                assert len(summary["frames"]) == last - first + 1, summary["frames"]
 
 
 def _run(block: Block, scratch: Path, tmp_path: Path, request) -> None:
@@ -576,6 +633,11 @@ def test_batch_page_lists_every_option_help_prints(ff, tmp_path):
     from bl_ext.user_default.fixed_function.addon import batch
     shipped = {o for action in batch.Batch().parser()._actions for o in action.option_strings}
     assert shipped == printed - {"--check"}, shipped ^ (printed - {"--check"})
+    rows = {o: row[0] for row in table(BATCH, "Option") for o in re.findall(r"(?<![\w-])(--?[a-z][\w-]*)", row[0])}
+    unlisted = [f"{action.option_strings[-1]} {choice}" for action in batch.Batch().parser()._actions
+                if action.choices and action.option_strings for choice in action.choices
+                if choice not in rows[action.option_strings[-1]]]
+    assert not unlisted, f"choices the page does not list: {unlisted}"
 
 
 def test_batch_page_lists_every_exit_status():
@@ -622,13 +684,17 @@ def test_batch_page_lists_every_json_field(ff, tmp_path):
 #: functions that return a message.
 MESSAGE_CALLS = {"append", "report", "poll_message_set", "label", "BatchError", "_say", "write", "print",
                  "setdefault", "SyncReport"}
-MESSAGE_RETURNS = {"too_big", "advice", "colour_note", "message", "_interrupted_line", "shaping_limits"}
-MESSAGE_NAMES = {"reason", "message", "note"}
+MESSAGE_RETURNS = {"too_big", "advice", "colour_note", "message", "_interrupted_line", "shaping_limits",
+                   "texture_source", "_coordinates", "image_pixels", "unchecked"}
+MESSAGE_NAMES = {"reason", "message", "note", "problem"}
 MESSAGE_FILES = {path: None for path in ["addon/sync.py", "addon/scene_state.py", "addon/batch.py", "addon/panels.py",
                                           "addon/handlers.py", "addon/material_setup.py", "addon/render_settings.py",
                                           "addon/shading.py", "addon/navigation/state.py", "render.py",
                                           *[f"addon/operators/{p.name}" for p in (ROOT / "addon/operators").glob("*.py")]]}
 MESSAGE_FILES["nodes/osl.py"] = {"too_big"}  # the rest of it writes shader source
+#: The render engine's report, and render.py --check's lines on any file.
+MESSAGE_FILES.update({f"addon/engine/{name}.py": None for name in ("scene", "final", "draw", "camera", "textures")})
+MESSAGE_FILES["devtools/check.py"] = None
 
 
 def _strings(node) -> list[str]:
@@ -672,3 +738,93 @@ def test_troubleshooting_quotes_every_message():
 def test_the_message_scan_finds_messages():
     found = messages(ROOT / "addon" / "batch.py")
     assert "has no view layer enabled for rendering" in found and "(--help lists the options)" in found
+
+
+# --------------------------------------------------------------------------
+# Every command the README shows, and the long ones other tests run
+
+
+SUITE = "the test suite itself"
+#: README commands no block runs as written -> the test that runs them, or
+#: why only the suite does.
+README_COMMANDS = {
+    "make demo": "tests/test_examples.py::test_main_job_renders_every_figure",
+    "make test": SUITE,
+    "blender -c fixed_function": "the blocks that run it with arguments (doc-test: blender)",
+    "make bench": "the slow block of docs/dev/benchmark.md (doc-test: slow)",
+    "python bench/accuracy.py": SUITE + ": the main job per engine (tests/test_examples.py) and the measuring "
+                                "tests it runs",
+}
+COMMAND_PREFIXES = ("make ", ".ci/", "python ", ".venv/bin/python ", "pytest ", "blender ")
+
+
+def readme_commands() -> list[str]:
+    """The commands the README shows: each line of its shell blocks, and
+    each command quoted in its text (`make bench`, `python bench/run.py`)."""
+    text = (ROOT / "README.md").read_text()
+    found = [c for b in blocks(ROOT / "README.md") if RUNNABLE.get(b.lang) == "shell" for c in _commands(b.code)]
+    for quoted in code_spans(prose(text)):
+        command = " ".join(quoted.split())
+        if command.startswith(COMMAND_PREFIXES):
+            found.append(command)
+    return list(dict.fromkeys(found))
+
+
+def _run_by_a_block(command: str) -> bool:
+    """Whether a block of some page runs ``command`` (a covered-by block
+    counts: its test runs it)."""
+    return any(command in _commands(b.code) for b in ALL_BLOCKS
+               if RUNNABLE.get(b.lang) == "shell" and b.kind not in ("suite", "xfail"))
+
+
+def test_every_command_the_readme_shows_is_run():
+    commands = readme_commands()
+    assert len(commands) >= 8, commands
+    missing = [c for c in commands if not _run_by_a_block(c) and c not in README_COMMANDS]
+    assert not missing, f"README commands nothing runs: {missing}"
+    for command, where in README_COMMANDS.items():
+        assert command in commands, f"README_COMMANDS names {command!r}, which the README no longer shows"
+        if where.startswith("tests/"):
+            assert _covering_test_exists(where), f"{command!r}: no {where}"
+
+
+def test_the_command_check_can_fail():
+    assert _run_by_a_block(".venv/bin/python render.py --list")
+    assert not _run_by_a_block(".venv/bin/python render.py --no-such-option")
+
+
+def _covered_command(test: str) -> list[str]:
+    """The command of the block a page says ``test`` covers, as arguments
+    (``.venv/bin/python`` is this interpreter)."""
+    import shlex
+    (block,) = [b for b in ALL_BLOCKS if b.kind == "covered-by" and b.arg == f"tests/test_docs.py::{test}"]
+    (command,) = [c for c in _commands(block.code) if not SUITE_COMMANDS.match(c)]
+    args = shlex.split(command)
+    assert args[0] == ".venv/bin/python", command
+    return [sys.executable, str(ROOT / args[1]), *args[2:]]
+
+
+def test_the_corpus_command_on_the_startup_file(tmp_path):
+    """``devtools/corpus.py`` as docs/dev/checking.md runs it: on Blender's
+    startup file alone (the corpus itself is fetched, never committed)."""
+    args = _covered_command("test_the_corpus_command_on_the_startup_file")
+    summary = tmp_path / args[args.index("--json") + 1]
+    summary.parent.mkdir(parents=True, exist_ok=True)
+    result = subprocess.run(args, capture_output=True, text=True, timeout=600, cwd=tmp_path, env=_env(tmp_path))
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    (entry,) = json.loads(summary.read_text())
+    assert entry["outcome"] == "checked" and entry["summary"]["frames"][0]["max_error"] <= 1e-4
+    assert "1 files: 1 rendered, 1 checked, 0 failed" in result.stdout
+
+
+def test_the_edit_benchmark_as_the_page_runs_it(tmp_path):
+    """``bench/run.py --only-edits`` as docs/dev/benchmark.md runs it, into
+    a copy of the committed results: objects lit alike share one group."""
+    args = _covered_command("test_the_edit_benchmark_as_the_page_runs_it")
+    shutil.copy(ROOT / "bench" / "results.json", tmp_path / "results.json")
+    result = subprocess.run([*args, "--out", str(tmp_path)], capture_output=True, text=True, timeout=900,
+                            cwd=tmp_path, env=_env(tmp_path))
+    assert result.returncode == 0, result.stderr[-2000:]
+    edits = {r["shade_model"]: r for r in json.loads((tmp_path / "results.json").read_text())["edits"]}
+    assert edits["SMOOTH"]["modifier_groups"] == 1 and edits["PIXEL"]["modifier_groups"] == 0
+    assert "SMOOTH edit: " in (tmp_path / "results.md").read_text()
