@@ -123,7 +123,7 @@ def headline() -> str:
     if "mesa" in h:
         lines.append(f"| the oracle against Mesa's own fixed-function lighting ({h['mesa']['oracle_cases']} random "
                      f"cases) | {h['mesa']['oracle_max_difference']:.1e} "
-                     f"| {constant('tests/test_mesa_oracle.py', 'TOLERANCE'):g} (Mesa is float32) |")
+                     f"| {constant('devtools/mesa_gl.py', 'TOLERANCE'):g} (Mesa is float32) |")
     svm = _row(results["renders"], group="lights", lights=8)
     lines.append(f"| SVM, 8 lights, 128 x 128, 1 sample: time / Cycles' constant-Emission floor "
                  f"| {svm['ratio']:.2f} x | |")

@@ -625,12 +625,15 @@ def test_batch_page_lists_every_option_help_prints(ff, tmp_path):
 
 
 def test_batch_page_lists_every_exit_status():
-    tree = ast.parse((ROOT / "addon" / "batch.py").read_text())
     statuses = {0}
-    for node in tree.body:
-        if isinstance(node, ast.Assign) and any(isinstance(t, ast.Tuple) and any(
-                getattr(e, "id", "").startswith("EXIT_") for e in t.elts) for t in node.targets):
-            statuses |= {e.value for e in node.value.elts}
+    for module in ("batch.py", "batch_process.py"):  # the job's statuses, and the process's (interrupted)
+        for node in ast.parse((ROOT / "addon" / module).read_text()).body:
+            if not isinstance(node, ast.Assign):
+                continue
+            for target in node.targets:
+                names = target.elts if isinstance(target, ast.Tuple) else [target]
+                values = node.value.elts if isinstance(node.value, ast.Tuple) else [node.value]
+                statuses |= {v.value for n, v in zip(names, values) if getattr(n, "id", "").startswith("EXIT_")}
     documented = {int(row[0]) for row in table(BATCH, "Status")}
     assert statuses == documented == {0, 1, 2, 130}, (statuses, documented)
 
