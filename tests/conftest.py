@@ -21,6 +21,8 @@ sys.path.insert(0, str(ROOT))
 from devtools import harness  # noqa: E402
 
 WORKDIR = Path(tempfile.mkdtemp(prefix="ff-tests-"))
+if "PYTEST_XDIST_WORKER" in os.environ:  # each worker process its own user folder (xdist's -n)
+    os.environ["BLENDER_USER_RESOURCES"] = str(WORKDIR / "user")
 os.environ.setdefault("BLENDER_USER_RESOURCES", str(WORKDIR / "user"))
 #: Modules a test module can import with no Blender.
 BPY_FREE = {"core", "oracle", "conftest", "devtools.harness", "devtools.mesa_gl"}
