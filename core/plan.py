@@ -226,6 +226,7 @@ def specular_strength(b: Builder, cosine: str, shininess: Arg, ndl: str) -> str:
 SIDES = (S.COLOR, S.BACK_COLOR)
 
 
+@lru_cache(maxsize=1024)
 def light_program(key: LightKey, gated: bool = False, sides: int = 1) -> Program:
     """The colour a light of signature ``key`` adds to ``Color``:
     ``Color + factor (ambient + diffuse max(n.l, 0) + specular s)``, with
@@ -444,7 +445,9 @@ class MaterialProgram:
 
 def material_program(key: MaterialKey, stage: str = SHADE, gated: Sequence[bool] = (),
                      sides: int = 1) -> MaterialProgram:
-    """The program of a material with key ``key``.
+    """The program of a material with key ``key`` (built once per key and
+    arguments, as Mesa caches its vertex programs by state key: programs
+    are immutable, so the materials of one key share it).
 
     Its surface inputs: ``Position``; ``Normal``, the normal lighting uses
     (the front one, or the flipped one on a back face with two-sided
@@ -458,7 +461,11 @@ def material_program(key: MaterialKey, stage: str = SHADE, gated: Sequence[bool]
     number inputs ("L0 Diffuse", :func:`numbers`).  At the VERTEX stages
     ``sides`` 2 gives the back colours too (outputs ``Color`` and ``Back
     Color``), lit with the flipped normal."""
-    gated = tuple(gated) or (False,) * len(key.lights)
+    return _material_program(key, stage, tuple(gated) or (False,) * len(key.lights), sides)
+
+
+@lru_cache(maxsize=1024)
+def _material_program(key: MaterialKey, stage: str, gated: tuple[bool, ...], sides: int) -> MaterialProgram:
     gate_of = {lk.name: g for lk, g in zip(key.lights, gated)}
     b = Builder("material " + stage)
     calls: list[LightCall] = []
