@@ -47,17 +47,20 @@ def _number(value) -> str:
     return text if "e" in text or "." in text or "inf" in text or "nan" in text else text + ".0"
 
 
+#: The primitives both languages write alike.
+_COMMON_TEMPLATES = {
+    "add": "{0} + {1}", "sub": "{0} - {1}", "mul": "{0} * {1}", "scale": "{0} * {1}",
+    "madd": "{0} * {1} + {2}", "div": "{0} / {1}", "max": "max({0}, {1})", "min": "min({0}, {1})",
+    "dot": "dot({0}, {1})", "length": "length({0})", "normalize": "ff_normalize({0})",
+    "reflect": "reflect({0}, {1})",
+    "gt": "({0} > {1}) ? 1.0 : 0.0", "ge": "({0} >= {1}) ? 1.0 : 0.0",
+    "select": "({0} != 0.0) ? {1} : {zero}",
+}
+
 OSL = Language(
     name="osl",
     types={FLOAT: "float", VECTOR: "vector", COLOR: "color"},
-    templates={
-        "add": "{0} + {1}", "sub": "{0} - {1}", "mul": "{0} * {1}", "scale": "{0} * {1}",
-        "madd": "{0} * {1} + {2}", "div": "{0} / {1}", "max": "max({0}, {1})", "min": "min({0}, {1})",
-        "dot": "dot({0}, {1})", "length": "length({0})", "normalize": "ff_normalize({0})",
-        "reflect": "reflect({0}, {1})", "pow": "pow({0}, {1})",
-        "gt": "({0} > {1}) ? 1.0 : 0.0", "ge": "({0} >= {1}) ? 1.0 : 0.0",
-        "select": "({0} != 0.0) ? {1} : {zero}", "clamp01": "clamp({0}, {t}(0.0), {t}(1.0))",
-    },
+    templates={**_COMMON_TEMPLATES, "pow": "pow({0}, {1})", "clamp01": "clamp({0}, {t}(0.0), {t}(1.0))"},
     typed={("clamp01", FLOAT): "clamp({0}, 0.0, 1.0)"},
 )
 OSL_PRELUDE = "vector ff_normalize(vector a) { float l = length(a); return l > 0 ? a / l : vector(0); }"
@@ -65,14 +68,7 @@ OSL_PRELUDE = "vector ff_normalize(vector a) { float l = length(a); return l > 0
 GLSL = Language(
     name="glsl",
     types={FLOAT: "float", VECTOR: "vec3", COLOR: "vec3"},
-    templates={
-        "add": "{0} + {1}", "sub": "{0} - {1}", "mul": "{0} * {1}", "scale": "{0} * {1}",
-        "madd": "{0} * {1} + {2}", "div": "{0} / {1}", "max": "max({0}, {1})", "min": "min({0}, {1})",
-        "dot": "dot({0}, {1})", "length": "length({0})", "normalize": "ff_normalize({0})",
-        "reflect": "reflect({0}, {1})", "pow": "ff_pow({0}, {1})",
-        "gt": "({0} > {1}) ? 1.0 : 0.0", "ge": "({0} >= {1}) ? 1.0 : 0.0",
-        "select": "({0} != 0.0) ? {1} : {zero}", "clamp01": "ff_clamp01({0})",
-    },
+    templates={**_COMMON_TEMPLATES, "pow": "ff_pow({0}, {1})", "clamp01": "ff_clamp01({0})"},
     typed={},
 )
 #: GLSL's normalize and pow are undefined at a zero vector and at 0^0, its

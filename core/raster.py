@@ -189,6 +189,18 @@ def _current_colour(key: DrawKey, varying: str) -> str:
     return f"ff_clamp01({source})"
 
 
+def _texture(key: DrawKey, attributes: list, varyings: list, vertex: list[str]) -> tuple[list[str], dict[str, str]]:
+    """The texture's fragment lines and feeds (:func:`_texture_feeds`), with
+    the UV attribute and its varying added to the vertex shader where the
+    key has a texture."""
+    lines, feeds = _texture_feeds(key)
+    if lines:
+        attributes.append((UV, "vec2"))
+        varyings.append((UV_VARYING, "vec2", "smooth"))
+        vertex.append(f"    {UV_VARYING} = {UV};")
+    return lines, feeds
+
+
 def _texture_feeds(key: DrawKey) -> tuple[list[str], dict[str, str]]:
     if key.texture is None:
         return [], {}
@@ -234,11 +246,7 @@ def _per_pixel(key: DrawKey, program: MaterialProgram, block: UniformLayout,
             varyings.append(("v_colour", "vec4", "smooth"))
             vertex.append(f"    v_colour = {COLOUR};")
         feeds[S.CURRENT_COLOR] = _current_colour(key, "v_colour")
-    texture_lines, texture_feeds = _texture_feeds(key)
-    if texture_lines:
-        attributes.append((UV, "vec2"))
-        varyings.append((UV_VARYING, "vec2", "smooth"))
-        vertex.append(f"    {UV_VARYING} = {UV};")
+    texture_lines, texture_feeds = _texture(key, attributes, varyings, vertex)
     feeds.update(texture_feeds)
     normal = "    vec3 ff_n = ff_normalize(v_normal);"
     if key.material.two_sided:  # GL lights a back face with the flipped normal
@@ -277,11 +285,7 @@ def _per_vertex(key: DrawKey, programs, block: UniformLayout, numbers: Mapping[s
         value = f"({FACING} ? {front} : {back})" if sides == 2 else front
         fragment.append(f"    vec3 ff_{stage.lower().replace(' ', '_')} = {value};")
         fragment_feeds[stage] = f"ff_{stage.lower().replace(' ', '_')}"
-    texture_lines, texture_feeds = _texture_feeds(key)
-    if texture_lines:
-        attributes.append((UV, "vec2"))
-        varyings.append((UV_VARYING, "vec2", "smooth"))
-        vertex.append(f"    {UV_VARYING} = {UV};")
+    texture_lines, texture_feeds = _texture(key, attributes, varyings, vertex)
     fragment_feeds.update(texture_feeds)
     last = programs[-1]
     lines, outputs = emit(GLSL, last.program, _only(last, fragment_feeds))

@@ -74,6 +74,7 @@ def _lit_colours(points: np.ndarray, normals: np.ndarray, material, lights, scen
     With ``colours`` (N, 3), each point's glColor, tracked as
     ``material.color_material`` says (GL_COLOR_MATERIAL)."""
     from OpenGL import GL
+    from devtools.mesa_pipeline import set_light
     from OpenGL.raw.GL.VERSION.GL_1_0 import glFeedbackBuffer, glRenderMode
 
     GL.glMatrixMode(GL.GL_PROJECTION)
@@ -99,25 +100,9 @@ def _lit_colours(points: np.ndarray, normals: np.ndarray, material, lights, scen
         GL.glEnable(GL.GL_COLOR_MATERIAL)
     for index in range(8):
         GL.glDisable(GL.GL_LIGHT0 + index)
-    for index, light in enumerate(lights):
-        gl_light = GL.GL_LIGHT0 + index
-        GL.glEnable(gl_light)
+    for index, light in enumerate(lights):  # the matrices are in eye space already
         m = np.asarray(light.matrix, float)
-        axis = m[:3, 2] / np.linalg.norm(m[:3, 2])
-        position = (*axis, 0.0) if light.kind == "DIRECTIONAL" else (*m[:3, 3], 1.0)
-        GL.glLightfv(gl_light, GL.GL_POSITION, position)
-        GL.glLightfv(gl_light, GL.GL_AMBIENT, (*light.ambient, 1.0))
-        GL.glLightfv(gl_light, GL.GL_DIFFUSE, (*light.diffuse, 1.0))
-        GL.glLightfv(gl_light, GL.GL_SPECULAR, (*light.specular, 1.0))
-        GL.glLightf(gl_light, GL.GL_CONSTANT_ATTENUATION, light.constant_attenuation)
-        GL.glLightf(gl_light, GL.GL_LINEAR_ATTENUATION, light.linear_attenuation)
-        GL.glLightf(gl_light, GL.GL_QUADRATIC_ATTENUATION, light.quadratic_attenuation)
-        if light.kind == "SPOT":
-            GL.glLightfv(gl_light, GL.GL_SPOT_DIRECTION, tuple(-axis))  # the spot shines along -axis
-            GL.glLightf(gl_light, GL.GL_SPOT_CUTOFF, math.degrees(min(light.spot_cutoff, math.pi / 2)))
-            GL.glLightf(gl_light, GL.GL_SPOT_EXPONENT, light.spot_exponent)
-        else:
-            GL.glLightf(gl_light, GL.GL_SPOT_CUTOFF, 180.0)
+        set_light(index, light, m[:3, 3], m[:3, 2] / np.linalg.norm(m[:3, 2]))
     size = 8 * len(points) + 16
     feedback = (ctypes.c_float * size)()
     glFeedbackBuffer(size, GL.GL_3D_COLOR, feedback)

@@ -184,22 +184,30 @@ def _lights(scene: MesaScene) -> None:
     if len(scene.lights) > MAX_LIGHTS:
         raise ValueError(f"GL has {MAX_LIGHTS} lights, the scene {len(scene.lights)}")
     for index, light in enumerate(scene.lights):
-        gl_light = GL.GL_LIGHT0 + index
-        GL.glEnable(gl_light)
         position, axis = light_frame(light, scene.camera_matrix)
-        GL.glLightfv(gl_light, GL.GL_POSITION, (*axis, 0.0) if light.kind == "DIRECTIONAL" else (*position, 1.0))
-        GL.glLightfv(gl_light, GL.GL_AMBIENT, (*light.ambient, 1.0))
-        GL.glLightfv(gl_light, GL.GL_DIFFUSE, (*light.diffuse, 1.0))
-        GL.glLightfv(gl_light, GL.GL_SPECULAR, (*light.specular, 1.0))
-        GL.glLightf(gl_light, GL.GL_CONSTANT_ATTENUATION, light.constant_attenuation)
-        GL.glLightf(gl_light, GL.GL_LINEAR_ATTENUATION, light.linear_attenuation)
-        GL.glLightf(gl_light, GL.GL_QUADRATIC_ATTENUATION, light.quadratic_attenuation)
-        if light.kind == "SPOT":
-            GL.glLightfv(gl_light, GL.GL_SPOT_DIRECTION, tuple(-axis))
-            GL.glLightf(gl_light, GL.GL_SPOT_CUTOFF, math.degrees(min(light.spot_cutoff, math.pi / 2)))
-            GL.glLightf(gl_light, GL.GL_SPOT_EXPONENT, light.spot_exponent)
-        else:
-            GL.glLightf(gl_light, GL.GL_SPOT_CUTOFF, 180.0)
+        set_light(index, light, position, axis)
+
+
+def set_light(index: int, light, position, axis) -> None:
+    """GL_LIGHT0 + ``index`` on, as ``light`` (a ``LightParams``) placed at
+    ``position`` with its ``axis`` (the spot shines along -axis), both in
+    the modelview space current when it is set."""
+    from OpenGL import GL
+    gl_light = GL.GL_LIGHT0 + index
+    GL.glEnable(gl_light)
+    GL.glLightfv(gl_light, GL.GL_POSITION, (*axis, 0.0) if light.kind == "DIRECTIONAL" else (*position, 1.0))
+    GL.glLightfv(gl_light, GL.GL_AMBIENT, (*light.ambient, 1.0))
+    GL.glLightfv(gl_light, GL.GL_DIFFUSE, (*light.diffuse, 1.0))
+    GL.glLightfv(gl_light, GL.GL_SPECULAR, (*light.specular, 1.0))
+    GL.glLightf(gl_light, GL.GL_CONSTANT_ATTENUATION, light.constant_attenuation)
+    GL.glLightf(gl_light, GL.GL_LINEAR_ATTENUATION, light.linear_attenuation)
+    GL.glLightf(gl_light, GL.GL_QUADRATIC_ATTENUATION, light.quadratic_attenuation)
+    if light.kind == "SPOT":
+        GL.glLightfv(gl_light, GL.GL_SPOT_DIRECTION, tuple(-np.asarray(axis, float)))
+        GL.glLightf(gl_light, GL.GL_SPOT_CUTOFF, math.degrees(min(light.spot_cutoff, math.pi / 2)))
+        GL.glLightf(gl_light, GL.GL_SPOT_EXPONENT, light.spot_exponent)
+    else:
+        GL.glLightf(gl_light, GL.GL_SPOT_CUTOFF, 180.0)
 
 
 def _material(material) -> None:

@@ -121,3 +121,13 @@ def lit_sphere_scene(scene, model="BLINN_PHONG", lights=("POINT",), back_plane=T
     from . import harness
     harness.configure_exact_render(scene, 40, 40)
     return mat
+
+
+def geometry_nodes_group(name: str) -> tuple[bpy.types.NodeTree, bpy.types.Node, bpy.types.Node]:
+    """A new Geometry Nodes modifier group with a Geometry input and output:
+    the group, its Group Input and its Group Output node."""
+    tree = bpy.data.node_groups.new(name, "GeometryNodeTree")
+    tree.is_modifier = True
+    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    return tree, tree.nodes.new("NodeGroupInput"), tree.nodes.new("NodeGroupOutput")

@@ -493,10 +493,7 @@ def instanced_blend(tmp_path, scene):
 
     cube = scenes.add_plane(scene, principled("Base", (1.0, 0.0, 0.0)), location=(-1.2, 0.0, 0.0), size=1.6)
     cube.rotation_euler = (1.5708, 0.0, 0.0)
-    tree = bpy.data.node_groups.new("Set", "GeometryNodeTree")
-    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
-    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
-    group_in, group_out = tree.nodes.new("NodeGroupInput"), tree.nodes.new("NodeGroupOutput")
+    tree, group_in, group_out = scenes.geometry_nodes_group("Set")
     set_material = tree.nodes.new("GeometryNodeSetMaterial")
     set_material.inputs["Material"].default_value = principled("GN Mat", (0.0, 0.8, 0.0))
     tree.links.new(group_in.outputs[0], set_material.inputs["Geometry"])

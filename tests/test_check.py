@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT
-from devtools import harness
+from devtools import harness, scenes
 from devtools.runs import own_lines, read, run
 
 
@@ -223,10 +223,7 @@ def test_points_without_a_material_are_not_a_failed_shader(tmp_path):
     oracle has no mesh of points): the frame is compared, the points named
     (it was 'not finite: covered pixels no material wrote')."""
     _startup(size=(48, 36))
-    tree = bpy.data.node_groups.new("Points", "GeometryNodeTree")
-    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
-    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
-    group_in, group_out = tree.nodes.new("NodeGroupInput"), tree.nodes.new("NodeGroupOutput")
+    tree, group_in, group_out = scenes.geometry_nodes_group("Points")
     points, join = tree.nodes.new("GeometryNodeMeshToPoints"), tree.nodes.new("GeometryNodeJoinGeometry")
     transform = tree.nodes.new("GeometryNodeTransform")
     transform.inputs["Translation"].default_value = (0.0, -2.0, 0.5)

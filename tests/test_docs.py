@@ -8,7 +8,9 @@ fresh process).  A marker on the line before a block changes that,
 Python), ``process``, ``pytest``, ``blender`` (``blender -c fixed_function``
 run through the bpy module as the zip installs it: no Blender binary
 here), ``suite`` (runs this suite or CI),
-``covered-by TEST``, ``slow``, ``xfail REASON``.  Besides: every relative
+``covered-by TEST``, ``slow``, ``benchmark`` (a command of hours, run by
+hand: each script it runs must parse its options, ``--help``), ``xfail
+REASON``.  Besides: every relative
 link and anchor resolves, every quoted file exists, the generated numbers
 are what ``docs/publish.py`` writes, ``docs/figures.py`` makes every
 picture the pages show, and the pages name every setting, option, exit
@@ -45,7 +47,7 @@ MANUAL = ROOT / "docs" / "manual"
 PENDING: dict[str, str] = {}
 RUNNABLE = {"sh": "shell", "bash": "shell", "shell": "shell", "python": "python", "py": "python"}
 INERT = {"text", "json", "toml"}
-KINDS = {"startup", "process", "pytest", "blender", "suite", "covered-by", "slow", "xfail"}
+KINDS = {"startup", "process", "pytest", "blender", "suite", "covered-by", "slow", "benchmark", "xfail"}
 
 
 def _rel(path: Path) -> str:
@@ -354,6 +356,22 @@ def _commands(code: str) -> list[str]:
     return [line.split("#")[0].strip() for line in code.splitlines() if line.split("#")[0].strip()]
 
 
+def _benchmark_scripts(code: str) -> list[str]:
+    """The Python scripts a benchmark block runs: directly, or through the
+    recipe of its make target."""
+    scripts = []
+    for command in _commands(code):
+        words = command.split()
+        if words[0] == "make":
+            recipe = re.search(rf"^{re.escape(words[1])}:.*\n((?:\t.*\n)+)", (ROOT / "Makefile").read_text(), re.M)
+            assert recipe, f"no make target {words[1]}"
+            scripts += [w for line in recipe.group(1).splitlines() for w in line.split() if w.endswith(".py")]
+        else:
+            scripts += [w for w in words if w.endswith(".py")]
+    assert scripts, code
+    return scripts
+
+
 @pytest.mark.parametrize("block", _block_params())
 def test_code_block_runs(block, scratch, tmp_path, request):
     if block.kind == "blender":
@@ -367,6 +385,12 @@ def test_code_block_runs(block, scratch, tmp_path, request):
                                                (ROOT / "Makefile").read_text(), re.M), target
         assert (ROOT / ".ci" / "run").stat().st_mode & 0o111
         pytest.skip("runs the test suite itself")
+    if block.kind == "benchmark":
+        for script in _benchmark_scripts(block.code):
+            result = subprocess.run([sys.executable, script, "--help"], cwd=ROOT, capture_output=True, text=True,
+                                    timeout=120)
+            assert result.returncode == 0 and "usage" in result.stdout, (script, result.stderr[-2000:])
+        pytest.skip("a benchmark is a command run by hand, never a test: its scripts parse their options")
     if block.kind == "covered-by":  # a long command another test runs (beside it, the suite's own commands)
         assert _covering_test_exists(block.arg), f"no test {block.arg}"
         assert sum(not SUITE_COMMANDS.match(c) for c in _commands(block.code)) == 1, block.code

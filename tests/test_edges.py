@@ -174,11 +174,7 @@ def _geometry_nodes(case, tmp_path):
     mesh.from_pydata([(0.0, 0.0, 0.0)], [], [])
     obj = bpy.data.objects.new("Point", mesh)
     scene.collection.objects.link(obj)
-    tree = bpy.data.node_groups.new("Edge", "GeometryNodeTree")
-    tree.is_modifier = True
-    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
-    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
-    group_in, group_out = tree.nodes.new("NodeGroupInput"), tree.nodes.new("NodeGroupOutput")
+    tree, group_in, group_out = scenes.geometry_nodes_group("Edge")
     group = tree.nodes.new("GeometryNodeGroup")
     group.node_tree = vertex_lighting.signature_group(lk, False, Groups("GeometryNodeTree"))
     matrix = tree.nodes.new("FunctionNodeCombineMatrix")

@@ -221,11 +221,7 @@ def test_excluded_hidden_and_instanced_as_the_node_path_has_them(scene, tmp_path
 def _instance_on_points(material):
     """A Geometry Nodes group instancing small cubes with ``material`` on
     the mesh's points, realized and instanced alike."""
-    tree = bpy.data.node_groups.new("Cubes", "GeometryNodeTree")
-    tree.is_modifier = True
-    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
-    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
-    group_in, group_out = tree.nodes.new("NodeGroupInput"), tree.nodes.new("NodeGroupOutput")
+    tree, group_in, group_out = scenes.geometry_nodes_group("Cubes")
     cube = tree.nodes.new("GeometryNodeMeshCube")
     cube.inputs["Size"].default_value = (0.3, 0.3, 0.3)
     set_material = tree.nodes.new("GeometryNodeSetMaterial")
