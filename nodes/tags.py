@@ -152,6 +152,7 @@ class Groups:
         a 33rd light turning the chain sequential, a model switched)."""
         removed = 0
         self._all = [tree for tree in self._all if _exists(tree)]  # a modifier group removed with its modifier
+        self._by_key = {k: t for k, t in self._by_key.items() if _exists(t)}
         while True:
             unused = [tree for tree in self._all if tree.users == 0]
             if not unused:

@@ -168,6 +168,39 @@ def test_startup_cube_lit_per_vertex_is_mesas(ff, tmp_path):
     assert errors["interior"] > 1000 and errors["max"] <= MESA_BOUND
 
 
+def test_startup_cube_switched_engine_to_engine_syncs_without_error(ff, tmp_path):
+    """The startup cube, subdivided and lit per vertex, switched from Cycles
+    to the engine and back twice: each switch's sync succeeds (the
+    Geometry Nodes group that goes with the modifier is forgotten, not read
+    after its removal), the artist's modifier stays first, and both
+    engines' renders are right."""
+    from bl_ext.user_default.fixed_function.addon import sync
+    from bl_ext.user_default.fixed_function.nodes import vertex_lighting
+    from devtools import vertex_adapter
+    scene = _startup(tmp_path, (48, 32))
+    harness.configure_exact_render(scene, 48, 32)
+    cube, material = bpy.data.objects["Cube"], bpy.data.materials["Material"]
+    subdivision = cube.modifiers.new("Subdivision", "SUBSURF")
+    subdivision.levels = subdivision.render_levels = 1
+    material.fixed_function.enabled = True
+    material.fixed_function.shade_model = "SMOOTH"
+    bpy.context.view_layer.update()
+    for _round in range(2):
+        scene.render.engine = engine_check.ENGINE
+        bpy.context.view_layer.update()  # the update handler syncs, as a click in the panel does
+        assert sync.last_report.error is None, sync.last_report.error
+        assert [m.name for m in cube.modifiers] == ["Subdivision"]
+        image, passes, _seconds = engine_check.render(scene, tmp_path / "engine.exr")
+        errors = engine_check.check_frame(scene, image, passes)
+        assert errors["interior"] > 30 and errors["max"] <= PIXEL_BOUND
+        scene.render.engine = "CYCLES"
+        bpy.context.view_layer.update()
+        assert sync.last_report.error is None, sync.last_report.error
+        assert cube.modifiers[0] == subdivision and len(vertex_lighting.generated_modifiers(cube)) == 1
+        result = vertex_adapter.measure(scene, tmp_path / "cycles.exr")
+        assert result["pixels"] > 30 and result["render_max"] <= PIXEL_BOUND
+
+
 # --------------------------------------------------------------------------
 # What is drawn: the view layer's rules, instances, Geometry Nodes
 
