@@ -136,7 +136,7 @@ def _render_py(batch, harness, workdir: Path):
                                 help="compare each frame with the float64 oracle and print its max and RMS "
                                      "error (renders with the comparison settings: 1 sample at pixel centres); "
                                      "exit status 1 if any frame is not finite or misses the bound (1e-4 "
-                                     "Cycles, 2e-3 EEVEE)")
+                                     "Cycles and the Fixed Function engine, 2e-3 EEVEE)")
 
         def listing(self):
             return ["examples: " + ", ".join(examples.SCENES), "presets: " + ", ".join(PRESETS)]
@@ -181,13 +181,21 @@ def _render_py(batch, harness, workdir: Path):
             errors = engine_check.check_frame(scene, image, passes)
             images.write_image(part, image, args.format)
             bound = compare.BOUNDS[engine_check.ENGINE]
+            entry = {"seconds": seconds, "compared_pixels": errors["interior"],
+                     "compared_materials": errors["materials"], "interior_pixels": errors["interior"],
+                     "edge_pixels": errors["edge"], "finite": errors["finite"]}
+            if not errors["interior"]:  # as a Cycles frame with nothing compared: no error to bound
+                reason = (f"no interior pixel of a fixed-function material; {errors['edge']} edge pixels apart"
+                          if errors["edge"] else "no covered pixel of a fixed-function material")
+                sys.stderr.write(f"frame {frame}: nothing compared ({reason})\n")
+                return {**entry, "max_error": None, "rms_error": None}
             within = errors["max"] <= bound
-            sys.stderr.write(f"frame {frame}: max error {errors['max']:.2e} "
+            materials = errors["materials"]
+            sys.stderr.write(f"frame {frame}: max error {errors['max']:.2e}, RMS {errors['rms']:.2e} "
                              f"({'within' if within else 'OVER'} the bound {bound:.0e}) over {errors['interior']} "
-                             f"interior pixels ({errors['edge']} edge pixels apart)\n")
-            return {"seconds": seconds, "max_error": errors["max"], "within_bound": within,
-                    "compared_pixels": errors["interior"], "interior_pixels": errors["interior"],
-                    "edge_pixels": errors["edge"], "finite": errors["finite"]}
+                             f"interior pixels of {len(materials)} material{'s' if len(materials) != 1 else ''} "
+                             f"({errors['edge']} edge pixels apart)\n")
+            return {**entry, "max_error": errors["max"], "rms_error": errors["rms"], "within_bound": within}
 
         def _abort(self):
             super()._abort()

@@ -102,6 +102,7 @@ def _against(reference, scene, image, passes, offsets, oracle) -> dict:
     err = np.abs(image[..., :3] - colour).max(axis=-1)
     covered = hit | (coverage > 0)
     return {"max": float(err[interior].max(initial=0.0)), "interior": int(interior.sum()),
+            "rms": _rms(err[interior]), "materials": _names(reference.blender_materials, material[interior]),
             "edge": int((covered & ~interior & ~ambiguous).sum()),
             "edge_max": float(err[covered & ~interior].max(initial=0.0)), "ambiguous": int((covered & ambiguous).sum()),
             "coverage_differs": int(((coverage == 1) != hit)[compare.interior_mask(coverage == 1)].sum()),
@@ -116,13 +117,26 @@ def check_frame(scene, image: np.ndarray, passes: dict) -> dict:
     materials = [m for m in oracle_adapter.oracle_scene(scene).blender_materials if m is not None]
     if not any(m.fixed_function.enabled and m.fixed_function.shade_model != "PIXEL" for m in materials):
         return oracle_errors(scene, image, passes)
-    reference = vertex_adapter.vertex_scene(scene).render()
+    vertex_scene = vertex_adapter.vertex_scene(scene)
+    reference = vertex_scene.render()
     hit = image[..., 3] > 0.5
     interior = hit & reference["hit"] & compare.interior_mask(hit) & ~reference["ambiguous"] \
         & (reference["weights"].min(axis=-1) > vertex_adapter.EDGE_MARGIN)
     err = np.abs(image[..., :3] - reference["image"]).max(axis=-1)
     return {"max": float(err[interior].max(initial=0.0)), "interior": int(interior.sum()),
+            "rms": _rms(err[interior]), "materials": _names(vertex_scene.blender_materials,
+                                                            reference["material"][interior]),
             "edge": int((hit & ~interior).sum()), "finite": bool(np.isfinite(image).all())}
+
+
+def _rms(errors: np.ndarray) -> float | None:
+    """The RMS of the compared pixels' errors, None where none was compared."""
+    return float(np.sqrt(np.mean(np.square(errors)))) if errors.size else None
+
+
+def _names(materials: list, indices: np.ndarray) -> list[str]:
+    """The names of the materials whose pixels were compared."""
+    return sorted({materials[i].name for i in np.unique(indices) if i >= 0 and materials[i] is not None})
 
 
 def mesa_errors(scene, image: np.ndarray, context) -> dict:

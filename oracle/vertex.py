@@ -144,7 +144,8 @@ def render(vmesh: VertexMesh, camera: Camera, materials: Sequence,
            colour: np.ndarray | None = None, texture: np.ndarray | None = None) -> dict:
     """Per-vertex (or, for PIXEL materials, per-pixel) colours at the pixel
     centres: ``image`` (H, W, 3), ``hit``, ``ambiguous``, the loop triangle
-    of each pixel, its barycentric weights and the ray's hit ``position``.  ``positions`` (H*W, 3), the
+    of each pixel, its barycentric weights, the ray's hit ``position`` and
+    its ``material`` index (-1: none).  ``positions`` (H*W, 3), the
     render's own shading points where known, give the weights (the ray's
     triangle is kept): what the renderer interpolated, not the pixel centre;
     ``normals`` (front normals) likewise shade PIXEL materials, with the
@@ -185,5 +186,6 @@ def render(vmesh: VertexMesh, camera: Camera, materials: Sequence,
     shape = (camera.height, camera.width)
     return {"image": colour.reshape(shape + (3,)), "hit": hit.reshape(shape), "ambiguous": ambiguous.reshape(shape),
             "triangle": np.where(hit, surface.triangle, -1).reshape(shape), "weights": weights.reshape(shape + (3,)),
-            "position": surface.position.reshape(shape + (3,))}
+            "position": surface.position.reshape(shape + (3,)),
+            "material": np.where(hit, surface.material_index, -1).reshape(shape)}
 

@@ -135,8 +135,9 @@ def test_check_of_an_imported_gltf_with_a_black_anisotropic_card(tmp_path):
 # What is compared, and what is not
 
 
-def test_a_frame_with_nothing_covered_says_nothing_was_compared(tmp_path):
-    scene = _startup()
+@pytest.mark.parametrize("engine", ["CYCLES", "FIXED_FUNCTION"])
+def test_a_frame_with_nothing_covered_says_nothing_was_compared(tmp_path, engine):
+    scene = _startup(engine)
     scene.camera.rotation_euler = (0.0, 0.0, 0.0)  # looking straight down, past the cube
     scene.camera.location = (6.0, 6.0, 6.0)
     result, summary = _checked(tmp_path, _save(tmp_path, "away.blend"))
