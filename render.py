@@ -157,6 +157,8 @@ def _render_py(batch, harness, workdir: Path):
         def run(self, args, stop):
             if args.check and args.keep_render_settings:
                 raise batch.BatchError("--check renders with its own settings: leave out --keep-render-settings")
+            if args.check and (args.samples or 1) > 1:
+                raise batch.BatchError(f"--check renders one sample at pixel centres: leave out --samples {args.samples}")
             status = super().run(args, stop)
             frames = (self.summary or {}).get("frames", ())
             bad = [f["frame"] for f in frames if f.get("finite") is False]

@@ -136,6 +136,22 @@ def test_check_of_an_imported_gltf_with_a_black_anisotropic_card(tmp_path):
 
 
 @pytest.mark.parametrize("engine", ["CYCLES", "FIXED_FUNCTION"])
+def test_check_refuses_more_samples_than_it_renders(tmp_path, engine):
+    """--check renders one sample at the pixel centres: --samples 4 with it
+    is an error before any frame (it would be dropped without a word),
+    --samples 1 is what it renders."""
+    _startup(engine)
+    path = _save(tmp_path, "samples.blend")
+    result, summary = _checked(tmp_path, path, "--samples", "4")
+    assert result.returncode == 2 and summary is None and not (tmp_path / "out").exists()
+    assert "render.py: error: --check renders one sample at pixel centres: leave out --samples 4" in result.stderr
+    result, summary = _checked(tmp_path, path, "--samples", "1")
+    assert result.returncode == 0, result.stderr
+    (frame,) = summary["frames"]
+    assert summary["settings"]["samples"] == 1 and frame["compared_pixels"] > 100 and frame["max_error"] <= 1e-4
+
+
+@pytest.mark.parametrize("engine", ["CYCLES", "FIXED_FUNCTION"])
 def test_a_frame_with_nothing_covered_says_nothing_was_compared(tmp_path, engine):
     scene = _startup(engine)
     scene.camera.rotation_euler = (0.0, 0.0, 0.0)  # looking straight down, past the cube
