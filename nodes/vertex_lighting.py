@@ -59,7 +59,7 @@ from .tags import NODES, SLOT, TAG, VERSION_PROP, Groups, tag_of
 from .vertex_material import BACK, BACK_SPECULAR, FRONT, FRONT_SPECULAR
 
 TREE_TAG = "vertex_lighting"
-VERSION = 5
+VERSION = 6  # 6: a NaN test that -Inf passes (rebuilds groups saved by 5)
 MATRIX = "Matrix"  # a signature group's input: the light's world matrix
 MODIFIER_NAME = "FF Vertex Lighting"
 DIGEST_PROP = "_ff_vertex_digest"  # what the group was built for: structure only, no numbers
@@ -294,16 +294,17 @@ def _current_colour(g: Graph, entry: Entry, obj: bpy.types.Object):
 
 def _nan_to_one(g: Graph, vector):
     """Each NaN channel as 1, as the per-pixel trees' clamp takes it (a
-    Switch, not arithmetic, which would carry the NaN)."""
+    Switch, not arithmetic, which would carry the NaN).  The test is
+    ``value >= value``, false for a NaN only: Compare's Equal measures
+    |a - b| <= epsilon, which an infinity fails too (-Inf would read 1)."""
     separate = g.node("ShaderNodeSeparateXYZ")
     g.feed(separate.inputs[0], vector)
     combine = g.node("ShaderNodeCombineXYZ")
     for channel in range(3):
         value = separate.outputs[channel]
-        number = g.node("FunctionNodeCompare", data_type="FLOAT", operation="EQUAL")
+        number = g.node("FunctionNodeCompare", data_type="FLOAT", operation="GREATER_EQUAL")
         g.feed(number.inputs["A"], value)
         g.feed(number.inputs["B"], value)
-        number.inputs["Epsilon"].default_value = 0.0
         switch = g.node("GeometryNodeSwitch", input_type="FLOAT")
         g.feed(switch.inputs["Switch"], number.outputs[0])
         switch.inputs["False"].default_value = 1.0

@@ -796,6 +796,26 @@ def test_per_vertex_nan_colours_read_as_one(tmp_path, source):
     _vertex_check(result, pixels=40)
 
 
+@pytest.mark.parametrize("source", ["ATTRIBUTE", "OBJECT"])
+def test_per_vertex_infinite_colours_clamp_as_gl(tmp_path, source):
+    """-Inf in the current colour is 0 at that corner and +Inf is 1, GL's
+    clamp (only a NaN reads as 1): the stored colours, and the Cycles
+    render, as the oracle's."""
+    from devtools import vertex_adapter
+    scene, cube, material = _startup_cube()
+    ff = material.fixed_function
+    ff.enabled, ff.color_material, ff.shade_model, ff.color_source = True, "DIFFUSE", "SMOOTH", source
+    attribute = colour_attribute(cube, seed=4)
+    values = np.empty(len(attribute.data) * 4)
+    attribute.data.foreach_get("color", values)
+    values[0::12], values[5::12] = -np.inf, np.inf
+    attribute.data.foreach_set("color", values)
+    cube.color = (-float("inf"), float("inf"), 0.5, 1.0)
+    result = vertex_adapter.measure(scene, tmp_path / "v.exr")
+    assert np.isfinite(result["reference"].corners[0].front).all()
+    _vertex_check(result, pixels=40)
+
+
 def test_a_uv_map_named_as_the_colour_attribute_renders(tmp_path):
     """A name that is not a colour attribute (the startup Cube's UV map):
     read through an Attribute node, it renders; a Color Attribute node naming
