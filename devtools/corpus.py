@@ -1,6 +1,6 @@
 """Run the batch job and its oracle check over a corpus of real files.
 
-    python devtools/corpus.py PATH... [--engine CYCLES|EEVEE] [--resolution 64x64]
+    python devtools/corpus.py PATH... [--engine CYCLES|EEVEE|FIXED_FUNCTION] [--resolution 64x64]
                               [--timeout 180] [--startup] [--json out.json]
 
 Every .blend, .gltf and .glb under the PATHs (files or folders) goes
@@ -192,7 +192,8 @@ def classify(entry: dict) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("paths", nargs="*", type=Path, help=".blend, .gltf or .glb files, or folders of them")
-    parser.add_argument("--engine", choices=("CYCLES", "EEVEE"), help="render engine (default: each file's)")
+    parser.add_argument("--engine", choices=("CYCLES", "EEVEE", "FIXED_FUNCTION"),
+                        help="render engine (default: each file's)")
     parser.add_argument("--resolution", default="64x64", help="WIDTHxHEIGHT of the one frame (default 64x64)")
     parser.add_argument("--timeout", type=float, default=180.0, help="seconds per file (default 180)")
     parser.add_argument("--startup", action="store_true", help="also Blender's own startup file")
