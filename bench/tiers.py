@@ -36,7 +36,11 @@ TIERS = [
     ("main job, Cycles", "make demo", [".venv/bin/python", "examples/main_job.py", "--out", "{tmp}/demo"]),
     ("main job, EEVEE", ".venv/bin/python examples/main_job.py --engine EEVEE --out out/eevee",
      [".venv/bin/python", "examples/main_job.py", "--engine", "EEVEE", "--out", "{tmp}/eevee"]),
+    #: the README's test command as a newcomer runs it: a clean clone of
+    #: what is committed, whose environment make creates and installs first
+    ("default, fresh clone (5.0.1)", "git clone ... && make test", ["make", "test"]),
 ]
+FRESH_CLONE = "default, fresh clone (5.0.1)"
 
 
 def last_line(text: str) -> str:
@@ -50,11 +54,15 @@ def last_line(text: str) -> str:
 
 def run(tier: str, shown: str, command: list[str], tmp: Path) -> dict:
     argv = [part.replace("{tmp}", str(tmp)) for part in command]
-    if not (ROOT / argv[0]).exists():
-        return {"tier": tier, "command": shown, "seconds": 0.0, "result": f"not run: no {argv[0]}", "status": None}
+    cwd = ROOT
     print(f"{tier}: {shown}", flush=True)
     start = time.perf_counter()
-    result = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True)
+    if tier == FRESH_CLONE:  # the clone's time counts: the whole of what a newcomer waits for
+        cwd = tmp / "clone"
+        subprocess.run(["git", "clone", "-q", str(ROOT), str(cwd)], check=True)
+    elif not (ROOT / argv[0]).exists():
+        return {"tier": tier, "command": shown, "seconds": 0.0, "result": f"not run: no {argv[0]}", "status": None}
+    result = subprocess.run(argv, cwd=cwd, capture_output=True, text=True)
     seconds = time.perf_counter() - start
     output = result.stdout + "\n" + result.stderr
     return {"tier": tier, "command": shown, "seconds": seconds, "status": result.returncode,

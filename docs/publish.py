@@ -178,6 +178,16 @@ def tiers() -> str:
     return "\n".join(lines) + f"\n\nMeasured {data['date']} on {data['machine']}.\n"
 
 
+def fresh_clone() -> str:
+    """The default tier from a fresh clone, timed by ``bench/tiers.py``."""
+    data = _json("bench/tiers.json")
+    step = next((s for s in data["steps"] if s["tier"].startswith("default, fresh clone")), None)
+    if step is None:
+        raise PublishError("bench/tiers.json has no fresh-clone run (python bench/tiers.py)")
+    return (f"From a fresh clone, `make test` (its environment created and installed first) took "
+            f"{step['seconds'] / 60:.1f} minutes here, {data['machine']}, {data['date']}: {step['result']}.\n")
+
+
 def _engine_table(index: int) -> list[str]:
     """The lines of ``bench/engine.md``'s table number ``index`` (0: frame
     seconds of every renderer, 1: where an engine frame's time goes)."""
@@ -222,7 +232,7 @@ def engine_figures() -> str:
 
 
 SECTIONS: dict[str, Callable[[], str]] = {"headline": headline, "shading-rule": shading_rule,
-                                          "main-job": main_job_table, "tiers": tiers,
+                                          "main-job": main_job_table, "tiers": tiers, "fresh-clone": fresh_clone,
                                           "engine-grid": engine_grid,
                                           "engine-parts-target": engine_parts_target,
                                           "engine-figures": engine_figures}
