@@ -84,6 +84,11 @@ USAGE = __doc__
 #: run ("start", "handlers", "bpy", "install", "installed", "open", "frame"),
 #: so a test of Ctrl-C at any moment does not depend on timing.
 TEST_SIGNAL = "FF_TEST_SIGNAL_AT"
+#: Test hook: with FF_TEST_RENDERING set, each render says when it starts
+#: (this line on standard error), so a test can signal inside a long frame
+#: without guessing how long start-up takes.
+TEST_RENDERING = "FF_TEST_RENDERING"
+RENDERING_LINE = "FF_TEST rendering\n"
 
 
 def _test_signal(point: str) -> None:
@@ -145,6 +150,9 @@ def _render_py(batch, harness, workdir: Path):
             if name.endswith(".blend"):
                 scene = super().open_scene(name)
                 _test_signal("open")
+                if os.environ.get(TEST_RENDERING):
+                    import bpy
+                    bpy.app.handlers.render_init.append(lambda *_args: os.write(2, RENDERING_LINE.encode()))
                 return scene
             if name not in examples.SCENES:
                 raise batch.BatchError(f"unknown example {name!r}; examples: {', '.join(examples.SCENES)}")

@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import threading
 import time
 import uuid
 from pathlib import Path
@@ -315,14 +316,30 @@ def test_second_ctrl_c_stops_inside_a_long_frame(tmp_path, saved_blend):
     temporary.mkdir()
     proc = subprocess.Popen([*RENDER, str(slow), "--keep-render-settings", "-o", str(tmp_path / "out" / "f"),
                              "--json", "-"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "TMPDIR": str(temporary)})
-    time.sleep(4.0)  # well into the frame
+                            env={**os.environ, "TMPDIR": str(temporary), "FF_TEST_RENDERING": "1"})
+    lines: list[str] = []
+    rendering = threading.Event()
+
+    def read_stderr():
+        for line in proc.stderr:
+            lines.append(line)
+            if line == "FF_TEST rendering\n":  # render.py's test hook: the frame's render began
+                rendering.set()
+
+    reader = threading.Thread(target=read_stderr, daemon=True)
+    reader.start()
+    assert rendering.wait(timeout=180), "".join(lines)[-3000:]  # however long start-up takes on a busy machine
+    time.sleep(1.0)  # inside Cycles' render of the frame
     proc.send_signal(signal.SIGINT)
     time.sleep(0.3)
     start = time.time()
     proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130 and time.time() - start < 5.0, err
+    out = proc.stdout.read()
+    proc.wait(timeout=60)
+    stopped = time.time() - start
+    reader.join(timeout=10)
+    err = "".join(lines)
+    assert proc.returncode == 130 and stopped < 10.0, err  # at once, not after the frame's minutes
     assert own_lines(err) == ["render.py: interrupted after 0 of 1 frames; finished frames are kept "
                               "(rerun with --skip-existing to resume)"]
     assert json.loads(out)["interrupted"] and not list((tmp_path / "out").iterdir())  # no partial frame
