@@ -61,12 +61,15 @@ class TextureKey:
     """How the image is read (Cycles' Image Texture settings), and which of
     the texture inputs it feeds: Texture Alpha its alpha (``alpha``),
     Texture Color its colour (``colour``); an input it does not feed keeps
-    its default (white, opaque)."""
+    its default (white, opaque).  ``srgb``: the texels are sRGB bytes as
+    stored, interpolated as they are and the result converted to linear
+    (Cycles' compress-as-sRGB byte images), not each texel first."""
 
     interpolation: str = "LINEAR"
     extension: str = "REPEAT"
     alpha: bool = False
     colour: bool = True
+    srgb: bool = False
 
 
 @dataclass(frozen=True)
@@ -209,7 +212,10 @@ def _texture_feeds(key: DrawKey) -> tuple[list[str], dict[str, str]]:
         feeds[S.TEXTURE_COLOR] = "ff_texel.rgb"
     if key.texture.alpha:
         feeds[S.TEXTURE_ALPHA] = "ff_texel.a"
-    return [f"    vec4 ff_texel = ff_sample({UV_VARYING});"], feeds
+    sample = f"ff_sample({UV_VARYING})"
+    if key.texture.srgb:
+        sample = f"ff_srgb_to_linear({sample})"
+    return [f"    vec4 ff_texel = {sample};"], feeds
 
 
 def _vertex_common(lit_at: str) -> list[str]:
@@ -346,7 +352,11 @@ def texture_functions(texture: TextureKey) -> str:
                   "for (int a = 0; a < 4; a++) row += u[a] * ff_texel_at(i + ivec2(a - 1, b - 1), size); "
                   "sum += v[b] * row; } return sum;"),
     }[texture.interpolation]
+    # Cycles' color_srgb_to_linear (util/color.h), the alpha as it is
+    srgb = ("float ff_srgb(float c) { return c < 0.04045 ? max(c, 0.0) * (1.0 / 12.92) "
+            ": pow((c + 0.055) * (1.0 / 1.055), 2.4); }\n"
+            "vec4 ff_srgb_to_linear(vec4 c) { return vec4(ff_srgb(c.r), ff_srgb(c.g), ff_srgb(c.b), c.a); }")
     spline = ("vec4 ff_spline(float t) { return vec4((((-1.0 / 6.0) * t + 0.5) * t - 0.5) * t + (1.0 / 6.0), "
               "((0.5 * t - 1.0) * t) * t + (2.0 / 3.0), ((-0.5 * t + 0.5) * t + 0.5) * t + (1.0 / 6.0), "
               "(1.0 / 6.0) * t * t * t); }")
-    return "\n".join([wrap, fetch, spline, f"vec4 ff_sample(vec2 uv) {{ {body} }}", ""])
+    return "\n".join([wrap, fetch, spline, *([srgb] if texture.srgb else []), f"vec4 ff_sample(vec2 uv) {{ {body} }}", ""])

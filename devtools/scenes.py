@@ -6,6 +6,7 @@ import math
 from typing import Sequence
 
 import bpy
+import numpy as np
 from mathutils import Vector
 
 
@@ -131,3 +132,37 @@ def geometry_nodes_group(name: str) -> tuple[bpy.types.NodeTree, bpy.types.Node,
     tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
     tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
     return tree, tree.nodes.new("NodeGroupInput"), tree.nodes.new("NodeGroupOutput")
+
+
+def textured_startup_cube(size: int = 64, image_size=(8, 6), interpolation: str = "Linear",
+                          float_buffer: bool = False, alpha: float | None = None, seed: int = 3) -> bpy.types.Scene:
+    """Blender's startup scene whose Cube's Principled BSDF takes its Base
+    Color from an Image Texture of a packed generated image (random texels,
+    sRGB bytes unless ``float_buffer``; opaque, or of alpha ``alpha`` and
+    linked to Alpha too), converted as ``--convert-principled`` converts it
+    and synced, rendered exactly at ``size`` x ``size``."""
+    from . import harness
+    from bl_ext.user_default.fixed_function.addon import material_setup
+    bpy.ops.wm.read_homefile()
+    scene = bpy.context.scene
+    material = bpy.data.materials["Material"]
+    width, height = image_size
+    image = bpy.data.images.new("Texels", width, height, alpha=alpha is not None, float_buffer=float_buffer)
+    rng = np.random.default_rng(seed)
+    texels = np.c_[rng.uniform(0.05, 1.0, (width * height, 3)),
+                   rng.uniform(0.2, 1.0, width * height) if alpha is not None else np.ones(width * height)]
+    image.pixels.foreach_set(texels.astype(np.float32).ravel())
+    image.pack()
+    tree = material.node_tree
+    principled = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
+    node = tree.nodes.new("ShaderNodeTexImage")
+    node.image, node.interpolation = image, interpolation
+    tree.links.new(node.outputs["Color"], principled.inputs["Base Color"])
+    if alpha is not None:
+        tree.links.new(node.outputs["Alpha"], principled.inputs["Alpha"])
+    conversion = material_setup.principled_conversion(material)
+    material_setup.apply_conversion(material, conversion, scene)
+    material.fixed_function.enabled = True
+    bpy.ops.fixed_function.sync()
+    harness.configure_exact_render(scene, size, size)
+    return scene

@@ -626,3 +626,18 @@ def test_the_node_paths_vertex_modifier_is_left_out_while_the_engine_renders(sce
     from devtools import vertex_adapter
     result = vertex_adapter.measure(scene, tmp_path / "cycles.exr")
     assert result["render_max"] <= PIXEL_BOUND and result["pixels"] > 200
+
+
+# Imported assets: a Principled BSDF whose Base Color is an Image Texture
+
+
+@pytest.mark.parametrize("interpolation", ["Linear", "Cubic"])
+def test_a_byte_srgb_texture_reads_as_in_cycles(ff, tmp_path, interpolation):
+    """Cycles interpolates an sRGB byte image as stored and converts the
+    result to linear (its compress-as-sRGB images): so does the engine."""
+    scene = scenes.textured_startup_cube(interpolation=interpolation)
+    errors = engine_check.cycles_errors(scene, tmp_path)
+    assert errors["interior"] > 300
+    assert errors["over_bound"] == 0, errors["excess"]
+    assert not _report().problems
+

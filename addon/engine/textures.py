@@ -11,11 +11,12 @@ Texture Color input and its alpha through Texture Alpha.  Anything else
 (a procedural texture, a Mapping node between) is one line in the report
 and the texture's default: white and opaque, the lit colour as it is.
 
-Images are uploaded as float textures in linear colour (byte images in
-sRGB converted, as Cycles reads them) and sampled by the program itself
+Images are uploaded as float textures and sampled by the program itself
 (``core.raster.texture_functions``) with the node's interpolation and
-extension.  An image without pixels reads magenta, Cycles' colour for a
-missing image.
+extension, as Cycles reads them: a byte image in sRGB as stored, the
+sampled value converted to linear (Cycles interpolates such an image's
+bytes), anything else in linear colour.  An image without pixels reads
+magenta, Cycles' colour for a missing image.
 """
 
 from __future__ import annotations
@@ -72,7 +73,7 @@ def texture_source(material: bpy.types.Material) -> tuple[TextureSource | None, 
     if coordinates is None:
         return None, why
     key = TextureKey(INTERPOLATION.get(node.interpolation, "LINEAR"), node.extension, alpha is not None,
-                     colour is not None)
+                     colour is not None, stored_as_srgb(node.image))
     return TextureSource(node.image, key, coordinates), None
 
 
@@ -155,10 +156,18 @@ class TextureCache:
         return texture, problem
 
 
+def stored_as_srgb(image: bpy.types.Image) -> bool:
+    """Whether Cycles keeps the image's texels as sRGB bytes and converts
+    what it samples (a byte image in sRGB): the engine samples them as
+    stored too, and converts in the program (``TextureKey.srgb``)."""
+    return not image.is_float and image.colorspace_settings.name == "sRGB"
+
+
 def image_pixels(image: bpy.types.Image) -> tuple[np.ndarray, str | None]:
-    """The image's texels (H, W, 4), row 0 at the bottom, in linear colour,
-    alpha 1 where the image's alpha is ignored; a magenta texel and why
-    when it has none."""
+    """The image's texels (H, W, 4), row 0 at the bottom: as stored for a
+    byte image in sRGB (``stored_as_srgb``), else in linear colour; alpha 1
+    where the image's alpha is ignored; a magenta texel and why when it has
+    none."""
     width, height = image.size
     count = width * height * 4
     if count == 0 or len(image.pixels) != count:
@@ -167,9 +176,6 @@ def image_pixels(image: bpy.types.Image) -> tuple[np.ndarray, str | None]:
     image.pixels.foreach_get(pixels)
     pixels = pixels.reshape(height, width, 4)
     space = image.colorspace_settings.name
-    if not image.is_float and space == "sRGB":
-        rgb = pixels[..., :3]
-        pixels[..., :3] = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
     if image.alpha_mode == "NONE":
         pixels[..., 3] = 1.0
     problem = None
