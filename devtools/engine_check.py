@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import compare, harness, oracle_adapter
+from . import compare, harness, image_texture, oracle_adapter
 
 ENGINE = "FIXED_FUNCTION"
 
@@ -83,7 +83,7 @@ def _against(reference, scene, image, passes, offsets, oracle) -> dict:
     grid = centre if offsets is None else np.stack([0.5 + offsets[:, 0], 0.5 - offsets[:, 1]], axis=1)
     surface = oracle.cast_camera_rays(reference.mesh, camera, grid)
     shading = oracle.shade_surface(surface, reference.materials, reference.lights_per_material, reference.scene,
-                                   camera.matrix)
+                                   camera.matrix, texture=texture_input(reference, surface))
     shape = (len(grid), camera.height, camera.width)
     colour = shading.colour.reshape(shape + (3,)).mean(axis=0)
     coverage = surface.hit.reshape(shape).mean(axis=0)
@@ -109,16 +109,48 @@ def _against(reference, scene, image, passes, offsets, oracle) -> dict:
             "finite": bool(np.isfinite(image).all()), "reference": colour, "coverage": coverage}
 
 
+def texture_input(reference: oracle_adapter.OracleScene, surface) -> np.ndarray | None:
+    """The texture colour and alpha (N, 4) at each point of ``surface`` (the
+    oracle's rays through ``reference``), as the engine samples it
+    (``image_texture``: the material's image at the point's interpolated
+    texture coordinates); white and opaque where a material reads none (the
+    texture's default), None where no material reads one."""
+    if not any(t is not None for t in reference.textures or ()):
+        return None
+    texture = np.ones((len(surface.hit), 4))
+    weights = np.nan_to_num(surface.weights) if surface.weights is not None else None
+    for index, source in enumerate(reference.textures):
+        sel = surface.hit & (surface.material_index == index)
+        if source is None or not sel.any():
+            continue
+        corners = reference.coordinates[surface.triangle[sel]]  # (n, 3, 2)
+        uv = np.einsum("nc,ncd->nd", weights[sel], corners)
+        image = source.image
+        srgb = not image.is_float and image.colorspace_settings.name == "sRGB"
+        values = image_texture.sample(image_texture.texels(image), uv, source.key.interpolation,
+                                      source.key.extension, srgb)
+        if source.key.colour:
+            texture[sel, :3] = values[:, :3]
+        if source.key.alpha:
+            texture[sel, 3] = values[:, 3]
+    return texture
+
+
 def check_frame(scene, image: np.ndarray, passes: dict) -> dict:
     """``render.py --check`` with the engine: the frame against the oracle
     at the pixel centres, the per-vertex one (``oracle.vertex``) where a
     material is lit per vertex."""
     from . import vertex_adapter
-    materials = [m for m in oracle_adapter.oracle_scene(scene).blender_materials if m is not None]
+    import oracle
+    pixel = oracle_adapter.oracle_scene(scene)
+    materials = [m for m in pixel.blender_materials if m is not None]
     if not any(m.fixed_function.enabled and m.fixed_function.shade_model != "PIXEL" for m in materials):
         return oracle_errors(scene, image, passes)
+    texture = None
+    if any(t is not None for t in pixel.textures):  # sampled where the rays through the pixel centres meet
+        texture = texture_input(pixel, oracle.cast_camera_rays(pixel.mesh, pixel.camera, np.array([[0.5, 0.5]])))
     vertex_scene = vertex_adapter.vertex_scene(scene)
-    reference = vertex_scene.render()
+    reference = vertex_scene.render(texture=texture)
     hit = image[..., 3] > 0.5
     interior = hit & reference["hit"] & compare.interior_mask(hit) & ~reference["ambiguous"] \
         & (reference["weights"].min(axis=-1) > vertex_adapter.EDGE_MARGIN)

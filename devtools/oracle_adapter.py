@@ -27,6 +27,11 @@ class OracleScene:
     lights_per_material: list[list[LightParams]]
     scene: SceneParams
     blender_materials: list  # the bpy material of each entry of ``materials`` (None: no material)
+    #: each triangle's corners' texture coordinates (T, 3, 2), as its
+    #: material's texture reads them (``textures``; zero where none)
+    coordinates: np.ndarray | None = None
+    #: each material's texture as the engine samples it (``engine.textures``), or None
+    textures: list | None = None
 
     def render(self, samples_per_axis: int = 1):
         return oracle.render(self.mesh, self.camera, self.materials, self.lights_per_material,
@@ -44,10 +49,12 @@ def camera_from_scene(scene: bpy.types.Scene) -> oracle.Camera:
                          width=width, height=height, orthographic=scene.camera.data.type == "ORTHO")
 
 
-def _local_triangles(evaluated: bpy.types.Object, attributes: tuple) -> tuple[np.ndarray, ...]:
+def _local_triangles(evaluated: bpy.types.Object, attributes: tuple, coordinates: tuple = ()) -> tuple[np.ndarray, ...]:
     """An evaluated mesh's loop triangles in its own space: corners (T, 3,
     3), split normals, smooth flags, slot per triangle, and each named colour
-    attribute at every corner (see ``_triangles``).  Geometry with no mesh
+    attribute at every corner (see ``_triangles``), and each texture
+    coordinates spec (``engine.meshes.Coordinates``) at every corner (T, 3,
+    2).  Geometry with no mesh
     to give (hair curves, point clouds, volumes) has no triangles: its
     pixels are shaded at the render's own points all the same."""
     try:
@@ -56,7 +63,8 @@ def _local_triangles(evaluated: bpy.types.Object, attributes: tuple) -> tuple[np
         mesh = None
     if mesh is None:
         empty = np.zeros((0, 3, 3))
-        return empty, empty, np.zeros(0, bool), np.zeros(0, np.int32), {name: empty for name in attributes}
+        return (empty, empty, np.zeros(0, bool), np.zeros(0, np.int32), {name: empty for name in attributes},
+                {spec: np.zeros((0, 3, 2)) for spec in coordinates})
     try:
         mesh.calc_loop_triangles()
         count = len(mesh.loop_triangles)
@@ -75,10 +83,30 @@ def _local_triangles(evaluated: bpy.types.Object, attributes: tuple) -> tuple[np
         tri_faces = np.empty(count, dtype=np.int32)
         mesh.loop_triangles.foreach_get("polygon_index", tri_faces)
         colours = {name: _corner_colours(mesh, name, tri_verts, tri_loops, tri_faces) for name in attributes}
+        local = verts.reshape(-1, 3)[tri_verts.reshape(-1, 3)]
+        uvs = {spec: _corner_coordinates(mesh, spec, local, tri_loops) for spec in coordinates}
     finally:
         evaluated.to_mesh_clear()
-    local = verts.reshape(-1, 3)[tri_verts.reshape(-1, 3)]
-    return local, split.reshape(-1, 3, 3), smooth, mat_index, colours
+    return local, split.reshape(-1, 3, 3), smooth, mat_index, colours, uvs
+
+
+def _corner_coordinates(mesh: bpy.types.Mesh, spec: tuple, local: np.ndarray, tri_loops: np.ndarray) -> np.ndarray:
+    """Texture coordinates (T, 3, 2) at each triangle's corners: a UV map
+    (by name, or the one Blender renders; zero where the mesh has none),
+    generated (the mesh's texture space) or object coordinates."""
+    if spec[0] == "UV":
+        layers = mesh.uv_layers
+        layer = layers.get(spec[1]) if spec[1] else next((l for l in layers if l.active_render), None)
+        if layer is None:
+            return np.zeros((len(local), 3, 2))
+        uv = np.empty(len(layer.uv) * 2)
+        layer.uv.foreach_get("vector", uv)
+        return uv.reshape(-1, 2)[tri_loops].reshape(-1, 3, 2)
+    points = local
+    if spec[0] == "GENERATED":
+        location, size = np.array(mesh.texspace_location, float), np.array(mesh.texspace_size, float)
+        points = (local - location) * np.divide(0.5, size, out=np.zeros(3), where=size != 0.0) + 0.5
+    return points[..., :2].copy()
 
 
 def _inverse_transpose(m: np.ndarray) -> np.ndarray | None:
@@ -91,21 +119,23 @@ def _inverse_transpose(m: np.ndarray) -> np.ndarray | None:
 
 
 def _triangles(evaluated: bpy.types.Object, matrix: np.ndarray, attributes=(),
-               meshes: dict | None = None) -> tuple[np.ndarray, ...]:
+               meshes: dict | None = None, coordinates=()) -> tuple[np.ndarray, ...]:
     """World triangles, corner normals, winding, slot per triangle, and for
     each name in ``attributes`` the colour attribute at every corner
     (T, 3, 3; "" is the default colour attribute; zero where missing, as
-    Cycles reads a missing attribute).  ``meshes`` keeps each evaluated mesh
+    Cycles reads a missing attribute), and for each spec in ``coordinates``
+    the texture coordinates at every corner (T, 3, 2).  ``meshes`` keeps each evaluated mesh
     read once, for the objects and instances that share it."""
-    attributes = tuple(attributes)
-    key = (evaluated.data.as_pointer() if evaluated.data is not None else evaluated.as_pointer(), attributes)
+    attributes, coordinates = tuple(attributes), tuple(coordinates)
+    key = (evaluated.data.as_pointer() if evaluated.data is not None else evaluated.as_pointer(), attributes,
+           coordinates)
     if meshes is None or key not in meshes:
-        local_mesh = _local_triangles(evaluated, attributes)
+        local_mesh = _local_triangles(evaluated, attributes, coordinates)
         if meshes is not None and evaluated.type == "MESH":
             meshes[key] = local_mesh
     else:
         local_mesh = meshes[key]
-    local, split, smooth, mat_index, colours = local_mesh
+    local, split, smooth, mat_index, colours, uvs = local_mesh
     count = len(local)
     m = matrix
     world = local @ m[:3, :3].T + m[:3, 3]
@@ -115,12 +145,12 @@ def _triangles(evaluated: bpy.types.Object, matrix: np.ndarray, attributes=(),
     # A singular (zero-scale) transform has no inverse and draws nothing.
     normal_matrix = _inverse_transpose(m[:3, :3])
     if normal_matrix is None:
-        return np.zeros((0, 3, 3)), np.zeros((0, 3, 3)), np.zeros(0), np.zeros(0, np.int32), {}
+        return np.zeros((0, 3, 3)), np.zeros((0, 3, 3)), np.zeros(0), np.zeros(0, np.int32), {}, {}
     normals = normalize(split @ normal_matrix.T)
     # Flat faces shade with the triangle's own normal, as Cycles does.
     flat = np.cross(world[:, 1] - world[:, 0], world[:, 2] - world[:, 0]) * winding
     normals[~smooth] = flat[~smooth, None, :]
-    return world, normals, np.full(count, winding), mat_index, colours
+    return world, normals, np.full(count, winding), mat_index, colours, uvs
 
 
 def _corner_colours(mesh: bpy.types.Mesh, name: str, tri_verts: np.ndarray, tri_loops: np.ndarray,
@@ -154,6 +184,7 @@ def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewL
     params = scene_state.scene_params(scene)
     lights = [scene_state.light_params(src, name) for name, src in context.lights.items() if src.renders_now()]
     parts, materials, lights_per_material, index_of, blender_materials = [], [], [], {}, []
+    textures, corner_uvs = [], []
     meshes: dict = {}  # evaluated meshes read once (linked duplicates, instances)
 
     def material_number(mat, obj) -> int:
@@ -164,6 +195,7 @@ def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewL
             materials.append(scene_state.material_params(mat) if enabled else None)
             lights_per_material.append(lights if lights_for is None or not enabled
                                        else lights_for(obj, mat, lights))
+            textures.append(texture_source(mat) if enabled else None)
         return index_of[mat]
 
     for inst in depsgraph.object_instances:
@@ -175,24 +207,43 @@ def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewL
             continue
         slots = [s.material.original if s.material is not None else None for s in evaluated.material_slots] or [None]
         wanted = {colour_source(mat) for mat in slots} - {None, "OBJECT"}
-        world, normals, winding, slot_index, attributes = _triangles(
+        numbers = [material_number(mat, evaluated.original) for mat in slots]
+        specs = sorted({textures[n].coordinates for n in numbers if textures[n] is not None})
+        world, normals, winding, slot_index, attributes, uvs = _triangles(
             evaluated, np.array(inst.matrix_world, float), sorted(a.partition(":")[2] for a in wanted),
-            None if inst.is_instance else meshes)
+            None if inst.is_instance else meshes, specs)
         global_index = np.full(len(slot_index), -1, dtype=np.int64)
         slot_index = np.minimum(slot_index, len(slots) - 1)  # Blender's clamp to the last slot
         colours = np.zeros((len(slot_index), 3, 3))
+        coordinates = np.zeros((len(slot_index), 3, 2))
         for number, mat in enumerate(slots):
-            global_index[slot_index == number] = material_number(mat, evaluated.original)
+            global_index[slot_index == number] = numbers[number]
+            if textures[numbers[number]] is not None:
+                coordinates[slot_index == number] = uvs[textures[numbers[number]].coordinates][slot_index == number]
             source = colour_source(mat)
             if source == "OBJECT":
                 colours[slot_index == number] = tuple(evaluated.color)[:3]
             elif source is not None:
                 colours[slot_index == number] = attributes.get(source.partition(":")[2], colours)[slot_index == number]
         parts.append((world, normals, winding, global_index, colours))
+        corner_uvs.append(coordinates)
     if parts:
         mesh = oracle.Mesh(*(np.concatenate(arrays) for arrays in zip(*parts)))
     else:
         mesh = oracle.Mesh(np.zeros((0, 3, 3)), np.zeros((0, 3, 3)), np.zeros(0), np.zeros(0, int), np.zeros((0, 3, 3)))
     return OracleScene(mesh=mesh, camera=camera_from_scene(scene), materials=materials,
                        lights_per_material=lights_per_material, scene=params,
-                       blender_materials=blender_materials)
+                       blender_materials=blender_materials,
+                       coordinates=np.concatenate(corner_uvs) if corner_uvs else np.zeros((0, 3, 2)),
+                       textures=textures)
+
+
+def texture_source(material):
+    """What the engine textures ``material`` with (``engine.textures``): a
+    source only where its texture environment reads a texture the engine
+    draws (one it cannot draw reads the default, white and opaque, and the
+    engine's report says so)."""
+    from bl_ext.user_default.fixed_function.addon.engine import textures
+    if material is None or material.fixed_function.texture_mode == "NONE":
+        return None
+    return textures.texture_source(material)[0]

@@ -641,3 +641,17 @@ def test_a_byte_srgb_texture_reads_as_in_cycles(ff, tmp_path, interpolation):
     assert errors["over_bound"] == 0, errors["excess"]
     assert not _report().problems
 
+
+
+@pytest.mark.parametrize("shade_model", ["PIXEL", "SMOOTH"])
+def test_check_gives_the_oracle_the_texture_the_engine_samples(ff, tmp_path, shade_model):
+    """--check of a textured frame: the oracle lights with the texels at its
+    own surface points (the UV map, the image's interpolation), so the
+    engine's frame is within the bound where the texture shows, lit per
+    pixel or per vertex."""
+    scene = scenes.textured_startup_cube()
+    bpy.data.materials["Material"].fixed_function.shade_model = shade_model
+    image, passes, _seconds = engine_check.render(scene, tmp_path / "engine.exr")
+    errors = engine_check.check_frame(scene, image, passes)
+    assert errors["interior"] > 300 and errors["materials"] == ["Material"]
+    assert errors["max"] <= PIXEL_BOUND
