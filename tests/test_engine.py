@@ -626,3 +626,32 @@ def test_the_node_paths_vertex_modifier_is_left_out_while_the_engine_renders(sce
     from devtools import vertex_adapter
     result = vertex_adapter.measure(scene, tmp_path / "cycles.exr")
     assert result["render_max"] <= PIXEL_BOUND and result["pixels"] > 200
+
+
+# Imported assets: a Principled BSDF whose Base Color is an Image Texture
+
+
+@pytest.mark.parametrize("interpolation", ["Linear", "Cubic"])
+def test_a_byte_srgb_texture_reads_as_in_cycles(ff, tmp_path, interpolation):
+    """Cycles interpolates an sRGB byte image as stored and converts the
+    result to linear (its compress-as-sRGB images): so does the engine."""
+    scene = scenes.textured_startup_cube(interpolation=interpolation)
+    errors = engine_check.cycles_errors(scene, tmp_path)
+    assert errors["interior"] > 300
+    assert errors["over_bound"] == 0, errors["excess"]
+    assert not _report().problems
+
+
+
+@pytest.mark.parametrize("shade_model", ["PIXEL", "SMOOTH"])
+def test_check_gives_the_oracle_the_texture_the_engine_samples(ff, tmp_path, shade_model):
+    """--check of a textured frame: the oracle lights with the texels at its
+    own surface points (the UV map, the image's interpolation), so the
+    engine's frame is within the bound where the texture shows, lit per
+    pixel or per vertex."""
+    scene = scenes.textured_startup_cube()
+    bpy.data.materials["Material"].fixed_function.shade_model = shade_model
+    image, passes, _seconds = engine_check.render(scene, tmp_path / "engine.exr")
+    errors = engine_check.check_frame(scene, image, passes)
+    assert errors["interior"] > 300 and errors["materials"] == ["Material"]
+    assert errors["max"] <= PIXEL_BOUND
