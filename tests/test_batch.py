@@ -328,15 +328,20 @@ def test_second_ctrl_c_stops_inside_a_long_frame(tmp_path, saved_blend):
 
     reader = threading.Thread(target=read_stderr, daemon=True)
     reader.start()
-    assert rendering.wait(timeout=180), "".join(lines)[-3000:]  # however long start-up takes on a busy machine
-    time.sleep(1.0)  # inside Cycles' render of the frame
-    proc.send_signal(signal.SIGINT)
-    time.sleep(0.3)
-    start = time.time()
-    proc.send_signal(signal.SIGINT)
-    out = proc.stdout.read()
-    proc.wait(timeout=60)
-    stopped = time.time() - start
+    try:
+        assert rendering.wait(timeout=180), "".join(lines)[-3000:]  # however long start-up takes when busy
+        time.sleep(1.0)  # inside Cycles' render of the frame
+        proc.send_signal(signal.SIGINT)
+        time.sleep(0.3)
+        start = time.time()
+        proc.send_signal(signal.SIGINT)
+        out = proc.stdout.read()
+        proc.wait(timeout=60)
+        stopped = time.time() - start
+    finally:
+        if proc.poll() is None:  # a failed run leaves no render of minutes behind
+            proc.kill()
+            proc.wait()
     reader.join(timeout=10)
     err = "".join(lines)
     assert proc.returncode == 130 and stopped < 10.0, err  # at once, not after the frame's minutes
