@@ -109,9 +109,9 @@ def frame_outputs(source: LightSource, key: LightKey, gated: bool) -> list[tuple
 
 
 def instance_name(source: LightSource, key: LightKey) -> str:
-    """A display name: 'FF <light> <signature>' (Blender shortens or
+    """A display name: "FF <light>: <signature>" (Blender shortens or
     suffixes it as it needs; nothing looks groups up by name)."""
-    return f"FF {source.obj.name} {key.code}"
+    return f"FF {source.obj.name}: {key.code}"
 
 
 def _build(source: LightSource, key: LightKey, groups: Groups, sequential: bool, gated: bool,

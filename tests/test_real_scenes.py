@@ -808,3 +808,16 @@ def test_core_imports_no_blender():
                  for alias in node.names}
         names |= {(node.module or "").split(".")[0] for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
         assert not names & {"bpy", "mathutils", "bmesh"}, path
+
+
+def test_the_startup_lights_groups_have_names_of_their_own():
+    """Blender's default light name ("Light") made the light's own group
+    "FF Light Point D", the shared signature group's name, which Blender
+    then suffixed ("FF Light Point D.001"): two groups that read as one
+    and its copy.  Names are for display only; each reads as what it is."""
+    scene = startup()
+    bpy.data.materials["Material"].fixed_function.enabled = True
+    bpy.ops.fixed_function.sync()
+    names = sorted(g.name for g in bpy.data.node_groups)
+    assert names == ["FF Light Point D", "FF Light: Point D"], names
+    assert not any(name[-4:-3] == "." and name[-3:].isdigit() for name in names)
