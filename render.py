@@ -194,6 +194,10 @@ def _render_py(batch, harness, workdir: Path):
             entry = {"seconds": seconds, "compared_pixels": errors["interior"],
                      "compared_materials": errors["materials"], "interior_pixels": errors["interior"],
                      "edge_pixels": errors["edge"], "finite": errors["finite"]}
+            for note in errors["notes"]:
+                self._say(f"note: frame {frame}: {note}")
+            if errors["notes"]:
+                entry["not_compared"] = list(errors["notes"])
             if not errors["interior"]:  # as a Cycles frame with nothing compared: no error to bound
                 reason = (f"no interior pixel of a fixed-function material; {errors['edge']} edge pixels apart"
                           if errors["edge"] else "no covered pixel of a fixed-function material")

@@ -143,22 +143,47 @@ def check_frame(scene, image: np.ndarray, passes: dict) -> dict:
     from . import vertex_adapter
     import oracle
     pixel = oracle_adapter.oracle_scene(scene)
+    untextured = _untextured(pixel)
+    notes = [f"material {name!r}: the engine draws it untextured ({why}), the node path textured: not compared"
+             for name, why in untextured.items()]
+    for index, material in enumerate(pixel.blender_materials):
+        if material is not None and material.name in untextured:
+            pixel.materials[index] = None  # left out, as a material without fixed-function lighting
     materials = [m for m in pixel.blender_materials if m is not None]
     if not any(m.fixed_function.enabled and m.fixed_function.shade_model != "PIXEL" for m in materials):
-        return oracle_errors(scene, image, passes)
+        return {**_against(pixel, scene, image, passes, None, oracle), "notes": notes}
     texture = None
     if any(t is not None for t in pixel.textures):  # sampled where the rays through the pixel centres meet
         texture = texture_input(pixel, oracle.cast_camera_rays(pixel.mesh, pixel.camera, np.array([[0.5, 0.5]])))
     vertex_scene = vertex_adapter.vertex_scene(scene)
+    vertex_scene.materials = [None if m is not None and m.name in untextured else params
+                              for m, params in zip(vertex_scene.blender_materials, vertex_scene.materials)]
     reference = vertex_scene.render(texture=texture)
     hit = image[..., 3] > 0.5
     interior = hit & reference["hit"] & compare.interior_mask(hit) & ~reference["ambiguous"] \
         & (reference["weights"].min(axis=-1) > vertex_adapter.EDGE_MARGIN)
+    compared = np.isin(reference["material"], [i for i, p in enumerate(vertex_scene.materials) if p is not None])
+    interior &= compared
     err = np.abs(image[..., :3] - reference["image"]).max(axis=-1)
     return {"max": float(err[interior].max(initial=0.0)), "interior": int(interior.sum()),
             "rms": _rms(err[interior]), "materials": _names(vertex_scene.blender_materials,
                                                             reference["material"][interior]),
-            "edge": int((hit & ~interior).sum()), "finite": bool(np.isfinite(image).all())}
+            "edge": int((hit & ~interior).sum()), "finite": bool(np.isfinite(image).all()), "notes": notes}
+
+
+def _untextured(reference: oracle_adapter.OracleScene) -> dict[str, str]:
+    """The fixed-function materials whose texture the engine cannot draw
+    (it draws them untextured, its report says why), by name: the node
+    path textures them, so no oracle stands for the engine's image there."""
+    from bl_ext.user_default.fixed_function.addon.engine import textures
+    found = {}
+    for index, material in enumerate(reference.blender_materials):
+        if material is None or reference.materials[index] is None or material.fixed_function.texture_mode == "NONE":
+            continue
+        _source, why = textures.texture_source(material)
+        if why is not None:
+            found[material.name] = why
+    return found
 
 
 def _rms(errors: np.ndarray) -> float | None:

@@ -655,3 +655,23 @@ def test_check_gives_the_oracle_the_texture_the_engine_samples(ff, tmp_path, sha
     errors = engine_check.check_frame(scene, image, passes)
     assert errors["interior"] > 300 and errors["materials"] == ["Material"]
     assert errors["max"] <= PIXEL_BOUND
+
+
+@pytest.mark.parametrize("shade_model", ["PIXEL", "SMOOTH"])
+def test_check_leaves_out_a_material_the_engine_draws_untextured(ff, tmp_path, shade_model):
+    """An Image Texture whose vector comes through a Combine XYZ (as the
+    glTF importer wires per-axis wrapping) is not drawn by the engine: it
+    draws the material untextured and says so, and its --check must not
+    compare that with the oracle as if it were the node path's image (it
+    passed, 0.9 off the node path): the material is named and left out."""
+    scene = scenes.textured_startup_cube()
+    tree = bpy.data.materials["Material"].node_tree
+    image_node = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeTexImage")
+    combine = tree.nodes.new("ShaderNodeCombineXYZ")
+    tree.links.new(combine.outputs[0], image_node.inputs["Vector"])
+    bpy.data.materials["Material"].fixed_function.shade_model = shade_model
+    image, passes, _seconds = engine_check.render(scene, tmp_path / "engine.exr")
+    errors = engine_check.check_frame(scene, image, passes)
+    assert errors["interior"] == 0 and errors["materials"] == [], errors["materials"]
+    (note,) = errors["notes"]
+    assert note.startswith("material 'Material': the engine draws it untextured (") and note.endswith("not compared")
