@@ -59,15 +59,8 @@ def build(tessellation: tuple[int, int], lights: int, width: int, height: int):
     scene = harness.new_scene()
     scene.fixed_function.cull_threshold = 0.0
     scenes.add_camera(scene, location=(0.0, -4.2, 0.8), target=(0.0, 0.0, 0.0), lens=40)
-    material = scenes.ff_material("Bench", model="BLINN_PHONG", diffuse=(0.7, 0.5, 0.3), specular=(0.8,) * 3,
-                                  shininess=32.0)
-    scenes.add_sphere(scene, material, segments=tessellation[0], rings=tessellation[1])
-    rng = np.random.default_rng(1)
-    for i in range(lights):
-        angle = 2.0 * math.pi * i / lights
-        colour = tuple(rng.uniform(0.3, 1.0, 3) / max(1.0, lights / 4.0))
-        scenes.add_light(scene, "POINT", location=(3.0 * math.cos(angle), 3.0 * math.sin(angle) - 1.0, 2.0),
-                         name=f"L{i:02d}", color=colour, quadratic_attenuation=0.05, ambient=(0.05, 0.05, 0.05))
+    from timing import ring_lit_sphere
+    material = ring_lit_sphere(scene, tessellation, lights).active_material
     harness.configure_exact_render(scene, width, height)
     scene.render.use_persistent_data = True  # Cycles keeps its BVH between frames: its best case
     for layer in scene.view_layers:

@@ -51,16 +51,9 @@ def build(bench, model: str, tessellation: tuple[int, int], lights: int, resolut
     scene = harness.new_scene()
     scene.fixed_function.cull_threshold = 0.0
     scenes.add_camera(scene, location=(0.0, -5.0, 1.0), target=(0.0, 0.0, 0.0), lens=50)
-    mat = scenes.ff_material("Bench", model="BLINN_PHONG", diffuse=(0.7, 0.5, 0.3), specular=(0.8,) * 3,
-                             shininess=32.0, shade_model=model)
-    segments, rings = tessellation
-    sphere = scenes.add_sphere(scene, mat, segments=segments, rings=rings)
-    rng = np.random.default_rng(1)
-    for i in range(lights):
-        angle = 2 * math.pi * i / lights
-        colour = tuple(rng.uniform(0.3, 1.0, 3) / max(1.0, lights / 4.0))
-        scenes.add_light(scene, "POINT", location=(3.0 * math.cos(angle), 3.0 * math.sin(angle) - 1.0, 2.0),
-                         name=f"L{i:02d}", color=colour, quadratic_attenuation=0.05, ambient=(0.05, 0.05, 0.05))
+    from timing import ring_lit_sphere
+    sphere = ring_lit_sphere(scene, tessellation, lights, model)
+    mat = sphere.active_material
     harness.configure_exact_render(scene, resolution, resolution)
     bpy.ops.fixed_function.sync()
     floor = bpy.data.materials.get("Floor") or bpy.data.materials.new("Floor")  # Bench.timed's floor

@@ -131,3 +131,21 @@ class Bench:
         print(f"  {group:12s} {label:28s} ratio {row['ratio']:6.3f}  max {row['max_error']:.2e}  "
               f"rms {row['rms_error']:.2e}", flush=True)
         return row
+
+
+def ring_lit_sphere(scene, tessellation: tuple[int, int], lights: int, shade_model: str = "PIXEL"):
+    """The benchmarks' sphere ("Bench": Blinn-Phong with a sharp highlight,
+    the hardest case for Gouraud) lit by ``lights`` point lights on a ring
+    around it (L00, L01, ...: the same colours for the same count); the
+    sphere object."""
+    from devtools import scenes
+    material = scenes.ff_material("Bench", model="BLINN_PHONG", diffuse=(0.7, 0.5, 0.3), specular=(0.8,) * 3,
+                                  shininess=32.0, shade_model=shade_model)
+    sphere = scenes.add_sphere(scene, material, segments=tessellation[0], rings=tessellation[1])
+    rng = np.random.default_rng(1)
+    for i in range(lights):
+        angle = 2.0 * math.pi * i / lights
+        colour = tuple(rng.uniform(0.3, 1.0, 3) / max(1.0, lights / 4.0))
+        scenes.add_light(scene, "POINT", location=(3.0 * math.cos(angle), 3.0 * math.sin(angle) - 1.0, 2.0),
+                         name=f"L{i:02d}", color=colour, quadratic_attenuation=0.05, ambient=(0.05, 0.05, 0.05))
+    return sphere
