@@ -151,8 +151,6 @@ class Groups:
         """Remove generated groups nothing uses any more (a deleted light,
         a 33rd light turning the chain sequential, a model switched)."""
         removed = 0
-        self._all = [tree for tree in self._all if _exists(tree)]  # a modifier group removed with its modifier
-        self._by_key = {k: t for k, t in self._by_key.items() if _exists(t)}
         while True:
             unused = [tree for tree in self._all if tree.users == 0]
             if not unused:
@@ -163,11 +161,3 @@ class Groups:
             for tree in unused:
                 bpy.data.node_groups.remove(tree)
             removed += len(unused)
-
-
-def _exists(tree: bpy.types.NodeTree) -> bool:
-    """Whether a group read earlier is still in the file."""
-    try:
-        return tree.users >= 0
-    except ReferenceError:
-        return False

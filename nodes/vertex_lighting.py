@@ -611,7 +611,8 @@ def ensure(objects: Sequence[bpy.types.Object], entries: Sequence[Entry], groups
 def _attach(obj: bpy.types.Object, mods: list[bpy.types.Modifier], tree: bpy.types.NodeTree) -> bool:
     """Make ``tree`` the group of the object's one generated modifier, last
     (after a modifier pinned last, pinned too) and on for render; whether
-    anything changed.  A group no object uses any more is removed."""
+    anything changed.  A group no object uses any more is left to the
+    sync's ``tags.Groups.remove_unused``."""
     if (len(mods) == 1 and mods[0].node_group == tree and obj.modifiers[-1] == mods[0]
             and mods[0].show_render and mods[0].show_viewport):
         return False
@@ -627,17 +628,13 @@ def _attach(obj: bpy.types.Object, mods: list[bpy.types.Modifier], tree: bpy.typ
     index = list(obj.modifiers).index(modifier)
     if index != len(obj.modifiers) - 1:
         obj.modifiers.move(index, len(obj.modifiers) - 1)
-    if old is not None and old != tree and is_generated_group(old) and old.users == 0:
-        bpy.data.node_groups.remove(old)
     return True
 
 
 def remove(obj: bpy.types.Object) -> bool:
-    """Take the generated modifier off ``obj`` (its group goes when unused)."""
+    """Take the generated modifier off ``obj`` (its group, once unused, goes
+    with the sync's ``tags.Groups.remove_unused``)."""
     mods = generated_modifiers(obj)
     for modifier in mods:
-        tree = modifier.node_group
         obj.modifiers.remove(modifier)
-        if tree is not None and tree.users == 0:
-            bpy.data.node_groups.remove(tree)
     return bool(mods)
