@@ -33,8 +33,8 @@ def most_lights(scene: bpy.types.Scene) -> int:
 
 def pixel_samples(scene: bpy.types.Scene) -> int:
     render = scene.render
-    scale = render.resolution_percentage / 100.0
-    return int(render.resolution_x * scale) * int(render.resolution_y * scale) * max(1, scene.cycles.samples)
+    scale = render.resolution_percentage  # in whole numbers, as Blender sizes its result
+    return (render.resolution_x * scale // 100) * (render.resolution_y * scale // 100) * max(1, scene.cycles.samples)
 
 
 def osl_faster(scene: bpy.types.Scene) -> bool:

@@ -47,6 +47,20 @@ def jittered(matrix: np.ndarray, offset: Sequence[float], width: int, height: in
     return shift @ np.asarray(matrix, float)
 
 
+def region(matrix: np.ndarray, x: int, y: int, width: int, height: int, full_width: int, full_height: int
+           ) -> np.ndarray:
+    """``matrix`` (a ``full_width`` x ``full_height`` frame's projection)
+    for the ``width`` x ``height`` pixels at ``x``, ``y`` (from the bottom
+    left) alone: the region's raster is the frame's, pixel centre for pixel
+    centre (Render Region: only its pixels are drawn)."""
+    if (x, y, width, height) == (0, 0, full_width, full_height):
+        return np.asarray(matrix, float)
+    crop = np.eye(4)
+    crop[0, 0], crop[0, 3] = full_width / width, (full_width - 2.0 * x - width) / width
+    crop[1, 1], crop[1, 3] = full_height / height, (full_height - 2.0 * y - height) / height
+    return crop @ np.asarray(matrix, float)
+
+
 def sample_offsets(count: int) -> np.ndarray:
     """``count`` sub-pixel offsets (count, 2) from the pixel centre, in
     (-0.5, 0.5): the centre itself for one sample (GL's aliased image, the

@@ -42,8 +42,8 @@ def camera_from_scene(scene: bpy.types.Scene) -> oracle.Camera:
     if scene.camera is None:
         raise ValueError(f"scene {scene.name!r} has no camera")
     render = scene.render
-    scale = render.resolution_percentage / 100.0
-    width, height = int(render.resolution_x * scale), int(render.resolution_y * scale)
+    scale = render.resolution_percentage  # in whole numbers, as Blender sizes its result
+    width, height = render.resolution_x * scale // 100, render.resolution_y * scale // 100
     frame = np.array([tuple(v) for v in scene.camera.data.view_frame(scene=scene)], float)
     return oracle.Camera(matrix=np.array(scene.camera.matrix_world, float), frame=frame,
                          width=width, height=height, orthographic=scene.camera.data.type == "ORTHO")

@@ -127,7 +127,7 @@ class Renderer:
         averaged over the sub-pixel ``offsets`` (the depth: the nearest)."""
         start = time.perf_counter()
         colour = np.zeros((height, width, 4), np.float64) if len(offsets) > 1 else None
-        depth = np.full((height, width), np.inf, np.float32) if with_depth else None
+        depth = np.full((height, width), NO_DEPTH, np.float32) if with_depth else None
         draw_seconds = read_seconds = 0.0
         for number, offset in enumerate(offsets):
             if should_stop():
@@ -140,7 +140,7 @@ class Renderer:
             draw_seconds += t1 - t0
             read_seconds += t2 - t1
             if with_depth:
-                depth = np.minimum(depth, np.where(sample[..., 3] > 0.0, sample_depth, np.inf))
+                depth = np.minimum(depth, sample_depth)
             if colour is None:
                 colour = sample
             else:
@@ -149,23 +149,26 @@ class Renderer:
             colour = np.zeros((height, width, 4), np.float32)
         elif len(offsets) > 1:
             colour = (colour / len(offsets)).astype(np.float32)
-        if with_depth:
-            depth[~np.isfinite(depth)] = NO_DEPTH
         prepared.timings.update(draw=draw_seconds, read_back=read_seconds, frame=time.perf_counter() - start)
         return colour, depth
 
     def draw_target(self, prepared: Prepared, camera_matrix: np.ndarray, view: np.ndarray, projection: np.ndarray,
                     width: int, height: int, offset=(0.0, 0.0), numbers: bool = True) -> gpu.types.GPUTexture:
         """Draw one sample into the float target (``numbers``: write the
-        objects' and materials' buffers first); its colour texture."""
+        objects' and materials' buffers first); its colour texture.  The
+        depth values start at :data:`NO_DEPTH`, the colour at the
+        background."""
         frame = prepared.frame
         if numbers:
             self._write_objects(frame)
             self._write_materials(prepared, camera_matrix)
-        framebuffer, colour_texture, _depth = self._framebuffer(width, height)
+        framebuffer, colour_texture, depth_values = self._framebuffer(width, height)
         self._write_frame(view, jittered(projection, offset, width, height), camera_matrix)
         with framebuffer.bind():
-            framebuffer.clear(color=frame.background, depth=1.0)
+            framebuffer.clear(color=frame.background, depth=1.0)  # both colour slots
+        with depth_values.bind():  # the background's depth is Cycles' "nothing", whatever the film
+            depth_values.clear(color=(NO_DEPTH, 0.0, 0.0, 0.0))
+        with framebuffer.bind():
             gpu.state.depth_test_set("LESS_EQUAL")
             gpu.state.depth_mask_set(True)
             gpu.state.face_culling_set("NONE")
@@ -242,8 +245,9 @@ class Renderer:
             depth_value = gpu.types.GPUTexture((width, height), format="R32F")
             depth = gpu.types.GPUTexture((width, height), format="DEPTH_COMPONENT32F")
             framebuffer = gpu.types.GPUFrameBuffer(depth_slot=depth, color_slots=(colour, depth_value))
-            self._target = (width, height, framebuffer, colour, depth_value, depth)
-        return self._target[2], self._target[3], self._target[4]
+            depth_values = gpu.types.GPUFrameBuffer(color_slots=(depth_value,))
+            self._target = (width, height, framebuffer, colour, depth_value, depth, depth_values)
+        return self._target[2], self._target[3], self._target[6]
 
 
 def _first_line(error: Exception) -> str:

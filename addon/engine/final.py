@@ -15,10 +15,10 @@ import time
 import bpy
 import numpy as np
 
-from ...core.projection import sample_offsets
+from ...core.projection import region, sample_offsets
 from . import report as report_module
-from .camera import camera_view, render_size
-from .draw import Renderer
+from .camera import camera_view, render_region, render_size
+from .draw import NO_DEPTH, Renderer
 from .report import EngineReport, describe
 from .scene import read_frame, updated_ids
 
@@ -58,15 +58,20 @@ def samples(scene: bpy.types.Scene) -> int:
 
 
 def render(engine: bpy.types.RenderEngine, depsgraph: bpy.types.Depsgraph) -> EngineReport:
-    """Render the depsgraph's view layer into ``engine``'s result."""
+    """Render the depsgraph's view layer into ``engine``'s result: the
+    frame's Render Region (the whole frame without one), each view Blender
+    asks for (both eyes of a stereo render), each through its own camera."""
     start = time.perf_counter()
     scene = depsgraph.scene
     state = EngineReport()
     camera = engine.camera_override or scene.camera
-    width, height = render_size(scene)
+    full_width, full_height = render_size(scene)
+    x, y, width, height = render_region(scene, full_width, full_height)
+    views = result_views(engine, depsgraph)
     if camera is None or camera.type != "CAMERA":
         state.problems.append(f"Scene {scene.name!r} has no camera: nothing drawn")
-        _write(engine, depsgraph, np.zeros((height, width, 4), np.float32), None)
+        for name in views:
+            _write(engine, depsgraph, name, np.zeros((height, width, 4), np.float32), None)
         return _finish(engine, state)
     camera = camera.evaluated_get(depsgraph)
     geometry, anything = updated_ids(depsgraph)
@@ -75,40 +80,68 @@ def render(engine: bpy.types.RenderEngine, depsgraph: bpy.types.Depsgraph) -> En
     draws = renderer()
     compiled = len(draws.programs.compiled)
     prepared = draws.prepare(frame)
-    view, problem = camera_view(camera, scene)
-    if problem is not None:
-        frame.problems.append(problem)
-    if scene.render.use_border:
-        frame.problems.append("Render Region is not drawn apart: the whole frame is rendered")
     with_depth = depsgraph.view_layer.use_pass_z
-    colour, depth = draws.draw(prepared, view.camera_matrix, view.view, view.projection, width, height,
-                               sample_offsets(samples(scene)), engine.test_break, with_depth)
-    t0 = time.perf_counter()
-    _write(engine, depsgraph, colour, depth, state.timings)
-    state.timings.update(prepared.timings, result=time.perf_counter() - t0)
+    offsets = sample_offsets(samples(scene))
+    result_seconds = 0.0
+    for name in views:
+        if engine.test_break():
+            break
+        eye = None
+        if scene.render.use_multiview:
+            engine.active_view_set(name)
+            eye = engine
+        view, problem = camera_view(camera, scene, eye)
+        if problem is not None:
+            frame.problems.append(problem)
+        projection = region(view.projection, x, y, width, height, full_width, full_height)
+        colour, depth = draws.draw(prepared, view.camera_matrix, view.view, projection, width, height, offsets,
+                                   engine.test_break, with_depth)
+        t0 = time.perf_counter()
+        _write(engine, depsgraph, name, colour, depth, state.timings)
+        result_seconds += time.perf_counter() - t0
+    state.timings.update(prepared.timings, result=result_seconds)
     state.problems = list(dict.fromkeys(frame.problems))
     state.compiled = [(describe(key), seconds) for key, seconds in draws.programs.compiled[compiled:]]
     state.timings["total"] = time.perf_counter() - start
     return _finish(engine, state)
 
 
-def _write(engine: bpy.types.RenderEngine, depsgraph: bpy.types.Depsgraph, colour: np.ndarray,
+def result_views(engine: bpy.types.RenderEngine, depsgraph: bpy.types.Depsgraph) -> list[str]:
+    """The views Blender's result holds (one, named "", unless the scene
+    renders several: "left" and "right" for Stereo 3D), asked of Blender
+    with a result of one pixel, dropped again, as Cycles asks."""
+    probe = engine.begin_result(0, 0, 1, 1, layer=depsgraph.view_layer.name)
+    try:
+        return [view.name for view in probe.views] or [""]
+    finally:
+        engine.end_result(probe, cancel=True)
+
+
+def _write(engine: bpy.types.RenderEngine, depsgraph: bpy.types.Depsgraph, view: str, colour: np.ndarray,
            depth: np.ndarray | None, timings: dict | None = None) -> None:
+    """``colour`` and ``depth`` (the region's size) as ``view``'s result;
+    an image of another size than Blender's result is an error, never a
+    result silently left empty."""
     height, width = colour.shape[:2]
     t0 = time.perf_counter()
-    result = engine.begin_result(0, 0, width, height, layer=depsgraph.view_layer.name)
-    t1 = time.perf_counter()
+    result = engine.begin_result(0, 0, width, height, layer=depsgraph.view_layer.name, view=view)
+    t1 = t2 = time.perf_counter()
+    cancel = True
     try:
+        if (result.resolution_x, result.resolution_y) != (width, height):
+            raise RuntimeError(f"Blender's result is {result.resolution_x} x {result.resolution_y} pixels, "
+                               f"the frame drawn {width} x {height}")
         passes = result.layers[0].passes
         passes["Combined"].rect.foreach_set(np.ascontiguousarray(colour, np.float32).ravel())
         t2 = time.perf_counter()
         depth_pass = passes.get("Depth")
         if depth_pass is not None:
-            values = depth if depth is not None else np.full((height, width), 1e10, np.float32)
+            values = depth if depth is not None else np.full((height, width), NO_DEPTH, np.float32)
             depth_pass.rect.foreach_set(np.ascontiguousarray(values, np.float32).ravel())
+        cancel = False
     finally:
         t3 = time.perf_counter()
-        engine.end_result(result)
+        engine.end_result(result, cancel=cancel)
         if timings is not None:
             timings.update(begin=t1 - t0, set=t2 - t1, end=time.perf_counter() - t3)
 

@@ -1,0 +1,179 @@
+"""The render engine under the render settings an artist sets: Render
+Region (cropped or not), the resolution percentage, the Depth pass on
+every background, stereo views, pixel aspect, and the sample count, each
+against Blender's own result and Cycles' image of the same frame."""
+
+from __future__ import annotations
+
+import math
+
+import bpy
+import numpy as np
+import pytest
+
+from devtools import compare, engine_check, harness
+
+PIXEL_BOUND = 1e-4
+
+
+def _report():
+    from bl_ext.user_default.fixed_function.addon.engine import report
+    return report.last_report
+
+
+def _startup(size=(40, 30)):
+    """Blender's startup scene (opaque film, the grey world) at ``size``,
+    with plain linear float output and GL colours' display settings."""
+    bpy.ops.wm.read_homefile()
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = size
+    scene.render.resolution_percentage = 100
+    scene.render.image_settings.media_type = "MULTI_LAYER_IMAGE"
+    scene.render.image_settings.file_format = "OPEN_EXR_MULTILAYER"
+    scene.render.image_settings.color_depth = "32"
+    scene.view_settings.view_transform = "Standard"
+    scene.render.dither_intensity = 0.0
+    scene.cycles.samples = 1
+    scene.cycles.pixel_filter_type = "BOX"
+    scene.cycles.filter_width = 0.01
+    scene.cycles.max_bounces = 0
+    scene.cycles.use_denoising = False
+    scene.cycles.use_adaptive_sampling = False
+    for layer in scene.view_layers:
+        layer.use_pass_z = True
+    return scene
+
+
+def _render(scene, path, engine=engine_check.ENGINE):
+    scene.render.engine = engine
+    passes, _seconds = harness.render_passes(scene, path)
+    return harness.combined(passes), engine_check.depth_pass(passes)
+
+
+class _ResultSize(bpy.types.RenderEngine):
+    """Asks Blender for a result larger than any frame: Blender gives its
+    own result's size (the region's, for a Render Region)."""
+
+    bl_idname = "FF_RESULT_SIZE_PROBE"
+    bl_label = "Result size probe"
+    sizes: list = []
+
+    def render(self, depsgraph):
+        from bl_ext.user_default.fixed_function.addon.engine import camera
+        scene = depsgraph.scene
+        result = self.begin_result(0, 0, 1 << 20, 1 << 20)
+        full = camera.render_size(scene)
+        _ResultSize.sizes.append(((result.resolution_x, result.resolution_y),
+                                  camera.render_region(scene, *full)[2:]))
+        self.end_result(result)
+
+
+def test_the_frame_size_is_blenders_at_every_percentage(ff):
+    """Every percentage 1..100 of a few resolutions, and Render Regions of
+    awkward fractions: the engine's size is the one Blender gives its result
+    (29 % of 100 is 29 pixels; int(100 * 0.29) was 28, the top row and the
+    right column left empty)."""
+    scene = harness.new_scene()
+    camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(camera)
+    scene.camera = camera
+    bpy.utils.register_class(_ResultSize)
+    try:
+        scene.render.engine = _ResultSize.bl_idname
+        _ResultSize.sizes, too_small = [], 0
+        for resolution in ((100, 100), (37, 23), (1920, 1080)):
+            scene.render.resolution_x, scene.render.resolution_y = resolution
+            for percentage in range(1, 101):
+                scene.render.resolution_percentage = percentage
+                try:
+                    bpy.ops.render.render(scene=scene.name)
+                except RuntimeError as error:  # under one pixel: Blender renders nothing
+                    assert "Image too small" in str(error) and min(resolution) * percentage < 100, percentage
+                    too_small += 1
+        scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 97, 61, 57
+        scene.render.use_border = True
+        rng = np.random.default_rng(3)
+        for crop in (False, True):
+            scene.render.use_crop_to_border = crop
+            for low_x, high_x, low_y, high_y in [(0.2, 0.7, 0.1, 0.6), (0.3, 0.9, 0.7, 1.0)] + \
+                    [tuple(rng.uniform((0.0, 0.55, 0.0, 0.55), (0.45, 1.0, 0.45, 1.0))) for _ in range(40)]:
+                render = scene.render
+                render.border_min_x, render.border_max_x = low_x, high_x
+                render.border_min_y, render.border_max_y = low_y, high_y
+                bpy.ops.render.render(scene=scene.name)
+    finally:
+        bpy.utils.unregister_class(_ResultSize)
+    assert len(_ResultSize.sizes) == 300 - too_small + 84 and too_small == 4  # 37 x 23 under 5 %
+    wrong = [(blender, ours) for blender, ours in _ResultSize.sizes if blender != tuple(ours)]
+    assert not wrong, wrong[:5]
+
+
+@pytest.mark.parametrize("percentage", [29, 57, 58])
+def test_a_percentage_fills_the_whole_result(ff, tmp_path, percentage):
+    scene = _startup((100, 100))
+    scene.render.resolution_percentage = percentage
+    image, _depth = _render(scene, tmp_path / "scaled.exr")
+    assert image.shape == (percentage, percentage, 4)
+    assert np.all(image[..., 3] == 1.0)  # the opaque film everywhere: the top row and right column too
+
+
+REGIONS = {"a middle region": (0.2, 0.7, 0.1, 0.6), "a corner, awkward fractions": (0.31, 0.93, 0.67, 1.0)}
+
+
+@pytest.mark.parametrize("region", sorted(REGIONS))
+def test_render_region_is_the_whole_frames_region_cropped_or_not(ff, tmp_path, region):
+    """Render Region, with and without Crop: the region's pixels are the
+    whole frame's (colour and depth), placed as Cycles places them (the
+    uncropped frame transparent outside the region), and the frame is as
+    large as Cycles' (the cropped one: the region's size)."""
+    scene = _startup((40, 30))
+    scene.render.resolution_percentage = 90
+    whole, whole_depth = _render(scene, tmp_path / "whole.exr")
+    render = scene.render
+    render.use_border = True
+    render.border_min_x, render.border_max_x, render.border_min_y, render.border_max_y = REGIONS[region]
+    for crop in (False, True):
+        render.use_crop_to_border = crop
+        image, depth = _render(scene, tmp_path / f"region_{crop}.exr")
+        cycles, _cycles_depth = _render(scene, tmp_path / f"cycles_{crop}.exr", "CYCLES")
+        assert image.shape == cycles.shape
+        inside = cycles[..., 3] > 0.0  # the film is opaque: Cycles' region, where it placed it
+        assert np.array_equal(image[..., 3] > 0.0, inside)
+        rows, columns = np.nonzero(inside)
+        assert inside.sum() == (np.ptp(rows) + 1) * (np.ptp(columns) + 1) > 20  # one rectangle
+        if crop:
+            assert inside.all()
+            rows, columns = np.nonzero(cycles_whole_region(scene, tmp_path))
+        window = np.s_[rows.min():rows.max() + 1, columns.min():columns.max() + 1]
+        drawn = np.s_[:, :] if crop else window
+        assert np.abs(image[drawn] - whole[window]).max() <= 1e-6
+        assert np.array_equal(depth[drawn] == 1e10, whole_depth[window] == 1e10)
+        assert np.abs(depth[drawn] - whole_depth[window]).max() <= 1e-6 * 20.0
+        assert np.all(image[~inside] == 0.0)
+        assert not _report().problems
+
+
+def cycles_whole_region(scene, tmp_path):
+    """Where Cycles puts the region in the whole (uncropped) frame."""
+    scene.render.use_crop_to_border = False
+    cycles, _depth = _render(scene, tmp_path / "cycles_uncropped.exr", "CYCLES")
+    scene.render.use_crop_to_border = True
+    return cycles[..., 3] > 0.0
+
+
+@pytest.mark.parametrize("transparent", [False, True])
+def test_depth_on_the_background_is_cycles_no_depth(ff, tmp_path, transparent):
+    """The Depth pass where a pixel sees the world: 1e10, as Cycles writes
+    and as documented, whether the film is opaque (Blender's default: it
+    held the world colour's red) or transparent; on the cube, Cycles'
+    depth."""
+    scene = _startup((40, 30))
+    scene.render.film_transparent = transparent
+    image, depth = _render(scene, tmp_path / "engine.exr")
+    _cycles, cycles_depth = _render(scene, tmp_path / "cycles.exr", "CYCLES")
+    background = compare.interior_mask(cycles_depth >= 1e10)  # the silhouette apart
+    cube = compare.interior_mask(cycles_depth < 1e10)
+    assert background.sum() > 100 and cube.sum() > 100
+    assert np.all(depth[background] == 1e10)
+    assert np.all(image[background, 3] == (0.0 if transparent else 1.0))
+    assert np.abs(depth[cube] - cycles_depth[cube]).max() <= 1e-4 * cycles_depth[cube].max()
