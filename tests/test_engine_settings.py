@@ -177,3 +177,34 @@ def test_depth_on_the_background_is_cycles_no_depth(ff, tmp_path, transparent):
     assert np.all(depth[background] == 1e10)
     assert np.all(image[background, 3] == (0.0 if transparent else 1.0))
     assert np.abs(depth[cube] - cycles_depth[cube]).max() <= 1e-4 * cycles_depth[cube].max()
+
+
+@pytest.mark.parametrize("convergence", ["OFFAXIS", "TOE", "PARALLEL"])
+def test_stereo_renders_each_eye_as_cycles(ff, tmp_path, convergence):
+    """Output > Stereoscopy, Stereo 3D: each eye drawn through its own
+    camera (Blender's matrix and shift for that view), as Cycles renders it
+    with the same lighting through the node path (the right eye was left
+    empty)."""
+    scene = _startup((40, 30))
+    bpy.data.materials["Material"].fixed_function.enabled = True
+    scene.render.use_multiview = True
+    scene.render.views_format = "STEREO_3D"
+    stereo = scene.camera.data.stereo
+    stereo.convergence_mode, stereo.pivot, stereo.interocular_distance = convergence, "CENTER", 0.4
+    bpy.ops.fixed_function.sync()
+    eyes = {}
+    for engine in ("CYCLES", engine_check.ENGINE):
+        scene.render.engine = engine
+        scene.render.filepath = str(tmp_path / f"{engine}.exr")
+        bpy.ops.render.render(write_still=True, scene=scene.name)  # one file per view: NAME_L, NAME_R
+        eyes[engine] = [harness.read_exr_passes(tmp_path / f"{engine}_{v}.exr") for v in "LR"]
+    (cycles_left, cycles_right), (left, right) = eyes["CYCLES"], eyes[engine_check.ENGINE]
+    assert np.abs(harness.combined(left) - harness.combined(right)).max() > 0.1  # two eyes, two images
+    for ours, cycles in ((left, cycles_left), (right, cycles_right)):
+        image, reference = harness.combined(ours), harness.combined(cycles)
+        cube, drawn = engine_check.depth_pass(cycles) < 1e10, engine_check.depth_pass(ours) < 1e10
+        assert (drawn != cube).sum() <= 3  # a silhouette through a pixel centre, Cycles 0.005 px off it
+        interior = compare.interior_mask(cube & drawn) | compare.interior_mask(~cube & ~drawn)
+        assert np.all(image[..., 3] == 1.0) and compare.interior_mask(cube).sum() > 80
+        assert np.abs(image[..., :3] - reference[..., :3]).max(axis=-1)[interior].max() <= PIXEL_BOUND
+    assert not _report().problems

@@ -86,11 +86,13 @@ def render(engine: bpy.types.RenderEngine, depsgraph: bpy.types.Depsgraph) -> En
     for name in views:
         if engine.test_break():
             break
-        eye = None
-        if scene.render.use_multiview:
+        eye, viewer = None, camera
+        if scene.render.use_multiview:  # the view's camera (Multi-View: the one with its suffix), its eye
             engine.active_view_set(name)
-            eye = engine
-        view, problem = camera_view(camera, scene, eye)
+            eye, chosen = engine, engine.camera_override
+            if chosen is not None and chosen.type == "CAMERA":
+                viewer = chosen.evaluated_get(depsgraph)
+        view, problem = camera_view(viewer, scene, eye)
         if problem is not None:
             frame.problems.append(problem)
         projection = region(view.projection, x, y, width, height, full_width, full_height)
