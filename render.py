@@ -147,7 +147,7 @@ def _render_py(batch, harness, workdir: Path):
             return ["examples: " + ", ".join(examples.SCENES), "presets: " + ", ".join(PRESETS)]
 
         def open_scene(self, name):
-            if name.endswith(".blend"):
+            if name.endswith(".blend") or Path(name).suffix or os.sep in name:  # a file: the job's own errors
                 scene = super().open_scene(name)
                 _test_signal("open")
                 if os.environ.get(TEST_RENDERING):

@@ -32,6 +32,11 @@ from . import material_setup, render_settings, scene_state, shading, sync
 from .batch_process import EXIT_INTERRUPTED, BlenderOutputToStderr, Interrupted, StopRequest, peak_memory_mib, progress
 
 FORMATS = {"png": ".png", "exr": ".exr"}
+#: Extensions of image and movie formats the job does not write: an output
+#: ending in one is refused (``-o q.jpg`` wrote ``q.jpg.png``); any other
+#: ending is part of the name (``shot.010``).
+OTHER_FORMATS = (".jpg", ".jpeg", ".tif", ".tiff", ".tga", ".bmp", ".webp", ".hdr", ".jp2", ".j2c", ".dpx",
+                 ".cin", ".gif", ".avif", ".mp4", ".mkv", ".mov", ".avi", ".webm", ".ogv")
 #: --engine: Blender's name for each (the Fixed Function engine reads the
 #: settings itself: no sync per frame).
 ENGINES = {"CYCLES": "CYCLES", "EEVEE": "BLENDER_EEVEE", "FIXED_FUNCTION": "FIXED_FUNCTION"}
@@ -60,9 +65,14 @@ class _Parser(argparse.ArgumentParser):
         raise BatchError(f"{message} (--help lists the options)")
 
 
+#: The most samples --samples asks for: Cycles' limit, and the render
+#: engine's (EEVEE's is larger), so every engine draws the number asked.
+MAX_SAMPLES = 1 << 24
+
+
 def _samples(text: str) -> int:
-    if not re.fullmatch(r"\d+", text) or int(text) < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number of at least 1, got {text!r}")
+    if not re.fullmatch(r"\d+", text) or not 1 <= int(text) <= MAX_SAMPLES:
+        raise argparse.ArgumentTypeError(f"expected a whole number from 1 to {MAX_SAMPLES}, got {text!r}")
     return int(text)
 
 
@@ -456,6 +466,9 @@ class Batch:
     def _format(self, args: argparse.Namespace) -> str:
         """--format, else the output's extension, else png; a conflict is an error."""
         suffix = Path(args.output).suffix.lower()
+        if suffix in OTHER_FORMATS:
+            raise BatchError(f"--output {args.output}: {suffix} is not a format this job writes "
+                             f"(it writes {' or '.join(FORMATS.values())})")
         implied = next((f for f, ext in FORMATS.items() if ext == suffix), None)
         if args.format and implied and args.format != implied:
             raise BatchError(f"--output {args.output} ends in {suffix} but --format is {args.format}")

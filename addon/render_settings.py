@@ -71,7 +71,8 @@ def settings_summary(scene: bpy.types.Scene) -> dict:
     cycles = scene.cycles
     engine = scene.render.engine
     return {"engine": engine,
-            "samples": cycles.samples if engine == "CYCLES" else scene.eevee.taa_render_samples,
+            "samples": {"CYCLES": cycles.samples, "FIXED_FUNCTION": scene.fixed_function_render.samples}.get(
+                engine, scene.eevee.taa_render_samples),
             "adaptive_sampling": cycles.use_adaptive_sampling, "denoising": cycles.use_denoising,
             "max_bounces": cycles.max_bounces, "persistent_data": scene.render.use_persistent_data,
             "view_transform": scene.view_settings.view_transform, "look": scene.view_settings.look}

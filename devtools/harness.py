@@ -197,9 +197,15 @@ def _split_channels(pixels: np.ndarray, names: list[str]) -> dict[str, np.ndarra
 
 
 def render_passes(scene, path: Path) -> tuple[dict[str, np.ndarray], float]:
-    """Render ``scene`` to a multilayer EXR at ``path``; passes and seconds."""
+    """Render ``scene`` to a multilayer EXR at ``path``; passes and seconds.
+    With a pixel aspect other than 1 the passes go into one part of the
+    file: Blender 5.0 writes one part per pass with clashing pixel aspect
+    attributes, and OpenEXR refuses that file (the render fails)."""
     import bpy
-    scene.render.filepath = str(path)
+    render = scene.render
+    if render.pixel_aspect_x != render.pixel_aspect_y:
+        render.image_settings.use_exr_interleave = True
+    render.filepath = str(path)
     start = time.perf_counter()
     bpy.ops.render.render(write_still=True, scene=scene.name)
     seconds = time.perf_counter() - start

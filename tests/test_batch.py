@@ -161,7 +161,10 @@ def _scene_panel(scene):
     (["example", "--preset", "unobtainium"], "unknown material preset 'unobtainium'"),
     (["example", "-o", "/proc/no/such/dir/f"], "cannot write to /proc/no/such/dir"),
     (["example", "--json", "/proc/no/such/dir/s.json"], "cannot write the JSON summary to /proc/no/such/dir"),
-    (["example", "--samples", "0"], "argument --samples: expected a whole number of at least 1, got '0'"),
+    (["example", "--samples", "0"], "argument --samples: expected a whole number from 1 to 16777216, got '0'"),
+    (["example", "--samples", "16777217"], "expected a whole number from 1 to 16777216, got '16777217'"),
+    (["some.json"], "not a .blend file: some.json"),
+    (["example", "-o", "q.jpg"], "--output q.jpg: .jpg is not a format this job writes (it writes .png or .exr)"),
     (["example", "--frames", "3-1"], "expected START-END with START <= END"),
     (["example", "-o", "f.exr", "--format", "png"], "--output f.exr ends in .exr but --format is png"),
     (["example", "--check", "--keep-render-settings"], "--check renders with its own settings"),
@@ -488,7 +491,7 @@ def test_shipped_command_from_the_zip_alone(tmp_path, saved_blend):
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["f_0001.png", "f_0002.png"]
     bad = run(saved_blend, "--samples", "0", cwd=tmp_path, command=blender)
     assert bad.returncode == 2 and own_lines(bad.stderr, "fixed_function:") == [
-        "fixed_function: error: argument --samples: expected a whole number of at least 1, got '0' "
+        "fixed_function: error: argument --samples: expected a whole number from 1 to 16777216, got '0' "
         "(--help lists the options)"]
     assert "--keep-render-settings" in run("--help", cwd=tmp_path, command=blender).stdout
 

@@ -5,6 +5,7 @@ against Blender's own result and Cycles' image of the same frame."""
 
 from __future__ import annotations
 
+import json
 import math
 
 import bpy
@@ -208,3 +209,74 @@ def test_stereo_renders_each_eye_as_cycles(ff, tmp_path, convergence):
         assert np.all(image[..., 3] == 1.0) and compare.interior_mask(cube).sum() > 80
         assert np.abs(image[..., :3] - reference[..., :3]).max(axis=-1)[interior].max() <= PIXEL_BOUND
     assert not _report().problems
+
+
+def _aspect_scene(aspect_x=2.0):
+    scene = _startup((40, 30))
+    scene.render.pixel_aspect_x = aspect_x
+    material = bpy.data.materials["Material"]
+    material.fixed_function.enabled = True
+    material.fixed_function.shade_model = "PIXEL"
+    material.fixed_function.specular = (0.4, 0.4, 0.4)
+    material.fixed_function.shininess = 8.0
+    return scene
+
+
+def test_pixel_aspect_draws_as_cycles_and_the_oracle(ff, tmp_path):
+    """Aspect X = 2: the engine's projection is Cycles' (Blender's view
+    frame, pixel aspect in it), within the bound of Cycles' image through the
+    node path and of the oracle; the EXR the comparison writes is one that
+    Blender can write with that aspect (its multilayer file was refused)."""
+    scene = _aspect_scene()
+    errors = engine_check.cycles_errors(scene, tmp_path)
+    assert errors["interior"] > 150 and errors["over_bound"] == 0, errors["excess"]
+    image, passes, _seconds = engine_check.render(scene, tmp_path / "engine.exr")
+    oracle = engine_check.oracle_errors(scene, image, passes)
+    assert oracle["interior"] > 150 and oracle["max"] <= PIXEL_BOUND
+    scene.render.pixel_aspect_x = 1.0
+    square, _passes, _seconds = engine_check.render(scene, tmp_path / "square.exr")
+    assert np.abs(square - image).max() > 0.1  # the aspect changes the image
+
+
+@pytest.mark.parametrize("engine", ["FIXED_FUNCTION", "CYCLES"])
+def test_check_of_a_frame_with_a_pixel_aspect(ff, tmp_path, engine):
+    """render.py --check on a file with Aspect X = 2: compared and within
+    the bound (it ended in an internal error through the engine, "render
+    failed" through Cycles)."""
+    from devtools import runs
+    _aspect_scene()
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "aspect.blend"), copy=True)
+    result = runs.run("aspect.blend", "--engine", engine, "--check", "--json", "-", "-o", "out/f", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    (frame,) = json.loads(result.stdout)["frames"]
+    assert frame["compared_pixels"] > 150 and frame["max_error"] <= PIXEL_BOUND
+
+
+def test_samples_above_1024_are_drawn(ff, tmp_path):
+    """--samples 5000 drew 1024 while the JSON said 5000: the engine draws
+    up to Cycles' limit, the number asked."""
+    scene = _startup((4, 4))
+    scene.fixed_function_render.samples = 1500
+    assert scene.fixed_function_render.samples == 1500
+    _render(scene, tmp_path / "many.exr")
+    assert _report().timings["samples"] == 1500
+
+
+def test_the_compile_line_is_short_with_a_hundred_lights(ff, tmp_path):
+    """A hundred lights of several kinds: the compile line is one short line
+    (the key, how many lights, the time), never their every term."""
+    from devtools import scenes
+    scene = _startup((8, 8))
+    material = bpy.data.materials["Material"]
+    material.fixed_function.enabled = True
+    material.fixed_function.specular = (0.3, 0.3, 0.3)
+    bpy.data.objects.remove(bpy.data.objects["Light"])
+    for number in range(100):
+        kind = ("POINT", "SPOT", "SUN")[number % 3]
+        light = scenes.add_light(scene, kind, (math.cos(number), math.sin(number), 3.0), name=f"L{number:03d}",
+                                 quadratic_attenuation=0.01 * (number % 2), color=(0.01, 0.01, 0.01))
+        light.data.fixed_function.ambient = (0.0, 0.0, 0.0) if number % 5 else (0.01, 0.01, 0.01)
+    scene.fixed_function.cull_threshold = 0.0
+    _render(scene, tmp_path / "lights.exr")
+    (line,) = [line for line in _report().lines() if line.startswith("compiled")]
+    assert "100 lights" in line and line.endswith(" ms") and len(line) <= 100, line

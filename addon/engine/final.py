@@ -101,7 +101,7 @@ def render(engine: bpy.types.RenderEngine, depsgraph: bpy.types.Depsgraph) -> En
         t0 = time.perf_counter()
         _write(engine, depsgraph, name, colour, depth, state.timings)
         result_seconds += time.perf_counter() - t0
-    state.timings.update(prepared.timings, result=result_seconds)
+    state.timings.update(prepared.timings, result=result_seconds, samples=len(offsets))
     state.problems = list(dict.fromkeys(frame.problems))
     state.compiled = [(describe(key), seconds) for key, seconds in draws.programs.compiled[compiled:]]
     state.timings["total"] = time.perf_counter() - start

@@ -25,14 +25,30 @@ class EngineReport:
 last_report = EngineReport()
 
 
+#: The longest light list a compile line spells out; longer ones are counted.
+LIGHTS_SPELLED = 48
+
+
 def describe(key) -> str:
-    """A draw key in a few words: "SMOOTH Blinn-Phong, 3 lights (Point Att A D S-Blinn ...)"."""
+    """A draw key in a few words, one short line however many lights:
+    "SMOOTH Blinn-Phong, 3 lights (2 Point Att A D S-Blinn, Sun D)", or
+    "PIXEL Phong, 100 lights of 7 kinds" where the kinds would run long."""
     material = key.material
-    lights = ", ".join(lk.code for lk in material.lights) or "no light"
+    kinds: dict[str, int] = {}
+    for light in material.lights:
+        kinds[light.code] = kinds.get(light.code, 0) + 1
+    spelled = ", ".join(code if count == 1 else f"{count} {code}" for code, count in kinds.items())
+    count = len(material.lights)
+    if not kinds:
+        lights = "no light"
+    elif len(spelled) <= LIGHTS_SPELLED:
+        lights = f"{count} light{'s' if count != 1 else ''} ({spelled})"
+    else:
+        lights = f"{count} lights of {len(kinds)} kinds"
     extras = [word for word, on in (("two-sided", material.two_sided), ("local viewer", material.local_viewer),
                                     (f"glColor {key.colour.lower()}", bool(key.colour)),
                                     (f"texture {material.texture.lower()}" + ("" if key.texture else " (none drawn)"),
                                      material.texture != "NONE"),
                                     ("separate specular", key.separate or material.separate_specular)) if on]
-    return f"{key.shading} {material.model.replace('_', '-').title()}, {len(material.lights)} lights ({lights})" + \
+    return f"{key.shading} {material.model.replace('_', '-').title()}, {lights}" + \
         (f", {', '.join(extras)}" if extras else "")

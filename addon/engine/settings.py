@@ -14,6 +14,9 @@ import bpy
 from bpy.props import IntProperty
 
 ENGINE = "FIXED_FUNCTION"
+#: The most samples a frame draws: Cycles' own limit, so ``--samples`` means
+#: the same number for every engine.
+MAX_SAMPLES = 1 << 24
 #: Blender's panels the engine uses besides those Blender marks as for any
 #: engine ('BLENDER_RENDER' in their COMPAT_ENGINES); missing ones (another
 #: Blender version) are skipped.
@@ -24,7 +27,7 @@ EXCLUDED = ("RENDER_PT_post_processing",)
 
 
 class FixedFunctionRenderSettings(bpy.types.PropertyGroup):
-    samples: IntProperty(name="Samples", default=1, min=1, max=1024, soft_max=64,
+    samples: IntProperty(name="Samples", default=1, min=1, max=MAX_SAMPLES, soft_max=64,
                          description="Samples per pixel: 1 draws at each pixel centre exactly (GL's aliased "
                                      "image); more move the image by sub-pixel offsets and average (antialiasing)")
 
