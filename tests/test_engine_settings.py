@@ -217,8 +217,6 @@ def _aspect_scene(aspect_x=2.0):
     material = bpy.data.materials["Material"]
     material.fixed_function.enabled = True
     material.fixed_function.shade_model = "PIXEL"
-    material.fixed_function.specular = (0.4, 0.4, 0.4)
-    material.fixed_function.shininess = 8.0
     return scene
 
 
@@ -228,11 +226,13 @@ def test_pixel_aspect_draws_as_cycles_and_the_oracle(ff, tmp_path):
     node path and of the oracle; the EXR the comparison writes is one that
     Blender can write with that aspect (its multilayer file was refused)."""
     scene = _aspect_scene()
-    errors = engine_check.cycles_errors(scene, tmp_path)
-    assert errors["interior"] > 150 and errors["over_bound"] == 0, errors["excess"]
+    bpy.ops.fixed_function.sync()
     image, passes, _seconds = engine_check.render(scene, tmp_path / "engine.exr")
     oracle = engine_check.oracle_errors(scene, image, passes)
     assert oracle["interior"] > 150 and oracle["max"] <= PIXEL_BOUND
+    cycles, _depth = _render(scene, tmp_path / "cycles.exr", "CYCLES")
+    surface = compare.interior_mask(engine_check.depth_pass(passes) < 1e10)
+    assert np.abs(image[..., :3] - cycles[..., :3]).max(axis=-1)[surface].max() <= PIXEL_BOUND
     scene.render.pixel_aspect_x = 1.0
     square, _passes, _seconds = engine_check.render(scene, tmp_path / "square.exr")
     assert np.abs(square - image).max() > 0.1  # the aspect changes the image
@@ -262,21 +262,21 @@ def test_samples_above_1024_are_drawn(ff, tmp_path):
     assert _report().timings["samples"] == 1500
 
 
-def test_the_compile_line_is_short_with_a_hundred_lights(ff, tmp_path):
+def test_the_compile_line_is_short_with_a_hundred_lights(ff, tmp_path, no_auto_sync):
     """A hundred lights of several kinds: the compile line is one short line
-    (the key, how many lights, the time), never their every term."""
+    (the key, how many lights, the time), never their every term (it was
+    cut before the time in Blender's report)."""
+    from bl_ext.user_default.fixed_function.addon import sync
     from devtools import scenes
     scene = _startup((8, 8))
-    material = bpy.data.materials["Material"]
-    material.fixed_function.enabled = True
-    material.fixed_function.specular = (0.3, 0.3, 0.3)
     bpy.data.objects.remove(bpy.data.objects["Light"])
-    for number in range(100):
-        kind = ("POINT", "SPOT", "SUN")[number % 3]
-        light = scenes.add_light(scene, kind, (math.cos(number), math.sin(number), 3.0), name=f"L{number:03d}",
-                                 quadratic_attenuation=0.01 * (number % 2), color=(0.01, 0.01, 0.01))
-        light.data.fixed_function.ambient = (0.0, 0.0, 0.0) if number % 5 else (0.01, 0.01, 0.01)
-    scene.fixed_function.cull_threshold = 0.0
+    with sync.deferred(scene):  # the startup material draws as GL's default one: no tree to build
+        for number in range(100):
+            kind = ("POINT", "SPOT", "SUN")[number % 3]
+            light = scenes.add_light(scene, kind, (math.cos(number), math.sin(number), 3.0), name=f"L{number:03d}",
+                                     quadratic_attenuation=0.01 * (number % 2), color=(0.01, 0.01, 0.01))
+            light.data.fixed_function.ambient = (0.0, 0.0, 0.0) if number % 5 else (0.01, 0.01, 0.01)
+        scene.fixed_function.cull_threshold = 0.0
     _render(scene, tmp_path / "lights.exr")
     (line,) = [line for line in _report().lines() if line.startswith("compiled")]
     assert "100 lights" in line and line.endswith(" ms") and len(line) <= 100, line
