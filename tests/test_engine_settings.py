@@ -260,6 +260,9 @@ def test_samples_above_1024_are_drawn(ff, tmp_path):
     assert scene.fixed_function_render.samples == 1500
     _render(scene, tmp_path / "many.exr")
     assert _report().timings["samples"] == 1500
+    from bl_ext.user_default.fixed_function.addon import render_settings
+    scene.eevee.taa_render_samples = 16  # the batch's JSON said EEVEE's number for the engine
+    assert render_settings.settings_summary(scene)["samples"] == 1500
 
 
 def test_the_compile_line_is_short_with_a_hundred_lights(ff, tmp_path, no_auto_sync):
