@@ -121,14 +121,18 @@ def test_a_percentage_fills_the_whole_result(ff, tmp_path, percentage):
 REGIONS = {"a middle region": (0.2, 0.7, 0.1, 0.6), "a corner, awkward fractions": (0.31, 0.93, 0.67, 1.0)}
 
 
+@pytest.mark.parametrize("samples", [1, 4])
 @pytest.mark.parametrize("region", sorted(REGIONS))
-def test_render_region_is_the_whole_frames_region_cropped_or_not(ff, tmp_path, region):
+def test_render_region_is_the_whole_frames_region_cropped_or_not(ff, tmp_path, region, samples):
     """Render Region, with and without Crop: the region's pixels are the
-    whole frame's (colour and depth), placed as Cycles places them (the
-    uncropped frame transparent outside the region), and the frame is as
-    large as Cycles' (the cropped one: the region's size)."""
+    whole frame's (colour and depth, each sample's offset too), placed as
+    Cycles places them (the uncropped frame transparent outside the
+    region), and the frame is as large as Cycles' (the cropped one: the
+    region's size).  It failed with an UnboundLocalError, the whole frame
+    written into the region's result."""
     scene = _startup((40, 30))
     scene.render.resolution_percentage = 90
+    scene.fixed_function_render.samples = samples
     whole, whole_depth = _render(scene, tmp_path / "whole.exr")
     render = scene.render
     render.use_border = True
@@ -152,6 +156,19 @@ def test_render_region_is_the_whole_frames_region_cropped_or_not(ff, tmp_path, r
         assert np.abs(depth[drawn] - whole_depth[window]).max() <= 1e-6 * 20.0
         assert np.all(image[~inside] == 0.0)
         assert not _report().problems
+
+
+def test_a_regions_projection_puts_the_frames_pixel_centres_on_its_own():
+    """``core.projection.region``: the whole frame's pixel (i, j) centre is
+    the region's pixel (i - x, j - y) centre."""
+    from bl_ext.user_default.fixed_function.core import projection
+    full, (x, y, width, height) = (40, 30), (7, 3, 20, 15)
+    matrix = projection.region(np.eye(4), x, y, width, height, *full)
+    for i, j in ((7, 3), (26, 17), (12, 9)):
+        centre = [2.0 * (i + 0.5) / full[0] - 1.0, 2.0 * (j + 0.5) / full[1] - 1.0, 0.0, 1.0]
+        expected = [2.0 * (i - x + 0.5) / width - 1.0, 2.0 * (j - y + 0.5) / height - 1.0, 0.0, 1.0]
+        assert np.allclose(matrix @ centre, expected)
+    assert np.array_equal(projection.region(np.eye(4), 0, 0, *full, *full), np.eye(4))
 
 
 def cycles_whole_region(scene, tmp_path):
