@@ -46,6 +46,7 @@ ATTRIBUTE_TYPES = {POSITION: "vec3", NORMAL: "vec3", COLOUR: "vec4", UV: "vec2",
 FRAME_BLOCK, OBJECT_BLOCK, MATERIAL_BLOCK = ("FFFrame", "ff_frame"), ("FFObject", "ff_object"), \
     ("FFMaterial", "ff_material")
 FRAME_STRUCT = "struct FFFrame { mat4 view_projection; mat4 view; vec4 eye; vec4 view_axis; };"
+#: An object's ``facing``: x -1 where its transform mirrors, y 1 where it is a holdout.
 OBJECT_STRUCT = "struct FFObject { mat4 model; mat4 normal_matrix; vec4 colour; vec4 facing; };"
 SAMPLER = "ff_image"
 #: Fragment outputs: the colour, and the depth along the view axis (Blender's Depth pass).
@@ -54,6 +55,8 @@ UV_VARYING = "v_uv"
 #: The face's front as Blender has it, whatever the transform (a mirroring
 #: one turns the winding the rasteriser sees).
 FACING = f"(gl_FrontFacing != ({OBJECT_BLOCK[1]}.facing.x < 0.0))"
+#: The object is a holdout (``facing.y`` 1): transparent black where it shows.
+HOLDOUT = f"({OBJECT_BLOCK[1]}.facing.y > 0.5)"
 
 
 @dataclass(frozen=True)
@@ -236,7 +239,9 @@ def _world_normal(normal: str) -> str:
 
 
 def _fragment_end(colour: str) -> list[str]:
-    return [f"    {COLOUR_OUT} = vec4({colour}, 1.0);", f"    {DEPTH_OUT} = v_depth;"]
+    """The outputs: the lit colour, opaque, or transparent black for a
+    holdout (``HOLDOUT``), and the depth."""
+    return [f"    {COLOUR_OUT} = {HOLDOUT} ? vec4(0.0) : vec4({colour}, 1.0);", f"    {DEPTH_OUT} = v_depth;"]
 
 
 def _per_pixel(key: DrawKey, program: MaterialProgram, block: UniformLayout,

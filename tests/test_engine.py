@@ -675,3 +675,66 @@ def test_check_leaves_out_a_material_the_engine_draws_untextured(ff, tmp_path, s
     assert errors["interior"] == 0 and errors["materials"] == [], errors["materials"]
     (note,) = errors["notes"]
     assert note.startswith("material 'Material': the engine draws it untextured (") and note.endswith("not compared")
+
+
+# --------------------------------------------------------------------------
+# Visibility: camera rays, holdout, indirect only (as Cycles has them)
+
+
+def _layer_collection(scene, name: str, objects: list) -> bpy.types.LayerCollection:
+    collection = bpy.data.collections.new(name)
+    scene.collection.children.link(collection)
+    for obj in objects:
+        for owner in obj.users_collection:
+            owner.objects.unlink(obj)
+        collection.objects.link(obj)
+    return scene.view_layers[0].layer_collection.children[name]
+
+
+def test_camera_visibility_holdout_and_indirect_only_are_cycles(scene, tmp_path):
+    """A back plane behind: an object with Visibility > Camera off, and one
+    in an Indirect Only collection, are not drawn (the plane shows
+    through); an object Holdout and one in a Holdout collection are
+    transparent black (alpha 0, colour 0, Depth 1e10) and hide the plane
+    behind them; a collection instance whose instancer is camera-invisible
+    is not drawn, one whose instancer is a holdout is one.  All as Cycles
+    renders the node path, with an opaque film."""
+    scenes.add_camera(scene, location=(0.0, -9.0, 0.0), target=(0.0, 0.0, 0.0), lens=40)
+    wall = scenes.ff_material("Wall", diffuse=(0.6, 0.6, 0.5), specular=(0.3, 0.3, 0.3), shininess=12.0)
+    balls = scenes.ff_material("Balls", diffuse=(0.8, 0.2, 0.1))
+    scenes.add_plane(scene, wall, location=(0.0, 2.0, 0.0), size=14.0, name="Back").rotation_euler = \
+        (math.pi / 2, 0.0, 0.0)
+    placed = {}
+    for name, x, z in (("Seen", -2.4, 1.2), ("Camera off", 0.0, 1.2), ("Holdout", 2.4, 1.2),
+                       ("In holdout", -2.4, -1.2), ("Indirect", 0.0, -1.2), ("Source ball", 2.4, -1.2)):
+        placed[name] = scenes.add_sphere(scene, balls, location=(x, 0.0, z), radius=0.8, segments=16, rings=8,
+                                         name=name)
+    placed["Camera off"].visible_camera = False
+    placed["Holdout"].is_holdout = True
+    _layer_collection(scene, "Holdouts", [placed["In holdout"]]).holdout = True
+    _layer_collection(scene, "Indirects", [placed["Indirect"]]).indirect_only = True
+    source = _layer_collection(scene, "Source", [placed["Source ball"]])
+    source.exclude = True
+    for name, offset, flag in (("Hidden instancer", (-2.4, -0.5, 0.0), "visible_camera"),
+                               ("Holdout instancer", (0.0, -0.5, 0.0), "is_holdout")):
+        instancer = bpy.data.objects.new(name, None)
+        instancer.instance_type, instancer.instance_collection = "COLLECTION", source.collection
+        instancer.location = offset
+        setattr(instancer, flag, flag == "is_holdout")
+        scene.collection.objects.link(instancer)
+    scenes.add_light(scene, "POINT", (1.0, -4.0, 3.0), color=(1.0, 0.9, 0.8))
+    harness.configure_exact_render(scene, 96, 64)
+    scene.render.film_transparent = False
+    for layer in scene.view_layers:
+        layer.use_pass_z = True
+    errors = engine_check.cycles_errors(scene, tmp_path)
+    image, cycles = errors["image"], errors["cycles"]
+    assert errors["interior"] > 2000 and errors["over_bound"] == 0, errors["excess"]
+    assert errors["coverage_differs"] <= 10, errors["coverage_differs"]
+    holes = image[..., 3] == 0.0
+    assert holes.sum() > 3 * 150 and (cycles[holes, 3] < 0.5).mean() > 0.98  # the three holdouts' holes
+    assert np.all(image[holes] == 0.0) and np.all(cycles[holes & (cycles[..., 3] == 0.0)] == 0.0)
+    depth = engine_check.depth_pass(harness.read_exr_passes(tmp_path / "engine.exr"))
+    cycles_depth = engine_check.depth_pass(harness.read_exr_passes(tmp_path / "cycles.exr"))
+    assert np.all(depth[holes] == 1e10) and np.all(cycles_depth[holes & (cycles[..., 3] == 0.0)] == 1e10)
+    assert not _report().problems, _report().problems

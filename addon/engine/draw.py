@@ -216,7 +216,7 @@ class Renderer:
             normal4[:3, :3] = normals
             facing = -1.0 if np.linalg.det(item.matrix[:3, :3]) < 0.0 else 1.0
             data = np.concatenate([_column_major(item.matrix), _column_major(normal4), [*item.colour, 1.0],
-                                   [facing, 0.0, 0.0, 0.0]]).astype(np.float32).tobytes()
+                                   [facing, float(item.holdout), 0.0, 0.0]]).astype(np.float32).tobytes()
             if index < len(self._object_buffers):
                 self._object_buffers[index].update(data)
             else:

@@ -57,6 +57,7 @@ class ObjectDraw:
     colour: tuple
     slots: list[MaterialDraw]
     flagged: bool
+    holdout: bool = False  # drawn transparent black, hiding what is behind (Cycles' holdout)
 
 
 @dataclass
@@ -99,9 +100,13 @@ def read_frame(depsgraph: bpy.types.Depsgraph, geometry_changed: set | None, cha
         (*(_finite(c) for c in (world.color if world is not None else (0.0, 0.0, 0.0))), 1.0)
     frame = Frame(params, lights, {}, [], background, problems, changed if changed is not None else set())
     specialize = scene.fixed_function.specialize
+    camera_rays = _CameraRays(depsgraph)
     for inst in depsgraph.object_instances:
         obj = inst.object
         if obj.type not in scene_state.SURFACE_TYPES:
+            continue
+        seen = camera_rays.seen(inst)
+        if seen is None:
             continue
         matrix = np.array(inst.matrix_world, float)
         if not np.isfinite(matrix).all():
@@ -118,8 +123,40 @@ def read_frame(depsgraph: bpy.types.Depsgraph, geometry_changed: set | None, cha
         flagged = geometry_changed is None or ("Object", obj.original.name_full) in geometry_changed or \
             ("Mesh", getattr(getattr(mesh, "original", None), "name_full", "")) in geometry_changed
         colour = tuple(_finite(c, 1.0) for c in obj.color[:3])
-        frame.objects.append(ObjectDraw(key, mesh, matrix, colour, slots, flagged))
+        frame.objects.append(ObjectDraw(key, mesh, matrix, colour, slots, flagged, holdout=seen == HOLDOUT))
     return frame
+
+
+HOLDOUT, DRAWN = "holdout", "drawn"
+
+
+class _CameraRays:
+    """What camera rays see of an instance, as Cycles decides it
+    (``blender/object.cpp``, ``sync_object``): nothing where the object,
+    or the instancer it comes from, has Visibility > Camera off, or where
+    the instancer is in an Indirect Only collection; a holdout where the
+    instancer is one (Object > Visibility > Holdout) or is in a Holdout
+    collection.  Each instancer is asked once per frame."""
+
+    def __init__(self, depsgraph: bpy.types.Depsgraph):
+        self.layer = depsgraph.view_layer_eval
+        self.flags: dict[int, tuple[bool, bool]] = {}
+
+    def seen(self, inst: bpy.types.DepsgraphObjectInstance) -> str | None:
+        """HOLDOUT, DRAWN, or None where camera rays do not see it."""
+        obj = inst.object
+        parent = inst.parent if inst.is_instance and inst.parent is not None else obj
+        if not obj.visible_camera or not parent.visible_camera:
+            return None
+        pointer = parent.as_pointer()
+        flags = self.flags.get(pointer)
+        if flags is None:
+            flags = self.flags[pointer] = (parent.holdout_get(view_layer=self.layer),
+                                           parent.indirect_only_get(view_layer=self.layer))
+        holdout, indirect_only = flags
+        if holdout:
+            return HOLDOUT
+        return None if indirect_only else DRAWN
 
 
 def _finite(value: float, default: float = 0.0) -> float:
