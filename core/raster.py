@@ -66,13 +66,17 @@ class TextureKey:
     Texture Color its colour (``colour``); an input it does not feed keeps
     its default (white, opaque).  ``srgb``: the texels are sRGB bytes as
     stored, interpolated as they are and the result converted to linear
-    (Cycles' compress-as-sRGB byte images), not each texel first."""
+    (Cycles' compress-as-sRGB byte images), not each texel first.
+    ``unassociate``: the texels hold colour times alpha, and the sample's
+    colour is divided by its alpha (unless 0 or 1) before that conversion,
+    as Cycles does where the Alpha output is read (``kernel/svm/image.h``)."""
 
     interpolation: str = "LINEAR"
     extension: str = "REPEAT"
     alpha: bool = False
     colour: bool = True
     srgb: bool = False
+    unassociate: bool = False
 
 
 @dataclass(frozen=True)
@@ -216,6 +220,8 @@ def _texture_feeds(key: DrawKey) -> tuple[list[str], dict[str, str]]:
     if key.texture.alpha:
         feeds[S.TEXTURE_ALPHA] = "ff_texel.a"
     sample = f"ff_sample({UV_VARYING})"
+    if key.texture.unassociate:
+        sample = f"ff_unassociate({sample})"
     if key.texture.srgb:
         sample = f"ff_srgb_to_linear({sample})"
     return [f"    vec4 ff_texel = {sample};"], feeds
@@ -364,4 +370,7 @@ def texture_functions(texture: TextureKey) -> str:
     spline = ("vec4 ff_spline(float t) { return vec4((((-1.0 / 6.0) * t + 0.5) * t - 0.5) * t + (1.0 / 6.0), "
               "((0.5 * t - 1.0) * t) * t + (2.0 / 3.0), ((-0.5 * t + 0.5) * t + 0.5) * t + (1.0 / 6.0), "
               "(1.0 / 6.0) * t * t * t); }")
-    return "\n".join([wrap, fetch, spline, *([srgb] if texture.srgb else []), f"vec4 ff_sample(vec2 uv) {{ {body} }}", ""])
+    # Cycles' svm_image_texture: the colour divided by an alpha other than 0 and 1
+    unassociate = "vec4 ff_unassociate(vec4 c) { return c.a != 0.0 && c.a != 1.0 ? vec4(c.rgb / c.a, c.a) : c; }"
+    return "\n".join([wrap, fetch, spline, *([srgb] if texture.srgb else []),
+                      *([unassociate] if texture.unassociate else []), f"vec4 ff_sample(vec2 uv) {{ {body} }}", ""])

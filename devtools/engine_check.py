@@ -128,7 +128,7 @@ def texture_input(reference: oracle_adapter.OracleScene, surface) -> np.ndarray 
         image = source.image
         srgb = not image.is_float and image.colorspace_settings.name == "sRGB"
         values = image_texture.sample(image_texture.texels(image), uv, source.key.interpolation,
-                                      source.key.extension, srgb)
+                                      source.key.extension, srgb, source.key.unassociate)
         if source.key.colour:
             texture[sel, :3] = values[:, :3]
         if source.key.alpha:

@@ -7,7 +7,10 @@ CLOSEST the texel under the point, LINEAR the four around it (x w - 0.5),
 CUBIC the sixteen around it with cubic B-spline weights; outside the image
 REPEAT wraps, EXTEND clamps to the edge, CLIP reads transparent black (the
 closest texel only past [0, 1]) and MIRROR reflects.  A byte image in sRGB
-is interpolated as stored and the result converted to linear.
+is interpolated as stored and the result converted to linear.  Colour is
+held times alpha (``scene/image.cpp``: all but data, channel packed and
+alpha-ignored images; a byte image's in bytes, rounded down) and divided
+by it again where the Alpha output is read.
 """
 
 from __future__ import annotations
@@ -15,17 +18,26 @@ from __future__ import annotations
 import numpy as np
 
 
+def associated(image) -> bool:
+    """Whether Cycles holds the image's colour times its alpha."""
+    return not (image.colorspace_settings.is_data or image.alpha_mode in ("CHANNEL_PACKED", "NONE"))
+
+
 def texels(image) -> np.ndarray:
     """The image's texels (H, W, 4) as Cycles samples them, row 0 at the
     bottom: as stored (a byte image's sRGB values too, converted after
-    sampling: ``sample``), alpha 1 where the image's alpha is ignored;
-    one magenta texel for an image without pixels."""
+    sampling: ``sample``), a byte image's colour times its alpha where
+    ``associated`` (a float image's is already), alpha 1 where the image's
+    alpha is ignored; one magenta texel for an image without pixels."""
     width, height = image.size
     if width * height == 0 or len(image.pixels) != width * height * 4:
         return np.array([1.0, 0.0, 1.0, 1.0]).reshape(1, 1, 4)
     values = np.empty(width * height * 4, np.float32)
     image.pixels.foreach_get(values)
     values = values.reshape(height, width, 4).astype(float)
+    if not image.is_float and associated(image):
+        stored = np.rint(values * 255.0)
+        values[..., :3] = np.floor(stored[..., :3] * stored[..., 3:] / 255.0) / 255.0
     if image.alpha_mode == "NONE":
         values[..., 3] = 1.0
     return values
@@ -62,8 +74,10 @@ def _spline(t: np.ndarray) -> np.ndarray:
                      ((-0.5 * t + 0.5) * t + 0.5) * t + 1 / 6, (1 / 6) * t ** 3], axis=-1)
 
 
-def sample(values: np.ndarray, uv: np.ndarray, interpolation: str, extension: str, srgb: bool) -> np.ndarray:
-    """The texture (N, 4) at ``uv`` (N, 2) of texels ``values`` (H, W, 4)."""
+def sample(values: np.ndarray, uv: np.ndarray, interpolation: str, extension: str, srgb: bool,
+           unassociate: bool = False) -> np.ndarray:
+    """The texture (N, 4) at ``uv`` (N, 2) of texels ``values`` (H, W, 4),
+    its colour divided by its alpha (unless 0 or 1) with ``unassociate``."""
     height, width = values.shape[:2]
     size = np.array([width, height], float)
     if interpolation == "CLOSEST":
@@ -88,6 +102,10 @@ def sample(values: np.ndarray, uv: np.ndarray, interpolation: str, extension: st
             for a in range(u.shape[1]):
                 out += (u[:, a] * v[:, b])[:, None] * _fetch(values, i[:, 0] + a + first, i[:, 1] + b + first,
                                                              extension)
+    if unassociate:
+        alpha = out[:, 3:]
+        out[:, :3] = np.where((alpha != 0.0) & (alpha != 1.0), out[:, :3] / np.where(alpha == 0.0, 1.0, alpha),
+                              out[:, :3])
     if srgb:
         out = np.concatenate([srgb_to_linear(out[:, :3]), out[:, 3:]], axis=1)
     return out

@@ -135,12 +135,16 @@ def geometry_nodes_group(name: str) -> tuple[bpy.types.NodeTree, bpy.types.Node,
 
 
 def textured_startup_cube(size: int = 64, image_size=(8, 6), interpolation: str = "Linear",
-                          float_buffer: bool = False, alpha: float | None = None, seed: int = 3) -> bpy.types.Scene:
+                          float_buffer: bool = False, alpha: float | None = None, seed: int = 3,
+                          link_alpha: bool | None = None, alpha_mode: str = "STRAIGHT",
+                          colorspace: str | None = None) -> bpy.types.Scene:
     """Blender's startup scene whose Cube's Principled BSDF takes its Base
     Color from an Image Texture of a packed generated image (random texels,
-    sRGB bytes unless ``float_buffer``; opaque, or of alpha ``alpha`` and
-    linked to Alpha too), converted as ``--convert-principled`` converts it
-    and synced, rendered exactly at ``size`` x ``size``."""
+    sRGB bytes unless ``float_buffer``; opaque, or of alpha from ``alpha``
+    to 1, its Alpha output linked to Alpha too unless ``link_alpha`` is
+    False), of ``alpha_mode`` (and ``colorspace``), converted as
+    ``--convert-principled`` converts it and synced, rendered exactly at
+    ``size`` x ``size``."""
     from . import harness
     from bl_ext.user_default.fixed_function.addon import material_setup
     bpy.ops.wm.read_homefile()
@@ -150,15 +154,18 @@ def textured_startup_cube(size: int = 64, image_size=(8, 6), interpolation: str 
     image = bpy.data.images.new("Texels", width, height, alpha=alpha is not None, float_buffer=float_buffer)
     rng = np.random.default_rng(seed)
     texels = np.c_[rng.uniform(0.05, 1.0, (width * height, 3)),
-                   rng.uniform(0.2, 1.0, width * height) if alpha is not None else np.ones(width * height)]
+                   rng.uniform(alpha, 1.0, width * height) if alpha is not None else np.ones(width * height)]
     image.pixels.foreach_set(texels.astype(np.float32).ravel())
     image.pack()
+    image.alpha_mode = alpha_mode
+    if colorspace is not None:
+        image.colorspace_settings.name = colorspace
     tree = material.node_tree
     principled = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
     node = tree.nodes.new("ShaderNodeTexImage")
     node.image, node.interpolation = image, interpolation
     tree.links.new(node.outputs["Color"], principled.inputs["Base Color"])
-    if alpha is not None:
+    if alpha is not None and link_alpha is not False:
         tree.links.new(node.outputs["Alpha"], principled.inputs["Alpha"])
     conversion = material_setup.principled_conversion(material)
     material_setup.apply_conversion(material, conversion, scene)

@@ -738,3 +738,55 @@ def test_camera_visibility_holdout_and_indirect_only_are_cycles(scene, tmp_path)
     cycles_depth = engine_check.depth_pass(harness.read_exr_passes(tmp_path / "cycles.exr"))
     assert np.all(depth[holes] == 1e10) and np.all(cycles_depth[holes & (cycles[..., 3] == 0.0)] == 1e10)
     assert not _report().problems, _report().problems
+
+
+# Texture alpha: Cycles stores an image's colour premultiplied by its alpha
+# (associated) and divides it out again only where the Alpha output is linked
+
+
+TEXTURE_ALPHA_CASES = {
+    "byte sRGB, Color only (Modulate)": dict(),
+    "byte sRGB, Alpha linked, Modulate (read as unlinked)": dict(link_alpha=True),
+    "byte sRGB, Alpha linked, Decal": dict(link_alpha=True, mode="DECAL"),
+    "float, Color only": dict(float_buffer=True),
+    "float, Alpha linked, Decal": dict(float_buffer=True, link_alpha=True, mode="DECAL"),
+    "byte, Color only, channel packed": dict(alpha_mode="CHANNEL_PACKED"),
+    "byte, Alpha linked, Decal, channel packed": dict(alpha_mode="CHANNEL_PACKED", link_alpha=True, mode="DECAL"),
+    "byte, Alpha linked, Decal, alpha ignored": dict(alpha_mode="NONE", link_alpha=True, mode="DECAL"),
+    "byte, Alpha linked, Decal, premultiplied": dict(alpha_mode="PREMUL", link_alpha=True, mode="DECAL"),
+    "byte Non-Color, Alpha linked, Decal": dict(colorspace="Non-Color", link_alpha=True, mode="DECAL"),
+    "byte, Color only, Closest": dict(interpolation="Closest"),
+    "PNG file, Color only": dict(file="png"),
+    "PNG file, Alpha linked, Decal": dict(file="png", link_alpha=True, mode="DECAL"),
+    "EXR file, Alpha linked, Decal": dict(file="exr", float_buffer=True, link_alpha=True, mode="DECAL"),
+    "float, Alpha linked, Decal, Cubic": dict(float_buffer=True, link_alpha=True, mode="DECAL",
+                                              interpolation="Cubic"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(TEXTURE_ALPHA_CASES))
+def test_texture_alpha_is_read_as_cycles_reads_it(ff, tmp_path, case):
+    """Texels of alpha 0.05 to 1, each alpha mode, Color alone or Color and
+    Alpha linked (which Cycles sees linked only where the texture
+    environment reads it: Decal): the engine's frame is Cycles' node
+    path's."""
+    params = {"link_alpha": False, **TEXTURE_ALPHA_CASES[case]}
+    mode, file = params.pop("mode", None), params.pop("file", None)
+    scene = scenes.textured_startup_cube(alpha=0.05, **params)
+    if file is not None:  # the same texels in a file of its own, as an imported asset has them
+        node = next(n for n in bpy.data.materials["Material"].node_tree.nodes if n.bl_idname == "ShaderNodeTexImage")
+        packed = node.image
+        packed.filepath_raw = str(tmp_path / f"texels.{file}")
+        packed.file_format = "PNG" if file == "png" else "OPEN_EXR"
+        packed.save()
+        node.image = bpy.data.images.load(str(tmp_path / f"texels.{file}"))  # its alpha mode as Blender reads it
+    if mode is not None:
+        bpy.data.materials["Material"].fixed_function.texture_mode = mode
+        bpy.ops.fixed_function.sync()
+    errors = engine_check.cycles_errors(scene, tmp_path, jump=0.02 if params.get("interpolation") == "Closest" else None)
+    print(f"{case}: max {errors['max']:.2e} over {errors['interior']} pixels")
+    assert errors["interior"] > (150 if params.get("interpolation") == "Closest" else 300)
+    assert errors["over_bound"] == 0, errors["excess"]
+    assert not _report().problems
+    checked = engine_check.check_frame(scene, errors["image"], harness.read_exr_passes(tmp_path / "engine.exr"))
+    assert checked["interior"] > 100 and checked["max"] <= PIXEL_BOUND  # --check's oracle reads it alike

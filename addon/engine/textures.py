@@ -27,6 +27,7 @@ import bpy
 import gpu
 import numpy as np
 
+from ...core.plan import texture_program
 from ...core.raster import TextureKey
 from ...core.sockets import S
 from ...nodes.tags import TAG
@@ -72,8 +73,10 @@ def texture_source(material: bpy.types.Material) -> tuple[TextureSource | None, 
     coordinates, why = _coordinates(node.inputs["Vector"])
     if coordinates is None:
         return None, why
+    reads_alpha = alpha is not None and any(item.name == S.TEXTURE_ALPHA for item in
+                                            texture_program(material.fixed_function.texture_mode).inputs)
     key = TextureKey(INTERPOLATION.get(node.interpolation, "LINEAR"), node.extension, alpha is not None,
-                     colour is not None, stored_as_srgb(node.image))
+                     colour is not None, stored_as_srgb(node.image), reads_alpha and associated(node.image))
     return TextureSource(node.image, key, coordinates), None
 
 
@@ -156,6 +159,16 @@ class TextureCache:
         return texture, problem
 
 
+def associated(image: bpy.types.Image) -> bool:
+    """Whether Cycles keeps the image's colour multiplied by its alpha
+    (``scene/image.cpp``, ``image_associate_alpha``): all but data, channel
+    packed and alpha-ignored images.  A float image's pixels are already
+    (Blender keeps them so), a byte image's are multiplied at upload
+    (``image_pixels``); the alpha is divided out again where the texture
+    environment reads the Alpha output (``TextureKey.unassociate``)."""
+    return not (image.colorspace_settings.is_data or image.alpha_mode in ("CHANNEL_PACKED", "NONE"))
+
+
 def stored_as_srgb(image: bpy.types.Image) -> bool:
     """Whether Cycles keeps the image's texels as sRGB bytes and converts
     what it samples (a byte image in sRGB): the engine samples them as
@@ -164,10 +177,12 @@ def stored_as_srgb(image: bpy.types.Image) -> bool:
 
 
 def image_pixels(image: bpy.types.Image) -> tuple[np.ndarray, str | None]:
-    """The image's texels (H, W, 4), row 0 at the bottom: as stored for a
-    byte image in sRGB (``stored_as_srgb``), else in linear colour; alpha 1
-    where the image's alpha is ignored; a magenta texel and why when it has
-    none."""
+    """The image's texels (H, W, 4), row 0 at the bottom, as Cycles holds
+    them: as stored for a byte image in sRGB (``stored_as_srgb``), else in
+    linear colour; a byte image's colour multiplied by its alpha where
+    Cycles associates it (``associated``: in bytes, rounded down, as
+    ``BlenderImageLoader`` does); alpha 1 where the image's alpha is
+    ignored; a magenta texel and why when it has none."""
     width, height = image.size
     count = width * height * 4
     if count == 0 or len(image.pixels) != count:
@@ -176,9 +191,18 @@ def image_pixels(image: bpy.types.Image) -> tuple[np.ndarray, str | None]:
     image.pixels.foreach_get(pixels)
     pixels = pixels.reshape(height, width, 4)
     space = image.colorspace_settings.name
+    if not image.is_float and associated(image):
+        pixels[..., :3] = associate_bytes(pixels)
     if image.alpha_mode == "NONE":
         pixels[..., 3] = 1.0
     problem = None
     if not image.is_float and space not in AS_IS and space != "sRGB":
         problem = f"image {image.name!r} is in {space}: read as it is stored"
     return pixels, problem
+
+
+def associate_bytes(pixels: np.ndarray) -> np.ndarray:
+    """A byte image's colour (H, W, 3) times its alpha, in bytes rounded
+    down (Cycles' ``(c * a) / 255``), from its texels as floats (H, W, 4)."""
+    stored = np.rint(pixels * 255.0).astype(np.int32)
+    return ((stored[..., :3] * stored[..., 3:]) // 255).astype(np.float32) / np.float32(255.0)
