@@ -30,6 +30,7 @@ import bpy
 from ..core import presets
 from . import material_setup, render_settings, scene_state, shading, sync
 from .batch_process import EXIT_INTERRUPTED, BlenderOutputToStderr, Interrupted, StopRequest, peak_memory_mib, progress
+from .engine import report as engine_report
 
 FORMATS = {"png": ".png", "exr": ".exr"}
 #: --engine: Blender's name for each (the Fixed Function engine reads the
@@ -379,6 +380,8 @@ class Batch:
                     raise BatchError(f"frame {frame}: {report.error}", EXIT_FAILED)
                 self._warn(report.messages)
             entry = {"frame": frame, "path": str(path), **self._render_whole(scene, frame, path, args)}
+            if scene.render.engine == ENGINES["FIXED_FUNCTION"]:  # what it did not draw, as the sync's lines
+                self._warn(engine_report.last_report.problems)
             self.summary["frames"].append(entry)
             self.done += 1
             if many:

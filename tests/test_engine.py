@@ -790,3 +790,34 @@ def test_texture_alpha_is_read_as_cycles_reads_it(ff, tmp_path, case):
     assert not _report().problems
     checked = engine_check.check_frame(scene, errors["image"], harness.read_exr_passes(tmp_path / "engine.exr"))
     assert checked["interior"] > 100 and checked["max"] <= PIXEL_BOUND  # --check's oracle reads it alike
+
+
+# --------------------------------------------------------------------------
+# Settings the engine does not draw: one line each, always
+
+
+def test_each_setting_not_drawn_is_one_line(scene, tmp_path):
+    """Motion blur, depth of field, a light's blocker collection and hair
+    particles: the frame renders, and each is one line of the report,
+    every render (not only the first)."""
+    camera = scenes.add_camera(scene, location=(0.0, -6.0, 0.0))
+    ball = scenes.add_sphere(scene, scenes.ff_material("Ball"), segments=16, rings=8, name="Ball")
+    light = scenes.add_light(scene, "SUN", (1.0, -2.0, 3.0), name="Sun")
+    harness.configure_exact_render(scene, 48, 32)
+    image, _passes, _seconds = engine_check.render(scene, tmp_path / "plain.exr")
+    assert not _report().problems, _report().problems
+    scene.render.use_motion_blur = True
+    camera.data.dof.use_dof = True
+    blockers = bpy.data.collections.new("Blockers")
+    light.light_linking.blocker_collection = blockers
+    hair = ball.modifiers.new("Hair", "PARTICLE_SYSTEM").particle_system
+    hair.settings.type = "HAIR"
+    hair.settings.count = 10
+    expected = ["Motion blur is not drawn: each object is drawn where it is at the frame",
+                "Camera 'Camera' has depth of field: not drawn, everything is in focus",
+                "Light 'Sun' has a blocker collection (shadow linking): not drawn, the engine casts no shadows",
+                f"Object 'Ball' has hair (particle system {hair.name!r}): not drawn"]
+    for _render in range(2):
+        drawn, _passes, _seconds = engine_check.render(scene, tmp_path / "settings.exr")
+        assert sorted(_report().problems) == sorted(expected)
+    assert np.abs(drawn - image).max() <= 1e-6

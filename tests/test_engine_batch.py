@@ -78,3 +78,22 @@ def test_blenders_panels_are_shown_for_the_engine_and_given_back(ff, scene):
     finally:
         bpy.ops.preferences.addon_enable(module=harness.MODULE)
     assert ENGINE in bpy.types.RENDER_PT_format.COMPAT_ENGINES
+
+
+def test_what_the_engine_does_not_draw_is_in_the_json(ff, tmp_path):
+    """A file with motion blur and depth of field, rendered by the engine
+    through render.py: each setting not drawn is one warning on standard
+    error and in the JSON's warnings, once for the job."""
+    bpy.ops.wm.read_homefile()
+    scene = bpy.context.scene
+    scene.render.use_motion_blur = True
+    bpy.data.objects["Camera"].data.dof.use_dof = True
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "settings.blend"))
+    result = _run("settings.blend", "--engine", ENGINE, "--frames", "1-2", "--resolution", "32x24", "-o",
+                  "out/f_#", "--json", "-", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    warnings = json.loads(result.stdout)["warnings"]
+    for line in ("Motion blur is not drawn: each object is drawn where it is at the frame",
+                 "Camera 'Camera' has depth of field: not drawn, everything is in focus"):
+        assert warnings.count(line) == 1, warnings
+        assert result.stderr.count(f"warning: {line}") == 1, result.stderr

@@ -99,6 +99,7 @@ def read_frame(depsgraph: bpy.types.Depsgraph, geometry_changed: set | None, cha
     background = (0.0, 0.0, 0.0, 0.0) if scene.render.film_transparent else \
         (*(_finite(c) for c in (world.color if world is not None else (0.0, 0.0, 0.0))), 1.0)
     frame = Frame(params, lights, {}, [], background, problems, changed if changed is not None else set())
+    problems.extend(not_drawn(scene))
     specialize = scene.fixed_function.specialize
     camera_rays = _CameraRays(depsgraph)
     for inst in depsgraph.object_instances:
@@ -113,6 +114,8 @@ def read_frame(depsgraph: bpy.types.Depsgraph, geometry_changed: set | None, cha
             problems.append(f"Object {obj.original.name!r} has a non-finite transform: left out")
             continue
         mesh = obj.data if obj.type == "MESH" else _converted(obj)
+        if not inst.is_instance and inst.show_particles:
+            problems.extend(_hair(obj))
         if mesh is None:
             if obj.type != "VOLUME":
                 problems.append(f"Object {obj.original.name!r} ({obj.type.title()}) has no mesh to draw: left out")
@@ -159,6 +162,26 @@ class _CameraRays:
         return None if indirect_only else DRAWN
 
 
+def not_drawn(scene: bpy.types.Scene) -> list[str]:
+    """The scene's settings the engine does not draw: one line each."""
+    lines = []
+    if scene.render.use_motion_blur:
+        lines.append("Motion blur is not drawn: each object is drawn where it is at the frame")
+    camera = scene.camera
+    if camera is not None and camera.type == "CAMERA" and camera.data.dof.use_dof:
+        lines.append(f"Camera {camera.name!r} has depth of field: not drawn, everything is in focus")
+    return lines
+
+
+def _hair(obj: bpy.types.Object) -> list[str]:
+    """A line per hair particle system the render shows as strands (hair
+    shown as objects or collections is drawn: those are instances)."""
+    return [f"Object {obj.original.name!r} has hair (particle system {modifier.particle_system.name!r}): not drawn"
+            for modifier in obj.modifiers if modifier.type == "PARTICLE_SYSTEM" and modifier.show_render
+            and modifier.particle_system.settings.type == "HAIR"
+            and modifier.particle_system.settings.render_type == "PATH"]
+
+
 def _finite(value: float, default: float = 0.0) -> float:
     value = float(value)
     return value if math.isfinite(value) else default
@@ -187,6 +210,10 @@ def _lights(depsgraph: bpy.types.Depsgraph, problems: list[str]) -> list[LightPa
             problems.append(f"Light {obj.original.name!r} has a non-finite transform: left out")
             continue
         name = obj.original.name_full
+        linking = getattr(obj.original, "light_linking", None)
+        if linking is not None and linking.blocker_collection is not None:
+            problems.append(f"Light {obj.original.name!r} has a blocker collection (shadow linking): not drawn, "
+                            "the engine casts no shadows")
         if inst.is_instance:
             parent = inst.parent.original.name_full if inst.parent is not None else ""
             name = f"{name} @ {parent} #{','.join(str(i) for i in inst.persistent_id)}"
