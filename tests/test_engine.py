@@ -697,8 +697,9 @@ def test_camera_visibility_holdout_and_indirect_only_are_cycles(scene, tmp_path)
     through); an object Holdout and one in a Holdout collection are
     transparent black (alpha 0, colour 0, Depth 1e10) and hide the plane
     behind them; a collection instance whose instancer is camera-invisible
-    is not drawn, one whose instancer is a holdout is one.  All as Cycles
-    renders the node path, with an opaque film."""
+    is not drawn, one whose instancer is a holdout is one; a vertex
+    instancer that does not show itself in renders draws its instances
+    only.  All as Cycles renders the node path, with an opaque film."""
     scenes.add_camera(scene, location=(0.0, -9.0, 0.0), target=(0.0, 0.0, 0.0), lens=40)
     wall = scenes.ff_material("Wall", diffuse=(0.6, 0.6, 0.5), specular=(0.3, 0.3, 0.3), shininess=12.0)
     balls = scenes.ff_material("Balls", diffuse=(0.8, 0.2, 0.1))
@@ -722,6 +723,10 @@ def test_camera_visibility_holdout_and_indirect_only_are_cycles(scene, tmp_path)
         instancer.location = offset
         setattr(instancer, flag, flag == "is_holdout")
         scene.collection.objects.link(instancer)
+    verts = scenes.add_plane(scene, balls, location=(0.0, -0.5, 0.0), size=1.2, name="Vertex instancer")
+    verts.rotation_euler = (math.pi / 2, 0.0, 0.0)
+    verts.instance_type, verts.show_instancer_for_render = "VERTS", False
+    scenes.add_sphere(scene, balls, radius=0.2, segments=12, rings=6, name="On each vertex").parent = verts
     scenes.add_light(scene, "POINT", (1.0, -4.0, 3.0), color=(1.0, 0.9, 0.8))
     harness.configure_exact_render(scene, 96, 64)
     scene.render.film_transparent = False
@@ -799,7 +804,8 @@ def test_texture_alpha_is_read_as_cycles_reads_it(ff, tmp_path, case):
 def test_each_setting_not_drawn_is_one_line(scene, tmp_path):
     """Motion blur, depth of field, a light's blocker collection and hair
     particles: the frame renders, and each is one line of the report,
-    every render (not only the first)."""
+    every render (not only the first).  An emitter that does not show
+    itself in renders is not drawn."""
     camera = scenes.add_camera(scene, location=(0.0, -6.0, 0.0))
     ball = scenes.add_sphere(scene, scenes.ff_material("Ball"), segments=16, rings=8, name="Ball")
     light = scenes.add_light(scene, "SUN", (1.0, -2.0, 3.0), name="Sun")
@@ -821,3 +827,68 @@ def test_each_setting_not_drawn_is_one_line(scene, tmp_path):
         drawn, _passes, _seconds = engine_check.render(scene, tmp_path / "settings.exr")
         assert sorted(_report().problems) == sorted(expected)
     assert np.abs(drawn - image).max() <= 1e-6
+    ball.show_instancer_for_render = False  # Visibility > Show Emitter off in renders: Cycles leaves it out
+    hidden, _passes, _seconds = engine_check.render(scene, tmp_path / "emitter.exr")
+    assert hidden[..., 3].max() == 0.0
+
+
+def test_light_linking_receivers_are_cycles_light_sets(scene, tmp_path):
+    """Light linking (Light > Light Linking > Receivers), as Blender's light
+    sets define it: a light whose receiver collection includes objects
+    lights only those (an object of a child collection takes the child's
+    state), one whose collection only excludes lights all but those, an
+    unlinked light lights all; one material shared by every object.  The
+    engine's frame is, object by object, Cycles' node path rendered with
+    exactly the lights that object receives."""
+    scenes.add_camera(scene, location=(0.0, -9.0, 0.0), target=(0.0, 0.0, 0.0), lens=40)
+    shared = scenes.ff_material("Shared", diffuse=(0.7, 0.7, 0.7), specular=(0.4, 0.4, 0.4), shininess=16.0,
+                                ambient=(0.2, 0.2, 0.2))
+    balls = {name: scenes.add_sphere(scene, shared, location=(x, 0.0, 0.0), radius=0.9, segments=24, rings=12,
+                                     name=name)
+             for name, x in (("Included", -3.0), ("In child", -1.0), ("Excluded", 1.0), ("Other", 3.0))}
+    red = scenes.add_light(scene, "POINT", (-1.0, -4.0, 2.0), color=(1.0, 0.3, 0.2), ambient=(0.2, 0.0, 0.0),
+                           name="Red")
+    blue = scenes.add_light(scene, "SUN", (1.0, -2.0, 2.0), color=(0.2, 0.4, 1.0), name="Blue")
+    scenes.add_light(scene, "POINT", (3.0, -5.0, -1.0), color=(0.3, 0.5, 0.3), name="Green")
+    includes, child, excludes = (bpy.data.collections.new(n) for n in ("Includes", "Child", "Excludes"))
+    includes.objects.link(balls["Included"])
+    includes.objects.link(balls["Excluded"])  # listed, then excluded: lit by neither Red nor Blue
+    includes.children.link(child)
+    child.objects.link(balls["In child"])
+    includes.collection_objects[1].light_linking.link_state = "EXCLUDE"
+    excludes.objects.link(balls["Excluded"])
+    excludes.collection_objects[0].light_linking.link_state = "EXCLUDE"
+    red.light_linking.receiver_collection = includes
+    blue.light_linking.receiver_collection = excludes
+    receives = {("Red", "Blue", "Green"): ("Included", "In child"), ("Green",): ("Excluded",),
+                ("Blue", "Green"): ("Other",)}
+    harness.configure_exact_render(scene, 120, 40)
+    for number, ball in enumerate(balls.values()):
+        ball.pass_index = number + 1
+    scene.view_layers[0].use_pass_object_index = True
+    image, _passes, _seconds = engine_check.render(scene, tmp_path / "engine.exr")
+    assert not _report().problems, _report().problems
+    reference, index = np.zeros_like(image), np.zeros(image.shape[:2])
+    lights = [o for o in scene.objects if o.type == "LIGHT"]
+    for lit, receivers in receives.items():
+        for light in lights:
+            light.hide_render = light.name not in lit
+        scene.render.engine = "CYCLES"
+        bpy.ops.fixed_function.sync()
+        passes, _seconds = harness.render_passes(scene, tmp_path / "cycles.exr")
+        cycles = harness.combined(passes)
+        pass_index = np.rint(next(v for k, v in passes.items() if k.endswith("Object Index"))[..., 0])
+        for name in receivers:
+            chosen = pass_index == balls[name].pass_index
+            reference[chosen], index[chosen] = cycles[chosen], balls[name].pass_index
+    padded = np.pad(index, 1, constant_values=-1)
+    h, w = index.shape
+    inside = np.all([padded[dy:dy + h, dx:dx + w] == index for dy in range(3) for dx in range(3)], axis=0)
+    interior = inside & (index > 0) & (image[..., 3] > 0.5)
+    error = np.abs(image[..., :3] - reference[..., :3]).max(axis=-1)
+    step = np.max([np.abs(np.roll(image[..., :3], shift, axis) - image[..., :3]).max(axis=-1)
+                   for shift in (1, -1) for axis in (0, 1)], axis=0)
+    bound = 1e-4 + (engine_check.CYCLES_OFFSET + 5e-4) * step
+    for name, ball in balls.items():
+        assert (interior & (index == ball.pass_index)).sum() > 150, name
+    assert np.all(error[interior] <= bound[interior]), error[interior].max()

@@ -94,7 +94,8 @@ def read_frame(depsgraph: bpy.types.Depsgraph, geometry_changed: set | None, cha
     scene = depsgraph.scene
     params = scene_state.scene_params(scene)
     problems: list[str] = []
-    lights = _lights(depsgraph, problems)
+    receivers: dict[str, Receivers] = {}
+    lights = _lights(depsgraph, problems, receivers)
     world = scene.world
     background = (0.0, 0.0, 0.0, 0.0) if scene.render.film_transparent else \
         (*(_finite(c) for c in (world.color if world is not None else (0.0, 0.0, 0.0))), 1.0)
@@ -113,15 +114,18 @@ def read_frame(depsgraph: bpy.types.Depsgraph, geometry_changed: set | None, cha
         if not np.isfinite(matrix).all():
             problems.append(f"Object {obj.original.name!r} has a non-finite transform: left out")
             continue
-        mesh = obj.data if obj.type == "MESH" else _converted(obj)
         if not inst.is_instance and inst.show_particles:
             problems.extend(_hair(obj))
+        if not inst.show_self:  # an instancer or emitter that does not show itself in renders
+            continue
+        mesh = obj.data if obj.type == "MESH" else _converted(obj)
         if mesh is None:
             if obj.type != "VOLUME":
                 problems.append(f"Object {obj.original.name!r} ({obj.type.title()}) has no mesh to draw: left out")
             continue
-        slots = [_material(frame, slot.material, mesh, lights, params, specialize)
-                 for slot in obj.material_slots] or [_material(frame, None, mesh, lights, params, specialize)]
+        lit = _lit(lights, receivers, obj.original) if receivers else lights
+        slots = [_material(frame, slot.material, mesh, lit, params, specialize)
+                 for slot in obj.material_slots] or [_material(frame, None, mesh, lit, params, specialize)]
         key = geometry_key(obj, mesh)
         flagged = geometry_changed is None or ("Object", obj.original.name_full) in geometry_changed or \
             ("Mesh", getattr(getattr(mesh, "original", None), "name_full", "")) in geometry_changed
@@ -197,9 +201,43 @@ def _converted(obj: bpy.types.Object) -> bpy.types.Mesh | None:
     return mesh if mesh is not None and len(mesh.polygons) else None
 
 
-def _lights(depsgraph: bpy.types.Depsgraph, problems: list[str]) -> list[LightParams]:
+@dataclass
+class Receivers:
+    """A light's receiver collection (light linking) as Blender's light sets
+    read it (``depsgraph_light_linking.cc``): each object's state,
+    INCLUDE or EXCLUDE (an object of a child collection, at any depth, the
+    child's; the last one listed where it is reached twice).  A light
+    whose collection includes any object lights only those it includes,
+    else every object it does not exclude."""
+
+    states: dict[int, str]  # an original object's pointer -> its state
+    includes: bool
+
+    @staticmethod
+    def of(collection: bpy.types.Collection) -> "Receivers":
+        states: dict[int, str] = {}
+        for child, entry in zip(collection.children, collection.collection_children):
+            for obj in child.all_objects:
+                states[obj.as_pointer()] = entry.light_linking.link_state
+        for obj, entry in zip(collection.objects, collection.collection_objects):
+            states[obj.as_pointer()] = entry.light_linking.link_state
+        return Receivers(states, "INCLUDE" in states.values())
+
+    def lights(self, obj: bpy.types.Object) -> bool:
+        state = self.states.get(obj.as_pointer())
+        return state == "INCLUDE" if self.includes else state != "EXCLUDE"
+
+
+def _lit(lights: list[LightParams], receivers: dict[str, "Receivers"], obj: bpy.types.Object) -> list[LightParams]:
+    """The lights that light ``obj`` (an original), after light linking."""
+    return [light for light in lights if light.name not in receivers or receivers[light.name].lights(obj)]
+
+
+def _lights(depsgraph: bpy.types.Depsgraph, problems: list[str],
+            receivers: dict[str, Receivers] | None = None) -> list[LightParams]:
     """Every light the depsgraph renders, placed by its instance matrix,
-    sorted by identity (as ``scene_state.gather`` sorts them)."""
+    sorted by identity (as ``scene_state.gather`` sorts them); into
+    ``receivers``, by light, those with a receiver collection."""
     found: dict[str, LightParams] = {}
     for inst in depsgraph.object_instances:
         obj = inst.object
@@ -217,6 +255,8 @@ def _lights(depsgraph: bpy.types.Depsgraph, problems: list[str]) -> list[LightPa
         if inst.is_instance:
             parent = inst.parent.original.name_full if inst.parent is not None else ""
             name = f"{name} @ {parent} #{','.join(str(i) for i in inst.persistent_id)}"
+        if linking is not None and linking.receiver_collection is not None and receivers is not None:
+            receivers[name] = Receivers.of(linking.receiver_collection)
         found[name] = scene_state.light_params(LightSource(obj, matrix=matrix), name)
     return [found[name] for name in sorted(found)]
 
@@ -230,6 +270,8 @@ def _material(frame: Frame, material: bpy.types.Material | None, mesh, lights: l
     else:
         colour = tuple(_finite(c, 0.8) for c in (material.diffuse_color[:3] if material is not None else (0.8,) * 3))
         name = f"{DEFAULT}:{colour}"
+    if len(lights) < len(frame.lights):  # light linking: this material as lit by fewer lights
+        name += f" | lit by {', '.join(light.name for light in lights)}"
     if name in frame.materials:
         return frame.materials[name]
     if enabled:
