@@ -802,13 +802,17 @@ def test_texture_alpha_is_read_as_cycles_reads_it(ff, tmp_path, case):
 
 
 def test_each_setting_not_drawn_is_one_line(scene, tmp_path):
-    """Motion blur, depth of field, a light's blocker collection and hair
-    particles: the frame renders, and each is one line of the report,
+    """Motion blur, depth of field, a light's blocker collection, hair
+    particles and a shadow catcher: the frame renders (the catcher as
+    any object), and each is one line of the report,
     every render (not only the first).  An emitter that does not show
     itself in renders is not drawn."""
     camera = scenes.add_camera(scene, location=(0.0, -6.0, 0.0))
     ball = scenes.add_sphere(scene, scenes.ff_material("Ball"), segments=16, rings=8, name="Ball")
     light = scenes.add_light(scene, "SUN", (1.0, -2.0, 3.0), name="Sun")
+    catcher = scenes.add_plane(scene, scenes.ff_material("Ground"), location=(1.6, 0.0, 0.0), size=0.8,
+                               name="Ground")
+    catcher.rotation_euler = (math.pi / 2, 0.0, 0.0)
     harness.configure_exact_render(scene, 48, 32)
     image, _passes, _seconds = engine_check.render(scene, tmp_path / "plain.exr")
     assert not _report().problems, _report().problems
@@ -819,17 +823,21 @@ def test_each_setting_not_drawn_is_one_line(scene, tmp_path):
     hair = ball.modifiers.new("Hair", "PARTICLE_SYSTEM").particle_system
     hair.settings.type = "HAIR"
     hair.settings.count = 10
+    catcher.is_shadow_catcher = True
     expected = ["Motion blur is not drawn: each object is drawn where it is at the frame",
                 "Camera 'Camera' has depth of field: not drawn, everything is in focus",
                 "Light 'Sun' has a blocker collection (shadow linking): not drawn, the engine casts no shadows",
-                f"Object 'Ball' has hair (particle system {hair.name!r}): not drawn"]
+                f"Object 'Ball' has hair (particle system {hair.name!r}): not drawn",
+                "Object 'Ground' is a shadow catcher: not drawn as one, it is lit as any object"]
     for _render in range(2):
         drawn, _passes, _seconds = engine_check.render(scene, tmp_path / "settings.exr")
         assert sorted(_report().problems) == sorted(expected)
-    assert np.abs(drawn - image).max() <= 1e-6
+    assert np.abs(drawn - image).max() <= 1e-6 and (image[..., 3] > 0.5).sum() > 300
     ball.show_instancer_for_render = False  # Visibility > Show Emitter off in renders: Cycles leaves it out
     hidden, _passes, _seconds = engine_check.render(scene, tmp_path / "emitter.exr")
-    assert hidden[..., 3].max() == 0.0
+    ball.hide_render = True
+    without, _passes, _seconds = engine_check.render(scene, tmp_path / "without.exr")
+    assert np.array_equal(hidden, without) and (hidden[..., 3] > 0.5).sum() > 20
 
 
 def test_light_linking_receivers_are_cycles_light_sets(scene, tmp_path):

@@ -116,6 +116,9 @@ def read_frame(depsgraph: bpy.types.Depsgraph, geometry_changed: set | None, cha
             continue
         if not inst.is_instance and inst.show_particles:
             problems.extend(_hair(obj))
+        if obj.is_shadow_catcher:
+            problems.append(f"Object {obj.original.name!r} is a shadow catcher: not drawn as one, it is lit as any "
+                            "object")
         if not inst.show_self:  # an instancer or emitter that does not show itself in renders
             continue
         mesh = obj.data if obj.type == "MESH" else _converted(obj)
