@@ -68,6 +68,62 @@ def sample_offsets(count: int) -> np.ndarray:
     return np.stack([x, y + 0.5 / count], axis=1) - 0.5
 
 
+def _radical_inverse(index: np.ndarray, base: int) -> np.ndarray:
+    value, scale, rest = np.zeros(len(index)), 1.0 / base, index.copy()
+    while rest.any():
+        value += scale * (rest % base)
+        rest //= base
+        scale /= base
+    return value
+
+
+def lens_points(count: int, blades: int = 0, rotation: float = 0.0, ratio: float = 1.0) -> np.ndarray:
+    """``count`` points (count, 2) on an aperture of radius 1, camera x and
+    y, spread as the accumulation buffer spreads them (the Red Book's depth
+    of field): the centre for one sample, else a Halton set in bases 3 and
+    5 (apart from the pixel offsets' bases) mapped as Cycles maps its lens
+    samples (``kernel/camera/camera.h``): a disk (``sample_uniform_disk``,
+    concentric), or with 3 blades or more a regular polygon rotated by
+    ``rotation`` (``regular_polygon_sample``); x divided by ``ratio``."""
+    if count < 1:
+        raise ValueError(f"samples must be at least 1, got {count}")
+    if count == 1:
+        return np.zeros((1, 2))
+    index = np.arange(count)
+    u, v = _radical_inverse(index + 1, 3), _radical_inverse(index + 1, 5)
+    if blades >= 3:
+        corner = np.floor(u * blades)
+        u = np.sqrt(u * blades - corner)
+        v, u = v * u, 1.0 - u
+        angle = math.pi / blades
+        px, py = (u + v) * math.cos(angle), (u - v) * math.sin(angle)
+        turn = rotation + corner * 2.0 * math.pi / blades
+        points = np.stack([np.cos(turn) * px - np.sin(turn) * py, np.sin(turn) * px + np.cos(turn) * py], axis=1)
+    else:
+        a, b = 2.0 * u - 1.0, 2.0 * v - 1.0  # Shirley's concentric map
+        wide = np.abs(a) > np.abs(b)
+        radius = np.where(wide, a, b)
+        safe = np.where(radius == 0.0, 1.0, radius)
+        phi = np.where(wide, (math.pi / 4.0) * b / safe, math.pi / 2.0 - (math.pi / 4.0) * a / safe)
+        points = np.stack([radius * np.cos(phi), radius * np.sin(phi)], axis=1)
+    points[:, 0] /= ratio if ratio > 0.0 and math.isfinite(ratio) else 1.0
+    return points
+
+
+def through_lens(matrix: np.ndarray, lens: Sequence[float], focus: float) -> np.ndarray:
+    """The projection ``matrix`` (of camera space) seen from the point
+    ``lens`` (camera x, y) of the aperture: the eye moved there and the
+    frustum sheared so that the plane ``focus`` in front of the camera
+    stays where it was (the Red Book's ``accPerspective``), which is the
+    thin lens's ray through that point to the focal plane.  The depth along
+    the view axis is unchanged."""
+    lx, ly = float(lens[0]), float(lens[1])
+    shear = np.eye(4)
+    shear[0, 2], shear[0, 3] = -lx / focus, -lx
+    shear[1, 2], shear[1, 3] = -ly / focus, -ly
+    return np.asarray(matrix, float) @ shear
+
+
 def view_axis(camera_matrix: np.ndarray) -> np.ndarray:
     """The camera's backward axis (its +Z), unit: the view vector of an
     infinite viewer."""

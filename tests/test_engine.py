@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 import bpy
+import mathutils
 import numpy as np
 import pytest
 
@@ -788,9 +789,10 @@ def test_texture_alpha_is_read_as_cycles_reads_it(ff, tmp_path, case):
     if mode is not None:
         bpy.data.materials["Material"].fixed_function.texture_mode = mode
         bpy.ops.fixed_function.sync()
-    errors = engine_check.cycles_errors(scene, tmp_path, jump=0.02 if params.get("interpolation") == "Closest" else None)
+    closest = params.get("interpolation") == "Closest"
+    errors = engine_check.cycles_errors(scene, tmp_path, jump=0.02 if closest else None)
     print(f"{case}: max {errors['max']:.2e} over {errors['interior']} pixels")
-    assert errors["interior"] > (150 if params.get("interpolation") == "Closest" else 300)
+    assert errors["interior"] > (150 if closest else 300)
     assert errors["over_bound"] == 0, errors["excess"]
     assert not _report().problems
     checked = engine_check.check_frame(scene, errors["image"], harness.read_exr_passes(tmp_path / "engine.exr"))
@@ -825,7 +827,8 @@ def test_each_setting_not_drawn_is_one_line(scene, tmp_path):
     hair.settings.count = 10
     catcher.is_shadow_catcher = True
     expected = ["Motion blur is not drawn: each object is drawn where it is at the frame",
-                "Camera 'Camera' has depth of field: not drawn, everything is in focus",
+                "Camera 'Camera' has depth of field: one sample sees through the lens's centre, everything in focus "
+                "(raise Samples to draw it)",
                 "Light 'Sun' has a blocker collection (shadow linking): not drawn, the engine casts no shadows",
                 f"Object 'Ball' has hair (particle system {hair.name!r}): not drawn",
                 "Object 'Ground' is a shadow catcher: not drawn as one, it is lit as any object"]
@@ -900,3 +903,46 @@ def test_light_linking_receivers_are_cycles_light_sets(scene, tmp_path):
     for name, ball in balls.items():
         assert (interior & (index == ball.pass_index)).sum() > 150, name
     assert np.all(error[interior] <= bound[interior]), error[interior].max()
+
+
+def test_depth_of_field_averages_the_lens_as_the_oracle_does(scene, tmp_path):
+    """Depth of field by the accumulation buffer: with 8 samples each pass
+    looks through its own point of the aperture (Cycles' thin lens: radius
+    focal length / 2 f-stop, the focus object's distance).  The reference:
+    the oracle's pinhole camera put at that lens point, its frame shifted
+    so the focal plane stays, at that sample's pixel offset, averaged.  The
+    sphere in focus stays sharp, the one before it is blurred."""
+    from bl_ext.user_default.fixed_function.core import projection
+    camera = scenes.add_camera(scene, location=(0.0, -8.0, 0.0), lens=50)
+    material = scenes.ff_material("Balls", diffuse=(0.7, 0.5, 0.3), specular=(0.5, 0.5, 0.5), shininess=20.0)
+    focused = scenes.add_sphere(scene, material, location=(-0.9, 0.0, 0.0), radius=0.7, segments=24, rings=12)
+    scenes.add_sphere(scene, material, location=(1.0, -4.5, 0.0), radius=0.35, segments=24, rings=12)
+    scenes.add_light(scene, "POINT", (1.0, -5.0, 2.0), color=(1.0, 0.9, 0.8))
+    harness.configure_exact_render(scene, 64, 40)
+    scene.fixed_function_render.samples = 8
+    camera.data.dof.use_dof, camera.data.dof.focus_object, camera.data.dof.aperture_fstop = True, focused, 0.15
+    image, passes, _seconds = engine_check.render(scene, tmp_path / "dof.exr")
+    assert not _report().problems, _report().problems
+    offsets, (lens, focus) = projection.sample_offsets(8), (projection.lens_points(8), 8.0)
+    radius = 50e-3 / (2.0 * 0.15)
+    frame = np.array([tuple(c) for c in camera.data.view_frame(scene=scene)])
+    width = (frame[0, 0] - frame[3, 0]) / -frame[0, 2]  # the frame's width at distance 1
+    colours, coverages = [], []
+    home = camera.matrix_world.copy()
+    for offset, point in zip(offsets, lens * radius):
+        camera.matrix_world = home @ mathutils.Matrix.Translation((point[0], point[1], 0.0))
+        camera.data.shift_x, camera.data.shift_y = -point[0] / (focus * width), -point[1] / (focus * width)
+        bpy.context.view_layer.update()
+        errors = engine_check.oracle_errors(scene, image, passes, offsets=np.array([offset]))
+        colours.append(errors["reference"])
+        coverages.append(errors["coverage"])
+    reference, coverage = np.mean(colours, axis=0), np.mean(coverages, axis=0)
+    every = np.all(np.array(coverages) == 1.0, axis=0)
+    h, w = every.shape
+    padded = np.pad(every, 1)
+    inside = np.all([padded[dy:dy + h, dx:dx + w] for dy in range(3) for dx in range(3)], axis=0)
+    error = np.abs(image[..., :3] - reference).max(axis=-1)
+    assert inside.sum() > 200 and error[inside].max() <= PIXEL_BOUND, error[inside].max()
+    blurred = (coverage > 0.0) & (coverage < 1.0)
+    assert blurred[:, 32:].sum() > 3 * blurred[:, :32].sum() > 0  # the near sphere is out of focus
+    assert np.mean(np.abs(image[..., 3] - coverage)[blurred] <= 1e-6) > 0.9

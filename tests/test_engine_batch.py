@@ -94,6 +94,7 @@ def test_what_the_engine_does_not_draw_is_in_the_json(ff, tmp_path):
     assert result.returncode == 0, result.stderr
     warnings = json.loads(result.stdout)["warnings"]
     for line in ("Motion blur is not drawn: each object is drawn where it is at the frame",
-                 "Camera 'Camera' has depth of field: not drawn, everything is in focus"):
+                 "Camera 'Camera' has depth of field: one sample sees through the lens's centre, everything in "
+                 "focus (raise Samples to draw it)"):
         assert warnings.count(line) == 1, warnings
         assert result.stderr.count(f"warning: {line}") == 1, result.stderr

@@ -253,3 +253,31 @@ def test_one_sample_is_the_pixel_centre_more_fill_the_pixel(ff):
     shifted = projection.jittered(m, (0.25, -0.5), 100, 50)
     assert np.allclose(shifted @ [0.005, -0.02, 0.0, 1.0], [0.0, 0.0, 0.0, 1.0])
     assert math.isclose(np.linalg.det(shifted), 1.0)
+
+
+def test_lens_points_fill_the_aperture_and_keep_the_focal_plane(ff):
+    """One sample looks through the lens's centre; more spread evenly over
+    the unit disk, or over a regular polygon of that many blades inscribed
+    in it (Cycles' bokeh), squeezed in x by the ratio.  Seen from any lens point, a
+    point on the focal plane projects where the pinhole camera puts it."""
+    projection = _core()[5]
+    assert np.array_equal(projection.lens_points(1), [[0.0, 0.0]])
+    disk = projection.lens_points(256)
+    radius = np.hypot(*disk.T)
+    assert np.all(radius <= 1.0) and len({tuple(p) for p in disk}) == 256
+    assert np.all(np.abs(disk.mean(axis=0)) < 0.02) and abs(np.mean(radius <= np.sqrt(0.5)) - 0.5) < 0.05
+    hexagon = projection.lens_points(256, blades=6, rotation=0.3)
+    angle = np.arctan2(hexagon[:, 1], hexagon[:, 0]) - 0.3  # an edge's middle at the rotation, corners beside
+    edge = np.cos(math.pi / 6) / np.cos(((angle + math.pi / 6) % (math.pi / 3)) - math.pi / 6)  # its boundary
+    assert np.all(np.hypot(*hexagon.T) <= edge + 1e-9) and np.hypot(*hexagon.T).max() > 0.9
+    squeezed = projection.lens_points(64, ratio=2.0)
+    assert np.allclose(squeezed[:, 0] * 2.0, projection.lens_points(64)[:, 0])
+    p = projection.projection([(0.5, 0.3, -1.0), (0.5, -0.3, -1.0), (-0.5, -0.3, -1.0), (-0.5, 0.3, -1.0)],
+                              False, 0.1, 100.0)
+    for point in ((0.2, -0.1, -5.0, 1.0), (-1.0, 0.4, -5.0, 1.0)):
+        pinhole = p @ point
+        for lens in disk[:8] * 0.3:
+            seen = projection.through_lens(p, lens, 5.0) @ point
+            assert np.allclose(seen[:2] / seen[3], pinhole[:2] / pinhole[3]) and np.isclose(seen[3], pinhole[3])
+    near = projection.through_lens(p, (0.3, 0.0), 5.0) @ (0.0, 0.0, -1.0, 1.0)
+    assert near[0] / near[3] < 0.0  # nearer than the focus: seen from the right, it moves left

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
-from ...core.projection import projection
+from ...core.projection import lens_points, projection
 
 
 @dataclass
@@ -47,3 +47,26 @@ def viewport_view(view_matrix, window_matrix) -> View:
     ``window_matrix``)."""
     view = np.array(view_matrix, float)
     return View(np.linalg.inv(view), view, np.array(window_matrix, float))
+
+
+def aperture(camera: bpy.types.Object, count: int) -> tuple[np.ndarray, float] | None:
+    """Where each of ``count`` samples looks through the lens, (count, 2)
+    in camera x and y, and the focus distance, for ``camera`` (evaluated)
+    with depth of field; None without.  Cycles' thin lens
+    (``blender/camera.cpp``): the aperture's radius is the focal length
+    over twice the f-stop (in metres; 1 / (2 f-stop) orthographic), the
+    focus the distance along the view axis to the focus object, else the
+    focus distance."""
+    data = camera.data
+    dof = data.dof
+    if not dof.use_dof:
+        return None
+    fstop = max(float(dof.aperture_fstop), 1e-5)
+    radius = 1.0 / (2.0 * fstop) if data.type == "ORTHO" else float(data.lens) * 1e-3 / (2.0 * fstop)
+    focus = float(dof.focus_distance)
+    if dof.focus_object is not None:
+        to_focus = np.linalg.inv(np.array(camera.matrix_world, float)) @ np.array(dof.focus_object.matrix_world, float)
+        focus = abs(float(to_focus[2, 3]))
+    blades = int(dof.aperture_blades) if dof.aperture_blades >= 3 else 0
+    points = lens_points(count, blades, float(dof.aperture_rotation), float(dof.aperture_ratio)) * radius
+    return points, max(focus, 1e-6)

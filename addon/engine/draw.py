@@ -20,7 +20,7 @@ import gpu
 import numpy as np
 
 from ...core import plan
-from ...core.projection import jittered, normal_matrix, view_axis
+from ...core.projection import jittered, normal_matrix, through_lens, view_axis
 from ...core.raster import FRAME_BLOCK, MATERIAL_BLOCK, OBJECT_BLOCK, SAMPLER
 from .meshes import MeshCache, Uploaded
 from .programs import Program, ProgramCache
@@ -119,12 +119,15 @@ class Renderer:
     # -- drawing ------------------------------------------------------------
 
     def draw(self, prepared: Prepared, camera_matrix: np.ndarray, view: np.ndarray, projection: np.ndarray,
-             width: int, height: int, offsets: np.ndarray, should_stop=lambda: False, with_depth: bool = True
-             ) -> tuple[np.ndarray, np.ndarray | None]:
+             width: int, height: int, offsets: np.ndarray, should_stop=lambda: False, with_depth: bool = True,
+             lens: tuple[np.ndarray, float] | None = None) -> tuple[np.ndarray, np.ndarray | None]:
         """The frame seen through ``view`` and ``projection`` (world to eye,
         eye to clip; ``camera_matrix`` the viewer's world matrix): colour
         (H, W, 4) and, ``with_depth``, depth (H, W), row 0 at the bottom,
-        averaged over the sub-pixel ``offsets`` (the depth: the nearest)."""
+        averaged over the sub-pixel ``offsets`` (the depth: the nearest).
+        With ``lens`` (a point of the aperture per offset, and the focus
+        distance: ``camera.aperture``), each sample looks through its own
+        point of the lens: depth of field, by the accumulation buffer."""
         start = time.perf_counter()
         colour = np.zeros((height, width, 4), np.float64) if len(offsets) > 1 else None
         depth = np.full((height, width), np.inf, np.float32) if with_depth else None
@@ -133,7 +136,13 @@ class Renderer:
             if should_stop():
                 break
             t0 = time.perf_counter()
-            self.draw_target(prepared, camera_matrix, view, projection, width, height, offset, numbers=number == 0)
+            sample_projection, eye = projection, None
+            if lens is not None:
+                points, focus = lens
+                sample_projection = through_lens(projection, points[number], focus)
+                eye = camera_matrix @ _translation(points[number])
+            self.draw_target(prepared, camera_matrix, view, sample_projection, width, height, offset,
+                             numbers=number == 0, eye=eye)
             t1 = time.perf_counter()
             sample, sample_depth = self.read_target(with_depth)
             t2 = time.perf_counter()
@@ -155,15 +164,18 @@ class Renderer:
         return colour, depth
 
     def draw_target(self, prepared: Prepared, camera_matrix: np.ndarray, view: np.ndarray, projection: np.ndarray,
-                    width: int, height: int, offset=(0.0, 0.0), numbers: bool = True) -> gpu.types.GPUTexture:
+                    width: int, height: int, offset=(0.0, 0.0), numbers: bool = True,
+                    eye: np.ndarray | None = None) -> gpu.types.GPUTexture:
         """Draw one sample into the float target (``numbers``: write the
-        objects' and materials' buffers first); its colour texture."""
+        objects' and materials' buffers first; ``eye``: the viewer's world
+        matrix where it sees from another point, a point of the lens);
+        its colour texture."""
         frame = prepared.frame
         if numbers:
             self._write_objects(frame)
             self._write_materials(prepared, camera_matrix)
         framebuffer, colour_texture, _depth = self._framebuffer(width, height)
-        self._write_frame(view, jittered(projection, offset, width, height), camera_matrix)
+        self._write_frame(view, jittered(projection, offset, width, height), camera_matrix if eye is None else eye)
         with framebuffer.bind():
             framebuffer.clear(color=frame.background, depth=1.0)
             gpu.state.depth_test_set("LESS_EQUAL")
@@ -249,6 +261,13 @@ class Renderer:
 def _first_line(error: Exception) -> str:
     lines = str(error).strip().splitlines()
     return lines[0] if lines else ""
+
+
+def _translation(point) -> np.ndarray:
+    """A move by ``point`` (x, y) in the camera's own plane."""
+    move = np.eye(4)
+    move[:2, 3] = point
+    return move
 
 
 def _column_major(matrix: np.ndarray) -> np.ndarray:

@@ -17,7 +17,7 @@ import numpy as np
 
 from ...core.projection import sample_offsets
 from . import report as report_module
-from .camera import camera_view, render_size
+from .camera import aperture, camera_view, render_size
 from .draw import Renderer
 from .report import EngineReport, describe
 from .scene import read_frame, updated_ids
@@ -81,8 +81,9 @@ def render(engine: bpy.types.RenderEngine, depsgraph: bpy.types.Depsgraph) -> En
     if scene.render.use_border:
         frame.problems.append("Render Region is not drawn apart: the whole frame is rendered")
     with_depth = depsgraph.view_layer.use_pass_z
+    offsets = sample_offsets(samples(scene))
     colour, depth = draws.draw(prepared, view.camera_matrix, view.view, view.projection, width, height,
-                               sample_offsets(samples(scene)), engine.test_break, with_depth)
+                               offsets, engine.test_break, with_depth, aperture(camera, len(offsets)))
     t0 = time.perf_counter()
     _write(engine, depsgraph, colour, depth, state.timings)
     state.timings.update(prepared.timings, result=time.perf_counter() - t0)

@@ -170,13 +170,17 @@ class _CameraRays:
 
 
 def not_drawn(scene: bpy.types.Scene) -> list[str]:
-    """The scene's settings the engine does not draw: one line each."""
+    """The scene's settings the engine does not draw: one line each (depth
+    of field is drawn through several samples, not one)."""
     lines = []
     if scene.render.use_motion_blur:
         lines.append("Motion blur is not drawn: each object is drawn where it is at the frame")
     camera = scene.camera
-    if camera is not None and camera.type == "CAMERA" and camera.data.dof.use_dof:
-        lines.append(f"Camera {camera.name!r} has depth of field: not drawn, everything is in focus")
+    settings = getattr(scene, "fixed_function_render", None)
+    if camera is not None and camera.type == "CAMERA" and camera.data.dof.use_dof and \
+            (settings is None or settings.samples < 2):
+        lines.append(f"Camera {camera.name!r} has depth of field: one sample sees through the lens's centre, "
+                     "everything in focus (raise Samples to draw it)")
     return lines
 
 
