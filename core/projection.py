@@ -110,6 +110,22 @@ def lens_points(count: int, blades: int = 0, rotation: float = 0.0, ratio: float
     return points
 
 
+def shutter_times(count: int, shutter: float, position: str = "CENTER") -> np.ndarray:
+    """When each of ``count`` samples is drawn, in frames from the frame
+    (count,): stratified over the shutter (``shutter`` frames long, open
+    around the frame for CENTER, from it for START, up to it for END, as
+    Cycles places it), in an order apart from the pixel offsets' (the
+    radical inverse in base 7 ranks them).  One sample: the frame itself."""
+    if count < 1:
+        raise ValueError(f"samples must be at least 1, got {count}")
+    if count == 1:
+        return np.zeros(1)
+    order = np.argsort(_radical_inverse(np.arange(count) + 1, 7), kind="stable")
+    fraction = (np.argsort(order, kind="stable") + 0.5) / count
+    start = {"START": 0.0, "END": -1.0}.get(position, -0.5)
+    return (start + fraction) * max(float(shutter), 0.0)
+
+
 def through_lens(matrix: np.ndarray, lens: Sequence[float], focus: float) -> np.ndarray:
     """The projection ``matrix`` (of camera space) seen from the point
     ``lens`` (camera x, y) of the aperture: the eye moved there and the

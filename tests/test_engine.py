@@ -826,7 +826,7 @@ def test_each_setting_not_drawn_is_one_line(scene, tmp_path):
     hair.settings.type = "HAIR"
     hair.settings.count = 10
     catcher.is_shadow_catcher = True
-    expected = ["Motion blur is not drawn: each object is drawn where it is at the frame",
+    expected = ["Motion blur: one sample draws the frame's instant, nothing blurred (raise Samples to draw it)",
                 "Camera 'Camera' has depth of field: one sample sees through the lens's centre, everything in focus "
                 "(raise Samples to draw it)",
                 "Light 'Sun' has a blocker collection (shadow linking): not drawn, the engine casts no shadows",
@@ -945,4 +945,44 @@ def test_depth_of_field_averages_the_lens_as_the_oracle_does(scene, tmp_path):
     assert inside.sum() > 200 and error[inside].max() <= PIXEL_BOUND, error[inside].max()
     blurred = (coverage > 0.0) & (coverage < 1.0)
     assert blurred[:, 32:].sum() > 3 * blurred[:, :32].sum() > 0  # the near sphere is out of focus
+    assert np.mean(np.abs(image[..., 3] - coverage)[blurred] <= 1e-6) > 0.9
+
+
+def test_motion_blur_averages_the_shutter_as_the_oracle_does(scene, tmp_path):
+    """Motion blur by the accumulation buffer: with 8 samples each pass is
+    the scene at its own time within the shutter (a full frame, centred on
+    the frame), the sphere keyframed across the image.  The reference: the
+    oracle at each sample's time and pixel offset, averaged.  The sphere is
+    smeared along its path, not across it."""
+    from bl_ext.user_default.fixed_function.core import projection
+    scenes.add_camera(scene, location=(0.0, -8.0, 0.0), lens=50)
+    material = scenes.ff_material("Ball", diffuse=(0.7, 0.5, 0.3), specular=(0.5, 0.5, 0.5), shininess=20.0)
+    ball = scenes.add_sphere(scene, material, radius=0.6, segments=24, rings=12, name="Ball")
+    for frame, x in ((1, -0.4), (3, 0.4)):
+        ball.location.x = x
+        ball.keyframe_insert("location", index=0, frame=frame)
+    scenes.add_light(scene, "POINT", (1.0, -5.0, 2.0), color=(1.0, 0.9, 0.8))
+    harness.configure_exact_render(scene, 64, 40)
+    scene.fixed_function_render.samples = 8
+    scene.render.use_motion_blur, scene.render.motion_blur_shutter = True, 1.0
+    scene.frame_set(2)
+    image, passes, _seconds = engine_check.render(scene, tmp_path / "blur.exr")
+    assert not _report().problems, _report().problems
+    assert scene.frame_current == 2 and scene.frame_subframe == 0.0
+    colours, coverages = [], []
+    for offset, when in zip(projection.sample_offsets(8), projection.shutter_times(8, 1.0)):
+        scene.frame_set(int(math.floor(2 + when)), subframe=2 + when - math.floor(2 + when))
+        errors = engine_check.oracle_errors(scene, image, passes, offsets=np.array([offset]))
+        colours.append(errors["reference"])
+        coverages.append(errors["coverage"])
+    scene.frame_set(2)
+    reference, coverage = np.mean(colours, axis=0), np.mean(coverages, axis=0)
+    every = np.all(np.array(coverages) == 1.0, axis=0)
+    h, w = every.shape
+    padded = np.pad(every, 1)
+    inside = np.all([padded[dy:dy + h, dx:dx + w] for dy in range(3) for dx in range(3)], axis=0)
+    error = np.abs(image[..., :3] - reference).max(axis=-1)
+    assert inside.sum() > 20 and error[inside].max() <= PIXEL_BOUND, error[inside].max()
+    blurred = (coverage > 0.0) & (coverage < 1.0)
+    assert blurred[h // 2].sum() > 2 * blurred[:, w // 2].sum() > 0  # smeared along x, the way it moves
     assert np.mean(np.abs(image[..., 3] - coverage)[blurred] <= 1e-6) > 0.9

@@ -82,8 +82,9 @@ def test_blenders_panels_are_shown_for_the_engine_and_given_back(ff, scene):
 
 def test_what_the_engine_does_not_draw_is_in_the_json(ff, tmp_path):
     """A file with motion blur and depth of field, rendered by the engine
-    through render.py: each setting not drawn is one warning on standard
-    error and in the JSON's warnings, once for the job."""
+    through render.py at one sample (which draws neither): each is one
+    warning on standard error and in the JSON's warnings, once for the
+    job."""
     bpy.ops.wm.read_homefile()
     scene = bpy.context.scene
     scene.render.use_motion_blur = True
@@ -93,7 +94,7 @@ def test_what_the_engine_does_not_draw_is_in_the_json(ff, tmp_path):
                   "out/f_#", "--json", "-", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     warnings = json.loads(result.stdout)["warnings"]
-    for line in ("Motion blur is not drawn: each object is drawn where it is at the frame",
+    for line in ("Motion blur: one sample draws the frame's instant, nothing blurred (raise Samples to draw it)",
                  "Camera 'Camera' has depth of field: one sample sees through the lens's centre, everything in "
                  "focus (raise Samples to draw it)"):
         assert warnings.count(line) == 1, warnings

@@ -10,12 +10,13 @@ frame changed.
 
 from __future__ import annotations
 
+import math
 import time
 
 import bpy
 import numpy as np
 
-from ...core.projection import sample_offsets
+from ...core.projection import sample_offsets, shutter_times
 from . import report as report_module
 from .camera import aperture, camera_view, render_size
 from .draw import Renderer
@@ -82,8 +83,11 @@ def render(engine: bpy.types.RenderEngine, depsgraph: bpy.types.Depsgraph) -> En
         frame.problems.append("Render Region is not drawn apart: the whole frame is rendered")
     with_depth = depsgraph.view_layer.use_pass_z
     offsets = sample_offsets(samples(scene))
-    colour, depth = draws.draw(prepared, view.camera_matrix, view.view, view.projection, width, height,
-                               offsets, engine.test_break, with_depth, aperture(camera, len(offsets)))
+    if scene.render.use_motion_blur and len(offsets) > 1:
+        colour, depth = _motion_blurred(engine, depsgraph, camera, offsets, width, height, with_depth)
+    else:
+        colour, depth = draws.draw(prepared, view.camera_matrix, view.view, view.projection, width, height,
+                                   offsets, engine.test_break, with_depth, aperture(camera, len(offsets)))
     t0 = time.perf_counter()
     _write(engine, depsgraph, colour, depth, state.timings)
     state.timings.update(prepared.timings, result=time.perf_counter() - t0)
@@ -91,6 +95,44 @@ def render(engine: bpy.types.RenderEngine, depsgraph: bpy.types.Depsgraph) -> En
     state.compiled = [(describe(key), seconds) for key, seconds in draws.programs.compiled[compiled:]]
     state.timings["total"] = time.perf_counter() - start
     return _finish(engine, state)
+
+
+def _motion_blurred(engine: bpy.types.RenderEngine, depsgraph: bpy.types.Depsgraph, camera: bpy.types.Object,
+                    offsets: np.ndarray, width: int, height: int, with_depth: bool
+                    ) -> tuple[np.ndarray, np.ndarray | None]:
+    """Motion blur as GL's accumulation buffer drew it: each sample is the
+    scene evaluated at its own time within the shutter
+    (``shutter_times``), drawn at its own pixel offset (and lens point),
+    and the samples averaged (the depth: the nearest).  The frame is
+    evaluated at its own time again afterwards."""
+    scene = depsgraph.scene
+    frame, subframe = scene.frame_current, scene.frame_subframe
+    times = shutter_times(len(offsets), scene.render.motion_blur_shutter, scene.render.motion_blur_position)
+    draws = renderer()
+    total = np.zeros((height, width, 4), np.float64)
+    depth = np.full((height, width), np.inf, np.float32) if with_depth else None
+    drawn = 0
+    try:
+        for number, when in enumerate(times):
+            if engine.test_break():
+                break
+            whole = math.floor(frame + subframe + when)
+            engine.frame_set(whole, frame + subframe + when - whole)
+            geometry, anything = updated_ids(depsgraph)
+            prepared = draws.prepare(read_frame(depsgraph, geometry, anything))
+            seen = camera.original.evaluated_get(depsgraph)
+            view, _problem = camera_view(seen, scene)
+            lens = aperture(seen, len(offsets))
+            sample, sample_depth = draws.draw(prepared, view.camera_matrix, view.view, view.projection, width,
+                                              height, offsets[number:number + 1], with_depth=with_depth,
+                                              lens=None if lens is None else (lens[0][number:number + 1], lens[1]))
+            total += sample
+            drawn += 1
+            if with_depth:
+                depth = np.minimum(depth, sample_depth)
+    finally:
+        engine.frame_set(frame, subframe)
+    return (total / max(drawn, 1)).astype(np.float32), depth
 
 
 def _write(engine: bpy.types.RenderEngine, depsgraph: bpy.types.Depsgraph, colour: np.ndarray,

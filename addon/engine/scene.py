@@ -170,15 +170,16 @@ class _CameraRays:
 
 
 def not_drawn(scene: bpy.types.Scene) -> list[str]:
-    """The scene's settings the engine does not draw: one line each (depth
-    of field is drawn through several samples, not one)."""
+    """The scene's settings the engine does not draw: one line each (motion
+    blur and depth of field are drawn through several samples, not one)."""
     lines = []
-    if scene.render.use_motion_blur:
-        lines.append("Motion blur is not drawn: each object is drawn where it is at the frame")
-    camera = scene.camera
     settings = getattr(scene, "fixed_function_render", None)
-    if camera is not None and camera.type == "CAMERA" and camera.data.dof.use_dof and \
-            (settings is None or settings.samples < 2):
+    one_sample = settings is None or settings.samples < 2
+    if scene.render.use_motion_blur and one_sample:
+        lines.append("Motion blur: one sample draws the frame's instant, nothing blurred (raise Samples to "
+                     "draw it)")
+    camera = scene.camera
+    if camera is not None and camera.type == "CAMERA" and camera.data.dof.use_dof and one_sample:
         lines.append(f"Camera {camera.name!r} has depth of field: one sample sees through the lens's centre, "
                      "everything in focus (raise Samples to draw it)")
     return lines
