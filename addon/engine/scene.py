@@ -116,9 +116,11 @@ def read_frame(depsgraph: bpy.types.Depsgraph, geometry_changed: set | None, cha
             continue
         if not inst.is_instance and inst.show_particles:
             problems.extend(_hair(obj))
-        if obj.is_shadow_catcher:
-            problems.append(f"Object {obj.original.name!r} is a shadow catcher: not drawn as one, it is lit as any "
-                            "object")
+        catcher = obj if obj.is_shadow_catcher else inst.parent if inst.is_instance and inst.parent is not None \
+            and inst.parent.is_shadow_catcher else None  # Cycles: the object's setting or its instancer's
+        if catcher is not None:
+            problems.append(f"Object {catcher.original.name!r} is a shadow catcher: not drawn as one, it is lit as "
+                            "any object")
         if not inst.show_self:  # an instancer or emitter that does not show itself in renders
             continue
         mesh = obj.data if obj.type == "MESH" else _converted(obj)
@@ -134,6 +136,7 @@ def read_frame(depsgraph: bpy.types.Depsgraph, geometry_changed: set | None, cha
             ("Mesh", getattr(getattr(mesh, "original", None), "name_full", "")) in geometry_changed
         colour = tuple(_finite(c, 1.0) for c in obj.color[:3])
         frame.objects.append(ObjectDraw(key, mesh, matrix, colour, slots, flagged, holdout=seen == HOLDOUT))
+    problems[:] = dict.fromkeys(problems)  # an instanced object's line once
     return frame
 
 
