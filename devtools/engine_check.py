@@ -146,8 +146,12 @@ def check_frame(scene, image: np.ndarray, passes: dict) -> dict:
     untextured = _untextured(pixel)
     notes = [f"material {name!r}: the engine draws it untextured ({why}), the node path textured: not compared"
              for name, why in untextured.items()]
+    linked = _light_linked(scene, pixel)
+    notes += [f"material {name!r}: light linking keeps {', '.join(map(repr, lights))} from some of its objects, "
+              "which the oracle lights: not compared" for name, lights in linked.items()]
+    left_out = {*untextured, *linked}
     for index, material in enumerate(pixel.blender_materials):
-        if material is not None and material.name in untextured:
+        if material is not None and material.name in left_out:
             pixel.materials[index] = None  # left out, as a material without fixed-function lighting
     materials = [m for m in pixel.blender_materials if m is not None]
     if not any(m.fixed_function.enabled and m.fixed_function.shade_model != "PIXEL" for m in materials):
@@ -156,7 +160,7 @@ def check_frame(scene, image: np.ndarray, passes: dict) -> dict:
     if any(t is not None for t in pixel.textures):  # sampled where the rays through the pixel centres meet
         texture = texture_input(pixel, oracle.cast_camera_rays(pixel.mesh, pixel.camera, np.array([[0.5, 0.5]])))
     vertex_scene = vertex_adapter.vertex_scene(scene)
-    vertex_scene.materials = [None if m is not None and m.name in untextured else params
+    vertex_scene.materials = [None if m is not None and m.name in left_out else params
                               for m, params in zip(vertex_scene.blender_materials, vertex_scene.materials)]
     reference = vertex_scene.render(texture=texture)
     hit = image[..., 3] > 0.5
@@ -184,6 +188,31 @@ def _untextured(reference: oracle_adapter.OracleScene) -> dict[str, str]:
         if why is not None:
             found[material.name] = why
     return found
+
+
+def _light_linked(scene, reference: oracle_adapter.OracleScene) -> dict[str, list[str]]:
+    """The fixed-function materials on objects some light does not light
+    by light linking (which the engine follows and the oracle does not):
+    every one where a light's receiver collection includes objects (it
+    lights only those), else those on the objects it excludes; by name,
+    with the lights."""
+    lights = [o for o in scene.objects if o.type == "LIGHT" and getattr(o, "light_linking", None) is not None
+              and o.light_linking.receiver_collection is not None]
+    found: dict[str, list[str]] = {}
+    for light in lights:
+        collection = light.light_linking.receiver_collection
+        states = [e.light_linking.link_state for e in (*collection.collection_objects, *collection.collection_children)]
+        if not states:
+            continue
+        if "INCLUDE" in states:
+            users = [m for m in reference.blender_materials if m is not None]
+        else:
+            users = [slot.material for obj in collection.all_objects for slot in obj.material_slots
+                     if slot.material is not None]
+        for material in users:
+            if material.name not in found or light.name not in found[material.name]:
+                found.setdefault(material.name, []).append(light.name)
+    return {name: sorted(names) for name, names in found.items()}
 
 
 def _rms(errors: np.ndarray) -> float | None:

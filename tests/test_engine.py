@@ -903,6 +903,12 @@ def test_light_linking_receivers_are_cycles_light_sets(scene, tmp_path):
     for name, ball in balls.items():
         assert (interior & (index == ball.pass_index)).sum() > 150, name
     assert np.all(error[interior] <= bound[interior]), error[interior].max()
+    for light in lights:
+        light.hide_render = False
+    checked = engine_check.check_frame(scene, image, harness.read_exr_passes(tmp_path / "engine.exr"))
+    assert checked["interior"] == 0 and checked["notes"] == [  # --check: the oracle lights every object
+        "material 'Shared': light linking keeps 'Blue', 'Red' from some of its objects, which the oracle lights: "
+        "not compared"]
 
 
 def test_depth_of_field_averages_the_lens_as_the_oracle_does(scene, tmp_path):
