@@ -46,14 +46,19 @@ ATTRIBUTE_TYPES = {POSITION: "vec3", NORMAL: "vec3", COLOUR: "vec4", UV: "vec2",
 FRAME_BLOCK, OBJECT_BLOCK, MATERIAL_BLOCK = ("FFFrame", "ff_frame"), ("FFObject", "ff_object"), \
     ("FFMaterial", "ff_material")
 FRAME_STRUCT = "struct FFFrame { mat4 view_projection; mat4 view; vec4 eye; vec4 view_axis; };"
+#: An object's ``facing``: x -1 where its transform mirrors, y 1 where it is a holdout.
 OBJECT_STRUCT = "struct FFObject { mat4 model; mat4 normal_matrix; vec4 colour; vec4 facing; };"
 SAMPLER = "ff_image"
 #: Fragment outputs: the colour, and the depth along the view axis (Blender's Depth pass).
 COLOUR_OUT, DEPTH_OUT = "ff_out_colour", "ff_out_depth"
+#: Cycles' depth where a pixel sees nothing (the background, a holdout).
+NO_DEPTH = 1e10
 UV_VARYING = "v_uv"
 #: The face's front as Blender has it, whatever the transform (a mirroring
 #: one turns the winding the rasteriser sees).
 FACING = f"(gl_FrontFacing != ({OBJECT_BLOCK[1]}.facing.x < 0.0))"
+#: The object is a holdout (``facing.y`` 1): transparent black where it shows.
+HOLDOUT = f"({OBJECT_BLOCK[1]}.facing.y > 0.5)"
 
 
 @dataclass(frozen=True)
@@ -63,13 +68,17 @@ class TextureKey:
     Texture Color its colour (``colour``); an input it does not feed keeps
     its default (white, opaque).  ``srgb``: the texels are sRGB bytes as
     stored, interpolated as they are and the result converted to linear
-    (Cycles' compress-as-sRGB byte images), not each texel first."""
+    (Cycles' compress-as-sRGB byte images), not each texel first.
+    ``unassociate``: the texels hold colour times alpha, and the sample's
+    colour is divided by its alpha (unless 0 or 1) before that conversion,
+    as Cycles does where the Alpha output is read (``kernel/svm/image.h``)."""
 
     interpolation: str = "LINEAR"
     extension: str = "REPEAT"
     alpha: bool = False
     colour: bool = True
     srgb: bool = False
+    unassociate: bool = False
 
 
 @dataclass(frozen=True)
@@ -213,6 +222,8 @@ def _texture_feeds(key: DrawKey) -> tuple[list[str], dict[str, str]]:
     if key.texture.alpha:
         feeds[S.TEXTURE_ALPHA] = "ff_texel.a"
     sample = f"ff_sample({UV_VARYING})"
+    if key.texture.unassociate:
+        sample = f"ff_unassociate({sample})"
     if key.texture.srgb:
         sample = f"ff_srgb_to_linear({sample})"
     return [f"    vec4 ff_texel = {sample};"], feeds
@@ -236,7 +247,10 @@ def _world_normal(normal: str) -> str:
 
 
 def _fragment_end(colour: str) -> list[str]:
-    return [f"    {COLOUR_OUT} = vec4({colour}, 1.0);", f"    {DEPTH_OUT} = v_depth;"]
+    """The outputs: the lit colour, opaque, and the depth, or for a holdout
+    (``HOLDOUT``) transparent black and no depth, as Cycles writes it."""
+    return [f"    {COLOUR_OUT} = {HOLDOUT} ? vec4(0.0) : vec4({colour}, 1.0);",
+            f"    {DEPTH_OUT} = {HOLDOUT} ? {NO_DEPTH:.1e} : v_depth;"]
 
 
 def _per_pixel(key: DrawKey, program: MaterialProgram, block: UniformLayout,
@@ -359,4 +373,7 @@ def texture_functions(texture: TextureKey) -> str:
     spline = ("vec4 ff_spline(float t) { return vec4((((-1.0 / 6.0) * t + 0.5) * t - 0.5) * t + (1.0 / 6.0), "
               "((0.5 * t - 1.0) * t) * t + (2.0 / 3.0), ((-0.5 * t + 0.5) * t + 0.5) * t + (1.0 / 6.0), "
               "(1.0 / 6.0) * t * t * t); }")
-    return "\n".join([wrap, fetch, spline, *([srgb] if texture.srgb else []), f"vec4 ff_sample(vec2 uv) {{ {body} }}", ""])
+    # Cycles' svm_image_texture: the colour divided by an alpha other than 0 and 1
+    unassociate = "vec4 ff_unassociate(vec4 c) { return c.a != 0.0 && c.a != 1.0 ? vec4(c.rgb / c.a, c.a) : c; }"
+    return "\n".join([wrap, fetch, spline, *([srgb] if texture.srgb else []),
+                      *([unassociate] if texture.unassociate else []), f"vec4 ff_sample(vec2 uv) {{ {body} }}", ""])

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 import bpy
+import mathutils
 import numpy as np
 import pytest
 
@@ -675,3 +676,319 @@ def test_check_leaves_out_a_material_the_engine_draws_untextured(ff, tmp_path, s
     assert errors["interior"] == 0 and errors["materials"] == [], errors["materials"]
     (note,) = errors["notes"]
     assert note.startswith("material 'Material': the engine draws it untextured (") and note.endswith("not compared")
+
+
+# --------------------------------------------------------------------------
+# Visibility: camera rays, holdout, indirect only (as Cycles has them)
+
+
+def _layer_collection(scene, name: str, objects: list) -> bpy.types.LayerCollection:
+    collection = bpy.data.collections.new(name)
+    scene.collection.children.link(collection)
+    for obj in objects:
+        for owner in obj.users_collection:
+            owner.objects.unlink(obj)
+        collection.objects.link(obj)
+    return scene.view_layers[0].layer_collection.children[name]
+
+
+def test_camera_visibility_holdout_and_indirect_only_are_cycles(scene, tmp_path):
+    """A back plane behind: an object with Visibility > Camera off, and one
+    in an Indirect Only collection, are not drawn (the plane shows
+    through); an object Holdout and one in a Holdout collection are
+    transparent black (alpha 0, colour 0, Depth 1e10) and hide the plane
+    behind them; a collection instance whose instancer is camera-invisible
+    is not drawn, one whose instancer is a holdout is one; a vertex
+    instancer that does not show itself in renders draws its instances
+    only.  All as Cycles renders the node path, with an opaque film."""
+    scenes.add_camera(scene, location=(0.0, -9.0, 0.0), target=(0.0, 0.0, 0.0), lens=40)
+    wall = scenes.ff_material("Wall", diffuse=(0.6, 0.6, 0.5), specular=(0.3, 0.3, 0.3), shininess=12.0)
+    balls = scenes.ff_material("Balls", diffuse=(0.8, 0.2, 0.1))
+    scenes.add_plane(scene, wall, location=(0.0, 2.0, 0.0), size=14.0, name="Back").rotation_euler = \
+        (math.pi / 2, 0.0, 0.0)
+    placed = {}
+    for name, x, z in (("Seen", -2.4, 1.2), ("Camera off", 0.0, 1.2), ("Holdout", 2.4, 1.2),
+                       ("In holdout", -2.4, -1.2), ("Indirect", 0.0, -1.2), ("Source ball", 2.4, -1.2)):
+        placed[name] = scenes.add_sphere(scene, balls, location=(x, 0.0, z), radius=0.8, segments=16, rings=8,
+                                         name=name)
+    placed["Camera off"].visible_camera = False
+    placed["Holdout"].is_holdout = True
+    _layer_collection(scene, "Holdouts", [placed["In holdout"]]).holdout = True
+    _layer_collection(scene, "Indirects", [placed["Indirect"]]).indirect_only = True
+    source = _layer_collection(scene, "Source", [placed["Source ball"]])
+    source.exclude = True
+    for name, offset, flag in (("Hidden instancer", (-2.4, -0.5, 0.0), "visible_camera"),
+                               ("Holdout instancer", (0.0, -0.5, 0.0), "is_holdout")):
+        instancer = bpy.data.objects.new(name, None)
+        instancer.instance_type, instancer.instance_collection = "COLLECTION", source.collection
+        instancer.location = offset
+        setattr(instancer, flag, flag == "is_holdout")
+        scene.collection.objects.link(instancer)
+    verts = scenes.add_plane(scene, balls, location=(0.0, -0.5, 0.0), size=1.2, name="Vertex instancer")
+    verts.rotation_euler = (math.pi / 2, 0.0, 0.0)
+    verts.instance_type, verts.show_instancer_for_render = "VERTS", False
+    scenes.add_sphere(scene, balls, radius=0.2, segments=12, rings=6, name="On each vertex").parent = verts
+    scenes.add_light(scene, "POINT", (1.0, -4.0, 3.0), color=(1.0, 0.9, 0.8))
+    harness.configure_exact_render(scene, 96, 64)
+    scene.render.film_transparent = False
+    for layer in scene.view_layers:
+        layer.use_pass_z = True
+    errors = engine_check.cycles_errors(scene, tmp_path)
+    image, cycles = errors["image"], errors["cycles"]
+    assert errors["interior"] > 2000 and errors["over_bound"] == 0, errors["excess"]
+    assert errors["coverage_differs"] <= 10, errors["coverage_differs"]
+    holes = image[..., 3] == 0.0
+    assert holes.sum() > 3 * 150 and (cycles[holes, 3] < 0.5).mean() > 0.98  # the three holdouts' holes
+    assert np.all(image[holes] == 0.0) and np.all(cycles[holes & (cycles[..., 3] == 0.0)] == 0.0)
+    depth = engine_check.depth_pass(harness.read_exr_passes(tmp_path / "engine.exr"))
+    cycles_depth = engine_check.depth_pass(harness.read_exr_passes(tmp_path / "cycles.exr"))
+    assert np.all(depth[holes] == 1e10) and np.all(cycles_depth[holes & (cycles[..., 3] == 0.0)] == 1e10)
+    assert not _report().problems, _report().problems
+
+
+# Texture alpha: Cycles stores an image's colour premultiplied by its alpha
+# (associated) and divides it out again only where the Alpha output is linked
+
+
+TEXTURE_ALPHA_CASES = {
+    "byte sRGB, Color only (Modulate)": dict(),
+    "byte sRGB, Alpha linked, Modulate (read as unlinked)": dict(link_alpha=True),
+    "byte sRGB, Alpha linked, Decal": dict(link_alpha=True, mode="DECAL"),
+    "float, Color only": dict(float_buffer=True),
+    "float, Alpha linked, Decal": dict(float_buffer=True, link_alpha=True, mode="DECAL"),
+    "byte, Color only, channel packed": dict(alpha_mode="CHANNEL_PACKED"),
+    "byte, Alpha linked, Decal, channel packed": dict(alpha_mode="CHANNEL_PACKED", link_alpha=True, mode="DECAL"),
+    "byte, Alpha linked, Decal, alpha ignored": dict(alpha_mode="NONE", link_alpha=True, mode="DECAL"),
+    "byte, Alpha linked, Decal, premultiplied": dict(alpha_mode="PREMUL", link_alpha=True, mode="DECAL"),
+    "byte Non-Color, Alpha linked, Decal": dict(colorspace="Non-Color", link_alpha=True, mode="DECAL"),
+    "byte, Color only, Closest": dict(interpolation="Closest"),
+    "PNG file, Color only": dict(file="png"),
+    "PNG file, Alpha linked, Decal": dict(file="png", link_alpha=True, mode="DECAL"),
+    "EXR file, Alpha linked, Decal": dict(file="exr", float_buffer=True, link_alpha=True, mode="DECAL"),
+    "float, Alpha linked, Decal, Cubic": dict(float_buffer=True, link_alpha=True, mode="DECAL",
+                                              interpolation="Cubic"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(TEXTURE_ALPHA_CASES))
+def test_texture_alpha_is_read_as_cycles_reads_it(ff, tmp_path, case):
+    """Texels of alpha 0.05 to 1, each alpha mode, Color alone or Color and
+    Alpha linked (which Cycles sees linked only where the texture
+    environment reads it: Decal): the engine's frame is Cycles' node
+    path's."""
+    params = {"link_alpha": False, **TEXTURE_ALPHA_CASES[case]}
+    mode, file = params.pop("mode", None), params.pop("file", None)
+    scene = scenes.textured_startup_cube(alpha=0.05, **params)
+    if file is not None:  # the same texels in a file of its own, as an imported asset has them
+        node = next(n for n in bpy.data.materials["Material"].node_tree.nodes if n.bl_idname == "ShaderNodeTexImage")
+        packed = node.image
+        packed.filepath_raw = str(tmp_path / f"texels.{file}")
+        packed.file_format = "PNG" if file == "png" else "OPEN_EXR"
+        packed.save()
+        node.image = bpy.data.images.load(str(tmp_path / f"texels.{file}"))  # its alpha mode as Blender reads it
+    if mode is not None:
+        bpy.data.materials["Material"].fixed_function.texture_mode = mode
+        bpy.ops.fixed_function.sync()
+    closest = params.get("interpolation") == "Closest"
+    errors = engine_check.cycles_errors(scene, tmp_path, jump=0.02 if closest else None)
+    print(f"{case}: max {errors['max']:.2e} over {errors['interior']} pixels")
+    assert errors["interior"] > (150 if closest else 300)
+    assert errors["over_bound"] == 0, errors["excess"]
+    assert not _report().problems
+    checked = engine_check.check_frame(scene, errors["image"], harness.read_exr_passes(tmp_path / "engine.exr"))
+    assert checked["interior"] > 100 and checked["max"] <= PIXEL_BOUND  # --check's oracle reads it alike
+
+
+# --------------------------------------------------------------------------
+# Settings the engine does not draw: one line each, always
+
+
+def test_each_setting_not_drawn_is_one_line(scene, tmp_path):
+    """Motion blur, depth of field, a light's blocker collection, hair
+    particles and a shadow catcher: the frame renders (the catcher as
+    any object), and each is one line of the report,
+    every render (not only the first).  An emitter that does not show
+    itself in renders is not drawn."""
+    camera = scenes.add_camera(scene, location=(0.0, -6.0, 0.0))
+    ball = scenes.add_sphere(scene, scenes.ff_material("Ball"), segments=16, rings=8, name="Ball")
+    light = scenes.add_light(scene, "SUN", (1.0, -2.0, 3.0), name="Sun")
+    catcher = scenes.add_plane(scene, scenes.ff_material("Ground"), location=(1.6, 0.0, 0.0), size=0.8,
+                               name="Ground")
+    catcher.rotation_euler = (math.pi / 2, 0.0, 0.0)
+    harness.configure_exact_render(scene, 48, 32)
+    image, _passes, _seconds = engine_check.render(scene, tmp_path / "plain.exr")
+    assert not _report().problems, _report().problems
+    scene.render.use_motion_blur = True
+    camera.data.dof.use_dof = True
+    blockers = bpy.data.collections.new("Blockers")
+    light.light_linking.blocker_collection = blockers
+    hair = ball.modifiers.new("Hair", "PARTICLE_SYSTEM").particle_system
+    hair.settings.type = "HAIR"
+    hair.settings.count = 10
+    catcher.is_shadow_catcher = True
+    expected = ["Motion blur: one sample draws the frame's instant, nothing blurred (raise Samples to draw it)",
+                "Camera 'Camera' has depth of field: one sample sees through the lens's centre, everything in focus "
+                "(raise Samples to draw it)",
+                "Light 'Sun' has a blocker collection (shadow linking): not drawn, the engine casts no shadows",
+                f"Object 'Ball' has hair (particle system {hair.name!r}): not drawn",
+                "Object 'Ground' is a shadow catcher: not drawn as one, it is lit as any object"]
+    for _render in range(2):
+        drawn, _passes, _seconds = engine_check.render(scene, tmp_path / "settings.exr")
+        assert sorted(_report().problems) == sorted(expected)
+    assert np.abs(drawn - image).max() <= 1e-6 and (image[..., 3] > 0.5).sum() > 300
+    ball.show_instancer_for_render = False  # Visibility > Show Emitter off in renders: Cycles leaves it out
+    hidden, _passes, _seconds = engine_check.render(scene, tmp_path / "emitter.exr")
+    ball.hide_render = True
+    without, _passes, _seconds = engine_check.render(scene, tmp_path / "without.exr")
+    assert np.array_equal(hidden, without) and (hidden[..., 3] > 0.5).sum() > 20
+
+
+def test_light_linking_receivers_are_cycles_light_sets(scene, tmp_path):
+    """Light linking (Light > Light Linking > Receivers), as Blender's light
+    sets define it: a light whose receiver collection includes objects
+    lights only those (an object of a child collection takes the child's
+    state), one whose collection only excludes lights all but those, an
+    unlinked light lights all; one material shared by every object.  The
+    engine's frame is, object by object, Cycles' node path rendered with
+    exactly the lights that object receives."""
+    scenes.add_camera(scene, location=(0.0, -9.0, 0.0), target=(0.0, 0.0, 0.0), lens=40)
+    shared = scenes.ff_material("Shared", diffuse=(0.7, 0.7, 0.7), specular=(0.4, 0.4, 0.4), shininess=16.0,
+                                ambient=(0.2, 0.2, 0.2))
+    balls = {name: scenes.add_sphere(scene, shared, location=(x, 0.0, 0.0), radius=0.9, segments=24, rings=12,
+                                     name=name)
+             for name, x in (("Included", -3.0), ("In child", -1.0), ("Excluded", 1.0), ("Other", 3.0))}
+    red = scenes.add_light(scene, "POINT", (-1.0, -4.0, 2.0), color=(1.0, 0.3, 0.2), ambient=(0.2, 0.0, 0.0),
+                           name="Red")
+    blue = scenes.add_light(scene, "SUN", (1.0, -2.0, 2.0), color=(0.2, 0.4, 1.0), name="Blue")
+    scenes.add_light(scene, "POINT", (3.0, -5.0, -1.0), color=(0.3, 0.5, 0.3), name="Green")
+    includes, child, excludes = (bpy.data.collections.new(n) for n in ("Includes", "Child", "Excludes"))
+    includes.objects.link(balls["Included"])
+    includes.objects.link(balls["Excluded"])  # listed, then excluded: lit by neither Red nor Blue
+    includes.children.link(child)
+    child.objects.link(balls["In child"])
+    includes.collection_objects[1].light_linking.link_state = "EXCLUDE"
+    excludes.objects.link(balls["Excluded"])
+    excludes.collection_objects[0].light_linking.link_state = "EXCLUDE"
+    red.light_linking.receiver_collection = includes
+    blue.light_linking.receiver_collection = excludes
+    receives = {("Red", "Blue", "Green"): ("Included", "In child"), ("Green",): ("Excluded",),
+                ("Blue", "Green"): ("Other",)}
+    harness.configure_exact_render(scene, 120, 40)
+    for number, ball in enumerate(balls.values()):
+        ball.pass_index = number + 1
+    scene.view_layers[0].use_pass_object_index = True
+    image, _passes, _seconds = engine_check.render(scene, tmp_path / "engine.exr")
+    assert not _report().problems, _report().problems
+    reference, index = np.zeros_like(image), np.zeros(image.shape[:2])
+    lights = [o for o in scene.objects if o.type == "LIGHT"]
+    for lit, receivers in receives.items():
+        for light in lights:
+            light.hide_render = light.name not in lit
+        scene.render.engine = "CYCLES"
+        bpy.ops.fixed_function.sync()
+        passes, _seconds = harness.render_passes(scene, tmp_path / "cycles.exr")
+        cycles = harness.combined(passes)
+        pass_index = np.rint(next(v for k, v in passes.items() if k.endswith("Object Index"))[..., 0])
+        for name in receivers:
+            chosen = pass_index == balls[name].pass_index
+            reference[chosen], index[chosen] = cycles[chosen], balls[name].pass_index
+    padded = np.pad(index, 1, constant_values=-1)
+    h, w = index.shape
+    inside = np.all([padded[dy:dy + h, dx:dx + w] == index for dy in range(3) for dx in range(3)], axis=0)
+    interior = inside & (index > 0) & (image[..., 3] > 0.5)
+    error = np.abs(image[..., :3] - reference[..., :3]).max(axis=-1)
+    step = np.max([np.abs(np.roll(image[..., :3], shift, axis) - image[..., :3]).max(axis=-1)
+                   for shift in (1, -1) for axis in (0, 1)], axis=0)
+    bound = 1e-4 + (engine_check.CYCLES_OFFSET + 5e-4) * step
+    for name, ball in balls.items():
+        assert (interior & (index == ball.pass_index)).sum() > 150, name
+    assert np.all(error[interior] <= bound[interior]), error[interior].max()
+    for light in lights:
+        light.hide_render = False
+    checked = engine_check.check_frame(scene, image, harness.read_exr_passes(tmp_path / "engine.exr"))
+    assert checked["interior"] == 0 and checked["notes"] == [  # --check: the oracle lights every object
+        "material 'Shared': light linking keeps 'Blue', 'Red' from some of its objects, which the oracle lights: "
+        "not compared"]
+
+
+def test_depth_of_field_averages_the_lens_as_the_oracle_does(scene, tmp_path):
+    """Depth of field by the accumulation buffer: with 8 samples each pass
+    looks through its own point of the aperture (Cycles' thin lens: radius
+    focal length / 2 f-stop, the focus object's distance).  The reference:
+    the oracle's pinhole camera put at that lens point, its frame shifted
+    so the focal plane stays, at that sample's pixel offset, averaged.  The
+    sphere in focus stays sharp, the one before it is blurred."""
+    from bl_ext.user_default.fixed_function.core import projection
+    camera = scenes.add_camera(scene, location=(0.0, -8.0, 0.0), lens=50)
+    material = scenes.ff_material("Balls", diffuse=(0.7, 0.5, 0.3), specular=(0.5, 0.5, 0.5), shininess=20.0)
+    focused = scenes.add_sphere(scene, material, location=(-0.9, 0.0, 0.0), radius=0.7, segments=24, rings=12)
+    scenes.add_sphere(scene, material, location=(1.0, -4.5, 0.0), radius=0.35, segments=24, rings=12)
+    scenes.add_light(scene, "POINT", (1.0, -5.0, 2.0), color=(1.0, 0.9, 0.8))
+    harness.configure_exact_render(scene, 64, 40)
+    scene.fixed_function_render.samples = 8
+    camera.data.dof.use_dof, camera.data.dof.focus_object, camera.data.dof.aperture_fstop = True, focused, 0.15
+    image, passes, _seconds = engine_check.render(scene, tmp_path / "dof.exr")
+    assert not _report().problems, _report().problems
+    offsets, (lens, focus) = projection.sample_offsets(8), (projection.lens_points(8), 8.0)
+    radius = 50e-3 / (2.0 * 0.15)
+    frame = np.array([tuple(c) for c in camera.data.view_frame(scene=scene)])
+    width = (frame[0, 0] - frame[3, 0]) / -frame[0, 2]  # the frame's width at distance 1
+    colours, coverages = [], []
+    home = camera.matrix_world.copy()
+    for offset, point in zip(offsets, lens * radius):
+        camera.matrix_world = home @ mathutils.Matrix.Translation((point[0], point[1], 0.0))
+        camera.data.shift_x, camera.data.shift_y = -point[0] / (focus * width), -point[1] / (focus * width)
+        bpy.context.view_layer.update()
+        errors = engine_check.oracle_errors(scene, image, passes, offsets=np.array([offset]))
+        colours.append(errors["reference"])
+        coverages.append(errors["coverage"])
+    reference, coverage = np.mean(colours, axis=0), np.mean(coverages, axis=0)
+    every = np.all(np.array(coverages) == 1.0, axis=0)
+    h, w = every.shape
+    padded = np.pad(every, 1)
+    inside = np.all([padded[dy:dy + h, dx:dx + w] for dy in range(3) for dx in range(3)], axis=0)
+    error = np.abs(image[..., :3] - reference).max(axis=-1)
+    assert inside.sum() > 200 and error[inside].max() <= PIXEL_BOUND, error[inside].max()
+    blurred = (coverage > 0.0) & (coverage < 1.0)
+    assert blurred[:, 32:].sum() > 3 * blurred[:, :32].sum() > 0  # the near sphere is out of focus
+    assert np.mean(np.abs(image[..., 3] - coverage)[blurred] <= 1e-6) > 0.9
+
+
+def test_motion_blur_averages_the_shutter_as_the_oracle_does(scene, tmp_path):
+    """Motion blur by the accumulation buffer: with 8 samples each pass is
+    the scene at its own time within the shutter (a full frame, centred on
+    the frame), the sphere keyframed across the image.  The reference: the
+    oracle at each sample's time and pixel offset, averaged.  The sphere is
+    smeared along its path, not across it."""
+    from bl_ext.user_default.fixed_function.core import projection
+    scenes.add_camera(scene, location=(0.0, -8.0, 0.0), lens=50)
+    material = scenes.ff_material("Ball", diffuse=(0.7, 0.5, 0.3), specular=(0.5, 0.5, 0.5), shininess=20.0)
+    ball = scenes.add_sphere(scene, material, radius=0.6, segments=24, rings=12, name="Ball")
+    for frame, x in ((1, -0.4), (3, 0.4)):
+        ball.location.x = x
+        ball.keyframe_insert("location", index=0, frame=frame)
+    scenes.add_light(scene, "POINT", (1.0, -5.0, 2.0), color=(1.0, 0.9, 0.8))
+    harness.configure_exact_render(scene, 64, 40)
+    scene.fixed_function_render.samples = 8
+    scene.render.use_motion_blur, scene.render.motion_blur_shutter = True, 1.0
+    scene.frame_set(2)
+    image, passes, _seconds = engine_check.render(scene, tmp_path / "blur.exr")
+    assert not _report().problems, _report().problems
+    assert scene.frame_current == 2 and scene.frame_subframe == 0.0
+    colours, coverages = [], []
+    for offset, when in zip(projection.sample_offsets(8), projection.shutter_times(8, 1.0)):
+        scene.frame_set(int(math.floor(2 + when)), subframe=2 + when - math.floor(2 + when))
+        errors = engine_check.oracle_errors(scene, image, passes, offsets=np.array([offset]))
+        colours.append(errors["reference"])
+        coverages.append(errors["coverage"])
+    scene.frame_set(2)
+    reference, coverage = np.mean(colours, axis=0), np.mean(coverages, axis=0)
+    every = np.all(np.array(coverages) == 1.0, axis=0)
+    h, w = every.shape
+    padded = np.pad(every, 1)
+    inside = np.all([padded[dy:dy + h, dx:dx + w] for dy in range(3) for dx in range(3)], axis=0)
+    error = np.abs(image[..., :3] - reference).max(axis=-1)
+    assert inside.sum() > 20 and error[inside].max() <= PIXEL_BOUND, error[inside].max()
+    blurred = (coverage > 0.0) & (coverage < 1.0)
+    assert blurred[h // 2].sum() > 2 * blurred[:, w // 2].sum() > 0  # smeared along x, the way it moves
+    assert np.mean(np.abs(image[..., 3] - coverage)[blurred] <= 1e-6) > 0.9

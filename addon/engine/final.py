@@ -10,14 +10,15 @@ frame changed.
 
 from __future__ import annotations
 
+import math
 import time
 
 import bpy
 import numpy as np
 
-from ...core.projection import region, sample_offsets
+from ...core.projection import region, sample_offsets, shutter_times
 from . import report as report_module
-from .camera import camera_view, render_region, render_size
+from .camera import aperture, camera_view, render_region, render_size
 from .draw import NO_DEPTH, Renderer
 from .report import EngineReport, describe
 from .scene import read_frame, updated_ids
@@ -83,6 +84,7 @@ def render(engine: bpy.types.RenderEngine, depsgraph: bpy.types.Depsgraph) -> En
     with_depth = depsgraph.view_layer.use_pass_z
     offsets = sample_offsets(samples(scene))
     result_seconds = 0.0
+    area = (x, y, width, height, full_width, full_height)
     for name in views:
         if engine.test_break():
             break
@@ -95,9 +97,12 @@ def render(engine: bpy.types.RenderEngine, depsgraph: bpy.types.Depsgraph) -> En
         view, problem = camera_view(viewer, scene, eye)
         if problem is not None:
             frame.problems.append(problem)
-        projection = region(view.projection, x, y, width, height, full_width, full_height)
-        colour, depth = draws.draw(prepared, view.camera_matrix, view.view, projection, width, height, offsets,
-                                   engine.test_break, with_depth)
+        if scene.render.use_motion_blur and len(offsets) > 1:
+            colour, depth = _motion_blurred(engine, depsgraph, viewer, eye, offsets, area, with_depth)
+        else:
+            colour, depth = draws.draw(prepared, view.camera_matrix, view.view, region(view.projection, *area),
+                                       width, height, offsets, engine.test_break, with_depth,
+                                       aperture(viewer, len(offsets)))
         t0 = time.perf_counter()
         _write(engine, depsgraph, name, colour, depth, state.timings)
         result_seconds += time.perf_counter() - t0
@@ -117,6 +122,46 @@ def result_views(engine: bpy.types.RenderEngine, depsgraph: bpy.types.Depsgraph)
         return [view.name for view in probe.views] or [""]
     finally:
         engine.end_result(probe, cancel=True)
+
+
+def _motion_blurred(engine: bpy.types.RenderEngine, depsgraph: bpy.types.Depsgraph, camera: bpy.types.Object,
+                    eye: bpy.types.RenderEngine | None, offsets: np.ndarray, area: tuple[int, int, int, int, int, int],
+                    with_depth: bool) -> tuple[np.ndarray, np.ndarray | None]:
+    """Motion blur as GL's accumulation buffer drew it: each sample is the
+    scene evaluated at its own time within the shutter
+    (``shutter_times``), drawn at its own pixel offset (and lens point),
+    and the samples averaged (the depth: the nearest), over ``area``
+    (the region and the frame's size, :func:`region`).  The frame is
+    evaluated at its own time again afterwards."""
+    scene = depsgraph.scene
+    width, height = area[2], area[3]
+    frame, subframe = scene.frame_current, scene.frame_subframe
+    times = shutter_times(len(offsets), scene.render.motion_blur_shutter, scene.render.motion_blur_position)
+    draws = renderer()
+    total = np.zeros((height, width, 4), np.float64)
+    depth = np.full((height, width), NO_DEPTH, np.float32) if with_depth else None
+    drawn = 0
+    try:
+        for number, when in enumerate(times):
+            if engine.test_break():
+                break
+            whole = math.floor(frame + subframe + when)
+            engine.frame_set(whole, frame + subframe + when - whole)
+            geometry, anything = updated_ids(depsgraph)
+            prepared = draws.prepare(read_frame(depsgraph, geometry, anything))
+            seen = camera.original.evaluated_get(depsgraph)
+            view, _problem = camera_view(seen, scene, eye)
+            lens = aperture(seen, len(offsets))
+            sample, sample_depth = draws.draw(prepared, view.camera_matrix, view.view, region(view.projection, *area),
+                                              width, height, offsets[number:number + 1], with_depth=with_depth,
+                                              lens=None if lens is None else (lens[0][number:number + 1], lens[1]))
+            total += sample
+            drawn += 1
+            if with_depth:
+                depth = np.minimum(depth, sample_depth)
+    finally:
+        engine.frame_set(frame, subframe)
+    return (total / max(drawn, 1)).astype(np.float32), depth
 
 
 def _write(engine: bpy.types.RenderEngine, depsgraph: bpy.types.Depsgraph, view: str, colour: np.ndarray,

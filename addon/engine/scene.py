@@ -57,6 +57,7 @@ class ObjectDraw:
     colour: tuple
     slots: list[MaterialDraw]
     flagged: bool
+    holdout: bool = False  # drawn transparent black, hiding what is behind (Cycles' holdout)
 
 
 @dataclass
@@ -93,33 +94,107 @@ def read_frame(depsgraph: bpy.types.Depsgraph, geometry_changed: set | None, cha
     scene = depsgraph.scene
     params = scene_state.scene_params(scene)
     problems: list[str] = []
-    lights = _lights(depsgraph, problems)
+    receivers: dict[str, Receivers] = {}
+    lights = _lights(depsgraph, problems, receivers)
     world = scene.world
     background = (0.0, 0.0, 0.0, 0.0) if scene.render.film_transparent else \
         (*(_finite(c) for c in (world.color if world is not None else (0.0, 0.0, 0.0))), 1.0)
     frame = Frame(params, lights, {}, [], background, problems, changed if changed is not None else set())
+    problems.extend(not_drawn(scene))
     specialize = scene.fixed_function.specialize
+    camera_rays = _CameraRays(depsgraph)
     for inst in depsgraph.object_instances:
         obj = inst.object
         if obj.type not in scene_state.SURFACE_TYPES:
             continue
+        seen = camera_rays.seen(inst)
+        if seen is None:
+            continue
         matrix = np.array(inst.matrix_world, float)
         if not np.isfinite(matrix).all():
             problems.append(f"Object {obj.original.name!r} has a non-finite transform: left out")
+            continue
+        if not inst.is_instance and inst.show_particles:
+            problems.extend(_hair(obj))
+        catcher = obj if obj.is_shadow_catcher else inst.parent if inst.is_instance and inst.parent is not None \
+            and inst.parent.is_shadow_catcher else None  # Cycles: the object's setting or its instancer's
+        if catcher is not None:
+            problems.append(f"Object {catcher.original.name!r} is a shadow catcher: not drawn as one, it is lit as "
+                            "any object")
+        if not inst.show_self:  # an instancer or emitter that does not show itself in renders
             continue
         mesh = obj.data if obj.type == "MESH" else _converted(obj)
         if mesh is None:
             if obj.type != "VOLUME":
                 problems.append(f"Object {obj.original.name!r} ({obj.type.title()}) has no mesh to draw: left out")
             continue
-        slots = [_material(frame, slot.material, mesh, lights, params, specialize)
-                 for slot in obj.material_slots] or [_material(frame, None, mesh, lights, params, specialize)]
+        lit = _lit(lights, receivers, obj.original) if receivers else lights
+        slots = [_material(frame, slot.material, mesh, lit, params, specialize)
+                 for slot in obj.material_slots] or [_material(frame, None, mesh, lit, params, specialize)]
         key = geometry_key(obj, mesh)
         flagged = geometry_changed is None or ("Object", obj.original.name_full) in geometry_changed or \
             ("Mesh", getattr(getattr(mesh, "original", None), "name_full", "")) in geometry_changed
         colour = tuple(_finite(c, 1.0) for c in obj.color[:3])
-        frame.objects.append(ObjectDraw(key, mesh, matrix, colour, slots, flagged))
+        frame.objects.append(ObjectDraw(key, mesh, matrix, colour, slots, flagged, holdout=seen == HOLDOUT))
+    problems[:] = dict.fromkeys(problems)  # an instanced object's line once
     return frame
+
+
+HOLDOUT, DRAWN = "holdout", "drawn"
+
+
+class _CameraRays:
+    """What camera rays see of an instance, as Cycles decides it
+    (``blender/object.cpp``, ``sync_object``): nothing where the object,
+    or the instancer it comes from, has Visibility > Camera off, or where
+    the instancer is in an Indirect Only collection; a holdout where the
+    instancer is one (Object > Visibility > Holdout) or is in a Holdout
+    collection.  Each instancer is asked once per frame."""
+
+    def __init__(self, depsgraph: bpy.types.Depsgraph):
+        self.layer = depsgraph.view_layer_eval
+        self.flags: dict[int, tuple[bool, bool]] = {}
+
+    def seen(self, inst: bpy.types.DepsgraphObjectInstance) -> str | None:
+        """HOLDOUT, DRAWN, or None where camera rays do not see it."""
+        obj = inst.object
+        parent = inst.parent if inst.is_instance and inst.parent is not None else obj
+        if not obj.visible_camera or not parent.visible_camera:
+            return None
+        pointer = parent.as_pointer()
+        flags = self.flags.get(pointer)
+        if flags is None:
+            flags = self.flags[pointer] = (parent.holdout_get(view_layer=self.layer),
+                                           parent.indirect_only_get(view_layer=self.layer))
+        holdout, indirect_only = flags
+        if holdout:
+            return HOLDOUT
+        return None if indirect_only else DRAWN
+
+
+def not_drawn(scene: bpy.types.Scene) -> list[str]:
+    """The scene's settings the engine does not draw: one line each (motion
+    blur and depth of field are drawn through several samples, not one)."""
+    lines = []
+    settings = getattr(scene, "fixed_function_render", None)
+    one_sample = settings is None or settings.samples < 2
+    if scene.render.use_motion_blur and one_sample:
+        lines.append("Motion blur: one sample draws the frame's instant, nothing blurred (raise Samples to "
+                     "draw it)")
+    camera = scene.camera
+    if camera is not None and camera.type == "CAMERA" and camera.data.dof.use_dof and one_sample:
+        lines.append(f"Camera {camera.name!r} has depth of field: one sample sees through the lens's centre, "
+                     "everything in focus (raise Samples to draw it)")
+    return lines
+
+
+def _hair(obj: bpy.types.Object) -> list[str]:
+    """A line per hair particle system the render shows as strands (hair
+    shown as objects or collections is drawn: those are instances)."""
+    return [f"Object {obj.original.name!r} has hair (particle system {modifier.particle_system.name!r}): not drawn"
+            for modifier in obj.modifiers if modifier.type == "PARTICLE_SYSTEM" and modifier.show_render
+            and modifier.particle_system.settings.type == "HAIR"
+            and modifier.particle_system.settings.render_type == "PATH"]
 
 
 def _finite(value: float, default: float = 0.0) -> float:
@@ -137,9 +212,43 @@ def _converted(obj: bpy.types.Object) -> bpy.types.Mesh | None:
     return mesh if mesh is not None and len(mesh.polygons) else None
 
 
-def _lights(depsgraph: bpy.types.Depsgraph, problems: list[str]) -> list[LightParams]:
+@dataclass
+class Receivers:
+    """A light's receiver collection (light linking) as Blender's light sets
+    read it (``depsgraph_light_linking.cc``): each object's state,
+    INCLUDE or EXCLUDE (an object of a child collection, at any depth, the
+    child's; the last one listed where it is reached twice).  A light
+    whose collection includes any object lights only those it includes,
+    else every object it does not exclude."""
+
+    states: dict[int, str]  # an original object's pointer -> its state
+    includes: bool
+
+    @staticmethod
+    def of(collection: bpy.types.Collection) -> "Receivers":
+        states: dict[int, str] = {}
+        for child, entry in zip(collection.children, collection.collection_children):
+            for obj in child.all_objects:
+                states[obj.as_pointer()] = entry.light_linking.link_state
+        for obj, entry in zip(collection.objects, collection.collection_objects):
+            states[obj.as_pointer()] = entry.light_linking.link_state
+        return Receivers(states, "INCLUDE" in states.values())
+
+    def lights(self, obj: bpy.types.Object) -> bool:
+        state = self.states.get(obj.as_pointer())
+        return state == "INCLUDE" if self.includes else state != "EXCLUDE"
+
+
+def _lit(lights: list[LightParams], receivers: dict[str, "Receivers"], obj: bpy.types.Object) -> list[LightParams]:
+    """The lights that light ``obj`` (an original), after light linking."""
+    return [light for light in lights if light.name not in receivers or receivers[light.name].lights(obj)]
+
+
+def _lights(depsgraph: bpy.types.Depsgraph, problems: list[str],
+            receivers: dict[str, Receivers] | None = None) -> list[LightParams]:
     """Every light the depsgraph renders, placed by its instance matrix,
-    sorted by identity (as ``scene_state.gather`` sorts them)."""
+    sorted by identity (as ``scene_state.gather`` sorts them); into
+    ``receivers``, by light, those with a receiver collection."""
     found: dict[str, LightParams] = {}
     for inst in depsgraph.object_instances:
         obj = inst.object
@@ -150,9 +259,15 @@ def _lights(depsgraph: bpy.types.Depsgraph, problems: list[str]) -> list[LightPa
             problems.append(f"Light {obj.original.name!r} has a non-finite transform: left out")
             continue
         name = obj.original.name_full
+        linking = getattr(obj.original, "light_linking", None)
+        if linking is not None and linking.blocker_collection is not None:
+            problems.append(f"Light {obj.original.name!r} has a blocker collection (shadow linking): not drawn, "
+                            "the engine casts no shadows")
         if inst.is_instance:
             parent = inst.parent.original.name_full if inst.parent is not None else ""
             name = f"{name} @ {parent} #{','.join(str(i) for i in inst.persistent_id)}"
+        if linking is not None and linking.receiver_collection is not None and receivers is not None:
+            receivers[name] = Receivers.of(linking.receiver_collection)
         found[name] = scene_state.light_params(LightSource(obj, matrix=matrix), name)
     return [found[name] for name in sorted(found)]
 
@@ -166,6 +281,8 @@ def _material(frame: Frame, material: bpy.types.Material | None, mesh, lights: l
     else:
         colour = tuple(_finite(c, 0.8) for c in (material.diffuse_color[:3] if material is not None else (0.8,) * 3))
         name = f"{DEFAULT}:{colour}"
+    if len(lights) < len(frame.lights):  # light linking: this material as lit by fewer lights
+        name += f" | lit by {', '.join(light.name for light in lights)}"
     if name in frame.materials:
         return frame.materials[name]
     if enabled:
