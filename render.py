@@ -4,8 +4,10 @@ from this checkout.
     python render.py SCENE [options]
 
 SCENE is a .blend file or an example name (--list shows them).  The
-extension is built from this checkout and installed into a throw-away
-user folder first, so nothing of the machine's Blender setup is touched.
+extension is built from this checkout and installed into a user folder of
+its own (in ~/.cache/fixed-function/render-py, or $FF_RENDER_CACHE), once
+for each version of the extension's files, so nothing of the machine's
+Blender setup is touched and a render farm's worker pays the install once.
 The job itself is the shipped command's (``blender -c fixed_function``,
 addon/batch.py); this wrapper adds the example scenes and --check, which
 compares each frame with the float64 oracle of oracle/ (not shipped).
@@ -73,9 +75,11 @@ class _EarlySignals:
 if __name__ == "__main__":
     EARLY = _EarlySignals(_FIRST)
 
+import hashlib  # noqa: E402
 import shutil  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
+import uuid  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent
@@ -118,9 +122,9 @@ def _point_stdout_at(fd: int) -> None:
     os.dup2(fd, 1)
 
 
-def _render_py(batch, harness, workdir: Path):
+def _render_py(batch, harness):
     """The shipped job with the checkout's example scenes and --check
-    (whose comparison renders go to ``workdir``)."""
+    (whose comparison renders go to a temporary folder of the job's)."""
     import scenes as examples
     from bl_ext.user_default.fixed_function.core.presets import PRESETS
     from devtools import check, compare, engine_check, images
@@ -133,8 +137,23 @@ def _render_py(batch, harness, workdir: Path):
 
         def __init__(self):
             super().__init__()
-            self.workdir = workdir
+            self.workdir: Path | None = None  # --check's renders
             self.unchecked: str | None = None  # why the frames are not compared
+
+        def main(self, argv, stdout=None, pending=()):
+            try:
+                return super().main(argv, stdout, pending)
+            finally:
+                if self.workdir is not None:
+                    shutil.rmtree(self.workdir, ignore_errors=True)
+
+        def _make_workdir(self) -> Path:
+            """--check's folder, named before it exists so the cleaner
+            removes it even if the job is killed the moment it is made."""
+            workdir = Path(tempfile.gettempdir()) / f"ff-batch-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+            self.cleaner.add(workdir)
+            workdir.mkdir(mode=0o700)
+            return workdir
 
         def add_arguments(self, parser):
             parser.add_argument("--check", action="store_true",
@@ -167,6 +186,8 @@ def _render_py(batch, harness, workdir: Path):
                 raise batch.BatchError("--check renders with its own settings: leave out --keep-render-settings")
             if args.check and (args.samples or 1) > 1:
                 raise batch.BatchError(f"--check renders one sample at pixel centres: leave out --samples {args.samples}")
+            if args.check:
+                self.workdir = self._make_workdir()
             status = super().run(args, stop)
             frames = (self.summary or {}).get("frames", ())
             bad = [f["frame"] for f in frames if f.get("finite") is False]
@@ -213,7 +234,8 @@ def _render_py(batch, harness, workdir: Path):
 
         def _abort(self):
             super()._abort()
-            shutil.rmtree(workdir.parent, ignore_errors=True)  # the process ends at once: nothing else removes it
+            if self.workdir is not None:  # the process ends at once: nothing else removes it
+                shutil.rmtree(self.workdir, ignore_errors=True)
 
         def configure(self, scene, args):
             super().configure(scene, args)
@@ -273,24 +295,86 @@ def _render_py(batch, harness, workdir: Path):
     return RenderPy()
 
 
+#: What the extension's zip is built from (the manifest's paths_exclude_pattern leaves out the rest).
+SHIPPED = ("__init__.py", "blender_manifest.toml", "addon", "core", "nodes")
+
+
+def _shipped_key() -> str:
+    """The extension's version as installed: its files, Python's and bpy's
+    versions; a change in any is a fresh install."""
+    import importlib.metadata
+    digest = hashlib.sha256(f"{sys.version}\0".encode())
+    with contextlib.suppress(importlib.metadata.PackageNotFoundError):
+        digest.update(importlib.metadata.version("bpy").encode())
+    for name in SHIPPED:
+        top = ROOT / name
+        files = [top] if top.is_file() else sorted(p for p in top.rglob("*") if p.is_file()
+                                                   and "__pycache__" not in p.parts and p.suffix != ".pyc")
+        for path in files:
+            digest.update(f"\0{path.relative_to(ROOT).as_posix()}\0".encode() + path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def cache_folder() -> Path:
+    """Where the installed extensions are kept: $FF_RENDER_CACHE, else
+    fixed-function/render-py in the user's cache folder."""
+    if os.environ.get("FF_RENDER_CACHE"):
+        return Path(os.environ["FF_RENDER_CACHE"])
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "fixed-function" / "render-py"
+
+
+def _install_once(harness):
+    """Install the extension from this checkout's zip into the cached user
+    folder of its version, or enable the one installed there; the open lock
+    file, held (shared) while the job runs so that no other run removes the
+    folder.  The first run of a version installs under an exclusive lock (a
+    second one waits, then uses it); a run killed while installing leaves
+    no mark of a finished install, so the next one installs afresh.
+    Folders of other versions no running job holds are removed."""
+    import fcntl
+    cache, key = cache_folder(), _shipped_key()
+    cache.mkdir(parents=True, exist_ok=True)
+    folder = cache / key
+    lock = open(cache / f"{key}.lock", "a")
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        os.environ["BLENDER_USER_RESOURCES"] = str(folder / "user")
+        if (folder / ".installed").is_file():
+            import bpy  # noqa: F401 - Blender reads the user folder here
+            import addon_utils
+            if addon_utils.enable(harness.MODULE, default_set=True, handle_error=lambda _error: None) is None:
+                raise RuntimeError(f"enabling the installed extension in {folder} failed")
+            harness.enable_osl_compiler()
+        else:
+            shutil.rmtree(folder, ignore_errors=True)
+            harness.load_extension(folder)
+            shutil.rmtree(folder / "dist", ignore_errors=True)
+            (folder / ".installed").touch()
+        fcntl.flock(lock, fcntl.LOCK_SH)
+    except BaseException:
+        lock.close()
+        raise
+    for other in cache.glob("*.lock"):
+        if other.stem != key:
+            with open(other, "a") as held, contextlib.suppress(OSError):
+                fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)  # no running job holds that version
+                shutil.rmtree(cache / other.stem, ignore_errors=True)
+    return lock
+
+
 def main(argv: list[str] | None = None, early: _EarlySignals | None = None) -> int:
-    """Install the extension from this checkout, then run the job; the exit
-    status.  ``early`` records the signals that come before the job's own
-    handlers (made here when not given: a caller should make it first
-    thing).  Standard output carries only what programs read: the install's
-    chatter is dropped, and Blender's lines go to standard error.  The
-    job's temporary folder (the extension's user folder, its zip, the
-    --check renders) is removed when it ends."""
+    """Install the extension from this checkout (once per version, see
+    :func:`_install_once`), then run the job; the exit status.  ``early``
+    records the signals that come before the job's own handlers (made here
+    when not given: a caller should make it first thing).  Standard output
+    carries only what programs read: the install's chatter is dropped, and
+    Blender's lines go to standard error."""
     early = early or _EarlySignals()
     _test_signal("handlers")
-    workdir = Path(tempfile.mkdtemp(prefix="ff-batch-"))
-    try:
-        return _install_and_run(sys.argv[1:] if argv is None else argv, early, workdir)
-    finally:
-        shutil.rmtree(workdir, ignore_errors=True)
+    return _install_and_run(sys.argv[1:] if argv is None else argv, early)
 
 
-def _install_and_run(argv: list[str], early: _EarlySignals, workdir: Path) -> int:
+def _install_and_run(argv: list[str], early: _EarlySignals) -> int:
     stdout = os.fdopen(os.dup(1), "w")
     with open(os.devnull, "w") as null:
         _point_stdout_at(null.fileno())
@@ -299,11 +383,10 @@ def _install_and_run(argv: list[str], early: _EarlySignals, workdir: Path) -> in
         from devtools import harness
         _test_signal("bpy")
         _test_signal("install")
-        harness.load_extension(workdir)
+        lock = _install_once(harness)  # noqa: F841 - held until the process ends
         _test_signal("installed")
         from bl_ext.user_default.fixed_function.addon import batch
-        (workdir / "check").mkdir()
-        job = _render_py(batch, harness, workdir / "check")
+        job = _render_py(batch, harness)
     except Exception as error:  # noqa: BLE001 - one line, never a traceback
         if early.signals():
             sys.stderr.write("render.py: interrupted before the first frame; nothing was written\n")

@@ -29,7 +29,8 @@ import bpy
 
 from ..core import presets
 from . import material_setup, render_settings, scene_state, shading, sync
-from .batch_process import EXIT_INTERRUPTED, BlenderOutputToStderr, Interrupted, StopRequest, peak_memory_mib, progress
+from .batch_process import (EXIT_INTERRUPTED, BlenderOutputToStderr, Cleaner, Interrupted, StopRequest, part_path,
+                            peak_memory_mib, progress, remove_stale_parts, saved_lines, skipped_line)
 
 FORMATS = {"png": ".png", "exr": ".exr"}
 #: --engine: Blender's name for each (the Fixed Function engine reads the
@@ -90,11 +91,29 @@ def _frame(text: str) -> int:
     return int(text)
 
 
-def _frame_range(text: str) -> tuple[int, int]:
-    match = re.fullmatch(r"(-?\d+)-(-?\d+)", text)
-    if not match or int(match[1]) > int(match[2]):
-        raise argparse.ArgumentTypeError(f"expected START-END with START <= END, got {text!r}")
-    return _frame(match[1]), _frame(match[2])
+#: One item of --frames: a frame, or a range START-END (Blender's START..END too).
+_FRAMES_ITEM = re.compile(r"\s*(-?\d+)\s*(?:(?:-|\.\.)\s*(-?\d+)\s*)?")
+#: The most frames one job takes (a typo such as 1-10000000 is an error, not hours of frames).
+MAX_FRAMES = 1 << 20
+
+
+def parse_frames(text: str) -> list[int]:
+    """--frames as render farms write it (Flamenco's frame chunks): a
+    comma-separated list of frames and ranges, ``1-24``, ``7``,
+    ``1-3,5``, ``1..3, 10`` (negative frames too: ``-2-0``); the frames
+    in order, each once."""
+    frames: set[int] = set()
+    for item in text.split(","):
+        match = _FRAMES_ITEM.fullmatch(item)
+        if not match or (match[2] is not None and int(match[1]) > int(match[2])):
+            raise argparse.ArgumentTypeError(f"expected frames such as 1-24, 7 or 1-3,5 (each range START <= END), "
+                                             f"got {text!r}")
+        first = _frame(match[1])
+        last = first if match[2] is None else _frame(match[2])
+        if len(frames) + last - first >= MAX_FRAMES:
+            raise argparse.ArgumentTypeError(f"more than {MAX_FRAMES} frames in {text!r}")
+        frames.update(range(first, last + 1))
+    return sorted(frames)
 
 
 def _join_values(argv: list[str]) -> list[str]:
@@ -150,9 +169,13 @@ def check_writable(path: Path, what: str) -> None:
 
 def _write_text(path: Path, text: str) -> None:
     """Whole or not at all: a reader never sees half a summary."""
-    part = path.with_name(f".{path.name}.{os.getpid()}.part")
-    part.write_text(text)
-    os.replace(part, path)
+    part = part_path(path)
+    try:
+        part.write_text(text)
+        os.replace(part, path)
+    finally:
+        with contextlib.suppress(OSError):
+            part.unlink()
 
 
 # --------------------------------------------------------------------------
@@ -189,6 +212,9 @@ class Batch:
         self.json_target: Path | str | None = None
         self.stdout: TextIO = sys.stdout
         self.partial: Path | None = None
+        #: Removes the job's part files (and a subclass's temporary
+        #: folders) when the process ends, even by SIGKILL.
+        self.cleaner = Cleaner()
         self.frames: list[int] = []
         self.done = 0
         #: What the syncs reported the file cannot render right, each once
@@ -283,7 +309,9 @@ class Batch:
                                  "faster), svm, osl, or the file's; default auto, file with --keep-render-settings")
         frames = parser.add_mutually_exclusive_group()
         frames.add_argument("--frame", type=_frame, help="render this frame (default: the current frame)")
-        frames.add_argument("--frames", type=_frame_range, help="render frames START-END (negative allowed)")
+        frames.add_argument("--frames", type=parse_frames,
+                            help="render these frames: START-END, or a comma-separated list of frames and ranges "
+                                 "as render farms give them (1-3,5); negative allowed")
         parser.add_argument("--skip-existing", action="store_true", help="skip frames whose output exists")
         parser.add_argument("--json", metavar="PATH", help="write a JSON summary ('-' for standard output)")
         self.add_arguments(parser)
@@ -295,6 +323,8 @@ class Batch:
         error; ``pending`` the signals it received before (see StopRequest)."""
         with contextlib.ExitStack() as stack:
             self.stdout = stdout or stack.enter_context(BlenderOutputToStderr())
+            stack.enter_context(self.cleaner)
+            self._clean_blender_tempdir()
             stop = stack.enter_context(StopRequest(pending, on_abort=self._abort))
             try:
                 with contextlib.redirect_stdout(self.stdout):
@@ -338,16 +368,18 @@ class Batch:
         # proved writable before anything renders.
         pattern = bpy.path.abspath(args.output)
         extension = FORMATS[args.format]
-        self.frames = (list(range(args.frames[0], args.frames[1] + 1)) if args.frames
-                       else [args.frame if args.frame is not None else scene.frame_current])
-        many = len(self.frames) > 1
+        self.frames = args.frames or [args.frame if args.frame is not None else scene.frame_current]
+        many = args.frames is not None  # numbered however many: a farm's one-frame chunk names its file as the rest
         if args.json and args.json != "-":
             target = Path(bpy.path.abspath(args.json))
             check_writable(target, "the JSON summary to")
+            self._claim_folder(target.parent)
             self.json_target = target
         elif args.json:
             self.json_target = "-"
-        check_writable(frame_path(pattern, self.frames[0], extension, many), "to")
+        first = frame_path(pattern, self.frames[0], extension, many)
+        check_writable(first, "to")
+        self._claim_folder(first.parent)
         materials, unconverted = self.prepare(scene, args)
         self.configure(scene, args)
         chosen = shading.choose(scene, args.shading or ("file" if args.keep_render_settings else "auto"))
@@ -370,6 +402,7 @@ class Batch:
             if args.skip_existing and path.exists():
                 self.summary["frames"].append({"frame": frame, "path": str(path), "skipped": True})
                 self.done += 1
+                sys.stderr.write(skipped_line(path))
                 continue
             check_writable(path, f"frame {frame} to")
             scene.frame_set(frame)
@@ -378,9 +411,12 @@ class Batch:
                 if report.error is not None:
                     raise BatchError(f"frame {frame}: {report.error}", EXIT_FAILED)
                 self._warn(report.messages)
+            frame_start = time.perf_counter()
             entry = {"frame": frame, "path": str(path), **self._render_whole(scene, frame, path, args)}
             self.summary["frames"].append(entry)
             self.done += 1
+            sys.stderr.write(saved_lines(path, time.perf_counter() - frame_start))
+            sys.stderr.flush()
             if many:
                 progress(self.done, len(self.frames), frame, entry["seconds"])
         self.summary["seconds"] = time.perf_counter() - start
@@ -464,7 +500,7 @@ class Batch:
     def _render_whole(self, scene: bpy.types.Scene, frame: int, path: Path, args: argparse.Namespace) -> dict:
         """Render beside ``path`` and move the file into place: an interrupted
         or failed frame never leaves a file that --skip-existing would keep."""
-        part = path.with_name(f".ff-part-{os.getpid()}{path.suffix}").absolute()
+        part = part_path(path).absolute()
         self.partial = part
         try:
             entry = self.render_frame(scene, frame, part, args)
@@ -476,6 +512,20 @@ class Batch:
             with contextlib.suppress(OSError):
                 part.unlink()
         return entry
+
+    def _clean_blender_tempdir(self) -> None:
+        """Blender's session folder (``blender_XXXXXX`` in the temporary
+        folder) goes when Blender exits, but not when it is killed: the
+        cleaner removes it then."""
+        session = Path(bpy.app.tempdir)
+        if session.name.startswith("blender_") and session.parent == Path(tempfile.gettempdir()):
+            self.cleaner.add(session)
+
+    def _claim_folder(self, folder: Path) -> None:
+        """A folder the job writes into: part files that killed jobs of this
+        machine left there go, and the cleaner takes care of the job's own."""
+        remove_stale_parts(folder)
+        self.cleaner.add_parts(folder)
 
     def _warn(self, messages: Sequence[str]) -> None:
         """Say each message a sync reported, once for the whole job."""

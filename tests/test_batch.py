@@ -162,7 +162,8 @@ def _scene_panel(scene):
     (["example", "-o", "/proc/no/such/dir/f"], "cannot write to /proc/no/such/dir"),
     (["example", "--json", "/proc/no/such/dir/s.json"], "cannot write the JSON summary to /proc/no/such/dir"),
     (["example", "--samples", "0"], "argument --samples: expected a whole number of at least 1, got '0'"),
-    (["example", "--frames", "3-1"], "expected START-END with START <= END"),
+    (["example", "--frames", "3-1"], "expected frames such as 1-24, 7 or 1-3,5 (each range START <= END), got '3-1'"),
+    (["example", "--frames", "1,,2"], "expected frames such as 1-24, 7 or 1-3,5"),
     (["example", "-o", "f.exr", "--format", "png"], "--output f.exr ends in .exr but --format is png"),
     (["example", "--check", "--keep-render-settings"], "--check renders with its own settings"),
 ])
@@ -239,14 +240,15 @@ def test_a_later_frame_that_cannot_be_written(tmp_path, saved_blend):
 
 
 def test_a_run_leaves_nothing_in_the_temporary_folder(tmp_path, saved_blend):
-    """The job's own temporary folder (the extension's user folder and zip,
-    --check's renders) goes when it ends: --list, a render and a check."""
+    """The job's own temporary folder (--check's renders) and Blender's
+    session folder go when it ends: --list, a render and a check (the
+    extension's user folder is a cached one, see test_farm.py)."""
     temporary = tmp_path / "tmp"
     temporary.mkdir()
     for args in (["--list"], [saved_blend, "-o", "out/f"], ["lambert", "--check", "--resolution", "16x16"]):
         result = run(*args, cwd=tmp_path, env={"TMPDIR": str(temporary)})
         assert result.returncode == 0, result.stderr
-        assert not [p.name for p in temporary.iterdir() if p.name.startswith("ff-batch-")], args
+        assert not list(temporary.iterdir()), args
 
 
 def test_negative_frames_are_frames(tmp_path, saved_blend):
@@ -273,7 +275,7 @@ def test_ctrl_c_at_any_moment_is_one_line_and_130(tmp_path, saved_blend, point, 
     (render.py's first line, the first milliseconds), before bpy's import,
     inside the extension's install (whose own handler swallows the signal),
     after it, after opening the file, after the first frame."""
-    env = {**os.environ, "FF_TEST_SIGNAL_AT": point}
+    env = {**os.environ, "FF_TEST_SIGNAL_AT": point, "FF_RENDER_CACHE": str(tmp_path / "cache")}  # a fresh install
     proc = subprocess.Popen([*RENDER, str(saved_blend), "--frames", "1-100000", "-o", str(tmp_path / "f_######")],
                             cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
                             preexec_fn=_as_a_terminal_starts_it)
