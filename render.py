@@ -77,6 +77,7 @@ if __name__ == "__main__":
 
 import hashlib  # noqa: E402
 import shutil  # noqa: E402
+import subprocess  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 import uuid  # noqa: E402
@@ -122,9 +123,9 @@ def _point_stdout_at(fd: int) -> None:
     os.dup2(fd, 1)
 
 
-def _render_py(batch, harness):
+def _render_py(batch, harness, workdir: Path):
     """The shipped job with the checkout's example scenes and --check
-    (whose comparison renders go to a temporary folder of the job's)."""
+    (whose comparison renders go to ``workdir``)."""
     import scenes as examples
     from bl_ext.user_default.fixed_function.core.presets import PRESETS
     from devtools import check, compare, engine_check, images
@@ -137,23 +138,8 @@ def _render_py(batch, harness):
 
         def __init__(self):
             super().__init__()
-            self.workdir: Path | None = None  # --check's renders
+            self.workdir = workdir
             self.unchecked: str | None = None  # why the frames are not compared
-
-        def main(self, argv, stdout=None, pending=()):
-            try:
-                return super().main(argv, stdout, pending)
-            finally:
-                if self.workdir is not None:
-                    shutil.rmtree(self.workdir, ignore_errors=True)
-
-        def _make_workdir(self) -> Path:
-            """--check's folder, named before it exists so the cleaner
-            removes it even if the job is killed the moment it is made."""
-            workdir = Path(tempfile.gettempdir()) / f"ff-batch-{os.getpid()}-{uuid.uuid4().hex[:8]}"
-            self.cleaner.add(workdir)
-            workdir.mkdir(mode=0o700)
-            return workdir
 
         def add_arguments(self, parser):
             parser.add_argument("--check", action="store_true",
@@ -186,8 +172,6 @@ def _render_py(batch, harness):
                 raise batch.BatchError("--check renders with its own settings: leave out --keep-render-settings")
             if args.check and (args.samples or 1) > 1:
                 raise batch.BatchError(f"--check renders one sample at pixel centres: leave out --samples {args.samples}")
-            if args.check:
-                self.workdir = self._make_workdir()
             status = super().run(args, stop)
             frames = (self.summary or {}).get("frames", ())
             bad = [f["frame"] for f in frames if f.get("finite") is False]
@@ -234,8 +218,7 @@ def _render_py(batch, harness):
 
         def _abort(self):
             super()._abort()
-            if self.workdir is not None:  # the process ends at once: nothing else removes it
-                shutil.rmtree(self.workdir, ignore_errors=True)
+            shutil.rmtree(workdir.parent, ignore_errors=True)  # the process ends at once: nothing else removes it
 
         def configure(self, scene, args):
             super().configure(scene, args)
@@ -368,13 +351,42 @@ def main(argv: list[str] | None = None, early: _EarlySignals | None = None) -> i
     records the signals that come before the job's own handlers (made here
     when not given: a caller should make it first thing).  Standard output
     carries only what programs read: the install's chatter is dropped, and
-    Blender's lines go to standard error."""
+    Blender's lines go to standard error.  The job's temporary folder
+    (see :func:`_own_temporary_folder`) is removed when it ends."""
     early = early or _EarlySignals()
     _test_signal("handlers")
-    return _install_and_run(sys.argv[1:] if argv is None else argv, early)
+    workdir, cleaner = _own_temporary_folder()
+    try:
+        return _install_and_run(sys.argv[1:] if argv is None else argv, early, workdir)
+    finally:
+        shutil.rmtree(workdir, ignore_errors=True)
+        if cleaner is not None:
+            cleaner.stdin.close()
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                cleaner.wait(timeout=10)
 
 
-def _install_and_run(argv: list[str], early: _EarlySignals) -> int:
+def _own_temporary_folder() -> tuple[Path, subprocess.Popen | None]:
+    """A folder for everything temporary of the job (--check's renders,
+    and, as TMPDIR points into it, Blender's session folder and whatever
+    else writes temporary files), and a process that removes it the moment
+    the job ends, however it ends: a render farm stops a task with SIGKILL,
+    which runs none of the job's own clean-up, and may do so while it
+    starts.  The cleaner waits for the end of its standard input, which
+    the kernel closes when the job's process ends."""
+    workdir = Path(tempfile.gettempdir()) / f"ff-batch-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+    cleaner = None
+    if os.name == "posix":
+        cleaner = subprocess.Popen(["/bin/sh", "-c", 'cat >/dev/null 2>&1; rm -rf -- "$1"', "fixed-function-cleaner",
+                                    str(workdir)], stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                                   stderr=subprocess.DEVNULL, start_new_session=True)
+    workdir.mkdir(mode=0o700)
+    os.environ["TMPDIR"] = str(workdir)
+    tempfile.tempdir = None  # read again from TMPDIR
+    return workdir, cleaner
+
+
+def _install_and_run(argv: list[str], early: _EarlySignals, workdir: Path) -> int:
     stdout = os.fdopen(os.dup(1), "w")
     with open(os.devnull, "w") as null:
         _point_stdout_at(null.fileno())
@@ -386,7 +398,8 @@ def _install_and_run(argv: list[str], early: _EarlySignals) -> int:
         lock = _install_once(harness)  # noqa: F841 - held until the process ends
         _test_signal("installed")
         from bl_ext.user_default.fixed_function.addon import batch
-        job = _render_py(batch, harness)
+        (workdir / "check").mkdir()
+        job = _render_py(batch, harness, workdir / "check")
     except Exception as error:  # noqa: BLE001 - one line, never a traceback
         if early.signals():
             sys.stderr.write("render.py: interrupted before the first frame; nothing was written\n")

@@ -72,6 +72,24 @@ task_types: [blender, misc]
 """
 
 
+def animated_startup_blend(path: Path) -> Path:
+    """Save Blender's startup scene, its "Material" lit with fixed-function
+    lighting and the Cube turning over frames 1 to 24 (every frame
+    differs), as ``path`` (the extension must be installed)."""
+    import bpy
+    bpy.ops.wm.read_homefile()
+    scene = bpy.context.scene
+    bpy.data.materials["Material"].fixed_function.enabled = True
+    cube = bpy.data.objects["Cube"]
+    scene.frame_start, scene.frame_end = 1, 24
+    cube.rotation_euler = (0.0, 0.0, 0.0)
+    cube.keyframe_insert("rotation_euler", frame=1)
+    cube.rotation_euler = (0.0, 0.0, 3.0)
+    cube.keyframe_insert("rotation_euler", frame=24)
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    return path
+
+
 def free_port() -> int:
     """A TCP port on 127.0.0.1 nothing listens on now."""
     with socket.socket() as probe:

@@ -5,6 +5,7 @@ on a real Flamenco manager with two real workers on 127.0.0.1: a job
 rendered in chunks, a worker killed in the middle of a task, a job
 cancelled."""
 
+import contextlib
 import json
 import os
 import re
@@ -40,20 +41,7 @@ def _flamenco_regexes() -> dict[str, re.Pattern]:
     return {name: re.compile(pattern) for name, pattern in found.items()}
 
 
-def _animated_blend(path: Path) -> Path:
-    """Blender's startup scene, its "Material" lit with fixed-function
-    lighting, the Cube turning over frames 1 to 24 (every frame differs)."""
-    bpy.ops.wm.read_homefile()
-    scene = bpy.context.scene
-    bpy.data.materials["Material"].fixed_function.enabled = True
-    cube = bpy.data.objects["Cube"]
-    scene.frame_start, scene.frame_end = 1, 24
-    cube.rotation_euler = (0.0, 0.0, 0.0)
-    cube.keyframe_insert("rotation_euler", frame=1)
-    cube.rotation_euler = (0.0, 0.0, 3.0)
-    cube.keyframe_insert("rotation_euler", frame=24)
-    bpy.ops.wm.save_as_mainfile(filepath=str(path))
-    return path
+_animated_blend = flamenco_farm.animated_startup_blend
 
 
 @pytest.fixture
@@ -244,6 +232,13 @@ def _leftovers(farm, out: Path) -> list[str]:
     return [p.name for p in out.glob(".*")] + [p.name for p in farm.tmp.iterdir()]
 
 
+def _left_after_a_while(farm, out: Path, timeout: float = 10.0) -> list[str]:
+    """The leftovers once the cleaners had ``timeout`` seconds."""
+    with contextlib.suppress(TimeoutError):
+        flamenco_farm.wait_for("the cleaners", lambda: not _leftovers(farm, out), timeout=timeout)
+    return _leftovers(farm, out)
+
+
 def _no_render_running(farm) -> bool:
     return not any(worker.render_processes() for worker in farm.workers if worker.process.poll() is None)
 
@@ -285,7 +280,8 @@ def test_a_worker_killed_mid_task_its_task_requeued_and_finished_by_the_other(fa
     the frames the killed one had written whole; every frame once, and
     nothing left of the killed render."""
     blend, out = _animated_blend(tmp_path / "shot.blend"), tmp_path / "frames"
-    job_id = farm.submit("killed worker", _settings(blend, out, "1-24", 12, check=True, resolution="200x150"))
+    job_id = farm.submit("killed worker", _settings(blend, out, "1-24", 12, check=True, resolution="200x150",
+                                                           engine="CYCLES"))  # slower frames: a kill lands mid-task
     victim = farm.workers[0]
     victim_id = farm.worker_id(victim.name)
 
@@ -320,7 +316,7 @@ def test_a_worker_killed_mid_task_its_task_requeued_and_finished_by_the_other(fa
     skipped = {f["frame"] for f in summary["frames"] if f.get("skipped")}
     assert skipped and skipped <= kept  # the killed render's whole frames were kept, not rendered again
     assert all(f["within_bound"] for f in summary["frames"] if not f.get("skipped"))
-    flamenco_farm.wait_for("the killed render's cleaner", lambda: not _leftovers(farm, out), timeout=10)
+    assert _left_after_a_while(farm, out) == []
     farm.add_worker("w3")  # two workers again for what follows
 
 
@@ -330,12 +326,13 @@ def test_a_cancelled_job_stops_and_leaves_nothing(farm, tmp_path):
     renders (Flamenco kills them with SIGKILL), the job and its tasks are
     canceled, the frames written are whole, nothing else is left."""
     blend, out = _animated_blend(tmp_path / "shot.blend"), tmp_path / "frames"
-    job_id = farm.submit("cancelled", _settings(blend, out, "1-400", 200, check=True, resolution="200x150"))
+    job_id = farm.submit("cancelled", _settings(blend, out, "1-400", 200, check=True, resolution="200x150",
+                                                        engine="CYCLES"))
     flamenco_farm.wait_for("two frames", lambda: len(_frames_in(out)) >= 2, timeout=300, interval=0.05)
     farm.cancel(job_id)
     farm.wait_job(job_id, ("canceled",), timeout=120)
     flamenco_farm.wait_for("the renders stopped", lambda: _no_render_running(farm), timeout=60)
-    flamenco_farm.wait_for("the cleaners", lambda: not _leftovers(farm, out), timeout=10)
+    assert _left_after_a_while(farm, out) == []
     assert {task["status"] for task in farm.tasks(job_id)} <= {"canceled", "completed"}
     frames = _frames_in(out)
     assert 2 <= len(frames) < 400
