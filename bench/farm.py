@@ -38,9 +38,11 @@ def batch_alone(blend: Path, out: Path) -> float:
     return time.perf_counter() - start
 
 
-def farm_job(root: Path, blend: Path, workers: int, chunk: int) -> tuple[float, int]:
-    """Submission to completion of the job on a fresh farm of ``workers``
-    (started and awake before the clock starts); the seconds and the tasks."""
+def farm_job(root: Path, blend: Path, workers: int, chunk: int) -> dict:
+    """The job on a fresh farm of ``workers`` (started and awake before the
+    clock starts): the seconds from submission to completion, of which
+    waiting for a worker to ask for work (an idle Flamenco worker asks
+    every 20 s), and the tasks."""
     with farm.Farm(root) as flamenco_farm:
         for number in range(workers):
             flamenco_farm.add_worker(f"w{number + 1}")
@@ -48,12 +50,16 @@ def farm_job(root: Path, blend: Path, workers: int, chunk: int) -> tuple[float, 
         job_id = flamenco_farm.submit("bench", {
             "blendfile": str(blend), "frames": f"1-{FRAMES}", "chunk_size": chunk, "engine": ENGINE,
             "resolution": RESOLUTION, "render_output_path": str(root / "frames" / "f_######")})
+        farm.wait_for("a task started", lambda: any(
+            t["status"] != "queued" for t in flamenco_farm.api("GET", f"api/v3/jobs/{job_id}/tasks")["tasks"]),
+            timeout=600, interval=0.1)
+        started = time.perf_counter()
         flamenco_farm.wait_job(job_id, ("completed",), timeout=1800)
-        seconds = time.perf_counter() - start
+        end = time.perf_counter()
         tasks = len(flamenco_farm.tasks(job_id))
     frames = list((root / "frames").glob("f_*.png"))
     assert len(frames) == FRAMES, frames
-    return seconds, tasks
+    return {"seconds": end - start, "waiting": started - start, "rendering": end - started, "tasks": tasks}
 
 
 def main() -> int:
@@ -67,25 +73,32 @@ def main() -> int:
     subprocess.run([sys.executable, str(ROOT / "render.py"), "--list"], check=True, capture_output=True)  # installed
     rows = []
     alone = batch_alone(blend, work / "alone")
-    rows.append({"how": "batch command alone (one process)", "workers": 1, "tasks": 1, "seconds": alone})
+    rows.append({"how": "batch command alone (one process)", "workers": 1, "tasks": 1, "seconds": alone,
+                 "waiting": 0.0, "rendering": alone})
     for workers, chunk in ((1, 24), (1, 6), (2, 6), (2, 12)):
-        seconds, tasks = farm_job(work / f"farm-{workers}-{chunk}", blend, workers, chunk)
+        row = farm_job(work / f"farm-{workers}-{chunk}", blend, workers, chunk)
         rows.append({"how": f"Flamenco, {workers} worker{'s' if workers > 1 else ''}, chunks of {chunk}",
-                     "workers": workers, "tasks": tasks, "seconds": seconds})
+                     "workers": workers, **row})
     for row in rows:
-        row["fps"] = FRAMES / row["seconds"]
-    one_task = rows[1]["seconds"] - alone  # the same single process, through the farm
-    four_tasks = (rows[2]["seconds"] - alone) / rows[2]["tasks"]
+        row["fps"] = FRAMES / row["rendering"]
+        # One worker: the same frames on the same cores as the batch command alone, in tasks.
+        row["overhead_per_task"] = (row["rendering"] - alone) / row["tasks"] if row["workers"] == 1 else None
     lines = [f"# The farm's cost ({FRAMES} frames, {RESOLUTION}, --engine {ENGINE})", "",
-             f"{platform.node()}, {os.cpu_count()} cores, {time.strftime('%Y-%m-%d')}; bpy route (each task one "
-             "render.py process); wall time from submission to the job's completion.", "",
-             "| Run | Tasks | Seconds | Frames per second |", "| --- | --- | --- | --- |"]
-    lines += [f"| {r['how']} | {r['tasks']} | {r['seconds']:.1f} | {r['fps']:.2f} |" for r in rows]
-    lines += ["", f"Farm overhead of one task (scheduling, the worker's polling, logs): {one_task:.1f} s; "
-              f"per task in chunks of 6 on one worker (each also a process start): {four_tasks:.1f} s."]
+             f"{platform.node()}, {os.cpu_count()} cores shared with other work, {time.strftime('%Y-%m-%d')}; the "
+             "bpy route (each task one render.py process). *Waiting*: from submission until a worker took the "
+             "first task (an idle Flamenco worker asks for work every 20 s); *rendering*: from then to the job's "
+             "completion, which the frames per second count; *overhead per task* (one worker): its rendering time "
+             "beyond the batch command alone's, per task (each task starts Blender anew; the worker reports each "
+             "frame and uploads its preview).", "",
+             "| Run | Tasks | Waiting (s) | Rendering (s) | Frames per second | Overhead per task (s) |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    lines.append(f"| {rows[0]['how']} | 1 | | {alone:.1f} | {rows[0]['fps']:.2f} | |")
+    for r in rows[1:]:
+        overhead = "" if r["overhead_per_task"] is None else f"{r['overhead_per_task']:.1f}"
+        lines.append(f"| {r['how']} | {r['tasks']} | {r['waiting']:.1f} | {r['rendering']:.1f} | {r['fps']:.2f} | "
+                     f"{overhead} |")
     (args.out / "farm.md").write_text("\n".join(lines) + "\n")
-    (args.out / "farm.json").write_text(json.dumps({"rows": rows, "overhead_one_task_s": one_task,
-                                                    "overhead_per_task_chunks_of_6_s": four_tasks}, indent=2) + "\n")
+    (args.out / "farm.json").write_text(json.dumps({"rows": rows}, indent=2) + "\n")
     print("\n".join(lines))
     return 0
 

@@ -12,16 +12,15 @@ import re
 import signal
 import socket
 import subprocess
-import time
 from pathlib import Path
 
-import bpy
+import bpy  # noqa: F401 - the extension installed first (conftest)
 import pytest
 
 from conftest import ROOT
 from devtools import farm as flamenco_farm
 from devtools import flamenco
-from devtools.runs import RENDER, own_lines, read, run
+from devtools.runs import RENDER, read, run
 
 WORKER_SOURCE = flamenco.source_dir() / "internal" / "worker" / "command_blender.go"
 
