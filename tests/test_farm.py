@@ -45,6 +45,8 @@ _animated_blend = flamenco_farm.animated_startup_blend
 
 @pytest.fixture
 def shot(tmp_path, ff):
+    """The startup scene animated (EEVEE, its engine, compiles for seconds
+    through llvmpipe: the runs below ask for Cycles)."""
     return _animated_blend(tmp_path / "shot.blend")
 
 
@@ -68,17 +70,13 @@ def test_frames_that_are_not_frames(ff, text):
         _batch().parse_frames(text)
 
 
-def test_a_farm_chunk_renders_its_frames_numbered(tmp_path, shot):
-    """Flamenco's chunks ("1,2", "1-3,5") render those frames; a chunk of
-    one frame is numbered as the others are, even where the output has no
-    '#'."""
-    result = run(shot, "--frames", "1-2,4", "--resolution", "32x24", "-o", "out/f", "--json", "-", cwd=tmp_path)
+def test_a_farm_chunk_renders_its_frames(tmp_path, shot):
+    """Flamenco's chunks ("1,2", "1-3,5") render those frames, in order."""
+    result = run(shot, "--frames", "1-2,4", "--engine", "CYCLES", "--resolution", "32x24", "-o", "out/f_##",
+                 "--json", "-", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     assert [f["frame"] for f in json.loads(result.stdout)["frames"]] == [1, 2, 4]
-    single = run(shot, "--frames", "6", "--resolution", "32x24", "-o", "out/f", cwd=tmp_path)
-    assert single.returncode == 0, single.stderr
-    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["f_0001.png", "f_0002.png", "f_0004.png",
-                                                                    "f_0006.png"]
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["f_01.png", "f_02.png", "f_04.png"]
 
 
 # --------------------------------------------------------------------------
@@ -97,18 +95,21 @@ def test_saved_and_time_lines_as_flamenco_reads_them(tmp_path, shot):
     frame kept by --skip-existing a skip line: matched by the regular
     expressions of Flamenco's own worker source, one per frame."""
     regexes = _flamenco_regexes()
-    result = run(shot, "--frames", "1,3", "--resolution", "32x24", "-o", "out/f_##", cwd=tmp_path)
+    result = run(shot, "--frames", "1,3", "--engine", "CYCLES", "--resolution", "32x24", "-o", "out/f_##",
+                 cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     lines = result.stderr.splitlines()
     saved = [m[1] for m in map(regexes["regexpFileSaved"].search, lines) if m]
     assert saved == [str(tmp_path / "out" / "f_01.png"), str(tmp_path / "out" / "f_03.png")], result.stderr
     times = [m[1] for m in map(regexes["regexpFrameRendered"].search, lines) if m]
     assert len(times) == 2 and all(re.fullmatch(r"\d\d:\d\d\.\d\d", t) for t in times), times
-    again = run(shot, "--frames", "1-3", "--skip-existing", "--resolution", "32x24", "-o", "out/f_##", cwd=tmp_path)
+    again = run(shot, "--frames", "1-3", "--skip-existing", "--engine", "CYCLES", "--resolution", "32x24",
+                "-o", "out/f_##", cwd=tmp_path)
     assert again.returncode == 0, again.stderr
     lines = again.stderr.splitlines()
     assert sum(bool(regexes["regexpFrameSkipped"].search(line)) for line in lines) == 2
     assert [m[1] for m in map(regexes["regexpFileSaved"].search, lines) if m] == [str(tmp_path / "out" / "f_02.png")]
+    assert sum(bool(regexes["regexpFrameRendered"].search(line)) for line in lines) == 1
     assert not [line for line in result.stdout.splitlines() if line]  # standard output carries none of it
 
 
@@ -129,7 +130,8 @@ def test_a_job_killed_with_sigkill_leaves_nothing(tmp_path, shot):
     temporary folder (--check's folder, Blender's session folder)."""
     temporary, out = tmp_path / "tmp", tmp_path / "out"
     temporary.mkdir()
-    proc = subprocess.Popen([*RENDER, str(shot), "--frames", "1-24", "--check", "--resolution", "160x120",
+    proc = subprocess.Popen([*RENDER, str(shot), "--frames", "1-24", "--check", "--engine", "CYCLES",
+                             "--resolution", "160x120",
                              "-o", str(out / "f_####")], cwd=tmp_path, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL, env={**os.environ, "TMPDIR": str(temporary)})
     try:
@@ -159,8 +161,9 @@ def test_part_files_killed_jobs_left_go_at_the_next_start(tmp_path, shot):
     elsewhere = out / f"{batch_process.PART_PREFIX}another-machine-{_dead_pid()}~f_0003.png"
     for path in (stale, running, elsewhere):
         path.write_bytes(b"half a frame")
-    result = run(shot, "--frames", "4", "--resolution", "16x16", "-o", out / "f_####", cwd=tmp_path)
+    result = run(shot, "--frames", "4", "--engine", "CYCLES", "--resolution", "16x16", "-o", out / "f", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
+    # (a farm's chunk of one frame is numbered as the others are, even where the output has no '#')
     assert sorted(p.name for p in out.iterdir()) == sorted([running.name, elsewhere.name, "f_0004.png"])
 
 
@@ -177,6 +180,7 @@ def test_a_file_is_written_beside_its_place_then_moved(ff, tmp_path):
 # The extension installed once per machine
 
 
+@pytest.mark.slow
 def test_the_extension_is_installed_once_per_version(tmp_path):
     """The first run installs the extension into the cached user folder of
     its version; later runs use it (the installed files untouched); a run
