@@ -34,8 +34,20 @@ BINARIES = ("flamenco-manager", "flamenco-worker")
 
 
 def source_dir() -> Path:
-    """Flamenco's source: FF_FLAMENCO_SOURCE, else ``../shared/vendor/flamenco``."""
-    return Path(os.environ.get("FF_FLAMENCO_SOURCE", SOURCE))
+    """Flamenco's source: FF_FLAMENCO_SOURCE, else ``../shared/vendor/flamenco``
+    beside this repository, else beside the local repository this one was
+    cloned from (``.ci/run`` tests a clone in a temporary folder)."""
+    if os.environ.get("FF_FLAMENCO_SOURCE"):
+        return Path(os.environ["FF_FLAMENCO_SOURCE"])
+    if (SOURCE / "go.mod").is_file():
+        return SOURCE
+    origin = subprocess.run(["git", "-C", str(REPO), "config", "--get", "remote.origin.url"],
+                            capture_output=True, text=True).stdout.strip()
+    if origin and Path(origin).is_dir():
+        beside_origin = Path(origin).resolve().parent / "shared" / "vendor" / "flamenco"
+        if (beside_origin / "go.mod").is_file():
+            return beside_origin
+    return SOURCE
 
 
 def source_hash(source: Path) -> str:

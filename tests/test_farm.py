@@ -211,6 +211,8 @@ def farm(tmp_path_factory):
     try:
         binaries = flamenco.build()
     except FileNotFoundError as error:
+        if os.environ.get("FF_CI_CLONE"):  # .ci/run: the farm is part of what CI proves
+            raise
         pytest.skip(str(error))
     root = tmp_path_factory.mktemp("farm")
     with flamenco_farm.Farm(root, binaries) as farm:
