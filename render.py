@@ -306,15 +306,21 @@ def cache_folder() -> Path:
     return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "fixed-function" / "render-py"
 
 
-def _install_once(harness):
+def _install_once(harness, workdir: Path):
     """Install the extension from this checkout's zip into the cached user
     folder of its version, or enable the one installed there; the open lock
     file, held (shared) while the job runs so that no other run removes the
     folder.  The first run of a version installs under an exclusive lock (a
     second one waits, then uses it); a run killed while installing leaves
     no mark of a finished install, so the next one installs afresh.
-    Folders of other versions no running job holds are removed."""
-    import fcntl
+    Folders of other versions no running job holds are removed.  Without
+    file locks (Windows) every run installs into its own ``workdir``."""
+    try:
+        import fcntl
+    except ImportError:
+        os.environ["BLENDER_USER_RESOURCES"] = str(workdir / "user")
+        harness.load_extension(workdir)
+        return None
     cache, key = cache_folder(), _shipped_key()
     cache.mkdir(parents=True, exist_ok=True)
     folder = cache / key
@@ -395,7 +401,7 @@ def _install_and_run(argv: list[str], early: _EarlySignals, workdir: Path) -> in
         from devtools import harness
         _test_signal("bpy")
         _test_signal("install")
-        lock = _install_once(harness)  # noqa: F841 - held until the process ends
+        lock = _install_once(harness, workdir)  # noqa: F841 - held until the process ends
         _test_signal("installed")
         from bl_ext.user_default.fixed_function.addon import batch
         (workdir / "check").mkdir()
