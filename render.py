@@ -4,8 +4,10 @@ from this checkout.
     python render.py SCENE [options]
 
 SCENE is a .blend file or an example name (--list shows them).  The
-extension is built from this checkout and installed into a throw-away
-user folder first, so nothing of the machine's Blender setup is touched.
+extension is built from this checkout and installed into a user folder of
+its own (in ~/.cache/fixed-function/render-py, or $FF_RENDER_CACHE), once
+for each version of the extension's files, so nothing of the machine's
+Blender setup is touched and a render farm's worker pays the install once.
 The job itself is the shipped command's (``blender -c fixed_function``,
 addon/batch.py); this wrapper adds the example scenes and --check, which
 compares each frame with the float64 oracle of oracle/ (not shipped).
@@ -73,9 +75,12 @@ class _EarlySignals:
 if __name__ == "__main__":
     EARLY = _EarlySignals(_FIRST)
 
+import hashlib  # noqa: E402
 import shutil  # noqa: E402
+import subprocess  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
+import uuid  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent
@@ -273,21 +278,118 @@ def _render_py(batch, harness, workdir: Path):
     return RenderPy()
 
 
+#: What the extension's zip is built from (the manifest's paths_exclude_pattern leaves out the rest).
+SHIPPED = ("__init__.py", "blender_manifest.toml", "addon", "core", "nodes")
+
+
+def _shipped_key() -> str:
+    """The extension's version as installed: its files, Python's and bpy's
+    versions; a change in any is a fresh install."""
+    import importlib.metadata
+    digest = hashlib.sha256(f"{sys.version}\0".encode())
+    with contextlib.suppress(importlib.metadata.PackageNotFoundError):
+        digest.update(importlib.metadata.version("bpy").encode())
+    for name in SHIPPED:
+        top = ROOT / name
+        files = [top] if top.is_file() else sorted(p for p in top.rglob("*") if p.is_file()
+                                                   and "__pycache__" not in p.parts and p.suffix != ".pyc")
+        for path in files:
+            digest.update(f"\0{path.relative_to(ROOT).as_posix()}\0".encode() + path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def cache_folder() -> Path:
+    """Where the installed extensions are kept: $FF_RENDER_CACHE, else
+    fixed-function/render-py in the user's cache folder."""
+    if os.environ.get("FF_RENDER_CACHE"):
+        return Path(os.environ["FF_RENDER_CACHE"])
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "fixed-function" / "render-py"
+
+
+def _install_once(harness, workdir: Path):
+    """Install the extension from this checkout's zip into the cached user
+    folder of its version, or enable the one installed there; the open lock
+    file, held (shared) while the job runs so that no other run removes the
+    folder.  The first run of a version installs under an exclusive lock (a
+    second one waits, then uses it); a run killed while installing leaves
+    no mark of a finished install, so the next one installs afresh.
+    Folders of other versions no running job holds are removed.  Without
+    file locks (Windows) every run installs into its own ``workdir``."""
+    try:
+        import fcntl
+    except ImportError:
+        os.environ["BLENDER_USER_RESOURCES"] = str(workdir / "user")
+        harness.load_extension(workdir)
+        return None
+    cache, key = cache_folder(), _shipped_key()
+    cache.mkdir(parents=True, exist_ok=True)
+    folder = cache / key
+    lock = open(cache / f"{key}.lock", "a")
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        os.environ["BLENDER_USER_RESOURCES"] = str(folder / "user")
+        if (folder / ".installed").is_file():
+            import bpy  # noqa: F401 - Blender reads the user folder here
+            import addon_utils
+            if addon_utils.enable(harness.MODULE, default_set=True, handle_error=lambda _error: None) is None:
+                raise RuntimeError(f"enabling the installed extension in {folder} failed")
+            harness.enable_osl_compiler()
+        else:
+            shutil.rmtree(folder, ignore_errors=True)
+            harness.load_extension(folder)
+            shutil.rmtree(folder / "dist", ignore_errors=True)
+            (folder / ".installed").touch()
+        fcntl.flock(lock, fcntl.LOCK_SH)
+    except BaseException:
+        lock.close()
+        raise
+    for other in cache.glob("*.lock"):
+        if other.stem != key:
+            with open(other, "a") as held, contextlib.suppress(OSError):
+                fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)  # no running job holds that version
+                shutil.rmtree(cache / other.stem, ignore_errors=True)
+    return lock
+
+
 def main(argv: list[str] | None = None, early: _EarlySignals | None = None) -> int:
-    """Install the extension from this checkout, then run the job; the exit
-    status.  ``early`` records the signals that come before the job's own
-    handlers (made here when not given: a caller should make it first
-    thing).  Standard output carries only what programs read: the install's
-    chatter is dropped, and Blender's lines go to standard error.  The
-    job's temporary folder (the extension's user folder, its zip, the
-    --check renders) is removed when it ends."""
+    """Install the extension from this checkout (once per version, see
+    :func:`_install_once`), then run the job; the exit status.  ``early``
+    records the signals that come before the job's own handlers (made here
+    when not given: a caller should make it first thing).  Standard output
+    carries only what programs read: the install's chatter is dropped, and
+    Blender's lines go to standard error.  The job's temporary folder
+    (see :func:`_own_temporary_folder`) is removed when it ends."""
     early = early or _EarlySignals()
     _test_signal("handlers")
-    workdir = Path(tempfile.mkdtemp(prefix="ff-batch-"))
+    workdir, cleaner = _own_temporary_folder()
     try:
         return _install_and_run(sys.argv[1:] if argv is None else argv, early, workdir)
     finally:
         shutil.rmtree(workdir, ignore_errors=True)
+        if cleaner is not None:
+            cleaner.stdin.close()
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                cleaner.wait(timeout=10)
+
+
+def _own_temporary_folder() -> tuple[Path, subprocess.Popen | None]:
+    """A folder for everything temporary of the job (--check's renders,
+    and, as TMPDIR points into it, Blender's session folder and whatever
+    else writes temporary files), and a process that removes it the moment
+    the job ends, however it ends: a render farm stops a task with SIGKILL,
+    which runs none of the job's own clean-up, and may do so while it
+    starts.  The cleaner waits for the end of its standard input, which
+    the kernel closes when the job's process ends."""
+    workdir = Path(tempfile.gettempdir()) / f"ff-batch-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+    cleaner = None
+    if os.name == "posix":
+        cleaner = subprocess.Popen(["/bin/sh", "-c", 'cat >/dev/null 2>&1; rm -rf -- "$1"', "fixed-function-cleaner",
+                                    str(workdir)], stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                                   stderr=subprocess.DEVNULL, start_new_session=True)
+    workdir.mkdir(mode=0o700)
+    os.environ["TMPDIR"] = str(workdir)
+    tempfile.tempdir = None  # read again from TMPDIR
+    return workdir, cleaner
 
 
 def _install_and_run(argv: list[str], early: _EarlySignals, workdir: Path) -> int:
@@ -299,7 +401,7 @@ def _install_and_run(argv: list[str], early: _EarlySignals, workdir: Path) -> in
         from devtools import harness
         _test_signal("bpy")
         _test_signal("install")
-        harness.load_extension(workdir)
+        lock = _install_once(harness, workdir)  # noqa: F841 - held until the process ends
         _test_signal("installed")
         from bl_ext.user_default.fixed_function.addon import batch
         (workdir / "check").mkdir()
