@@ -184,31 +184,42 @@ def _render_py(batch, harness, workdir: Path):
             return status
 
         def _check_engine_frame(self, scene, frame, part, args):
-            """A frame of the Fixed Function engine against the oracle at the
-            pixel centres (the per-vertex oracle where a material is lit per
-            vertex)."""
+            """A frame of the Fixed Function engine against the oracle on the
+            faces the check's own rasterisation says may show at each pixel
+            (the per-vertex oracle where a material is lit per vertex)."""
             image, passes, seconds = engine_check.render(scene, self.workdir / "check.exr")
-            errors = engine_check.check_frame(scene, image, passes)
+            errors = engine_check.check_frame(scene, image, passes, check.compared_layer(scene))
             images.write_image(part, image, args.format)
             bound = compare.BOUNDS[engine_check.ENGINE]
-            entry = {"seconds": seconds, "compared_pixels": errors["interior"],
+            notes = list(errors["notes"])
+            if errors["other"]:
+                notes.append(f"{errors['other']} pixels of materials without fixed-function lighting, not compared")
+            if errors["ambiguous"]:
+                notes.append(f"{errors['ambiguous']} pixels at a switch of the lighting (n.l = 0, a spot's cone), "
+                             "not compared")
+            if errors["no_corners"]:
+                notes.append(f"{errors['no_corners']} pixels of geometry the per-vertex oracle has no corners of "
+                             "(not a mesh), not compared")
+            if errors["coverage_differs"]:
+                notes.append(f"COVERAGE: {errors['drawn_on_nothing']} pixels drawn where no face may show, "
+                             f"{errors['left_empty']} left empty where a face surely shows")
+            entry = {"seconds": seconds, "compared_pixels": errors["compared"],
                      "compared_materials": errors["materials"], "interior_pixels": errors["interior"],
-                     "edge_pixels": errors["edge"], "finite": errors["finite"]}
-            for note in errors["notes"]:
-                self._say(f"note: frame {frame}: {note}")
-            if errors["notes"]:
-                entry["not_compared"] = list(errors["notes"])
-            if not errors["interior"]:  # as a Cycles frame with nothing compared: no error to bound
-                reason = (f"no interior pixel of a fixed-function material; {errors['edge']} edge pixels apart"
-                          if errors["edge"] else "no covered pixel of a fixed-function material")
-                sys.stderr.write(f"frame {frame}: nothing compared ({reason})\n")
+                     "edge_pixels": errors["edge"], "other_pixels": errors["other"],
+                     "ambiguous_pixels": errors["ambiguous"], "coverage_differs": errors["coverage_differs"],
+                     "finite": errors["finite"]}
+            if notes:
+                entry["not_compared"] = notes
+            if not errors["compared"] and not errors["coverage_differs"]:  # no error to bound
+                sys.stderr.write(f"frame {frame}: {'; '.join(['nothing compared (no covered pixel of a fixed-function material)', *notes])}\n")
                 return {**entry, "max_error": None, "rms_error": None}
-            within = errors["max"] <= bound
+            within = errors["max"] <= bound and not errors["coverage_differs"]
             materials = errors["materials"]
-            sys.stderr.write(f"frame {frame}: max error {errors['max']:.2e}, RMS {errors['rms']:.2e} "
-                             f"({'within' if within else 'OVER'} the bound {bound:.0e}) over {errors['interior']} "
-                             f"interior pixels of {len(materials)} material{'s' if len(materials) != 1 else ''} "
-                             f"({errors['edge']} edge pixels apart)\n")
+            line = (f"max error {errors['max']:.2e}, RMS {errors['rms'] or 0.0:.2e} "
+                    f"({'within' if within else 'OVER'} the bound {bound:.0e}) over {errors['compared']} pixels "
+                    f"of {len(materials)} material{'s' if len(materials) != 1 else ''} "
+                    f"({errors['edge']} of them where several faces may show, each compared)")
+            sys.stderr.write(f"frame {frame}: {'; '.join([line, *notes])}\n")
             return {**entry, "max_error": errors["max"], "rms_error": errors["rms"], "within_bound": within}
 
         def _abort(self):

@@ -136,39 +136,116 @@ def texture_input(reference: oracle_adapter.OracleScene, surface) -> np.ndarray 
     return texture
 
 
-def check_frame(scene, image: np.ndarray, passes: dict) -> dict:
-    """``render.py --check`` with the engine: the frame against the oracle
-    at the pixel centres, the per-vertex one (``oracle.vertex``) where a
-    material is lit per vertex."""
-    from . import vertex_adapter
+def references(scene, layer=None) -> tuple[oracle_adapter.OracleScene, object | None]:
+    """The oracle's scene of ``layer`` (the current view layer by default)
+    from the final render's own evaluation (``evaluation.for_render``:
+    render modifier levels and visibility), and the per-vertex oracle's
+    (``vertex_adapter``) where a material is lit per vertex, else None."""
+    from . import evaluation, vertex_adapter
+    import bpy
+    if layer is None:
+        layer = bpy.context.view_layer if bpy.context.scene == scene else scene.view_layers[0]
+
+    def read(depsgraph):
+        pixel = oracle_adapter.oracle_scene(scene, layer=layer, depsgraph=depsgraph)
+        lit_per_vertex = any(m is not None and pixel.materials[i] is not None and m.fixed_function.shade_model != "PIXEL"
+                             for i, m in enumerate(pixel.blender_materials))
+        vertex = vertex_adapter.vertex_scene(scene, layer, depsgraph, base=pixel) if lit_per_vertex else None
+        return pixel, vertex
+    return evaluation.for_render(scene, layer, read)
+
+
+def clip_range(scene) -> tuple[float, float]:
+    """The camera's near and far clip distances as the engine draws them
+    (``engine.camera.camera_view``)."""
+    data = scene.camera.data
+    near, far = max(float(data.clip_start), 1e-6), float(data.clip_end)
+    return near, far if far > near else near * 2.0
+
+
+def check_frame(scene, image: np.ndarray, passes: dict, layer=None) -> dict:
+    """``render.py --check`` with the engine: every covered pixel against
+    the oracle on the faces that may show there (``fragments``: the check's
+    own rasterisation of the final render's triangles by GL's rules), per
+    pixel or per vertex as each material is lit.  A pixel where several
+    faces may show (an edge, a crease, a snapped vertex, coincident faces)
+    is compared with each and its error is the nearest one's: never a
+    failure for the rasteriser's choice, never left out.  Set apart and
+    counted: pixels of materials without fixed-function lighting (or that
+    the engine draws untextured), pixels whose every matching face is at a
+    switch of the lighting.  Coverage is the check's own too: a pixel drawn
+    where no face may show, or left empty where one surely does, is
+    counted (``coverage_differs``), and fails the frame."""
     import oracle
-    pixel = oracle_adapter.oracle_scene(scene)
+    from oracle import vertex as vertex_oracle
+
+    from . import fragments
+    pixel, vertex = references(scene, layer)
     untextured = _untextured(pixel)
     notes = [f"material {name!r}: the engine draws it untextured ({why}), the node path textured: not compared"
              for name, why in untextured.items()]
     for index, material in enumerate(pixel.blender_materials):
         if material is not None and material.name in untextured:
             pixel.materials[index] = None  # left out, as a material without fixed-function lighting
-    materials = [m for m in pixel.blender_materials if m is not None]
-    if not any(m.fixed_function.enabled and m.fixed_function.shade_model != "PIXEL" for m in materials):
-        return {**_against(pixel, scene, image, passes, None, oracle), "notes": notes}
-    texture = None
-    if any(t is not None for t in pixel.textures):  # sampled where the rays through the pixel centres meet
-        texture = texture_input(pixel, oracle.cast_camera_rays(pixel.mesh, pixel.camera, np.array([[0.5, 0.5]])))
-    vertex_scene = vertex_adapter.vertex_scene(scene)
-    vertex_scene.materials = [None if m is not None and m.name in untextured else params
-                              for m, params in zip(vertex_scene.blender_materials, vertex_scene.materials)]
-    reference = vertex_scene.render(texture=texture)
-    hit = image[..., 3] > 0.5
-    interior = hit & reference["hit"] & compare.interior_mask(hit) & ~reference["ambiguous"] \
-        & (reference["weights"].min(axis=-1) > vertex_adapter.EDGE_MARGIN)
-    compared = np.isin(reference["material"], [i for i, p in enumerate(vertex_scene.materials) if p is not None])
-    interior &= compared
-    err = np.abs(image[..., :3] - reference["image"]).max(axis=-1)
-    return {"max": float(err[interior].max(initial=0.0)), "interior": int(interior.sum()),
-            "rms": _rms(err[interior]), "materials": _names(vertex_scene.blender_materials,
-                                                            reference["material"][interior]),
-            "edge": int((hit & ~interior).sum()), "finite": bool(np.isfinite(image).all()), "notes": notes}
+    camera = pixel.camera
+    frags = fragments.rasterise(pixel.mesh.triangles, camera, *clip_range(scene))
+    surface = fragments.surface(pixel.mesh, frags)
+    texture = texture_input(pixel, surface)
+    shading = oracle.shade_surface(surface, pixel.materials, pixel.lights_per_material, pixel.scene, camera.matrix,
+                                   texture=texture)
+    colour, ambiguous = shading.colour, shading.ambiguous
+    plain = np.array([m is None for m in pixel.materials] + [True], bool)[surface.material_index]
+    no_corners = np.zeros(len(plain), bool)
+    if vertex is not None:
+        vertex_of = np.full(len(pixel.mesh.triangles), -1)
+        mapped = vertex.oracle_triangle >= 0
+        vertex_of[vertex.oracle_triangle[mapped]] = np.nonzero(mapped)[0]
+        for index, model in enumerate(vertex.shade_models):
+            material = pixel.materials[index]
+            sel = np.nonzero(surface.material_index == index)[0]
+            if model == "PIXEL" or material is None or not len(sel):
+                continue
+            triangle = vertex_of[frags.triangle[sel]]
+            no_corners[sel[triangle < 0]] = True  # not a mesh: the per-vertex oracle has no corners of it
+            sel, triangle = sel[triangle >= 0], triangle[triangle >= 0]
+            lit = vertex_oracle.shade_vertex(vertex.mesh, triangle, frags.weights[sel], surface.backfacing[sel], model,
+                                             material, pixel.lights_per_material[index], pixel.scene, camera.matrix,
+                                             texture=None if texture is None else texture[sel])
+            colour[sel], ambiguous[sel] = lit.colour, lit.ambiguous
+    plain |= no_corners
+    count = camera.width * camera.height
+    flat = image.reshape(count, -1)
+    covered = flat[:, 3] > 0.5
+    err = np.abs(flat[frags.pixel, :3] - colour).max(axis=-1)
+    err = np.where(np.isfinite(err), err, np.inf)
+    usable = ~plain & ~ambiguous
+    best = np.full(count, np.inf)
+    np.minimum.at(best, frags.pixel[usable], err[usable])
+
+    def any_of(mask):
+        return np.bincount(frags.pixel[mask], minlength=count) > 0
+    candidates = np.bincount(frags.pixel, minlength=count)
+    with_plain, with_ambiguous = any_of(plain), any_of(ambiguous & ~plain)
+    usable_any = any_of(usable)
+    bound = compare.BOUNDS[ENGINE]
+    matched = covered & usable_any & (best <= bound)
+    other = covered & ~matched & with_plain
+    switch = covered & ~matched & ~other & with_ambiguous
+    compared = covered & usable_any & ~other & ~switch
+    drawn_on_nothing = covered & (candidates == 0)
+    left_empty = ~covered & any_of(frags.sure)
+    several = compared & (candidates > 1)
+    chosen = usable & (err == best[frags.pixel]) & compared[frags.pixel]
+    errors = best[compared]
+    return {"max": float(errors.max(initial=0.0)), "rms": _rms(errors), "compared": int(compared.sum()),
+            "interior": int((compared & ~several).sum()), "edge": int(several.sum()),
+            "materials": _names(pixel.blender_materials, surface.material_index[chosen]),
+            "other": int(other.sum()), "ambiguous": int(switch.sum()),
+            "no_corners": int((covered & any_of(no_corners) & ~compared).sum()),
+            "coverage_differs": int(drawn_on_nothing.sum() + left_empty.sum()),
+            "drawn_on_nothing": int(drawn_on_nothing.sum()), "left_empty": int(left_empty.sum()),
+            "finite": bool(np.isfinite(image).all()), "notes": notes,
+            "error_image": np.where(compared, best, 0.0).reshape(camera.height, camera.width)}
 
 
 def _untextured(reference: oracle_adapter.OracleScene) -> dict[str, str]:

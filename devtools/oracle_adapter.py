@@ -32,6 +32,8 @@ class OracleScene:
     coordinates: np.ndarray | None = None
     #: each material's texture as the engine samples it (``engine.textures``), or None
     textures: list | None = None
+    #: each triangle's instance: its place among the depsgraph's ``object_instances`` (T,)
+    instances: np.ndarray | None = None
 
     def render(self, samples_per_axis: int = 1):
         return oracle.render(self.mesh, self.camera, self.materials, self.lights_per_material,
@@ -171,16 +173,20 @@ def colour_source(material) -> str | None:
     return scene_state.material_params(material).colour_source or None
 
 
-def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewLayer | None = None) -> OracleScene:
+def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewLayer | None = None,
+                 depsgraph: bpy.types.Depsgraph | None = None) -> OracleScene:
     """Every rendering surface of a view layer of ``scene`` (the current
     one by default) as one triangle soup.  Materials not using
     fixed-function lighting become ``None``.  ``lights_for(obj, material,
-    lights)`` picks a material's lights (all that render, by default)."""
+    lights)`` picks a material's lights (all that render, by default).
+    The geometry is ``depsgraph``'s (the layer's own, the viewport's, by
+    default; ``evaluation.for_render`` gives the final render's)."""
     if layer is None:
         layer = bpy.context.view_layer if bpy.context.scene == scene else scene.view_layers[0]
     context = scene_state.gather(scene, layer)
-    layer.update()
-    depsgraph = layer.depsgraph
+    if depsgraph is None:
+        layer.update()
+        depsgraph = layer.depsgraph
     params = scene_state.scene_params(scene)
     lights = [scene_state.light_params(src, name) for name, src in context.lights.items() if src.renders_now()]
     parts, materials, lights_per_material, index_of, blender_materials = [], [], [], {}, []
@@ -198,7 +204,8 @@ def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewL
             textures.append(texture_source(mat) if enabled else None)
         return index_of[mat]
 
-    for inst in depsgraph.object_instances:
+    sources = []
+    for ordinal, inst in enumerate(depsgraph.object_instances):
         evaluated = inst.object
         if evaluated.type not in scene_state.SURFACE_TYPES:
             continue
@@ -227,6 +234,7 @@ def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewL
                 colours[slot_index == number] = attributes.get(source.partition(":")[2], colours)[slot_index == number]
         parts.append((world, normals, winding, global_index, colours))
         corner_uvs.append(coordinates)
+        sources.append(np.full(len(world), ordinal, np.int64))
     if parts:
         mesh = oracle.Mesh(*(np.concatenate(arrays) for arrays in zip(*parts)))
     else:
@@ -235,7 +243,8 @@ def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewL
                        lights_per_material=lights_per_material, scene=params,
                        blender_materials=blender_materials,
                        coordinates=np.concatenate(corner_uvs) if corner_uvs else np.zeros((0, 3, 2)),
-                       textures=textures)
+                       textures=textures,
+                       instances=np.concatenate(sources) if sources else np.zeros(0, np.int64))
 
 
 def texture_source(material):

@@ -53,6 +53,9 @@ class VertexScene:
     lights_per_material: list[list[LightParams]]
     scene: SceneParams
     blender_materials: list
+    #: each loop triangle's triangle in the ``oracle_adapter`` scene it was
+    #: made with (-1: one it has none of, a zero-scale object's)
+    oracle_triangle: np.ndarray | None = None
 
     def render(self, positions: np.ndarray | None = None, normals: np.ndarray | None = None,
                colour: np.ndarray | None = None, texture: np.ndarray | None = None) -> dict:
@@ -112,18 +115,26 @@ def _current_colours(evaluated, mesh: bpy.types.Mesh, corner_verts: np.ndarray, 
     return colours
 
 
-def vertex_scene(scene: bpy.types.Scene, layer: bpy.types.ViewLayer | None = None) -> VertexScene:
+def vertex_scene(scene: bpy.types.Scene, layer: bpy.types.ViewLayer | None = None,
+                 depsgraph: bpy.types.Depsgraph | None = None,
+                 base: oracle_adapter.OracleScene | None = None) -> VertexScene:
     """Every rendering mesh of a view layer (the current one by default),
     per corner and per loop triangle, with the materials' parameters and
-    shade models."""
+    shade models; from ``depsgraph`` (the layer's own by default), with
+    ``base`` the ``oracle_adapter`` scene of the same depsgraph where it is
+    made already."""
     if layer is None:
         layer = bpy.context.view_layer if bpy.context.scene == scene else scene.view_layers[0]
-    base = oracle_adapter.oracle_scene(scene, layer=layer)
+    if base is None:
+        base = oracle_adapter.oracle_scene(scene, layer=layer, depsgraph=depsgraph)
     context = scene_state.gather(scene, layer)
-    depsgraph = layer.depsgraph
+    depsgraph = layer.depsgraph if depsgraph is None else depsgraph
     index_of = {m: i for i, m in enumerate(base.blender_materials)}
-    parts, corner_sets = [], []
-    for inst in depsgraph.object_instances:
+    sources = base.instances if base.instances is not None else np.zeros(0, np.int64)
+    ordinals, firsts, counts = np.unique(sources, return_index=True, return_counts=True)
+    oracle_range = {int(o): (int(f), int(c)) for o, f, c in zip(ordinals, firsts, counts)}  # contiguous
+    parts, corner_sets, oracle_triangles = [], [], []
+    for ordinal, inst in enumerate(depsgraph.object_instances):
         evaluated = inst.object
         if evaluated.type != "MESH" or evaluated.original.type != "MESH":
             continue  # a font, curve or metaball evaluates to a mesh, but no modifier lights its corners
@@ -174,6 +185,8 @@ def vertex_scene(scene: bpy.types.Scene, layer: bpy.types.ViewLayer | None = Non
         parts.append((position[loops], normal[loops], np.full(len(loops), winding),
                       global_of_slot[slot_of_face[tri_faces]], position[last], normal[last], colour[loops],
                       colour[last]))
+        first, count = oracle_range.get(ordinal, (0, -1))  # the oracle's triangles of this instance, in order
+        oracle_triangles.append(np.arange(first, first + count) if count == len(loops) else np.full(len(loops), -1))
     if parts:
         vmesh = vertex.VertexMesh(*(np.concatenate(arrays) for arrays in zip(*parts)))
     else:
@@ -183,7 +196,8 @@ def vertex_scene(scene: bpy.types.Scene, layer: bpy.types.ViewLayer | None = Non
     shade_models = [m.fixed_function.shade_model if m is not None and base.materials[i] is not None else "PIXEL"
                     for i, m in enumerate(base.blender_materials)]
     return VertexScene(vmesh, corner_sets, base.camera, base.materials, shade_models, base.lights_per_material,
-                       base.scene, base.blender_materials)
+                       base.scene, base.blender_materials,
+                       np.concatenate(oracle_triangles) if oracle_triangles else np.zeros(0, np.int64))
 
 
 #: A render's shading point farther than this (relative to its distance

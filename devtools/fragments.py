@@ -1,0 +1,214 @@
+"""The check's own rasterisation: which triangles may show at each pixel
+centre, by GL's rules, from the check's own geometry (tests and tools only).
+
+A rasteriser decides a pixel whose centre lies on an edge, a crease or a
+vertex by its fill rule, after snapping the vertices to its sub-pixel
+grid (llvmpipe: 1/256 pixel), and the depth test decides two surfaces at
+nearly one depth by the float32 depth buffer.  No reference can say which
+of two faces such a pixel shows without being that rasteriser; this one
+says which faces it *may* show.  Every pixel gets its candidate
+*fragments*: each triangle whose screen-space footprint reaches within
+``MARGIN`` pixels of the centre and whose depth there is within the depth
+test's precision of the nearest triangle that surely covers it.  A pixel
+with one candidate is an interior pixel; one with several is compared with
+each (``engine_check``), so it is never a failure for the rasteriser's
+choice and never left out.
+
+Each fragment carries the ray's perspective-correct barycentric weights
+over its triangle (slightly outside it for a fragment beyond an edge: the
+values GL's plane equations give there) and its distance along the ray.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+import oracle
+
+#: How far (pixels) a pixel centre may lie outside a triangle's edge and
+#: still be drawn with it, or inside it and not: the rasteriser's sub-pixel
+#: snapping (1/256 pixel in llvmpipe, 1/2 of that per axis) with room for
+#: float32 vertex transforms, and Cycles' sample (within 0.007 pixel of the
+#: centre with a 0.01 box filter).
+MARGIN = 1.0 / 64.0
+#: Two surfaces nearer than this in depth (relative), beside the depth
+#: buffer's float32 precision, are both candidates: the depth test's
+#: ordering of coincident faces is the draw order's.
+DEPTH_TOLERANCE = 1e-5
+#: Pairs of (pixel, triangle) intersected at once (memory).
+CHUNK = 1 << 20
+
+
+@dataclass
+class Fragments:
+    """Candidate fragments, sorted by pixel: ``pixel`` (F,) flat index, row 0
+    at the top; ``triangle`` (F,); ``weights`` (F, 3); ``t`` (F,) distance
+    along the pixel's ray; ``sure`` (F,) the centre lies more than
+    ``MARGIN`` inside it."""
+
+    pixel: np.ndarray
+    triangle: np.ndarray
+    weights: np.ndarray
+    t: np.ndarray
+    sure: np.ndarray
+    origins: np.ndarray  # (H*W, 3) the rays through the pixel centres
+    dirs: np.ndarray
+
+    def count(self, pixels: int) -> np.ndarray:
+        """Candidates per pixel (pixels,)."""
+        return np.bincount(self.pixel, minlength=pixels)
+
+    def position(self) -> np.ndarray:
+        return self.origins[self.pixel] + self.dirs[self.pixel] * self.t[:, None]
+
+
+def _homogeneous(camera: oracle.Camera, points: np.ndarray) -> np.ndarray:
+    """World points (..., 3) as homogeneous pixel coordinates (..., 3): x
+    right, y down from the top-left corner, w the depth (1 orthographic)."""
+    m = np.asarray(camera.matrix, float)
+    tr, _br, bl, tl = (np.asarray(c, float) for c in camera.frame)
+    local = (points - m[:3, 3]) @ m[:3, :3]
+    x, y = local[..., 0], local[..., 1]
+    if camera.orthographic:
+        w = np.ones_like(x)
+        plane = 1.0
+    else:
+        w = -local[..., 2]
+        plane = -tl[2]
+    sx = camera.width / (tr[0] - tl[0])
+    sy = camera.height / (tl[1] - bl[1])
+    return np.stack([(x * plane - tl[0] * w) * sx, (tl[1] * w - y * plane) * sy, w], axis=-1)
+
+
+def _depth(camera: oracle.Camera, points: np.ndarray) -> np.ndarray:
+    m = np.asarray(camera.matrix, float)
+    return -((points - m[:3, 3]) @ m[:3, 2])
+
+
+def _boxes(camera: oracle.Camera, tris: np.ndarray, near: float, far: float) -> np.ndarray:
+    """Each triangle's pixel box (x0, x1, y0, y1) inclusive, of the part of
+    it between the clip planes (widened by a pixel); empty (x0 > x1) for one
+    wholly outside the view."""
+    depth = _depth(camera, tris)  # (T, 3)
+    lo, hi = near * (1.0 - 1e-6), far * (1.0 + 1e-6)
+    points, valid = [tris], [(depth >= lo) & (depth <= hi)]
+    for a, b in ((0, 1), (1, 2), (2, 0)):  # where each edge crosses each clip plane
+        da, db = depth[:, a], depth[:, b]
+        for plane in (lo, hi):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                s = (plane - da) / (db - da)
+            crosses = (s > 0.0) & (s < 1.0)
+            s = np.where(crosses, s, 0.0)
+            points.append((tris[:, a] + s[:, None] * (tris[:, b] - tris[:, a]))[:, None])
+            valid.append(crosses[:, None])
+    points, valid = np.concatenate(points, axis=1), np.concatenate(valid, axis=1)
+    h = _homogeneous(camera, points)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        px, py = h[..., 0] / h[..., 2], h[..., 1] / h[..., 2]
+    inf = np.inf
+    x0 = np.where(valid, px, inf).min(axis=1)
+    x1 = np.where(valid, px, -inf).max(axis=1)
+    y0 = np.where(valid, py, inf).min(axis=1)
+    y1 = np.where(valid, py, -inf).max(axis=1)
+    boxes = np.stack([np.floor(x0 - 1.0), np.floor(x1 + 1.0), np.floor(y0 - 1.0), np.floor(y1 + 1.0)], axis=1)
+    boxes = np.nan_to_num(boxes, nan=0.0, posinf=1e9, neginf=-1e9)
+    boxes[:, 0] = np.maximum(boxes[:, 0], 0)
+    boxes[:, 1] = np.minimum(boxes[:, 1], camera.width - 1)
+    boxes[:, 2] = np.maximum(boxes[:, 2], 0)
+    boxes[:, 3] = np.minimum(boxes[:, 3], camera.height - 1)
+    boxes[~valid.any(axis=1)] = (1, 0, 1, 0)
+    return boxes.astype(np.int64)
+
+
+def rasterise(tris: np.ndarray, camera: oracle.Camera, near: float, far: float, margin: float = MARGIN) -> Fragments:
+    """Every pixel's candidate fragments among world triangles ``tris``
+    (T, 3, 3) under ``camera``, drawn between the clip distances ``near``
+    and ``far``."""
+    tris = np.asarray(tris, float)
+    origins, dirs = oracle.camera_rays(camera)
+    empty = Fragments(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0), np.zeros(0, bool),
+                      origins, dirs)
+    if not len(tris):
+        return empty
+    boxes = _boxes(camera, tris, near, far)
+    nx = np.maximum(boxes[:, 1] - boxes[:, 0] + 1, 0)
+    ny = np.maximum(boxes[:, 3] - boxes[:, 2] + 1, 0)
+    areas = nx * ny
+    keep = np.nonzero(areas > 0)[0]
+    h = _homogeneous(camera, tris)  # (T, 3, 3)
+    lines = np.stack([np.cross(h[:, 1], h[:, 2]), np.cross(h[:, 2], h[:, 0]), np.cross(h[:, 0], h[:, 1])], axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lines = lines / np.linalg.norm(lines[..., :2], axis=-1, keepdims=True)  # (T, edge, 3): pixels from edge i
+    axis = np.asarray(camera.matrix, float)[:3, 2]
+    parts = []
+    ends = np.cumsum(areas[keep])
+    start = 0
+    while start < len(keep):
+        stop = int(np.searchsorted(ends, (ends[start - 1] if start else 0) + CHUNK, side="right"))
+        stop = max(stop, start + 1)
+        chunk = keep[start:stop]
+        start = stop
+        count = areas[chunk]
+        triangle = np.repeat(chunk, count)
+        first = np.repeat(np.cumsum(count) - count, count)
+        local = np.arange(len(triangle)) - first
+        width = nx[triangle]
+        px = boxes[triangle, 0] + local % width
+        py = boxes[triangle, 2] + local // width
+        pixel = py * camera.width + px
+        o, d = origins[pixel], dirs[pixel]
+        t3 = tris[triangle]
+        v0, e1, e2 = t3[:, 0], t3[:, 1] - t3[:, 0], t3[:, 2] - t3[:, 0]
+        pvec = np.cross(d, e2)
+        det = np.einsum("ij,ij->i", e1, pvec)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            inv = 1.0 / det
+            tvec = o - v0
+            u = np.einsum("ij,ij->i", tvec, pvec) * inv
+            qvec = np.cross(tvec, e1)
+            v = np.einsum("ij,ij->i", d, qvec) * inv
+            t = np.einsum("ij,ij->i", e2, qvec) * inv
+        weights = np.stack([1.0 - u - v, u, v], axis=-1)
+        centre = np.stack([px + 0.5, py + 0.5, np.ones(len(px))], axis=-1)
+        distance = np.abs(np.einsum("ikj,ij->ik", lines[triangle], centre))  # pixels to each edge's line
+        signed = np.where(weights >= 0.0, distance, -distance)
+        signed = np.where(np.isfinite(signed), signed, -np.inf)
+        inner = signed.min(axis=1)
+        depth = t * (d @ axis) * -1.0
+        in_clip = (depth >= near * (1.0 - 1e-6)) & (depth <= far * (1.0 + 1e-6))
+        ok = (np.abs(det) > 1e-300) & np.isfinite(t) & (t > 0.0) & in_clip & (inner >= -margin)
+        sure = ok & (inner > margin) & (depth >= near * (1.0 + 1e-5)) & (depth <= far * (1.0 - 1e-5))
+        parts.append((pixel[ok], triangle[ok], weights[ok], t[ok], sure[ok]))
+    if not parts:
+        return empty
+    pixel, triangle, weights, t, sure = (np.concatenate(a) for a in zip(*parts))
+    # Keep, per pixel, the fragments not behind the nearest sure one.
+    count = len(origins)
+    nearest = np.full(count, np.inf)
+    np.minimum.at(nearest, pixel[sure], t[sure])
+    front = t <= nearest[pixel] * (1.0 + DEPTH_TOLERANCE) + 1e-9
+    order = np.argsort(pixel[front], kind="stable")
+    select = np.nonzero(front)[0][order]
+    return Fragments(pixel[select], triangle[select], weights[select], t[select], sure[select], origins, dirs)
+
+
+def surface(mesh: oracle.Mesh, fragments: Fragments) -> oracle.Surface:
+    """The oracle's surface at each fragment (as ``oracle.cast_camera_rays``
+    gives one per pixel): position, interpolated normal, backfacing,
+    material, current colour, triangle and weights."""
+    tri = fragments.triangle
+    weights = fragments.weights
+    dirs = fragments.dirs[fragments.pixel]
+    position = fragments.position()
+    normal = oracle.normalize(np.einsum("nk,nkc->nc", weights, np.asarray(mesh.normals, float)[tri]))
+    t = np.asarray(mesh.triangles, float)[tri]
+    geometric = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]) * np.asarray(mesh.winding, float)[tri, None]
+    backfacing = np.einsum("ij,ij->i", geometric, dirs) > 0.0
+    colour = None
+    if mesh.colours is not None:
+        colour = np.einsum("nk,nkc->nc", weights, np.asarray(mesh.colours, float)[tri])
+    return oracle.Surface(hit=np.ones(len(tri), bool), position=position, normal=normal, backfacing=backfacing,
+                          material_index=np.asarray(mesh.material_index)[tri], triangle=tri, weights=weights,
+                          colour=colour)

@@ -1,0 +1,156 @@
+"""The verdict of ``render.py --check`` through the Fixed Function engine
+(``engine_check.check_frame``): a correct frame never fails, a wrong one
+never passes.  The check rasterises the final render's own triangles by
+GL's rules (``devtools.fragments``) and compares each covered pixel with
+the oracle on every face that may show there: a crease, a face's edge, a
+snapped vertex is compared, not failed and not left out; small objects are
+compared; the geometry is Blender's evaluation for the render (render
+modifier levels and visibility), never the viewport's."""
+
+from __future__ import annotations
+
+import math
+
+import bpy
+import numpy as np
+import pytest
+
+from devtools import engine_check, harness, scenes
+
+BOUND = 1e-4
+
+
+def _checked(scene, tmp_path, image=None):
+    rendered, passes, _seconds = engine_check.render(scene, tmp_path / "engine.exr")
+    errors = engine_check.check_frame(scene, rendered if image is None else image, passes)
+    return rendered, errors
+
+
+def _covered(image) -> int:
+    return int((image[..., 3] > 0.5).sum())
+
+
+def _crease_cube():
+    """A cube turned 45 degrees under an orthographic camera: the middle
+    column's pixel centres lie exactly on the crease between two faces the
+    light from the left sees differently."""
+    scene = harness.new_scene()
+    camera = scenes.add_camera(scene, location=(0.0, -6.0, 0.0))
+    camera.data.type, camera.data.ortho_scale = "ORTHO", 3.3
+    bpy.ops.mesh.primitive_cube_add(size=1.6, rotation=(0.0, 0.0, math.pi / 4))
+    bpy.context.active_object.data.materials.append(scenes.ff_material("Surface", diffuse=(0.8, 0.8, 0.8)))
+    scenes.add_light(scene, "POINT", location=(-3.0, -2.0, 0.5))
+    harness.configure_exact_render(scene, 33, 33)
+    scene.render.engine = engine_check.ENGINE
+    return scene
+
+
+def _startup(size=(64, 48), shade_model="PIXEL"):
+    bpy.ops.wm.read_homefile()
+    scene = bpy.context.scene
+    material = bpy.data.materials["Material"]
+    material.fixed_function.enabled = True
+    material.fixed_function.shade_model = shade_model
+    harness.configure_exact_render(scene, *size)
+    scene.render.engine = engine_check.ENGINE
+    return scene
+
+
+def test_a_pixel_on_a_crease_is_compared_with_the_face_drawn(ff, tmp_path):
+    """The engine draws the crease's pixels with one face, the oracle's ray
+    met the other (0.70 apart: the frame failed).  Both faces may show
+    there, so each pixel is compared with both, and every covered pixel is
+    compared."""
+    scene = _crease_cube()
+    image, errors = _checked(scene, tmp_path)
+    assert errors["max"] <= BOUND, errors["max"]
+    assert errors["compared"] == _covered(image) and errors["edge"] >= 11  # the crease's column at least
+    assert errors["coverage_differs"] == 0
+
+
+def test_a_flat_face_lit_per_vertex_is_compared_to_its_edge(ff, tmp_path):
+    """GL_FLAT on a sphere of quads and triangles at 48 x 48: a pixel the
+    rasteriser's sub-pixel snapping gives the neighbour face was beyond the
+    old 1e-4 barycentric margin and failed the frame (1.6e-1)."""
+    scene = harness.new_scene()
+    scenes.add_camera(scene, location=(0.3, -5.0, 0.8))
+    material = scenes.ff_material("Surface", shade_model="FLAT", diffuse=(0.8, 0.5, 0.3), specular=(1.0, 1.0, 1.0),
+                                  shininess=20.0)
+    scenes.add_sphere(scene, material, segments=24, rings=12, smooth=False)
+    scenes.add_light(scene, "POINT", location=(2.0, -3.0, 2.0))
+    harness.configure_exact_render(scene, 48, 48)
+    scene.render.engine = engine_check.ENGINE
+    image, errors = _checked(scene, tmp_path)
+    assert errors["max"] <= BOUND, errors["max"]
+    assert errors["compared"] == _covered(image) and errors["coverage_differs"] == 0
+
+
+@pytest.mark.parametrize("shade_model", ["PIXEL", "SMOOTH"])
+def test_the_reference_is_the_renders_own_subdivision(ff, tmp_path, shade_model):
+    """A Subdivision modifier at level 1 in viewports and 2 in renders: the
+    reference was built at level 1, so Per Pixel compared nothing (and
+    passed) and Smooth failed at 0.29.  The check's geometry is Blender's
+    evaluation for the render."""
+    scene = _startup(shade_model=shade_model)
+    modifier = bpy.data.objects["Cube"].modifiers.new("Subdivision", "SUBSURF")
+    modifier.levels, modifier.render_levels = 1, 2
+    image, errors = _checked(scene, tmp_path)
+    assert errors["max"] <= BOUND, errors["max"]
+    assert errors["compared"] == _covered(image) > 100 and errors["coverage_differs"] == 0
+
+
+def test_an_object_hidden_in_viewports_with_a_render_only_array_is_compared(ff, tmp_path):
+    """Hidden in viewports but rendered, with an Array only in renders: the
+    viewport's evaluation has neither, so the check compared no pixel of it
+    and passed."""
+    scene = _startup()
+    cube = bpy.data.objects["Cube"]
+    cube.hide_viewport, cube.scale = True, (0.5, 0.5, 0.5)
+    array = cube.modifiers.new("Array", "ARRAY")
+    array.count, array.show_viewport = 2, False
+    image, errors = _checked(scene, tmp_path)
+    assert errors["max"] <= BOUND, errors["max"]
+    assert errors["compared"] == _covered(image) > 150 and errors["coverage_differs"] == 0
+
+
+def test_small_objects_are_compared(ff, tmp_path):
+    """Spheres a few pixels across: none of their pixels had 8 covered
+    neighbours of the same material, so none was compared."""
+    scene = harness.new_scene()
+    scenes.add_camera(scene, location=(0.0, -12.0, 0.0))
+    material = scenes.ff_material("Surface", diffuse=(0.7, 0.6, 0.5), specular=(1.0, 1.0, 1.0), shininess=10.0)
+    for number in range(5):
+        scenes.add_sphere(scene, material, location=(-2.0 + number, 0.0, 0.0), radius=0.12, segments=12, rings=6,
+                          name=f"Bead {number}")
+    scenes.add_light(scene, "SUN", location=(1.0, -3.0, 2.0))
+    harness.configure_exact_render(scene, 64, 32)
+    scene.render.engine = engine_check.ENGINE
+    image, errors = _checked(scene, tmp_path)
+    assert errors["max"] <= BOUND, errors["max"]
+    assert errors["compared"] == _covered(image) >= 10 and errors["materials"] == ["Surface"]
+
+
+def test_a_wrong_frame_never_passes(ff, tmp_path):
+    """A correct frame with one thing wrong at a time fails: one pixel off
+    by 1e-3 inside a face, a crease pixel of neither face's colour, one
+    covered pixel left empty, one background pixel drawn."""
+    scene = _crease_cube()
+    image, errors = _checked(scene, tmp_path)
+    assert errors["max"] <= BOUND and errors["coverage_differs"] == 0
+    covered = image[..., 3] > 0.5
+    rows = np.nonzero(covered[:, 16])[0]
+    middle = int(rows[len(rows) // 2])
+    wrong = image.copy()
+    wrong[middle, 10, :3] += 1e-3  # inside the left face
+    assert engine_check.check_frame(scene, wrong, {})["max"] >= 9e-4
+    wrong = image.copy()
+    wrong[middle, 16, :3] = 0.5 * (image[middle, 15, :3] + image[middle, 17, :3])  # on the crease: neither face
+    assert engine_check.check_frame(scene, wrong, {})["max"] > 1e-2
+    wrong = image.copy()
+    wrong[middle, 10] = 0.0
+    result = engine_check.check_frame(scene, wrong, {})
+    assert result["left_empty"] == 1 and result["coverage_differs"] == 1
+    wrong = image.copy()
+    wrong[0, 0] = (0.5, 0.5, 0.5, 1.0)
+    result = engine_check.check_frame(scene, wrong, {})
+    assert result["drawn_on_nothing"] == 1 and result["coverage_differs"] == 1
