@@ -100,8 +100,9 @@ class FrameCheck:
 def check_frame(scene: bpy.types.Scene, workdir: Path) -> FrameCheck:
     """Render the current frame with the comparison's AOVs and measure it.
     Raises RenderFailed when the render fails."""
+    from . import vertex_adapter
     layer = compared_layer(scene)
-    reference = oracle_adapter.oracle_scene(scene, layer=layer)
+    reference, vertex = vertex_adapter.render_references(scene, layer)  # the render's own evaluation
     notes = _leave_out(reference, scene)
     compare.add_geometry_aovs(scene, reference.blender_materials)
     try:
@@ -125,10 +126,9 @@ def check_frame(scene: bpy.types.Scene, workdir: Path) -> FrameCheck:
     errors = compare.aov_errors(image, passes, reference, oracle)
     compared, materials = errors["compared_pixels"], errors["compared_materials"]
     max_error, rms = errors["aov_max"], errors["aov_rms"]
-    if any(m is not None and reference.materials[i] is not None and m.fixed_function.shade_model != "PIXEL"
-           for i, m in enumerate(reference.blender_materials)):  # lit per vertex: against the per-vertex oracle
-        from . import vertex_adapter
-        vertex = vertex_adapter.vertex_scene(scene, layer)
+    if vertex is not None and any(m is not None and reference.materials[i] is not None
+                                  and m.fixed_function.shade_model != "PIXEL"
+                                  for i, m in enumerate(reference.blender_materials)):  # against the per-vertex oracle
         vertex.materials = list(reference.materials)  # what was left out above stays out
         result = vertex_adapter.render_errors(vertex, passes, image)
         compared, materials = result["pixels"], result["materials"]

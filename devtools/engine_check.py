@@ -136,25 +136,6 @@ def texture_input(reference: oracle_adapter.OracleScene, surface) -> np.ndarray 
     return texture
 
 
-def references(scene, layer=None) -> tuple[oracle_adapter.OracleScene, object | None]:
-    """The oracle's scene of ``layer`` (the current view layer by default)
-    from the final render's own evaluation (``evaluation.for_render``:
-    render modifier levels and visibility), and the per-vertex oracle's
-    (``vertex_adapter``) where a material is lit per vertex, else None."""
-    from . import evaluation, vertex_adapter
-    import bpy
-    if layer is None:
-        layer = bpy.context.view_layer if bpy.context.scene == scene else scene.view_layers[0]
-
-    def read(depsgraph):
-        pixel = oracle_adapter.oracle_scene(scene, layer=layer, depsgraph=depsgraph)
-        lit_per_vertex = any(m is not None and pixel.materials[i] is not None and m.fixed_function.shade_model != "PIXEL"
-                             for i, m in enumerate(pixel.blender_materials))
-        vertex = vertex_adapter.vertex_scene(scene, layer, depsgraph, base=pixel) if lit_per_vertex else None
-        return pixel, vertex
-    return evaluation.for_render(scene, layer, read)
-
-
 def clip_range(scene) -> tuple[float, float]:
     """The camera's near and far clip distances as the engine draws them
     (``engine.camera.camera_view``)."""
@@ -179,8 +160,8 @@ def check_frame(scene, image: np.ndarray, passes: dict, layer=None) -> dict:
     import oracle
     from oracle import vertex as vertex_oracle
 
-    from . import fragments
-    pixel, vertex = references(scene, layer)
+    from . import fragments, vertex_adapter
+    pixel, vertex = vertex_adapter.render_references(scene, layer)
     untextured = _untextured(pixel)
     notes = [f"material {name!r}: the engine draws it untextured ({why}), the node path textured: not compared"
              for name, why in untextured.items()]

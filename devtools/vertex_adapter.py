@@ -200,6 +200,24 @@ def vertex_scene(scene: bpy.types.Scene, layer: bpy.types.ViewLayer | None = Non
                        np.concatenate(oracle_triangles) if oracle_triangles else np.zeros(0, np.int64))
 
 
+def render_references(scene: bpy.types.Scene, layer: bpy.types.ViewLayer | None = None
+                      ) -> tuple[oracle_adapter.OracleScene, VertexScene | None]:
+    """The oracle's scene of ``layer`` (the current view layer by default)
+    from the final render's own evaluation (``evaluation.for_render``:
+    render modifier levels and visibility), and the per-vertex oracle's
+    where a material is lit per vertex (else None), of the same triangles."""
+    from . import evaluation
+    if layer is None:
+        layer = bpy.context.view_layer if bpy.context.scene == scene else scene.view_layers[0]
+
+    def read(depsgraph):
+        pixel = oracle_adapter.oracle_scene(scene, layer=layer, depsgraph=depsgraph)
+        per_vertex = any(m is not None and pixel.materials[i] is not None and m.fixed_function.shade_model != "PIXEL"
+                         for i, m in enumerate(pixel.blender_materials))
+        return pixel, vertex_scene(scene, layer, depsgraph, base=pixel) if per_vertex else None
+    return evaluation.for_render(scene, layer, read)
+
+
 #: A render's shading point farther than this (relative to its distance
 #: from the origin) from the oracle ray's hit lies on other geometry.
 SAME_POINT = 1e-3

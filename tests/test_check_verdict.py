@@ -1,6 +1,6 @@
-"""The verdict of ``render.py --check`` through the Fixed Function engine
-(``engine_check.check_frame``): a correct frame never fails, a wrong one
-never passes.  The check rasterises the final render's own triangles by
+"""The verdict of ``render.py --check`` (``engine_check.check_frame``
+through the Fixed Function engine, ``check.check_frame`` through Cycles):
+a correct frame never fails, a wrong one never passes.  The check rasterises the final render's own triangles by
 GL's rules (``devtools.fragments``) and compares each covered pixel with
 the oracle on every face that may show there: a crease, a face's edge, a
 snapped vertex is compared, not failed and not left out; small objects are
@@ -15,7 +15,7 @@ import bpy
 import numpy as np
 import pytest
 
-from devtools import engine_check, harness, scenes
+from devtools import check, engine_check, harness, scenes
 
 BOUND = 1e-4
 
@@ -154,3 +154,28 @@ def test_a_wrong_frame_never_passes(ff, tmp_path):
     wrong[0, 0] = (0.5, 0.5, 0.5, 1.0)
     result = engine_check.check_frame(scene, wrong, {})
     assert result["drawn_on_nothing"] == 1 and result["coverage_differs"] == 1
+
+
+@pytest.mark.parametrize("shade_model", ["PIXEL", "SMOOTH"])
+def test_cycles_check_reads_the_renders_own_evaluation(ff, tmp_path, shade_model):
+    """Through Cycles, the same Subdivision (viewport 1, render 2) made the
+    Smooth check compare nothing ("not a mesh: it renders black": the
+    render's points lay off the viewport's surface), and an object hidden
+    in viewports with a render-only Array compared nothing ("no material
+    wrote")."""
+    for hidden in (False, True):
+        scene = _startup(shade_model=shade_model)
+        cube = bpy.data.objects["Cube"]
+        if hidden:
+            cube.hide_viewport, cube.scale = True, (0.5, 0.5, 0.5)
+            array = cube.modifiers.new("Array", "ARRAY")
+            array.count, array.show_viewport = 2, False
+        else:
+            modifier = cube.modifiers.new("Subdivision", "SUBSURF")
+            modifier.levels, modifier.render_levels = 1, 2
+        scene.render.engine = "CYCLES"
+        check.configure(scene)
+        result = check.check_frame(scene, tmp_path)
+        assert not result.notes, result.notes
+        assert result.entry["compared_pixels"] > 0.6 * _covered(result.image) > 50
+        assert result.entry["max_error"] <= BOUND
