@@ -123,7 +123,8 @@ def check_frame(scene: bpy.types.Scene, workdir: Path) -> FrameCheck:
     if unwritten.any():
         centre = oracle.cast_camera_rays(reference.mesh, reference.camera, np.array([[0.5, 0.5]]))
         _assign_without_aovs(passes, reference, centre)
-    errors = compare.aov_errors(image, passes, reference, oracle)
+    off_faces = _own_geometry(passes, reference, scene)
+    errors = compare.aov_errors(image, passes, reference, oracle, apart=off_faces)
     compared, materials = errors["compared_pixels"], errors["compared_materials"]
     max_error, rms = errors["aov_max"], errors["aov_rms"]
     if vertex is not None and any(m is not None and reference.materials[i] is not None
@@ -145,6 +146,9 @@ def check_frame(scene: bpy.types.Scene, workdir: Path) -> FrameCheck:
     elif errors["unwritten_pixels"]:
         notes.append(f"{errors['unwritten_pixels']} covered pixels no material wrote (geometry without a material "
                      "the oracle has no mesh of: a point cloud, a volume): not compared")
+    if errors["apart_pixels"]:
+        notes.append(f"{errors['apart_pixels']} pixels whose shading point lies on none of the check's own faces "
+                     "(geometry it has no mesh of): not compared")
     if errors["several_pixels"]:
         notes.append(f"{errors['several_pixels']} pixels where several surfaces wrote the comparison's AOVs "
                      "(a ray passed through one): not compared")
@@ -156,6 +160,35 @@ def check_frame(scene: bpy.types.Scene, workdir: Path) -> FrameCheck:
              "several_pixels": errors["several_pixels"], "unwritten_pixels": errors["unwritten_pixels"],
              "finite": finite}
     return FrameCheck(image, seconds, entry, notes)
+
+
+def _own_geometry(passes: dict, reference: oracle_adapter.OracleScene, scene: bpy.types.Scene) -> np.ndarray:
+    """The check's own normal and facing at each pixel's shading point, in
+    place of the render's (its normal and backfacing passes are replaced):
+    the normal of the face of the check's geometry the point lies on, each
+    corner's own normal transformed and interpolated, as GL does, so a
+    wrong normal in the render is an error, not the reference.  Returns the
+    covered pixels whose point lies on none of its faces (N,)."""
+    from . import engine_check, fragments
+    candidates = fragments.rasterise(reference.mesh.triangles, reference.camera, *engine_check.clip_range(scene))
+    position = compare.pass_named(passes, "ff_position")[..., :3].reshape(-1, 3).astype(float)
+    written = _covered(passes) & (compare.material_numbers(passes, len(reference.materials)) >= 0)
+    found, _weights, normal, back = fragments.locate(reference.mesh, candidates, position, written)
+    at = found >= 0
+    shape = harness.combined(passes).shape[:2]
+    stored = np.where(back[:, None], -normal, normal)  # the render stores it flipped where seen from behind
+    for name, column, values in (("ff_normal", slice(0, 3), stored), ("ff_backfacing", 0, back),
+                                 (compare.FINE["ff_normal"][0], slice(0, 3), None)):
+        key = next((k for k in passes if k.endswith("." + name) or k == name), None)
+        if key is None:
+            continue
+        flat = np.array(passes[key], dtype=np.float64).reshape(-1, passes[key].shape[-1])
+        if values is None:  # the low-order digits (EEVEE's film), made those of the check's normal
+            scaled = stored * compare.FINE["ff_normal"][2]
+            values = scaled - np.floor(scaled)
+        flat[at, column] = values[at]
+        passes[key] = flat.reshape(shape + (flat.shape[-1],))
+    return written & ~at
 
 
 def _leave_out(reference: oracle_adapter.OracleScene, scene: bpy.types.Scene) -> list[str]:

@@ -298,7 +298,7 @@ def _max(values: np.ndarray, mask: np.ndarray) -> float:
     return float(values[mask].max()) if mask.any() else 0.0
 
 
-def aov_errors(image: np.ndarray, passes: dict, ref_scene, oracle) -> dict:
+def aov_errors(image: np.ndarray, passes: dict, ref_scene, oracle, apart: np.ndarray | None = None) -> dict:
     """Error at the render's own shading points, split into what is the
     renderer and what is the measurement:
 
@@ -309,7 +309,10 @@ def aov_errors(image: np.ndarray, passes: dict, ref_scene, oracle) -> dict:
       covered pixels in ``aov_band_fraction``);
     * ``aov_silhouette_*``: unambiguous pixels touching a miss or another
       material, reported apart;
-    * ``aov_max``: every unambiguous pixel (interior and silhouette)."""
+    * ``aov_max``: every unambiguous pixel (interior and silhouette).
+
+    ``apart`` (N,) marks pixels left out and counted (``apart_pixels``): the
+    check's, whose shading point lies on none of its own faces."""
     surface, dp, dn = aov_measurement(passes, oracle, len(ref_scene.materials))
     colour, texture = aov_inputs(passes)
     shaded = oracle.shade_surface(surface, ref_scene.materials, ref_scene.lights_per_material,
@@ -323,6 +326,9 @@ def aov_errors(image: np.ndarray, passes: dict, ref_scene, oracle) -> dict:
     # oracle marks them ambiguous), and so are those several surfaces wrote.
     ours = np.array([m is not None for m in ref_scene.materials] + [False], bool)
     lit = surface.hit & (index >= 0) & ours[np.where(index >= 0, index, len(ours) - 1)]
+    apart_pixels = int((lit & apart).sum()) if apart is not None else 0
+    if apart is not None:
+        lit &= ~apart
     band = lit & (shaded.ambiguous | switching_band(surface, dp, dn, ref_scene.materials,
                                                     ref_scene.lights_per_material, ref_scene.camera.matrix,
                                                     oracle))
@@ -332,6 +338,7 @@ def aov_errors(image: np.ndarray, passes: dict, ref_scene, oracle) -> dict:
                            surface.material_index.reshape(image.shape[:2])).reshape(-1)
     covered = int(surface.hit.sum())
     return {"unwritten_pixels": unwritten, "covered": covered, "several_pixels": int(several.sum()),
+            "apart_pixels": apart_pixels,
             "compared_pixels": int(use.sum()), "compared_materials": sorted(set(index[use].tolist())),
             "ambiguous": int((surface.hit & (shaded.ambiguous | band)).sum()),
             "aov_max": _max(err, use), "aov_rms": float(np.sqrt(np.mean(err[use] ** 2))) if use.any() else 0.0,

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 import oracle
+from oracle import vertex as vertex_oracle
 
 #: How far (pixels) a pixel centre may lie outside a triangle's edge and
 #: still be drawn with it, or inside it and not: the rasteriser's sub-pixel
@@ -212,3 +213,52 @@ def surface(mesh: oracle.Mesh, fragments: Fragments) -> oracle.Surface:
     return oracle.Surface(hit=np.ones(len(tri), bool), position=position, normal=normal, backfacing=backfacing,
                           material_index=np.asarray(mesh.material_index)[tri], triangle=tri, weights=weights,
                           colour=colour)
+
+
+#: A point farther than this from every candidate face (relative to its
+#: distance from the origin, and at least this in absolute terms) lies on
+#: none of them.
+ON_FACE = 1e-4
+
+
+def locate(mesh: oracle.Mesh, fragments: Fragments, points: np.ndarray, wanted: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Where each pixel's point (N, 3; a renderer's shading point) lies on
+    the check's own geometry, for the ``wanted`` pixels (N,): the candidate
+    face nearest it (N,; -1 where none is within ``ON_FACE``), the point's
+    barycentric weights on that face (N, 3), the face's interpolated unit
+    normal (N, 3: GL's, each corner's own normal interpolated) and whether
+    the face is seen from behind (N,)."""
+    count = len(points)
+    keep = wanted[fragments.pixel]
+    pixel, triangle = fragments.pixel[keep], fragments.triangle[keep]
+    tris = np.asarray(mesh.triangles, float)[triangle]
+    p = points[pixel]
+    e1, e2 = tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]
+    cross = np.cross(e1, e2)
+    size = np.linalg.norm(cross, axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        plane = np.abs(np.einsum("ij,ij->i", p - tris[:, 0], cross)) / size
+    weights = vertex_oracle.barycentric(tris, p)
+    beyond = np.maximum(-weights.min(axis=1), 0.0) * np.sqrt(size)  # roughly, how far past an edge
+    score = np.nan_to_num(plane + beyond, nan=np.inf)
+    order = np.lexsort((score, pixel))
+    first = np.ones(len(order), bool)
+    first[1:] = pixel[order][1:] != pixel[order][:-1]
+    best = order[first]
+    found = np.full(count, -1)
+    found_weights = np.zeros((count, 3))
+    limit = ON_FACE * (1.0 + np.linalg.norm(p[best], axis=-1))
+    ok = best[score[best] <= limit]
+    found[pixel[ok]] = triangle[ok]
+    found_weights[pixel[ok]] = weights[ok]
+    normal = np.zeros((count, 3))
+    backfacing = np.zeros(count, bool)
+    at = np.nonzero(found >= 0)[0]
+    if len(at):
+        tri = found[at]
+        normal[at] = oracle.normalize(np.einsum("nk,nkc->nc", found_weights[at], np.asarray(mesh.normals, float)[tri]))
+        t = np.asarray(mesh.triangles, float)[tri]
+        geometric = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]) * np.asarray(mesh.winding, float)[tri, None]
+        backfacing[at] = np.einsum("ij,ij->i", geometric, fragments.dirs[at]) > 0.0
+    return found, found_weights, normal, backfacing
+

@@ -179,3 +179,36 @@ def test_cycles_check_reads_the_renders_own_evaluation(ff, tmp_path, shade_model
         assert not result.notes, result.notes
         assert result.entry["compared_pixels"] > 0.6 * _covered(result.image) > 50
         assert result.entry["max_error"] <= BOUND
+
+
+def _linked_duplicates(shared: bool):
+    """A smooth sphere and a duplicate scaled (1, 1, 1.3), sharing its mesh
+    (a linked duplicate, Alt+D) or with a copy of its own (Shift+D)."""
+    scene = harness.new_scene()
+    scenes.add_camera(scene, location=(0.0, -7.0, 0.5))
+    material = scenes.ff_material("Surface", diffuse=(0.8, 0.6, 0.4), specular=(1.0, 1.0, 1.0), shininess=16.0)
+    first = scenes.add_sphere(scene, material, location=(-1.2, 0.0, 0.0), segments=16, rings=8, name="First")
+    second = bpy.data.objects.new("Second", first.data if shared else first.data.copy())
+    scene.collection.objects.link(second)
+    second.location, second.scale = (1.2, 0.0, 0.0), (1.0, 1.0, 1.3)
+    scenes.add_light(scene, "POINT", location=(0.5, -3.0, 2.0))
+    harness.configure_exact_render(scene, 64, 40)
+    return scene
+
+
+def test_cycles_check_lights_with_its_own_normals(ff, tmp_path):
+    """The check read the render's own normal (an AOV), so it could not see
+    a wrong one: Cycles interpolates a mesh two objects share in object
+    space and scales after, GL scales each corner's normal and then
+    interpolates, 1.9e-2 apart at a (1, 1, 1.3) scale, and the check
+    passed (1.0e-6).  It now takes the normal of its own faces at the
+    render's shading point: the shared mesh's frame is over the bound, the
+    same frame with a mesh of its own within it."""
+    errors = {}
+    for shared in (True, False):
+        scene = _linked_duplicates(shared)
+        check.configure(scene)
+        result = check.check_frame(scene, tmp_path)
+        assert result.entry["compared_pixels"] == _covered(result.image) > 1000, result.notes
+        errors[shared] = result.entry["max_error"]
+    assert errors[False] <= BOUND and errors[True] > 1e-2, errors
