@@ -123,7 +123,7 @@ def check_frame(scene: bpy.types.Scene, workdir: Path) -> FrameCheck:
     if unwritten.any():
         centre = oracle.cast_camera_rays(reference.mesh, reference.camera, np.array([[0.5, 0.5]]))
         _assign_without_aovs(passes, reference, centre)
-    off_faces = _own_geometry(passes, reference, scene)
+    off_faces, candidates = _own_geometry(passes, reference, scene)
     errors = compare.aov_errors(image, passes, reference, oracle, apart=off_faces)
     compared, materials = errors["compared_pixels"], errors["compared_materials"]
     max_error, rms = errors["aov_max"], errors["aov_rms"]
@@ -146,6 +146,11 @@ def check_frame(scene: bpy.types.Scene, workdir: Path) -> FrameCheck:
     elif errors["unwritten_pixels"]:
         notes.append(f"{errors['unwritten_pixels']} covered pixels no material wrote (geometry without a material "
                      "the oracle has no mesh of: a point cloud, a volume): not compared")
+    instanced = _instanced_over_bound(errors, reference, scene, off_faces, candidates)
+    if instanced:
+        notes.append(f"{instanced} pixels over the bound are of a mesh several objects share, scaled unevenly: "
+                     "Cycles interpolates its normals before the scale, GL after each corner's (a modifier on the "
+                     "object, or Make Single User, gives GL's normals)")
     if errors["apart_pixels"]:
         notes.append(f"{errors['apart_pixels']} pixels whose shading point lies on none of the check's own faces "
                      "(geometry it has no mesh of): not compared")
@@ -162,13 +167,29 @@ def check_frame(scene: bpy.types.Scene, workdir: Path) -> FrameCheck:
     return FrameCheck(image, seconds, entry, notes)
 
 
-def _own_geometry(passes: dict, reference: oracle_adapter.OracleScene, scene: bpy.types.Scene) -> np.ndarray:
+def _instanced_over_bound(errors: dict, reference: oracle_adapter.OracleScene, scene: bpy.types.Scene,
+                         off_faces: np.ndarray, candidates) -> int:
+    """How many pixels over the bound lie on a mesh Cycles instances at an
+    uneven scale (``OracleScene.object_space_normals``), where the node
+    path cannot give GL's normal."""
+    flags = reference.object_space_normals
+    bound = compare.BOUNDS.get(engine(scene), 0.0)
+    if flags is None or not flags.any() or not errors["compared_pixels"] or errors["aov_max"] <= bound:
+        return 0
+    on = np.zeros(reference.camera.width * reference.camera.height, bool)
+    on[candidates.pixel[flags[candidates.triangle]]] = True
+    return int((on & ~off_faces & (errors["error_image"] > bound)).sum())
+
+
+def _own_geometry(passes: dict, reference: oracle_adapter.OracleScene,
+                  scene: bpy.types.Scene) -> tuple[np.ndarray, "fragments.Fragments"]:
     """The check's own normal and facing at each pixel's shading point, in
     place of the render's (its normal and backfacing passes are replaced):
     the normal of the face of the check's geometry the point lies on, each
     corner's own normal transformed and interpolated, as GL does, so a
     wrong normal in the render is an error, not the reference.  Returns the
-    covered pixels whose point lies on none of its faces (N,)."""
+    covered pixels whose point lies on none of its faces (N,), and the
+    check's candidate faces (``fragments.rasterise``)."""
     from . import engine_check, fragments
     candidates = fragments.rasterise(reference.mesh.triangles, reference.camera, *engine_check.clip_range(scene))
     position = compare.pass_named(passes, "ff_position")[..., :3].reshape(-1, 3).astype(float)
@@ -188,7 +209,7 @@ def _own_geometry(passes: dict, reference: oracle_adapter.OracleScene, scene: bp
             values = scaled - np.floor(scaled)
         flat[at, column] = values[at]
         passes[key] = flat.reshape(shape + (flat.shape[-1],))
-    return written & ~at
+    return written & ~at, candidates
 
 
 def _leave_out(reference: oracle_adapter.OracleScene, scene: bpy.types.Scene) -> list[str]:

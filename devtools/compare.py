@@ -338,7 +338,7 @@ def aov_errors(image: np.ndarray, passes: dict, ref_scene, oracle, apart: np.nda
                            surface.material_index.reshape(image.shape[:2])).reshape(-1)
     covered = int(surface.hit.sum())
     return {"unwritten_pixels": unwritten, "covered": covered, "several_pixels": int(several.sum()),
-            "apart_pixels": apart_pixels,
+            "apart_pixels": apart_pixels, "error_image": np.where(use, err, 0.0),
             "compared_pixels": int(use.sum()), "compared_materials": sorted(set(index[use].tolist())),
             "ambiguous": int((surface.hit & (shaded.ambiguous | band)).sum()),
             "aov_max": _max(err, use), "aov_rms": float(np.sqrt(np.mean(err[use] ** 2))) if use.any() else 0.0,

@@ -34,6 +34,10 @@ class OracleScene:
     textures: list | None = None
     #: each triangle's instance: its place among the depsgraph's ``object_instances`` (T,)
     instances: np.ndarray | None = None
+    #: each triangle's object shares its evaluated mesh with another and is
+    #: scaled unevenly (T,): Cycles instances such a mesh and interpolates its
+    #: normals before the scale, where GL scales each corner's first
+    object_space_normals: np.ndarray | None = None
 
     def render(self, samples_per_axis: int = 1):
         return oracle.render(self.mesh, self.camera, self.materials, self.lights_per_material,
@@ -204,7 +208,7 @@ def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewL
             textures.append(texture_source(mat) if enabled else None)
         return index_of[mat]
 
-    sources = []
+    sources, shared = [], []
     for ordinal, inst in enumerate(depsgraph.object_instances):
         evaluated = inst.object
         if evaluated.type not in scene_state.SURFACE_TYPES:
@@ -235,6 +239,8 @@ def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewL
         parts.append((world, normals, winding, global_index, colours))
         corner_uvs.append(coordinates)
         sources.append(np.full(len(world), ordinal, np.int64))
+        shared.append((evaluated.data.as_pointer() if evaluated.data is not None else 0,
+                       _uneven(np.array(inst.matrix_world, float)), len(world)))
     if parts:
         mesh = oracle.Mesh(*(np.concatenate(arrays) for arrays in zip(*parts)))
     else:
@@ -244,7 +250,24 @@ def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewL
                        blender_materials=blender_materials,
                        coordinates=np.concatenate(corner_uvs) if corner_uvs else np.zeros((0, 3, 2)),
                        textures=textures,
-                       instances=np.concatenate(sources) if sources else np.zeros(0, np.int64))
+                       instances=np.concatenate(sources) if sources else np.zeros(0, np.int64),
+                       object_space_normals=_object_space_normals(shared))
+
+
+def _uneven(matrix: np.ndarray) -> bool:
+    """Whether a transform scales some directions more than others."""
+    stretch = np.linalg.svd(matrix[:3, :3], compute_uv=False)
+    return bool(stretch.max() - stretch.min() > 1e-6 * max(stretch.max(), 1e-300))
+
+
+def _object_space_normals(shared: list) -> np.ndarray:
+    """Per triangle: its object's evaluated mesh is drawn by several
+    instances and this one scales it unevenly (``OracleScene.object_space_normals``)."""
+    users = {}
+    for pointer, _uneven_scale, _count in shared:
+        users[pointer] = users.get(pointer, 0) + 1
+    flags = [np.full(count, bool(pointer) and users[pointer] > 1 and uneven) for pointer, uneven, count in shared]
+    return np.concatenate(flags) if flags else np.zeros(0, bool)
 
 
 def texture_source(material):

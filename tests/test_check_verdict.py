@@ -203,12 +203,15 @@ def test_cycles_check_lights_with_its_own_normals(ff, tmp_path):
     interpolates, 1.9e-2 apart at a (1, 1, 1.3) scale, and the check
     passed (1.0e-6).  It now takes the normal of its own faces at the
     render's shading point: the shared mesh's frame is over the bound, the
-    same frame with a mesh of its own within it."""
-    errors = {}
+    same frame with a mesh of its own within it, and the failure names why."""
+    errors, notes = {}, {}
     for shared in (True, False):
         scene = _linked_duplicates(shared)
         check.configure(scene)
         result = check.check_frame(scene, tmp_path)
         assert result.entry["compared_pixels"] == _covered(result.image) > 1000, result.notes
-        errors[shared] = result.entry["max_error"]
+        errors[shared], notes[shared] = result.entry["max_error"], result.notes
     assert errors[False] <= BOUND and errors[True] > 1e-2, errors
+    assert not notes[False]
+    (note,) = notes[True]  # where the node path cannot give GL's normal, the check says why
+    assert "of a mesh several objects share, scaled unevenly: Cycles interpolates its normals before" in note
