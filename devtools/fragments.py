@@ -88,61 +88,71 @@ def _depth(camera: oracle.Camera, points: np.ndarray) -> np.ndarray:
     return -((points - m[:3, 3]) @ m[:3, 2])
 
 
-def _boxes(camera: oracle.Camera, tris: np.ndarray, near: float, far: float) -> np.ndarray:
-    """Each triangle's pixel box (x0, x1, y0, y1) inclusive, of the part of
-    it between the clip planes (widened by a pixel); empty (x0 > x1) for one
-    wholly outside the view."""
-    depth = _depth(camera, tris)  # (T, 3)
+def _boxes(camera: oracle.Camera, tris: np.ndarray, h: np.ndarray, depth: np.ndarray, near: float, far: float,
+           margin: float) -> np.ndarray:
+    """Each triangle's box of pixels (x0, x1, y0, y1, inclusive) whose
+    centres lie within ``margin`` of the part of it between the clip
+    planes; empty (x0 > x1) for one wholly outside the view.  ``h`` are the
+    corners' homogeneous pixel coordinates, ``depth`` their depths."""
     lo, hi = near * (1.0 - 1e-6), far * (1.0 + 1e-6)
-    points, valid = [tris], [(depth >= lo) & (depth <= hi)]
-    for a, b in ((0, 1), (1, 2), (2, 0)):  # where each edge crosses each clip plane
-        da, db = depth[:, a], depth[:, b]
-        for plane in (lo, hi):
-            with np.errstate(divide="ignore", invalid="ignore"):
-                s = (plane - da) / (db - da)
-            crosses = (s > 0.0) & (s < 1.0)
-            s = np.where(crosses, s, 0.0)
-            points.append((tris[:, a] + s[:, None] * (tris[:, b] - tris[:, a]))[:, None])
-            valid.append(crosses[:, None])
-    points, valid = np.concatenate(points, axis=1), np.concatenate(valid, axis=1)
-    h = _homogeneous(camera, points)
+    inside = (depth >= lo) & (depth <= hi)
     with np.errstate(divide="ignore", invalid="ignore"):
         px, py = h[..., 0] / h[..., 2], h[..., 1] / h[..., 2]
-    inf = np.inf
-    x0 = np.where(valid, px, inf).min(axis=1)
-    x1 = np.where(valid, px, -inf).max(axis=1)
-    y0 = np.where(valid, py, inf).min(axis=1)
-    y1 = np.where(valid, py, -inf).max(axis=1)
-    boxes = np.stack([np.floor(x0 - 1.0), np.floor(x1 + 1.0), np.floor(y0 - 1.0), np.floor(y1 + 1.0)], axis=1)
-    boxes = np.nan_to_num(boxes, nan=0.0, posinf=1e9, neginf=-1e9)
+    x0, x1 = np.where(inside, px, np.inf).min(axis=1), np.where(inside, px, -np.inf).max(axis=1)
+    y0, y1 = np.where(inside, py, np.inf).min(axis=1), np.where(inside, py, -np.inf).max(axis=1)
+    crossing = np.nonzero(~inside.all(axis=1) & ((depth >= lo).any(axis=1)) & ((depth <= hi).any(axis=1)))[0]
+    if len(crossing):  # the corners where its edges cross a clip plane bound it too
+        t, d = tris[crossing], depth[crossing]
+        for a, b in ((0, 1), (1, 2), (2, 0)):
+            for plane in (lo, hi):
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    s = (plane - d[:, a]) / (d[:, b] - d[:, a])
+                crosses = (s > 0.0) & (s < 1.0)
+                s = np.where(crosses, s, 0.0)
+                q = _homogeneous(camera, t[:, a] + s[:, None] * (t[:, b] - t[:, a]))
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    qx, qy = q[:, 0] / q[:, 2], q[:, 1] / q[:, 2]
+                x0[crossing] = np.where(crosses, np.minimum(x0[crossing], qx), x0[crossing])
+                x1[crossing] = np.where(crosses, np.maximum(x1[crossing], qx), x1[crossing])
+                y0[crossing] = np.where(crosses, np.minimum(y0[crossing], qy), y0[crossing])
+                y1[crossing] = np.where(crosses, np.maximum(y1[crossing], qy), y1[crossing])
+    # Pixel x's centre is x + 0.5: within margin of [x0, x1] for these x.
+    boxes = np.stack([np.ceil(x0 - 0.5 - margin), np.floor(x1 - 0.5 + margin),
+                      np.ceil(y0 - 0.5 - margin), np.floor(y1 - 0.5 + margin)], axis=1)
+    boxes = np.nan_to_num(boxes, nan=1e9, posinf=1e9, neginf=-1e9)
     boxes[:, 0] = np.maximum(boxes[:, 0], 0)
     boxes[:, 1] = np.minimum(boxes[:, 1], camera.width - 1)
     boxes[:, 2] = np.maximum(boxes[:, 2], 0)
     boxes[:, 3] = np.minimum(boxes[:, 3], camera.height - 1)
-    boxes[~valid.any(axis=1)] = (1, 0, 1, 0)
     return boxes.astype(np.int64)
 
 
 def rasterise(tris: np.ndarray, camera: oracle.Camera, near: float, far: float, margin: float = MARGIN) -> Fragments:
     """Every pixel's candidate fragments among world triangles ``tris``
     (T, 3, 3) under ``camera``, drawn between the clip distances ``near``
-    and ``far``."""
+    and ``far``.
+
+    In homogeneous pixel coordinates (x, y, w) each edge is a line l = P_j x
+    P_k, and at a pixel p = (x, y, 1) the edge functions l_i . p are the
+    perspective-correct barycentric weights times one common factor (GL's
+    interpolation), and |l_i . p| / |l_i[:2]| the pixel's distance from
+    the edge: no ray is cast."""
     tris = np.asarray(tris, float)
     origins, dirs = oracle.camera_rays(camera)
     empty = Fragments(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0), np.zeros(0, bool),
                       origins, dirs)
     if not len(tris):
         return empty
-    boxes = _boxes(camera, tris, near, far)
+    h = _homogeneous(camera, tris)  # (T, 3, 3)
+    depth = _depth(camera, tris)  # (T, 3)
+    boxes = _boxes(camera, tris, h, depth, near, far, margin)
     nx = np.maximum(boxes[:, 1] - boxes[:, 0] + 1, 0)
     ny = np.maximum(boxes[:, 3] - boxes[:, 2] + 1, 0)
     areas = nx * ny
     keep = np.nonzero(areas > 0)[0]
-    h = _homogeneous(camera, tris)  # (T, 3, 3)
     lines = np.stack([np.cross(h[:, 1], h[:, 2]), np.cross(h[:, 2], h[:, 0]), np.cross(h[:, 0], h[:, 1])], axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
-        lines = lines / np.linalg.norm(lines[..., :2], axis=-1, keepdims=True)  # (T, edge, 3): pixels from edge i
-    axis = np.asarray(camera.matrix, float)[:3, 2]
+        reach = 1.0 / np.linalg.norm(lines[..., :2], axis=-1)  # (T, 3): pixels per unit of edge function
     parts = []
     ends = np.cumsum(areas[keep])
     start = 0
@@ -153,46 +163,36 @@ def rasterise(tris: np.ndarray, camera: oracle.Camera, near: float, far: float, 
         start = stop
         count = areas[chunk]
         triangle = np.repeat(chunk, count)
-        first = np.repeat(np.cumsum(count) - count, count)
-        local = np.arange(len(triangle)) - first
+        local = np.arange(len(triangle)) - np.repeat(np.cumsum(count) - count, count)
         width = nx[triangle]
         px = boxes[triangle, 0] + local % width
         py = boxes[triangle, 2] + local // width
-        pixel = py * camera.width + px
-        o, d = origins[pixel], dirs[pixel]
-        t3 = tris[triangle]
-        v0, e1, e2 = t3[:, 0], t3[:, 1] - t3[:, 0], t3[:, 2] - t3[:, 0]
-        pvec = np.cross(d, e2)
-        det = np.einsum("ij,ij->i", e1, pvec)
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            inv = 1.0 / det
-            tvec = o - v0
-            u = np.einsum("ij,ij->i", tvec, pvec) * inv
-            qvec = np.cross(tvec, e1)
-            v = np.einsum("ij,ij->i", d, qvec) * inv
-            t = np.einsum("ij,ij->i", e2, qvec) * inv
-        weights = np.stack([1.0 - u - v, u, v], axis=-1)
-        centre = np.stack([px + 0.5, py + 0.5, np.ones(len(px))], axis=-1)
-        distance = np.abs(np.einsum("ikj,ij->ik", lines[triangle], centre))  # pixels to each edge's line
+        l = lines[triangle]  # (n, 3 edges, 3)
+        edge = l[..., 0] * (px + 0.5)[:, None] + l[..., 1] * (py + 0.5)[:, None] + l[..., 2]
+        total = edge.sum(axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            weights = edge / total[:, None]
+        distance = np.abs(edge) * reach[triangle]
         signed = np.where(weights >= 0.0, distance, -distance)
-        signed = np.where(np.isfinite(signed), signed, -np.inf)
-        inner = signed.min(axis=1)
-        depth = t * (d @ axis) * -1.0
-        in_clip = (depth >= near * (1.0 - 1e-6)) & (depth <= far * (1.0 + 1e-6))
-        ok = (np.abs(det) > 1e-300) & np.isfinite(t) & (t > 0.0) & in_clip & (inner >= -margin)
-        sure = ok & (inner > margin) & (depth >= near * (1.0 + 1e-5)) & (depth <= far * (1.0 - 1e-5))
-        parts.append((pixel[ok], triangle[ok], weights[ok], t[ok], sure[ok]))
+        inner = np.where(np.isfinite(signed).all(axis=1), signed.min(axis=1), -np.inf)
+        at = np.einsum("nk,nk->n", weights, depth[triangle])
+        in_clip = (at >= near * (1.0 - 1e-6)) & (at <= far * (1.0 + 1e-6))
+        ok = (total != 0.0) & np.isfinite(at) & in_clip & (inner >= -margin)
+        sure = ok & (inner > margin) & (at >= near * (1.0 + 1e-5)) & (at <= far * (1.0 - 1e-5))
+        parts.append(((py * camera.width + px)[ok], triangle[ok], weights[ok], at[ok], sure[ok]))
     if not parts:
         return empty
-    pixel, triangle, weights, t, sure = (np.concatenate(a) for a in zip(*parts))
+    pixel, triangle, weights, at, sure = (np.concatenate(a) for a in zip(*parts))
     # Keep, per pixel, the fragments not behind the nearest sure one.
-    count = len(origins)
-    nearest = np.full(count, np.inf)
-    np.minimum.at(nearest, pixel[sure], t[sure])
-    front = t <= nearest[pixel] * (1.0 + DEPTH_TOLERANCE) + 1e-9
+    nearest = np.full(len(origins), np.inf)
+    np.minimum.at(nearest, pixel[sure], at[sure])
+    front = at <= nearest[pixel] * (1.0 + DEPTH_TOLERANCE) + 1e-12
     order = np.argsort(pixel[front], kind="stable")
     select = np.nonzero(front)[0][order]
-    return Fragments(pixel[select], triangle[select], weights[select], t[select], sure[select], origins, dirs)
+    pixel, triangle, weights = pixel[select], triangle[select], weights[select]
+    points = np.einsum("nk,nkc->nc", weights, tris[triangle])
+    t = np.einsum("nc,nc->n", points - origins[pixel], dirs[pixel])
+    return Fragments(pixel, triangle, weights, t, sure[select], origins, dirs)
 
 
 def surface(mesh: oracle.Mesh, fragments: Fragments) -> oracle.Surface:

@@ -80,8 +80,9 @@ def _local_triangles(evaluated: bpy.types.Object, attributes: tuple, coordinates
         mesh.loop_triangles.foreach_get("vertices", tri_verts)
         tri_loops = np.empty(count * 3, dtype=np.int32)
         mesh.loop_triangles.foreach_get("loops", tri_loops)
-        split = np.empty(count * 9)
-        mesh.loop_triangles.foreach_get("split_normals", split)
+        corner_normals = np.empty(len(mesh.loops) * 3)
+        mesh.corner_normals.foreach_get("vector", corner_normals)  # faster than the triangles' split_normals
+        split = corner_normals.reshape(-1, 3)[tri_loops]
         smooth = np.empty(count, dtype=bool)
         mesh.loop_triangles.foreach_get("use_smooth", smooth)
         mat_index = np.empty(count, dtype=np.int32)
