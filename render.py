@@ -191,7 +191,9 @@ def _render_py(batch, harness, workdir: Path):
             errors = engine_check.check_frame(scene, image, passes, check.compared_layer(scene))
             images.write_image(part, image, args.format)
             bound = compare.BOUNDS[engine_check.ENGINE]
-            notes = list(errors["notes"])
+            for note in errors["notes"]:
+                self._say(f"note: frame {frame}: {note}")
+            notes = []
             if errors["other"]:
                 notes.append(f"{errors['other']} pixels of materials without fixed-function lighting, not compared")
             if errors["ambiguous"]:
@@ -208,10 +210,11 @@ def _render_py(batch, harness, workdir: Path):
                      "edge_pixels": errors["edge"], "other_pixels": errors["other"],
                      "ambiguous_pixels": errors["ambiguous"], "coverage_differs": errors["coverage_differs"],
                      "finite": errors["finite"]}
-            if notes:
-                entry["not_compared"] = notes
+            if errors["notes"] or notes:
+                entry["not_compared"] = [*errors["notes"], *notes]
             if not errors["compared"] and not errors["coverage_differs"]:  # no error to bound
-                sys.stderr.write(f"frame {frame}: {'; '.join(['nothing compared (no covered pixel of a fixed-function material)', *notes])}\n")
+                line = "nothing compared (no covered pixel of a fixed-function material)"
+                sys.stderr.write(f"frame {frame}: {'; '.join([line, *notes])}\n")
                 return {**entry, "max_error": None, "rms_error": None}
             within = errors["max"] <= bound and not errors["coverage_differs"]
             materials = errors["materials"]
