@@ -192,9 +192,9 @@ def _own_geometry(passes: dict, reference: oracle_adapter.OracleScene,
     check's candidate faces (``fragments.rasterise``)."""
     from . import engine_check, fragments
     candidates = fragments.rasterise(reference.mesh.triangles, reference.camera, *engine_check.clip_range(scene))
-    position = compare.pass_named(passes, "ff_position")[..., :3].reshape(-1, 3).astype(float)
-    written = _covered(passes) & (compare.material_numbers(passes, len(reference.materials)) >= 0)
-    found, _weights, normal, back = fragments.locate(reference.mesh, candidates, position, written)
+    measured, moved, _turned = compare.aov_measurement(passes, oracle, len(reference.materials))
+    written = _covered(passes) & (measured.material_index >= 0)
+    found, _weights, normal, back = fragments.locate(reference.mesh, candidates, measured.position, written, moved)
     at = found >= 0
     shape = harness.combined(passes).shape[:2]
     stored = np.where(back[:, None], -normal, normal)  # the render stores it flipped where seen from behind

@@ -221,13 +221,15 @@ def surface(mesh: oracle.Mesh, fragments: Fragments) -> oracle.Surface:
 ON_FACE = 1e-4
 
 
-def locate(mesh: oracle.Mesh, fragments: Fragments, points: np.ndarray, wanted: np.ndarray) -> tuple[np.ndarray, ...]:
+def locate(mesh: oracle.Mesh, fragments: Fragments, points: np.ndarray, wanted: np.ndarray,
+           slack: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
     """Where each pixel's point (N, 3; a renderer's shading point) lies on
     the check's own geometry, for the ``wanted`` pixels (N,): the candidate
     face nearest it (N,; -1 where none is within ``ON_FACE``), the point's
     barycentric weights on that face (N, 3), the face's interpolated unit
     normal (N, 3: GL's, each corner's own normal interpolated) and whether
-    the face is seen from behind (N,)."""
+    the face is seen from behind (N,).  ``slack`` (N,) widens each point's
+    tolerance by what the film may have moved it (EEVEE's half floats)."""
     count = len(points)
     keep = wanted[fragments.pixel]
     pixel, triangle = fragments.pixel[keep], fragments.triangle[keep]
@@ -248,6 +250,8 @@ def locate(mesh: oracle.Mesh, fragments: Fragments, points: np.ndarray, wanted: 
     found = np.full(count, -1)
     found_weights = np.zeros((count, 3))
     limit = ON_FACE * (1.0 + np.linalg.norm(p[best], axis=-1))
+    if slack is not None:
+        limit = limit + 4.0 * slack[pixel[best]]
     ok = best[score[best] <= limit]
     found[pixel[ok]] = triangle[ok]
     found_weights[pixel[ok]] = weights[ok]
