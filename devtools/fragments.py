@@ -34,9 +34,12 @@ from oracle import vertex as vertex_oracle
 #: float32 vertex transforms, and Cycles' sample (within 0.007 pixel of the
 #: centre with a 0.01 box filter).
 MARGIN = 1.0 / 64.0
-#: Two surfaces nearer than this in depth (relative), beside the depth
-#: buffer's float32 precision, are both candidates: the depth test's
-#: ordering of coincident faces is the draw order's.
+#: Two surfaces nearer in depth than this many steps of a float32 depth
+#: buffer (GL's window depth in [0, 1]: its steps grow with the square of
+#: the distance over the near clip distance), or than this relative
+#: distance, are both candidates: the depth test's ordering of (nearly)
+#: coincident faces is the draw order's and the buffer's rounding.
+DEPTH_STEPS = 8
 DEPTH_TOLERANCE = 1e-5
 #: Pairs of (pixel, triangle) intersected at once (memory).
 CHUNK = 1 << 20
@@ -186,13 +189,25 @@ def rasterise(tris: np.ndarray, camera: oracle.Camera, near: float, far: float, 
     # Keep, per pixel, the fragments not behind the nearest sure one.
     nearest = np.full(len(origins), np.inf)
     np.minimum.at(nearest, pixel[sure], at[sure])
-    front = at <= nearest[pixel] * (1.0 + DEPTH_TOLERANCE) + 1e-12
+    front = at <= nearest[pixel] + depth_tolerance(nearest[pixel], near, far, camera.orthographic)
     order = np.argsort(pixel[front], kind="stable")
     select = np.nonzero(front)[0][order]
     pixel, triangle, weights = pixel[select], triangle[select], weights[select]
     points = np.einsum("nk,nkc->nc", weights, tris[triangle])
     t = np.einsum("nc,nc->n", points - origins[pixel], dirs[pixel])
     return Fragments(pixel, triangle, weights, t, sure[select], origins, dirs)
+
+
+def depth_tolerance(depth: np.ndarray, near: float, far: float, orthographic: bool) -> np.ndarray:
+    """How far behind ``depth`` another surface may lie and still win GL's
+    depth test there (``DEPTH_STEPS``, ``DEPTH_TOLERANCE``)."""
+    step = DEPTH_STEPS * 2.0 ** -24
+    with np.errstate(invalid="ignore", over="ignore"):
+        if orthographic:  # window depth is linear in distance
+            buffer = np.full_like(depth, step * (far - near))
+        else:  # z = f (d - n) / ((f - n) d): dz/dd = f n / ((f - n) d^2)
+            buffer = step * depth * depth * (far - near) / (far * near)
+        return np.where(np.isfinite(depth), buffer + DEPTH_TOLERANCE * depth + 1e-12, np.inf)
 
 
 def surface(mesh: oracle.Mesh, fragments: Fragments) -> oracle.Surface:
