@@ -216,14 +216,19 @@ def _render_py(batch, harness, workdir: Path):
                 line = "nothing compared (no covered pixel of a fixed-function material)"
                 sys.stderr.write(f"frame {frame}: {'; '.join([line, *notes])}\n")
                 return {**entry, "max_error": None, "rms_error": None}
-            within = errors["max"] <= bound and not errors["coverage_differs"]
+            within = errors["excess"] <= bound and not errors["coverage_differs"]
             materials = errors["materials"]
-            line = (f"max error {errors['max']:.2e}, RMS {errors['rms'] or 0.0:.2e} "
+            reach = ""
+            if errors["max"] > errors["excess"]:  # some of it the float32 precision of positions far from the origin
+                reach = (f", {errors['excess']:.2e} beyond what float32 positions can change "
+                         f"(up to {errors['float32_slack']:.1e})")
+            line = (f"max error {errors['max']:.2e}, RMS {errors['rms'] or 0.0:.2e}{reach} "
                     f"({'within' if within else 'OVER'} the bound {bound:.0e}) over {errors['compared']} pixels "
                     f"of {len(materials)} material{'s' if len(materials) != 1 else ''} "
                     f"({errors['edge']} of them where several faces may show, each compared)")
             sys.stderr.write(f"frame {frame}: {'; '.join([line, *notes])}\n")
-            return {**entry, "max_error": errors["max"], "rms_error": errors["rms"], "within_bound": within}
+            return {**entry, "max_error": errors["max"], "rms_error": errors["rms"], "within_bound": within,
+                    "beyond_float32": errors["excess"]}
 
         def _abort(self):
             super()._abort()

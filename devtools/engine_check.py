@@ -172,36 +172,32 @@ def check_frame(scene, image: np.ndarray, passes: dict, layer=None) -> dict:
     frags = fragments.rasterise(pixel.mesh.triangles, camera, *clip_range(scene))
     surface = fragments.surface(pixel.mesh, frags)
     texture = texture_input(pixel, surface)
-    shading = oracle.shade_surface(surface, pixel.materials, pixel.lights_per_material, pixel.scene, camera.matrix,
-                                   texture=texture)
-    colour, ambiguous = shading.colour, shading.ambiguous
     plain = np.array([m is None for m in pixel.materials] + [True], bool)[surface.material_index]
-    no_corners = np.zeros(len(plain), bool)
+    vertex_of = None
     if vertex is not None:
         vertex_of = np.full(len(pixel.mesh.triangles), -1)
         mapped = vertex.oracle_triangle >= 0
         vertex_of[vertex.oracle_triangle[mapped]] = np.nonzero(mapped)[0]
-        for index, model in enumerate(vertex.shade_models):
-            material = pixel.materials[index]
-            sel = np.nonzero(surface.material_index == index)[0]
-            if model == "PIXEL" or material is None or not len(sel):
-                continue
-            triangle = vertex_of[frags.triangle[sel]]
-            no_corners[sel[triangle < 0]] = True  # not a mesh: the per-vertex oracle has no corners of it
-            sel, triangle = sel[triangle >= 0], triangle[triangle >= 0]
-            lit = vertex_oracle.shade_vertex(vertex.mesh, triangle, frags.weights[sel], surface.backfacing[sel], model,
-                                             material, pixel.lights_per_material[index], pixel.scene, camera.matrix,
-                                             texture=None if texture is None else texture[sel])
-            colour[sel], ambiguous[sel] = lit.colour, lit.ambiguous
+    colour, ambiguous, no_corners = _shade(pixel, vertex, vertex_of, frags, surface, texture)
+    # GL computes in float32: a position is known to a few ulps of its
+    # distance from the origin (and the eye's), which near a light is
+    # visible far from the origin.  Each fragment's colour may be off by
+    # what moving its point (or its corners) by that much changes.
+    eye = float(np.linalg.norm(np.asarray(camera.matrix, float)[:3, 3]))
+    slack = np.zeros(len(colour))
+    for axis in range(3):
+        moved, _, _ = _shade(pixel, vertex, vertex_of, frags, surface, texture, axis, eye)
+        slack += np.abs(np.nan_to_num(moved - colour, nan=0.0, posinf=0.0, neginf=0.0)).max(axis=-1)
     plain |= no_corners
     count = camera.width * camera.height
     flat = image.reshape(count, -1)
     covered = flat[:, 3] > 0.5
     err = np.abs(flat[frags.pixel, :3] - colour).max(axis=-1)
     err = np.where(np.isfinite(err), err, np.inf)
+    excess = err - slack  # what is beyond the float32 geometry's reach
     usable = ~plain & ~ambiguous
     best = np.full(count, np.inf)
-    np.minimum.at(best, frags.pixel[usable], err[usable])
+    np.minimum.at(best, frags.pixel[usable], excess[usable])
 
     def any_of(mask):
         return np.bincount(frags.pixel[mask], minlength=count) > 0
@@ -216,9 +212,15 @@ def check_frame(scene, image: np.ndarray, passes: dict, layer=None) -> dict:
     drawn_on_nothing = covered & (candidates == 0)
     left_empty = ~covered & any_of(frags.sure)
     several = compared & (candidates > 1)
-    chosen = usable & (err == best[frags.pixel]) & compared[frags.pixel]
-    errors = best[compared]
+    chosen = usable & (excess == best[frags.pixel]) & compared[frags.pixel]
+    raw = np.full(count, np.inf)
+    np.minimum.at(raw, frags.pixel[chosen], err[chosen])  # the chosen face's own error
+    room = np.zeros(count)
+    np.maximum.at(room, frags.pixel[chosen], slack[chosen])
+    errors = raw[compared]
     return {"max": float(errors.max(initial=0.0)), "rms": _rms(errors), "compared": int(compared.sum()),
+            "excess": float(np.maximum(best[compared], 0.0).max(initial=0.0)),
+            "float32_slack": float(room[compared].max(initial=0.0)),
             "interior": int((compared & ~several).sum()), "edge": int(several.sum()),
             "materials": _names(pixel.blender_materials, surface.material_index[chosen]),
             "other": int(other.sum()), "ambiguous": int(switch.sum()),
@@ -226,7 +228,55 @@ def check_frame(scene, image: np.ndarray, passes: dict, layer=None) -> dict:
             "coverage_differs": int(drawn_on_nothing.sum() + left_empty.sum()),
             "drawn_on_nothing": int(drawn_on_nothing.sum()), "left_empty": int(left_empty.sum()),
             "finite": bool(np.isfinite(image).all()), "notes": notes,
-            "error_image": np.where(compared, best, 0.0).reshape(camera.height, camera.width)}
+            "error_image": np.where(compared, raw, 0.0).reshape(camera.height, camera.width)}
+
+
+#: A float32 position's error, relative to its distance from the origin
+#: or the eye's, whichever is farther: four ulps (2^-24 each) of the
+#: transforms and interpolation, along each axis.
+FLOAT32_REACH = 2.0 ** -22
+
+
+def _shade(pixel, vertex, vertex_of, frags, surface, texture, axis: int | None = None, eye: float = 0.0):
+    """The oracle's colour (F, 3) and ambiguity (F,) at every fragment, per
+    pixel or from the corners per vertex as its material is lit, and the
+    fragments of a vertex-lit material on geometry without corners (F,).
+    With ``axis``, every point and corner moved along that world axis by
+    its float32 reach (``FLOAT32_REACH``)."""
+    import oracle
+    from dataclasses import replace
+    from oracle import vertex as vertex_oracle
+    camera = pixel.camera
+    if axis is not None:
+        shift = np.zeros(3)
+        shift[axis] = 1.0
+        reach = FLOAT32_REACH * np.maximum(np.linalg.norm(surface.position, axis=-1), eye)
+        surface = replace(surface, position=surface.position + reach[:, None] * shift)
+    shading = oracle.shade_surface(surface, pixel.materials, pixel.lights_per_material, pixel.scene, camera.matrix,
+                                   texture=texture)
+    colour, ambiguous = shading.colour, shading.ambiguous
+    no_corners = np.zeros(len(colour), bool)
+    if vertex is None:
+        return colour, ambiguous, no_corners
+    mesh = vertex.mesh
+    if axis is not None:
+        corners = mesh.triangles + (FLOAT32_REACH * np.maximum(np.linalg.norm(mesh.triangles, axis=-1), eye))[..., None] * shift
+        last = mesh.provoking_position
+        last = last + (FLOAT32_REACH * np.maximum(np.linalg.norm(last, axis=-1), eye))[:, None] * shift
+        mesh = replace(mesh, triangles=corners, provoking_position=last)
+    for index, model in enumerate(vertex.shade_models):
+        material = pixel.materials[index]
+        sel = np.nonzero(surface.material_index == index)[0]
+        if model == "PIXEL" or material is None or not len(sel):
+            continue
+        triangle = vertex_of[frags.triangle[sel]]
+        no_corners[sel[triangle < 0]] = True  # not a mesh: the per-vertex oracle has no corners of it
+        sel, triangle = sel[triangle >= 0], triangle[triangle >= 0]
+        lit = vertex_oracle.shade_vertex(mesh, triangle, frags.weights[sel], surface.backfacing[sel], model,
+                                         material, pixel.lights_per_material[index], pixel.scene, camera.matrix,
+                                         texture=None if texture is None else texture[sel])
+        colour[sel], ambiguous[sel] = lit.colour, lit.ambiguous
+    return colour, ambiguous, no_corners
 
 
 def _untextured(reference: oracle_adapter.OracleScene) -> dict[str, str]:

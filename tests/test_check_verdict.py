@@ -215,3 +215,44 @@ def test_cycles_check_lights_with_its_own_normals(ff, tmp_path):
     assert not notes[False]
     (note,) = notes[True]  # where the node path cannot give GL's normal, the check says why
     assert "of a mesh several objects share, scaled unevenly: Cycles interpolates its normals before" in note
+
+
+def _terrain(offset: float):
+    """A smooth rolling terrain of 8k triangles ``offset`` from the origin
+    in x and y, under four point lights a metre above it."""
+    scene = harness.new_scene()
+    origin = np.array([offset, offset, 0.0])
+    scenes.add_camera(scene, location=tuple(origin + (0.0, -9.0, 4.0)), target=tuple(origin))
+    material = scenes.ff_material("Ground", diffuse=(0.5, 0.7, 0.3), specular=(0.6, 0.6, 0.6), shininess=30.0)
+    ground = scenes.add_plane(scene, material, size=12.0, subdivisions=63, location=tuple(origin))
+    points = np.empty(len(ground.data.vertices) * 3)
+    ground.data.vertices.foreach_get("co", points)
+    points = points.reshape(-1, 3)
+    points[:, 2] = 0.4 * np.sin(points[:, 0] * 1.3) * np.cos(points[:, 1] * 0.9)
+    ground.data.vertices.foreach_set("co", points.ravel())
+    ground.data.update()
+    ground.data.shade_smooth()
+    for number in range(4):
+        scenes.add_light(scene, "POINT", location=tuple(origin + (-4.0 + 2.7 * number, -2.0, 0.8)),
+                         name=f"Lamp {number}", quadratic_attenuation=0.5)
+    harness.configure_exact_render(scene, 128, 96)
+    scene.render.engine = engine_check.ENGINE
+    return scene
+
+
+def test_float32_positions_far_from_the_origin_are_not_a_failure(ff, tmp_path):
+    """GL lights in float32: 1,000 from the origin a position is known to
+    about 1e-4, which a light a metre away turns into 2e-4 of colour, and
+    the frame failed though it is what GL draws.  Each pixel may differ by
+    what moving its point by its float32 reach changes (at the origin that
+    is nothing measurable: the bound is not loosened there), and a pixel
+    off by more still fails."""
+    near = _checked(_terrain(0.0), tmp_path)[1]
+    assert near["max"] <= BOUND and near["float32_slack"] < 1e-5
+    scene = _terrain(1000.0)
+    image, errors = _checked(scene, tmp_path)
+    assert errors["max"] > BOUND, errors["max"]  # float32's own error, as before
+    assert errors["excess"] <= BOUND and errors["compared"] == _covered(image) and not errors["coverage_differs"]
+    wrong = image.copy()
+    wrong[48, 64, :3] += 5e-3
+    assert engine_check.check_frame(scene, wrong, {})["excess"] > BOUND
