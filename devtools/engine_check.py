@@ -156,10 +156,9 @@ def check_frame(scene, image: np.ndarray, passes: dict, layer=None) -> dict:
     the engine draws untextured), pixels whose every matching face is at a
     switch of the lighting.  Coverage is the check's own too: a pixel drawn
     where no face may show, or left empty where one surely does, is
-    counted (``coverage_differs``), and fails the frame."""
-    import oracle
-    from oracle import vertex as vertex_oracle
-
+    counted (``coverage_differs``), and fails the frame.  The bound applies
+    to each pixel's error beyond what its float32 positions can change
+    (``excess``; ``FLOAT32_REACH``)."""
     from . import fragments, vertex_adapter
     pixel, vertex = vertex_adapter.render_references(scene, layer)
     untextured = _untextured(pixel)
