@@ -256,3 +256,26 @@ def test_float32_positions_far_from_the_origin_are_not_a_failure(ff, tmp_path):
     wrong = image.copy()
     wrong[48, 64, :3] += 5e-3
     assert engine_check.check_frame(scene, wrong, {})["excess"] > BOUND
+
+
+def test_reading_the_render_evaluation_changes_nothing(ff):
+    """The render's evaluation is read by rendering the view layer with a
+    render engine of the check's own: afterwards the scene's engine, the
+    artist's modifiers and the generated one, and the viewport's
+    evaluation are as before."""
+    from bl_ext.user_default.fixed_function.nodes import vertex_lighting
+    from devtools import evaluation
+    scene = _startup(shade_model="SMOOTH")
+    scene.render.engine = "CYCLES"
+    cube = bpy.data.objects["Cube"]
+    modifier = cube.modifiers.new("Subdivision", "SUBSURF")
+    modifier.levels, modifier.render_levels = 1, 2
+    bpy.ops.fixed_function.sync()
+    before = [m.name for m in cube.modifiers]
+    assert len(vertex_lighting.generated_modifiers(cube)) == 1
+    faces = evaluation.for_render(scene, bpy.context.view_layer,
+                                  lambda depsgraph: len(cube.evaluated_get(depsgraph).data.polygons))
+    assert faces == 6 * 16  # level 2
+    bpy.context.view_layer.update()
+    assert scene.render.engine == "CYCLES" and [m.name for m in cube.modifiers] == before
+    assert len(cube.evaluated_get(bpy.context.evaluated_depsgraph_get()).data.polygons) == 6 * 4  # level 1
