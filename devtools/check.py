@@ -137,6 +137,10 @@ def check_frame(scene: bpy.types.Scene, workdir: Path) -> FrameCheck:
         if result["elsewhere_pixels"]:
             notes.append(f"{result['elsewhere_pixels']} pixels of geometry the per-vertex oracle has no corners of "
                          "(not a mesh: it renders black, as the sync says): not compared")
+        apart = result["edge_pixels"] + result["silhouette_pixels"]
+        if apart:
+            notes.append(f"{apart} pixels on a face's edge or a silhouette, where the render's point may lie on the "
+                         "neighbour face: not compared")
     other = int((_covered(passes) & _plain(passes, reference)).sum())
     failed = _silent_materials(passes, reference, centre) if errors["unwritten_pixels"] else []
     finite = bool(np.isfinite(image).all()) and not failed

@@ -308,7 +308,7 @@ def render_errors(reference: VertexScene, passes: dict, image: np.ndarray | None
     return dict(image=image, oracle=ref["image"], finite=bool(np.isfinite(image).all()),
                 covered=int(hit.sum()), pixels=int(use.sum()), materials=sorted(set(materials[use].tolist())),
                 elsewhere_pixels=int(elsewhere.sum()),
-                edge_pixels=int((inner & on_edge).sum()),
+                edge_pixels=int((inner & on_edge).sum()), silhouette_pixels=int(silhouette.sum()),
                 render_max=float(err[use].max()) if use.any() else 0.0,
                 render_rms=float(np.sqrt(np.mean(err[use] ** 2))) if use.any() else 0.0,
                 silhouette_max=float(err[silhouette].max()) if silhouette.any() else 0.0,

@@ -176,7 +176,8 @@ def test_cycles_check_reads_the_renders_own_evaluation(ff, tmp_path, shade_model
         scene.render.engine = "CYCLES"
         check.configure(scene)
         result = check.check_frame(scene, tmp_path)
-        assert not result.notes, result.notes
+        apart = [n for n in result.notes if "on a face's edge or a silhouette" not in n]  # counted, per vertex
+        assert not apart, result.notes
         assert result.entry["compared_pixels"] > 0.6 * _covered(result.image) > 50
         assert result.entry["max_error"] <= BOUND
 
