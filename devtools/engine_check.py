@@ -158,7 +158,9 @@ def check_frame(scene, image: np.ndarray, passes: dict, layer=None) -> dict:
     where no face may show, or left empty where one surely does, is
     counted (``coverage_differs``), and fails the frame.  The bound applies
     to each pixel's error beyond what its float32 positions can change
-    (``excess``; ``FLOAT32_REACH``)."""
+    (``excess``; ``FLOAT32_REACH``).  ``passes`` is the render's, read for
+    nothing (the check takes no geometry from the renderer it verifies):
+    kept so that callers hand over the render as they have it."""
     from . import fragments, vertex_adapter
     pixel, vertex = vertex_adapter.render_references(scene, layer)
     untextured = _untextured(pixel)
