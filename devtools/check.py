@@ -100,8 +100,9 @@ class FrameCheck:
 def check_frame(scene: bpy.types.Scene, workdir: Path) -> FrameCheck:
     """Render the current frame with the comparison's AOVs and measure it.
     Raises RenderFailed when the render fails."""
+    from . import vertex_adapter
     layer = compared_layer(scene)
-    reference = oracle_adapter.oracle_scene(scene, layer=layer)
+    reference, vertex = vertex_adapter.render_references(scene, layer)  # the render's own evaluation
     notes = _leave_out(reference, scene)
     compare.add_geometry_aovs(scene, reference.blender_materials)
     try:
@@ -122,13 +123,13 @@ def check_frame(scene: bpy.types.Scene, workdir: Path) -> FrameCheck:
     if unwritten.any():
         centre = oracle.cast_camera_rays(reference.mesh, reference.camera, np.array([[0.5, 0.5]]))
         _assign_without_aovs(passes, reference, centre)
-    errors = compare.aov_errors(image, passes, reference, oracle)
+    off_faces, candidates = _own_geometry(passes, reference, scene)
+    errors = compare.aov_errors(image, passes, reference, oracle, apart=off_faces)
     compared, materials = errors["compared_pixels"], errors["compared_materials"]
     max_error, rms = errors["aov_max"], errors["aov_rms"]
-    if any(m is not None and reference.materials[i] is not None and m.fixed_function.shade_model != "PIXEL"
-           for i, m in enumerate(reference.blender_materials)):  # lit per vertex: against the per-vertex oracle
-        from . import vertex_adapter
-        vertex = vertex_adapter.vertex_scene(scene, layer)
+    if vertex is not None and any(m is not None and reference.materials[i] is not None
+                                  and m.fixed_function.shade_model != "PIXEL"
+                                  for i, m in enumerate(reference.blender_materials)):  # against the per-vertex oracle
         vertex.materials = list(reference.materials)  # what was left out above stays out
         result = vertex_adapter.render_errors(vertex, passes, image)
         compared, materials = result["pixels"], result["materials"]
@@ -136,6 +137,10 @@ def check_frame(scene: bpy.types.Scene, workdir: Path) -> FrameCheck:
         if result["elsewhere_pixels"]:
             notes.append(f"{result['elsewhere_pixels']} pixels of geometry the per-vertex oracle has no corners of "
                          "(not a mesh: it renders black, as the sync says): not compared")
+        apart = result["edge_pixels"] + result["silhouette_pixels"]
+        if apart:
+            notes.append(f"{apart} pixels on a face's edge or a silhouette, where the render's point may lie on the "
+                         "neighbour face: not compared")
     other = int((_covered(passes) & _plain(passes, reference)).sum())
     failed = _silent_materials(passes, reference, centre) if errors["unwritten_pixels"] else []
     finite = bool(np.isfinite(image).all()) and not failed
@@ -145,6 +150,14 @@ def check_frame(scene: bpy.types.Scene, workdir: Path) -> FrameCheck:
     elif errors["unwritten_pixels"]:
         notes.append(f"{errors['unwritten_pixels']} covered pixels no material wrote (geometry without a material "
                      "the oracle has no mesh of: a point cloud, a volume): not compared")
+    instanced = _instanced_over_bound(errors, reference, scene, off_faces, candidates)
+    if instanced:
+        notes.append(f"{instanced} pixels over the bound are of a mesh several objects share, scaled unevenly: "
+                     "Cycles interpolates its normals before the scale, GL after each corner's (a modifier on the "
+                     "object, or Make Single User, gives GL's normals)")
+    if errors["apart_pixels"]:
+        notes.append(f"{errors['apart_pixels']} pixels whose shading point lies on none of the check's own faces "
+                     "(geometry it has no mesh of): not compared")
     if errors["several_pixels"]:
         notes.append(f"{errors['several_pixels']} pixels where several surfaces wrote the comparison's AOVs "
                      "(a ray passed through one): not compared")
@@ -156,6 +169,51 @@ def check_frame(scene: bpy.types.Scene, workdir: Path) -> FrameCheck:
              "several_pixels": errors["several_pixels"], "unwritten_pixels": errors["unwritten_pixels"],
              "finite": finite}
     return FrameCheck(image, seconds, entry, notes)
+
+
+def _instanced_over_bound(errors: dict, reference: oracle_adapter.OracleScene, scene: bpy.types.Scene,
+                         off_faces: np.ndarray, candidates) -> int:
+    """How many pixels over the bound lie on a mesh Cycles instances at an
+    uneven scale (``OracleScene.object_space_normals``), where the node
+    path cannot give GL's normal."""
+    flags = reference.object_space_normals
+    bound = compare.BOUNDS.get(engine(scene), 0.0)
+    if flags is None or not flags.any() or not errors["compared_pixels"] or errors["aov_max"] <= bound:
+        return 0
+    on = np.zeros(reference.camera.width * reference.camera.height, bool)
+    on[candidates.pixel[flags[candidates.triangle]]] = True
+    return int((on & ~off_faces & (errors["error_image"] > bound)).sum())
+
+
+def _own_geometry(passes: dict, reference: oracle_adapter.OracleScene,
+                  scene: bpy.types.Scene) -> tuple[np.ndarray, "fragments.Fragments"]:
+    """The check's own normal and facing at each pixel's shading point, in
+    place of the render's (its normal and backfacing passes are replaced):
+    the normal of the face of the check's geometry the point lies on, each
+    corner's own normal transformed and interpolated, as GL does, so a
+    wrong normal in the render is an error, not the reference.  Returns the
+    covered pixels whose point lies on none of its faces (N,), and the
+    check's candidate faces (``fragments.rasterise``)."""
+    from . import engine_check, fragments
+    candidates = fragments.rasterise(reference.mesh.triangles, reference.camera, *engine_check.clip_range(scene))
+    measured, moved, _turned = compare.aov_measurement(passes, oracle, len(reference.materials))
+    written = _covered(passes) & (measured.material_index >= 0)
+    found, _weights, normal, back = fragments.locate(reference.mesh, candidates, measured.position, written, moved)
+    at = found >= 0
+    shape = harness.combined(passes).shape[:2]
+    stored = np.where(back[:, None], -normal, normal)  # the render stores it flipped where seen from behind
+    for name, column, values in (("ff_normal", slice(0, 3), stored), ("ff_backfacing", 0, back),
+                                 (compare.FINE["ff_normal"][0], slice(0, 3), None)):
+        key = next((k for k in passes if k.endswith("." + name) or k == name), None)
+        if key is None:
+            continue
+        flat = np.array(passes[key], dtype=np.float64).reshape(-1, passes[key].shape[-1])
+        if values is None:  # the low-order digits (EEVEE's film), made those of the check's normal
+            scaled = stored * compare.FINE["ff_normal"][2]
+            values = scaled - np.floor(scaled)
+        flat[at, column] = values[at]
+        passes[key] = flat.reshape(shape + (flat.shape[-1],))
+    return written & ~at, candidates
 
 
 def _leave_out(reference: oracle_adapter.OracleScene, scene: bpy.types.Scene) -> list[str]:

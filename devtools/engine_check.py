@@ -136,13 +136,33 @@ def texture_input(reference: oracle_adapter.OracleScene, surface) -> np.ndarray 
     return texture
 
 
-def check_frame(scene, image: np.ndarray, passes: dict) -> dict:
-    """``render.py --check`` with the engine: the frame against the oracle
-    at the pixel centres, the per-vertex one (``oracle.vertex``) where a
-    material is lit per vertex."""
-    from . import vertex_adapter
-    import oracle
-    pixel = oracle_adapter.oracle_scene(scene)
+def clip_range(scene) -> tuple[float, float]:
+    """The camera's near and far clip distances as the engine draws them
+    (``engine.camera.camera_view``)."""
+    data = scene.camera.data
+    near, far = max(float(data.clip_start), 1e-6), float(data.clip_end)
+    return near, far if far > near else near * 2.0
+
+
+def check_frame(scene, image: np.ndarray, passes: dict, layer=None) -> dict:
+    """``render.py --check`` with the engine: every covered pixel against
+    the oracle on the faces that may show there (``fragments``: the check's
+    own rasterisation of the final render's triangles by GL's rules), per
+    pixel or per vertex as each material is lit.  A pixel where several
+    faces may show (an edge, a crease, a snapped vertex, coincident faces)
+    is compared with each and its error is the nearest one's: never a
+    failure for the rasteriser's choice, never left out.  Set apart and
+    counted: pixels of materials without fixed-function lighting (or that
+    the engine draws untextured), pixels whose every matching face is at a
+    switch of the lighting.  Coverage is the check's own too: a pixel drawn
+    where no face may show, or left empty where one surely does, is
+    counted (``coverage_differs``), and fails the frame.  The bound applies
+    to each pixel's error beyond what its float32 positions can change
+    (``excess``; ``FLOAT32_REACH``).  ``passes`` is the render's, read for
+    nothing (the check takes no geometry from the renderer it verifies):
+    kept so that callers hand over the render as they have it."""
+    from . import fragments, vertex_adapter
+    pixel, vertex = vertex_adapter.render_references(scene, layer)
     untextured = _untextured(pixel)
     notes = [f"material {name!r}: the engine draws it untextured ({why}), the node path textured: not compared"
              for name, why in untextured.items()]
@@ -153,26 +173,115 @@ def check_frame(scene, image: np.ndarray, passes: dict) -> dict:
     for index, material in enumerate(pixel.blender_materials):
         if material is not None and material.name in left_out:
             pixel.materials[index] = None  # left out, as a material without fixed-function lighting
-    materials = [m for m in pixel.blender_materials if m is not None]
-    if not any(m.fixed_function.enabled and m.fixed_function.shade_model != "PIXEL" for m in materials):
-        return {**_against(pixel, scene, image, passes, None, oracle), "notes": notes}
-    texture = None
-    if any(t is not None for t in pixel.textures):  # sampled where the rays through the pixel centres meet
-        texture = texture_input(pixel, oracle.cast_camera_rays(pixel.mesh, pixel.camera, np.array([[0.5, 0.5]])))
-    vertex_scene = vertex_adapter.vertex_scene(scene)
-    vertex_scene.materials = [None if m is not None and m.name in left_out else params
-                              for m, params in zip(vertex_scene.blender_materials, vertex_scene.materials)]
-    reference = vertex_scene.render(texture=texture)
-    hit = image[..., 3] > 0.5
-    interior = hit & reference["hit"] & compare.interior_mask(hit) & ~reference["ambiguous"] \
-        & (reference["weights"].min(axis=-1) > vertex_adapter.EDGE_MARGIN)
-    compared = np.isin(reference["material"], [i for i, p in enumerate(vertex_scene.materials) if p is not None])
-    interior &= compared
-    err = np.abs(image[..., :3] - reference["image"]).max(axis=-1)
-    return {"max": float(err[interior].max(initial=0.0)), "interior": int(interior.sum()),
-            "rms": _rms(err[interior]), "materials": _names(vertex_scene.blender_materials,
-                                                            reference["material"][interior]),
-            "edge": int((hit & ~interior).sum()), "finite": bool(np.isfinite(image).all()), "notes": notes}
+    camera = pixel.camera
+    frags = fragments.rasterise(pixel.mesh.triangles, camera, *clip_range(scene))
+    surface = fragments.surface(pixel.mesh, frags)
+    texture = texture_input(pixel, surface)
+    plain = np.array([m is None for m in pixel.materials] + [True], bool)[surface.material_index]
+    vertex_of = None
+    if vertex is not None:
+        vertex_of = np.full(len(pixel.mesh.triangles), -1)
+        mapped = vertex.oracle_triangle >= 0
+        vertex_of[vertex.oracle_triangle[mapped]] = np.nonzero(mapped)[0]
+    colour, ambiguous, no_corners = _shade(pixel, vertex, vertex_of, frags, surface, texture)
+    # GL computes in float32: a position is known to a few ulps of its
+    # distance from the origin (and the eye's), which near a light is
+    # visible far from the origin.  Each fragment's colour may be off by
+    # what moving its point (or its corners) by that much changes.
+    eye = float(np.linalg.norm(np.asarray(camera.matrix, float)[:3, 3]))
+    slack = np.zeros(len(colour))
+    for axis in range(3):
+        moved, _, _ = _shade(pixel, vertex, vertex_of, frags, surface, texture, axis, eye)
+        slack += np.abs(np.nan_to_num(moved - colour, nan=0.0, posinf=0.0, neginf=0.0)).max(axis=-1)
+    plain |= no_corners
+    count = camera.width * camera.height
+    flat = image.reshape(count, -1)
+    covered = flat[:, 3] > 0.5
+    err = np.abs(flat[frags.pixel, :3] - colour).max(axis=-1)
+    err = np.where(np.isfinite(err), err, np.inf)
+    excess = err - slack  # what is beyond the float32 geometry's reach
+    usable = ~plain & ~ambiguous
+    best = np.full(count, np.inf)
+    np.minimum.at(best, frags.pixel[usable], excess[usable])
+
+    def any_of(mask):
+        return np.bincount(frags.pixel[mask], minlength=count) > 0
+    candidates = np.bincount(frags.pixel, minlength=count)
+    with_plain, with_ambiguous = any_of(plain), any_of(ambiguous & ~plain)
+    usable_any = any_of(usable)
+    bound = compare.BOUNDS[ENGINE]
+    matched = covered & usable_any & (best <= bound)
+    other = covered & ~matched & with_plain
+    switch = covered & ~matched & ~other & with_ambiguous
+    compared = covered & usable_any & ~other & ~switch
+    drawn_on_nothing = covered & (candidates == 0)
+    left_empty = ~covered & any_of(frags.sure)
+    several = compared & (candidates > 1)
+    chosen = usable & (excess == best[frags.pixel]) & compared[frags.pixel]
+    raw = np.full(count, np.inf)
+    np.minimum.at(raw, frags.pixel[chosen], err[chosen])  # the chosen face's own error
+    room = np.zeros(count)
+    np.maximum.at(room, frags.pixel[chosen], slack[chosen])
+    errors = raw[compared]
+    return {"max": float(errors.max(initial=0.0)), "rms": _rms(errors), "compared": int(compared.sum()),
+            "excess": float(np.maximum(best[compared], 0.0).max(initial=0.0)),
+            "float32_slack": float(room[compared].max(initial=0.0)),
+            "interior": int((compared & ~several).sum()), "edge": int(several.sum()),
+            "materials": _names(pixel.blender_materials, surface.material_index[chosen]),
+            "other": int(other.sum()), "ambiguous": int(switch.sum()),
+            "no_corners": int((covered & any_of(no_corners) & ~compared).sum()),
+            "coverage_differs": int(drawn_on_nothing.sum() + left_empty.sum()),
+            "drawn_on_nothing": int(drawn_on_nothing.sum()), "left_empty": int(left_empty.sum()),
+            "finite": bool(np.isfinite(image).all()), "notes": notes,
+            "error_image": np.where(compared, raw, 0.0).reshape(camera.height, camera.width)}
+
+
+#: A float32 position's error, relative to its distance from the origin
+#: or the eye's, whichever is farther: four ulps (2^-24 each) of the
+#: transforms and interpolation, along each axis.
+FLOAT32_REACH = 2.0 ** -22
+
+
+def _shade(pixel, vertex, vertex_of, frags, surface, texture, axis: int | None = None, eye: float = 0.0):
+    """The oracle's colour (F, 3) and ambiguity (F,) at every fragment, per
+    pixel or from the corners per vertex as its material is lit, and the
+    fragments of a vertex-lit material on geometry without corners (F,).
+    With ``axis``, every point and corner moved along that world axis by
+    its float32 reach (``FLOAT32_REACH``)."""
+    import oracle
+    from dataclasses import replace
+    from oracle import vertex as vertex_oracle
+    camera = pixel.camera
+    if axis is not None:
+        shift = np.zeros(3)
+        shift[axis] = 1.0
+        reach = FLOAT32_REACH * np.maximum(np.linalg.norm(surface.position, axis=-1), eye)
+        surface = replace(surface, position=surface.position + reach[:, None] * shift)
+    shading = oracle.shade_surface(surface, pixel.materials, pixel.lights_per_material, pixel.scene, camera.matrix,
+                                   texture=texture)
+    colour, ambiguous = shading.colour, shading.ambiguous
+    no_corners = np.zeros(len(colour), bool)
+    if vertex is None:
+        return colour, ambiguous, no_corners
+    mesh = vertex.mesh
+    if axis is not None:
+        corners = mesh.triangles + (FLOAT32_REACH * np.maximum(np.linalg.norm(mesh.triangles, axis=-1), eye))[..., None] * shift
+        last = mesh.provoking_position
+        last = last + (FLOAT32_REACH * np.maximum(np.linalg.norm(last, axis=-1), eye))[:, None] * shift
+        mesh = replace(mesh, triangles=corners, provoking_position=last)
+    for index, model in enumerate(vertex.shade_models):
+        material = pixel.materials[index]
+        sel = np.nonzero(surface.material_index == index)[0]
+        if model == "PIXEL" or material is None or not len(sel):
+            continue
+        triangle = vertex_of[frags.triangle[sel]]
+        no_corners[sel[triangle < 0]] = True  # not a mesh: the per-vertex oracle has no corners of it
+        sel, triangle = sel[triangle >= 0], triangle[triangle >= 0]
+        lit = vertex_oracle.shade_vertex(mesh, triangle, frags.weights[sel], surface.backfacing[sel], model,
+                                         material, pixel.lights_per_material[index], pixel.scene, camera.matrix,
+                                         texture=None if texture is None else texture[sel])
+        colour[sel], ambiguous[sel] = lit.colour, lit.ambiguous
+    return colour, ambiguous, no_corners
 
 
 def _untextured(reference: oracle_adapter.OracleScene) -> dict[str, str]:

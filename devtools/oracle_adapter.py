@@ -32,6 +32,12 @@ class OracleScene:
     coordinates: np.ndarray | None = None
     #: each material's texture as the engine samples it (``engine.textures``), or None
     textures: list | None = None
+    #: each triangle's instance: its place among the depsgraph's ``object_instances`` (T,)
+    instances: np.ndarray | None = None
+    #: each triangle's object shares its evaluated mesh with another and is
+    #: scaled unevenly (T,): Cycles instances such a mesh and interpolates its
+    #: normals before the scale, where GL scales each corner's first
+    object_space_normals: np.ndarray | None = None
 
     def render(self, samples_per_axis: int = 1):
         return oracle.render(self.mesh, self.camera, self.materials, self.lights_per_material,
@@ -74,8 +80,9 @@ def _local_triangles(evaluated: bpy.types.Object, attributes: tuple, coordinates
         mesh.loop_triangles.foreach_get("vertices", tri_verts)
         tri_loops = np.empty(count * 3, dtype=np.int32)
         mesh.loop_triangles.foreach_get("loops", tri_loops)
-        split = np.empty(count * 9)
-        mesh.loop_triangles.foreach_get("split_normals", split)
+        corner_normals = np.empty(len(mesh.loops) * 3)
+        mesh.corner_normals.foreach_get("vector", corner_normals)  # faster than the triangles' split_normals
+        split = corner_normals.reshape(-1, 3)[tri_loops]
         smooth = np.empty(count, dtype=bool)
         mesh.loop_triangles.foreach_get("use_smooth", smooth)
         mat_index = np.empty(count, dtype=np.int32)
@@ -171,16 +178,20 @@ def colour_source(material) -> str | None:
     return scene_state.material_params(material).colour_source or None
 
 
-def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewLayer | None = None) -> OracleScene:
+def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewLayer | None = None,
+                 depsgraph: bpy.types.Depsgraph | None = None) -> OracleScene:
     """Every rendering surface of a view layer of ``scene`` (the current
     one by default) as one triangle soup.  Materials not using
     fixed-function lighting become ``None``.  ``lights_for(obj, material,
-    lights)`` picks a material's lights (all that render, by default)."""
+    lights)`` picks a material's lights (all that render, by default).
+    The geometry is ``depsgraph``'s (the layer's own, the viewport's, by
+    default; ``evaluation.for_render`` gives the final render's)."""
     if layer is None:
         layer = bpy.context.view_layer if bpy.context.scene == scene else scene.view_layers[0]
     context = scene_state.gather(scene, layer)
-    layer.update()
-    depsgraph = layer.depsgraph
+    if depsgraph is None:
+        layer.update()
+        depsgraph = layer.depsgraph
     params = scene_state.scene_params(scene)
     lights = [scene_state.light_params(src, name) for name, src in context.lights.items() if src.renders_now()]
     parts, materials, lights_per_material, index_of, blender_materials = [], [], [], {}, []
@@ -198,7 +209,8 @@ def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewL
             textures.append(texture_source(mat) if enabled else None)
         return index_of[mat]
 
-    for inst in depsgraph.object_instances:
+    sources, shared = [], []
+    for ordinal, inst in enumerate(depsgraph.object_instances):
         evaluated = inst.object
         if evaluated.type not in scene_state.SURFACE_TYPES:
             continue
@@ -227,6 +239,9 @@ def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewL
                 colours[slot_index == number] = attributes.get(source.partition(":")[2], colours)[slot_index == number]
         parts.append((world, normals, winding, global_index, colours))
         corner_uvs.append(coordinates)
+        sources.append(np.full(len(world), ordinal, np.int64))
+        shared.append((evaluated.data.as_pointer() if evaluated.data is not None else 0,
+                       _uneven(np.array(inst.matrix_world, float)), len(world)))
     if parts:
         mesh = oracle.Mesh(*(np.concatenate(arrays) for arrays in zip(*parts)))
     else:
@@ -235,7 +250,25 @@ def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewL
                        lights_per_material=lights_per_material, scene=params,
                        blender_materials=blender_materials,
                        coordinates=np.concatenate(corner_uvs) if corner_uvs else np.zeros((0, 3, 2)),
-                       textures=textures)
+                       textures=textures,
+                       instances=np.concatenate(sources) if sources else np.zeros(0, np.int64),
+                       object_space_normals=_object_space_normals(shared))
+
+
+def _uneven(matrix: np.ndarray) -> bool:
+    """Whether a transform scales some directions more than others."""
+    stretch = np.linalg.svd(matrix[:3, :3], compute_uv=False)
+    return bool(stretch.max() - stretch.min() > 1e-6 * max(stretch.max(), 1e-300))
+
+
+def _object_space_normals(shared: list) -> np.ndarray:
+    """Per triangle: its object's evaluated mesh is drawn by several
+    instances and this one scales it unevenly (``OracleScene.object_space_normals``)."""
+    users = {}
+    for pointer, _uneven_scale, _count in shared:
+        users[pointer] = users.get(pointer, 0) + 1
+    flags = [np.full(count, bool(pointer) and users[pointer] > 1 and uneven) for pointer, uneven, count in shared]
+    return np.concatenate(flags) if flags else np.zeros(0, bool)
 
 
 def texture_source(material):
