@@ -350,7 +350,9 @@ class Batch:
         check_writable(frame_path(pattern, self.frames[0], extension, many), "to")
         materials, unconverted = self.prepare(scene, args)
         self.configure(scene, args)
-        chosen = shading.choose(scene, args.shading or ("file" if args.keep_render_settings else "auto"))
+        said: list[str] = []
+        chosen = shading.choose(scene, args.shading or ("file" if args.keep_render_settings else "auto"), said)
+        self._warn(said)
         stop.check()
         self.summary = {"scene": args.scene, "engine": scene.render.engine,
                         "materials": [m.name for m in materials],

@@ -46,13 +46,21 @@ def osl_faster(scene: bpy.types.Scene) -> bool:
     return pixel_samples(scene) * (lights - 1) >= PIXELS * (lights + 2)
 
 
-def choose(scene: bpy.types.Scene, mode: str = "auto") -> str:
+def choose(scene: bpy.types.Scene, mode: str = "auto", said: list[str] | None = None) -> str:
     """Set the scene's shading system by ``mode`` (auto: the rule; file:
-    as it is); 'OSL' or 'SVM', what Cycles will use.  Sync afterwards."""
+    as it is); 'OSL' or 'SVM', what Cycles will use.  Sync afterwards.
+    Where OSL is wanted but its shader cannot be compiled here, SVM: Cycles
+    would otherwise compile the node trees as OSL, node by node, slower
+    than either backend; why goes to ``said``."""
     if mode == "auto" and scene.render.engine == "CYCLES":
         scene.cycles.shading_system = osl_faster(scene)
     elif mode in ("svm", "osl"):
         scene.cycles.shading_system = mode == "osl"
+    if osl.shading_with_osl(scene) and osl.unavailable():
+        scene.cycles.shading_system = False
+        if said is not None:
+            said.append(f"Cycles renders with SVM, not OSL: the OSL shader cannot be compiled here "
+                        f"({osl.unavailable()})")
     return "OSL" if osl.shading_with_osl(scene) else "SVM"
 
 
@@ -64,7 +72,8 @@ def advice(scene: bpy.types.Scene) -> str | None:
     faster = osl_faster(scene)
     if osl.shading_with_osl(scene):
         if osl.unavailable():
-            return f"OSL: the shader cannot be compiled here ({osl.unavailable()}); node trees render"
+            return (f"OSL: the shader cannot be compiled here ({osl.unavailable()}); node trees render, "
+                    "slower than with SVM")
         return "Cycles renders one generated OSL shader per material" + (
             "" if faster else " (SVM would be faster for this scene)")
     if faster:

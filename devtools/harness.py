@@ -77,45 +77,7 @@ def load_extension(workdir: Path | None = None):
                                                       enable_on_install=True)
     if result != {"FINISHED"}:
         raise RuntimeError(f"installing {package} failed: {result}")
-    enable_osl_compiler()
     return importlib.import_module(MODULE)
-
-
-def enable_osl_compiler() -> None:
-    """Make the Cycles add-on's OSL compile work in the bpy module from
-    PyPI.  Blender finds ``oslquery`` in its bundled site-packages; the bpy
-    module does not have that folder on ``sys.path``, and ``oslquery``
-    returns types of the bundled OpenImageIO, which a PyPI OpenImageIO
-    cannot stand in for.  So the bundled site-packages is appended (after
-    the PyPI packages) and the bundled OpenImageIO extension is loaded
-    under a private name, leaving ``OpenImageIO`` whatever it is.  In
-    Blender itself nothing needs doing."""
-    import importlib.machinery
-    import importlib.util
-
-    import bpy
-    version = f"python{sys.version_info.major}.{sys.version_info.minor}"
-    site = os.path.join(bpy.utils.resource_path("LOCAL"), "python", "lib", version, "site-packages")
-    bundled = os.path.join(site, "OpenImageIO")
-    module = sys.modules.get("OpenImageIO")
-    if module is not None and os.path.dirname(module.__file__ or "") == bundled:
-        return  # the bundled OpenImageIO is the one in use (Blender)
-    if _ALIAS in sys.modules or not os.path.isdir(os.path.join(site, "oslquery")):
-        return  # done already, or nothing bundled (compiling reports the error)
-    if module is None and site in sys.path:
-        return  # Blender: its own packages come first
-    if site not in sys.path:
-        sys.path.append(site)
-    found = [f for f in os.listdir(bundled) if f.startswith("OpenImageIO.") and f.endswith(".so")]
-    if found:
-        loader = importlib.machinery.ExtensionFileLoader(_ALIAS, os.path.join(bundled, found[0]))
-        spec = importlib.util.spec_from_file_location(_ALIAS, loader.path, loader=loader)
-        extension = importlib.util.module_from_spec(spec)
-        loader.exec_module(extension)
-        sys.modules[_ALIAS] = extension
-
-
-_ALIAS = "_ff_bundled_oiio.OpenImageIO"  # its init function is named after the last part
 
 
 def new_scene():

@@ -18,6 +18,10 @@ with the Script node that uses it, never an artist's text.
 from __future__ import annotations
 
 import hashlib
+import importlib.machinery
+import importlib.util
+import os
+import sys
 
 import bpy
 
@@ -117,9 +121,46 @@ def shading_with_osl(scene: bpy.types.Scene) -> bool:
     return scene.render.engine == "CYCLES" and bool(scene.cycles.shading_system) and scene.cycles.device == "CPU"
 
 
+def enable_compiler() -> None:
+    """Make the Cycles add-on's OSL compile work in the bpy module from
+    PyPI, as it does in Blender.  Blender finds ``oslquery`` in its bundled
+    site-packages; the bpy module does not have that folder on
+    ``sys.path``, and ``oslquery`` returns types of the bundled
+    OpenImageIO, which a PyPI OpenImageIO cannot stand in for.  So the
+    bundled site-packages is appended (after the user's packages) and the
+    bundled OpenImageIO extension is loaded under a private name, leaving
+    ``OpenImageIO`` whatever the process imported.  In Blender itself
+    nothing needs doing.  Shipped (not a test tool): without it a script
+    user's OSL render gets no generated shader."""
+    version = f"python{sys.version_info.major}.{sys.version_info.minor}"
+    site = os.path.join(bpy.utils.resource_path("LOCAL"), "python", "lib", version, "site-packages")
+    bundled = os.path.join(site, "OpenImageIO")
+    module = sys.modules.get("OpenImageIO")
+    if module is not None and os.path.dirname(module.__file__ or "") == bundled:
+        return  # the bundled OpenImageIO is the one in use (Blender)
+    if _ALIAS in sys.modules or not os.path.isdir(os.path.join(site, "oslquery")):
+        return  # done already, or nothing bundled (unavailable() says why)
+    if module is None and site in sys.path:
+        return  # Blender: its own packages come first
+    if site not in sys.path:
+        sys.path.append(site)
+    found = [f for f in os.listdir(bundled) if f.startswith("OpenImageIO.") and f.endswith(".so")]
+    if found:
+        loader = importlib.machinery.ExtensionFileLoader(_ALIAS, os.path.join(bundled, found[0]))
+        spec = importlib.util.spec_from_file_location(_ALIAS, loader.path, loader=loader)
+        if spec is not None:
+            extension = importlib.util.module_from_spec(spec)
+            loader.exec_module(extension)
+            sys.modules[_ALIAS] = extension
+
+
+_ALIAS = "_ff_bundled_oiio.OpenImageIO"  # its init function is named after the last part
+
+
 def compile_script(node: bpy.types.Node) -> None:
     """Compile the Script node's internal text (its sockets appear only
     then); raises with the compiler's messages if it fails."""
+    enable_compiler()
     from cycles import osl as cycles_osl  # Blender's Cycles add-on
     messages: list[str] = []
     if not cycles_osl.update_script_node(node, lambda kind, text: messages.append(text)) \
@@ -172,6 +213,7 @@ def unavailable() -> str:
     """Why the OSL shader cannot be compiled here, or '' (checked once)."""
     if _compiler[0] is None:
         try:
+            enable_compiler()
             import oslquery  # noqa: F401
             from cycles import osl as _cycles_osl  # noqa: F401
             _compiler[0] = ""
