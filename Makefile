@@ -26,7 +26,7 @@ ifeq ($(REQUIREMENTS),)
 $(error unknown BLENDER=$(BLENDER): 5.0 or 5.2)
 endif
 
-.PHONY: setup demo test test-slow bench zip setup-5.2 test-5.2
+.PHONY: setup demo test test-slow bench zip setup-5.2 test-5.2 lint
 
 setup: $(VENV)/.installed
 
@@ -49,6 +49,17 @@ test-slow: setup
 bench: setup
 	$(BIN)/python bench/run.py --out bench
 	$(BIN)/python bench/engine.py --out bench
+
+# Linters (ruff on everything, mypy on the shipped code; pyproject.toml),
+# pinned in requirements-dev.txt, in their own environment beside the bpy one.
+LINT_VENV := .venv/lint
+$(LINT_VENV)/.installed: requirements-dev.txt
+	"$(or $(PYTHON),python3)" -m venv $(LINT_VENV)
+	$(LINT_VENV)/bin/pip install --quiet --disable-pip-version-check -r requirements-dev.txt
+	touch $@
+
+lint: $(LINT_VENV)/.installed
+	$(LINT_VENV)/bin/python devtools/lint.py
 
 zip: setup
 	$(BIN)/python -c 'from devtools import harness; print(harness.build_zip(__import__("pathlib").Path("dist")))'

@@ -53,7 +53,6 @@ class Inputs:
     stale, the lights, and the digest an unchanged file is recognised by."""
 
     scene: bpy.types.Scene
-    only: bpy.types.Material | None
     contexts: list
     messages: list[str]
     users: dict
@@ -97,12 +96,14 @@ def gather(scene: bpy.types.Scene, only: bpy.types.Material | None) -> Inputs:
     candidates = [m for m in candidates if m.node_tree is not None]
     enabled = {m: scene_state.material_params(m) for m in candidates if m.fixed_function.enabled}
     stale = [m for m in candidates if m not in enabled and material_tree.has_generated(m)]
-    affected = None if only is None else {use.obj for _c, uses in users.get(only, ()) for use in uses if use.obj}
-    vertex_enabled = dict(enabled) if only is None else {
-        m: scene_state.material_params(m) for m in users
-        if m.fixed_function.enabled and shade_model(m) != "PIXEL" and m.node_tree is not None
-        and any(use.obj in affected for _c, uses in users[m] for use in uses)}
-    inputs = Inputs(scene, only, contexts, messages, users, enabled, stale, {m: shade_model(m) for m in enabled},
+    affected: set | None = None
+    vertex_enabled = dict(enabled)
+    if only is not None:
+        affected = {use.obj for _c, uses in users.get(only, ()) for use in uses if use.obj}
+        vertex_enabled = {m: scene_state.material_params(m) for m in users
+                          if m.fixed_function.enabled and shade_model(m) != "PIXEL" and m.node_tree is not None
+                          and any(use.obj in affected for _c, uses in users[m] for use in uses)}
+    inputs = Inputs(scene, contexts, messages, users, enabled, stale, {m: shade_model(m) for m in enabled},
                     affected, vertex_enabled)
     if not enabled and not stale:
         return inputs

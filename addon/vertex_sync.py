@@ -165,10 +165,10 @@ def sync_objects(objects: dict, enabled: dict, vertex_params: dict, lights: dict
             report.rebuilt += changed
             report.values_written += written
         except Exception as error:  # noqa: BLE001 - a failed build leaves the previous modifiers
-            names = ", ".join(repr(o.name) for o in group_objects[:3]) + (
+            listed = ", ".join(repr(o.name) for o in group_objects[:3]) + (
                 f" and {len(group_objects) - 3} more" if len(group_objects) > 3 else "")
             plural = "s" if len(group_objects) > 1 else ""
-            message = f"Object{plural} {names}: per-vertex lighting: {type(error).__name__}: {error}"
+            message = f"Object{plural} {listed}: per-vertex lighting: {type(error).__name__}: {error}"
             report.error = report.error or message
             report.messages.append(message)
     report.restored += remove_modifiers(keep, among)

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -26,8 +26,6 @@ LIGHT_CHANNELS = ("ambient", "diffuse", "specular", "attenuation", "spot", "tran
 MATERIAL_CHANNELS = ("ambient", "diffuse", "specular", "emission", "shininess")
 
 MODELS = ("LAMBERT", "PHONG", "BLINN_PHONG")
-LIGHT_KINDS = ("DIRECTIONAL", "POINT", "SPOT")
-SPACES = ("WORLD", "CAMERA")
 
 #: glColorMaterial: which material colours follow the current colour
 #: (glColor), by mode.
@@ -142,7 +140,8 @@ class MaterialParams:
         """This material with its tracked colours at their largest (white,
         the current colour being clamped to [0, 1]): what the state key and
         culling must allow for, since the colour varies per point."""
-        return replace(self, **{term: (1.0, 1.0, 1.0) for term in self.tracked}) if self.tracked else self
+        white: dict[str, Any] = {term: (1.0, 1.0, 1.0) for term in self.tracked}
+        return replace(self, **white) if white else self
 
 
 # --------------------------------------------------------------------------

@@ -37,7 +37,7 @@ them because it emits these instructions:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import Any, Callable, Mapping, Sequence
 
@@ -205,7 +205,8 @@ def spot_power(b: Builder, to_light: str, axis: Arg, exponent: Arg) -> tuple[str
     return b.op("pow", cosine, exponent), cosine
 
 
-def specular_cosine(b: Builder, model: str, normal: str, to_light: str, view: str, mirror: str | None) -> str:
+def specular_cosine(b: Builder, model: str, normal: str | None, to_light: str, view: str,
+                    mirror: str | None) -> str:
     """(r . v) for Phong, through the shared mirrored view (r . v =
     reflect(-v, n) . l), or (n . h) for Blinn-Phong."""
     if model == "PHONG":
@@ -214,7 +215,7 @@ def specular_cosine(b: Builder, model: str, normal: str, to_light: str, view: st
     return b.op("dot", normal, b.op("normalize", b.op("add", to_light, view)))
 
 
-def specular_strength(b: Builder, cosine: str, shininess: Arg, ndl: str) -> str:
+def specular_strength(b: Builder, cosine: str, shininess: Arg, ndl: str | None) -> str:
     return b.op("select", b.op("gt", ndl, 0.0), b.op("pow", b.op("max", cosine, 0.0), shininess))
 
 
@@ -472,12 +473,11 @@ def _material_program(key: MaterialKey, stage: str, gated: tuple[bool, ...], sid
     tracked = COLOR_MATERIAL.get(key.color_material, ())
     clamp = (lambda c: b.op("clamp01", c) if isinstance(c, str) else c) if key.clamp else (lambda c: c)
     if stage == FRAGMENT:
-        total = b.input(S.VERTEX_COLOR, COLOR, "surface", (0.0, 0.0, 0.0))
-        total = _textured(b, key, total)
+        lit = _textured(b, key, b.input(S.VERTEX_COLOR, COLOR, "surface", (0.0, 0.0, 0.0)))
         if key.separate_specular:
-            total = b.op("add", total, b.input(S.VERTEX_SPECULAR, COLOR, "surface", (0.0, 0.0, 0.0)))
-        result = clamp(total) if key.texture != "NONE" or key.separate_specular else total
-        return MaterialProgram(key, stage, b.program(result))
+            lit = b.op("add", lit, b.input(S.VERTEX_SPECULAR, COLOR, "surface", (0.0, 0.0, 0.0)))
+        fragment = clamp(lit) if key.texture != "NONE" or key.separate_specular else lit
+        return MaterialProgram(key, stage, b.program(fragment))
 
     position = b.input(S.POSITION, VECTOR, "surface")
     normal = b.input(S.NORMAL, VECTOR, "surface") if key.needs_normal else None
@@ -717,6 +717,7 @@ def evaluate_outputs(program: Program, inputs: Mapping[str, Any]) -> dict[str, n
         return next(iter(value.values())) if isinstance(value, dict) else value
 
     for op in program.ops:
+        result: Any  # a call's outputs by name, or one value
         if op.prim == "call":
             sub, feeds = op.args
             result = evaluate_outputs(sub, {k: arg(v) for k, v in feeds})

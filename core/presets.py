@@ -59,11 +59,12 @@ def from_principled(base_colour, specular_level: float, roughness: float,
     n = 2 / a^2 - 2 with a = r^2, kept within GL's [1, 128]."""
     r = min(max(float(roughness), 0.0), 1.0)
     level = min(max(float(specular_level), 0.0), 1.0)
-    colour = tuple(min(max(float(c), 0.0), 1.0) for c in base_colour[:3])
+    red, green, blue = (min(max(float(c), 0.0), 1.0) for c in base_colour[:3])
+    colour = (red, green, blue)
     alpha = max(r * r, 1e-4)
     shininess = min(max(2.0 / (alpha * alpha) - 2.0, 1.0), 128.0)
     grey = min(2.0 * level * (1.0 - r), 1.0)
-    return MaterialParams(name="converted", model="BLINN_PHONG", ambient=tuple(ambient_share * c for c in colour),
+    return MaterialParams(name="converted", model="BLINN_PHONG", ambient=(ambient_share * red, ambient_share * green, ambient_share * blue),
                           diffuse=colour, specular=(grey, grey, grey), shininess=shininess)
 
 

@@ -39,8 +39,6 @@ EXTENSIONS = ("REPEAT", "EXTEND", "CLIP", "MIRROR")
 POSITION, NORMAL, COLOUR, UV = "ff_position", "ff_normal", "ff_colour", "ff_uv"
 #: GL_FLAT: what the face's last corner lights with, on every corner of the face.
 LIGHT_POSITION, LIGHT_NORMAL, LIGHT_COLOUR = "ff_light_position", "ff_light_normal", "ff_light_colour"
-ATTRIBUTE_TYPES = {POSITION: "vec3", NORMAL: "vec3", COLOUR: "vec4", UV: "vec2", LIGHT_POSITION: "vec3",
-                   LIGHT_NORMAL: "vec3", LIGHT_COLOUR: "vec4"}
 
 #: The blocks: GLSL struct names and the instance names the sources read.
 FRAME_BLOCK, OBJECT_BLOCK, MATERIAL_BLOCK = ("FFFrame", "ff_frame"), ("FFObject", "ff_object"), \
@@ -329,7 +327,8 @@ def texture_functions(texture: TextureKey) -> str:
         "CLIP": "ivec2 ff_wrap(ivec2 p, ivec2 size) { return p; }",
         "MIRROR": ("int ff_mirror(int p, int size) { int m = abs(p + (p < 0 ? 1 : 0)) % (2 * size); "
                    "return m >= size ? 2 * size - m - 1 : m; }\n"
-                   "ivec2 ff_wrap(ivec2 p, ivec2 size) { return ivec2(ff_mirror(p.x, size.x), ff_mirror(p.y, size.y)); }"),
+                   "ivec2 ff_wrap(ivec2 p, ivec2 size) { "
+                   "return ivec2(ff_mirror(p.x, size.x), ff_mirror(p.y, size.y)); }"),
     }[texture.extension]
     fetch = ("vec4 ff_texel_at(ivec2 p, ivec2 size) { p = ff_wrap(p, size); "
              "return any(lessThan(p, ivec2(0))) || any(greaterThanEqual(p, size)) ? vec4(0.0) "
@@ -343,7 +342,8 @@ def texture_functions(texture: TextureKey) -> str:
     body = {
         "CLOSEST": closest,
         "LINEAR": (f"{size} vec2 x = uv * vec2(size) - 0.5; ivec2 i = ivec2(floor(x)); vec2 t = x - floor(x); "
-                   "return (1.0 - t.y) * ((1.0 - t.x) * ff_texel_at(i, size) + t.x * ff_texel_at(i + ivec2(1, 0), size))"
+                   "return (1.0 - t.y) * ((1.0 - t.x) * ff_texel_at(i, size) "
+                   "+ t.x * ff_texel_at(i + ivec2(1, 0), size))"
                    " + t.y * ((1.0 - t.x) * ff_texel_at(i + ivec2(0, 1), size) "
                    "+ t.x * ff_texel_at(i + ivec2(1, 1), size));"),
         "CUBIC": (f"{size} vec2 x = uv * vec2(size) - 0.5; ivec2 i = ivec2(floor(x)); vec2 t = x - floor(x); "
@@ -359,4 +359,5 @@ def texture_functions(texture: TextureKey) -> str:
     spline = ("vec4 ff_spline(float t) { return vec4((((-1.0 / 6.0) * t + 0.5) * t - 0.5) * t + (1.0 / 6.0), "
               "((0.5 * t - 1.0) * t) * t + (2.0 / 3.0), ((-0.5 * t + 0.5) * t + 0.5) * t + (1.0 / 6.0), "
               "(1.0 / 6.0) * t * t * t); }")
-    return "\n".join([wrap, fetch, spline, *([srgb] if texture.srgb else []), f"vec4 ff_sample(vec2 uv) {{ {body} }}", ""])
+    sample = f"vec4 ff_sample(vec2 uv) {{ {body} }}"
+    return "\n".join([wrap, fetch, spline, *([srgb] if texture.srgb else []), sample, ""])

@@ -64,7 +64,9 @@ def layout(inputs: Iterable[Input]) -> UniformLayout:
     """The slots of ``inputs`` (each name once): vectors and colours each a
     slot's ``xyz``, floats in the vector slots' ``w`` first, then four to a
     slot."""
-    vectors, floats, seen = [], [], set()
+    vectors: list[str] = []
+    floats: list[str] = []
+    seen: set[str] = set()
     for item in inputs:
         if item.name in seen:
             continue

@@ -27,7 +27,7 @@ def available() -> str | None:
     global _context
     try:
         from OpenGL import GL, osmesa  # noqa: F401
-    except Exception as error:  # PyOpenGL missing, or no libOSMesa
+    except Exception as error:  # noqa: BLE001 - PyOpenGL missing, or no libOSMesa: said, the tests skip
         return f"PyOpenGL with OSMesa is not available: {error}"
     if _context is None:
         try:
@@ -183,7 +183,9 @@ def random_light(rng, kind):
     if kind == "SPOT":  # aim roughly at the points
         to_centre = -m[:3, 3] / np.linalg.norm(m[:3, 3])
         m[:3, 2] = -to_centre
-    colour = lambda: tuple(rng.uniform(0, 1, 3))
+    def colour():
+        return tuple(rng.uniform(0, 1, 3))
+
     return LightParams(f"l{kind}", kind=kind, ambient=colour() if rng.random() < 0.5 else (0, 0, 0),
                        diffuse=colour(), specular=colour(), constant_attenuation=rng.uniform(0.2, 1.5),
                        linear_attenuation=rng.uniform(0, 1), quadratic_attenuation=rng.uniform(0, 1),

@@ -71,7 +71,7 @@ def available() -> str | None:
     """None when OSMesa and PyOpenGL can be used, else why not."""
     try:
         from OpenGL import GL, osmesa  # noqa: F401
-    except Exception as error:  # PyOpenGL missing, or no libOSMesa
+    except Exception as error:  # noqa: BLE001 - PyOpenGL missing, or no libOSMesa: said, the tests skip
         return f"PyOpenGL with OSMesa is not available: {error}"
     return None
 

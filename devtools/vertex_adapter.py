@@ -101,7 +101,8 @@ def _current_colours(evaluated, mesh: bpy.types.Mesh, corner_verts: np.ndarray, 
             continue
         name = source.partition(":")[2] or mesh.color_attributes.default_color_name or ""
         attribute = mesh.attributes.get(name)  # color_attributes leaves face attributes out
-        if attribute is None or attribute.domain not in ("POINT", "CORNER", "FACE") or "COLOR" not in attribute.data_type:
+        if attribute is None or attribute.domain not in ("POINT", "CORNER", "FACE") \
+                or "COLOR" not in attribute.data_type:
             continue
         values = np.empty(len(attribute.data) * 4)
         attribute.data.foreach_get("color", values)
@@ -151,7 +152,8 @@ def vertex_scene(scene: bpy.types.Scene, layer: bpy.types.ViewLayer | None = Non
             tri_faces = np.empty(len(mesh.loop_triangles), np.int32)
             mesh.loop_triangles.foreach_get("polygon_index", tri_faces)
             front, back = _attribute(mesh, vertex_material.FRONT), _attribute(mesh, vertex_material.BACK)
-            specular = (_attribute(mesh, vertex_material.FRONT_SPECULAR), _attribute(mesh, vertex_material.BACK_SPECULAR))
+            specular = (_attribute(mesh, vertex_material.FRONT_SPECULAR),
+                        _attribute(mesh, vertex_material.BACK_SPECULAR))
             slots = [s.material.original if s.material is not None else None
                      for s in evaluated.material_slots] or [None]
             corner_slot = np.minimum(np.repeat(face_materials, totals), len(slots) - 1)

@@ -51,7 +51,8 @@ def figures():
                        for space in ("WORLD", "CAMERA") for k in range(3)]),
         "falloff": ("Constant, linear and quadratic attenuation", [(k, "falloff", {"kind": k}) for k in s.FALLOFF]),
         "spotlights": ("Spotlights: cutoff 15, 30, 45 degrees; exponent 0 (top) and 16 (bottom)",
-                       [(f"{c} / {e}", "spotlights", {"cutoff": c, "exponent": e}) for e in (0, 16) for c in (15, 30, 45)]),
+                       [(f"{c} / {e}", "spotlights", {"cutoff": c, "exponent": e})
+                        for e in (0, 16) for c in (15, 30, 45)]),
         "flythrough": ("Fly-through recorded with navigate_step: frames 1, 8, 16, 24",
                        [(f"frame {f}", "flythrough", {"frame": f}) for f in (1, 8, 16, 24)]),
         "textured": ("A dark image texture, modulated: separate specular off (left) and on (right)",

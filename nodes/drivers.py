@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Sequence, cast
 
 import bpy
 
@@ -113,9 +113,11 @@ def material_numbers(key: MaterialKey, material: MaterialParams, lights: Sequenc
                          (data, "color", 1.0))
                 values[(slot, name)] = tuple(_product(terms, c) for c in range(3))
 
-        def number(owner, path: str, channel: str, name: str) -> None:
+        def number(owner, path: str, channel: str, name: str, slot: str = slot,
+                   animated: set[str] = animated) -> None:  # this light's, bound as it is defined
             if channel in animated:
-                values[(slot, name)] = _product(((owner, path, values[(slot, name)]),), -1)
+                plain = cast(float, values[(slot, name)])  # numbers() gave it: not driven yet
+                values[(slot, name)] = _product(((owner, path, plain),), -1)
 
         if lk.specular:
             number(blender_material, "fixed_function.shininess", "shininess", S.SHININESS)

@@ -10,7 +10,7 @@ elsewhere).
 
 from __future__ import annotations
 
-from typing import Any, Callable, Mapping
+from typing import AbstractSet, Any, Callable, Mapping
 
 from ..core.plan import COLOR, FLOAT, VECTOR, Op, Program
 from .graph import Graph
@@ -27,7 +27,7 @@ def socket_default(type_: str, value: Any) -> Any:
     return value
 
 
-def interface(program: Program, skip: set[str] = frozenset()) -> list[tuple[str, str, Any]]:
+def interface(program: Program, skip: AbstractSet[str] = frozenset()) -> list[tuple[str, str, Any]]:
     """A group interface for ``program``'s inputs: (name, socket type, default)."""
     return [(i.name, SOCKET_TYPES[i.type], socket_default(i.type, i.default)) for i in program.inputs
             if i.name not in skip]

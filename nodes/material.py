@@ -21,7 +21,7 @@ from __future__ import annotations
 import bpy
 
 from ..core.lighting import COLOR_MATERIAL, MaterialKey
-from ..core.plan import BASE, COLOR, chains, material_program
+from ..core.plan import COLOR, chains, material_program
 from ..core.sockets import S
 from . import drivers, osl
 from .emit import emit, socket_default
@@ -45,7 +45,6 @@ RENDER_METHOD_PROP = "_ff_surface_render_method"  # the artist's EEVEE render me
 #: (EEVEE's Blended method draws it unsorted, without depth or render passes).
 TAKEN_SETTINGS = ((EMISSION_SAMPLING_PROP, "cycles", "emission_sampling", "NONE"),
                   (RENDER_METHOD_PROP, "", "surface_render_method", "DITHERED"))
-BASE_SLOT = BASE
 
 
 def light_nodes(material: bpy.types.Material) -> list[bpy.types.Node]:
@@ -198,8 +197,7 @@ def _emit(g: Graph, key: MaterialKey, sources: dict[str, LightSource], gated: se
     total = emit(g, program.program, feeds, call)
     script = None
     if use_osl:
-        script = osl.emit_script(g, key, lights, [lk.name in gated or sources[lk.name].toggles for lk in key.lights],
-                                 BASE_SLOT)
+        script = osl.emit_script(g, key, lights, [lk.name in gated or sources[lk.name].toggles for lk in key.lights])
     outputs.output_emission(g, total, script)
 
 

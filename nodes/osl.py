@@ -70,7 +70,7 @@ def shader_inputs(key: MaterialKey, gated: tuple[bool, ...]) -> list[Input]:
     return [i for i in program.inputs if i.role != "surface"]
 
 
-def source(key: MaterialKey, gated: tuple[bool, ...], base_slot: str = "Base") -> str:
+def source(key: MaterialKey, gated: tuple[bool, ...]) -> str:
     """OSL source for ``key`` (``gated[i]``: light i is multiplied by its
     gate): the plan's material program (``core.plan``) through the OSL
     primitive table (``core.codegen``), its numbers and the lights'
@@ -193,13 +193,12 @@ def remove_unused_texts() -> int:
     return len(unused)
 
 
-def emit_script(g, key: MaterialKey, lights: list[bpy.types.Node], gated: list[bool],
-                base_slot: str) -> bpy.types.Node:
+def emit_script(g, key: MaterialKey, lights: list[bpy.types.Node], gated: list[bool]) -> bpy.types.Node:
     """The Script node for ``key``, compiled, its frame inputs linked from
     the light groups' outputs (``lights``, in the key's order)."""
     node = g.node("ShaderNodeScript", "Lighting OSL", slot=SCRIPT_SLOT)
     node.mode = "INTERNAL"
-    node.script = ensure_text(source(key, tuple(gated), base_slot))
+    node.script = ensure_text(source(key, tuple(gated)))
     compile_script(node)
     for index, light in enumerate(lights):
         for name in FRAME_INPUTS:
@@ -219,7 +218,7 @@ def unavailable() -> str:
             _compiler[0] = ""
         except Exception as error:  # noqa: BLE001 - reported, the node tree still renders
             _compiler[0] = f"{type(error).__name__}: {error}"
-    return _compiler[0]
+    return _compiler[0] or ""
 
 
 _compiler: list[str | None] = [None]

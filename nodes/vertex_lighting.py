@@ -44,7 +44,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 from functools import cached_property
-from typing import Sequence
+from typing import Any, Sequence
 
 import bpy
 
@@ -328,13 +328,13 @@ def _entry_colours(g: Graph, frame: _Frame, entry: Entry, obj: bpy.types.Object,
                S.VIEW_AXIS: _transform_direction(g, (0.0, 0.0, 1.0), frame.camera.outputs["Transform"])}
     if entry.params.tracked:
         surface[S.CURRENT_COLOR] = _current_colour(g, entry, obj)
-    totals = []
+    totals: list[Any] = []
     for stage in (VERTEX, VERTEX_SPECULAR)[:1 + key.separate_specular]:
         program = material_program(key, stage, sides=sides)
         calls = {call.out: call for call in program.lights}
         feeds = dict(surface)
         feeds.update({i.name: Number(prefix + i.number[0], i.number[1])
-                      for i in program.program.inputs if i.role == "number"})
+                      for i in program.program.inputs if i.role == "number" and i.number is not None})
 
         def call(g: Graph, op, resolved: dict, calls=calls) -> dict:
             light_call = calls[op.out]
@@ -569,7 +569,7 @@ def digest(entries: Sequence[Entry]) -> str:
 def _usable(tree: bpy.types.NodeTree | None, wanted: str, verify: bool) -> bool:
     """Whether ``tree`` is a generated group built for the structure digest
     ``wanted`` (and, with ``verify``, intact; else with its own node count)."""
-    return (is_generated_group(tree) and tree.library is None and tree.get(DIGEST_PROP) == wanted
+    return (tree is not None and is_generated_group(tree) and tree.library is None and tree.get(DIGEST_PROP) == wanted
             and (intact(tree) if verify else tree.get(NODES) == len(tree.nodes)))
 
 

@@ -44,7 +44,7 @@ def emit_material(g: Graph, key: MaterialKey, sources, gated, groups) -> None:
     def read(front_name: str, back_name: str, label: str):
         front = g.node("ShaderNodeAttribute", label, attribute_type="GEOMETRY", attribute_name=front_name)
         colour = front.outputs["Color"]
-        if key.two_sided:
+        if geometry is not None:  # two-sided
             back = g.node("ShaderNodeAttribute", label + " Back", attribute_type="GEOMETRY", attribute_name=back_name)
             difference = g.vmath("SUBTRACT", back.outputs["Color"], colour)
             colour = g.vmath("MULTIPLY_ADD", difference, geometry.outputs["Backfacing"], c=colour, name=label + " Side")

@@ -151,7 +151,9 @@ def _osl_materials() -> tuple[list, list]:
     lighting keep the node tree), and those of them with their OSL shader."""
     import bpy
     from bl_ext.user_default.fixed_function.nodes import material as material_tree, osl
-    ff = lambda m: m.fixed_function
+    def ff(m):
+        return m.fixed_function
+
     managed = [m for m in bpy.data.materials if m.library is None and material_tree.has_generated(m)
                and ff(m).color_material == "NONE" and ff(m).texture_mode == "NONE"
                and ff(m).shade_model == "PIXEL"]  # the shader covers these

@@ -63,4 +63,5 @@ def main(package: Path, workdir: Path, no_oslquery: bool = False) -> dict:
 
 
 if __name__ == "__main__":
-    print("RESULT " + json.dumps(main(Path(sys.argv[1]), Path(sys.argv[2]), "--no-oslquery" in sys.argv[3:])), flush=True)
+    result = main(Path(sys.argv[1]), Path(sys.argv[2]), no_oslquery="--no-oslquery" in sys.argv[3:])
+    print("RESULT " + json.dumps(result), flush=True)

@@ -165,7 +165,7 @@ def test_a_frame_with_nothing_covered_says_nothing_was_compared(tmp_path, engine
 
 
 def test_a_check_names_what_it_compared(tmp_path):
-    scene = _startup()
+    _startup()
     other = bpy.data.materials.new("Plain")
     bpy.ops.mesh.primitive_plane_add(size=40.0, location=(0.0, 0.0, -1.0))
     bpy.context.object.data.materials.append(other)
@@ -402,7 +402,7 @@ def test_each_backend_is_measured_on_its_own_image(tmp_path, shading):
     """A per-vertex (SMOOTH) material beside a per-pixel one: with OSL the
     frame is the OSL render, and that is the image measured (the SVM render
     of its shading points was measured instead: a wrong OSL shader passed)."""
-    scene = _startup()
+    _startup()
     bpy.data.materials["Material"].fixed_function.shade_model = "SMOOTH"
     bpy.ops.mesh.primitive_uv_sphere_add(radius=0.6, location=(0.0, -2.0, 1.2))
     pixel = bpy.data.materials.new("Pixel")

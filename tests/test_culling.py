@@ -6,7 +6,6 @@ import math
 
 import bpy
 import numpy as np
-import pytest
 
 from devtools import harness, scenes
 

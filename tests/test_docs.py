@@ -39,7 +39,7 @@ from devtools.runs import CLI_STUB
 from conftest import ROOT, installed
 
 sys.path.insert(0, str(ROOT / "docs"))
-import publish  # noqa: E402
+import publish
 
 PAGES = publish.PAGES
 MANUAL = ROOT / "docs" / "manual"
@@ -701,7 +701,8 @@ MESSAGE_NAMES = {"reason", "message", "note", "problem"}
 MESSAGE_FILES = {path: None for path in ["addon/sync.py", "addon/scene_state.py", "addon/batch.py", "addon/panels.py",
                                           "addon/handlers.py", "addon/material_setup.py", "addon/render_settings.py",
                                           "addon/shading.py", "addon/navigation/state.py", "render.py",
-                                          *[f"addon/operators/{p.name}" for p in (ROOT / "addon/operators").glob("*.py")]]}
+                                          *[f"addon/operators/{p.name}"
+                                            for p in (ROOT / "addon/operators").glob("*.py")]]}
 MESSAGE_FILES["nodes/osl.py"] = {"too_big"}  # the rest of it writes shader source
 #: The render engine's report, and render.py --check's lines on any file.
 MESSAGE_FILES.update({f"addon/engine/{name}.py": None for name in ("scene", "final", "draw", "camera", "textures")})

@@ -231,8 +231,8 @@ def _mesa_colour(case):
     return mesa_gl.lit_colours(point[None], normal[None], material, [light], scene, extent=8.0)[0]
 
 
-BACKENDS = {"mesa": _mesa, "oracle": _oracle, "plan": _plan, "svm": _svm, "osl": _osl, "geometry_nodes": _geometry_nodes,
-            "glsl": _glsl}
+BACKENDS = {"mesa": _mesa, "oracle": _oracle, "plan": _plan, "svm": _svm, "osl": _osl,
+            "geometry_nodes": _geometry_nodes, "glsl": _glsl}
 
 
 @pytest.mark.parametrize("implementation", sorted(BACKENDS))

@@ -330,7 +330,7 @@ def test_only_the_mesh_whose_geometry_changed_is_uploaded_again(scene, tmp_path,
     alone, and draws it as it is at that frame."""
     scenes.add_camera(scene, location=(0.0, -6.0, 1.0), target=(0.0, 0.0, 0.0))
     material = scenes.ff_material("Shape", diffuse=(0.6, 0.6, 0.3), shade_model="SMOOTH")
-    still = scenes.add_sphere(scene, material, location=(-1.2, 0.0, 0.0), segments=16, rings=8, name="Still")
+    scenes.add_sphere(scene, material, location=(-1.2, 0.0, 0.0), segments=16, rings=8, name="Still")
     moving = scenes.add_sphere(scene, material, location=(1.2, 0.0, 0.0), segments=16, rings=8, name="Moving")
     moving.shape_key_add(name="Basis")
     key = moving.shape_key_add(name="Stretch")

@@ -20,8 +20,8 @@ from devtools import engine_check, harness
 
 sys.path.insert(0, str(harness.ROOT / "examples"))
 
-import main_job  # noqa: E402
-import scenes as examples  # noqa: E402
+import main_job
+import scenes as examples
 
 SIZE = 48
 #: Every panel of every figure: the first of each in the default run, the

@@ -79,8 +79,11 @@ def test_the_oracle_stands_apart_from_the_add_on():
 
 def test_no_import_circles():
     known = {_module_name(p) for p in SOURCES}
+    def folder(p: Path) -> str:
+        return _module_name(p.parent) if p.parent != ROOT else ""
+
     graph = {_module_name(p): {m for module, names, _line in _imports(p)
-                               for m in _internal(module, names, known, _module_name(p.parent) if p.parent != ROOT else "")}
+                               for m in _internal(module, names, known, folder(p))}
              for p in SOURCES}
     for edges in graph.values():
         edges.discard("")

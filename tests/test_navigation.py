@@ -99,7 +99,8 @@ def test_rotate_translate_is_absolute_and_order_free(camera):
             step("ROTATE_TRANSLATE", **move)
         finals.append(world(camera))
     angles = start_angles + sum(np.array(m["rotate"]) for m in moves)
-    expected = pose(rz(angles[2]) @ ry(angles[1]) @ rx(angles[0]), start_pos + sum(np.array(m["translate"]) for m in moves))
+    expected = pose(rz(angles[2]) @ ry(angles[1]) @ rx(angles[0]),
+                    start_pos + sum(np.array(m["translate"]) for m in moves))
     for final in finals:
         assert np.abs(final - expected).max() < 1e-5
 
@@ -159,7 +160,9 @@ def test_rolling_ball_drag_right_turns_the_front_of_the_scene_right(camera):
     step("ROLLING_BALL", mouse=(30.0, 0.0))
     after = world(camera)
     front = np.array([0.0, 0.0, 0.5]) + 0.3 * before[:3, 2]  # a point on the near side of the target
-    cam_x = lambda m: (np.linalg.inv(m) @ np.append(front, 1.0))[0]
+    def cam_x(m):
+        return (np.linalg.inv(m) @ np.append(front, 1.0))[0]
+
     assert cam_x(after) > cam_x(before)
 
 
@@ -170,7 +173,9 @@ def test_rolling_ball_closed_loop_is_path_dependent(camera):
         step("ROLLING_BALL", mouse=mouse)
     after = world(camera)
     assert np.abs(after[:3, :3] - before[:3, :3]).max() > 1e-3  # a loop leaves a net rotation
-    dist = lambda m: np.linalg.norm(m[:3, 3] - (0.0, 0.0, 0.5))
+    def dist(m):
+        return np.linalg.norm(m[:3, 3] - (0.0, 0.0, 0.5))
+
     assert dist(after) == pytest.approx(dist(before), abs=1e-5)
 
 
@@ -201,7 +206,9 @@ def test_fly_forward_is_the_cameras_view_direction(camera):
 
 
 def test_mouselook_clamps_pitch_without_yaw_flip_or_roll(camera):
-    heading = lambda m: math.atan2(-m[1, 2], -m[0, 2])
+    def heading(m):
+        return math.atan2(-m[1, 2], -m[0, 2])
+
     start_heading = heading(world(camera))
     for _ in range(200):
         step("MOUSELOOK", mouse=(0.0, 40.0))

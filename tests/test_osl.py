@@ -2,10 +2,8 @@
 with Open Shading Language, beside the node tree (EEVEE, GPU)."""
 
 import math
-import sys
 
 import bpy
-import numpy as np
 import pytest
 
 from devtools import harness, scenes

@@ -250,7 +250,7 @@ def test_a_copied_generated_node_in_another_material_is_the_artists(scene):
     """Ctrl+C / Ctrl+V copies a node's hidden tag: in a material the add-on
     does not manage, that node is the artist's and stays."""
     from bl_ext.user_default.fixed_function.nodes.material import light_nodes
-    scene = startup()
+    startup()
     mat = bpy.data.materials["Material"]
     mat.fixed_function.enabled = True
     source = light_nodes(mat)[0]
@@ -286,7 +286,7 @@ def test_warnings_stay_in_the_report_while_they_hold(tmp_path):
 
 
 def test_artist_nodes_with_our_prefix_and_a_renamed_output_survive(scene):
-    scene = startup()
+    startup()
     mat = bpy.data.materials["Material"]
     tree = mat.node_tree
     math_node = tree.nodes.new("ShaderNodeMath")
@@ -696,7 +696,7 @@ def test_editing_a_keyed_property_is_not_undone_by_the_sync():
 def test_what_the_lighting_cannot_follow_is_said():
     """A keyframed light type or ray visibility needs a sync per frame, and
     light linking is not followed at all: each is one line in the report."""
-    scene = startup()
+    startup()
     bpy.data.materials["Material"].fixed_function.enabled = True
     light = bpy.data.objects["Light"]
     light.data.keyframe_insert("type", frame=1)
@@ -720,7 +720,7 @@ def test_default_culling_stays_within_half_an_8bit_step_at_black(scene, compare)
     scene.fixed_function.global_ambient = (0.0, 0.0, 0.0)
     scenes.add_sphere(scene, mat, segments=24, rings=12)
     rng = np.random.default_rng(9)
-    for i in range(40):
+    for _ in range(40):
         direction = rng.normal(0, 1, 3)
         direction /= np.linalg.norm(direction)
         scenes.add_light(scene, "POINT", location=tuple(direction * rng.uniform(3.0, 30.0)), name="Light",
@@ -815,7 +815,7 @@ def test_the_startup_lights_groups_have_names_of_their_own():
     "FF Light Point D", the shared signature group's name, which Blender
     then suffixed ("FF Light Point D.001"): two groups that read as one
     and its copy.  Names are for display only; each reads as what it is."""
-    scene = startup()
+    startup()
     bpy.data.materials["Material"].fixed_function.enabled = True
     bpy.ops.fixed_function.sync()
     names = sorted(g.name for g in bpy.data.node_groups)

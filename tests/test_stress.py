@@ -16,9 +16,6 @@ import pytest
 
 from devtools import harness, scenes
 
-ERRORS = {}
-
-
 def _scene(scene, offset=(0.0, 0.0, 0.0), size=1.0, light="POINT", light_offset=(1.37, -2.41, 1.53), segments=24,
            **light_props):
     """A sphere of radius ``size`` at ``offset`` lit by one light, the
@@ -37,7 +34,6 @@ def _scene(scene, offset=(0.0, 0.0, 0.0), size=1.0, light="POINT", light_offset=
 
 
 def _measure(name, result, bound):
-    ERRORS[name] = result["aov_max"]
     print(f"stress {name:36s} max error {result['aov_max']:.2e} (bound {bound:.0e}), "
           f"ambiguous {result['ambiguous']}/{result['covered']}")
     assert result["finite"]
@@ -80,7 +76,6 @@ FAR = [("origin", (0.0, 0.0, 0.0), 1.0, 1e-3), ("1e3", (1e3, 0.0, 0.0), 1.0, 1e-
 def test_float32_loss_far_from_the_origin(scene, compare, name, offset, size, bound):
     _scene(scene, offset=offset, size=size)
     result = compare(scene)
-    ERRORS[f"ray {name}"] = result["ray_interior_max"]
     print(f"stress float32 vs float64, {name:22s} interior max {result['ray_interior_max']:.2e} "
           f"(bound {bound:.0e}); at the render's own points {result['aov_max']:.2e}")
     assert result["finite"] and result["interior_pixels"] > 50
@@ -209,7 +204,8 @@ def test_property_fuzzing_never_breaks_a_render_or_a_file(scene, compare, tmp_pa
     bpy.ops.wm.save_as_mainfile(filepath=str(path))
     bpy.ops.wm.open_mainfile(filepath=str(path))
     mat = bpy.data.materials["M"]
-    assert mat.fixed_function.enabled and any(n.name.startswith("FF Output") for n in mat.node_tree.nodes)  # OSL: one per engine
+    # OSL: one output per engine
+    assert mat.fixed_function.enabled and any(n.name.startswith("FF Output") for n in mat.node_tree.nodes)
     assert bpy.ops.fixed_function.sync() == {"FINISHED"}
     image = harness.combined(harness.render_passes(bpy.context.scene, tmp_path / "after.exr")[0])
     assert np.isfinite(image).all()

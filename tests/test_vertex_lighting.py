@@ -43,7 +43,7 @@ def _custom_normals_plane(scene, material):
     mesh.shade_smooth()
     rng = np.random.default_rng(3)
     normals = []
-    for loop in mesh.loops:
+    for _loop in mesh.loops:
         n = np.array([0.0, 0.0, 1.0]) + rng.normal(0, 0.3, 3) * [1, 1, 0]
         normals.append(tuple(n / np.linalg.norm(n)))
     mesh.normals_split_custom_set(normals)

@@ -5,7 +5,7 @@ import time
 
 import bpy
 
-from ..navigation.session import CANCEL, CONFIRM, CameraTarget, NavigationSession, ViewTarget
+from ..navigation.session import CANCEL, CameraTarget, NavigationSession, ViewTarget
 from .navigate_step import MODE_ITEMS
 
 TICK_SECONDS = 1.0 / 60.0

@@ -7,7 +7,7 @@ from .. import render_settings
 
 
 class FIXED_FUNCTION_OT_render_settings(bpy.types.Operator):
-    """Render as GL does, noise-free at one sample: pixel-centre samples, no adaptive sampling, denoising or bounces, persistent data, the Standard view transform"""
+    """Render as GL does, noise-free at one sample: pixel-centre samples, no adaptive sampling, denoising or bounces, persistent data, the Standard view transform"""  # noqa: E501 - Blender shows the docstring as the button's one-line tooltip
 
     bl_idname = "fixed_function.render_settings"
     bl_label = "Use Fixed-Function Render Settings"

@@ -4,9 +4,12 @@ position; Blender's camera looks down its local -Z with +Y up)."""
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import Sequence, Union
 
 import numpy as np
+
+#: A 3-vector as the callers hold one: a tuple, a list or an array.
+Vector = Union[Sequence[float], np.ndarray]
 
 WORLD_UP = np.array([0.0, 0.0, 1.0])
 FLOAT32_MAX = float(np.finfo(np.float32).max)
@@ -19,7 +22,7 @@ def representable(values) -> bool:
     return bool(np.all(np.abs(np.asarray(values, float)) < FLOAT32_MAX))
 
 
-def rotation(axis: Sequence[float], angle: float) -> np.ndarray:
+def rotation(axis: Vector, angle: float) -> np.ndarray:
     """3x3 right-handed rotation by ``angle`` about ``axis`` (Rodrigues)."""
     a = np.asarray(axis, float)
     n = np.linalg.norm(a)
@@ -31,7 +34,7 @@ def rotation(axis: Sequence[float], angle: float) -> np.ndarray:
     return np.eye(3) + s * k + (1.0 - c) * (k @ k)
 
 
-def euler_xyz(angles: Sequence[float]) -> np.ndarray:
+def euler_xyz(angles: Vector) -> np.ndarray:
     """X, then Y, then Z (Blender's XYZ Euler): Rz @ Ry @ Rx."""
     ax, ay, az = angles
     return rotation((0, 0, 1), az) @ rotation((0, 1, 0), ay) @ rotation((1, 0, 0), ax)
@@ -50,14 +53,14 @@ def euler_from(rot: np.ndarray) -> np.ndarray:
     return np.array([ax, ay, az])
 
 
-def compose(rot: np.ndarray, position: Sequence[float]) -> np.ndarray:
+def compose(rot: np.ndarray, position: Vector) -> np.ndarray:
     m = np.eye(4)
     m[:3, :3] = rot
     m[:3, 3] = position
     return m
 
 
-def translation(offset: Sequence[float]) -> np.ndarray:
+def translation(offset: Vector) -> np.ndarray:
     return compose(np.eye(3), offset)
 
 
@@ -73,8 +76,8 @@ def orthonormalize(matrix: np.ndarray) -> np.ndarray:
     return m
 
 
-def look_at(eye: Sequence[float], target: Sequence[float], up: Sequence[float] = WORLD_UP,
-            fallback_up: Sequence[float] = (0.0, 1.0, 0.0)) -> np.ndarray:
+def look_at(eye: Vector, target: Vector, up: Vector = WORLD_UP,
+            fallback_up: Vector = (0.0, 1.0, 0.0)) -> np.ndarray:
     """Camera-to-world matrix of gluLookAt(eye, target, up).  An up parallel
     to the view (or eye == target) falls back to ``fallback_up`` so the
     result is never singular."""
