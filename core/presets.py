@@ -64,8 +64,9 @@ def from_principled(base_colour, specular_level: float, roughness: float,
     alpha = max(r * r, 1e-4)
     shininess = min(max(2.0 / (alpha * alpha) - 2.0, 1.0), 128.0)
     grey = min(2.0 * level * (1.0 - r), 1.0)
-    return MaterialParams(name="converted", model="BLINN_PHONG", ambient=(ambient_share * red, ambient_share * green, ambient_share * blue),
-                          diffuse=colour, specular=(grey, grey, grey), shininess=shininess)
+    ambient = (ambient_share * red, ambient_share * green, ambient_share * blue)
+    return MaterialParams(name="converted", model="BLINN_PHONG", ambient=ambient, diffuse=colour,
+                          specular=(grey, grey, grey), shininess=shininess)
 
 
 __all__ = ["PRESETS", "preset", "from_principled"]

@@ -24,7 +24,8 @@ SHIPPED = ("__init__.py", "addon", "core", "nodes")
 
 
 def ruff() -> int:
-    return subprocess.run([sys.executable, "-m", "ruff", "check", "--no-cache", str(ROOT)], cwd=ROOT).returncode
+    command = [sys.executable, "-m", "ruff", "check", "--no-cache", "--output-format", "concise", str(ROOT)]
+    return subprocess.run(command, cwd=ROOT).returncode
 
 
 def mypy() -> int:
