@@ -26,7 +26,7 @@ ifeq ($(REQUIREMENTS),)
 $(error unknown BLENDER=$(BLENDER): 5.0 or 5.2)
 endif
 
-.PHONY: setup demo test test-slow bench zip setup-5.2 test-5.2 lint
+.PHONY: setup demo test test-slow bench bench-check zip setup-5.2 test-5.2 lint
 
 setup: $(VENV)/.installed
 
@@ -49,6 +49,11 @@ test-slow: setup
 bench: setup
 	$(BIN)/python bench/run.py --out bench
 	$(BIN)/python bench/engine.py --out bench
+
+# The headline speed ratios again, briefly, through the shipped zip, against
+# the committed ones (bench/check.json): fails beyond their margins.
+bench-check: setup
+	$(BIN)/python bench/check.py
 
 # Linters (ruff on everything, mypy on the shipped code; pyproject.toml),
 # pinned in requirements-dev.txt, in their own environment beside the bpy one.

@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT), str(ROOT / "bench")]
 
 from devtools import harness  # noqa: E402
-from timing import REFERENCE_GRID, Bench  # noqa: E402
+from timing import REFERENCE_GRID, Bench, many_materials_scene  # noqa: E402
 
 
 def culling_rows(bench: Bench, thresholds) -> list[dict]:
@@ -46,7 +46,8 @@ def culling_rows(bench: Bench, thresholds) -> list[dict]:
         timing.pop("image")
         result = compare_render(scene, bench.workdir / "cull.exr", raycast=False)
         row = {"label": f"cull {threshold:.5f}", "group": "culling", "threshold": threshold, "lights_kept": kept,
-               **timing, "max_error": result["aov_max_all"], "under_threshold": result["aov_max_all"] < max(threshold, 1e-4)}
+               **timing, "max_error": result["aov_max_all"],
+               "under_threshold": result["aov_max_all"] < max(threshold, 1e-4)}
         print(f"  culling      threshold {threshold:.5f} kept {kept:2d}/64 ratio {row['ratio']:6.3f} "
               f"max error {row['max_error']:.2e}", flush=True)
         rows.append(row)
@@ -153,7 +154,6 @@ def timing_rows(bench: Bench) -> dict:
     from bl_ext.user_default.fixed_function.addon import sync
     from devtools import oracle_adapter
     import oracle
-    from devtools import scenes
     bpy = bench.bpy
     out = {}
     # the oracle's throughput
@@ -172,16 +172,7 @@ def timing_rows(bench: Bench) -> dict:
     # lights came: all rebuilt; the median of 3 such scenes), then no-op re-syncs
     firsts = []
     for _ in range(3):
-        scene = harness.new_scene()
-        scene.fixed_function.cull_threshold = 0.0
-        scenes.add_camera(scene, location=(0.0, -40.0, 5.0))
-        for i in range(100):
-            mat = scenes.ff_material(f"M{i:03d}", specular=(0.5, 0.5, 0.5), shininess=float(i + 1))
-            scenes.add_sphere(scene, mat, location=((i % 10) * 2.5 - 11.0, 0.0, (i // 10) * 2.5 - 11.0),
-                              segments=8, rings=4, name=f"S{i:03d}")
-        for i in range(8):
-            scenes.add_light(scene, ("POINT", "SPOT", "SUN")[i % 3], location=(i * 3.0 - 10.0, -8.0, 6.0),
-                             name=f"L{i}", quadratic_attenuation=0.01)
+        scene = many_materials_scene()
         start = time.perf_counter()
         report = sync.sync_scene(scene)
         firsts.append(time.perf_counter() - start)
@@ -307,14 +298,17 @@ def plot(rows: list[dict], path: Path, width: int = 900, height: int = 560) -> N
     y0, y1 = math.floor(ey.min()), math.ceil(ey.max())
     if y0 == y1:
         y1 += 1
-    to_px = lambda x, e: (left + (x - x0) / (x1 - x0) * (right - left), bottom - (e - y0) / (y1 - y0) * (bottom - top))
+    def to_px(x, e):
+        return left + (x - x0) / (x1 - x0) * (right - left), bottom - (e - y0) / (y1 - y0) * (bottom - top)
+
     image[top:bottom, left] = image[bottom, left:right] = 0.7
     buf = oiio.ImageBuf(image)
     for r, e in zip(pts, ey):
         px, py = to_px(r["ratio"], e)
         oiio.ImageBufAlgo.render_box(buf, int(px) - 4, int(py) - 4, int(px) + 4, int(py) + 4, COLOURS[r["group"]], True)
-    text = lambda x, y, s, size=15, colour=(0.85, 0.85, 0.85): oiio.ImageBufAlgo.render_text(
-        buf, int(x), int(y), s, size, "", colour)
+    def text(x, y, s, size=15, colour=(0.85, 0.85, 0.85)):
+        oiio.ImageBufAlgo.render_text(buf, int(x), int(y), s, size, "", colour)
+
     for e in range(y0, y1 + 1):
         _, py = to_px(x0, e)
         text(20, py + 5, f"1e{e}")
@@ -324,7 +318,8 @@ def plot(rows: list[dict], path: Path, width: int = 900, height: int = 560) -> N
     text(left + 150, height - 12, "render time / floor (median)")
     text(10, 20, "max error vs 8x8 oracle")
     for i, (group, colour) in enumerate(COLOURS.items()):
-        oiio.ImageBufAlgo.render_box(buf, right + 30, top + 20 + i * 26 - 10, right + 40, top + 20 + i * 26, colour, True)
+        y = top + 20 + i * 26
+        oiio.ImageBufAlgo.render_box(buf, right + 30, y - 10, right + 40, y, colour, True)
         text(right + 50, top + 20 + i * 26, group if group != "culling" else "culling*", 15, colour)
     text(right + 20, top + 20 + len(COLOURS) * 26 + 20, "dotted: 1.5x target", 14)
     text(right + 20, top + 20 + len(COLOURS) * 26 + 44, "*error at the render's", 13)
@@ -339,7 +334,8 @@ def plot(rows: list[dict], path: Path, width: int = 900, height: int = 560) -> N
 def markdown(results: dict) -> str:
     lines = ["| group | configuration | ratio to floor | max error | RMS error |", "| --- | --- | --- | --- | --- |"]
     for r in results["renders"]:
-        lines.append(f"| {r['group']} | {r['label']} | {r['ratio']:.3f} | {r['max_error']:.2e} | {r['rms_error']:.2e} |")
+        lines.append(f"| {r['group']} | {r['label']} | {r['ratio']:.3f} | {r['max_error']:.2e} "
+                     f"| {r['rms_error']:.2e} |")
     lines += ["", "| culling threshold | lights kept of 64 | ratio to floor | max error (every pixel) |",
               "| --- | --- | --- | --- |"]
     for r in results["culling"]:
@@ -368,14 +364,15 @@ def markdown(results: dict) -> str:
         lines += ["", "| edit one colour, a material shared by 100 linked duplicates | edit | then evaluation | "
                       "modifier groups |", "| --- | --- | --- | --- |"]
         for r in results["edits"]:
-            lines.append(f"| {r['shade_model']} | {r['edit_seconds'] * 1e3:.2f} ms | {r['evaluate_seconds'] * 1e3:.2f} ms "
-                         f"| {r['modifier_groups']} |")
+            lines.append(f"| {r['shade_model']} | {r['edit_seconds'] * 1e3:.2f} ms "
+                         f"| {r['evaluate_seconds'] * 1e3:.2f} ms | {r['modifier_groups']} |")
         pixel, smooth = (next(r for r in results["edits"] if r["shade_model"] == m) for m in ("PIXEL", "SMOOTH"))
         lines.append(f"\nSMOOTH edit: {smooth['edit_seconds'] / pixel['edit_seconds']:.1f} x the PIXEL edit "
                      "(target <= 2)")
     t = results["timings"]
     lines += ["", f"- oracle: {t['oracle']['pixel_lights_per_second']:.3g} pixel-lights per second "
-                  f"(ray cast {t['oracle']['ray_cast_seconds']:.3f} s, shade {t['oracle']['shade_seconds']:.3f} s, 128x128, 8 lights)",
+                  f"(ray cast {t['oracle']['ray_cast_seconds']:.3f} s, shade {t['oracle']['shade_seconds']:.3f} s, "
+                  "128x128, 8 lights)",
               f"- sync of 100 materials x 8 lights: {t['sync']['first_sync_seconds']:.3f} s (target < 1 s)",
               f"- no-op re-sync: {t['sync']['noop_resync_seconds'] * 1e3:.2f} ms (target < 10 ms)",
               f"- navigation step: {t['navigation_step_seconds'] * 1e6:.0f} us"]

@@ -138,7 +138,8 @@ def rows(bench, quick: bool = False) -> list[dict]:
 
 
 def markdown(rows_: list[dict]) -> str:
-    lines = ["| shade model | sphere | corners | lights | ratio to floor | GN ms per frame | max error vs per-pixel | RMS |",
+    lines = ["| shade model | sphere | corners | lights | ratio to floor | GN ms per frame | max error vs per-pixel "
+             "| RMS |",
              "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows_:
         sampling = "" if r.get("emission_sampling", "AUTO") == "AUTO" else " (emission sampling off)"
@@ -166,8 +167,8 @@ def plot(rows_: list[dict], path: Path, width: int = 1100, height: int = 480) ->
     import OpenImageIO as oiio
     image = np.full((height, width, 3), 0.08, np.float32)
     buf = oiio.ImageBuf(image)
-    text = lambda x, y, s, size=14, colour=(0.85, 0.85, 0.85): oiio.ImageBufAlgo.render_text(
-        buf, int(x), int(y), s, size, "", colour)
+    def text(x, y, s, size=14, colour=(0.85, 0.85, 0.85)):
+        oiio.ImageBufAlgo.render_text(buf, int(x), int(y), s, size, "", colour)
 
     def panel(x0, x1, y0, y1, points, xlabel, ylabel):
         if not points:
@@ -178,12 +179,14 @@ def plot(rows_: list[dict], path: Path, width: int = 1100, height: int = 480) ->
         ay0, ay1 = math.floor(ys.min()), math.ceil(ys.max()) + (1 if ys.max() == ys.min() else 0)
         oiio.ImageBufAlgo.render_line(buf, x0, y1, x1, y1, (0.7, 0.7, 0.7))
         oiio.ImageBufAlgo.render_line(buf, x0, y0, x0, y1, (0.7, 0.7, 0.7))
-        to = lambda lx, ly: (x0 + (lx - ax0) / (ax1 - ax0) * (x1 - x0), y1 - (ly - ay0) / (ay1 - ay0) * (y1 - y0))
+        def to(lx, ly):
+            return x0 + (lx - ax0) / (ax1 - ax0) * (x1 - x0), y1 - (ly - ay0) / (ay1 - ay0) * (y1 - y0)
+
         for e in range(ay0, ay1 + 1):
             text(x0 - 50, to(ax0, e)[1] + 5, f"1e{e}")
         for e in range(ax0, ax1 + 1):
             text(to(e, ay0)[0] - 12, y1 + 20, f"1e{e}")
-        for (x, y, colour, size), lx, ly in zip(points, xs, ys):
+        for (_x, _y, colour, size), lx, ly in zip(points, xs, ys):
             px, py = to(lx, ly)
             oiio.ImageBufAlgo.render_box(buf, int(px) - size, int(py) - size, int(px) + size, int(py) + size,
                                          colour, True)

@@ -92,7 +92,7 @@ class Bench:
         saved = [(slot, slot.material) for o in scene.objects for slot in getattr(o, "material_slots", ())]
         return floor, saved
 
-    def timed(self, scene, first_is_compile: bool = False) -> dict:
+    def timed(self, scene, first_is_compile: bool = False, keep_times: bool = False) -> dict:
         """Median seconds of the scene and of its floor, interleaved."""
         floor, saved = self._with_floor_material(scene)
         times, floor_times, image = [], [], None
@@ -111,6 +111,8 @@ class Bench:
         self._set_floor(saved, floor, False)
         median, floor_median = statistics.median(times), statistics.median(floor_times)
         result = {"seconds": median, "floor_seconds": floor_median, "ratio": median / floor_median, "image": image}
+        if keep_times:  # every timed render, in order: bench/check.py takes the fastest of each
+            result.update(times=times, floor_times=floor_times)
         if first_is_compile:
             result["compile_seconds"] = max(0.0, warm["scene"] - median)
             result["floor_compile_seconds"] = max(0.0, warm["floor"] - floor_median)
@@ -149,3 +151,22 @@ def ring_lit_sphere(scene, tessellation: tuple[int, int], lights: int, shade_mod
         scenes.add_light(scene, "POINT", location=(3.0 * math.cos(angle), 3.0 * math.sin(angle) - 1.0, 2.0),
                          name=f"L{i:02d}", color=colour, quadratic_attenuation=0.05, ambient=(0.05, 0.05, 0.05))
     return sphere
+
+
+def many_materials_scene(count: int = 100, lights: int = 8):
+    """The sync benchmark's scene: ``count`` spheres, each with its own
+    fixed-function material (M000, M001, ...), and ``lights`` point, spot
+    and sun lights, every material built before the lights came (so a sync
+    rebuilds them all)."""
+    from devtools import scenes
+    scene = harness.new_scene()
+    scene.fixed_function.cull_threshold = 0.0
+    scenes.add_camera(scene, location=(0.0, -40.0, 5.0))
+    for i in range(count):
+        mat = scenes.ff_material(f"M{i:03d}", specular=(0.5, 0.5, 0.5), shininess=float(i + 1))
+        scenes.add_sphere(scene, mat, location=((i % 10) * 2.5 - 11.0, 0.0, (i // 10) * 2.5 - 11.0),
+                          segments=8, rings=4, name=f"S{i:03d}")
+    for i in range(lights):
+        scenes.add_light(scene, ("POINT", "SPOT", "SUN")[i % 3], location=(i * 3.0 - 10.0, -8.0, 6.0),
+                         name=f"L{i}", quadratic_attenuation=0.01)
+    return scene
