@@ -352,7 +352,6 @@ def _install_once(harness, workdir: Path):
             import addon_utils
             if addon_utils.enable(harness.MODULE, default_set=True, handle_error=lambda _error: None) is None:
                 raise RuntimeError(f"enabling the installed extension in {folder} failed")
-            harness.enable_osl_compiler()
         else:
             shutil.rmtree(folder, ignore_errors=True)
             harness.load_extension(folder)
