@@ -194,19 +194,23 @@ def check_frame(scene, image: np.ndarray, passes: dict, layer=None) -> dict:
         moved, _, _ = _shade(pixel, vertex, vertex_of, frags, surface, texture, axis, eye)
         slack += np.abs(np.nan_to_num(moved - colour, nan=0.0, posinf=0.0, neginf=0.0)).max(axis=-1)
     plain |= no_corners
+    # A holdout's face hides what is behind it and shows nothing: a pixel
+    # it surely covers is to be empty, and no colour is compared on it.
+    holdout = np.zeros(len(colour), bool) if pixel.holdout is None else pixel.holdout[frags.triangle]
+    plain &= ~holdout
     count = camera.width * camera.height
     flat = image.reshape(count, -1)
     covered = flat[:, 3] > 0.5
     err = np.abs(flat[frags.pixel, :3] - colour).max(axis=-1)
     err = np.where(np.isfinite(err), err, np.inf)
     excess = err - slack  # what is beyond the float32 geometry's reach
-    usable = ~plain & ~ambiguous
+    usable = ~plain & ~ambiguous & ~holdout
     best = np.full(count, np.inf)
     np.minimum.at(best, frags.pixel[usable], excess[usable])
 
     def any_of(mask):
         return np.bincount(frags.pixel[mask], minlength=count) > 0
-    candidates = np.bincount(frags.pixel, minlength=count)
+    candidates = np.bincount(frags.pixel[~holdout], minlength=count)
     with_plain, with_ambiguous = any_of(plain), any_of(ambiguous & ~plain)
     usable_any = any_of(usable)
     bound = compare.BOUNDS[ENGINE]
@@ -215,7 +219,7 @@ def check_frame(scene, image: np.ndarray, passes: dict, layer=None) -> dict:
     switch = covered & ~matched & ~other & with_ambiguous
     compared = covered & usable_any & ~other & ~switch
     drawn_on_nothing = covered & (candidates == 0)
-    left_empty = ~covered & any_of(frags.sure)
+    left_empty = ~covered & any_of(frags.sure & ~holdout)
     several = compared & (candidates > 1)
     chosen = usable & (excess == best[frags.pixel]) & compared[frags.pixel]
     raw = np.full(count, np.inf)

@@ -38,6 +38,9 @@ class OracleScene:
     #: scaled unevenly (T,): Cycles instances such a mesh and interpolates its
     #: normals before the scale, where GL scales each corner's first
     object_space_normals: np.ndarray | None = None
+    #: each triangle is a holdout's (T,): it hides what is behind it and
+    #: shows nothing itself (transparent), as Blender defines a holdout
+    holdout: np.ndarray | None = None
 
     def render(self, samples_per_axis: int = 1):
         return oracle.render(self.mesh, self.camera, self.materials, self.lights_per_material,
@@ -178,6 +181,23 @@ def colour_source(material) -> str | None:
     return scene_state.material_params(material).colour_source or None
 
 
+def camera_sees(inst: bpy.types.DepsgraphObjectInstance, layer: bpy.types.ViewLayer) -> str | None:
+    """What camera rays see of an instance by Blender's definition (Object
+    > Visibility): None where the object or its instancer has Camera off,
+    or the instancer is in an Indirect Only collection; "holdout" where
+    the instancer is a holdout or in a Holdout collection; else "drawn".
+    The check decides this from the scene, not from the renderer it
+    verifies."""
+    obj = inst.object
+    parent = inst.parent if inst.is_instance and inst.parent is not None else obj
+    if not obj.visible_camera or not parent.visible_camera:
+        return None
+    original = parent.original
+    if original.holdout_get(view_layer=layer):
+        return "holdout"
+    return None if original.indirect_only_get(view_layer=layer) else "drawn"
+
+
 def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewLayer | None = None,
                  depsgraph: bpy.types.Depsgraph | None = None) -> OracleScene:
     """Every rendering surface of a view layer of ``scene`` (the current
@@ -209,13 +229,14 @@ def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewL
             textures.append(texture_source(mat) if enabled else None)
         return index_of[mat]
 
-    sources, shared = [], []
+    sources, shared, holdouts = [], [], []
     for ordinal, inst in enumerate(depsgraph.object_instances):
         evaluated = inst.object
         if evaluated.type not in scene_state.SURFACE_TYPES:
             continue
         instancer = inst.parent.original if inst.is_instance and inst.parent is not None else None
-        if not context.renders(evaluated.original, instancer):
+        seen = camera_sees(inst, layer)
+        if seen is None or not context.renders(evaluated.original, instancer):
             continue
         slots = [s.material.original if s.material is not None else None for s in evaluated.material_slots] or [None]
         wanted = {colour_source(mat) for mat in slots} - {None, "OBJECT"}
@@ -240,6 +261,7 @@ def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewL
         parts.append((world, normals, winding, global_index, colours))
         corner_uvs.append(coordinates)
         sources.append(np.full(len(world), ordinal, np.int64))
+        holdouts.append(np.full(len(world), seen == "holdout"))
         shared.append((evaluated.data.as_pointer() if evaluated.data is not None else 0,
                        _uneven(np.array(inst.matrix_world, float)), len(world)))
     if parts:
@@ -252,7 +274,8 @@ def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewL
                        coordinates=np.concatenate(corner_uvs) if corner_uvs else np.zeros((0, 3, 2)),
                        textures=textures,
                        instances=np.concatenate(sources) if sources else np.zeros(0, np.int64),
-                       object_space_normals=_object_space_normals(shared))
+                       object_space_normals=_object_space_normals(shared),
+                       holdout=np.concatenate(holdouts) if holdouts else np.zeros(0, bool))
 
 
 def _uneven(matrix: np.ndarray) -> bool:

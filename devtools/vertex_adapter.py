@@ -140,7 +140,7 @@ def vertex_scene(scene: bpy.types.Scene, layer: bpy.types.ViewLayer | None = Non
         if evaluated.type != "MESH" or evaluated.original.type != "MESH":
             continue  # a font, curve or metaball evaluates to a mesh, but no modifier lights its corners
         instancer = inst.parent.original if inst.is_instance and inst.parent is not None else None
-        if not context.renders(evaluated.original, instancer):
+        if oracle_adapter.camera_sees(inst, layer) is None or not context.renders(evaluated.original, instancer):
             continue
         m = np.array(inst.matrix_world, float)
         mesh = evaluated.to_mesh()

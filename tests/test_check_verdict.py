@@ -280,3 +280,40 @@ def test_reading_the_render_evaluation_changes_nothing(ff):
     bpy.context.view_layer.update()
     assert scene.render.engine == "CYCLES" and [m.name for m in cube.modifiers] == before
     assert len(cube.evaluated_get(bpy.context.evaluated_depsgraph_get()).data.polygons) == 6 * 4  # level 1
+
+
+def _hidden_sphere(how: str):
+    """The startup scene with a sphere in front of the Cube, sharing its
+    Material: a holdout, or with Visibility > Camera off."""
+    scene = _startup()
+    bpy.ops.mesh.primitive_uv_sphere_add(location=(0.0, -2.0, 1.2), radius=0.8)
+    sphere = bpy.context.active_object
+    sphere.data.materials.append(bpy.data.materials["Material"])
+    if how == "holdout":
+        sphere.is_holdout = True
+    else:
+        sphere.visible_camera = False
+    return scene
+
+
+@pytest.mark.parametrize("how", ["holdout", "camera off"])
+def test_holdouts_and_camera_invisible_objects_are_checked_as_blender_defines_them(ff, tmp_path, how):
+    """The check's geometry follows Object > Visibility: a camera-invisible
+    sphere is not in it (the Cube behind is compared), a holdout hides the
+    Cube and is to stay empty.  Both frames failed before (299 and 400
+    pixels 'left empty where a face surely shows', 7.3e-1 on the Cube seen
+    through the invisible sphere)."""
+    scene = _hidden_sphere(how)
+    image, errors = _checked(scene, tmp_path)
+    assert errors["coverage_differs"] == 0 and errors["max"] <= BOUND, errors
+    assert errors["compared"] == _covered(image) > 300
+    if how == "holdout":  # the holdout drawn lit over the Cube is a wrong frame
+        sphere = bpy.context.active_object
+        sphere.is_holdout, sphere.visible_camera = False, False
+        without, _errors = _checked(scene, tmp_path / "without")
+        sphere.is_holdout, sphere.visible_camera = True, True
+        hidden = (image[..., 3] == 0.0) & (without[..., 3] > 0.5)
+        assert hidden.sum() > 30
+        wrong = image.copy()
+        wrong[hidden] = (0.5, 0.5, 0.5, 1.0)
+        assert engine_check.check_frame(scene, wrong, {})["drawn_on_nothing"] == hidden.sum()
