@@ -36,9 +36,9 @@ try:  # before anything else: from here on a Ctrl-C or SIGTERM is the job's, not
 except KeyboardInterrupt:  # a Ctrl-C before the handlers went in
     _FIRST.append(2)
 
-import contextlib  # noqa: E402
-import signal  # noqa: E402
-import socket  # noqa: E402
+import contextlib
+import signal
+import socket
 
 
 class _EarlySignals:
@@ -171,7 +171,8 @@ def _render_py(batch, harness, workdir: Path):
             if args.check and args.keep_render_settings:
                 raise batch.BatchError("--check renders with its own settings: leave out --keep-render-settings")
             if args.check and (args.samples or 1) > 1:
-                raise batch.BatchError(f"--check renders one sample at pixel centres: leave out --samples {args.samples}")
+                raise batch.BatchError("--check renders one sample at pixel centres: "
+                                       f"leave out --samples {args.samples}")
             status = super().run(args, stop)
             frames = (self.summary or {}).get("frames", ())
             bad = [f["frame"] for f in frames if f.get("finite") is False]
@@ -182,7 +183,8 @@ def _render_py(batch, harness, workdir: Path):
             over = [f for f in frames if f.get("within_bound") is False]
             if over:
                 worst = max(f["max_error"] for f in over)
-                raise batch.BatchError(f"frame{'s' if len(over) > 1 else ''} {', '.join(str(f['frame']) for f in over)} "
+                numbers = ", ".join(str(f["frame"]) for f in over)
+                raise batch.BatchError(f"frame{'s' if len(over) > 1 else ''} {numbers} "
                                        f"{'miss' if len(over) > 1 else 'misses'} the bound "
                                        f"{self.summary['check']['bound']:.0e} "
                                        f"(max error {worst:.2e})", batch.EXIT_FAILED)

@@ -342,7 +342,7 @@ class Batch:
                     args = self.parser().parse_args(_join_values(list(argv)))
                 status = self.run(args, stop)
             except SystemExit as done:  # --help
-                status = done.code or 0
+                status = done.code if isinstance(done.code, int) else 0 if done.code is None else 1
             except BatchError as error:
                 self._say(f"error: {error}")
                 status = error.status
@@ -576,7 +576,7 @@ class Batch:
             self.stdout.flush()
             return 0
         try:
-            _write_text(self.json_target, text + "\n")
+            _write_text(Path(self.json_target), text + "\n")
         except OSError as error:
             self._say(f"error: cannot write the JSON summary to {self.json_target}: {error.strerror or error}")
             return EXIT_JOB

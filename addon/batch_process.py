@@ -206,7 +206,7 @@ def remove_stale_parts(folder: Path) -> list[Path]:
     """Remove the part files that jobs of this machine which are no longer
     running left in ``folder`` (a machine that went down before its
     :class:`Cleaner` ran); the files removed."""
-    host, removed = socket.gethostname(), []
+    host, removed = socket.gethostname(), list[Path]()
     try:
         entries = list(os.scandir(folder))
     except OSError:
@@ -260,12 +260,13 @@ class Cleaner:
         return self
 
     def _send(self, line: str) -> None:
-        if self._process is None or line in self._sent or "\n" in line:
+        stdin = self._process.stdin if self._process is not None else None
+        if stdin is None or line in self._sent or "\n" in line:
             return
         self._sent.add(line)
         with contextlib.suppress(OSError, ValueError):
-            self._process.stdin.write(line + "\n")
-            self._process.stdin.flush()
+            stdin.write(line + "\n")
+            stdin.flush()
 
     def add(self, path: Path) -> None:
         """Remove ``path`` (a file or a folder) when the job ends."""
@@ -279,8 +280,8 @@ class Cleaner:
         """The job's own end: the cleaner removes what is left (the job's
         own clean-up ran: usually nothing) and ends."""
         if self._process is not None:
-            with contextlib.suppress(OSError, ValueError):
-                self._process.stdin.close()
+            with contextlib.suppress(OSError, ValueError, AttributeError):
+                self._process.stdin.close()  # type: ignore[union-attr]
             with contextlib.suppress(subprocess.TimeoutExpired):
                 self._process.wait(timeout=5)
             self._process = None

@@ -16,7 +16,8 @@ from typing import Sequence
 import numpy as np
 
 
-def projection(frame: Sequence[Sequence[float]], orthographic: bool, near: float, far: float) -> np.ndarray:
+def projection(frame: Sequence[Sequence[float]] | np.ndarray, orthographic: bool, near: float,
+               far: float) -> np.ndarray:
     """The 4x4 projection (row major, GL clip space) of a camera whose view
     frame corners are ``frame`` (top-right, bottom-right, bottom-left,
     top-left, camera space, looking down -Z)."""

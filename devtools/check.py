@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import bpy
 import numpy as np
@@ -22,6 +23,9 @@ import oracle
 from bl_ext.user_default.fixed_function.nodes import material as material_tree
 
 from . import compare, harness, oracle_adapter
+
+if TYPE_CHECKING:
+    from .fragments import Fragments
 
 #: Blender's engine name -> the engine the comparison configures and bounds.
 ENGINES = {"CYCLES": "CYCLES", "BLENDER_EEVEE": "EEVEE", "BLENDER_EEVEE_NEXT": "EEVEE",
@@ -46,8 +50,8 @@ def engine(scene: bpy.types.Scene) -> str | None:
 def unchecked(scene: bpy.types.Scene) -> str | None:
     """Why no frame of ``scene`` can be compared (one line), or None."""
     if engine(scene) is None:
-        return (f"the {scene.render.engine} engine is not compared (the oracle compares Cycles, EEVEE and the Fixed Function engine): "
-                "frames are rendered, not checked")
+        return (f"the {scene.render.engine} engine is not compared (the oracle compares Cycles, EEVEE and the "
+                "Fixed Function engine): frames are rendered, not checked")
     camera = scene.camera  # a camera object: the job refuses any other
     if camera.data.type not in ("PERSP", "ORTHO"):
         kind = {"PANO": "panoramic"}.get(camera.data.type, camera.data.type.lower())
@@ -186,7 +190,7 @@ def _instanced_over_bound(errors: dict, reference: oracle_adapter.OracleScene, s
 
 
 def _own_geometry(passes: dict, reference: oracle_adapter.OracleScene,
-                  scene: bpy.types.Scene) -> tuple[np.ndarray, "fragments.Fragments"]:
+                  scene: bpy.types.Scene) -> tuple[np.ndarray, "Fragments"]:
     """The check's own normal and facing at each pixel's shading point, in
     place of the render's (its normal and backfacing passes are replaced):
     the normal of the face of the check's geometry the point lies on, each

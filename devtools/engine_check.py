@@ -269,7 +269,8 @@ def _shade(pixel, vertex, vertex_of, frags, surface, texture, axis: int | None =
         return colour, ambiguous, no_corners
     mesh = vertex.mesh
     if axis is not None:
-        corners = mesh.triangles + (FLOAT32_REACH * np.maximum(np.linalg.norm(mesh.triangles, axis=-1), eye))[..., None] * shift
+        reach = FLOAT32_REACH * np.maximum(np.linalg.norm(mesh.triangles, axis=-1), eye)
+        corners = mesh.triangles + reach[..., None] * shift
         last = mesh.provoking_position
         last = last + (FLOAT32_REACH * np.maximum(np.linalg.norm(last, axis=-1), eye))[:, None] * shift
         mesh = replace(mesh, triangles=corners, provoking_position=last)

@@ -145,7 +145,7 @@ class Renderer:
             t2 = time.perf_counter()
             draw_seconds += t1 - t0
             read_seconds += t2 - t1
-            if with_depth:
+            if depth is not None and sample_depth is not None:
                 depth = np.minimum(depth, sample_depth)
             if colour is None:
                 colour = sample
@@ -188,6 +188,7 @@ class Renderer:
     def read_target(self, with_depth: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
         """The target's colour (H, W, 4) and depth (H, W) (None without
         ``with_depth``), row 0 at the bottom."""
+        assert self._target is not None, "read_target before draw_target"
         width, height, framebuffer = self._target[:3]
         with framebuffer.bind():
             colour = _read(framebuffer, width, height, 4, 0)
@@ -205,7 +206,9 @@ class Renderer:
             shader.uniform_block(MATERIAL_BLOCK[1], self._material_buffers[call.material.name][1])
             if call.program.source.samples_texture:
                 shader.uniform_sampler(SAMPLER, call.texture)
-            call.uploaded.batch.draw_range(shader, elem_start=call.start, elem_count=call.count)
+            batch = call.uploaded.batch
+            assert batch is not None  # prepare() makes a call only of an uploaded stream
+            batch.draw_range(shader, elem_start=call.start, elem_count=call.count)
 
     # -- uniform buffers ----------------------------------------------------
 

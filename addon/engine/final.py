@@ -157,7 +157,7 @@ def _motion_blurred(engine: bpy.types.RenderEngine, depsgraph: bpy.types.Depsgra
                                               lens=None if lens is None else (lens[0][number:number + 1], lens[1]))
             total += sample
             drawn += 1
-            if with_depth:
+            if depth is not None and sample_depth is not None:
                 depth = np.minimum(depth, sample_depth)
     finally:
         engine.frame_set(frame, subframe)

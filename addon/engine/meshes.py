@@ -125,7 +125,7 @@ def fingerprint(mesh: bpy.types.Mesh) -> tuple:
     attributes (the node path's per-vertex lighting) leaves it equal."""
     starts = np.empty(len(mesh.polygons), np.int32)
     mesh.polygons.foreach_get("loop_start", starts)
-    arrays = []
+    arrays: list[tuple | None] = []
     for name in FINGERPRINT:
         attribute = mesh.attributes.get(name)
         if attribute is None or attribute.data_type not in FIELDS:

@@ -276,7 +276,7 @@ def _material(frame: Frame, material: bpy.types.Material | None, mesh, lights: l
               scene: SceneParams, specialize: bool) -> MaterialDraw:
     original = material.original if material is not None else None
     enabled = material is not None and material.fixed_function.enabled
-    if enabled:
+    if original is not None and enabled:
         name = original.name_full
     else:
         colour = tuple(_finite(c, 0.8) for c in (material.diffuse_color[:3] if material is not None else (0.8,) * 3))
@@ -285,11 +285,12 @@ def _material(frame: Frame, material: bpy.types.Material | None, mesh, lights: l
         name += f" | lit by {', '.join(light.name for light in lights)}"
     if name in frame.materials:
         return frame.materials[name]
-    if enabled:
+    if material is not None and enabled:
         params = scene_state.material_params(material)
         shading = material.fixed_function.shade_model
     else:
-        params = MaterialParams(name=name, diffuse=tuple(max(c, 0.0) for c in colour))
+        red, green, blue = (max(c, 0.0) for c in colour)
+        params = MaterialParams(name=name, diffuse=(red, green, blue))
         shading = "PIXEL"
     key = material_key(params, lights, scene, specialize)
     separate = shading != "PIXEL" and separate_specular(params, scene)
@@ -300,7 +301,7 @@ def _material(frame: Frame, material: bpy.types.Material | None, mesh, lights: l
                               "out" if held else f"Material {params.name!r}: not even one light fits: drawn unlit")
         key = replace(key, lights=key.lights[:held])
     texture = None
-    if key.texture != "NONE":
+    if key.texture != "NONE" and original is not None:
         texture, problem = texture_source(original)
         if problem is not None:
             frame.problems.append(f"Material {original.name!r}: {problem}: drawn untextured (Texture Color white)")

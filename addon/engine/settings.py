@@ -56,7 +56,7 @@ class RENDER_PT_fixed_function_engine(bpy.types.Panel):
 classes = (FixedFunctionRenderSettings, RENDER_PT_fixed_function_engine)
 
 
-def compatible_panels() -> list[type]:
+def compatible_panels() -> list:
     """Blender's panels shown for the engine."""
     found = []
     for name in dir(bpy.types):
