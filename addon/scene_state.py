@@ -116,7 +116,10 @@ def light_animation(source: LightSource) -> tuple[str, ...]:
 #: Settings that shape a tree (which nodes exist), not numbers in it: a
 #: keyframe on one is followed at sync only.
 MATERIAL_SHAPING = ("enabled", "model", "shade_model", "color_material", "color_source", "texture_mode")
-SCENE_SHAPING = ("local_viewer", "two_sided", "clamp", "separate_specular", "specialize")
+SCENE_SHAPING = ("local_viewer", "two_sided", "clamp", "separate_specular", "specialize", "fog_mode",
+                 "fog_coordinate")
+#: The scene's fog numbers: keyframed, they are driven (``nodes.drivers``).
+FOG_NUMBERS = ("fog_color", "fog_density", "fog_start", "fog_end")
 
 
 def shaping_limits(owner: bpy.types.ID) -> list[str]:
@@ -161,9 +164,13 @@ def material_animation(material: bpy.types.Material) -> tuple[str, ...]:
 def scene_params(scene: bpy.types.Scene) -> SceneParams:
     ff = scene.fixed_function
     varies = _any_prefix(animated_paths(scene), ("fixed_function.global_ambient",))
+    fog_varies = _any_prefix(animated_paths(scene), tuple("fixed_function." + n for n in FOG_NUMBERS))
     return SceneParams(global_ambient=_colour(ff.global_ambient, 0.2), local_viewer=ff.local_viewer,
                        two_sided=ff.two_sided, clamp=ff.clamp, ambient_varies=varies,
-                       separate_specular=ff.separate_specular)
+                       separate_specular=ff.separate_specular, fog_mode=ff.fog_mode,
+                       fog_color=_colour(ff.fog_color, 0.0), fog_density=max(finite(ff.fog_density, 1.0), 0.0),
+                       fog_start=finite(ff.fog_start, 0.0), fog_end=finite(ff.fog_end, 1.0),
+                       fog_coordinate=ff.fog_coordinate, fog_varies=fog_varies)
 
 
 def cull_threshold(scene: bpy.types.Scene) -> float:

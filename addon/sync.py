@@ -207,8 +207,8 @@ def _apply(plan: sync_plan.MaterialPlan, sources: dict, groups: Groups, report: 
     material = plan.material
     emit = vertex_material.emit_material if plan.per_vertex else None
     texture.remember_links(material)  # what the artist linked into the Texture node, kept for a rebuild
-    values = ({} if plan.per_vertex else
-              drivers.material_numbers(plan.key, plan.params, plan.lights, plan.scene, material, sources))
+    # (per vertex: the shader key has no lights, its numbers are the fog's alone)
+    values = drivers.material_numbers(plan.key, plan.params, plan.lights, plan.scene, material, sources)
     numbers = drivers.digest(values)
     if (material.get(material_tree.KEY_PROP) != material_tree.build_digest(material, plan.key, sources, plan.gated,
                                                                            plan.use_osl)

@@ -138,14 +138,17 @@ def scene_params_for(material: bpy.types.Material, scenes: list[bpy.types.Scene]
     chosen = scene if scene in scenes or not scenes else scenes[0]
     params = scene_state.scene_params(chosen)
     others = [scene_state.scene_params(s) for s in scenes if s != chosen]
-    flags = ("local_viewer", "two_sided", "clamp", "separate_specular")
+    flags = ("local_viewer", "two_sided", "clamp", "separate_specular", "fog", "fog_coordinate")
     differing = [f for f in flags for o in others if getattr(o, f) != getattr(params, f)]
     if differing:
         messages.append(f"Material {material.name!r} is shared by scenes whose "
                         f"{', '.join(sorted(set(differing)))} differ: it follows {chosen.name!r}")
     varies = params.ambient_varies or any(o.ambient_varies or o.global_ambient != params.global_ambient
                                           for o in others)
-    return replace(params, ambient_varies=varies)
+    fog = ("fog_color", "fog_density", "fog_start", "fog_end")
+    fog_varies = params.fog_varies or any(o.fog_varies or any(getattr(o, f) != getattr(params, f) for f in fog)
+                                          for o in others)
+    return replace(params, ambient_varies=varies, fog_varies=fog_varies)
 
 
 def scenes_using(inputs: Inputs, material: bpy.types.Material) -> list[bpy.types.Scene]:

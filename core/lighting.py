@@ -37,6 +37,11 @@ COLOR_MATERIAL = {"NONE": (), "AMBIENT_AND_DIFFUSE": ("ambient", "diffuse"), "AM
 COLOR_SOURCES = ("ATTRIBUTE", "OBJECT")
 #: The GL texture environment (GL 2.1 table 3.22, RGB and RGBA textures).
 TEXTURE_MODES = ("NONE", "MODULATE", "REPLACE", "DECAL", "ADD")
+#: GL_FOG_MODE (GL 2.1 section 3.10), "NONE" for fog disabled, and the fog
+#: coordinate: |z_eye| (what Mesa computes by default) or the radial eye
+#: distance (NV_fog_distance's GL_EYE_RADIAL_NV).
+FOG_MODES = ("NONE", "LINEAR", "EXP", "EXP2")
+FOG_COORDINATES = ("DEPTH", "RADIAL")
 
 #: Smallest attenuation denominator: kc + kl*d + kq*d^2 is floored here, so
 #: kc = kl = kq = 0 (or a light on the surface with kc = 0) gives a finite
@@ -70,6 +75,21 @@ class SceneParams:
     ambient_varies: bool = False
     #: GL_SEPARATE_SPECULAR_COLOR: the specular terms are added after texturing
     separate_specular: bool = False
+    #: fog (GL 2.1 section 3.10), with GL's defaults
+    fog_mode: str = "NONE"  # of FOG_MODES
+    fog_color: RGB = (0.0, 0.0, 0.0)
+    fog_density: float = 1.0
+    fog_start: float = 0.0
+    fog_end: float = 1.0
+    fog_coordinate: str = "DEPTH"  # of FOG_COORDINATES
+    #: a fog number is keyframed, or differs between the scenes sharing a
+    #: material: the fog numbers are driven, not constant
+    fog_varies: bool = False
+
+    @property
+    def fog(self) -> str:
+        """The fog mode that applies ("NONE" for an unknown one)."""
+        return self.fog_mode if self.fog_mode in FOG_MODES else "NONE"
 
 
 @dataclass(frozen=True)
@@ -203,6 +223,10 @@ class MaterialKey:
     #: (only where there is a texture and a specular term: otherwise the
     #: same image either way)
     separate_specular: bool = False
+    #: fog after the colour sum (``FOG_MODES``) and its coordinate; "NONE"
+    #: and "DEPTH" where there is no fog, so a fogless key is as it was
+    fog: str = "NONE"
+    fog_coordinate: str = "DEPTH"
 
     @property
     def needs_normal(self) -> bool:
@@ -253,7 +277,7 @@ def material_key(material: MaterialParams, lights: Sequence[LightParams],
     implementation would run."""
     texture = material.texture_mode if material.texture_mode in TEXTURE_MODES else "NONE"
     colour = dict(color_material=material.color_material if material.tracked else "NONE",
-                  colour_source=material.colour_source, texture=texture)
+                  colour_source=material.colour_source, texture=texture, **fog_fields(scene))
     if not specialize:
         model = material.model if material.model != "LAMBERT" else "BLINN_PHONG"
         return MaterialKey(
@@ -289,6 +313,36 @@ def material_key(material: MaterialParams, lights: Sequence[LightParams],
         separate_specular=scene.separate_specular and texture != "NONE" and any(lk.specular for lk in light_keys),
         **colour,
     )
+
+
+def fog_fields(scene: SceneParams) -> dict[str, str]:
+    """The key's fog fields for ``scene``: its mode and coordinate, or
+    none (the defaults) without fog."""
+    if scene.fog == "NONE":
+        return {}
+    coordinate = scene.fog_coordinate if scene.fog_coordinate in FOG_COORDINATES else "DEPTH"
+    return {"fog": scene.fog, "fog_coordinate": coordinate}
+
+
+def fog_scale(start: float, end: float) -> float:
+    """GL_LINEAR fog's 1 / (end - start), or 1 where start = end (Mesa's
+    value there: f = clamp(end - c), no division by zero)."""
+    return 1.0 if end == start else 1.0 / (end - start)
+
+
+def fog_factor(mode: str, c: np.ndarray, density: float, start: float, end: float) -> np.ndarray:
+    """GL's fog factor f at fog coordinate ``c`` (GL 2.1 eq. 3.16-3.18),
+    clamped to [0, 1]; 1 (no fog) for mode "NONE"."""
+    c = np.asarray(c, float)
+    if mode == "LINEAR":
+        f = (end - c) * fog_scale(start, end)
+    elif mode == "EXP":
+        f = np.exp(-density * c)
+    elif mode == "EXP2":
+        f = np.exp(-(density * c) ** 2)
+    else:
+        f = np.ones_like(c)
+    return np.clip(f, 0.0, 1.0)
 
 
 def separate_specular(material: MaterialParams, scene: SceneParams) -> bool:

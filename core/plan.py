@@ -37,6 +37,7 @@ them because it emits these instructions:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from typing import Any, Callable, Mapping, Sequence
@@ -44,7 +45,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from .lighting import (ATTENUATION_FLOOR, COLOR_MATERIAL, LightKey, LightParams, MaterialKey, MaterialParams,
-                       SceneParams, base_colour, light_frame, light_products)
+                       SceneParams, base_colour, finite, fog_scale, light_frame, light_products)
 from .sockets import S
 
 FLOAT, VECTOR, COLOR = "float", "vector", "color"
@@ -477,6 +478,8 @@ def _material_program(key: MaterialKey, stage: str, gated: tuple[bool, ...], sid
         if key.separate_specular:
             total = b.op("add", total, b.input(S.VERTEX_SPECULAR, COLOR, "surface", (0.0, 0.0, 0.0)))
         result = clamp(total) if key.texture != "NONE" or key.separate_specular else total
+        if key.fog != "NONE":
+            result = fogged(b, key, result, b.input(S.POSITION, VECTOR, "surface"))
         return MaterialProgram(key, stage, b.program(result))
 
     position = b.input(S.POSITION, VECTOR, "surface")
@@ -536,7 +539,43 @@ def _material_program(key: MaterialKey, stage: str, gated: tuple[bool, ...], sid
         specular = chain(secondary, [None])[0]
         if specular is not None:
             total = b.op("add", total, clamp(specular))
-    return MaterialProgram(key, stage, b.program(clamp(total)), tuple(calls))
+    total = clamp(total)
+    if key.fog != "NONE":
+        total = fogged(b, key, total, position)
+    return MaterialProgram(key, stage, b.program(total), tuple(calls))
+
+
+#: The slots of the fog's numbers, each the input of the node it feeds
+#: (``numbers``): the colour the fogged colour's multiply-add adds, the
+#: end that LINEAR's coordinate is taken from, the scale that multiplies
+#: it, the density that multiplies the coordinate.
+FOG_SLOTS = {S.FOG_COLOR: 0, S.FOG_END: 0, S.FOG_SCALE: 1, S.FOG_DENSITY: 1}
+
+
+def fog_coordinate(b: Builder, key: MaterialKey, position: Arg) -> str:
+    """c: the eye distance of ``position``, |z_eye| (the distance along the
+    view axis from the camera) or, RADIAL, the distance from the camera."""
+    offset = b.op("sub", position, b.input(S.EYE, VECTOR, "surface"))
+    if key.fog_coordinate == "RADIAL":
+        return b.op("length", offset)
+    depth = b.op("dot", offset, b.op("normalize", b.input(S.VIEW_AXIS, VECTOR, "surface")))
+    return b.op("max", depth, b.op("mul", depth, -1.0))
+
+
+def fogged(b: Builder, key: MaterialKey, colour: Arg, position: Arg) -> str:
+    """``colour`` through GL's fog (GL 2.1 section 3.10): f C + (1 - f) C_f
+    with f = clamp((e - c) / (e - s)) (LINEAR; the scale is 1 where s = e),
+    exp(-d c) (EXP) or exp(-(d c)^2) (EXP2), each in [0, 1]."""
+    def number(name: str) -> str:
+        return b.number(name, FOG_SLOTS[name], COLOR if name == S.FOG_COLOR else FLOAT)
+
+    c = fog_coordinate(b, key, position)
+    if key.fog == "LINEAR":
+        f = b.op("clamp01", b.op("mul", b.op("sub", number(S.FOG_END), c), number(S.FOG_SCALE)))
+    else:
+        dc = b.op("mul", c, number(S.FOG_DENSITY))
+        f = b.op("pow", math.e, b.op("mul", dc if key.fog == "EXP" else b.op("mul", dc, dc), -1.0))
+    return b.op("madd", number(S.FOG_COLOR), b.op("sub", 1.0, f), b.op("scale", colour, f))
 
 
 def structural_key(key: MaterialKey) -> MaterialKey:
@@ -601,6 +640,8 @@ def numbers(key: MaterialKey, material: MaterialParams, lights: Sequence[LightPa
     tracked = COLOR_MATERIAL.get(key.color_material, ())
     if key.base:
         values.update(base_numbers(material, scene, tracked))
+    if key.fog != "NONE":
+        values.update(fog_numbers(key, scene))
     primary, secondary = chains(key)
     for slot, lk in primary + secondary:
         light = by_name[lk.name]
@@ -623,6 +664,20 @@ def numbers(key: MaterialKey, material: MaterialParams, lights: Sequence[LightPa
         if lk.spot:
             values[(slot, S.COS_CUTOFF)] = float(light.spot_cos_cutoff)
             values[(slot, S.EXPONENT)] = float(light.spot_exponent)
+    return values
+
+
+def fog_numbers(key: MaterialKey, scene: SceneParams) -> Numbers:
+    """The fog's numbers for ``key``'s mode: its colour, and LINEAR's end
+    and scale or the exponential modes' density (at least 0, as GL
+    requires), non-finite values read as GL's defaults."""
+    values: Numbers = {(S.FOG_COLOR, FOG_SLOTS[S.FOG_COLOR]): tuple(finite(v, 0.0) for v in scene.fog_color)}
+    if key.fog == "LINEAR":
+        start, end = finite(scene.fog_start, 0.0), finite(scene.fog_end, 1.0)
+        values[(S.FOG_END, FOG_SLOTS[S.FOG_END])] = end
+        values[(S.FOG_SCALE, FOG_SLOTS[S.FOG_SCALE])] = fog_scale(start, end)
+    else:
+        values[(S.FOG_DENSITY, FOG_SLOTS[S.FOG_DENSITY])] = max(finite(scene.fog_density, 1.0), 0.0)
     return values
 
 

@@ -284,6 +284,10 @@ def _per_vertex(key: DrawKey, programs, block: UniformLayout, numbers: Mapping[s
             varyings.append((name, "vec3", qualifier))
             vertex.append(f"    {name} = {outputs[side]};")
     fragment_feeds = {**numbers}
+    if key.material.fog != "NONE":  # the fragment's own fog coordinate: |z_eye| interpolates exactly
+        varyings.append(("v_position", "vec3", "smooth"))
+        vertex.append("    v_position = ff_raster.xyz;")
+        fragment_feeds.update({**_viewer(), S.POSITION: "v_position"})
     fragment = []
     for stage, (front, back) in zip((S.VERTEX_COLOR, S.VERTEX_SPECULAR), names.values()):
         if stage == S.VERTEX_SPECULAR and not key.separate:

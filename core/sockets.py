@@ -34,3 +34,7 @@ class S:
     CURRENT_COLOR = "Current Color"  # glColor, clamped to [0, 1]
     VERTEX_COLOR = "Vertex Color"  # per vertex: the lit colour interpolated from the corners
     VERTEX_SPECULAR = "Vertex Specular"  # ...and its specular sum, where kept apart
+    FOG_COLOR = "Fog Color"  # the fog's colour: C = f C_r + (1 - f) C_f
+    FOG_END = "Fog End"
+    FOG_SCALE = "Fog Scale"  # LINEAR: 1 / (end - start), 1 where they are equal
+    FOG_DENSITY = "Fog Density"

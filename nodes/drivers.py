@@ -19,7 +19,7 @@ from typing import Sequence
 import bpy
 
 from ..core.lighting import COLOR_MATERIAL, LightParams, MaterialKey, MaterialParams, SceneParams, finite
-from ..core.plan import BASE, base_numbers, chains, numbers, tracked_slot
+from ..core.plan import BASE, FOG_SLOTS, base_numbers, chains, fog_numbers, numbers, tracked_slot
 from ..core.sockets import S
 from .graph import holds, set_vector
 
@@ -93,6 +93,8 @@ def material_numbers(key: MaterialKey, material: MaterialParams, lights: Sequenc
     tracked = COLOR_MATERIAL.get(key.color_material, ())
     if key.base:
         values.update(_driven_base(material, scene, blender_material, tracked))
+    if key.fog != "NONE" and scene.fog_varies:
+        values.update(_driven_fog(key, scene))
     primary, secondary = chains(key)
     for slot, lk in primary + secondary:
         light = by_name[lk.name]
@@ -151,6 +153,30 @@ def _driven_base(material: MaterialParams, scene: SceneParams, blender_material:
     for key, expression in expressions.items():
         names = sorted(set(expression) & {"e", "a", "g"})
         driven[key] = tuple(Driven(expression, tuple(var(n, c) for n in names), constants[key][c]) for c in range(3))
+    return driven
+
+
+def _driven_fog(key: MaterialKey, scene: SceneParams) -> Values:
+    """The fog's numbers (``core.plan.fog_numbers``) as drivers reading the
+    rendering scene's fog settings, where they are keyframed or differ
+    between the scenes sharing the material."""
+    constants = fog_numbers(key, scene)
+
+    def var(name: str, path: str, fallback: float) -> Variable:
+        return Variable(name, None, "fixed_function." + path, fallback)
+
+    slot = {name: (name, FOG_SLOTS[name]) for name in FOG_SLOTS}
+    driven: Values = {slot[S.FOG_COLOR]: tuple(
+        Driven("c", (var("c", f"fog_color[{i}]", scene.fog_color[i]),), constants[slot[S.FOG_COLOR]][i])
+        for i in range(3))}
+    if key.fog == "LINEAR":
+        start, end = var("s", "fog_start", scene.fog_start), var("e", "fog_end", scene.fog_end)
+        driven[slot[S.FOG_END]] = Driven("e", (end,), constants[slot[S.FOG_END]])
+        # Mesa's scale: 1 where start = end (no division by zero)
+        driven[slot[S.FOG_SCALE]] = Driven("1/(e-s) if e!=s else 1", (end, start), constants[slot[S.FOG_SCALE]])
+    else:
+        driven[slot[S.FOG_DENSITY]] = Driven("max(d,0)", (var("d", "fog_density", scene.fog_density),),
+                                             constants[slot[S.FOG_DENSITY]])
     return driven
 
 

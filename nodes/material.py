@@ -21,7 +21,7 @@ from __future__ import annotations
 import bpy
 
 from ..core.lighting import COLOR_MATERIAL, MaterialKey
-from ..core.plan import BASE, COLOR, chains, material_program
+from ..core.plan import BASE, COLOR, Program, chains, material_program
 from ..core.sockets import S
 from . import drivers, osl
 from .emit import emit, socket_default
@@ -174,6 +174,7 @@ def _emit(g: Graph, key: MaterialKey, sources: dict[str, LightSource], gated: se
             feeds[S.EYE] = g.transform((0.0, 0.0, 0.0), "POINT", "CAMERA", "WORLD")
         else:
             feeds[S.VIEW_AXIS] = g.transform((0.0, 0.0, -1.0), "VECTOR", "CAMERA", "WORLD")
+    viewer_feeds(g, program.program, feeds)
     if COLOR_MATERIAL.get(key.color_material, ()):
         feeds[S.CURRENT_COLOR] = _current_colour(g, key.colour_source)
 
@@ -201,6 +202,16 @@ def _emit(g: Graph, key: MaterialKey, sources: dict[str, LightSource], gated: se
         script = osl.emit_script(g, key, lights, [lk.name in gated or sources[lk.name].toggles for lk in key.lights],
                                  BASE_SLOT)
     outputs.output_emission(g, total, script)
+
+
+def viewer_feeds(g: Graph, program: Program, feeds: dict) -> None:
+    """The camera's position and view axis where ``program`` reads them and
+    ``feeds`` has them not yet (fog reads both, whatever the lighting does)."""
+    names = {item.name for item in program.inputs}
+    if S.EYE in names and S.EYE not in feeds:
+        feeds[S.EYE] = g.transform((0.0, 0.0, 0.0), "POINT", "CAMERA", "WORLD")
+    if S.VIEW_AXIS in names and S.VIEW_AXIS not in feeds:
+        feeds[S.VIEW_AXIS] = g.transform((0.0, 0.0, -1.0), "VECTOR", "CAMERA", "WORLD")
 
 
 def texture_call(key: MaterialKey, groups: Groups):

@@ -12,7 +12,7 @@ from ..core.lighting import MaterialKey
 from ..core.plan import FRAGMENT, material_program
 from ..core.sockets import S
 from .emit import emit
-from .graph import Graph
+from .graph import Graph, Number
 
 VERTEX_MODELS = ("SMOOTH", "FLAT")
 FRONT = "ff_vertex_colour"
@@ -37,9 +37,10 @@ def emit_material(g: Graph, key: MaterialKey, sources, gated, groups) -> None:
     (``core.plan``) fed by the corner colour attribute (the back one on
     back faces with two-sided lighting, picked by Backfacing) and, where
     it is kept apart, the specular one; the texture environment per pixel."""
-    from .material import texture_call
+    from .material import texture_call, viewer_feeds
     from .outputs import output_emission
-    geometry = g.node("ShaderNodeNewGeometry", "Geometry") if key.two_sided else None
+    fog = key.fog != "NONE"
+    geometry = g.node("ShaderNodeNewGeometry", "Geometry") if key.two_sided or fog else None
 
     def read(front_name: str, back_name: str, label: str):
         front = g.node("ShaderNodeAttribute", label, attribute_type="GEOMETRY", attribute_name=front_name)
@@ -54,4 +55,10 @@ def emit_material(g: Graph, key: MaterialKey, sources, gated, groups) -> None:
     if key.separate_specular:
         feeds[S.VERTEX_SPECULAR] = read(FRONT_SPECULAR, BACK_SPECULAR, "Vertex Specular")
     program = material_program(key, FRAGMENT).program
+    for item in program.inputs:
+        if item.number is not None:
+            feeds[item.name] = Number(*item.number)
+    if fog:  # the fog coordinate of the point itself: |z_eye| interpolates exactly
+        feeds[S.POSITION] = geometry.outputs["Position"]
+        viewer_feeds(g, program, feeds)
     output_emission(g, emit(g, program, feeds, texture_call(key, groups)))

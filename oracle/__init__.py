@@ -128,7 +128,35 @@ def shade(position: np.ndarray, normal: np.ndarray, backfacing: np.ndarray,
     primary, secondary, ambiguous = light_terms(position, normal, backfacing, material, lights, scene,
                                                 camera_matrix, colour)
     result = texture_environment(primary, secondary, material.texture_mode, texture, scene)
-    return Shading(colour=result, ambiguous=ambiguous)
+    return Shading(colour=fog(result, position, scene, camera_matrix), ambiguous=ambiguous)
+
+
+def fog(colour: np.ndarray, position: np.ndarray, scene, camera_matrix: np.ndarray) -> np.ndarray:
+    """GL's fog (GL 2.1 section 3.10) after the colour sum: f C + (1 - f) C_f,
+    f = (e - c) / (e - s) (LINEAR; 1 / (e - s) read as 1 where s = e, as
+    Mesa does), exp(-d c) (EXP), exp(-(d c)^2) (EXP2), clamped to [0, 1];
+    c = |z_eye| (DEPTH) or the distance to the camera (RADIAL).  A scene
+    without fog settings (or mode NONE) leaves the colour as it is."""
+    mode = getattr(scene, "fog_mode", "NONE")
+    if mode not in ("LINEAR", "EXP", "EXP2"):
+        return colour
+    cam = np.asarray(camera_matrix, float)
+    offset = np.asarray(position, float) - cam[:3, 3]
+    if getattr(scene, "fog_coordinate", "DEPTH") == "RADIAL":
+        c = np.linalg.norm(offset, axis=-1)
+    else:
+        c = np.abs(_dot(offset, normalize(cam[:3, 2])))
+    density = max(float(scene.fog_density), 0.0) if np.isfinite(scene.fog_density) else 1.0
+    start = float(scene.fog_start) if np.isfinite(scene.fog_start) else 0.0
+    end = float(scene.fog_end) if np.isfinite(scene.fog_end) else 1.0
+    if mode == "LINEAR":
+        f = (end - c) * (1.0 if end == start else 1.0 / (end - start))
+    elif mode == "EXP":
+        f = np.exp(-density * c)
+    else:
+        f = np.exp(-(density * c) ** 2)
+    f = np.clip(f, 0.0, 1.0)[:, None]
+    return f * np.asarray(colour, float) + (1.0 - f) * np.asarray(scene.fog_color, float)
 
 
 def light_terms(position: np.ndarray, normal: np.ndarray, backfacing: np.ndarray,

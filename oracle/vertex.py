@@ -23,7 +23,7 @@ from typing import Sequence
 
 import numpy as np
 
-from . import Camera, Mesh, Shading, cast_camera_rays, light_terms, shade, texture_environment
+from . import Camera, Mesh, Shading, cast_camera_rays, fog, light_terms, shade, texture_environment
 
 
 def separate_specular(material, scene) -> bool:
@@ -119,8 +119,12 @@ def shade_vertex(vmesh: VertexMesh, triangle: np.ndarray, weights: np.ndarray, b
         primary = np.einsum("nk,nkc->nc", w, np.where(back3, c.back, c.front).reshape(-1, 3, 3))
         secondary = np.einsum("nk,nkc->nc", w, np.where(back3, c.back_specular, c.front_specular).reshape(-1, 3, 3))
         ambiguous = c.ambiguous.reshape(-1, 3).any(axis=1)
-    return Shading(colour=texture_environment(primary, secondary, material.texture_mode, texture, scene),
-                   ambiguous=ambiguous)
+    # fog per fragment: |z_eye| is linear in the position, so GL's per-vertex
+    # coordinate interpolates to the fragment's own (the radial one is taken
+    # per fragment too)
+    points = np.einsum("nk,nkc->nc", np.asarray(weights, float), vmesh.triangles[triangle].reshape(-1, 3, 3))
+    colour = texture_environment(primary, secondary, material.texture_mode, texture, scene)
+    return Shading(colour=fog(colour, points, scene, camera_matrix), ambiguous=ambiguous)
 
 
 def barycentric(triangles: np.ndarray, points: np.ndarray) -> np.ndarray:

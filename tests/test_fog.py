@@ -1,0 +1,108 @@
+"""Fog (OpenGL 2.1 section 3.10) after the colour sum: the plan against GL's
+formulas at the exact edges, Cycles' node trees and OSL shader against the
+oracle per pixel, per-vertex lighting's fog per fragment, a keyframed fog
+rendered with no sync, and a fogless material without one node more."""
+
+import math
+
+import bpy
+import numpy as np
+import pytest
+
+from devtools import harness, scenes
+
+AOV_TOLERANCE = 1e-4
+
+
+def fog_scene(scene, mode, coordinate="DEPTH", size=40, **fog):
+    """The startup-like lit sphere with the scene's fog set (GL's defaults
+    but the ones given)."""
+    scenes.add_camera(scene, location=(0.5, -6.0, 1.0), lens=45)
+    mat = scenes.ff_material("Surface", model="BLINN_PHONG", ambient=(0.2, 0.15, 0.1), diffuse=(0.8, 0.5, 0.3),
+                             specular=(0.9, 0.9, 0.9), shininess=24.0, emission=(0.02, 0.0, 0.03))
+    sphere = scenes.add_sphere(scene, mat, segments=24, rings=12)
+    scenes.add_light(scene, "POINT", location=(2.0, -2.5, 1.5), name="Point", ambient=(0.1, 0.1, 0.1))
+    scenes.add_light(scene, "SUN", location=(0.0, -3.0, 3.0), name="Sun", color=(0.4, 0.4, 0.3))
+    ff = scene.fixed_function
+    ff.fog_mode, ff.fog_coordinate = mode, coordinate
+    ff.fog_color = fog.pop("color", (0.3, 0.45, 0.6))
+    for name, value in fog.items():
+        setattr(ff, "fog_" + name, value)
+    harness.configure_exact_render(scene, size, size)
+    return mat, sphere
+
+
+def check(result):
+    assert result["covered"] > 150
+    assert result["ambiguous"] < 0.05 * result["covered"]
+    assert result["aov_max"] <= AOV_TOLERANCE, result["aov_max"]
+
+
+# The sphere (radius 1) is 5 to 7 from the camera along its axis.
+CASES = [("LINEAR", "DEPTH", dict(start=4.5, end=7.5)), ("LINEAR", "RADIAL", dict(start=5.0, end=7.0)),
+         ("EXP", "DEPTH", dict(density=0.25)), ("EXP2", "RADIAL", dict(density=0.2))]
+
+
+@pytest.mark.parametrize("mode, coordinate, fog", CASES)
+def test_fog_in_cycles_matches_the_oracle(scene, compare, mode, coordinate, fog):
+    fog_scene(scene, mode, coordinate, **fog)
+    result = compare(scene, raycast=False)
+    print(f"{mode} {coordinate}: aov {result['aov_max']:.2e}")
+    check(result)
+    image = result["image"][..., :3][result["image"][..., 3] > 0.5]
+    assert np.ptp(image, axis=0).max() > 0.05  # fogged, not flat fog colour
+
+
+def test_fog_edges_start_equals_end_and_density_zero(scene, compare):
+    """s = e: Mesa's scale 1, f = clamp(e - c), no NaN; the end inside the
+    sphere, so both f = 0 and f = 1 and the edge between render."""
+    fog_scene(scene, "LINEAR", start=5.5, end=5.5)
+    result = compare(scene, raycast=False)
+    check(result)
+    covered = result["image"][..., 3] > 0.5
+    fogged = np.all(np.abs(result["image"][..., :3] - (0.3, 0.45, 0.6)) < 1e-5, axis=-1) & covered
+    assert 0 < fogged.sum() < covered.sum()
+    scene.fixed_function.fog_mode = "EXP"
+    scene.fixed_function.fog_density = 0.0
+    foggy = compare(scene, raycast=False)
+    check(foggy)
+    scene.fixed_function.fog_mode = "NONE"
+    clear = compare(scene, raycast=False)
+    assert np.abs(foggy["image"] - clear["image"]).max() < 1e-6  # density 0: no fog at all
+
+
+def test_fogless_materials_get_no_node_more(scene):
+    from bl_ext.user_default.fixed_function.nodes import tags
+    mat, _sphere = fog_scene(scene, "NONE")
+    bpy.ops.fixed_function.sync()
+    count = len(tags.generated_nodes(mat.node_tree))
+    key = mat["_ff_key"]
+    scene.fixed_function.fog_mode = "LINEAR"
+    assert len(tags.generated_nodes(mat.node_tree)) > count
+    scene.fixed_function.fog_mode = "NONE"
+    assert len(tags.generated_nodes(mat.node_tree)) == count and mat["_ff_key"] == key
+
+
+@pytest.mark.parametrize("shade_model", ["SMOOTH", "FLAT"])
+def test_per_vertex_fog_per_fragment(scene, tmp_path, shade_model):
+    from devtools import vertex_adapter
+    mat, _sphere = fog_scene(scene, "LINEAR", size=48, start=4.5, end=7.5)
+    mat.fixed_function.shade_model = shade_model
+    result = vertex_adapter.measure(scene, tmp_path / "v.exr")
+    print(f"{shade_model}: corners {result['corner_max']:.1e}, render {result['render_max']:.1e}")
+    assert result["render_max"] <= AOV_TOLERANCE
+
+
+def test_keyframed_fog_renders_with_no_sync(assert_frames_exact):
+    """Blender's startup scene with a keyframed Linear fog: its numbers are
+    driven, so every frame renders its own fog with no sync between."""
+    from devtools.scenes import startup
+    scene = startup()
+    bpy.data.materials["Material"].fixed_function.enabled = True
+    ff = scene.fixed_function
+    ff.fog_mode = "LINEAR"
+    for frame, (start, end, colour) in ((1, (5.0, 12.0, (0.3, 0.45, 0.6))), (3, (8.0, 8.0, (0.9, 0.2, 0.1)))):
+        ff.fog_start, ff.fog_end, ff.fog_color = start, end, colour
+        for name in ("fog_start", "fog_end", "fog_color"):
+            ff.keyframe_insert(name, frame=frame)
+    assert_frames_exact(scene)
