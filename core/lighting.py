@@ -324,10 +324,22 @@ def fog_fields(scene: SceneParams) -> dict[str, str]:
     return {"fog": scene.fog, "fog_coordinate": coordinate}
 
 
+#: GL_LINEAR fog's scale where start = end (GL divides by zero there):
+#: large enough that f = clamp((end - c) scale) is the limit of GL's ramp
+#: as start approaches end, a step (1 nearer than end, 0 from end on), and
+#: finite in float32, so no NaN anywhere.  Mesa has two answers of its
+#: own: swrast's scale 1 (f = clamp(end - c)) and llvmpipe's
+#: f = clamp(c - end), fog complete in front of the end and none behind.
+FOG_STEP_SCALE = 1e30
+
+
 def fog_scale(start: float, end: float) -> float:
-    """GL_LINEAR fog's 1 / (end - start), or 1 where start = end (Mesa's
-    value there: f = clamp(end - c), no division by zero)."""
-    return 1.0 if end == start else 1.0 / (end - start)
+    """GL_LINEAR fog's 1 / (end - start), :data:`FOG_STEP_SCALE` where
+    start = end (or the quotient is not finite)."""
+    if end == start:
+        return FOG_STEP_SCALE
+    scale = 1.0 / (end - start)
+    return scale if math.isfinite(scale) and abs(scale) <= FOG_STEP_SCALE else math.copysign(FOG_STEP_SCALE, scale)
 
 
 def fog_factor(mode: str, c: np.ndarray, density: float, start: float, end: float) -> np.ndarray:

@@ -249,6 +249,7 @@ def render(context: Context, scene: MesaScene) -> tuple[np.ndarray, np.ndarray, 
     GL.glLightModeli(GL.GL_LIGHT_MODEL_COLOR_CONTROL, GL.GL_SEPARATE_SPECULAR_COLOR if params.separate_specular
                      else GL.GL_SINGLE_COLOR)
     (GL.glEnable if params.separate_specular else GL.glDisable)(GL.GL_COLOR_SUM)
+    _fog(params)
     # GL 2.1's framebuffers held [0, 1]: a float one clamps only when asked
     clamp = GL.GL_TRUE if params.clamp else GL.GL_FALSE
     GL.glClampColor(GL.GL_CLAMP_FRAGMENT_COLOR, clamp)
@@ -264,6 +265,7 @@ def render(context: Context, scene: MesaScene) -> tuple[np.ndarray, np.ndarray, 
     image = context.read()
     GL.glClear(GL.GL_COLOR_BUFFER_BIT | GL.GL_DEPTH_BUFFER_BIT)
     GL.glDisable(GL.GL_LIGHTING)
+    GL.glDisable(GL.GL_FOG)
     GL.glDisable(GL.GL_COLOR_MATERIAL)
     GL.glShadeModel(GL.GL_FLAT)
     counter, primitives = 0, []
@@ -278,6 +280,27 @@ def render(context: Context, scene: MesaScene) -> tuple[np.ndarray, np.ndarray, 
     ids = np.rint(context.read()[..., 0].astype(np.float64) * ID_SCALE).astype(np.int64) - 1
     context.done()
     return image, ids, primitives, seconds
+
+
+def _fog(params) -> None:
+    """GL_FOG as the scene sets it: its mode, colour, density, start and
+    end, the coordinate Mesa's default (|z_eye|, GL_FRAGMENT_DEPTH), the
+    factor per fragment (GL_NICEST); disabled for mode NONE."""
+    from OpenGL import GL
+    mode = getattr(params, "fog", "NONE")
+    if mode == "NONE":
+        GL.glDisable(GL.GL_FOG)
+        return
+    if getattr(params, "fog_coordinate", "DEPTH") != "DEPTH":
+        raise ValueError("Mesa's pipeline here draws the DEPTH fog coordinate only")
+    GL.glEnable(GL.GL_FOG)
+    GL.glFogi(GL.GL_FOG_MODE, {"LINEAR": GL.GL_LINEAR, "EXP": GL.GL_EXP, "EXP2": GL.GL_EXP2}[mode])
+    GL.glFogfv(GL.GL_FOG_COLOR, (*params.fog_color, 1.0))
+    GL.glFogf(GL.GL_FOG_DENSITY, params.fog_density)
+    GL.glFogf(GL.GL_FOG_START, params.fog_start)
+    GL.glFogf(GL.GL_FOG_END, params.fog_end)
+    GL.glFogi(GL.GL_FOG_COORDINATE_SOURCE, GL.GL_FRAGMENT_DEPTH)
+    GL.glHint(GL.GL_FOG_HINT, GL.GL_NICEST)
 
 
 def _draw(faces: list[Face], shade_model: str, lit: bool, first_id: int = 0) -> int:

@@ -18,7 +18,7 @@ from typing import Sequence
 
 import bpy
 
-from ..core.lighting import COLOR_MATERIAL, LightParams, MaterialKey, MaterialParams, SceneParams, finite
+from ..core.lighting import COLOR_MATERIAL, FOG_STEP_SCALE, LightParams, MaterialKey, MaterialParams, SceneParams, finite
 from ..core.plan import BASE, FOG_SLOTS, base_numbers, chains, fog_numbers, numbers, tracked_slot
 from ..core.sockets import S
 from .graph import holds, set_vector
@@ -172,8 +172,9 @@ def _driven_fog(key: MaterialKey, scene: SceneParams) -> Values:
     if key.fog == "LINEAR":
         start, end = var("s", "fog_start", scene.fog_start), var("e", "fog_end", scene.fog_end)
         driven[slot[S.FOG_END]] = Driven("e", (end,), constants[slot[S.FOG_END]])
-        # Mesa's scale: 1 where start = end (no division by zero)
-        driven[slot[S.FOG_SCALE]] = Driven("1/(e-s) if e!=s else 1", (end, start), constants[slot[S.FOG_SCALE]])
+        # start = end: the step's scale (core.lighting.FOG_STEP_SCALE), no division by zero
+        driven[slot[S.FOG_SCALE]] = Driven(f"1/(e-s) if e!=s else {FOG_STEP_SCALE:g}", (end, start),
+                                           constants[slot[S.FOG_SCALE]])
     else:
         driven[slot[S.FOG_DENSITY]] = Driven("max(d,0)", (var("d", "fog_density", scene.fog_density),),
                                              constants[slot[S.FOG_DENSITY]])

@@ -150,7 +150,9 @@ def fog(colour: np.ndarray, position: np.ndarray, scene, camera_matrix: np.ndarr
     start = float(scene.fog_start) if np.isfinite(scene.fog_start) else 0.0
     end = float(scene.fog_end) if np.isfinite(scene.fog_end) else 1.0
     if mode == "LINEAR":
-        f = (end - c) * (1.0 if end == start else 1.0 / (end - start))
+        # start = end: the limit of GL's ramp, a step at the end (the
+        # add-on's scale there is 1e30)
+        f = (end - c) * (1e30 if end == start else 1.0 / (end - start))
     elif mode == "EXP":
         f = np.exp(-density * c)
     else:

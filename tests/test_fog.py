@@ -54,14 +54,15 @@ def test_fog_in_cycles_matches_the_oracle(scene, compare, mode, coordinate, fog)
 
 
 def test_fog_edges_start_equals_end_and_density_zero(scene, compare):
-    """s = e: Mesa's scale 1, f = clamp(e - c), no NaN; the end inside the
-    sphere, so both f = 0 and f = 1 and the edge between render."""
+    """s = e: the limit of GL's ramp, a step at the end, no NaN; the end
+    inside the sphere, so both f = 0 and f = 1 render."""
     fog_scene(scene, "LINEAR", start=5.5, end=5.5)
     result = compare(scene, raycast=False)
     check(result)
     covered = result["image"][..., 3] > 0.5
     fogged = np.all(np.abs(result["image"][..., :3] - (0.3, 0.45, 0.6)) < 1e-5, axis=-1) & covered
-    assert 0 < fogged.sum() < covered.sum()
+    clear = np.any(np.abs(result["image"][..., :3] - (0.3, 0.45, 0.6)) > 1e-3, axis=-1) & covered
+    assert fogged.sum() > 20 and clear.sum() > 20 and (fogged | clear).sum() >= covered.sum() - 2 * 48
     scene.fixed_function.fog_mode = "EXP"
     scene.fixed_function.fog_density = 0.0
     foggy = compare(scene, raycast=False)
@@ -106,3 +107,45 @@ def test_keyframed_fog_renders_with_no_sync(assert_frames_exact):
         for name in ("fog_start", "fog_end", "fog_color"):
             ff.keyframe_insert(name, frame=frame)
     assert_frames_exact(scene)
+
+
+# --------------------------------------------------------------------------
+# The render engine: the fog in the GLSL the plan's codegen writes
+
+
+def _engine_scene(shade_model, mode, coordinate="DEPTH", **fog):
+    scene = harness.new_scene()
+    fog_scene(scene, mode, coordinate, **fog)
+    bpy.data.materials["Surface"].fixed_function.shade_model = shade_model
+    scene.render.resolution_x, scene.render.resolution_y = 120, 90
+    harness.configure_exact_render(scene, 120, 90)
+    return scene
+
+
+ENGINE_CASES = CASES + [("LINEAR", "DEPTH", dict(start=5.5, end=5.5)), ("EXP", "DEPTH", dict(density=0.0))]
+
+
+@pytest.mark.parametrize("mode, coordinate, fog", ENGINE_CASES)
+def test_engine_fog_per_pixel_is_the_oracle(ff, tmp_path, mode, coordinate, fog):
+    from devtools import engine_check
+    scene = _engine_scene("PIXEL", mode, coordinate, **fog)
+    image, passes, _seconds = engine_check.render(scene, tmp_path / "engine.exr")
+    errors = engine_check.oracle_errors(scene, image, passes)
+    print(f"engine {mode} {coordinate} {fog}: max {errors['max']:.2e} over {errors['interior']} interior pixels")
+    assert errors["finite"] and errors["interior"] > 1000
+    assert errors["max"] <= AOV_TOLERANCE
+
+
+@pytest.mark.parametrize("shade_model", ["SMOOTH", "FLAT"])
+@pytest.mark.parametrize("mode, fog", [("LINEAR", dict(start=4.5, end=7.5)), ("EXP", dict(density=0.25)),
+                                       ("EXP2", dict(density=0.2)), ("LINEAR", dict(start=6.5, end=4.5))])
+def test_engine_per_vertex_fog_is_mesas(ff, tmp_path, shade_model, mode, fog):
+    from devtools import engine_check, mesa_pipeline
+    if mesa_pipeline.available() is not None:
+        pytest.skip(mesa_pipeline.available())
+    scene = _engine_scene(shade_model, mode, **fog)
+    image, _passes, _seconds = engine_check.render(scene, tmp_path / "engine.exr")
+    errors = engine_check.mesa_errors(scene, image, mesa_pipeline.context(120, 90))
+    print(f"engine {shade_model} {mode} {fog}: max {errors['max']:.2e} over {errors['interior']} interior pixels")
+    assert errors["interior"] > (1000 if shade_model == "SMOOTH" else 500)
+    assert errors["max"] <= 1e-5
