@@ -57,7 +57,7 @@ class FixedFunctionScene(bpy.types.PropertyGroup):
                                     description="GL_SEPARATE_SPECULAR_COLOR: add the specular terms after "
                                                 "texturing, so highlights stay white on dark textures "
                                                 "(GL_LIGHT_MODEL_COLOR_CONTROL)")
-    fog_mode: EnumProperty(name="Fog", items=[
+    fog_mode: EnumProperty(name="Fog Mode", items=[
         ("NONE", "None", "No fog (GL_FOG disabled)"),
         ("LINEAR", "Linear", "GL_LINEAR: f = (End - c) / (End - Start); Start = End gives f = End - c"),
         ("EXP", "Exp", "GL_EXP: f = exp(-Density c)"),
@@ -66,13 +66,13 @@ class FixedFunctionScene(bpy.types.PropertyGroup):
         description="GL_FOG_MODE: blend the colour toward the fog colour with the eye distance c: "
                     "f C + (1 - f) Fog Colour, f clamped to [0, 1], alpha unchanged")
     fog_color: _colour("Fog Colour", 0.0, "GL_FOG_COLOR: the colour a fragment fades to")
-    fog_density: FloatProperty(name="Density", default=1.0, min=0.0, soft_max=10.0, precision=4, update=_resync,
+    fog_density: FloatProperty(name="Fog Density", default=1.0, min=0.0, soft_max=10.0, precision=4, update=_resync,
                                description="GL_FOG_DENSITY, of the Exp and Exp2 modes (0: no fog)")
-    fog_start: FloatProperty(name="Start", default=0.0, precision=4, update=_resync, unit="LENGTH",
+    fog_start: FloatProperty(name="Fog Start", default=0.0, precision=4, update=_resync, unit="LENGTH",
                              description="GL_FOG_START: where Linear fog begins (f = 1)")
-    fog_end: FloatProperty(name="End", default=1.0, precision=4, update=_resync, unit="LENGTH",
+    fog_end: FloatProperty(name="Fog End", default=1.0, precision=4, update=_resync, unit="LENGTH",
                            description="GL_FOG_END: where Linear fog is complete (f = 0)")
-    fog_coordinate: EnumProperty(name="Coordinate", items=[
+    fog_coordinate: EnumProperty(name="Fog Coordinate", items=[
         ("DEPTH", "Depth", "c = |z_eye|, the distance along the camera's axis (what Mesa computes by default)"),
         ("RADIAL", "Radial", "c = the distance to the camera (NV_fog_distance's GL_EYE_RADIAL_NV)"),
     ], default="DEPTH", update=_resync, description="The eye distance c the fog factor reads")

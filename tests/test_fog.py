@@ -78,9 +78,14 @@ def test_fogless_materials_get_no_node_more(scene):
     bpy.ops.fixed_function.sync()
     count = len(tags.generated_nodes(mat.node_tree))
     key = mat["_ff_key"]
-    scene.fixed_function.fog_mode = "LINEAR"
-    assert len(tags.generated_nodes(mat.node_tree)) > count
-    scene.fixed_function.fog_mode = "NONE"
+    added = {}
+    for mode, coordinate in (("LINEAR", "DEPTH"), ("LINEAR", "RADIAL"), ("EXP", "DEPTH"), ("EXP2", "DEPTH")):
+        scene.fixed_function.fog_mode, scene.fixed_function.fog_coordinate = mode, coordinate
+        added[mode, coordinate] = len(tags.generated_nodes(mat.node_tree)) - count
+    print(added)
+    # what the settings page says each costs (a specular material: its view axis is there already)
+    assert added == {("LINEAR", "DEPTH"): 12, ("LINEAR", "RADIAL"): 10, ("EXP", "DEPTH"): 11, ("EXP2", "DEPTH"): 12}
+    scene.fixed_function.fog_mode, scene.fixed_function.fog_coordinate = "NONE", "DEPTH"
     assert len(tags.generated_nodes(mat.node_tree)) == count and mat["_ff_key"] == key
 
 
