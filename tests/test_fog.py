@@ -154,3 +154,30 @@ def test_engine_per_vertex_fog_is_mesas(ff, tmp_path, shade_model, mode, fog):
     print(f"engine {shade_model} {mode} {fog}: max {errors['max']:.2e} over {errors['interior']} interior pixels")
     assert errors["interior"] > (1000 if shade_model == "SMOOTH" else 500)
     assert errors["max"] <= 1e-5
+
+
+@pytest.mark.slow
+def test_eevee_fog_within_its_bound(scene, compare):
+    from devtools.compare import BOUNDS
+    fog_scene(scene, "EXP2", "DEPTH", density=0.2)
+    harness.configure_exact_render(scene, 40, 40, engine="EEVEE")
+    scene.render.use_high_quality_normals = True
+    result = compare(scene, raycast=False)
+    print(f"EEVEE fog: renderer {result['aov_interior_max']:.2e}")
+    assert result["covered"] > 150 and result["aov_interior_max"] <= BOUNDS["EEVEE"]
+
+
+def test_non_finite_fog_settings_read_as_gl_defaults(scene, compare, tmp_path):
+    """NaN and Inf set through the Python API: read as GL's defaults (start
+    0, end 1, density 1), never a NaN in a render, in Cycles and the engine."""
+    from devtools import engine_check
+    from bl_ext.user_default.fixed_function.addon import scene_state
+    fog_scene(scene, "LINEAR", start=4.5, end=7.5)
+    ff = scene.fixed_function
+    ff.fog_start, ff.fog_end, ff.fog_density = math.nan, math.inf, math.nan
+    params = scene_state.scene_params(scene)
+    assert all(math.isfinite(v) for v in (params.fog_start, params.fog_end, params.fog_density))
+    check(compare(scene, raycast=False))
+    image, passes, _seconds = engine_check.render(scene, tmp_path / "engine.exr")
+    errors = engine_check.oracle_errors(scene, image, passes)
+    assert errors["finite"] and errors["max"] <= AOV_TOLERANCE
