@@ -64,6 +64,9 @@ class MATERIAL_PT_fixed_function(_PropertiesPanel, bpy.types.Panel):
                     col.prop_search(ff, "color_attribute", mesh, "color_attributes", text="Color Attribute")
                 else:
                     _draw_props(col, ff, ("color_attribute",))
+        _draw_props(layout, ff, ("alpha", "alpha_test"))
+        if ff.alpha_test not in ("NONE", "NEVER", "ALWAYS"):
+            _draw_props(layout, ff, ("alpha_reference",))
         _draw_props(layout, ff, ("texture_mode",))
         if ff.texture_mode != "NONE":
             layout.label(text="Link a texture into the generated Texture node's inputs", icon="TEXTURE")

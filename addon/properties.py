@@ -117,6 +117,19 @@ TEXTURE_MODE_ITEMS = [
 ]
 
 
+ALPHA_TEST_ITEMS = [
+    ("NONE", "None", "No alpha test (GL_ALPHA_TEST disabled): every fragment is drawn"),
+    ("NEVER", "Never", "GL_NEVER: every fragment is discarded"),
+    ("LESS", "Less", "GL_LESS: drawn where alpha < reference"),
+    ("EQUAL", "Equal", "GL_EQUAL: drawn where alpha = reference"),
+    ("LEQUAL", "Less or Equal", "GL_LEQUAL: drawn where alpha <= reference"),
+    ("GREATER", "Greater", "GL_GREATER: drawn where alpha > reference"),
+    ("NOTEQUAL", "Not Equal", "GL_NOTEQUAL: drawn where alpha differs from the reference"),
+    ("GEQUAL", "Greater or Equal", "GL_GEQUAL: drawn where alpha >= reference (glTF's MASK at its cutoff)"),
+    ("ALWAYS", "Always", "GL_ALWAYS: every fragment is drawn"),
+]
+
+
 class FixedFunctionMaterial(bpy.types.PropertyGroup):
     enabled: BoolProperty(name="Fixed Function", default=False, update=_resync,
                           description="Light this material with fixed-function lighting "
@@ -140,6 +153,14 @@ class FixedFunctionMaterial(bpy.types.PropertyGroup):
     color_attribute: StringProperty(name="Color Attribute", default="", update=_resync,
                                     description="The colour attribute's name; empty: the mesh's default "
                                                 "(render) colour attribute")
+    alpha: FloatProperty(name="Alpha", default=1.0, min=0.0, max=1.0, update=_resync,
+                         description="The diffuse colour's alpha (GL_DIFFUSE's fourth value): the lit fragment's "
+                                     "alpha, which the Alpha Test reads")
+    alpha_test: EnumProperty(name="Alpha Test", items=ALPHA_TEST_ITEMS, default="NONE", update=_resync,
+                             description="glAlphaFunc: discard the fragments whose alpha fails this comparison "
+                                         "with the reference (GL_ALPHA_TEST); what is behind shows through")
+    alpha_reference: FloatProperty(name="Alpha Reference", default=0.0, min=0.0, max=1.0, update=_resync,
+                                   description="glAlphaFunc's reference value, in [0, 1]")
     texture_mode: EnumProperty(name="Texture", items=TEXTURE_MODE_ITEMS, default="NONE", update=_resync,
                                description="GL_TEXTURE_ENV_MODE: how the texture linked into the generated "
                                            "Texture node combines with the lit colour")

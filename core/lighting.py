@@ -41,6 +41,8 @@ TEXTURE_MODES = ("NONE", "MODULATE", "REPLACE", "DECAL", "ADD")
 #: coordinate: |z_eye| (what Mesa computes by default) or the radial eye
 #: distance (NV_fog_distance's GL_EYE_RADIAL_NV).
 FOG_MODES = ("NONE", "LINEAR", "EXP", "EXP2")
+#: glAlphaFunc (GL 2.1 section 4.1.4), "NONE" for the test disabled.
+ALPHA_TESTS = ("NONE", "NEVER", "LESS", "EQUAL", "LEQUAL", "GREATER", "NOTEQUAL", "GEQUAL", "ALWAYS")
 FOG_COORDINATES = ("DEPTH", "RADIAL")
 
 #: Smallest attenuation denominator: kc + kl*d + kq*d^2 is floored here, so
@@ -144,6 +146,17 @@ class MaterialParams:
     color_source: str = "ATTRIBUTE"  # of COLOR_SOURCES
     color_attribute: str = ""  # "" is the mesh's default (render) colour attribute
     texture_mode: str = "NONE"  # of TEXTURE_MODES
+    #: the diffuse colour's alpha, the lit fragment's alpha (in [0, 1])
+    alpha: float = 1.0
+    alpha_test: str = "NONE"  # of ALPHA_TESTS
+    alpha_reference: float = 0.0  # clamped to [0, 1] as GL clamps it
+    alpha_animated: bool = False  # the alpha or the reference is keyframed: both are driven
+
+    @property
+    def alpha_function(self) -> str:
+        """The alpha test that decides anything: "NONE" for none, an
+        unknown one, or ALWAYS (which passes every fragment)."""
+        return self.alpha_test if self.alpha_test in ALPHA_TESTS[1:-1] else "NONE"
 
     @property
     def tracked(self) -> tuple[str, ...]:
@@ -227,6 +240,8 @@ class MaterialKey:
     #: and "DEPTH" where there is no fog, so a fogless key is as it was
     fog: str = "NONE"
     fog_coordinate: str = "DEPTH"
+    #: the alpha test's function (``ALPHA_TESTS``; "NONE" without one)
+    alpha_test: str = "NONE"
 
     @property
     def needs_normal(self) -> bool:
@@ -277,7 +292,8 @@ def material_key(material: MaterialParams, lights: Sequence[LightParams],
     implementation would run."""
     texture = material.texture_mode if material.texture_mode in TEXTURE_MODES else "NONE"
     colour = dict(color_material=material.color_material if material.tracked else "NONE",
-                  colour_source=material.colour_source, texture=texture, **fog_fields(scene))
+                  colour_source=material.colour_source, texture=texture, **fog_fields(scene),
+                  **({"alpha_test": material.alpha_function} if material.alpha_function != "NONE" else {}))
     if not specialize:
         model = material.model if material.model != "LAMBERT" else "BLINN_PHONG"
         return MaterialKey(
@@ -313,6 +329,15 @@ def material_key(material: MaterialParams, lights: Sequence[LightParams],
         separate_specular=scene.separate_specular and texture != "NONE" and any(lk.specular for lk in light_keys),
         **colour,
     )
+
+
+def alpha_passes(function: str, alpha, reference: float):
+    """Whether ``alpha`` passes GL's alpha test ``function`` against
+    ``reference`` (both clamped to [0, 1] already); NONE and ALWAYS pass."""
+    alpha = np.asarray(alpha, float)
+    return {"NEVER": np.zeros_like(alpha, bool), "LESS": alpha < reference, "EQUAL": alpha == reference,
+            "LEQUAL": alpha <= reference, "GREATER": alpha > reference, "NOTEQUAL": alpha != reference,
+            "GEQUAL": alpha >= reference}.get(function, np.ones_like(alpha, bool))
 
 
 def fog_fields(scene: SceneParams) -> dict[str, str]:

@@ -480,7 +480,7 @@ def _material_program(key: MaterialKey, stage: str, gated: tuple[bool, ...], sid
         result = clamp(total) if key.texture != "NONE" or key.separate_specular else total
         if key.fog != "NONE":
             result = fogged(b, key, result, b.input(S.POSITION, VECTOR, "surface"))
-        return MaterialProgram(key, stage, b.program(result))
+        return MaterialProgram(key, stage, _with_test(b, key, result))
 
     position = b.input(S.POSITION, VECTOR, "surface")
     normal = b.input(S.NORMAL, VECTOR, "surface") if key.needs_normal else None
@@ -542,7 +542,34 @@ def _material_program(key: MaterialKey, stage: str, gated: tuple[bool, ...], sid
     total = clamp(total)
     if key.fog != "NONE":
         total = fogged(b, key, total, position)
-    return MaterialProgram(key, stage, b.program(total), tuple(calls))
+    return MaterialProgram(key, stage, _with_test(b, key, total), tuple(calls))
+
+
+ALPHA = "Alpha"
+
+
+def _with_test(b: Builder, key: MaterialKey, colour: Arg) -> Program:
+    """The program giving ``colour`` and, with an alpha test, ``Pass``
+    (:func:`alpha_test`)."""
+    if key.alpha_test == "NONE":
+        return b.program(colour)
+    return b.outputs([(S.COLOR, colour), (S.PASS, alpha_test(b, key))])
+
+
+def alpha_test(b: Builder, key: MaterialKey) -> Arg:
+    """1 where the fragment's alpha passes GL's alpha test (GL 2.1 section
+    4.1.4), else 0.  The alpha is the material's diffuse alpha; both it and
+    the reference are numbers in [0, 1] of one node, (Alpha, 1) and minus
+    the reference (Alpha, 2), so the test reads d = alpha - reference,
+    which is 0 exactly where they are equal."""
+    if key.alpha_test == "NEVER":
+        return 0.0
+    d = b.op("madd", 1.0, b.number(ALPHA, 1, FLOAT), b.number(ALPHA, 2, FLOAT))
+    if key.alpha_test in ("EQUAL", "NOTEQUAL"):
+        equal = b.op("mul", b.op("ge", d, 0.0), b.op("ge", 0.0, d))
+        return equal if key.alpha_test == "EQUAL" else b.op("sub", 1.0, equal)
+    return {"LESS": lambda: b.op("gt", 0.0, d), "LEQUAL": lambda: b.op("ge", 0.0, d),
+            "GREATER": lambda: b.op("gt", d, 0.0), "GEQUAL": lambda: b.op("ge", d, 0.0)}[key.alpha_test]()
 
 
 #: The slots of the fog's numbers, each the input of the node it feeds
@@ -642,6 +669,8 @@ def numbers(key: MaterialKey, material: MaterialParams, lights: Sequence[LightPa
         values.update(base_numbers(material, scene, tracked))
     if key.fog != "NONE":
         values.update(fog_numbers(key, scene))
+    if key.alpha_test not in ("NONE", "NEVER"):
+        values.update(alpha_numbers(material))
     primary, secondary = chains(key)
     for slot, lk in primary + secondary:
         light = by_name[lk.name]
@@ -665,6 +694,14 @@ def numbers(key: MaterialKey, material: MaterialParams, lights: Sequence[LightPa
             values[(slot, S.COS_CUTOFF)] = float(light.spot_cos_cutoff)
             values[(slot, S.EXPONENT)] = float(light.spot_exponent)
     return values
+
+
+def alpha_numbers(material: MaterialParams) -> Numbers:
+    """The alpha test's numbers: the diffuse alpha and minus the reference,
+    each in [0, 1] (a NaN alpha reads 1, a NaN reference 0)."""
+    alpha = min(max(finite(material.alpha, 1.0), 0.0), 1.0)
+    reference = min(max(finite(material.alpha_reference, 0.0), 0.0), 1.0)
+    return {(ALPHA, 1): alpha, (ALPHA, 2): -reference}
 
 
 def fog_numbers(key: MaterialKey, scene: SceneParams) -> Numbers:

@@ -235,8 +235,11 @@ def _world_normal(normal: str) -> str:
     return f"ff_normalize(mat3({OBJECT_BLOCK[1]}.normal_matrix) * {normal})"
 
 
-def _fragment_end(colour: str) -> list[str]:
-    return [f"    {COLOUR_OUT} = vec4({colour}, 1.0);", f"    {DEPTH_OUT} = v_depth;"]
+def _fragment_end(outputs: Mapping[str, str]) -> list[str]:
+    """The colour and depth written, after the alpha test's discard where
+    the program has one (GL discards a fragment that fails it)."""
+    test = [f"    if ({outputs[S.PASS]} == 0.0) discard;"] if S.PASS in outputs else []
+    return test + [f"    {COLOUR_OUT} = vec4({outputs[S.COLOR]}, 1.0);", f"    {DEPTH_OUT} = v_depth;"]
 
 
 def _per_pixel(key: DrawKey, program: MaterialProgram, block: UniformLayout,
@@ -258,7 +261,7 @@ def _per_pixel(key: DrawKey, program: MaterialProgram, block: UniformLayout,
     if key.material.two_sided:  # GL lights a back face with the flipped normal
         normal = f"    vec3 ff_n = {FACING} ? ff_normalize(v_normal) : -ff_normalize(v_normal);"
     lines, outputs = emit(GLSL, program.program, _only(program, feeds))
-    fragment = [normal, *texture_lines, *lines, *_fragment_end(outputs[S.COLOR])]
+    fragment = [normal, *texture_lines, *lines, *_fragment_end(outputs)]
     return ProgramSource(key, tuple(attributes), tuple(varyings), block, GLSL_PRELUDE + "\n" + _main(vertex),
                          _prelude(key) + _main(fragment), (program,))
 
@@ -299,7 +302,7 @@ def _per_vertex(key: DrawKey, programs, block: UniformLayout, numbers: Mapping[s
     fragment_feeds.update(texture_feeds)
     last = programs[-1]
     lines, outputs = emit(GLSL, last.program, _only(last, fragment_feeds))
-    fragment += texture_lines + lines + _fragment_end(outputs[S.COLOR])
+    fragment += texture_lines + lines + _fragment_end(outputs)
     return ProgramSource(key, tuple(attributes), tuple(varyings), block, GLSL_PRELUDE + "\n" + _main(vertex),
                          _prelude(key) + _main(fragment), tuple(programs))
 

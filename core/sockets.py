@@ -38,3 +38,4 @@ class S:
     FOG_END = "Fog End"
     FOG_SCALE = "Fog Scale"  # LINEAR: 1 / (end - start), 1 where they are equal
     FOG_DENSITY = "Fog Density"
+    PASS = "Pass"  # 1 where the fragment passes the alpha test, 0 where it is discarded

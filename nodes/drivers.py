@@ -19,7 +19,7 @@ from typing import Sequence
 import bpy
 
 from ..core.lighting import COLOR_MATERIAL, FOG_STEP_SCALE, LightParams, MaterialKey, MaterialParams, SceneParams, finite
-from ..core.plan import BASE, FOG_SLOTS, base_numbers, chains, fog_numbers, numbers, tracked_slot
+from ..core.plan import ALPHA, BASE, FOG_SLOTS, base_numbers, chains, fog_numbers, numbers, tracked_slot
 from ..core.sockets import S
 from .graph import holds, set_vector
 
@@ -95,6 +95,12 @@ def material_numbers(key: MaterialKey, material: MaterialParams, lights: Sequenc
         values.update(_driven_base(material, scene, blender_material, tracked))
     if key.fog != "NONE" and scene.fog_varies:
         values.update(_driven_fog(key, scene))
+    if key.alpha_test not in ("NONE", "NEVER") and material.alpha_animated:
+        alpha, reference = values[(ALPHA, 1)], values[(ALPHA, 2)]
+        values[(ALPHA, 1)] = Driven("min(max(a,0),1)", (
+            Variable("a", blender_material, "fixed_function.alpha", alpha),), alpha)
+        values[(ALPHA, 2)] = Driven("-min(max(r,0),1)", (
+            Variable("r", blender_material, "fixed_function.alpha_reference", -reference),), reference)
     primary, secondary = chains(key)
     for slot, lk in primary + secondary:
         light = by_name[lk.name]

@@ -24,7 +24,7 @@ from ..core.lighting import COLOR_MATERIAL, MaterialKey
 from ..core.plan import BASE, COLOR, Program, chains, material_program
 from ..core.sockets import S
 from . import drivers, osl
-from .emit import emit, socket_default
+from .emit import emit_outputs, socket_default
 from .graph import Graph, Number
 from .light_instances import SEQUENTIAL_AFTER, LightSource, ensure_light_instance, light_tag
 from . import outputs
@@ -196,12 +196,13 @@ def _emit(g: Graph, key: MaterialKey, sources: dict[str, LightSource], gated: se
         lights.append(node)
         return {S.COLOR: node.outputs[S.COLOR]}
 
-    total = emit(g, program.program, feeds, call)
+    results = emit_outputs(g, program.program, feeds, call)
+    total = results[S.COLOR]
     script = None
     if use_osl:
         script = osl.emit_script(g, key, lights, [lk.name in gated or sources[lk.name].toggles for lk in key.lights],
                                  BASE_SLOT)
-    outputs.output_emission(g, total, script)
+    outputs.output_emission(g, total, script, results.get(S.PASS))
 
 
 def viewer_feeds(g: Graph, program: Program, feeds: dict) -> None:

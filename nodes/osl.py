@@ -89,7 +89,8 @@ def source(key: MaterialKey, gated: tuple[bool, ...], base_slot: str = "Base") -
         ",\n".join("    " + p for p in params) + ")",
         "{",
         *head, *lines,
-        f"    {OUTPUT} = {outputs[S.COLOR]} * emission();",
+        f"    {OUTPUT} = {outputs[S.COLOR]} * emission();" if S.PASS not in outputs else
+        f"    if ({outputs[S.PASS]} != 0.0) {OUTPUT} = {outputs[S.COLOR]} * emission(); else {OUTPUT} = transparent();",
         "}", ""])
 
 

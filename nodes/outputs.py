@@ -46,21 +46,31 @@ def primary_target(tree: bpy.types.NodeTree) -> str:
     return "CYCLES" if any(n.get(SLOT) == osl.SCRIPT_SLOT for n in generated_nodes(tree)) else "ALL"
 
 
-def output_emission(g: Graph, colour, script: bpy.types.Node | None = None) -> None:
+def output_emission(g: Graph, colour, script: bpy.types.Node | None = None, passes=None) -> None:
     """``colour`` as emission into the generated outputs (Cycles' from the
     OSL ``script`` where there is one).  Blender picks, per engine, an
     output of that exact target over an ALL one, then the active one, then
     the first; only one output per tree is active, so where the artist has
     engine outputs there is one per engine, the contested one made active
-    at the end of the build."""
+    at the end of the build.  With the alpha test's ``passes`` (1 where
+    the fragment passes, 0 where GL discards it) a Transparent BSDF is
+    mixed in where it fails: what is behind shows through."""
     emission = g.node("ShaderNodeEmission", "Emission")
     emission.inputs["Strength"].default_value = 1.0
     g.feed(emission.inputs["Color"], socket_default(COLOR, colour) if isinstance(colour, tuple) else colour)
+    shader = emission.outputs[0]
+    if passes is not None:
+        transparent = g.node("ShaderNodeBsdfTransparent", "Discarded")
+        mix = g.node("ShaderNodeMixShader", "Alpha Test")
+        g.feed(mix.inputs[0], passes)
+        g.feed(mix.inputs[1], transparent.outputs[0])
+        g.feed(mix.inputs[2], shader)
+        shader = mix.outputs[0]
     engines = contested(g.tree)
     for target in ["ALL"] if not engines and script is None else sorted(ENGINE_TARGETS):
         output = g.node("ShaderNodeOutputMaterial", "Output" if target == "ALL" else f"Output {target}")
         output.target = target
-        surface = script.outputs[osl.OUTPUT] if script is not None and target == "CYCLES" else emission.outputs[0]
+        surface = script.outputs[osl.OUTPUT] if script is not None and target == "CYCLES" else shader
         g.feed(output.inputs["Surface"], surface)
 
 

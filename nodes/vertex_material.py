@@ -11,7 +11,7 @@ from dataclasses import replace
 from ..core.lighting import MaterialKey
 from ..core.plan import FRAGMENT, material_program
 from ..core.sockets import S
-from .emit import emit
+from .emit import emit_outputs
 from .graph import Graph, Number
 
 VERTEX_MODELS = ("SMOOTH", "FLAT")
@@ -61,4 +61,5 @@ def emit_material(g: Graph, key: MaterialKey, sources, gated, groups) -> None:
     if fog:  # the fog coordinate of the point itself: |z_eye| interpolates exactly
         feeds[S.POSITION] = geometry.outputs["Position"]
         viewer_feeds(g, program, feeds)
-    output_emission(g, emit(g, program, feeds, texture_call(key, groups)))
+    results = emit_outputs(g, program, feeds, texture_call(key, groups))
+    output_emission(g, results[S.COLOR], passes=results.get(S.PASS))

@@ -131,6 +131,35 @@ def shade(position: np.ndarray, normal: np.ndarray, backfacing: np.ndarray,
     return Shading(colour=fog(result, position, scene, camera_matrix), ambiguous=ambiguous)
 
 
+def passes_alpha_test(material) -> bool:
+    """Whether ``material``'s fragments pass GL's alpha test (GL 2.1 section
+    4.1.4): its diffuse alpha, the lit fragment's, against the reference,
+    both clamped to [0, 1] (a NaN alpha reads 1, a NaN reference 0).  A
+    material without a test, or with ALWAYS, passes."""
+    function = getattr(material, "alpha_test", "NONE")
+    alpha = float(getattr(material, "alpha", 1.0))
+    reference = float(getattr(material, "alpha_reference", 0.0))
+    alpha = 1.0 if not np.isfinite(alpha) else min(max(alpha, 0.0), 1.0)
+    reference = 0.0 if not np.isfinite(reference) else min(max(reference, 0.0), 1.0)
+    return {"NEVER": False, "LESS": alpha < reference, "EQUAL": alpha == reference,
+            "LEQUAL": alpha <= reference, "GREATER": alpha > reference, "NOTEQUAL": alpha != reference,
+            "GEQUAL": alpha >= reference}.get(function, True)
+
+
+def without_discarded(mesh: Mesh, materials: Sequence) -> Mesh:
+    """``mesh`` with the triangles of materials whose fragments the alpha
+    test discards taken out of ray casting (their corners NaN, so no ray
+    hits them and the triangle numbers stay): a ray goes on to what is
+    behind, as GL draws it.  The alpha is the material's, the same over
+    every fragment."""
+    gone = [i for i, m in enumerate(materials) if m is not None and not passes_alpha_test(m)]
+    if not gone:
+        return mesh
+    triangles = np.array(mesh.triangles, float)
+    triangles[np.isin(np.asarray(mesh.material_index), gone)] = np.nan
+    return Mesh(triangles, mesh.normals, mesh.winding, mesh.material_index, mesh.colours)
+
+
 def fog(colour: np.ndarray, position: np.ndarray, scene, camera_matrix: np.ndarray) -> np.ndarray:
     """GL's fog (GL 2.1 section 3.10) after the colour sum: f C + (1 - f) C_f,
     f = (e - c) / (e - s) (LINEAR; 1 / (e - s) read as 1 where s = e, as
@@ -420,7 +449,7 @@ def render(mesh: Mesh, camera: Camera, materials: Sequence,
     k = samples_per_axis
     grid = (np.arange(k) + 0.5) / k
     offsets = np.stack(np.meshgrid(grid, grid), axis=-1).reshape(-1, 2)
-    surface = cast_camera_rays(mesh, camera, offsets)
+    surface = cast_camera_rays(without_discarded(mesh, materials), camera, offsets)
     shading = shade_surface(surface, materials, lights_per_material, scene, camera.matrix)
     shape = (len(offsets), camera.height, camera.width)
     image = shading.colour.reshape(shape + (3,)).mean(axis=0)

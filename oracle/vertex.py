@@ -23,7 +23,8 @@ from typing import Sequence
 
 import numpy as np
 
-from . import Camera, Mesh, Shading, cast_camera_rays, fog, light_terms, shade, texture_environment
+from . import (Camera, Mesh, Shading, cast_camera_rays, fog, light_terms, shade, texture_environment,
+               without_discarded)
 
 
 def separate_specular(material, scene) -> bool:
@@ -155,7 +156,7 @@ def render(vmesh: VertexMesh, camera: Camera, materials: Sequence,
     ``normals`` (front normals) likewise shade PIXEL materials, with the
     current ``colour`` (H*W, 3) the render read there; ``texture`` (H*W, 4)
     is each pixel's texture colour and alpha."""
-    surface = cast_camera_rays(vmesh.mesh(), camera, np.array([[0.5, 0.5]]))
+    surface = cast_camera_rays(without_discarded(vmesh.mesh(), materials), camera, np.array([[0.5, 0.5]]))
     hit = surface.hit
     if surface.triangle is None:  # no triangles at all
         surface.triangle, surface.weights = np.full(len(hit), -1), np.zeros((len(hit), 3))

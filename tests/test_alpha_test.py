@@ -1,0 +1,129 @@
+"""The alpha test (OpenGL 2.1 section 4.1.4) on the material's diffuse
+alpha: each function exactly at the reference, at alpha 0 and 1 and with a
+NaN alpha, in the plan, in Cycles (a Transparent BSDF where the test fails:
+what is behind shows) and in the render engine (the fragment is discarded),
+each against the oracle, which casts its rays past discarded surfaces."""
+
+import math
+
+import bpy
+import numpy as np
+import pytest
+
+from devtools import harness, scenes
+
+TOLERANCE = 1e-4
+FUNCTIONS = ("NEVER", "LESS", "EQUAL", "LEQUAL", "GREATER", "NOTEQUAL", "GEQUAL", "ALWAYS")
+#: (alpha, reference): below, at and above, and GL's ends
+EDGES = ((0.25, 0.5), (0.5, 0.5), (0.75, 0.5), (0.0, 0.0), (1.0, 1.0), (0.0, 1.0), (1.0, 0.0))
+
+
+def gl_passes(function, alpha, reference):
+    """GL's comparison, written out here (not the code under test)."""
+    return {"NEVER": False, "LESS": alpha < reference, "EQUAL": alpha == reference, "LEQUAL": alpha <= reference,
+            "GREATER": alpha > reference, "NOTEQUAL": alpha != reference, "GEQUAL": alpha >= reference,
+            "ALWAYS": True, "NONE": True}[function]
+
+
+@pytest.mark.parametrize("function", FUNCTIONS)
+def test_the_plan_tests_alpha_as_gl_at_every_edge(function):
+    from bl_ext.user_default.fixed_function.core.lighting import MaterialParams, SceneParams, material_key
+    from bl_ext.user_default.fixed_function.core.plan import evaluate_outputs, material_program, number_input, numbers
+    from bl_ext.user_default.fixed_function.core.sockets import S
+    for alpha, reference in EDGES + ((math.nan, 0.5), (math.nan, 1.0)):
+        material = MaterialParams("M", alpha=alpha, alpha_test=function, alpha_reference=reference)
+        key = material_key(material, [], SceneParams())
+        program = material_program(key).program
+        inputs = {number_input(*k): v for k, v in numbers(key, material, [], SceneParams()).items()}
+        inputs[S.POSITION] = np.zeros((1, 3))
+        passed = float(np.asarray(evaluate_outputs(program, inputs).get(S.PASS, 1.0)).reshape(-1)[0])
+        expected = gl_passes(function, 1.0 if math.isnan(alpha) else alpha, reference)  # NaN alpha reads 1
+        assert passed == float(expected), (function, alpha, reference)
+
+
+def two_spheres(scene, front_alpha, function, reference, size=40):
+    """A red sphere in front of a green one that always passes: where the
+    front one is discarded, the back one shows."""
+    scenes.add_camera(scene, location=(0.0, -6.0, 0.0), lens=45)
+    front = scenes.ff_material("Front", diffuse=(0.8, 0.2, 0.1), ambient=(0.2, 0.1, 0.1))
+    front.fixed_function.alpha = front_alpha
+    front.fixed_function.alpha_test = function
+    front.fixed_function.alpha_reference = reference
+    back = scenes.ff_material("Back", diffuse=(0.1, 0.7, 0.2))
+    scenes.add_sphere(scene, front, location=(0.0, -1.5, 0.0), segments=24, rings=12)
+    scenes.add_sphere(scene, back, location=(0.4, 1.5, 0.2), segments=24, rings=12)
+    scenes.add_light(scene, "SUN", location=(1.0, -3.0, 3.0), name="Sun")
+    harness.configure_exact_render(scene, size, size)
+    return front
+
+
+CYCLES_CASES = [("GEQUAL", 0.5, 0.5), ("GREATER", 0.5, 0.5), ("LESS", 0.0, 0.0), ("LEQUAL", 0.0, 0.0),
+                ("EQUAL", 1.0, 1.0), ("NOTEQUAL", 1.0, 1.0), ("NEVER", 1.0, 0.0), ("ALWAYS", 0.0, 1.0)]
+
+
+@pytest.mark.parametrize("osl", [False, pytest.param(True, marks=pytest.mark.slow)], ids=["svm", "osl"])
+@pytest.mark.parametrize("function, alpha, reference", CYCLES_CASES)
+def test_cycles_discards_as_gl_and_shows_what_is_behind(scene, tmp_path, function, alpha, reference, osl):
+    """Against the oracle's rays, which go past a discarded surface (the
+    AOVs that measure at Cycles' own shading points add up over the
+    transparent hits, so the ray cast measures here)."""
+    from devtools import compare, oracle_adapter
+    front = two_spheres(scene, alpha, function, reference, size=64)
+    scene.cycles.shading_system = osl
+    bpy.ops.fixed_function.sync()
+    assert any(n.bl_idname == "ShaderNodeScript" for n in front.node_tree.nodes) == osl
+    passes, _seconds = harness.render_passes(scene, tmp_path / "cycles.exr")
+    image = harness.combined(passes)
+    ref, coverage, ambiguous = oracle_adapter.oracle_scene(scene).render()
+    hit = image[..., 3] > 0.5
+    interior = compare.interior_mask(hit) & (coverage == 1) & ~ambiguous
+    err = np.abs(image[..., :3] - ref).max(axis=-1)
+    front_pixels = (ref[..., 0] > ref[..., 1]) & (coverage == 1)  # the oracle's red sphere
+    shown = gl_passes(function, alpha, reference)
+    print(f"{function} {alpha} vs {reference}: ray interior {err[interior].max():.2e} over {int(interior.sum())} px, "
+          f"front sphere {int(front_pixels.sum())} px")
+    assert np.isfinite(image).all() and interior.sum() > 150
+    assert err[interior].max() <= 1e-3  # the ray cast's bound (the pixel centre against Cycles' sample)
+    assert (front_pixels.sum() > 100) == shown
+
+
+@pytest.mark.parametrize("function, alpha, reference", CYCLES_CASES)
+def test_engine_discards_as_gl(ff, tmp_path, function, alpha, reference):
+    from devtools import engine_check
+    scene = harness.new_scene()
+    two_spheres(scene, alpha, function, reference, size=64)
+    image, passes, _seconds = engine_check.render(scene, tmp_path / "engine.exr")
+    errors = engine_check.oracle_errors(scene, image, passes)
+    red = (image[..., 0] > image[..., 1]) & (image[..., 3] > 0.5)
+    print(f"engine {function} {alpha} vs {reference}: max {errors['max']:.2e} over {errors['interior']} px")
+    assert errors["finite"] and errors["interior"] > 200 and errors["max"] <= TOLERANCE
+    assert (red.sum() > 100) == gl_passes(function, alpha, reference)
+
+
+def test_a_material_without_a_test_gets_no_node_more(scene):
+    from bl_ext.user_default.fixed_function.nodes import tags
+    front = two_spheres(scene, 0.5, "NONE", 0.5)
+    bpy.ops.fixed_function.sync()
+    count = len(tags.generated_nodes(front.node_tree))
+    front.fixed_function.alpha_test = "ALWAYS"  # passes every fragment: nothing to build
+    assert len(tags.generated_nodes(front.node_tree)) == count
+    front.fixed_function.alpha_test = "GEQUAL"
+    assert len(tags.generated_nodes(front.node_tree)) == count + 5  # the test, Transparent BSDF and the mix
+
+
+def test_keyframed_alpha_renders_with_no_sync(scene, tmp_path, no_auto_sync):
+    """Alpha keyframed across the reference: frame 1 draws the front
+    sphere, frame 3 discards it, with one sync on frame 1."""
+    front = two_spheres(scene, 0.8, "GEQUAL", 0.5)
+    for frame, alpha in ((1, 0.8), (3, 0.2)):
+        front.fixed_function.alpha = alpha
+        front.fixed_function.keyframe_insert("alpha", frame=frame)
+    scene.frame_set(1)
+    bpy.ops.fixed_function.sync()
+    images = []
+    for frame in (1, 3):
+        scene.frame_set(frame)
+        passes, _seconds = harness.render_passes(scene, tmp_path / f"f{frame}.exr")
+        images.append(harness.combined(passes))
+    red = [((im[..., 0] > im[..., 1]) & (im[..., 3] > 0.5)).sum() for im in images]
+    assert red[0] > 100 and red[1] == 0, red
