@@ -710,7 +710,8 @@ def fog_numbers(key: MaterialKey, scene: SceneParams) -> Numbers:
     requires), non-finite values read as GL's defaults."""
     values: Numbers = {(S.FOG_COLOR, FOG_SLOTS[S.FOG_COLOR]): tuple(finite(v, 0.0) for v in scene.fog_color)}
     if key.fog == "LINEAR":
-        start, end = finite(scene.fog_start, 0.0), finite(scene.fog_end, 1.0)
+        # within +-1e30, so the scale is a normal float32 (a denormal one flushes to 0 on a GPU)
+        start, end = (min(max(finite(v, d), -1e30), 1e30) for v, d in ((scene.fog_start, 0.0), (scene.fog_end, 1.0)))
         values[(S.FOG_END, FOG_SLOTS[S.FOG_END])] = end
         values[(S.FOG_SCALE, FOG_SLOTS[S.FOG_SCALE])] = fog_scale(start, end)
     else:

@@ -177,7 +177,7 @@ def _driven_fog(key: MaterialKey, scene: SceneParams) -> Values:
         for i in range(3))}
     if key.fog == "LINEAR":
         start, end = var("s", "fog_start", scene.fog_start), var("e", "fog_end", scene.fog_end)
-        driven[slot[S.FOG_END]] = Driven("e", (end,), constants[slot[S.FOG_END]])
+        driven[slot[S.FOG_END]] = Driven("min(max(e,-1e30),1e30)", (end,), constants[slot[S.FOG_END]])
         # start = end: the step's scale (core.lighting.FOG_STEP_SCALE), no division by zero
         driven[slot[S.FOG_SCALE]] = Driven(f"1/(e-s) if e!=s else {FOG_STEP_SCALE:g}", (end, start),
                                            constants[slot[S.FOG_SCALE]])

@@ -176,8 +176,8 @@ def fog(colour: np.ndarray, position: np.ndarray, scene, camera_matrix: np.ndarr
     else:
         c = np.abs(_dot(offset, normalize(cam[:3, 2])))
     density = max(float(scene.fog_density), 0.0) if np.isfinite(scene.fog_density) else 1.0
-    start = float(scene.fog_start) if np.isfinite(scene.fog_start) else 0.0
-    end = float(scene.fog_end) if np.isfinite(scene.fog_end) else 1.0
+    start = min(max(float(scene.fog_start), -1e30), 1e30) if np.isfinite(scene.fog_start) else 0.0
+    end = min(max(float(scene.fog_end), -1e30), 1e30) if np.isfinite(scene.fog_end) else 1.0
     if mode == "LINEAR":
         # start = end: the limit of GL's ramp, a step at the end (the
         # add-on's scale there is 1e30)
