@@ -31,6 +31,8 @@ os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
 
 COLOR_MATERIAL_MODES = {"AMBIENT_AND_DIFFUSE": "GL_AMBIENT_AND_DIFFUSE", "AMBIENT": "GL_AMBIENT",
                         "DIFFUSE": "GL_DIFFUSE", "SPECULAR": "GL_SPECULAR", "EMISSION": "GL_EMISSION"}
+ALPHA_FUNCTIONS = {name: "GL_" + name for name in
+                   ("NEVER", "LESS", "EQUAL", "LEQUAL", "GREATER", "NOTEQUAL", "GEQUAL", "ALWAYS")}
 MAX_LIGHTS = 8
 #: Primitive numbers are drawn as colours (number + 1) / 2^20, exact in a
 #: float framebuffer (GL clamps an unlit colour to [0, 1]).
@@ -214,11 +216,17 @@ def _material(material) -> None:
     from OpenGL import GL
     face = GL.GL_FRONT_AND_BACK
     GL.glMaterialfv(face, GL.GL_AMBIENT, (*material.ambient, 1.0))
-    GL.glMaterialfv(face, GL.GL_DIFFUSE, (*material.diffuse, 1.0))
+    GL.glMaterialfv(face, GL.GL_DIFFUSE, (*material.diffuse, getattr(material, "alpha", 1.0)))
     GL.glMaterialfv(face, GL.GL_SPECULAR, (*(material.specular if material.model != "LAMBERT" else (0, 0, 0)), 1.0))
     GL.glMaterialfv(face, GL.GL_EMISSION, (*material.emission, 1.0))
     GL.glMaterialf(face, GL.GL_SHININESS, material.shininess)
     GL.glDisable(GL.GL_COLOR_MATERIAL)
+    function = getattr(material, "alpha_test", "NONE")
+    if function in ALPHA_FUNCTIONS:
+        GL.glAlphaFunc(getattr(GL, ALPHA_FUNCTIONS[function]), material.alpha_reference)
+        GL.glEnable(GL.GL_ALPHA_TEST)
+    else:
+        GL.glDisable(GL.GL_ALPHA_TEST)
     if material.color_material in COLOR_MATERIAL_MODES:
         GL.glColorMaterial(face, getattr(GL, COLOR_MATERIAL_MODES[material.color_material]))
         GL.glEnable(GL.GL_COLOR_MATERIAL)
@@ -230,6 +238,7 @@ def render(context: Context, scene: MesaScene) -> tuple[np.ndarray, np.ndarray, 
     (face, loop triangle of the face or None for a whole GL_FLAT face),
     and the seconds the lit pass took."""
     from OpenGL import GL
+    import oracle
     context.current()
     GL.glViewport(0, 0, scene.width, scene.height)
     GL.glClearColor(0.0, 0.0, 0.0, 0.0)
@@ -266,12 +275,14 @@ def render(context: Context, scene: MesaScene) -> tuple[np.ndarray, np.ndarray, 
     GL.glClear(GL.GL_COLOR_BUFFER_BIT | GL.GL_DEPTH_BUFFER_BIT)
     GL.glDisable(GL.GL_LIGHTING)
     GL.glDisable(GL.GL_FOG)
+    GL.glDisable(GL.GL_ALPHA_TEST)
+    GL.glDisable(GL.GL_ALPHA_TEST)
     GL.glDisable(GL.GL_COLOR_MATERIAL)
     GL.glShadeModel(GL.GL_FLAT)
     counter, primitives = 0, []
     for number, material in enumerate(scene.materials):
         faces = [i for i, f in enumerate(scene.faces) if f.material == number]
-        if material is None or not faces:
+        if material is None or not faces or not oracle.passes_alpha_test(material):  # discarded: not drawn
             continue
         counter = _draw([scene.faces[i] for i in faces], scene.shade_models[number], lit=False, first_id=counter)
         for i in faces:
@@ -402,6 +413,7 @@ def draw_arrays(context: Context, scene: MesaScene, positions: np.ndarray, norma
     positions and normals in world space) lit by the scene's lights with
     ``material``, GL_SMOOTH, and read the float image back."""
     from OpenGL import GL
+    import oracle
     context.current()
     GL.glViewport(0, 0, scene.width, scene.height)
     GL.glEnable(GL.GL_DEPTH_TEST)

@@ -127,3 +127,49 @@ def test_keyframed_alpha_renders_with_no_sync(scene, tmp_path, no_auto_sync):
         images.append(harness.combined(passes))
     red = [((im[..., 0] > im[..., 1]) & (im[..., 3] > 0.5)).sum() for im in images]
     assert red[0] > 100 and red[1] == 0, red
+
+
+@pytest.mark.parametrize("shade_model", ["SMOOTH", "FLAT"])
+@pytest.mark.parametrize("function, alpha, reference", [("GEQUAL", 0.6, 0.5), ("LESS", 0.6, 0.5),
+                                                        ("NOTEQUAL", 0.0, 0.0)])
+def test_engine_per_vertex_alpha_test_is_mesas(ff, tmp_path, shade_model, function, alpha, reference):
+    """GL_ALPHA_TEST with glAlphaFunc and the diffuse alpha in Mesa's own
+    pipeline against the engine's per-vertex frames.  Not at an alpha
+    strictly between 0 and 1 equal to the reference: Mesa interpolates the
+    vertices' alpha, and the barycentric weights' sum can bring 0.5 an ulp
+    below itself, where the engine reads the material's alpha as it is.
+    Nor EQUAL at 0: Mesa's llvmpipe discards alpha 0 there (and under
+    NOTEQUAL 0 too), where GL draws it, as the engine and Cycles do."""
+    from devtools import engine_check, mesa_pipeline
+    if mesa_pipeline.available() is not None:
+        pytest.skip(mesa_pipeline.available())
+    scene = harness.new_scene()
+    front = two_spheres(scene, alpha, function, reference)
+    for material in (front, bpy.data.materials["Back"]):
+        material.fixed_function.shade_model = shade_model
+    harness.configure_exact_render(scene, 120, 90)
+    image, _passes, _seconds = engine_check.render(scene, tmp_path / "engine.exr")
+    errors = engine_check.mesa_errors(scene, image, mesa_pipeline.context(120, 90))
+    red = ((errors["mesa"][..., 0] > errors["mesa"][..., 1]) & (errors["mesa"][..., 3] > 0.5)).sum()
+    print(f"{shade_model} {function}: max {errors['max']:.2e} over {errors['interior']} px, Mesa's red {red} px")
+    assert errors["interior"] > 250 and errors["max"] <= 1e-5
+    assert (red > 100) == gl_passes(function, alpha, reference)
+
+
+@pytest.mark.parametrize("shade_model", ["SMOOTH", "FLAT"])
+def test_per_vertex_trees_discard_as_gl(scene, tmp_path, shade_model):
+    """The per-vertex shader tree in Cycles: the front sphere discarded
+    (Greater at the reference), the back one lit as the oracle lights it."""
+    from devtools import vertex_adapter
+    front = two_spheres(scene, 0.5, "GREATER", 0.5, size=48)
+    for material in (front, bpy.data.materials["Back"]):
+        material.fixed_function.shade_model = shade_model
+    bpy.ops.fixed_function.sync()
+    passes, _seconds = harness.render_passes(scene, tmp_path / "v.exr")
+    image = harness.combined(passes)
+    reference = vertex_adapter.vertex_scene(scene).render()
+    hit = image[..., 3] > 0.5
+    assert np.array_equal(hit, reference["hit"].reshape(hit.shape)) or \
+        np.sum(hit != reference["hit"].reshape(hit.shape)) <= 10
+    red = (image[..., 0] > image[..., 1]) & hit
+    assert red.sum() == 0 and hit.sum() > 100
