@@ -121,12 +121,12 @@ class SCENE_PT_fixed_function(_PropertiesPanel, bpy.types.Panel):
                     ("global_ambient", "local_viewer", "two_sided", "clamp", "separate_specular", "cull_threshold",
                      "specialize"))
         fog = context.scene.fixed_function
-        box = layout.box()
-        _draw_props(box, fog, ("fog_mode",))
+        col = layout.column(heading="Fog")
+        _draw_props(col, fog, ("fog_mode",))
         if fog.fog_mode != "NONE":
-            _draw_props(box, fog, ("fog_color", "fog_start", "fog_end") if fog.fog_mode == "LINEAR"
+            _draw_props(col, fog, ("fog_color", "fog_start", "fog_end") if fog.fog_mode == "LINEAR"
                         else ("fog_color", "fog_density"))
-            _draw_props(box, fog, ("fog_coordinate",))
+            _draw_props(col, fog, ("fog_coordinate",))
         layout.operator("fixed_function.sync", icon="FILE_REFRESH")
         layout.operator("fixed_function.render_settings", icon="RENDER_STILL")
         note = render_settings.colour_note(context.scene)

@@ -181,3 +181,42 @@ def test_non_finite_fog_settings_read_as_gl_defaults(scene, compare, tmp_path):
     image, passes, _seconds = engine_check.render(scene, tmp_path / "engine.exr")
     errors = engine_check.oracle_errors(scene, image, passes)
     assert errors["finite"] and errors["max"] <= AOV_TOLERANCE
+
+
+class _Layout:
+    """What a panel draws, by property name."""
+
+    def __init__(self):
+        self.drawn = []
+
+    def column(self, **_kw):
+        return self
+
+    def __getattr__(self, name):  # operator, label, separator...: not recorded
+        return lambda *args, **kw: self
+
+    def prop(self, owner, name, **_kw):
+        assert hasattr(owner, name), name
+        self.drawn.append(name)
+
+
+def test_panels_show_the_fog_and_alpha_settings_that_apply(scene):
+    from types import SimpleNamespace
+    from bl_ext.user_default.fixed_function.addon import panels
+    mat, sphere = fog_scene(scene, "NONE")
+    drawn = {}
+    for mode in ("NONE", "LINEAR", "EXP"):
+        scene.fixed_function.fog_mode = mode
+        layout = _Layout()
+        layout.use_property_split = layout.use_property_decorate = False
+        panels.SCENE_PT_fixed_function.draw(SimpleNamespace(layout=layout), SimpleNamespace(scene=scene))
+        drawn[mode] = {name for name in layout.drawn if name.startswith("fog_")}
+    assert drawn == {"NONE": {"fog_mode"}, "LINEAR": {"fog_mode", "fog_color", "fog_start", "fog_end", "fog_coordinate"},
+                     "EXP": {"fog_mode", "fog_color", "fog_density", "fog_coordinate"}}
+    for test, reference in (("NONE", False), ("ALWAYS", False), ("GEQUAL", True)):
+        mat.fixed_function.alpha_test = test
+        layout = _Layout()
+        context = SimpleNamespace(material=mat, object=sphere, scene=scene)
+        panels.MATERIAL_PT_fixed_function.draw(SimpleNamespace(layout=layout), context)
+        assert {"alpha", "alpha_test"} <= set(layout.drawn)
+        assert ("alpha_reference" in layout.drawn) == reference
