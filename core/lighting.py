@@ -237,11 +237,13 @@ class MaterialKey:
     #: same image either way)
     separate_specular: bool = False
     #: fog after the colour sum (``FOG_MODES``) and its coordinate; "NONE"
-    #: and "DEPTH" where there is no fog, so a fogless key is as it was
-    fog: str = "NONE"
-    fog_coordinate: str = "DEPTH"
+    #: and "DEPTH" where there is no fog.  Left out of the text form where
+    #: unused (:meth:`digest`), so a tree built before they existed is not
+    #: rebuilt for them
+    fog: str = field(default="NONE", repr=False)
+    fog_coordinate: str = field(default="DEPTH", repr=False)
     #: the alpha test's function (``ALPHA_TESTS``; "NONE" without one)
-    alpha_test: str = "NONE"
+    alpha_test: str = field(default="NONE", repr=False)
 
     @property
     def needs_normal(self) -> bool:
@@ -252,8 +254,11 @@ class MaterialKey:
         return any(lk.specular for lk in self.lights)
 
     def digest(self) -> str:
-        """A stable text form, stored on the material to detect changes."""
-        return repr(self)
+        """A stable text form, stored on the material to detect changes
+        (the fog and the alpha test only where they are on)."""
+        extra = f", fog={self.fog!r}, fog_coordinate={self.fog_coordinate!r}" if self.fog != "NONE" else ""
+        extra += f", alpha_test={self.alpha_test!r}" if self.alpha_test != "NONE" else ""
+        return repr(self) + (f"[{extra[2:]}]" if extra else "")
 
 
 @dataclass(frozen=True)

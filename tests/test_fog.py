@@ -220,3 +220,19 @@ def test_panels_show_the_fog_and_alpha_settings_that_apply(scene):
         panels.MATERIAL_PT_fixed_function.draw(SimpleNamespace(layout=layout), context)
         assert {"alpha", "alpha_test"} <= set(layout.drawn)
         assert ("alpha_reference" in layout.drawn) == reference
+
+
+def test_a_fogless_untested_key_reads_as_before_fog_existed():
+    """The stored build digest of a material without fog or an alpha test
+    is the text it had before either existed: a file synced by an earlier
+    version is not rebuilt for them."""
+    from bl_ext.user_default.fixed_function.core.lighting import (LightParams, MaterialParams, SceneParams,
+                                                                  material_key)
+    key = material_key(MaterialParams("M"), [LightParams("L")], SceneParams())
+    assert key.digest() == (
+        "MaterialKey(model='LAMBERT', local_viewer=False, two_sided=False, clamp=True, base=True, "
+        "lights=(LightKey(name='L', kind='POINT', space='WORLD', attenuation=False, ambient=False, diffuse=True, "
+        "specular=False, model=''),), color_material='NONE', colour_source='', texture='NONE', "
+        "separate_specular=False)")
+    fogged = material_key(MaterialParams("M", alpha_test="LESS"), [LightParams("L")], SceneParams(fog_mode="EXP"))
+    assert fogged.digest().endswith("[fog='EXP', fog_coordinate='DEPTH', alpha_test='LESS']")
