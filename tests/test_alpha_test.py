@@ -173,3 +173,25 @@ def test_per_vertex_trees_discard_as_gl(scene, tmp_path, shade_model):
         np.sum(hit != reference["hit"].reshape(hit.shape)) <= 10
     red = (image[..., 0] > image[..., 1]) & hit
     assert red.sum() == 0 and hit.sum() > 100
+
+
+@pytest.mark.parametrize("function, alpha, reference", [("GREATER", 0.5, 0.5), ("GEQUAL", 0.5, 0.5)])
+def test_eevee_discards_as_gl(scene, tmp_path, function, alpha, reference):
+    """EEVEE's Dithered method with the Transparent BSDF mixed by 0 or 1:
+    the front sphere is gone or there, the back one shows as Cycles draws it."""
+    from devtools.compare import BOUNDS
+    two_spheres(scene, alpha, function, reference, size=48)
+    bpy.ops.fixed_function.sync()
+    passes, _seconds = harness.render_passes(scene, tmp_path / "cycles.exr")
+    cycles = harness.combined(passes)
+    harness.configure_exact_render(scene, 48, 48, engine="EEVEE")
+    scene.render.use_high_quality_normals = True
+    passes, _seconds = harness.render_passes(scene, tmp_path / "eevee.exr")
+    eevee = harness.combined(passes)
+    red = ((eevee[..., 0] > eevee[..., 1]) & (eevee[..., 3] > 0.5)).sum()
+    from devtools.compare import interior_mask
+    inner = interior_mask(cycles[..., 3] > 0.5) & interior_mask(eevee[..., 3] > 0.5)
+    err = np.abs(eevee[..., :3] - cycles[..., :3]).max(axis=-1)[inner]
+    print(f"EEVEE {function}: red {red} px, max against Cycles {err.max():.2e} over {inner.sum()} px")
+    assert (red > 100) == gl_passes(function, alpha, reference)
+    assert inner.sum() > 100 and err.max() <= BOUNDS["EEVEE"] + BOUNDS["CYCLES"]
