@@ -175,6 +175,7 @@ def test_per_vertex_trees_discard_as_gl(scene, tmp_path, shade_model):
     assert red.sum() == 0 and hit.sum() > 100
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("function, alpha, reference", [("GREATER", 0.5, 0.5), ("GEQUAL", 0.5, 0.5)])
 def test_eevee_discards_as_gl(scene, tmp_path, function, alpha, reference):
     """EEVEE's Dithered method with the Transparent BSDF mixed by 0 or 1:
