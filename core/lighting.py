@@ -336,15 +336,6 @@ def material_key(material: MaterialParams, lights: Sequence[LightParams],
     )
 
 
-def alpha_passes(function: str, alpha, reference: float):
-    """Whether ``alpha`` passes GL's alpha test ``function`` against
-    ``reference`` (both clamped to [0, 1] already); NONE and ALWAYS pass."""
-    alpha = np.asarray(alpha, float)
-    return {"NEVER": np.zeros_like(alpha, bool), "LESS": alpha < reference, "EQUAL": alpha == reference,
-            "LEQUAL": alpha <= reference, "GREATER": alpha > reference, "NOTEQUAL": alpha != reference,
-            "GEQUAL": alpha >= reference}.get(function, np.ones_like(alpha, bool))
-
-
 def fog_fields(scene: SceneParams) -> dict[str, str]:
     """The key's fog fields for ``scene``: its mode and coordinate, or
     none (the defaults) without fog."""
@@ -357,9 +348,10 @@ def fog_fields(scene: SceneParams) -> dict[str, str]:
 #: GL_LINEAR fog's scale where start = end (GL divides by zero there):
 #: large enough that f = clamp((end - c) scale) is the limit of GL's ramp
 #: as start approaches end, a step (1 nearer than end, 0 from end on), and
-#: finite in float32, so no NaN anywhere.  Mesa has two answers of its
-#: own: swrast's scale 1 (f = clamp(end - c)) and llvmpipe's
-#: f = clamp(c - end), fog complete in front of the end and none behind.
+#: finite in float32, so no NaN anywhere.  Mesa has answers of its own:
+#: swrast takes the scale as 1 (f = clamp(end - c)), and llvmpipe's image
+#: differs from that too (by 0.27 on the fog tests' sphere), so start =
+#: end is not compared with Mesa.
 FOG_STEP_SCALE = 1e30
 
 
@@ -370,21 +362,6 @@ def fog_scale(start: float, end: float) -> float:
         return FOG_STEP_SCALE
     scale = 1.0 / (end - start)
     return scale if math.isfinite(scale) and abs(scale) <= FOG_STEP_SCALE else math.copysign(FOG_STEP_SCALE, scale)
-
-
-def fog_factor(mode: str, c: np.ndarray, density: float, start: float, end: float) -> np.ndarray:
-    """GL's fog factor f at fog coordinate ``c`` (GL 2.1 eq. 3.16-3.18),
-    clamped to [0, 1]; 1 (no fog) for mode "NONE"."""
-    c = np.asarray(c, float)
-    if mode == "LINEAR":
-        f = (end - c) * fog_scale(start, end)
-    elif mode == "EXP":
-        f = np.exp(-density * c)
-    elif mode == "EXP2":
-        f = np.exp(-(density * c) ** 2)
-    else:
-        f = np.ones_like(c)
-    return np.clip(f, 0.0, 1.0)
 
 
 def separate_specular(material: MaterialParams, scene: SceneParams) -> bool:
