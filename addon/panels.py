@@ -64,6 +64,9 @@ class MATERIAL_PT_fixed_function(_PropertiesPanel, bpy.types.Panel):
                     col.prop_search(ff, "color_attribute", mesh, "color_attributes", text="Color Attribute")
                 else:
                     _draw_props(col, ff, ("color_attribute",))
+        _draw_props(layout, ff, ("alpha", "alpha_test"))
+        if ff.alpha_test not in ("NONE", "NEVER", "ALWAYS"):
+            _draw_props(layout, ff, ("alpha_reference",))
         _draw_props(layout, ff, ("texture_mode",))
         if ff.texture_mode != "NONE":
             layout.label(text="Link a texture into the generated Texture node's inputs", icon="TEXTURE")
@@ -117,6 +120,13 @@ class SCENE_PT_fixed_function(_PropertiesPanel, bpy.types.Panel):
         _draw_props(layout, context.scene.fixed_function,
                     ("global_ambient", "local_viewer", "two_sided", "clamp", "separate_specular", "cull_threshold",
                      "specialize"))
+        fog = context.scene.fixed_function
+        col = layout.column(heading="Fog")
+        _draw_props(col, fog, ("fog_mode",))
+        if fog.fog_mode != "NONE":
+            _draw_props(col, fog, ("fog_color", "fog_start", "fog_end") if fog.fog_mode == "LINEAR"
+                        else ("fog_color", "fog_density"))
+            _draw_props(col, fog, ("fog_coordinate",))
         layout.operator("fixed_function.sync", icon="FILE_REFRESH")
         layout.operator("fixed_function.render_settings", icon="RENDER_STILL")
         note = render_settings.colour_note(context.scene)

@@ -57,6 +57,25 @@ class FixedFunctionScene(bpy.types.PropertyGroup):
                                     description="GL_SEPARATE_SPECULAR_COLOR: add the specular terms after "
                                                 "texturing, so highlights stay white on dark textures "
                                                 "(GL_LIGHT_MODEL_COLOR_CONTROL)")
+    fog_mode: EnumProperty(name="Fog Mode", items=[
+        ("NONE", "None", "No fog (GL_FOG disabled)"),
+        ("LINEAR", "Linear", "GL_LINEAR: f = (End - c) / (End - Start); Start = End gives f = End - c"),
+        ("EXP", "Exp", "GL_EXP: f = exp(-Density c)"),
+        ("EXP2", "Exp2", "GL_EXP2: f = exp(-(Density c)^2)"),
+    ], default="NONE", update=_resync,
+        description="GL_FOG_MODE: blend the colour toward the fog colour with the eye distance c: "
+                    "f C + (1 - f) Fog Colour, f clamped to [0, 1], alpha unchanged")
+    fog_color: _colour("Fog Colour", 0.0, "GL_FOG_COLOR: the colour a fragment fades to")
+    fog_density: FloatProperty(name="Fog Density", default=1.0, min=0.0, soft_max=10.0, precision=4, update=_resync,
+                               description="GL_FOG_DENSITY, of the Exp and Exp2 modes (0: no fog)")
+    fog_start: FloatProperty(name="Fog Start", default=0.0, precision=4, update=_resync, unit="LENGTH",
+                             description="GL_FOG_START: where Linear fog begins (f = 1)")
+    fog_end: FloatProperty(name="Fog End", default=1.0, precision=4, update=_resync, unit="LENGTH",
+                           description="GL_FOG_END: where Linear fog is complete (f = 0)")
+    fog_coordinate: EnumProperty(name="Fog Coordinate", items=[
+        ("DEPTH", "Depth", "c = |z_eye|, the distance along the camera's axis (what Mesa computes by default)"),
+        ("RADIAL", "Radial", "c = the distance to the camera (NV_fog_distance's GL_EYE_RADIAL_NV)"),
+    ], default="DEPTH", update=_resync, description="The eye distance c the fog factor reads")
     specialize: BoolProperty(name="Specialize", default=True, update=_resync,
                              description="Build only the terms each material needs. Off: evaluate every "
                                          "term, even zero ones (the same image, slower; for comparison)")
@@ -98,6 +117,19 @@ TEXTURE_MODE_ITEMS = [
 ]
 
 
+ALPHA_TEST_ITEMS = [
+    ("NONE", "None", "No alpha test (GL_ALPHA_TEST disabled): every fragment is drawn"),
+    ("NEVER", "Never", "GL_NEVER: every fragment is discarded"),
+    ("LESS", "Less", "GL_LESS: drawn where alpha < reference"),
+    ("EQUAL", "Equal", "GL_EQUAL: drawn where alpha = reference"),
+    ("LEQUAL", "Less or Equal", "GL_LEQUAL: drawn where alpha <= reference"),
+    ("GREATER", "Greater", "GL_GREATER: drawn where alpha > reference"),
+    ("NOTEQUAL", "Not Equal", "GL_NOTEQUAL: drawn where alpha differs from the reference"),
+    ("GEQUAL", "Greater or Equal", "GL_GEQUAL: drawn where alpha >= reference (glTF's MASK at its cutoff)"),
+    ("ALWAYS", "Always", "GL_ALWAYS: every fragment is drawn"),
+]
+
+
 class FixedFunctionMaterial(bpy.types.PropertyGroup):
     enabled: BoolProperty(name="Fixed Function", default=False, update=_resync,
                           description="Light this material with fixed-function lighting "
@@ -121,6 +153,14 @@ class FixedFunctionMaterial(bpy.types.PropertyGroup):
     color_attribute: StringProperty(name="Color Attribute", default="", update=_resync,
                                     description="The colour attribute's name; empty: the mesh's default "
                                                 "(render) colour attribute")
+    alpha: FloatProperty(name="Alpha", default=1.0, min=0.0, max=1.0, update=_resync,
+                         description="The diffuse colour's alpha (GL_DIFFUSE's fourth value): the lit fragment's "
+                                     "alpha, which the Alpha Test reads")
+    alpha_test: EnumProperty(name="Alpha Test", items=ALPHA_TEST_ITEMS, default="NONE", update=_resync,
+                             description="glAlphaFunc: discard the fragments whose alpha fails this comparison "
+                                         "with the reference (GL_ALPHA_TEST); what is behind shows through")
+    alpha_reference: FloatProperty(name="Alpha Reference", default=0.0, min=0.0, max=1.0, update=_resync,
+                                   description="glAlphaFunc's reference value, in [0, 1]")
     texture_mode: EnumProperty(name="Texture", items=TEXTURE_MODE_ITEMS, default="NONE", update=_resync,
                                description="GL_TEXTURE_ENV_MODE: how the texture linked into the generated "
                                            "Texture node combines with the lit colour")

@@ -35,6 +35,13 @@ COLOR_MATERIAL = {"NONE": (), "AMBIENT_AND_DIFFUSE": ("ambient", "diffuse"), "AM
 COLOR_SOURCES = ("ATTRIBUTE", "OBJECT")
 #: The GL texture environment (GL 2.1 table 3.22, RGB and RGBA textures).
 TEXTURE_MODES = ("NONE", "MODULATE", "REPLACE", "DECAL", "ADD")
+#: GL_FOG_MODE (GL 2.1 section 3.10), "NONE" for fog disabled, and the fog
+#: coordinate: |z_eye| (what Mesa computes by default) or the radial eye
+#: distance (NV_fog_distance's GL_EYE_RADIAL_NV).
+FOG_MODES = ("NONE", "LINEAR", "EXP", "EXP2")
+#: glAlphaFunc (GL 2.1 section 4.1.4), "NONE" for the test disabled.
+ALPHA_TESTS = ("NONE", "NEVER", "LESS", "EQUAL", "LEQUAL", "GREATER", "NOTEQUAL", "GEQUAL", "ALWAYS")
+FOG_COORDINATES = ("DEPTH", "RADIAL")
 
 #: Smallest attenuation denominator: kc + kl*d + kq*d^2 is floored here, so
 #: kc = kl = kq = 0 (or a light on the surface with kc = 0) gives a finite
@@ -68,6 +75,21 @@ class SceneParams:
     ambient_varies: bool = False
     #: GL_SEPARATE_SPECULAR_COLOR: the specular terms are added after texturing
     separate_specular: bool = False
+    #: fog (GL 2.1 section 3.10), with GL's defaults
+    fog_mode: str = "NONE"  # of FOG_MODES
+    fog_color: RGB = (0.0, 0.0, 0.0)
+    fog_density: float = 1.0
+    fog_start: float = 0.0
+    fog_end: float = 1.0
+    fog_coordinate: str = "DEPTH"  # of FOG_COORDINATES
+    #: a fog number is keyframed, or differs between the scenes sharing a
+    #: material: the fog numbers are driven, not constant
+    fog_varies: bool = False
+
+    @property
+    def fog(self) -> str:
+        """The fog mode that applies ("NONE" for an unknown one)."""
+        return self.fog_mode if self.fog_mode in FOG_MODES else "NONE"
 
 
 @dataclass(frozen=True)
@@ -122,6 +144,17 @@ class MaterialParams:
     color_source: str = "ATTRIBUTE"  # of COLOR_SOURCES
     color_attribute: str = ""  # "" is the mesh's default (render) colour attribute
     texture_mode: str = "NONE"  # of TEXTURE_MODES
+    #: the diffuse colour's alpha, the lit fragment's alpha (in [0, 1])
+    alpha: float = 1.0
+    alpha_test: str = "NONE"  # of ALPHA_TESTS
+    alpha_reference: float = 0.0  # clamped to [0, 1] as GL clamps it
+    alpha_animated: bool = False  # the alpha or the reference is keyframed: both are driven
+
+    @property
+    def alpha_function(self) -> str:
+        """The alpha test that decides anything: "NONE" for none, an
+        unknown one, or ALWAYS (which passes every fragment)."""
+        return self.alpha_test if self.alpha_test in ALPHA_TESTS[1:-1] else "NONE"
 
     @property
     def tracked(self) -> tuple[str, ...]:
@@ -202,6 +235,14 @@ class MaterialKey:
     #: (only where there is a texture and a specular term: otherwise the
     #: same image either way)
     separate_specular: bool = False
+    #: fog after the colour sum (``FOG_MODES``) and its coordinate; "NONE"
+    #: and "DEPTH" where there is no fog.  Left out of the text form where
+    #: unused (:meth:`digest`), so a tree built before they existed is not
+    #: rebuilt for them
+    fog: str = field(default="NONE", repr=False)
+    fog_coordinate: str = field(default="DEPTH", repr=False)
+    #: the alpha test's function (``ALPHA_TESTS``; "NONE" without one)
+    alpha_test: str = field(default="NONE", repr=False)
 
     @property
     def needs_normal(self) -> bool:
@@ -212,8 +253,11 @@ class MaterialKey:
         return any(lk.specular for lk in self.lights)
 
     def digest(self) -> str:
-        """A stable text form, stored on the material to detect changes."""
-        return repr(self)
+        """A stable text form, stored on the material to detect changes
+        (the fog and the alpha test only where they are on)."""
+        extra = f", fog={self.fog!r}, fog_coordinate={self.fog_coordinate!r}" if self.fog != "NONE" else ""
+        extra += f", alpha_test={self.alpha_test!r}" if self.alpha_test != "NONE" else ""
+        return repr(self) + (f"[{extra[2:]}]" if extra else "")
 
 
 @dataclass(frozen=True)
@@ -252,7 +296,8 @@ def material_key(material: MaterialParams, lights: Sequence[LightParams],
     implementation would run."""
     texture = material.texture_mode if material.texture_mode in TEXTURE_MODES else "NONE"
     colour = dict(color_material=material.color_material if material.tracked else "NONE",
-                  colour_source=material.colour_source, texture=texture)
+                  colour_source=material.colour_source, texture=texture, **fog_fields(scene),
+                  **({"alpha_test": material.alpha_function} if material.alpha_function != "NONE" else {}))
     if not specialize:
         model = material.model if material.model != "LAMBERT" else "BLINN_PHONG"
         return MaterialKey(
@@ -288,6 +333,34 @@ def material_key(material: MaterialParams, lights: Sequence[LightParams],
         separate_specular=scene.separate_specular and texture != "NONE" and any(lk.specular for lk in light_keys),
         **colour,
     )
+
+
+def fog_fields(scene: SceneParams) -> dict[str, str]:
+    """The key's fog fields for ``scene``: its mode and coordinate, or
+    none (the defaults) without fog."""
+    if scene.fog == "NONE":
+        return {}
+    coordinate = scene.fog_coordinate if scene.fog_coordinate in FOG_COORDINATES else "DEPTH"
+    return {"fog": scene.fog, "fog_coordinate": coordinate}
+
+
+#: GL_LINEAR fog's scale where start = end (GL divides by zero there):
+#: large enough that f = clamp((end - c) scale) is the limit of GL's ramp
+#: as start approaches end, a step (1 nearer than end, 0 from end on), and
+#: finite in float32, so no NaN anywhere.  Mesa has answers of its own:
+#: swrast takes the scale as 1 (f = clamp(end - c)), and llvmpipe's image
+#: differs from that too (by 0.27 on the fog tests' sphere), so start =
+#: end is not compared with Mesa.
+FOG_STEP_SCALE = 1e30
+
+
+def fog_scale(start: float, end: float) -> float:
+    """GL_LINEAR fog's 1 / (end - start), :data:`FOG_STEP_SCALE` where
+    start = end (or the quotient is not finite)."""
+    if end == start:
+        return FOG_STEP_SCALE
+    scale = 1.0 / (end - start)
+    return scale if math.isfinite(scale) and abs(scale) <= FOG_STEP_SCALE else math.copysign(FOG_STEP_SCALE, scale)
 
 
 def separate_specular(material: MaterialParams, scene: SceneParams) -> bool:

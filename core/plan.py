@@ -37,6 +37,7 @@ them because it emits these instructions:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import Any, Callable, Mapping, Sequence
@@ -44,7 +45,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from .lighting import (ATTENUATION_FLOOR, COLOR_MATERIAL, LightKey, LightParams, MaterialKey, MaterialParams,
-                       SceneParams, base_colour, light_frame, light_products)
+                       SceneParams, base_colour, finite, fog_scale, light_frame, light_products)
 from .sockets import S
 
 FLOAT, VECTOR, COLOR = "float", "vector", "color"
@@ -477,7 +478,9 @@ def _material_program(key: MaterialKey, stage: str, gated: tuple[bool, ...], sid
         if key.separate_specular:
             lit = b.op("add", lit, b.input(S.VERTEX_SPECULAR, COLOR, "surface", (0.0, 0.0, 0.0)))
         fragment = clamp(lit) if key.texture != "NONE" or key.separate_specular else lit
-        return MaterialProgram(key, stage, b.program(fragment))
+        if key.fog != "NONE":
+            fragment = fogged(b, key, fragment, b.input(S.POSITION, VECTOR, "surface"))
+        return MaterialProgram(key, stage, _with_test(b, key, fragment))
 
     position = b.input(S.POSITION, VECTOR, "surface")
     normal = b.input(S.NORMAL, VECTOR, "surface") if key.needs_normal else None
@@ -536,7 +539,70 @@ def _material_program(key: MaterialKey, stage: str, gated: tuple[bool, ...], sid
         specular = chain(secondary, [None])[0]
         if specular is not None:
             total = b.op("add", total, clamp(specular))
-    return MaterialProgram(key, stage, b.program(clamp(total)), tuple(calls))
+    total = clamp(total)
+    if key.fog != "NONE":
+        total = fogged(b, key, total, position)
+    return MaterialProgram(key, stage, _with_test(b, key, total), tuple(calls))
+
+
+ALPHA = "Alpha"
+
+
+def _with_test(b: Builder, key: MaterialKey, colour: Arg) -> Program:
+    """The program giving ``colour`` and, with an alpha test, ``Pass``
+    (:func:`alpha_test`)."""
+    if key.alpha_test == "NONE":
+        return b.program(colour)
+    return b.outputs([(S.COLOR, colour), (S.PASS, alpha_test(b, key))])
+
+
+def alpha_test(b: Builder, key: MaterialKey) -> Arg:
+    """1 where the fragment's alpha passes GL's alpha test (GL 2.1 section
+    4.1.4), else 0.  The alpha is the material's diffuse alpha; both it and
+    the reference are numbers in [0, 1] of one node, (Alpha, 1) and minus
+    the reference (Alpha, 2), so the test reads d = alpha - reference,
+    which is 0 exactly where they are equal."""
+    if key.alpha_test == "NEVER":
+        return 0.0
+    d = b.op("madd", 1.0, b.number(ALPHA, 1, FLOAT), b.number(ALPHA, 2, FLOAT))
+    if key.alpha_test in ("EQUAL", "NOTEQUAL"):
+        equal = b.op("mul", b.op("ge", d, 0.0), b.op("ge", 0.0, d))
+        return equal if key.alpha_test == "EQUAL" else b.op("sub", 1.0, equal)
+    return {"LESS": lambda: b.op("gt", 0.0, d), "LEQUAL": lambda: b.op("ge", 0.0, d),
+            "GREATER": lambda: b.op("gt", d, 0.0), "GEQUAL": lambda: b.op("ge", d, 0.0)}[key.alpha_test]()
+
+
+#: The slots of the fog's numbers, each the input of the node it feeds
+#: (``numbers``): the colour the fogged colour's multiply-add adds, the
+#: end that LINEAR's coordinate is taken from, the scale that multiplies
+#: it, the density that multiplies the coordinate.
+FOG_SLOTS = {S.FOG_COLOR: 0, S.FOG_END: 0, S.FOG_SCALE: 1, S.FOG_DENSITY: 1}
+
+
+def fog_coordinate(b: Builder, key: MaterialKey, position: Arg) -> str:
+    """c: the eye distance of ``position``, |z_eye| (the distance along the
+    view axis from the camera) or, RADIAL, the distance from the camera."""
+    offset = b.op("sub", position, b.input(S.EYE, VECTOR, "surface"))
+    if key.fog_coordinate == "RADIAL":
+        return b.op("length", offset)
+    depth = b.op("dot", offset, b.op("normalize", b.input(S.VIEW_AXIS, VECTOR, "surface")))
+    return b.op("max", depth, b.op("mul", depth, -1.0))
+
+
+def fogged(b: Builder, key: MaterialKey, colour: Arg, position: Arg) -> str:
+    """``colour`` through GL's fog (GL 2.1 section 3.10): f C + (1 - f) C_f
+    with f = clamp((e - c) / (e - s)) (LINEAR; the scale is 1 where s = e),
+    exp(-d c) (EXP) or exp(-(d c)^2) (EXP2), each in [0, 1]."""
+    def number(name: str) -> str:
+        return b.number(name, FOG_SLOTS[name], COLOR if name == S.FOG_COLOR else FLOAT)
+
+    c = fog_coordinate(b, key, position)
+    if key.fog == "LINEAR":
+        f = b.op("clamp01", b.op("mul", b.op("sub", number(S.FOG_END), c), number(S.FOG_SCALE)))
+    else:
+        dc = b.op("mul", c, number(S.FOG_DENSITY))
+        f = b.op("pow", math.e, b.op("mul", dc if key.fog == "EXP" else b.op("mul", dc, dc), -1.0))
+    return b.op("madd", number(S.FOG_COLOR), b.op("sub", 1.0, f), b.op("scale", colour, f))
 
 
 def structural_key(key: MaterialKey) -> MaterialKey:
@@ -601,6 +667,10 @@ def numbers(key: MaterialKey, material: MaterialParams, lights: Sequence[LightPa
     tracked = COLOR_MATERIAL.get(key.color_material, ())
     if key.base:
         values.update(base_numbers(material, scene, tracked))
+    if key.fog != "NONE":
+        values.update(fog_numbers(key, scene))
+    if key.alpha_test not in ("NONE", "NEVER"):
+        values.update(alpha_numbers(material))
     primary, secondary = chains(key)
     for slot, lk in primary + secondary:
         light = by_name[lk.name]
@@ -623,6 +693,29 @@ def numbers(key: MaterialKey, material: MaterialParams, lights: Sequence[LightPa
         if lk.spot:
             values[(slot, S.COS_CUTOFF)] = float(light.spot_cos_cutoff)
             values[(slot, S.EXPONENT)] = float(light.spot_exponent)
+    return values
+
+
+def alpha_numbers(material: MaterialParams) -> Numbers:
+    """The alpha test's numbers: the diffuse alpha and minus the reference,
+    each in [0, 1] (a NaN alpha reads 1, a NaN reference 0)."""
+    alpha = min(max(finite(material.alpha, 1.0), 0.0), 1.0)
+    reference = min(max(finite(material.alpha_reference, 0.0), 0.0), 1.0)
+    return {(ALPHA, 1): alpha, (ALPHA, 2): -reference}
+
+
+def fog_numbers(key: MaterialKey, scene: SceneParams) -> Numbers:
+    """The fog's numbers for ``key``'s mode: its colour, and LINEAR's end
+    and scale or the exponential modes' density (at least 0, as GL
+    requires), non-finite values read as GL's defaults."""
+    values: Numbers = {(S.FOG_COLOR, FOG_SLOTS[S.FOG_COLOR]): tuple(finite(v, 0.0) for v in scene.fog_color)}
+    if key.fog == "LINEAR":
+        # within +-1e30, so the scale is a normal float32 (a denormal one flushes to 0 on a GPU)
+        start, end = (min(max(finite(v, d), -1e30), 1e30) for v, d in ((scene.fog_start, 0.0), (scene.fog_end, 1.0)))
+        values[(S.FOG_END, FOG_SLOTS[S.FOG_END])] = end
+        values[(S.FOG_SCALE, FOG_SLOTS[S.FOG_SCALE])] = fog_scale(start, end)
+    else:
+        values[(S.FOG_DENSITY, FOG_SLOTS[S.FOG_DENSITY])] = max(finite(scene.fog_density, 1.0), 0.0)
     return values
 
 

@@ -244,11 +244,14 @@ def _world_normal(normal: str) -> str:
     return f"ff_normalize(mat3({OBJECT_BLOCK[1]}.normal_matrix) * {normal})"
 
 
-def _fragment_end(colour: str) -> list[str]:
-    """The outputs: the lit colour, opaque, and the depth, or for a holdout
-    (``HOLDOUT``) transparent black and no depth, as Cycles writes it."""
-    return [f"    {COLOUR_OUT} = {HOLDOUT} ? vec4(0.0) : vec4({colour}, 1.0);",
-            f"    {DEPTH_OUT} = {HOLDOUT} ? {NO_DEPTH:.1e} : v_depth;"]
+def _fragment_end(outputs: Mapping[str, str]) -> list[str]:
+    """The colour and depth written, after the alpha test's discard where
+    the program has one (GL discards a fragment that fails it); for a
+    holdout (``HOLDOUT``) transparent black and no depth, as Cycles writes
+    it."""
+    test = [f"    if ({outputs[S.PASS]} == 0.0) discard;"] if S.PASS in outputs else []
+    return test + [f"    {COLOUR_OUT} = {HOLDOUT} ? vec4(0.0) : vec4({outputs[S.COLOR]}, 1.0);",
+                   f"    {DEPTH_OUT} = {HOLDOUT} ? {NO_DEPTH:.1e} : v_depth;"]
 
 
 def _per_pixel(key: DrawKey, program: MaterialProgram, block: UniformLayout,
@@ -270,7 +273,7 @@ def _per_pixel(key: DrawKey, program: MaterialProgram, block: UniformLayout,
     if key.material.two_sided:  # GL lights a back face with the flipped normal
         normal = f"    vec3 ff_n = {FACING} ? ff_normalize(v_normal) : -ff_normalize(v_normal);"
     lines, outputs = emit(GLSL, program.program, _only(program, feeds))
-    fragment = [normal, *texture_lines, *lines, *_fragment_end(outputs[S.COLOR])]
+    fragment = [normal, *texture_lines, *lines, *_fragment_end(outputs)]
     return ProgramSource(key, tuple(attributes), tuple(varyings), block, GLSL_PRELUDE + "\n" + _main(vertex),
                          _prelude(key) + _main(fragment), (program,))
 
@@ -296,6 +299,10 @@ def _per_vertex(key: DrawKey, programs, block: UniformLayout, numbers: Mapping[s
             varyings.append((name, "vec3", qualifier))
             vertex.append(f"    {name} = {outputs[side]};")
     fragment_feeds = {**numbers}
+    if key.material.fog != "NONE":  # the fragment's own fog coordinate: |z_eye| interpolates exactly
+        varyings.append(("v_position", "vec3", "smooth"))
+        vertex.append("    v_position = ff_raster.xyz;")
+        fragment_feeds.update({**_viewer(), S.POSITION: "v_position"})
     fragment = []
     for stage, (front, back) in zip((S.VERTEX_COLOR, S.VERTEX_SPECULAR), names.values()):
         if stage == S.VERTEX_SPECULAR and not key.separate:
@@ -307,7 +314,7 @@ def _per_vertex(key: DrawKey, programs, block: UniformLayout, numbers: Mapping[s
     fragment_feeds.update(texture_feeds)
     last = programs[-1]
     lines, outputs = emit(GLSL, last.program, _only(last, fragment_feeds))
-    fragment += texture_lines + lines + _fragment_end(outputs[S.COLOR])
+    fragment += texture_lines + lines + _fragment_end(outputs)
     return ProgramSource(key, tuple(attributes), tuple(varyings), block, GLSL_PRELUDE + "\n" + _main(vertex),
                          _prelude(key) + _main(fragment), tuple(programs))
 

@@ -18,8 +18,9 @@ from typing import Sequence, cast
 
 import bpy
 
-from ..core.lighting import COLOR_MATERIAL, LightParams, MaterialKey, MaterialParams, SceneParams, finite
-from ..core.plan import BASE, base_numbers, chains, numbers, tracked_slot
+from ..core.lighting import (COLOR_MATERIAL, FOG_STEP_SCALE, LightParams, MaterialKey, MaterialParams, SceneParams,
+                             finite)
+from ..core.plan import ALPHA, BASE, FOG_SLOTS, base_numbers, chains, fog_numbers, numbers, tracked_slot
 from ..core.sockets import S
 from .graph import holds, set_vector
 
@@ -93,6 +94,15 @@ def material_numbers(key: MaterialKey, material: MaterialParams, lights: Sequenc
     tracked = COLOR_MATERIAL.get(key.color_material, ())
     if key.base:
         values.update(_driven_base(material, scene, blender_material, tracked))
+    if key.fog != "NONE" and scene.fog_varies:
+        values.update(_driven_fog(key, scene))
+    if key.alpha_test not in ("NONE", "NEVER") and material.alpha_animated:
+        alpha, reference = values[(ALPHA, 1)], values[(ALPHA, 2)]
+        assert isinstance(alpha, (int, float)) and isinstance(reference, (int, float))  # numbers() gives plain ones
+        values[(ALPHA, 1)] = Driven("min(max(a,0),1)", (
+            Variable("a", blender_material, "fixed_function.alpha", alpha),), alpha)
+        values[(ALPHA, 2)] = Driven("-min(max(r,0),1)", (
+            Variable("r", blender_material, "fixed_function.alpha_reference", -reference),), reference)
     primary, secondary = chains(key)
     for slot, lk in primary + secondary:
         light = by_name[lk.name]
@@ -153,6 +163,31 @@ def _driven_base(material: MaterialParams, scene: SceneParams, blender_material:
     for key, expression in expressions.items():
         names = sorted(set(expression) & {"e", "a", "g"})
         driven[key] = tuple(Driven(expression, tuple(var(n, c) for n in names), constants[key][c]) for c in range(3))
+    return driven
+
+
+def _driven_fog(key: MaterialKey, scene: SceneParams) -> Values:
+    """The fog's numbers (``core.plan.fog_numbers``) as drivers reading the
+    rendering scene's fog settings, where they are keyframed or differ
+    between the scenes sharing the material."""
+    constants = fog_numbers(key, scene)
+
+    def var(name: str, path: str, fallback: float) -> Variable:
+        return Variable(name, None, "fixed_function." + path, fallback)
+
+    slot = {name: (name, FOG_SLOTS[name]) for name in FOG_SLOTS}
+    driven: Values = {slot[S.FOG_COLOR]: tuple(
+        Driven("c", (var("c", f"fog_color[{i}]", scene.fog_color[i]),), constants[slot[S.FOG_COLOR]][i])
+        for i in range(3))}
+    if key.fog == "LINEAR":
+        start, end = var("s", "fog_start", scene.fog_start), var("e", "fog_end", scene.fog_end)
+        driven[slot[S.FOG_END]] = Driven("min(max(e,-1e30),1e30)", (end,), constants[slot[S.FOG_END]])
+        # start = end: the step's scale (core.lighting.FOG_STEP_SCALE), no division by zero
+        driven[slot[S.FOG_SCALE]] = Driven(f"1/(e-s) if e!=s else {FOG_STEP_SCALE:g}", (end, start),
+                                           constants[slot[S.FOG_SCALE]])
+    else:
+        driven[slot[S.FOG_DENSITY]] = Driven("max(d,0)", (var("d", "fog_density", scene.fog_density),),
+                                             constants[slot[S.FOG_DENSITY]])
     return driven
 
 

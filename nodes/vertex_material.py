@@ -11,8 +11,8 @@ from dataclasses import replace
 from ..core.lighting import MaterialKey
 from ..core.plan import FRAGMENT, material_program
 from ..core.sockets import S
-from .emit import emit
-from .graph import Graph
+from .emit import emit_outputs
+from .graph import Graph, Number
 
 VERTEX_MODELS = ("SMOOTH", "FLAT")
 FRONT = "ff_vertex_colour"
@@ -37,14 +37,15 @@ def emit_material(g: Graph, key: MaterialKey, sources, gated, groups) -> None:
     (``core.plan``) fed by the corner colour attribute (the back one on
     back faces with two-sided lighting, picked by Backfacing) and, where
     it is kept apart, the specular one; the texture environment per pixel."""
-    from .material import texture_call
+    from .material import texture_call, viewer_feeds
     from .outputs import output_emission
-    geometry = g.node("ShaderNodeNewGeometry", "Geometry") if key.two_sided else None
+    fog = key.fog != "NONE"
+    geometry = g.node("ShaderNodeNewGeometry", "Geometry") if key.two_sided or fog else None
 
     def read(front_name: str, back_name: str, label: str):
         front = g.node("ShaderNodeAttribute", label, attribute_type="GEOMETRY", attribute_name=front_name)
         colour = front.outputs["Color"]
-        if geometry is not None:  # two-sided
+        if key.two_sided and geometry is not None:
             back = g.node("ShaderNodeAttribute", label + " Back", attribute_type="GEOMETRY", attribute_name=back_name)
             difference = g.vmath("SUBTRACT", back.outputs["Color"], colour)
             colour = g.vmath("MULTIPLY_ADD", difference, geometry.outputs["Backfacing"], c=colour, name=label + " Side")
@@ -54,4 +55,11 @@ def emit_material(g: Graph, key: MaterialKey, sources, gated, groups) -> None:
     if key.separate_specular:
         feeds[S.VERTEX_SPECULAR] = read(FRONT_SPECULAR, BACK_SPECULAR, "Vertex Specular")
     program = material_program(key, FRAGMENT).program
-    output_emission(g, emit(g, program, feeds, texture_call(key, groups)))
+    for item in program.inputs:
+        if item.number is not None:
+            feeds[item.name] = Number(*item.number)
+    if fog:  # the fog coordinate of the point itself: |z_eye| interpolates exactly
+        feeds[S.POSITION] = geometry.outputs["Position"]  # type: ignore[union-attr]  # made for fog
+        viewer_feeds(g, program, feeds)
+    results = emit_outputs(g, program, feeds, texture_call(key, groups))
+    output_emission(g, results[S.COLOR], passes=results.get(S.PASS))

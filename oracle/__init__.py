@@ -128,7 +128,66 @@ def shade(position: np.ndarray, normal: np.ndarray, backfacing: np.ndarray,
     primary, secondary, ambiguous = light_terms(position, normal, backfacing, material, lights, scene,
                                                 camera_matrix, colour)
     result = texture_environment(primary, secondary, material.texture_mode, texture, scene)
-    return Shading(colour=result, ambiguous=ambiguous)
+    return Shading(colour=fog(result, position, scene, camera_matrix), ambiguous=ambiguous)
+
+
+def passes_alpha_test(material) -> bool:
+    """Whether ``material``'s fragments pass GL's alpha test (GL 2.1 section
+    4.1.4): its diffuse alpha, the lit fragment's, against the reference,
+    both clamped to [0, 1] (a NaN alpha reads 1, a NaN reference 0).  A
+    material without a test, or with ALWAYS, passes."""
+    function = getattr(material, "alpha_test", "NONE")
+    alpha = float(getattr(material, "alpha", 1.0))
+    reference = float(getattr(material, "alpha_reference", 0.0))
+    alpha = 1.0 if not np.isfinite(alpha) else min(max(alpha, 0.0), 1.0)
+    reference = 0.0 if not np.isfinite(reference) else min(max(reference, 0.0), 1.0)
+    return {"NEVER": False, "LESS": alpha < reference, "EQUAL": alpha == reference,
+            "LEQUAL": alpha <= reference, "GREATER": alpha > reference, "NOTEQUAL": alpha != reference,
+            "GEQUAL": alpha >= reference}.get(function, True)
+
+
+def without_discarded(mesh: Mesh, materials: Sequence) -> Mesh:
+    """``mesh`` with the triangles of materials whose fragments the alpha
+    test discards taken out of ray casting (their corners NaN, so no ray
+    hits them and the triangle numbers stay): a ray goes on to what is
+    behind, as GL draws it.  The alpha is the material's, the same over
+    every fragment."""
+    gone = [i for i, m in enumerate(materials) if m is not None and not passes_alpha_test(m)]
+    if not gone:
+        return mesh
+    triangles = np.array(mesh.triangles, float)
+    triangles[np.isin(np.asarray(mesh.material_index), gone)] = np.nan
+    return Mesh(triangles, mesh.normals, mesh.winding, mesh.material_index, mesh.colours)
+
+
+def fog(colour: np.ndarray, position: np.ndarray, scene, camera_matrix: np.ndarray) -> np.ndarray:
+    """GL's fog (GL 2.1 section 3.10) after the colour sum: f C + (1 - f) C_f,
+    f = (e - c) / (e - s) (LINEAR; 1 / (e - s) read as 1 where s = e, as
+    Mesa does), exp(-d c) (EXP), exp(-(d c)^2) (EXP2), clamped to [0, 1];
+    c = |z_eye| (DEPTH) or the distance to the camera (RADIAL).  A scene
+    without fog settings (or mode NONE) leaves the colour as it is."""
+    mode = getattr(scene, "fog_mode", "NONE")
+    if mode not in ("LINEAR", "EXP", "EXP2"):
+        return colour
+    cam = np.asarray(camera_matrix, float)
+    offset = np.asarray(position, float) - cam[:3, 3]
+    if getattr(scene, "fog_coordinate", "DEPTH") == "RADIAL":
+        c = np.linalg.norm(offset, axis=-1)
+    else:
+        c = np.abs(_dot(offset, normalize(cam[:3, 2])))
+    density = max(float(scene.fog_density), 0.0) if np.isfinite(scene.fog_density) else 1.0
+    start = min(max(float(scene.fog_start), -1e30), 1e30) if np.isfinite(scene.fog_start) else 0.0
+    end = min(max(float(scene.fog_end), -1e30), 1e30) if np.isfinite(scene.fog_end) else 1.0
+    if mode == "LINEAR":
+        # start = end: the limit of GL's ramp, a step at the end (the
+        # add-on's scale there is 1e30)
+        f = (end - c) * (1e30 if end == start else 1.0 / (end - start))
+    elif mode == "EXP":
+        f = np.exp(-density * c)
+    else:
+        f = np.exp(-(density * c) ** 2)
+    f = np.clip(f, 0.0, 1.0)[:, None]
+    return f * np.asarray(colour, float) + (1.0 - f) * np.asarray(scene.fog_color, float)
 
 
 def light_terms(position: np.ndarray, normal: np.ndarray, backfacing: np.ndarray,
@@ -390,7 +449,7 @@ def render(mesh: Mesh, camera: Camera, materials: Sequence,
     k = samples_per_axis
     grid = (np.arange(k) + 0.5) / k
     offsets = np.stack(np.meshgrid(grid, grid), axis=-1).reshape(-1, 2)
-    surface = cast_camera_rays(mesh, camera, offsets)
+    surface = cast_camera_rays(without_discarded(mesh, materials), camera, offsets)
     shading = shade_surface(surface, materials, lights_per_material, scene, camera.matrix)
     shape = (len(offsets), camera.height, camera.width)
     image = shading.colour.reshape(shape + (3,)).mean(axis=0)
