@@ -28,13 +28,13 @@ from typing import Sequence, TextIO
 import bpy
 
 from ..core import presets
-from . import material_setup, render_settings, scene_state, shading, sync
+from . import compat, material_setup, render_settings, scene_state, shading, sync
 from .batch_process import EXIT_INTERRUPTED, BlenderOutputToStderr, Interrupted, StopRequest, peak_memory_mib, progress
 
 FORMATS = {"png": ".png", "exr": ".exr"}
 #: --engine: Blender's name for each (the Fixed Function engine reads the
 #: settings itself: no sync per frame).
-ENGINES = {"CYCLES": "CYCLES", "EEVEE": "BLENDER_EEVEE", "FIXED_FUNCTION": "FIXED_FUNCTION"}
+ENGINES = {"CYCLES": "CYCLES", "EEVEE": compat.EEVEE, "FIXED_FUNCTION": "FIXED_FUNCTION"}
 #: Blender's frame range (MINAFRAME, MAXFRAME).
 FRAME_LIMITS = (-1048574, 1048574)
 EXIT_JOB, EXIT_FAILED = 2, 1
@@ -225,11 +225,12 @@ class Batch:
             scene.cycles.samples = scene.eevee.taa_render_samples = args.samples
             scene.fixed_function_render.samples = args.samples
         settings = scene.render.image_settings
-        settings.media_type = "IMAGE"
         if args.format == "exr":
-            settings.file_format, settings.color_depth, settings.color_mode = "OPEN_EXR", "32", "RGBA"
+            compat.set_image_format(settings, "OPEN_EXR")
+            settings.color_depth, settings.color_mode = "32", "RGBA"
         else:
-            settings.file_format, settings.color_depth, settings.color_mode = "PNG", "8", "RGBA"
+            compat.set_image_format(settings, "PNG")
+            settings.color_depth, settings.color_mode = "8", "RGBA"
 
     def summary_fields(self, scene: bpy.types.Scene, args: argparse.Namespace) -> dict:
         """What a subclass adds to the JSON summary (nothing here)."""

@@ -33,7 +33,7 @@ from ..nodes import texture
 from ..nodes import osl, vertex_material
 from ..nodes.light_instances import GATES_PROP, SEQUENTIAL_AFTER, ensure_light_instance
 from ..nodes.tags import UID, Groups
-from . import scene_state, sync_plan, vertex_sync
+from . import compat, scene_state, sync_plan, vertex_sync
 from .sync_plan import writable
 
 
@@ -133,6 +133,10 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
           edited: bpy.types.PropertyGroup | None) -> SyncReport:
     report = SyncReport()
     _evaluate(scene, edited)
+    if compat.BLENDER_4:  # an enabled material renders its node tree, made where it has none
+        for material in [only] if only is not None else bpy.data.materials:
+            if material.fixed_function.enabled and writable(material):
+                compat.use_nodes(material)
     inputs = sync_plan.gather(scene, only)
     report.messages.extend(inputs.messages)
     enabled, stale = inputs.enabled, inputs.stale
@@ -156,6 +160,7 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
     for material in stale:
         if writable(material):
             material_tree.restore(material)
+            compat.restore_nodes(material)
             report.restored += 1
     gates: dict[str, tuple[str, bpy.types.NodeTree]] = {}  # uid -> (light, its gated group)
     vertex_params: dict[bpy.types.Material, SceneParams] = {}

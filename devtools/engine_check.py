@@ -247,7 +247,7 @@ def cycles_errors(scene, workdir: Path, jump: float | None = None) -> dict:
     materials a neighbour apart (a face's edge), and any neighbour more than
     ``jump`` apart (a texel's edge, for Closest interpolation)."""
     import bpy
-    from bl_ext.user_default.fixed_function.addon import scene_state
+    from bl_ext.user_default.fixed_function.addon import compat, scene_state
     objects = [o for o in scene.objects if o.type not in ("LIGHT", "CAMERA")]
     for number, obj in enumerate(objects):
         obj.pass_index = number + 1
@@ -259,7 +259,7 @@ def cycles_errors(scene, workdir: Path, jump: float | None = None) -> dict:
     image, passes, seconds = render(scene, workdir / "engine.exr")
     scene.render.engine = engine
     cycles = harness.combined(cycles_passes)
-    index = next(v for k, v in cycles_passes.items() if k.endswith("Object Index"))[..., 0]
+    index = next(v for k, v in cycles_passes.items() if k.endswith(compat.OBJECT_INDEX_PASS))[..., 0]
     hit = (cycles[..., 3] > 0.5) & (image[..., 3] > 0.5)
     gradient = _neighbour_difference(image[..., :3])
     jumps = np.maximum(gradient, _neighbour_difference(cycles[..., :3]))

@@ -71,14 +71,25 @@ def load_extension(workdir: Path | None = None):
     if "bpy" in sys.modules and "BLENDER_USER_RESOURCES" not in os.environ:
         raise RuntimeError("load_extension() must run before bpy is imported")
     os.environ.setdefault("BLENDER_USER_RESOURCES", str(workdir / "user"))
-    package = build_zip(workdir / "dist")
-    import bpy
-    result = bpy.ops.extensions.package_install_files(filepath=str(package), repo="user_default",
-                                                      enable_on_install=True)
-    if result != {"FINISHED"}:
-        raise RuntimeError(f"installing {package} failed: {result}")
+    install_zip(build_zip(workdir / "dist"), MODULE)
     enable_osl_compiler()
     return importlib.import_module(MODULE)
+
+
+def install_zip(package: Path, module: str) -> None:
+    """Install and enable an extension's zip; RuntimeError unless ``module``
+    is then enabled: Blender 4.5 returns {'FINISHED'} for a package it
+    refused (a manifest's ``blender_version_min`` above it), printing why
+    only, so a failed install would be seen later, as a failed import."""
+    import bpy
+    try:
+        result = bpy.ops.extensions.package_install_files(filepath=str(package), repo="user_default",
+                                                          enable_on_install=True)
+    except RuntimeError as error:
+        result = str(error).strip()
+    if result != {"FINISHED"} or module not in bpy.context.preferences.addons:
+        raise RuntimeError(f"installing {package.name} on Blender {bpy.app.version_string} failed: "
+                           f"{result}, {module} not enabled (Blender's message is above)")
 
 
 def enable_osl_compiler() -> None:
@@ -133,8 +144,8 @@ def configure_exact_render(scene, width: int, height: int, engine: str = "CYCLES
     render reading the scene afresh, transparent film, black world and
     plain linear float output."""
     import bpy
-    from bl_ext.user_default.fixed_function.addon import render_settings
-    scene.render.engine = "CYCLES" if engine == "CYCLES" else "BLENDER_EEVEE"
+    from bl_ext.user_default.fixed_function.addon import compat, render_settings
+    scene.render.engine = "CYCLES" if engine == "CYCLES" else compat.EEVEE
     scene.render.resolution_x, scene.render.resolution_y = width, height
     scene.render.resolution_percentage = 100
     scene.cycles.device = "CPU"
@@ -147,8 +158,7 @@ def configure_exact_render(scene, width: int, height: int, engine: str = "CYCLES
         scene.world = bpy.data.worlds.new("Black")
     scene.world.color = (0.0, 0.0, 0.0)
     settings = scene.render.image_settings
-    settings.media_type = "MULTI_LAYER_IMAGE"
-    settings.file_format = "OPEN_EXR_MULTILAYER"
+    compat.set_image_format(settings, "OPEN_EXR_MULTILAYER")
     settings.color_depth = "32"
     settings.exr_codec = "ZIP"
 

@@ -42,8 +42,15 @@ def add_light(scene, kind: str = "POINT", location=(2.0, -3.0, 2.0), target=(0.0
     return obj
 
 
+def new_material(name: str) -> bpy.types.Material:
+    """A new material with its node tree on every Blender (4.5 gives none
+    until ``use_nodes`` is set): the extension's ``compat.new_material``."""
+    from bl_ext.user_default.fixed_function.addon import compat
+    return compat.new_material(name)
+
+
 def ff_material(name: str = "FF", **fixed_function) -> bpy.types.Material:
-    mat = bpy.data.materials.new(name)
+    mat = new_material(name)
     for key, value in fixed_function.items():
         setattr(mat.fixed_function, key, value)
     mat.fixed_function.enabled = True

@@ -28,11 +28,11 @@ def saved_blend(tmp_path, scene):
     ('Other'), a camera and a spot, saved without the add-on enabled on it,
     with Blender's default render settings otherwise (the factory startup's)."""
     scenes.add_camera(scene, location=(0.0, -6.0, 1.0))
-    paint = bpy.data.materials.new("Paint")
+    paint = scenes.new_material("Paint")
     bsdf = paint.node_tree.nodes["Principled BSDF"]
     bsdf.inputs["Base Color"].default_value = (0.2, 0.4, 0.8, 1.0)
     bsdf.inputs["Roughness"].default_value = 0.3
-    other = bpy.data.materials.new("Other")
+    other = scenes.new_material("Other")
     scenes.add_sphere(scene, paint, segments=24, rings=12)
     scenes.add_plane(scene, other, location=(0.0, 2.0, 0.0), size=6.0).rotation_euler = (1.5708, 0.0, 0.0)
     scenes.add_light(scene, "SPOT", location=(1.0, -3.0, 2.0), spot_size=0.9, quadratic_attenuation=0.05)
@@ -205,7 +205,7 @@ def test_materials_lights_only_the_named_ones(tmp_path, saved_blend):
 
 
 def test_scene_without_camera(tmp_path, scene):
-    scenes.add_sphere(scene, bpy.data.materials.new("M"), segments=8, rings=4)
+    scenes.add_sphere(scene, scenes.new_material("M"), segments=8, rings=4)
     path = tmp_path / "nocam.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(path))
     result = run(path, cwd=tmp_path)
@@ -393,7 +393,7 @@ def mixed_blend(tmp_path, scene):
     scenes.add_camera(scene, location=(0.0, -6.0, 0.0))
     scenes.add_sphere(scene, scenes.ff_material("Lit"), location=(-0.8, 0.0, 0.0), segments=16, rings=8)
     scenes.add_sphere(scene, None, location=(1.2, 0.0, 0.0), segments=16, rings=8, name="Bare")
-    scenes.add_plane(scene, bpy.data.materials.new("Plain"), location=(0.0, 3.0, 0.0),
+    scenes.add_plane(scene, scenes.new_material("Plain"), location=(0.0, 3.0, 0.0),
                      size=8.0).rotation_euler = (1.5708, 0.0, 0.0)
     scenes.add_sphere(scene, scenes.ff_material("Flat"), location=(0.0, 0.0, 1.0), name="Zero").scale = (0, 0, 0)
     scenes.add_light(scene, "POINT", location=(0.0, -2.0, 1.0)).data.energy = 1000.0
@@ -507,7 +507,7 @@ def instanced_blend(tmp_path, scene):
     scenes.add_light(scene, "SUN", location=(0.0, -5.0, 0.0))
 
     def principled(name, colour):
-        material = bpy.data.materials.new(name)
+        material = scenes.new_material(name)
         bsdf = material.node_tree.nodes["Principled BSDF"]
         bsdf.inputs["Base Color"].default_value = (*colour, 1.0)
         bsdf.inputs["Roughness"].default_value = 1.0  # matte: no highlight
@@ -530,7 +530,7 @@ def instanced_blend(tmp_path, scene):
     empty.instance_type, empty.instance_collection = "COLLECTION", props
     empty.location = (1.2, 0.0, 0.0)
     scene.collection.objects.link(empty)
-    glow = bpy.data.materials.new("Glow")
+    glow = scenes.new_material("Glow")
     tree = glow.node_tree
     tree.nodes.remove(tree.nodes["Principled BSDF"])
     tree.links.new(tree.nodes.new("ShaderNodeEmission").outputs[0], tree.nodes["Material Output"].inputs[0])
@@ -557,14 +557,14 @@ def test_materials_reached_through_geometry_nodes_and_instances(tmp_path, instan
 
 
 def test_materials_linked_from_a_library_are_left_as_they_are(tmp_path, scene):
-    scenes.add_sphere(scene, bpy.data.materials.new("Shared"), segments=8, rings=4, name="Ball")
+    scenes.add_sphere(scene, scenes.new_material("Shared"), segments=8, rings=4, name="Ball")
     bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "library.blend"))
     scene = harness.new_scene()
     scenes.add_camera(scene, location=(0.0, -6.0, 0.0))
     with bpy.data.libraries.load(str(tmp_path / "library.blend"), link=True) as (_source, linked):
         linked.objects = ["Ball"]
     scene.collection.objects.link(linked.objects[0])
-    scenes.add_sphere(scene, bpy.data.materials.new("Local"), location=(1.5, 0.0, 0.0), segments=8, rings=4)
+    scenes.add_sphere(scene, scenes.new_material("Local"), location=(1.5, 0.0, 0.0), segments=8, rings=4)
     scene.render.engine = "CYCLES"
     scene.render.resolution_x = scene.render.resolution_y = 16
     bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "shot.blend"))

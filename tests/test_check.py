@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT
+from bl_ext.user_default.fixed_function.addon import compat
 from devtools import harness, scenes
 from devtools.runs import own_lines, read, run
 
@@ -49,6 +50,7 @@ def _checked(tmp_path, path, *args):
 # Older files: the single-part EXR layout
 
 
+@pytest.mark.skipif(not compat.EXR_PARTS, reason="Blender 4.5 writes the interleaved layout only")
 def test_both_exr_layouts_read_the_same_passes(tmp_path):
     """A multilayer EXR as one part per pass (5.0's default) and as one part
     of layer.pass.channel channels (``use_exr_interleave``, on in files saved
@@ -71,7 +73,7 @@ def test_check_on_a_file_saved_with_the_old_exr_layout(tmp_path):
     """Files saved before Blender 5.0 keep the interleaved EXR layout: their
     check read every pass as one 'part0' and ended in StopIteration."""
     _startup()
-    bpy.context.scene.render.image_settings.use_exr_interleave = True
+    compat.set_exr_interleave(bpy.context.scene.render.image_settings, True)
     result, summary = _checked(tmp_path, _save(tmp_path, "old_layout.blend"))
     assert result.returncode == 0, result.stderr
     (frame,) = summary["frames"]
@@ -94,7 +96,7 @@ def _gltf_round_trip(tmp_path):
     card.name = "Card"
     card.rotation_euler = (math.radians(60), 0.0, math.radians(46))
     card.modifiers.new("Thick", "SOLIDIFY").thickness = 0.001
-    ink = bpy.data.materials.new("Ink")
+    ink = scenes.new_material("Ink")
     bsdf = ink.node_tree.nodes["Principled BSDF"]
     bsdf.inputs["Base Color"].default_value = (0.0, 0.0, 0.0, 1.0)
     bsdf.inputs["Roughness"].default_value = 1.0
@@ -166,7 +168,7 @@ def test_a_frame_with_nothing_covered_says_nothing_was_compared(tmp_path, engine
 
 def test_a_check_names_what_it_compared(tmp_path):
     scene = _startup()
-    other = bpy.data.materials.new("Plain")
+    other = scenes.new_material("Plain")
     bpy.ops.mesh.primitive_plane_add(size=40.0, location=(0.0, 0.0, -1.0))
     bpy.context.object.data.materials.append(other)
     result, summary = _checked(tmp_path, _save(tmp_path, "two.blend"), "--materials", "Material")
@@ -361,7 +363,7 @@ def test_an_eevee_file_is_held_to_eevees_bound(tmp_path):
     uses EEVEE's Blended method (an imported alpha-blended glTF's), which
     the lit material leaves for Dithered (Blended writes no render passes:
     'covered pixels no material wrote', 0.88 off)."""
-    _startup(engine="BLENDER_EEVEE", render_method="BLENDED")
+    _startup(engine=compat.EEVEE, render_method="BLENDED")
     path = _save(tmp_path, "eevee.blend")
     result, summary = _checked(tmp_path, path)
     assert result.returncode == 0, result.stderr
@@ -405,7 +407,7 @@ def test_each_backend_is_measured_on_its_own_image(tmp_path, shading):
     scene = _startup()
     bpy.data.materials["Material"].fixed_function.shade_model = "SMOOTH"
     bpy.ops.mesh.primitive_uv_sphere_add(radius=0.6, location=(0.0, -2.0, 1.2))
-    pixel = bpy.data.materials.new("Pixel")
+    pixel = scenes.new_material("Pixel")
     pixel.fixed_function.enabled = True
     bpy.context.object.data.materials.append(pixel)
     path = _save(tmp_path, "vertex.blend")

@@ -684,7 +684,7 @@ def test_an_alpha_from_a_colour_output_is_compared_as_blender_converts_it(scene,
 
 def test_convert_principled_says_what_it_drops(scene):
     material_setup, _sync, _tree = _modules()
-    mat = bpy.data.materials.new("Glass")
+    mat = scenes.new_material("Glass")
     bsdf = mat.node_tree.nodes["Principled BSDF"]
     bsdf.inputs["Alpha"].default_value = 0.4
     bsdf.inputs["Transmission Weight"].default_value = 1.0
@@ -703,7 +703,7 @@ def test_a_texture_record_copied_into_another_material_links_nothing(scene):
     checker = mat.node_tree.nodes.new("ShaderNodeTexChecker")
     mat.node_tree.links.new(checker.outputs["Color"], texture_node(mat).inputs["Texture Color"])
     mat.fixed_function.model = "PHONG"  # a rebuild records the feed on the checker
-    other = bpy.data.materials.new("Other")
+    other = scenes.new_material("Other")
     pasted = other.node_tree.nodes.new("ShaderNodeTexChecker")
     pasted["_ff_texture_feeds"] = checker["_ff_texture_feeds"].to_dict()  # what copy and paste carries
     sphere.data.materials.append(other)

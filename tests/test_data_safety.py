@@ -11,7 +11,7 @@ MODULE = harness.MODULE
 
 
 def _artist_material():
-    mat = bpy.data.materials.new("Artist")
+    mat = scenes.new_material("Artist")
     tree = mat.node_tree
     bsdf = tree.nodes["Principled BSDF"]
     bsdf.inputs["Base Color"].default_value = (0.9, 0.1, 0.2, 1.0)

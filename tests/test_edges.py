@@ -105,7 +105,7 @@ def _plan(case, tmp_path):
 def _render_emission(scene, tree_builder, tmp_path):
     """One pixel of a plane whose material's emission ``tree_builder(mat)``
     links; its colour."""
-    mat = bpy.data.materials.new("Edge")
+    mat = scenes.new_material("Edge")
     tree_builder(mat)
     scenes.add_plane(scene, mat, size=4.0)
     scenes.add_camera(scene, location=(0.0, 0.0, 3.0), target=(0.0, 0.0, 0.0))

@@ -13,6 +13,7 @@ import bpy
 import numpy as np
 import pytest
 
+from bl_ext.user_default.fixed_function.addon import compat
 from devtools import engine_check, harness, mesa_pipeline, scenes
 
 PIXEL_BOUND = 1e-4
@@ -135,8 +136,7 @@ def _startup(tmp_path, size=(160, 120)):
     scene.render.engine = engine_check.ENGINE
     scene.render.resolution_x, scene.render.resolution_y = size
     scene.render.resolution_percentage = 100
-    scene.render.image_settings.media_type = "MULTI_LAYER_IMAGE"
-    scene.render.image_settings.file_format = "OPEN_EXR_MULTILAYER"
+    compat.set_image_format(scene.render.image_settings, "OPEN_EXR_MULTILAYER")
     scene.render.image_settings.color_depth = "32"
     return scene
 

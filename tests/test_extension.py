@@ -16,7 +16,7 @@ def test_manifest_contract():
     manifest = tomllib.loads((ROOT / "blender_manifest.toml").read_text())
     assert manifest["schema_version"] == "1.0.0"
     assert manifest["id"] == "fixed_function"
-    assert manifest["blender_version_min"] == "5.0.0"
+    assert manifest["blender_version_min"] == "4.5.0"  # 4.5 LTS, the oldest tested
     assert manifest["license"] == ["SPDX:GPL-3.0-or-later"]
 
 
@@ -69,3 +69,19 @@ def test_panels_and_add_menu_are_registered():
         assert hasattr(bpy.types, name), name
     from bl_ext.user_default.fixed_function.addon import panels
     assert panels.draw_add_menu in bpy.types.NODE_MT_add._dyn_ui_initialize()
+
+
+def test_a_package_blender_refuses_fails_its_install(tmp_path):
+    """A manifest asking for a later Blender: 4.5 prints its error and
+    returns {'FINISHED'}, so the harness checks the module is enabled."""
+    source = tmp_path / "too_new"
+    source.mkdir()
+    manifest = (ROOT / "blender_manifest.toml").read_text()
+    manifest = manifest.replace('id = "fixed_function"', 'id = "ff_too_new"')
+    (source / "blender_manifest.toml").write_text(
+        manifest.replace('blender_version_min = "4.5.0"', 'blender_version_min = "99.0.0"'))
+    (source / "__init__.py").write_text("def register():\n    pass\n\n\ndef unregister():\n    pass\n")
+    built = harness.run_extension_tool("build", "--source-dir", str(source), "--output-dir", str(tmp_path))
+    assert built.returncode == 0, built.stdout + built.stderr
+    with pytest.raises(RuntimeError, match="ff_too_new not enabled"):
+        harness.install_zip(next(tmp_path.glob("ff_too_new-*.zip")), "bl_ext.user_default.ff_too_new")

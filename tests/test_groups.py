@@ -28,7 +28,7 @@ def _plane_scene(scene):
     cam = scenes.add_camera(scene, location=(0.0, 0.0, 5.0), target=(0.0, 0.0, 0.0))
     cam.data.type = "ORTHO"
     cam.data.ortho_scale = 2.0
-    mat = bpy.data.materials.new("Probe")
+    mat = scenes.new_material("Probe")
     scenes.add_plane(scene, mat, size=2.0)
     harness.configure_exact_render(scene, 24, 24)
     return mat
@@ -146,7 +146,7 @@ def test_groups_are_created_once_and_reused(ff):
     assert len(bpy.data.node_groups) == count
     # an outdated group is replaced everywhere it is used, then removed
     tree = first["FF Lambert"]
-    mat = bpy.data.materials.new("User")
+    mat = scenes.new_material("User")
     node = mat.node_tree.nodes.new("ShaderNodeGroup")
     node.node_tree = tree
     tree[VERSION_PROP] = 0

@@ -254,7 +254,7 @@ def test_a_copied_generated_node_in_another_material_is_the_artists(scene):
     mat = bpy.data.materials["Material"]
     mat.fixed_function.enabled = True
     source = light_nodes(mat)[0]
-    other = bpy.data.materials.new("Other")
+    other = scenes.new_material("Other")
     pasted = other.node_tree.nodes.new("ShaderNodeGroup")
     pasted.node_tree = source.node_tree
     for key in source.keys():

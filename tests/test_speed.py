@@ -15,7 +15,7 @@ def _scene(scene, mat):
 def test_generated_material_is_no_light_source_and_disable_restores_the_artists_setting(scene):
     """A GL-lit surface is not a light: with emission sampling left at Auto,
     Cycles puts every triangle of the emissive material in its light tree."""
-    mat = bpy.data.materials.new("Artist")
+    mat = scenes.new_material("Artist")
     mat.cycles.emission_sampling = "FRONT"
     _scene(scene, mat)
     mat.fixed_function.enabled = True
