@@ -1,16 +1,21 @@
 # Two commands on a fresh machine (Python 3.11 on PATH):
 #   make demo   set up, then render the example headless with its error against the oracle and its time
 #   make test   set up, then run the test suite (pytest through the bpy module)
-# Two Blenders are tested: 5.0.1, the minimum (Python 3.11, .venv, requirements.txt),
-# and 5.2.3, the current LTS (Python 3.13, .venv/5.2, requirements-5.2.txt).
-# Any target runs on either: `make test` or `make test BLENDER=5.2` (`make test-5.2`).
+# Three Blenders are tested: 4.5.18, the oldest LTS (Python 3.11, .venv/4.5,
+# requirements-4.5.txt), 5.0.1 (Python 3.11, .venv, requirements.txt) and 5.2.3,
+# the current LTS (Python 3.13, .venv/5.2, requirements-5.2.txt).
+# Any target runs on each: `make test`, `make test BLENDER=4.5` (`make test-4.5`),
+# `make test BLENDER=5.2` (`make test-5.2`).
 # Python is found on PATH (python3.11, python3.13) or through pyenv; PYTHON=... overrides.
 BLENDER ?= 5.0
+PYTHON_VERSION_4.5 := 3.11
 PYTHON_VERSION_5.0 := 3.11
 PYTHON_VERSION_5.2 := 3.13
+REQUIREMENTS_4.5 := requirements-4.5.txt
 REQUIREMENTS_5.0 := requirements.txt
 REQUIREMENTS_5.2 := requirements-5.2.txt
-# The 5.2 environment lives inside .venv, which git ignores and the extension's zip leaves out.
+# The 4.5 and 5.2 environments live inside .venv, which git ignores and the extension's zip leaves out.
+VENV_4.5 := .venv/4.5
 VENV_5.0 := .venv
 VENV_5.2 := .venv/5.2
 
@@ -23,10 +28,10 @@ PYTHON ?= $(shell for pyenv in pyenv "$${PYENV_ROOT:-$$HOME/.pyenv}/bin/pyenv"; 
 BIN := $(VENV)/bin
 
 ifeq ($(REQUIREMENTS),)
-$(error unknown BLENDER=$(BLENDER): 5.0 or 5.2)
+$(error unknown BLENDER=$(BLENDER): 4.5, 5.0 or 5.2)
 endif
 
-.PHONY: setup demo test test-slow bench zip setup-5.2 test-5.2
+.PHONY: setup demo test test-slow bench zip setup-4.5 test-4.5 setup-5.2 test-5.2
 
 setup: $(VENV)/.installed
 
@@ -55,3 +60,6 @@ zip: setup
 
 setup-5.2 test-5.2:
 	$(MAKE) $(@:-5.2=) BLENDER=5.2
+
+setup-4.5 test-4.5:
+	$(MAKE) $(@:-4.5=) BLENDER=4.5

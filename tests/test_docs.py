@@ -349,7 +349,7 @@ def _covering_test_exists(name: str) -> bool:
                                   for n in ast.parse(file.read_text()).body)
 
 
-SUITE_COMMANDS = re.compile(r"^(make test(-slow|-5\.2)?|\.ci/run|\.venv/bin/python -m pytest\b.*)$")
+SUITE_COMMANDS = re.compile(r"^(make test(-slow|-4\.5|-5\.2)?|\.ci/run|\.venv/bin/python -m pytest\b.*)$")
 
 
 def _commands(code: str) -> list[str]:
@@ -443,13 +443,23 @@ def _run_blender(block: Block, scratch: Path, tmp_path: Path) -> None:
                 assert len(summary["frames"]) == last - first + 1, summary["frames"]
 
 
+def _this_python(code: str) -> str:
+    """A shell block with its ``.venv/bin/python`` as the interpreter running
+    the suite: ``make test-4.5`` or ``make test-5.2`` on a fresh clone has
+    made no ``.venv/bin/python`` (5.0's), and each Blender's suite runs the
+    pages' commands on its own Blender."""
+    import shlex
+    return re.sub(r"(?<![\w./-])\.venv/bin/python(?![\w.])", lambda _match: shlex.quote(sys.executable), code)
+
+
 def _run(block: Block, scratch: Path, tmp_path: Path, request) -> None:
     language = RUNNABLE[block.lang]
     if language == "shell" and re.search(r"^make ", block.code, re.M):
         if subprocess.run(["make", "-q", "setup"], cwd=scratch, capture_output=True).returncode != 0:
             pytest.skip("this environment is not the pinned one: make would rebuild it")
     if language == "shell":
-        result = subprocess.run(["bash", "-e", "-o", "pipefail", "-c", block.code], cwd=scratch, capture_output=True,
+        result = subprocess.run(["bash", "-e", "-o", "pipefail", "-c", _this_python(block.code)], cwd=scratch,
+                                capture_output=True,
                                 text=True, timeout=3600 if block.kind == "slow" else 900, env=_env(tmp_path))
         assert result.returncode == 0, f"{block.id}: exit {result.returncode}\n{result.stdout[-2000:]}\n" \
                                        f"{result.stderr[-3000:]}"
