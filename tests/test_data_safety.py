@@ -144,3 +144,28 @@ def test_a_blended_material_is_drawn_opaque_while_lit_and_gets_its_method_back()
     assert mat.surface_render_method == "DITHERED"
     mat.fixed_function.enabled = False
     assert mat.surface_render_method == "BLENDED"
+
+
+def test_a_new_material_enabled_renders_its_lighting_and_disabled_renders_as_before(scene, compare):
+    """``materials.new`` as a script or an old file makes it: Blender 4.5
+    gives it no node tree (``use_nodes`` off) until asked.  Enabled, it gets
+    one and renders its lighting as the oracle does; disabled, ``use_nodes``
+    is as it was (5.x: every material has its tree, and nothing changes)."""
+    from bl_ext.user_default.fixed_function.addon import compat
+    from devtools.compare import BOUNDS
+    mat = bpy.data.materials.new("Plain")
+    had_tree = mat.node_tree is not None
+    _scene_with(scene, mat)
+    mat.fixed_function.diffuse = (0.2, 0.7, 0.4)
+    mat.fixed_function.enabled = True
+    assert mat.node_tree is not None
+    assert mat.node_tree.get_output_node("CYCLES").name.startswith("FF Output")
+    result = compare(scene)
+    assert result["covered"] > 50 and result["aov_max"] <= BOUNDS["CYCLES"], result["aov_max"]
+    mat.fixed_function.enabled = False
+    assert compat.USE_NODES_SET_PROP not in mat
+    assert not any(map(_generated, mat.node_tree.nodes))
+    if compat.BLENDER_4:
+        assert not had_tree and not mat.use_nodes
+    else:
+        assert had_tree
