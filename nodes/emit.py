@@ -54,9 +54,7 @@ def _select(g: Graph, op: Op, a) -> Any:
 
 
 def _clamp(g: Graph, op: Op, a) -> Any:
-    if _vector(op):
-        return g.clamp01(a[0])
-    return g.math("MAXIMUM", g.math("MINIMUM", a[0], 1.0), 0.0)
+    return g.clamp01(a[0]) if _vector(op) else g.clamp01_float(a[0])
 
 
 PRIMITIVES: dict[str, Callable] = {

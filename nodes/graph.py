@@ -136,6 +136,13 @@ class Graph:
         return self.vmath("MAXIMUM", self.vmath("MINIMUM", vector, (1.0, 1.0, 1.0)), (0.0, 0.0, 0.0),
                           name=name, slot=slot)
 
+    def clamp01_float(self, value: Socket) -> Socket:
+        """``value`` clamped to [0, 1] by Math minimum, then maximum, the
+        bound the nodes' first input: a NaN comes out as 1, as from
+        :meth:`clamp01`, on every Blender (with the value first, 5.0's
+        Cycles keeps the NaN through both, where 4.5's gives 1)."""
+        return self.math("MAXIMUM", 0.0, self.math("MINIMUM", 1.0, value))
+
     def group(self, node_tree: bpy.types.NodeTree, name: str, slot: str | None = None,
               **inputs: Socket) -> bpy.types.Node:
         node = self.node("ShaderNodeGroup", name, slot)

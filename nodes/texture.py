@@ -19,7 +19,7 @@ from .graph import new_group
 from ..core.sockets import S
 from .tags import GENERATED, SLOT, TAG, Groups
 
-VERSION = 1
+VERSION = 2  # 2: the alpha's clamp takes a NaN to 1 on every Blender
 C, F = "NodeSocketColor", "NodeSocketFloat"
 WHITE = (1.0, 1.0, 1.0, 1.0)
 #: on an artist's node: {"material": the material, texture input name: {"output": identifier, "muted": 0 or 1}}
@@ -45,7 +45,7 @@ def _build(mode: str) -> bpy.types.NodeTree:
     elif mode == "REPLACE":
         out = ct
     elif mode == "DECAL":
-        at = g.math("MAXIMUM", g.math("MINIMUM", gi.outputs[S.TEXTURE_ALPHA], 1.0), 0.0)
+        at = g.clamp01_float(gi.outputs[S.TEXTURE_ALPHA])
         out = g.vmath("ADD", lit, g.vmath("SCALE", g.vmath("SUBTRACT", ct, lit), scale=at))
     elif mode == "ADD":
         out = g.vmath("ADD", lit, ct)

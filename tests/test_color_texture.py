@@ -632,9 +632,12 @@ def test_keyframed_tree_shaping_settings_are_reported(scene):
     assert any(m.startswith("Scene 'Scene' has separate_specular keyframed") for m in report.messages)
 
 
-def test_a_nan_texture_alpha_renders_white_in_decal_never_nan(scene, render):
-    """DECAL with a NaN alpha (set through Python): the render is finite,
-    white, as the README says (the final clamp takes the NaN to 1)."""
+def test_a_nan_texture_alpha_renders_the_texture_in_decal_never_nan(scene, render):
+    """DECAL with a NaN alpha (set through Python): the alpha is 1, as the
+    texture clamp takes any NaN, so the render is the texture's colour, the
+    same on every Blender (5.0 rendered white: its NaN went through the
+    alpha's clamp and the lit colour's final clamp took it to 1; 4.5 the
+    texture colour)."""
     mat, _sphere = lit_scene(scene, texture_mode="DECAL", ambient=(0.0, 0.0, 0.0), diffuse=(0.0, 0.0, 0.0),
                              specular=(0.0, 0.0, 0.0), emission=(0.1, 0.1, 0.1))
     bpy.ops.fixed_function.sync()
@@ -645,7 +648,7 @@ def test_a_nan_texture_alpha_renders_white_in_decal_never_nan(scene, render):
     image = harness.combined(render(scene)[0])
     assert np.isfinite(image).all()
     lit = image[image[..., 3] > 0.5][:, :3]
-    assert np.abs(lit - 1.0).max() < 1e-6
+    assert len(lit) > 100 and np.abs(lit - (0.9, 0.5, 0.2)).max() < 1e-6
 
 
 def test_nan_colours_compare_exactly_and_nan_textures_finite(scene, compare, backend):
