@@ -47,15 +47,13 @@ def new_material(name: str) -> bpy.types.Material:
     return material
 
 
-def use_nodes(material: bpy.types.Material) -> bool:
+def use_nodes(material: bpy.types.Material) -> None:
     """Give a material Fixed Function lights its node tree where it renders
     without one (4.5: ``use_nodes`` off), remembering that for
-    :func:`restore_nodes`; True where that changed it."""
-    if not BLENDER_4 or material.use_nodes:
-        return False
-    material.use_nodes = True
-    material[USE_NODES_SET_PROP] = True
-    return True
+    :func:`restore_nodes`."""
+    if BLENDER_4 and not material.use_nodes:
+        material.use_nodes = True
+        material[USE_NODES_SET_PROP] = True
 
 
 def restore_nodes(material: bpy.types.Material) -> None:
