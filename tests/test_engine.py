@@ -14,6 +14,7 @@ import mathutils
 import numpy as np
 import pytest
 
+from bl_ext.user_default.fixed_function.addon import compat
 from devtools import engine_check, harness, mesa_pipeline, scenes
 
 PIXEL_BOUND = 1e-4
@@ -136,8 +137,7 @@ def _startup(tmp_path, size=(160, 120)):
     scene.render.engine = engine_check.ENGINE
     scene.render.resolution_x, scene.render.resolution_y = size
     scene.render.resolution_percentage = 100
-    scene.render.image_settings.media_type = "MULTI_LAYER_IMAGE"
-    scene.render.image_settings.file_format = "OPEN_EXR_MULTILAYER"
+    compat.set_image_format(scene.render.image_settings, "OPEN_EXR_MULTILAYER")
     scene.render.image_settings.color_depth = "32"
     return scene
 
@@ -888,7 +888,7 @@ def test_light_linking_receivers_are_cycles_light_sets(scene, tmp_path):
         bpy.ops.fixed_function.sync()
         passes, _seconds = harness.render_passes(scene, tmp_path / "cycles.exr")
         cycles = harness.combined(passes)
-        pass_index = np.rint(next(v for k, v in passes.items() if k.endswith("Object Index"))[..., 0])
+        pass_index = np.rint(next(v for k, v in passes.items() if k.endswith(compat.OBJECT_INDEX_PASS))[..., 0])
         for name in receivers:
             chosen = pass_index == balls[name].pass_index
             reference[chosen], index[chosen] = cycles[chosen], balls[name].pass_index

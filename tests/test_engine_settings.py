@@ -12,6 +12,7 @@ import bpy
 import numpy as np
 import pytest
 
+from bl_ext.user_default.fixed_function.addon import compat
 from devtools import compare, engine_check, harness
 
 PIXEL_BOUND = 1e-4
@@ -29,8 +30,7 @@ def _startup(size=(40, 30)):
     scene = bpy.context.scene
     scene.render.resolution_x, scene.render.resolution_y = size
     scene.render.resolution_percentage = 100
-    scene.render.image_settings.media_type = "MULTI_LAYER_IMAGE"
-    scene.render.image_settings.file_format = "OPEN_EXR_MULTILAYER"
+    compat.set_image_format(scene.render.image_settings, "OPEN_EXR_MULTILAYER")
     scene.render.image_settings.color_depth = "32"
     scene.view_settings.view_transform = "Standard"
     scene.render.dither_intensity = 0.0
