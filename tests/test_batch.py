@@ -145,6 +145,9 @@ def _scene_panel(scene):
         def label(self, text="", **_kw):
             self.drawn.append(("label", text))
 
+        def column(self, **_kw):
+            return self
+
     layout = Layout()
     panels.SCENE_PT_fixed_function.draw(SimpleNamespace(layout=layout), SimpleNamespace(scene=scene))
     return layout.drawn

@@ -364,4 +364,4 @@ def test_the_job_type_is_flamencos_javascript_with_its_settings():
 def _batch_engines() -> list[str]:
     """The batch command's --engine values, read from its source (this test needs no Blender)."""
     text = (ROOT / "addon" / "batch.py").read_text()
-    return re.findall(r'"(\w+)": "\w+"', re.search(r"ENGINES = \{([^}]*)\}", text)[1])
+    return re.findall(r'"(\w+)":', re.search(r"ENGINES = \{([^}]*)\}", text)[1])
