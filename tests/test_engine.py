@@ -381,7 +381,7 @@ def test_a_second_render_reuses_meshes_and_programs_an_edit_changes_numbers(scen
 
 
 # --------------------------------------------------------------------------
-# Samples, depth, the viewport
+# Samples, depth (the viewport: tests/test_engine_viewport.py)
 
 
 def test_samples_antialias_as_the_oracle_averaged_over_the_same_offsets(scene, tmp_path):
@@ -419,123 +419,6 @@ def test_depth_is_the_distance_along_the_view_axis(scene, tmp_path):
     assert hit.sum() > 250
     assert np.abs(depth[hit] + points[hit, 2]).max() <= 1e-5 * 7.0
     assert np.all(depth[~surface.hit & (image[..., 3].reshape(-1) == 0.0)] == 1e10)
-
-
-class _ViewportProbe(bpy.types.RenderEngine):
-    """Runs the viewport's drawing in a GPU context, headless: what
-    view_update and view_draw do, with the matrices a viewport passes."""
-
-    bl_idname = "FF_VIEWPORT_PROBE"
-    bl_label = "Viewport probe"
-    bl_use_gpu_context = True
-    job = None
-
-    def render(self, depsgraph):
-        _ViewportProbe.result = _ViewportProbe.job(self, depsgraph)
-        result = self.begin_result(0, 0, 4, 4)
-        self.end_result(result)
-
-
-def _in_gpu_context(scene, job):
-    bpy.utils.register_class(_ViewportProbe)
-    engine = scene.render.engine
-    try:
-        _ViewportProbe.job = job
-        scene.render.engine = _ViewportProbe.bl_idname
-        bpy.ops.render.render(scene=scene.name)
-        return _ViewportProbe.result
-    finally:
-        scene.render.engine = engine
-        bpy.utils.unregister_class(_ViewportProbe)
-
-
-def test_viewport_draws_as_f12_and_navigates_without_reading_meshes(scene, tmp_path):
-    """The viewport's drawing, with the camera view's matrices, is the F12
-    image; moving the view redraws without reading a mesh, and is the
-    oracle's image from there; a mesh edit reads that mesh again."""
-    from bl_ext.user_default.fixed_function.addon.engine import viewport
-    camera = scenes.add_camera(scene, location=(0.5, -6.0, 1.5), target=(0.0, 0.0, 0.0))
-    material = scenes.ff_material("View", diffuse=(0.3, 0.6, 0.8), specular=(0.5, 0.5, 0.5), shininess=20.0)
-    scenes.add_sphere(scene, material, segments=24, rings=12)
-    other = scenes.add_plane(scene, scenes.ff_material("Floor", shade_model="FLAT"), location=(0.0, 0.0, -1.0),
-                             size=5.0, subdivisions=3)
-    scenes.add_light(scene, "POINT", (2.0, -3.0, 2.0), quadratic_attenuation=0.05)
-    scenes.add_light(scene, "POINT", (0.0, 0.0, 0.0), name="Head", space="CAMERA", diffuse=(0.3, 0.3, 0.3))
-    harness.configure_exact_render(scene, 80, 60)
-    f12, _passes, _seconds = engine_check.render(scene, tmp_path / "f12.exr")
-    window = np.array(camera.calc_matrix_camera(bpy.context.evaluated_depsgraph_get(), x=80, y=60))
-    turned = camera.matrix_world.copy()
-    turned.translation.x += 0.7
-    state = viewport.ViewportState()
-
-    def draw(_engine, depsgraph):
-        state.update(depsgraph)
-        images = []
-        for matrix in (camera.matrix_world, turned):
-            view = viewport.viewport_view(np.linalg.inv(np.array(matrix)), window)
-            state.draw(view, 80, 60)
-            images.append((state.renderer.read_target(False)[0][::-1].copy(), state.renderer.meshes.reads))
-        return images
-
-    (first, reads_first), (moved, reads_moved) = _in_gpu_context(scene, draw)
-    assert reads_first == reads_moved == 2  # navigating reads nothing
-    # Blender's camera matrix for the view, not the engine's: equal to rounding
-    assert np.abs(first - f12).max() <= 1e-5
-    camera.matrix_world = turned
-    image, passes, _seconds = engine_check.render(scene, tmp_path / "turned.exr")
-    assert np.abs(moved - image).max() <= 1e-5
-    assert engine_check.check_frame(scene, moved, passes)["max"] <= PIXEL_BOUND  # the per-vertex oracle
-
-    other.data.vertices[0].co.z += 0.3
-    other.data.update()
-
-    def update_again(_engine, depsgraph):
-        state.update(depsgraph)
-        state.draw(viewport.viewport_view(np.linalg.inv(np.array(camera.matrix_world)), window), 80, 60)
-        return state.renderer.meshes.reads
-
-    assert _in_gpu_context(scene, update_again) == 3  # the edited mesh alone
-    _in_gpu_context(scene, lambda _engine, _depsgraph: state.release())  # GPU data freed where it lives
-
-
-def test_view_draw_shows_the_scene_linear_image_in_the_region(scene, tmp_path):
-    """``view_draw`` as Blender calls it (the region's framebuffer bound,
-    pixel-space matrices set up, the RegionView3D's matrices): the region
-    shows the F12 image, scene linear (the viewport's colour management
-    applies the view transform after the engine), opaque where drawn."""
-    import types
-    import gpu
-    from mathutils import Matrix
-    from bl_ext.user_default.fixed_function.addon.engine import viewport
-    camera = scenes.add_camera(scene, location=(0.5, -6.0, 1.5), target=(0.0, 0.0, 0.0))
-    scenes.add_sphere(scene, scenes.ff_material("Shown", diffuse=(0.3, 0.6, 0.8)), segments=24, rings=12)
-    scenes.add_light(scene, "SUN", (1.0, -2.0, 1.0))
-    harness.configure_exact_render(scene, 80, 60)
-    f12, _passes, _seconds = engine_check.render(scene, tmp_path / "f12.exr")
-    window = camera.calc_matrix_camera(bpy.context.evaluated_depsgraph_get(), x=80, y=60)
-
-    def view_draw(engine, depsgraph):
-        context = types.SimpleNamespace(region=types.SimpleNamespace(width=80, height=60),
-                                        region_data=types.SimpleNamespace(
-                                            view_matrix=camera.matrix_world.inverted(), window_matrix=window))
-        region = gpu.types.GPUOffScreen(80, 60, format="RGBA32F")
-        with region.bind(), gpu.matrix.push_pop(), gpu.matrix.push_pop_projection():
-            framebuffer = gpu.state.active_framebuffer_get()
-            framebuffer.clear(color=(0.0, 0.0, 0.0, 0.0))
-            gpu.matrix.load_identity()  # ED_region_pixelspace: one unit a pixel
-            gpu.matrix.load_projection_matrix(Matrix(((2 / 80, 0, 0, -1), (0, 2 / 60, 0, -1), (0, 0, -1, 0),
-                                                      (0, 0, 0, 1))))
-            viewport.view_draw(engine, context, depsgraph)
-            pixels = gpu.types.Buffer("FLOAT", 80 * 60 * 4)
-            framebuffer.read_color(0, 0, 80, 60, 4, 0, "FLOAT", data=pixels)
-        viewport.state_of(engine).release()
-        return np.frombuffer(memoryview(pixels), np.float32).reshape(60, 80, 4)[::-1].copy()
-
-    shown = _in_gpu_context(scene, view_draw)
-    covered = f12[..., 3] > 0.5
-    assert covered.sum() > 500
-    # Blender's camera matrix and its inverse for the view, not the engine's: equal to rounding
-    assert np.abs(shown[covered] - f12[covered]).max() <= 1e-5
 
 
 # --------------------------------------------------------------------------

@@ -56,12 +56,19 @@ classes = (*settings.classes, FixedFunctionRenderEngine)
 def register() -> None:
     settings.register()
     bpy.app.handlers.load_post.append(final.reset)
-    atexit.register(final.release)  # runs before Blender's own exit, registered earlier
+    atexit.register(release)  # runs before Blender's own exit, registered earlier
+
+
+def release() -> None:
+    """Let the session's GPU data go (final renders' and the viewport's
+    shared program) while Blender's GPU module is there to free it."""
+    final.release()
+    viewport.release()
 
 
 def unregister() -> None:
-    atexit.unregister(final.release)
+    atexit.unregister(release)
     if final.reset in bpy.app.handlers.load_post:
         bpy.app.handlers.load_post.remove(final.reset)
-    final.release()
+    release()
     settings.unregister()

@@ -46,6 +46,7 @@ class RENDER_PT_fixed_function_engine(bpy.types.Panel):
         layout.use_property_split = True
         layout.use_property_decorate = False
         layout.prop(context.scene.fixed_function_render, "samples")
+        layout.prop(context.scene.render, "preview_pixel_size", text="Viewport Pixel Size")
         for line in last_report.lines():
             layout.label(text=line, icon="INFO")
 
