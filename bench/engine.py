@@ -2,26 +2,35 @@
 Mesa's own fixed-function pipeline, side by side in one run.
 
     python bench/engine.py [--resolutions 512x512,1920x1080] [--lights 1,8,64]
-                           [--triangles 2k,131k,1M] [--renderers engine,mesa,svm,osl,eevee,floors]
+                           [--triangles 2k,131k,1M]
+                           [--renderers engine,fixed,mesa,svm,osl,eevee,floors]
                            [--repeats 3] [--frames 6] [--out bench]
 
 For each configuration (a UV sphere of about 2k, 131k or 1M triangles,
 Blinn-Phong, lit by 1, 8 or 64 attenuated point lights, at each
-resolution), every time is a median of ``--repeats`` (the engine's of the
-frames of one animation render), measured in the same process one after
-the other:
+resolution), these are measured side by side, interleaved: ``--repeats``
+rounds, in each of which every one of them draws ``--frames`` frames, the
+order turned by one each round, so that the machine's load weighs on all
+alike; each is the median of all its frames, with their spread:
 
 * the engine per vertex (SMOOTH, what GL drew) and per pixel (PIXEL, the
-  node path's image): the first frame (compiles, uploads) and each frame
-  of an animation (a light moves: no sync, no mesh read), with where the
-  frame's time goes: reading the scene, preparing, submitting the draw,
-  reading the image back (which waits for the rasteriser), and Blender's
-  own handling of the result;
-* Mesa's fixed-function pipeline (OSMesa, ``glDrawElements`` with the same
-  indexed vertices, float read-back; GL has 8 lights: none for 64);
-* Cycles with the generated trees (SVM and OSL) and EEVEE with them
-  (first frame, with its shader compile, then steady), and the
-  constant-Emission floors of Cycles (emission sampling off) and EEVEE.
+  node path's image): each frame of an animation (a light moves: no sync,
+  no mesh read), with where the frame's time goes: reading the scene,
+  preparing, submitting the draw, reading the image back (which waits for
+  the rasteriser), and handing the result to Blender; and the first frame
+  from nothing (compiles, uploads), once;
+* *fixed*: an engine that draws nothing and hands Blender a float image of
+  the size as the engine does: Blender's own per-frame cost (the frame
+  change, the result, writing the file), which the engine's frame holds;
+* Mesa's fixed-function pipeline (OSMesa): a GL program's frame, its state
+  set, ``glDrawElements`` with the same indexed vertices, the float image
+  read back (GL has 8 lights: none for 64);
+* the Cycles constant-Emission floor (emission sampling off): its
+  animation frame, and its F12.
+
+Then, one after the other, F12 of Cycles with the generated trees (SVM and
+OSL), EEVEE with them (the first frame, with its shader compile, then
+steady) and EEVEE's constant-Emission floor.
 
 Rows measured replace those of the same configuration in ``engine.json``,
 so a subset can be measured again; ``engine.md`` and ``engine.png`` are
@@ -48,7 +57,7 @@ from devtools import harness  # noqa: E402
 
 #: (segments, rings) of the UV sphere: 2 segments (rings - 1) triangles.
 TRIANGLES = {"2k": (32, 33), "131k": (256, 257), "1M": (724, 725)}
-RENDERERS = ("engine", "mesa", "svm", "osl", "eevee", "floors")
+RENDERERS = ("engine", "fixed", "mesa", "svm", "osl", "eevee", "floors")
 TARGET = ("1920x1080", 8, "131k")
 
 
@@ -77,9 +86,19 @@ def _render_seconds(scene) -> float:
 
 
 def first_and_steady(scene, repeats: int) -> dict:
-    """The first render (compiles, builds) and the median of the next."""
+    """The first render (compiles, builds) and the median of the next,
+    with their spread."""
     first = _render_seconds(scene)
-    return {"first_seconds": first, "seconds": statistics.median(_render_seconds(scene) for _ in range(repeats))}
+    return {"first_seconds": first, **spread([_render_seconds(scene) for _ in range(repeats)])}
+
+
+def spread(values) -> dict:
+    """The median of ``values`` and their spread: least, greatest, the
+    quartiles, how many."""
+    values = sorted(float(v) for v in values)
+    q1, q3 = np.percentile(values, [25, 75])
+    return {"seconds": statistics.median(values), "min": values[0], "max": values[-1], "q1": float(q1),
+            "q3": float(q3), "count": len(values)}
 
 
 def animate(scene, frames: int, workdir: Path) -> tuple[np.ndarray, list[dict]]:
@@ -90,9 +109,10 @@ def animate(scene, frames: int, workdir: Path) -> tuple[np.ndarray, list[dict]]:
     import bpy
     from bl_ext.user_default.fixed_function.addon.engine import report
     light = bpy.data.objects["L00"]
-    for frame in (1, frames + 1):
-        light.location.z = 2.0 + 0.05 * frame
-        light.keyframe_insert("location", frame=frame)
+    if light.animation_data is None:
+        for frame in (1, frames + 1):
+            light.location.z = 2.0 + 0.05 * frame
+            light.keyframe_insert("location", frame=frame)
     scene.frame_start, scene.frame_end = 1, frames + 1
     settings = scene.render.image_settings
     settings.media_type, settings.file_format = "IMAGE", "BMP"  # writing the frame: as little as Blender allows
@@ -112,38 +132,47 @@ def animate(scene, frames: int, workdir: Path) -> tuple[np.ndarray, list[dict]]:
     return np.diff(starts)[1:], inside[1:]  # the animation's first frame compares its meshes: left out
 
 
-def engine_rows(scene, material, shade_model: str, frames: int, workdir: Path) -> dict:
-    """The engine: a first frame from nothing (reading, uploading,
-    compiling), then the frames of an animation, timed whole and inside
-    the engine."""
-    from bl_ext.user_default.fixed_function.addon.engine import final, report
-    scene.render.engine = "FIXED_FUNCTION"
-    material.fixed_function.shade_model = shade_model
-    final.reset()
-    first = _render_seconds(scene)
-    compiled = list(report.last_report.compiled)
-    walls, steady = animate(scene, frames, workdir)
-    parts = {name: statistics.median(t.get(name, 0.0) for t in steady)
-             for name in ("scene", "prepare", "draw", "read_back", "result", "total")}
-    return {"first_seconds": first, "seconds": float(np.median(walls)), "engine_seconds": parts["total"],
-            "parts": parts, "mesh_reads": sum(t.get("mesh_reads", 0) for t in steady),
-            "compile_seconds": [seconds for _name, seconds in compiled],
-            "programs": [name for name, _seconds in compiled]}
+_fixed_pixels: dict = {}
 
 
-def floor_row(scene, repeats: int, frames: int, workdir: Path) -> dict:
-    """A floor: F12 (first, then steady) and, for Cycles, an animation
-    frame timed as the engine's are."""
-    result = first_and_steady(scene, repeats)
-    if scene.render.engine == "CYCLES":
-        walls, _inside = animate(scene, frames, workdir)
-        result = {**result, "f12_seconds": result["seconds"], "seconds": float(np.median(walls))}
-    return result
+def fixed_cost_engine() -> str:
+    """A render engine that draws nothing and hands Blender a ready float
+    image of the render's size as the engine does (``begin_result``, the
+    Combined pass's ``foreach_set``, ``end_result``), in a GPU context as
+    the engine's: its animation frame is what Blender's handling of a frame
+    costs any such engine (the frame change, the result, writing the file).
+    Its idname, registered once."""
+    import bpy
+    name = "FF_BENCH_FIXED_COST"
+    if getattr(bpy.types, name, None) is not None:
+        return name
+
+    class FixedCost(bpy.types.RenderEngine):
+        bl_idname = name
+        bl_label = "Fixed per-frame cost"
+        bl_use_gpu_context = True
+        bl_use_postprocess = True
+
+        def render(self, depsgraph):
+            render = depsgraph.scene.render
+            scale = render.resolution_percentage / 100.0
+            width, height = int(render.resolution_x * scale), int(render.resolution_y * scale)
+            if (width, height) not in _fixed_pixels:
+                _fixed_pixels[(width, height)] = np.full(width * height * 4, 0.5, np.float32)
+            result = self.begin_result(0, 0, width, height, layer=depsgraph.view_layer.name)
+            result.layers[0].passes["Combined"].rect.foreach_set(_fixed_pixels[(width, height)])
+            self.end_result(result)
+
+    FixedCost.__name__ = name
+    bpy.utils.register_class(FixedCost)
+    return name
 
 
-def mesa_row(scene, repeats: int) -> dict | None:
-    """Mesa's fixed-function pipeline drawing the sphere's indexed vertices
-    (the SMOOTH stream the engine uploads) with the same state."""
+def mesa_drawer(scene):
+    """One frame of Mesa's fixed-function pipeline drawing the sphere's
+    indexed vertices (the SMOOTH stream the engine uploads) with the same
+    state, as a function returning its seconds (None: no Mesa here, or more
+    lights than GL has)."""
     import bpy
     from bl_ext.user_default.fixed_function.addon import scene_state
     from bl_ext.user_default.fixed_function.addon.engine.meshes import read_mesh
@@ -168,9 +197,9 @@ def mesa_row(scene, repeats: int) -> dict | None:
     context_gl = mesa_pipeline.context(camera.width, camera.height)
     draw = lambda: mesa_pipeline.draw_arrays(context_gl, state, data.attributes["ff_position"],  # noqa: E731
                                              data.attributes["ff_normal"], data.indices, material)
-    first = draw()
-    return {"first_seconds": first, "seconds": statistics.median(draw() for _ in range(repeats)),
-            "gl_vertices": data.vertex_count, "gl_triangles": len(data.indices)}
+    draw.first_seconds = draw()
+    draw.gl = {"gl_vertices": data.vertex_count, "gl_triangles": len(data.indices)}
+    return draw
 
 
 def floor_material():
@@ -185,6 +214,88 @@ def floor_material():
     return floor
 
 
+#: The renderers measured side by side, frame for frame, in each round.
+INTERLEAVED = ("engine SMOOTH", "engine PIXEL", "fixed", "mesa", "cycles floor")
+
+
+def interleaved(scene, material, renderers, repeats: int, frames: int, workdir: Path) -> dict[str, dict]:
+    """The engine (per vertex and per pixel), the fixed per-frame cost,
+    Mesa and the Cycles floor measured in ``repeats`` rounds, each round
+    every renderer's ``frames`` animation frames (Mesa: frames drawn), the
+    order turned by one each round, so that what the machine's load does
+    to one it does to all: each renderer's frames of every round, with
+    their spread, and the engine's first frame and parts."""
+    import bpy
+    from bl_ext.user_default.fixed_function.addon.engine import final, report
+    sphere = next(o for o in scene.objects if o.type == "MESH")
+    floor = floor_material()
+    results: dict[str, dict] = {}
+    runs = {}
+
+    def engine_run(shade_model):
+        def run():
+            sphere.material_slots[0].material = material
+            material.fixed_function.shade_model = shade_model
+            scene.render.engine = "FIXED_FUNCTION"
+            return animate(scene, frames, workdir)
+        return run
+
+    if "engine" in renderers:
+        for shade_model in ("SMOOTH", "PIXEL"):
+            runs[f"engine {shade_model}"] = engine_run(shade_model)
+            material.fixed_function.shade_model = shade_model
+            scene.render.engine = "FIXED_FUNCTION"
+            final.reset()
+            first = _render_seconds(scene)  # from nothing: reading, uploading, compiling
+            compiled = list(report.last_report.compiled)
+            results[f"engine {shade_model}"] = {"first_seconds": first,
+                                                "compile_seconds": [seconds for _name, seconds in compiled],
+                                                "programs": [name for name, _seconds in compiled]}
+        material.fixed_function.shade_model = "PIXEL"
+    if "fixed" in renderers:
+        engine = fixed_cost_engine()
+
+        def fixed_run():
+            scene.render.engine = engine
+            return animate(scene, frames, workdir)
+        runs["fixed"] = fixed_run
+        results["fixed"] = {}
+    if "mesa" in renderers:
+        draw = mesa_drawer(scene)
+        if draw is not None:
+            runs["mesa"] = lambda: ([draw() for _ in range(frames)], None)
+            results["mesa"] = {"first_seconds": draw.first_seconds, **draw.gl}
+    if "floors" in renderers:
+        def floor_run():
+            sphere.material_slots[0].material = floor
+            scene.render.engine = "CYCLES"
+            return animate(scene, frames, workdir)
+        runs["cycles floor"] = floor_run
+        sphere.material_slots[0].material = floor
+        scene.render.engine = "CYCLES"
+        results["cycles floor"] = {"f12_seconds": first_and_steady(scene, repeats)["seconds"]}
+    walls: dict[str, list] = {name: [] for name in runs}
+    inside: dict[str, list] = {name: [] for name in runs}
+    order = list(runs)
+    for round_ in range(repeats):
+        turn = round_ % len(order)
+        for name in order[turn:] + order[:turn]:
+            seconds, timings = runs[name]()
+            walls[name] += list(seconds)
+            inside[name] += timings or []
+    sphere.material_slots[0].material = material
+    for name in runs:
+        results[name].update(spread(walls[name]))
+        if name.startswith("engine"):
+            steady = inside[name]
+            parts = {part: statistics.median(t.get(part, 0.0) for t in steady)
+                     for part in ("scene", "prepare", "draw", "read_back", "result", "total")}
+            own = [t.get("total", 0.0) - t.get("result", 0.0) for t in steady]
+            results[name].update(engine_seconds=parts["total"], parts=parts, own=spread(own),
+                                 mesh_reads=sum(t.get("mesh_reads", 0) for t in steady))
+    return results
+
+
 def measure(resolution: str, lights: int, triangles: str, renderers, repeats: int, frames: int,
             workdir: Path) -> list[dict]:
     import bpy
@@ -197,16 +308,12 @@ def measure(resolution: str, lights: int, triangles: str, renderers, repeats: in
         if result is None:
             return
         rows.append({"renderer": renderer, **base, **result})
-        extra = f" (first {result['first_seconds']:.3f} s)" if "first_seconds" in result else ""
+        extra = f" ({result['min']:.3f} to {result['max']:.3f}, {result['count']})" if "min" in result else ""
         print(f"  {resolution:>9s} {lights:3d} lights {triangles:>4s}  {renderer:14s} {result['seconds']:8.3f} s"
               f"{extra}", flush=True)
 
-    if "engine" in renderers:
-        for shade_model in ("SMOOTH", "PIXEL"):
-            row(f"engine {shade_model}", engine_rows(scene, material, shade_model, frames, workdir))
-        material.fixed_function.shade_model = "PIXEL"
-    if "mesa" in renderers:
-        row("mesa", mesa_row(scene, repeats))
+    for renderer, result in interleaved(scene, material, renderers, repeats, frames, workdir).items():
+        row(renderer, result)
     scene.render.engine = "CYCLES"
     bpy.ops.fixed_function.sync()
     if "svm" in renderers:
@@ -225,10 +332,8 @@ def measure(resolution: str, lights: int, triangles: str, renderers, repeats: in
     if "floors" in renderers:
         sphere = next(o for o in scene.objects if o.type == "MESH")
         sphere.material_slots[0].material = floor_material()
-        scene.render.engine = "CYCLES"
-        row("cycles floor", floor_row(scene, repeats, frames, workdir))
         scene.render.engine = "BLENDER_EEVEE"
-        row("eevee floor", floor_row(scene, repeats, frames, workdir))
+        row("eevee floor", first_and_steady(scene, repeats))
     return rows
 
 
@@ -244,18 +349,30 @@ def _order(row: dict) -> tuple:
     return (row["resolution"] != "512x512", list(TRIANGLES).index(row["triangles"]), row["lights"])
 
 
-COLUMNS = ("engine SMOOTH", "engine PIXEL", "mesa", "cycles svm", "cycles osl", "cycles floor", "eevee",
+COLUMNS = ("engine SMOOTH", "engine PIXEL", "fixed", "mesa", "cycles floor", "cycles svm", "cycles osl", "eevee",
            "eevee floor")
+
+
+def _spread_cell(r: dict) -> str:
+    return f"{r['seconds']:.3f} ({r['min']:.3f}-{r['max']:.3f})" if "min" in r else f"{r['seconds']:.3f}"
+
+
+def _own(r: dict) -> dict:
+    """The engine's own part of a frame (its render call less the result
+    handed to Blender), with its spread."""
+    return r.get("own") or {"seconds": r["engine_seconds"] - r["parts"]["result"]}
 
 
 def markdown(rows: list[dict]) -> str:
     by = {_key(r): r for r in rows}
     configs = sorted({(r["resolution"], r["lights"], r["triangles"]) for r in rows},
                      key=lambda c: _order({"resolution": c[0], "lights": c[1], "triangles": c[2]}))
-    lines = ["Frame seconds, medians.  The engine and the Cycles floor: an animation frame (frame change, render, "
-             "result, writing the file), the engine's first frame (reading, uploading, compiling) in brackets, the "
-             "floor's F12 in square brackets; EEVEE: F12, its first (with its shader compile) in brackets; the "
-             "others F12.", "",
+    lines = ["Frame seconds: the median, the least and the greatest in brackets.  The engine, the fixed per-frame "
+             "cost, Mesa and the Cycles floor were measured side by side: in each of the rounds every one of them "
+             "drew its frames (an animation frame: frame change, render, result, writing the file; Mesa: its "
+             "frame), the order turned each round.  *fixed*: an engine that draws nothing and hands Blender a "
+             "float image of the size as the engine does, its animation frame (Blender's per-frame cost).  The "
+             "others F12, after them.", "",
              "| resolution | lights | triangles | " + " | ".join(COLUMNS) + " |",
              "| --- | --- | --- | " + " | ".join("---" for _ in COLUMNS) + " |"]
     for resolution, lights, triangles in configs:
@@ -264,17 +381,15 @@ def markdown(rows: list[dict]) -> str:
             r = by.get((column, resolution, lights, triangles))
             if r is None:
                 cells.append("n/a" if column == "mesa" and lights > 8 else "")
-            elif column.startswith("engine") or column == "eevee":
-                cells.append(f"{r['seconds']:.3f} ({r['first_seconds']:.2f})")
-            elif column == "cycles floor":
-                cells.append(f"{r['seconds']:.3f} [{r['f12_seconds']:.3f}]")
             else:
-                cells.append(f"{r['seconds']:.3f}")
+                cells.append(_spread_cell(r))
         lines.append(f"| {resolution} | {lights} | {triangles} | " + " | ".join(cells) + " |")
-    lines += ["", "Where an engine frame's time goes (medians of the animation's frames, seconds):", "",
-              "| resolution | lights | triangles | shade model | frame | scene | prepare | draw (submit) | "
-              "read-back (waits for the rasteriser) | result (Blender) | rest (frame change, file) | programs, "
-              "compile ms |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    lines += ["", "Where an engine frame's time goes (medians of the animation's frames, seconds; the first frame "
+              "from nothing: reading, uploading, compiling):", "",
+              "| resolution | lights | triangles | shade model | frame | first frame | scene | prepare | "
+              "draw (submit) | read-back (waits for the rasteriser) | result (Blender) | rest (frame change, file) "
+              "| programs, compile ms |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for resolution, lights, triangles in configs:
         for shade in ("SMOOTH", "PIXEL"):
             r = by.get((f"engine {shade}", resolution, lights, triangles))
@@ -282,9 +397,29 @@ def markdown(rows: list[dict]) -> str:
                 continue
             p = r["parts"]
             compile_ms = ", ".join(f"{1e3 * s:.0f}" for s in r["compile_seconds"])
-            lines.append(f"| {resolution} | {lights} | {triangles} | {shade} | {r['seconds']:.3f} | {p['scene']:.3f} | "
-                         f"{p['prepare']:.3f} | {p['draw']:.3f} | {p['read_back']:.3f} | {p['result']:.3f} | "
-                         f"{r['seconds'] - p['total']:.3f} | {len(r['compile_seconds'])}: {compile_ms} |")
+            lines.append(f"| {resolution} | {lights} | {triangles} | {shade} | {r['seconds']:.3f} | "
+                         f"{r['first_seconds']:.3f} | {p['scene']:.3f} | {p['prepare']:.3f} | {p['draw']:.3f} | "
+                         f"{p['read_back']:.3f} | {p['result']:.3f} | {r['seconds'] - p['total']:.3f} | "
+                         f"{len(r['compile_seconds'])}: {compile_ms} |")
+    lines += ["", "The engine against Mesa, row by row (seconds, medians; *own*: the engine's render call less "
+              "handing the result to Blender, which the fixed cost holds; *frame - fixed*: the same measured from "
+              "outside):", "",
+              "| against Mesa: resolution | lights | triangles | Mesa | fixed | SMOOTH frame | SMOOTH frame - fixed "
+              "| SMOOTH own | SMOOTH own / Mesa | PIXEL own | PIXEL own / Mesa |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for resolution, lights, triangles in configs:
+        mesa = by.get(("mesa", resolution, lights, triangles))
+        fixed = by.get(("fixed", resolution, lights, triangles))
+        smooth = by.get(("engine SMOOTH", resolution, lights, triangles))
+        pixel = by.get(("engine PIXEL", resolution, lights, triangles))
+        if mesa is None or smooth is None or pixel is None:
+            continue
+        own_smooth, own_pixel = _own(smooth), _own(pixel)
+        beyond = f"{smooth['seconds'] - fixed['seconds']:.3f}" if fixed is not None else ""
+        lines.append(f"| {resolution} | {lights} | {triangles} | {_spread_cell(mesa)} | "
+                     f"{_spread_cell(fixed) if fixed is not None else ''} | {_spread_cell(smooth)} | {beyond} | "
+                     f"{_spread_cell(own_smooth)} | {own_smooth['seconds'] / mesa['seconds']:.2f} | "
+                     f"{_spread_cell(own_pixel)} | {own_pixel['seconds'] / mesa['seconds']:.2f} |")
     lines += ["", *targets(by)]
     return "\n".join(lines) + "\n"
 
@@ -296,13 +431,26 @@ def targets(by: dict) -> list[str]:
     if engine is None:
         return lines + ["- not measured in these rows"]
     mesa = by.get(("mesa", resolution, lights, triangles))
+    fixed = by.get(("fixed", resolution, lights, triangles))
     floor = by.get(("cycles floor", resolution, lights, triangles))
     wide = by.get(("engine SMOOTH", resolution, 64, triangles))
     if mesa is not None:
-        ratio = engine["seconds"] / mesa["seconds"]
-        lines.append(f"- animation frame {engine['seconds']:.3f} s against Mesa's fixed-function frame "
-                     f"{mesa['seconds']:.3f} s: {ratio:.2f} x (target at most 1.5 x: {'met' if ratio <= 1.5 else 'missed'}); "
-                     f"the engine's own part {engine['engine_seconds']:.3f} s, {engine['engine_seconds'] / mesa['seconds']:.2f} x")
+        own = _own(engine)["seconds"]
+        ratio = own / mesa["seconds"]
+        fixed_text = f"Blender's fixed per-frame cost {fixed['seconds']:.3f} s (an engine that draws nothing: " \
+                     "the result handed over, the frame change, the file) and " if fixed is not None else ""
+        lines.append(f"- animation frame {engine['seconds']:.3f} s: {fixed_text}the engine's own part {own:.3f} s "
+                     f"against Mesa's frame (its state, the draw, the float read-back) {mesa['seconds']:.3f} s: "
+                     f"{ratio:.2f} x (target at most 1.5 x: {'met' if ratio <= 1.5 else 'missed'})")
+    ratios = []
+    for (renderer, res, count, tris), row in by.items():
+        mesa_row = by.get(("mesa", res, count, tris))
+        if renderer == "engine SMOOTH" and mesa_row is not None:
+            ratios.append(_own(row)["seconds"] / mesa_row["seconds"])
+    if ratios:
+        lines.append(f"- every row with Mesa ({len(ratios)}): the engine's own part per vertex "
+                     f"{min(ratios):.2f} to {max(ratios):.2f} x Mesa's frame (target at most 1.5 x: met in "
+                     f"{sum(r <= 1.5 for r in ratios)} of {len(ratios)})")
     if floor is not None:
         speed = floor["seconds"] / engine["seconds"]
         lines.append(f"- {speed:.2f} x faster than the Cycles constant-Emission floor's animation frame "
@@ -316,7 +464,8 @@ def targets(by: dict) -> list[str]:
     return lines
 
 
-PLOT_COLOURS = {"engine SMOOTH": (0.2, 0.9, 0.3), "engine PIXEL": (0.2, 0.6, 1.0), "mesa": (1.0, 1.0, 1.0),
+PLOT_COLOURS = {"engine SMOOTH": (0.2, 0.9, 0.3), "engine PIXEL": (0.2, 0.6, 1.0), "fixed": (0.5, 0.5, 0.5),
+                "mesa": (1.0, 1.0, 1.0),
                 "cycles svm": (0.9, 0.4, 0.1), "cycles osl": (0.9, 0.8, 0.2), "cycles floor": (0.6, 0.3, 0.1),
                 "eevee": (0.8, 0.3, 0.8), "eevee floor": (0.5, 0.2, 0.5)}
 

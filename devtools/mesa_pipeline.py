@@ -375,11 +375,20 @@ def _loop_triangles(scene, name: str) -> dict[int, np.ndarray]:
 
 def draw_arrays(context: Context, scene: MesaScene, positions: np.ndarray, normals: np.ndarray,
                 indices: np.ndarray, material) -> float:
-    """Seconds Mesa takes to draw indexed triangles (``glDrawElements``,
-    positions and normals in world space) lit by the scene's lights with
-    ``material``, GL_SMOOTH, and read the float image back."""
+    """Seconds Mesa takes for one frame of a GL program: its state set
+    (viewport, projection, lights, material), indexed triangles drawn
+    (``glDrawElements``, positions and normals in world space, GL_SMOOTH)
+    and the float image read back into memory the program keeps (rows as
+    GL stores them)."""
     from OpenGL import GL
+    positions = np.ascontiguousarray(positions, np.float32)
+    normals = np.ascontiguousarray(normals, np.float32)
+    indices = np.ascontiguousarray(indices, np.uint32)
+    pixels = getattr(context, "pixels", None)
+    if pixels is None:
+        pixels = context.pixels = np.empty((context.height, context.width, 4), np.float32)
     context.current()
+    start = time.perf_counter()
     GL.glViewport(0, 0, scene.width, scene.height)
     GL.glEnable(GL.GL_DEPTH_TEST)
     GL.glEnable(GL.GL_NORMALIZE)
@@ -389,17 +398,14 @@ def draw_arrays(context: Context, scene: MesaScene, positions: np.ndarray, norma
     GL.glLightModelfv(GL.GL_LIGHT_MODEL_AMBIENT, (*scene.scene.global_ambient, 1.0))
     _material(material)
     GL.glShadeModel(GL.GL_SMOOTH)
-    positions = np.ascontiguousarray(positions, np.float32)
-    normals = np.ascontiguousarray(normals, np.float32)
-    indices = np.ascontiguousarray(indices, np.uint32)
     GL.glEnableClientState(GL.GL_VERTEX_ARRAY)
     GL.glEnableClientState(GL.GL_NORMAL_ARRAY)
-    start = time.perf_counter()
     GL.glClear(GL.GL_COLOR_BUFFER_BIT | GL.GL_DEPTH_BUFFER_BIT)
     GL.glVertexPointer(3, GL.GL_FLOAT, 0, positions.ctypes.data_as(ctypes.c_void_p))
     GL.glNormalPointer(GL.GL_FLOAT, 0, normals.ctypes.data_as(ctypes.c_void_p))
     GL.glDrawElements(GL.GL_TRIANGLES, indices.size, GL.GL_UNSIGNED_INT, indices.ctypes.data_as(ctypes.c_void_p))
-    context.read()
+    GL.glReadPixels(0, 0, context.width, context.height, GL.GL_RGBA, GL.GL_FLOAT,
+                    pixels.ctypes.data_as(ctypes.c_void_p))
     seconds = time.perf_counter() - start
     GL.glDisableClientState(GL.GL_VERTEX_ARRAY)
     GL.glDisableClientState(GL.GL_NORMAL_ARRAY)
