@@ -76,10 +76,41 @@ def view_axis(camera_matrix: np.ndarray) -> np.ndarray:
     return axis / length if length > 0.0 and math.isfinite(length) else np.array([0.0, 0.0, 1.0])
 
 
+def _cofactors(linear: np.ndarray) -> tuple[np.ndarray, float]:
+    """The cofactor matrix of a 3x3 and its determinant, in closed form:
+    ``np.linalg`` goes through LAPACK, whose threads make a 3x3 inverse
+    take milliseconds on a loaded machine (a frame pays it per object)."""
+    (a, b, c), (d, e, f), (g, h, i) = linear.tolist()
+    cofactors = np.array(((e * i - f * h, f * g - d * i, d * h - e * g),
+                          (c * h - b * i, a * i - c * g, b * g - a * h),
+                          (b * f - c * e, c * d - a * f, a * e - b * d)))
+    return cofactors, a * cofactors[0, 0] + b * cofactors[0, 1] + c * cofactors[0, 2]
+
+
 def normal_matrix(model: np.ndarray) -> np.ndarray | None:
     """The inverse transpose of ``model``'s 3x3 (normals to world space),
     or None for a singular transform (it draws nothing, as in Cycles)."""
     linear = np.asarray(model, float)[:3, :3]
-    if not np.isfinite(linear).all() or abs(np.linalg.det(linear)) < 1e-300:
+    if not np.isfinite(linear).all():
         return None
-    return np.linalg.inv(linear).T
+    cofactors, determinant = _cofactors(linear)
+    if abs(determinant) < 1e-300 or not math.isfinite(determinant):
+        return None
+    return cofactors / determinant
+
+
+def determinant(model: np.ndarray) -> float:
+    """The determinant of ``model``'s 3x3 (negative: a mirroring transform)."""
+    return _cofactors(np.asarray(model, float)[:3, :3])[1]
+
+
+def affine_inverse(matrix: np.ndarray) -> np.ndarray:
+    """The inverse of an affine 4x4 (a world matrix: last row 0, 0, 0, 1),
+    in closed form (see ``_cofactors``); NaN where it has none."""
+    matrix = np.asarray(matrix, float)
+    inverse = np.eye(4)
+    cofactors, det = _cofactors(matrix[:3, :3])
+    linear = cofactors.T / det if det != 0.0 else np.full((3, 3), np.nan)
+    inverse[:3, :3] = linear
+    inverse[:3, 3] = -linear @ matrix[:3, 3]
+    return inverse

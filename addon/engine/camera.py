@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
-from ...core.projection import projection
+from ...core.projection import affine_inverse, projection
 
 
 @dataclass
@@ -39,11 +39,11 @@ def camera_view(camera: bpy.types.Object, scene: bpy.types.Scene) -> tuple[View,
         problem = f"Camera {camera.name!r} is panoramic: drawn as a perspective camera"
     near, far = max(float(data.clip_start), 1e-6), float(data.clip_end)
     far = far if far > near else near * 2.0
-    return View(matrix, np.linalg.inv(matrix), projection(frame, data.type == "ORTHO", near, far)), problem
+    return View(matrix, affine_inverse(matrix), projection(frame, data.type == "ORTHO", near, far)), problem
 
 
 def viewport_view(view_matrix, window_matrix) -> View:
     """The view a 3D viewport draws with (``RegionView3D.view_matrix`` and
     ``window_matrix``)."""
     view = np.array(view_matrix, float)
-    return View(np.linalg.inv(view), view, np.array(window_matrix, float))
+    return View(affine_inverse(view), view, np.array(window_matrix, float))

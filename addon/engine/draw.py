@@ -20,7 +20,7 @@ import gpu
 import numpy as np
 
 from ...core import plan
-from ...core.projection import jittered, normal_matrix, view_axis
+from ...core.projection import determinant, jittered, normal_matrix, view_axis
 from ...core.raster import FRAME_BLOCK, MATERIAL_BLOCK, OBJECT_BLOCK, SAMPLER
 from .meshes import MeshCache, Uploaded
 from .programs import Program, ProgramCache
@@ -65,6 +65,8 @@ class Renderer:
         self._object_buffers: list[gpu.types.GPUUniformBuf] = []
         self._material_buffers: dict[str, tuple[int, gpu.types.GPUUniformBuf]] = {}
         self._target: tuple | None = None
+        self._read_buffers: dict[tuple, gpu.types.Buffer] = {}
+        self._reads = 0
 
     # -- preparing ----------------------------------------------------------
 
@@ -124,7 +126,9 @@ class Renderer:
         """The frame seen through ``view`` and ``projection`` (world to eye,
         eye to clip; ``camera_matrix`` the viewer's world matrix): colour
         (H, W, 4) and, ``with_depth``, depth (H, W), row 0 at the bottom,
-        averaged over the sub-pixel ``offsets`` (the depth: the nearest)."""
+        averaged over the sub-pixel ``offsets`` (the depth: the nearest).
+        One sample's colour is the read-back memory itself (valid as
+        ``read_target`` says)."""
         start = time.perf_counter()
         colour = np.zeros((height, width, 4), np.float64) if len(offsets) > 1 else None
         depth = np.full((height, width), np.inf, np.float32) if with_depth else None
@@ -176,11 +180,28 @@ class Renderer:
 
     def read_target(self, with_depth: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
         """The target's colour (H, W, 4) and depth (H, W) (None without
-        ``with_depth``), row 0 at the bottom."""
+        ``with_depth``), row 0 at the bottom: views of read-back memory the
+        renderer keeps, valid for this read and the next (a stereo frame's
+        two views), overwritten by the one after (copy what must last)."""
         width, height, framebuffer = self._target[:3]
+        self._reads += 1
         with framebuffer.bind():
-            colour = _read(framebuffer, width, height, 4, 0)
-            return colour, _read(framebuffer, width, height, 1, 1) if with_depth else None
+            colour = self._read(framebuffer, width, height, 4, 0)
+            return colour, self._read(framebuffer, width, height, 1, 1) if with_depth else None
+
+    def _read(self, framebuffer: gpu.types.GPUFrameBuffer, width: int, height: int, channels: int, slot: int
+              ) -> np.ndarray:
+        """One attachment read back into memory kept for later frames (two
+        buffers taken in turn): a new buffer each frame costs a fresh
+        allocation's page faults, a fifth of a 1920 x 1080 float read-back."""
+        key = (width, height, channels, slot, self._reads % 2)
+        buffer = self._read_buffers.get(key)
+        if buffer is None:
+            self._read_buffers = {k: b for k, b in self._read_buffers.items() if k[:2] == (width, height)}
+            buffer = self._read_buffers[key] = gpu.types.Buffer("FLOAT", width * height * channels)
+        framebuffer.read_color(0, 0, width, height, channels, slot, "FLOAT", data=buffer)
+        values = np.frombuffer(memoryview(buffer), np.float32)  # the buffer itself: no copy
+        return values.reshape(height, width, channels) if channels > 1 else values.reshape(height, width)
 
     def _draw_calls(self, prepared: Prepared) -> None:
         bound = None
@@ -214,7 +235,7 @@ class Renderer:
                 normals = np.zeros((3, 3))
             normal4 = np.eye(4)
             normal4[:3, :3] = normals
-            facing = -1.0 if np.linalg.det(item.matrix[:3, :3]) < 0.0 else 1.0
+            facing = -1.0 if determinant(item.matrix) < 0.0 else 1.0
             data = np.concatenate([_column_major(item.matrix), _column_major(normal4), [*item.colour, 1.0],
                                    [facing, 0.0, 0.0, 0.0]]).astype(np.float32).tobytes()
             if index < len(self._object_buffers):
@@ -253,10 +274,3 @@ def _first_line(error: Exception) -> str:
 
 def _column_major(matrix: np.ndarray) -> np.ndarray:
     return np.asarray(matrix, float).T.ravel()
-
-
-def _read(framebuffer: gpu.types.GPUFrameBuffer, width: int, height: int, channels: int, slot: int) -> np.ndarray:
-    buffer = gpu.types.Buffer("FLOAT", width * height * channels)
-    framebuffer.read_color(0, 0, width, height, channels, slot, "FLOAT", data=buffer)
-    values = np.frombuffer(memoryview(buffer), np.float32)  # the buffer itself: no copy
-    return values.reshape(height, width, channels) if channels > 1 else values.reshape(height, width)
