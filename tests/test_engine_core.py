@@ -253,3 +253,19 @@ def test_one_sample_is_the_pixel_centre_more_fill_the_pixel(ff):
     shifted = projection.jittered(m, (0.25, -0.5), 100, 50)
     assert np.allclose(shifted @ [0.005, -0.02, 0.0, 1.0], [0.0, 0.0, 0.0, 1.0])
     assert math.isclose(np.linalg.det(shifted), 1.0)
+
+
+def test_normal_matrix_and_affine_inverse_are_numpys_without_lapack(ff):
+    """The closed-form inverses every frame uses (per object, the camera):
+    numpy's own on sheared, scaled and mirrored transforms; None for a
+    singular or non-finite one, as before."""
+    projection = _core()[5]
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        m = np.eye(4)
+        m[:3, :] = rng.normal(size=(3, 4)) * rng.uniform(0.01, 100.0)
+        assert np.allclose(projection.normal_matrix(m), np.linalg.inv(m[:3, :3]).T, rtol=1e-9, atol=0.0)
+        assert np.allclose(projection.affine_inverse(m) @ m, np.eye(4), atol=1e-9)
+        assert math.isclose(projection.determinant(m), np.linalg.det(m[:3, :3]), rel_tol=1e-9)
+    assert projection.normal_matrix(np.diag([1.0, 0.0, 1.0, 1.0])) is None
+    assert projection.normal_matrix(np.diag([1.0, math.nan, 1.0, 1.0])) is None
