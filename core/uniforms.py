@@ -51,13 +51,17 @@ class UniformLayout:
         input name, floats or 3-tuples) in their places, each within
         float32's range (Blender keeps an infinite setting as the largest
         float); an input without a value is zero."""
-        data = np.zeros((max(self.slots, 1), 4), np.float32)
-        largest = float(np.finfo(np.float32).max)
+        data = np.zeros(max(self.slots, 1) * 4, np.float64)
         for name, (slot, lane, count) in self.places.items():
             if name in values:
-                value = np.clip(np.asarray(values[name], np.float64).reshape(-1)[:count], -largest, largest)
-                data[slot, lane:lane + count] = value
-        return data
+                value = values[name]
+                start = 4 * slot + lane
+                if isinstance(value, (int, float)):
+                    data[start] = value
+                else:
+                    data[start:start + count] = np.asarray(value, np.float64).reshape(-1)[:count]
+        largest = float(np.finfo(np.float32).max)
+        return np.clip(data, -largest, largest).astype(np.float32).reshape(-1, 4)  # one clip: every frame packs
 
 
 def layout(inputs: Iterable[Input]) -> UniformLayout:
