@@ -3,7 +3,7 @@ Mesa's own fixed-function pipeline, side by side in one run.
 
     python bench/engine.py [--resolutions 512x512,1920x1080] [--lights 1,8,64]
                            [--triangles 2k,131k,1M]
-                           [--renderers engine,fixed,mesa,svm,osl,eevee,floors]
+                           [--renderers engine,fixed,mesa,floor,svm,osl,eevee]
                            [--repeats 3] [--frames 6] [--out bench]
 
 For each configuration (a UV sphere of about 2k, 131k or 1M triangles,
@@ -28,9 +28,10 @@ alike; each is the median of all its frames, with their spread:
 * the Cycles constant-Emission floor (emission sampling off): its
   animation frame, and its F12.
 
-Then, one after the other, F12 of Cycles with the generated trees (SVM and
-OSL), EEVEE with them (the first frame, with its shader compile, then
-steady) and EEVEE's constant-Emission floor.
+Then, one after the other (not side by side), F12 of Cycles with the
+generated trees (SVM and OSL), and of EEVEE with them (the first frame,
+with its shader compile, then steady) and with its constant-Emission
+floor.
 
 Rows measured replace those of the same configuration in ``engine.json``,
 so a subset can be measured again; ``engine.md`` and ``engine.png`` are
@@ -57,7 +58,7 @@ from devtools import harness  # noqa: E402
 
 #: (segments, rings) of the UV sphere: 2 segments (rings - 1) triangles.
 TRIANGLES = {"2k": (32, 33), "131k": (256, 257), "1M": (724, 725)}
-RENDERERS = ("engine", "fixed", "mesa", "svm", "osl", "eevee", "floors")
+RENDERERS = ("engine", "fixed", "mesa", "floor", "svm", "osl", "eevee")
 TARGET = ("1920x1080", 8, "131k")
 
 
@@ -265,7 +266,7 @@ def interleaved(scene, material, renderers, repeats: int, frames: int, workdir: 
         if draw is not None:
             runs["mesa"] = lambda: ([draw() for _ in range(frames)], None)
             results["mesa"] = {"first_seconds": draw.first_seconds, **draw.gl}
-    if "floors" in renderers:
+    if "floor" in renderers:
         def floor_run():
             sphere.material_slots[0].material = floor
             scene.render.engine = "CYCLES"
@@ -329,7 +330,6 @@ def measure(resolution: str, lights: int, triangles: str, renderers, repeats: in
     if "eevee" in renderers:
         scene.render.engine = "BLENDER_EEVEE"
         row("eevee", first_and_steady(scene, repeats))
-    if "floors" in renderers:
         sphere = next(o for o in scene.objects if o.type == "MESH")
         sphere.material_slots[0].material = floor_material()
         scene.render.engine = "BLENDER_EEVEE"
@@ -349,8 +349,9 @@ def _order(row: dict) -> tuple:
     return (row["resolution"] != "512x512", list(TRIANGLES).index(row["triangles"]), row["lights"])
 
 
-COLUMNS = ("engine SMOOTH", "engine PIXEL", "fixed", "mesa", "cycles floor", "cycles svm", "cycles osl", "eevee",
-           "eevee floor")
+COLUMNS = ("engine SMOOTH", "engine PIXEL", "fixed", "mesa", "cycles floor")
+#: The node path's renderers, F12, measured after the others.
+F12_COLUMNS = ("cycles svm", "cycles osl", "eevee", "eevee floor")
 
 
 def _spread_cell(r: dict) -> str:
@@ -363,27 +364,32 @@ def _own(r: dict) -> dict:
     return r.get("own") or {"seconds": r["engine_seconds"] - r["parts"]["result"]}
 
 
+def _grid(by: dict, configs: list, columns: tuple, first: str = "") -> list[str]:
+    lines = [f"| {first}resolution | lights | triangles | " + " | ".join(columns) + " |",
+             "| --- | --- | --- | " + " | ".join("---" for _ in columns) + " |"]
+    for resolution, lights, triangles in configs:
+        cells = []
+        for column in columns:
+            r = by.get((column, resolution, lights, triangles))
+            if r is None:
+                cells.append("n/a" if column == "mesa" and lights > 8 else "")
+            elif column == "eevee":
+                cells.append(f"{_spread_cell(r)} ({r['first_seconds']:.2f})")
+            else:
+                cells.append(_spread_cell(r))
+        lines.append(f"| {resolution} | {lights} | {triangles} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def markdown(rows: list[dict]) -> str:
     by = {_key(r): r for r in rows}
     configs = sorted({(r["resolution"], r["lights"], r["triangles"]) for r in rows},
                      key=lambda c: _order({"resolution": c[0], "lights": c[1], "triangles": c[2]}))
-    lines = ["Frame seconds: the median, the least and the greatest in brackets.  The engine, the fixed per-frame "
-             "cost, Mesa and the Cycles floor were measured side by side: in each of the rounds every one of them "
-             "drew its frames (an animation frame: frame change, render, result, writing the file; Mesa: its "
-             "frame), the order turned each round.  *fixed*: an engine that draws nothing and hands Blender a "
-             "float image of the size as the engine does, its animation frame (Blender's per-frame cost).  The "
-             "others F12, after them.", "",
-             "| resolution | lights | triangles | " + " | ".join(COLUMNS) + " |",
-             "| --- | --- | --- | " + " | ".join("---" for _ in COLUMNS) + " |"]
-    for resolution, lights, triangles in configs:
-        cells = []
-        for column in COLUMNS:
-            r = by.get((column, resolution, lights, triangles))
-            if r is None:
-                cells.append("n/a" if column == "mesa" and lights > 8 else "")
-            else:
-                cells.append(_spread_cell(r))
-        lines.append(f"| {resolution} | {lights} | {triangles} | " + " | ".join(cells) + " |")
+    lines = ["Frame seconds: the median, the least and the greatest in brackets.  Measured side by side: in each "
+             "round every one of them drew its frames (an animation frame: frame change, render, result, writing "
+             "the file; Mesa: its frame), the order turned each round.  *fixed*: an engine that draws nothing and "
+             "hands Blender a float image of the size as the engine does, its animation frame (Blender's "
+             "per-frame cost).", "", *_grid(by, configs, COLUMNS)]
     lines += ["", "Where an engine frame's time goes (medians of the animation's frames, seconds; the first frame "
               "from nothing: reading, uploading, compiling):", "",
               "| resolution | lights | triangles | shade model | frame | first frame | scene | prepare | "
@@ -420,7 +426,9 @@ def markdown(rows: list[dict]) -> str:
                      f"{_spread_cell(fixed) if fixed is not None else ''} | {_spread_cell(smooth)} | {beyond} | "
                      f"{_spread_cell(own_smooth)} | {own_smooth['seconds'] / mesa['seconds']:.2f} | "
                      f"{_spread_cell(own_pixel)} | {own_pixel['seconds'] / mesa['seconds']:.2f} |")
-    lines += ["", *targets(by)]
+    lines += ["", "F12 seconds of the node path's renderers (medians; measured after the others, one after the "
+              "other; EEVEE's first frame, with its shader compile, in brackets):", "",
+              *_grid(by, configs, F12_COLUMNS, "node path: "), "", *targets(by)]
     return "\n".join(lines) + "\n"
 
 
