@@ -36,7 +36,7 @@ class Viewport:
         self.scene, self.view, self.size = scene, view, size
         self.state = viewport.ViewportState()
         self.redraws_asked = 0
-        self.errors: list[str] = []
+        self.space = None  # the SpaceView3D, where a test needs a real one (local view)
         self._opened = False
         bpy.app.handlers.depsgraph_update_post.append(self._on_update)
 
@@ -45,7 +45,7 @@ class Viewport:
         depsgraph while the update's tags are still set."""
         if self._opened:
             _final, viewport = _modules()
-            viewport.view_update(self._engine(None), bpy.context, depsgraph)
+            viewport.view_update(self._engine(None), types.SimpleNamespace(space_data=self.space), depsgraph)
 
     def _engine(self, engine):
         """The engine the viewport draws with: the real one (inside a
@@ -68,7 +68,7 @@ class Viewport:
         window = self.view.calc_matrix_camera(depsgraph, x=width, y=height)
         view_matrix = self.view.matrix_world.inverted()
         return types.SimpleNamespace(
-            region=types.SimpleNamespace(width=width, height=height),
+            space_data=self.space, region=types.SimpleNamespace(width=width, height=height),
             region_data=types.SimpleNamespace(view_matrix=view_matrix, window_matrix=window,
                                               perspective_matrix=window @ view_matrix))
 
@@ -312,3 +312,37 @@ def test_pixel_size_draws_low_resolution_blocks_of_the_f12_image(views, tmp_path
     inside.reshape(64, 84)[:61, :82] = True
     assert np.all((blocks == blocks[:, :1, :, :1]) | ~inside[..., None])  # every block one colour
 
+
+
+def _local_view(objects):
+    """Numpad / in the file's 3D viewport with ``objects`` selected: its
+    SpaceView3D, now in local view (or out of it again)."""
+    window = bpy.context.window_manager.windows[0]
+    area = next(a for a in window.screen.areas if a.type == "VIEW_3D")
+    region = next(r for r in area.regions if r.type == "WINDOW")
+    for obj in bpy.context.view_layer.objects:
+        obj.select_set(obj in objects)
+    with bpy.context.temp_override(window=window, screen=window.screen, area=area, region=region):
+        assert bpy.ops.view3d.localview() == {"FINISHED"}
+    return area.spaces.active
+
+
+def test_local_view_shows_and_lights_with_what_it_holds(views, tmp_path):
+    """In local view (numpad /) the viewport draws only the objects it
+    holds, lit only by its lights (as Cycles' viewport); out of it again,
+    everything: each as F12 with the others hidden from render."""
+    scene, camera, sphere, floor = _scene()
+    point = bpy.data.objects["Point Light"]
+    view = views(scene, camera, (80, 60))
+    view.space = _local_view([sphere, point])
+    assert view.space.local_view is not None
+    local = view.redraw()
+    view.space = _local_view([])  # out again
+    assert view.space.local_view is None
+    bpy.context.view_layer.update()
+    everything = view.redraw()
+    assert np.abs(everything - _f12(scene, tmp_path, "everything")).max() <= BOUND
+    floor.hide_render = bpy.data.objects["Head"].hide_render = True
+    expected = _f12(scene, tmp_path, "local")
+    assert (expected[..., 3] > 0).sum() > 500 and np.abs(expected - everything).max() > 0.1
+    assert np.abs(local - expected).max() <= BOUND

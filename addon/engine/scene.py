@@ -86,14 +86,17 @@ def updated_ids(depsgraph: bpy.types.Depsgraph) -> tuple[set, set]:
     return geometry, anything
 
 
-def read_frame(depsgraph: bpy.types.Depsgraph, geometry_changed: set | None, changed: set | None) -> Frame:
+def read_frame(depsgraph: bpy.types.Depsgraph, geometry_changed: set | None, changed: set | None,
+               shown=None) -> Frame:
     """Everything the depsgraph draws, with ``geometry_changed`` the
     (type, name) of datablocks whose geometry may have changed (None:
-    every one) and ``changed`` of any that changed (images)."""
+    every one) and ``changed`` of any that changed (images); ``shown``,
+    where given, the instances drawn and lighting (a viewport's local
+    view)."""
     scene = depsgraph.scene
     params = scene_state.scene_params(scene)
     problems: list[str] = []
-    lights = _lights(depsgraph, problems)
+    lights = _lights(depsgraph, problems, shown)
     world = scene.world
     background = (0.0, 0.0, 0.0, 0.0) if scene.render.film_transparent else \
         (*(_finite(c) for c in (world.color if world is not None else (0.0, 0.0, 0.0))), 1.0)
@@ -101,7 +104,7 @@ def read_frame(depsgraph: bpy.types.Depsgraph, geometry_changed: set | None, cha
     specialize = scene.fixed_function.specialize
     for inst in depsgraph.object_instances:
         obj = inst.object
-        if obj.type not in scene_state.SURFACE_TYPES:
+        if obj.type not in scene_state.SURFACE_TYPES or shown is not None and not shown(inst):
             continue
         matrix = np.array(inst.matrix_world, float)
         if not np.isfinite(matrix).all():
@@ -137,13 +140,13 @@ def _converted(obj: bpy.types.Object) -> bpy.types.Mesh | None:
     return mesh if mesh is not None and len(mesh.polygons) else None
 
 
-def _lights(depsgraph: bpy.types.Depsgraph, problems: list[str]) -> list[LightParams]:
+def _lights(depsgraph: bpy.types.Depsgraph, problems: list[str], shown=None) -> list[LightParams]:
     """Every light the depsgraph renders, placed by its instance matrix,
     sorted by identity (as ``scene_state.gather`` sorts them)."""
     found: dict[str, LightParams] = {}
     for inst in depsgraph.object_instances:
         obj = inst.object
-        if obj.type != "LIGHT":
+        if obj.type != "LIGHT" or shown is not None and not shown(inst):
             continue
         matrix = tuple(tuple(float(v) for v in row) for row in inst.matrix_world)
         if not all(math.isfinite(v) for row in matrix for v in row):

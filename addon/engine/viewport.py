@@ -91,12 +91,13 @@ class ViewportState:
         self.drawn: tuple | None = None  # what the accumulation shows: view, sizes, samples
         self._accumulation: tuple | None = None  # (width, height, framebuffer, texture)
 
-    def update(self, depsgraph: bpy.types.Depsgraph) -> None:
+    def update(self, depsgraph: bpy.types.Depsgraph, space: bpy.types.SpaceView3D | None = None) -> None:
         """Read the scene again; the first update reads every mesh, later
         ones only those the depsgraph says changed since the last draw
         (Blender may update several times before it redraws: a change
-        one update reported must not be forgotten by the next).  The
-        accumulation starts again."""
+        one update reported must not be forgotten by the next); in
+        ``space``'s local view only what it holds.  The accumulation starts
+        again."""
         if self.frame is None or self.pending is None and self.stale:
             self.pending = None  # every mesh
         else:
@@ -104,7 +105,7 @@ class ViewportState:
             if self.stale and self.pending is not None:
                 geometry, anything = geometry | self.pending[0], anything | self.pending[1]
             self.pending = (geometry, anything)
-        self.frame = read_frame(depsgraph, *(self.pending or (None, None)))
+        self.frame = read_frame(depsgraph, *(self.pending or (None, None)), shown=local_view(space))
         self.stale = True
         self.accumulated = 0
 
@@ -182,6 +183,21 @@ def release() -> None:
     _image_program.clear()
 
 
+def local_view(space: bpy.types.SpaceView3D | None):
+    """Which instances ``space`` shows when it is in local view (None:
+    every one): the instancer's membership decides for its instances, as
+    Cycles decides it."""
+    if space is None or getattr(space, "local_view", None) is None:
+        return None
+    return lambda inst: (inst.parent if inst.is_instance and inst.parent is not None
+                         else inst.object).visible_in_viewport_get(space)
+
+
+def _space(context) -> bpy.types.SpaceView3D | None:
+    space = getattr(context, "space_data", None)
+    return space if getattr(space, "type", None) == "VIEW_3D" else None
+
+
 def state_of(engine: bpy.types.RenderEngine) -> ViewportState:
     state = getattr(engine, "_ff_viewport", None)
     if state is None:
@@ -191,7 +207,7 @@ def state_of(engine: bpy.types.RenderEngine) -> ViewportState:
 
 
 def view_update(engine: bpy.types.RenderEngine, context: bpy.types.Context, depsgraph: bpy.types.Depsgraph) -> None:
-    state_of(engine).update(depsgraph)
+    state_of(engine).update(depsgraph, _space(context))
 
 
 def view_draw(engine: bpy.types.RenderEngine, context: bpy.types.Context, depsgraph: bpy.types.Depsgraph) -> None:
@@ -199,7 +215,7 @@ def view_draw(engine: bpy.types.RenderEngine, context: bpy.types.Context, depsgr
     ask for another redraw until the render's sample count is in."""
     state = state_of(engine)
     if state.frame is None:
-        state.update(depsgraph)
+        state.update(depsgraph, _space(context))
     scene = depsgraph.scene
     region, region_3d = context.region, context.region_data
     width, height, pixels, samples = region.width, region.height, pixel_size(scene), render_samples(scene)
