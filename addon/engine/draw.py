@@ -137,7 +137,8 @@ class Renderer:
             if should_stop():
                 break
             t0 = time.perf_counter()
-            self.draw_target(prepared, camera_matrix, view, projection, width, height, offset, numbers=number == 0)
+            self.draw_target(prepared, camera_matrix, view, projection, width, height, offset, numbers=number == 0,
+                             with_depth=with_depth)
             t1 = time.perf_counter()
             sample, sample_depth = self.read_target(with_depth)
             t2 = time.perf_counter()
@@ -159,14 +160,19 @@ class Renderer:
         return colour, depth
 
     def draw_target(self, prepared: Prepared, camera_matrix: np.ndarray, view: np.ndarray, projection: np.ndarray,
-                    width: int, height: int, offset=(0.0, 0.0), numbers: bool = True) -> gpu.types.GPUTexture:
+                    width: int, height: int, offset=(0.0, 0.0), numbers: bool = True, with_depth: bool = True
+                    ) -> gpu.types.GPUTexture:
         """Draw one sample into the float target (``numbers``: write the
-        objects' and materials' buffers first); its colour texture."""
+        objects' and materials' buffers first; without ``with_depth`` the
+        depth image is neither cleared nor written: less for the
+        rasteriser to fill); its colour texture."""
         frame = prepared.frame
         if numbers:
             self._write_objects(frame)
             self._write_materials(prepared, camera_matrix)
         framebuffer, colour_texture, _depth = self._framebuffer(width, height)
+        if not with_depth:
+            framebuffer = self._target[6]
         self._write_frame(view, jittered(projection, offset, width, height), camera_matrix)
         with framebuffer.bind():
             framebuffer.clear(color=frame.background, depth=1.0)
@@ -263,7 +269,8 @@ class Renderer:
             depth_value = gpu.types.GPUTexture((width, height), format="R32F")
             depth = gpu.types.GPUTexture((width, height), format="DEPTH_COMPONENT32F")
             framebuffer = gpu.types.GPUFrameBuffer(depth_slot=depth, color_slots=(colour, depth_value))
-            self._target = (width, height, framebuffer, colour, depth_value, depth)
+            colour_only = gpu.types.GPUFrameBuffer(depth_slot=depth, color_slots=(colour,))
+            self._target = (width, height, framebuffer, colour, depth_value, depth, colour_only)
         return self._target[2], self._target[3], self._target[4]
 
 

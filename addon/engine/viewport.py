@@ -134,7 +134,7 @@ class ViewportState:
             projection = covering(view.projection, width, height, low_width * pixels, low_height * pixels)
             offset = sample_offsets(samples)[self.accumulated]
             sample = self.renderer.draw_target(self.prepared, view.camera_matrix, view.view, projection, low_width,
-                                               low_height, offset, numbers=self.accumulated == 0)
+                                               low_height, offset, numbers=self.accumulated == 0, with_depth=False)
             with framebuffer.bind():
                 if self.accumulated == 0:
                     framebuffer.clear(color=(0.0, 0.0, 0.0, 0.0))
