@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
-from ...core.projection import lens_points, projection
+from ...core.projection import affine_inverse, lens_points, projection
 
 
 @dataclass
@@ -67,7 +67,7 @@ def camera_view(camera: bpy.types.Object, scene: bpy.types.Scene,
         problem = f"Camera {camera.name!r} is panoramic: drawn as a perspective camera"
     near, far = max(float(data.clip_start), 1e-6), float(data.clip_end)
     far = far if far > near else near * 2.0
-    return View(matrix, np.linalg.inv(matrix), projection(frame, data.type == "ORTHO", near, far)), problem
+    return View(matrix, affine_inverse(matrix), projection(frame, data.type == "ORTHO", near, far)), problem
 
 
 def _shift_unit(frame: np.ndarray, sensor_fit: str) -> float:
@@ -82,7 +82,7 @@ def viewport_view(view_matrix, window_matrix) -> View:
     """The view a 3D viewport draws with (``RegionView3D.view_matrix`` and
     ``window_matrix``)."""
     view = np.array(view_matrix, float)
-    return View(np.linalg.inv(view), view, np.array(window_matrix, float))
+    return View(affine_inverse(view), view, np.array(window_matrix, float))
 
 
 def aperture(camera: bpy.types.Object, count: int) -> tuple[np.ndarray, float] | None:

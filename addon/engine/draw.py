@@ -20,7 +20,7 @@ import gpu
 import numpy as np
 
 from ...core import plan
-from ...core.projection import jittered, normal_matrix, through_lens, view_axis
+from ...core.projection import determinant, jittered, normal_matrix, through_lens, view_axis
 from ...core.raster import FRAME_BLOCK, MATERIAL_BLOCK, NO_DEPTH, OBJECT_BLOCK, SAMPLER
 from .meshes import MeshCache, Uploaded
 from .programs import Program, ProgramCache
@@ -62,6 +62,8 @@ class Renderer:
         self._object_buffers: list[gpu.types.GPUUniformBuf] = []
         self._material_buffers: dict[str, tuple[int, gpu.types.GPUUniformBuf]] = {}
         self._target: tuple | None = None
+        self._read_buffers: dict[tuple, gpu.types.Buffer] = {}
+        self._reads = 0
 
     # -- preparing ----------------------------------------------------------
 
@@ -124,7 +126,9 @@ class Renderer:
         averaged over the sub-pixel ``offsets`` (the depth: the nearest).
         With ``lens`` (a point of the aperture per offset, and the focus
         distance: ``camera.aperture``), each sample looks through its own
-        point of the lens: depth of field, by the accumulation buffer."""
+        point of the lens: depth of field, by the accumulation buffer.  One
+        sample's colour is the read-back memory itself (valid as
+        ``read_target`` says)."""
         start = time.perf_counter()
         colour = np.zeros((height, width, 4), np.float64) if len(offsets) > 1 else None
         depth = np.full((height, width), NO_DEPTH, np.float32) if with_depth else None
@@ -139,7 +143,7 @@ class Renderer:
                 sample_projection = through_lens(projection, points[number], focus)
                 eye = camera_matrix @ _translation(points[number])
             self.draw_target(prepared, camera_matrix, view, sample_projection, width, height, offset,
-                             numbers=number == 0, eye=eye)
+                             numbers=number == 0, eye=eye, with_depth=with_depth)
             t1 = time.perf_counter()
             sample, sample_depth = self.read_target(with_depth)
             t2 = time.perf_counter()
@@ -160,22 +164,27 @@ class Renderer:
 
     def draw_target(self, prepared: Prepared, camera_matrix: np.ndarray, view: np.ndarray, projection: np.ndarray,
                     width: int, height: int, offset=(0.0, 0.0), numbers: bool = True,
-                    eye: np.ndarray | None = None) -> gpu.types.GPUTexture:
+                    eye: np.ndarray | None = None, with_depth: bool = True) -> gpu.types.GPUTexture:
         """Draw one sample into the float target (``numbers``: write the
         objects' and materials' buffers first; ``eye``: the viewer's world
-        matrix where it sees from another point, a point of the lens); its
-        colour texture.  The depth values start at :data:`NO_DEPTH`, the
-        colour at the background."""
+        matrix where it sees from another point, a point of the lens;
+        without ``with_depth`` the depth image is neither cleared nor
+        written: less for the rasteriser to fill); its colour texture.  The
+        depth values start at :data:`NO_DEPTH`, the colour at the
+        background."""
         frame = prepared.frame
         if numbers:
             self._write_objects(frame)
             self._write_materials(prepared, camera_matrix)
         framebuffer, colour_texture, depth_values = self._framebuffer(width, height)
+        if not with_depth:
+            framebuffer = self._colour_only()
         self._write_frame(view, jittered(projection, offset, width, height), camera_matrix if eye is None else eye)
         with framebuffer.bind():
-            framebuffer.clear(color=frame.background, depth=1.0)  # both colour slots
-        with depth_values.bind():  # the background's depth is Cycles' "nothing", whatever the film
-            depth_values.clear(color=(NO_DEPTH, 0.0, 0.0, 0.0))
+            framebuffer.clear(color=frame.background, depth=1.0)  # every colour slot
+        if with_depth:
+            with depth_values.bind():  # the background's depth is Cycles' "nothing", whatever the film
+                depth_values.clear(color=(NO_DEPTH, 0.0, 0.0, 0.0))
         with framebuffer.bind():
             gpu.state.depth_test_set("LESS_EQUAL")
             gpu.state.depth_mask_set(True)
@@ -187,12 +196,29 @@ class Renderer:
 
     def read_target(self, with_depth: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
         """The target's colour (H, W, 4) and depth (H, W) (None without
-        ``with_depth``), row 0 at the bottom."""
+        ``with_depth``), row 0 at the bottom: views of read-back memory the
+        renderer keeps, valid for this read and the next (a stereo frame's
+        two views), overwritten by the one after (copy what must last)."""
         assert self._target is not None, "read_target before draw_target"
         width, height, framebuffer = self._target[:3]
+        self._reads += 1
         with framebuffer.bind():
-            colour = _read(framebuffer, width, height, 4, 0)
-            return colour, _read(framebuffer, width, height, 1, 1) if with_depth else None
+            colour = self._read(framebuffer, width, height, 4, 0)
+            return colour, self._read(framebuffer, width, height, 1, 1) if with_depth else None
+
+    def _read(self, framebuffer: gpu.types.GPUFrameBuffer, width: int, height: int, channels: int, slot: int
+              ) -> np.ndarray:
+        """One attachment read back into memory kept for later frames (two
+        buffers taken in turn): a new buffer each frame costs a fresh
+        allocation's page faults, a fifth of a 1920 x 1080 float read-back."""
+        key = (width, height, channels, slot, self._reads % 2)
+        buffer = self._read_buffers.get(key)
+        if buffer is None:
+            self._read_buffers = {k: b for k, b in self._read_buffers.items() if k[:2] == (width, height)}
+            buffer = self._read_buffers[key] = gpu.types.Buffer("FLOAT", width * height * channels)
+        framebuffer.read_color(0, 0, width, height, channels, slot, "FLOAT", data=buffer)
+        values = np.frombuffer(memoryview(buffer), np.float32)  # the buffer itself: no copy
+        return values.reshape(height, width, channels) if channels > 1 else values.reshape(height, width)
 
     def _draw_calls(self, prepared: Prepared) -> None:
         bound = None
@@ -228,7 +254,7 @@ class Renderer:
                 normals = np.zeros((3, 3))
             normal4 = np.eye(4)
             normal4[:3, :3] = normals
-            facing = -1.0 if np.linalg.det(item.matrix[:3, :3]) < 0.0 else 1.0
+            facing = -1.0 if determinant(item.matrix) < 0.0 else 1.0
             data = np.concatenate([_column_major(item.matrix), _column_major(normal4), [*item.colour, 1.0],
                                    [facing, float(item.holdout), 0.0, 0.0]]).astype(np.float32).tobytes()
             if index < len(self._object_buffers):
@@ -257,8 +283,15 @@ class Renderer:
             depth = gpu.types.GPUTexture((width, height), format="DEPTH_COMPONENT32F")
             framebuffer = gpu.types.GPUFrameBuffer(depth_slot=depth, color_slots=(colour, depth_value))
             depth_values = gpu.types.GPUFrameBuffer(color_slots=(depth_value,))
-            self._target = (width, height, framebuffer, colour, depth_value, depth, depth_values)
+            colour_only = gpu.types.GPUFrameBuffer(depth_slot=depth, color_slots=(colour,))
+            self._target = (width, height, framebuffer, colour, depth_value, depth, depth_values, colour_only)
         return self._target[2], self._target[3], self._target[6]
+
+    def _colour_only(self) -> gpu.types.GPUFrameBuffer:
+        """The target's colour and depth test without the depth values (the
+        frame's size: after ``_framebuffer``)."""
+        assert self._target is not None
+        return self._target[7]
 
 
 def _first_line(error: Exception) -> str:
@@ -275,10 +308,3 @@ def _translation(point) -> np.ndarray:
 
 def _column_major(matrix: np.ndarray) -> np.ndarray:
     return np.asarray(matrix, float).T.ravel()
-
-
-def _read(framebuffer: gpu.types.GPUFrameBuffer, width: int, height: int, channels: int, slot: int) -> np.ndarray:
-    buffer = gpu.types.Buffer("FLOAT", width * height * channels)
-    framebuffer.read_color(0, 0, width, height, channels, slot, "FLOAT", data=buffer)
-    values = np.frombuffer(memoryview(buffer), np.float32)  # the buffer itself: no copy
-    return values.reshape(height, width, channels) if channels > 1 else values.reshape(height, width)

@@ -87,15 +87,18 @@ def updated_ids(depsgraph: bpy.types.Depsgraph) -> tuple[set, set]:
     return geometry, anything
 
 
-def read_frame(depsgraph: bpy.types.Depsgraph, geometry_changed: set | None, changed: set | None) -> Frame:
+def read_frame(depsgraph: bpy.types.Depsgraph, geometry_changed: set | None, changed: set | None,
+               shown=None) -> Frame:
     """Everything the depsgraph draws, with ``geometry_changed`` the
     (type, name) of datablocks whose geometry may have changed (None:
-    every one) and ``changed`` of any that changed (images)."""
+    every one) and ``changed`` of any that changed (images); ``shown``,
+    where given, the instances drawn and lighting (a viewport's local
+    view)."""
     scene = depsgraph.scene
     params = scene_state.scene_params(scene)
     problems: list[str] = []
     receivers: dict[str, Receivers] = {}
-    lights = _lights(depsgraph, problems, receivers)
+    lights = _lights(depsgraph, problems, receivers, shown)
     world = scene.world
     background = (0.0, 0.0, 0.0, 0.0) if scene.render.film_transparent else \
         (*(_finite(c) for c in (world.color if world is not None else (0.0, 0.0, 0.0))), 1.0)
@@ -105,7 +108,7 @@ def read_frame(depsgraph: bpy.types.Depsgraph, geometry_changed: set | None, cha
     camera_rays = _CameraRays(depsgraph)
     for inst in depsgraph.object_instances:
         obj = inst.object
-        if obj.type not in scene_state.SURFACE_TYPES:
+        if obj.type not in scene_state.SURFACE_TYPES or shown is not None and not shown(inst):
             continue
         seen = camera_rays.seen(inst)
         if seen is None:
@@ -245,14 +248,14 @@ def _lit(lights: list[LightParams], receivers: dict[str, "Receivers"], obj: bpy.
 
 
 def _lights(depsgraph: bpy.types.Depsgraph, problems: list[str],
-            receivers: dict[str, Receivers] | None = None) -> list[LightParams]:
+            receivers: dict[str, Receivers] | None = None, shown=None) -> list[LightParams]:
     """Every light the depsgraph renders, placed by its instance matrix,
     sorted by identity (as ``scene_state.gather`` sorts them); into
     ``receivers``, by light, those with a receiver collection."""
     found: dict[str, LightParams] = {}
     for inst in depsgraph.object_instances:
         obj = inst.object
-        if obj.type != "LIGHT":
+        if obj.type != "LIGHT" or shown is not None and not shown(inst):
             continue
         matrix = tuple(tuple(float(v) for v in row) for row in inst.matrix_world)
         if not all(math.isfinite(v) for row in matrix for v in row):
