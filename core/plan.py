@@ -295,11 +295,12 @@ def _light_body(b: Builder, key: LightKey, gated: bool, colour: str, normal: str
 # The texture environment (GL 2.1 table 3.22: RGB and RGBA textures)
 
 
-def texture_program(mode: str) -> Program:
+def texture_program(mode: str, alpha: bool = False) -> Program:
     """The lit colour ``Color`` through GL's texture environment with the
     texture's colour and alpha, both clamped to [0, 1] as a GL texture
-    holds them."""
-    b = Builder("texture " + mode)
+    holds them; with ``alpha`` also the clamped alpha itself (output
+    ``Texture Alpha``), which the alpha test reads."""
+    b = Builder("texture " + mode + (" alpha" if alpha else ""))
     lit = b.input(S.COLOR, COLOR, "surface", (1.0, 1.0, 1.0))
     ct = b.op("clamp01", b.input(S.TEXTURE_COLOR, COLOR, "surface", (1.0, 1.0, 1.0)))
     if mode == "MODULATE":
@@ -313,7 +314,27 @@ def texture_program(mode: str) -> Program:
         out = b.op("add", lit, ct)
     else:
         raise ValueError(f"unknown texture mode {mode!r}")
+    if alpha:
+        at = b.op("clamp01", b.input(S.TEXTURE_ALPHA, FLOAT, "surface", 1.0))
+        return b.outputs([(S.COLOR, out), (S.TEXTURE_ALPHA, at)])
     return b.program(out)
+
+
+#: The texture modes whose fragment alpha is the texture's (REPLACE: At)
+#: or has it as a factor (MODULATE and ADD: Af At); DECAL keeps Af.
+TEXTURE_ALPHA_MODES = ("MODULATE", "REPLACE", "ADD")
+
+
+def reads_texture_alpha(key: MaterialKey) -> bool:
+    """Whether the alpha test of ``key`` reads the texture's alpha."""
+    return key.alpha_test not in ("NONE", "NEVER") and key.texture in TEXTURE_ALPHA_MODES
+
+
+def reads_current_alpha(key: MaterialKey) -> bool:
+    """Whether the alpha test of ``key`` reads glColor's alpha: GL_COLOR_MATERIAL
+    tracking the diffuse colour sets its alpha too (REPLACE reads At alone)."""
+    return (key.alpha_test not in ("NONE", "NEVER") and key.texture != "REPLACE"
+            and "diffuse" in COLOR_MATERIAL.get(key.color_material, ()))
 
 
 # --------------------------------------------------------------------------
@@ -474,13 +495,13 @@ def _material_program(key: MaterialKey, stage: str, gated: tuple[bool, ...], sid
     tracked = COLOR_MATERIAL.get(key.color_material, ())
     clamp = (lambda c: b.op("clamp01", c) if isinstance(c, str) else c) if key.clamp else (lambda c: c)
     if stage == FRAGMENT:
-        lit = _textured(b, key, b.input(S.VERTEX_COLOR, COLOR, "surface", (0.0, 0.0, 0.0)))
+        lit, texture_alpha = _textured(b, key, b.input(S.VERTEX_COLOR, COLOR, "surface", (0.0, 0.0, 0.0)))
         if key.separate_specular:
             lit = b.op("add", lit, b.input(S.VERTEX_SPECULAR, COLOR, "surface", (0.0, 0.0, 0.0)))
         fragment = clamp(lit) if key.texture != "NONE" or key.separate_specular else lit
         if key.fog != "NONE":
             fragment = fogged(b, key, fragment, b.input(S.POSITION, VECTOR, "surface"))
-        return MaterialProgram(key, stage, _with_test(b, key, fragment))
+        return MaterialProgram(key, stage, _with_test(b, key, fragment, texture_alpha))
 
     position = b.input(S.POSITION, VECTOR, "surface")
     normal = b.input(S.NORMAL, VECTOR, "surface") if key.needs_normal else None
@@ -534,37 +555,45 @@ def _material_program(key: MaterialKey, stage: str, gated: tuple[bool, ...], sid
     if stage == VERTEX:
         return result(totals)
     total = totals[0] if totals[0] is not None else zero
+    texture_alpha = None
     if key.texture != "NONE":
-        total = _textured(b, key, clamp(total))
+        total, texture_alpha = _textured(b, key, clamp(total))
         specular = chain(secondary, [None])[0]
         if specular is not None:
             total = b.op("add", total, clamp(specular))
     total = clamp(total)
     if key.fog != "NONE":
         total = fogged(b, key, total, position)
-    return MaterialProgram(key, stage, _with_test(b, key, total), tuple(calls))
+    return MaterialProgram(key, stage, _with_test(b, key, total, texture_alpha), tuple(calls))
 
 
 ALPHA = "Alpha"
 
 
-def _with_test(b: Builder, key: MaterialKey, colour: Arg) -> Program:
+def _with_test(b: Builder, key: MaterialKey, colour: Arg, texture_alpha: Arg | None = None) -> Program:
     """The program giving ``colour`` and, with an alpha test, ``Pass``
     (:func:`alpha_test`)."""
     if key.alpha_test == "NONE":
         return b.program(colour)
-    return b.outputs([(S.COLOR, colour), (S.PASS, alpha_test(b, key))])
+    return b.outputs([(S.COLOR, colour), (S.PASS, alpha_test(b, key, texture_alpha))])
 
 
-def alpha_test(b: Builder, key: MaterialKey) -> Arg:
+def alpha_test(b: Builder, key: MaterialKey, texture_alpha: Arg | None = None) -> Arg:
     """1 where the fragment's alpha passes GL's alpha test (GL 2.1 section
-    4.1.4), else 0.  The alpha is the material's diffuse alpha; both it and
-    the reference are numbers in [0, 1] of one node, (Alpha, 1) and minus
-    the reference (Alpha, 2), so the test reads d = alpha - reference,
-    which is 0 exactly where they are equal."""
+    4.1.4), else 0.  The fragment's alpha is Af, the diffuse alpha (the
+    material's number (Alpha, 1), or glColor's alpha where
+    GL_COLOR_MATERIAL tracks the diffuse colour), through the texture
+    environment (GL 2.1 table 3.22): MODULATE and ADD Af At, REPLACE At,
+    DECAL Af.  The reference is minus the number (Alpha, 2), so the test
+    reads d = alpha - reference, one multiply-add, which is 0 exactly
+    where they are equal."""
     if key.alpha_test == "NEVER":
         return 0.0
-    d = b.op("madd", 1.0, b.number(ALPHA, 1, FLOAT), b.number(ALPHA, 2, FLOAT))
+    af: Arg = b.input(S.CURRENT_ALPHA, FLOAT, "surface", 1.0) if reads_current_alpha(key) else \
+        b.number(ALPHA, 1, FLOAT) if key.texture != "REPLACE" else 1.0
+    at: Arg = texture_alpha if reads_texture_alpha(key) and texture_alpha is not None else 1.0
+    factors = [f for f in (at, af) if f != 1.0] or [1.0]
+    d = b.op("madd", *([1.0] + factors)[-2:], b.number(ALPHA, 2, FLOAT))
     if key.alpha_test in ("EQUAL", "NOTEQUAL"):
         equal = b.op("mul", b.op("ge", d, 0.0), b.op("ge", 0.0, d))
         return equal if key.alpha_test == "EQUAL" else b.op("sub", 1.0, equal)
@@ -636,17 +665,22 @@ def _frame_inputs(signature: LightKey) -> tuple[str, ...]:
     return tuple(item.name for item in light_program(signature).inputs if item.role == "frame")
 
 
-def _textured(b: Builder, key: MaterialKey, colour: Arg) -> Arg:
+def _textured(b: Builder, key: MaterialKey, colour: Arg) -> tuple[Arg, Arg | None]:
     """``colour`` through the key's texture environment (a call of
-    :func:`texture_program`), or as it is without a texture."""
+    :func:`texture_program`), or as it is without a texture; and the
+    texture's clamped alpha where the alpha test reads it, else None."""
     if key.texture == "NONE":
-        return colour
-    program = texture_program(key.texture)
+        return colour, None
+    alpha = reads_texture_alpha(key)
+    program = texture_program(key.texture, alpha)
     feeds = {S.COLOR: colour}
     for item in program.inputs:
         if item.name != S.COLOR:
             feeds[item.name] = b.input(item.name, item.type, "surface", item.default)
-    return b.op("call", program, tuple(sorted(feeds.items())))
+    call = b.op("call", program, tuple(sorted(feeds.items())))
+    if not alpha:
+        return call, None
+    return b.op("part", call, S.COLOR), b.op("part", call, S.TEXTURE_ALPHA)
 
 
 # --------------------------------------------------------------------------
@@ -670,7 +704,7 @@ def numbers(key: MaterialKey, material: MaterialParams, lights: Sequence[LightPa
     if key.fog != "NONE":
         values.update(fog_numbers(key, scene))
     if key.alpha_test not in ("NONE", "NEVER"):
-        values.update(alpha_numbers(material))
+        values.update(alpha_numbers(material, reads_material=not reads_current_alpha(key) and key.texture != "REPLACE"))
     primary, secondary = chains(key)
     for slot, lk in primary + secondary:
         light = by_name[lk.name]
@@ -696,11 +730,14 @@ def numbers(key: MaterialKey, material: MaterialParams, lights: Sequence[LightPa
     return values
 
 
-def alpha_numbers(material: MaterialParams) -> Numbers:
-    """The alpha test's numbers: the diffuse alpha and minus the reference,
-    each in [0, 1] (a NaN alpha reads 1, a NaN reference 0)."""
-    alpha = min(max(finite(material.alpha, 1.0), 0.0), 1.0)
+def alpha_numbers(material: MaterialParams, reads_material: bool = True) -> Numbers:
+    """The alpha test's numbers: the diffuse alpha (where the test reads the
+    material's) and minus the reference, each in [0, 1] (a NaN alpha reads
+    1, a NaN reference 0)."""
     reference = min(max(finite(material.alpha_reference, 0.0), 0.0), 1.0)
+    if not reads_material:
+        return {(ALPHA, 2): -reference}
+    alpha = min(max(finite(material.alpha, 1.0), 0.0), 1.0)
     return {(ALPHA, 1): alpha, (ALPHA, 2): -reference}
 
 

@@ -199,6 +199,11 @@ def _current_colour(key: DrawKey, varying: str) -> str:
     return f"ff_clamp01({source})"
 
 
+def _current_alpha(key: DrawKey, varying: str) -> str:
+    """glColor's alpha, clamped to [0, 1] (a NaN reads 1)."""
+    return f"ff_clamp01({OBJECT_BLOCK[1]}.colour.a)" if key.colour == "OBJECT" else f"ff_clamp01({varying})"
+
+
 def _texture(key: DrawKey, attributes: list, varyings: list, vertex: list[str]) -> tuple[list[str], dict[str, str]]:
     """The texture's fragment lines and feeds (:func:`_texture_feeds`), with
     the UV attribute and its varying added to the vertex shader where the
@@ -267,6 +272,7 @@ def _per_pixel(key: DrawKey, program: MaterialProgram, block: UniformLayout,
             varyings.append(("v_colour", "vec4", "smooth"))
             vertex.append(f"    v_colour = {COLOUR};")
         feeds[S.CURRENT_COLOR] = _current_colour(key, "v_colour")
+        feeds[S.CURRENT_ALPHA] = _current_alpha(key, "v_colour.a")
     texture_lines, texture_feeds = _texture(key, attributes, varyings, vertex)
     feeds.update(texture_feeds)
     normal = "    vec3 ff_n = ff_normalize(v_normal);"
@@ -303,6 +309,11 @@ def _per_vertex(key: DrawKey, programs, block: UniformLayout, numbers: Mapping[s
         varyings.append(("v_position", "vec3", "smooth"))
         vertex.append("    v_position = ff_raster.xyz;")
         fragment_feeds.update({**_viewer(), S.POSITION: "v_position"})
+    if key.colour and any(item.name == S.CURRENT_ALPHA for item in programs[-1].program.inputs):
+        if key.colour == "ATTRIBUTE":  # glColor's alpha, per corner (GL_FLAT: the face's last)
+            varyings.append(("v_alpha", "float", qualifier))
+            vertex.append(f"    v_alpha = {colour}.a;")
+        fragment_feeds[S.CURRENT_ALPHA] = _current_alpha(key, "v_alpha")
     fragment = []
     for stage, (front, back) in zip((S.VERTEX_COLOR, S.VERTEX_SPECULAR), names.values()):
         if stage == S.VERTEX_SPECULAR and not key.separate:

@@ -32,6 +32,7 @@ class S:
     EYE = "Eye"  # the camera's position (a local viewer)
     VIEW_AXIS = "View Axis"  # the camera's backward axis (an infinite viewer)
     CURRENT_COLOR = "Current Color"  # glColor, clamped to [0, 1]
+    CURRENT_ALPHA = "Current Alpha"  # glColor's alpha, clamped to [0, 1] (the diffuse alpha it tracks)
     VERTEX_COLOR = "Vertex Color"  # per vertex: the lit colour interpolated from the corners
     VERTEX_SPECULAR = "Vertex Specular"  # ...and its specular sum, where kept apart
     FOG_COLOR = "Fog Color"  # the fog's colour: C = f C_r + (1 - f) C_f

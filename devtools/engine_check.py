@@ -81,7 +81,8 @@ def _against(reference, scene, image, passes, offsets, oracle) -> dict:
     camera = reference.camera
     centre = np.array([[0.5, 0.5]])
     grid = centre if offsets is None else np.stack([0.5 + offsets[:, 0], 0.5 - offsets[:, 1]], axis=1)
-    surface = oracle.cast_camera_rays(oracle.without_discarded(reference.mesh, reference.materials), camera, grid)
+    surface = oracle.cast_past_discarded(oracle.without_discarded(reference.mesh, reference.materials), camera, grid,
+                                         reference.materials, lambda s: texture_input(reference, s))
     shading = oracle.shade_surface(surface, reference.materials, reference.lights_per_material, reference.scene,
                                    camera.matrix, texture=texture_input(reference, surface))
     shape = (len(grid), camera.height, camera.width)

@@ -167,11 +167,11 @@ def _corner_colours(mesh: bpy.types.Mesh, name: str, tri_verts: np.ndarray, tri_
                     tri_faces: np.ndarray) -> np.ndarray:
     attribute = mesh.attributes.get(name or mesh.color_attributes.default_color_name or "")  # a face one too
     if attribute is None or attribute.domain not in ("POINT", "CORNER", "FACE") or "COLOR" not in attribute.data_type:
-        return np.zeros((len(tri_verts) // 3, 3, 3))
+        return np.zeros((len(tri_verts) // 3, 3, 4))
     values = np.empty(len(attribute.data) * 4)
     attribute.data.foreach_get("color", values)  # linear, whatever the storage
     index = {"POINT": tri_verts, "CORNER": tri_loops, "FACE": np.repeat(tri_faces, 3)}[attribute.domain]
-    return values.reshape(-1, 4)[index, :3].reshape(-1, 3, 3)
+    return values.reshape(-1, 4)[index].reshape(-1, 3, 4)
 
 
 def colour_source(material) -> str | None:
@@ -247,7 +247,7 @@ def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewL
             None if inst.is_instance else meshes, specs)
         global_index = np.full(len(slot_index), -1, dtype=np.int64)
         slot_index = np.minimum(slot_index, len(slots) - 1)  # Blender's clamp to the last slot
-        colours = np.zeros((len(slot_index), 3, 3))
+        colours = np.zeros((len(slot_index), 3, 4))
         coordinates = np.zeros((len(slot_index), 3, 2))
         for number, mat in enumerate(slots):
             global_index[slot_index == number] = numbers[number]
@@ -255,10 +255,10 @@ def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewL
                 coordinates[slot_index == number] = uvs[textures[numbers[number]].coordinates][slot_index == number]
             source = colour_source(mat)
             if source == "OBJECT":
-                colours[slot_index == number] = tuple(evaluated.color)[:3]
+                colours[slot_index == number] = tuple(evaluated.color)
             elif source is not None:
                 colours[slot_index == number] = attributes.get(source.partition(":")[2], colours)[slot_index == number]
-        parts.append((world, normals, winding, global_index, colours))
+        parts.append((world, normals, winding, global_index, colours[..., :3], colours[..., 3]))
         corner_uvs.append(coordinates)
         sources.append(np.full(len(world), ordinal, np.int64))
         holdouts.append(np.full(len(world), seen == "holdout"))
@@ -267,7 +267,8 @@ def oracle_scene(scene: bpy.types.Scene, lights_for=None, layer: bpy.types.ViewL
     if parts:
         mesh = oracle.Mesh(*(np.concatenate(arrays) for arrays in zip(*parts)))
     else:
-        mesh = oracle.Mesh(np.zeros((0, 3, 3)), np.zeros((0, 3, 3)), np.zeros(0), np.zeros(0, int), np.zeros((0, 3, 3)))
+        mesh = oracle.Mesh(np.zeros((0, 3, 3)), np.zeros((0, 3, 3)), np.zeros(0), np.zeros(0, int), np.zeros((0, 3, 3)),
+                           np.zeros((0, 3)))
     return OracleScene(mesh=mesh, camera=camera_from_scene(scene), materials=materials,
                        lights_per_material=lights_per_material, scene=params,
                        blender_materials=blender_materials,

@@ -21,7 +21,7 @@ from __future__ import annotations
 import bpy
 
 from ..core.lighting import COLOR_MATERIAL, MaterialKey
-from ..core.plan import COLOR, Program, chains, material_program
+from ..core.plan import COLOR, Program, chains, material_program, reads_current_alpha, reads_texture_alpha
 from ..core.sockets import S
 from . import drivers, osl
 from .emit import emit_outputs, socket_default
@@ -176,6 +176,8 @@ def _emit(g: Graph, key: MaterialKey, sources: dict[str, LightSource], gated: se
     viewer_feeds(g, program.program, feeds)
     if COLOR_MATERIAL.get(key.color_material, ()):
         feeds[S.CURRENT_COLOR] = _current_colour(g, key.colour_source)
+    if reads_current_alpha(key):
+        feeds[S.CURRENT_ALPHA] = current_alpha(g, key.colour_source)
 
     sequential = len(key.lights) > SEQUENTIAL_AFTER
     calls = {call.out: call for call in program.lights}
@@ -218,9 +220,9 @@ def texture_call(key: MaterialKey, groups: Groups):
     texture inputs the artist links (``nodes.emit.Call``)."""
 
     def call(g: Graph, op, resolved: dict) -> dict:
-        node = add_texture_node(g, key.texture, groups)
+        node = add_texture_node(g, key.texture, groups, reads_texture_alpha(key))
         g.feed(node.inputs[S.COLOR], _colour_value(resolved[S.COLOR]))
-        return {S.COLOR: node.outputs[S.COLOR]}
+        return {output.name: output for output in node.outputs}
 
     return call
 
@@ -245,6 +247,19 @@ def _current_colour(g: Graph, source: str) -> bpy.types.NodeSocket:
     else:
         node = g.node("ShaderNodeVertexColor", "Colour Attribute")
     return g.clamp01(node.outputs["Color"], name="Current Colour", slot=COLOUR_SLOT)
+
+
+def current_alpha(g: Graph, source: str) -> bpy.types.NodeSocket:
+    """glColor's alpha, clamped to [0, 1]: the Alpha output of the node
+    that gives the current colour (``_current_colour``)."""
+    name = source.partition(":")[2]
+    if source == "OBJECT":
+        node = g.node("ShaderNodeAttribute", "Object Alpha", attribute_type="OBJECT", attribute_name="color")
+    elif name:
+        node = g.node("ShaderNodeAttribute", "Colour Attribute Alpha", attribute_type="GEOMETRY", attribute_name=name)
+    else:
+        node = g.node("ShaderNodeVertexColor", "Colour Attribute Alpha")
+    return g.math("MAXIMUM", g.math("MINIMUM", node.outputs["Alpha"], 1.0), 0.0, name="Current Alpha")
 
 
 def _below_artist(tree: bpy.types.NodeTree) -> tuple[float, float]:

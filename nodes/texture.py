@@ -30,14 +30,17 @@ SLOT_NAME = "Texture"
 LABEL = "Texture"
 
 
-def ensure_texture_group(mode: str, groups: Groups) -> bpy.types.NodeTree:
-    return groups.build("texture:" + mode, VERSION, lambda: _build(mode))
+def ensure_texture_group(mode: str, groups: Groups, alpha: bool = False) -> bpy.types.NodeTree:
+    """The mode's group; with ``alpha`` (the alpha test reads the texture's
+    alpha) one that also gives that alpha clamped, ``Texture Alpha``."""
+    suffix = ":alpha" if alpha else ""
+    return groups.build("texture:" + mode + suffix, VERSION, lambda: _build(mode, alpha))
 
 
-def _build(mode: str) -> bpy.types.NodeTree:
-    tree, g, gi, go = new_group(f"FF Texture {mode.title()}",
+def _build(mode: str, alpha: bool = False) -> bpy.types.NodeTree:
+    tree, g, gi, go = new_group(f"FF Texture {mode.title()}" + (" Alpha" if alpha else ""),
                                 [(S.COLOR, C, WHITE), (S.TEXTURE_COLOR, C, WHITE), (S.TEXTURE_ALPHA, F, 1.0)],
-                                [(S.COLOR, C)])
+                                [(S.COLOR, C)] + ([(S.TEXTURE_ALPHA, F)] if alpha else []))
     lit = gi.outputs[S.COLOR]
     ct = g.clamp01(gi.outputs[S.TEXTURE_COLOR])
     if mode == "MODULATE":
@@ -52,14 +55,16 @@ def _build(mode: str) -> bpy.types.NodeTree:
     else:
         raise ValueError(f"unknown texture mode {mode!r}")
     g.feed(go.inputs[S.COLOR], out)
+    if alpha:
+        g.feed(go.inputs[S.TEXTURE_ALPHA], g.math("MAXIMUM", g.math("MINIMUM", gi.outputs[S.TEXTURE_ALPHA], 1.0), 0.0))
     return tree
 
 
-def add_texture_node(g, mode: str, groups: Groups) -> bpy.types.Node:
+def add_texture_node(g, mode: str, groups: Groups, alpha: bool = False) -> bpy.types.Node:
     """The generated Texture node (its mode's group) in the graph ``g``
     builds, labelled "Texture" as the editor shows it; the artist links
     the texture into its Texture Color and Texture Alpha inputs."""
-    node = g.group(ensure_texture_group(mode, groups), SLOT_NAME, slot=SLOT_NAME)
+    node = g.group(ensure_texture_group(mode, groups, alpha), SLOT_NAME, slot=SLOT_NAME)
     node.label = LABEL
     return node
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 from ..core.lighting import MaterialKey
-from ..core.plan import FRAGMENT, material_program
+from ..core.plan import FRAGMENT, material_program, reads_current_alpha
 from ..core.sockets import S
 from .emit import emit_outputs
 from .graph import Graph, Number
@@ -37,7 +37,7 @@ def emit_material(g: Graph, key: MaterialKey, sources, gated, groups) -> None:
     (``core.plan``) fed by the corner colour attribute (the back one on
     back faces with two-sided lighting, picked by Backfacing) and, where
     it is kept apart, the specular one; the texture environment per pixel."""
-    from .material import texture_call, viewer_feeds
+    from .material import current_alpha, texture_call, viewer_feeds
     from .outputs import output_emission
     fog = key.fog != "NONE"
     geometry = g.node("ShaderNodeNewGeometry", "Geometry") if key.two_sided or fog else None
@@ -55,6 +55,8 @@ def emit_material(g: Graph, key: MaterialKey, sources, gated, groups) -> None:
     if key.separate_specular:
         feeds[S.VERTEX_SPECULAR] = read(FRONT_SPECULAR, BACK_SPECULAR, "Vertex Specular")
     program = material_program(key, FRAGMENT).program
+    if reads_current_alpha(key):  # the attribute's alpha at the fragment: what GL interpolates
+        feeds[S.CURRENT_ALPHA] = current_alpha(g, key.colour_source)
     for item in program.inputs:
         if item.number is not None:
             feeds[item.name] = Number(*item.number)

@@ -16,7 +16,7 @@ does both.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -73,6 +73,7 @@ class Mesh:
     winding: np.ndarray
     material_index: np.ndarray
     colours: np.ndarray | None = None
+    alphas: np.ndarray | None = None  # (T, 3) the current colour's alpha per corner, if the mesh has one
 
 
 @dataclass
@@ -87,6 +88,7 @@ class Surface:
     triangle: np.ndarray | None = None  # (N,) the hit triangle, -1 where none (from ray casting)
     weights: np.ndarray | None = None   # (N, 3) barycentric weights of its corners (from ray casting)
     colour: np.ndarray | None = None  # (N, 3) interpolated current colour, if the mesh has one
+    alpha: np.ndarray | None = None  # (N,) interpolated current colour's alpha, if the mesh has one
 
 
 @dataclass
@@ -131,19 +133,48 @@ def shade(position: np.ndarray, normal: np.ndarray, backfacing: np.ndarray,
     return Shading(colour=fog(result, position, scene, camera_matrix), ambiguous=ambiguous)
 
 
-def passes_alpha_test(material) -> bool:
+def passes_alpha_test(material, alpha=None):
     """Whether ``material``'s fragments pass GL's alpha test (GL 2.1 section
-    4.1.4): its diffuse alpha, the lit fragment's, against the reference,
-    both clamped to [0, 1] (a NaN alpha reads 1, a NaN reference 0).  A
-    material without a test, or with ALWAYS, passes."""
+    4.1.4): the fragment's alpha (``alpha``, per point; the material's
+    diffuse alpha where not given) against the reference, both clamped to
+    [0, 1] (a NaN alpha reads 1, a NaN reference 0).  A material without a
+    test, or with ALWAYS, passes.  A bool, or with ``alpha`` an array."""
     function = getattr(material, "alpha_test", "NONE")
-    alpha = float(getattr(material, "alpha", 1.0))
+    if alpha is None:
+        alpha = float(getattr(material, "alpha", 1.0))
+        alpha = 1.0 if not np.isfinite(alpha) else min(max(alpha, 0.0), 1.0)
+    else:
+        alpha = unit_range(alpha)
     reference = float(getattr(material, "alpha_reference", 0.0))
-    alpha = 1.0 if not np.isfinite(alpha) else min(max(alpha, 0.0), 1.0)
     reference = 0.0 if not np.isfinite(reference) else min(max(reference, 0.0), 1.0)
-    return {"NEVER": False, "LESS": alpha < reference, "EQUAL": alpha == reference,
-            "LEQUAL": alpha <= reference, "GREATER": alpha > reference, "NOTEQUAL": alpha != reference,
-            "GEQUAL": alpha >= reference}.get(function, True)
+    outcome = {"NEVER": False, "LESS": alpha < reference, "EQUAL": alpha == reference,
+               "LEQUAL": alpha <= reference, "GREATER": alpha > reference, "NOTEQUAL": alpha != reference,
+               "GEQUAL": alpha >= reference}.get(function, True)
+    return outcome if np.ndim(alpha) == 0 else np.broadcast_to(outcome, np.shape(alpha))
+
+
+def fragment_alpha(material, current: np.ndarray | None, texture: np.ndarray | None, count: int) -> np.ndarray:
+    """The fragment's alpha at ``count`` points (GL 2.1 table 3.22): Af,
+    the diffuse alpha (glColor's, ``current``, where GL_COLOR_MATERIAL
+    tracks the diffuse colour; the material's otherwise), through the
+    texture environment with the texture's alpha At (``texture``, its
+    fourth channel; 1 without one): MODULATE and ADD Af At, REPLACE At,
+    DECAL Af.  Each clamped to [0, 1], a NaN reading 1."""
+    alpha = float(getattr(material, "alpha", 1.0))
+    af = np.full(count, 1.0 if not np.isfinite(alpha) else min(max(alpha, 0.0), 1.0))
+    if "diffuse" in getattr(material, "tracked", ()) and current is not None:
+        af = unit_range(current)
+    mode = getattr(material, "texture_mode", "NONE")
+    at = np.ones(count) if texture is None else unit_range(np.asarray(texture)[:, 3])
+    return {"MODULATE": af * at, "ADD": af * at, "REPLACE": at}.get(mode, af)
+
+
+def per_point_alpha(material) -> bool:
+    """Whether ``material``'s fragment alpha varies over its surface: it
+    reads glColor's alpha or the texture's (:func:`fragment_alpha`)."""
+    return getattr(material, "alpha_test", "NONE") != "NEVER" and (
+        "diffuse" in getattr(material, "tracked", ()) or
+        getattr(material, "texture_mode", "NONE") in ("MODULATE", "ADD", "REPLACE"))
 
 
 def without_discarded(mesh: Mesh, materials: Sequence) -> Mesh:
@@ -152,12 +183,12 @@ def without_discarded(mesh: Mesh, materials: Sequence) -> Mesh:
     hits them and the triangle numbers stay): a ray goes on to what is
     behind, as GL draws it.  The alpha is the material's, the same over
     every fragment."""
-    gone = [i for i, m in enumerate(materials) if m is not None and not passes_alpha_test(m)]
+    gone = [i for i, m in enumerate(materials) if m is not None and not per_point_alpha(m) and not passes_alpha_test(m)]
     if not gone:
         return mesh
     triangles = np.array(mesh.triangles, float)
     triangles[np.isin(np.asarray(mesh.material_index), gone)] = np.nan
-    return Mesh(triangles, mesh.normals, mesh.winding, mesh.material_index, mesh.colours)
+    return Mesh(triangles, mesh.normals, mesh.winding, mesh.material_index, mesh.colours, mesh.alphas)
 
 
 def fog(colour: np.ndarray, position: np.ndarray, scene, camera_matrix: np.ndarray) -> np.ndarray:
@@ -307,9 +338,11 @@ def camera_rays(camera: Camera, offsets: np.ndarray | None = None) -> tuple[np.n
     return origins, dirs
 
 
-def _intersect(o: np.ndarray, d: np.ndarray, v0: np.ndarray, e1: np.ndarray, e2: np.ndarray):
-    """Moller-Trumbore, rays (n) against triangles (k): nearest t, its
-    triangle index (into the k given, -1 for none) and barycentric u, v."""
+def _intersect(o: np.ndarray, d: np.ndarray, v0: np.ndarray, e1: np.ndarray, e2: np.ndarray,
+               beyond: np.ndarray | None = None):
+    """Moller-Trumbore, rays (n) against triangles (k): nearest t (past
+    ``beyond``, per ray, where given), its triangle index (into the k
+    given, -1 for none) and barycentric u, v."""
     o, d = o[:, None, :], d[:, None, :]
     pvec = np.cross(d, e2[None])
     det = _dot(e1[None], pvec)
@@ -321,6 +354,8 @@ def _intersect(o: np.ndarray, d: np.ndarray, v0: np.ndarray, e1: np.ndarray, e2:
         v = _dot(d, qvec) * inv
         t = _dot(e2[None], qvec) * inv
     ok = (np.abs(det) > 1e-300) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 1e-9)
+    if beyond is not None:
+        ok &= t > beyond[:, None]
     t = np.where(ok, t, np.inf)
     idx = np.argmin(t, axis=1)
     rows = np.arange(len(idx))
@@ -344,11 +379,13 @@ def _surface(mesh: Mesh, origins, dirs, best_t, best_tri, best_uv) -> Surface:
     geometric = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]) * np.asarray(mesh.winding, float)[tri, None]
     backfacing = (_dot(geometric, dirs) > 0.0) & hit
     material_index = np.where(hit, np.asarray(mesh.material_index)[tri], -1)
-    colour = None
+    colour = alpha = None
     if mesh.colours is not None:
         colour = np.einsum("nk,nkc->nc", weights, np.asarray(mesh.colours, float)[tri])
+    if mesh.alphas is not None:
+        alpha = np.einsum("nk,nk->n", weights, np.asarray(mesh.alphas, float)[tri])
     return Surface(hit=hit, position=position, normal=normal, backfacing=backfacing, material_index=material_index,
-                   colour=colour, triangle=np.where(hit, tri, -1), weights=weights)
+                   colour=colour, triangle=np.where(hit, tri, -1), weights=weights, alpha=alpha)
 
 
 TILE = 16
@@ -380,10 +417,11 @@ def _pixel_boxes(tris: np.ndarray, camera: Camera) -> np.ndarray:
     return boxes
 
 
-def cast_camera_rays(mesh: Mesh, camera: Camera, offsets: np.ndarray) -> Surface:
+def cast_camera_rays(mesh: Mesh, camera: Camera, offsets: np.ndarray, beyond: np.ndarray | None = None) -> Surface:
     """Rays through ``offsets`` of every pixel, intersected tile by tile with
-    only the triangles whose pixel box overlaps the tile.  The surface is
-    ordered offset, row, column."""
+    only the triangles whose pixel box overlaps the tile (each past its
+    distance in ``beyond``, where given).  The surface is ordered offset,
+    row, column."""
     origins, dirs = camera_rays(camera, offsets)
     shape = (len(offsets), camera.height, camera.width)
     count = len(origins)
@@ -402,12 +440,59 @@ def cast_camera_rays(mesh: Mesh, camera: Camera, offsets: np.ndarray) -> Surface
                 rays = index[:, y0:y0 + TILE, x0:x0 + TILE].reshape(-1)
                 for start in range(0, len(cand), CHUNK):  # bounded memory: rays x CHUNK at a time
                     part = cand[start:start + CHUNK]
-                    t, idx, u, v = _intersect(origins[rays], dirs[rays], v0[part], e1[part], e2[part])
+                    t, idx, u, v = _intersect(origins[rays], dirs[rays], v0[part], e1[part], e2[part],
+                                              None if beyond is None else beyond[rays])
                     nearer = t < best_t[rays]
                     at = rays[nearer]
                     best_t[at], best_uv[at, 0], best_uv[at, 1] = t[nearer], u[nearer], v[nearer]
                     best_tri[at] = part[idx[nearer]]
     return _surface(mesh, origins, dirs, best_t, best_tri, best_uv)
+
+
+#: How many discarded surfaces one ray goes past, at most.
+DISCARD_LAYERS = 64
+
+
+def cast_past_discarded(mesh: Mesh, camera: Camera, offsets: np.ndarray, materials: Sequence,
+                        texture_at: Callable[[Surface], np.ndarray | None] | None = None) -> Surface:
+    """The camera rays' surface, each ray going on past every fragment the
+    alpha test discards (:func:`fragment_alpha`, per point: glColor's alpha
+    interpolated, the texture's from ``texture_at``, the (N, 4) texture at
+    a surface's points), as GL draws what is behind a discarded fragment."""
+    surface = cast_camera_rays(mesh, camera, offsets)
+    origins, dirs = camera_rays(camera, offsets)
+    tested = [m is not None and getattr(m, "alpha_test", "NONE") not in ("NONE", "ALWAYS") for m in materials]
+    if not any(tested):
+        return surface
+    for _ in range(DISCARD_LAYERS):
+        texture = texture_at(surface) if texture_at is not None else None
+        failed = np.zeros(len(surface.hit), bool)
+        for index, material in enumerate(materials):
+            sel = surface.hit & (surface.material_index == index)
+            if not tested[index] or not sel.any():
+                continue
+            alpha = fragment_alpha(material, None if surface.alpha is None else surface.alpha[sel],
+                                   None if texture is None else texture[sel], int(sel.sum()))
+            failed[np.flatnonzero(sel)[~passes_alpha_test(material, alpha)]] = True
+        if not failed.any():
+            break
+        beyond = np.where(failed, _dot(surface.position - origins, dirs) / _dot(dirs, dirs), np.inf)
+        behind = cast_camera_rays(mesh, camera, offsets, beyond)
+        surface = _take(surface, behind, failed)
+    return surface
+
+
+def _take(surface: Surface, other: Surface, where: np.ndarray) -> Surface:
+    """``surface`` with ``other``'s values where ``where`` is set."""
+    values = {}
+    for name in surface.__dataclass_fields__:
+        mine, theirs = getattr(surface, name), getattr(other, name)
+        if mine is None or theirs is None:
+            values[name] = mine
+            continue
+        mask = where.reshape((-1,) + (1,) * (np.ndim(mine) - 1))
+        values[name] = np.where(mask, theirs, mine)
+    return Surface(**values)
 
 
 def shade_surface(surface: Surface, materials: Sequence,
@@ -449,7 +534,7 @@ def render(mesh: Mesh, camera: Camera, materials: Sequence,
     k = samples_per_axis
     grid = (np.arange(k) + 0.5) / k
     offsets = np.stack(np.meshgrid(grid, grid), axis=-1).reshape(-1, 2)
-    surface = cast_camera_rays(without_discarded(mesh, materials), camera, offsets)
+    surface = cast_past_discarded(without_discarded(mesh, materials), camera, offsets, materials)
     shading = shade_surface(surface, materials, lights_per_material, scene, camera.matrix)
     shape = (len(offsets), camera.height, camera.width)
     image = shading.colour.reshape(shape + (3,)).mean(axis=0)

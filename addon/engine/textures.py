@@ -27,7 +27,7 @@ import bpy
 import gpu
 import numpy as np
 
-from ...core.plan import texture_program
+from ...core.plan import TEXTURE_ALPHA_MODES, texture_program
 from ...core.raster import TextureKey
 from ...core.sockets import S
 from ...nodes.tags import TAG
@@ -73,8 +73,10 @@ def texture_source(material: bpy.types.Material) -> tuple[TextureSource | None, 
     coordinates, why = _coordinates(node.inputs["Vector"])
     if coordinates is None:
         return None, why
+    tests_alpha = material.fixed_function.alpha_test not in ("NONE", "NEVER", "ALWAYS")
+    mode = material.fixed_function.texture_mode
     reads_alpha = alpha is not None and any(item.name == S.TEXTURE_ALPHA for item in
-                                            texture_program(material.fixed_function.texture_mode).inputs)
+                                            texture_program(mode, tests_alpha and mode in TEXTURE_ALPHA_MODES).inputs)
     key = TextureKey(INTERPOLATION.get(node.interpolation, "LINEAR"), node.extension, alpha is not None,
                      colour is not None, stored_as_srgb(node.image), reads_alpha and associated(node.image))
     return TextureSource(node.image, key, coordinates), None

@@ -1,0 +1,134 @@
+"""The fragment's alpha that the alpha test reads (OpenGL 2.1 table 3.22
+and section 2.14.3): the diffuse alpha, glColor's under GL_COLOR_MATERIAL,
+through the texture environment with the texture's alpha (MODULATE and ADD
+Af At, REPLACE At, DECAL Af).  In the plan against GL's rule written out
+here, and in Cycles and the render engine against the oracle, whose rays go
+on past each discarded fragment."""
+
+import itertools
+
+import bpy
+import numpy as np
+import pytest
+
+from devtools import harness, scenes
+
+TOLERANCE = 1e-4
+MODES = ("NONE", "MODULATE", "REPLACE", "DECAL", "ADD")
+
+
+def gl_alpha(mode, color_material, material_alpha, current_alpha, texture_alpha):
+    """GL's fragment alpha, written out here (not the code under test)."""
+    af = current_alpha if color_material in ("DIFFUSE", "AMBIENT_AND_DIFFUSE") else material_alpha
+    return {"MODULATE": af * texture_alpha, "ADD": af * texture_alpha, "REPLACE": texture_alpha}.get(mode, af)
+
+
+@pytest.mark.parametrize("mode", MODES)
+@pytest.mark.parametrize("color_material", ["NONE", "DIFFUSE", "AMBIENT_AND_DIFFUSE", "AMBIENT"])
+def test_the_plan_tests_the_fragments_alpha(mode, color_material):
+    from bl_ext.user_default.fixed_function.core.lighting import MaterialParams, SceneParams, material_key
+    from bl_ext.user_default.fixed_function.core.plan import (FRAGMENT, evaluate_outputs, material_program,
+                                                              number_input, numbers)
+    from bl_ext.user_default.fixed_function.core.sockets import S
+    values = (0.0, 0.3, 0.5, 1.0)
+    points = np.array(list(itertools.product(values, values, values)))  # material, current, texture
+    for material_alpha in values:
+        material = MaterialParams("M", alpha=material_alpha, alpha_test="GEQUAL", alpha_reference=0.3,
+                                  texture_mode=mode, color_material=color_material)
+        key = material_key(material, [], SceneParams())
+        for stage in ("shade", FRAGMENT):
+            program = (material_program(key) if stage == "shade" else material_program(key, FRAGMENT)).program
+            inputs = {number_input(*k): v for k, v in numbers(key, material, [], SceneParams()).items()}
+            n = len(points)
+            inputs.update({S.POSITION: np.zeros((n, 3)), S.CURRENT_COLOR: np.ones((n, 3)),
+                           S.VERTEX_COLOR: np.ones((n, 3)), S.TEXTURE_COLOR: np.ones((n, 3)),
+                           S.CURRENT_ALPHA: points[:, 1], S.TEXTURE_ALPHA: points[:, 2]})
+            passed = np.broadcast_to(np.asarray(evaluate_outputs(program, inputs)[S.PASS], float).reshape(-1), n)
+            expected = [gl_alpha(mode, color_material, material_alpha, c, t) >= 0.3 for _m, c, t in points]
+            assert list(passed == 1.0) == expected, (mode, color_material, material_alpha, stage)
+
+
+def alpha_plane_scene(scene, mode, color_material, size=48):
+    """A red plane seen from above, its colour attribute's alpha running 0
+    to 1 left to right and (with a texture) an 8 x 8 texture of random
+    alpha, over a green plane that always passes: where the red one is
+    discarded, the green one shows."""
+    scenes.add_camera(scene, location=(0.0, 0.0, 6.0), target=(0.0, 0.0, 0.0), lens=50)
+    front_material = scenes.ff_material("Front", diffuse=(0.8, 0.2, 0.1), ambient=(0.2, 0.1, 0.1),
+                                        alpha=0.9, alpha_test="GEQUAL", alpha_reference=0.45,
+                                        texture_mode=mode, color_material=color_material)
+    back = scenes.ff_material("Back", diffuse=(0.1, 0.7, 0.2))
+    front = scenes.add_plane(scene, front_material, location=(0.0, 0.0, 0.5), size=2.0, name="Front")
+    scenes.add_plane(scene, back, location=(0.0, 0.0, 0.0), size=4.0, name="Back")
+    mesh = front.data
+    colours = mesh.color_attributes.new("Col", "FLOAT_COLOR", "CORNER")
+    uvs = mesh.uv_layers.new(name="UVMap")
+    for loop in mesh.loops:
+        x, y, _z = mesh.vertices[loop.vertex_index].co
+        colours.data[loop.index].color = (1.0, 1.0, 1.0, (x + 1.0) / 2.0)
+        uvs.data[loop.index].uv = ((x + 1.0) / 2.0, (y + 1.0) / 2.0)
+    mesh.color_attributes.active_color = colours
+    scenes.add_light(scene, "SUN", location=(1.0, -1.0, 4.0), name="Sun")
+    harness.configure_exact_render(scene, size, size)
+    bpy.ops.fixed_function.sync()
+    if mode != "NONE":
+        from bl_ext.user_default.fixed_function.nodes.texture import texture_node
+        image = bpy.data.images.new("Tex", 8, 8, alpha=True, float_buffer=True)
+        image.pixels.foreach_set(np.random.default_rng(3).uniform(0.0, 1.0, 256).astype(np.float32))
+        tree = front_material.node_tree
+        node = tree.nodes.new("ShaderNodeTexImage")
+        node.image, node.interpolation = image, "Closest"
+        target = texture_node(tree)
+        tree.links.new(node.outputs["Color"], target.inputs["Texture Color"])
+        tree.links.new(node.outputs["Alpha"], target.inputs["Texture Alpha"])
+        bpy.ops.fixed_function.sync()
+    return front_material
+
+
+CASES = [("NONE", "DIFFUSE"), ("MODULATE", "NONE"), ("MODULATE", "AMBIENT_AND_DIFFUSE"), ("REPLACE", "DIFFUSE"),
+         ("DECAL", "DIFFUSE"), ("ADD", "NONE")]
+
+
+def _assert_against_oracle(errors, image, label):
+    red = (image[..., 0] > image[..., 1]) & (image[..., 3] > 0.5)
+    green = (image[..., 1] > image[..., 0]) & (image[..., 3] > 0.5)
+    print(f"{label}: max {errors['max']:.2e} over {errors['interior']} px, {int(red.sum())} red, "
+          f"{int(green.sum())} green")
+    assert errors["finite"] and errors["interior"] > 300 and errors["max"] <= TOLERANCE
+    return red, green
+
+
+@pytest.mark.parametrize("mode, color_material", CASES)
+def test_engine_tests_the_fragments_alpha(ff, tmp_path, mode, color_material):
+    from devtools import engine_check
+    scene = harness.new_scene()
+    alpha_plane_scene(scene, mode, color_material)
+    image, passes, _seconds = engine_check.render(scene, tmp_path / "engine.exr")
+    errors = engine_check.oracle_errors(scene, image, passes)
+    red, green = _assert_against_oracle(errors, image, f"engine {mode} {color_material}")
+    assert red.sum() > 50 and green.sum() > 500  # some of the front plane discarded, some kept
+
+
+@pytest.mark.parametrize("mode, color_material", CASES)
+def test_cycles_tests_the_fragments_alpha(scene, tmp_path, mode, color_material):
+    from devtools import engine_check
+    alpha_plane_scene(scene, mode, color_material)
+    scene.view_layers[0].use_pass_z = True  # the check's same-surface test reads the depth
+    passes, _seconds = harness.render_passes(scene, tmp_path / "cycles.exr")
+    image = harness.combined(passes)
+    errors = engine_check.oracle_errors(scene, image, passes)
+    red, green = _assert_against_oracle(errors, image, f"cycles {mode} {color_material}")
+    assert red.sum() > 50 and green.sum() > 500
+
+
+def test_a_material_reading_no_alpha_gets_no_node_more(scene):
+    """A textured, colour-tracking material without a test has the nodes it
+    had; with one the alpha's few Math nodes join the test's."""
+    from bl_ext.user_default.fixed_function.nodes import tags
+    material = alpha_plane_scene(scene, "MODULATE", "DIFFUSE")
+    material.fixed_function.alpha_test = "NONE"
+    bpy.ops.fixed_function.sync()
+    count = len(tags.generated_nodes(material.node_tree))
+    material.fixed_function.alpha_test = "ALWAYS"
+    bpy.ops.fixed_function.sync()
+    assert len(tags.generated_nodes(material.node_tree)) == count
