@@ -476,7 +476,9 @@ def cast_past_discarded(mesh: Mesh, camera: Camera, offsets: np.ndarray, materia
             failed[np.flatnonzero(sel)[~passes_alpha_test(material, alpha)]] = True
         if not failed.any():
             break
-        beyond = np.where(failed, _dot(surface.position - origins, dirs) / _dot(dirs, dirs), np.inf)
+        # past the discarded hit by a relative 1e-7: its distance recomputed
+        # from the position would otherwise find the same surface again
+        beyond = np.where(failed, _dot(surface.position - origins, dirs) / _dot(dirs, dirs) * (1.0 + 1e-7), np.inf)
         behind = cast_camera_rays(mesh, camera, offsets, beyond)
         surface = _take(surface, behind, failed)
     return surface

@@ -48,7 +48,7 @@ def test_the_plan_tests_the_fragments_alpha(mode, color_material):
             assert list(passed == 1.0) == expected, (mode, color_material, material_alpha, stage)
 
 
-def alpha_plane_scene(scene, mode, color_material, size=48):
+def alpha_plane_scene(scene, mode, color_material, size=48, shade_model="PIXEL"):
     """A red plane seen from above, its colour attribute's alpha running 0
     to 1 left to right and (with a texture) an 8 x 8 texture of random
     alpha, over a green plane that always passes: where the red one is
@@ -58,6 +58,8 @@ def alpha_plane_scene(scene, mode, color_material, size=48):
                                         alpha=0.9, alpha_test="GEQUAL", alpha_reference=0.45,
                                         texture_mode=mode, color_material=color_material)
     back = scenes.ff_material("Back", diffuse=(0.1, 0.7, 0.2))
+    for material in (front_material, back):  # a sun on a flat plane: per vertex lights it as per pixel
+        material.fixed_function.shade_model = shade_model
     front = scenes.add_plane(scene, front_material, location=(0.0, 0.0, 0.5), size=2.0, name="Front")
     scenes.add_plane(scene, back, location=(0.0, 0.0, 0.0), size=4.0, name="Back")
     mesh = front.data
@@ -89,36 +91,52 @@ CASES = [("NONE", "DIFFUSE"), ("MODULATE", "NONE"), ("MODULATE", "AMBIENT_AND_DI
          ("DECAL", "DIFFUSE"), ("ADD", "NONE")]
 
 
-def _assert_against_oracle(errors, image, label):
-    red = (image[..., 0] > image[..., 1]) & (image[..., 3] > 0.5)
-    green = (image[..., 1] > image[..., 0]) & (image[..., 3] > 0.5)
-    print(f"{label}: max {errors['max']:.2e} over {errors['interior']} px, {int(red.sum())} red, "
-          f"{int(green.sum())} green")
+def _assert_against_oracle(scene, errors, image, passes, label):
+    """Within the tolerance on the interior, and the front plane shown on
+    the oracle's pixels: the interior leaves out pixels whose depth is not
+    the oracle's, so where the front plane shows is compared apart, by
+    depth (the front plane is 5.5 from the camera, the back one 6)."""
+    import oracle
+    from devtools import engine_check, oracle_adapter
+    reference = oracle_adapter.oracle_scene(scene)
+    surface = oracle.cast_past_discarded(reference.mesh, reference.camera, np.array([[0.5, 0.5]]),
+                                         reference.materials, lambda s: engine_check.texture_input(reference, s))
+    front = reference.blender_materials.index(bpy.data.materials["Front"])
+    expected = (surface.hit & (surface.material_index == front)).reshape(image.shape[:2])
+    shown = (engine_check.depth_pass(passes) < 5.75) & (image[..., 3] > 0.5)
+    differ = int((shown != expected).sum())
+    print(f"{label}: max {errors['max']:.2e} over {errors['interior']} px; front plane on {int(shown.sum())} px, "
+          f"{differ} px where the oracle shows the other plane")
     assert errors["finite"] and errors["interior"] > 300 and errors["max"] <= TOLERANCE
-    return red, green
+    assert differ <= 2, differ  # on the discard's edge, where alpha is within rounding of the reference
+    assert 50 < shown.sum() < 0.6 * 48 * 48  # some of the front plane discarded, some kept
 
 
-@pytest.mark.parametrize("mode, color_material", CASES)
-def test_engine_tests_the_fragments_alpha(ff, tmp_path, mode, color_material):
+PER_VERTEX = [("NONE", "DIFFUSE", "SMOOTH"), ("MODULATE", "AMBIENT_AND_DIFFUSE", "SMOOTH")]
+ALL = [case + ("PIXEL",) for case in CASES] + PER_VERTEX
+
+
+@pytest.mark.parametrize("mode, color_material, shade_model", ALL)
+def test_engine_tests_the_fragments_alpha(ff, tmp_path, mode, color_material, shade_model):
+    """Per vertex too: glColor's alpha interpolated from the corners (GL
+    interpolates the lit colour's alpha, which is glColor's)."""
     from devtools import engine_check
     scene = harness.new_scene()
-    alpha_plane_scene(scene, mode, color_material)
+    alpha_plane_scene(scene, mode, color_material, shade_model=shade_model)
     image, passes, _seconds = engine_check.render(scene, tmp_path / "engine.exr")
     errors = engine_check.oracle_errors(scene, image, passes)
-    red, green = _assert_against_oracle(errors, image, f"engine {mode} {color_material}")
-    assert red.sum() > 50 and green.sum() > 500  # some of the front plane discarded, some kept
+    _assert_against_oracle(scene, errors, image, passes, f"engine {mode} {color_material} {shade_model}")
 
 
-@pytest.mark.parametrize("mode, color_material", CASES)
-def test_cycles_tests_the_fragments_alpha(scene, tmp_path, mode, color_material):
+@pytest.mark.parametrize("mode, color_material, shade_model", ALL)
+def test_cycles_tests_the_fragments_alpha(scene, tmp_path, mode, color_material, shade_model):
     from devtools import engine_check
-    alpha_plane_scene(scene, mode, color_material)
+    alpha_plane_scene(scene, mode, color_material, shade_model=shade_model)
     scene.view_layers[0].use_pass_z = True  # the check's same-surface test reads the depth
     passes, _seconds = harness.render_passes(scene, tmp_path / "cycles.exr")
     image = harness.combined(passes)
     errors = engine_check.oracle_errors(scene, image, passes)
-    red, green = _assert_against_oracle(errors, image, f"cycles {mode} {color_material}")
-    assert red.sum() > 50 and green.sum() > 500
+    _assert_against_oracle(scene, errors, image, passes, f"cycles {mode} {color_material} {shade_model}")
 
 
 def test_a_material_reading_no_alpha_gets_no_node_more(scene):
