@@ -150,3 +150,7 @@ def test_a_material_reading_no_alpha_gets_no_node_more(scene):
     material.fixed_function.alpha_test = "ALWAYS"
     bpy.ops.fixed_function.sync()
     assert len(tags.generated_nodes(material.node_tree)) == count
+    material.fixed_function.alpha_test = "GEQUAL"
+    bpy.ops.fixed_function.sync()
+    # the test's 5 (test, Transparent BSDF, mix), glColor's alpha (its node and clamp) and the multiply-add
+    assert len(tags.generated_nodes(material.node_tree)) == count + 5 + 3
