@@ -3,6 +3,7 @@ Blender material's fixed-function settings."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 
 import bpy
@@ -25,6 +26,7 @@ def apply_params(material: bpy.types.Material, params: MaterialParams,
         ff.emission = params.emission
         ff.shininess = params.shininess
         ff.texture_mode = params.texture_mode
+        ff.alpha, ff.alpha_test, ff.alpha_reference = params.alpha, params.alpha_test, params.alpha_reference
 
 
 def apply_preset(material: bpy.types.Material, name: str, scene: bpy.types.Scene | None = None) -> None:
@@ -177,12 +179,17 @@ def principled_conversion(material: bpy.types.Material) -> Conversion | None:
     base, alpha = inputs["Base Color"], inputs["Alpha"]
     specular, roughness = float(inputs["Specular IOR Level"].value), float(inputs["Roughness"].value)
     conversion = Conversion(presets.from_principled(_rgb(base.value), specular, roughness))
+    alpha_source, alpha_value, cutoff = principled_alpha(alpha)
     if base.link is not None:
         conversion.texture[S.TEXTURE_COLOR] = (base.link.from_node, base.link.from_socket.identifier)
-        if alpha.link is not None:
-            conversion.texture[S.TEXTURE_ALPHA] = (alpha.link.from_node, alpha.link.from_socket.identifier)
         white = presets.from_principled((1.0, 1.0, 1.0), specular, roughness)
         conversion.params = replace(white, texture_mode="MODULATE")
+    if alpha_source is not None:  # the texture's alpha; with Modulate and white Texture Color where no colour is linked
+        conversion.texture[S.TEXTURE_ALPHA] = (alpha_source[0], alpha_source[1].identifier)
+        conversion.params = replace(conversion.params, texture_mode="MODULATE")
+    conversion.params = replace(conversion.params, alpha=alpha_value)
+    if cutoff is not None:
+        conversion.params = replace(conversion.params, alpha_test="GEQUAL", alpha_reference=cutoff)
     notes = conversion.notes
     if found.chain:
         notes.append(f"its Principled BSDF is inside node group {found.where}")
@@ -192,14 +199,9 @@ def principled_conversion(material: bpy.types.Material) -> Conversion | None:
     for name in ("Roughness", "Specular IOR Level"):
         if inputs[name].linked:
             notes.append(f"{name} is linked: its unlinked value {float(inputs[name].value):.3g} is used")
-    if alpha.link is not None and base.link is None:
-        notes.append("Alpha is linked but Base Color is not: the alpha is not converted")
-    elif alpha.link is not None:
-        notes.append("Alpha becomes the texture's alpha, which acts through Decal only: with "
-                     "Modulate the surface stays opaque (GL's blending is off)")
-    elif not alpha.linked and float(alpha.value) < 1.0:
-        notes.append(f"Alpha {float(alpha.value):.3g} is not converted: the surface stays opaque "
-                     "(GL's blending is off)")
+    if cutoff is None and (alpha_source is not None or alpha_value < 1.0):
+        notes.append("Alpha is brought over as the material's alpha: without an Alpha Test the surface "
+                     "stays opaque (GL's blending is off)")
     for name in ("Transmission Weight", "Coat Weight", "Subsurface Weight", "Sheen Weight"):
         if name in inputs and (inputs[name].linked or float(inputs[name].value) > 0.0):
             notes.append(f"{name.replace(' Weight', '')} is not converted")
@@ -211,6 +213,52 @@ def principled_conversion(material: bpy.types.Material) -> Conversion | None:
     if float(inputs["Emission Strength"].value) > 0.0 and (emission.linked or any(_rgb(emission.value))):
         notes.append("Emission is not converted (set the fixed-function Emission)")
     return conversion
+
+
+def principled_alpha(alpha: _Input) -> tuple[tuple[bpy.types.Node, bpy.types.NodeSocket] | None, float,
+                                             float | None]:
+    """What Principled's Alpha brings over: the node and output feeding it
+    (the texture's alpha), the alpha as a number (the material's Alpha: 1
+    where a texture gives it, else the unlinked value, or glTF's alpha
+    factor) and the cutoff of an alpha clip, or None.  Blender's glTF
+    importer makes alphaMode MASK as 1 - (alpha < cutoff) in two Math
+    nodes ("Alpha Clip"), the alpha itself the texture's times the base
+    colour factor's alpha (a Math Multiply, "Alpha Factor"): that is GL's
+    alpha test Greater or Equal at the cutoff, on Af At."""
+    if alpha.link is None:
+        return None, min(max(float(alpha.value), 0.0), 1.0) if math.isfinite(float(alpha.value)) else 1.0, None
+    node, socket = _source(alpha.link)
+    cutoff = None
+    clip = _math_input(node, "SUBTRACT", 1, constant=(0, 1.0))
+    if clip is not None:
+        less, _ = clip
+        below = _math_input(less, "LESS_THAN", 0) if less is not None else None
+        if below is not None and not less.inputs[1].is_linked:
+            cutoff = min(max(float(less.inputs[1].default_value), 0.0), 1.0)
+            node, socket = below
+            if node is None:  # a constant under the clip
+                return None, min(max(float(less.inputs[0].default_value), 0.0), 1.0), cutoff
+    factor = 1.0
+    scaled = _math_input(node, "MULTIPLY", 0)
+    if scaled is not None and scaled[0] is not None and not node.inputs[1].is_linked:
+        factor = min(max(float(node.inputs[1].default_value), 0.0), 1.0)
+        node, socket = scaled
+    return (node, socket), factor, cutoff
+
+
+def _math_input(node: bpy.types.Node, operation: str, index: int, constant: tuple[int, float] | None = None):
+    """For a Math node doing ``operation`` (with input ``constant[0]``
+    unlinked and equal to ``constant[1]``): the node and output linked into
+    its input ``index``, or (None, None) where that is unlinked; None for
+    any other node."""
+    if node.bl_idname != "ShaderNodeMath" or node.operation != operation or node.use_clamp:
+        return None
+    if constant is not None:
+        socket = node.inputs[constant[0]]
+        if socket.is_linked or float(socket.default_value) != constant[1]:
+            return None
+    target = node.inputs[index]
+    return _source(target.links[0]) if target.is_linked else (None, None)
 
 
 #: The Principled BSDF inputs the conversion reads.

@@ -690,11 +690,14 @@ def test_convert_principled_says_what_it_drops(scene):
     bsdf.inputs["Transmission Weight"].default_value = 1.0
     bsdf.inputs["Coat Weight"].default_value = 0.5
     notes = material_setup.principled_conversion(mat).notes
-    assert "Alpha 0.4 is not converted: the surface stays opaque (GL's blending is off)" in notes
+    assert "Alpha is brought over as the material's alpha: without an Alpha Test the surface stays opaque " \
+        "(GL's blending is off)" in notes
     assert {"Transmission is not converted", "Coat is not converted"} <= set(notes)
     mat.node_tree.links.new(mat.node_tree.nodes.new("ShaderNodeTexNoise").outputs["Fac"], bsdf.inputs["Alpha"])
-    notes = material_setup.principled_conversion(mat).notes
-    assert "Alpha is linked but Base Color is not: the alpha is not converted" in notes
+    from bl_ext.user_default.fixed_function.core.sockets import S
+    conversion = material_setup.principled_conversion(mat)
+    assert conversion.texture[S.TEXTURE_ALPHA][0].bl_idname == "ShaderNodeTexNoise"  # white colour, its alpha
+    assert conversion.params.texture_mode == "MODULATE" and S.TEXTURE_COLOR not in conversion.texture
 
 
 def test_a_texture_record_copied_into_another_material_links_nothing(scene):

@@ -154,3 +154,96 @@ def test_a_material_reading_no_alpha_gets_no_node_more(scene):
     bpy.ops.fixed_function.sync()
     # the test's 5 (test, Transparent BSDF, mix), glColor's alpha (its node and clamp) and the multiply-add
     assert len(tags.generated_nodes(material.node_tree)) == count + 5 + 3
+
+
+def _png(path, pixels):
+    """An RGBA PNG of ``pixels`` (H, W, 4) in [0, 255], top row first, by hand."""
+    import struct
+    import zlib
+    height, width = pixels.shape[:2]
+    raw = b"".join(b"\x00" + bytes(row.astype(np.uint8).ravel()) for row in pixels)
+
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 6, 0, 0, 0))
+                     + chunk(b"IDAT", zlib.compress(raw)) + chunk(b"IEND", b""))
+
+
+def gltf_mask_plane(tmp_path, cutoff=0.4, factor=(1.0, 1.0, 1.0, 0.8)):
+    """A glTF 2.0 file: a 2 x 2 plane (facing Blender's +Z) with alphaMode MASK at
+    ``cutoff``, a base colour factor and a 4 x 4 texture whose alpha runs
+    0 to 1 left to right, as an exporter writes it."""
+    import base64
+    import json
+    _png(tmp_path / "ramp.png", np.stack(np.broadcast_arrays(
+        200, 220, 240, np.tile(np.array([0, 85, 170, 255])[None, :], (4, 1))), axis=-1))
+    # glTF is Y up: the importer turns (x, y, z) into Blender's (x, -z, y)
+    positions = np.array([[-1, 0, 1], [1, 0, 1], [1, 0, -1], [-1, 0, -1]], np.float32)
+    normals = np.tile(np.array([0, 1, 0], np.float32), (4, 1))
+    uvs = np.array([[0, 1], [1, 1], [1, 0], [0, 0]], np.float32)  # glTF's v runs down the image
+    indices = np.array([0, 1, 2, 0, 2, 3], np.uint16)
+    blob = positions.tobytes() + normals.tobytes() + uvs.tobytes() + indices.tobytes()
+    views, offset = [], 0
+    for part in (positions, normals, uvs, indices):
+        views.append({"buffer": 0, "byteOffset": offset, "byteLength": part.nbytes})
+        offset += part.nbytes
+    gltf = {
+        "asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0, "name": "Leaf"}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "NORMAL": 1, "TEXCOORD_0": 2}, "indices": 3,
+                                    "material": 0}]}],
+        "materials": [{"name": "Leaf", "alphaMode": "MASK", "alphaCutoff": cutoff,
+                       "pbrMetallicRoughness": {"baseColorFactor": list(factor), "baseColorTexture": {"index": 0},
+                                                "metallicFactor": 0.0, "roughnessFactor": 0.5}}],
+        "textures": [{"source": 0, "sampler": 0}], "images": [{"uri": "ramp.png"}],
+        "samplers": [{"magFilter": 9728, "minFilter": 9728}],
+        "accessors": [{"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3",
+                       "min": [-1, 0, -1], "max": [1, 0, 1]},
+                      {"bufferView": 1, "componentType": 5126, "count": 4, "type": "VEC3"},
+                      {"bufferView": 2, "componentType": 5126, "count": 4, "type": "VEC2"},
+                      {"bufferView": 3, "componentType": 5123, "count": 6, "type": "SCALAR"}],
+        "bufferViews": views,
+        "buffers": [{"byteLength": len(blob),
+                     "uri": "data:application/octet-stream;base64," + base64.b64encode(blob).decode()}]}
+    path = tmp_path / "leaf.gltf"
+    path.write_text(json.dumps(gltf))
+    return path
+
+
+def test_convert_principled_brings_over_gltfs_alpha_mask(scene, tmp_path):
+    """Blender's own glTF importer makes MASK as Math nodes under
+    Principled's Alpha: From Principled BSDF gives the Alpha Test Greater or
+    Equal at the cutoff, the factor's alpha as the material's Alpha and the
+    texture's alpha through Modulate, and the leaf renders cut out as GL
+    cuts it (0.8 At >= 0.4: the texels of alpha 170 and 255 kept) in Cycles,
+    against the oracle."""
+    from devtools import engine_check
+    assert bpy.ops.import_scene.gltf(filepath=str(gltf_mask_plane(tmp_path))) == {"FINISHED"}
+    leaf = bpy.data.objects["Leaf"]
+    material = leaf.active_material
+    leaf.location = (0.0, 0.0, 0.5)
+    scenes.add_camera(scene, location=(0.0, 0.0, 6.0), target=(0.0, 0.0, 0.0), lens=50)
+    scenes.add_plane(scene, scenes.ff_material("Back", diffuse=(0.1, 0.7, 0.2)), size=4.0, name="Back")
+    scenes.add_light(scene, "SUN", location=(1.0, -1.0, 4.0), name="Sun")
+    harness.configure_exact_render(scene, 48, 48)
+    with bpy.context.temp_override(material=material, scene=scene):
+        assert bpy.ops.fixed_function.apply_preset(preset="CONVERT_PRINCIPLED") == {"FINISHED"}
+    ff = material.fixed_function
+    assert (ff.alpha_test, round(ff.alpha_reference, 6), round(ff.alpha, 6), ff.texture_mode) == \
+        ("GEQUAL", 0.4, 0.8, "MODULATE")
+    bpy.ops.fixed_function.sync()
+    scene.view_layers[0].use_pass_z = True
+    passes, _seconds = harness.render_passes(scene, tmp_path / "cycles.exr")
+    image = harness.combined(passes)
+    errors = engine_check.oracle_errors(scene, image, passes)
+    shown = (engine_check.depth_pass(passes) < 5.75) & (image[..., 3] > 0.5)
+    columns = np.flatnonzero(shown.any(axis=0))
+    print(f"glTF MASK: max {errors['max']:.2e} over {errors['interior']} px, leaf on {int(shown.sum())} px, "
+          f"columns {columns.min()}..{columns.max()}")
+    assert errors["finite"] and errors["interior"] > 300 and errors["max"] <= TOLERANCE
+    assert 0.4 * 24 * 24 < shown.sum() < 0.6 * 24 * 24 and columns.min() >= 23  # the right half: At 2/3 and 1
+    image, passes, _seconds = engine_check.render(scene, tmp_path / "engine.exr")  # the render engine
+    errors = engine_check.oracle_errors(scene, image, passes)
+    shown_engine = (engine_check.depth_pass(passes) < 5.75) & (image[..., 3] > 0.5)
+    print(f"engine: max {errors['max']:.2e} over {errors['interior']} px, {int((shown_engine != shown).sum())} px differ")
+    assert errors["max"] <= TOLERANCE and np.array_equal(shown_engine, shown)
