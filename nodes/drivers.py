@@ -97,10 +97,11 @@ def material_numbers(key: MaterialKey, material: MaterialParams, lights: Sequenc
     if key.fog != "NONE" and scene.fog_varies:
         values.update(_driven_fog(key, scene))
     if key.alpha_test not in ("NONE", "NEVER") and material.alpha_animated:
-        alpha, reference = values[(ALPHA, 1)], values[(ALPHA, 2)]
-        assert isinstance(alpha, (int, float)) and isinstance(reference, (int, float))  # numbers() gives plain ones
-        values[(ALPHA, 1)] = Driven("min(max(a,0),1)", (
-            Variable("a", blender_material, "fixed_function.alpha", alpha),), alpha)
+        alpha, reference = values.get((ALPHA, 1)), values[(ALPHA, 2)]  # no alpha where glColor's or the texture's is read
+        assert isinstance(reference, (int, float))  # numbers() gives plain ones
+        if isinstance(alpha, (int, float)):
+            values[(ALPHA, 1)] = Driven("min(max(a,0),1)", (
+                Variable("a", blender_material, "fixed_function.alpha", alpha),), alpha)
         values[(ALPHA, 2)] = Driven("-min(max(r,0),1)", (
             Variable("r", blender_material, "fixed_function.alpha_reference", -reference),), reference)
     primary, secondary = chains(key)

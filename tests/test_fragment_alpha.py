@@ -247,3 +247,25 @@ def test_convert_principled_brings_over_gltfs_alpha_mask(scene, tmp_path):
     shown_engine = (engine_check.depth_pass(passes) < 5.75) & (image[..., 3] > 0.5)
     print(f"engine: max {errors['max']:.2e} over {errors['interior']} px, {int((shown_engine != shown).sum())} px differ")
     assert errors["max"] <= TOLERANCE and np.array_equal(shown_engine, shown)
+
+
+def test_keyframed_reference_with_glcolors_alpha_renders_with_no_sync(scene, tmp_path, no_auto_sync):
+    """The reference keyframed where the test reads glColor's alpha (the
+    material's Alpha is no number of the tree then): frame 1 keeps the
+    right half of the front plane, frame 3 (reference above every alpha)
+    discards all of it, with one sync on frame 1."""
+    material = alpha_plane_scene(scene, "NONE", "DIFFUSE")
+    for frame, reference in ((1, 0.45), (3, 1.0)):
+        material.fixed_function.alpha_reference = reference
+        material.fixed_function.keyframe_insert("alpha_reference", frame=frame)
+    material.fixed_function.keyframe_insert("alpha", frame=1)
+    scene.frame_set(1)
+    bpy.ops.fixed_function.sync()
+    shown = []
+    scene.view_layers[0].use_pass_z = True
+    for frame in (1, 3):
+        scene.frame_set(frame)
+        passes, _seconds = harness.render_passes(scene, tmp_path / f"f{frame}.exr")
+        from devtools import engine_check
+        shown.append(int((engine_check.depth_pass(passes) < 5.75).sum()))
+    assert shown[0] == 312 and shown[1] == 0, shown
