@@ -67,6 +67,7 @@ class MATERIAL_PT_fixed_function(_PropertiesPanel, bpy.types.Panel):
         _draw_props(layout, ff, ("alpha", "alpha_test"))
         if ff.alpha_test not in ("NONE", "NEVER", "ALWAYS"):
             _draw_props(layout, ff, ("alpha_reference",))
+        _draw_props(layout, ff, ("blend",))
         _draw_props(layout, ff, ("texture_mode",))
         if ff.texture_mode != "NONE":
             layout.label(text="Link a texture into the generated Texture node's inputs", icon="TEXTURE")

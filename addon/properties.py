@@ -130,6 +130,15 @@ ALPHA_TEST_ITEMS = [
 ]
 
 
+BLEND_ITEMS = [
+    ("OPAQUE", "Opaque", "No blending (GL_BLEND disabled): the fragment replaces what is behind"),
+    ("ALPHA", "Alpha", "glBlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA): alpha C + (1 - alpha) behind"),
+    ("ADD", "Add", "glBlendFunc(GL_ONE, GL_ONE): C + behind"),
+    ("MULTIPLY", "Multiply", "glBlendFunc(GL_DST_COLOR, GL_ZERO): C x behind"),
+    ("PREMULTIPLIED", "Premultiplied", "glBlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA): C + (1 - alpha) behind"),
+]
+
+
 class FixedFunctionMaterial(bpy.types.PropertyGroup):
     enabled: BoolProperty(name="Fixed Function", default=False, update=_resync,
                           description="Light this material with fixed-function lighting "
@@ -159,6 +168,9 @@ class FixedFunctionMaterial(bpy.types.PropertyGroup):
     alpha_test: EnumProperty(name="Alpha Test", items=ALPHA_TEST_ITEMS, default="NONE", update=_resync,
                              description="glAlphaFunc: discard the fragments whose alpha fails this comparison "
                                          "with the reference (GL_ALPHA_TEST); what is behind shows through")
+    blend: EnumProperty(name="Blend", items=BLEND_ITEMS, default="OPAQUE", update=_resync,
+                        description="glBlendFunc: how the fragment combines with what is behind it, drawn back "
+                                    "to front (GL_BLEND); a blended surface hides nothing behind it")
     alpha_reference: FloatProperty(name="Alpha Reference", default=0.0, min=0.0, max=1.0, update=_resync,
                                    description="glAlphaFunc's reference value, in [0, 1]")
     texture_mode: EnumProperty(name="Texture", items=TEXTURE_MODE_ITEMS, default="NONE", update=_resync,

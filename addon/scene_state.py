@@ -116,7 +116,7 @@ def light_animation(source: LightSource) -> tuple[str, ...]:
 #: Settings that shape a tree (which nodes exist), not numbers in it: a
 #: keyframe on one is followed at sync only.
 MATERIAL_SHAPING = ("enabled", "model", "shade_model", "color_material", "color_source", "texture_mode",
-                    "alpha_test")
+                    "alpha_test", "blend")
 SCENE_SHAPING = ("local_viewer", "two_sided", "clamp", "separate_specular", "specialize", "fog_mode",
                  "fog_coordinate")
 #: The scene's fog numbers: keyframed, they are driven (``nodes.drivers``).
@@ -192,7 +192,7 @@ def material_params(material: bpy.types.Material) -> MaterialParams:
                           animated=material_animation(material), color_material=ff.color_material,
                           color_source=ff.color_source, color_attribute=ff.color_attribute,
                           texture_mode=ff.texture_mode, alpha=min(max(finite(ff.alpha, 1.0), 0.0), 1.0),
-                          alpha_test=ff.alpha_test,
+                          alpha_test=ff.alpha_test, blend=ff.blend,
                           alpha_reference=min(max(finite(ff.alpha_reference, 0.0), 0.0), 1.0),
                           alpha_animated=_any_prefix(animated_paths(material), (
                               "fixed_function.alpha", "fixed_function.alpha_reference")))

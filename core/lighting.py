@@ -41,6 +41,12 @@ TEXTURE_MODES = ("NONE", "MODULATE", "REPLACE", "DECAL", "ADD")
 FOG_MODES = ("NONE", "LINEAR", "EXP", "EXP2")
 #: glAlphaFunc (GL 2.1 section 4.1.4), "NONE" for the test disabled.
 ALPHA_TESTS = ("NONE", "NEVER", "LESS", "EQUAL", "LEQUAL", "GREATER", "NOTEQUAL", "GEQUAL", "ALWAYS")
+#: glBlendFunc (GL 2.1 section 4.1.8): OPAQUE for blending off, ALPHA
+#: (SRC_ALPHA, ONE_MINUS_SRC_ALPHA), ADD (ONE, ONE), MULTIPLY (DST_COLOR,
+#: ZERO), PREMULTIPLIED (ONE, ONE_MINUS_SRC_ALPHA).
+BLENDS = ("OPAQUE", "ALPHA", "ADD", "MULTIPLY", "PREMULTIPLIED")
+#: The blends whose factors read the fragment's alpha.
+ALPHA_BLENDS = ("ALPHA", "PREMULTIPLIED")
 FOG_COORDINATES = ("DEPTH", "RADIAL")
 
 #: Smallest attenuation denominator: kc + kl*d + kq*d^2 is floored here, so
@@ -149,6 +155,7 @@ class MaterialParams:
     alpha_test: str = "NONE"  # of ALPHA_TESTS
     alpha_reference: float = 0.0  # clamped to [0, 1] as GL clamps it
     alpha_animated: bool = False  # the alpha or the reference is keyframed: both are driven
+    blend: str = "OPAQUE"  # of BLENDS
 
     @property
     def alpha_function(self) -> str:
@@ -243,6 +250,8 @@ class MaterialKey:
     fog_coordinate: str = field(default="DEPTH", repr=False)
     #: the alpha test's function (``ALPHA_TESTS``; "NONE" without one)
     alpha_test: str = field(default="NONE", repr=False)
+    #: the blend (``BLENDS``; "OPAQUE" without one)
+    blend: str = field(default="OPAQUE", repr=False)
 
     @property
     def needs_normal(self) -> bool:
@@ -257,6 +266,7 @@ class MaterialKey:
         (the fog and the alpha test only where they are on)."""
         extra = f", fog={self.fog!r}, fog_coordinate={self.fog_coordinate!r}" if self.fog != "NONE" else ""
         extra += f", alpha_test={self.alpha_test!r}" if self.alpha_test != "NONE" else ""
+        extra += f", blend={self.blend!r}" if self.blend != "OPAQUE" else ""
         return repr(self) + (f"[{extra[2:]}]" if extra else "")
 
 
@@ -297,7 +307,8 @@ def material_key(material: MaterialParams, lights: Sequence[LightParams],
     texture = material.texture_mode if material.texture_mode in TEXTURE_MODES else "NONE"
     colour = dict(color_material=material.color_material if material.tracked else "NONE",
                   colour_source=material.colour_source, texture=texture, **fog_fields(scene),
-                  **({"alpha_test": material.alpha_function} if material.alpha_function != "NONE" else {}))
+                  **({"alpha_test": material.alpha_function} if material.alpha_function != "NONE" else {}),
+                  **({"blend": material.blend} if material.blend in BLENDS[1:] else {}))
     if not specialize:
         model = material.model if material.model != "LAMBERT" else "BLINN_PHONG"
         return MaterialKey(

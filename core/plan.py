@@ -44,8 +44,8 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from .lighting import (ATTENUATION_FLOOR, COLOR_MATERIAL, LightKey, LightParams, MaterialKey, MaterialParams,
-                       SceneParams, base_colour, finite, fog_scale, light_frame, light_products)
+from .lighting import (ALPHA_BLENDS, ATTENUATION_FLOOR, COLOR_MATERIAL, LightKey, LightParams, MaterialKey,
+                       MaterialParams, SceneParams, base_colour, finite, fog_scale, light_frame, light_products)
 from .sockets import S
 
 FLOAT, VECTOR, COLOR = "float", "vector", "color"
@@ -325,15 +325,21 @@ def texture_program(mode: str, alpha: bool = False) -> Program:
 TEXTURE_ALPHA_MODES = ("MODULATE", "REPLACE", "ADD")
 
 
+def reads_alpha(key: MaterialKey) -> bool:
+    """Whether ``key``'s program reads the fragment's alpha: an alpha test
+    that decides something, or a blend whose factors read it."""
+    return key.alpha_test not in ("NONE", "NEVER") or key.blend in ALPHA_BLENDS
+
+
 def reads_texture_alpha(key: MaterialKey) -> bool:
-    """Whether the alpha test of ``key`` reads the texture's alpha."""
-    return key.alpha_test not in ("NONE", "NEVER") and key.texture in TEXTURE_ALPHA_MODES
+    """Whether the fragment alpha ``key`` reads is the texture's or has it as a factor."""
+    return reads_alpha(key) and key.texture in TEXTURE_ALPHA_MODES
 
 
 def reads_current_alpha(key: MaterialKey) -> bool:
-    """Whether the alpha test of ``key`` reads glColor's alpha: GL_COLOR_MATERIAL
+    """Whether the fragment alpha ``key`` reads is glColor's: GL_COLOR_MATERIAL
     tracking the diffuse colour sets its alpha too (REPLACE reads At alone)."""
-    return (key.alpha_test not in ("NONE", "NEVER") and key.texture != "REPLACE"
+    return (reads_alpha(key) and key.texture != "REPLACE"
             and "diffuse" in COLOR_MATERIAL.get(key.color_material, ()))
 
 
@@ -572,10 +578,27 @@ ALPHA = "Alpha"
 
 def _with_test(b: Builder, key: MaterialKey, colour: Arg, texture_alpha: Arg | None = None) -> Program:
     """The program giving ``colour`` and, with an alpha test, ``Pass``
-    (:func:`alpha_test`)."""
-    if key.alpha_test == "NONE":
+    (:func:`alpha_test`), with a blend that reads it the fragment's alpha
+    (``Fragment Alpha``)."""
+    if key.alpha_test == "NONE" and key.blend not in ALPHA_BLENDS:
         return b.program(colour)
-    return b.outputs([(S.COLOR, colour), (S.PASS, alpha_test(b, key, texture_alpha))])
+    outputs = [(S.COLOR, colour)]
+    if key.alpha_test != "NONE":
+        outputs.append((S.PASS, alpha_test(b, key, texture_alpha)))
+    if key.blend in ALPHA_BLENDS:
+        factors = _alpha_factors(b, key, texture_alpha)
+        outputs.append((S.FRAGMENT_ALPHA, b.op("mul", *([1.0] + factors)[-2:])))
+    return b.outputs(outputs)
+
+
+def _alpha_factors(b: Builder, key: MaterialKey, texture_alpha: Arg | None) -> list[Arg]:
+    """The fragment alpha's factors other than 1: Af (the material's number
+    or glColor's alpha; none for REPLACE) and At (where the texture
+    environment reads it)."""
+    af: Arg = b.input(S.CURRENT_ALPHA, FLOAT, "surface", 1.0) if reads_current_alpha(key) else \
+        b.number(ALPHA, 1, FLOAT) if key.texture != "REPLACE" else 1.0
+    at: Arg = texture_alpha if reads_texture_alpha(key) and texture_alpha is not None else 1.0
+    return [f for f in (at, af) if f != 1.0] or [1.0]
 
 
 def alpha_test(b: Builder, key: MaterialKey, texture_alpha: Arg | None = None) -> Arg:
@@ -589,10 +612,7 @@ def alpha_test(b: Builder, key: MaterialKey, texture_alpha: Arg | None = None) -
     where they are equal."""
     if key.alpha_test == "NEVER":
         return 0.0
-    af: Arg = b.input(S.CURRENT_ALPHA, FLOAT, "surface", 1.0) if reads_current_alpha(key) else \
-        b.number(ALPHA, 1, FLOAT) if key.texture != "REPLACE" else 1.0
-    at: Arg = texture_alpha if reads_texture_alpha(key) and texture_alpha is not None else 1.0
-    factors = [f for f in (at, af) if f != 1.0] or [1.0]
+    factors = _alpha_factors(b, key, texture_alpha)
     d = b.op("madd", *([1.0] + factors)[-2:], b.number(ALPHA, 2, FLOAT))
     if key.alpha_test in ("EQUAL", "NOTEQUAL"):
         equal = b.op("mul", b.op("ge", d, 0.0), b.op("ge", 0.0, d))
@@ -703,8 +723,9 @@ def numbers(key: MaterialKey, material: MaterialParams, lights: Sequence[LightPa
         values.update(base_numbers(material, scene, tracked))
     if key.fog != "NONE":
         values.update(fog_numbers(key, scene))
-    if key.alpha_test not in ("NONE", "NEVER"):
-        values.update(alpha_numbers(material, reads_material=not reads_current_alpha(key) and key.texture != "REPLACE"))
+    if reads_alpha(key):
+        values.update(alpha_numbers(material, reads_material=not reads_current_alpha(key) and key.texture != "REPLACE",
+                                    reads_reference=key.alpha_test not in ("NONE", "NEVER")))
     primary, secondary = chains(key)
     for slot, lk in primary + secondary:
         light = by_name[lk.name]
@@ -730,15 +751,16 @@ def numbers(key: MaterialKey, material: MaterialParams, lights: Sequence[LightPa
     return values
 
 
-def alpha_numbers(material: MaterialParams, reads_material: bool = True) -> Numbers:
-    """The alpha test's numbers: the diffuse alpha (where the test reads the
-    material's) and minus the reference, each in [0, 1] (a NaN alpha reads
-    1, a NaN reference 0)."""
-    reference = min(max(finite(material.alpha_reference, 0.0), 0.0), 1.0)
-    if not reads_material:
-        return {(ALPHA, 2): -reference}
-    alpha = min(max(finite(material.alpha, 1.0), 0.0), 1.0)
-    return {(ALPHA, 1): alpha, (ALPHA, 2): -reference}
+def alpha_numbers(material: MaterialParams, reads_material: bool = True, reads_reference: bool = True) -> Numbers:
+    """The alpha's numbers: the diffuse alpha (where the program reads the
+    material's) and minus the alpha test's reference (where there is a
+    test), each in [0, 1] (a NaN alpha reads 1, a NaN reference 0)."""
+    values: Numbers = {}
+    if reads_reference:
+        values[(ALPHA, 2)] = -min(max(finite(material.alpha_reference, 0.0), 0.0), 1.0)
+    if reads_material:
+        values[(ALPHA, 1)] = min(max(finite(material.alpha, 1.0), 0.0), 1.0)
+    return values
 
 
 def fog_numbers(key: MaterialKey, scene: SceneParams) -> Numbers:

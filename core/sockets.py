@@ -40,3 +40,4 @@ class S:
     FOG_SCALE = "Fog Scale"  # LINEAR: 1 / (end - start), 1 where they are equal
     FOG_DENSITY = "Fog Density"
     PASS = "Pass"  # 1 where the fragment passes the alpha test, 0 where it is discarded
+    FRAGMENT_ALPHA = "Fragment Alpha"  # the fragment's alpha, where the blend reads it

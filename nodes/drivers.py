@@ -96,14 +96,14 @@ def material_numbers(key: MaterialKey, material: MaterialParams, lights: Sequenc
         values.update(_driven_base(material, scene, blender_material, tracked))
     if key.fog != "NONE" and scene.fog_varies:
         values.update(_driven_fog(key, scene))
-    if key.alpha_test not in ("NONE", "NEVER") and material.alpha_animated:
-        alpha, reference = values.get((ALPHA, 1)), values[(ALPHA, 2)]  # no alpha where glColor's or the texture's is read
-        assert isinstance(reference, (int, float))  # numbers() gives plain ones
+    if material.alpha_animated:  # the numbers the tree has: no alpha where glColor's or the texture's is read
+        alpha, reference = values.get((ALPHA, 1)), values.get((ALPHA, 2))
         if isinstance(alpha, (int, float)):
             values[(ALPHA, 1)] = Driven("min(max(a,0),1)", (
                 Variable("a", blender_material, "fixed_function.alpha", alpha),), alpha)
-        values[(ALPHA, 2)] = Driven("-min(max(r,0),1)", (
-            Variable("r", blender_material, "fixed_function.alpha_reference", -reference),), reference)
+        if isinstance(reference, (int, float)):
+            values[(ALPHA, 2)] = Driven("-min(max(r,0),1)", (
+                Variable("r", blender_material, "fixed_function.alpha_reference", -reference),), reference)
     primary, secondary = chains(key)
     for slot, lk in primary + secondary:
         light = by_name[lk.name]

@@ -202,7 +202,7 @@ def _emit(g: Graph, key: MaterialKey, sources: dict[str, LightSource], gated: se
     script = None
     if use_osl:
         script = osl.emit_script(g, key, lights, [lk.name in gated or sources[lk.name].toggles for lk in key.lights])
-    outputs.output_emission(g, total, script, results.get(S.PASS))
+    outputs.output_emission(g, total, script, results.get(S.PASS), key.blend, results.get(S.FRAGMENT_ALPHA))
 
 
 def viewer_feeds(g: Graph, program: Program, feeds: dict) -> None:

@@ -46,7 +46,8 @@ def primary_target(tree: bpy.types.NodeTree) -> str:
     return "CYCLES" if any(n.get(SLOT) == osl.SCRIPT_SLOT for n in generated_nodes(tree)) else "ALL"
 
 
-def output_emission(g: Graph, colour, script: bpy.types.Node | None = None, passes=None) -> None:
+def output_emission(g: Graph, colour, script: bpy.types.Node | None = None, passes=None,
+                    blend: str = "OPAQUE", alpha=None) -> None:
     """``colour`` as emission into the generated outputs (Cycles' from the
     OSL ``script`` where there is one).  Blender picks, per engine, an
     output of that exact target over an ALL one, then the active one, then
@@ -54,11 +55,15 @@ def output_emission(g: Graph, colour, script: bpy.types.Node | None = None, pass
     engine outputs there is one per engine, the contested one made active
     at the end of the build.  With the alpha test's ``passes`` (1 where
     the fragment passes, 0 where GL discards it) a Transparent BSDF is
-    mixed in where it fails: what is behind shows through."""
-    emission = g.node("ShaderNodeEmission", "Emission")
-    emission.inputs["Strength"].default_value = 1.0
-    g.feed(emission.inputs["Color"], socket_default(COLOR, colour) if isinstance(colour, tuple) else colour)
-    shader = emission.outputs[0]
+    mixed in where it fails: what is behind shows through.  A ``blend``
+    (``alpha``: the fragment's, where it reads it) is ``blended``'s."""
+    emission = None
+    if blend != "MULTIPLY":  # (Multiply gives no light of its own)
+        emission = g.node("ShaderNodeEmission", "Emission")
+        emission.inputs["Strength"].default_value = 1.0
+        g.feed(emission.inputs["Color"], socket_default(COLOR, colour) if isinstance(colour, tuple) else colour)
+    shader = emission.outputs[0] if emission is not None and blend == "OPAQUE" else \
+        blended(g, blend, emission, colour, alpha)
     if passes is not None:
         transparent = g.node("ShaderNodeBsdfTransparent", "Discarded")
         mix = g.node("ShaderNodeMixShader", "Alpha Test")
@@ -72,6 +77,31 @@ def output_emission(g: Graph, colour, script: bpy.types.Node | None = None, pass
         output.target = target
         surface = script.outputs[osl.OUTPUT] if script is not None and target == "CYCLES" else shader
         g.feed(output.inputs["Surface"], surface)
+
+
+def blended(g: Graph, blend: str, emission: bpy.types.Node | None, colour, alpha):
+    """GL's blend of the fragment C over what is behind it, D, as Cycles'
+    transparency gives it: at each surface along the ray an emission E and
+    a transparency T give E + T D, which is GL's back-to-front result for
+    each blend: Alpha a C + (1 - a) D (a Mix Shader), Add C + D and
+    Premultiplied C + (1 - a) D (an Add Shader), Multiply C D (a
+    Transparent BSDF of colour C)."""
+    transparent = g.node("ShaderNodeBsdfTransparent", "Behind")
+    if emission is None:  # Multiply
+        g.feed(transparent.inputs["Color"], socket_default(COLOR, colour) if isinstance(colour, tuple) else colour)
+        return transparent.outputs[0]
+    if blend == "ALPHA":
+        mix = g.node("ShaderNodeMixShader", "Blend")
+        g.feed(mix.inputs[0], alpha)
+        g.feed(mix.inputs[1], transparent.outputs[0])
+        g.feed(mix.inputs[2], emission.outputs[0])
+        return mix.outputs[0]
+    if blend == "PREMULTIPLIED":
+        g.feed(transparent.inputs["Color"], g.math("SUBTRACT", 1.0, alpha, name="One Minus Alpha"))
+    add = g.node("ShaderNodeAddShader", "Blend")
+    g.feed(add.inputs[0], emission.outputs[0])
+    g.feed(add.inputs[1], transparent.outputs[0])
+    return add.outputs[0]
 
 
 def remember_artist_output(tree: bpy.types.NodeTree) -> None:

@@ -64,4 +64,5 @@ def emit_material(g: Graph, key: MaterialKey, sources, gated, groups) -> None:
         feeds[S.POSITION] = geometry.outputs["Position"]  # type: ignore[union-attr]  # made for fog
         viewer_feeds(g, program, feeds)
     results = emit_outputs(g, program, feeds, texture_call(key, groups))
-    output_emission(g, results[S.COLOR], passes=results.get(S.PASS))
+    output_emission(g, results[S.COLOR], passes=results.get(S.PASS), blend=key.blend,
+                    alpha=results.get(S.FRAGMENT_ALPHA))

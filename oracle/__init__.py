@@ -15,7 +15,7 @@ does both.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Sequence
 
 import numpy as np
@@ -454,12 +454,14 @@ DISCARD_LAYERS = 64
 
 
 def cast_past_discarded(mesh: Mesh, camera: Camera, offsets: np.ndarray, materials: Sequence,
-                        texture_at: Callable[[Surface], np.ndarray | None] | None = None) -> Surface:
+                        texture_at: Callable[[Surface], np.ndarray | None] | None = None,
+                        beyond: np.ndarray | None = None) -> Surface:
     """The camera rays' surface, each ray going on past every fragment the
     alpha test discards (:func:`fragment_alpha`, per point: glColor's alpha
     interpolated, the texture's from ``texture_at``, the (N, 4) texture at
-    a surface's points), as GL draws what is behind a discarded fragment."""
-    surface = cast_camera_rays(mesh, camera, offsets)
+    a surface's points), as GL draws what is behind a discarded fragment;
+    each ray from its distance in ``beyond``, where given."""
+    surface = cast_camera_rays(mesh, camera, offsets, beyond)
     origins, dirs = camera_rays(camera, offsets)
     tested = [m is not None and getattr(m, "alpha_test", "NONE") not in ("NONE", "ALWAYS") for m in materials]
     if not any(tested):
@@ -478,10 +480,80 @@ def cast_past_discarded(mesh: Mesh, camera: Camera, offsets: np.ndarray, materia
             break
         # past the discarded hit by a relative 1e-7: its distance recomputed
         # from the position would otherwise find the same surface again
-        beyond = np.where(failed, _dot(surface.position - origins, dirs) / _dot(dirs, dirs) * (1.0 + 1e-7), np.inf)
-        behind = cast_camera_rays(mesh, camera, offsets, beyond)
+        behind = cast_camera_rays(mesh, camera, offsets, np.where(failed, _past(surface, origins, dirs), np.inf))
         surface = _take(surface, behind, failed)
     return surface
+
+
+def _past(surface: Surface, origins: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+    """Each ray's distance just past its hit: by a relative 1e-7, as the
+    distance recomputed from the position would find the same surface again."""
+    return _dot(surface.position - origins, dirs) / _dot(dirs, dirs) * (1.0 + 1e-7)
+
+
+#: How many blended surfaces one ray composites, at most.
+BLEND_LAYERS = 64
+
+
+def blend_terms(material, colour: np.ndarray, alpha: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """GL's blend (GL 2.1 section 4.1.8) of the fragment ``colour`` (n, 3)
+    of alpha ``alpha`` (n,) over what is behind it, D, as E + T D: E (n, 3)
+    and T (n, 3).  Opaque: C (T 0); Alpha: a C + (1 - a) D; Add: C + D;
+    Multiply: C D; Premultiplied: C + (1 - a) D."""
+    blend = getattr(material, "blend", "OPAQUE")
+    a = alpha[:, None]
+    ones = np.ones_like(colour)
+    return {"ALPHA": (a * colour, (1.0 - a) * ones), "ADD": (colour, ones),
+            "MULTIPLY": (np.zeros_like(colour), colour),
+            "PREMULTIPLIED": (colour, (1.0 - a) * ones)}.get(blend, (colour, np.zeros_like(colour)))
+
+
+def composite(mesh: Mesh, camera: Camera, offsets: np.ndarray, materials: Sequence, lights_per_material: Sequence,
+              scene, texture_at: Callable[[Surface], np.ndarray | None] | None = None,
+              background: Sequence[float] = (0.0, 0.0, 0.0)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The colour (N, 3) of every ray as GL draws the surfaces along it back
+    to front, opaque ones first: each surface's blend (:func:`blend_terms`)
+    over everything behind it, down to the first opaque surface or the
+    background; with whether the ray hit anything and whether a pixel is
+    ambiguous (N,)."""
+    origins, dirs = camera_rays(camera, offsets)
+    surface = cast_past_discarded(mesh, camera, offsets, materials, texture_at)
+    hit = surface.hit.copy()
+    count = len(hit)
+    ambiguous = np.zeros(count, bool)
+    layers = []
+    active = np.ones(count, bool)
+    for _ in range(BLEND_LAYERS):
+        texture = texture_at(surface) if texture_at is not None else None
+        shading = shade_surface(surface, materials, lights_per_material, scene, camera.matrix, background,
+                                texture=texture)
+        emitted, through = np.zeros((count, 3)), np.ones((count, 3))
+        emitted[active], through[active] = shading.colour[active], 0.0
+        ambiguous |= shading.ambiguous & active
+        going_on = np.zeros(count, bool)
+        for index, material in enumerate(materials):
+            sel = active & surface.hit & (surface.material_index == index)
+            if material is None or getattr(material, "blend", "OPAQUE") == "OPAQUE" or not sel.any():
+                continue
+            alpha = fragment_alpha(material, None if surface.alpha is None else surface.alpha[sel],
+                                   None if texture is None else texture[sel], int(sel.sum()))
+            emitted[sel], through[sel] = blend_terms(material, shading.colour[sel], alpha)
+            going_on |= sel
+        layers.append((emitted, through))
+        if not going_on.any():
+            break
+        active = going_on
+        surface = cast_past_discarded(mesh, camera, offsets, materials, texture_at,
+                                      np.where(active, _past(surface, origins, dirs), np.inf))
+        surface = replace(surface, hit=surface.hit & active)
+        missed = active & ~surface.hit  # the background behind a blended surface
+        layers.append((np.where(missed[:, None], np.asarray(background, float), 0.0),
+                       np.where(missed[:, None], 0.0, 1.0)))
+        active = active & surface.hit
+    colour = np.zeros((count, 3))
+    for emitted, through in reversed(layers):
+        colour = emitted + through * colour
+    return colour, hit, ambiguous
 
 
 def _take(surface: Surface, other: Surface, where: np.ndarray) -> Surface:
@@ -536,6 +608,12 @@ def render(mesh: Mesh, camera: Camera, materials: Sequence,
     k = samples_per_axis
     grid = (np.arange(k) + 0.5) / k
     offsets = np.stack(np.meshgrid(grid, grid), axis=-1).reshape(-1, 2)
+    if any(getattr(m, "blend", "OPAQUE") != "OPAQUE" for m in materials if m is not None):
+        colour, hit, ambiguous = composite(without_discarded(mesh, materials), camera, offsets, materials,
+                                           lights_per_material, scene)
+        shape = (len(offsets), camera.height, camera.width)
+        return (colour.reshape(shape + (3,)).mean(axis=0), hit.reshape(shape).mean(axis=0),
+                ambiguous.reshape(shape).any(axis=0))
     surface = cast_past_discarded(without_discarded(mesh, materials), camera, offsets, materials)
     shading = shade_surface(surface, materials, lights_per_material, scene, camera.matrix)
     shape = (len(offsets), camera.height, camera.width)
