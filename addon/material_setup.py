@@ -27,6 +27,7 @@ def apply_params(material: bpy.types.Material, params: MaterialParams,
         ff.shininess = params.shininess
         ff.texture_mode = params.texture_mode
         ff.alpha, ff.alpha_test, ff.alpha_reference = params.alpha, params.alpha_test, params.alpha_reference
+        ff.blend = params.blend
 
 
 def apply_preset(material: bpy.types.Material, name: str, scene: bpy.types.Scene | None = None) -> None:
@@ -190,6 +191,10 @@ def principled_conversion(material: bpy.types.Material) -> Conversion | None:
     conversion.params = replace(conversion.params, alpha=alpha_value)
     if cutoff is not None:
         conversion.params = replace(conversion.params, alpha_test="GEQUAL", alpha_reference=cutoff)
+    elif getattr(material, "surface_render_method", "DITHERED") == "BLENDED" and \
+            (alpha_source is not None or alpha_value < 1.0):
+        # Blender's Blended render method (the glTF importer's alphaMode BLEND): GL's alpha blending
+        conversion.params = replace(conversion.params, blend="ALPHA")
     notes = conversion.notes
     if found.chain:
         notes.append(f"its Principled BSDF is inside node group {found.where}")
@@ -199,7 +204,7 @@ def principled_conversion(material: bpy.types.Material) -> Conversion | None:
     for name in ("Roughness", "Specular IOR Level"):
         if inputs[name].linked:
             notes.append(f"{name} is linked: its unlinked value {float(inputs[name].value):.3g} is used")
-    if cutoff is None and (alpha_source is not None or alpha_value < 1.0):
+    if cutoff is None and conversion.params.blend == "OPAQUE" and (alpha_source is not None or alpha_value < 1.0):
         notes.append("Alpha is brought over as the material's alpha: without an Alpha Test the surface "
                      "stays opaque (GL's blending is off)")
     for name in ("Transmission Weight", "Coat Weight", "Subsurface Weight", "Sheen Weight"):

@@ -73,6 +73,7 @@ def test_an_opaque_material_gets_no_node_more(scene):
     front, _middle = layered(scene, "OPAQUE")
     bpy.ops.fixed_function.sync()
     count = len(tags.generated_nodes(front.node_tree))
-    front.fixed_function.blend = "ALPHA"
-    bpy.ops.fixed_function.sync()
-    assert len(tags.generated_nodes(front.node_tree)) == count + 3  # the alpha, a Transparent BSDF and the mix
+    for blend, more in (("ALPHA", 3), ("ADD", 2), ("PREMULTIPLIED", 4), ("MULTIPLY", 0), ("OPAQUE", 0)):
+        front.fixed_function.blend = blend
+        bpy.ops.fixed_function.sync()
+        assert len(tags.generated_nodes(front.node_tree)) == count + more, blend  # as the settings page says

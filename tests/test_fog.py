@@ -219,7 +219,7 @@ def test_panels_show_the_fog_and_alpha_settings_that_apply(scene):
         layout = _Layout()
         context = SimpleNamespace(material=mat, object=sphere, scene=scene)
         panels.MATERIAL_PT_fixed_function.draw(SimpleNamespace(layout=layout), context)
-        assert {"alpha", "alpha_test"} <= set(layout.drawn)
+        assert {"alpha", "alpha_test", "blend"} <= set(layout.drawn)
         assert ("alpha_reference" in layout.drawn) == reference
 
 

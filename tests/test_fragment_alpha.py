@@ -269,3 +269,47 @@ def test_keyframed_reference_with_glcolors_alpha_renders_with_no_sync(scene, tmp
         from devtools import engine_check
         shown.append(int((engine_check.depth_pass(passes) < 5.75).sum()))
     assert shown[0] == 312 and shown[1] == 0, shown
+
+
+def test_convert_principled_brings_over_gltfs_alpha_blend(scene, tmp_path):
+    """alphaMode BLEND: Blender's glTF importer links the texture's alpha
+    times the factor into Alpha and sets the Blended render method; From
+    Principled BSDF gives Blend Alpha on the same alpha, and Cycles draws
+    the leaf over the back plane as GL's alpha blend, against the oracle."""
+    import json
+    from devtools import compare, oracle_adapter
+    path = gltf_mask_plane(tmp_path)
+    gltf = json.loads(path.read_text())
+    gltf["materials"][0]["alphaMode"] = "BLEND"
+    del gltf["materials"][0]["alphaCutoff"]
+    path.write_text(json.dumps(gltf))
+    assert bpy.ops.import_scene.gltf(filepath=str(path)) == {"FINISHED"}
+    leaf = bpy.data.objects["Leaf"]
+    material = leaf.active_material
+    assert material.surface_render_method == "BLENDED"
+    leaf.location = (0.0, 0.0, 0.5)
+    scenes.add_camera(scene, location=(0.0, 0.0, 6.0), target=(0.0, 0.0, 0.0), lens=50)
+    scenes.add_plane(scene, scenes.ff_material("Back", diffuse=(0.1, 0.7, 0.2)), size=4.0, name="Back")
+    scenes.add_light(scene, "SUN", location=(1.0, -1.0, 4.0), name="Sun")
+    harness.configure_exact_render(scene, 48, 48)
+    with bpy.context.temp_override(material=material, scene=scene):
+        assert bpy.ops.fixed_function.apply_preset(preset="CONVERT_PRINCIPLED") == {"FINISHED"}
+    ff = material.fixed_function
+    assert (ff.blend, ff.alpha_test, round(ff.alpha, 6), ff.texture_mode) == ("ALPHA", "NONE", 0.8, "MODULATE")
+    bpy.ops.fixed_function.sync()
+    passes, _seconds = harness.render_passes(scene, tmp_path / "cycles.exr")
+    image = harness.combined(passes)
+    # the oracle with the texture's alpha: the ramp's four columns of texels
+    reference = oracle_adapter.oracle_scene(scene)
+    import oracle
+    from devtools import engine_check
+    camera = reference.camera
+    colour, hit, ambiguous = oracle.composite(reference.mesh, camera, np.array([[0.5, 0.5]]), reference.materials,
+                                              reference.lights_per_material, reference.scene,
+                                              lambda s: engine_check.texture_input(reference, s))
+    ref = colour.reshape(camera.height, camera.width, 3)
+    interior = compare.interior_mask(hit.reshape(camera.height, camera.width)) & \
+        ~ambiguous.reshape(camera.height, camera.width)
+    err = np.abs(image[..., :3] - ref).max(axis=-1)
+    print(f"glTF BLEND: max {err[interior].max():.2e} over {int(interior.sum())} px")
+    assert err[interior].max() <= TOLERANCE and interior.sum() > 1000
