@@ -245,7 +245,8 @@ def test_convert_principled_brings_over_gltfs_alpha_mask(scene, tmp_path):
     image, passes, _seconds = engine_check.render(scene, tmp_path / "engine.exr")  # the render engine
     errors = engine_check.oracle_errors(scene, image, passes)
     shown_engine = (engine_check.depth_pass(passes) < 5.75) & (image[..., 3] > 0.5)
-    print(f"engine: max {errors['max']:.2e} over {errors['interior']} px, {int((shown_engine != shown).sum())} px differ")
+    differ = int((shown_engine != shown).sum())
+    print(f"engine: max {errors['max']:.2e} over {errors['interior']} px, {differ} px differ")
     assert errors["max"] <= TOLERANCE and np.array_equal(shown_engine, shown)
 
 
