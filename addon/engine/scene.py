@@ -300,6 +300,10 @@ def _material(frame: Frame, material: bpy.types.Material | None, mesh, lights: l
                               f"{held}: the {len(key.lights) - held} after {key.lights[held - 1].name!r} are left "
                               "out" if held else f"Material {params.name!r}: not even one light fits: drawn unlit")
         key = replace(key, lights=key.lights[:held])
+    if key.blend != "OPAQUE":
+        frame.problems.append(f"Material {params.name!r}: Blend {key.blend.title()} is not drawn by the render engine "
+                              "yet: drawn opaque")
+        key = replace(key, blend="OPAQUE")
     texture = None
     if key.texture != "NONE" and original is not None:
         texture, problem = texture_source(original)
