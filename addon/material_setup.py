@@ -11,6 +11,7 @@ import bpy
 from ..core import presets
 from ..core.lighting import MaterialParams
 from ..nodes import texture
+from ..nodes.material import RENDER_METHOD_PROP
 from ..core.sockets import S
 
 
@@ -191,7 +192,7 @@ def principled_conversion(material: bpy.types.Material) -> Conversion | None:
     conversion.params = replace(conversion.params, alpha=alpha_value)
     if cutoff is not None:
         conversion.params = replace(conversion.params, alpha_test="GEQUAL", alpha_reference=cutoff)
-    elif getattr(material, "surface_render_method", "DITHERED") == "BLENDED" and \
+    elif material.get(RENDER_METHOD_PROP, getattr(material, "surface_render_method", "")) == "BLENDED" and \
             (alpha_source is not None or alpha_value < 1.0):
         # Blender's Blended render method (the glTF importer's alphaMode BLEND): GL's alpha blending
         conversion.params = replace(conversion.params, blend="ALPHA")

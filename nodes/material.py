@@ -349,6 +349,8 @@ def _take_settings(material: bpy.types.Material) -> None:
         holder = getattr(material, owner) if owner else material
         if prop not in material:
             material[prop] = getattr(holder, name)
+        if name == "surface_render_method" and material.fixed_function.blend != "OPAQUE":
+            wanted = "BLENDED"  # EEVEE sorts blended objects back to front: GL's order where they do not intersect
         if getattr(holder, name) != wanted:
             setattr(holder, name, wanted)
 

@@ -92,3 +92,27 @@ def test_the_engine_says_it_draws_a_blend_opaque(ff, tmp_path):
     assert "Material 'Front': Blend Alpha is not drawn by the render engine yet: drawn opaque" in problems, problems
     assert "Material 'Middle': Blend Add is not drawn by the render engine yet: drawn opaque" in problems, problems
     assert np.abs(image[24, 12, :3] - (0.6, 0.3, 0.1)).max() < 1e-6  # the front plane's own colour
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("blend", BLENDS)
+def test_eevee_blends_as_cycles(scene, tmp_path, blend):
+    """EEVEE's Blended method (sorted per object: the planes do not
+    intersect) with the same closures: within EEVEE's bound of Cycles; the
+    artist's render method is back when the lighting is turned off."""
+    from devtools.compare import BOUNDS, interior_mask
+    front, _middle = layered(scene, blend)
+    bpy.ops.fixed_function.sync()
+    assert front.surface_render_method == "BLENDED"
+    passes, _seconds = harness.render_passes(scene, tmp_path / "cycles.exr")
+    cycles = harness.combined(passes)
+    harness.configure_exact_render(scene, 48, 48, engine="EEVEE")
+    passes, _seconds = harness.render_passes(scene, tmp_path / "eevee.exr")
+    eevee = harness.combined(passes)
+    inner = interior_mask(cycles[..., 3] > 0.5)
+    err = np.abs(eevee[..., :3] - cycles[..., :3]).max(axis=-1)[inner]
+    print(f"EEVEE {blend}: max against Cycles {err.max():.2e} over {inner.sum()} px")
+    assert inner.sum() > 1000 and err.max() <= BOUNDS["EEVEE"] + BOUNDS["CYCLES"]
+    front.fixed_function.enabled = False
+    bpy.ops.fixed_function.sync()
+    assert front.surface_render_method == "DITHERED"
