@@ -150,6 +150,11 @@ def _run_fragment(prelude: str, lines: list[str], result: str) -> np.ndarray:
         GL.glFramebufferTexture2D(GL.GL_FRAMEBUFFER, GL.GL_COLOR_ATTACHMENT0, GL.GL_TEXTURE_2D, texture, 0)
         GL.glViewport(0, 0, 1, 1)
         GL.glDisable(GL.GL_LIGHTING)
+        # Nothing after the shader may change its pixel, whatever an earlier
+        # test left in the shared context (an alpha test, blending, a scissor).
+        for test in (GL.GL_ALPHA_TEST, GL.GL_BLEND, GL.GL_DEPTH_TEST, GL.GL_STENCIL_TEST, GL.GL_SCISSOR_TEST):
+            GL.glDisable(test)
+        GL.glColorMask(GL.GL_TRUE, GL.GL_TRUE, GL.GL_TRUE, GL.GL_TRUE)
         GL.glUseProgram(program)
         GL.glBegin(GL.GL_TRIANGLES)
         for x, y in ((-1.0, -1.0), (3.0, -1.0), (-1.0, 3.0)):
