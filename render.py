@@ -438,18 +438,6 @@ def _install_and_run(argv: list[str], early: _EarlySignals, workdir: Path) -> in
     return job.main(argv, stdout=stdout, pending=early.signals())
 
 
-def _exit(status: int) -> None:
-    """End the process with ``status``.  Blender 4.5's bpy module can hang
-    in its exit handlers (its file-closing thread and its global state
-    wait on each other), so there the process ends without them, its
-    output flushed first; later Blenders exit as usual."""
-    bpy = sys.modules.get("bpy")
-    if bpy is not None and bpy.app.version < (5, 0, 0):
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(status)
-    sys.exit(status)
-
-
 if __name__ == "__main__":
-    _exit(main(early=EARLY))
+    from devtools.harness import exit_process
+    exit_process(main(early=EARLY))

@@ -91,6 +91,19 @@ def install_zip(package: Path, module: str) -> None:
                            f"{result}, {module} not enabled (Blender's message is above)")
 
 
+def exit_process(status: int) -> None:
+    """End a process that imported bpy with ``status``.  Blender 4.5's bpy
+    module can hang in its exit handlers (its file-closing thread and its
+    global state wait on each other), so there the process ends without
+    them, its output flushed first; later Blenders exit as usual."""
+    bpy = sys.modules.get("bpy")
+    if bpy is not None and bpy.app.version < (5, 0, 0):
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
+    sys.exit(status)
+
+
 def new_scene():
     """An empty file (installed extensions stay enabled)."""
     import bpy

@@ -53,5 +53,10 @@ CLI_STUB = """
     bpy.ops.extensions.package_install_files(filepath=package, repo="user_default", enable_on_install=True)
     sys.stdout.flush()
     os.dup2(stdout, 1)
-    sys.exit(commands["fixed_function"](sys.argv[1:]))
+    status = commands["fixed_function"](sys.argv[1:])
+    if bpy.app.version < (5, 0, 0):  # 4.5's bpy can hang in its exit handlers (devtools.harness.exit_process)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
+    sys.exit(status)
 """

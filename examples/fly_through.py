@@ -27,4 +27,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from devtools.harness import exit_process
+    exit_process(main())

@@ -433,7 +433,7 @@ def test_check_fails_when_a_frame_is_not_finite(tmp_path):
             harness.combined(passes)[3, 5, 0] = float("nan")
             return passes, seconds
         harness.render_passes = with_nan
-        sys.exit(render.main(early=early))
+        harness.exit_process(render.main(early=early))
     """))
     result = run("lambert", "--check", "--resolution", "16x16", "--frames", "1-2", "-o", "out/f", "--json", "-",
                  cwd=tmp_path, command=[sys.executable, str(script)])

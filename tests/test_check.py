@@ -267,7 +267,7 @@ SILENT = """
     sys.path.insert(0, {root!r})
     import render
     early = render._EarlySignals()
-    from devtools import compare
+    from devtools import compare, harness
     original = compare.add_geometry_aovs
     def without_material(scene, order=None):
         original(scene, order)
@@ -275,7 +275,7 @@ SILENT = """
         for node in [n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputAOV"]:
             tree.nodes.remove(node)
     compare.add_geometry_aovs = without_material
-    sys.exit(render.main(early=early))
+    harness.exit_process(render.main(early=early))
 """
 
 
@@ -395,7 +395,7 @@ PERTURBED = """
             harness.combined(passes)[..., :3] += 0.01
         return passes, seconds
     harness.render_passes = perturbed
-    sys.exit(render.main(early=early))
+    harness.exit_process(render.main(early=early))
 """
 
 
