@@ -13,7 +13,11 @@ Geometry Nodes light group, and the light program as GLSL (through Mesa).
 
 from __future__ import annotations
 
+import json
 import math
+import subprocess
+import sys
+from pathlib import Path
 
 import bpy
 import numpy as np
@@ -21,6 +25,8 @@ import pytest
 
 from devtools import mesa_gl
 from devtools import harness, scenes
+
+ROOT = Path(__file__).resolve().parent.parent
 
 LIGHT_AT_TOP = ((1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, 2.0), (0.0, 0.0, 0.0, 1.0))
 SURFACE_LIGHT = ((1.0, 0.0, 0.0, 1.0), (0.0, 1.0, 0.0, 2.0), (0.0, 0.0, 1.0, 3.0), (0.0, 0.0, 0.0, 1.0))
@@ -209,7 +215,20 @@ def _glsl(case, tmp_path):
     _lk, program, inputs = _program_inputs(case)
     feeds = {i.name: _text_literal(codegen.GLSL, inputs[i.name], i.type) for i in program.inputs}
     lines, outputs = codegen.emit(codegen.GLSL, program, feeds)
-    return mesa_gl.run_fragment(codegen.GLSL_PRELUDE, lines, outputs["Color"])
+    return _fragment_in_own_process(codegen.GLSL_PRELUDE, lines, outputs["Color"])
+
+
+def _fragment_in_own_process(prelude: str, lines: list[str], result: str) -> np.ndarray:
+    """``mesa_gl.run_fragment`` in a process of its own: OSMesa and the
+    render engine's EGL context share Mesa's dispatch, and in a test process
+    that drew with the engine a one-pixel draw once went to the wrong
+    context (all zero)."""
+    script = ("import json, sys; sys.path.insert(0, sys.argv[1]); from devtools import mesa_gl; "
+              "print(json.dumps([float(v) for v in mesa_gl.run_fragment(*json.load(sys.stdin))]))")
+    done = subprocess.run([sys.executable, "-c", script, str(ROOT)], input=json.dumps([prelude, lines, result]),
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    return np.array(json.loads(done.stdout.strip().splitlines()[-1]))
 
 
 def _mesa(case, tmp_path):
