@@ -11,6 +11,12 @@ import bpy
 #: Blender 4.5 LTS (the oldest the manifest allows) rather than 5.0 or later.
 BLENDER_4 = bpy.app.version < (5, 0, 0)
 
+#: Cycles reads an image's alpha as 4.5 and 5.0 do (the texture's colour
+#: held times alpha, divided out only where the Alpha output is read):
+#: 5.2's Cycles reads float, premultiplied and alpha-tested images
+#: otherwise, which the render engine and the oracle do not follow yet.
+CYCLES_IMAGE_ALPHA_AS_5_0 = bpy.app.version < (5, 2, 0)
+
 #: The EEVEE render engine's identifier.
 EEVEE = "BLENDER_EEVEE_NEXT" if BLENDER_4 else "BLENDER_EEVEE"
 #: The object index pass's name in a multilayer EXR.
