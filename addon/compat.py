@@ -1,7 +1,8 @@
 """What differs between the Blenders the extension supports, 4.5 LTS and
 5.0 and later, decided here once from ``bpy.app.version`` (no feature
 probing elsewhere): the EEVEE engine's identifier, the image format's
-media type, a material's node tree, the multilayer EXR's names and layout.
+media type, a material's node tree, the multilayer EXR's names and layout,
+and which images Cycles multiplies by their alpha as it loads them.
 """
 
 from __future__ import annotations
@@ -11,11 +12,12 @@ import bpy
 #: Blender 4.5 LTS (the oldest the manifest allows) rather than 5.0 or later.
 BLENDER_4 = bpy.app.version < (5, 0, 0)
 
-#: Cycles reads an image's alpha as 4.5 and 5.0 do (the texture's colour
-#: held times alpha, divided out only where the Alpha output is read):
-#: 5.2's Cycles reads float, premultiplied and alpha-tested images
-#: otherwise, which the render engine and the oracle do not follow yet.
-CYCLES_IMAGE_ALPHA_AS_5_0 = bpy.app.version < (5, 2, 0)
+#: Which images' colour Cycles multiplies by their alpha as it loads them
+#: (it then holds every associated image's colour times alpha, and divides
+#: it out again where the Alpha output is read): before 5.2 every byte
+#: image's, a premultiplied one's too, and no float image's (held as
+#: stored); from 5.2 only straight images', byte and float alike.
+CYCLES_ASSOCIATES_STRAIGHT_ONLY = bpy.app.version >= (5, 2, 0)
 
 #: The EEVEE render engine's identifier.
 EEVEE = "BLENDER_EEVEE_NEXT" if BLENDER_4 else "BLENDER_EEVEE"

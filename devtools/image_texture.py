@@ -9,12 +9,15 @@ REPEAT wraps, EXTEND clamps to the edge, CLIP reads transparent black (the
 closest texel only past [0, 1]) and MIRROR reflects.  A byte image in sRGB
 is interpolated as stored and the result converted to linear.  Colour is
 held times alpha (``scene/image.cpp``: all but data, channel packed and
-alpha-ignored images; a byte image's in bytes, rounded down) and divided
-by it again where the Alpha output is read.
+alpha-ignored images) and divided by it again where the Alpha output is
+read; Cycles multiplies it at load (a byte image's in bytes, rounded down)
+for every byte image before Blender 5.2, and for straight images, byte or
+float, from 5.2.
 """
 
 from __future__ import annotations
 
+import bpy
 import numpy as np
 
 
@@ -23,11 +26,18 @@ def associated(image) -> bool:
     return not (image.colorspace_settings.is_data or image.alpha_mode in ("CHANNEL_PACKED", "NONE"))
 
 
+def multiplied_at_load(image) -> bool:
+    """Whether Cycles multiplies the image's colour by its alpha at load."""
+    if bpy.app.version >= (5, 2, 0):
+        return associated(image) and image.alpha_mode == "STRAIGHT"
+    return associated(image) and not image.is_float
+
+
 def texels(image) -> np.ndarray:
     """The image's texels (H, W, 4) as Cycles samples them, row 0 at the
     bottom: as stored (a byte image's sRGB values too, converted after
-    sampling: ``sample``), a byte image's colour times its alpha where
-    ``associated`` (a float image's is already), alpha 1 where the image's
+    sampling: ``sample``), the colour times its alpha where Cycles
+    multiplies it at load (``multiplied_at_load``), alpha 1 where the image's
     alpha is ignored; one magenta texel for an image without pixels."""
     width, height = image.size
     if width * height == 0 or len(image.pixels) != width * height * 4:
@@ -35,7 +45,9 @@ def texels(image) -> np.ndarray:
     values = np.empty(width * height * 4, np.float32)
     image.pixels.foreach_get(values)
     values = values.reshape(height, width, 4).astype(float)
-    if not image.is_float and associated(image):
+    if multiplied_at_load(image) and image.is_float:
+        values[..., :3] *= values[..., 3:]
+    elif multiplied_at_load(image):
         stored = np.rint(values * 255.0)
         values[..., :3] = np.floor(stored[..., :3] * stored[..., 3:] / 255.0) / 255.0
     if image.alpha_mode == "NONE":

@@ -653,8 +653,6 @@ TEXTURE_ALPHA_CASES = {
 }
 
 
-@pytest.mark.skipif(not compat.CYCLES_IMAGE_ALPHA_AS_5_0,
-                    reason="Blender 5.2's Cycles reads image alpha otherwise; the engine follows 4.5 and 5.0")
 @pytest.mark.parametrize("case", sorted(TEXTURE_ALPHA_CASES))
 def test_texture_alpha_is_read_as_cycles_reads_it(ff, tmp_path, case):
     """Texels of alpha 0.05 to 1, each alpha mode, Color alone or Color and

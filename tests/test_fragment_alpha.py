@@ -11,7 +11,6 @@ import bpy
 import numpy as np
 import pytest
 
-from bl_ext.user_default.fixed_function.addon import compat
 from devtools import harness, scenes
 
 TOLERANCE = 1e-4
@@ -129,8 +128,6 @@ def test_engine_tests_the_fragments_alpha(ff, tmp_path, mode, color_material, sh
     _assert_against_oracle(scene, errors, image, passes, f"engine {mode} {color_material} {shade_model}")
 
 
-@pytest.mark.skipif(not compat.CYCLES_IMAGE_ALPHA_AS_5_0,
-                    reason="Blender 5.2's Cycles reads image alpha otherwise (docs/manual/color-texture.md)")
 @pytest.mark.parametrize("mode, color_material, shade_model", ALL)
 def test_cycles_tests_the_fragments_alpha(scene, tmp_path, mode, color_material, shade_model):
     from devtools import engine_check

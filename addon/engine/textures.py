@@ -27,6 +27,7 @@ import bpy
 import gpu
 import numpy as np
 
+from .. import compat
 from ...core.plan import TEXTURE_ALPHA_MODES, texture_program
 from ...core.raster import TextureKey
 from ...core.sockets import S
@@ -164,11 +165,21 @@ class TextureCache:
 def associated(image: bpy.types.Image) -> bool:
     """Whether Cycles keeps the image's colour multiplied by its alpha
     (``scene/image.cpp``, ``image_associate_alpha``): all but data, channel
-    packed and alpha-ignored images.  A float image's pixels are already
-    (Blender keeps them so), a byte image's are multiplied at upload
-    (``image_pixels``); the alpha is divided out again where the texture
-    environment reads the Alpha output (``TextureKey.unassociate``)."""
+    packed and alpha-ignored images.  Those ``multiplied_at_load`` are
+    multiplied at upload (``image_pixels``), the others' pixels are held so
+    already; the alpha is divided out again where the texture environment
+    reads the Alpha output (``TextureKey.unassociate``)."""
     return not (image.colorspace_settings.is_data or image.alpha_mode in ("CHANNEL_PACKED", "NONE"))
+
+
+def multiplied_at_load(image: bpy.types.Image) -> bool:
+    """Whether Cycles multiplies an associated image's colour by its alpha
+    as it loads it: every byte image before Blender 5.2, a premultiplied
+    one too, and no float image; from 5.2 the straight ones, byte or float
+    (``compat.CYCLES_ASSOCIATES_STRAIGHT_ONLY``)."""
+    if compat.CYCLES_ASSOCIATES_STRAIGHT_ONLY:
+        return associated(image) and image.alpha_mode == "STRAIGHT"
+    return associated(image) and not image.is_float
 
 
 def stored_as_srgb(image: bpy.types.Image) -> bool:
@@ -181,9 +192,9 @@ def stored_as_srgb(image: bpy.types.Image) -> bool:
 def image_pixels(image: bpy.types.Image) -> tuple[np.ndarray, str | None]:
     """The image's texels (H, W, 4), row 0 at the bottom, as Cycles holds
     them: as stored for a byte image in sRGB (``stored_as_srgb``), else in
-    linear colour; a byte image's colour multiplied by its alpha where
-    Cycles associates it (``associated``: in bytes, rounded down, as
-    ``BlenderImageLoader`` does); alpha 1 where the image's alpha is
+    linear colour; the colour multiplied by its alpha where Cycles does so
+    at load (``multiplied_at_load``: a byte image's in bytes, rounded down,
+    as ``BlenderImageLoader`` does); alpha 1 where the image's alpha is
     ignored; a magenta texel and why when it has none."""
     width, height = image.size
     count = width * height * 4
@@ -193,8 +204,8 @@ def image_pixels(image: bpy.types.Image) -> tuple[np.ndarray, str | None]:
     image.pixels.foreach_get(pixels)
     pixels = pixels.reshape(height, width, 4)
     space = image.colorspace_settings.name
-    if not image.is_float and associated(image):
-        pixels[..., :3] = associate_bytes(pixels)
+    if multiplied_at_load(image):
+        pixels[..., :3] = pixels[..., :3] * pixels[..., 3:] if image.is_float else associate_bytes(pixels)
     if image.alpha_mode == "NONE":
         pixels[..., 3] = 1.0
     problem = None
