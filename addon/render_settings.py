@@ -20,7 +20,8 @@ CENTRE_FILTER_WIDTH = 0.01
 def apply(scene: bpy.types.Scene, samples: int = 1) -> None:
     """Give ``scene`` the fixed-function settings (both engines): ``samples``
     per pixel, at pixel centres for one, no adaptive sampling, denoising or
-    bounces, persistent data across frames, the Standard view transform."""
+    bounces, every blended layer drawn, persistent data across frames, the
+    Standard view transform."""
     if samples < 1:
         raise ValueError(f"samples must be at least 1, got {samples}")
     cycles = scene.cycles
@@ -28,6 +29,9 @@ def apply(scene: bpy.types.Scene, samples: int = 1) -> None:
     cycles.use_adaptive_sampling = False
     cycles.use_denoising = False
     cycles.max_bounces = 0
+    # Past its minimum Cycles stops transparent paths at random (Russian
+    # roulette): at one sample, noise over blended surfaces, not GL's blend.
+    cycles.min_transparent_bounces = cycles.transparent_max_bounces
     cycles.pixel_filter_type = "BOX"
     cycles.filter_width = CENTRE_FILTER_WIDTH if samples == 1 else 1.0
     scene.eevee.taa_render_samples = samples

@@ -128,14 +128,17 @@ def check_frame(scene: bpy.types.Scene, workdir: Path) -> FrameCheck:
         centre = oracle.cast_camera_rays(reference.mesh, reference.camera, np.array([[0.5, 0.5]]))
         _assign_without_aovs(passes, reference, centre)
     off_faces, candidates = _own_geometry(passes, reference, scene)
-    errors = compare.aov_errors(image, passes, reference, oracle, apart=off_faces)
+    blended = _composited(reference, image)
+    errors = compare.aov_errors(image, passes, reference, oracle, apart=off_faces,
+                                left_out=None if blended is None else blended.through)
     compared, materials = errors["compared_pixels"], errors["compared_materials"]
     max_error, rms = errors["aov_max"], errors["aov_rms"]
     if vertex is not None and any(m is not None and reference.materials[i] is not None
                                   and m.fixed_function.shade_model != "PIXEL"
                                   for i, m in enumerate(reference.blender_materials)):  # against the per-vertex oracle
         vertex.materials = list(reference.materials)  # what was left out above stays out
-        result = vertex_adapter.render_errors(vertex, passes, image)
+        result = vertex_adapter.render_errors(vertex, passes, image,
+                                              left_out=None if blended is None else blended.through)
         compared, materials = result["pixels"], result["materials"]
         max_error, rms = result["render_max"], result["render_rms"]
         if result["elsewhere_pixels"]:
@@ -145,6 +148,11 @@ def check_frame(scene: bpy.types.Scene, workdir: Path) -> FrameCheck:
         if apart:
             notes.append(f"{apart} pixels on a face's edge or a silhouette, where the render's point may lie on the "
                          "neighbour face: not compared")
+    composited = 0
+    if blended is not None:
+        composited, max_error, rms, materials = _add_composited(blended, reference, engine(scene), notes,
+                                                                (compared, max_error, rms, materials))
+        compared += composited
     other = int((_covered(passes) & _plain(passes, reference)).sum())
     failed = _silent_materials(passes, reference, centre) if errors["unwritten_pixels"] else []
     finite = bool(np.isfinite(image).all()) and not failed
@@ -165,7 +173,7 @@ def check_frame(scene: bpy.types.Scene, workdir: Path) -> FrameCheck:
     if errors["several_pixels"]:
         notes.append(f"{errors['several_pixels']} pixels where several surfaces wrote the comparison's AOVs "
                      "(a ray passed through one): not compared")
-    entry = {"compared_pixels": compared,
+    entry = {"compared_pixels": compared, "composited_pixels": composited,
              "compared_materials": [reference.blender_materials[i].name for i in materials],
              "max_error": max_error if compared and np.isfinite(max_error) else None,
              "rms_error": rms if compared and np.isfinite(rms) else None,
@@ -173,6 +181,128 @@ def check_frame(scene: bpy.types.Scene, workdir: Path) -> FrameCheck:
              "several_pixels": errors["several_pixels"], "unwritten_pixels": errors["unwritten_pixels"],
              "finite": finite}
     return FrameCheck(image, seconds, entry, notes)
+
+
+#: Where the film's box filter (0.01 px wide) may put a render's ray,
+#: about the pixel centre: a pixel is composited alike over its box when its
+#: four corners' rays meet the surfaces the centre's meets (an edge that
+#: crosses the box leaves one corner on its other side).
+BOX_CORNERS = np.array([[0.5 + dx, 0.5 + dy] for dx in (-0.0051, 0.0051) for dy in (-0.0051, 0.0051)])
+
+
+@dataclass
+class Composited:
+    """Pixels whose centre's ray meets a blended surface first (N,), each
+    compared with the oracle's composite of the surfaces along it: the
+    colour (N, 3), which pixels to compare (unambiguous, the same surfaces
+    over the film's box) and the materials along each ray."""
+
+    through: np.ndarray
+    colour: np.ndarray
+    steady: np.ndarray
+    error: np.ndarray
+    materials: list[set]
+    #: how many blended surfaces each ray met (N,)
+    blended_layers: np.ndarray
+    #: the materials whose texture the oracle cannot sample (fed through
+    #: other nodes than an Image Texture: ``engine_check._untextured``), by
+    #: name, and the rays that met one (N,)
+    untextured: dict[str, str]
+    meets_untextured: np.ndarray
+
+
+def _composited(reference: oracle_adapter.OracleScene, image: np.ndarray) -> Composited | None:
+    """The frame's pixels through blended surfaces against the oracle's
+    composite (``oracle.composite``: the surfaces along the pixel centre's
+    ray, back to front, as GL draws them sorted), None when no material
+    blends.  A shading point's AOVs cannot stand for them: Cycles sums
+    every surface's along the ray, EEVEE's blended surfaces write none."""
+    from . import engine_check
+    materials = reference.materials
+    blended = [i for i, m in enumerate(materials) if m is not None and getattr(m, "blend", "OPAQUE") != "OPAQUE"]
+    if not blended:
+        return None
+    mesh = oracle.without_discarded(reference.mesh, materials)
+
+    def texture_at(surface):
+        return engine_check.texture_input(reference, surface)
+
+    def layers(offsets, triangles):
+        return oracle.composite(mesh, reference.camera, offsets, materials, reference.lights_per_material,
+                                reference.scene, texture_at, layer_triangles=triangles)
+    triangles: list[np.ndarray] = []
+    colour, _hit, ambiguous = layers(np.array([[0.5, 0.5]]), triangles)
+    through = np.isin(np.asarray(reference.mesh.material_index)[np.maximum(triangles[0], 0)], blended)
+    through &= triangles[0] >= 0
+    steady = ~ambiguous
+    for corner in BOX_CORNERS:
+        others: list[np.ndarray] = []
+        _colour, _hit, corner_ambiguous = layers(corner[None], others)
+        steady &= ~corner_ambiguous & _same_layers(triangles, others)
+    index = np.asarray(reference.mesh.material_index)
+    along = [{int(index[layer[p]]) for layer in triangles if layer[p] >= 0} for p in np.flatnonzero(through)]
+    error = np.abs(image[..., :3].reshape(-1, 3) - colour).max(axis=-1)
+    count = sum((layer >= 0) & np.isin(index[np.maximum(layer, 0)], blended) for layer in triangles)
+    untextured = engine_check._untextured(reference)
+    numbers = [i for i, m in enumerate(reference.blender_materials) if m is not None and m.name in untextured]
+    meets = np.zeros(len(through), bool)
+    for layer in triangles:
+        meets |= (layer >= 0) & np.isin(index[np.maximum(layer, 0)], numbers)
+    return Composited(through, colour, steady, error, along, count, untextured, meets)
+
+
+def _same_layers(first: list[np.ndarray], second: list[np.ndarray]) -> np.ndarray:
+    """Rays (N,) that met the same triangles, layer by layer."""
+    count = max(len(first), len(second))
+    none = np.full(len(first[0]), -1)
+    same = np.ones(len(first[0]), bool)
+    for k in range(count):
+        same &= (first[k] if k < len(first) else none) == (second[k] if k < len(second) else none)
+    return same
+
+
+def _add_composited(blended: Composited, reference: oracle_adapter.OracleScene, compared_engine: str | None,
+                    notes: list[str], aov: tuple[int, float, float, list]) -> tuple[int, float, float, list]:
+    """The composited pixels' count, and the frame's max and RMS error and
+    compared materials with them, from those of the AOV comparison; lines
+    for what was left out.  EEVEE sorts blended objects, not fragments
+    (docs/manual/settings.md#blending): through it, a pixel with one blended
+    surface on its ray is compared, one with several is not."""
+    compared, max_error, rms, materials = aov
+    per_vertex = [m.name for i, m in enumerate(reference.blender_materials)
+                  if m is not None and reference.materials[i] is not None
+                  and m.fixed_function.shade_model != "PIXEL"]
+    through = int(blended.through.sum())
+    if per_vertex:
+        notes.append(f"{through} pixels through blended surfaces, in a frame with per-vertex materials "
+                     f"({', '.join(map(repr, per_vertex))}) the composite does not light per vertex: not compared")
+        return 0, max_error, rms, materials
+    untextured = blended.through & blended.meets_untextured
+    if untextured.any():
+        names = ", ".join(repr(name) for name in blended.untextured)
+        notes.append(f"{int(untextured.sum())} pixels through blended surfaces meet a texture fed through other "
+                     f"nodes than an Image Texture ({names}), which the oracle does not sample: not compared")
+    layered = blended.through & ~untextured & (blended.blended_layers > 1)
+    if compared_engine != "EEVEE":
+        layered[:] = False
+    elif layered.any():
+        notes.append(f"{int(layered.sum())} pixels through several blended surfaces, which EEVEE sorts by object, "
+                     "not by fragment: not compared")
+    use = blended.through & blended.steady & ~untextured & ~layered
+    unsteady = through - int(use.sum()) - int(untextured.sum()) - int(layered.sum())
+    if unsteady:
+        notes.append(f"{unsteady} pixels through blended surfaces on an edge or ambiguous: not compared")
+    count = int(use.sum())
+    if not count:
+        return 0, max_error, rms, materials
+    errors = blended.error[use]
+    seen = set(materials)
+    for p, along in zip(np.flatnonzero(blended.through), blended.materials):
+        if use[p]:
+            seen |= along
+    rms = float(np.sqrt((rms ** 2 * compared + float(np.sum(errors ** 2))) / (compared + count)))
+    worst = float(errors.max())
+    return count, max(max_error, worst) if compared else worst, rms, sorted(seen)
 
 
 def _instanced_over_bound(errors: dict, reference: oracle_adapter.OracleScene, scene: bpy.types.Scene,
@@ -260,6 +390,8 @@ def _silent_materials(passes: dict, reference: oracle_adapter.OracleScene, centr
     material wrote is not one by itself: Blender's default surface of
     geometry the oracle has no mesh of writes none either.)"""
     written = set(compare.material_numbers(passes, len(reference.materials)).tolist())
+    written |= {i for i, m in enumerate(reference.materials)  # EEVEE's blended surfaces write no AOV
+                if m is not None and getattr(m, "blend", "OPAQUE") != "OPAQUE"}
     seen = np.bincount(centre.material_index[centre.hit & (centre.material_index >= 0)],
                        minlength=len(reference.materials))
     return [reference.blender_materials[i].name for i, m in enumerate(reference.materials)

@@ -279,12 +279,14 @@ def measure(scene: bpy.types.Scene, path, render: bool = True) -> dict:
     return result
 
 
-def render_errors(reference: VertexScene, passes: dict, image: np.ndarray | None = None) -> dict:
+def render_errors(reference: VertexScene, passes: dict, image: np.ndarray | None = None,
+                  left_out: np.ndarray | None = None) -> dict:
     """A render's passes (with ``compare``'s AOVs) against ``reference`` at
     the render's own shading points: per-vertex materials interpolated over
     the oracle ray's loop triangle, per-pixel ones shaded there.  ``image``
     is the colour measured when it is not the passes' own (an OSL render's,
-    whose shading points come from an SVM render: compare.render_with_points)."""
+    whose shading points come from an SVM render: compare.render_with_points);
+    ``left_out`` (N,) pixels compared otherwise (through blended surfaces)."""
     import oracle
 
     from . import compare, harness
@@ -303,6 +305,8 @@ def render_errors(reference: VertexScene, passes: dict, image: np.ndarray | None
     inner = (hit & ref["hit"] & ~elsewhere & (materials != compare.SEVERAL)
              & ~compare.silhouette_mask(hit, materials))
     on_edge = ref["weights"].min(axis=-1) < EDGE_MARGIN
+    if left_out is not None:
+        inner &= ~left_out.reshape(hit.shape)
     use = inner & ~ref["ambiguous"] & ~on_edge
     err = np.abs(image[..., :3] - ref["image"]).max(axis=-1)
     silhouette = (hit & ref["hit"] & ~inner & ~elsewhere & ~ref["ambiguous"] & ~on_edge

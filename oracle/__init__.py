@@ -510,12 +510,15 @@ def blend_terms(material, colour: np.ndarray, alpha: np.ndarray) -> tuple[np.nda
 
 def composite(mesh: Mesh, camera: Camera, offsets: np.ndarray, materials: Sequence, lights_per_material: Sequence,
               scene, texture_at: Callable[[Surface], np.ndarray | None] | None = None,
-              background: Sequence[float] = (0.0, 0.0, 0.0)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+              background: Sequence[float] = (0.0, 0.0, 0.0),
+              layer_triangles: list | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The colour (N, 3) of every ray as GL draws the surfaces along it back
     to front, opaque ones first: each surface's blend (:func:`blend_terms`)
     over everything behind it, down to the first opaque surface or the
     background; with whether the ray hit anything and whether a pixel is
-    ambiguous (N,)."""
+    ambiguous (N,).  ``layer_triangles``, when given, gets each layer's
+    triangle per ray (N,), -1 where the ray met none: which surfaces made
+    the colour."""
     origins, dirs = camera_rays(camera, offsets)
     surface = cast_past_discarded(mesh, camera, offsets, materials, texture_at)
     hit = surface.hit.copy()
@@ -524,6 +527,8 @@ def composite(mesh: Mesh, camera: Camera, offsets: np.ndarray, materials: Sequen
     layers = []
     active = np.ones(count, bool)
     for _ in range(BLEND_LAYERS):
+        if layer_triangles is not None:
+            layer_triangles.append(np.where(surface.hit & active, surface.triangle, -1))
         texture = texture_at(surface) if texture_at is not None else None
         shading = shade_surface(surface, materials, lights_per_material, scene, camera.matrix, background,
                                 texture=texture)

@@ -116,3 +116,26 @@ def test_eevee_blends_as_cycles(scene, tmp_path, blend):
     front.fixed_function.enabled = False
     bpy.ops.fixed_function.sync()
     assert front.surface_render_method == "DITHERED"
+
+
+def test_cycles_draws_every_blended_layer_at_one_sample(scene, tmp_path):
+    """Four blended planes stacked over an opaque one: Cycles' Russian
+    roulette would stop paths at random past its minimum transparent
+    bounces (noise at one sample); the fixed-function render settings draw
+    every layer, as GL does."""
+    from devtools import compare, oracle_adapter
+    scenes.add_camera(scene, location=(0.0, 0.0, 6.0), target=(0.0, 0.0, 0.0), lens=50)
+    for k, alpha in enumerate((0.3, 0.5, 0.6, 0.4)):
+        pane = scenes.ff_material(f"Pane{k}", diffuse=(0.0, 0.0, 0.0), ambient=(0.0, 0.0, 0.0),
+                                  emission=(0.2 * k, 0.5, 0.9 - 0.2 * k), alpha=alpha, blend="ALPHA")
+        scenes.add_plane(scene, pane, location=(0.0, 0.0, 0.4 * (k + 1)), size=2.0, name=f"Pane{k}")
+    back = scenes.ff_material("Back", diffuse=(0.0, 0.0, 0.0), ambient=(0.0, 0.0, 0.0), emission=(0.9, 0.9, 0.2))
+    scenes.add_plane(scene, back, size=4.0, name="Back")
+    harness.configure_exact_render(scene, 32, 32)
+    bpy.ops.fixed_function.sync()
+    passes, _seconds = harness.render_passes(scene, tmp_path / "cycles.exr")
+    image = harness.combined(passes)
+    ref, coverage, ambiguous = oracle_adapter.oracle_scene(scene).render()
+    interior = compare.interior_mask(coverage == 1) & ~ambiguous
+    err = np.abs(image[..., :3] - ref).max(axis=-1)
+    assert interior.sum() > 300 and err[interior].max() <= TOLERANCE, err[interior].max()

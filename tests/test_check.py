@@ -332,11 +332,12 @@ def test_linked_duplicates_are_compared_each_where_it_stands(tmp_path):
 # The bound
 
 
-def _off_by(amount):
-    """The startup Material's generated Base colour (emission plus ambient)
-    edited by hand by ``amount`` after its sync, which keeps it (the sync
-    writes a value only when its own inputs change): a wrong shader."""
-    material = bpy.data.materials["Material"]
+def _off_by(amount, name="Material"):
+    """The startup Material's (or material ``name``'s) generated Base colour
+    (emission plus ambient) edited by hand by ``amount`` after its sync,
+    which keeps it (the sync writes a value only when its own inputs
+    change): a wrong shader."""
+    material = bpy.data.materials[name]
     bpy.ops.fixed_function.sync()
     base = next(n for n in material.node_tree.nodes if n.get("_ff_slot") == "Base")
     colour = list(base.inputs[1].default_value)
@@ -420,3 +421,45 @@ def test_each_backend_is_measured_on_its_own_image(tmp_path, shading):
                  command=[sys.executable, str(script)])
     assert result.returncode == 1, result.stderr
     assert json.loads(result.stdout)["frames"][0]["max_error"] >= 0.0099
+
+
+# --------------------------------------------------------------------------
+# Blending: pixels through blended surfaces
+
+
+def _blended_startup(engine="CYCLES", blended="Glass"):
+    """The startup scene over an opaque ground plane, with a pane ("Glass",
+    Alpha, alpha 0.4) between the camera and the Cube, or the startup
+    Material itself blended (the Cube's front and back faces along a ray):
+    the surfaces along a ray composited back to front."""
+    scene = _startup(engine)
+    camera = scene.camera
+    glass = scenes.ff_material("Glass", diffuse=(0.3, 0.4, 0.9), alpha=0.4, blend="ALPHA")
+    pane = scenes.add_plane(scene, glass, location=tuple(camera.location * 0.55), size=1.5, name="Pane")
+    pane.rotation_euler = camera.rotation_euler
+    if blended == "Material":
+        material = bpy.data.materials["Material"]
+        material.fixed_function.alpha, material.fixed_function.blend = 0.4, "ALPHA"
+    ground = scenes.ff_material("Ground", diffuse=(0.2, 0.5, 0.3))
+    scenes.add_plane(scene, ground, location=(0.0, 0.0, -1.5), size=12.0, name="Ground")
+    return scene
+
+
+@pytest.mark.parametrize("engine, blended", [("CYCLES", "Glass"), ("CYCLES", "Material"),
+                                             pytest.param(compat.EEVEE, "Glass", marks=pytest.mark.slow)])
+def test_blended_pixels_are_compared_with_the_composite(tmp_path, engine, blended):
+    """Where a ray passes a blended surface the frame is the surfaces along
+    it composited back to front: a correct frame passes with those pixels
+    compared (the shading point's AOVs name one surface of several; EEVEE's
+    blended surfaces write none), and a blended colour off by 2e-2 (8e-3
+    through alpha 0.4) fails."""
+    _blended_startup(engine, blended)
+    result, summary = _checked(tmp_path, _save(tmp_path, "blended.blend"))
+    assert result.returncode == 0, result.stderr
+    (frame,) = summary["frames"]
+    assert frame["composited_pixels"] > 100 and blended in frame["compared_materials"], frame
+    bound = summary["check"]["bound"]
+    assert frame["within_bound"] and frame["max_error"] <= bound, frame
+    _off_by(2e-2, blended)
+    result, summary = _checked(tmp_path, _save(tmp_path, "blended_off.blend"))
+    assert result.returncode == 1 and summary["frames"][0]["within_bound"] is False, result.stderr
