@@ -52,11 +52,11 @@ test-slow: setup
 	$(BIN)/python -m pytest -m slow
 
 bench: setup
-	$(BIN)/python bench/run.py --out bench
-	$(BIN)/python bench/engine.py --out bench
+	$(BIN)/python bench/run.py --out bench/results
+	$(BIN)/python bench/engine.py --out bench/results
 
 # The headline speed ratios again, briefly, through the shipped zip, against
-# the committed ones (bench/check.json): fails beyond their margins.
+# the committed ones (bench/results/check.json): fails beyond their margins.
 bench-check: setup
 	$(BIN)/python bench/check.py
 

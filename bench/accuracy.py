@@ -161,7 +161,7 @@ def markdown(results: dict) -> str:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", type=Path, default=ROOT / "bench")
+    parser.add_argument("--out", type=Path, default=ROOT / "bench" / "results")
     parser.add_argument("--engines", default="CYCLES,EEVEE", help="main job engines, comma-separated")
     parser.add_argument("--size", type=int, default=128, help="the main job's panel size")
     parser.add_argument("--markdown-only", action="store_true",

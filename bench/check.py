@@ -16,7 +16,7 @@ render's time over its floor's right after: on a loaded machine the two of
 a pair see the same load, and of the estimators tried this one moved least
 between repeated runs (docs/dev/benchmark.md#the-check).
 
-Each ratio is compared with the committed one in ``bench/check.json``: the
+Each ratio is compared with the committed one in ``bench/results/check.json``: the
 check fails where it is more than its margin (``MARGINS``, a factor either
 way) off.  ``--update`` writes this run as the committed one: run it with
 more rounds, and commit it with the README figures it goes with.
@@ -41,7 +41,7 @@ sys.path[:0] = [str(ROOT), str(ROOT / "bench")]
 
 from devtools import harness  # noqa: E402
 
-BASELINE = ROOT / "bench" / "check.json"
+BASELINE = ROOT / "bench" / "results" / "check.json"
 SYNC_SCENES = 3  # scenes of 100 materials x 8 lights built and synced a round (each beside its floor)
 NOOP_SYNCS = 10  # no-op re-syncs of each
 SMALL_IMAGE_PAIRS = 4  # times --repeats for the 128 x 128 renders (tens of ms each: more pairs, little time)

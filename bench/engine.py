@@ -532,7 +532,7 @@ def main(argv=None) -> int:
     parser.add_argument("--renderers", default=",".join(RENDERERS), help=f"any of {', '.join(RENDERERS)}")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--frames", type=int, default=6, help="animation frames timed for the engine")
-    parser.add_argument("--out", type=Path, default=ROOT / "bench")
+    parser.add_argument("--out", type=Path, default=ROOT / "bench" / "results")
     args = parser.parse_args(argv)
     renderers = args.renderers.split(",")
     unknown = set(renderers) - set(RENDERERS) | set(args.triangles.split(",")) - set(TRIANGLES)

@@ -64,7 +64,7 @@ def farm_job(root: Path, blend: Path, workers: int, chunk: int) -> dict:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=ROOT / "bench")
+    parser.add_argument("--out", type=Path, default=ROOT / "bench" / "results")
     args = parser.parse_args()
     flamenco.build()
     work = Path(tempfile.mkdtemp(prefix="ff-bench-farm-"))

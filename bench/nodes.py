@@ -1,6 +1,6 @@
 """Nodes per light, by kind: what Cycles' SVM interprets for every pixel.
 
-    python bench/nodes.py [--out bench/nodes.md]
+    python bench/nodes.py [--out bench/results/nodes.md]
 
 Builds one shiny Blinn-Phong material (ambient, attenuation) lit by one
 light of each kind and counts, after group flattening, the nodes each

@@ -392,7 +392,7 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--quick", action="store_true", help="fewer configurations and repeats")
     parser.add_argument("--no-eevee", action="store_true", help="skip EEVEE (slow shader compile here)")
-    parser.add_argument("--out", type=Path, default=ROOT / "bench")
+    parser.add_argument("--out", type=Path, default=ROOT / "bench" / "results")
     parser.add_argument("--only-principled", action="store_true",
                         help="re-measure the Principled baseline alone and update results.json")
     parser.add_argument("--only-colour", action="store_true",

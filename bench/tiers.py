@@ -81,7 +81,7 @@ def markdown(data: dict) -> str:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", type=Path, default=ROOT / "bench")
+    parser.add_argument("--out", type=Path, default=ROOT / "bench" / "results")
     parser.add_argument("--only", nargs="*", choices=[t for t, _s, _c in TIERS],
                         help="run these tiers; the others keep their last measurement from --out")
     args = parser.parse_args(argv)

@@ -6,7 +6,7 @@ A page never types a measured number: where it shows one, the text sits
 between two markers and this script writes it from the committed results
 of the benchmark and the accuracy run::
 
-    <!-- generated: bench/results.md#backend -->
+    <!-- generated: bench/results/results.md#backend -->
     ...written here...
     <!-- end generated -->
 
@@ -109,9 +109,9 @@ def constant(path: str, name: str):
 def headline() -> str:
     """The README's figures: accuracy against the oracle and Mesa, speed
     against the floors (with the benchmark's own targets)."""
-    accuracy = _json("bench/accuracy.json")
-    results = _json("bench/results.json")
-    shade = _json("bench/shade_models.json")["shade_models"]
+    accuracy = _json("bench/results/accuracy.json")
+    results = _json("bench/results/results.json")
+    shade = _json("bench/results/shade_models.json")["shade_models"]
     h = accuracy["headline"]
     lines = ["| measure | last measured | bound or target |", "| --- | --- | --- |"]
     for engine in accuracy["main_job"]:
@@ -130,19 +130,19 @@ def headline() -> str:
     for backend in ("SVM", "OSL"):
         r = _row(results.get("backends", []), backend=backend, lights=8, resolution=512)
         lines.append(f"| {backend}, 8 lights, 512 x 512: time / its own floor | {r['ratio']:.2f} x "
-                     f"| {target('bench/results.md', f'{backend} 8 lights at 512x512')} |")
+                     f"| {target('bench/results/results.md', f'{backend} 8 lights at 512x512')} |")
     smooth = [r for r in shade if r["model"] == "SMOOTH" and r["lights"] == 8]
     if smooth:
         corners = [r["corners"] for r in smooth]
         ratios = [r["ratio"] for r in smooth]
         lines.append(f"| Smooth (per vertex), 8 lights, spheres of {min(corners):,} to {max(corners):,} corners: "
                      f"time / floor | {min(ratios):.2f} to {max(ratios):.2f} x "
-                     f"| {target('bench/shade_models.md', 'SMOOTH at 8 lights')} |")
+                     f"| {target('bench/results/shade_models.md', 'SMOOTH at 8 lights')} |")
     sync = results["timings"]["sync"]
     lines.append(f"| sync of 100 materials x 8 lights | {sync['first_sync_seconds']:.2f} s "
-                 f"| {target('bench/results.md', 'sync of 100 materials')} |")
+                 f"| {target('bench/results/results.md', 'sync of 100 materials')} |")
     lines.append(f"| no-op re-sync | {sync['noop_resync_seconds'] * 1e3:.1f} ms "
-                 f"| {target('bench/results.md', 'no-op re-sync')} |")
+                 f"| {target('bench/results/results.md', 'no-op re-sync')} |")
     return "\n".join(lines) + f"\n\nAccuracy measured {accuracy['date']} on {accuracy['machine']}.\n"
 
 
@@ -159,16 +159,17 @@ def shading_rule() -> str:
 
 def main_job_table() -> str:
     """The main job's table per engine, from the accuracy run."""
-    text = (ROOT / "bench" / "accuracy.md").read_text() if (ROOT / "bench" / "accuracy.md").is_file() else ""
+    file = ROOT / "bench" / "results" / "accuracy.md"
+    text = file.read_text() if file.is_file() else ""
     if not text:
-        raise PublishError("bench/accuracy.md does not exist (run python bench/accuracy.py)")
+        raise PublishError("bench/results/accuracy.md does not exist (run python bench/accuracy.py)")
     part = text.split("Numerical stress", 1)[0].split("\n", 2)[2]
     return part.strip() + "\n"
 
 
 def tiers() -> str:
     """The test suite's tiers, timed by ``bench/tiers.py``."""
-    data = _json("bench/tiers.json")
+    data = _json("bench/results/tiers.json")
     lines = ["| tier | command | seconds | result |", "| --- | --- | --- | --- |"]
     for step in data["steps"]:
         lines.append(f"| {step['tier']} | `{step['command']}` | {step['seconds']:.0f} | {step['result']} |")
@@ -180,23 +181,23 @@ def tiers() -> str:
 
 def fresh_clone() -> str:
     """The default tier from a fresh clone, timed by ``bench/tiers.py``."""
-    data = _json("bench/tiers.json")
+    data = _json("bench/results/tiers.json")
     step = next((s for s in data["steps"] if s["tier"].startswith("default, fresh clone")), None)
     if step is None:
-        raise PublishError("bench/tiers.json has no fresh-clone run (python bench/tiers.py)")
+        raise PublishError("bench/results/tiers.json has no fresh-clone run (python bench/tiers.py)")
     return (f"From a fresh clone, `make test` (its environment created and installed first) took "
             f"{step['seconds'] / 60:.1f} minutes here, {data['machine']}, {data['date']}: {step['result']}.\n")
 
 
 def _engine_table(index: int) -> list[str]:
-    """The lines of ``bench/engine.md``'s table number ``index`` (0: frame
+    """The lines of ``bench/results/engine.md``'s table number ``index`` (0: frame
     seconds of every renderer, 1: where an engine frame's time goes)."""
-    file = ROOT / "bench" / "engine.md"
+    file = ROOT / "bench" / "results" / "engine.md"
     if not file.is_file():
-        raise PublishError("bench/engine.md does not exist (run python bench/engine.py)")
+        raise PublishError("bench/results/engine.md does not exist (run python bench/engine.py)")
     found = [block for block in tables(file.read_text()) if block[0].startswith("|")]
     if len(found) <= index:
-        raise PublishError(f"bench/engine.md has no table {index + 1}")
+        raise PublishError(f"bench/results/engine.md has no table {index + 1}")
     return found[index]
 
 
@@ -211,23 +212,23 @@ def engine_parts_target() -> str:
     header, rule, *rows = _engine_table(1)
     picked = [r for r in rows if r.startswith("| 1920x1080 |") and "| 131k |" in r]
     if not picked:
-        raise PublishError("bench/engine.md has no 1920x1080 rows of 131k triangles")
+        raise PublishError("bench/results/engine.md has no 1920x1080 rows of 131k triangles")
     return "\n".join([header, rule, *picked]) + "\n"
 
 
 def engine_figures() -> str:
     """Every figure by the engine and by the node path in Cycles, as
     ``python examples/engine_figures.py --size 64`` printed it (saved in
-    ``bench/engine_figures.txt``)."""
-    file = ROOT / "bench" / "engine_figures.txt"
+    ``bench/results/engine_figures.txt``)."""
+    file = ROOT / "bench" / "results" / "engine_figures.txt"
     if not file.is_file():
-        raise PublishError("bench/engine_figures.txt does not exist (run python examples/engine_figures.py "
-                           "--size 64 > bench/engine_figures.txt)")
+        raise PublishError("bench/results/engine_figures.txt does not exist (run python examples/engine_figures.py "
+                           "--size 64 > bench/results/engine_figures.txt)")
     lines = file.read_text().splitlines()
     start = next((i for i, line in enumerate(lines) if line.startswith("figure ")), None)
     end = next((i for i, line in enumerate(lines) if line.startswith("engine figures:")), None)
     if start is None or end is None or end < start:
-        raise PublishError("bench/engine_figures.txt holds no table of examples/engine_figures.py")
+        raise PublishError("bench/results/engine_figures.txt holds no table of examples/engine_figures.py")
     return "```text\n" + "\n".join(lines[start:end + 1]) + "\n```\n"
 
 

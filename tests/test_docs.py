@@ -206,7 +206,7 @@ QUOTED = re.compile(r"^(?:bench|docs|examples|tests|addon|core|nodes|devtools|or
 
 @pytest.mark.parametrize("page", PAGES, ids=_rel)
 def test_quoted_files_exist(page):
-    """A file a page names in code (`bench/results.md`) exists."""
+    """A file a page names in code (`bench/results/results.md`) exists."""
     missing = [span for span in code_spans(prose(page.read_text()))
                if QUOTED.match(span) and span not in PENDING and not (ROOT / span).exists()]
     assert not missing, missing
@@ -225,14 +225,14 @@ def test_generated_numbers_are_what_publish_writes():
 
 
 def test_a_hand_edited_number_is_caught():
-    page = next(p for p in PAGES if "bench/results.md#backend" in p.read_text())
+    page = next(p for p in PAGES if "bench/results/results.md#backend" in p.read_text())
     text = page.read_text()
-    start = text.index("<!-- generated: bench/results.md#backend -->")
+    start = text.index("<!-- generated: bench/results/results.md#backend -->")
     edited = text[:start] + re.sub(r"\d\.\d{3}", "9.999", text[start:], count=1)
     assert edited != text and publish.publish(edited) == text
     assert publish.differences([page]) == []
     with pytest.raises(publish.PublishError):
-        publish.generate("bench/results.md#no such table")
+        publish.generate("bench/results/results.md#no such table")
     with pytest.raises(publish.PublishError):
         publish.generate("bench/nothing.md#table")
 
@@ -843,7 +843,7 @@ def test_the_edit_benchmark_as_the_page_runs_it(tmp_path):
     """``bench/run.py --only-edits`` as docs/dev/benchmark.md runs it, into
     a copy of the committed results: objects lit alike share one group."""
     args = _covered_command("test_the_edit_benchmark_as_the_page_runs_it")
-    shutil.copy(ROOT / "bench" / "results.json", tmp_path / "results.json")
+    shutil.copy(ROOT / "bench" / "results" / "results.json", tmp_path / "results.json")
     result = subprocess.run([*args, "--out", str(tmp_path)], capture_output=True, text=True, timeout=900,
                             cwd=tmp_path, env=_env(tmp_path))
     assert result.returncode == 0, result.stderr[-2000:]
