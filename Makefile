@@ -31,7 +31,7 @@ ifeq ($(REQUIREMENTS),)
 $(error unknown BLENDER=$(BLENDER): 4.5, 5.0 or 5.2)
 endif
 
-.PHONY: setup demo test test-slow bench bench-check zip setup-4.5 test-4.5 setup-5.2 test-5.2 lint
+.PHONY: setup demo test test-slow bench bench-check zip manual manual-check setup-4.5 test-4.5 setup-5.2 test-5.2 lint
 
 setup: $(VENV)/.installed
 
@@ -60,8 +60,9 @@ bench: setup
 bench-check: setup
 	$(BIN)/python bench/check.py
 
-# Linters (ruff on everything, mypy on the shipped code; pyproject.toml),
-# pinned in requirements-dev.txt, in their own environment beside the bpy one.
+# Linters (ruff on everything, mypy on the shipped code; pyproject.toml) and
+# the manual's builder (MkDocs), pinned in requirements-dev.txt, in their own
+# environment beside the bpy one.
 LINT_VENV := .venv/lint
 $(LINT_VENV)/.installed: requirements-dev.txt
 	"$(or $(PYTHON),python3)" -m venv $(LINT_VENV)
@@ -70,6 +71,17 @@ $(LINT_VENV)/.installed: requirements-dev.txt
 
 lint: $(LINT_VENV)/.installed
 	$(LINT_VENV)/bin/python devtools/lint.py
+
+# The manual as HTML (docs/mkdocs.yml): docs/manual/*.md into manual/, which
+# is committed and shipped in the zip, and which the add-on's help buttons
+# and Online Manual entries open from where it is installed.
+manual: $(LINT_VENV)/.installed
+	$(LINT_VENV)/bin/python -m mkdocs build --quiet --config-file docs/mkdocs.yml
+
+# CI: the committed HTML is what its sources build.
+manual-check: manual
+	@git diff --quiet -- manual && test -z "$$(git ls-files --others --exclude-standard -- manual)" \
+	  || { git status --short -- manual; echo "manual/ is not what docs/manual/ builds: commit what make manual wrote" >&2; exit 1; }
 
 zip: setup
 	$(BIN)/python -c 'from devtools import harness; print(harness.build_zip(__import__("pathlib").Path("dist")))'

@@ -1,22 +1,25 @@
-"""Where the manual is: each panel's help button and right-click > Online
-Manual (``bpy.utils.register_manual_map``) open the page and section that
-documents a setting or an operator.
+"""Where the manual is: each panel's help button, the preferences' link and
+right-click > Online Manual (``bpy.utils.register_manual_map``) open the
+page and section that documents a setting or an operator.
 
-The address is the manifest's ``website``, read here so that it is the one
-place to change: a placeholder while the project has no site of its own.
-Set it to wherever ``docs/manual/`` is served (a repository host's view of
-that folder will do); the pages and sections below are relative to it.
+The project has no site: the manual ships inside the extension as HTML
+(``manual/``, built from ``docs/manual/`` by ``make manual``) and opens from
+where the extension is installed, as a ``file://`` address.  Sections are
+named by their Markdown source (``settings.md#sync``, the address on a
+repository host's view of ``docs/manual/`` too); each opens the HTML page
+built from that source, whose anchors are the same.  Some desktops' openers
+(``xdg-open``) drop a file address's ``#section``: the page then opens at
+its top.
 """
 
 from __future__ import annotations
 
-import functools
-import tomllib
 from pathlib import Path
 
 import bpy
 
-MANIFEST = Path(__file__).resolve().parent.parent / "blender_manifest.toml"
+#: The built manual, as the zip installs it beside ``addon/``.
+HTML = Path(__file__).resolve().parent.parent / "manual"
 
 MATERIAL = "settings.md#material--fixed-function"
 LIGHT = "settings.md#light--fixed-function"
@@ -40,20 +43,24 @@ SECTIONS = (
 )
 
 
-@functools.cache
 def website() -> str:
-    """The manifest's ``website``, ending in '/'."""
-    with open(MANIFEST, "rb") as file:
-        address = tomllib.load(file).get("website", "")
-    return address if address.endswith("/") else address + "/"
+    """The installed manual's address, ending in '/'."""
+    return HTML.as_uri() + "/"
+
+
+def page(section: str) -> str:
+    """A section of a Markdown source (``settings.md#sync``) as the HTML
+    page built from it (``settings.html#sync``)."""
+    path, hash_sign, anchor = section.partition("#")
+    return path.removesuffix(".md") + ".html" + hash_sign + anchor
 
 
 def url(section: str) -> str:
-    return website() + section
+    return website() + page(section)
 
 
 def manual_map() -> tuple[str, tuple[tuple[str, str], ...]]:
-    return website(), SECTIONS
+    return website(), tuple((pattern, page(section)) for pattern, section in SECTIONS)
 
 
 def help_button(layout, section: str) -> None:

@@ -581,20 +581,52 @@ def test_every_operator_and_its_settings_are_in_the_manual(ff):
 
 
 def _manual_target(address: str) -> str | None:
-    """Why a manual address does not open an existing page and section."""
+    """Why a manual address does not open an existing page and section of
+    the installed extension's own manual (the HTML it ships), and of the
+    Markdown page that HTML is built from."""
+    from urllib.parse import urlsplit
+    from urllib.request import url2pathname
+    installed_manual = Path(installed().__file__).parent / "manual"
+    parts = urlsplit(address)
+    if parts.scheme != "file":
+        return f"{address} is not a file of the installed manual"
+    file = Path(url2pathname(parts.path))
+    if not file.is_relative_to(installed_manual):
+        return f"{file} is not in the installed manual ({installed_manual})"
+    if not file.is_file():
+        return f"no file {file}"
+    if parts.fragment and f'id="{parts.fragment}"' not in file.read_text():
+        return f"no section #{parts.fragment} in {file.name}"
+    return resolve(MANUAL / "index.md", file.with_suffix(".md").name + (f"#{parts.fragment}" if parts.fragment else ""))
+
+
+def test_the_manual_opens_from_the_installed_extension(ff):
+    """No placeholder site: the manual's address is the installed copy's
+    HTML, and every entry of the manual map opens a file and section there."""
     from bl_ext.user_default.fixed_function.addon import manual
-    if not address.startswith(manual.website()):
-        return f"{address} is not under {manual.website()}"
-    return resolve(MANUAL / "index.md", address[len(manual.website()):])
+    assert "website" not in tomllib.loads((ROOT / "blender_manifest.toml").read_text())
+    assert manual.website() == (Path(ff.__file__).parent / "manual").as_uri() + "/"
+    assert (Path(ff.__file__).parent / "manual" / "index.html").is_file()
+    prefix, entries = manual.manual_map()
+    assert entries and prefix == manual.website()
+    for pattern, page in entries:
+        assert _manual_target(prefix + page) is None, (pattern, _manual_target(prefix + page))
+    assert _manual_target(manual.url(manual.NAVIGATION)) is None  # the preferences' link
+
+
+def test_the_manual_address_check_can_fail(ff):
+    from bl_ext.user_default.fixed_function.addon import manual
+    assert "not a file" in _manual_target("https://fixed-function.invalid/docs/manual/settings.html")
+    assert "no file" in _manual_target(manual.url("nothing.md"))
+    assert "no section" in _manual_target(manual.url("settings.md#nothing"))
+    assert "not in the installed manual" in _manual_target((ROOT / "manual" / "index.html").as_uri())
 
 
 def test_right_click_online_manual_opens_each_settings_section(ff):
     """Through Blender's own lookup (wm.doc_view_manual): every setting and
     operator of the add-on opens an existing page and section."""
     from bl_operators.wm import WM_OT_doc_view_manual, _wm_doc_get_id
-    from bl_ext.user_default.fixed_function.addon import manual, properties
-    manifest = tomllib.loads((ROOT / "blender_manifest.toml").read_text())
-    assert manual.website() == manifest["website"].rstrip("/") + "/"
+    from bl_ext.user_default.fixed_function.addon import properties
     ids = [f"{cls.__name__}.{p.identifier}" for cls in properties.classes for p in _own_properties(cls)]
     ids += [_idname(op) for op in _operators()]
     for doc_id in ids:
