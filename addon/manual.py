@@ -43,7 +43,7 @@ SECTIONS = (
 )
 
 
-def website() -> str:
+def address() -> str:
     """The installed manual's address, ending in '/'."""
     return HTML.as_uri() + "/"
 
@@ -56,11 +56,11 @@ def page(section: str) -> str:
 
 
 def url(section: str) -> str:
-    return website() + page(section)
+    return address() + page(section)
 
 
 def manual_map() -> tuple[str, tuple[tuple[str, str], ...]]:
-    return website(), tuple((pattern, page(section)) for pattern, section in SECTIONS)
+    return address(), tuple((pattern, page(section)) for pattern, section in SECTIONS)
 
 
 def help_button(layout, section: str) -> None:

@@ -605,10 +605,10 @@ def test_the_manual_opens_from_the_installed_extension(ff):
     HTML, and every entry of the manual map opens a file and section there."""
     from bl_ext.user_default.fixed_function.addon import manual
     assert "website" not in tomllib.loads((ROOT / "blender_manifest.toml").read_text())
-    assert manual.website() == (Path(ff.__file__).parent / "manual").as_uri() + "/"
+    assert manual.address() == (Path(ff.__file__).parent / "manual").as_uri() + "/"
     assert (Path(ff.__file__).parent / "manual" / "index.html").is_file()
     prefix, entries = manual.manual_map()
-    assert entries and prefix == manual.website()
+    assert entries and prefix == manual.address()
     for pattern, page in entries:
         assert _manual_target(prefix + page) is None, (pattern, _manual_target(prefix + page))
     assert _manual_target(manual.url(manual.NAVIGATION)) is None  # the preferences' link
