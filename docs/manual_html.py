@@ -53,7 +53,10 @@ def _outside(match: re.Match, page_dir: Path) -> str:
     file = (page_dir / path).resolve()
     if file.is_relative_to(MANUAL):
         return match.group(0)
-    return f"{match.group('text')} (`{file.relative_to(ROOT).as_posix()}` in the source)"
+    source = file.relative_to(ROOT).as_posix()
+    if match.group("text").strip("`") in (path, source):  # the text is the path already
+        return f"`{source}` (in the source)"
+    return f"{match.group('text')} (`{source}` in the source)"
 
 
 def on_config(config):
