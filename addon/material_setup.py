@@ -183,9 +183,9 @@ def principled_conversion(material: bpy.types.Material) -> Conversion | None:
     conversion = Conversion(presets.from_principled(_rgb(base.value), specular, roughness))
     alpha_source, alpha_value, cutoff = principled_alpha(alpha)
     if base.link is not None:
-        conversion.texture[S.TEXTURE_COLOR] = (base.link.from_node, base.link.from_socket.identifier)
-        white = presets.from_principled((1.0, 1.0, 1.0), specular, roughness)
-        conversion.params = replace(white, texture_mode="MODULATE")
+        node, socket, factor = _tinted(*_source(base.link))
+        conversion.texture[S.TEXTURE_COLOR] = (node, socket.identifier)
+        conversion.params = replace(presets.from_principled(factor, specular, roughness), texture_mode="MODULATE")
     if alpha_source is not None:  # the texture's alpha; with Modulate and white Texture Color where no colour is linked
         conversion.texture[S.TEXTURE_ALPHA] = (alpha_source[0], alpha_source[1].identifier)
         conversion.params = replace(conversion.params, texture_mode="MODULATE")
@@ -250,6 +250,31 @@ def principled_alpha(alpha: _Input) -> tuple[tuple[bpy.types.Node, bpy.types.Nod
         factor = min(max(float(node.inputs[1].default_value), 0.0), 1.0)
         node, socket = scaled
     return (node, socket), factor, cutoff
+
+
+def _tinted(node: bpy.types.Node, socket: bpy.types.NodeSocket) -> tuple[bpy.types.Node, bpy.types.NodeSocket,
+                                                                           tuple[float, float, float]]:
+    """What feeds Base Color as GL's texture and material colour: an Image
+    Texture's Color times a constant colour in a Mix node (Multiply, factor
+    1, unclamped: Blender's glTF importer's base colour factor) is that
+    texture, modulating the colour as the material's; anything else is
+    the texture itself, over white."""
+    white = (1.0, 1.0, 1.0)
+    if node.bl_idname != "ShaderNodeMix" or node.data_type != "RGBA" or node.blend_type != "MULTIPLY" \
+            or node.clamp_result:
+        return node, socket, white
+    by_id = {i.identifier: i for i in node.inputs}
+    factor, first, second = (by_id[name] for name in ("Factor_Float", "A_Color", "B_Color"))
+    if factor.is_linked or float(factor.default_value) != 1.0 or first.is_linked == second.is_linked:
+        return node, socket, white
+    image, constant = (first, second) if first.is_linked else (second, first)
+    source, output = _source(image.links[0])
+    if source.bl_idname != "ShaderNodeTexImage" or output.identifier != "Color":
+        return node, socket, white
+    colour = tuple(float(c) for c in constant.default_value[:3])
+    if not all(math.isfinite(c) for c in colour):
+        return node, socket, white
+    return source, output, colour
 
 
 def _math_input(node: bpy.types.Node, operation: str, index: int, constant: tuple[int, float] | None = None):

@@ -314,3 +314,50 @@ def test_convert_principled_brings_over_gltfs_alpha_blend(scene, tmp_path):
     err = np.abs(image[..., :3] - ref).max(axis=-1)
     print(f"glTF BLEND: max {err[interior].max():.2e} over {int(interior.sum())} px")
     assert err[interior].max() <= TOLERANCE and interior.sum() > 1000
+
+
+def test_convert_principled_folds_gltfs_base_colour_factor_into_the_material(scene, tmp_path):
+    """A base colour factor other than white with a texture: Blender's glTF
+    importer multiplies them in a Mix node before Base Color.  From
+    Principled BSDF gives the factor as the material's colours (GL's
+    glMaterial with the texture modulating it) and links the Image Texture
+    itself, which the render engine and the oracle sample (through the Mix
+    the engine drew it untextured): Cycles against the oracle's composite."""
+    import json
+    from bl_ext.user_default.fixed_function.addon.engine import textures
+    from devtools import compare, engine_check, oracle_adapter
+    path = gltf_mask_plane(tmp_path, factor=(1.0, 0.4, 0.2, 0.8))
+    gltf = json.loads(path.read_text())
+    gltf["materials"][0]["alphaMode"] = "BLEND"
+    del gltf["materials"][0]["alphaCutoff"]
+    path.write_text(json.dumps(gltf))
+    assert bpy.ops.import_scene.gltf(filepath=str(path)) == {"FINISHED"}
+    leaf = bpy.data.objects["Leaf"]
+    material = leaf.active_material
+    assert any(n.bl_idname == "ShaderNodeMix" for n in material.node_tree.nodes)  # the importer's factor
+    leaf.location = (0.0, 0.0, 0.5)
+    scenes.add_camera(scene, location=(0.0, 0.0, 6.0), target=(0.0, 0.0, 0.0), lens=50)
+    scenes.add_plane(scene, scenes.ff_material("Back", diffuse=(0.1, 0.7, 0.2)), size=4.0, name="Back")
+    scenes.add_light(scene, "SUN", location=(1.0, -1.0, 4.0), name="Sun")
+    harness.configure_exact_render(scene, 48, 48)
+    with bpy.context.temp_override(material=material, scene=scene):
+        assert bpy.ops.fixed_function.apply_preset(preset="CONVERT_PRINCIPLED") == {"FINISHED"}
+    ff = material.fixed_function
+    assert (ff.blend, ff.texture_mode, round(ff.alpha, 6)) == ("ALPHA", "MODULATE", 0.8)
+    assert np.allclose(ff.diffuse, (1.0, 0.4, 0.2)) and np.allclose(ff.ambient, (0.25, 0.1, 0.05))
+    bpy.ops.fixed_function.sync()
+    source, why = textures.texture_source(material)
+    assert why is None and source is not None and source.image.name.startswith("ramp")
+    passes, _seconds = harness.render_passes(scene, tmp_path / "cycles.exr")
+    image = harness.combined(passes)
+    reference = oracle_adapter.oracle_scene(scene)
+    camera = reference.camera
+    import oracle
+    colour, hit, ambiguous = oracle.composite(reference.mesh, camera, np.array([[0.5, 0.5]]), reference.materials,
+                                              reference.lights_per_material, reference.scene,
+                                              lambda s: engine_check.texture_input(reference, s))
+    ref = colour.reshape(camera.height, camera.width, 3)
+    interior = compare.interior_mask(hit.reshape(camera.height, camera.width)) & \
+        ~ambiguous.reshape(camera.height, camera.width)
+    err = np.abs(image[..., :3] - ref).max(axis=-1)
+    assert err[interior].max() <= TOLERANCE and interior.sum() > 1000, err[interior].max()
