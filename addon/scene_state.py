@@ -26,8 +26,8 @@ import bpy
 from mathutils import Matrix, Vector
 
 from ..core import culling
+from ..core.identity import LightSource
 from ..core.lighting import MATERIAL_CHANNELS, LightParams, MaterialParams, SceneParams, finite
-from ..nodes.light_instances import LightSource
 from ..nodes.vertex_lighting import is_generated_group
 
 KINDS = {"SUN": "DIRECTIONAL", "POINT": "POINT", "AREA": "POINT", "SPOT": "SPOT"}

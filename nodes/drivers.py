@@ -87,7 +87,7 @@ def material_numbers(key: MaterialKey, material: MaterialParams, lights: Sequenc
                      scene: SceneParams, blender_material: bpy.types.Material, sources: dict) -> Values:
     """The plan's numbers for ``key`` (``core.plan.numbers``), each one whose
     source is animated a :class:`Driven` (which needs the Blender material
-    and the lights' ``sources``: ``nodes.light_instances.LightSource``)."""
+    and the lights' ``sources``: ``core.identity.LightSource``)."""
     values: Values = dict(numbers(key, material, lights, scene))
     by_name = {light.name: light for light in lights}
     mat_animated = set(material.animated)

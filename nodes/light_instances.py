@@ -24,10 +24,9 @@ else and a thousand mostly culled lights cost little.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import bpy
 
+from ..core.identity import LightSource
 from ..core.lighting import LightKey
 from .drivers import keyless_driver
 from .graph import Graph, holds, new_group
@@ -47,24 +46,6 @@ GATES_PROP = "_ff_gates"  # on view layers: {uid: 1.0 where the light renders, 0
 #: front and held on its 255-float stack until the chain reaches it: past
 #: ~60 lights in one material the shader is "too big" and renders black.
 SEQUENTIAL_AFTER = 32
-
-
-@dataclass(frozen=True)
-class LightSource:
-    """Where a light comes from: its object; for a light reached through an
-    instance, which one (``instance``), and either the collection
-    instancers placing it (``chain``, outermost first) or its world matrix
-    (``matrix``, for instances only evaluation makes).  ``toggles``: its
-    hide_render is animated."""
-
-    obj: bpy.types.Object
-    instance: str = ""
-    matrix: tuple | None = None  # row-major 4x4
-    chain: tuple = ()
-    toggles: bool = False
-
-    def renders_now(self) -> bool:
-        return not (self.toggles and self.obj.hide_render)
 
 
 def light_tag(source: LightSource, key: LightKey, sequential: bool, gated: bool) -> str:

@@ -20,13 +20,14 @@ from __future__ import annotations
 
 import bpy
 
+from ..core.identity import LightSource
 from ..core.lighting import COLOR_MATERIAL, MaterialKey
 from ..core.plan import COLOR, Program, chains, material_program, reads_current_alpha, reads_texture_alpha
 from ..core.sockets import S
 from . import drivers, osl
 from .emit import emit_outputs, socket_default
 from .graph import Graph, Number
-from .light_instances import SEQUENTIAL_AFTER, LightSource, ensure_light_instance, light_tag
+from .light_instances import SEQUENTIAL_AFTER, ensure_light_instance, light_tag
 from . import outputs
 from .tags import BUILDING, GENERATED, SLOT, TAG, Groups, generated_nodes, is_generated, tag_of
 from .texture import add_texture_node, relink, remember_links, texture_node

@@ -48,13 +48,13 @@ from typing import Any, Sequence
 
 import bpy
 
+from ..core.identity import LightSource
 from ..core.lighting import LightKey, LightParams, MaterialKey, MaterialParams, SceneParams, separate_specular
 from ..core.plan import SIDES, VERTEX, VERTEX_SPECULAR, light_program, material_program
 from ..core.sockets import S
 from . import drivers
 from .emit import SOCKET_TYPES, emit_outputs, interface
 from .graph import Graph, Number
-from .light_instances import LightSource
 from .tags import NODES, SLOT, TAG, VERSION_PROP, Groups, tag_of
 from .vertex_material import BACK, BACK_SPECULAR, FRONT, FRONT_SPECULAR
 

@@ -24,9 +24,9 @@ from dataclasses import dataclass, field, replace
 import bpy
 import numpy as np
 
+from ...core.identity import LightSource
 from ...core.lighting import LightParams, MaterialKey, MaterialParams, SceneParams, material_key, separate_specular
 from ...core.raster import DrawKey, fitting_lights
-from ...nodes.light_instances import LightSource
 from .. import scene_state
 from .meshes import StreamSpec, geometry_key
 from .textures import TextureSource, texture_source
