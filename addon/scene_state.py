@@ -26,7 +26,7 @@ import bpy
 from mathutils import Matrix, Vector
 
 from ..core import culling
-from ..core.identity import LightSource
+from ..core.identity import LightId, LightSource
 from ..core.lighting import MATERIAL_CHANNELS, LightParams, MaterialParams, SceneParams, finite
 from ..nodes.vertex_lighting import is_generated_group
 
@@ -198,7 +198,20 @@ def material_params(material: bpy.types.Material) -> MaterialParams:
                               "fixed_function.alpha", "fixed_function.alpha_reference")))
 
 
-def light_params(source: LightSource, name: str) -> LightParams:
+def light_id(obj: bpy.types.Object, via: Sequence[bpy.types.Object] = (), instance: Sequence[int] = ()) -> LightId:
+    """The one identity of a light (``obj``, an original object) wherever it
+    is read, the sync's walk or the render engine's depsgraph: reached
+    through the instancers ``via`` (a collection instance's, outermost
+    first, or the object evaluation instances it from), with ``instance``
+    its persistent id where only evaluation makes it."""
+    where = " / ".join(o.name_full for o in via)
+    if instance:
+        where += f" #{','.join(str(i) for i in instance)}"
+    return LightId(obj.as_pointer(), tuple(o.as_pointer() for o in via), tuple(instance), obj.name_full,
+                   where.strip())
+
+
+def light_params(source: LightSource, name: LightId) -> LightParams:
     light = source.obj.data
     ff = light.fixed_function
     colour = tuple(light.color)
@@ -274,7 +287,7 @@ class RenderContext:
 
     scene: bpy.types.Scene
     layer: bpy.types.ViewLayer
-    lights: dict[str, LightSource] = field(default_factory=dict)  # by identity, sorted at the end
+    lights: dict[LightId, LightSource] = field(default_factory=dict)  # sorted at the end
     users: dict[bpy.types.Material, list[Use]] = field(default_factory=dict)
     problems: list[str] = field(default_factory=list)
     visible: set[int] = field(default_factory=set)  # pointers of objects rendering in their own right
@@ -367,12 +380,8 @@ class _Walker:
             self.context.problems.append(f"Light {obj.name!r} has a non-finite transform: left out")
             return
         self.context.problems.extend(light_limits(obj))
-        if not chain:
-            self.context.lights[obj.name_full] = LightSource(obj, toggles=toggles)
-            return
-        instance = " / ".join(o.name_full for o in chain)
-        self.context.lights[f"{obj.name_full} @ {instance}"] = LightSource(obj, instance, chain=chain,
-                                                                           toggles=toggles)
+        identity = light_id(obj, chain)
+        self.context.lights[identity] = LightSource(obj, identity.where, chain=chain, toggles=toggles)
 
 
 @contextlib.contextmanager
@@ -427,8 +436,8 @@ def _evaluated_instances(context: RenderContext) -> None:
         if obj.type == "LIGHT":
             matrix = tuple(tuple(row) for row in inst.matrix_world)
             if _finite_matrix(matrix):
-                instance = f"{parent.name_full} #{','.join(str(i) for i in inst.persistent_id)}"
-                context.lights[f"{original.name_full} @ {instance}"] = LightSource(original, instance, matrix)
+                identity = light_id(original, (parent,), tuple(inst.persistent_id))
+                context.lights[identity] = LightSource(original, identity.where, matrix)
         elif obj.type in SURFACE_TYPES:
             for slot in obj.material_slots:
                 if slot.material is not None and (slot.material.original, parent) not in known:

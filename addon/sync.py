@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 import bpy
 
+from ..core.identity import LightRef
 from ..core.lighting import SceneParams
 from ..core.plan import chains
 from ..nodes import drivers
@@ -162,7 +163,7 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
             material_tree.restore(material)
             compat.restore_nodes(material)
             report.restored += 1
-    gates: dict[str, tuple[str, bpy.types.NodeTree]] = {}  # uid -> (light, its gated group)
+    gates: dict[str, tuple[LightRef, bpy.types.NodeTree]] = {}  # uid -> (light, its gated group)
     vertex_params: dict[bpy.types.Material, SceneParams] = {}
     for material in sorted(enabled, key=lambda m: m.name_full):
         if not writable(material):

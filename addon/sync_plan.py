@@ -14,6 +14,7 @@ from dataclasses import dataclass, field, replace
 import bpy
 
 from ..core import culling
+from ..core.identity import LightRef
 from ..core.lighting import LightParams, MaterialKey, MaterialParams, SceneParams, material_key, separate_specular
 from ..nodes import material as material_tree
 from ..nodes import osl
@@ -33,13 +34,13 @@ def shade_model(material: bpy.types.Material) -> str:
 
 
 def culled_lights(mparams: MaterialParams, uses: list, lights: list[LightParams],
-                  placed: dict[str, culling.PlacedLight], threshold: float) -> set[str]:
+                  placed: dict[LightRef, culling.PlacedLight], threshold: float) -> set[LightRef]:
     """The lights a material needs in one context: the union, over the
     objects using it, of the lights culling keeps for each."""
     if threshold <= 0.0 or not lights or any(use.sphere is None for use in uses):
         return {light.name for light in lights}
     order = [placed[light.name] for light in lights]
-    kept: set[str] = set()
+    kept: set[LightRef] = set()
     for use in uses:
         centre, radius = use.sphere
         kept.update(light.name for light in culling.kept_lights(mparams, order, centre, radius, threshold))
@@ -70,7 +71,7 @@ class Inputs:
     digest: str = ""
 
     @property
-    def placed(self) -> dict[str, culling.PlacedLight]:
+    def placed(self) -> dict[LightRef, culling.PlacedLight]:
         """Each light placed for culling (none without a threshold)."""
         if self.threshold <= 0.0:
             return {}
@@ -167,7 +168,7 @@ class MaterialPlan:
     #: the lights the tree lights with (per vertex: none, the modifier's)
     lights: list[LightParams]
     #: those of them a view-layer gate multiplies
-    gated: set[str]
+    gated: set[LightRef]
     per_vertex: bool
     #: why the material keeps the node tree where OSL was wanted ("" if not)
     node_tree_only: str
@@ -180,7 +181,7 @@ def plan_material(inputs: Inputs, material: bpy.types.Material, messages: list[s
     mparams = inputs.enabled[material]
     uses_by_context = inputs.users.get(material, [])
     per_vertex = inputs.shade_models[material] != "PIXEL"
-    used: set[str] = set()
+    used: set[LightRef] = set()
     placed = inputs.placed
     for context, uses in uses_by_context if not per_vertex else ():  # (per vertex: the modifier's)
         used |= culled_lights(mparams, uses, [inputs.lights[n] for n in context.lights], placed, inputs.threshold)
@@ -200,7 +201,7 @@ def plan_material(inputs: Inputs, material: bpy.types.Material, messages: list[s
     return MaterialPlan(material, mparams, params, key, lights, gated, per_vertex, reason, use_osl)
 
 
-def osl_reason(scenes: list[bpy.types.Scene], key: MaterialKey, sources: dict, gated: set[str],
+def osl_reason(scenes: list[bpy.types.Scene], key: MaterialKey, sources: dict, gated: set[LightRef],
                per_vertex: bool = False) -> str:
     """Why a material keeps the node tree where some scene using it renders
     with OSL ("" where it gets the OSL shader, or no scene asks for it):

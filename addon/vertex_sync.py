@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 
 import bpy
 
+from ..core.identity import LightRef
 from ..core.lighting import material_key
 from ..nodes import vertex_lighting
 from ..nodes.tags import Groups
@@ -131,7 +132,7 @@ def sync_objects(objects: dict, enabled: dict, vertex_params: dict, lights: dict
                            "is computed where the object itself stands")
                 if message not in report.messages:
                     report.messages.append(message)
-            used: set[str] = set()
+            used: set[LightRef] = set()
             for context, use in context_uses:
                 if id(context) not in by_context:
                     by_context[id(context)] = [lights[n] for n in context.lights]

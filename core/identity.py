@@ -1,15 +1,53 @@
 """Which light, and where it comes from: the value types the node builders
 (``nodes/``), the sync and the render engine (``addon/``) share.
 
-They hold Blender objects but import no Blender module, so every layer
-reads them from here without climbing (the engine imports nothing from the
-node builders).
+They hold Blender objects (or their pointers) but import no Blender module,
+so every layer reads them from here without climbing (the engine imports
+nothing from the node builders).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
+
+
+@dataclass(frozen=True, repr=False)
+class LightId:
+    """Which light: its object's pointer and, for a light reached through
+    instances, the instancers' pointers (outermost first) and, for one that
+    only evaluation makes, its persistent id in the depsgraph.  Equal
+    exactly where those are: names are for people (any name works, two
+    instancers called "A / B" and "A" then "B" differ).  ``name`` is the
+    light's, ``where`` the instance's ("" for the light itself).  Lights
+    sort by their label, which survives save and reload (pointers do not),
+    and shows as it (in reports, and in the digests stored in a file)."""
+
+    obj: int
+    via: tuple[int, ...] = ()
+    instance: tuple[int, ...] = ()
+    name: str = field(default="", compare=False)
+    where: str = field(default="", compare=False)
+
+    @property
+    def label(self) -> str:
+        """The light's name, and the instance's where it is one ("Light @ Empty")."""
+        return f"{self.name} @ {self.where}" if self.where else self.name
+
+    def __lt__(self, other: LightId) -> bool:
+        return (self.label, self.obj, self.via, self.instance) < (other.label, other.obj, other.via, other.instance)
+
+    def __str__(self) -> str:
+        return self.label
+
+    def __repr__(self) -> str:
+        return repr(self.label)
+
+
+#: What a light is known by in the lighting (``LightParams.name``): its
+#: ``LightId`` where a Blender scene is read, a plain name where none is
+#: (the bpy-free tests, random GL cases).
+LightRef = LightId | str
 
 
 @dataclass(frozen=True)

@@ -17,6 +17,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from .identity import LightRef
+
 RGB = tuple[float, float, float]
 
 #: What can change over a frame range, per light and per material: a term
@@ -103,9 +105,10 @@ class LightParams:
     """One GL light.  Colours are already the Blender light colour times the
     fixed-function term colour.  ``matrix`` is the light's 4x4 matrix (row
     major) in the frame named by ``space``.  ``name`` is the light's
-    identity, unique in a scene (instances of one light differ)."""
+    identity, unique in a scene (instances of one light differ): a
+    ``LightId`` read from Blender, a plain name in the bpy-free cases."""
 
-    name: str
+    name: LightRef
     kind: str = "POINT"
     space: str = "WORLD"
     ambient: RGB = (0.0, 0.0, 0.0)
@@ -194,7 +197,7 @@ class LightKey:
     specular model, "" without specular.  :attr:`signature` drops the
     light's identity and space: what a shared lighting group depends on."""
 
-    name: str
+    name: LightRef
     kind: str
     space: str
     attenuation: bool

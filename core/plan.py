@@ -44,6 +44,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from .identity import LightRef
 from .lighting import (ALPHA_BLENDS, ATTENUATION_FLOOR, COLOR_MATERIAL, LightKey, LightParams, MaterialKey,
                        MaterialParams, SceneParams, base_colour, finite, fog_scale, light_frame, light_products)
 from .sockets import S
@@ -458,7 +459,7 @@ class LightCall:
     out: str
 
     @property
-    def light(self) -> str:
+    def light(self) -> LightRef:
         return self.key.name
 
 

@@ -49,9 +49,13 @@ SEQUENTIAL_AFTER = 32
 
 
 def light_tag(source: LightSource, key: LightKey, sequential: bool, gated: bool) -> str:
+    """What the light's group is, with the owner (the light) its identity:
+    the instancers by their full names, one each (a display form such as
+    "A / B" could be one instancer or two), stable across save and reload."""
     flags = ("Seq" if sequential else "") + ("Gate" if gated else "") + ("Vis" if source.toggles else "")
     placed = "Placed" if source.matrix is not None else ""
-    return f"light:{key.code}|{key.space}|{flags}|{placed}|{source.instance}"
+    where = repr(tuple(o.name_full for o in source.chain)) if source.chain else source.instance
+    return f"light:{key.code}|{key.space}|{flags}|{placed}|{where}"
 
 
 def ensure_light_instance(source: LightSource, key: LightKey, groups: Groups, sequential: bool = False,

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import bpy
 
-from ..core.identity import LightSource
+from ..core.identity import LightRef, LightSource
 from ..core.lighting import COLOR_MATERIAL, MaterialKey
 from ..core.plan import COLOR, Program, chains, material_program, reads_current_alpha, reads_texture_alpha
 from ..core.sockets import S
@@ -63,7 +63,7 @@ def light_node_count(material: bpy.types.Material) -> int:
     return len(light_nodes(material))
 
 
-def build(material: bpy.types.Material, key: MaterialKey, sources: dict[str, LightSource], gated: set[str],
+def build(material: bpy.types.Material, key: MaterialKey, sources: dict[LightRef, LightSource], gated: set[LightRef],
           groups: Groups, emit=None, use_osl: bool = False, values: drivers.Values | None = None,
           digest: str | None = None) -> int:
     """Replace the generated part of ``material``'s tree by one for ``key``;
@@ -113,8 +113,8 @@ def build(material: bpy.types.Material, key: MaterialKey, sources: dict[str, Lig
     return written
 
 
-def build_digest(material: bpy.types.Material, key: MaterialKey, sources: dict[str, LightSource],
-                 gated: set[str], use_osl: bool = False) -> str:
+def build_digest(material: bpy.types.Material, key: MaterialKey, sources: dict[LightRef, LightSource],
+                 gated: set[LightRef], use_osl: bool = False) -> str:
     """What a tree was built for: the key, the lights' groups (gated,
     placed, toggled...), and which engines the artist's own outputs contest
     (they decide which generated outputs exist)."""
@@ -147,7 +147,7 @@ def intact(material: bpy.types.Material, groups: Groups) -> bool:
 COLOUR_SLOT = "Colour"
 
 
-def _emit(g: Graph, key: MaterialKey, sources: dict[str, LightSource], gated: set[str], groups: Groups,
+def _emit(g: Graph, key: MaterialKey, sources: dict[LightRef, LightSource], gated: set[LightRef], groups: Groups,
           use_osl: bool = False) -> None:
     """The material's program (``core.plan.material_program``) in nodes:
     the geometry, camera and current colour as its surface inputs, each

@@ -248,7 +248,7 @@ def test_excluded_hidden_and_instanced_as_the_node_path_has_them(scene, tmp_path
     errors = engine_check.oracle_errors(scene, image, passes)
     assert errors["interior"] > 1500 and errors["max"] <= PIXEL_BOUND
     from bl_ext.user_default.fixed_function.addon import scene_state
-    drawn = {name.split(" @ ")[0] for name in scene_state.gather(scene, scene.view_layers[0]).lights}
+    drawn = {light.name for light in scene_state.gather(scene, scene.view_layers[0]).lights}
     assert drawn == {"Sun Light", "Instanced lamp"}
 
 

@@ -448,6 +448,29 @@ def test_lights_and_materials_through_instances_and_geometry_nodes(compare):
     assert lit.max() > 0.2
 
 
+def test_lights_through_instancers_whose_names_read_alike_are_two_lights(compare):
+    """Identity by pointer: a lamp instanced by "A / B", and the same lamp
+    instanced by "B" inside a collection that "A" instances, are two
+    lights, though both read "Lamp @ A / B"."""
+    scene = startup(40)
+    bpy.data.objects.remove(bpy.data.objects["Light"])
+    lamps = bpy.data.collections.new("Lamps")
+    lamp = bpy.data.objects.new("Lamp", bpy.data.lights.new("Lamp", "POINT"))
+    lamp.data.color, lamp.location = (0.6, 0.4, 0.2), (0.0, -3.0, 3.0)
+    lamps.objects.link(lamp)
+    inner = bpy.data.collections.new("Inner")
+    for name, collection, owner, x in (("A / B", lamps, scene.collection, -2.0), ("B", lamps, inner, 2.0),
+                                       ("A", inner, scene.collection, 0.0)):
+        empty = bpy.data.objects.new(name, None)
+        empty.instance_type, empty.instance_collection = "COLLECTION", collection
+        empty.location = (x, 0.0, 0.0)
+        owner.objects.link(empty)
+    bpy.data.materials["Material"].fixed_function.enabled = True
+    result = compare(scene, raycast=False)
+    assert result["covered"] > 100 and result["aov_max"] <= 1e-4
+    assert _light_count(bpy.data.materials["Material"]) == 2
+
+
 def _instanced_on_two_points(tree, obj):
     """Nodes in a Geometry Nodes ``tree`` instancing ``obj`` on two points;
     their output socket."""

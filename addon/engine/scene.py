@@ -24,7 +24,7 @@ from dataclasses import dataclass, field, replace
 import bpy
 import numpy as np
 
-from ...core.identity import LightSource
+from ...core.identity import LightId, LightSource
 from ...core.lighting import LightParams, MaterialKey, MaterialParams, SceneParams, material_key, separate_specular
 from ...core.raster import DrawKey, fitting_lights
 from .. import scene_state
@@ -97,7 +97,7 @@ def read_frame(depsgraph: bpy.types.Depsgraph, geometry_changed: set | None, cha
     scene = depsgraph.scene
     params = scene_state.scene_params(scene)
     problems: list[str] = []
-    receivers: dict[str, Receivers] = {}
+    receivers: dict[LightId, Receivers] = {}
     lights = _lights(depsgraph, problems, receivers, shown)
     world = scene.world
     background = (0.0, 0.0, 0.0, 0.0) if scene.render.film_transparent else \
@@ -242,17 +242,17 @@ class Receivers:
         return state == "INCLUDE" if self.includes else state != "EXCLUDE"
 
 
-def _lit(lights: list[LightParams], receivers: dict[str, "Receivers"], obj: bpy.types.Object) -> list[LightParams]:
+def _lit(lights: list[LightParams], receivers: dict[LightId, "Receivers"], obj: bpy.types.Object) -> list[LightParams]:
     """The lights that light ``obj`` (an original), after light linking."""
     return [light for light in lights if light.name not in receivers or receivers[light.name].lights(obj)]
 
 
 def _lights(depsgraph: bpy.types.Depsgraph, problems: list[str],
-            receivers: dict[str, Receivers] | None = None, shown=None) -> list[LightParams]:
+            receivers: dict[LightId, Receivers] | None = None, shown=None) -> list[LightParams]:
     """Every light the depsgraph renders, placed by its instance matrix,
     sorted by identity (as ``scene_state.gather`` sorts them); into
     ``receivers``, by light, those with a receiver collection."""
-    found: dict[str, LightParams] = {}
+    found: dict[LightId, LightParams] = {}
     for inst in depsgraph.object_instances:
         obj = inst.object
         if obj.type != "LIGHT" or shown is not None and not shown(inst):
@@ -261,14 +261,15 @@ def _lights(depsgraph: bpy.types.Depsgraph, problems: list[str],
         if not all(math.isfinite(v) for row in matrix for v in row):
             problems.append(f"Light {obj.original.name!r} has a non-finite transform: left out")
             continue
-        name = obj.original.name_full
         linking = getattr(obj.original, "light_linking", None)
         if linking is not None and linking.blocker_collection is not None:
             problems.append(f"Light {obj.original.name!r} has a blocker collection (shadow linking): not drawn, "
                             "the engine casts no shadows")
         if inst.is_instance:
-            parent = inst.parent.original.name_full if inst.parent is not None else ""
-            name = f"{name} @ {parent} #{','.join(str(i) for i in inst.persistent_id)}"
+            via = (inst.parent.original,) if inst.parent is not None else ()
+            name = scene_state.light_id(obj.original, via, tuple(inst.persistent_id))
+        else:
+            name = scene_state.light_id(obj.original)
         if linking is not None and linking.receiver_collection is not None and receivers is not None:
             receivers[name] = Receivers.of(linking.receiver_collection)
         found[name] = scene_state.light_params(LightSource(obj, matrix=matrix), name)
@@ -285,7 +286,7 @@ def _material(frame: Frame, material: bpy.types.Material | None, mesh, lights: l
         colour = tuple(_finite(c, 0.8) for c in (material.diffuse_color[:3] if material is not None else (0.8,) * 3))
         name = f"{DEFAULT}:{colour}"
     if len(lights) < len(frame.lights):  # light linking: this material as lit by fewer lights
-        name += f" | lit by {', '.join(light.name for light in lights)}"
+        name += f" | lit by {', '.join(str(light.name) for light in lights)}"
     if name in frame.materials:
         return frame.materials[name]
     if material is not None and enabled:
