@@ -28,6 +28,8 @@ from mathutils import Matrix, Vector
 from ..core import culling
 from ..core.identity import LightId, LightSource
 from ..core.lighting import MATERIAL_CHANNELS, LightParams, MaterialParams, SceneParams, finite
+from ..core.sockets import S
+from ..nodes.texture import records, texture_node
 from ..nodes.vertex_lighting import is_generated_group
 
 KINDS = {"SUN": "DIRECTIONAL", "POINT": "POINT", "AREA": "POINT", "SPOT": "SPOT"}
@@ -242,6 +244,42 @@ def world_matrix(source: LightSource) -> Matrix:
     for instancer in reversed(source.chain):
         world = instancer.matrix_world @ Matrix.Translation(-instancer.instance_collection.instance_offset) @ world
     return world
+
+
+def texture_feeds(material: bpy.types.Material) -> dict[str, tuple[bpy.types.Node, str]]:
+    """What the material's texture environment reads: texture input -> (the
+    artist's node, its output identifier), the generated Texture node's live
+    links, else what the sync remembered on the artist's nodes (where no
+    sync has built the node)."""
+    tree = material.node_tree
+    if tree is None:
+        return {}
+    generated = texture_node(tree)
+    if generated is not None and any(name in generated.inputs for name in (S.TEXTURE_COLOR, S.TEXTURE_ALPHA)):
+        found = {}
+        for name in (S.TEXTURE_COLOR, S.TEXTURE_ALPHA):
+            socket = generated.inputs.get(name)
+            link = next((l for l in socket.links if not l.is_muted), None) if socket is not None else None
+            if link is not None:
+                found[name] = through_reroutes(link)
+        return found
+    found = {}
+    for node in sorted(tree.nodes, key=lambda n: n.name):
+        for name, record in records(node, material).items():
+            if not record.get("muted", 0) and name not in found:
+                found[name] = (node, record.get("output"))
+    return found
+
+
+def through_reroutes(link: bpy.types.NodeLink) -> tuple[bpy.types.Node, str]:
+    """The node and output identifier a link comes from, past reroutes."""
+    node, socket = link.from_node, link.from_socket
+    for _ in range(64):
+        if node.bl_idname != "NodeReroute" or not node.inputs[0].links:
+            break
+        upstream = node.inputs[0].links[0]
+        node, socket = upstream.from_node, upstream.from_socket
+    return node, socket.identifier
 
 
 def _scaled(colour: Sequence[float], term: Sequence[float], default: float,

@@ -74,7 +74,7 @@ def texture_node(tree: bpy.types.NodeTree) -> bpy.types.Node | None:
     return next((n for n in tree.nodes if n.get(TAG) == GENERATED and n.get(SLOT) == SLOT_NAME), None)
 
 
-def _records(node: bpy.types.Node, material: bpy.types.Material) -> dict:
+def records(node: bpy.types.Node, material: bpy.types.Material) -> dict:
     """The texture inputs ``node`` feeds in ``material``, by input name:
     {"output": identifier, "muted": 0 or 1}.  A record made for another
     material (the node copied there) is not this one's."""
@@ -100,7 +100,7 @@ def remember_links(material: bpy.types.Material) -> None:
                 feeds.setdefault(link.from_node, {"material": material})[name] = {
                     "output": link.from_socket.identifier, "muted": int(link.is_muted)}
     for node in tree.nodes:
-        if node not in feeds and _records(node, material):
+        if node not in feeds and records(node, material):
             del node[FEEDS]
     for node, wanted in feeds.items():
         current = node.get(FEEDS)
@@ -114,11 +114,11 @@ def remember(material: bpy.types.Material, feeds: dict[str, tuple[bpy.types.Node
     before, and link it where the Texture node exists."""
     tree = material.node_tree
     for node in tree.nodes:
-        if _records(node, material):
+        if records(node, material):
             del node[FEEDS]
     for name, (node, identifier) in feeds.items():
-        records = _records(node, material)
-        node[FEEDS] = {"material": material, **records, name: {"output": identifier, "muted": 0}}
+        kept = records(node, material)
+        node[FEEDS] = {"material": material, **kept, name: {"output": identifier, "muted": 0}}
     texture = texture_node(tree)
     if texture is not None and all(name in texture.inputs for name in INPUTS):
         for name in INPUTS:
@@ -132,7 +132,7 @@ def relink(material: bpy.types.Material, texture: bpy.types.Node) -> None:
     where they were (the first node by name, should two claim an input)."""
     tree = material.node_tree
     for node in sorted(tree.nodes, key=lambda n: n.name):
-        for name, record in _records(node, material).items():
+        for name, record in records(node, material).items():
             output = next((o for o in node.outputs if o.identifier == record.get("output")), None)
             if output is not None and name in texture.inputs and not texture.inputs[name].is_linked:
                 link = tree.links.new(output, texture.inputs[name])

@@ -77,6 +77,16 @@ def test_the_oracle_stands_apart_from_the_add_on():
             assert not {m for m in modules if m.split(".")[0] in ("oracle", "devtools", "tests", "bench")}, path
 
 
+def test_the_render_engine_imports_no_node_builder():
+    """The render engine draws with no node tree: it reads the lighting from
+    ``core/`` and Blender's data through ``addon/``, never from the node
+    builders (``nodes/``), inside functions too."""
+    for path in SOURCES:
+        if path.relative_to(ROOT).parts[:2] == ("addon", "engine"):
+            modules = {module for module, _names, _line in _imports(path)}
+            assert not {m for m in modules if m.split(".")[0] == "nodes"}, (path, modules)
+
+
 def test_no_import_circles():
     known = {_module_name(p) for p in SOURCES}
     def folder(p: Path) -> str:

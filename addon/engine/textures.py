@@ -30,8 +30,7 @@ import numpy as np
 from ...core.plan import TEXTURE_ALPHA_MODES, texture_program
 from ...core.raster import TextureKey
 from ...core.sockets import S
-from ...nodes.tags import TAG
-from ...nodes.texture import FEEDS, texture_node
+from ..scene_state import texture_feeds, through_reroutes
 
 INTERPOLATION = {"Closest": "CLOSEST", "Linear": "LINEAR", "Cubic": "CUBIC", "Smart": "CUBIC"}
 MISSING = (1.0, 0.0, 1.0, 1.0)
@@ -54,7 +53,7 @@ def texture_source(material: bpy.types.Material) -> tuple[TextureSource | None, 
     """What ``material`` (an original) textures with, or None and why not
     (None and None: nothing is linked, the texture's default applies
     silently, as in the node path)."""
-    feeds = _feeds(material)
+    feeds = texture_feeds(material)
     colour, alpha = feeds.get(S.TEXTURE_COLOR), feeds.get(S.TEXTURE_ALPHA)
     if colour is None and alpha is None:
         return None, None
@@ -82,48 +81,11 @@ def texture_source(material: bpy.types.Material) -> tuple[TextureSource | None, 
     return TextureSource(node.image, key, coordinates), None
 
 
-def _feeds(material: bpy.types.Material) -> dict[str, tuple[bpy.types.Node, str]]:
-    """Texture input -> (the artist's node, its output identifier): the
-    generated node's live links, else the records on the artist's nodes."""
-    tree = material.node_tree
-    if tree is None:
-        return {}
-    generated = texture_node(tree)
-    if generated is not None and any(name in generated.inputs for name in (S.TEXTURE_COLOR, S.TEXTURE_ALPHA)):
-        found = {}
-        for name in (S.TEXTURE_COLOR, S.TEXTURE_ALPHA):
-            socket = generated.inputs.get(name)
-            link = next((l for l in socket.links if not l.is_muted), None) if socket is not None else None
-            if link is not None:
-                found[name] = _through_reroutes(link)
-        return found
-    found = {}
-    for node in sorted(tree.nodes, key=lambda n: n.name):
-        records = node.get(FEEDS)
-        if node.get(TAG) is not None or not hasattr(records, "keys") or records.get("material") != material:
-            continue
-        for name in (S.TEXTURE_COLOR, S.TEXTURE_ALPHA):
-            record = records.get(name)
-            if hasattr(record, "keys") and not record.get("muted", 0) and name not in found:
-                found[name] = (node, record.get("output"))
-    return found
-
-
-def _through_reroutes(link: bpy.types.NodeLink) -> tuple[bpy.types.Node, str]:
-    node, socket = link.from_node, link.from_socket
-    for _ in range(64):
-        if node.bl_idname != "NodeReroute" or not node.inputs[0].links:
-            break
-        upstream = node.inputs[0].links[0]
-        node, socket = upstream.from_node, upstream.from_socket
-    return node, socket.identifier
-
-
 def _coordinates(vector: bpy.types.NodeSocket) -> tuple[tuple | None, str | None]:
     links = [l for l in vector.links if not l.is_muted]
     if not links:
         return ("UV", ""), None
-    node, output = _through_reroutes(links[0])
+    node, output = through_reroutes(links[0])
     if node.bl_idname == "ShaderNodeUVMap" and not node.mute:
         return ("UV", node.uv_map), None
     if node.bl_idname == "ShaderNodeTexCoord" and not node.mute:
