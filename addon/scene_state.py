@@ -301,8 +301,15 @@ def bounding_sphere(obj: bpy.types.Object) -> tuple[tuple[float, float, float], 
     return tuple(centre), radius
 
 
-def _finite_matrix(matrix) -> bool:
-    return all(math.isfinite(x) for row in matrix for x in row)
+def light_placed(obj: bpy.types.Object, matrix, problems: list[str]) -> bool:
+    """Whether the light ``obj`` (an original) adds light where ``matrix``
+    (its world matrix) places it, as the sync's walk, its evaluated
+    instances and the engine's depsgraph all decide it: only with a finite
+    transform; else one line in ``problems``, and it is left out."""
+    if all(math.isfinite(x) for row in matrix for x in row):
+        return True
+    problems.append(f"Light {obj.name!r} has a non-finite transform: left out")
+    return False
 
 
 # --------------------------------------------------------------------------
@@ -414,8 +421,7 @@ class _Walker:
 
     def light(self, obj: bpy.types.Object, world: Matrix, chain: tuple, toggles: bool) -> None:
         """A light, placed by drivers on its matrix and its instancers'."""
-        if not _finite_matrix(world):
-            self.context.problems.append(f"Light {obj.name!r} has a non-finite transform: left out")
+        if not light_placed(obj, world, self.context.problems):
             return
         self.context.problems.extend(light_limits(obj))
         identity = light_id(obj, chain)
@@ -473,7 +479,7 @@ def _evaluated_instances(context: RenderContext) -> None:
         original = obj.original
         if obj.type == "LIGHT":
             matrix = tuple(tuple(row) for row in inst.matrix_world)
-            if _finite_matrix(matrix):
+            if light_placed(original, matrix, context.problems):
                 identity = light_id(original, (parent,), tuple(inst.persistent_id))
                 context.lights[identity] = LightSource(original, identity.where, matrix)
         elif obj.type in SURFACE_TYPES:

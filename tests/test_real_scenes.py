@@ -499,6 +499,21 @@ def _light_scatter(scene, light):
     return modifier
 
 
+def test_a_light_instanced_where_the_transform_is_not_finite_is_left_out_and_said(compare):
+    """A Geometry Nodes instance of a light placed by a NaN transform is left
+    out with the line a light of its own gets, as the engine says it."""
+    scene = startup(40)
+    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
+    _collection(scene, "Sources").objects.link(sun)
+    scene.view_layers[0].layer_collection.children["Sources"].exclude = True  # renders only as an instance
+    _light_scatter(scene, sun).id_data.location = (math.nan, 0.0, 0.0)
+    bpy.data.materials["Material"].fixed_function.enabled = True
+    report = _sync_module().sync_scene(scene)
+    assert "Light 'Sun' has a non-finite transform: left out" in report.messages
+    assert compare(scene, raycast=False)["aov_max"] <= 1e-4
+    assert _light_count(bpy.data.materials["Material"]) == 1  # the startup Light alone
+
+
 def test_geometry_nodes_count_as_rendered_not_as_shown():
     """A modifier shown in renders only instances lights that count; one
     shown in the viewport only does not (the viewport flags are put back)."""

@@ -258,8 +258,7 @@ def _lights(depsgraph: bpy.types.Depsgraph, problems: list[str],
         if obj.type != "LIGHT" or shown is not None and not shown(inst):
             continue
         matrix = tuple(tuple(float(v) for v in row) for row in inst.matrix_world)
-        if not all(math.isfinite(v) for row in matrix for v in row):
-            problems.append(f"Light {obj.original.name!r} has a non-finite transform: left out")
+        if not scene_state.light_placed(obj.original, matrix, problems):
             continue
         linking = getattr(obj.original, "light_linking", None)
         if linking is not None and linking.blocker_collection is not None:
