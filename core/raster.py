@@ -29,7 +29,7 @@ from .lighting import MaterialKey
 from .plan import (FRAGMENT, SHADE, SIDES, VERTEX, VERTEX_SPECULAR, MaterialProgram, material_program,
                    structural_key)
 from .sockets import S
-from .uniforms import MAX_SLOTS, UniformLayout, layout
+from .uniforms import MAX_ROWS, UniformLayout, layout
 
 SHADINGS = ("PIXEL", "SMOOTH", "FLAT")
 INTERPOLATIONS = ("CLOSEST", "LINEAR", "CUBIC")
@@ -127,7 +127,7 @@ class ProgramSource:
 
     @property
     def material_struct(self) -> str:
-        return f"struct FFMaterial {{ vec4 v[{max(self.layout.slots, 1)}]; }};"
+        return f"struct FFMaterial {{ vec4 v[{max(self.layout.rows, 1)}]; }};"
 
 
 class TooManyNumbers(ValueError):
@@ -165,7 +165,7 @@ def fitting_lights(key: MaterialKey, shading: str, separate: bool = False) -> in
 def _fitting(key: MaterialKey, shading: str, separate: bool) -> int:
     def fits(count: int) -> bool:
         trial = DrawKey.of(replace(key, lights=key.lights[:count]), shading, separate)
-        return layout(number_inputs(stages(trial, 2 if key.two_sided else 1))).slots <= MAX_SLOTS
+        return layout(number_inputs(stages(trial, 2 if key.two_sided else 1))).rows <= MAX_ROWS
     if fits(len(key.lights)):
         return len(key.lights)
     low, high = 0, len(key.lights)  # fits(low), not fits(high)
@@ -177,12 +177,12 @@ def _fitting(key: MaterialKey, shading: str, separate: bool) -> int:
 
 def program_source(key: DrawKey) -> ProgramSource:
     """The GLSL of ``key``; :class:`TooManyNumbers` if its numbers exceed
-    one uniform block (``uniforms.MAX_SLOTS``)."""
+    one uniform block (``uniforms.MAX_ROWS``)."""
     sides = 2 if key.material.two_sided else 1
     programs = stages(key, sides)
     block = layout(number_inputs(programs))
-    if block.slots > MAX_SLOTS:
-        raise TooManyNumbers(f"{block.slots} uniform slots, one block holds {MAX_SLOTS}")
+    if block.rows > MAX_ROWS:
+        raise TooManyNumbers(f"{block.rows} uniform rows, one block holds {MAX_ROWS}")
     numbers = {item.name: block.expression(item.name, MATERIAL_BLOCK[1] + ".v") for item in number_inputs(programs)}
     if key.shading == "PIXEL":
         return _per_pixel(key, programs[0], block, numbers)

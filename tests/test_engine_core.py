@@ -60,8 +60,8 @@ def test_programs_are_cached_by_structure_not_by_light(ff):
 def _read(layout, data, name):
     """What the GLSL expression of ``name`` reads from the packed block."""
     match = re.fullmatch(r"b\[(\d+)\]\.([xyzw]+)", layout.expression(name, "b"))
-    slot, lanes = int(match[1]), match[2]
-    return data[slot, ["xyzw".index(c) for c in lanes]]
+    row, lanes = int(match[1]), match[2]
+    return data[row, ["xyzw".index(c) for c in lanes]]
 
 
 @pytest.mark.parametrize("shading", ["PIXEL", "SMOOTH", "FLAT"])
@@ -78,12 +78,12 @@ def test_every_number_has_its_own_place_in_the_block(ff, shading):
     values = {name: float(rng.uniform(1, 2)) if item.type == "float" else tuple(rng.uniform(1, 2, 3))
               for name, item in inputs.items()}
     data = source.layout.pack(values)
-    lanes = [(slot, lane + k) for slot, lane, count in source.layout.places.values() for k in range(count)]
+    lanes = [(row, lane + k) for row, lane, count in source.layout.places.values() for k in range(count)]
     assert len(lanes) == len(set(lanes)), "two inputs share a lane"
     for name, value in values.items():
         assert np.allclose(_read(source.layout, data, name), value, rtol=1e-7), name
     assert np.count_nonzero(data) == sum(1 if inputs[n].type == "float" else 3 for n in values)
-    assert source.layout.slots < 8 * len(lights)  # floats share slots with vectors
+    assert source.layout.rows < 8 * len(lights)  # floats share rows with vectors
 
 
 def test_frames_are_the_lights_places(ff):
@@ -114,7 +114,7 @@ def test_a_program_holds_a_defined_number_of_lights(ff):
     held = raster.fitting_lights(key, "PIXEL")
     assert 64 < held < 400
     source = raster.program_source(raster.DrawKey.of(_with_lights(key, held), "PIXEL"))
-    assert source.layout.slots <= uniforms.MAX_SLOTS
+    assert source.layout.rows <= uniforms.MAX_ROWS
     with pytest.raises(raster.TooManyNumbers):
         raster.program_source(raster.DrawKey.of(_with_lights(key, held + 1), "PIXEL"))
     assert raster.fitting_lights(_with_lights(key, 64), "SMOOTH") == 64
