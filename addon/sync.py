@@ -184,7 +184,7 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
             continue
         sequential = len(plan.key.lights) > SEQUENTIAL_AFTER
         primary, secondary = chains(plan.key)
-        for _slot, lk in primary + secondary:
+        for _holder, lk in primary + secondary:
             if lk.name in plan.gated:
                 tree = ensure_light_instance(inputs.sources[lk.name], lk, groups, sequential, True)
                 gates[tree[UID]] = (lk.name, tree)

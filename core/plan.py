@@ -17,8 +17,10 @@ primitive table every other one must agree with.
 
 The numbers a program reads (colour products, attenuation, the spot's
 cutoff and exponent, the base colour) are inputs, listed by
-:func:`numbers` under the names the node trees' slots and the OSL and
-GLSL parameters use: changing one never changes a program.
+:func:`numbers` as (holder, name): the *holder* is the part of the plan a
+number belongs to (a light's "L0", "Base", "Alpha", a fog number), the node
+of the tree that carries it, the prefix of its OSL and GLSL parameter.
+Changing one never changes a program.
 
 The rules at the edges are stated once, here, and every backend follows
 them because it emits these instructions:
@@ -91,8 +93,8 @@ class Input:
     type: str
     role: str
     default: Any = None
-    #: a material program's number or frame input: its (slot, name), where
-    #: :func:`numbers` and the node trees' slots keep it
+    #: a material program's number or frame input: its (holder, name), where
+    #: :func:`numbers` and the node trees' holders keep it
     number: tuple | None = None
 
 
@@ -143,11 +145,11 @@ class Builder:
             self.types[name] = type_
         return name
 
-    def number(self, slot: str, name: str | int, type_: str, role: str = "number", default: Any = None) -> str:
-        """The material's number (or frame) input ``name`` of ``slot``."""
-        full = number_input(slot, name)
+    def number(self, holder: str, name: str | int, type_: str, role: str = "number", default: Any = None) -> str:
+        """The material's number (or frame) input ``name`` of ``holder``."""
+        full = number_input(holder, name)
         if full not in self.types:
-            self.inputs.append(Input(full, type_, role, default, (slot, name)))
+            self.inputs.append(Input(full, type_, role, default, (holder, name)))
             self.types[full] = type_
         return full
 
@@ -418,29 +420,29 @@ BASE = "Base"
 SHADE, VERTEX, VERTEX_SPECULAR, FRAGMENT = "shade", "vertex", "vertex specular", "fragment"
 
 
-def light_slot(index: int) -> str:
+def light_holder(index: int) -> str:
     return f"L{index}"
 
 
-def tracked_slot(slot: str, term: str) -> str:
-    """The slot of the number the current colour multiplies for a light's
+def tracked_holder(holder: str, term: str) -> str:
+    """The holder of the number the current colour multiplies for a light's
     ``term`` colour (glColorMaterial)."""
-    return f"{slot} {term}"
+    return f"{holder} {term}"
 
 
-def number_input(slot: str, name: str | int) -> str:
-    """The input name of the number in ``slot`` (its node's input ``name``):
+def number_input(holder: str, name: str | int) -> str:
+    """The input name of the number in ``holder`` (its node's input ``name``):
     ("L0", "Diffuse") -> "L0 Diffuse", ("Base", 1) -> "Base 1"."""
-    return f"{slot} {name}"
+    return f"{holder} {name}"
 
 
 def chains(key: MaterialKey) -> tuple[list[tuple[str, LightKey]], list[tuple[str, LightKey]]]:
-    """The lights of ``key`` by slot: one chain, or, with separate specular,
+    """The lights of ``key`` by holder: one chain, or, with separate specular,
     their ambient and diffuse terms in one and their specular terms in a
     second (summed apart, added after the texture)."""
     if not key.separate_specular:
-        return [(light_slot(i), lk) for i, lk in enumerate(key.lights)], []
-    primary = [(light_slot(i), replace(lk, specular=False, model="")) for i, lk in enumerate(key.lights)
+        return [(light_holder(i), lk) for i, lk in enumerate(key.lights)], []
+    primary = [(light_holder(i), replace(lk, specular=False, model="")) for i, lk in enumerate(key.lights)
                if lk.ambient or lk.diffuse]
     secondary = [(f"S{i}", replace(lk, ambient=False, diffuse=False)) for i, lk in enumerate(key.lights)
                  if lk.specular]
@@ -449,11 +451,11 @@ def chains(key: MaterialKey) -> tuple[list[tuple[str, LightKey]], list[tuple[str
 
 @dataclass(frozen=True)
 class LightCall:
-    """One light of a material program: its slot (where its numbers are),
+    """One light of a material program: its holder (where its numbers are),
     its key (``key.name`` is the light: what places it), its program, and
     the call instruction's output."""
 
-    slot: str
+    holder: str
     key: LightKey
     program: Program
     out: str
@@ -487,7 +489,7 @@ def material_program(key: MaterialKey, stage: str = SHADE, gated: Sequence[bool]
     is tracked; ``Texture Color`` and ``Texture Alpha`` with a texture; and
     at the FRAGMENT stage ``Vertex Color`` and ``Vertex Specular``, the
     interpolated vertex colours.  Each light's place comes in as frame
-    inputs named after its slot ("L0 Light Position"), its numbers as
+    inputs named after its holder ("L0 Light Position"), its numbers as
     number inputs ("L0 Diffuse", :func:`numbers`).  At the VERTEX stages
     ``sides`` 2 gives the back colours too (outputs ``Color`` and ``Back
     Color``), lit with the flipped normal."""
@@ -525,23 +527,23 @@ def _material_program(key: MaterialKey, stage: str, gated: tuple[bool, ...], sid
     zero = (0.0, 0.0, 0.0)
 
     def chain(entries, totals: list):
-        for slot, lk in entries:
+        for holder, lk in entries:
             program = light_program(lk, gate_of[lk.name], sides)
             feeds = {side: total if total is not None else zero for side, total in zip(SIDES, totals)}
             for item in program.inputs:
                 if item.role == "surface" and item.name not in SIDES:
                     feeds[item.name] = surface[item.name]
                 elif item.role == "frame":
-                    feeds[item.name] = b.number(slot, item.name, item.type, "frame", item.default)
+                    feeds[item.name] = b.number(holder, item.name, item.type, "frame", item.default)
                 elif item.role == "number":
                     term = next((t for t in tracked if TRACKED_INPUTS.get(t) == item.name), None)
                     if term is not None:  # the current colour times the light's colour
-                        feeds[item.name] = b.op("mul", current, b.number(tracked_slot(slot, term), 1, COLOR,
+                        feeds[item.name] = b.op("mul", current, b.number(tracked_holder(holder, term), 1, COLOR,
                                                                          default=zero))
                     else:
-                        feeds[item.name] = b.number(slot, item.name, item.type, default=item.default)
+                        feeds[item.name] = b.number(holder, item.name, item.type, default=item.default)
             call = b.op("call", program, tuple(sorted(feeds.items())))
-            calls.append(LightCall(slot, lk, program, call))
+            calls.append(LightCall(holder, lk, program, call))
             totals = [call] + [b.op("part", call, side) for side in SIDES[1:sides]]
         return totals
 
@@ -622,11 +624,11 @@ def alpha_test(b: Builder, key: MaterialKey, texture_alpha: Arg | None = None) -
             "GREATER": lambda: b.op("gt", d, 0.0), "GEQUAL": lambda: b.op("ge", d, 0.0)}[key.alpha_test]()
 
 
-#: The slots of the fog's numbers, each the input of the node it feeds
-#: (``numbers``): the colour the fogged colour's multiply-add adds, the
+#: The input each fog number is, of its holder (the number's name: the
+#: node it feeds, ``numbers``): the colour the fogged colour's multiply-add adds, the
 #: end that LINEAR's coordinate is taken from, the scale that multiplies
 #: it, the density that multiplies the coordinate.
-FOG_SLOTS = {S.FOG_COLOR: 0, S.FOG_END: 0, S.FOG_SCALE: 1, S.FOG_DENSITY: 1}
+FOG_INPUTS = {S.FOG_COLOR: 0, S.FOG_END: 0, S.FOG_SCALE: 1, S.FOG_DENSITY: 1}
 
 
 def fog_coordinate(b: Builder, key: MaterialKey, position: Arg) -> str:
@@ -644,7 +646,7 @@ def fogged(b: Builder, key: MaterialKey, colour: Arg, position: Arg) -> str:
     with f = clamp((e - c) / (e - s)) (LINEAR; the scale is 1 where s = e),
     exp(-d c) (EXP) or exp(-(d c)^2) (EXP2), each in [0, 1]."""
     def number(name: str) -> str:
-        return b.number(name, FOG_SLOTS[name], COLOR if name == S.FOG_COLOR else FLOAT)
+        return b.number(name, FOG_INPUTS[name], COLOR if name == S.FOG_COLOR else FLOAT)
 
     c = fog_coordinate(b, key, position)
     if key.fog == "LINEAR":
@@ -667,17 +669,17 @@ def structural_key(key: MaterialKey) -> MaterialKey:
 
 def frames(key: MaterialKey, lights: Sequence[LightParams], camera_matrix: np.ndarray | None) -> Numbers:
     """Every frame input of ``material_program(key)`` (any stage) by
-    (slot, name): each light's world-space position, the unit direction to
+    (holder, name): each light's world-space position, the unit direction to
     a directional light and a spot's axis (``light_frame``: a CAMERA-space
     light is read in the camera's frame).  What a renderer writes where the
     node trees read a light's matrix live."""
     by_name = {light.name: light for light in lights}
     values: Numbers = {}
     primary, secondary = chains(key)
-    for slot, lk in primary + secondary:
+    for holder, lk in primary + secondary:
         position, axis = light_frame(by_name[lk.name], camera_matrix)
         for name in _frame_inputs(lk.signature):
-            values[(slot, name)] = tuple(float(v) for v in (position if name == S.LIGHT_POSITION else axis))
+            values[(holder, name)] = tuple(float(v) for v in (position if name == S.LIGHT_POSITION else axis))
     return values
 
 
@@ -713,8 +715,8 @@ Numbers = dict[tuple[str, "str | int"], Any]
 
 def numbers(key: MaterialKey, material: MaterialParams, lights: Sequence[LightParams],
             scene: SceneParams) -> Numbers:
-    """Every number input of ``material_program(key)`` by (slot, name)
-    (its input is ``number_input(slot, name)``), as a float or an RGB
+    """Every number input of ``material_program(key)`` by (holder, name)
+    (its input is ``number_input(holder, name)``), as a float or an RGB
     tuple: the colour products GL precomputes, attenuation, the spot's
     cos(cutoff) and exponent, the shininess, and the base colour."""
     values: Numbers = {}
@@ -728,7 +730,7 @@ def numbers(key: MaterialKey, material: MaterialParams, lights: Sequence[LightPa
         values.update(alpha_numbers(material, reads_material=not reads_current_alpha(key) and key.texture != "REPLACE",
                                     reads_reference=key.alpha_test not in ("NONE", "NEVER")))
     primary, secondary = chains(key)
-    for slot, lk in primary + secondary:
+    for holder, lk in primary + secondary:
         light = by_name[lk.name]
         products = light_products(material, light)
         for term, name, present in (("diffuse", S.DIFFUSE, lk.diffuse), ("specular", S.SPECULAR, lk.specular),
@@ -737,18 +739,18 @@ def numbers(key: MaterialKey, material: MaterialParams, lights: Sequence[LightPa
                 continue
             if term in tracked:  # the current colour times the light's colour, per point
                 lambert = term == "specular" and material.model == "LAMBERT"  # no highlight, whatever the colour
-                values[(tracked_slot(slot, term), 1)] = (0.0, 0.0, 0.0) if lambert else tuple(getattr(light, term))
+                values[(tracked_holder(holder, term), 1)] = (0.0, 0.0, 0.0) if lambert else tuple(getattr(light, term))
             else:
-                values[(slot, name)] = tuple(getattr(products, term))
+                values[(holder, name)] = tuple(getattr(products, term))
         if lk.specular:
-            values[(slot, S.SHININESS)] = float(material.shininess)
+            values[(holder, S.SHININESS)] = float(material.shininess)
         if lk.attenuation:
-            values[(slot, S.CONSTANT)] = float(light.constant_attenuation)
-            values[(slot, S.LINEAR)] = float(light.linear_attenuation)
-            values[(slot, S.QUADRATIC)] = float(light.quadratic_attenuation)
+            values[(holder, S.CONSTANT)] = float(light.constant_attenuation)
+            values[(holder, S.LINEAR)] = float(light.linear_attenuation)
+            values[(holder, S.QUADRATIC)] = float(light.quadratic_attenuation)
         if lk.spot:
-            values[(slot, S.COS_CUTOFF)] = float(light.spot_cos_cutoff)
-            values[(slot, S.EXPONENT)] = float(light.spot_exponent)
+            values[(holder, S.COS_CUTOFF)] = float(light.spot_cos_cutoff)
+            values[(holder, S.EXPONENT)] = float(light.spot_exponent)
     return values
 
 
@@ -768,14 +770,14 @@ def fog_numbers(key: MaterialKey, scene: SceneParams) -> Numbers:
     """The fog's numbers for ``key``'s mode: its colour, and LINEAR's end
     and scale or the exponential modes' density (at least 0, as GL
     requires), non-finite values read as GL's defaults."""
-    values: Numbers = {(S.FOG_COLOR, FOG_SLOTS[S.FOG_COLOR]): tuple(finite(v, 0.0) for v in scene.fog_color)}
+    values: Numbers = {(S.FOG_COLOR, FOG_INPUTS[S.FOG_COLOR]): tuple(finite(v, 0.0) for v in scene.fog_color)}
     if key.fog == "LINEAR":
         # within +-1e30, so the scale is a normal float32 (a denormal one flushes to 0 on a GPU)
         start, end = (min(max(finite(v, d), -1e30), 1e30) for v, d in ((scene.fog_start, 0.0), (scene.fog_end, 1.0)))
-        values[(S.FOG_END, FOG_SLOTS[S.FOG_END])] = end
-        values[(S.FOG_SCALE, FOG_SLOTS[S.FOG_SCALE])] = fog_scale(start, end)
+        values[(S.FOG_END, FOG_INPUTS[S.FOG_END])] = end
+        values[(S.FOG_SCALE, FOG_INPUTS[S.FOG_SCALE])] = fog_scale(start, end)
     else:
-        values[(S.FOG_DENSITY, FOG_SLOTS[S.FOG_DENSITY])] = max(finite(scene.fog_density, 1.0), 0.0)
+        values[(S.FOG_DENSITY, FOG_INPUTS[S.FOG_DENSITY])] = max(finite(scene.fog_density, 1.0), 0.0)
     return values
 
 

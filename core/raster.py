@@ -118,7 +118,7 @@ class ProgramSource:
     layout: UniformLayout
     vertex: str
     fragment: str
-    #: the plan's programs it runs, whose light calls name the lights' slots
+    #: the plan's programs it runs, whose light calls name the lights' holders
     stages: tuple[MaterialProgram, ...]
 
     @property

@@ -56,12 +56,12 @@ INPUT_AOVS = ("ff_colour", "ff_texture", "ff_texture_alpha")
 
 
 def _input_aovs(tree) -> None:
-    slots = {n.get("_ff_slot"): n for n in tree.nodes
-             if n.get("_ff_tag") == "generated" and isinstance(n.get("_ff_slot"), str)}
+    holders = {n.get("_ff_slot"): n for n in tree.nodes
+               if n.get("_ff_tag") == "generated" and isinstance(n.get("_ff_slot"), str)}
     sources = {}
-    if "Colour" in slots:
-        sources["ff_colour"] = slots["Colour"].outputs[0]
-    texture = slots.get("Texture")
+    if "Colour" in holders:
+        sources["ff_colour"] = holders["Colour"].outputs[0]
+    texture = holders.get("Texture")
     if texture is not None:
         for aov, name in (("ff_texture", "Texture Color"), ("ff_texture_alpha", "Texture Alpha")):
             socket = texture.inputs.get(name)

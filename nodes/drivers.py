@@ -20,7 +20,7 @@ import bpy
 
 from ..core.lighting import (COLOR_MATERIAL, FOG_STEP_SCALE, LightParams, MaterialKey, MaterialParams, SceneParams,
                              finite)
-from ..core.plan import ALPHA, BASE, FOG_SLOTS, base_numbers, chains, fog_numbers, numbers, tracked_slot
+from ..core.plan import ALPHA, BASE, FOG_INPUTS, base_numbers, chains, fog_numbers, numbers, tracked_holder
 from ..core.sockets import S
 from .graph import holds, set_vector
 
@@ -105,7 +105,7 @@ def material_numbers(key: MaterialKey, material: MaterialParams, lights: Sequenc
             values[(ALPHA, 2)] = Driven("-min(max(r,0),1)", (
                 Variable("r", blender_material, "fixed_function.alpha_reference", -reference),), reference)
     primary, secondary = chains(key)
-    for slot, lk in primary + secondary:
+    for holder, lk in primary + secondary:
         light = by_name[lk.name]
         animated = mat_animated | set(light.animated)
         if not animated:
@@ -117,18 +117,18 @@ def material_numbers(key: MaterialKey, material: MaterialParams, lights: Sequenc
                 continue
             if term in tracked:  # the light's colour alone: the current colour multiplies it per point
                 if term in light.animated and not (term == "specular" and material.model == "LAMBERT"):
-                    values[(tracked_slot(slot, term), 1)] = tuple(
+                    values[(tracked_holder(holder, term), 1)] = tuple(
                         _product(((data, f"fixed_function.{term}", 0.0), (data, "color", 1.0)), c) for c in range(3))
             elif term in animated:
                 terms = ((blender_material, f"fixed_function.{term}", 0.0), (data, f"fixed_function.{term}", 0.0),
                          (data, "color", 1.0))
-                values[(slot, name)] = tuple(_product(terms, c) for c in range(3))
+                values[(holder, name)] = tuple(_product(terms, c) for c in range(3))
 
-        def number(owner, path: str, channel: str, name: str, slot: str = slot,
+        def number(owner, path: str, channel: str, name: str, holder: str = holder,
                    animated: set[str] = animated) -> None:  # this light's, bound as it is defined
             if channel in animated:
-                plain = cast(float, values[(slot, name)])  # numbers() gave it: not driven yet
-                values[(slot, name)] = _product(((owner, path, plain),), -1)
+                plain = cast(float, values[(holder, name)])  # numbers() gave it: not driven yet
+                values[(holder, name)] = _product(((owner, path, plain),), -1)
 
         if lk.specular:
             number(blender_material, "fixed_function.shininess", "shininess", S.SHININESS)
@@ -137,7 +137,7 @@ def material_numbers(key: MaterialKey, material: MaterialParams, lights: Sequenc
                                ("quadratic_attenuation", S.QUADRATIC)):
                 number(data, f"fixed_function.{path}", "attenuation", name)
         if lk.spot and "spot" in animated:
-            values[(slot, S.COS_CUTOFF)] = Driven("cos(min(s/2,1.5707963267948966))", (
+            values[(holder, S.COS_CUTOFF)] = Driven("cos(min(s/2,1.5707963267948966))", (
                 Variable("s", data, "spot_size", light.spot_cutoff * 2.0),), light.spot_cos_cutoff)
             number(data, "fixed_function.spot_exponent", "spot", S.EXPONENT)
     return values
@@ -176,19 +176,19 @@ def _driven_fog(key: MaterialKey, scene: SceneParams) -> Values:
     def var(name: str, path: str, fallback: float) -> Variable:
         return Variable(name, None, "fixed_function." + path, fallback)
 
-    slot = {name: (name, FOG_SLOTS[name]) for name in FOG_SLOTS}
-    driven: Values = {slot[S.FOG_COLOR]: tuple(
-        Driven("c", (var("c", f"fog_color[{i}]", scene.fog_color[i]),), constants[slot[S.FOG_COLOR]][i])
+    at = {name: (name, FOG_INPUTS[name]) for name in FOG_INPUTS}
+    driven: Values = {at[S.FOG_COLOR]: tuple(
+        Driven("c", (var("c", f"fog_color[{i}]", scene.fog_color[i]),), constants[at[S.FOG_COLOR]][i])
         for i in range(3))}
     if key.fog == "LINEAR":
         start, end = var("s", "fog_start", scene.fog_start), var("e", "fog_end", scene.fog_end)
-        driven[slot[S.FOG_END]] = Driven("min(max(e,-1e30),1e30)", (end,), constants[slot[S.FOG_END]])
+        driven[at[S.FOG_END]] = Driven("min(max(e,-1e30),1e30)", (end,), constants[at[S.FOG_END]])
         # start = end: the step's scale (core.lighting.FOG_STEP_SCALE), no division by zero
-        driven[slot[S.FOG_SCALE]] = Driven(f"1/(e-s) if e!=s else {FOG_STEP_SCALE:g}", (end, start),
-                                           constants[slot[S.FOG_SCALE]])
+        driven[at[S.FOG_SCALE]] = Driven(f"1/(e-s) if e!=s else {FOG_STEP_SCALE:g}", (end, start),
+                                           constants[at[S.FOG_SCALE]])
     else:
-        driven[slot[S.FOG_DENSITY]] = Driven("max(d,0)", (var("d", "fog_density", scene.fog_density),),
-                                             constants[slot[S.FOG_DENSITY]])
+        driven[at[S.FOG_DENSITY]] = Driven("max(d,0)", (var("d", "fog_density", scene.fog_density),),
+                                             constants[at[S.FOG_DENSITY]])
     return driven
 
 

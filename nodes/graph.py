@@ -17,21 +17,21 @@ from typing import Any
 
 import bpy
 
-from .tags import SLOT, TAG, created
+from .tags import HOLDER, TAG, created
 
 Socket = Any  # bpy.types.NodeSocket, a constant or a Number
 
 
 class Number:
     """A number written at sync (or driven) into the input it feeds, the
-    plan's (slot, name) (``core.plan.numbers``): that input is left at its
-    default and its node tagged with ``slot``, where the sync finds the
+    plan's (holder, name) (``core.plan.numbers``): that input is left at its
+    default and its node tagged with ``holder``, where the sync finds the
     input by ``name`` (an input's name, or its index)."""
 
-    __slots__ = ("slot", "name")
+    __slots__ = ("holder", "name")
 
-    def __init__(self, slot: str, name: str | int):
-        self.slot, self.name = slot, name
+    def __init__(self, holder: str, name: str | int):
+        self.holder, self.name = holder, name
 
 
 def set_vector(socket: bpy.types.NodeSocket, values) -> None:
@@ -60,16 +60,16 @@ class Graph:
         #: an update of the whole tree, cheaper once the nodes are all in
         self._links: list[tuple[bpy.types.NodeSocket, bpy.types.NodeSocket]] | None = [] if deferred else None
 
-    def node(self, idname: str, name: str | None = None, slot: str | None = None, **props) -> bpy.types.Node:
+    def node(self, idname: str, name: str | None = None, holder: str | None = None, **props) -> bpy.types.Node:
         """A new node, tagged when the graph has a tag; only ``name`` d
         nodes are renamed (with the prefix: a display name, Blender adds a
-        suffix if it is taken).  ``slot`` marks a node whose inputs carry
+        suffix if it is taken).  ``holder`` marks a node whose inputs carry
         numbers written at sync."""
         node = self.tree.nodes.new(idname)
         if self.tag is not None:
             node[TAG] = self.tag
-        if slot is not None:
-            node[SLOT] = slot
+        if holder is not None:
+            node[HOLDER] = holder
         if name:
             if self._links is None:  # a deferred graph's caller names its nodes once they are swapped in
                 node.name = self.prefix + name
@@ -89,10 +89,10 @@ class Graph:
             node = socket_in.node
             at = list(node.inputs).index(socket_in) if isinstance(value.name, int) else socket_in.name
             if at != value.name:  # a node of its own, the number in its second input
-                holder = self.node("ShaderNodeVectorMath", slot=value.slot, operation="ADD")
-                self._link(holder.outputs[0], socket_in)
+                carrier = self.node("ShaderNodeVectorMath", holder=value.holder, operation="ADD")
+                self._link(carrier.outputs[0], socket_in)
             else:
-                node[SLOT] = value.slot
+                node[HOLDER] = value.holder
         elif isinstance(value, tuple) and self._links is not None:
             set_vector(socket_in, value)  # the links still to come update the tree
         elif value is not None:
@@ -118,10 +118,10 @@ class Graph:
         return node.outputs[0]
 
     def vmath(self, op: str, a: Socket, b: Socket = None, scale: Socket = None,
-              name: str | None = None, slot: str | None = None, c: Socket = None) -> Socket:
+              name: str | None = None, holder: str | None = None, c: Socket = None) -> Socket:
         """Unused inputs keep Blender's defaults ((0, 0, 0) and scale 1);
         ``c`` is MULTIPLY_ADD's addend."""
-        node = self.node("ShaderNodeVectorMath", name, slot, operation=op)
+        node = self.node("ShaderNodeVectorMath", name, holder, operation=op)
         self.feed(node.inputs[0], a)
         self.feed(node.inputs[1], b)
         self.feed(node.inputs[2], c)
@@ -129,12 +129,12 @@ class Graph:
         scalar = op in {"DOT_PRODUCT", "LENGTH", "DISTANCE"}
         return node.outputs[1] if scalar else node.outputs[0]
 
-    def clamp01(self, vector: Socket, name: str | None = None, slot: str | None = None) -> Socket:
+    def clamp01(self, vector: Socket, name: str | None = None, holder: str | None = None) -> Socket:
         """``vector`` clamped to [0, 1] per channel: Vector Math minimum, then
         maximum (the order the oracle's ``unit_range`` mirrors: a NaN comes
         out as 1 in Cycles' SVM)."""
         return self.vmath("MAXIMUM", self.vmath("MINIMUM", vector, (1.0, 1.0, 1.0)), (0.0, 0.0, 0.0),
-                          name=name, slot=slot)
+                          name=name, holder=holder)
 
     def clamp01_float(self, value: Socket) -> Socket:
         """``value`` clamped to [0, 1] by Math minimum, then maximum, the
@@ -143,9 +143,9 @@ class Graph:
         Cycles keeps the NaN through both, where 4.5's gives 1)."""
         return self.math("MAXIMUM", 0.0, self.math("MINIMUM", 1.0, value))
 
-    def group(self, node_tree: bpy.types.NodeTree, name: str, slot: str | None = None,
+    def group(self, node_tree: bpy.types.NodeTree, name: str, holder: str | None = None,
               **inputs: Socket) -> bpy.types.Node:
-        node = self.node("ShaderNodeGroup", name, slot)
+        node = self.node("ShaderNodeGroup", name, holder)
         node.node_tree = node_tree
         for key, value in inputs.items():
             self.feed(node.inputs[key], value)

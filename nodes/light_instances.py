@@ -33,7 +33,7 @@ from .graph import Graph, holds, new_group
 from .groups import VERSION
 from .light_groups import ensure_light_group, signature_inputs
 from ..core.sockets import S
-from .tags import SLOT, UID, Groups
+from .tags import HOLDER, UID, Groups
 
 FLIP_Z = (1.0, 1.0, -1.0)
 INTERNAL = {S.LIGHT_POSITION, S.TO_LIGHT, S.AXIS, S.GATE}  # fed inside, from the light's matrix and gate
@@ -108,7 +108,7 @@ def _build(source: LightSource, key: LightKey, groups: Groups, sequential: bool,
     if source.matrix is None:
         position, z_axis = _driven_vector(g, source.obj, 3), _driven_vector(g, source.obj, 2)
     else:
-        position, z_axis = (g.node("ShaderNodeCombineXYZ", f"matrix col {c}", slot=f"col {c}").outputs[0]
+        position, z_axis = (g.node("ShaderNodeCombineXYZ", f"matrix col {c}", holder=f"col {c}").outputs[0]
                             for c in (3, 2))
     for level in reversed(range(len(source.chain))):  # innermost instancer first
         position, z_axis = _placed_by(g, source.chain[level], level, position, z_axis)
@@ -167,7 +167,7 @@ def _placed_by(g: Graph, instancer: bpy.types.Object, level: int, position, z_ax
     """Position and axis as an instancer places them: M (p - offset) and
     M z, with M its driven matrix and the offset its collection's."""
     columns = [_driven_vector(g, instancer, c) for c in range(4)]
-    offset = g.node("ShaderNodeCombineXYZ", f"offset {level}", slot=f"offset {level}").outputs[0]
+    offset = g.node("ShaderNodeCombineXYZ", f"offset {level}", holder=f"offset {level}").outputs[0]
 
     def apply(vector, origin):
         xyz = g.node("ShaderNodeSeparateXYZ")
@@ -201,9 +201,9 @@ def _write_placement(tree: bpy.types.NodeTree, source: LightSource) -> None:
     if not vectors:
         return
     for node in tree.nodes:
-        slot = node.get(SLOT)
-        if not isinstance(slot, str) or slot not in vectors:
+        holder = node.get(HOLDER)
+        if not isinstance(holder, str) or holder not in vectors:
             continue
-        for axis, value in enumerate(vectors[slot]):
+        for axis, value in enumerate(vectors[holder]):
             if not holds(node.inputs[axis].default_value, value):
                 node.inputs[axis].default_value = value

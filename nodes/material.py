@@ -2,7 +2,7 @@
 :class:`MaterialKey` (``core.plan``) emitted in nodes (``nodes.emit``).
 
 The program holds only what the key asks for; every generated node is
-tagged (``tags``), and nodes whose inputs carry numbers also get a slot
+tagged (``tags``), and nodes whose inputs carry numbers also get a holder
 ("L3", "Base"), so the plan's numbers (``core.plan.numbers``, with drivers:
 ``nodes.drivers``) are written there at sync, only where they differ,
 without rebuilding.  Names are for display only: a node of the artist's is
@@ -29,7 +29,7 @@ from .emit import emit_outputs, socket_default
 from .graph import Graph, Number
 from .light_instances import SEQUENTIAL_AFTER, ensure_light_instance, light_tag
 from . import outputs
-from .tags import BUILDING, GENERATED, SLOT, TAG, Groups, generated_nodes, is_generated, tag_of
+from .tags import BUILDING, GENERATED, HOLDER, TAG, Groups, generated_nodes, is_generated, tag_of
 from .texture import add_texture_node, relink, remember_links, texture_node
 
 PREFIX = "FF "
@@ -52,9 +52,9 @@ def light_nodes(material: bpy.types.Material) -> list[bpy.types.Node]:
     """The generated light nodes, in the key's order."""
     found = {}
     for node in material.node_tree.nodes:
-        slot = node.get(SLOT)
-        if is_generated(node) and isinstance(slot, str) and slot[:1] == "L" and slot[1:].isdigit():
-            found[int(slot[1:])] = node
+        holder = node.get(HOLDER)
+        if is_generated(node) and isinstance(holder, str) and holder[:1] == "L" and holder[1:].isdigit():
+            found[int(holder[1:])] = node
     return [found[i] for i in sorted(found)]
 
 
@@ -85,7 +85,7 @@ def build(material: bpy.types.Material, key: MaterialKey, sources: dict[LightRef
         else:
             _emit(g, key, sources, gated, groups, use_osl)
         constants = {k: v for k, v in (values or {}).items() if not drivers.is_driven(v)}
-        written = _write_constants(tree, _slots(tree, BUILDING), constants)
+        written = _write_constants(tree, _holders(tree, BUILDING), constants)
         g.link_deferred()
     except Exception:
         _remove(tree, BUILDING)
@@ -120,7 +120,7 @@ def build_digest(material: bpy.types.Material, key: MaterialKey, sources: dict[L
     (they decide which generated outputs exist)."""
     sequential = len(key.lights) > SEQUENTIAL_AFTER
     primary, secondary = chains(key)
-    lights = [light_tag(sources[lk.name], lk, sequential, lk.name in gated) for _slot, lk in primary + secondary]
+    lights = [light_tag(sources[lk.name], lk, sequential, lk.name in gated) for _holder, lk in primary + secondary]
     return key.digest() + repr(lights) + repr(outputs.contested(material.node_tree)) + ("|OSL" if use_osl else "")
 
 
@@ -144,7 +144,7 @@ def intact(material: bpy.types.Material, groups: Groups) -> bool:
     return output is not None and is_generated(output)
 
 
-COLOUR_SLOT = "Colour"
+COLOUR_HOLDER = "Colour"
 
 
 def _emit(g: Graph, key: MaterialKey, sources: dict[LightRef, LightSource], gated: set[LightRef], groups: Groups,
@@ -191,7 +191,7 @@ def _emit(g: Graph, key: MaterialKey, sources: dict[LightRef, LightSource], gate
         if light is None:
             return textured(g, op, resolved)
         group = ensure_light_instance(sources[light.light], light.key, groups, sequential, light.light in gated)
-        node = g.group(group, light.slot, slot=light.slot)
+        node = g.group(group, light.holder, holder=light.holder)
         for name, value in resolved.items():
             if name in node.inputs and not isinstance(value, (tuple, float, int)):
                 g.feed(node.inputs[name], value)
@@ -247,7 +247,7 @@ def _current_colour(g: Graph, source: str) -> bpy.types.NodeSocket:
         node = g.node("ShaderNodeAttribute", "Colour Attribute", attribute_type="GEOMETRY", attribute_name=name)
     else:
         node = g.node("ShaderNodeVertexColor", "Colour Attribute")
-    return g.clamp01(node.outputs["Color"], name="Current Colour", slot=COLOUR_SLOT)
+    return g.clamp01(node.outputs["Color"], name="Current Colour", holder=COLOUR_HOLDER)
 
 
 def current_alpha(g: Graph, source: str) -> bpy.types.NodeSocket:
@@ -281,18 +281,18 @@ def _remove(tree: bpy.types.NodeTree, tag: str) -> None:
 # Numbers
 
 
-def _slots(tree: bpy.types.NodeTree, tag: str = GENERATED) -> dict[str, bpy.types.Node]:
-    """The tree's nodes with ``tag`` that carry numbers, by slot."""
-    return {n.get(SLOT): n for n in tree.nodes if tag_of(n) == tag and isinstance(n.get(SLOT), str)}
+def _holders(tree: bpy.types.NodeTree, tag: str = GENERATED) -> dict[str, bpy.types.Node]:
+    """The tree's nodes with ``tag`` that carry numbers, by holder."""
+    return {n.get(HOLDER): n for n in tree.nodes if tag_of(n) == tag and isinstance(n.get(HOLDER), str)}
 
 
-def _sockets(slots: dict[str, bpy.types.Node], slot: str, index) -> list[bpy.types.NodeSocket]:
+def _sockets(holders: dict[str, bpy.types.Node], holder: str, index) -> list[bpy.types.NodeSocket]:
     """The sockets a number goes to: its node's input, and the OSL
     shader's parameter for it, which reads the same number."""
-    sockets = [slots[slot].inputs[index]]
-    script = slots.get(osl.SCRIPT_SLOT)
+    sockets = [holders[holder].inputs[index]]
+    script = holders.get(osl.SCRIPT_HOLDER)
     if script is not None:
-        sockets.append(script.inputs[osl.param(slot, index)])
+        sockets.append(script.inputs[osl.param(holder, index)])
     return sockets
 
 
@@ -305,10 +305,10 @@ def write_values(material: bpy.types.Material, values: drivers.Values, digest: s
     if material.get(VALUES_PROP) == digest:
         return 0
     tree = material.node_tree
-    slots = _slots(tree)
+    holders = _holders(tree)
     written = 0
-    for (slot, index), value in values.items():
-        for socket in _sockets(slots, slot, index):
+    for (holder, index), value in values.items():
+        for socket in _sockets(holders, holder, index):
             written += drivers.write(tree, socket, value)
     if written:
         tree.update_tag()  # vectors and colours were written in place (set_vector): the tree and
@@ -317,12 +317,12 @@ def write_values(material: bpy.types.Material, values: drivers.Values, digest: s
     return written
 
 
-def _write_constants(tree: bpy.types.NodeTree, slots: dict[str, bpy.types.Node], constants: drivers.Values) -> int:
+def _write_constants(tree: bpy.types.NodeTree, holders: dict[str, bpy.types.Node], constants: drivers.Values) -> int:
     """Write numbers that are constants, with no driver to set; how many
     were written."""
     written = 0
-    for (slot, index), value in constants.items():
-        for socket in _sockets(slots, slot, index):
+    for (holder, index), value in constants.items():
+        for socket in _sockets(holders, holder, index):
             written += drivers.write(tree, socket, value, with_drivers=False)
     return written
 

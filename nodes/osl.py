@@ -8,7 +8,7 @@ material program for the same :class:`MaterialKey` as the node tree
 (``core.codegen``), and sits in a Script node whose inputs are fed exactly
 as the tree's are: light positions and axes from the per-light groups' driven
 outputs, numbers written (or driven) at sync into inputs named after the
-tree's own (slot, input) pairs.  The node tree stays for EEVEE and GPU
+tree's own (holder, input) pairs.  The node tree stays for EEVEE and GPU
 renders; the Script node feeds the Cycles output only.
 
 The text datablock holding the source is tagged as generated; it is removed
@@ -32,7 +32,7 @@ from ..core.sockets import S
 
 TEXT_TAG = "_ff_osl"  # on a generated text datablock: the digest of its source
 OUTPUT = "Lit"
-SCRIPT_SLOT = "OSL"
+SCRIPT_HOLDER = "OSL"
 #: Lights one shader holds at most.  OSL compiles (JIT) the shader at the
 #: start of every render, and that time grows faster than the shader: here
 #: about 1 s at 64 lights, 3 s at 150 and 8 s at 300.  Beyond this the
@@ -50,10 +50,10 @@ _SURFACE = {S.POSITION: "P", S.NORMAL: "face",
             S.EYE: 'transform("camera", "world", point(0, 0, 0))'}
 
 
-def param(slot: str, name: object) -> str:
-    """The shader parameter carrying the tree's (slot, input) number:
+def param(holder: str, name: object) -> str:
+    """The shader parameter carrying the tree's (holder, input) number:
     ("L3", "Diffuse") -> "L3_Diffuse", ("Base", 1) -> "Base_1"."""
-    return f"{slot}_{name}".replace(" ", "_")
+    return f"{holder}_{name}".replace(" ", "_")
 
 
 def _parameter(item: Input) -> str:
@@ -74,7 +74,7 @@ def source(key: MaterialKey, gated: tuple[bool, ...]) -> str:
     """OSL source for ``key`` (``gated[i]``: light i is multiplied by its
     gate): the plan's material program (``core.plan``) through the OSL
     primitive table (``core.codegen``), its numbers and the lights'
-    frames as parameters named after the tree's (slot, input) pairs."""
+    frames as parameters named after the tree's (holder, input) pairs."""
     program = material_program(key, gated=gated).program
     surface = [i.name for i in program.inputs if i.role == "surface"]
     feeds = {name: _SURFACE[name] for name in surface}
@@ -209,7 +209,7 @@ def blended(blend: str, colour: str, alpha: str | None) -> str:
 def emit_script(g, key: MaterialKey, lights: list[bpy.types.Node], gated: list[bool]) -> bpy.types.Node:
     """The Script node for ``key``, compiled, its frame inputs linked from
     the light groups' outputs (``lights``, in the key's order)."""
-    node = g.node("ShaderNodeScript", "Lighting OSL", slot=SCRIPT_SLOT)
+    node = g.node("ShaderNodeScript", "Lighting OSL", holder=SCRIPT_HOLDER)
     node.mode = "INTERNAL"
     node.script = ensure_text(source(key, tuple(gated)))
     compile_script(node)

@@ -17,7 +17,7 @@ from ..core.plan import COLOR
 from . import osl
 from .emit import socket_default
 from .graph import Graph
-from .tags import ARTIST_OUTPUT, BUILDING, GENERATED, SLOT, generated_nodes, tag_of
+from .tags import ARTIST_OUTPUT, BUILDING, GENERATED, HOLDER, generated_nodes, tag_of
 
 ENGINE_TARGETS = {"CYCLES", "EEVEE"}
 
@@ -43,7 +43,7 @@ def primary_target(tree: bpy.types.NodeTree) -> str:
     engines = contested(tree)
     if engines:
         return engines[0]
-    return "CYCLES" if any(n.get(SLOT) == osl.SCRIPT_SLOT for n in generated_nodes(tree)) else "ALL"
+    return "CYCLES" if any(n.get(HOLDER) == osl.SCRIPT_HOLDER for n in generated_nodes(tree)) else "ALL"
 
 
 def output_emission(g: Graph, colour, script: bpy.types.Node | None = None, passes=None,

@@ -18,7 +18,8 @@ OWNER = "_ff_light"         # ID pointer: the light object a per-light group bel
 UID = "_ff_uid"             # str: a per-light group's persistent id (its gate's key)
 VERSION_PROP = "_ff_version"
 NODES = "_ff_nodes"         # int: a generated group's node count as built (a gutted group is rebuilt)
-SLOT = "_ff_slot"           # str: on a material's generated node that carries numbers ("L3", "Base")
+HOLDER = "_ff_slot"         # str: on a material's generated node, the plan's holder of the numbers it carries
+                            # ("L3", "Base"), or what the node is ("Texture", "Colour", "OSL")
 ARTIST_OUTPUT = "_ff_artist_output"  # on the artist's output that was active before the generated one
 
 #: Groups made by ``graph.new_group`` during a build: what a failed build

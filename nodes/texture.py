@@ -17,7 +17,7 @@ import bpy
 
 from .graph import new_group
 from ..core.sockets import S
-from .tags import GENERATED, SLOT, TAG, Groups
+from .tags import GENERATED, HOLDER, TAG, Groups
 
 VERSION = 2  # 2: the alpha's clamp takes a NaN to 1 on every Blender
 C, F = "NodeSocketColor", "NodeSocketFloat"
@@ -25,7 +25,7 @@ WHITE = (1.0, 1.0, 1.0, 1.0)
 #: on an artist's node: {"material": the material, texture input name: {"output": identifier, "muted": 0 or 1}}
 FEEDS = "_ff_texture_feeds"
 INPUTS = (S.TEXTURE_COLOR, S.TEXTURE_ALPHA)
-SLOT_NAME = "Texture"
+TEXTURE_HOLDER = "Texture"
 #: What the editor shows on the generated Texture node (the README's name for it).
 LABEL = "Texture"
 
@@ -64,14 +64,14 @@ def add_texture_node(g, mode: str, groups: Groups, alpha: bool = False) -> bpy.t
     """The generated Texture node (its mode's group) in the graph ``g``
     builds, labelled "Texture" as the editor shows it; the artist links
     the texture into its Texture Color and Texture Alpha inputs."""
-    node = g.group(ensure_texture_group(mode, groups, alpha), SLOT_NAME, slot=SLOT_NAME)
+    node = g.group(ensure_texture_group(mode, groups, alpha), TEXTURE_HOLDER, holder=TEXTURE_HOLDER)
     node.label = LABEL
     return node
 
 
 def texture_node(tree: bpy.types.NodeTree) -> bpy.types.Node | None:
     """The generated Texture node of a material's tree, if any."""
-    return next((n for n in tree.nodes if n.get(TAG) == GENERATED and n.get(SLOT) == SLOT_NAME), None)
+    return next((n for n in tree.nodes if n.get(TAG) == GENERATED and n.get(HOLDER) == TEXTURE_HOLDER), None)
 
 
 def records(node: bpy.types.Node, material: bpy.types.Material) -> dict:

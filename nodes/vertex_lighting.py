@@ -32,7 +32,7 @@ The group is tagged (``tags``) with the structure it was built for (not its
 numbers): objects lit alike (the same materials, lights, slots and colour
 attribute: linked duplicates, say) share one group, and a number change (a
 colour in the panel) is written into the group's number nodes, found by
-their slot (``write_numbers``), not rebuilt.  The modifier is found by its
+their holder (``write_numbers``), not rebuilt.  The modifier is found by its
 group's tag, never by name, and the artist's modifiers, their order and
 settings are left as they are.  Lights that cannot reach an object are
 culled for that object alone.  The light signature groups the modifier
@@ -55,7 +55,7 @@ from ..core.sockets import S
 from . import drivers
 from .emit import SOCKET_TYPES, emit_outputs, interface
 from .graph import Graph, Number
-from .tags import NODES, SLOT, TAG, VERSION_PROP, Groups, tag_of
+from .tags import HOLDER, NODES, TAG, VERSION_PROP, Groups, tag_of
 from .vertex_material import BACK, BACK_SPECULAR, FRONT, FRONT_SPECULAR
 
 TREE_TAG = "vertex_lighting"
@@ -123,7 +123,7 @@ class Entry:
         return replace(self.key, separate_specular=self.separate)
 
     def values(self) -> drivers.Values:
-        """The numbers the corners are lit with, by (slot, input), as
+        """The numbers the corners are lit with, by (holder, input), as
         ``drivers.material_numbers`` gives the per-pixel tree's."""
         if self.shared is not None:
             return self.shared.numbers
@@ -320,7 +320,7 @@ def _entry_colours(g: Graph, frame: _Frame, entry: Entry, obj: bpy.types.Object,
     when the scene clamps) and, where the specular sums are apart, its
     VERTEX_SPECULAR stage.  Each light call is a signature group node; the
     numbers are left to :func:`write_numbers`, in nodes tagged with their
-    slot after ``prefix``."""
+    holder after ``prefix``."""
     key = entry.lit_key
     sides = 1 + key.two_sided
     by_name = {light.name: (light, source) for light, source in zip(entry.lights, entry.sources)}
@@ -339,7 +339,7 @@ def _entry_colours(g: Graph, frame: _Frame, entry: Entry, obj: bpy.types.Object,
         def call(g: Graph, op, resolved: dict, calls=calls) -> dict:
             light_call = calls[op.out]
             light, source = by_name[light_call.light]
-            node = g.node("GeometryNodeGroup", slot=prefix + light_call.slot)
+            node = g.node("GeometryNodeGroup", holder=prefix + light_call.holder)
             node.node_tree = signature_group(light_call.key, key.two_sided, groups)
             g.feed(node.inputs[MATRIX], _light_matrix(g, frame, light, source))
             for name, value in resolved.items():
@@ -355,8 +355,8 @@ def _field(g: Graph, value):
     """A colour field as a socket: a number (a colour with no light) in a
     node of its own, a constant (black) as itself."""
     if isinstance(value, Number):
-        holder = g.node("ShaderNodeVectorMath", slot=value.slot, operation="ADD")
-        return holder.outputs[0]
+        carrier = g.node("ShaderNodeVectorMath", holder=value.holder, operation="ADD")
+        return carrier.outputs[0]
     return value
 
 
@@ -369,14 +369,14 @@ def write_numbers(tree: bpy.types.NodeTree, entries: Sequence[Entry]) -> int:
     digest = repr([entry.numbers_digest() for entry in entries])
     if tree.get(VALUES_PROP) == digest:
         return 0
-    slots: dict[str, list] = {}
+    holders: dict[str, list] = {}
     for node in tree.nodes:
-        if isinstance(node.get(SLOT), str):
-            slots.setdefault(node[SLOT], []).append(node)  # both sides' nodes, with two-sided lighting
+        if isinstance(node.get(HOLDER), str):
+            holders.setdefault(node[HOLDER], []).append(node)  # both sides' nodes, with two-sided lighting
     written = 0
     for index, entry in enumerate(entries):
-        for (slot, name), value in entry.values().items():
-            for node in slots.get(f"{index}:{slot}", ()):
+        for (holder, name), value in entry.values().items():
+            for node in holders.get(f"{index}:{holder}", ()):
                 written += drivers.write(tree, node.inputs[name], value)
     if written:
         tree.update_tag()  # vectors were written in place (graph.set_vector): the objects re-evaluate

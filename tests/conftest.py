@@ -157,7 +157,7 @@ def _osl_materials() -> tuple[list, list]:
     managed = [m for m in bpy.data.materials if m.library is None and material_tree.has_generated(m)
                and ff(m).color_material == "NONE" and ff(m).texture_mode == "NONE"
                and ff(m).shade_model == "PIXEL"]  # the shader covers these
-    return managed, [m for m in managed if any(n.get("_ff_slot") == osl.SCRIPT_SLOT
+    return managed, [m for m in managed if any(n.get("_ff_slot") == osl.SCRIPT_HOLDER
                                                for n in material_tree.generated_nodes(m.node_tree))]
 
 

@@ -84,8 +84,8 @@ def _program_inputs(case):
     material, light, scene, point, normal, camera = _params(case)
     key = lighting.material_key(material, [light], scene)
     (lk,) = key.lights
-    inputs = {name: value for (slot, name), value in plan.numbers(key, material, [light], scene).items()
-              if slot == "L0"}
+    inputs = {name: value for (holder, name), value in plan.numbers(key, material, [light], scene).items()
+              if holder == "L0"}
     position, axis = lighting.light_frame(light, camera)
     view = camera[:3, 2] / np.linalg.norm(camera[:3, 2])
     inputs.update({S.POSITION: point, S.NORMAL: normal, S.LIGHT_POSITION: position, S.TO_LIGHT: axis,

@@ -20,7 +20,7 @@ def _osl_scene(scene, **material):
 
 def _script(mat):
     from bl_ext.user_default.fixed_function.nodes import material as material_tree, osl
-    found = [n for n in material_tree.generated_nodes(mat.node_tree) if n.get("_ff_slot") == osl.SCRIPT_SLOT]
+    found = [n for n in material_tree.generated_nodes(mat.node_tree) if n.get("_ff_slot") == osl.SCRIPT_HOLDER]
     return found[0] if found else None
 
 

@@ -57,9 +57,9 @@ def _inputs(key, material, lights, scene, points, normals, colour=None, texture=
     for stage in (plan.SHADE, plan.VERTEX, plan.VERTEX_SPECULAR):
         for call in plan.material_program(key, stage).lights:
             position, axis = light_frame(by_name[call.light], CAMERA)
-            inputs[plan.number_input(call.slot, S.LIGHT_POSITION)] = position
-            inputs[plan.number_input(call.slot, S.TO_LIGHT)] = axis
-            inputs[plan.number_input(call.slot, S.AXIS)] = axis
+            inputs[plan.number_input(call.holder, S.LIGHT_POSITION)] = position
+            inputs[plan.number_input(call.holder, S.TO_LIGHT)] = axis
+            inputs[plan.number_input(call.holder, S.AXIS)] = axis
     return inputs
 
 

@@ -790,7 +790,7 @@ def test_nan_cull_threshold_and_broken_bookkeeping_are_tolerated(tmp_path, compa
     for owner, prop, value in ((lambda: mat, "_ff_key", 42), (lambda: mat, "_ff_values", [1, 2]),
                                (lambda: scene, "_ff_sync_digest", {"a": 1}),
                                (lambda: scene.view_layers[0], "_ff_gates", "junk"),
-                               (lambda: generated_nodes(mat.node_tree)[0], tags.SLOT, 3.5),
+                               (lambda: generated_nodes(mat.node_tree)[0], tags.HOLDER, 3.5),
                                (lambda: light_groups()[0], tags.UID, 7)):
         owner()[prop] = value
         result = compare(scene, raycast=False)

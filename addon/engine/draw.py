@@ -82,7 +82,7 @@ class Renderer:
                 frame.problems.append(f"Material {material.params.name!r}: its program did not compile "
                                       f"({type(error).__name__}: {_first_line(error)}): left out")
                 continue
-            numbers[name] = {plan.number_input(slot, n): v for (slot, n), v in
+            numbers[name] = {plan.number_input(holder, n): v for (holder, n), v in
                              plan.numbers(material.key, material.params, frame.lights, frame.scene).items()}
         calls: list[DrawCall] = []
         keep = set()
@@ -267,8 +267,8 @@ class Renderer:
         for name, program in prepared.programs.items():
             material = frame.materials[name]
             values = dict(prepared.numbers[name])
-            for (slot, n), value in plan.frames(material.key, frame.lights, camera_matrix).items():
-                values[plan.number_input(slot, n)] = value
+            for (holder, n), value in plan.frames(material.key, frame.lights, camera_matrix).items():
+                values[plan.number_input(holder, n)] = value
             data = program.source.layout.pack(values).tobytes()
             size, buffer = self._material_buffers.get(name, (0, None))
             if buffer is None or size != len(data):

@@ -40,7 +40,7 @@ class MaterialDraw:
 
     name: str
     params: MaterialParams
-    key: MaterialKey  # the state key, with the lights' identities (the numbers' slots)
+    key: MaterialKey  # the state key, with the lights' identities (the numbers' holders)
     draw_key: DrawKey
     spec: StreamSpec
     texture: TextureSource | None = None
