@@ -27,12 +27,13 @@ from mathutils import Matrix, Vector
 
 from ..core import culling
 from ..core.identity import LightId, LightSource
-from ..core.lighting import MATERIAL_CHANNELS, LightParams, MaterialParams, SceneParams, finite
+from ..core.lighting import MATERIAL_CHANNELS, LightKind, LightParams, MaterialParams, SceneParams, finite
 from ..core.sockets import S
 from ..nodes.texture import records, texture_node
 from ..nodes.vertex_lighting import is_generated_group
 
-KINDS = {"SUN": "DIRECTIONAL", "POINT": "POINT", "AREA": "POINT", "SPOT": "SPOT"}
+#: Blender's light types as GL lights (an area light as a point).
+KINDS: dict[str, LightKind] = {"SUN": "DIRECTIONAL", "POINT": "POINT", "AREA": "POINT", "SPOT": "SPOT"}
 SURFACE_TYPES = {"MESH", "CURVE", "SURFACE", "META", "FONT", "CURVES", "POINTCLOUD", "VOLUME"}
 #: Modifiers whose result cannot change over time by themselves: an object
 #: with only these (and no animation) keeps its bounds, so culling holds on

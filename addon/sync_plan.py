@@ -15,7 +15,8 @@ import bpy
 
 from ..core import culling
 from ..core.identity import LightRef
-from ..core.lighting import LightParams, MaterialKey, MaterialParams, SceneParams, material_key, separate_specular
+from ..core.lighting import (VERTEX_SHADE_MODELS, LightParams, MaterialKey, MaterialParams, SceneParams, ShadeModel,
+                             material_key, separate_specular)
 from ..nodes import material as material_tree
 from ..nodes import osl
 from ..nodes import vertex_material
@@ -27,10 +28,10 @@ def writable(material: bpy.types.Material) -> bool:
     return material.library is None and material.override_library is None
 
 
-def shade_model(material: bpy.types.Material) -> str:
+def shade_model(material: bpy.types.Material) -> ShadeModel:
     """The material's shade model, PIXEL for anything not lit per vertex."""
     model = getattr(material.fixed_function, "shade_model", "PIXEL")
-    return model if model in vertex_material.VERTEX_MODELS else "PIXEL"
+    return model if model in VERTEX_SHADE_MODELS else "PIXEL"
 
 
 def culled_lights(mparams: MaterialParams, uses: list, lights: list[LightParams],

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import Any, Sequence
+from typing import Any, Literal, Sequence, get_args
 
 import numpy as np
 
@@ -28,6 +28,17 @@ LIGHT_CHANNELS = ("ambient", "diffuse", "specular", "attenuation", "spot", "tran
 MATERIAL_CHANNELS = ("ambient", "diffuse", "specular", "emission", "shininess")
 
 MODELS = ("LAMBERT", "PHONG", "BLINN_PHONG")
+
+#: glShadeModel, and the per-pixel ideal: where a material is lit, every
+#: pixel (PIXEL) or each face corner, interpolated (SMOOTH) or the face's
+#: last corner for the whole face (FLAT).
+ShadeModel = Literal["PIXEL", "SMOOTH", "FLAT"]
+SHADE_MODELS: tuple[ShadeModel, ...] = get_args(ShadeModel)
+#: The shade models lit per vertex.
+VERTEX_SHADE_MODELS: tuple[ShadeModel, ...] = ("SMOOTH", "FLAT")
+#: A GL light: positional (POINT), a positional cone (SPOT) or at infinity
+#: (DIRECTIONAL).
+LightKind = Literal["POINT", "SPOT", "DIRECTIONAL"]
 
 #: glColorMaterial: which material colours follow the current colour
 #: (glColor), by mode.
@@ -109,7 +120,7 @@ class LightParams:
     ``LightId`` read from Blender, a plain name in the bpy-free cases."""
 
     name: LightRef
-    kind: str = "POINT"
+    kind: LightKind = "POINT"
     space: str = "WORLD"
     ambient: RGB = (0.0, 0.0, 0.0)
     diffuse: RGB = (1.0, 1.0, 1.0)
@@ -198,7 +209,7 @@ class LightKey:
     light's identity and space: what a shared lighting group depends on."""
 
     name: LightRef
-    kind: str
+    kind: LightKind
     space: str
     attenuation: bool
     ambient: bool

@@ -25,13 +25,12 @@ from functools import lru_cache
 from typing import Mapping
 
 from .codegen import GLSL, GLSL_PRELUDE, emit
-from .lighting import MaterialKey
+from .lighting import SHADE_MODELS, MaterialKey, ShadeModel
 from .plan import (FRAGMENT, SHADE, SIDES, VERTEX, VERTEX_SPECULAR, MaterialProgram, material_program,
                    structural_key)
 from .sockets import S
 from .uniforms import MAX_ROWS, UniformLayout, layout
 
-SHADINGS = ("PIXEL", "SMOOTH", "FLAT")
 INTERPOLATIONS = ("CLOSEST", "LINEAR", "CUBIC")
 EXTENSIONS = ("REPEAT", "EXTEND", "CLIP", "MIRROR")
 
@@ -89,16 +88,17 @@ class DrawKey:
     and opaque)."""
 
     material: MaterialKey
-    shading: str = "PIXEL"
+    shading: ShadeModel = "PIXEL"
     separate: bool = False
     colour: str = ""
     texture: TextureKey | None = None
 
     @staticmethod
-    def of(key: MaterialKey, shading: str, separate: bool = False, texture: TextureKey | None = None) -> "DrawKey":
+    def of(key: MaterialKey, shading: ShadeModel, separate: bool = False,
+           texture: TextureKey | None = None) -> "DrawKey":
         """The draw key of a material with state key ``key`` (light
         identities dropped: ``plan.structural_key``)."""
-        if shading not in SHADINGS:
+        if shading not in SHADE_MODELS:
             raise ValueError(f"unknown shading {shading!r}")
         structural = structural_key(key)
         return DrawKey(structural, shading, separate and shading != "PIXEL", structural.colour_source,
@@ -153,7 +153,7 @@ def number_inputs(programs) -> list:
     return [item for program in programs for item in program.program.inputs if item.role in ("number", "frame")]
 
 
-def fitting_lights(key: MaterialKey, shading: str, separate: bool = False) -> int:
+def fitting_lights(key: MaterialKey, shading: ShadeModel, separate: bool = False) -> int:
     """How many of ``key``'s lights (from the first) one program holds:
     all of them, unless their numbers exceed one uniform block.  What a
     renderer keeps of a material lit by more (the lights are sorted by
@@ -162,7 +162,7 @@ def fitting_lights(key: MaterialKey, shading: str, separate: bool = False) -> in
 
 
 @lru_cache(maxsize=1024)
-def _fitting(key: MaterialKey, shading: str, separate: bool) -> int:
+def _fitting(key: MaterialKey, shading: ShadeModel, separate: bool) -> int:
     def fits(count: int) -> bool:
         trial = DrawKey.of(replace(key, lights=key.lights[:count]), shading, separate)
         return layout(number_inputs(stages(trial, 2 if key.two_sided else 1))).rows <= MAX_ROWS

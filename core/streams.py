@@ -24,9 +24,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .lighting import SHADE_MODELS, ShadeModel
 from .raster import COLOUR, LIGHT_COLOUR, LIGHT_NORMAL, LIGHT_POSITION, NORMAL, POSITION, UV
-
-KINDS = ("PIXEL", "SMOOTH", "FLAT")
 
 
 @dataclass
@@ -71,11 +70,11 @@ class Stream:
         return len(next(iter(self.attributes.values()))) if self.attributes else 0
 
 
-def stream(mesh: MeshArrays, kind: str, slots: int) -> Stream:
-    """The vertex stream of ``mesh`` for ``kind`` (``KINDS``), its triangles
+def stream(mesh: MeshArrays, shade_model: ShadeModel, slots: int) -> Stream:
+    """The vertex stream of ``mesh`` for ``shade_model``, its triangles
     grouped by the ``slots`` material slots (at least one)."""
-    if kind not in KINDS:
-        raise ValueError(f"unknown stream kind {kind!r}")
+    if shade_model not in SHADE_MODELS:
+        raise ValueError(f"unknown shade model {shade_model!r}")
     triangles = np.asarray(mesh.triangles, np.int64).reshape(-1, 3)
     positions = np.asarray(mesh.positions, np.float32).reshape(-1, 3)
     corner_verts = np.asarray(mesh.corner_verts, np.int64)
@@ -89,12 +88,12 @@ def stream(mesh: MeshArrays, kind: str, slots: int) -> Stream:
     for number in np.unique(slot):
         where = np.nonzero(slot == number)[0]
         ranges[int(number)] = (int(where[0]), len(where))
-    if kind == "FLAT":
+    if shade_model == "FLAT":
         attributes = _flat_attributes(mesh, positions, corner_verts)
         return Stream(attributes, triangles.astype(np.uint32), ranges)
     corners = triangles.reshape(-1)
     normals = np.asarray(mesh.corner_normals, np.float32).reshape(-1, 3)[corners]
-    if kind == "PIXEL":
+    if shade_model == "PIXEL":
         flat = ~np.asarray(mesh.face_smooth, bool)[faces]
         if flat.any():
             normals = normals.reshape(-1, 3, 3)

@@ -14,7 +14,6 @@ from ..core.sockets import S
 from .emit import emit_outputs
 from .graph import Graph, Number
 
-VERTEX_MODELS = ("SMOOTH", "FLAT")
 FRONT = "ff_vertex_colour"
 BACK = "ff_vertex_back"
 #: The specular sums, apart, where GL_SEPARATE_SPECULAR_COLOR adds them after texturing.

@@ -19,6 +19,7 @@ import bpy
 import gpu
 import numpy as np
 
+from ...core.lighting import ShadeModel
 from ...core.streams import MeshArrays, Stream, stream
 
 #: Texture coordinates a material reads: ("UV", name or "" for the render
@@ -28,11 +29,11 @@ Coordinates = tuple
 
 @dataclass(frozen=True)
 class StreamSpec:
-    """Which stream a material draws from: its kind (``core.streams``),
+    """Which stream a material draws from: its shade model (``core.streams``),
     the colour attribute it reads (None: none; "": the mesh's default) and
     its texture coordinates (None: none)."""
 
-    kind: str
+    shade_model: ShadeModel
     colour: str | None = None
     coordinates: Coordinates | None = None
 
@@ -87,7 +88,7 @@ class MeshCache:
             geometry.extras[spec] = extras
             colours, uvs = extras
             arrays = MeshArrays(**{**geometry.base.__dict__, "colours": colours, "uvs": uvs})
-            geometry.streams[spec] = upload(stream(arrays, spec.kind, slots))
+            geometry.streams[spec] = upload(stream(arrays, spec.shade_model, slots))
             self.uploads += 1
         return geometry.streams[spec]
 

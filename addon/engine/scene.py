@@ -25,7 +25,8 @@ import bpy
 import numpy as np
 
 from ...core.identity import LightId, LightSource
-from ...core.lighting import LightParams, MaterialKey, MaterialParams, SceneParams, material_key, separate_specular
+from ...core.lighting import (LightParams, MaterialKey, MaterialParams, SceneParams, ShadeModel, material_key,
+                              separate_specular)
 from ...core.raster import DrawKey, fitting_lights
 from .. import scene_state
 from .meshes import StreamSpec, geometry_key
@@ -290,7 +291,7 @@ def _material(frame: Frame, material: bpy.types.Material | None, mesh, lights: l
         return frame.materials[name]
     if material is not None and enabled:
         params = scene_state.material_params(material)
-        shading = material.fixed_function.shade_model
+        shading: ShadeModel = material.fixed_function.shade_model
     else:
         red, green, blue = (max(c, 0.0) for c in colour)
         params = MaterialParams(name=name, diffuse=(red, green, blue))
