@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Mapping
 
-from .plan import COLOR, FLOAT, VECTOR, Op, Program
+from .plan import COLOR, FLOAT, VECTOR, Op, Program, ValueType
 
 
 @dataclass(frozen=True)
@@ -25,17 +25,17 @@ class Language:
     type, ``{zero}`` (that type's zero) or ``{t}`` (its name)."""
 
     name: str
-    types: Mapping[str, str]
+    types: Mapping[ValueType, str]
     templates: Mapping[str, str]
-    typed: Mapping[tuple[str, str], str]  # (primitive, result type): a template for that type only
+    typed: Mapping[tuple[str, ValueType], str]  # (primitive, result type): a template for that type only
 
-    def constant(self, value, type_: str) -> str:
+    def constant(self, value, type_: ValueType) -> str:
         if isinstance(value, tuple):
             return f"{self.types[type_ if type_ != FLOAT else VECTOR]}({', '.join(_number(v) for v in value[:3])})"
         number = _number(value)
         return number if type_ == FLOAT else f"{self.types[type_]}({number})"
 
-    def zero(self, type_: str) -> str:
+    def zero(self, type_: ValueType) -> str:
         return "0.0" if type_ == FLOAT else f"{self.types[type_]}(0.0)"
 
     def template(self, op: Op) -> str:
@@ -87,7 +87,7 @@ def emit(language: Language, program: Program, feeds: Mapping[str, str], prefix:
     ``feeds`` (input name -> an expression; a missing one is its default),
     and the expression of each output."""
     values: dict[str, str] = {}
-    types: dict[str, str] = {}
+    types: dict[str, ValueType] = {}
     for item in program.inputs:
         types[item.name] = item.type
         if item.name in feeds:
@@ -98,7 +98,7 @@ def emit(language: Language, program: Program, feeds: Mapping[str, str], prefix:
             raise KeyError(f"{program.name}: no value for input {item.name!r}")
     lines: list[str] = []
 
-    def arg(a, type_: str) -> str:
+    def arg(a, type_: ValueType) -> str:
         if isinstance(a, str):
             return values[a]
         return language.constant(a, type_)
@@ -129,11 +129,11 @@ def emit(language: Language, program: Program, feeds: Mapping[str, str], prefix:
     return lines, outputs
 
 
-def _argument_types(op: Op, types: Mapping[str, str]) -> list[str]:
+def _argument_types(op: Op, types: Mapping[str, ValueType]) -> list[ValueType]:
     """The type each argument of ``op`` is read as (a constant takes it
     from the instruction: a float where the primitive reads one)."""
     floats = {"scale": (1,), "select": (0,), "pow": (0, 1), "div": (0, 1), "gt": (0, 1), "ge": (0, 1)}
-    result = []
+    result: list[ValueType] = []
     for index, a in enumerate(op.args):
         if isinstance(a, str):
             result.append(types[a])

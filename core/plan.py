@@ -42,7 +42,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 from functools import lru_cache
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Final, Literal, Mapping, Sequence
 
 import numpy as np
 
@@ -51,11 +51,17 @@ from .lighting import (ALPHA_BLENDS, ATTENUATION_FLOOR, COLOR_MATERIAL, LightKey
                        MaterialParams, SceneParams, base_colour, finite, fog_scale, light_frame, light_products)
 from .sockets import S
 
-FLOAT, VECTOR, COLOR = "float", "vector", "color"
+#: What a value is: an input's, an instruction's result, an output's.
+ValueType = Literal["float", "vector", "color"]
+FLOAT: Final = "float"
+VECTOR: Final = "vector"
+COLOR: Final = "color"
+#: Who supplies an input (:class:`Input`).
+Role = Literal["surface", "frame", "number"]
 
 #: The primitives, with the type of their result ("a": the first
 #: argument's, "b": the second's).  A backend implements each one.
-PRIMITIVES: dict[str, str] = {
+PRIMITIVES: dict[str, ValueType | Literal["a", "b", ""]] = {
     "add": "a",        # a + b (same types)
     "sub": "a",        # a - b
     "mul": "a",        # a * b, per channel for vectors
@@ -90,8 +96,8 @@ class Input:
     uniform)."""
 
     name: str
-    type: str
-    role: str
+    type: ValueType
+    role: Role
     default: Any = None
     #: a material program's number or frame input: its (holder, name), where
     #: :func:`numbers` and the node trees' holders keep it
@@ -105,7 +111,7 @@ class Op:
     out: str
     prim: str
     args: tuple
-    type: str
+    type: ValueType
 
 
 @dataclass(frozen=True)
@@ -116,14 +122,14 @@ class Program:
     name: str
     inputs: tuple[Input, ...]
     ops: tuple[Op, ...]
-    outputs: tuple[tuple[str, Arg, str], ...]
+    outputs: tuple[tuple[str, Arg, ValueType], ...]
 
     @property
     def result(self) -> Arg:
         return self.outputs[0][1]
 
     @property
-    def result_type(self) -> str:
+    def result_type(self) -> ValueType:
         return self.outputs[0][2]
 
 
@@ -135,17 +141,18 @@ class Builder:
         self.name = name
         self.inputs: list[Input] = []
         self.ops: list[Op] = []
-        self.types: dict[str, str] = {}
+        self.types: dict[str, ValueType] = {}
         self._seen: dict[tuple, str] = {}
         self._calls: dict[str, Program] = {}
 
-    def input(self, name: str, type_: str, role: str, default: Any = None) -> str:
+    def input(self, name: str, type_: ValueType, role: Role, default: Any = None) -> str:
         if name not in self.types:
             self.inputs.append(Input(name, type_, role, default))
             self.types[name] = type_
         return name
 
-    def number(self, holder: str, name: str | int, type_: str, role: str = "number", default: Any = None) -> str:
+    def number(self, holder: str, name: str | int, type_: ValueType, role: Role = "number",
+               default: Any = None) -> str:
         """The material's number (or frame) input ``name`` of ``holder``."""
         full = number_input(holder, name)
         if full not in self.types:
@@ -153,7 +160,7 @@ class Builder:
             self.types[full] = type_
         return full
 
-    def type_of(self, arg: Arg) -> str:
+    def type_of(self, arg: Arg) -> ValueType:
         if isinstance(arg, str):
             return self.types[arg]
         return VECTOR if isinstance(arg, tuple) else FLOAT
@@ -163,12 +170,18 @@ class Builder:
         if key in self._seen:
             return self._seen[key]
         rule = PRIMITIVES[prim]
-        type_ = {"a": lambda: self.type_of(args[0]), "b": lambda: self.type_of(args[1])}.get(rule, lambda: rule)()
+        type_: ValueType
         if prim == "call":
             type_ = args[0].result_type
             self._calls[f"t{len(self.ops)}"] = args[0]
         elif prim == "part":
             type_ = next(t for name, _v, t in self._calls[args[0]].outputs if name == args[1])
+        elif rule == "a" or rule == "b":
+            type_ = self.type_of(args[0 if rule == "a" else 1])
+        elif rule != "":
+            type_ = rule
+        else:
+            raise ValueError(f"{prim!r} gives no value of its own")
         out = f"t{len(self.ops)}"
         self.ops.append(Op(out, prim, args, type_))
         self.types[out] = type_
@@ -417,7 +430,11 @@ BASE = "Base"
 #: its specular sum kept apart (VERTEX_SPECULAR), each clamped on its own
 #: as GL clamps vertex colours, then what a fragment makes of them
 #: (FRAGMENT: the texture environment and the colour sum).
-SHADE, VERTEX, VERTEX_SPECULAR, FRAGMENT = "shade", "vertex", "vertex specular", "fragment"
+Stage = Literal["shade", "vertex", "vertex specular", "fragment"]
+SHADE: Final = "shade"
+VERTEX: Final = "vertex"
+VERTEX_SPECULAR: Final = "vertex specular"
+FRAGMENT: Final = "fragment"
 
 
 def light_holder(index: int) -> str:
@@ -470,12 +487,12 @@ class MaterialProgram:
     """A material's program for one stage, with its light calls in order."""
 
     key: MaterialKey
-    stage: str
+    stage: Stage
     program: Program
     lights: tuple[LightCall, ...] = ()
 
 
-def material_program(key: MaterialKey, stage: str = SHADE, gated: Sequence[bool] = (),
+def material_program(key: MaterialKey, stage: Stage = SHADE, gated: Sequence[bool] = (),
                      sides: int = 1) -> MaterialProgram:
     """The program of a material with key ``key`` (built once per key and
     arguments, as Mesa caches its vertex programs by state key: programs
@@ -497,7 +514,7 @@ def material_program(key: MaterialKey, stage: str = SHADE, gated: Sequence[bool]
 
 
 @lru_cache(maxsize=1024)
-def _material_program(key: MaterialKey, stage: str, gated: tuple[bool, ...], sides: int) -> MaterialProgram:
+def _material_program(key: MaterialKey, stage: Stage, gated: tuple[bool, ...], sides: int) -> MaterialProgram:
     gate_of = {lk.name: g for lk, g in zip(key.lights, gated)}
     b = Builder("material " + stage)
     calls: list[LightCall] = []
@@ -857,7 +874,7 @@ def evaluate(program: Program, inputs: Mapping[str, Any]) -> np.ndarray:
 def evaluate_outputs(program: Program, inputs: Mapping[str, Any]) -> dict[str, np.ndarray]:
     """Every output of ``program`` (see :func:`evaluate`), by name."""
     values: dict[str, Any] = {}
-    types: dict[str, str] = {}
+    types: dict[str, ValueType] = {}
     for item in program.inputs:
         value = inputs.get(item.name, item.default)
         if value is None:

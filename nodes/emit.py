@@ -12,13 +12,13 @@ from __future__ import annotations
 
 from typing import AbstractSet, Any, Callable, Mapping
 
-from ..core.plan import COLOR, FLOAT, VECTOR, Op, Program
+from ..core.plan import COLOR, FLOAT, VECTOR, Op, Program, ValueType
 from .graph import Graph
 
 SOCKET_TYPES = {FLOAT: "NodeSocketFloat", VECTOR: "NodeSocketVector", COLOR: "NodeSocketColor"}
 
 
-def socket_default(type_: str, value: Any) -> Any:
+def socket_default(type_: ValueType, value: Any) -> Any:
     """An input's default as its socket holds it (a colour socket has alpha)."""
     if value is None:
         return None

@@ -49,8 +49,9 @@ from typing import Any, Sequence
 import bpy
 
 from ..core.identity import LightSource
-from ..core.lighting import LightKey, LightParams, MaterialKey, MaterialParams, SceneParams, separate_specular
-from ..core.plan import SIDES, VERTEX, VERTEX_SPECULAR, light_program, material_program
+from ..core.lighting import (LightKey, LightParams, MaterialKey, MaterialParams, SceneParams, ShadeModel,
+                             separate_specular)
+from ..core.plan import SIDES, VERTEX, VERTEX_SPECULAR, Stage, light_program, material_program
 from ..core.sockets import S
 from . import drivers
 from .emit import SOCKET_TYPES, emit_outputs, interface
@@ -84,7 +85,7 @@ class Entry:
     which lights, for this object), numbers, lights and where they come from."""
 
     material: bpy.types.Material
-    shade_model: str
+    shade_model: ShadeModel
     key: MaterialKey
     params: MaterialParams
     scene: SceneParams
@@ -329,7 +330,8 @@ def _entry_colours(g: Graph, frame: _Frame, entry: Entry, obj: bpy.types.Object,
     if entry.params.tracked:
         surface[S.CURRENT_COLOR] = _current_colour(g, entry, obj)
     totals: list[Any] = []
-    for stage in (VERTEX, VERTEX_SPECULAR)[:1 + key.separate_specular]:
+    stages: tuple[Stage, ...] = (VERTEX, VERTEX_SPECULAR)
+    for stage in stages[:1 + key.separate_specular]:
         program = material_program(key, stage, sides=sides)
         calls = {call.out: call for call in program.lights}
         feeds = dict(surface)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from ..core.lighting import MaterialKey
+from ..core.lighting import MaterialKey, ShadeModel
 from ..core.plan import FRAGMENT, material_program, reads_current_alpha
 from ..core.sockets import S
 from .emit import emit_outputs
@@ -21,7 +21,7 @@ FRONT_SPECULAR = "ff_vertex_specular"
 BACK_SPECULAR = "ff_vertex_back_specular"
 
 
-def shader_key(key: MaterialKey, shade_model: str, separate: bool) -> MaterialKey:
+def shader_key(key: MaterialKey, shade_model: ShadeModel, separate: bool) -> MaterialKey:
     """The key of a vertex-lit material's shader tree: it reads colours, so
     only the shade model, two-sidedness, the texture and whether the
     specular sum is read apart shape it (no lights); clamping matters only
