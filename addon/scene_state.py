@@ -201,16 +201,18 @@ def material_params(material: bpy.types.Material) -> MaterialParams:
                               "fixed_function.alpha", "fixed_function.alpha_reference")))
 
 
-def light_id(obj: bpy.types.Object, via: Sequence[bpy.types.Object] = (), instance: Sequence[int] = ()) -> LightId:
+def light_id(obj: bpy.types.Object, via: Sequence[bpy.types.Object] = (),
+             persistent_id: Sequence[int] = ()) -> LightId:
     """The one identity of a light (``obj``, an original object) wherever it
     is read, the sync's walk or the render engine's depsgraph: reached
     through the instancers ``via`` (a collection instance's, outermost
-    first, or the object evaluation instances it from), with ``instance``
-    its persistent id where only evaluation makes it."""
+    first, or the object evaluation instances it from), with
+    ``persistent_id`` its id in the depsgraph where only evaluation makes
+    it."""
     where = " / ".join(o.name_full for o in via)
-    if instance:
-        where += f" #{','.join(str(i) for i in instance)}"
-    return LightId(obj.as_pointer(), tuple(o.as_pointer() for o in via), tuple(instance), obj.name_full,
+    if persistent_id:
+        where += f" #{','.join(str(i) for i in persistent_id)}"
+    return LightId(obj.as_pointer(), tuple(o.as_pointer() for o in via), tuple(persistent_id), obj.name_full,
                    where.strip())
 
 

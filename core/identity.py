@@ -25,7 +25,7 @@ class LightId:
 
     obj: int
     via: tuple[int, ...] = ()
-    instance: tuple[int, ...] = ()
+    persistent_id: tuple[int, ...] = ()
     name: str = field(default="", compare=False)
     where: str = field(default="", compare=False)
 
@@ -35,7 +35,8 @@ class LightId:
         return f"{self.name} @ {self.where}" if self.where else self.name
 
     def __lt__(self, other: LightId) -> bool:
-        return (self.label, self.obj, self.via, self.instance) < (other.label, other.obj, other.via, other.instance)
+        mine = (self.label, self.obj, self.via, self.persistent_id)
+        return mine < (other.label, other.obj, other.via, other.persistent_id)
 
     def __str__(self) -> str:
         return self.label
