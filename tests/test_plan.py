@@ -131,3 +131,19 @@ def test_a_program_holds_only_the_terms_its_key_needs():
     prims = {op.prim for call in program.lights for op in call.program.ops} | {op.prim for op in program.program.ops}
     assert not prims & {"pow", "length", "normalize", "reflect"}, prims
     assert S.VIEW_AXIS not in {i.name for i in program.program.inputs}
+
+
+def test_a_light_is_its_pointers_shown_and_ordered_by_its_label():
+    """Two lights whose labels read alike are two lights; a light keeps its
+    identity through a rename; lights sort by label (stable across save
+    and reload, where pointers change), and a key shows the label, so the
+    digests stored in a file hold no pointer."""
+    from core.identity import LightId
+    one = LightId(123456781, (123456787,), name="Lamp", where="A / B")
+    two = LightId(123456782, (123456785, 123456786), name="Lamp", where="A / B")
+    assert one != two and len({one, two}) == 2 and one.label == two.label == str(two) == "Lamp @ A / B"
+    assert LightId(123456781, (123456787,), name="Renamed") == one
+    assert sorted([LightId(9, name="Key"), LightId(3, name="Fill"), two, one]) == [LightId(3), LightId(9), one, two]
+    key = material_key(MaterialParams("m"), [LightParams(two), LightParams(LightId(3, name="Fill"))], SceneParams())
+    assert [lk.name for lk in key.lights] == [two, LightId(3)]
+    assert "'Lamp @ A / B'" in key.digest() and "12345678" not in key.digest()
