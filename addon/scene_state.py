@@ -26,11 +26,14 @@ import bpy
 from mathutils import Matrix, Vector
 
 from ..core import culling
-from ..core.lighting import MATERIAL_CHANNELS, LightParams, MaterialParams, SceneParams, finite
-from ..nodes.light_instances import LightSource
+from ..core.identity import LightId, LightSource
+from ..core.lighting import MATERIAL_CHANNELS, LightKind, LightParams, MaterialParams, SceneParams, finite
+from ..core.sockets import S
+from ..nodes.texture import records, texture_node
 from ..nodes.vertex_lighting import is_generated_group
 
-KINDS = {"SUN": "DIRECTIONAL", "POINT": "POINT", "AREA": "POINT", "SPOT": "SPOT"}
+#: Blender's light types as GL lights (an area light as a point).
+KINDS: dict[str, LightKind] = {"SUN": "DIRECTIONAL", "POINT": "POINT", "AREA": "POINT", "SPOT": "SPOT"}
 SURFACE_TYPES = {"MESH", "CURVE", "SURFACE", "META", "FONT", "CURVES", "POINTCLOUD", "VOLUME"}
 #: Modifiers whose result cannot change over time by themselves: an object
 #: with only these (and no animation) keeps its bounds, so culling holds on
@@ -198,7 +201,22 @@ def material_params(material: bpy.types.Material) -> MaterialParams:
                               "fixed_function.alpha", "fixed_function.alpha_reference")))
 
 
-def light_params(source: LightSource, name: str) -> LightParams:
+def light_id(obj: bpy.types.Object, via: Sequence[bpy.types.Object] = (),
+             persistent_id: Sequence[int] = ()) -> LightId:
+    """The one identity of a light (``obj``, an original object) wherever it
+    is read, the sync's walk or the render engine's depsgraph: reached
+    through the instancers ``via`` (a collection instance's, outermost
+    first, or the object evaluation instances it from), with
+    ``persistent_id`` its id in the depsgraph where only evaluation makes
+    it."""
+    where = " / ".join(o.name_full for o in via)
+    if persistent_id:
+        where += f" #{','.join(str(i) for i in persistent_id)}"
+    return LightId(obj.as_pointer(), tuple(o.as_pointer() for o in via), tuple(persistent_id), obj.name_full,
+                   where.strip())
+
+
+def light_params(source: LightSource, name: LightId) -> LightParams:
     light = source.obj.data
     ff = light.fixed_function
     colour = tuple(light.color)
@@ -231,6 +249,42 @@ def world_matrix(source: LightSource) -> Matrix:
     return world
 
 
+def texture_feeds(material: bpy.types.Material) -> dict[str, tuple[bpy.types.Node, str]]:
+    """What the material's texture environment reads: texture input -> (the
+    artist's node, its output identifier), the generated Texture node's live
+    links, else what the sync remembered on the artist's nodes (where no
+    sync has built the node)."""
+    tree = material.node_tree
+    if tree is None:
+        return {}
+    generated = texture_node(tree)
+    if generated is not None and any(name in generated.inputs for name in (S.TEXTURE_COLOR, S.TEXTURE_ALPHA)):
+        found = {}
+        for name in (S.TEXTURE_COLOR, S.TEXTURE_ALPHA):
+            socket = generated.inputs.get(name)
+            link = next((l for l in socket.links if not l.is_muted), None) if socket is not None else None
+            if link is not None:
+                found[name] = through_reroutes(link)
+        return found
+    found = {}
+    for node in sorted(tree.nodes, key=lambda n: n.name):
+        for name, record in records(node, material).items():
+            if not record.get("muted", 0) and name not in found:
+                found[name] = (node, record.get("output"))
+    return found
+
+
+def through_reroutes(link: bpy.types.NodeLink) -> tuple[bpy.types.Node, str]:
+    """The node and output identifier a link comes from, past reroutes."""
+    node, socket = link.from_node, link.from_socket
+    for _ in range(64):
+        if node.bl_idname != "NodeReroute" or not node.inputs[0].links:
+            break
+        upstream = node.inputs[0].links[0]
+        node, socket = upstream.from_node, upstream.from_socket
+    return node, socket.identifier
+
+
 def _scaled(colour: Sequence[float], term: Sequence[float], default: float,
             visible: float = 1.0) -> tuple[float, float, float]:
     base = _colour(colour, 1.0)
@@ -250,8 +304,15 @@ def bounding_sphere(obj: bpy.types.Object) -> tuple[tuple[float, float, float], 
     return tuple(centre), radius
 
 
-def _finite_matrix(matrix) -> bool:
-    return all(math.isfinite(x) for row in matrix for x in row)
+def light_placed(obj: bpy.types.Object, matrix, problems: list[str]) -> bool:
+    """Whether the light ``obj`` (an original) adds light where ``matrix``
+    (its world matrix) places it, as the sync's walk, its evaluated
+    instances and the engine's depsgraph all decide it: only with a finite
+    transform; else one line in ``problems``, and it is left out."""
+    if all(math.isfinite(x) for row in matrix for x in row):
+        return True
+    problems.append(f"Light {obj.name!r} has a non-finite transform: left out")
+    return False
 
 
 # --------------------------------------------------------------------------
@@ -274,7 +335,7 @@ class RenderContext:
 
     scene: bpy.types.Scene
     layer: bpy.types.ViewLayer
-    lights: dict[str, LightSource] = field(default_factory=dict)  # by identity, sorted at the end
+    lights: dict[LightId, LightSource] = field(default_factory=dict)  # sorted at the end
     users: dict[bpy.types.Material, list[Use]] = field(default_factory=dict)
     problems: list[str] = field(default_factory=list)
     visible: set[int] = field(default_factory=set)  # pointers of objects rendering in their own right
@@ -363,16 +424,11 @@ class _Walker:
 
     def light(self, obj: bpy.types.Object, world: Matrix, chain: tuple, toggles: bool) -> None:
         """A light, placed by drivers on its matrix and its instancers'."""
-        if not _finite_matrix(world):
-            self.context.problems.append(f"Light {obj.name!r} has a non-finite transform: left out")
+        if not light_placed(obj, world, self.context.problems):
             return
         self.context.problems.extend(light_limits(obj))
-        if not chain:
-            self.context.lights[obj.name_full] = LightSource(obj, toggles=toggles)
-            return
-        instance = " / ".join(o.name_full for o in chain)
-        self.context.lights[f"{obj.name_full} @ {instance}"] = LightSource(obj, instance, chain=chain,
-                                                                           toggles=toggles)
+        identity = light_id(obj, chain)
+        self.context.lights[identity] = LightSource(obj, identity.where, chain=chain, toggles=toggles)
 
 
 @contextlib.contextmanager
@@ -426,9 +482,9 @@ def _evaluated_instances(context: RenderContext) -> None:
         original = obj.original
         if obj.type == "LIGHT":
             matrix = tuple(tuple(row) for row in inst.matrix_world)
-            if _finite_matrix(matrix):
-                instance = f"{parent.name_full} #{','.join(str(i) for i in inst.persistent_id)}"
-                context.lights[f"{original.name_full} @ {instance}"] = LightSource(original, instance, matrix)
+            if light_placed(original, matrix, context.problems):
+                identity = light_id(original, (parent,), tuple(inst.persistent_id))
+                context.lights[identity] = LightSource(original, identity.where, matrix)
         elif obj.type in SURFACE_TYPES:
             for slot in obj.material_slots:
                 if slot.material is not None and (slot.material.original, parent) not in known:

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 import bpy
 
+from ..core.identity import LightRef
 from ..core.lighting import SceneParams
 from ..core.plan import chains
 from ..nodes import drivers
@@ -162,7 +163,7 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
             material_tree.restore(material)
             compat.restore_nodes(material)
             report.restored += 1
-    gates: dict[str, tuple[str, bpy.types.NodeTree]] = {}  # uid -> (light, its gated group)
+    gates: dict[str, tuple[LightRef, bpy.types.NodeTree]] = {}  # uid -> (light, its gated group)
     vertex_params: dict[bpy.types.Material, SceneParams] = {}
     for material in sorted(enabled, key=lambda m: m.name_full):
         if not writable(material):
@@ -183,7 +184,7 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
             continue
         sequential = len(plan.key.lights) > SEQUENTIAL_AFTER
         primary, secondary = chains(plan.key)
-        for _slot, lk in primary + secondary:
+        for _holder, lk in primary + secondary:
             if lk.name in plan.gated:
                 tree = ensure_light_instance(inputs.sources[lk.name], lk, groups, sequential, True)
                 gates[tree[UID]] = (lk.name, tree)

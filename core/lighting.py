@@ -13,9 +13,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import Any, Sequence
+from typing import Any, Literal, Sequence, get_args
 
 import numpy as np
+
+from .identity import LightRef
 
 RGB = tuple[float, float, float]
 
@@ -26,6 +28,17 @@ LIGHT_CHANNELS = ("ambient", "diffuse", "specular", "attenuation", "spot", "tran
 MATERIAL_CHANNELS = ("ambient", "diffuse", "specular", "emission", "shininess")
 
 MODELS = ("LAMBERT", "PHONG", "BLINN_PHONG")
+
+#: glShadeModel, and the per-pixel ideal: where a material is lit, every
+#: pixel (PIXEL) or each face corner, interpolated (SMOOTH) or the face's
+#: last corner for the whole face (FLAT).
+ShadeModel = Literal["PIXEL", "SMOOTH", "FLAT"]
+SHADE_MODELS: tuple[ShadeModel, ...] = get_args(ShadeModel)
+#: The shade models lit per vertex.
+VERTEX_SHADE_MODELS: tuple[ShadeModel, ...] = ("SMOOTH", "FLAT")
+#: A GL light: positional (POINT), a positional cone (SPOT) or at infinity
+#: (DIRECTIONAL).
+LightKind = Literal["POINT", "SPOT", "DIRECTIONAL"]
 
 #: glColorMaterial: which material colours follow the current colour
 #: (glColor), by mode.
@@ -103,10 +116,11 @@ class LightParams:
     """One GL light.  Colours are already the Blender light colour times the
     fixed-function term colour.  ``matrix`` is the light's 4x4 matrix (row
     major) in the frame named by ``space``.  ``name`` is the light's
-    identity, unique in a scene (instances of one light differ)."""
+    identity, unique in a scene (instances of one light differ): a
+    ``LightId`` read from Blender, a plain name in the bpy-free cases."""
 
-    name: str
-    kind: str = "POINT"
+    name: LightRef
+    kind: LightKind = "POINT"
     space: str = "WORLD"
     ambient: RGB = (0.0, 0.0, 0.0)
     diffuse: RGB = (1.0, 1.0, 1.0)
@@ -194,8 +208,8 @@ class LightKey:
     specular model, "" without specular.  :attr:`signature` drops the
     light's identity and space: what a shared lighting group depends on."""
 
-    name: str
-    kind: str
+    name: LightRef
+    kind: LightKind
     space: str
     attenuation: bool
     ambient: bool

@@ -25,13 +25,12 @@ from functools import lru_cache
 from typing import Mapping
 
 from .codegen import GLSL, GLSL_PRELUDE, emit
-from .lighting import MaterialKey
+from .lighting import SHADE_MODELS, MaterialKey, ShadeModel
 from .plan import (FRAGMENT, SHADE, SIDES, VERTEX, VERTEX_SPECULAR, MaterialProgram, material_program,
                    structural_key)
 from .sockets import S
-from .uniforms import MAX_SLOTS, UniformLayout, layout
+from .uniforms import MAX_ROWS, UniformLayout, layout
 
-SHADINGS = ("PIXEL", "SMOOTH", "FLAT")
 INTERPOLATIONS = ("CLOSEST", "LINEAR", "CUBIC")
 EXTENSIONS = ("REPEAT", "EXTEND", "CLIP", "MIRROR")
 
@@ -89,16 +88,17 @@ class DrawKey:
     and opaque)."""
 
     material: MaterialKey
-    shading: str = "PIXEL"
+    shading: ShadeModel = "PIXEL"
     separate: bool = False
     colour: str = ""
     texture: TextureKey | None = None
 
     @staticmethod
-    def of(key: MaterialKey, shading: str, separate: bool = False, texture: TextureKey | None = None) -> "DrawKey":
+    def of(key: MaterialKey, shading: ShadeModel, separate: bool = False,
+           texture: TextureKey | None = None) -> "DrawKey":
         """The draw key of a material with state key ``key`` (light
         identities dropped: ``plan.structural_key``)."""
-        if shading not in SHADINGS:
+        if shading not in SHADE_MODELS:
             raise ValueError(f"unknown shading {shading!r}")
         structural = structural_key(key)
         return DrawKey(structural, shading, separate and shading != "PIXEL", structural.colour_source,
@@ -118,7 +118,7 @@ class ProgramSource:
     layout: UniformLayout
     vertex: str
     fragment: str
-    #: the plan's programs it runs, whose light calls name the lights' slots
+    #: the plan's programs it runs, whose light calls name the lights' holders
     stages: tuple[MaterialProgram, ...]
 
     @property
@@ -127,7 +127,7 @@ class ProgramSource:
 
     @property
     def material_struct(self) -> str:
-        return f"struct FFMaterial {{ vec4 v[{max(self.layout.slots, 1)}]; }};"
+        return f"struct FFMaterial {{ vec4 v[{max(self.layout.rows, 1)}]; }};"
 
 
 class TooManyNumbers(ValueError):
@@ -153,7 +153,7 @@ def number_inputs(programs) -> list:
     return [item for program in programs for item in program.program.inputs if item.role in ("number", "frame")]
 
 
-def fitting_lights(key: MaterialKey, shading: str, separate: bool = False) -> int:
+def fitting_lights(key: MaterialKey, shading: ShadeModel, separate: bool = False) -> int:
     """How many of ``key``'s lights (from the first) one program holds:
     all of them, unless their numbers exceed one uniform block.  What a
     renderer keeps of a material lit by more (the lights are sorted by
@@ -162,10 +162,10 @@ def fitting_lights(key: MaterialKey, shading: str, separate: bool = False) -> in
 
 
 @lru_cache(maxsize=1024)
-def _fitting(key: MaterialKey, shading: str, separate: bool) -> int:
+def _fitting(key: MaterialKey, shading: ShadeModel, separate: bool) -> int:
     def fits(count: int) -> bool:
         trial = DrawKey.of(replace(key, lights=key.lights[:count]), shading, separate)
-        return layout(number_inputs(stages(trial, 2 if key.two_sided else 1))).slots <= MAX_SLOTS
+        return layout(number_inputs(stages(trial, 2 if key.two_sided else 1))).rows <= MAX_ROWS
     if fits(len(key.lights)):
         return len(key.lights)
     low, high = 0, len(key.lights)  # fits(low), not fits(high)
@@ -177,12 +177,12 @@ def _fitting(key: MaterialKey, shading: str, separate: bool) -> int:
 
 def program_source(key: DrawKey) -> ProgramSource:
     """The GLSL of ``key``; :class:`TooManyNumbers` if its numbers exceed
-    one uniform block (``uniforms.MAX_SLOTS``)."""
+    one uniform block (``uniforms.MAX_ROWS``)."""
     sides = 2 if key.material.two_sided else 1
     programs = stages(key, sides)
     block = layout(number_inputs(programs))
-    if block.slots > MAX_SLOTS:
-        raise TooManyNumbers(f"{block.slots} uniform slots, one block holds {MAX_SLOTS}")
+    if block.rows > MAX_ROWS:
+        raise TooManyNumbers(f"{block.rows} uniform rows, one block holds {MAX_ROWS}")
     numbers = {item.name: block.expression(item.name, MATERIAL_BLOCK[1] + ".v") for item in number_inputs(programs)}
     if key.shading == "PIXEL":
         return _per_pixel(key, programs[0], block, numbers)

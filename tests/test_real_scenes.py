@@ -448,6 +448,29 @@ def test_lights_and_materials_through_instances_and_geometry_nodes(compare):
     assert lit.max() > 0.2
 
 
+def test_lights_through_instancers_whose_names_read_alike_are_two_lights(compare):
+    """Identity by pointer: a lamp instanced by "A / B", and the same lamp
+    instanced by "B" inside a collection that "A" instances, are two
+    lights, though both read "Lamp @ A / B"."""
+    scene = startup(40)
+    bpy.data.objects.remove(bpy.data.objects["Light"])
+    lamps = bpy.data.collections.new("Lamps")
+    lamp = bpy.data.objects.new("Lamp", bpy.data.lights.new("Lamp", "POINT"))
+    lamp.data.color, lamp.location = (0.6, 0.4, 0.2), (0.0, -3.0, 3.0)
+    lamps.objects.link(lamp)
+    inner = bpy.data.collections.new("Inner")
+    for name, collection, owner, x in (("A / B", lamps, scene.collection, -2.0), ("B", lamps, inner, 2.0),
+                                       ("A", inner, scene.collection, 0.0)):
+        empty = bpy.data.objects.new(name, None)
+        empty.instance_type, empty.instance_collection = "COLLECTION", collection
+        empty.location = (x, 0.0, 0.0)
+        owner.objects.link(empty)
+    bpy.data.materials["Material"].fixed_function.enabled = True
+    result = compare(scene, raycast=False)
+    assert result["covered"] > 100 and result["aov_max"] <= 1e-4
+    assert _light_count(bpy.data.materials["Material"]) == 2
+
+
 def _instanced_on_two_points(tree, obj):
     """Nodes in a Geometry Nodes ``tree`` instancing ``obj`` on two points;
     their output socket."""
@@ -474,6 +497,21 @@ def _light_scatter(scene, light):
     modifier = obj.modifiers.new("GN", "NODES")
     modifier.node_group = tree
     return modifier
+
+
+def test_a_light_instanced_where_the_transform_is_not_finite_is_left_out_and_said(compare):
+    """A Geometry Nodes instance of a light placed by a NaN transform is left
+    out with the line a light of its own gets, as the engine says it."""
+    scene = startup(40)
+    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
+    _collection(scene, "Sources").objects.link(sun)
+    scene.view_layers[0].layer_collection.children["Sources"].exclude = True  # renders only as an instance
+    _light_scatter(scene, sun).id_data.location = (math.nan, 0.0, 0.0)
+    bpy.data.materials["Material"].fixed_function.enabled = True
+    report = _sync_module().sync_scene(scene)
+    assert "Light 'Sun' has a non-finite transform: left out" in report.messages
+    assert compare(scene, raycast=False)["aov_max"] <= 1e-4
+    assert _light_count(bpy.data.materials["Material"]) == 1  # the startup Light alone
 
 
 def test_geometry_nodes_count_as_rendered_not_as_shown():
@@ -752,7 +790,7 @@ def test_nan_cull_threshold_and_broken_bookkeeping_are_tolerated(tmp_path, compa
     for owner, prop, value in ((lambda: mat, "_ff_key", 42), (lambda: mat, "_ff_values", [1, 2]),
                                (lambda: scene, "_ff_sync_digest", {"a": 1}),
                                (lambda: scene.view_layers[0], "_ff_gates", "junk"),
-                               (lambda: generated_nodes(mat.node_tree)[0], tags.SLOT, 3.5),
+                               (lambda: generated_nodes(mat.node_tree)[0], tags.HOLDER, 3.5),
                                (lambda: light_groups()[0], tags.UID, 7)):
         owner()[prop] = value
         result = compare(scene, raycast=False)
