@@ -205,7 +205,7 @@ class Composited:
     #: how many blended surfaces each ray met (N,)
     blended_layers: np.ndarray
     #: the materials whose texture the oracle cannot sample (fed through
-    #: other nodes than an Image Texture: ``engine_check._untextured``), by
+    #: other nodes than an Image Texture: ``engine_check.untextured_materials``), by
     #: name, and the rays that met one (N,)
     untextured: dict[str, str]
     meets_untextured: np.ndarray
@@ -243,7 +243,7 @@ def _composited(reference: oracle_adapter.OracleScene, image: np.ndarray) -> Com
     along = [{int(index[layer[p]]) for layer in triangles if layer[p] >= 0} for p in np.flatnonzero(through)]
     error = np.abs(image[..., :3].reshape(-1, 3) - colour).max(axis=-1)
     count = sum((layer >= 0) & np.isin(index[np.maximum(layer, 0)], blended) for layer in triangles)
-    untextured = engine_check._untextured(reference)
+    untextured = engine_check.untextured_materials(reference)
     numbers = [i for i, m in enumerate(reference.blender_materials) if m is not None and m.name in untextured]
     meets = np.zeros(len(through), bool)
     for layer in triangles:

@@ -164,7 +164,7 @@ def check_frame(scene, image: np.ndarray, passes: dict, layer=None) -> dict:
     kept so that callers hand over the render as they have it."""
     from . import fragments, vertex_adapter
     pixel, vertex = vertex_adapter.render_references(scene, layer)
-    untextured = _untextured(pixel)
+    untextured = untextured_materials(pixel)
     notes = [f"material {name!r}: the engine draws it untextured ({why}), the node path textured: not compared"
              for name, why in untextured.items()]
     linked = _light_linked(scene, pixel)
@@ -290,7 +290,7 @@ def _shade(pixel, vertex, vertex_of, frags, surface, texture, axis: int | None =
     return colour, ambiguous, no_corners
 
 
-def _untextured(reference: oracle_adapter.OracleScene) -> dict[str, str]:
+def untextured_materials(reference: oracle_adapter.OracleScene) -> dict[str, str]:
     """The fixed-function materials whose texture the engine cannot draw
     (it draws them untextured, its report says why), by name: the node
     path textures them, so no oracle stands for the engine's image there."""
