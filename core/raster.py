@@ -49,6 +49,15 @@ OBJECT_STRUCT = "struct FFObject { mat4 model; mat4 normal_matrix; vec4 colour; 
 SAMPLER = "ff_image"
 #: Fragment outputs: the colour, and the depth along the view axis (Blender's Depth pass).
 COLOUR_OUT, DEPTH_OUT = "ff_out_colour", "ff_out_depth"
+#: A blended program's second output instead (depth peeling): what the
+#: fragment adds, E, is in ``COLOUR_OUT`` (alpha 1: the pass that counts a
+#: pixel's layers adds them up), its opacity 1 - T in ``OPACITY_OUT`` (GL's
+#: blend as E + T D over what is behind, D).
+OPACITY_OUT = "ff_out_opacity"
+#: A blended program's depth textures: the opaque surfaces' depth (a
+#: fragment behind it is hidden) and the layer peeled before (a fragment
+#: at or in front of it is peeled already).
+OPAQUE_DEPTH, PEELED_DEPTH = "ff_opaque_depth", "ff_peeled_depth"
 #: Cycles' depth where a pixel sees nothing (the background, a holdout).
 NO_DEPTH = 1e10
 UV_VARYING = "v_uv"
@@ -124,6 +133,11 @@ class ProgramSource:
     @property
     def samples_texture(self) -> bool:
         return self.key.texture is not None
+
+    @property
+    def blended(self) -> bool:
+        """The program draws a blended layer (depth peeling's outputs)."""
+        return self.key.material.blend != "OPAQUE"
 
     @property
     def material_struct(self) -> str:
@@ -249,14 +263,40 @@ def _world_normal(normal: str) -> str:
     return f"ff_normalize(mat3({OBJECT_BLOCK[1]}.normal_matrix) * {normal})"
 
 
-def _fragment_end(outputs: Mapping[str, str]) -> list[str]:
+#: GL's blend (GL 2.1 section 4.1.8) of the fragment's colour c and alpha a
+#: over what is behind, D, as E + T D: (E, 1 - T) by blend.
+BLEND_TERMS = {"ALPHA": ("ff_a * ff_c", "vec3(ff_a)"), "ADD": ("ff_c", "vec3(0.0)"),
+               "MULTIPLY": ("vec3(0.0)", "vec3(1.0) - ff_c"), "PREMULTIPLIED": ("ff_c", "vec3(ff_a)")}
+
+
+def _fragment_end(outputs: Mapping[str, str], blend: str = "OPAQUE") -> list[str]:
     """The colour and depth written, after the alpha test's discard where
     the program has one (GL discards a fragment that fails it); for a
     holdout (``HOLDOUT``) transparent black and no depth, as Cycles writes
-    it."""
+    it.  A blended program (:func:`_blended_end`) writes its layer."""
     test = [f"    if ({outputs[S.PASS]} == 0.0) discard;"] if S.PASS in outputs else []
+    if blend != "OPAQUE":
+        return test + _blended_end(outputs, blend)
     return test + [f"    {COLOUR_OUT} = {HOLDOUT} ? vec4(0.0) : vec4({outputs[S.COLOR]}, 1.0);",
                    f"    {DEPTH_OUT} = {HOLDOUT} ? {NO_DEPTH:.1e} : v_depth;"]
+
+
+def _blended_end(outputs: Mapping[str, str], blend: str) -> list[str]:
+    """One layer of depth peeling: the fragment is drawn only between the
+    opaque surfaces' depth (at it included: GL's LEQUAL draws a blended
+    surface on an opaque one) and the layer peeled before (strictly behind
+    it); it writes E (alpha 1, to be counted) and 1 - T (``BLEND_TERMS``).  A
+    holdout object is never drawn by this program (``engine.scene`` gives
+    it the material's opaque program)."""
+    emitted, opacity = BLEND_TERMS[blend]
+    alpha = outputs.get(S.FRAGMENT_ALPHA, "1.0")
+    return ["    ivec2 ff_pixel = ivec2(gl_FragCoord.xy);",
+            f"    if (gl_FragCoord.z > texelFetch({OPAQUE_DEPTH}, ff_pixel, 0).r "
+            f"|| gl_FragCoord.z <= texelFetch({PEELED_DEPTH}, ff_pixel, 0).r) discard;",
+            f"    vec3 ff_c = {outputs[S.COLOR]};",
+            f"    float ff_a = {alpha};",
+            f"    {COLOUR_OUT} = vec4({emitted}, 1.0);",
+            f"    {OPACITY_OUT} = vec4({opacity}, 1.0);"]
 
 
 def _per_pixel(key: DrawKey, program: MaterialProgram, block: UniformLayout,
@@ -279,7 +319,7 @@ def _per_pixel(key: DrawKey, program: MaterialProgram, block: UniformLayout,
     if key.material.two_sided:  # GL lights a back face with the flipped normal
         normal = f"    vec3 ff_n = {FACING} ? ff_normalize(v_normal) : -ff_normalize(v_normal);"
     lines, outputs = emit(GLSL, program.program, _only(program, feeds))
-    fragment = [normal, *texture_lines, *lines, *_fragment_end(outputs)]
+    fragment = [normal, *texture_lines, *lines, *_fragment_end(outputs, key.material.blend)]
     return ProgramSource(key, tuple(attributes), tuple(varyings), block, GLSL_PRELUDE + "\n" + _main(vertex),
                          _prelude(key) + _main(fragment), (program,))
 
@@ -325,7 +365,7 @@ def _per_vertex(key: DrawKey, programs, block: UniformLayout, numbers: Mapping[s
     fragment_feeds.update(texture_feeds)
     last = programs[-1]
     lines, outputs = emit(GLSL, last.program, _only(last, fragment_feeds))
-    fragment += texture_lines + lines + _fragment_end(outputs)
+    fragment += texture_lines + lines + _fragment_end(outputs, key.material.blend)
     return ProgramSource(key, tuple(attributes), tuple(varyings), block, GLSL_PRELUDE + "\n" + _main(vertex),
                          _prelude(key) + _main(fragment), tuple(programs))
 

@@ -80,20 +80,6 @@ def test_an_opaque_material_gets_no_node_more(scene):
         assert len(tags.generated_nodes(front.node_tree)) == count + more, blend  # as the settings page says
 
 
-def test_the_engine_says_it_draws_a_blend_opaque(ff, tmp_path):
-    """The render engine does not blend yet: it says so for each blended
-    material and draws it opaque (the front plane hides the middle one)."""
-    from bl_ext.user_default.fixed_function.addon.engine import report
-    from devtools import engine_check
-    scene = harness.new_scene()
-    layered(scene, "ALPHA", middle_blend="ADD")
-    image, _passes, _seconds = engine_check.render(scene, tmp_path / "engine.exr")
-    problems = report.last_report.problems
-    assert "Material 'Front': Blend Alpha is not drawn by the render engine yet: drawn opaque" in problems, problems
-    assert "Material 'Middle': Blend Add is not drawn by the render engine yet: drawn opaque" in problems, problems
-    assert np.abs(image[24, 12, :3] - (0.6, 0.3, 0.1)).max() < 1e-6  # the front plane's own colour
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("blend", BLENDS)
 def test_eevee_blends_as_cycles(scene, tmp_path, blend):

@@ -17,7 +17,7 @@ import atexit
 
 import bpy
 
-from . import final, settings, viewport
+from . import draw, final, settings, viewport
 
 
 class FixedFunctionRenderEngine(bpy.types.RenderEngine):
@@ -64,6 +64,7 @@ def release() -> None:
     shared program) while Blender's GPU module is there to free it."""
     final.release()
     viewport.release()
+    draw.release()
 
 
 def unregister() -> None:

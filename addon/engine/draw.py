@@ -21,7 +21,7 @@ import numpy as np
 
 from ...core import plan
 from ...core.projection import determinant, jittered, normal_matrix, through_lens, view_axis
-from ...core.raster import FRAME_BLOCK, MATERIAL_BLOCK, NO_DEPTH, OBJECT_BLOCK, SAMPLER
+from ...core.raster import FRAME_BLOCK, MATERIAL_BLOCK, NO_DEPTH, OBJECT_BLOCK, OPAQUE_DEPTH, PEELED_DEPTH, SAMPLER
 from .meshes import MeshCache, Uploaded
 from .programs import Program, ProgramCache
 from .scene import Frame, MaterialDraw
@@ -41,14 +41,21 @@ class DrawCall:
 
 @dataclass
 class Prepared:
-    """A frame ready to draw: its calls, and its materials' numbers
-    (without the camera-dependent light frames)."""
+    """A frame ready to draw: its calls (opaque ones, and blended ones
+    drawn by depth peeling), and its materials' numbers (without the
+    camera-dependent light frames)."""
 
     frame: Frame
     calls: list[DrawCall]
     numbers: dict[str, dict]  # material name -> input name -> value
     programs: dict[str, Program]  # material name -> program
     timings: dict[str, float] = field(default_factory=dict)
+    blended: list[DrawCall] = field(default_factory=list)
+    #: over the samples drawn since :meth:`Renderer.draw` began: the most
+    #: blended layers a pixel had, and how many pixels had more than the
+    #: frame's Blend Layers (in the sample with the most)
+    most_layers: int = 0
+    pixels_over: int = 0
 
 
 class Renderer:
@@ -64,6 +71,8 @@ class Renderer:
         self._target: tuple | None = None
         self._read_buffers: dict[tuple, gpu.types.Buffer] = {}
         self._reads = 0
+        self._peeling: dict | None = None
+        self._composited: tuple | None = None  # the last sample's composite where it blended
 
     # -- preparing ----------------------------------------------------------
 
@@ -109,7 +118,8 @@ class Renderer:
                 calls.append(DrawCall(program, uploaded, first, count, index, material, texture))
         self.meshes.keep_only(keep)
         calls.sort(key=lambda c: id(c.program))
-        prepared = Prepared(frame, calls, numbers, programs)
+        prepared = Prepared(frame, [c for c in calls if not c.program.source.blended], numbers, programs,
+                            blended=[c for c in calls if c.program.source.blended])
         prepared.timings.update(prepare=time.perf_counter() - start, mesh_reads=self.meshes.reads - reads,
                                 mesh_uploads=self.meshes.uploads - uploads,
                                 programs_compiled=len(self.programs.compiled) - compiled)
@@ -130,6 +140,7 @@ class Renderer:
         sample's colour is the read-back memory itself (valid as
         ``read_target`` says)."""
         start = time.perf_counter()
+        prepared.most_layers = prepared.pixels_over = 0
         colour = np.zeros((height, width, 4), np.float64) if len(offsets) > 1 else None
         depth = np.full((height, width), NO_DEPTH, np.float32) if with_depth else None
         draw_seconds = read_seconds = 0.0
@@ -160,6 +171,11 @@ class Renderer:
         elif len(offsets) > 1:
             colour = (colour / len(offsets)).astype(np.float32)
         prepared.timings.update(draw=draw_seconds, read_back=read_seconds, frame=time.perf_counter() - start)
+        if prepared.blended:
+            prepared.timings.update(blend_layers=prepared.most_layers)
+            line = layers_line(prepared)
+            if line is not None and line not in prepared.frame.problems:
+                prepared.frame.problems.append(line)
         return colour, depth
 
     def draw_target(self, prepared: Prepared, camera_matrix: np.ndarray, view: np.ndarray, projection: np.ndarray,
@@ -171,7 +187,9 @@ class Renderer:
         without ``with_depth`` the depth image is neither cleared nor
         written: less for the rasteriser to fill); its colour texture.  The
         depth values start at :data:`NO_DEPTH`, the colour at the
-        background."""
+        background.  Blended calls are drawn after the opaque ones by depth
+        peeling (:meth:`_peel`); the texture returned is then the
+        composite's."""
         frame = prepared.frame
         if numbers:
             self._write_objects(frame)
@@ -190,9 +208,68 @@ class Renderer:
             gpu.state.depth_mask_set(True)
             gpu.state.face_culling_set("NONE")
             gpu.state.blend_set("NONE")
-            self._draw_calls(prepared)
+            self._draw_calls(prepared.calls)
             gpu.state.depth_test_set("NONE")
+        self._composited = None
+        if prepared.blended:
+            self._composited = self._peel(prepared, width, height)
+            return self._composited[1]
         return colour_texture
+
+    # -- blending -----------------------------------------------------------
+
+    def _peel(self, prepared: Prepared, width: int, height: int) -> tuple:
+        """The blended calls over the opaque image, as GL draws them back to
+        front per fragment (GL 2.1 section 4.1.8), by depth peeling: first
+        each pixel's blended fragments in front of the opaque surfaces are
+        counted; then, nearest first, each layer (the nearest fragment
+        behind the layer before) is drawn as its blend's E and 1 - T
+        (``core.raster.BLEND_TERMS``) and taken into the accumulation
+        "under" what is in front of it: C += T_acc E, T_acc *= T.  Each
+        blend is affine in what is behind, so this is the back-to-front
+        image for any mix of blends, layer by layer.  At most the frame's
+        Blend Layers are peeled, the nearest ones.  Last, the opaque image
+        D is put under: C + T_acc D, alpha 1 - mean(T_acc) (1 - D's alpha)
+        (what Cycles' film writes: 1 minus the mean transparency the
+        camera ray kept).  Returns the composite's (framebuffer, texture)."""
+        assert self._target is not None
+        peel = self._peel_targets(width, height)
+        opaque_depth, opaque_colour = self._target[5], self._target[3]
+        zero_depth = peel["depth"][1]
+        with peel["peels"][1].bind():  # nothing peeled yet: every fragment in front of depth 0 is behind it
+            peel["peels"][1].clear(color=(0.0, 0.0, 0.0, 0.0), depth=0.0)
+        with peel["count"].bind():
+            peel["count"].clear(color=(0.0, 0.0, 0.0, 0.0))
+            gpu.state.depth_test_set("NONE")
+            gpu.state.depth_mask_set(False)
+            gpu.state.blend_set("ADDITIVE_PREMULT")
+            self._draw_calls(prepared.blended, (opaque_depth, zero_depth))
+            gpu.state.blend_set("NONE")
+        counts = self._read(peel["count"], width, height, 4, 0)[..., 3]  # E's alpha: 1 per fragment
+        most = int(counts.max(initial=0.0))
+        limit = max(1, prepared.frame.blend_layers)
+        prepared.most_layers = max(prepared.most_layers, most)
+        prepared.pixels_over = max(prepared.pixels_over, int(np.count_nonzero(counts > limit)))
+        accumulations = peel["accumulations"]
+        with accumulations[0][0].bind():
+            accumulations[0][0].clear(color=(0.0, 0.0, 0.0, 0.0))
+        for layer in range(min(most, limit)):
+            framebuffer = peel["peels"][layer % 2]
+            with framebuffer.bind():
+                framebuffer.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
+                gpu.state.depth_test_set("LESS")
+                gpu.state.depth_mask_set(True)
+                self._draw_calls(prepared.blended, (opaque_depth, peel["depth"][(layer + 1) % 2]))
+                gpu.state.depth_test_set("NONE")
+            source, target = accumulations[layer % 2], accumulations[(layer + 1) % 2]
+            with target[0].bind():
+                _full_screen("under", {"emitted": peel["emitted"], "opacity": peel["opacity"],
+                                       "colour_in": source[1], "opacity_in": source[2]})
+        last = accumulations[min(most, limit) % 2]
+        composite = peel["composite"]
+        with composite[0].bind():
+            _full_screen("over_opaque", {"colour_in": last[1], "opacity_in": last[2], "opaque": opaque_colour})
+        return composite
 
     def read_target(self, with_depth: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
         """The target's colour (H, W, 4) and depth (H, W) (None without
@@ -202,8 +279,10 @@ class Renderer:
         assert self._target is not None, "read_target before draw_target"
         width, height, framebuffer = self._target[:3]
         self._reads += 1
+        source = self._composited[0] if self._composited is not None else framebuffer
+        with source.bind():
+            colour = self._read(source, width, height, 4, 0)
         with framebuffer.bind():
-            colour = self._read(framebuffer, width, height, 4, 0)
             return colour, self._read(framebuffer, width, height, 1, 1) if with_depth else None
 
     def _read(self, framebuffer: gpu.types.GPUFrameBuffer, width: int, height: int, channels: int, slot: int
@@ -220,13 +299,18 @@ class Renderer:
         values = np.frombuffer(memoryview(buffer), np.float32)  # the buffer itself: no copy
         return values.reshape(height, width, channels) if channels > 1 else values.reshape(height, width)
 
-    def _draw_calls(self, prepared: Prepared) -> None:
+    def _draw_calls(self, calls: list[DrawCall], peeling: tuple | None = None) -> None:
+        """Draw ``calls``; blended ones between the depth textures
+        ``peeling`` (the opaque surfaces', the layer peeled before)."""
         bound = None
-        for call in prepared.calls:
+        for call in calls:
             shader = call.program.shader
             if shader is not bound:
                 shader.bind()
                 shader.uniform_block(FRAME_BLOCK[1], self._frame_buffer)
+                if peeling is not None:
+                    shader.uniform_sampler(OPAQUE_DEPTH, peeling[0])
+                    shader.uniform_sampler(PEELED_DEPTH, peeling[1])
                 bound = shader
             shader.uniform_block(OBJECT_BLOCK[1], self._object_buffers[call.obj])
             shader.uniform_block(MATERIAL_BLOCK[1], self._material_buffers[call.material.name][1])
@@ -287,6 +371,32 @@ class Renderer:
             self._target = (width, height, framebuffer, colour, depth_value, depth, depth_values, colour_only)
         return self._target[2], self._target[3], self._target[6]
 
+    def _peel_targets(self, width: int, height: int) -> dict:
+        """Depth peeling's textures and framebuffers at the frame's size:
+        a layer's E and opacity (their framebuffer without depth counts
+        the layers), two depth textures taken in turn (the layer drawn, the
+        one before), two accumulations (colour, opacity) taken in turn, and
+        the composite."""
+        if self._peeling is None or self._peeling["size"] != (width, height):
+            def texture(kind: str = "RGBA32F") -> gpu.types.GPUTexture:
+                return gpu.types.GPUTexture((width, height), format=kind)
+            emitted, opacity = texture(), texture()
+            depths = (texture("DEPTH_COMPONENT32F"), texture("DEPTH_COMPONENT32F"))
+            accumulations = []
+            for _ in range(2):
+                colour, transmitted = texture(), texture()
+                accumulations.append((gpu.types.GPUFrameBuffer(color_slots=(colour, transmitted)), colour,
+                                      transmitted))
+            composite = texture()
+            self._peeling = {
+                "size": (width, height), "emitted": emitted, "opacity": opacity, "depth": depths,
+                "peels": tuple(gpu.types.GPUFrameBuffer(depth_slot=d, color_slots=(emitted, opacity))
+                               for d in depths),
+                "count": gpu.types.GPUFrameBuffer(color_slots=(emitted, opacity)),
+                "accumulations": accumulations,
+                "composite": (gpu.types.GPUFrameBuffer(color_slots=(composite,)), composite)}
+        return self._peeling
+
     def _colour_only(self) -> gpu.types.GPUFrameBuffer:
         """The target's colour and depth test without the depth values (the
         frame's size: after ``_framebuffer``)."""
@@ -308,3 +418,65 @@ def _translation(point) -> np.ndarray:
 
 def _column_major(matrix: np.ndarray) -> np.ndarray:
     return np.asarray(matrix, float).T.ravel()
+
+
+def layers_line(prepared: Prepared) -> str | None:
+    """The report's line where pixels had more blended layers than Blend
+    Layers draws (None where none had)."""
+    limit = prepared.frame.blend_layers
+    if not prepared.pixels_over:
+        return None
+    return (f"Blend Layers {limit}: {prepared.pixels_over} pixels have more blended surfaces in front of the opaque "
+            f"ones (up to {prepared.most_layers}): the nearest {limit} are drawn over what is behind them, up to "
+            f"{prepared.most_layers - limit} farther ones left out (raise Blend Layers to draw them)")
+
+
+#: Depth peeling's full-screen passes, by name: the samplers each reads and
+#: its body (``texel(name)`` is the pixel's texel of a sampler).
+_PASSES = {
+    # the layer (E, 1 - T) under the accumulation (C, 1 - T_acc): C + T_acc E, 1 - T_acc T
+    "under": (("emitted", "opacity", "colour_in", "opacity_in"), (
+        "vec3 kept = vec3(1.0) - texel(opacity_in).rgb;\n"
+        "  out_colour = vec4(texel(colour_in).rgb + kept * texel(emitted).rgb, 1.0);\n"
+        "  out_opacity = vec4(vec3(1.0) - kept * (vec3(1.0) - texel(opacity).rgb), 1.0);")),
+    # the opaque image D under the accumulation: C + T_acc D, alpha 1 - mean(T_acc) (1 - D.a)
+    "over_opaque": (("colour_in", "opacity_in", "opaque"), (
+        "vec3 kept = vec3(1.0) - texel(opacity_in).rgb;\n"
+        "  vec4 behind = texel(opaque);\n"
+        "  out_colour = vec4(texel(colour_in).rgb + kept * behind.rgb, "
+        "1.0 - (kept.r + kept.g + kept.b) / 3.0 * (1.0 - behind.a));")),
+}
+_pass_programs: dict = {}
+
+
+def _full_screen(name: str, textures: dict) -> None:
+    """Draw the full-screen pass ``name`` (``_PASSES``) reading ``textures``
+    into the bound framebuffer, one fragment per pixel, no blending."""
+    from gpu_extras.batch import batch_for_shader
+    if name not in _pass_programs:
+        samplers, body = _PASSES[name]
+        info = gpu.types.GPUShaderCreateInfo()
+        info.vertex_in(0, "VEC2", "pos")
+        for slot, sampler in enumerate(samplers):
+            info.sampler(slot, "FLOAT_2D", sampler)
+        info.fragment_out(0, "VEC4", "out_colour")
+        if name == "under":
+            info.fragment_out(1, "VEC4", "out_opacity")
+        info.vertex_source("void main() { gl_Position = vec4(pos, 0.0, 1.0); }")
+        info.fragment_source("#define texel(image) texelFetch(image, ivec2(gl_FragCoord.xy), 0)\n"
+                             "void main()\n{\n  " + body + "\n}\n")
+        shader = gpu.shader.create_from_info(info)
+        corners = ((-1.0, -1.0), (3.0, -1.0), (-1.0, 3.0))  # one triangle over the whole target
+        _pass_programs[name] = (shader, batch_for_shader(shader, "TRIS", {"pos": corners}))
+    shader, batch = _pass_programs[name]
+    shader.bind()
+    for sampler, texture in textures.items():
+        shader.uniform_sampler(sampler, texture)
+    gpu.state.depth_test_set("NONE")
+    gpu.state.blend_set("NONE")
+    batch.draw(shader)
+
+
+def release() -> None:
+    """Let the full-screen passes' programs go (with the session's GPU data)."""
+    _pass_programs.clear()

@@ -32,6 +32,8 @@ from .meshes import StreamSpec, geometry_key
 from .textures import TextureSource, texture_source
 
 DEFAULT = "default"
+#: Blend Layers' default: the nearest blended surfaces a pixel draws.
+DEFAULT_BLEND_LAYERS = 8
 
 
 @dataclass
@@ -72,6 +74,8 @@ class Frame:
     background: tuple
     problems: list[str] = field(default_factory=list)
     changed_ids: set = field(default_factory=set)
+    #: the most blended layers a pixel draws (the engine's Blend Layers)
+    blend_layers: int = DEFAULT_BLEND_LAYERS
 
 
 def updated_ids(depsgraph: bpy.types.Depsgraph) -> tuple[set, set]:
@@ -102,7 +106,9 @@ def read_frame(depsgraph: bpy.types.Depsgraph, geometry_changed: set | None, cha
     world = scene.world
     background = (0.0, 0.0, 0.0, 0.0) if scene.render.film_transparent else \
         (*(_finite(c) for c in (world.color if world is not None else (0.0, 0.0, 0.0))), 1.0)
-    frame = Frame(params, lights, {}, [], background, problems, changed if changed is not None else set())
+    settings = getattr(scene, "fixed_function_render", None)
+    layers = int(settings.blend_layers) if settings is not None else DEFAULT_BLEND_LAYERS
+    frame = Frame(params, lights, {}, [], background, problems, changed if changed is not None else set(), layers)
     problems.extend(not_drawn(scene))
     specialize = scene.fixed_function.specialize
     camera_rays = _CameraRays(depsgraph)
@@ -132,13 +138,14 @@ def read_frame(depsgraph: bpy.types.Depsgraph, geometry_changed: set | None, cha
                 problems.append(f"Object {obj.original.name!r} ({obj.type.title()}) has no mesh to draw: left out")
             continue
         lit = _lit(lights, receivers, obj.original) if receivers else lights
-        slots = [_material(frame, slot.material, mesh, lit, params, specialize)
+        held = seen == HOLDOUT
+        slots = [_material(frame, slot.material, mesh, lit, params, specialize, held)
                  for slot in obj.material_slots] or [_material(frame, None, mesh, lit, params, specialize)]
         key = geometry_key(obj, mesh)
         flagged = geometry_changed is None or ("Object", obj.original.name_full) in geometry_changed or \
             ("Mesh", getattr(getattr(mesh, "original", None), "name_full", "")) in geometry_changed
         colour = tuple(_finite(c, 1.0) for c in obj.color[:3])
-        frame.objects.append(ObjectDraw(key, mesh, matrix, colour, slots, flagged, holdout=seen == HOLDOUT))
+        frame.objects.append(ObjectDraw(key, mesh, matrix, colour, slots, flagged, holdout=held))
     problems[:] = dict.fromkeys(problems)  # an instanced object's line once
     return frame
 
@@ -276,7 +283,10 @@ def _lights(depsgraph: bpy.types.Depsgraph, problems: list[str],
 
 
 def _material(frame: Frame, material: bpy.types.Material | None, mesh, lights: list[LightParams],
-              scene: SceneParams, specialize: bool) -> MaterialDraw:
+              scene: SceneParams, specialize: bool, holdout: bool = False) -> MaterialDraw:
+    """The material as the engine draws it (one entry per name: a material
+    lit by fewer lights through light linking, or on a holdout, which
+    draws it unblended, is an entry of its own)."""
     original = material.original if material is not None else None
     enabled = material is not None and material.fixed_function.enabled
     if original is not None and enabled:
@@ -286,6 +296,9 @@ def _material(frame: Frame, material: bpy.types.Material | None, mesh, lights: l
         name = f"{DEFAULT}:{colour}"
     if len(lights) < len(frame.lights):  # light linking: this material as lit by fewer lights
         name += f" | lit by {', '.join(light.name for light in lights)}"
+    holdout = holdout and enabled and material.fixed_function.blend != "OPAQUE"
+    if holdout:
+        name += " | holdout"
     if name in frame.materials:
         return frame.materials[name]
     if material is not None and enabled:
@@ -303,9 +316,7 @@ def _material(frame: Frame, material: bpy.types.Material | None, mesh, lights: l
                               f"{held}: the {len(key.lights) - held} after {key.lights[held - 1].name!r} are left "
                               "out" if held else f"Material {params.name!r}: not even one light fits: drawn unlit")
         key = replace(key, lights=key.lights[:held])
-    if key.blend != "OPAQUE":
-        frame.problems.append(f"Material {params.name!r}: Blend {key.blend.title()} is not drawn by the render engine "
-                              "yet: drawn opaque")
+    if holdout:  # a holdout hides what is behind it, whatever its material's blend
         key = replace(key, blend="OPAQUE")
     texture = None
     if key.texture != "NONE" and original is not None:

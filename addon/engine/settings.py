@@ -13,10 +13,14 @@ from __future__ import annotations
 import bpy
 from bpy.props import IntProperty
 
+from .scene import DEFAULT_BLEND_LAYERS
+
 ENGINE = "FIXED_FUNCTION"
 #: The most samples a frame draws: Cycles' own limit, so ``--samples`` means
 #: the same number for every engine.
 MAX_SAMPLES = 1 << 24
+#: The most layers Blend Layers peels: the oracle's own limit (``BLEND_LAYERS``).
+MAX_BLEND_LAYERS = 64
 #: Blender's panels the engine uses besides those Blender marks as for any
 #: engine ('BLENDER_RENDER' in their COMPAT_ENGINES); missing ones (another
 #: Blender version) are skipped.
@@ -30,6 +34,10 @@ class FixedFunctionRenderSettings(bpy.types.PropertyGroup):
     samples: IntProperty(name="Samples", default=1, min=1, max=MAX_SAMPLES, soft_max=64,
                          description="Samples per pixel: 1 draws at each pixel centre exactly (GL's aliased "
                                      "image); more move the image by sub-pixel offsets and average (antialiasing)")
+    blend_layers: IntProperty(name="Blend Layers", default=DEFAULT_BLEND_LAYERS, min=1, max=MAX_BLEND_LAYERS,
+                              description="The most blended surfaces a pixel draws, nearest first (depth peeling: "
+                                          "each layer draws the blended objects once more); farther ones are left "
+                                          "out, and the report says where")
 
 
 class RENDER_PT_fixed_function_engine(bpy.types.Panel):
@@ -49,6 +57,7 @@ class RENDER_PT_fixed_function_engine(bpy.types.Panel):
         layout.use_property_split = True
         layout.use_property_decorate = False
         layout.prop(context.scene.fixed_function_render, "samples")
+        layout.prop(context.scene.fixed_function_render, "blend_layers")
         layout.prop(context.scene.render, "preview_pixel_size", text="Viewport Pixel Size")
         for line in last_report.lines():
             layout.label(text=line, icon="INFO")
