@@ -197,3 +197,32 @@ def test_a_holdout_with_a_blended_material_hides_what_is_behind(ff, tmp_path):
     image, _passes, _seconds = engine_check.render(scene, tmp_path / "holdout.exr")
     assert np.abs(image[24, 12]).max() == 0.0  # the front plane alone over the back one
     assert np.abs(image[24, 38, :3]).max() > 0.1  # the middle plane where the front is not
+
+
+@pytest.mark.parametrize("shade_model", ["SMOOTH", "FLAT"])
+def test_per_vertex_programs_blend_too(ff, tmp_path, shade_model):
+    """The per-vertex programs peel and blend as the per-pixel one (the
+    planes' emission is their whole colour: per vertex it is the same)."""
+    scene = harness.new_scene()
+    front, middle = layered(scene, "ALPHA", middle_blend="ADD")
+    front.fixed_function.shade_model = middle.fixed_function.shade_model = shade_model
+    image, _passes, _colour, interior, err = engine_against_oracle(scene, tmp_path / "engine.exr")
+    print(f"engine {shade_model} Alpha over Add: max {err[interior].max():.2e} over {int(interior.sum())} px")
+    assert interior.sum() > 1000 and err[interior].max() <= TOLERANCE
+
+
+def test_the_viewport_blends_as_f12(ff, tmp_path):
+    """Rendered shading draws the blended layers as F12 does (the same
+    peeling, one sample a redraw)."""
+    from test_engine_viewport import BOUND, Viewport
+    scene = harness.new_scene()
+    layered(scene, "ALPHA", middle_blend="MULTIPLY")
+    scene.fixed_function_render.samples = 2
+    f12, _passes, _seconds = engine_check.render(scene, tmp_path / "f12.exr")
+    view = Viewport(scene, scene.camera, (48, 48))
+    try:
+        image, _count = view.converge()
+    finally:
+        view.close()
+    assert np.abs(image - f12).max() <= BOUND
+    assert np.abs(image[24, 24, :3] - image[24, 44, :3]).max() > 0.05  # the layers show

@@ -296,7 +296,7 @@ def _material(frame: Frame, material: bpy.types.Material | None, mesh, lights: l
         name = f"{DEFAULT}:{colour}"
     if len(lights) < len(frame.lights):  # light linking: this material as lit by fewer lights
         name += f" | lit by {', '.join(light.name for light in lights)}"
-    holdout = holdout and enabled and material.fixed_function.blend != "OPAQUE"
+    holdout = holdout and material is not None and enabled and material.fixed_function.blend != "OPAQUE"
     if holdout:
         name += " | holdout"
     if name in frame.materials:
