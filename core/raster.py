@@ -49,15 +49,17 @@ OBJECT_STRUCT = "struct FFObject { mat4 model; mat4 normal_matrix; vec4 colour; 
 SAMPLER = "ff_image"
 #: Fragment outputs: the colour, and the depth along the view axis (Blender's Depth pass).
 COLOUR_OUT, DEPTH_OUT = "ff_out_colour", "ff_out_depth"
-#: A blended program's second output instead (depth peeling): what the
-#: fragment adds, E, is in ``COLOUR_OUT`` (alpha 1: the pass that counts a
-#: pixel's layers adds them up), its opacity 1 - T in ``OPACITY_OUT`` (GL's
-#: blend as E + T D over what is behind, D).
+#: A blended program's second output instead (depth peeling): the
+#: accumulation's colour in ``COLOUR_OUT`` (alpha 1: the pass that counts a
+#: pixel's layers adds them up) and its opacity 1 - T in ``OPACITY_OUT``.
 OPACITY_OUT = "ff_out_opacity"
-#: A blended program's depth textures: the opaque surfaces' depth (a
-#: fragment behind it is hidden) and the layer peeled before (a fragment
-#: at or in front of it is peeled already).
+#: A blended program's textures: the opaque surfaces' depth (a fragment
+#: behind it is hidden), the layer peeled before (a fragment at or in front
+#: of it is peeled already), and the accumulation of the layers in front
+#: (colour and opacity).
 OPAQUE_DEPTH, PEELED_DEPTH = "ff_opaque_depth", "ff_peeled_depth"
+ACCUMULATED, ACCUMULATED_OPACITY = "ff_accumulated", "ff_accumulated_opacity"
+BLENDED_SAMPLERS = (OPAQUE_DEPTH, PEELED_DEPTH, ACCUMULATED, ACCUMULATED_OPACITY)
 #: Cycles' depth where a pixel sees nothing (the background, a holdout).
 NO_DEPTH = 1e10
 UV_VARYING = "v_uv"
@@ -285,9 +287,11 @@ def _blended_end(outputs: Mapping[str, str], blend: str) -> list[str]:
     """One layer of depth peeling: the fragment is drawn only between the
     opaque surfaces' depth (at it included: GL's LEQUAL draws a blended
     surface on an opaque one) and the layer peeled before (strictly behind
-    it); it writes E (alpha 1, to be counted) and 1 - T (``BLEND_TERMS``).  A
-    holdout object is never drawn by this program (``engine.scene`` gives
-    it the material's opaque program)."""
+    it); its blend's E and T (``BLEND_TERMS``) go "under" the accumulation
+    of the layers in front (C, 1 - T_acc): it writes C + T_acc E and
+    1 - T_acc T, alpha 1 (to be counted).  The depth test keeps the
+    nearest fragment's.  A holdout object is never drawn by this program
+    (``engine.scene`` gives it the material's opaque program)."""
     emitted, opacity = BLEND_TERMS[blend]
     alpha = outputs.get(S.FRAGMENT_ALPHA, "1.0")
     return ["    ivec2 ff_pixel = ivec2(gl_FragCoord.xy);",
@@ -295,8 +299,9 @@ def _blended_end(outputs: Mapping[str, str], blend: str) -> list[str]:
             f"|| gl_FragCoord.z <= texelFetch({PEELED_DEPTH}, ff_pixel, 0).r) discard;",
             f"    vec3 ff_c = {outputs[S.COLOR]};",
             f"    float ff_a = {alpha};",
-            f"    {COLOUR_OUT} = vec4({emitted}, 1.0);",
-            f"    {OPACITY_OUT} = vec4({opacity}, 1.0);"]
+            f"    vec3 ff_kept = vec3(1.0) - texelFetch({ACCUMULATED_OPACITY}, ff_pixel, 0).rgb;",
+            f"    {COLOUR_OUT} = vec4(texelFetch({ACCUMULATED}, ff_pixel, 0).rgb + ff_kept * ({emitted}), 1.0);",
+            f"    {OPACITY_OUT} = vec4(vec3(1.0) - ff_kept * (vec3(1.0) - ({opacity})), 1.0);"]
 
 
 def _per_pixel(key: DrawKey, program: MaterialProgram, block: UniformLayout,

@@ -14,14 +14,16 @@ pixel wide); one sample is the pixel centre exactly.
 from __future__ import annotations
 
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
+from typing import Iterator
 
 import gpu
 import numpy as np
 
 from ...core import plan
 from ...core.projection import determinant, jittered, normal_matrix, through_lens, view_axis
-from ...core.raster import FRAME_BLOCK, MATERIAL_BLOCK, NO_DEPTH, OBJECT_BLOCK, OPAQUE_DEPTH, PEELED_DEPTH, SAMPLER
+from ...core.raster import FRAME_BLOCK, MATERIAL_BLOCK, NO_DEPTH, OBJECT_BLOCK, BLENDED_SAMPLERS, SAMPLER
 from .meshes import MeshCache, Uploaded
 from .programs import Program, ProgramCache
 from .scene import Frame, MaterialDraw
@@ -72,7 +74,7 @@ class Renderer:
         self._read_buffers: dict[tuple, gpu.types.Buffer] = {}
         self._reads = 0
         self._peeling: dict | None = None
-        self._composited: tuple | None = None  # the last sample's composite where it blended
+        self._view_projection = np.eye(4)  # the sample's, as the frame block has it
 
     # -- preparing ----------------------------------------------------------
 
@@ -188,8 +190,7 @@ class Renderer:
         written: less for the rasteriser to fill); its colour texture.  The
         depth values start at :data:`NO_DEPTH`, the colour at the
         background.  Blended calls are drawn after the opaque ones by depth
-        peeling (:meth:`_peel`); the texture returned is then the
-        composite's."""
+        peeling (:meth:`_peel`), into the same colour."""
         frame = prepared.frame
         if numbers:
             self._write_objects(frame)
@@ -210,66 +211,114 @@ class Renderer:
             gpu.state.blend_set("NONE")
             self._draw_calls(prepared.calls)
             gpu.state.depth_test_set("NONE")
-        self._composited = None
         if prepared.blended:
-            self._composited = self._peel(prepared, width, height)
-            return self._composited[1]
+            self._peel(prepared, width, height)
         return colour_texture
 
     # -- blending -----------------------------------------------------------
 
-    def _peel(self, prepared: Prepared, width: int, height: int) -> tuple:
+    def _peel(self, prepared: Prepared, width: int, height: int) -> None:
         """The blended calls over the opaque image, as GL draws them back to
         front per fragment (GL 2.1 section 4.1.8), by depth peeling: first
         each pixel's blended fragments in front of the opaque surfaces are
         counted; then, nearest first, each layer (the nearest fragment
-        behind the layer before) is drawn as its blend's E and 1 - T
-        (``core.raster.BLEND_TERMS``) and taken into the accumulation
-        "under" what is in front of it: C += T_acc E, T_acc *= T.  Each
-        blend is affine in what is behind, so this is the back-to-front
-        image for any mix of blends, layer by layer.  At most the frame's
-        Blend Layers are peeled, the nearest ones.  Last, the opaque image
-        D is put under: C + T_acc D, alpha 1 - mean(T_acc) (1 - D's alpha)
-        (what Cycles' film writes: 1 minus the mean transparency the
-        camera ray kept).  Returns the composite's (framebuffer, texture)."""
+        behind the layer before) is drawn "under" the accumulation of the
+        layers in front of it (``core.raster``: C += T_acc E, T_acc *= T,
+        E and T its own blend's).  Each blend is affine in what is behind,
+        so this is the back-to-front image for any mix of blends.  The two
+        accumulations are taken in turn, each layer writing only where it
+        has a fragment: a pixel's own is the one its layer count says
+        (layers nest, so a pixel without a fragment in one layer has none
+        in any later).  At most the frame's Blend Layers are peeled, the
+        nearest ones.  Last, the opaque image D is put under, in place:
+        C + T_acc D, alpha 1 - m (1 - D's alpha) with m the mean of T_acc
+        (what Cycles' film writes: 1 minus the mean transparency the camera
+        ray kept).  Only the pixels the blended meshes' bounding boxes may
+        cover are touched (:meth:`_screen_box`)."""
         assert self._target is not None
+        box = self._screen_box(prepared, width, height)
+        if box is None:
+            return
         peel = self._peel_targets(width, height)
-        opaque_depth, opaque_colour = self._target[5], self._target[3]
-        zero_depth = peel["depth"][1]
-        with peel["peels"][1].bind():  # nothing peeled yet: every fragment in front of depth 0 is behind it
-            peel["peels"][1].clear(color=(0.0, 0.0, 0.0, 0.0), depth=0.0)
-        with peel["count"].bind():
-            peel["count"].clear(color=(0.0, 0.0, 0.0, 0.0))
+        opaque_depth = self._target[5]
+        accumulations, depths, peels = peel["accumulations"], peel["depth"], peel["peels"]
+
+        @contextmanager
+        def bound(framebuffer: gpu.types.GPUFrameBuffer) -> Iterator[gpu.types.GPUFrameBuffer]:
+            with framebuffer.bind():  # a bind resets the scissor box: set it again
+                gpu.state.scissor_set(*box)
+                gpu.state.scissor_test_set(True)
+                yield framebuffer
+
+        with bound(peels[1]) as framebuffer:  # nothing peeled yet: every fragment is behind depth 0
+            framebuffer.clear(depth=0.0)
+        with bound(accumulations[1][0]) as framebuffer:  # ones, under which every fragment writes 1: counted
+            framebuffer.clear(color=(1.0, 1.0, 1.0, 1.0))
+        with bound(peel["count"]) as framebuffer:
+            framebuffer.clear(color=(0.0, 0.0, 0.0, 0.0))
             gpu.state.depth_test_set("NONE")
             gpu.state.depth_mask_set(False)
             gpu.state.blend_set("ADDITIVE_PREMULT")
-            self._draw_calls(prepared.blended, (opaque_depth, zero_depth))
+            self._draw_calls(prepared.blended, (opaque_depth, depths[1], *accumulations[1][1:]))
             gpu.state.blend_set("NONE")
-        counts = self._read(peel["count"], width, height, 4, 0)[..., 3]  # E's alpha: 1 per fragment
+            counts = self._read_box(framebuffer, box)
         most = int(counts.max(initial=0.0))
         limit = max(1, prepared.frame.blend_layers)
         prepared.most_layers = max(prepared.most_layers, most)
         prepared.pixels_over = max(prepared.pixels_over, int(np.count_nonzero(counts > limit)))
-        accumulations = peel["accumulations"]
-        with accumulations[0][0].bind():
-            accumulations[0][0].clear(color=(0.0, 0.0, 0.0, 0.0))
-        for layer in range(min(most, limit)):
-            framebuffer = peel["peels"][layer % 2]
-            with framebuffer.bind():
-                framebuffer.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
+        with bound(accumulations[0][0]) as framebuffer:
+            framebuffer.clear(color=(0.0, 0.0, 0.0, 0.0))
+        layers = min(most, limit)
+        for layer in range(layers):  # reads accumulation layer % 2 and the depth before, writes the others
+            with bound(peels[layer % 2]) as framebuffer:
+                framebuffer.clear(depth=1.0)
                 gpu.state.depth_test_set("LESS")
                 gpu.state.depth_mask_set(True)
-                self._draw_calls(prepared.blended, (opaque_depth, peel["depth"][(layer + 1) % 2]))
+                self._draw_calls(prepared.blended, (opaque_depth, depths[(layer + 1) % 2],
+                                                    *accumulations[layer % 2][1:]))
                 gpu.state.depth_test_set("NONE")
-            source, target = accumulations[layer % 2], accumulations[(layer + 1) % 2]
-            with target[0].bind():
-                _full_screen("under", {"emitted": peel["emitted"], "opacity": peel["opacity"],
-                                       "colour_in": source[1], "opacity_in": source[2]})
-        last = accumulations[min(most, limit) % 2]
-        composite = peel["composite"]
-        with composite[0].bind():
-            _full_screen("over_opaque", {"colour_in": last[1], "opacity_in": last[2], "opaque": opaque_colour})
-        return composite
+        textures = {"count": peel["count_texture"], "colour_0": accumulations[0][1],
+                    "opacity_0": accumulations[0][2], "colour_1": accumulations[1][1],
+                    "opacity_1": accumulations[1][2]}
+        with bound(peel["colour"]):  # D T_acc (alpha m D.a), then + C (alpha + 1 - m)
+            _full_screen("kept", {k: v for k, v in textures.items() if not k.startswith("colour")}, layers,
+                         "MULTIPLY")
+            _full_screen("added", textures, layers, "ADDITIVE_PREMULT")
+        gpu.state.scissor_test_set(False)
+
+    def _screen_box(self, prepared: Prepared, width: int, height: int) -> tuple[int, int, int, int] | None:
+        """The pixels (x, y, width, height) the blended calls may cover: the
+        box around their meshes' bounding boxes as this sample projects
+        them, a pixel wider each way; the whole frame where one reaches
+        behind the eye or has no finite bounds; None where none is seen."""
+        whole = (0, 0, width, height)
+        corners, matrices = [], []
+        for call in prepared.blended:
+            bounds = call.uploaded.bounds
+            if bounds is None:
+                return whole
+            corners.append(np.array([[bounds[i, 0], bounds[j, 1], bounds[k, 2], 1.0]
+                                     for i in (0, 1) for j in (0, 1) for k in (0, 1)]))
+            matrices.append(self._view_projection @ prepared.frame.objects[call.obj].matrix)
+        clip = np.einsum("nij,ncj->nci", np.array(matrices), np.array(corners)).reshape(-1, 4)
+        if not np.isfinite(clip).all() or (clip[:, 3] <= 1e-6).any():
+            return whole
+        ndc = clip[:, :3] / clip[:, 3:]
+        if (ndc[:, 2] < -1.0).all() or (ndc[:, 2] > 1.0).all():
+            return None
+        size = np.array([width, height])
+        low = np.clip(np.floor((ndc[:, :2].min(axis=0) + 1.0) * 0.5 * size) - 1, 0, size).astype(int)
+        high = np.clip(np.ceil((ndc[:, :2].max(axis=0) + 1.0) * 0.5 * size) + 1, 0, size).astype(int)
+        if (high <= low).any():
+            return None
+        return int(low[0]), int(low[1]), int(high[0] - low[0]), int(high[1] - low[1])
+
+    def _read_box(self, framebuffer: gpu.types.GPUFrameBuffer, box: tuple[int, int, int, int]) -> np.ndarray:
+        """The first attachment's red over ``box`` (x, y, width, height)."""
+        x, y, width, height = box
+        buffer = gpu.types.Buffer("FLOAT", width * height)
+        framebuffer.read_color(x, y, width, height, 1, 0, "FLOAT", data=buffer)
+        return np.frombuffer(memoryview(buffer), np.float32)
 
     def read_target(self, with_depth: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
         """The target's colour (H, W, 4) and depth (H, W) (None without
@@ -279,10 +328,8 @@ class Renderer:
         assert self._target is not None, "read_target before draw_target"
         width, height, framebuffer = self._target[:3]
         self._reads += 1
-        source = self._composited[0] if self._composited is not None else framebuffer
-        with source.bind():
-            colour = self._read(source, width, height, 4, 0)
         with framebuffer.bind():
+            colour = self._read(framebuffer, width, height, 4, 0)
             return colour, self._read(framebuffer, width, height, 1, 1) if with_depth else None
 
     def _read(self, framebuffer: gpu.types.GPUFrameBuffer, width: int, height: int, channels: int, slot: int
@@ -300,17 +347,17 @@ class Renderer:
         return values.reshape(height, width, channels) if channels > 1 else values.reshape(height, width)
 
     def _draw_calls(self, calls: list[DrawCall], peeling: tuple | None = None) -> None:
-        """Draw ``calls``; blended ones between the depth textures
-        ``peeling`` (the opaque surfaces', the layer peeled before)."""
+        """Draw ``calls``; blended ones with the textures ``peeling``
+        (``core.raster.BLENDED_SAMPLERS``: the opaque surfaces' depth, the
+        layer peeled before, the accumulation's colour and opacity)."""
         bound = None
         for call in calls:
             shader = call.program.shader
             if shader is not bound:
                 shader.bind()
                 shader.uniform_block(FRAME_BLOCK[1], self._frame_buffer)
-                if peeling is not None:
-                    shader.uniform_sampler(OPAQUE_DEPTH, peeling[0])
-                    shader.uniform_sampler(PEELED_DEPTH, peeling[1])
+                for name, texture in zip(BLENDED_SAMPLERS, peeling or ()):
+                    shader.uniform_sampler(name, texture)
                 bound = shader
             shader.uniform_block(OBJECT_BLOCK[1], self._object_buffers[call.obj])
             shader.uniform_block(MATERIAL_BLOCK[1], self._material_buffers[call.material.name][1])
@@ -324,7 +371,8 @@ class Renderer:
 
     def _write_frame(self, view: np.ndarray, projection: np.ndarray, camera_matrix: np.ndarray) -> None:
         eye = np.asarray(camera_matrix, float)[:3, 3]
-        data = np.concatenate([_column_major(projection @ view), _column_major(view),
+        self._view_projection = projection @ view
+        data = np.concatenate([_column_major(self._view_projection), _column_major(view),
                                [*eye, 1.0], [*view_axis(camera_matrix), 0.0]]).astype(np.float32).tobytes()
         if self._frame_buffer is None:
             self._frame_buffer = gpu.types.GPUUniformBuf(data)
@@ -373,28 +421,27 @@ class Renderer:
 
     def _peel_targets(self, width: int, height: int) -> dict:
         """Depth peeling's textures and framebuffers at the frame's size:
-        a layer's E and opacity (their framebuffer without depth counts
-        the layers), two depth textures taken in turn (the layer drawn, the
-        one before), two accumulations (colour, opacity) taken in turn, and
-        the composite."""
+        the count, two accumulations (colour, opacity) and two
+        depth textures, taken in turn (a layer's framebuffer: one depth and
+        the other accumulation), and the frame's colour alone (the
+        composite is drawn into it)."""
+        assert self._target is not None
         if self._peeling is None or self._peeling["size"] != (width, height):
             def texture(kind: str = "RGBA32F") -> gpu.types.GPUTexture:
                 return gpu.types.GPUTexture((width, height), format=kind)
-            emitted, opacity = texture(), texture()
+            count = texture("R32F")
             depths = (texture("DEPTH_COMPONENT32F"), texture("DEPTH_COMPONENT32F"))
             accumulations = []
             for _ in range(2):
-                colour, transmitted = texture(), texture()
-                accumulations.append((gpu.types.GPUFrameBuffer(color_slots=(colour, transmitted)), colour,
-                                      transmitted))
-            composite = texture()
+                colour, opacity = texture(), texture()
+                accumulations.append((gpu.types.GPUFrameBuffer(color_slots=(colour, opacity)), colour, opacity))
             self._peeling = {
-                "size": (width, height), "emitted": emitted, "opacity": opacity, "depth": depths,
-                "peels": tuple(gpu.types.GPUFrameBuffer(depth_slot=d, color_slots=(emitted, opacity))
-                               for d in depths),
-                "count": gpu.types.GPUFrameBuffer(color_slots=(emitted, opacity)),
+                "size": (width, height), "count_texture": count, "depth": depths,
+                "peels": tuple(gpu.types.GPUFrameBuffer(depth_slot=depths[n], color_slots=accumulations[1 - n][1:])
+                               for n in range(2)),
+                "count": gpu.types.GPUFrameBuffer(color_slots=(count,)),
                 "accumulations": accumulations,
-                "composite": (gpu.types.GPUFrameBuffer(color_slots=(composite,)), composite)}
+                "colour": gpu.types.GPUFrameBuffer(color_slots=(self._target[3],))}
         return self._peeling
 
     def _colour_only(self) -> gpu.types.GPUFrameBuffer:
@@ -431,27 +478,33 @@ def layers_line(prepared: Prepared) -> str | None:
             f"{prepared.most_layers - limit} farther ones left out (raise Blend Layers to draw them)")
 
 
+#: The composite's full-screen passes read the accumulation a pixel's
+#: layer count picks (``texel``: the pixel's texel of a sampler).
+_PICK = """
+#define texel(image) texelFetch(image, ivec2(gl_FragCoord.xy), 0)
+#define ff_second (mod(min(texel(count).r, layers), 2.0) > 0.5)
+"""
 #: Depth peeling's full-screen passes, by name: the samplers each reads and
-#: its body (``texel(name)`` is the pixel's texel of a sampler).
+#: its body.
 _PASSES = {
-    # the layer (E, 1 - T) under the accumulation (C, 1 - T_acc): C + T_acc E, 1 - T_acc T
-    "under": (("emitted", "opacity", "colour_in", "opacity_in"), (
-        "vec3 kept = vec3(1.0) - texel(opacity_in).rgb;\n"
-        "  out_colour = vec4(texel(colour_in).rgb + kept * texel(emitted).rgb, 1.0);\n"
-        "  out_opacity = vec4(vec3(1.0) - kept * (vec3(1.0) - texel(opacity).rgb), 1.0);")),
-    # the opaque image D under the accumulation: C + T_acc D, alpha 1 - mean(T_acc) (1 - D.a)
-    "over_opaque": (("colour_in", "opacity_in", "opaque"), (
-        "vec3 kept = vec3(1.0) - texel(opacity_in).rgb;\n"
-        "  vec4 behind = texel(opaque);\n"
-        "  out_colour = vec4(texel(colour_in).rgb + kept * behind.rgb, "
-        "1.0 - (kept.r + kept.g + kept.b) / 3.0 * (1.0 - behind.a));")),
+    # multiplied into the opaque image D: D T_acc, alpha m D.a (m: the mean of T_acc)
+    "kept": (("count", "opacity_0", "opacity_1"), (
+        "vec3 kept = vec3(1.0) - (ff_second ? texel(opacity_1).rgb : texel(opacity_0).rgb);\n"
+        "  out_colour = vec4(kept, (kept.r + kept.g + kept.b) / 3.0);")),
+    # then added: C, alpha 1 - m
+    "added": (("count", "colour_0", "opacity_0", "colour_1", "opacity_1"), (
+        "bool second = ff_second;\n"
+        "  vec3 kept = vec3(1.0) - (second ? texel(opacity_1).rgb : texel(opacity_0).rgb);\n"
+        "  out_colour = vec4(second ? texel(colour_1).rgb : texel(colour_0).rgb, "
+        "1.0 - (kept.r + kept.g + kept.b) / 3.0);")),
 }
 _pass_programs: dict = {}
 
 
-def _full_screen(name: str, textures: dict) -> None:
+def _full_screen(name: str, textures: dict, layers: int, blend: str = "NONE") -> None:
     """Draw the full-screen pass ``name`` (``_PASSES``) reading ``textures``
-    into the bound framebuffer, one fragment per pixel, no blending."""
+    into the bound framebuffer, one fragment per pixel (within the
+    scissor box), with ``blend``; ``layers`` the layers peeled."""
     from gpu_extras.batch import batch_for_shader
     if name not in _pass_programs:
         samplers, body = _PASSES[name]
@@ -459,12 +512,10 @@ def _full_screen(name: str, textures: dict) -> None:
         info.vertex_in(0, "VEC2", "pos")
         for slot, sampler in enumerate(samplers):
             info.sampler(slot, "FLOAT_2D", sampler)
+        info.push_constant("FLOAT", "layers")
         info.fragment_out(0, "VEC4", "out_colour")
-        if name == "under":
-            info.fragment_out(1, "VEC4", "out_opacity")
         info.vertex_source("void main() { gl_Position = vec4(pos, 0.0, 1.0); }")
-        info.fragment_source("#define texel(image) texelFetch(image, ivec2(gl_FragCoord.xy), 0)\n"
-                             "void main()\n{\n  " + body + "\n}\n")
+        info.fragment_source(_PICK + "void main()\n{\n  " + body + "\n}\n")
         shader = gpu.shader.create_from_info(info)
         corners = ((-1.0, -1.0), (3.0, -1.0), (-1.0, 3.0))  # one triangle over the whole target
         _pass_programs[name] = (shader, batch_for_shader(shader, "TRIS", {"pos": corners}))
@@ -472,9 +523,11 @@ def _full_screen(name: str, textures: dict) -> None:
     shader.bind()
     for sampler, texture in textures.items():
         shader.uniform_sampler(sampler, texture)
+    shader.uniform_float("layers", float(layers))
     gpu.state.depth_test_set("NONE")
-    gpu.state.blend_set("NONE")
+    gpu.state.blend_set(blend)
     batch.draw(shader)
+    gpu.state.blend_set("NONE")
 
 
 def release() -> None:

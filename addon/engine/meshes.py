@@ -45,6 +45,9 @@ class Uploaded:
     ranges: dict[int, tuple[int, int]]
     vertices: int
     triangles: int
+    #: the mesh's positions' bounding box in its own space (2, 3), None
+    #: where they are not all finite (blending's screen box: ``draw``)
+    bounds: np.ndarray | None = None
 
 
 @dataclass
@@ -88,6 +91,7 @@ class MeshCache:
             colours, uvs = extras
             arrays = MeshArrays(**{**geometry.base.__dict__, "colours": colours, "uvs": uvs})
             geometry.streams[spec] = upload(stream(arrays, spec.kind, slots))
+            geometry.streams[spec].bounds = bounds(geometry.base.positions)
             self.uploads += 1
         return geometry.streams[spec]
 
@@ -232,6 +236,13 @@ def corner_coordinates(mesh: bpy.types.Mesh, coordinates: Coordinates) -> np.nda
         scale = np.divide(0.5, size, out=np.zeros(3), where=size != 0.0)
         points = (points - location) * scale + 0.5
     return np.ascontiguousarray(points[:, :2], np.float32)
+
+
+def bounds(positions: np.ndarray) -> np.ndarray | None:
+    """The bounding box (2, 3) of ``positions``, None where any is not finite."""
+    if not len(positions) or not np.isfinite(positions).all():
+        return None
+    return np.stack([positions.min(axis=0), positions.max(axis=0)]).astype(float)
 
 
 def upload(data: Stream) -> Uploaded:

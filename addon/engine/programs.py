@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import gpu
 
 from ...core.raster import (COLOUR_OUT, DEPTH_OUT, FRAME_BLOCK, FRAME_STRUCT, MATERIAL_BLOCK,
-                            OBJECT_BLOCK, OBJECT_STRUCT, OPACITY_OUT, OPAQUE_DEPTH, PEELED_DEPTH, SAMPLER, DrawKey,
+                            OBJECT_BLOCK, OBJECT_STRUCT, OPACITY_OUT, BLENDED_SAMPLERS, SAMPLER, DrawKey,
                             ProgramSource, program_source)
 
 GLSL_TYPES = {"float": "FLOAT", "vec2": "VEC2", "vec3": "VEC3", "vec4": "VEC4"}
@@ -63,8 +63,8 @@ class ProgramCache:
 def create_info(source: ProgramSource, serial: int) -> gpu.types.GPUShaderCreateInfo:
     """Blender's description of ``source``: attributes, interface, blocks
     (frame, object, material), the texture and the two outputs (a blended
-    program: the two depth textures it peels between and its two
-    outputs)."""
+    program: the depth textures it peels between, the accumulation
+    it draws under and its two outputs)."""
     info = gpu.types.GPUShaderCreateInfo()
     for slot, (name, type_) in enumerate(source.attributes):
         info.vertex_in(slot, GLSL_TYPES[type_], name)
@@ -75,7 +75,7 @@ def create_info(source: ProgramSource, serial: int) -> gpu.types.GPUShaderCreate
     info.typedef_source("\n".join([FRAME_STRUCT, OBJECT_STRUCT, source.material_struct]))
     for slot, (struct, name) in enumerate((FRAME_BLOCK, OBJECT_BLOCK, MATERIAL_BLOCK)):
         info.uniform_buf(slot, struct, name)
-    samplers = ([SAMPLER] if source.samples_texture else []) + ([OPAQUE_DEPTH, PEELED_DEPTH] if source.blended else [])
+    samplers = ([SAMPLER] if source.samples_texture else []) + (list(BLENDED_SAMPLERS) if source.blended else [])
     for slot, name in enumerate(samplers):
         info.sampler(slot, "FLOAT_2D", name)
     info.fragment_out(0, "VEC4", COLOUR_OUT)
