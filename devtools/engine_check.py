@@ -221,14 +221,35 @@ def check_frame(scene, image: np.ndarray, passes: dict, layer=None) -> dict:
     compared = covered & usable_any & ~other & ~switch
     drawn_on_nothing = covered & (candidates == 0)
     left_empty = ~covered & any_of(frags.sure & ~holdout)
-    several = compared & (candidates > 1)
     chosen = usable & (excess == best[frags.pixel]) & compared[frags.pixel]
     raw = np.full(count, np.inf)
     np.minimum.at(raw, frags.pixel[chosen], err[chosen])  # the chosen face's own error
     room = np.zeros(count)
     np.maximum.at(room, frags.pixel[chosen], slack[chosen])
+    # A pixel whose nearest surface blends shows everything along its ray:
+    # compared with the oracle's composite, its coverage with it too.
+    blending = np.array([m is not None and getattr(m, "blend", "OPAQUE") != "OPAQUE" for m in pixel.materials]
+                        + [False], bool)[surface.material_index] & ~holdout
+    blended = any_of(blending)
+    if blended.any():
+        note = _blended_apart(pixel, vertex)
+        if note is not None:
+            notes.append(f"{int(blended.sum())} pixels whose nearest surface blends, {note}: not compared")
+            compared, other = compared & ~blended, other | blended
+        else:
+            composite_err, composite_ambiguous = composite_errors(pixel, flat)
+            compared = (compared & ~blended) | (blended & ~composite_ambiguous)
+            switch = (switch & ~blended) | (blended & composite_ambiguous)
+            other &= ~blended
+            raw = np.where(blended, composite_err, raw)
+            best = np.where(blended, composite_err, best)
+            room[blended] = 0.0
+        drawn_on_nothing &= ~blended
+        left_empty &= ~blended
+    several = compared & (candidates > 1)
     errors = raw[compared]
     return {"max": float(errors.max(initial=0.0)), "rms": _rms(errors), "compared": int(compared.sum()),
+            "blended": int((compared & blended).sum()),
             "excess": float(np.maximum(best[compared], 0.0).max(initial=0.0)),
             "float32_slack": float(room[compared].max(initial=0.0)),
             "interior": int((compared & ~several).sum()), "edge": int(several.sum()),
@@ -239,6 +260,44 @@ def check_frame(scene, image: np.ndarray, passes: dict, layer=None) -> dict:
             "drawn_on_nothing": int(drawn_on_nothing.sum()), "left_empty": int(left_empty.sum()),
             "finite": bool(np.isfinite(image).all()), "notes": notes,
             "error_image": np.where(compared, raw, 0.0).reshape(camera.height, camera.width)}
+
+
+#: Where a blended pixel's composite is taken: the pixel centre and four
+#: points ``fragments.MARGIN`` from it (a layer's edge may lie between:
+#: the rasteriser may draw either side, as for the nearest surface).
+def _composite_offsets() -> np.ndarray:
+    from .fragments import MARGIN
+    return np.array([[0.5, 0.5], [0.5 - MARGIN, 0.5], [0.5 + MARGIN, 0.5], [0.5, 0.5 - MARGIN],
+                     [0.5, 0.5 + MARGIN]])
+
+
+def composite_errors(pixel: oracle_adapter.OracleScene, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each pixel's colour error (N,) against the oracle's composite of every
+    surface along its ray back to front (``oracle.composite``, over the
+    comparison's black background), the least of the points
+    ``_composite_offsets`` gives, and whether every one of them is
+    ambiguous (N,).  ``flat`` is the image (N, 4), row 0 at the top."""
+    import oracle
+    offsets = _composite_offsets()
+    colour, _hit, ambiguous = oracle.composite(oracle.without_discarded(pixel.mesh, pixel.materials), pixel.camera,
+                                               offsets, pixel.materials, pixel.lights_per_material, pixel.scene,
+                                               lambda s: texture_input(pixel, s))
+    count = len(flat)
+    err = np.abs(flat[None, :, :3] - colour.reshape(len(offsets), count, 3)).max(axis=-1)
+    err = np.where(np.isfinite(err) & ~ambiguous.reshape(len(offsets), count), err, np.inf)
+    best = err.min(axis=0)
+    return best, ~np.isfinite(best)
+
+
+def _blended_apart(pixel: oracle_adapter.OracleScene, vertex) -> str | None:
+    """Why a frame's blended pixels cannot be compared with the composite
+    (None where they can): the composite lights per pixel and has no
+    holdouts."""
+    if vertex is not None:
+        return "in a frame with materials lit per vertex (the oracle's composite lights per pixel)"
+    if pixel.holdout is not None and pixel.holdout.any():
+        return "in a frame with a holdout (the oracle's composite has none)"
+    return None
 
 
 #: A float32 position's error, relative to its distance from the origin

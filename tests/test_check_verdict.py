@@ -317,3 +317,45 @@ def test_holdouts_and_camera_invisible_objects_are_checked_as_blender_defines_th
         wrong = image.copy()
         wrong[hidden] = (0.5, 0.5, 0.5, 1.0)
         assert engine_check.check_frame(scene, wrong, {})["drawn_on_nothing"] == hidden.sum()
+
+
+def _blended(blend="ALPHA", middle_blend=None, size=48):
+    """test_blend's planes: two blended over an opaque one, lit by their
+    emission alone."""
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_blend import layered
+    scene = harness.new_scene()
+    front, middle = layered(scene, blend, middle_blend=middle_blend, size=size)
+    scene.render.engine = engine_check.ENGINE
+    return scene, front, middle
+
+
+@pytest.mark.parametrize("blend, middle_blend, back", [("ALPHA", None, True), ("ADD", "MULTIPLY", True),
+                                                       ("PREMULTIPLIED", "ALPHA", True), ("ADD", "ALPHA", False)])
+def test_a_blended_frame_is_checked_against_the_composite(ff, tmp_path, blend, middle_blend, back):
+    """The engine blends (depth peeling): its blended pixels are compared
+    with the oracle's composite of every surface along the ray, not with the
+    nearest surface's own colour (correct frames failed at 0.42 to 0.80); an
+    Add plane over nothing (alpha 0) is compared, not 'left empty'."""
+    scene, _front, _middle = _blended(blend, middle_blend)
+    if not back:
+        bpy.data.objects.remove(scene.objects["Back"])
+    image, errors = _checked(scene, tmp_path)
+    assert errors["max"] <= BOUND and errors["coverage_differs"] == 0, errors
+    assert errors["compared"] >= _covered(image) and errors["blended"] > 500, errors
+
+
+def test_a_blended_frame_drawn_opaque_fails(ff, tmp_path):
+    """The frame the engine drew before it blended (each plane opaque, the
+    front hiding the middle) is wrong, and so is one with a layer left out
+    (Blend Layers 1)."""
+    scene, front, middle = _blended()
+    front.fixed_function.blend = middle.fixed_function.blend = "OPAQUE"
+    opaque, _passes, _seconds = engine_check.render(scene, tmp_path / "opaque.exr")
+    front.fixed_function.blend = middle.fixed_function.blend = "ALPHA"
+    assert engine_check.check_frame(scene, opaque, {})["max"] > 0.1
+    scene.fixed_function_render.blend_layers = 1
+    one_layer, _passes, _seconds = engine_check.render(scene, tmp_path / "one.exr")
+    assert engine_check.check_frame(scene, one_layer, {})["max"] > 0.05
