@@ -128,9 +128,16 @@ def check_frame(scene: bpy.types.Scene, workdir: Path) -> FrameCheck:
         centre = oracle.cast_camera_rays(reference.mesh, reference.camera, np.array([[0.5, 0.5]]))
         _assign_without_aovs(passes, reference, centre)
     off_faces, candidates = _own_geometry(passes, reference, scene)
-    errors = compare.aov_errors(image, passes, reference, oracle, apart=off_faces)
+    blended = _blended_pixels(passes, reference, image)
+    if blended.any() and (vertex is not None or reference.holdout is not None and reference.holdout.any()):
+        why = "materials lit per vertex" if vertex is not None else "a holdout"
+        notes.append(f"{int(blended.sum())} pixels of blended surfaces, in a frame with {why} (the oracle's "
+                     "composite lights per pixel and has no holdouts): not compared")
+    errors = compare.aov_errors(image, passes, reference, oracle, apart=off_faces, composited=blended)
     compared, materials = errors["compared_pixels"], errors["compared_materials"]
     max_error, rms = errors["aov_max"], errors["aov_rms"]
+    if blended.any() and vertex is None and (reference.holdout is None or not reference.holdout.any()):
+        compared, max_error, rms = _with_composite(reference, image, blended, errors, materials)
     if vertex is not None and any(m is not None and reference.materials[i] is not None
                                   and m.fixed_function.shade_model != "PIXEL"
                                   for i, m in enumerate(reference.blender_materials)):  # against the per-vertex oracle
@@ -173,6 +180,46 @@ def check_frame(scene: bpy.types.Scene, workdir: Path) -> FrameCheck:
              "several_pixels": errors["several_pixels"], "unwritten_pixels": errors["unwritten_pixels"],
              "finite": finite}
     return FrameCheck(image, seconds, entry, notes)
+
+
+def _blended_pixels(passes: dict, reference: oracle_adapter.OracleScene, image: np.ndarray) -> np.ndarray:
+    """The pixels (N,) a blended surface wrote, alone or with others (a
+    ray through a blended surface writes the AOVs of each it meets): they
+    show every surface along the ray, not one."""
+    blends = [m is not None and m.blend != "OPAQUE" for m in reference.materials]
+    if not any(blends):
+        return np.zeros(image.shape[0] * image.shape[1], bool)
+    index = compare.material_numbers(passes, len(reference.materials))
+    blending = np.array(blends + [False], bool)[np.where(index >= 0, index, len(blends))]
+    return _covered_or_written(passes) & (blending | (index == compare.SEVERAL))
+
+
+def _covered_or_written(passes: dict) -> np.ndarray:
+    """Pixels with alpha or an AOV written (an Add surface over nothing is
+    alpha 0: its colour is there all the same)."""
+    aov = compare.pass_named(passes, "ff_material")
+    written = aov[..., 3].reshape(-1) > 0.5 if aov is not None else np.zeros(0, bool)
+    return _covered(passes) | written if len(written) else _covered(passes)
+
+
+def _with_composite(reference: oracle_adapter.OracleScene, image: np.ndarray, blended: np.ndarray, errors: dict,
+                    materials: list) -> tuple[int, float, float]:
+    """The blended pixels compared with the oracle's composite at the pixel
+    centre (``engine_check.composite_errors``: Cycles' sample lies within
+    the rasteriser's margin of it) merged into the frame's count, max and
+    RMS (the blended materials among those compared)."""
+    from . import engine_check
+    flat = image.reshape(-1, image.shape[-1])
+    err, ambiguous = engine_check.composite_errors(reference, flat)
+    use = blended & ~ambiguous
+    count = errors["compared_pixels"]
+    total = count + int(use.sum())
+    if not use.any():
+        return count, errors["aov_max"], errors["aov_rms"]
+    materials += [i for i, m in enumerate(reference.materials)
+                  if m is not None and m.blend != "OPAQUE" and i not in materials]
+    squares = errors["aov_rms"] ** 2 * count + float(np.sum(err[use] ** 2))
+    return total, max(errors["aov_max"], float(err[use].max())), float(np.sqrt(squares / total))
 
 
 def _instanced_over_bound(errors: dict, reference: oracle_adapter.OracleScene, scene: bpy.types.Scene,

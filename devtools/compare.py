@@ -298,7 +298,8 @@ def _max(values: np.ndarray, mask: np.ndarray) -> float:
     return float(values[mask].max()) if mask.any() else 0.0
 
 
-def aov_errors(image: np.ndarray, passes: dict, ref_scene, oracle, apart: np.ndarray | None = None) -> dict:
+def aov_errors(image: np.ndarray, passes: dict, ref_scene, oracle, apart: np.ndarray | None = None,
+               composited: np.ndarray | None = None) -> dict:
     """Error at the render's own shading points, split into what is the
     renderer and what is the measurement:
 
@@ -312,7 +313,9 @@ def aov_errors(image: np.ndarray, passes: dict, ref_scene, oracle, apart: np.nda
     * ``aov_max``: every unambiguous pixel (interior and silhouette).
 
     ``apart`` (N,) marks pixels left out and counted (``apart_pixels``): the
-    check's, whose shading point lies on none of its own faces."""
+    check's, whose shading point lies on none of its own faces;
+    ``composited`` (N,) pixels the caller compares otherwise (blended ones,
+    with the oracle's composite), left out here and not counted."""
     surface, dp, dn = aov_measurement(passes, oracle, len(ref_scene.materials))
     colour, texture = aov_inputs(passes)
     shaded = oracle.shade_surface(surface, ref_scene.materials, ref_scene.lights_per_material,
@@ -322,10 +325,14 @@ def aov_errors(image: np.ndarray, passes: dict, ref_scene, oracle, apart: np.nda
     index = surface.material_index
     unwritten = int((surface.hit & (index == -1)).sum())
     several = surface.hit & (index == SEVERAL)
+    if composited is not None:
+        several &= ~composited
     # Pixels of materials without fixed-function lighting are left out (the
     # oracle marks them ambiguous), and so are those several surfaces wrote.
     ours = np.array([m is not None for m in ref_scene.materials] + [False], bool)
     lit = surface.hit & (index >= 0) & ours[np.where(index >= 0, index, len(ours) - 1)]
+    if composited is not None:
+        lit &= ~composited
     apart_pixels = int((lit & apart).sum()) if apart is not None else 0
     if apart is not None:
         lit &= ~apart

@@ -359,3 +359,31 @@ def test_a_blended_frame_drawn_opaque_fails(ff, tmp_path):
     scene.fixed_function_render.blend_layers = 1
     one_layer, _passes, _seconds = engine_check.render(scene, tmp_path / "one.exr")
     assert engine_check.check_frame(scene, one_layer, {})["max"] > 0.05
+
+
+@pytest.mark.parametrize("back", [True, False], ids=["over an opaque plane", "over nothing"])
+def test_cycles_check_compares_blended_pixels_with_the_composite(ff, tmp_path, monkeypatch, back):
+    """Cycles' transparency: a pixel of one blended plane was compared with
+    the plane's own colour (the correct frame failed at 0.12 and 0.15) and
+    one where several surfaces wrote the AOVs was left out; both are
+    compared with the oracle's composite now.  The same frame with its
+    blended pixels drawn as the nearest surface alone fails."""
+    from devtools import compare
+    scene, _front, _middle = _blended()
+    if not back:
+        bpy.data.objects.remove(scene.objects["Back"])
+    scene.render.engine = "CYCLES"
+    bpy.ops.fixed_function.sync()
+    result = check.check_frame(scene, tmp_path)
+    entry = result.entry
+    assert entry["max_error"] <= BOUND and entry["several_pixels"] == 0, (entry, result.notes)
+    assert entry["compared_pixels"] > 600 and {"Front", "Middle"} <= set(entry["compared_materials"]), entry
+    render = compare.render_with_points
+
+    def opaque(*args, **kwargs):  # the front plane's own colour where it is
+        passes, image, seconds = render(*args, **kwargs)
+        image = image.copy()
+        image[16:32, 10:20, :3] = (0.6, 0.3, 0.1)
+        return passes, image, seconds
+    monkeypatch.setattr(compare, "render_with_points", opaque)
+    assert check.check_frame(scene, tmp_path / "wrong").entry["max_error"] > 0.1
