@@ -226,3 +226,37 @@ def test_the_viewport_blends_as_f12(ff, tmp_path):
         view.close()
     assert np.abs(image - f12).max() <= BOUND
     assert np.abs(image[24, 24, :3] - image[24, 44, :3]).max() > 0.05  # the layers show
+
+
+def test_an_imported_gltf_with_alpha_blend(ff, tmp_path):
+    """A real file: Blender's glTF importer's alphaMode BLEND (the texture's
+    alpha times the factor), converted by From Principled BSDF (Blend Alpha,
+    Modulate), lit by a sun over an opaque plane: the engine blends the
+    texture's alpha per texel column as the oracle composites it."""
+    import json
+
+    import bpy
+
+    from devtools import scenes
+    from test_fragment_alpha import gltf_mask_plane
+    scene = harness.new_scene()
+    path = gltf_mask_plane(tmp_path)
+    gltf = json.loads(path.read_text())
+    gltf["materials"][0]["alphaMode"] = "BLEND"
+    del gltf["materials"][0]["alphaCutoff"]
+    path.write_text(json.dumps(gltf))
+    assert bpy.ops.import_scene.gltf(filepath=str(path)) == {"FINISHED"}
+    leaf = bpy.data.objects["Leaf"]
+    material = leaf.active_material
+    leaf.location = (0.0, 0.0, 0.5)
+    scenes.add_camera(scene, location=(0.0, 0.0, 6.0), target=(0.0, 0.0, 0.0), lens=50)
+    scenes.add_plane(scene, scenes.ff_material("Back", diffuse=(0.1, 0.7, 0.2)), size=4.0, name="Back")
+    scenes.add_light(scene, "SUN", location=(1.0, -1.0, 4.0), name="Sun")
+    harness.configure_exact_render(scene, 48, 48)
+    with bpy.context.temp_override(material=material, scene=scene):
+        assert bpy.ops.fixed_function.apply_preset(preset="CONVERT_PRINCIPLED") == {"FINISHED"}
+    assert (material.fixed_function.blend, material.fixed_function.texture_mode) == ("ALPHA", "MODULATE")
+    image, _passes, _colour, interior, err = engine_against_oracle(scene, tmp_path / "engine.exr")
+    print(f"engine glTF BLEND: max {err[interior].max():.2e} over {int(interior.sum())} px")
+    assert interior.sum() > 1000 and err[interior].max() <= TOLERANCE
+    assert len({tuple(np.round(image[24, x, :3], 3)) for x in range(14, 34)}) >= 3  # the alpha ramp shows
