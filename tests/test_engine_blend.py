@@ -260,3 +260,20 @@ def test_an_imported_gltf_with_alpha_blend(ff, tmp_path):
     print(f"engine glTF BLEND: max {err[interior].max():.2e} over {int(interior.sum())} px")
     assert interior.sum() > 1000 and err[interior].max() <= TOLERANCE
     assert len({tuple(np.round(image[24, x, :3], 3)) for x in range(14, 34)}) >= 3  # the alpha ramp shows
+
+
+def test_blended_surfaces_hidden_behind_an_opaque_one_change_nothing(ff, tmp_path):
+    """Blended planes behind the opaque one: no layer in front of it, the
+    frame as without them, and no line."""
+    from bl_ext.user_default.fixed_function.addon.engine import report
+    scene = harness.new_scene()
+    layered(scene, "ADD")
+    plain, _passes, _seconds = engine_check.render(scene, tmp_path / "in_front.exr")
+    for name in ("Front", "Middle"):
+        scene.objects[name].location.z -= 2.0  # now below the back plane, seen from above
+    image, _passes, _seconds = engine_check.render(scene, tmp_path / "behind.exr")
+    assert report.last_report.timings["blend_layers"] == 0
+    assert np.abs(image - plain).max() > 0.1  # (they showed in front)
+    for y, x in ((24, 24), (24, 12), (24, 36)):
+        assert np.abs(image[y, x] - (0.3, 0.3, 0.8, 1.0)).max() < 1e-6
+    assert not [line for line in report.last_report.problems if "Blend" in line]

@@ -266,9 +266,12 @@ class Renderer:
         limit = max(1, prepared.frame.blend_layers)
         prepared.most_layers = max(prepared.most_layers, most)
         prepared.pixels_over = max(prepared.pixels_over, int(np.count_nonzero(counts > limit)))
+        layers = min(most, limit)
+        if not layers:  # no blended fragment in front of the opaque image: it stays as it is
+            gpu.state.scissor_test_set(False)
+            return
         with bound(accumulations[0][0]) as framebuffer:
             framebuffer.clear(color=(0.0, 0.0, 0.0, 0.0))
-        layers = min(most, limit)
         for layer in range(layers):  # reads accumulation layer % 2 and the depth before, writes the others
             with bound(peels[layer % 2]) as framebuffer:
                 framebuffer.clear(depth=1.0)

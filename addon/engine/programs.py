@@ -75,9 +75,11 @@ def create_info(source: ProgramSource, serial: int) -> gpu.types.GPUShaderCreate
     info.typedef_source("\n".join([FRAME_STRUCT, OBJECT_STRUCT, source.material_struct]))
     for slot, (struct, name) in enumerate((FRAME_BLOCK, OBJECT_BLOCK, MATERIAL_BLOCK)):
         info.uniform_buf(slot, struct, name)
-    samplers = ([SAMPLER] if source.samples_texture else []) + (list(BLENDED_SAMPLERS) if source.blended else [])
-    for slot, name in enumerate(samplers):
-        info.sampler(slot, "FLOAT_2D", name)
+    samplers = [(SAMPLER, "FLOAT_2D")] if source.samples_texture else []
+    if source.blended:  # the two depth textures as depth samplers (Metal and Vulkan tell them apart), then colours
+        samplers += [(name, "DEPTH_2D" if n < 2 else "FLOAT_2D") for n, name in enumerate(BLENDED_SAMPLERS)]
+    for slot, (name, kind) in enumerate(samplers):
+        info.sampler(slot, kind, name)
     info.fragment_out(0, "VEC4", COLOUR_OUT)
     if source.blended:
         info.fragment_out(1, "VEC4", OPACITY_OUT)
