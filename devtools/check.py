@@ -130,9 +130,9 @@ def check_frame(scene: bpy.types.Scene, workdir: Path) -> FrameCheck:
     off_faces, candidates = _own_geometry(passes, reference, scene)
     blended = _blended_pixels(passes, reference, image)
     if blended.any() and (vertex is not None or reference.holdout is not None and reference.holdout.any()):
-        why = "materials lit per vertex" if vertex is not None else "a holdout"
-        notes.append(f"{int(blended.sum())} pixels of blended surfaces, in a frame with {why} (the oracle's "
-                     "composite lights per pixel and has no holdouts): not compared")
+        why = "materials lit per vertex (the per-vertex oracle compares it, which does not composite)" \
+            if vertex is not None else "a holdout (the oracle's composite has none)"
+        notes.append(f"{int(blended.sum())} pixels of blended surfaces, in a frame with {why}: not compared")
     errors = compare.aov_errors(image, passes, reference, oracle, apart=off_faces, composited=blended)
     compared, materials = errors["compared_pixels"], errors["compared_materials"]
     max_error, rms = errors["aov_max"], errors["aov_rms"]

@@ -237,7 +237,7 @@ def check_frame(scene, image: np.ndarray, passes: dict, layer=None) -> dict:
             notes.append(f"{int(blended.sum())} pixels whose nearest surface blends, {note}: not compared")
             compared, other = compared & ~blended, other | blended
         else:
-            composite_err, composite_ambiguous = composite_errors(pixel, flat)
+            composite_err, composite_ambiguous = composite_errors(pixel, flat, vertex, vertex_of)
             compared = (compared & ~blended) | (blended & ~composite_ambiguous)
             switch = (switch & ~blended) | (blended & composite_ambiguous)
             other &= ~blended
@@ -271,17 +271,22 @@ def _composite_offsets() -> np.ndarray:
                      [0.5, 0.5 + MARGIN]])
 
 
-def composite_errors(pixel: oracle_adapter.OracleScene, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def composite_errors(pixel: oracle_adapter.OracleScene, flat: np.ndarray, vertex=None,
+                     vertex_of: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Each pixel's colour error (N,) against the oracle's composite of every
     surface along its ray back to front (``oracle.composite``, over the
     comparison's black background), the least of the points
     ``_composite_offsets`` gives, and whether every one of them is
-    ambiguous (N,).  ``flat`` is the image (N, 4), row 0 at the top."""
+    ambiguous (N,).  ``flat`` is the image (N, 4), row 0 at the top.  With
+    the per-vertex oracle's scene ``vertex`` (and ``vertex_of``, its
+    triangle of each of ``pixel``'s), a material lit per vertex is shaded
+    from its corners at each layer's hits."""
     import oracle
     offsets = _composite_offsets()
+    shade = None if vertex is None or vertex_of is None else _layer_shading(pixel, vertex, vertex_of)
     colour, _hit, ambiguous = oracle.composite(oracle.without_discarded(pixel.mesh, pixel.materials), pixel.camera,
                                                offsets, pixel.materials, pixel.lights_per_material, pixel.scene,
-                                               lambda s: texture_input(pixel, s))
+                                               lambda s: texture_input(pixel, s), shade=shade)
     count = len(flat)
     err = np.abs(flat[None, :, :3] - colour.reshape(len(offsets), count, 3)).max(axis=-1)
     err = np.where(np.isfinite(err) & ~ambiguous.reshape(len(offsets), count), err, np.inf)
@@ -289,12 +294,39 @@ def composite_errors(pixel: oracle_adapter.OracleScene, flat: np.ndarray) -> tup
     return best, ~np.isfinite(best)
 
 
+def _layer_shading(pixel: oracle_adapter.OracleScene, vertex, vertex_of: np.ndarray):
+    """The composite's shading of one layer: per pixel, and a material lit
+    per vertex from its corners (``oracle.vertex.shade_vertex``) at the
+    ray's hit, with its perspective-correct weights, as GL interpolates."""
+    import oracle
+    from oracle import vertex as vertex_oracle
+
+    def shade(surface, texture):
+        shading = oracle.shade_surface(surface, pixel.materials, pixel.lights_per_material, pixel.scene,
+                                       pixel.camera.matrix, texture=texture)
+        for index, model in enumerate(vertex.shade_models):
+            material = pixel.materials[index]
+            sel = np.nonzero(surface.hit & (surface.material_index == index))[0]
+            if model == "PIXEL" or material is None or not len(sel):
+                continue
+            triangle = vertex_of[surface.triangle[sel]]
+            shading.ambiguous[sel[triangle < 0]] = True  # no corners of it (not a mesh)
+            sel, triangle = sel[triangle >= 0], triangle[triangle >= 0]
+            lit = vertex_oracle.shade_vertex(vertex.mesh, triangle, surface.weights[sel], surface.backfacing[sel],
+                                             model, material, pixel.lights_per_material[index], pixel.scene,
+                                             pixel.camera.matrix, texture=None if texture is None else texture[sel])
+            shading.colour[sel], shading.ambiguous[sel] = lit.colour, lit.ambiguous
+        return shading
+    return shade
+
+
 def _blended_apart(pixel: oracle_adapter.OracleScene, vertex) -> str | None:
     """Why a frame's blended pixels cannot be compared with the composite
-    (None where they can): the composite lights per pixel and has no
-    holdouts."""
-    if vertex is not None:
-        return "in a frame with materials lit per vertex (the oracle's composite lights per pixel)"
+    (None where they can): the composite has no holdouts, and takes
+    glColor's alpha interpolated (a Flat material's is its last corner's)."""
+    if vertex is not None and any(model == "FLAT" and m is not None and "diffuse" in getattr(m, "tracked", ())
+                                  for model, m in zip(vertex.shade_models, pixel.materials)):
+        return "in a frame with a Flat material whose alpha is glColor's (the oracle's composite interpolates it)"
     if pixel.holdout is not None and pixel.holdout.any():
         return "in a frame with a holdout (the oracle's composite has none)"
     return None

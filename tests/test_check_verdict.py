@@ -387,3 +387,24 @@ def test_cycles_check_compares_blended_pixels_with_the_composite(ff, tmp_path, m
         return passes, image, seconds
     monkeypatch.setattr(compare, "render_with_points", opaque)
     assert check.check_frame(scene, tmp_path / "wrong").entry["max_error"] > 0.1
+
+
+@pytest.mark.parametrize("shade_model", ["SMOOTH", "FLAT"])
+def test_a_blended_frame_lit_per_vertex_is_checked_against_the_composite(ff, tmp_path, shade_model):
+    """Blended planes lit per vertex by a near point light: each layer of
+    the composite is shaded from its corners (they were set apart, not
+    compared); the frame lit per pixel instead is wrong."""
+    scene, front, middle = _blended()
+    for material in (front, middle):
+        material.fixed_function.diffuse = (0.6, 0.5, 0.4)
+        material.fixed_function.shade_model = shade_model
+    scenes.add_light(scene, "POINT", location=(0.3, 0.2, 1.6))
+    image, errors = _checked(scene, tmp_path)
+    assert errors["max"] <= BOUND and errors["coverage_differs"] == 0, errors
+    assert errors["blended"] > 500 and not [n for n in errors["notes"] if "blends" in n], errors
+    for material in (front, middle):
+        material.fixed_function.shade_model = "PIXEL"
+    per_pixel, _passes, _seconds = engine_check.render(scene, tmp_path / "pixel.exr")
+    for material in (front, middle):
+        material.fixed_function.shade_model = shade_model
+    assert engine_check.check_frame(scene, per_pixel, {})["max"] > 1e-3
