@@ -51,7 +51,8 @@ SAMPLER = "ff_image"
 COLOUR_OUT, DEPTH_OUT = "ff_out_colour", "ff_out_depth"
 #: A blended program's second output instead (depth peeling): the
 #: accumulation's colour in ``COLOUR_OUT`` (alpha 1: the pass that counts a
-#: pixel's layers adds them up) and its opacity 1 - T in ``OPACITY_OUT``.
+#: pixel's layers adds them up) and its opacity 1 - T in ``OPACITY_OUT``
+#: (alpha: the layers it holds).
 OPACITY_OUT = "ff_out_opacity"
 #: A blended program's textures: the opaque surfaces' depth (a fragment
 #: behind it is hidden), the layer peeled before (a fragment at or in front
@@ -288,9 +289,9 @@ def _blended_end(outputs: Mapping[str, str], blend: str) -> list[str]:
     opaque surfaces' depth (at it included: GL's LEQUAL draws a blended
     surface on an opaque one) and the layer peeled before (strictly behind
     it); its blend's E and T (``BLEND_TERMS``) go "under" the accumulation
-    of the layers in front (C, 1 - T_acc): it writes C + T_acc E and
-    1 - T_acc T, alpha 1 (to be counted).  The depth test keeps the
-    nearest fragment's.  A holdout object is never drawn by this program
+    of the layers in front (C, 1 - T_acc, and the layers it holds): it
+    writes C + T_acc E (alpha 1, to be counted) and 1 - T_acc T with one
+    layer more.  The depth test keeps the nearest fragment's.  A holdout object is never drawn by this program
     (``engine.scene`` gives it the material's opaque program)."""
     emitted, opacity = BLEND_TERMS[blend]
     alpha = outputs.get(S.FRAGMENT_ALPHA, "1.0")
@@ -299,9 +300,10 @@ def _blended_end(outputs: Mapping[str, str], blend: str) -> list[str]:
             f"|| gl_FragCoord.z <= texelFetch({PEELED_DEPTH}, ff_pixel, 0).r) discard;",
             f"    vec3 ff_c = {outputs[S.COLOR]};",
             f"    float ff_a = {alpha};",
-            f"    vec3 ff_kept = vec3(1.0) - texelFetch({ACCUMULATED_OPACITY}, ff_pixel, 0).rgb;",
+            f"    vec4 ff_behind = texelFetch({ACCUMULATED_OPACITY}, ff_pixel, 0);",
+            "    vec3 ff_kept = vec3(1.0) - ff_behind.rgb;",
             f"    {COLOUR_OUT} = vec4(texelFetch({ACCUMULATED}, ff_pixel, 0).rgb + ff_kept * ({emitted}), 1.0);",
-            f"    {OPACITY_OUT} = vec4(vec3(1.0) - ff_kept * (vec3(1.0) - ({opacity})), 1.0);"]
+            f"    {OPACITY_OUT} = vec4(vec3(1.0) - ff_kept * (vec3(1.0) - ({opacity})), ff_behind.a + 1.0);"]
 
 
 def _per_pixel(key: DrawKey, program: MaterialProgram, block: UniformLayout,

@@ -277,3 +277,24 @@ def test_blended_surfaces_hidden_behind_an_opaque_one_change_nothing(ff, tmp_pat
     for y, x in ((24, 24), (24, 12), (24, 36)):
         assert np.abs(image[y, x] - (0.3, 0.3, 0.8, 1.0)).max() < 1e-6
     assert not [line for line in report.last_report.problems if "Blend" in line]
+
+
+def test_coincident_blended_faces_are_one_layer(ff, tmp_path):
+    """A second blended plane exactly on the front one: the two are one
+    layer (the depth test keeps one of them, as GL's does for coincident
+    faces), drawn over the layers behind; neither is lost with what is
+    behind it (their two fragments count as two, one layer is peeled)."""
+    from devtools import scenes
+    from test_blend import gl_blend
+    scene = harness.new_scene()
+    layered(scene, "ALPHA")
+    twin = scenes.ff_material("Twin", diffuse=(0.0, 0.0, 0.0), ambient=(0.0, 0.0, 0.0), emission=(0.2, 0.7, 0.9),
+                              alpha=0.5, blend="ALPHA")
+    scenes.add_plane(scene, twin, location=(-0.4, 0.0, 1.0), size=1.6, name="Twin")
+    image, _passes, _seconds = engine_check.render(scene, tmp_path / "twin.exr")
+    back, middle = np.array((0.3, 0.3, 0.8)), gl_blend("ALPHA", np.array((0.1, 0.5, 0.4)), 0.7,
+                                                        np.array((0.3, 0.3, 0.8)))
+    fronts = [(np.array((0.6, 0.3, 0.1)), 0.4), (np.array((0.2, 0.7, 0.9)), 0.5)]
+    for (y, x), behind in (((24, 10), back), ((24, 24), middle)):
+        options = [gl_blend("ALPHA", colour, alpha, behind) for colour, alpha in fronts]
+        assert min(np.abs(image[y, x, :3] - option).max() for option in options) < 1e-6, (image[y, x], options)

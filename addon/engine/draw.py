@@ -227,7 +227,7 @@ class Renderer:
         E and T its own blend's).  Each blend is affine in what is behind,
         so this is the back-to-front image for any mix of blends.  The two
         accumulations are taken in turn, each layer writing only where it
-        has a fragment: a pixel's own is the one its layer count says
+        has a fragment: a pixel's own is the one holding more layers
         (layers nest, so a pixel without a fragment in one layer has none
         in any later).  At most the frame's Blend Layers are peeled, the
         nearest ones.  Last, the opaque image D is put under, in place:
@@ -262,6 +262,8 @@ class Renderer:
             self._draw_calls(prepared.blended, (opaque_depth, depths[1], *accumulations[1][1:]))
             gpu.state.blend_set("NONE")
             counts = self._read_box(framebuffer, box)
+        with bound(accumulations[1][0]) as framebuffer:
+            framebuffer.clear(color=(0.0, 0.0, 0.0, 0.0))
         most = int(counts.max(initial=0.0))
         limit = max(1, prepared.frame.blend_layers)
         prepared.most_layers = max(prepared.most_layers, most)
@@ -280,13 +282,11 @@ class Renderer:
                 self._draw_calls(prepared.blended, (opaque_depth, depths[(layer + 1) % 2],
                                                     *accumulations[layer % 2][1:]))
                 gpu.state.depth_test_set("NONE")
-        textures = {"count": peel["count_texture"], "colour_0": accumulations[0][1],
-                    "opacity_0": accumulations[0][2], "colour_1": accumulations[1][1],
-                    "opacity_1": accumulations[1][2]}
+        textures = {"colour_0": accumulations[0][1], "opacity_0": accumulations[0][2],
+                    "colour_1": accumulations[1][1], "opacity_1": accumulations[1][2]}
         with bound(peel["colour"]):  # D T_acc (alpha m D.a), then + C (alpha + 1 - m)
-            _full_screen("kept", {k: v for k, v in textures.items() if not k.startswith("colour")}, layers,
-                         "MULTIPLY")
-            _full_screen("added", textures, layers, "ADDITIVE_PREMULT")
+            _full_screen("kept", {k: v for k, v in textures.items() if k.startswith("opacity")}, "MULTIPLY")
+            _full_screen("added", textures, "ADDITIVE_PREMULT")
         gpu.state.scissor_test_set(False)
 
     def _screen_box(self, prepared: Prepared, width: int, height: int) -> tuple[int, int, int, int] | None:
@@ -481,21 +481,21 @@ def layers_line(prepared: Prepared) -> str | None:
             f"{prepared.most_layers - limit} farther ones left out (raise Blend Layers to draw them)")
 
 
-#: The composite's full-screen passes read the accumulation a pixel's
-#: layer count picks (``texel``: the pixel's texel of a sampler).
+#: The composite's full-screen passes read the accumulation holding more
+#: layers (``texel``: the pixel's texel of a sampler).
 _PICK = """
 #define texel(image) texelFetch(image, ivec2(gl_FragCoord.xy), 0)
-#define ff_second (mod(min(texel(count).r, layers), 2.0) > 0.5)
+#define ff_second (texel(opacity_1).a > texel(opacity_0).a)
 """
 #: Depth peeling's full-screen passes, by name: the samplers each reads and
 #: its body.
 _PASSES = {
     # multiplied into the opaque image D: D T_acc, alpha m D.a (m: the mean of T_acc)
-    "kept": (("count", "opacity_0", "opacity_1"), (
+    "kept": (("opacity_0", "opacity_1"), (
         "vec3 kept = vec3(1.0) - (ff_second ? texel(opacity_1).rgb : texel(opacity_0).rgb);\n"
         "  out_colour = vec4(kept, (kept.r + kept.g + kept.b) / 3.0);")),
     # then added: C, alpha 1 - m
-    "added": (("count", "colour_0", "opacity_0", "colour_1", "opacity_1"), (
+    "added": (("colour_0", "opacity_0", "colour_1", "opacity_1"), (
         "bool second = ff_second;\n"
         "  vec3 kept = vec3(1.0) - (second ? texel(opacity_1).rgb : texel(opacity_0).rgb);\n"
         "  out_colour = vec4(second ? texel(colour_1).rgb : texel(colour_0).rgb, "
@@ -504,10 +504,10 @@ _PASSES = {
 _pass_programs: dict = {}
 
 
-def _full_screen(name: str, textures: dict, layers: int, blend: str = "NONE") -> None:
+def _full_screen(name: str, textures: dict, blend: str = "NONE") -> None:
     """Draw the full-screen pass ``name`` (``_PASSES``) reading ``textures``
     into the bound framebuffer, one fragment per pixel (within the
-    scissor box), with ``blend``; ``layers`` the layers peeled."""
+    scissor box), with ``blend``."""
     from gpu_extras.batch import batch_for_shader
     if name not in _pass_programs:
         samplers, body = _PASSES[name]
@@ -515,7 +515,6 @@ def _full_screen(name: str, textures: dict, layers: int, blend: str = "NONE") ->
         info.vertex_in(0, "VEC2", "pos")
         for slot, sampler in enumerate(samplers):
             info.sampler(slot, "FLOAT_2D", sampler)
-        info.push_constant("FLOAT", "layers")
         info.fragment_out(0, "VEC4", "out_colour")
         info.vertex_source("void main() { gl_Position = vec4(pos, 0.0, 1.0); }")
         info.fragment_source(_PICK + "void main()\n{\n  " + body + "\n}\n")
@@ -526,7 +525,6 @@ def _full_screen(name: str, textures: dict, layers: int, blend: str = "NONE") ->
     shader.bind()
     for sampler, texture in textures.items():
         shader.uniform_sampler(sampler, texture)
-    shader.uniform_float("layers", float(layers))
     gpu.state.depth_test_set("NONE")
     gpu.state.blend_set(blend)
     batch.draw(shader)
