@@ -284,21 +284,29 @@ def _fragment_end(outputs: Mapping[str, str], blend: str = "OPAQUE") -> list[str
                    f"    {DEPTH_OUT} = {HOLDOUT} ? {NO_DEPTH:.1e} : v_depth;"]
 
 
-def _blended_end(outputs: Mapping[str, str], blend: str) -> list[str]:
-    """One layer of depth peeling: the fragment is drawn only between the
-    opaque surfaces' depth (at it included: GL's LEQUAL draws a blended
-    surface on an opaque one) and the layer peeled before (strictly behind
-    it); its blend's E and T (``BLEND_TERMS``) go "under" the accumulation
-    of the layers in front (C, 1 - T_acc, and the layers it holds): it
-    writes C + T_acc E (alpha 1, to be counted) and 1 - T_acc T with one
-    layer more.  The depth test keeps the nearest fragment's.  A holdout object is never drawn by this program
-    (``engine.scene`` gives it the material's opaque program)."""
-    emitted, opacity = BLEND_TERMS[blend]
-    alpha = outputs.get(S.FRAGMENT_ALPHA, "1.0")
+def _peel_window(key: DrawKey) -> list[str]:
+    """A blended program's first lines (before any lighting is computed):
+    the fragment is drawn only between the opaque surfaces' depth (at it
+    included: GL's LEQUAL draws a blended surface on an opaque one) and the
+    layer peeled before (strictly behind it)."""
+    if key.material.blend == "OPAQUE":
+        return []
     return ["    ivec2 ff_pixel = ivec2(gl_FragCoord.xy);",
             f"    if (gl_FragCoord.z > texelFetch({OPAQUE_DEPTH}, ff_pixel, 0).r "
-            f"|| gl_FragCoord.z <= texelFetch({PEELED_DEPTH}, ff_pixel, 0).r) discard;",
-            f"    vec3 ff_c = {outputs[S.COLOR]};",
+            f"|| gl_FragCoord.z <= texelFetch({PEELED_DEPTH}, ff_pixel, 0).r) discard;"]
+
+
+def _blended_end(outputs: Mapping[str, str], blend: str) -> list[str]:
+    """One layer of depth peeling (within :func:`_peel_window`): the
+    fragment's blend's E and T (``BLEND_TERMS``) go "under" the
+    accumulation of the layers in front (C, 1 - T_acc, and the layers it
+    holds): it writes C + T_acc E (alpha 1, to be counted) and 1 - T_acc T
+    with one layer more.  The depth test keeps the nearest fragment's.  A
+    holdout object is never drawn by this program (``engine.scene`` gives
+    it the material's opaque program)."""
+    emitted, opacity = BLEND_TERMS[blend]
+    alpha = outputs.get(S.FRAGMENT_ALPHA, "1.0")
+    return [f"    vec3 ff_c = {outputs[S.COLOR]};",
             f"    float ff_a = {alpha};",
             f"    vec4 ff_behind = texelFetch({ACCUMULATED_OPACITY}, ff_pixel, 0);",
             "    vec3 ff_kept = vec3(1.0) - ff_behind.rgb;",
@@ -326,7 +334,7 @@ def _per_pixel(key: DrawKey, program: MaterialProgram, block: UniformLayout,
     if key.material.two_sided:  # GL lights a back face with the flipped normal
         normal = f"    vec3 ff_n = {FACING} ? ff_normalize(v_normal) : -ff_normalize(v_normal);"
     lines, outputs = emit(GLSL, program.program, _only(program, feeds))
-    fragment = [normal, *texture_lines, *lines, *_fragment_end(outputs, key.material.blend)]
+    fragment = [*_peel_window(key), normal, *texture_lines, *lines, *_fragment_end(outputs, key.material.blend)]
     return ProgramSource(key, tuple(attributes), tuple(varyings), block, GLSL_PRELUDE + "\n" + _main(vertex),
                          _prelude(key) + _main(fragment), (program,))
 
@@ -361,7 +369,7 @@ def _per_vertex(key: DrawKey, programs, block: UniformLayout, numbers: Mapping[s
             varyings.append(("v_alpha", "float", qualifier))
             vertex.append(f"    v_alpha = {colour}.a;")
         fragment_feeds[S.CURRENT_ALPHA] = _current_alpha(key, "v_alpha")
-    fragment = []
+    fragment = _peel_window(key)
     for stage, (front, back) in zip((S.VERTEX_COLOR, S.VERTEX_SPECULAR), names.values()):
         if stage == S.VERTEX_SPECULAR and not key.separate:
             continue
