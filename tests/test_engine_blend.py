@@ -298,3 +298,27 @@ def test_coincident_blended_faces_are_one_layer(ff, tmp_path):
     for (y, x), behind in (((24, 10), back), ((24, 24), middle)):
         options = [gl_blend("ALPHA", colour, alpha, behind) for colour, alpha in fronts]
         assert min(np.abs(image[y, x, :3] - option).max() for option in options) < 1e-6, (image[y, x], options)
+
+
+def test_samples_average_the_composite_over_the_same_offsets(ff, tmp_path):
+    """4 samples: each is peeled on its own and the four averaged, as the
+    oracle's composite averaged over the same sub-pixel offsets (the
+    planes' edges antialiased)."""
+    import oracle
+    from bl_ext.user_default.fixed_function.core.projection import sample_offsets
+    scene = harness.new_scene()
+    layered(scene, "ALPHA", middle_blend="ADD")
+    scene.fixed_function_render.samples = 4
+    image, _passes, _seconds = engine_check.render(scene, tmp_path / "aa.exr")
+    reference = oracle_adapter.oracle_scene(scene)
+    offsets = sample_offsets(4)
+    grid = np.stack([0.5 + offsets[:, 0], 0.5 - offsets[:, 1]], axis=1)
+    colour, hit, ambiguous = oracle.composite(reference.mesh, reference.camera, grid, reference.materials,
+                                              reference.lights_per_material, reference.scene)
+    shape = (len(grid), reference.camera.height, reference.camera.width)
+    mean = colour.reshape(shape + (3,)).mean(axis=0)
+    inner = compare.interior_mask(hit.reshape(shape).all(axis=0)) & ~ambiguous.reshape(shape).any(axis=0)
+    err = np.abs(image[..., :3] - mean).max(axis=-1)
+    edges = np.ptp(colour.reshape(shape + (3,)), axis=0).max(axis=-1) > 0.01  # the samples see apart
+    print(f"engine 4 samples: max {err[inner].max():.2e} over {int(inner.sum())} px")
+    assert inner.sum() > 800 and err[inner].max() <= TOLERANCE and (inner & edges).sum() > 20
