@@ -169,6 +169,10 @@ def test_more_layers_than_blend_layers_is_one_line_and_the_nearest_drawn(ff, tmp
     scene.fixed_function_render.blend_layers = 2
     _image, _passes, _seconds = engine_check.render(scene, tmp_path / "two.exr")
     assert not [line for line in report.last_report.problems if line.startswith("Blend Layers")]
+    scene.fixed_function_render.blend_layers, scene.fixed_function_render.samples = 1, 2
+    scene.render.use_motion_blur = True  # each sample its own frame: the line all the same
+    _image, _passes, _seconds = engine_check.render(scene, tmp_path / "blurred.exr")
+    assert [line for line in report.last_report.problems if line.startswith("Blend Layers 1:")]
 
 
 def test_startup_scene_with_its_material_set_to_alpha(ff, tmp_path):

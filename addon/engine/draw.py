@@ -175,7 +175,7 @@ class Renderer:
         prepared.timings.update(draw=draw_seconds, read_back=read_seconds, frame=time.perf_counter() - start)
         if prepared.blended:
             prepared.timings.update(blend_layers=prepared.most_layers)
-            line = layers_line(prepared)
+            line = layers_line(prepared.frame.blend_layers, prepared.pixels_over, prepared.most_layers)
             if line is not None and line not in prepared.frame.problems:
                 prepared.frame.problems.append(line)
         return colour, depth
@@ -470,15 +470,15 @@ def _column_major(matrix: np.ndarray) -> np.ndarray:
     return np.asarray(matrix, float).T.ravel()
 
 
-def layers_line(prepared: Prepared) -> str | None:
-    """The report's line where pixels had more blended layers than Blend
-    Layers draws (None where none had)."""
-    limit = prepared.frame.blend_layers
-    if not prepared.pixels_over:
+def layers_line(limit: int, pixels_over: int, most: int) -> str | None:
+    """The report's line where ``pixels_over`` pixels had more blended
+    layers than Blend Layers (``limit``) draws, ``most`` at most (None
+    where none had)."""
+    if not pixels_over:
         return None
-    return (f"Blend Layers {limit}: {prepared.pixels_over} pixels have more blended surfaces in front of the opaque "
-            f"ones (up to {prepared.most_layers}): the nearest {limit} are drawn over what is behind them, up to "
-            f"{prepared.most_layers - limit} farther ones left out (raise Blend Layers to draw them)")
+    return (f"Blend Layers {limit}: {pixels_over} pixels have more blended surfaces in front of the opaque "
+            f"ones (up to {most}): the nearest {limit} are drawn over what is behind them, up to "
+            f"{most - limit} farther ones left out (raise Blend Layers to draw them)")
 
 
 #: The composite's full-screen passes read the accumulation holding more

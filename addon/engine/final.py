@@ -19,7 +19,7 @@ import numpy as np
 from ...core.projection import region, sample_offsets, shutter_times
 from . import report as report_module
 from .camera import aperture, camera_view, render_region, render_size
-from .draw import NO_DEPTH, Renderer
+from .draw import NO_DEPTH, Renderer, layers_line
 from .report import EngineReport, describe
 from .scene import read_frame, updated_ids
 
@@ -98,7 +98,8 @@ def render(engine: bpy.types.RenderEngine, depsgraph: bpy.types.Depsgraph) -> En
         if problem is not None:
             frame.problems.append(problem)
         if scene.render.use_motion_blur and len(offsets) > 1:
-            colour, depth = _motion_blurred(engine, depsgraph, viewer, eye, offsets, area, with_depth)
+            colour, depth = _motion_blurred(engine, depsgraph, viewer, eye, offsets, area, with_depth,
+                                            frame.problems)
         else:
             colour, depth = draws.draw(prepared, view.camera_matrix, view.view, region(view.projection, *area),
                                        width, height, offsets, engine.test_break, with_depth,
@@ -126,13 +127,14 @@ def result_views(engine: bpy.types.RenderEngine, depsgraph: bpy.types.Depsgraph)
 
 def _motion_blurred(engine: bpy.types.RenderEngine, depsgraph: bpy.types.Depsgraph, camera: bpy.types.Object,
                     eye: bpy.types.RenderEngine | None, offsets: np.ndarray, area: tuple[int, int, int, int, int, int],
-                    with_depth: bool) -> tuple[np.ndarray, np.ndarray | None]:
+                    with_depth: bool, problems: list[str]) -> tuple[np.ndarray, np.ndarray | None]:
     """Motion blur as GL's accumulation buffer drew it: each sample is the
     scene evaluated at its own time within the shutter
     (``shutter_times``), drawn at its own pixel offset (and lens point),
     and the samples averaged (the depth: the nearest), over ``area``
     (the region and the frame's size, :func:`region`).  The frame is
-    evaluated at its own time again afterwards."""
+    evaluated at its own time again afterwards.  Into ``problems``, the
+    frame's report: the Blend Layers line of the sample with most."""
     scene = depsgraph.scene
     width, height = area[2], area[3]
     frame, subframe = scene.frame_current, scene.frame_subframe
@@ -140,7 +142,8 @@ def _motion_blurred(engine: bpy.types.RenderEngine, depsgraph: bpy.types.Depsgra
     draws = renderer()
     total = np.zeros((height, width, 4), np.float64)
     depth = np.full((height, width), NO_DEPTH, np.float32) if with_depth else None
-    drawn = 0
+    drawn = most = over = 0
+    limit = 0
     try:
         for number, when in enumerate(times):
             if engine.test_break():
@@ -157,10 +160,15 @@ def _motion_blurred(engine: bpy.types.RenderEngine, depsgraph: bpy.types.Depsgra
                                               lens=None if lens is None else (lens[0][number:number + 1], lens[1]))
             total += sample
             drawn += 1
+            limit, most, over = prepared.frame.blend_layers, max(most, prepared.most_layers), \
+                max(over, prepared.pixels_over)
             if depth is not None and sample_depth is not None:
                 depth = np.minimum(depth, sample_depth)
     finally:
         engine.frame_set(frame, subframe)
+    line = layers_line(limit, over, most)
+    if line is not None:
+        problems.append(line)
     return (total / max(drawn, 1)).astype(np.float32), depth
 
 
