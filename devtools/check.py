@@ -273,6 +273,10 @@ def _add_composited(blended: Composited, reference: oracle_adapter.OracleScene, 
                   if m is not None and reference.materials[i] is not None
                   and m.fixed_function.shade_model != "PIXEL"]
     through = int(blended.through.sum())
+    if reference.holdout is not None and reference.holdout.any():
+        notes.append(f"{through} pixels through blended surfaces, in a frame with a holdout (the oracle's "
+                     "composite has none): not compared")
+        return 0, max_error, rms, materials
     if per_vertex:
         notes.append(f"{through} pixels through blended surfaces, in a frame with per-vertex materials "
                      f"({', '.join(map(repr, per_vertex))}) the composite does not light per vertex: not compared")

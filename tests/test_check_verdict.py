@@ -317,3 +317,94 @@ def test_holdouts_and_camera_invisible_objects_are_checked_as_blender_defines_th
         wrong = image.copy()
         wrong[hidden] = (0.5, 0.5, 0.5, 1.0)
         assert engine_check.check_frame(scene, wrong, {})["drawn_on_nothing"] == hidden.sum()
+
+
+def _blended(blend="ALPHA", middle_blend=None, size=48):
+    """test_blend's planes: two blended over an opaque one, lit by their
+    emission alone."""
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_blend import layered
+    scene = harness.new_scene()
+    front, middle = layered(scene, blend, middle_blend=middle_blend, size=size)
+    scene.render.engine = engine_check.ENGINE
+    return scene, front, middle
+
+
+@pytest.mark.parametrize("blend, middle_blend, back", [("ALPHA", None, True), ("ADD", "MULTIPLY", True),
+                                                       ("PREMULTIPLIED", "ALPHA", True), ("ADD", "ALPHA", False)])
+def test_a_blended_frame_is_checked_against_the_composite(ff, tmp_path, blend, middle_blend, back):
+    """The engine blends (depth peeling): its blended pixels are compared
+    with the oracle's composite of every surface along the ray, not with the
+    nearest surface's own colour (correct frames failed at 0.42 to 0.80); an
+    Add plane over nothing (alpha 0) is compared, not 'left empty'."""
+    scene, _front, _middle = _blended(blend, middle_blend)
+    if not back:
+        bpy.data.objects.remove(scene.objects["Back"])
+    image, errors = _checked(scene, tmp_path)
+    assert errors["max"] <= BOUND and errors["coverage_differs"] == 0, errors
+    assert errors["compared"] >= _covered(image) and errors["blended"] > 500, errors
+
+
+def test_a_blended_frame_drawn_opaque_fails(ff, tmp_path):
+    """The frame the engine drew before it blended (each plane opaque, the
+    front hiding the middle) is wrong, and so is one with a layer left out
+    (Blend Layers 1)."""
+    scene, front, middle = _blended()
+    front.fixed_function.blend = middle.fixed_function.blend = "OPAQUE"
+    opaque, _passes, _seconds = engine_check.render(scene, tmp_path / "opaque.exr")
+    front.fixed_function.blend = middle.fixed_function.blend = "ALPHA"
+    assert engine_check.check_frame(scene, opaque, {})["max"] > 0.1
+    scene.fixed_function_render.blend_layers = 1
+    one_layer, _passes, _seconds = engine_check.render(scene, tmp_path / "one.exr")
+    assert engine_check.check_frame(scene, one_layer, {})["max"] > 0.05
+
+
+@pytest.mark.parametrize("back", [True, False], ids=["over an opaque plane", "over nothing"])
+def test_cycles_check_compares_blended_pixels_with_the_composite(ff, tmp_path, monkeypatch, back):
+    """Cycles' transparency: a pixel of one blended plane was compared with
+    the plane's own colour (the correct frame failed at 0.12 and 0.15) and
+    one where several surfaces wrote the AOVs was left out; both are
+    compared with the oracle's composite now.  The same frame with its
+    blended pixels drawn as the nearest surface alone fails."""
+    from devtools import compare
+    scene, _front, _middle = _blended()
+    if not back:
+        bpy.data.objects.remove(scene.objects["Back"])
+    scene.render.engine = "CYCLES"
+    bpy.ops.fixed_function.sync()
+    result = check.check_frame(scene, tmp_path)
+    entry = result.entry
+    assert entry["max_error"] <= BOUND and entry["several_pixels"] == 0, (entry, result.notes)
+    assert entry["compared_pixels"] > 600 and {"Front", "Middle"} <= set(entry["compared_materials"]), entry
+    render = compare.render_with_points
+
+    def opaque(*args, **kwargs):  # the front plane's own colour where it is
+        passes, image, seconds = render(*args, **kwargs)
+        image = image.copy()
+        image[16:32, 10:20, :3] = (0.6, 0.3, 0.1)
+        return passes, image, seconds
+    monkeypatch.setattr(compare, "render_with_points", opaque)
+    assert check.check_frame(scene, tmp_path / "wrong").entry["max_error"] > 0.1
+
+
+@pytest.mark.parametrize("shade_model", ["SMOOTH", "FLAT"])
+def test_a_blended_frame_lit_per_vertex_is_checked_against_the_composite(ff, tmp_path, shade_model):
+    """Blended planes lit per vertex by a near point light: each layer of
+    the composite is shaded from its corners (they were set apart, not
+    compared); the frame lit per pixel instead is wrong."""
+    scene, front, middle = _blended()
+    for material in (front, middle):
+        material.fixed_function.diffuse = (0.6, 0.5, 0.4)
+        material.fixed_function.shade_model = shade_model
+    scenes.add_light(scene, "POINT", location=(0.3, 0.2, 1.6))
+    image, errors = _checked(scene, tmp_path)
+    assert errors["max"] <= BOUND and errors["coverage_differs"] == 0, errors
+    assert errors["blended"] > 500 and not [n for n in errors["notes"] if "blends" in n], errors
+    for material in (front, middle):
+        material.fixed_function.shade_model = "PIXEL"
+    per_pixel, _passes, _seconds = engine_check.render(scene, tmp_path / "pixel.exr")
+    for material in (front, middle):
+        material.fixed_function.shade_model = shade_model
+    assert engine_check.check_frame(scene, per_pixel, {})["max"] > 1e-3
