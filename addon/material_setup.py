@@ -271,10 +271,10 @@ def _tinted(node: bpy.types.Node, socket: bpy.types.NodeSocket) -> tuple[bpy.typ
     source, output = _source(image.links[0])
     if source.bl_idname != "ShaderNodeTexImage" or output.identifier != "Color":
         return node, socket, white
-    colour = tuple(float(c) for c in constant.default_value[:3])
-    if not all(math.isfinite(c) for c in colour):
+    red, green, blue = (float(c) for c in constant.default_value[:3])
+    if not all(math.isfinite(c) for c in (red, green, blue)):
         return node, socket, white
-    return source, output, colour
+    return source, output, (red, green, blue)
 
 
 def _math_input(node: bpy.types.Node, operation: str, index: int, constant: tuple[int, float] | None = None):
