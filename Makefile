@@ -31,7 +31,7 @@ ifeq ($(REQUIREMENTS),)
 $(error unknown BLENDER=$(BLENDER): 4.5, 5.0 or 5.2)
 endif
 
-.PHONY: setup demo test test-slow bench bench-check zip setup-4.5 test-4.5 setup-5.2 test-5.2 lint
+.PHONY: setup demo test test-bpy-free test-slow bench bench-check zip setup-4.5 test-4.5 setup-5.2 test-5.2 lint
 
 setup: $(VENV)/.installed
 
@@ -47,6 +47,12 @@ demo: setup
 
 test: setup
 	$(BIN)/python -m pytest
+
+# The tests that import no Blender (core/, oracle/, the layout): seconds,
+# and nothing installed.  tests/test_layout.py runs them so and checks it.
+BPY_FREE_TESTS := tests/test_plan.py tests/test_engine_core.py tests/test_navigation_core.py tests/test_layout.py
+test-bpy-free: setup
+	$(BIN)/python -m pytest -q -n 0 $(BPY_FREE_TESTS)
 
 test-slow: setup
 	$(BIN)/python -m pytest -m slow

@@ -28,8 +28,9 @@ from accuracy import bpy_version, machine  # noqa: E402
 
 #: tier, the command a person types, what it runs (from the Makefile and .ci/run)
 TIERS = [
-    ("bpy-free", ".venv/bin/python -m pytest -q tests/test_plan.py tests/test_layout.py",
-     [".venv/bin/python", "-m", "pytest", "-q", "tests/test_plan.py", "tests/test_layout.py"]),
+    ("bpy-free", "make test-bpy-free",
+     [".venv/bin/python", "-m", "pytest", "-q", "-n", "0", "tests/test_plan.py", "tests/test_engine_core.py",
+      "tests/test_navigation_core.py", "tests/test_layout.py"]),
     ("default (5.0.1)", "make test", [".venv/bin/python", "-m", "pytest", "-q"]),
     ("default (5.2.3)", "make test-5.2", [".venv/5.2/bin/python", "-m", "pytest", "-q"]),
     ("slow (5.0.1)", "make test-slow", [".venv/bin/python", "-m", "pytest", "-q", "-m", "slow"]),

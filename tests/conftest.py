@@ -1,8 +1,8 @@
 """The extension is built with Blender's tool and installed from its zip into
 a throw-away user folder, exactly as an artist's Blender would load it,
 once the collected tests have imported bpy: a run of the bpy-free tests
-alone (``tests/test_plan.py``, ``tests/test_layout.py``...) imports no
-Blender and installs nothing.  The user folder is chosen before anything
+alone (``make test-bpy-free``: ``tests/test_plan.py``,
+``tests/test_engine_core.py``...) imports no Blender and installs nothing.  The user folder is chosen before anything
 imports bpy, as Blender reads it then."""
 
 from __future__ import annotations
@@ -26,6 +26,18 @@ if "PYTEST_XDIST_WORKER" in os.environ:  # each worker process its own user fold
 os.environ.setdefault("BLENDER_USER_RESOURCES", str(WORKDIR / "user"))
 #: Modules a test module can import with no Blender.
 BPY_FREE = {"core", "oracle", "conftest", "devtools.harness", "devtools.mesa_gl"}
+
+
+def orthonormal_error(matrix) -> float:
+    """How far a pose's rotation is from orthonormal (navigation's tests)."""
+    r = np.asarray(matrix, float)[:3, :3]
+    return float(np.abs(r.T @ r - np.eye(3)).max())
+
+
+def stand_in_event(kind: str, value: str = "PRESS", x: int = 0, y: int = 0, shift: bool = False, alt: bool = False):
+    """An object with the attributes of Blender's event that navigation reads."""
+    import types
+    return types.SimpleNamespace(type=kind, value=value, mouse_region_x=x, mouse_region_y=y, shift=shift, alt=alt)
 
 
 def installed():

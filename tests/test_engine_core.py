@@ -1,6 +1,8 @@
-"""The render engine's bpy-free parts: the program cache key, the uniform
-layout, the lights' frames, the vertex streams, the projection (against
-Blender's own camera matrix) and the sample pattern."""
+"""The render engine's bpy-free parts (``core/``, no Blender): the program
+cache key, the uniform layout, the lights' frames, the vertex streams, the
+projection of a render region, the sample pattern and the lens.  The
+projection against Blender's own camera matrix needs Blender: it is in
+``test_engine_settings.py``."""
 
 from __future__ import annotations
 
@@ -10,14 +12,10 @@ import re
 import numpy as np
 import pytest
 
-
-def _core():
-    from bl_ext.user_default.fixed_function.core import lighting, plan, projection, raster, streams, uniforms
-    return lighting, plan, raster, uniforms, streams, projection
+from core import lighting, plan, projection, raster, streams, uniforms
 
 
 def _lights(count, kind="SPOT", prefix="L", space="WORLD"):
-    lighting = _core()[0]
     rng = np.random.default_rng(count)
     return [lighting.LightParams(f"{prefix}{i:03d}", kind=kind, space=space, ambient=(0.1, 0.1, 0.1),
                                  quadratic_attenuation=0.1, spot_cutoff=0.6, spot_exponent=4.0,
@@ -32,15 +30,13 @@ def _matrix(rng):
 
 
 def _material(**kw):
-    lighting = _core()[0]
     return lighting.MaterialParams("M", specular=(0.5, 0.5, 0.5), shininess=20.0, **kw)
 
 
-def test_programs_are_cached_by_structure_not_by_light(ff):
+def test_programs_are_cached_by_structure_not_by_light():
     """Two materials whose lights differ only in name, place and space
     share one program (Mesa's cache by state key); a term switched on is
     another program."""
-    lighting, plan, raster, *_ = _core()
     scene = lighting.SceneParams()
     a = lighting.material_key(_material(color_material="DIFFUSE", color_attribute="Col"), _lights(3), scene)
     b = lighting.material_key(_material(color_material="DIFFUSE", color_attribute="Paint"),
@@ -65,8 +61,7 @@ def _read(layout, data, name):
 
 
 @pytest.mark.parametrize("shading", ["PIXEL", "SMOOTH", "FLAT"])
-def test_every_number_has_its_own_place_in_the_block(ff, shading):
-    lighting, plan, raster, uniforms, *_ = _core()
+def test_every_number_has_its_own_place_in_the_block(shading):
     scene = lighting.SceneParams(two_sided=True, separate_specular=True, local_viewer=True)
     material = _material(color_material="AMBIENT_AND_DIFFUSE", texture_mode="MODULATE", emission=(0.1, 0.2, 0.3))
     lights = _lights(5) + _lights(3, "POINT", "P") + _lights(2, "DIRECTIONAL", "D")
@@ -86,10 +81,9 @@ def test_every_number_has_its_own_place_in_the_block(ff, shading):
     assert source.layout.slots < 8 * len(lights)  # floats share slots with vectors
 
 
-def test_frames_are_the_lights_places(ff):
+def test_frames_are_the_lights_places():
     """Each slot's frame inputs (the separate specular sums' slots too)
     are the light's world frame, a CAMERA light read in the camera's."""
-    lighting, plan, *_ = _core()
     rng = np.random.default_rng(4)
     camera = _matrix(rng)
     lights = _lights(2) + _lights(1, "DIRECTIONAL", "D", space="CAMERA") + _lights(1, "POINT", "P")
@@ -105,10 +99,9 @@ def test_frames_are_the_lights_places(ff):
         assert np.allclose(value, position if name == "Light Position" else axis, atol=1e-12), (slot, name)
 
 
-def test_a_program_holds_a_defined_number_of_lights(ff):
+def test_a_program_holds_a_defined_number_of_lights():
     """Past one uniform block the lights after the last that fits are left
     out (the caller reports it); what fits compiles, one more does not."""
-    lighting, plan, raster, uniforms, *_ = _core()
     lights = _lights(400)
     key = lighting.material_key(_material(), lights, lighting.SceneParams())
     held = raster.fitting_lights(key, "PIXEL")
@@ -128,7 +121,6 @@ def _with_lights(key, count):
 def _random_mesh(rng, faces=40, smooth=0.6):
     """Faces of 3 to 6 corners over shared vertices, with random split
     normals, colours and UVs at some corners."""
-    streams = _core()[4]
     sizes = rng.integers(3, 7, faces)
     starts = np.r_[0, np.cumsum(sizes)[:-1]]
     corners = int(sizes.sum())
@@ -153,11 +145,10 @@ def _random_mesh(rng, faces=40, smooth=0.6):
 
 
 @pytest.mark.parametrize("kind", ["PIXEL", "SMOOTH"])
-def test_a_stream_draws_every_corner_as_it_is(ff, kind):
+def test_a_stream_draws_every_corner_as_it_is(kind):
     """Each triangle corner reads back its own position, normal, colour and
     UV (a flat face's PIXEL normal: its triangle's), corners equal in all
     are one vertex, and the slots' ranges hold their triangles."""
-    lighting, plan, raster, uniforms, streams, _p = _core()
     mesh = _random_mesh(np.random.default_rng(1))
     result = streams.stream(mesh, kind, slots=2)
     tri = result.indices.astype(int)
@@ -182,10 +173,9 @@ def test_a_stream_draws_every_corner_as_it_is(ff, kind):
     assert result.vertex_count == len(rows) < 3 * len(loops)
 
 
-def test_a_flat_face_lights_every_corner_with_its_last(ff):
+def test_a_flat_face_lights_every_corner_with_its_last():
     """GL_FLAT: triangles, quads and n-gons all carry the last corner's
     position, normal and colour on every corner (whichever provokes)."""
-    raster, streams = _core()[2], _core()[4]
     mesh = _random_mesh(np.random.default_rng(2))
     result = streams.stream(mesh, "FLAT", slots=3)
     last = mesh.face_starts + mesh.face_sizes - 1
@@ -198,8 +188,7 @@ def test_a_flat_face_lights_every_corner_with_its_last(ff):
     assert set(mesh.face_sizes) >= {3, 4, 5, 6}
 
 
-def test_a_triangle_with_a_non_finite_corner_is_left_out(ff):
-    streams = _core()[4]
+def test_a_triangle_with_a_non_finite_corner_is_left_out():
     mesh = _random_mesh(np.random.default_rng(3))
     mesh.positions[mesh.corner_verts[mesh.triangles[0, 1]]] = np.nan
     result = streams.stream(mesh, "SMOOTH", slots=1)
@@ -208,38 +197,7 @@ def test_a_triangle_with_a_non_finite_corner_is_left_out(ff):
     assert np.isfinite(result.attributes["ff_position"][result.indices]).all()
 
 
-CAMERAS = {
-    "perspective": dict(type="PERSP", lens=35.0),
-    "shifted, vertical fit": dict(type="PERSP", lens=50.0, shift_x=0.2, shift_y=-0.15, sensor_fit="VERTICAL"),
-    "orthographic": dict(type="ORTHO", ortho_scale=7.0, shift_x=-0.1),
-    "horizontal fit, tall image": dict(type="PERSP", lens=28.0, sensor_fit="HORIZONTAL"),
-}
-
-
-@pytest.mark.parametrize("camera", sorted(CAMERAS))
-def test_projection_is_blenders_own(scene, camera):
-    """The projection made from the view frame (the oracle's rays) is
-    Blender's camera matrix for the render, clipping included."""
-    import bpy
-    projection = _core()[5]
-    data = bpy.data.cameras.new("Cam")
-    for name, value in CAMERAS[camera].items():
-        setattr(data, name, value)
-    data.clip_start, data.clip_end = 0.3, 70.0
-    obj = bpy.data.objects.new("Cam", data)
-    scene.collection.objects.link(obj)
-    scene.camera = obj
-    scene.render.resolution_x, scene.render.resolution_y = (90, 160) if "tall" in camera else (160, 90)
-    scene.render.pixel_aspect_x = 1.0
-    frame = [tuple(c) for c in data.view_frame(scene=scene)]
-    ours = projection.projection(frame, data.type == "ORTHO", data.clip_start, data.clip_end)
-    blender = np.array(obj.calc_matrix_camera(bpy.context.evaluated_depsgraph_get(), x=scene.render.resolution_x,
-                                              y=scene.render.resolution_y))
-    assert np.allclose(ours, blender, atol=1e-6), (ours, blender)
-
-
-def test_one_sample_is_the_pixel_centre_more_fill_the_pixel(ff):
-    projection = _core()[5]
+def test_one_sample_is_the_pixel_centre_more_fill_the_pixel():
     assert np.array_equal(projection.sample_offsets(1), [[0.0, 0.0]])
     for count in (4, 16, 64):
         offsets = projection.sample_offsets(count)
@@ -255,12 +213,23 @@ def test_one_sample_is_the_pixel_centre_more_fill_the_pixel(ff):
     assert math.isclose(np.linalg.det(shifted), 1.0)
 
 
-def test_lens_points_fill_the_aperture_and_keep_the_focal_plane(ff):
+def test_a_regions_projection_puts_the_frames_pixel_centres_on_its_own():
+    """``core.projection.region``: the whole frame's pixel (i, j) centre is
+    the region's pixel (i - x, j - y) centre."""
+    full, (x, y, width, height) = (40, 30), (7, 3, 20, 15)
+    matrix = projection.region(np.eye(4), x, y, width, height, *full)
+    for i, j in ((7, 3), (26, 17), (12, 9)):
+        centre = [2.0 * (i + 0.5) / full[0] - 1.0, 2.0 * (j + 0.5) / full[1] - 1.0, 0.0, 1.0]
+        expected = [2.0 * (i - x + 0.5) / width - 1.0, 2.0 * (j - y + 0.5) / height - 1.0, 0.0, 1.0]
+        assert np.allclose(matrix @ centre, expected)
+    assert np.array_equal(projection.region(np.eye(4), 0, 0, *full, *full), np.eye(4))
+
+
+def test_lens_points_fill_the_aperture_and_keep_the_focal_plane():
     """One sample looks through the lens's centre; more spread evenly over
     the unit disk, or over a regular polygon of that many blades inscribed
     in it (Cycles' bokeh), squeezed in x by the ratio.  Seen from any lens point, a
     point on the focal plane projects where the pinhole camera puts it."""
-    projection = _core()[5]
     assert np.array_equal(projection.lens_points(1), [[0.0, 0.0]])
     disk = projection.lens_points(256)
     radius = np.hypot(*disk.T)
@@ -283,11 +252,10 @@ def test_lens_points_fill_the_aperture_and_keep_the_focal_plane(ff):
     assert near[0] / near[3] < 0.0  # nearer than the focus: seen from the right, it moves left
 
 
-def test_normal_matrix_and_affine_inverse_are_numpys_without_lapack(ff):
+def test_normal_matrix_and_affine_inverse_are_numpys_without_lapack():
     """The closed-form inverses every frame uses (per object, the camera):
     numpy's own on sheared, scaled and mirrored transforms; None for a
     singular or non-finite one, as before."""
-    projection = _core()[5]
     rng = np.random.default_rng(3)
     for _ in range(50):
         m = np.eye(4)

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from bl_ext.user_default.fixed_function.addon import compat
+from core import projection
 from devtools import compare, engine_check, harness
 
 PIXEL_BOUND = 1e-4
@@ -158,17 +159,32 @@ def test_render_region_is_the_whole_frames_region_cropped_or_not(ff, tmp_path, r
         assert not _report().problems
 
 
-def test_a_regions_projection_puts_the_frames_pixel_centres_on_its_own():
-    """``core.projection.region``: the whole frame's pixel (i, j) centre is
-    the region's pixel (i - x, j - y) centre."""
-    from bl_ext.user_default.fixed_function.core import projection
-    full, (x, y, width, height) = (40, 30), (7, 3, 20, 15)
-    matrix = projection.region(np.eye(4), x, y, width, height, *full)
-    for i, j in ((7, 3), (26, 17), (12, 9)):
-        centre = [2.0 * (i + 0.5) / full[0] - 1.0, 2.0 * (j + 0.5) / full[1] - 1.0, 0.0, 1.0]
-        expected = [2.0 * (i - x + 0.5) / width - 1.0, 2.0 * (j - y + 0.5) / height - 1.0, 0.0, 1.0]
-        assert np.allclose(matrix @ centre, expected)
-    assert np.array_equal(projection.region(np.eye(4), 0, 0, *full, *full), np.eye(4))
+CAMERAS = {
+    "perspective": dict(type="PERSP", lens=35.0),
+    "shifted, vertical fit": dict(type="PERSP", lens=50.0, shift_x=0.2, shift_y=-0.15, sensor_fit="VERTICAL"),
+    "orthographic": dict(type="ORTHO", ortho_scale=7.0, shift_x=-0.1),
+    "horizontal fit, tall image": dict(type="PERSP", lens=28.0, sensor_fit="HORIZONTAL"),
+}
+
+
+@pytest.mark.parametrize("camera", sorted(CAMERAS))
+def test_projection_is_blenders_own(scene, camera):
+    """The projection made from the view frame (the oracle's rays) is
+    Blender's camera matrix for the render, clipping included."""
+    data = bpy.data.cameras.new("Cam")
+    for name, value in CAMERAS[camera].items():
+        setattr(data, name, value)
+    data.clip_start, data.clip_end = 0.3, 70.0
+    obj = bpy.data.objects.new("Cam", data)
+    scene.collection.objects.link(obj)
+    scene.camera = obj
+    scene.render.resolution_x, scene.render.resolution_y = (90, 160) if "tall" in camera else (160, 90)
+    scene.render.pixel_aspect_x = 1.0
+    frame = [tuple(c) for c in data.view_frame(scene=scene)]
+    ours = projection.projection(frame, data.type == "ORTHO", data.clip_start, data.clip_end)
+    blender = np.array(obj.calc_matrix_camera(bpy.context.evaluated_depsgraph_get(), x=scene.render.resolution_x,
+                                              y=scene.render.resolution_y))
+    assert np.allclose(ours, blender, atol=1e-6), (ours, blender)
 
 
 def cycles_whole_region(scene, tmp_path):

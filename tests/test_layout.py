@@ -162,13 +162,24 @@ def test_the_zip_validates_and_ships_no_verification(package):
                 assert not roots & {"oracle", "devtools", "tests"}, name
 
 
+def _bpy_free_tests() -> list[str]:
+    """The bpy-free tier's modules, as the Makefile names them (BPY_FREE_TESTS)."""
+    for line in (ROOT / "Makefile").read_text().splitlines():
+        if line.startswith("BPY_FREE_TESTS :="):
+            return line.partition(":=")[2].split()
+    raise AssertionError("the Makefile names no BPY_FREE_TESTS")
+
+
 def test_the_bpy_free_tests_run_without_blender(tmp_path):
-    """A run of the bpy-free tests alone imports no Blender module and
-    installs no extension (the conftest installs once a test needs bpy)."""
+    """A run of the bpy-free tier alone imports no Blender module and
+    installs no extension (the conftest installs once a test needs bpy).
+    This module is in the tier too, and is left out of the run it makes."""
     import subprocess
     import sys
+    tests = [str(ROOT / name) for name in _bpy_free_tests() if name != "tests/test_layout.py"]
+    assert len(tests) >= 3 and all(Path(name).is_file() for name in tests), tests
     script = ("import sys, pytest\n"
-              f"code = pytest.main(['-q', '-p', 'no:cacheprovider', {str(ROOT / 'tests' / 'test_plan.py')!r}])\n"
+              f"code = pytest.main(['-q', '-p', 'no:cacheprovider', '-n', '0', *{tests!r}])\n"
               "sys.exit(code or (3 if {'bpy', 'gpu', 'mathutils'} & set(sys.modules) else 0))\n")
     result = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]

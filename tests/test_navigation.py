@@ -2,17 +2,16 @@
 composed from their definitions (axis rotations, quaternions, gluLookAt's
 published construction), after long sequences, through the real operator."""
 
-import ast
 import math
 import time
 import types
-from pathlib import Path
 
 import bpy
 import numpy as np
 import pytest
 from mathutils import Matrix
 
+from conftest import orthonormal_error, stand_in_event as event
 from devtools import scenes
 
 
@@ -58,11 +57,6 @@ def glu_look_at(eye, center, up):
     t = np.eye(4)
     t[:3, 3] = -np.asarray(eye)
     return np.linalg.inv(m @ t)
-
-
-def orthonormal_error(m):
-    r = np.asarray(m, float)[:3, :3]
-    return np.abs(r.T @ r - np.eye(3)).max()
 
 
 # ---------------------------------------------------------------- helpers
@@ -228,28 +222,6 @@ def test_mouselook_moves_in_the_camera_frame(camera):
     before = world(camera)
     step("MOUSELOOK", translate=(0.5, 0.0, -1.0))
     assert np.allclose(world(camera)[:3, 3], before[:3, 3] + before[:3, 0] * 0.5 - before[:3, 2], atol=1e-5)
-
-
-@pytest.mark.parametrize("steps", [10_000, pytest.param(100_000, marks=pytest.mark.slow)])
-@pytest.mark.parametrize("mode", ["FLY", "ROLLING_BALL", "MOUSELOOK", "ROTATE_TRANSLATE", "LOOKAT"])
-def test_random_steps_stay_orthonormal_in_float32(ff, mode, steps):
-    """Every pose goes through Blender's float32 Matrix between steps (10,000
-    steps a mode by default, 100,000 in the slow tier)."""
-    from bl_ext.user_default.fixed_function.core.navigation import Motion, NavState, controller_for
-    controller, state = controller_for(mode), NavState(target=np.zeros(3))
-    matrix = np.array(Matrix.Translation((0.0, -8.0, 1.0)) @ Matrix.Rotation(1.2, 4, "X"), float)
-    rng = np.random.default_rng(11)
-    rotate, translate = rng.normal(0, 0.05, (steps, 3)), rng.normal(0, 0.05, (steps, 3))
-    mouse = rng.normal(0, 8.0, (steps, 2))
-    worst = 0.0
-    for i in range(steps):
-        motion = Motion(rotate=tuple(rotate[i]), translate=tuple(translate[i]), mouse=tuple(mouse[i]),
-                        target=tuple(translate[i] * 0.1))
-        matrix = np.array(Matrix(controller.step(matrix, motion, state).tolist()), float)  # float32 round trip
-        if i % 1000 == 0:
-            worst = max(worst, orthonormal_error(matrix))
-    worst = max(worst, orthonormal_error(matrix))
-    assert np.isfinite(matrix).all() and worst < 1e-5, worst
 
 
 def test_navigate_step_without_camera_is_a_clear_error(scene):
@@ -440,60 +412,7 @@ def test_constraints_that_leave_the_rotation_alone_do_not_warn(any_camera, setup
     assert tuple(any_camera.rotation_euler) != rotation
 
 
-def test_core_navigation_imports_no_blender_module(ff):
-    """The controllers must run without Blender (scripts, other hosts): no
-    bpy, mathutils or bmesh, and nothing from the add-on's bpy side."""
-    files = sorted((Path(ff.__file__).parent / "core" / "navigation").glob("*.py"))
-    assert {f.name for f in files} >= {"__init__.py", "controllers.py", "events.py", "math3d.py"}
-    for path in files:
-        for node in ast.walk(ast.parse(path.read_text(), str(path))):
-            if isinstance(node, ast.Import):
-                roots = {alias.name.split(".")[0] for alias in node.names}
-            elif isinstance(node, ast.ImportFrom):
-                assert node.level <= 2, f"{path.name} imports from outside core: {ast.unparse(node)}"
-                roots = {(node.module or "").split(".")[0]} if node.level == 0 else set()
-            else:
-                continue
-            assert not roots & {"bpy", "mathutils", "bmesh", "gpu"}, f"{path.name}: {ast.unparse(node)}"
-
-
 # ---------------------------------------------------------------- modal path, with stand-in events
-def event(kind, value="PRESS", x=0, y=0, shift=False, alt=False):
-    return types.SimpleNamespace(type=kind, value=value, mouse_region_x=x, mouse_region_y=y, shift=shift, alt=alt)
-
-
-def test_held_keys_move_by_elapsed_time_not_frame_rate(ff):
-    from bl_ext.user_default.fixed_function.core.navigation.events import EventTranslator, Speeds
-    totals = []
-    for ticks in (1, 10, 37):
-        t = EventTranslator("FLY")
-        t.handle(event("W"))
-        totals.append(sum(t.tick(0.5 / ticks).translate[2] for _ in range(ticks)))
-    assert totals == pytest.approx([-Speeds().move * 0.5] * 3)
-
-
-def test_speed_modifiers_wheel_and_release(ff):
-    from bl_ext.user_default.fixed_function.core.navigation.events import CANCEL, CONFIRM, EventTranslator
-    t = EventTranslator("MOUSELOOK")
-    t.handle(event("D"))
-    base = t.tick(1.0).translate[0]
-    t.handle(event("MOUSEMOVE", value="NOTHING", shift=True))
-    assert t.tick(1.0).translate[0] == pytest.approx(base * 4)
-    t.handle(event("MOUSEMOVE", value="NOTHING", alt=True))
-    assert t.tick(1.0).translate[0] == pytest.approx(base * 0.25)
-    t.handle(event("WHEELUPMOUSE"))
-    t.handle(event("MOUSEMOVE", value="NOTHING"))
-    assert t.tick(1.0).translate[0] == pytest.approx(base * 1.25)
-    t.handle(event("D", "RELEASE"))
-    assert t.tick(1.0).translate == (0.0, 0.0, 0.0)
-    t.handle(event("MOUSEMOVE", value="NOTHING", x=10, y=10))
-    t.handle(event("MOUSEMOVE", value="NOTHING", x=25, y=4))
-    assert t.tick(0.1).mouse == (25.0, 4.0)  # from the last known position, (0, 0)
-    assert t.handle(event("ESC")) == CANCEL and t.handle(event("RIGHTMOUSE")) == CANCEL
-    assert t.handle(event("RET")) == CONFIRM and t.handle(event("LEFTMOUSE")) == CONFIRM
-    assert "Mouse look" in t.header()
-
-
 def test_session_cancel_restores_the_start_pose_exactly(camera):
     from bl_ext.user_default.fixed_function.addon.navigation.session import CANCEL, CameraTarget, NavigationSession
     channels = {n: tuple(getattr(camera, n)) for n in CameraTarget.CHANNELS}
