@@ -27,9 +27,9 @@ def gl_passes(function, alpha, reference):
 
 @pytest.mark.parametrize("function", FUNCTIONS)
 def test_the_plan_tests_alpha_as_gl_at_every_edge(function):
-    from bl_ext.user_default.fixed_function.core.lighting import MaterialParams, SceneParams, material_key
-    from bl_ext.user_default.fixed_function.core.plan import evaluate_outputs, material_program, number_input, numbers
-    from bl_ext.user_default.fixed_function.core.sockets import S
+    from core.lighting import MaterialParams, SceneParams, material_key
+    from core.plan import evaluate_outputs, material_program, number_input, numbers
+    from core.sockets import S
     for alpha, reference in EDGES + ((math.nan, 0.5), (math.nan, 1.0)):
         material = MaterialParams("M", alpha=alpha, alpha_test=function, alpha_reference=reference)
         key = material_key(material, [], SceneParams())

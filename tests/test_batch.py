@@ -643,7 +643,7 @@ def test_what_a_file_cannot_render_right_is_said_after_reopening(tmp_path):
 
 
 def test_principled_conversion_mapping(ff):
-    from bl_ext.user_default.fixed_function.core.presets import from_principled, preset
+    from core.presets import from_principled, preset
     smooth = from_principled((0.2, 0.4, 0.8, 1.0), 0.5, 0.0)
     assert smooth.diffuse == (0.2, 0.4, 0.8) and smooth.specular == (1.0, 1.0, 1.0) and smooth.shininess == 128.0
     rough = from_principled((1.0, 1.0, 1.0), 0.5, 1.0)

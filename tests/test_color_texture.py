@@ -697,7 +697,7 @@ def test_convert_principled_says_what_it_drops(scene):
         "(GL's blending is off)" in notes
     assert {"Transmission is not converted", "Coat is not converted"} <= set(notes)
     mat.node_tree.links.new(mat.node_tree.nodes.new("ShaderNodeTexNoise").outputs["Fac"], bsdf.inputs["Alpha"])
-    from bl_ext.user_default.fixed_function.core.sockets import S
+    from core.sockets import S
     conversion = material_setup.principled_conversion(mat)
     assert conversion.texture[S.TEXTURE_ALPHA][0].bl_idname == "ShaderNodeTexNoise"  # white colour, its alpha
     assert conversion.params.texture_mode == "MODULATE" and S.TEXTURE_COLOR not in conversion.texture

@@ -17,8 +17,8 @@ def _lights(mat):
 
 def test_bound_holds_at_random_points(ff):
     import oracle
-    from bl_ext.user_default.fixed_function.core.culling import PlacedLight, contribution_bound
-    from bl_ext.user_default.fixed_function.core.lighting import LightParams, MaterialParams, SceneParams
+    from core.culling import PlacedLight, contribution_bound
+    from core.lighting import LightParams, MaterialParams, SceneParams
     rng = np.random.default_rng(3)
     material = MaterialParams("m", ambient=(0.3, 0.2, 0.1), diffuse=(0.9, 0.5, 0.2), specular=(1, 1, 1),
                               shininess=5.0)

@@ -63,7 +63,7 @@ CAMERA = ((1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, 5.0), (0.0
 
 
 def _modules():
-    from bl_ext.user_default.fixed_function.core import codegen, lighting, plan, sockets
+    from core import codegen, lighting, plan, sockets
     return lighting, plan, sockets.S, codegen
 
 

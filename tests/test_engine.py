@@ -386,7 +386,7 @@ def test_a_second_render_reuses_meshes_and_programs_an_edit_changes_numbers(scen
 
 
 def test_samples_antialias_as_the_oracle_averaged_over_the_same_offsets(scene, tmp_path):
-    from bl_ext.user_default.fixed_function.core.projection import sample_offsets
+    from core.projection import sample_offsets
     scenes.add_camera(scene, location=(0.0, -6.0, 0.5))
     material = scenes.ff_material("AA", diffuse=(0.8, 0.7, 0.2), specular=(0.5, 0.5, 0.5), shininess=16.0)
     scenes.add_sphere(scene, material, segments=32, rings=16)
@@ -803,7 +803,7 @@ def test_depth_of_field_averages_the_lens_as_the_oracle_does(scene, tmp_path):
     the oracle's pinhole camera put at that lens point, its frame shifted
     so the focal plane stays, at that sample's pixel offset, averaged.  The
     sphere in focus stays sharp, the one before it is blurred."""
-    from bl_ext.user_default.fixed_function.core import projection
+    from core import projection
     camera = scenes.add_camera(scene, location=(0.0, -8.0, 0.0), lens=50)
     material = scenes.ff_material("Balls", diffuse=(0.7, 0.5, 0.3), specular=(0.5, 0.5, 0.5), shininess=20.0)
     focused = scenes.add_sphere(scene, material, location=(-0.9, 0.0, 0.0), radius=0.7, segments=24, rings=12)
@@ -845,7 +845,7 @@ def test_motion_blur_averages_the_shutter_as_the_oracle_does(scene, tmp_path):
     the frame), the sphere keyframed across the image.  The reference: the
     oracle at each sample's time and pixel offset, averaged.  The sphere is
     smeared along its path, not across it."""
-    from bl_ext.user_default.fixed_function.core import projection
+    from core import projection
     scenes.add_camera(scene, location=(0.0, -8.0, 0.0), lens=50)
     material = scenes.ff_material("Ball", diffuse=(0.7, 0.5, 0.3), specular=(0.5, 0.5, 0.5), shininess=20.0)
     ball = scenes.add_sphere(scene, material, radius=0.6, segments=24, rings=12, name="Ball")

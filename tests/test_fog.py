@@ -227,8 +227,7 @@ def test_a_fogless_untested_key_reads_as_before_fog_existed():
     """The stored build digest of a material without fog or an alpha test
     is the text it had before either existed: a file synced by an earlier
     version is not rebuilt for them."""
-    from bl_ext.user_default.fixed_function.core.lighting import (LightParams, MaterialParams, SceneParams,
-                                                                  material_key)
+    from core.lighting import LightParams, MaterialParams, SceneParams, material_key
     key = material_key(MaterialParams("M"), [LightParams("L")], SceneParams())
     assert key.digest() == (
         "MaterialKey(model='LAMBERT', local_viewer=False, two_sided=False, clamp=True, base=True, "

@@ -27,10 +27,9 @@ def gl_alpha(mode, color_material, material_alpha, current_alpha, texture_alpha)
 @pytest.mark.parametrize("mode", MODES)
 @pytest.mark.parametrize("color_material", ["NONE", "DIFFUSE", "AMBIENT_AND_DIFFUSE", "AMBIENT"])
 def test_the_plan_tests_the_fragments_alpha(mode, color_material):
-    from bl_ext.user_default.fixed_function.core.lighting import MaterialParams, SceneParams, material_key
-    from bl_ext.user_default.fixed_function.core.plan import (FRAGMENT, evaluate_outputs, material_program,
-                                                              number_input, numbers)
-    from bl_ext.user_default.fixed_function.core.sockets import S
+    from core.lighting import MaterialParams, SceneParams, material_key
+    from core.plan import FRAGMENT, evaluate_outputs, material_program, number_input, numbers
+    from core.sockets import S
     values = (0.0, 0.3, 0.5, 1.0)
     points = np.array(list(itertools.product(values, values, values)))  # material, current, texture
     for material_alpha in values:

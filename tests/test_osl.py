@@ -30,8 +30,7 @@ def _texts():
 
 
 def test_the_shader_holds_only_what_the_key_needs(ff):
-    from bl_ext.user_default.fixed_function.core.lighting import (LightParams, MaterialParams, SceneParams,
-                                                                  material_key)
+    from core.lighting import LightParams, MaterialParams, SceneParams, material_key
     from bl_ext.user_default.fixed_function.nodes import osl
     sun = LightParams("sun", kind="DIRECTIONAL")
     spot = LightParams("spot", kind="SPOT", quadratic_attenuation=1.0, spot_cutoff=0.5)

@@ -712,7 +712,7 @@ def test_what_the_lighting_cannot_follow_is_said():
 
 
 def test_default_culling_stays_within_half_an_8bit_step_at_black(scene, compare):
-    from bl_ext.user_default.fixed_function.core.culling import DEFAULT_THRESHOLD as DEFAULT_CULL_THRESHOLD
+    from core.culling import DEFAULT_THRESHOLD as DEFAULT_CULL_THRESHOLD
     assert scene.fixed_function.cull_threshold == pytest.approx(DEFAULT_CULL_THRESHOLD)
     assert DEFAULT_CULL_THRESHOLD <= 0.5 / 255.0 / 12.92
     scenes.add_camera(scene)

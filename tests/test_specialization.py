@@ -36,8 +36,7 @@ def _setup(scene, **material):
 
 
 def test_key_is_pure_and_drops_unused_terms(ff):
-    from bl_ext.user_default.fixed_function.core.lighting import (LightParams, MaterialParams, SceneParams,
-                                                                  material_key)
+    from core.lighting import LightParams, MaterialParams, SceneParams, material_key
     scene = SceneParams()
     sun = LightParams("sun", kind="DIRECTIONAL")
     point = LightParams("p", kind="POINT", quadratic_attenuation=1.0)

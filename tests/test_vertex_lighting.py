@@ -130,7 +130,7 @@ def test_oracle_interpolates_corner_colours():
     weights of a point, the interpolation of three corner colours, and
     FLAT's provoking corner."""
     from oracle import vertex
-    from bl_ext.user_default.fixed_function.core.lighting import MaterialParams, SceneParams
+    from core.lighting import MaterialParams, SceneParams
     tri = np.array([[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]])
     w = vertex.barycentric(tri, np.array([[0.25, 0.5, 0.3]]))  # off the plane: projected
     assert np.allclose(w, [[0.25, 0.25, 0.5]])
