@@ -37,13 +37,22 @@ HALF_EPS = 2.0 ** -10     # half float: 10 stored mantissa bits; within one ulp 
 FLOAT_EPS = 2.0 ** -23    # float32 film (Cycles)
 TINY = 2.0 ** -24         # half float's subnormal spacing: the absolute floor of either
 BAND_LIMIT = 0.05         # more of the covered pixels than this in the band: the measurement is too coarse
-#: The bound a render must stay within at its own shading points, by engine:
-#: Cycles' film is float32; EEVEE's keeps 11 significant bits (and llvmpipe
-#: truncates to them), so its colour alone carries up to 1e-3 at 1.0, and
-#: 2e-3 is twice what the film costs.  The main job and render.py --check
-#: both hold renders to these; the Fixed Function engine draws in float32 as
-#: Cycles shades.
-BOUNDS = {"CYCLES": 1e-4, "EEVEE": 2e-3, "FIXED_FUNCTION": 1e-4}
+#: The bound a render must stay within at its own shading points, by engine
+#: (the first three): Cycles' film is float32; EEVEE's keeps 11 significant
+#: bits (and llvmpipe truncates to them), so its colour alone carries up to
+#: 1e-3 at 1.0, and 2e-3 is twice what the film costs.  The main job and
+#: render.py --check both hold renders to these; the Fixed Function engine
+#: draws in float32 as Cycles shades.  Then the other comparisons the tests
+#: make, by name, so that no test restates a number:
+#: RAY_INTERIOR, the oracle's own rays against Cycles' interior pixels (the
+#: pixel centre against Cycles' sample point, and the tessellation);
+#: EEVEE_RAY, the same for EEVEE, whose one sample is at the pixel centre, so
+#: only its colour's rounding is left; MESA, the engine's SMOOTH and FLAT
+#: against Mesa's fixed-function pipeline drawing the same faces into a
+#: float framebuffer; VIEWPORT, the engine's viewport against its F12 render,
+#: the same programs with float32 sums.
+BOUNDS = {"CYCLES": 1e-4, "EEVEE": 2e-3, "FIXED_FUNCTION": 1e-4,
+          "RAY_INTERIOR": 1e-3, "EEVEE_RAY": 2e-3, "MESA": 1e-5, "VIEWPORT": 1e-5}
 #: A pixel's material number when several surfaces wrote the AOVs (the ray
 #: passed through one) or the number is no material's.
 SEVERAL = -2

@@ -19,13 +19,14 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from devtools import harness  # noqa: E402
+from devtools.compare import BOUNDS  # noqa: E402
 
 WORKDIR = Path(tempfile.mkdtemp(prefix="ff-tests-"))
 if "PYTEST_XDIST_WORKER" in os.environ:  # each worker process its own user folder (xdist's -n)
     os.environ["BLENDER_USER_RESOURCES"] = str(WORKDIR / "user")
 os.environ.setdefault("BLENDER_USER_RESOURCES", str(WORKDIR / "user"))
 #: Modules a test module can import with no Blender.
-BPY_FREE = {"core", "oracle", "conftest", "devtools.harness", "devtools.mesa_gl"}
+BPY_FREE = {"core", "oracle", "conftest", "devtools.harness", "devtools.mesa_gl", "devtools.compare"}
 
 
 def orthonormal_error(matrix) -> float:
@@ -227,7 +228,7 @@ def assert_frames_exact(animation_errors):
         scene.frame_set(1)
         bpy.ops.fixed_function.sync()
         errors, images = animation_errors(scene)
-        assert max(errors) <= 1e-4, errors
+        assert max(errors) <= BOUNDS["CYCLES"], errors
         assert np.abs(images[0] - images[2]).max() > 0.2
 
     return _assert

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from devtools import harness, scenes
+from devtools.compare import BOUNDS
 
-TOLERANCE = 1e-4
 FUNCTIONS = ("NEVER", "LESS", "EQUAL", "LEQUAL", "GREATER", "NOTEQUAL", "GEQUAL", "ALWAYS")
 #: (alpha, reference): below, at and above, and GL's ends
 EDGES = ((0.25, 0.5), (0.5, 0.5), (0.75, 0.5), (0.0, 0.0), (1.0, 1.0), (0.0, 1.0), (1.0, 0.0))
@@ -83,7 +83,7 @@ def test_cycles_discards_as_gl_and_shows_what_is_behind(scene, tmp_path, functio
     print(f"{function} {alpha} vs {reference}: ray interior {err[interior].max():.2e} over {int(interior.sum())} px, "
           f"front sphere {int(front_pixels.sum())} px")
     assert np.isfinite(image).all() and interior.sum() > 150
-    assert err[interior].max() <= 1e-3  # the ray cast's bound (the pixel centre against Cycles' sample)
+    assert err[interior].max() <= BOUNDS["RAY_INTERIOR"]  # the pixel centre against Cycles' sample
     assert (front_pixels.sum() > 100) == shown
 
 
@@ -96,7 +96,7 @@ def test_engine_discards_as_gl(ff, tmp_path, function, alpha, reference):
     errors = engine_check.oracle_errors(scene, image, passes)
     red = (image[..., 0] > image[..., 1]) & (image[..., 3] > 0.5)
     print(f"engine {function} {alpha} vs {reference}: max {errors['max']:.2e} over {errors['interior']} px")
-    assert errors["finite"] and errors["interior"] > 200 and errors["max"] <= TOLERANCE
+    assert errors["finite"] and errors["interior"] > 200 and errors["max"] <= BOUNDS["FIXED_FUNCTION"]
     assert (red.sum() > 100) == gl_passes(function, alpha, reference)
 
 
@@ -152,7 +152,7 @@ def test_engine_per_vertex_alpha_test_is_mesas(ff, tmp_path, shade_model, functi
     errors = engine_check.mesa_errors(scene, image, mesa_pipeline.context(120, 90))
     red = ((errors["mesa"][..., 0] > errors["mesa"][..., 1]) & (errors["mesa"][..., 3] > 0.5)).sum()
     print(f"{shade_model} {function}: max {errors['max']:.2e} over {errors['interior']} px, Mesa's red {red} px")
-    assert errors["interior"] > 250 and errors["max"] <= 1e-5
+    assert errors["interior"] > 250 and errors["max"] <= BOUNDS["MESA"]
     assert (red > 100) == gl_passes(function, alpha, reference)
 
 
@@ -180,7 +180,6 @@ def test_per_vertex_trees_discard_as_gl(scene, tmp_path, shade_model):
 def test_eevee_discards_as_gl(scene, tmp_path, function, alpha, reference):
     """EEVEE's Dithered method with the Transparent BSDF mixed by 0 or 1:
     the front sphere is gone or there, the back one shows as Cycles draws it."""
-    from devtools.compare import BOUNDS
     two_spheres(scene, alpha, function, reference, size=48)
     bpy.ops.fixed_function.sync()
     passes, _seconds = harness.render_passes(scene, tmp_path / "cycles.exr")

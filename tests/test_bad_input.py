@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from devtools import harness, scenes
+from devtools.compare import BOUNDS
 
 
 def _scene(scene, **material):
@@ -21,7 +22,7 @@ def _scene(scene, **material):
 
 def _check(result):
     assert np.isfinite(result["image"]).all()
-    assert result["aov_max"] <= 1e-4, result["aov_max"]
+    assert result["aov_max"] <= BOUNDS["CYCLES"], result["aov_max"]
     assert result["ambiguous"] < result["covered"]
 
 
@@ -33,7 +34,7 @@ def test_light_exactly_on_the_surface(scene, compare):
                      quadratic_attenuation=1.0, ambient=(0.2, 0.2, 0.2))
     result = compare(scene, raycast=False)
     assert np.isfinite(result["image"]).all()
-    assert result["aov_max_all"] <= 1e-4
+    assert result["aov_max_all"] <= BOUNDS["CYCLES"]
 
 
 def test_attenuation_all_zero(scene, compare):
@@ -101,7 +102,7 @@ def test_non_finite_values_are_replaced(scene, compare):
             assert np.isfinite(result["image"]).all(), (name, bad)
     mat.fixed_function.diffuse = (float("nan"), -3.0, 1e30)
     result = compare(scene, raycast=False)
-    assert np.isfinite(result["image"]).all() and result["aov_max"] <= 1e-4
+    assert np.isfinite(result["image"]).all() and result["aov_max"] <= BOUNDS["CYCLES"]
 
 
 def test_unlit_pixels_stay_opaque(scene, render):

@@ -20,6 +20,7 @@ import pytest
 
 from conftest import ROOT
 from devtools import harness, scenes
+from devtools.compare import BOUNDS
 from devtools.runs import CLI_STUB, RENDER, own_lines, read, run
 
 @pytest.fixture
@@ -412,7 +413,7 @@ def test_check_counts_materials_without_fixed_function_apart(tmp_path, mixed_ble
     result = run(mixed_blend, "--materials", "Lit,Flat", "--check", "--json", "-", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     (frame,) = json.loads(result.stdout)["frames"]
-    assert frame["finite"] and frame["max_error"] <= 1e-4 and frame["unwritten_pixels"] == 0
+    assert frame["finite"] and frame["max_error"] <= BOUNDS["CYCLES"] and frame["unwritten_pixels"] == 0
     assert frame["other_pixels"] > 500  # the bare sphere and the Principled plane, not compared
     assert "pixels of materials without fixed-function lighting, not compared" in result.stderr
 
@@ -558,7 +559,7 @@ def test_materials_reached_through_geometry_nodes_and_instances(tmp_path, instan
     assert own_lines(result.stderr) == ["render.py: note: no Principled BSDF in 'Glow': its fixed-function "
                                         "colours are unchanged"]
     (frame,) = summary["frames"]
-    assert frame["max_error"] <= 1e-4 and frame["finite"] and frame["other_pixels"] == 0
+    assert frame["max_error"] <= BOUNDS["CYCLES"] and frame["finite"] and frame["other_pixels"] == 0
     image = read(tmp_path / "out.png")
     left, right = image[8:24, 6:26, :3].mean(axis=(0, 1)), image[8:24, 38:58, :3].mean(axis=(0, 1))
     assert left[1] > 2 * max(left[0], left[2]) and right[2] > 2 * max(right[0], right[1])  # converted colours
@@ -660,7 +661,7 @@ def test_example_scene_to_png_with_check_and_json(tmp_path):
     assert result.returncode == 0, result.stderr
     summary = json.loads((tmp_path / "summary.json").read_text())
     (frame,) = summary["frames"]
-    assert frame["max_error"] <= 1e-4 and frame["finite"]
+    assert frame["max_error"] <= BOUNDS["CYCLES"] and frame["finite"]
     assert "max error" in result.stderr
     image = read(tmp_path / "out" / "pvb.png")
     assert image.shape == (48, 96, 4) and image[..., :3].max() > 0.5
@@ -672,7 +673,7 @@ def test_blend_file_frame_range_with_principled_conversion(tmp_path, saved_blend
     assert result.returncode == 0, result.stderr
     summary = json.loads(result.stdout)
     assert summary["materials"] == ["Paint"] and [f["frame"] for f in summary["frames"]] == [1, 2, 3]
-    assert all(f["max_error"] <= 1e-4 for f in summary["frames"])
+    assert all(f["max_error"] <= BOUNDS["CYCLES"] for f in summary["frames"])
     assert sorted(p.name for p in (tmp_path / "frames").iterdir()) == ["f_01.exr", "f_02.exr", "f_03.exr"]
     assert "3/3" in result.stderr  # the progress bar
     image = read(tmp_path / "frames" / "f_01.exr")

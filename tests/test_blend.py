@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from devtools import harness, scenes
+from devtools.compare import BOUNDS
 
-TOLERANCE = 1e-4
 BLENDS = ("ALPHA", "ADD", "MULTIPLY", "PREMULTIPLIED")
 
 
@@ -66,7 +66,7 @@ def test_cycles_blends_as_gl(scene, tmp_path, blend, osl):
     print(f"cycles {blend} osl={osl}: max {err[interior].max():.2e} over {int(interior.sum())} px, "
           f"all {err.max():.2e}")
     assert np.isfinite(image).all() and interior.sum() > 1000
-    assert err[interior].max() <= TOLERANCE
+    assert err[interior].max() <= BOUNDS["CYCLES"]
 
 
 def test_an_opaque_material_gets_no_node_more(scene):
@@ -100,7 +100,7 @@ def test_eevee_blends_as_cycles(scene, tmp_path, blend):
     """EEVEE's Blended method (sorted per object: the planes do not
     intersect) with the same closures: within EEVEE's bound of Cycles; the
     artist's render method is back when the lighting is turned off."""
-    from devtools.compare import BOUNDS, interior_mask
+    from devtools.compare import interior_mask
     front, _middle = layered(scene, blend)
     bpy.ops.fixed_function.sync()
     assert front.surface_render_method == "BLENDED"

@@ -16,6 +16,7 @@ import pytest
 from conftest import ROOT
 from bl_ext.user_default.fixed_function.addon import compat
 from devtools import harness, scenes
+from devtools.compare import BOUNDS
 from devtools.runs import own_lines, read, run
 
 
@@ -78,7 +79,7 @@ def test_check_on_a_file_saved_with_the_old_exr_layout(tmp_path):
     assert result.returncode == 0, result.stderr
     (frame,) = summary["frames"]
     assert frame["compared_pixels"] > 200 and frame["compared_materials"] == ["Material"]
-    assert frame["max_error"] <= 1e-4 and frame["within_bound"]
+    assert frame["max_error"] <= BOUNDS["CYCLES"] and frame["within_bound"]
 
 
 # --------------------------------------------------------------------------
@@ -124,7 +125,7 @@ def test_check_of_an_imported_gltf_with_a_black_anisotropic_card(tmp_path):
     assert result.returncode == 0, result.stderr
     (frame,) = summary["frames"]
     assert "Ink" in frame["compared_materials"] and frame["several_pixels"] == 0
-    assert frame["max_error"] <= 1e-4
+    assert frame["max_error"] <= BOUNDS["CYCLES"]
     plain = run(path, "--materials", "all", "--convert-principled", "-o", tmp_path / "plain.exr", cwd=tmp_path)
     assert plain.returncode == 0, plain.stderr
     checked, rendered = read(tmp_path / "out" / "f.exr"), read(tmp_path / "plain.exr")
@@ -150,7 +151,8 @@ def test_check_refuses_more_samples_than_it_renders(tmp_path, engine):
     result, summary = _checked(tmp_path, path, "--samples", "1")
     assert result.returncode == 0, result.stderr
     (frame,) = summary["frames"]
-    assert summary["settings"]["samples"] == 1 and frame["compared_pixels"] > 100 and frame["max_error"] <= 1e-4
+    assert summary["settings"]["samples"] == 1 and frame["compared_pixels"] > 100
+    assert frame["max_error"] <= BOUNDS[engine]
 
 
 @pytest.mark.parametrize("engine", ["CYCLES", "FIXED_FUNCTION"])
@@ -213,7 +215,7 @@ def test_the_view_layer_compared_is_one_that_renders(tmp_path):
     result, summary = _checked(tmp_path, _save(tmp_path, "layers.blend"))
     assert result.returncode == 0, result.stderr
     (frame,) = summary["frames"]
-    assert frame["max_error"] <= 1e-4 and frame["compared_pixels"] > 200
+    assert frame["max_error"] <= BOUNDS["CYCLES"] and frame["compared_pixels"] > 200
 
 
 def test_a_font_in_a_vertex_lit_material_is_left_out_not_failed(tmp_path):
@@ -231,7 +233,7 @@ def test_a_font_in_a_vertex_lit_material_is_left_out_not_failed(tmp_path):
     result, summary = _checked(tmp_path, _save(tmp_path, "font.blend"))
     assert result.returncode == 0, result.stderr
     (frame,) = summary["frames"]
-    assert frame["max_error"] <= 1e-4 and frame["compared_pixels"] > 100
+    assert frame["max_error"] <= BOUNDS["CYCLES"] and frame["compared_pixels"] > 100
     assert any("pixels of geometry the per-vertex oracle has no corners of" in n for n in frame["not_compared"])
     assert "'Title' is a font, not a mesh" in "".join(summary["warnings"])
 
@@ -256,7 +258,7 @@ def test_points_without_a_material_are_not_a_failed_shader(tmp_path):
     result, summary = _checked(tmp_path, _save(tmp_path, "points.blend"))
     assert result.returncode == 0, result.stderr
     (frame,) = summary["frames"]
-    assert frame["finite"] and frame["max_error"] <= 1e-4 and frame["unwritten_pixels"] > 0
+    assert frame["finite"] and frame["max_error"] <= BOUNDS["CYCLES"] and frame["unwritten_pixels"] > 0
     assert any("covered pixels no material wrote" in note for note in frame["not_compared"])
 
 
@@ -307,7 +309,8 @@ def test_hair_curves_in_a_lit_material_are_compared(tmp_path):
     result, summary = _checked(tmp_path, _save(tmp_path, "hair.blend"))
     assert result.returncode == 0 and not own_lines(result.stderr), result.stderr
     (frame,) = summary["frames"]
-    assert "comparison_failed" not in frame and frame["max_error"] <= 1e-4 and frame["compared_pixels"] > 200, frame
+    assert "comparison_failed" not in frame, frame
+    assert frame["max_error"] <= BOUNDS["CYCLES"] and frame["compared_pixels"] > 200, frame
 
 
 def test_linked_duplicates_are_compared_each_where_it_stands(tmp_path):
@@ -325,7 +328,7 @@ def test_linked_duplicates_are_compared_each_where_it_stands(tmp_path):
     result, summary = _checked(tmp_path, _save(tmp_path, "duplicates.blend"))
     assert result.returncode == 0, result.stderr
     (frame,) = summary["frames"]
-    assert frame["max_error"] <= 1e-4 and frame["compared_pixels"] > 500
+    assert frame["max_error"] <= BOUNDS["CYCLES"] and frame["compared_pixels"] > 500
 
 
 # --------------------------------------------------------------------------
@@ -413,7 +416,7 @@ def test_each_backend_is_measured_on_its_own_image(tmp_path, shading):
     path = _save(tmp_path, "vertex.blend")
     result, summary = _checked(tmp_path, path, "--shading", shading)
     assert result.returncode == 0, result.stderr
-    assert summary["shading"] == shading.upper() and summary["frames"][0]["max_error"] <= 1e-4
+    assert summary["shading"] == shading.upper() and summary["frames"][0]["max_error"] <= BOUNDS["CYCLES"]
     script = tmp_path / "perturbed.py"
     script.write_text(textwrap.dedent(PERTURBED.format(root=str(ROOT))))
     result = run(path, "--check", "--shading", shading, "-o", tmp_path / "p.exr", "--json", "-", cwd=tmp_path,

@@ -15,9 +15,9 @@ import bpy
 import numpy as np
 import pytest
 
-from devtools import check, engine_check, harness, scenes
+from devtools import check, compare, engine_check, harness, scenes
 
-BOUND = 1e-4
+BOUND = compare.BOUNDS["FIXED_FUNCTION"]
 
 
 def _checked(scene, tmp_path, image=None):

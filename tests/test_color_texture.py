@@ -14,10 +14,9 @@ import pytest
 
 from devtools import mesa_gl
 from devtools import harness, scenes
+from devtools.compare import BOUNDS
 from bl_ext.user_default.fixed_function.nodes import vertex_lighting
 
-AOV_TOLERANCE = 1e-4
-RAY_INTERIOR_TOLERANCE = 1e-3
 MODES = ("AMBIENT_AND_DIFFUSE", "AMBIENT", "DIFFUSE", "SPECULAR", "EMISSION")
 TEXTURE_MODES = ("MODULATE", "REPLACE", "DECAL", "ADD")
 
@@ -89,9 +88,9 @@ def procedural_texture(material):
 def check(result, raycast=True, min_covered=150):
     assert result["covered"] > min_covered
     assert result["ambiguous"] < 0.05 * result["covered"]
-    assert result["aov_max"] <= AOV_TOLERANCE, result["aov_max"]
+    assert result["aov_max"] <= BOUNDS["CYCLES"], result["aov_max"]
     if raycast:
-        assert result["ray_interior_max"] <= RAY_INTERIOR_TOLERANCE, result["ray_interior_max"]
+        assert result["ray_interior_max"] <= BOUNDS["RAY_INTERIOR"], result["ray_interior_max"]
 
 
 @pytest.mark.parametrize("mode", MODES)
@@ -129,7 +128,7 @@ def test_colour_attribute_by_name_or_default(scene, compare, domain, kind, name)
     # to linear; with those it measured 1.006e-3 on Blender 5.2.3 (within 1e-3
     # on 5.0.1), so it gets twice the bound there.  The AOV measure above, at
     # the render's own points and colours, holds 1e-4 on both.
-    assert result["ray_interior_max"] <= (2e-3 if kind == "BYTE_COLOR" else RAY_INTERIOR_TOLERANCE)
+    assert result["ray_interior_max"] <= BOUNDS["RAY_INTERIOR"] * (2 if kind == "BYTE_COLOR" else 1)
 
 
 def test_object_colour_one_material_for_many_objects(scene, compare):
@@ -316,7 +315,7 @@ def test_startup_cube_with_vertex_colours_and_bad_values(compare):
     assert result["finite"]
     mat.fixed_function.color_attribute = "No Such Attribute"
     result = compare(scene, raycast=False)
-    assert result["finite"] and result["aov_max"] <= AOV_TOLERANCE
+    assert result["finite"] and result["aov_max"] <= BOUNDS["CYCLES"]
 
 
 def test_culling_allows_for_the_tracked_colour(scene):
@@ -357,7 +356,6 @@ def test_colour_material_matches_mesa(ff, mode):
 def test_eevee_colour_and_texture(scene, compare, source):
     """EEVEE reads the same colour and texture (its half-float film stores
     the colour and texture AOVs to 11 bits: EEVEE's 2e-3 bound holds)."""
-    from devtools.compare import BOUNDS
     scene.fixed_function.separate_specular = True
     mat, sphere = lit_scene(scene, texture_mode="MODULATE", color_material="AMBIENT_AND_DIFFUSE",
                             color_source=source)
@@ -543,7 +541,7 @@ def test_per_vertex_colour_material_matches_mesa(scene):
     ambiguous = reference.corner_reference(corners).ambiguous
     err = np.abs(mesa - corners.front).max(axis=-1)[~ambiguous]
     print(f"max |Mesa - stored corner colour| {err.max():.2e} over {len(err)} corners")
-    assert len(err) > 100 and err.max() <= 2e-4
+    assert len(err) > 100 and err.max() <= mesa_gl.TOLERANCE
 
 
 # Found by a new user's tries (each failed before its fix)

@@ -8,6 +8,7 @@ import bpy
 import numpy as np
 
 from devtools import harness, scenes
+from devtools.compare import BOUNDS
 
 
 def _lights(mat):
@@ -72,7 +73,7 @@ def test_threshold_zero_keeps_every_light(scene, compare):
     mat = _far_lights_scene(scene, count=16, threshold=0.0)
     result = compare(scene, raycast=False)
     assert _lights(mat) == 16
-    assert result["aov_max"] <= 1e-4
+    assert result["aov_max"] <= BOUNDS["CYCLES"]
 
 
 def test_shared_material_gets_the_union_of_its_objects_lights(scene):
@@ -120,4 +121,4 @@ def test_culling_sees_lights_moved_by_a_script_just_before_sync(scene, compare):
     assert _lights(mat) == 0
     scenes.look_at(lamp, (0.0, -3.0, 0.0), (0.0, 0.0, 0.0))
     result = compare(scene, raycast=False)  # aimed back: kept, and right
-    assert _lights(mat) > 0 and result["aov_max"] <= 1e-4
+    assert _lights(mat) > 0 and result["aov_max"] <= BOUNDS["CYCLES"]

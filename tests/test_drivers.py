@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from devtools import harness, scenes
+from devtools.compare import BOUNDS
 
 
 def test_moving_light_and_camera_needs_no_sync(scene, compare, no_auto_sync):
@@ -18,7 +19,7 @@ def test_moving_light_and_camera_needs_no_sync(scene, compare, no_auto_sync):
     head = scenes.add_light(scene, "POINT", name="Head", space="CAMERA", location=(0.0, 0.5, 0.0))
     harness.configure_exact_render(scene, 40, 40)
     before = compare(scene, raycast=False)
-    assert before["aov_max"] <= 1e-4
+    assert before["aov_max"] <= BOUNDS["CYCLES"]
     nodes_before = [n.name for n in mat.node_tree.nodes]
 
     scenes.look_at(spot, (-2.0, -3.0, 1.0), (0.3, 0.0, 0.0))
@@ -35,7 +36,7 @@ def test_moving_light_and_camera_needs_no_sync(scene, compare, no_auto_sync):
     surface = aov_surface(passes, oracle)
     shaded = oracle.shade_surface(surface, ref.materials, ref.lights_per_material, ref.scene, ref.camera.matrix)
     use = surface.hit & ~shaded.ambiguous
-    assert np.abs(image - shaded.colour).max(axis=-1)[use].max() <= 1e-4
+    assert np.abs(image - shaded.colour).max(axis=-1)[use].max() <= BOUNDS["CYCLES"]
     assert np.abs(image.reshape(before["image"][..., :3].shape) - before["image"][..., :3]).max() > 0.1
     assert [n.name for n in mat.node_tree.nodes if not n.name.startswith("AOV")] == \
         [n for n in nodes_before if not n.startswith("AOV")]

@@ -16,7 +16,7 @@ from devtools.scenes import lit_sphere_scene as build
 EEVEE_TOLERANCE = BOUNDS["EEVEE"]
 # Ray-cast: EEVEE's one sample is at the pixel centre, as the oracle's ray is,
 # so only the colour's rounding is left here too, with High Quality Normals.
-EEVEE_RAY_TOLERANCE = 2e-3
+EEVEE_RAY_TOLERANCE = BOUNDS["EEVEE_RAY"]
 
 
 def eevee_scene(scene, high_quality_normals=True, shininess=None):

@@ -16,9 +16,10 @@ import pytest
 
 from bl_ext.user_default.fixed_function.addon import compat
 from devtools import engine_check, harness, mesa_pipeline, scenes
+from devtools.compare import BOUNDS
 
-PIXEL_BOUND = 1e-4
-MESA_BOUND = 1e-5
+PIXEL_BOUND = BOUNDS["FIXED_FUNCTION"]
+MESA_BOUND = BOUNDS["MESA"]
 
 REASON = mesa_pipeline.available()
 
@@ -784,7 +785,7 @@ def test_light_linking_receivers_are_cycles_light_sets(scene, tmp_path):
     error = np.abs(image[..., :3] - reference[..., :3]).max(axis=-1)
     step = np.max([np.abs(np.roll(image[..., :3], shift, axis) - image[..., :3]).max(axis=-1)
                    for shift in (1, -1) for axis in (0, 1)], axis=0)
-    bound = 1e-4 + (engine_check.CYCLES_OFFSET + 5e-4) * step
+    bound = PIXEL_BOUND + (engine_check.CYCLES_OFFSET + 5e-4) * step
     for name, ball in balls.items():
         assert (interior & (index == ball.pass_index)).sum() > 150, name
     assert np.all(error[interior] <= bound[interior]), error[interior].max()

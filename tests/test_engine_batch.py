@@ -14,6 +14,7 @@ import numpy as np
 
 from conftest import ROOT
 from devtools import harness
+from devtools.compare import BOUNDS
 
 RENDER = [sys.executable, str(ROOT / "render.py")]
 ENGINE = "FIXED_FUNCTION"
@@ -38,7 +39,8 @@ def test_render_py_renders_frames_with_the_engine_and_checks_them(tmp_path):
     assert result.returncode == 0, result.stderr
     summary = json.loads(result.stdout)
     assert summary["engine"] == ENGINE and [f["frame"] for f in summary["frames"]] == [1, 2, 3]
-    assert all(f["max_error"] <= 1e-4 and f["interior_pixels"] > 1000 and f["finite"] for f in summary["frames"])
+    assert all(f["max_error"] <= BOUNDS["FIXED_FUNCTION"] and f["interior_pixels"] > 1000 and f["finite"]
+               for f in summary["frames"])
     assert all(0.0 < f["rms_error"] <= f["max_error"] and f["compared_materials"] for f in summary["frames"])
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["f_1.exr", "f_2.exr", "f_3.exr"]
     assert not np.array_equal(_read(tmp_path / "out" / "f_1.exr"), _read(tmp_path / "out" / "f_3.exr"))

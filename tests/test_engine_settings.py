@@ -16,7 +16,7 @@ from bl_ext.user_default.fixed_function.addon import compat
 from core import projection
 from devtools import compare, engine_check, harness
 
-PIXEL_BOUND = 1e-4
+PIXEL_BOUND = compare.BOUNDS["FIXED_FUNCTION"]
 
 
 def _report():

@@ -17,8 +17,9 @@ import numpy as np
 import pytest
 
 from devtools import engine_check, harness, scenes
+from devtools.compare import BOUNDS
 
-BOUND = 1e-5  # the viewport against F12: both drawn by the same programs; float32 sums
+BOUND = BOUNDS["VIEWPORT"]  # the viewport against F12: both drawn by the same programs; float32 sums
 
 
 def _modules():

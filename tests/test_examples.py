@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 from conftest import ROOT
+from devtools import compare
 
 
 def test_main_job_renders_every_figure(tmp_path):
@@ -17,7 +18,7 @@ def test_main_job_renders_every_figure(tmp_path):
     assert set(summary["figures"]) >= {"lambert", "phong_grid", "phong_vs_blinn", "intensity", "placement",
                                        "falloff", "spotlights", "flythrough"}
     for name, figure in summary["figures"].items():
-        assert figure["finite"] and figure["max_error"] <= 1e-4, name
+        assert figure["finite"] and figure["max_error"] <= compare.BOUNDS["CYCLES"], name
         assert (tmp_path / f"{name}.png").stat().st_size > 500
     for extra in ("contact_sheet.png", "intensity_plot.png"):
         assert (tmp_path / extra).stat().st_size > 5000

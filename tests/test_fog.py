@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from devtools import harness, scenes
+from devtools.compare import BOUNDS
 
-AOV_TOLERANCE = 1e-4
 
 
 def fog_scene(scene, mode, coordinate="DEPTH", size=40, **fog):
@@ -35,7 +35,7 @@ def fog_scene(scene, mode, coordinate="DEPTH", size=40, **fog):
 def check(result):
     assert result["covered"] > 150
     assert result["ambiguous"] < 0.05 * result["covered"]
-    assert result["aov_max"] <= AOV_TOLERANCE, result["aov_max"]
+    assert result["aov_max"] <= BOUNDS["CYCLES"], result["aov_max"]
 
 
 # The sphere (radius 1) is 5 to 7 from the camera along its axis.
@@ -96,7 +96,7 @@ def test_per_vertex_fog_per_fragment(scene, tmp_path, shade_model):
     mat.fixed_function.shade_model = shade_model
     result = vertex_adapter.measure(scene, tmp_path / "v.exr")
     print(f"{shade_model}: corners {result['corner_max']:.1e}, render {result['render_max']:.1e}")
-    assert result["render_max"] <= AOV_TOLERANCE
+    assert result["render_max"] <= BOUNDS["CYCLES"]
 
 
 def test_keyframed_fog_renders_with_no_sync(assert_frames_exact):
@@ -138,7 +138,7 @@ def test_engine_fog_per_pixel_is_the_oracle(ff, tmp_path, mode, coordinate, fog)
     errors = engine_check.oracle_errors(scene, image, passes)
     print(f"engine {mode} {coordinate} {fog}: max {errors['max']:.2e} over {errors['interior']} interior pixels")
     assert errors["finite"] and errors["interior"] > 1000
-    assert errors["max"] <= AOV_TOLERANCE
+    assert errors["max"] <= BOUNDS["FIXED_FUNCTION"]
 
 
 @pytest.mark.parametrize("shade_model", ["SMOOTH", "FLAT"])
@@ -153,12 +153,11 @@ def test_engine_per_vertex_fog_is_mesas(ff, tmp_path, shade_model, mode, fog):
     errors = engine_check.mesa_errors(scene, image, mesa_pipeline.context(120, 90))
     print(f"engine {shade_model} {mode} {fog}: max {errors['max']:.2e} over {errors['interior']} interior pixels")
     assert errors["interior"] > (1000 if shade_model == "SMOOTH" else 500)
-    assert errors["max"] <= 1e-5
+    assert errors["max"] <= BOUNDS["MESA"]
 
 
 @pytest.mark.slow
 def test_eevee_fog_within_its_bound(scene, compare):
-    from devtools.compare import BOUNDS
     fog_scene(scene, "EXP2", "DEPTH", density=0.2)
     harness.configure_exact_render(scene, 40, 40, engine="EEVEE")
     scene.render.use_high_quality_normals = True
@@ -180,7 +179,7 @@ def test_non_finite_fog_settings_read_as_gl_defaults(scene, compare, tmp_path):
     check(compare(scene, raycast=False))
     image, passes, _seconds = engine_check.render(scene, tmp_path / "engine.exr")
     errors = engine_check.oracle_errors(scene, image, passes)
-    assert errors["finite"] and errors["max"] <= AOV_TOLERANCE
+    assert errors["finite"] and errors["max"] <= BOUNDS["FIXED_FUNCTION"]
 
 
 class _Layout:
@@ -254,4 +253,4 @@ def test_per_vertex_fog_on_a_one_sided_back_face(scene, tmp_path, shade_model):
     ff.fog_mode, ff.fog_start, ff.fog_end, ff.fog_color = "LINEAR", 4.0, 9.0, (0.3, 0.45, 0.6)
     harness.configure_exact_render(scene, 32, 32)
     result = vertex_adapter.measure(scene, tmp_path / "v.exr")
-    assert result["render_max"] <= AOV_TOLERANCE, result["render_max"]
+    assert result["render_max"] <= BOUNDS["CYCLES"], result["render_max"]

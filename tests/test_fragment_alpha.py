@@ -13,8 +13,8 @@ import pytest
 
 from bl_ext.user_default.fixed_function.addon import compat
 from devtools import harness, scenes
+from devtools.compare import BOUNDS
 
-TOLERANCE = 1e-4
 MODES = ("NONE", "MODULATE", "REPLACE", "DECAL", "ADD")
 
 
@@ -91,9 +91,9 @@ CASES = [("NONE", "DIFFUSE"), ("MODULATE", "NONE"), ("MODULATE", "AMBIENT_AND_DI
          ("DECAL", "DIFFUSE"), ("ADD", "NONE")]
 
 
-def _assert_against_oracle(scene, errors, image, passes, label):
-    """Within the tolerance on the interior, and the front plane shown on
-    the oracle's pixels: the interior leaves out pixels whose depth is not
+def _assert_against_oracle(scene, errors, image, passes, label, bound):
+    """Within the renderer's bound on the interior, and the front plane
+    shown on the oracle's pixels: the interior leaves out pixels whose depth is not
     the oracle's, so where the front plane shows is compared apart, by
     depth (the front plane is 5.5 from the camera, the back one 6)."""
     import oracle
@@ -107,7 +107,7 @@ def _assert_against_oracle(scene, errors, image, passes, label):
     differ = int((shown != expected).sum())
     print(f"{label}: max {errors['max']:.2e} over {errors['interior']} px; front plane on {int(shown.sum())} px, "
           f"{differ} px where the oracle shows the other plane")
-    assert errors["finite"] and errors["interior"] > 300 and errors["max"] <= TOLERANCE
+    assert errors["finite"] and errors["interior"] > 300 and errors["max"] <= bound
     assert differ <= 2, differ  # on the discard's edge, where alpha is within rounding of the reference
     assert 50 < shown.sum() < 0.6 * 48 * 48  # some of the front plane discarded, some kept
 
@@ -125,7 +125,8 @@ def test_engine_tests_the_fragments_alpha(ff, tmp_path, mode, color_material, sh
     alpha_plane_scene(scene, mode, color_material, shade_model=shade_model)
     image, passes, _seconds = engine_check.render(scene, tmp_path / "engine.exr")
     errors = engine_check.oracle_errors(scene, image, passes)
-    _assert_against_oracle(scene, errors, image, passes, f"engine {mode} {color_material} {shade_model}")
+    _assert_against_oracle(scene, errors, image, passes, f"engine {mode} {color_material} {shade_model}",
+                           BOUNDS["FIXED_FUNCTION"])
 
 
 @pytest.mark.skipif(not compat.CYCLES_IMAGE_ALPHA_AS_5_0,
@@ -138,7 +139,8 @@ def test_cycles_tests_the_fragments_alpha(scene, tmp_path, mode, color_material,
     passes, _seconds = harness.render_passes(scene, tmp_path / "cycles.exr")
     image = harness.combined(passes)
     errors = engine_check.oracle_errors(scene, image, passes)
-    _assert_against_oracle(scene, errors, image, passes, f"cycles {mode} {color_material} {shade_model}")
+    _assert_against_oracle(scene, errors, image, passes, f"cycles {mode} {color_material} {shade_model}",
+                           BOUNDS["CYCLES"])
 
 
 def test_a_material_reading_no_alpha_gets_no_node_more(scene):
@@ -242,14 +244,14 @@ def test_convert_principled_brings_over_gltfs_alpha_mask(scene, tmp_path):
     columns = np.flatnonzero(shown.any(axis=0))
     print(f"glTF MASK: max {errors['max']:.2e} over {errors['interior']} px, leaf on {int(shown.sum())} px, "
           f"columns {columns.min()}..{columns.max()}")
-    assert errors["finite"] and errors["interior"] > 300 and errors["max"] <= TOLERANCE
+    assert errors["finite"] and errors["interior"] > 300 and errors["max"] <= BOUNDS["CYCLES"]
     assert 0.4 * 24 * 24 < shown.sum() < 0.6 * 24 * 24 and columns.min() >= 23  # the right half: At 2/3 and 1
     image, passes, _seconds = engine_check.render(scene, tmp_path / "engine.exr")  # the render engine
     errors = engine_check.oracle_errors(scene, image, passes)
     shown_engine = (engine_check.depth_pass(passes) < 5.75) & (image[..., 3] > 0.5)
     differ = int((shown_engine != shown).sum())
     print(f"engine: max {errors['max']:.2e} over {errors['interior']} px, {differ} px differ")
-    assert errors["max"] <= TOLERANCE and np.array_equal(shown_engine, shown)
+    assert errors["max"] <= BOUNDS["FIXED_FUNCTION"] and np.array_equal(shown_engine, shown)
 
 
 def test_keyframed_reference_with_glcolors_alpha_renders_with_no_sync(scene, tmp_path, no_auto_sync):
@@ -315,4 +317,4 @@ def test_convert_principled_brings_over_gltfs_alpha_blend(scene, tmp_path):
         ~ambiguous.reshape(camera.height, camera.width)
     err = np.abs(image[..., :3] - ref).max(axis=-1)
     print(f"glTF BLEND: max {err[interior].max():.2e} over {int(interior.sum())} px")
-    assert err[interior].max() <= TOLERANCE and interior.sum() > 1000
+    assert err[interior].max() <= BOUNDS["CYCLES"] and interior.sum() > 1000

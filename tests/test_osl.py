@@ -7,6 +7,7 @@ import bpy
 import pytest
 
 from devtools import harness, scenes
+from devtools.compare import BOUNDS
 
 
 def _osl_scene(scene, **material):
@@ -91,7 +92,7 @@ def test_driven_numbers_follow_the_animation_with_no_sync(scene, compare, backen
         light.data.color = (1.0, value, 0.5)
         light.data.keyframe_insert("color", frame=frame)
     scene.frame_set(1)
-    assert compare(scene, raycast=False)["aov_max"] <= 1e-4
+    assert compare(scene, raycast=False)["aov_max"] <= BOUNDS["CYCLES"]
     assert backend == "svm" or _script(mat) is not None
     bpy.app.handlers.depsgraph_update_post.remove(handlers.on_depsgraph_update)
     try:
@@ -102,7 +103,7 @@ def test_driven_numbers_follow_the_animation_with_no_sync(scene, compare, backen
     finally:
         bpy.app.handlers.depsgraph_update_post.append(handlers.on_depsgraph_update)
     errors = aov_errors(image, passes, reference, oracle)
-    assert errors["covered"] > 50 and errors["aov_max"] <= 1e-4, errors
+    assert errors["covered"] > 50 and errors["aov_max"] <= BOUNDS["CYCLES"], errors
 
 
 def test_a_shared_material_renders_svm_where_a_scene_does_not_use_osl(scene):
@@ -146,7 +147,7 @@ def test_a_material_too_big_for_one_shader_keeps_the_tree_and_says_why(scene, mo
     monkeypatch.setattr(osl, "MAX_LIGHTS", 2)
     result = compare(scene, raycast=False)
     assert _script(mat) is None and "3 lights" in mat[osl.NODE_TREE_ONLY]
-    assert result["aov_max"] <= 1e-4
+    assert result["aov_max"] <= BOUNDS["CYCLES"]
     monkeypatch.setattr(osl, "MAX_LIGHTS", 160)
     mat.fixed_function.diffuse = (0.5, 0.5, 0.5)  # an edit syncs
     assert _script(mat) is not None and osl.NODE_TREE_ONLY not in mat

@@ -11,7 +11,7 @@ import pytest
 
 from devtools import harness, scenes
 from devtools.scenes import startup
-from devtools.compare import add_geometry_aovs, aov_surface
+from devtools.compare import BOUNDS, add_geometry_aovs, aov_surface
 
 PKG = "bl_ext.user_default.fixed_function"
 
@@ -71,7 +71,7 @@ def test_startup_scene_enable_and_switch_models(compare):
         mat.fixed_function.model = model
         assert _sync_module().last_report.error is None, _sync_module().last_report.error
         result = compare(scene, raycast=False)
-        assert result["covered"] > 100 and result["aov_max"] <= 1e-4, (model, result["aov_max"])
+        assert result["covered"] > 100 and result["aov_max"] <= BOUNDS["CYCLES"], (model, result["aov_max"])
         assert _light_count(mat) == 1
     assert orphans() == []
 
@@ -92,7 +92,7 @@ def test_any_names_through_renames_deletes_and_duplicates(compare):
         assert light.name == name[:len(light.name)]
     mat.fixed_function.enabled = True
     result = compare(scene, raycast=False)
-    assert result["aov_max"] <= 1e-4 and _light_count(mat) == len(NAMES)
+    assert result["aov_max"] <= BOUNDS["CYCLES"] and _light_count(mat) == len(NAMES)
     # names collide after truncation: every light still has groups of its own
     owners = {_tags().owner_of(t) for t in light_groups()}
     assert len(owners) == len(NAMES)
@@ -101,7 +101,7 @@ def test_any_names_through_renames_deletes_and_duplicates(compare):
         obj.name = f"Light.{i:03d}" if i % 2 else obj.name + " renamed"
     mat.name = "Material"
     result = compare(scene, raycast=False)
-    assert result["aov_max"] <= 1e-4 and _light_count(mat) == len(NAMES)
+    assert result["aov_max"] <= BOUNDS["CYCLES"] and _light_count(mat) == len(NAMES)
 
     bpy.data.objects.remove(next(o for o in scene.objects if o.type == "LIGHT"))
     duplicate_of = next(o for o in scene.objects if o.type == "LIGHT")
@@ -113,7 +113,7 @@ def test_any_names_through_renames_deletes_and_duplicates(compare):
     linked.location = (3.0, -3.0, 1.0)
     scene.collection.objects.link(linked)
     result = compare(scene, raycast=False)
-    assert result["aov_max"] <= 1e-4 and _light_count(mat) == len(NAMES) + 1
+    assert result["aov_max"] <= BOUNDS["CYCLES"] and _light_count(mat) == len(NAMES) + 1
     assert orphans() == []
     assert [n.name for n in bpy.data.node_groups["FF Light Point D"].nodes] == []  # the artist's, untouched
 
@@ -133,7 +133,7 @@ def test_33rd_light_leaves_no_orphaned_groups(scene, compare):
     scenes.add_light(scene, "SUN", name="Light", color=(0.03, 0.03, 0.03))
     result = compare(scene, raycast=False)
     assert _light_count(mat) == 33 and len(light_groups()) == 33 and orphans() == []
-    assert result["aov_max"] <= 1e-4
+    assert result["aov_max"] <= BOUNDS["CYCLES"]
     for obj in [o for o in scene.objects if o.type == "LIGHT"][:2]:
         bpy.data.objects.remove(obj)
     bpy.ops.fixed_function.sync()
@@ -158,7 +158,8 @@ def test_append_and_link_from_another_file(tmp_path, compare):
     appended = next(o for o in target.objects if o.type == "MESH").material_slots[0].material
     assert appended.name != "Material" and appended.fixed_function.enabled
     result = compare(scene, raycast=False)
-    assert result["aov_max"] <= 1e-4 and _light_count(appended) == 3  # the startup Light and the two appended
+    assert result["aov_max"] <= BOUNDS["CYCLES"]
+    assert _light_count(appended) == 3  # the startup Light and the two appended
     assert orphans() == []
 
     scene = startup()
@@ -173,7 +174,7 @@ def test_append_and_link_from_another_file(tmp_path, compare):
     linked = bpy.data.materials["Material", str(path)]
     assert linked.library is not None and _light_count(linked) == 2
     result = compare(scene, raycast=False)
-    assert result["aov_max"] <= 1e-4
+    assert result["aov_max"] <= BOUNDS["CYCLES"]
 
 
 def test_no_generated_group_is_left_unused(scene):
@@ -223,11 +224,11 @@ def test_sync_repairs_damaged_generated_data(compare):
             l for l in mat.node_tree.links if l.to_node.bl_idname == "ShaderNodeOutputMaterial"
             and l.to_node in generated_nodes(mat.node_tree))),
     }
-    assert compare(scene, raycast=False)["aov_max"] <= 1e-4
+    assert compare(scene, raycast=False)["aov_max"] <= BOUNDS["CYCLES"]
     for name, damage in damages.items():
         damage()
         result = compare(scene, raycast=False)
-        assert result["covered"] > 100 and result["aov_max"] <= 1e-4, name
+        assert result["covered"] > 100 and result["aov_max"] <= BOUNDS["CYCLES"], name
     assert orphans() == []
 
 
@@ -243,7 +244,7 @@ def test_output_targets_changed_after_enabling_are_followed(compare):
     tree.links.new(emission.outputs[0], own.inputs["Surface"])
     result = compare(scene, raycast=False)
     assert _tags().tag_of(tree.get_output_node("CYCLES")) == _tags().GENERATED
-    assert result["aov_max"] <= 1e-4
+    assert result["aov_max"] <= BOUNDS["CYCLES"]
 
 
 def test_a_copied_generated_node_in_another_material_is_the_artists(scene):
@@ -335,7 +336,7 @@ def test_a_failing_rebuild_keeps_the_working_tree(monkeypatch, compare):
     assert np.abs(image - before["image"]).max() <= 1e-6
     monkeypatch.undo()
     result = compare(scene, raycast=False)
-    assert result["aov_max"] <= 1e-4 and _sync_module().last_report.error is None
+    assert result["aov_max"] <= BOUNDS["CYCLES"] and _sync_module().last_report.error is None
 
 
 # --------------------------------------------------------------------------
@@ -381,11 +382,11 @@ def test_excluded_and_render_hidden_collections_add_no_light(compare):
     scenes.add_light(scene, "POINT", location=(-2, -4, 3), color=(1.0, 1.0, 0.0), name="Yellow").hide_render = True
     result = compare(scene, raycast=False)
     lit = result["image"][..., :3][result["image"][..., 3] > 0]
-    assert result["aov_max"] <= 1e-4 and _light_count(mat) == 1
+    assert result["aov_max"] <= BOUNDS["CYCLES"] and _light_count(mat) == 1
     assert lit[:, 2].max() > 0.3 and lit[:, :2].max() == 0.0  # blue, and nothing else
     hidden.hide_render = False  # shown again: it counts again
     result = compare(scene, raycast=False)
-    assert result["aov_max"] <= 1e-4 and _light_count(mat) == 2
+    assert result["aov_max"] <= BOUNDS["CYCLES"] and _light_count(mat) == 2
 
 
 def test_ray_visibility_of_a_light_is_followed(compare):
@@ -402,7 +403,7 @@ def test_ray_visibility_of_a_light_is_followed(compare):
     matte = compare(scene, raycast=False)
     light.visible_diffuse = False
     dark = compare(scene, raycast=False)
-    assert max(r["aov_max"] for r in (lit, matte, dark)) <= 1e-4
+    assert max(r["aov_max"] for r in (lit, matte, dark)) <= BOUNDS["CYCLES"]
     assert _light_count(mat) == 0 and np.abs(lit["image"] - matte["image"]).max() > 0.01
 
 
@@ -442,7 +443,7 @@ def test_lights_and_materials_through_instances_and_geometry_nodes(compare):
     links.new(join.outputs[0], group_out.inputs[0])
     bpy.data.objects["Cube"].modifiers.new("GN", "NODES").node_group = tree
     result = compare(scene, raycast=False)
-    assert result["covered"] > 100 and result["aov_max"] <= 1e-4
+    assert result["covered"] > 100 and result["aov_max"] <= BOUNDS["CYCLES"]
     assert _light_count(gn_mat) == 4  # two collection instances of Lamp, two Geometry Nodes instances of Sun
     lit = result["image"][..., :3][result["image"][..., 3] > 0]
     assert lit.max() > 0.2
@@ -512,7 +513,7 @@ def test_a_material_shared_by_two_scenes_renders_each_with_its_own_lights(compar
         _sync_module().sync_scene(first)
         a = compare(scene_a, raycast=False)
         b = compare(scene_b, raycast=False)
-        assert a["aov_max"] <= 1e-4 and b["aov_max"] <= 1e-4
+        assert a["aov_max"] <= BOUNDS["CYCLES"] and b["aov_max"] <= BOUNDS["CYCLES"]
         lit_a = a["image"][..., :3][a["image"][..., 3] > 0]
         lit_b = b["image"][..., :3][b["image"][..., 3] > 0]
         assert lit_a[:, 0].max() == 0.0 and lit_a[:, 2].max() > 0.3  # scene A: its blue sun only
@@ -548,7 +549,7 @@ def test_view_layers_each_render_their_own_lights(tmp_path):
     bpy.ops.fixed_function.sync()
     first_image, first_err = _render_layer(scene, scene.view_layers[0], tmp_path / "first.exr")
     second_image, second_err = _render_layer(scene, second, tmp_path / "second.exr")
-    assert first_err <= 1e-4 and second_err <= 1e-4
+    assert first_err <= BOUNDS["CYCLES"] and second_err <= BOUNDS["CYCLES"]
     assert np.abs(first_image - second_image).max() > 0.2  # the key light made a difference
 
 
@@ -602,7 +603,7 @@ def test_animation_renders_every_frame_with_no_sync(animation_errors):
     assert any(d.type == "SCRIPTED" for d in drivers)
     assert all(d.is_valid and (d.type == "AVERAGE" or d.is_simple_expression) for d in drivers)  # no Python
     errors, images = animation_errors(scene)
-    assert max(errors) <= 1e-4, errors
+    assert max(errors) <= BOUNDS["CYCLES"], errors
     assert np.abs(images[0] - images[2]).max() > 0.3
 
 
@@ -744,7 +745,7 @@ def test_nan_cull_threshold_and_broken_bookkeeping_are_tolerated(tmp_path, compa
     mat.fixed_function.enabled = True
     scene.fixed_function["cull_threshold"] = float("nan")
     result = compare(scene, raycast=False)
-    assert result["aov_max"] <= 1e-4 and _sync_module().last_report.error is None
+    assert result["aov_max"] <= BOUNDS["CYCLES"] and _sync_module().last_report.error is None
     from bl_ext.user_default.fixed_function.nodes.material import generated_nodes
     tags = _tags()
     # Owners are looked up when written: a sync may rebuild the generated
@@ -757,12 +758,12 @@ def test_nan_cull_threshold_and_broken_bookkeeping_are_tolerated(tmp_path, compa
         owner()[prop] = value
         result = compare(scene, raycast=False)
         assert _sync_module().last_report.error is None, (prop, _sync_module().last_report.error)
-        assert result["aov_max"] <= 1e-4, prop
+        assert result["aov_max"] <= BOUNDS["CYCLES"], prop
     path = tmp_path / "nan.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(path))
     bpy.ops.wm.open_mainfile(filepath=str(path))
     result = compare(bpy.context.scene, raycast=False)
-    assert result["aov_max"] <= 1e-4
+    assert result["aov_max"] <= BOUNDS["CYCLES"]
 
 
 def test_update_callbacks_and_handlers_never_raise(monkeypatch):

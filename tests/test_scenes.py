@@ -7,18 +7,17 @@ import math
 import pytest
 
 from devtools import scenes
+from devtools.compare import BOUNDS
 from devtools.scenes import LIGHT_SETUPS
 from devtools.scenes import lit_sphere_scene as build
 
-AOV_TOLERANCE = 1e-4
-RAY_INTERIOR_TOLERANCE = 1e-3
 
 def check(result, min_covered=400):
     assert result["covered"] > min_covered
     assert result["ambiguous"] < 0.05 * result["covered"]
-    assert result["aov_max"] <= AOV_TOLERANCE, result["aov_max"]
+    assert result["aov_max"] <= BOUNDS["CYCLES"], result["aov_max"]
     assert result["interior_pixels"] > min_covered // 2
-    assert result["ray_interior_max"] <= RAY_INTERIOR_TOLERANCE, result["ray_interior_max"]
+    assert result["ray_interior_max"] <= BOUNDS["RAY_INTERIOR"], result["ray_interior_max"]
 
 
 @pytest.mark.parametrize("light", sorted(LIGHT_SETUPS))

@@ -15,10 +15,12 @@ from pathlib import Path
 
 import pytest
 
+from devtools import compare
+
 ROOT = Path(__file__).resolve().parent.parent
-#: OSL and SVM renders of one scene: each within 1e-4 of the oracle
-#: (``devtools.compare.BOUNDS``), so within twice that of each other.
-OSL_AGAINST_SVM = 2e-4
+#: OSL and SVM renders of one scene: each within Cycles' bound of the
+#: oracle, so within twice that of each other.
+OSL_AGAINST_SVM = 2 * compare.BOUNDS["CYCLES"]
 
 
 @pytest.fixture(scope="module")

@@ -6,6 +6,7 @@ import math
 import bpy
 
 from devtools import harness, scenes
+from devtools.compare import BOUNDS
 
 
 def _generated(mat):
@@ -164,5 +165,5 @@ def test_everything_on_tree_renders_the_same_image_with_more_nodes(scene, compar
     generic = compare(scene, raycast=False)
     assert len(_generated(mat)) >= 1.5 * special_nodes
     assert _light(mat, 0) == "FF Light Point Att A D S-Blinn" and _light(mat, 1) == "FF Light Sun A D S-Blinn"
-    assert generic["aov_max"] <= 1e-4
+    assert generic["aov_max"] <= BOUNDS["CYCLES"]
     assert abs(generic["image"] - special["image"]).max() <= 1e-6

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from devtools import harness, scenes
+from devtools.compare import BOUNDS
 
 def _scene(scene, offset=(0.0, 0.0, 0.0), size=1.0, light="POINT", light_offset=(1.37, -2.41, 1.53), segments=24,
            **light_props):
@@ -43,18 +44,19 @@ def _measure(name, result, bound):
 
 # (name, scene arguments, bound on the max error)
 CASES = [
-    ("attenuation zero", dict(constant_attenuation=0.0), 1e-4),
+    ("attenuation zero", dict(constant_attenuation=0.0), BOUNDS["CYCLES"]),
     ("attenuation 1e6 constant", dict(constant_attenuation=1e6, ambient=(1.0, 1.0, 1.0)), 1e-6),
     ("attenuation 1e6 linear", dict(linear_attenuation=1e6), 1e-6),
     ("attenuation 1e6 quadratic", dict(quadratic_attenuation=1e6, constant_attenuation=0.0), 1e-6),
-    ("spot exponent 128", dict(light="SPOT", spot_size=math.radians(60), spot_exponent=128.0), 1e-4),
-    ("spot cutoff 0.5 deg (Blender's least)", dict(light="SPOT", spot_size=math.radians(1), spot_exponent=0.0), 1e-4),
-    ("spot cutoff 90", dict(light="SPOT", spot_size=math.pi, spot_exponent=2.0), 1e-4),
-    ("spot cutoff 180 (a point light)", dict(light="POINT"), 1e-4),
-    ("far 1e5", dict(offset=(1e5, 0.0, 0.0)), 1e-4),
-    ("far 1e5 in every axis", dict(offset=(1e5, -1e5, 1e5)), 1e-4),
-    ("far 1e7, scene 1e3 across", dict(offset=(1e7, 0.0, 0.0), size=1e3), 1e-4),
-    ("tiny 1e-5", dict(size=1e-5), 1e-4),
+    ("spot exponent 128", dict(light="SPOT", spot_size=math.radians(60), spot_exponent=128.0), BOUNDS["CYCLES"]),
+    ("spot cutoff 0.5 deg (Blender's least)", dict(light="SPOT", spot_size=math.radians(1), spot_exponent=0.0),
+     BOUNDS["CYCLES"]),
+    ("spot cutoff 90", dict(light="SPOT", spot_size=math.pi, spot_exponent=2.0), BOUNDS["CYCLES"]),
+    ("spot cutoff 180 (a point light)", dict(light="POINT"), BOUNDS["CYCLES"]),
+    ("far 1e5", dict(offset=(1e5, 0.0, 0.0)), BOUNDS["CYCLES"]),
+    ("far 1e5 in every axis", dict(offset=(1e5, -1e5, 1e5)), BOUNDS["CYCLES"]),
+    ("far 1e7, scene 1e3 across", dict(offset=(1e7, 0.0, 0.0), size=1e3), BOUNDS["CYCLES"]),
+    ("tiny 1e-5", dict(size=1e-5), BOUNDS["CYCLES"]),
 ]
 
 
@@ -80,7 +82,7 @@ def test_float32_loss_far_from_the_origin(scene, compare, name, offset, size, bo
           f"(bound {bound:.0e}); at the render's own points {result['aov_max']:.2e}")
     assert result["finite"] and result["interior_pixels"] > 50
     assert result["ray_interior_max"] <= bound
-    assert result["aov_max"] <= 1e-4  # the trees themselves lose nothing measurable
+    assert result["aov_max"] <= BOUNDS["CYCLES"]  # the trees themselves lose nothing measurable
 
 
 def test_non_uniform_scale_1e3(scene, compare):
@@ -89,7 +91,7 @@ def test_non_uniform_scale_1e3(scene, compare):
     sphere = _scene(scene, segments=32)
     sphere.scale = (1e3, 1e-3, 1.0)
     scene.camera.location = (0.0, -10.0, 0.0)
-    _measure("non-uniform scale 1e3 : 1e-3 : 1", compare(scene, raycast=False), 1e-4)
+    _measure("non-uniform scale 1e3 : 1e-3 : 1", compare(scene, raycast=False), BOUNDS["CYCLES"])
 
 
 def test_degenerate_faces_and_zero_normals(scene, compare):
@@ -108,7 +110,7 @@ def test_degenerate_faces_and_zero_normals(scene, compare):
     scene.collection.objects.link(obj)
     bpy.data.objects.remove(scene.objects["Sphere"])
     scene.camera.location = (0.0, -9.0, 0.0)
-    _measure("degenerate faces, zero normals", compare(scene, raycast=False), 1e-4)
+    _measure("degenerate faces, zero normals", compare(scene, raycast=False), BOUNDS["CYCLES"])
 
 
 def _thousand_lights(scene, spread: float, attenuation: float, colour: float, kind: str) -> None:
@@ -153,7 +155,7 @@ def test_150_lights_in_one_material(scene, compare):
     assert result["unwritten_pixels"] == 0 and _kept(scene) == 150
     lit = result["image"][..., :3][result["image"][..., 3] > 0]
     assert 0.03 < np.median(lit) < 0.99
-    _measure("150 lights in one material", result, 1e-4)
+    _measure("150 lights in one material", result, BOUNDS["CYCLES"])
 
 
 @pytest.mark.slow

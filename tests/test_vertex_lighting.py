@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from devtools import harness, scenes, vertex_adapter
+from devtools.compare import BOUNDS
 from bl_ext.user_default.fixed_function.nodes import vertex_lighting
 
 from devtools.vertex_adapter import CORNER_TOLERANCE, RENDER_TOLERANCE
@@ -186,7 +187,7 @@ def test_corner_colours_match_mesa(scene, case):
         err = np.abs(mesa - corners.front).max(axis=-1)[~ambiguous]
         worst = max(worst, float(err.max()))
     print(f"{case}: max |Mesa - stored corner colour| {worst:.2e}")
-    assert worst <= 2e-4  # Mesa's float32 and its own pow (tests/test_mesa_oracle.py)
+    assert worst <= mesa_gl.TOLERANCE  # Mesa's float32 and its own pow (tests/test_mesa_oracle.py)
 
 
 # --------------------------------------------------------------------------
@@ -342,7 +343,7 @@ def test_eevee_reads_the_corner_colours(scene, tmp_path):
     harness.configure_exact_render(scene, 64, 48, engine="EEVEE")
     result = vertex_adapter.measure(scene, tmp_path / "eevee.exr")
     print(f"EEVEE: render max {result['render_max']:.2e} over {result['pixels']} px")
-    assert result["render_max"] <= 2e-3 and result["pixels"] > 0.5 * result["covered"]
+    assert result["render_max"] <= BOUNDS["EEVEE"] and result["pixels"] > 0.5 * result["covered"]
 
 
 def test_keyframed_colours_follow_without_a_sync(scene, no_auto_sync):
@@ -422,7 +423,7 @@ def test_render_py_check_measures_vertex_lighting_against_the_per_vertex_oracle(
                             text=True, timeout=300, env=env)
     assert result.returncode == 0, result.stderr[-2000:]
     (frame,) = json.loads(result.stdout)["frames"]
-    assert frame["finite"] and frame["max_error"] <= 1e-4
+    assert frame["finite"] and frame["max_error"] <= BOUNDS["CYCLES"]
 
 
 def test_material_panel_offers_the_three_shade_models(scene):
