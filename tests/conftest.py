@@ -175,7 +175,7 @@ def _osl_materials() -> tuple[list, list]:
 
 
 @pytest.fixture
-def animation_errors(tmp_path):
+def animation_errors(tmp_path, monkeypatch):
     """Render a scene's frame range with bpy.ops.render.render(animation=True)
     and no sync, asserting none runs; each frame's max error against the
     oracle at that frame, and the images."""
@@ -192,11 +192,9 @@ def animation_errors(tmp_path):
         bpy.context.view_layer.update()  # the edits above are synced before the render, not during it
         calls = []
         original = sync._sync
-        sync._sync = lambda *a: calls.append(a) or original(*a)
-        try:
+        with monkeypatch.context() as patch:  # counted during the render only
+            patch.setattr(sync, "_sync", lambda *a: calls.append(a) or original(*a))
             bpy.ops.render.render(animation=True, scene=scene.name)
-        finally:
-            sync._sync = original
         assert calls == []
         errors, images = [], []
         for frame in range(scene.frame_start, scene.frame_end + 1):
