@@ -27,8 +27,6 @@ try:  # before anything else: from here on a Ctrl-C or SIGTERM is the job's, not
     import _signal  # built in: nothing is loaded before the handlers are in
     import os  # loaded with the interpreter
     if __name__ == "__main__":
-        if os.environ.get("FF_TEST_SIGNAL_AT") == "start":  # test hook (see _test_signal): before the handlers
-            os.kill(os.getpid(), _signal.SIGINT)
         for _sig in (_signal.SIGINT, _signal.SIGTERM):
             _signal.signal(_sig, lambda signum, _frame: _FIRST.append(signum))
         if hasattr(_signal, "pthread_sigmask"):  # a signal that came, blocked, before the process ran comes now
@@ -85,38 +83,6 @@ from pathlib import Path  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent
 USAGE = __doc__
-#: Test hook: the job sends itself SIGINT at this point of its start-up or
-#: run ("start", "handlers", "bpy", "install", "installed", "open", "frame"),
-#: so a test of Ctrl-C at any moment does not depend on timing.
-TEST_SIGNAL = "FF_TEST_SIGNAL_AT"
-#: Test hook: with FF_TEST_RENDERING set, each render says when it starts
-#: (this line on standard error), so a test can signal inside a long frame
-#: without guessing how long start-up takes.
-TEST_RENDERING = "FF_TEST_RENDERING"
-RENDERING_LINE = "FF_TEST rendering\n"
-
-
-def _test_signal(point: str) -> None:
-    """SIGINT now, if the test hook asks for it at ``point``; at "install",
-    as soon as Blender's extension installer puts in its own SIGINT handler
-    (which swallows it)."""
-    if os.environ.get(TEST_SIGNAL) != point:
-        return
-    if point != "install":
-        os.kill(os.getpid(), signal.SIGINT)
-        return
-    original = signal.signal
-
-    def as_installed(signum, handler):
-        previous = original(signum, handler)
-        if signum == signal.SIGINT and getattr(handler, "__qualname__", "").startswith("CheckSIGINT_Context"):
-            signal.signal = original
-            os.kill(os.getpid(), signal.SIGINT)
-        return previous
-
-    signal.signal = as_installed
-
-
 def _point_stdout_at(fd: int) -> None:
     """Descriptor 1, where Blender prints from C, now writes to ``fd``."""
     sys.stdout.flush()
@@ -153,12 +119,7 @@ def _render_py(batch, harness, workdir: Path):
 
         def open_scene(self, name):
             if name.endswith(".blend") or Path(name).suffix or os.sep in name:  # a file: the job's own errors
-                scene = super().open_scene(name)
-                _test_signal("open")
-                if os.environ.get(TEST_RENDERING):
-                    import bpy
-                    bpy.app.handlers.render_init.append(lambda *_args: os.write(2, RENDERING_LINE.encode()))
-                return scene
+                return super().open_scene(name)
             if name not in examples.SCENES:
                 raise batch.BatchError(f"unknown example {name!r}; examples: {', '.join(examples.SCENES)}")
             scene = harness.new_scene()
@@ -259,8 +220,6 @@ def _render_py(batch, harness, workdir: Path):
         def render_frame(self, scene, frame, part, args):
             if not args.check or self.unchecked is not None:
                 entry = super().render_frame(scene, frame, part, args)
-                if not self.done:
-                    _test_signal("frame")
                 return {**entry, "compared_pixels": 0} if args.check else entry
             if check.engine(scene) == engine_check.ENGINE:  # at the pixel centres the engine draws
                 return self._check_engine_frame(scene, frame, part, args)
@@ -380,7 +339,6 @@ def main(argv: list[str] | None = None, early: _EarlySignals | None = None) -> i
     Blender's lines go to standard error.  The job's temporary folder
     (see :func:`_own_temporary_folder`) is removed when it ends."""
     early = early or _EarlySignals()
-    _test_signal("handlers")
     workdir, cleaner = _own_temporary_folder()
     try:
         return _install_and_run(sys.argv[1:] if argv is None else argv, early, workdir)
@@ -419,10 +377,7 @@ def _install_and_run(argv: list[str], early: _EarlySignals, workdir: Path) -> in
     sys.path[:0] = [str(ROOT), str(ROOT / "examples")]
     try:
         from devtools import harness
-        _test_signal("bpy")
-        _test_signal("install")
         lock = _install_once(harness, workdir)  # noqa: F841 - held until the process ends
-        _test_signal("installed")
         from bl_ext.user_default.fixed_function.addon import batch
         (workdir / "check").mkdir()
         job = _render_py(batch, harness, workdir / "check")

@@ -14,6 +14,13 @@ ROOT = Path(__file__).resolve().parent.parent
 RENDER = [sys.executable, str(ROOT / "render.py")]
 
 
+def render_interrupted_at(point: str) -> list[str]:
+    """render.py's command line, run so that the job sends itself SIGINT at
+    ``point`` of its start-up or run, or (``rendering``) says when each
+    render begins: see ``devtools/interrupt.py``."""
+    return [sys.executable, str(ROOT / "devtools" / "interrupt.py"), point, str(ROOT / "render.py")]
+
+
 def run(*args, cwd, timeout=300, command=RENDER, env=None) -> subprocess.CompletedProcess:
     """``command ARGS`` (render.py by default) in ``cwd``, its output
     captured; the tests' own Blender user folder is not passed on."""

@@ -21,7 +21,8 @@ import pytest
 from conftest import ROOT
 from devtools import harness, scenes
 from devtools.compare import BOUNDS
-from devtools.runs import CLI_STUB, RENDER, own_lines, read, run
+from devtools.interrupt import RENDERING_LINE
+from devtools.runs import CLI_STUB, RENDER, own_lines, read, render_interrupted_at, run
 
 @pytest.fixture
 def saved_blend(tmp_path, scene):
@@ -278,14 +279,14 @@ def _as_a_terminal_starts_it():
               "(rerun with --skip-existing to resume)")])
 def test_ctrl_c_at_any_moment_is_one_line_and_130(tmp_path, saved_blend, point, line):
     """The job sends itself SIGINT at each point of start-up and rendering
-    (render.py's test hook, so no timing decides it): before its handlers
+    (devtools/interrupt.py, so no timing decides it): before its handlers
     (render.py's first line, the first milliseconds), before bpy's import,
     inside the extension's install (whose own handler swallows the signal),
     after it, after opening the file, after the first frame."""
-    env = {**os.environ, "FF_TEST_SIGNAL_AT": point, "FF_RENDER_CACHE": str(tmp_path / "cache")}  # a fresh install
-    proc = subprocess.Popen([*RENDER, str(saved_blend), "--frames", "1-100000", "-o", str(tmp_path / "f_######")],
-                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-                            preexec_fn=_as_a_terminal_starts_it)
+    env = {**os.environ, "FF_RENDER_CACHE": str(tmp_path / "cache")}  # a fresh install
+    proc = subprocess.Popen([*render_interrupted_at(point), str(saved_blend), "--frames", "1-100000",
+                             "-o", str(tmp_path / "f_######")], cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env, preexec_fn=_as_a_terminal_starts_it)
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert own_lines(err) == [line], err
@@ -323,16 +324,16 @@ def test_second_ctrl_c_stops_inside_a_long_frame(tmp_path, saved_blend):
     bpy.ops.wm.save_as_mainfile(filepath=str(slow))
     temporary = tmp_path / "tmp"
     temporary.mkdir()
-    proc = subprocess.Popen([*RENDER, str(slow), "--keep-render-settings", "-o", str(tmp_path / "out" / "f"),
-                             "--json", "-"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "TMPDIR": str(temporary), "FF_TEST_RENDERING": "1"})
+    proc = subprocess.Popen([*render_interrupted_at("rendering"), str(slow), "--keep-render-settings", "-o",
+                             str(tmp_path / "out" / "f"), "--json", "-"], cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env={**os.environ, "TMPDIR": str(temporary)})
     lines: list[str] = []
     rendering = threading.Event()
 
     def read_stderr():
         for line in proc.stderr:
             lines.append(line)
-            if line == "FF_TEST rendering\n":  # render.py's test hook: the frame's render began
+            if line == RENDERING_LINE:  # the frame's render began
                 rendering.set()
 
     reader = threading.Thread(target=read_stderr, daemon=True)
