@@ -23,7 +23,7 @@ line on standard error and status 2 (the job), 1 (a render, or a frame
 from __future__ import annotations
 
 try:  # before anything else: from here on a Ctrl-C or SIGTERM is the job's, noted, never raised
-    _FIRST: list[int] = []  # signals before _EarlySignals takes over
+    _FIRST: list[int] = []  # signals before the start-up's StopRequest takes over (_early_stop)
     import _signal  # built in: nothing is loaded before the handlers are in
     import os  # loaded with the interpreter
     if __name__ == "__main__":
@@ -34,54 +34,40 @@ try:  # before anything else: from here on a Ctrl-C or SIGTERM is the job's, not
 except KeyboardInterrupt:  # a Ctrl-C before the handlers went in
     _FIRST.append(2)
 
-import contextlib
-import signal
-import socket
+import importlib.util
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent
 
 
-class _EarlySignals:
-    """Ctrl-C and SIGTERM from the first line on, until the job takes over:
-    noted, never raised (a KeyboardInterrupt inside bpy's import crashes
-    it).  ``received`` holds those noted before (the first lines' own
-    handler).  Blender's extension installer swaps in a SIGINT handler of
-    its own that swallows the signal, so each one is also counted from the
-    wakeup socket, which Python's C-level handler writes whatever handler
-    runs."""
-
-    def __init__(self, received: list[int] | None = None):
-        self.received: list[int] = received if received is not None else []
-        self._before = len(self.received)  # noted before the wakeup socket could count them
-        self._woken: list[int] = []
-        self._reader, writer = socket.socketpair()
-        writer.setblocking(False)
-        self._writer = writer  # kept open: the wakeup fd must stay valid
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, lambda signum, _frame: self.received.append(signum))
-        signal.set_wakeup_fd(writer.fileno(), warn_on_full_buffer=False)
-
-    def signals(self) -> list[int]:
-        """Every signal so far, those swallowed by another handler too."""
-        self._reader.setblocking(False)
-        with contextlib.suppress(BlockingIOError):
-            self._woken.extend(self._reader.recv(4096))
-        missing = len(self._woken) - (len(self.received) - self._before)
-        if missing > 0:
-            self.received.extend(self._woken[-missing:])
-        return self.received
+def _early_stop(received: list[int]):
+    """Ctrl-C and SIGTERM from the first lines on, until the job takes over,
+    through the job's own mechanism, ``addon/batch_process.StopRequest``
+    (loaded from this checkout: the extension is not installed yet, and
+    that module needs no Blender), without its abort: noted, never raised
+    (a KeyboardInterrupt inside bpy's import crashes it), those that
+    Blender's extension installer swallows counted too, and handed to the
+    job (``signals()``).  ``received`` holds those noted before (the first
+    lines' own handler).  Entered for the rest of the process."""
+    spec = importlib.util.spec_from_file_location("_fixed_function_batch_process",
+                                                  ROOT / "addon" / "batch_process.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module.StopRequest(received).__enter__()
 
 
 if __name__ == "__main__":
-    EARLY = _EarlySignals(_FIRST)
+    EARLY = _early_stop(_FIRST)
 
+import contextlib  # noqa: E402
 import hashlib  # noqa: E402
 import shutil  # noqa: E402
 import subprocess  # noqa: E402
-import sys  # noqa: E402
 import tempfile  # noqa: E402
 import uuid  # noqa: E402
-from pathlib import Path  # noqa: E402
 
-ROOT = Path(__file__).resolve().parent
 USAGE = __doc__
 def _point_stdout_at(fd: int) -> None:
     """Descriptor 1, where Blender prints from C, now writes to ``fd``."""
@@ -330,7 +316,7 @@ def _install_once(harness, workdir: Path):
     return lock
 
 
-def main(argv: list[str] | None = None, early: _EarlySignals | None = None) -> int:
+def main(argv: list[str] | None = None, early=None) -> int:
     """Install the extension from this checkout (once per version, see
     :func:`_install_once`), then run the job; the exit status.  ``early``
     records the signals that come before the job's own handlers (made here
@@ -338,7 +324,7 @@ def main(argv: list[str] | None = None, early: _EarlySignals | None = None) -> i
     carries only what programs read: the install's chatter is dropped, and
     Blender's lines go to standard error.  The job's temporary folder
     (see :func:`_own_temporary_folder`) is removed when it ends."""
-    early = early or _EarlySignals()
+    early = early or _early_stop([])
     workdir, cleaner = _own_temporary_folder()
     try:
         return _install_and_run(sys.argv[1:] if argv is None else argv, early, workdir)
@@ -370,7 +356,7 @@ def _own_temporary_folder() -> tuple[Path, subprocess.Popen | None]:
     return workdir, cleaner
 
 
-def _install_and_run(argv: list[str], early: _EarlySignals, workdir: Path) -> int:
+def _install_and_run(argv: list[str], early, workdir: Path) -> int:
     stdout = os.fdopen(os.dup(1), "w")
     with open(os.devnull, "w") as null:
         _point_stdout_at(null.fileno())

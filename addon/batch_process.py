@@ -62,6 +62,9 @@ class BlenderOutputToStderr:
 class StopRequest:
     """Ctrl-C or SIGTERM ends the job after the frame being rendered (kept
     whole), a second one at once (``on_abort`` runs, then exit 130).
+    Without ``on_abort`` the signals are only noted, to be handed on
+    (:meth:`signals`): render.py's start-up, before the extension that
+    holds the job is installed, is one.
 
     The handlers only note the signal: a KeyboardInterrupt raised inside
     bpy's import or an operator is swallowed there or leaves Blender half
@@ -69,7 +72,9 @@ class StopRequest:
     thread, which stays in Blender's C code for a whole render, so the
     wakeup socket also carries each signal at once to a watching thread.
     ``pending`` holds signals received before the job took over (read
-    once its own handlers are in place, so none falls between)."""
+    once its own handlers are in place, so none falls between).  The
+    wakeup socket also counts the signals another handler swallows (Blender's
+    extension installer puts in one of its own for SIGINT)."""
 
     SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -87,15 +92,21 @@ class StopRequest:
         while self._reader.recv(1):
             self._count += 1
             self.signal = self.signal or signal.SIGINT
-            if self._count >= 2:
-                if self.on_abort is not None:
-                    self.on_abort()
+            if self._count >= 2 and self.on_abort is not None:
+                self.on_abort()
                 os._exit(EXIT_INTERRUPTED)
 
     def check(self) -> None:
         """Raise :class:`Interrupted` if a signal came."""
         if self.signal is not None:
             raise Interrupted
+
+    def signals(self) -> list[int]:
+        """The signals so far, those received before it and those another
+        handler swallowed too: the ``pending`` of the one that takes over."""
+        if self.signal is None:
+            return []
+        return [self.signal] * max(self._count, 1)
 
     def __enter__(self) -> StopRequest:
         for sig in self.SIGNALS:

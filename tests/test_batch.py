@@ -427,7 +427,7 @@ def test_check_fails_when_a_frame_is_not_finite(tmp_path):
         import sys
         sys.path.insert(0, {str(ROOT)!r})
         import render
-        early = render._EarlySignals()
+        early = render._early_stop([])
         from devtools import harness
         original = harness.render_passes
         def with_nan(scene, path):

@@ -268,7 +268,7 @@ SILENT = """
     import sys
     sys.path.insert(0, {root!r})
     import render
-    early = render._EarlySignals()
+    early = render._early_stop([])
     from devtools import compare, harness
     original = compare.add_geometry_aovs
     def without_material(scene, order=None):
@@ -389,7 +389,7 @@ PERTURBED = """
     import sys
     sys.path.insert(0, {root!r})
     import render
-    early = render._EarlySignals()
+    early = render._early_stop([])
     from devtools import harness
     original = harness.render_passes
     def perturbed(scene, path):
