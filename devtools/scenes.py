@@ -89,6 +89,24 @@ def _link(scene, name, mesh, material, location):
     return obj
 
 
+def sphere_scene(scene, material, light: str | None = "POINT", size: int | None = 24, segments: int = 16,
+                 rings: int = 8, smooth: bool = True, camera: dict | None = None, samples: int = 1,
+                 **light_settings) -> tuple[bpy.types.Object, bpy.types.Object | None]:
+    """The scene most tests light: the camera (``add_camera``'s defaults,
+    or its arguments in ``camera``), a sphere of ``segments`` x ``rings``
+    at the origin in ``material``, one ``light`` of that kind (None: none)
+    with ``light_settings`` (``add_light``'s arguments), rendered exactly
+    at ``size`` x ``size`` with ``samples`` (None: the render settings left
+    as they are); the sphere and the light."""
+    add_camera(scene, **(camera or {}))
+    sphere = add_sphere(scene, material, segments=segments, rings=rings, smooth=smooth)
+    lamp = add_light(scene, light, **light_settings) if light is not None else None
+    if size is not None:
+        from . import harness
+        harness.configure_exact_render(scene, size, size, samples=samples)
+    return sphere, lamp
+
+
 def startup(size: int = 32) -> bpy.types.Scene:
     """Blender's own startup scene (the Cube with "Material", "Light", the
     Camera), read as an artist's Blender reads it, rendered exactly at

@@ -73,12 +73,10 @@ def test_a_flat_face_lit_per_vertex_is_compared_to_its_edge(ff, tmp_path):
     rasteriser's sub-pixel snapping gives the neighbour face was beyond the
     old 1e-4 barycentric margin and failed the frame (1.6e-1)."""
     scene = harness.new_scene()
-    scenes.add_camera(scene, location=(0.3, -5.0, 0.8))
     material = scenes.ff_material("Surface", shade_model="FLAT", diffuse=(0.8, 0.5, 0.3), specular=(1.0, 1.0, 1.0),
                                   shininess=20.0)
-    scenes.add_sphere(scene, material, segments=24, rings=12, smooth=False)
-    scenes.add_light(scene, "POINT", location=(2.0, -3.0, 2.0))
-    harness.configure_exact_render(scene, 48, 48)
+    scenes.sphere_scene(scene, material, size=48, segments=24, rings=12, smooth=False,
+                        camera=dict(location=(0.3, -5.0, 0.8)), location=(2.0, -3.0, 2.0))
     scene.render.engine = engine_check.ENGINE
     image, errors = _checked(scene, tmp_path)
     assert errors["max"] <= BOUND, errors["max"]

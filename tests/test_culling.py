@@ -93,11 +93,9 @@ def test_shared_material_gets_the_union_of_its_objects_lights(scene):
 
 
 def test_spot_cone_pointing_away_is_culled(scene):
-    scenes.add_camera(scene)
     mat = scenes.ff_material("M")
-    scenes.add_sphere(scene, mat, segments=8, rings=4)
-    spot = scenes.add_light(scene, "SPOT", location=(0.0, -4.0, 0.0), target=(0.0, -8.0, 0.0),
-                            spot_size=math.radians(30))
+    _sphere, spot = scenes.sphere_scene(scene, mat, "SPOT", size=None, segments=8, rings=4, location=(0.0, -4.0, 0.0),
+                                        target=(0.0, -8.0, 0.0), spot_size=math.radians(30))
     bpy.ops.fixed_function.sync()
     assert _lights(mat) == 0
     scenes.look_at(spot, (0.0, -4.0, 0.0), (0.0, 0.0, 0.0))
@@ -108,12 +106,9 @@ def test_spot_cone_pointing_away_is_culled(scene):
 def test_culling_sees_lights_moved_by_a_script_just_before_sync(scene, compare):
     """Setting location does not update matrix_world until the depsgraph
     runs; a sync right after must still cull from where the light is."""
-    scenes.add_camera(scene)
     mat = scenes.ff_material("M")
-    scenes.add_sphere(scene, mat, segments=16, rings=8)
-    lamp = scenes.add_light(scene, "SPOT", location=(0.0, -3.0, 0.0), target=(0.0, 0.0, 0.0),
-                            spot_size=math.radians(40))
-    harness.configure_exact_render(scene, 24, 24)
+    _sphere, lamp = scenes.sphere_scene(scene, mat, "SPOT", location=(0.0, -3.0, 0.0), target=(0.0, 0.0, 0.0),
+                                        spot_size=math.radians(40))
     bpy.ops.fixed_function.sync()
     assert _lights(mat) > 0
     scenes.look_at(lamp, (0.0, -3.0, 0.0), (0.0, -9.0, 0.0))  # now aims away: no depsgraph run since

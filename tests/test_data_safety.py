@@ -46,10 +46,7 @@ def _snapshot(mat):
 
 
 def _scene_with(scene, mat):
-    scenes.add_camera(scene)
-    scenes.add_sphere(scene, mat, segments=16, rings=8)
-    scenes.add_light(scene, "POINT")
-    harness.configure_exact_render(scene, 24, 24)
+    scenes.sphere_scene(scene, mat)
 
 
 def test_enable_keeps_artist_nodes_and_disable_restores_them(scene):

@@ -43,9 +43,7 @@ def test_moving_light_and_camera_needs_no_sync(scene, compare, no_auto_sync):
 
 
 def test_drivers_use_no_python_expressions(scene):
-    scenes.add_camera(scene)
-    scenes.add_sphere(scene, scenes.ff_material("M"), segments=8, rings=4)
-    scenes.add_light(scene, "SPOT")
+    scenes.sphere_scene(scene, scenes.ff_material("M"), "SPOT", size=None, segments=8, rings=4)
     bpy.ops.fixed_function.sync()
     drivers = [fc.driver for tree in bpy.data.node_groups if tree.animation_data
                for fc in tree.animation_data.drivers]
@@ -56,9 +54,8 @@ def test_drivers_use_no_python_expressions(scene):
 def test_driven_light_position_is_exact(scene, x):
     """Driver curves carry no keys, so the light's float32 position reaches
     the tree unchanged (a keyed curve zeroed +1.5e-5 and rounded 0.5 down)."""
-    scenes.add_camera(scene)
-    scenes.add_sphere(scene, scenes.ff_material("M"), segments=8, rings=4)
-    light = scenes.add_light(scene, "POINT", location=(x, -x, 2 * x))
+    _sphere, light = scenes.sphere_scene(scene, scenes.ff_material("M"), size=None, segments=8, rings=4,
+                                         location=(x, -x, 2 * x))
     bpy.ops.fixed_function.sync()
     bpy.context.evaluated_depsgraph_get().update()
     group = bpy.data.materials["M"].node_tree.nodes["FF L0"].node_tree

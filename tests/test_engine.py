@@ -365,11 +365,8 @@ def test_only_the_mesh_whose_geometry_changed_is_uploaded_again(scene, tmp_path,
 
 
 def test_a_second_render_reuses_meshes_and_programs_an_edit_changes_numbers(scene, tmp_path, no_auto_sync):
-    scenes.add_camera(scene)
     material = scenes.ff_material("Edit", diffuse=(0.5, 0.5, 0.5), specular=(0.4, 0.4, 0.4), shininess=12.0)
-    scenes.add_sphere(scene, material, segments=16, rings=8)
-    scenes.add_light(scene, "POINT", (2.0, -3.0, 2.0), quadratic_attenuation=0.1)
-    harness.configure_exact_render(scene, 64, 64)
+    scenes.sphere_scene(scene, material, size=64, location=(2.0, -3.0, 2.0), quadratic_attenuation=0.1)
     engine_check.render(scene, tmp_path / "a.exr")  # the file is new: so are the engine's programs
     assert _report().compiled and "ms" in _report().lines()[-1]
     material.fixed_function.diffuse = (0.9, 0.1, 0.1)  # a number
@@ -388,11 +385,9 @@ def test_a_second_render_reuses_meshes_and_programs_an_edit_changes_numbers(scen
 
 def test_samples_antialias_as_the_oracle_averaged_over_the_same_offsets(scene, tmp_path):
     from core.projection import sample_offsets
-    scenes.add_camera(scene, location=(0.0, -6.0, 0.5))
     material = scenes.ff_material("AA", diffuse=(0.8, 0.7, 0.2), specular=(0.5, 0.5, 0.5), shininess=16.0)
-    scenes.add_sphere(scene, material, segments=32, rings=16)
-    scenes.add_light(scene, "SUN", (1.0, -2.0, 1.0))
-    harness.configure_exact_render(scene, 64, 64, samples=8)
+    scenes.sphere_scene(scene, material, "SUN", size=64, samples=8, segments=32, rings=16,
+                        camera=dict(location=(0.0, -6.0, 0.5)), location=(1.0, -2.0, 1.0))
     assert scene.fixed_function_render.samples == 8
     image, passes, _seconds = engine_check.render(scene, tmp_path / "aa.exr")
     errors = engine_check.oracle_errors(scene, image, passes, offsets=sample_offsets(8))
@@ -404,11 +399,8 @@ def test_samples_antialias_as_the_oracle_averaged_over_the_same_offsets(scene, t
 
 
 def test_depth_is_the_distance_along_the_view_axis(scene, tmp_path):
-    scenes.add_camera(scene, location=(1.0, -6.0, 2.0), target=(0.0, 0.0, 0.0))
-    material = scenes.ff_material("Z")
-    scenes.add_sphere(scene, material)
-    scenes.add_light(scene, "SUN", (1.0, -2.0, 1.0))
-    harness.configure_exact_render(scene, 48, 48)
+    scenes.sphere_scene(scene, scenes.ff_material("Z"), "SUN", size=48, segments=32, rings=16,
+                        camera=dict(location=(1.0, -6.0, 2.0)), location=(1.0, -2.0, 1.0))
     image, passes, _seconds = engine_check.render(scene, tmp_path / "z.exr")
     import oracle
     from devtools import oracle_adapter

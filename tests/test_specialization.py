@@ -29,10 +29,8 @@ def _light(mat, index=0):
 
 
 def _setup(scene, **material):
-    scenes.add_camera(scene)
     mat = scenes.ff_material("M", **material)
-    scenes.add_sphere(scene, mat, segments=8, rings=4)
-    harness.configure_exact_render(scene, 8, 8)
+    scenes.sphere_scene(scene, mat, None, size=8, segments=8, rings=4)
     return mat
 
 
