@@ -203,6 +203,40 @@ def test_startup_cube_switched_engine_to_engine_syncs_without_error(ff, tmp_path
         assert result["pixels"] > 30 and result["render_max"] <= PIXEL_BOUND
 
 
+def test_a_mesh_left_in_edit_mode_draws_its_faces_as_cycles(ff, tmp_path):
+    """A file saved with a mesh in Edit Mode opens in Edit Mode (glTF-Blender-IO's
+    11_loose_geometry.blend: a cube's three faces, and a triangle of loose
+    edges).  The evaluated object's mesh is then Blender's wrapper of the
+    edit mesh, with no vertices of its own, and the engine drew nothing.
+    It draws the faces as Cycles does (loose edges and points Cycles does
+    not render either), and as it draws them in Object Mode."""
+    scene = _startup(tmp_path, (80, 60))
+    harness.configure_exact_render(scene, 80, 60)
+    cube = bpy.data.objects["Cube"]
+    corners = [tuple(v.co) for v in cube.data.vertices] + [(1.5, -0.6, 2.0), (2.5, -0.8, 1.4), (2.0, -0.5, 2.4)]
+    mesh = bpy.data.meshes.new("Mixed")
+    mesh.from_pydata(corners, [(8, 9), (9, 10), (10, 8)], [(0, 1, 3, 2), (2, 3, 7, 6), (2, 6, 4, 0)])
+    mesh.materials.append(bpy.data.materials["Material"])
+    bpy.data.materials["Material"].fixed_function.enabled = True  # Cycles lights it as GL (the node path)
+    cube.data = mesh
+    cube.rotation_euler = (0.0, 0.0, math.radians(200.0))  # the three faces towards the camera
+    bpy.context.view_layer.objects.active = cube
+    image, _passes, _seconds = engine_check.render(scene, tmp_path / "object.exr")
+    assert (image[..., 3] > 0.5).sum() > 300
+    bpy.ops.object.mode_set(mode="EDIT")
+    try:
+        assert cube.evaluated_get(bpy.context.evaluated_depsgraph_get()).data.is_editmode
+        scene.render.engine = "CYCLES"
+        errors = engine_check.cycles_errors(scene, tmp_path)
+        drawn = errors["image"]
+    finally:
+        bpy.ops.object.mode_set(mode="OBJECT")
+    assert errors["interior"] > 200 and errors["over_bound"] == 0, errors["max"]
+    assert errors["coverage_differs"] <= 5, errors["coverage_differs"]
+    assert np.array_equal(drawn, image)
+    assert not _report().problems
+
+
 # --------------------------------------------------------------------------
 # What is drawn: the view layer's rules, instances, Geometry Nodes
 

@@ -106,6 +106,7 @@ def read_frame(depsgraph: bpy.types.Depsgraph, geometry_changed: set | None, cha
     problems.extend(not_drawn(scene))
     specialize = scene.fixed_function.specialize
     camera_rays = _CameraRays(depsgraph)
+    converted: dict[int, bpy.types.Mesh | None] = {}  # one to_mesh per object: a second frees the first
     for inst in depsgraph.object_instances:
         obj = inst.object
         if obj.type not in scene_state.SURFACE_TYPES or shown is not None and not shown(inst):
@@ -126,7 +127,12 @@ def read_frame(depsgraph: bpy.types.Depsgraph, geometry_changed: set | None, cha
                             "any object")
         if not inst.show_self:  # an instancer or emitter that does not show itself in renders
             continue
-        mesh = obj.data if obj.type == "MESH" else _converted(obj)
+        if obj.type == "MESH" and not obj.data.is_editmode:
+            mesh = obj.data
+        else:
+            if obj.as_pointer() not in converted:
+                converted[obj.as_pointer()] = _converted(obj)
+            mesh = converted[obj.as_pointer()]
         if mesh is None:
             if obj.type != "VOLUME":
                 problems.append(f"Object {obj.original.name!r} ({obj.type.title()}) has no mesh to draw: left out")
@@ -206,8 +212,11 @@ def _finite(value: float, default: float = 0.0) -> float:
 
 
 def _converted(obj: bpy.types.Object) -> bpy.types.Mesh | None:
-    """A curve, surface, text or metaball's evaluated mesh (None where it
-    makes none)."""
+    """A curve, surface, text or metaball's evaluated mesh, or a mesh's in
+    Edit Mode (None where it makes none, or no face).  In Edit Mode the
+    evaluated object's mesh is Blender's wrapper of the edit mesh, with no
+    vertices of its own (a file saved in Edit Mode opens so); ``to_mesh``
+    fills it in, as Cycles does there."""
     try:
         mesh = obj.to_mesh()
     except RuntimeError:
