@@ -237,6 +237,40 @@ def test_a_mesh_left_in_edit_mode_draws_its_faces_as_cycles(ff, tmp_path):
     assert not _report().problems
 
 
+def test_a_curve_instanced_twice_draws_both(scene, tmp_path):
+    """A curve is drawn through its evaluated mesh (``to_mesh``), which a
+    second ``to_mesh`` of the same object frees: two instances of one curve
+    share the one read, and both draw, each as the oracle has it."""
+    scenes.add_camera(scene, location=(0.0, -8.0, 0.0))
+    material = scenes.ff_material("Disc", diffuse=(0.7, 0.4, 0.2))
+    curve = bpy.data.curves.new("Disc", "CURVE")
+    curve.dimensions, curve.fill_mode = "2D", "BOTH"
+    spline = curve.splines.new("POLY")
+    spline.points.add(11)
+    for number, point in enumerate(spline.points):
+        angle = 2.0 * math.pi * number / 12
+        point.co = (math.cos(angle), math.sin(angle), 0.0, 1.0)
+    spline.use_cyclic_u = True
+    curve.materials.append(material)
+    disc = bpy.data.objects.new("Disc", curve)
+    disc.rotation_euler = (math.pi / 2, 0.0, 0.0)  # facing the camera
+    group = bpy.data.collections.new("Discs")
+    group.objects.link(disc)
+    for x in (-1.5, 1.5):
+        empty = bpy.data.objects.new(f"Discs {x}", None)
+        empty.instance_type, empty.instance_collection = "COLLECTION", group
+        empty.location = (x, 0.0, 0.0)
+        scene.collection.objects.link(empty)
+    scenes.add_light(scene, "SUN", location=(1.0, -3.0, 2.0))
+    harness.configure_exact_render(scene, 64, 32)
+    image, passes, _seconds = engine_check.render(scene, tmp_path / "discs.exr")
+    covered = image[..., 3] > 0.5
+    assert covered[:, :32].sum() > 100 and covered[:, :32].sum() == covered[:, 32:].sum()
+    errors = engine_check.oracle_errors(scene, image, passes)
+    assert errors["interior"] > 150 and errors["max"] <= PIXEL_BOUND
+    assert not _report().problems
+
+
 # --------------------------------------------------------------------------
 # What is drawn: the view layer's rules, instances, Geometry Nodes
 
