@@ -70,7 +70,7 @@ def test_stress_case(scene, compare, name, args, bound):
 # Blender's float32 scene data, against Cycles' float32 hit points.  Far
 # from the origin the hit points themselves lose digits; the bound says how
 # many (interior pixels, where sub-pixel jitter alone gives ~4e-4).
-FAR = [("origin", (0.0, 0.0, 0.0), 1.0, 1e-3), ("1e3", (1e3, 0.0, 0.0), 1.0, 1e-3),
+FAR = [("origin", (0.0, 0.0, 0.0), 1.0, BOUNDS["RAY_INTERIOR"]), ("1e3", (1e3, 0.0, 0.0), 1.0, BOUNDS["RAY_INTERIOR"]),
        ("1e5", (1e5, 0.0, 0.0), 1.0, 2e-2), ("1e7, scene 1e3 across", (1e7, 0.0, 0.0), 1e3, 3e-3)]
 
 
