@@ -23,6 +23,8 @@ import bpy
 import numpy as np
 import pytest
 
+from core import codegen, lighting, plan
+from core.sockets import S
 from devtools import mesa_gl
 from devtools import harness, scenes
 
@@ -62,13 +64,7 @@ CASES = {
 CAMERA = ((1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, 5.0), (0.0, 0.0, 0.0, 1.0))
 
 
-def _modules():
-    from core import codegen, lighting, plan, sockets
-    return lighting, plan, sockets.S, codegen
-
-
 def _params(case):
-    lighting = _modules()[0]
     material_kw, light_kw, point, normal, camera, _expected = CASES[case]
     material = lighting.MaterialParams("M", **material_kw)
     light = lighting.LightParams("L", **light_kw)
@@ -80,7 +76,6 @@ def _params(case):
 def _program_inputs(case):
     """The light's key and its light program's inputs at the case's point:
     numbers as the plan gives them, the light's frame, the surface."""
-    lighting, plan, S, _codegen = _modules()
     material, light, scene, point, normal, camera = _params(case)
     key = lighting.material_key(material, [light], scene)
     (lk,) = key.lights
@@ -104,8 +99,8 @@ def _oracle(case, tmp_path):
 
 def _plan(case, tmp_path):
     _lk, program, inputs = _program_inputs(case)
-    return _modules()[1].evaluate(program, {k: np.asarray(v)[None] if isinstance(v, tuple) else np.array([v])
-                                           for k, v in inputs.items()})[0]
+    return plan.evaluate(program, {k: np.asarray(v)[None] if isinstance(v, tuple) else np.array([v])
+                                   for k, v in inputs.items()})[0]
 
 
 def _render_emission(scene, tree_builder, tmp_path):
@@ -148,7 +143,6 @@ def _text_literal(language, value, type_):
 
 def _osl(case, tmp_path):
     from bl_ext.user_default.fixed_function.nodes import osl
-    codegen = _modules()[3]
     _lk, program, inputs = _program_inputs(case)
     feeds = {i.name: _text_literal(codegen.OSL, inputs[i.name], i.type) for i in program.inputs}
     lines, outputs = codegen.emit(codegen.OSL, program, feeds)
@@ -208,7 +202,6 @@ def _geometry_nodes(case, tmp_path):
 
 
 def _glsl(case, tmp_path):
-    codegen = _modules()[3]
     reason = mesa_gl.available()
     if reason:
         pytest.skip(reason)
@@ -266,7 +259,6 @@ def test_every_backend_keeps_the_same_rule_at_each_edge(ff, tmp_path, case, impl
 def test_the_cases_sit_on_their_edges(ff):
     """The inputs really are on the edges (a case that missed its edge
     would prove nothing): n.l, the spot cosine and l + v exactly as meant."""
-    lighting, _plan, S, _codegen = _modules()
     _lk, _program, spot = _program_inputs("spot cone edge")
     to_light = np.subtract(spot[S.LIGHT_POSITION], spot[S.POSITION])
     assert float(np.dot(to_light / np.linalg.norm(to_light), spot[S.AXIS])) == spot[S.COS_CUTOFF] == 1.0
