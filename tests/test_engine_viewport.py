@@ -293,6 +293,31 @@ def test_edits_of_numbers_topology_and_materials_redraw_as_f12(views, tmp_path):
     edited("material")
 
 
+def test_a_mesh_in_edit_mode_draws_as_in_object_mode(views, tmp_path):
+    """In Edit Mode the viewport's depsgraph holds Blender's wrapper of the
+    edit mesh, with no vertices of its own: the region still shows the
+    mesh, as F12 in Object Mode draws it, and an edit of the edit mesh
+    itself redraws."""
+    import bmesh
+    scene, camera, sphere, _floor = _scene()
+    f12 = _f12(scene, tmp_path)
+    view = views(scene, camera, (80, 60))
+    bpy.context.view_layer.objects.active = sphere
+    bpy.ops.object.mode_set(mode="EDIT")
+    try:
+        assert sphere.evaluated_get(bpy.context.evaluated_depsgraph_get()).data.is_editmode
+        assert np.abs(view.redraw() - f12).max() <= BOUND
+        edit = bmesh.from_edit_mesh(sphere.data)
+        bmesh.ops.translate(edit, vec=(0.0, 0.0, 0.5), verts=edit.verts[:])
+        bmesh.update_edit_mesh(sphere.data)
+        bpy.context.view_layer.update()
+        moved = view.redraw()
+    finally:
+        bpy.ops.object.mode_set(mode="OBJECT")
+    assert np.abs(moved - f12).max() > 0.1
+    assert np.abs(moved - _f12(scene, tmp_path, "moved")).max() <= BOUND
+
+
 def test_pixel_size_draws_low_resolution_blocks_of_the_f12_image(views, tmp_path):
     """Blender's Pixel Size (Render > Performance > Viewport) at 4 in an
     80 x 60 region: the image drawn at 20 x 15, each pixel a 4 x 4 block
