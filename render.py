@@ -23,12 +23,10 @@ line on standard error and status 2 (the job), 1 (a render, or a frame
 from __future__ import annotations
 
 try:  # before anything else: from here on a Ctrl-C or SIGTERM is the job's, noted, never raised
-    _FIRST: list[int] = []  # signals before _EarlySignals takes over
+    _FIRST: list[int] = []  # signals before the start-up's StopRequest takes over (_early_stop)
     import _signal  # built in: nothing is loaded before the handlers are in
     import os  # loaded with the interpreter
     if __name__ == "__main__":
-        if os.environ.get("FF_TEST_SIGNAL_AT") == "start":  # test hook (see _test_signal): before the handlers
-            os.kill(os.getpid(), _signal.SIGINT)
         for _sig in (_signal.SIGINT, _signal.SIGTERM):
             _signal.signal(_sig, lambda signum, _frame: _FIRST.append(signum))
         if hasattr(_signal, "pthread_sigmask"):  # a signal that came, blocked, before the process ran comes now
@@ -36,87 +34,41 @@ try:  # before anything else: from here on a Ctrl-C or SIGTERM is the job's, not
 except KeyboardInterrupt:  # a Ctrl-C before the handlers went in
     _FIRST.append(2)
 
-import contextlib
-import signal
-import socket
+import importlib.util
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent
 
 
-class _EarlySignals:
-    """Ctrl-C and SIGTERM from the first line on, until the job takes over:
-    noted, never raised (a KeyboardInterrupt inside bpy's import crashes
-    it).  ``received`` holds those noted before (the first lines' own
-    handler).  Blender's extension installer swaps in a SIGINT handler of
-    its own that swallows the signal, so each one is also counted from the
-    wakeup socket, which Python's C-level handler writes whatever handler
-    runs."""
-
-    def __init__(self, received: list[int] | None = None):
-        self.received: list[int] = received if received is not None else []
-        self._before = len(self.received)  # noted before the wakeup socket could count them
-        self._woken: list[int] = []
-        self._reader, writer = socket.socketpair()
-        writer.setblocking(False)
-        self._writer = writer  # kept open: the wakeup fd must stay valid
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, lambda signum, _frame: self.received.append(signum))
-        signal.set_wakeup_fd(writer.fileno(), warn_on_full_buffer=False)
-
-    def signals(self) -> list[int]:
-        """Every signal so far, those swallowed by another handler too."""
-        self._reader.setblocking(False)
-        with contextlib.suppress(BlockingIOError):
-            self._woken.extend(self._reader.recv(4096))
-        missing = len(self._woken) - (len(self.received) - self._before)
-        if missing > 0:
-            self.received.extend(self._woken[-missing:])
-        return self.received
+def _early_stop(received: list[int]):
+    """Ctrl-C and SIGTERM from the first lines on, until the job takes over,
+    through the job's own mechanism, ``addon/batch_process.StopRequest``
+    (loaded from this checkout: the extension is not installed yet, and
+    that module needs no Blender), without its abort: noted, never raised
+    (a KeyboardInterrupt inside bpy's import crashes it), those that
+    Blender's extension installer swallows counted too, and handed to the
+    job (``signals()``).  ``received`` holds those noted before (the first
+    lines' own handler).  Entered for the rest of the process."""
+    spec = importlib.util.spec_from_file_location("_fixed_function_batch_process",
+                                                  ROOT / "addon" / "batch_process.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module.StopRequest(received).__enter__()
 
 
 if __name__ == "__main__":
-    EARLY = _EarlySignals(_FIRST)
+    EARLY = _early_stop(_FIRST)
 
+import contextlib  # noqa: E402
 import hashlib  # noqa: E402
 import shutil  # noqa: E402
 import subprocess  # noqa: E402
-import sys  # noqa: E402
 import tempfile  # noqa: E402
 import uuid  # noqa: E402
-from pathlib import Path  # noqa: E402
 
-ROOT = Path(__file__).resolve().parent
 USAGE = __doc__
-#: Test hook: the job sends itself SIGINT at this point of its start-up or
-#: run ("start", "handlers", "bpy", "install", "installed", "open", "frame"),
-#: so a test of Ctrl-C at any moment does not depend on timing.
-TEST_SIGNAL = "FF_TEST_SIGNAL_AT"
-#: Test hook: with FF_TEST_RENDERING set, each render says when it starts
-#: (this line on standard error), so a test can signal inside a long frame
-#: without guessing how long start-up takes.
-TEST_RENDERING = "FF_TEST_RENDERING"
-RENDERING_LINE = "FF_TEST rendering\n"
-
-
-def _test_signal(point: str) -> None:
-    """SIGINT now, if the test hook asks for it at ``point``; at "install",
-    as soon as Blender's extension installer puts in its own SIGINT handler
-    (which swallows it)."""
-    if os.environ.get(TEST_SIGNAL) != point:
-        return
-    if point != "install":
-        os.kill(os.getpid(), signal.SIGINT)
-        return
-    original = signal.signal
-
-    def as_installed(signum, handler):
-        previous = original(signum, handler)
-        if signum == signal.SIGINT and getattr(handler, "__qualname__", "").startswith("CheckSIGINT_Context"):
-            signal.signal = original
-            os.kill(os.getpid(), signal.SIGINT)
-        return previous
-
-    signal.signal = as_installed
-
-
 def _point_stdout_at(fd: int) -> None:
     """Descriptor 1, where Blender prints from C, now writes to ``fd``."""
     sys.stdout.flush()
@@ -153,12 +105,7 @@ def _render_py(batch, harness, workdir: Path):
 
         def open_scene(self, name):
             if name.endswith(".blend") or Path(name).suffix or os.sep in name:  # a file: the job's own errors
-                scene = super().open_scene(name)
-                _test_signal("open")
-                if os.environ.get(TEST_RENDERING):
-                    import bpy
-                    bpy.app.handlers.render_init.append(lambda *_args: os.write(2, RENDERING_LINE.encode()))
-                return scene
+                return super().open_scene(name)
             if name not in examples.SCENES:
                 raise batch.BatchError(f"unknown example {name!r}; examples: {', '.join(examples.SCENES)}")
             scene = harness.new_scene()
@@ -259,8 +206,6 @@ def _render_py(batch, harness, workdir: Path):
         def render_frame(self, scene, frame, part, args):
             if not args.check or self.unchecked is not None:
                 entry = super().render_frame(scene, frame, part, args)
-                if not self.done:
-                    _test_signal("frame")
                 return {**entry, "compared_pixels": 0} if args.check else entry
             if check.engine(scene) == engine_check.ENGINE:  # at the pixel centres the engine draws
                 return self._check_engine_frame(scene, frame, part, args)
@@ -371,7 +316,7 @@ def _install_once(harness, workdir: Path):
     return lock
 
 
-def main(argv: list[str] | None = None, early: _EarlySignals | None = None) -> int:
+def main(argv: list[str] | None = None, early=None) -> int:
     """Install the extension from this checkout (once per version, see
     :func:`_install_once`), then run the job; the exit status.  ``early``
     records the signals that come before the job's own handlers (made here
@@ -379,8 +324,7 @@ def main(argv: list[str] | None = None, early: _EarlySignals | None = None) -> i
     carries only what programs read: the install's chatter is dropped, and
     Blender's lines go to standard error.  The job's temporary folder
     (see :func:`_own_temporary_folder`) is removed when it ends."""
-    early = early or _EarlySignals()
-    _test_signal("handlers")
+    early = early or _early_stop([])
     workdir, cleaner = _own_temporary_folder()
     try:
         return _install_and_run(sys.argv[1:] if argv is None else argv, early, workdir)
@@ -412,17 +356,14 @@ def _own_temporary_folder() -> tuple[Path, subprocess.Popen | None]:
     return workdir, cleaner
 
 
-def _install_and_run(argv: list[str], early: _EarlySignals, workdir: Path) -> int:
+def _install_and_run(argv: list[str], early, workdir: Path) -> int:
     stdout = os.fdopen(os.dup(1), "w")
     with open(os.devnull, "w") as null:
         _point_stdout_at(null.fileno())
     sys.path[:0] = [str(ROOT), str(ROOT / "examples")]
     try:
         from devtools import harness
-        _test_signal("bpy")
-        _test_signal("install")
         lock = _install_once(harness, workdir)  # noqa: F841 - held until the process ends
-        _test_signal("installed")
         from bl_ext.user_default.fixed_function.addon import batch
         (workdir / "check").mkdir()
         job = _render_py(batch, harness, workdir / "check")

@@ -1,8 +1,8 @@
 """The extension is built with Blender's tool and installed from its zip into
 a throw-away user folder, exactly as an artist's Blender would load it,
 once the collected tests have imported bpy: a run of the bpy-free tests
-alone (``tests/test_plan.py``, ``tests/test_layout.py``...) imports no
-Blender and installs nothing.  The user folder is chosen before anything
+alone (``make test-bpy-free``: ``tests/test_plan.py``,
+``tests/test_engine_core.py``...) imports no Blender and installs nothing.  The user folder is chosen before anything
 imports bpy, as Blender reads it then."""
 
 from __future__ import annotations
@@ -19,13 +19,26 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from devtools import harness  # noqa: E402
+from devtools.compare import BOUNDS  # noqa: E402
 
 WORKDIR = Path(tempfile.mkdtemp(prefix="ff-tests-"))
 if "PYTEST_XDIST_WORKER" in os.environ:  # each worker process its own user folder (xdist's -n)
     os.environ["BLENDER_USER_RESOURCES"] = str(WORKDIR / "user")
 os.environ.setdefault("BLENDER_USER_RESOURCES", str(WORKDIR / "user"))
 #: Modules a test module can import with no Blender.
-BPY_FREE = {"core", "oracle", "conftest", "devtools.harness", "devtools.mesa_gl"}
+BPY_FREE = {"core", "oracle", "conftest", "devtools.harness", "devtools.mesa_gl", "devtools.compare"}
+
+
+def orthonormal_error(matrix) -> float:
+    """How far a pose's rotation is from orthonormal (navigation's tests)."""
+    r = np.asarray(matrix, float)[:3, :3]
+    return float(np.abs(r.T @ r - np.eye(3)).max())
+
+
+def stand_in_event(kind: str, value: str = "PRESS", x: int = 0, y: int = 0, shift: bool = False, alt: bool = False):
+    """An object with the attributes of Blender's event that navigation reads."""
+    import types
+    return types.SimpleNamespace(type=kind, value=value, mouse_region_x=x, mouse_region_y=y, shift=shift, alt=alt)
 
 
 def installed():
@@ -162,7 +175,7 @@ def _osl_materials() -> tuple[list, list]:
 
 
 @pytest.fixture
-def animation_errors(tmp_path):
+def animation_errors(tmp_path, monkeypatch):
     """Render a scene's frame range with bpy.ops.render.render(animation=True)
     and no sync, asserting none runs; each frame's max error against the
     oracle at that frame, and the images."""
@@ -179,11 +192,9 @@ def animation_errors(tmp_path):
         bpy.context.view_layer.update()  # the edits above are synced before the render, not during it
         calls = []
         original = sync._sync
-        sync._sync = lambda *a: calls.append(a) or original(*a)
-        try:
+        with monkeypatch.context() as patch:  # counted during the render only
+            patch.setattr(sync, "_sync", lambda *a: calls.append(a) or original(*a))
             bpy.ops.render.render(animation=True, scene=scene.name)
-        finally:
-            sync._sync = original
         assert calls == []
         errors, images = [], []
         for frame in range(scene.frame_start, scene.frame_end + 1):
@@ -215,7 +226,7 @@ def assert_frames_exact(animation_errors):
         scene.frame_set(1)
         bpy.ops.fixed_function.sync()
         errors, images = animation_errors(scene)
-        assert max(errors) <= 1e-4, errors
+        assert max(errors) <= BOUNDS["CYCLES"], errors
         assert np.abs(images[0] - images[2]).max() > 0.2
 
     return _assert

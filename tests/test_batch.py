@@ -20,7 +20,9 @@ import pytest
 
 from conftest import ROOT
 from devtools import harness, scenes
-from devtools.runs import CLI_STUB, RENDER, own_lines, read, run
+from devtools.compare import BOUNDS
+from devtools.interrupt import RENDERING_LINE
+from devtools.runs import CLI_STUB, RENDER, own_lines, read, render_interrupted_at, run
 
 @pytest.fixture
 def saved_blend(tmp_path, scene):
@@ -277,14 +279,14 @@ def _as_a_terminal_starts_it():
               "(rerun with --skip-existing to resume)")])
 def test_ctrl_c_at_any_moment_is_one_line_and_130(tmp_path, saved_blend, point, line):
     """The job sends itself SIGINT at each point of start-up and rendering
-    (render.py's test hook, so no timing decides it): before its handlers
+    (devtools/interrupt.py, so no timing decides it): before its handlers
     (render.py's first line, the first milliseconds), before bpy's import,
     inside the extension's install (whose own handler swallows the signal),
     after it, after opening the file, after the first frame."""
-    env = {**os.environ, "FF_TEST_SIGNAL_AT": point, "FF_RENDER_CACHE": str(tmp_path / "cache")}  # a fresh install
-    proc = subprocess.Popen([*RENDER, str(saved_blend), "--frames", "1-100000", "-o", str(tmp_path / "f_######")],
-                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-                            preexec_fn=_as_a_terminal_starts_it)
+    env = {**os.environ, "FF_RENDER_CACHE": str(tmp_path / "cache")}  # a fresh install
+    proc = subprocess.Popen([*render_interrupted_at(point), str(saved_blend), "--frames", "1-100000",
+                             "-o", str(tmp_path / "f_######")], cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env, preexec_fn=_as_a_terminal_starts_it)
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert own_lines(err) == [line], err
@@ -322,16 +324,16 @@ def test_second_ctrl_c_stops_inside_a_long_frame(tmp_path, saved_blend):
     bpy.ops.wm.save_as_mainfile(filepath=str(slow))
     temporary = tmp_path / "tmp"
     temporary.mkdir()
-    proc = subprocess.Popen([*RENDER, str(slow), "--keep-render-settings", "-o", str(tmp_path / "out" / "f"),
-                             "--json", "-"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "TMPDIR": str(temporary), "FF_TEST_RENDERING": "1"})
+    proc = subprocess.Popen([*render_interrupted_at("rendering"), str(slow), "--keep-render-settings", "-o",
+                             str(tmp_path / "out" / "f"), "--json", "-"], cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env={**os.environ, "TMPDIR": str(temporary)})
     lines: list[str] = []
     rendering = threading.Event()
 
     def read_stderr():
         for line in proc.stderr:
             lines.append(line)
-            if line == "FF_TEST rendering\n":  # render.py's test hook: the frame's render began
+            if line == RENDERING_LINE:  # the frame's render began
                 rendering.set()
 
     reader = threading.Thread(target=read_stderr, daemon=True)
@@ -412,7 +414,7 @@ def test_check_counts_materials_without_fixed_function_apart(tmp_path, mixed_ble
     result = run(mixed_blend, "--materials", "Lit,Flat", "--check", "--json", "-", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     (frame,) = json.loads(result.stdout)["frames"]
-    assert frame["finite"] and frame["max_error"] <= 1e-4 and frame["unwritten_pixels"] == 0
+    assert frame["finite"] and frame["max_error"] <= BOUNDS["CYCLES"] and frame["unwritten_pixels"] == 0
     assert frame["other_pixels"] > 500  # the bare sphere and the Principled plane, not compared
     assert "pixels of materials without fixed-function lighting, not compared" in result.stderr
 
@@ -425,7 +427,7 @@ def test_check_fails_when_a_frame_is_not_finite(tmp_path):
         import sys
         sys.path.insert(0, {str(ROOT)!r})
         import render
-        early = render._EarlySignals()
+        early = render._early_stop([])
         from devtools import harness
         original = harness.render_passes
         def with_nan(scene, path):
@@ -558,7 +560,7 @@ def test_materials_reached_through_geometry_nodes_and_instances(tmp_path, instan
     assert own_lines(result.stderr) == ["render.py: note: no Principled BSDF in 'Glow': its fixed-function "
                                         "colours are unchanged"]
     (frame,) = summary["frames"]
-    assert frame["max_error"] <= 1e-4 and frame["finite"] and frame["other_pixels"] == 0
+    assert frame["max_error"] <= BOUNDS["CYCLES"] and frame["finite"] and frame["other_pixels"] == 0
     image = read(tmp_path / "out.png")
     left, right = image[8:24, 6:26, :3].mean(axis=(0, 1)), image[8:24, 38:58, :3].mean(axis=(0, 1))
     assert left[1] > 2 * max(left[0], left[2]) and right[2] > 2 * max(right[0], right[1])  # converted colours
@@ -643,7 +645,7 @@ def test_what_a_file_cannot_render_right_is_said_after_reopening(tmp_path):
 
 
 def test_principled_conversion_mapping(ff):
-    from bl_ext.user_default.fixed_function.core.presets import from_principled, preset
+    from core.presets import from_principled, preset
     smooth = from_principled((0.2, 0.4, 0.8, 1.0), 0.5, 0.0)
     assert smooth.diffuse == (0.2, 0.4, 0.8) and smooth.specular == (1.0, 1.0, 1.0) and smooth.shininess == 128.0
     rough = from_principled((1.0, 1.0, 1.0), 0.5, 1.0)
@@ -660,7 +662,7 @@ def test_example_scene_to_png_with_check_and_json(tmp_path):
     assert result.returncode == 0, result.stderr
     summary = json.loads((tmp_path / "summary.json").read_text())
     (frame,) = summary["frames"]
-    assert frame["max_error"] <= 1e-4 and frame["finite"]
+    assert frame["max_error"] <= BOUNDS["CYCLES"] and frame["finite"]
     assert "max error" in result.stderr
     image = read(tmp_path / "out" / "pvb.png")
     assert image.shape == (48, 96, 4) and image[..., :3].max() > 0.5
@@ -672,7 +674,7 @@ def test_blend_file_frame_range_with_principled_conversion(tmp_path, saved_blend
     assert result.returncode == 0, result.stderr
     summary = json.loads(result.stdout)
     assert summary["materials"] == ["Paint"] and [f["frame"] for f in summary["frames"]] == [1, 2, 3]
-    assert all(f["max_error"] <= 1e-4 for f in summary["frames"])
+    assert all(f["max_error"] <= BOUNDS["CYCLES"] for f in summary["frames"])
     assert sorted(p.name for p in (tmp_path / "frames").iterdir()) == ["f_01.exr", "f_02.exr", "f_03.exr"]
     assert "3/3" in result.stderr  # the progress bar
     image = read(tmp_path / "frames" / "f_01.exr")

@@ -16,9 +16,10 @@ import pytest
 
 from bl_ext.user_default.fixed_function.addon import compat
 from devtools import engine_check, harness, mesa_pipeline, scenes
+from devtools.compare import BOUNDS
 
-PIXEL_BOUND = 1e-4
-MESA_BOUND = 1e-5
+PIXEL_BOUND = BOUNDS["FIXED_FUNCTION"]
+MESA_BOUND = BOUNDS["MESA"]
 
 REASON = mesa_pipeline.available()
 
@@ -202,6 +203,74 @@ def test_startup_cube_switched_engine_to_engine_syncs_without_error(ff, tmp_path
         assert result["pixels"] > 30 and result["render_max"] <= PIXEL_BOUND
 
 
+def test_a_mesh_left_in_edit_mode_draws_its_faces_as_cycles(ff, tmp_path):
+    """A file saved with a mesh in Edit Mode opens in Edit Mode (glTF-Blender-IO's
+    11_loose_geometry.blend: a cube's three faces, and a triangle of loose
+    edges).  The evaluated object's mesh is then Blender's wrapper of the
+    edit mesh, with no vertices of its own, and the engine drew nothing.
+    It draws the faces as Cycles does (loose edges and points Cycles does
+    not render either), and as it draws them in Object Mode."""
+    scene = _startup(tmp_path, (80, 60))
+    harness.configure_exact_render(scene, 80, 60)
+    cube = bpy.data.objects["Cube"]
+    corners = [tuple(v.co) for v in cube.data.vertices] + [(1.5, -0.6, 2.0), (2.5, -0.8, 1.4), (2.0, -0.5, 2.4)]
+    mesh = bpy.data.meshes.new("Mixed")
+    mesh.from_pydata(corners, [(8, 9), (9, 10), (10, 8)], [(0, 1, 3, 2), (2, 3, 7, 6), (2, 6, 4, 0)])
+    mesh.materials.append(bpy.data.materials["Material"])
+    bpy.data.materials["Material"].fixed_function.enabled = True  # Cycles lights it as GL (the node path)
+    cube.data = mesh
+    cube.rotation_euler = (0.0, 0.0, math.radians(200.0))  # the three faces towards the camera
+    bpy.context.view_layer.objects.active = cube
+    image, _passes, _seconds = engine_check.render(scene, tmp_path / "object.exr")
+    assert (image[..., 3] > 0.5).sum() > 300
+    bpy.ops.object.mode_set(mode="EDIT")
+    try:
+        assert cube.evaluated_get(bpy.context.evaluated_depsgraph_get()).data.is_editmode
+        scene.render.engine = "CYCLES"
+        errors = engine_check.cycles_errors(scene, tmp_path)
+        drawn = errors["image"]
+    finally:
+        bpy.ops.object.mode_set(mode="OBJECT")
+    assert errors["interior"] > 200 and errors["over_bound"] == 0, errors["max"]
+    assert errors["coverage_differs"] <= 5, errors["coverage_differs"]
+    assert np.array_equal(drawn, image)
+    assert not _report().problems
+
+
+def test_a_curve_instanced_twice_draws_both(scene, tmp_path):
+    """A curve is drawn through its evaluated mesh (``to_mesh``), which a
+    second ``to_mesh`` of the same object frees: two instances of one curve
+    share the one read, and both draw, each as the oracle has it."""
+    scenes.add_camera(scene, location=(0.0, -8.0, 0.0))
+    material = scenes.ff_material("Disc", diffuse=(0.7, 0.4, 0.2))
+    curve = bpy.data.curves.new("Disc", "CURVE")
+    curve.dimensions, curve.fill_mode = "2D", "BOTH"
+    spline = curve.splines.new("POLY")
+    spline.points.add(11)
+    for number, point in enumerate(spline.points):
+        angle = 2.0 * math.pi * number / 12
+        point.co = (math.cos(angle), math.sin(angle), 0.0, 1.0)
+    spline.use_cyclic_u = True
+    curve.materials.append(material)
+    disc = bpy.data.objects.new("Disc", curve)
+    disc.rotation_euler = (math.pi / 2, 0.0, 0.0)  # facing the camera
+    group = bpy.data.collections.new("Discs")
+    group.objects.link(disc)
+    for x in (-1.5, 1.5):
+        empty = bpy.data.objects.new(f"Discs {x}", None)
+        empty.instance_type, empty.instance_collection = "COLLECTION", group
+        empty.location = (x, 0.0, 0.0)
+        scene.collection.objects.link(empty)
+    scenes.add_light(scene, "SUN", location=(1.0, -3.0, 2.0))
+    harness.configure_exact_render(scene, 64, 32)
+    image, passes, _seconds = engine_check.render(scene, tmp_path / "discs.exr")
+    covered = image[..., 3] > 0.5
+    assert covered[:, :32].sum() > 100 and covered[:, :32].sum() == covered[:, 32:].sum()
+    errors = engine_check.oracle_errors(scene, image, passes)
+    assert errors["interior"] > 150 and errors["max"] <= PIXEL_BOUND
+    assert not _report().problems
+
+
 # --------------------------------------------------------------------------
 # What is drawn: the view layer's rules, instances, Geometry Nodes
 
@@ -364,11 +433,8 @@ def test_only_the_mesh_whose_geometry_changed_is_uploaded_again(scene, tmp_path,
 
 
 def test_a_second_render_reuses_meshes_and_programs_an_edit_changes_numbers(scene, tmp_path, no_auto_sync):
-    scenes.add_camera(scene)
     material = scenes.ff_material("Edit", diffuse=(0.5, 0.5, 0.5), specular=(0.4, 0.4, 0.4), shininess=12.0)
-    scenes.add_sphere(scene, material, segments=16, rings=8)
-    scenes.add_light(scene, "POINT", (2.0, -3.0, 2.0), quadratic_attenuation=0.1)
-    harness.configure_exact_render(scene, 64, 64)
+    scenes.sphere_scene(scene, material, size=64, location=(2.0, -3.0, 2.0), quadratic_attenuation=0.1)
     engine_check.render(scene, tmp_path / "a.exr")  # the file is new: so are the engine's programs
     assert _report().compiled and "ms" in _report().lines()[-1]
     material.fixed_function.diffuse = (0.9, 0.1, 0.1)  # a number
@@ -386,12 +452,10 @@ def test_a_second_render_reuses_meshes_and_programs_an_edit_changes_numbers(scen
 
 
 def test_samples_antialias_as_the_oracle_averaged_over_the_same_offsets(scene, tmp_path):
-    from bl_ext.user_default.fixed_function.core.projection import sample_offsets
-    scenes.add_camera(scene, location=(0.0, -6.0, 0.5))
+    from core.projection import sample_offsets
     material = scenes.ff_material("AA", diffuse=(0.8, 0.7, 0.2), specular=(0.5, 0.5, 0.5), shininess=16.0)
-    scenes.add_sphere(scene, material, segments=32, rings=16)
-    scenes.add_light(scene, "SUN", (1.0, -2.0, 1.0))
-    harness.configure_exact_render(scene, 64, 64, samples=8)
+    scenes.sphere_scene(scene, material, "SUN", size=64, samples=8, segments=32, rings=16,
+                        camera=dict(location=(0.0, -6.0, 0.5)), location=(1.0, -2.0, 1.0))
     assert scene.fixed_function_render.samples == 8
     image, passes, _seconds = engine_check.render(scene, tmp_path / "aa.exr")
     errors = engine_check.oracle_errors(scene, image, passes, offsets=sample_offsets(8))
@@ -403,11 +467,8 @@ def test_samples_antialias_as_the_oracle_averaged_over_the_same_offsets(scene, t
 
 
 def test_depth_is_the_distance_along_the_view_axis(scene, tmp_path):
-    scenes.add_camera(scene, location=(1.0, -6.0, 2.0), target=(0.0, 0.0, 0.0))
-    material = scenes.ff_material("Z")
-    scenes.add_sphere(scene, material)
-    scenes.add_light(scene, "SUN", (1.0, -2.0, 1.0))
-    harness.configure_exact_render(scene, 48, 48)
+    scenes.sphere_scene(scene, scenes.ff_material("Z"), "SUN", size=48, segments=32, rings=16,
+                        camera=dict(location=(1.0, -6.0, 2.0)), location=(1.0, -2.0, 1.0))
     image, passes, _seconds = engine_check.render(scene, tmp_path / "z.exr")
     import oracle
     from devtools import oracle_adapter
@@ -782,7 +843,7 @@ def test_light_linking_receivers_are_cycles_light_sets(scene, tmp_path):
     error = np.abs(image[..., :3] - reference[..., :3]).max(axis=-1)
     step = np.max([np.abs(np.roll(image[..., :3], shift, axis) - image[..., :3]).max(axis=-1)
                    for shift in (1, -1) for axis in (0, 1)], axis=0)
-    bound = 1e-4 + (engine_check.CYCLES_OFFSET + 5e-4) * step
+    bound = PIXEL_BOUND + (engine_check.CYCLES_OFFSET + 5e-4) * step
     for name, ball in balls.items():
         assert (interior & (index == ball.pass_index)).sum() > 150, name
     assert np.all(error[interior] <= bound[interior]), error[interior].max()
@@ -801,7 +862,7 @@ def test_depth_of_field_averages_the_lens_as_the_oracle_does(scene, tmp_path):
     the oracle's pinhole camera put at that lens point, its frame shifted
     so the focal plane stays, at that sample's pixel offset, averaged.  The
     sphere in focus stays sharp, the one before it is blurred."""
-    from bl_ext.user_default.fixed_function.core import projection
+    from core import projection
     camera = scenes.add_camera(scene, location=(0.0, -8.0, 0.0), lens=50)
     material = scenes.ff_material("Balls", diffuse=(0.7, 0.5, 0.3), specular=(0.5, 0.5, 0.5), shininess=20.0)
     focused = scenes.add_sphere(scene, material, location=(-0.9, 0.0, 0.0), radius=0.7, segments=24, rings=12)
@@ -843,7 +904,7 @@ def test_motion_blur_averages_the_shutter_as_the_oracle_does(scene, tmp_path):
     the frame), the sphere keyframed across the image.  The reference: the
     oracle at each sample's time and pixel offset, averaged.  The sphere is
     smeared along its path, not across it."""
-    from bl_ext.user_default.fixed_function.core import projection
+    from core import projection
     scenes.add_camera(scene, location=(0.0, -8.0, 0.0), lens=50)
     material = scenes.ff_material("Ball", diffuse=(0.7, 0.5, 0.3), specular=(0.5, 0.5, 0.5), shininess=20.0)
     ball = scenes.add_sphere(scene, material, radius=0.6, segments=24, rings=12, name="Ball")

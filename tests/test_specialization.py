@@ -6,6 +6,7 @@ import math
 import bpy
 
 from devtools import harness, scenes
+from devtools.compare import BOUNDS
 
 
 def _generated(mat):
@@ -28,16 +29,13 @@ def _light(mat, index=0):
 
 
 def _setup(scene, **material):
-    scenes.add_camera(scene)
     mat = scenes.ff_material("M", **material)
-    scenes.add_sphere(scene, mat, segments=8, rings=4)
-    harness.configure_exact_render(scene, 8, 8)
+    scenes.sphere_scene(scene, mat, None, size=8, segments=8, rings=4)
     return mat
 
 
 def test_key_is_pure_and_drops_unused_terms(ff):
-    from bl_ext.user_default.fixed_function.core.lighting import (LightParams, MaterialParams, SceneParams,
-                                                                  material_key)
+    from core.lighting import LightParams, MaterialParams, SceneParams, material_key
     scene = SceneParams()
     sun = LightParams("sun", kind="DIRECTIONAL")
     point = LightParams("p", kind="POINT", quadratic_attenuation=1.0)
@@ -165,5 +163,5 @@ def test_everything_on_tree_renders_the_same_image_with_more_nodes(scene, compar
     generic = compare(scene, raycast=False)
     assert len(_generated(mat)) >= 1.5 * special_nodes
     assert _light(mat, 0) == "FF Light Point Att A D S-Blinn" and _light(mat, 1) == "FF Light Sun A D S-Blinn"
-    assert generic["aov_max"] <= 1e-4
+    assert generic["aov_max"] <= BOUNDS["CYCLES"]
     assert abs(generic["image"] - special["image"]).max() <= 1e-6
