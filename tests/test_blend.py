@@ -124,4 +124,4 @@ def test_cycles_draws_every_blended_layer_at_one_sample(scene, tmp_path):
     ref, coverage, ambiguous = oracle_adapter.oracle_scene(scene).render()
     interior = compare.interior_mask(coverage == 1) & ~ambiguous
     err = np.abs(image[..., :3] - ref).max(axis=-1)
-    assert interior.sum() > 300 and err[interior].max() <= TOLERANCE, err[interior].max()
+    assert interior.sum() > 300 and err[interior].max() <= BOUNDS["CYCLES"], err[interior].max()
