@@ -1,7 +1,7 @@
 """Benchmark: what fog, the alpha test and blending cost over the opaque
 frame, in each backend, against the floor, in the same run.
 
-    python bench/after_lighting.py [--resolution 256] [--lights 8] [--repeats 5]
+    python bench/after_lighting.py [--resolution 256] [--lights 8] [--repeats 3] [--rounds 2]
                                    [--backends svm,osl,eevee,engine] [--out bench/results]
 
 One scene (a Blinn-Phong sphere over an opaque ground plane, lit by
@@ -11,9 +11,9 @@ whole depth range), *alpha test* (alpha 0.75, GEQUAL 0.5: every fragment
 passes, so the image is the opaque one's and the difference is the test's
 cost), *blend* (alpha 0.5, Alpha blend over the ground).  Each variant is
 synced, then timed in each backend beside its floor (the same scene with one
-constant Emission material), interleaved (``timing.Bench.timed``): the ratio
-to the floor, and that ratio over the opaque variant's (what the feature
-costs).  Each image is compared with the oracle's at the pixel centres
+constant Emission material), interleaved (``timing.Bench.timed``), in
+``--rounds`` rounds: the ratio to the floor, and that ratio over the opaque
+variant's (what the feature costs).  Each image is compared with the oracle's at the pixel centres
 away from the surfaces' edges, where one surface order is certain.
 Not a test: timings on a shared machine are noisy.
 """
@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import statistics
 import sys
 import tempfile
 from pathlib import Path
@@ -85,35 +86,50 @@ def error(image: np.ndarray, reference) -> float:
     return float(np.abs(image[..., :3] - colour)[compared].max())
 
 
-def measure(bench, scene, material, backends, variants) -> list[dict]:
+def measure(bench, scene, material, backends, variants, rounds: int) -> list[dict]:
+    """Each variant in each backend, ``rounds`` times, the variants' order
+    reversed every other round (so that no variant is always measured
+    first, or last, on the machine's load): the median of the rounds'
+    seconds and ratios."""
     from devtools import oracle_adapter
+    runs: dict[tuple[str, str], list[dict]] = {}
+    for round_ in range(rounds):
+        for variant in variants if round_ % 2 == 0 else variants[::-1]:
+            set_variant(scene, material, variant)
+            reference = oracle_adapter.oracle_scene(scene).render() if round_ == 0 else None
+            for backend in backends:
+                set_backend(scene, backend)
+                timing = bench.timed(scene, first_is_compile=backend == "eevee")
+                image = timing.pop("image")
+                if reference is not None:
+                    timing["max_error"] = error(image, reference)
+                runs.setdefault((backend, variant), []).append(timing)
+                print(f"  round {round_ + 1} {backend:7s} {variant:11s} {timing['seconds']:.4f} s  "
+                      f"ratio {timing['ratio']:6.3f}", flush=True)
     rows = []
-    for variant in variants:
-        set_variant(scene, material, variant)
-        reference = oracle_adapter.oracle_scene(scene).render()
-        for backend in backends:
-            set_backend(scene, backend)
-            timing = bench.timed(scene, first_is_compile=backend == "eevee")
-            row = {"backend": backend, "variant": variant, "max_error": error(timing.pop("image"), reference),
-                   **timing}
-            rows.append(row)
-            print(f"  {backend:7s} {variant:11s} {row['seconds']:.4f} s  ratio {row['ratio']:6.3f}  "
-                  f"max error {row['max_error']:.2e}", flush=True)
+    for (backend, variant), timings in runs.items():
+        rows.append({"backend": backend, "variant": variant, "max_error": timings[0]["max_error"],
+                     "seconds": statistics.median(t["seconds"] for t in timings),
+                     "floor_seconds": statistics.median(t["floor_seconds"] for t in timings),
+                     "ratio": statistics.median(t["ratio"] for t in timings),
+                     "ratios": [t["ratio"] for t in timings]})
     opaque = {r["backend"]: r["ratio"] for r in rows if r["variant"] == "opaque"}
     for r in rows:
         r["over_opaque"] = r["ratio"] / opaque[r["backend"]] if r["backend"] in opaque else None
-    return rows
+    order = {name: k for k, name in enumerate(VARIANTS)}
+    return sorted(rows, key=lambda r: (order[r["variant"]], BACKENDS.index(r["backend"])))
 
 
 def markdown(rows: list[dict], args: argparse.Namespace) -> str:
     lines = ["# Fog, the alpha test and blending: their cost over the opaque frame",
              "",
              f"`python bench/after_lighting.py --resolution {args.resolution} --lights {args.lights} "
-             f"--repeats {args.repeats}`: a sphere over a ground plane, {args.lights} point lights, "
-             f"{args.resolution} x {args.resolution}, 1 sample; each cell is the frame's time over its "
-             "floor's (one constant Emission material, measured beside it), then that ratio over "
-             "the opaque frame's (the feature's cost); the last column the largest error against the oracle "
-             "at the pixel centres.",
+             f"--repeats {args.repeats} --rounds {args.rounds}`: a sphere over a ground plane, "
+             f"{args.lights} point lights, {args.resolution} x {args.resolution}, 1 sample; each cell is the "
+             "frame's time over its floor's (one constant Emission material, measured beside it; the "
+             "median of the rounds), then that ratio over the opaque frame's (the feature's cost); the "
+             "last column the largest error against the oracle at the pixel centres (EEVEE's blend: the "
+             "sphere's back half seen through its front, which EEVEE sorts by object, not by fragment).",
              "",
              "| backend | variant | seconds | / floor | / opaque | max error |",
              "| --- | --- | --- | --- | --- | --- |"]
@@ -128,7 +144,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--resolution", type=int, default=256)
     parser.add_argument("--lights", type=int, default=8)
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--rounds", type=int, default=2)
     parser.add_argument("--backends", default=",".join(BACKENDS))
     parser.add_argument("--variants", default=",".join(VARIANTS))
     parser.add_argument("--out", type=Path, default=ROOT / "bench" / "results")
@@ -143,7 +160,7 @@ def main(argv=None) -> int:
         harness.load_extension(Path(workdir))
         bench = Bench(args.repeats, Path(workdir))
         scene, material = build(args.lights, args.resolution)
-        rows = measure(bench, scene, material, backends, variants)
+        rows = measure(bench, scene, material, backends, variants, args.rounds)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "after_lighting.json").write_text(json.dumps({"args": {k: str(v) for k, v in vars(args).items()},
                                                              "rows": rows}, indent=1))
