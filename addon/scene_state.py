@@ -26,7 +26,9 @@ import bpy
 from mathutils import Matrix, Vector
 
 from ..core import culling
+from ..core.expression import FIELDS, Prop, evaluate, props, read_prop
 from ..core.lighting import MATERIAL_CHANNELS, LightParams, MaterialParams, SceneParams, finite
+from ..nodes.drivers import animated_paths
 from ..nodes.light_instances import LightSource
 from ..nodes.vertex_lighting import is_generated_group
 
@@ -40,32 +42,18 @@ STATIC_MODIFIERS = {"SUBSURF", "MIRROR", "BEVEL", "SOLIDIFY", "TRIANGULATE", "WE
 MAX_INSTANCE_DEPTH = 8
 
 
-def _colour(value: Sequence[float], default: float) -> tuple[float, float, float]:
-    r, g, b = (max(0.0, finite(c, default)) for c in value[:3])
-    return (r, g, b)
+def _fields(owner: str, ids: dict[str, object], names: Sequence[str] | None = None) -> dict:
+    """The numeric fields of ``owner`` (``core.expression.FIELDS``: those
+    ``names``), each read from Blender's properties of ``ids`` by owner."""
+    def read(prop):
+        value = ids[prop.owner].path_resolve(prop.path)
+        return read_prop(prop, tuple(value) if prop.size > 1 else float(value))
+    table = FIELDS[owner]
+    return {name: evaluate(table[name], read) for name in (table if names is None else names)}
 
 
 # --------------------------------------------------------------------------
 # Animation: which inputs can change over the frame range
-
-
-def animated_paths(owner: bpy.types.ID | None) -> set[str]:
-    """Data paths that an action (active or in the NLA) or a driver of
-    ``owner`` writes."""
-    paths: set[str] = set()
-    data = getattr(owner, "animation_data", None)
-    if data is None:
-        return paths
-    actions = [data.action] + [strip.action for track in data.nla_tracks for strip in track.strips]
-    for action in actions:
-        if action is None:
-            continue
-        for layer in action.layers:
-            for strip in layer.strips:
-                for bag in strip.channelbags:
-                    paths.update(fc.data_path for fc in bag.fcurves)
-    paths.update(fc.data_path for fc in data.drivers)
-    return paths
 
 
 def _any_prefix(paths: Iterable[str], prefixes: Sequence[str]) -> bool:
@@ -119,8 +107,6 @@ MATERIAL_SHAPING = ("enabled", "model", "shade_model", "color_material", "color_
                     "alpha_test", "blend")
 SCENE_SHAPING = ("local_viewer", "two_sided", "clamp", "separate_specular", "specialize", "fog_mode",
                  "fog_coordinate")
-#: The scene's fog numbers: keyframed, they are driven (``nodes.drivers``).
-FOG_NUMBERS = ("fog_color", "fog_density", "fog_start", "fog_end")
 
 
 def shaping_limits(owner: bpy.types.ID) -> list[str]:
@@ -162,16 +148,19 @@ def material_animation(material: bpy.types.Material) -> tuple[str, ...]:
 # Parameters
 
 
+def varying_fields(scene: bpy.types.Scene) -> tuple[str, ...]:
+    """The scene's numeric fields that a keyframe or driver changes."""
+    paths = animated_paths(scene)
+    return tuple(name for name, expr in FIELDS["scene"].items()
+                 if any(isinstance(p, Prop) and p.path in paths for p in props(expr)))
+
+
 def scene_params(scene: bpy.types.Scene) -> SceneParams:
     ff = scene.fixed_function
-    varies = _any_prefix(animated_paths(scene), ("fixed_function.global_ambient",))
-    fog_varies = _any_prefix(animated_paths(scene), tuple("fixed_function." + n for n in FOG_NUMBERS))
-    return SceneParams(global_ambient=_colour(ff.global_ambient, 0.2), local_viewer=ff.local_viewer,
-                       two_sided=ff.two_sided, clamp=ff.clamp, ambient_varies=varies,
+    return SceneParams(local_viewer=ff.local_viewer, two_sided=ff.two_sided, clamp=ff.clamp,
                        separate_specular=ff.separate_specular, fog_mode=ff.fog_mode,
-                       fog_color=_colour(ff.fog_color, 0.0), fog_density=max(finite(ff.fog_density, 1.0), 0.0),
-                       fog_start=finite(ff.fog_start, 0.0), fog_end=finite(ff.fog_end, 1.0),
-                       fog_coordinate=ff.fog_coordinate, fog_varies=fog_varies)
+                       fog_coordinate=ff.fog_coordinate, varying=varying_fields(scene),
+                       **_fields("scene", {"scene": scene}))
 
 
 def cull_threshold(scene: bpy.types.Scene) -> float:
@@ -186,41 +175,31 @@ def cull_threshold(scene: bpy.types.Scene) -> float:
 
 def material_params(material: bpy.types.Material) -> MaterialParams:
     ff = material.fixed_function
-    return MaterialParams(name=material.name_full, model=ff.model, ambient=_colour(ff.ambient, 0.2),
-                          diffuse=_colour(ff.diffuse, 0.8), specular=_colour(ff.specular, 0.0),
-                          emission=_colour(ff.emission, 0.0), shininess=max(0.0, finite(ff.shininess, 0.0)),
-                          animated=material_animation(material), color_material=ff.color_material,
-                          color_source=ff.color_source, color_attribute=ff.color_attribute,
-                          texture_mode=ff.texture_mode, alpha=min(max(finite(ff.alpha, 1.0), 0.0), 1.0),
+    return MaterialParams(name=material.name_full, model=ff.model, animated=material_animation(material),
+                          color_material=ff.color_material, color_source=ff.color_source,
+                          color_attribute=ff.color_attribute, texture_mode=ff.texture_mode,
                           alpha_test=ff.alpha_test, blend=ff.blend,
-                          alpha_reference=min(max(finite(ff.alpha_reference, 0.0), 0.0), 1.0),
                           alpha_animated=_any_prefix(animated_paths(material), (
-                              "fixed_function.alpha", "fixed_function.alpha_reference")))
+                              "fixed_function.alpha", "fixed_function.alpha_reference")),
+                          **_fields("material", {"material": material}))
+
+
+#: The fields only a spot has (every other light's: GL's defaults).
+SPOT_FIELDS = ("spot_cutoff", "spot_exponent")
 
 
 def light_params(source: LightSource, name: str) -> LightParams:
     light = source.obj.data
-    ff = light.fixed_function
-    colour = tuple(light.color)
     kind = KINDS.get(light.type, "POINT")
-    # Cycles' ray visibility of the light: without diffuse rays it lights no
-    # diffuse (nor ambient) term, without glossy rays no highlight.
-    diffuse_rays, glossy_rays = float(source.obj.visible_diffuse), float(source.obj.visible_glossy)
     matrix = source.matrix if source.matrix is not None else tuple(tuple(row) for row in world_matrix(source))
+    # without diffuse rays a light lights no diffuse (nor ambient) term, without glossy rays no highlight
+    diffuse_rays, glossy_rays = source.obj.visible_diffuse, source.obj.visible_glossy
+    names = [n for n in FIELDS["light"] if kind == "SPOT" or n not in SPOT_FIELDS]
     return LightParams(
-        name=name, kind=kind, space=ff.space,
-        ambient=_scaled(colour, ff.ambient, 0.0, diffuse_rays), diffuse=_scaled(colour, ff.diffuse, 1.0, diffuse_rays),
-        specular=_scaled(colour, ff.specular, 1.0, glossy_rays),
-        constant_attenuation=max(0.0, finite(ff.constant_attenuation, 1.0)),
-        linear_attenuation=max(0.0, finite(ff.linear_attenuation, 0.0)),
-        quadratic_attenuation=max(0.0, finite(ff.quadratic_attenuation, 0.0)),
-        spot_cutoff=min(max(finite(light.spot_size, math.radians(45.0)), 0.0), math.pi) / 2.0
-        if kind == "SPOT" else math.pi,
-        spot_exponent=max(0.0, finite(ff.spot_exponent, 0.0)) if kind == "SPOT" else 0.0,
-        matrix=matrix,
+        name=name, kind=kind, space=light.fixed_function.space, matrix=matrix,
         animated=tuple(c for c in light_animation(source)
                        if (diffuse_rays or c not in ("ambient", "diffuse")) and (glossy_rays or c != "specular")),
-    )
+        **_fields("light", {"light": light, "visibility": source.obj}, names))
 
 
 def world_matrix(source: LightSource) -> Matrix:
@@ -229,13 +208,6 @@ def world_matrix(source: LightSource) -> Matrix:
     for instancer in reversed(source.chain):
         world = instancer.matrix_world @ Matrix.Translation(-instancer.instance_collection.instance_offset) @ world
     return world
-
-
-def _scaled(colour: Sequence[float], term: Sequence[float], default: float,
-            visible: float = 1.0) -> tuple[float, float, float]:
-    base = _colour(colour, 1.0)
-    t = _colour(term, default)
-    return (base[0] * t[0] * visible, base[1] * t[1] * visible, base[2] * t[2] * visible)
 
 
 def bounding_sphere(obj: bpy.types.Object) -> tuple[tuple[float, float, float], float] | None:

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field, replace
 import bpy
 
 from ..core import culling
+from ..core.expression import FIELDS
 from ..core.lighting import LightParams, MaterialKey, MaterialParams, SceneParams, material_key, separate_specular
 from ..nodes import material as material_tree
 from ..nodes import osl
@@ -134,8 +135,8 @@ def scene_params_for(material: bpy.types.Material, scenes: list[bpy.types.Scene]
                      messages: list[str]) -> SceneParams:
     """The scene settings a material's tree follows: those of ``scene``
     when it uses the material, else of the first scene that does.  A
-    global ambient that differs between them is driven per rendering
-    scene; the structural flags cannot be, and are said in ``messages``."""
+    number (a global ambient, a fog setting) that differs between them is
+    driven per rendering scene; the structural flags cannot be, and are said in ``messages``."""
     chosen = scene if scene in scenes or not scenes else scenes[0]
     params = scene_state.scene_params(chosen)
     others = [scene_state.scene_params(s) for s in scenes if s != chosen]
@@ -144,12 +145,9 @@ def scene_params_for(material: bpy.types.Material, scenes: list[bpy.types.Scene]
     if differing:
         messages.append(f"Material {material.name!r} is shared by scenes whose "
                         f"{', '.join(sorted(set(differing)))} differ: it follows {chosen.name!r}")
-    varies = params.ambient_varies or any(o.ambient_varies or o.global_ambient != params.global_ambient
-                                          for o in others)
-    fog = ("fog_color", "fog_density", "fog_start", "fog_end")
-    fog_varies = params.fog_varies or any(o.fog_varies or any(getattr(o, f) != getattr(params, f) for f in fog)
-                                          for o in others)
-    return replace(params, ambient_varies=varies, fog_varies=fog_varies)
+    varying = {name for name in FIELDS["scene"] for o in [params, *others]
+               if name in o.varying or getattr(o, name) != getattr(params, name)}
+    return replace(params, varying=tuple(name for name in FIELDS["scene"] if name in varying))
 
 
 def scenes_using(inputs: Inputs, material: bpy.types.Material) -> list[bpy.types.Scene]:

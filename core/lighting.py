@@ -13,9 +13,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import Any, Sequence
+from typing import Any, Sequence, cast
 
 import numpy as np
+
+from .expression import BASE_COLOUR, evaluate, params_reader, product
 
 RGB = tuple[float, float, float]
 
@@ -62,10 +64,6 @@ def finite(value: float, default: float) -> float:
     return value if math.isfinite(value) else default
 
 
-def _mul(a: RGB, b: RGB) -> RGB:
-    return (a[0] * b[0], a[1] * b[1], a[2] * b[2])
-
-
 def _is_zero(c: RGB) -> bool:
     return c[0] == 0.0 and c[1] == 0.0 and c[2] == 0.0
 
@@ -76,9 +74,10 @@ class SceneParams:
     local_viewer: bool = False
     two_sided: bool = False
     clamp: bool = True
-    #: the global ambient changes over time, or differs between the scenes
-    #: sharing a material: it is driven, not constant
-    ambient_varies: bool = False
+    #: the numeric fields (``expression.FIELDS["scene"]``) that change over
+    #: time, or differ between the scenes sharing a material: the numbers
+    #: reading them are driven, not constant
+    varying: tuple[str, ...] = ()
     #: GL_SEPARATE_SPECULAR_COLOR: the specular terms are added after texturing
     separate_specular: bool = False
     #: fog (GL 2.1 section 3.10), with GL's defaults
@@ -88,9 +87,11 @@ class SceneParams:
     fog_start: float = 0.0
     fog_end: float = 1.0
     fog_coordinate: str = "DEPTH"  # of FOG_COORDINATES
-    #: a fog number is keyframed, or differs between the scenes sharing a
-    #: material: the fog numbers are driven, not constant
-    fog_varies: bool = False
+
+    @property
+    def ambient_varies(self) -> bool:
+        """The global ambient is driven: a base term is built even while zero."""
+        return "global_ambient" in self.varying
 
     @property
     def fog(self) -> str:
@@ -280,21 +281,18 @@ class LightProducts:
 
 
 def light_products(material: MaterialParams, light: LightParams) -> LightProducts:
-    specular = _mul(material.specular, light.specular)
-    if material.model == "LAMBERT":
-        specular = (0.0, 0.0, 0.0)
-    return LightProducts(
-        ambient=_mul(material.ambient, light.ambient),
-        diffuse=_mul(material.diffuse, light.diffuse),
-        specular=specular,
-    )
+    """The products (``expression.product``); no highlight for LAMBERT."""
+    read = params_reader(material, light)
+    ambient, diffuse, specular = (cast(RGB, evaluate(product(term), read))
+                                  for term in ("ambient", "diffuse", "specular"))
+    return LightProducts(ambient=ambient, diffuse=diffuse,
+                         specular=(0.0, 0.0, 0.0) if material.model == "LAMBERT" else specular)
 
 
 def base_colour(material: MaterialParams, scene: SceneParams) -> RGB:
-    """Emission plus the material's share of the global ambient light."""
-    amb = _mul(material.ambient, scene.global_ambient)
-    e = material.emission
-    return (e[0] + amb[0], e[1] + amb[1], e[2] + amb[2])
+    """Emission plus the material's share of the global ambient light
+    (``expression.BASE_COLOUR``)."""
+    return cast(RGB, evaluate(BASE_COLOUR, params_reader(material, scene=scene)))
 
 
 def material_key(material: MaterialParams, lights: Sequence[LightParams],
@@ -353,25 +351,6 @@ def fog_fields(scene: SceneParams) -> dict[str, str]:
         return {}
     coordinate = scene.fog_coordinate if scene.fog_coordinate in FOG_COORDINATES else "DEPTH"
     return {"fog": scene.fog, "fog_coordinate": coordinate}
-
-
-#: GL_LINEAR fog's scale where start = end (GL divides by zero there):
-#: large enough that f = clamp((end - c) scale) is the limit of GL's ramp
-#: as start approaches end, a step (1 nearer than end, 0 from end on), and
-#: finite in float32, so no NaN anywhere.  Mesa has answers of its own:
-#: swrast takes the scale as 1 (f = clamp(end - c)), and llvmpipe's image
-#: differs from that too (by 0.27 on the fog tests' sphere), so start =
-#: end is not compared with Mesa.
-FOG_STEP_SCALE = 1e30
-
-
-def fog_scale(start: float, end: float) -> float:
-    """GL_LINEAR fog's 1 / (end - start), :data:`FOG_STEP_SCALE` where
-    start = end (or the quotient is not finite)."""
-    if end == start:
-        return FOG_STEP_SCALE
-    scale = 1.0 / (end - start)
-    return scale if math.isfinite(scale) and abs(scale) <= FOG_STEP_SCALE else math.copysign(FOG_STEP_SCALE, scale)
 
 
 def separate_specular(material: MaterialParams, scene: SceneParams) -> bool:

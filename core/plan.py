@@ -40,12 +40,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 from functools import lru_cache
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Mapping, NamedTuple, Sequence
 
 import numpy as np
 
+from . import expression
+from .expression import BASE_COLOUR, Const, Expr, Field, call, clamp, params_reader, product
 from .lighting import (ALPHA_BLENDS, ATTENUATION_FLOOR, COLOR_MATERIAL, LightKey, LightParams, MaterialKey,
-                       MaterialParams, SceneParams, base_colour, finite, fog_scale, light_frame, light_products)
+                       MaterialParams, SceneParams, light_frame)
 from .sockets import S
 
 FLOAT, VECTOR, COLOR = "float", "vector", "color"
@@ -710,84 +712,99 @@ def _textured(b: Builder, key: MaterialKey, colour: Arg) -> tuple[Arg, Arg | Non
 Numbers = dict[tuple[str, "str | int"], Any]
 
 
-def numbers(key: MaterialKey, material: MaterialParams, lights: Sequence[LightParams],
-            scene: SceneParams) -> Numbers:
-    """Every number input of ``material_program(key)`` by (slot, name)
-    (its input is ``number_input(slot, name)``), as a float or an RGB
-    tuple: the colour products GL precomputes, attenuation, the spot's
-    cos(cutoff) and exponent, the shininess, and the base colour."""
-    values: Numbers = {}
-    by_name = {light.name: light for light in lights}
+class Number(NamedTuple):
+    """One number of a material program as the plan states it: an
+    expression over the fields of the material, the scene and ``light``
+    (the light of the number's slot, by name; "" for none)."""
+
+    expr: Expr
+    light: str = ""
+
+
+def number_expressions(key: MaterialKey, lambert: bool = False) -> dict[tuple[str, "str | int"], Number]:
+    """Every number input of ``material_program(key)`` by (slot, name), as
+    the expression it is computed by (``core.expression``): the colour
+    products GL precomputes, attenuation, the spot's cos(cutoff) and
+    exponent, the shininess, the base colour, the alpha's and the fog's
+    numbers.  :func:`numbers` evaluates them; ``nodes.drivers`` writes them
+    as drivers where a property they read is animated.  ``lambert``: the
+    material's model is LAMBERT (no highlight, whatever the key)."""
+    return _number_expressions(key, lambert)
+
+
+def _field(owner: str, name: str, default: float = 0.0) -> Field:
+    return Field(owner, name, default)
+
+
+@lru_cache(maxsize=1024)
+def _number_expressions(key: MaterialKey, lambert: bool) -> dict[tuple[str, "str | int"], Number]:
+    exprs: dict[tuple[str, "str | int"], Number] = {}
     tracked = COLOR_MATERIAL.get(key.color_material, ())
+    zero = Const((0.0, 0.0, 0.0))
     if key.base:
-        values.update(base_numbers(material, scene, tracked))
+        if "ambient" in tracked:  # current * Base 1 + Base 2
+            exprs[(BASE, 1)] = Number(_field("scene", "global_ambient"))
+            exprs[(BASE, 2)] = Number(_field("material", "emission"))
+        elif "emission" in tracked:
+            exprs[(BASE, 1)] = Number(Const((1.0, 1.0, 1.0)))
+            exprs[(BASE, 2)] = Number(_field("material", "ambient") * _field("scene", "global_ambient"))
+        else:
+            exprs[(BASE, 1)] = Number(BASE_COLOUR)
     if key.fog != "NONE":
-        values.update(fog_numbers(key, scene))
-    if reads_alpha(key):
-        values.update(alpha_numbers(material, reads_material=not reads_current_alpha(key) and key.texture != "REPLACE",
-                                    reads_reference=key.alpha_test not in ("NONE", "NEVER")))
+        exprs[(S.FOG_COLOR, FOG_SLOTS[S.FOG_COLOR])] = Number(_field("scene", "fog_color"))
+        if key.fog == "LINEAR":
+            # within +-1e30, so the scale is a normal float32 (a denormal one flushes to 0 on a GPU)
+            start, end = (clamp(_field("scene", name, default), -1e30, 1e30)
+                          for name, default in (("fog_start", 0.0), ("fog_end", 1.0)))
+            exprs[(S.FOG_END, FOG_SLOTS[S.FOG_END])] = Number(end)
+            exprs[(S.FOG_SCALE, FOG_SLOTS[S.FOG_SCALE])] = Number(call("fog_scale", start, end))
+        else:  # at least 0, as GL requires
+            exprs[(S.FOG_DENSITY, FOG_SLOTS[S.FOG_DENSITY])] = Number(call("max", _field("scene", "fog_density", 1.0),
+                                                                           0.0))
+    if reads_alpha(key):  # minus the alpha test's reference, and the diffuse alpha, each in [0, 1]
+        if key.alpha_test not in ("NONE", "NEVER"):
+            exprs[(ALPHA, 2)] = Number(-clamp(_field("material", "alpha_reference"), 0.0, 1.0))
+        if not reads_current_alpha(key) and key.texture != "REPLACE":
+            exprs[(ALPHA, 1)] = Number(clamp(_field("material", "alpha", 1.0), 0.0, 1.0))
     primary, secondary = chains(key)
     for slot, lk in primary + secondary:
-        light = by_name[lk.name]
-        products = light_products(material, light)
         for term, name, present in (("diffuse", S.DIFFUSE, lk.diffuse), ("specular", S.SPECULAR, lk.specular),
                                     ("ambient", S.AMBIENT, lk.ambient)):
             if not present:
                 continue
+            no_highlight = term == "specular" and lambert
             if term in tracked:  # the current colour times the light's colour, per point
-                lambert = term == "specular" and material.model == "LAMBERT"  # no highlight, whatever the colour
-                values[(tracked_slot(slot, term), 1)] = (0.0, 0.0, 0.0) if lambert else tuple(getattr(light, term))
+                exprs[(tracked_slot(slot, term), 1)] = Number(zero if no_highlight else _field("light", term),
+                                                              lk.name)
             else:
-                values[(slot, name)] = tuple(getattr(products, term))
+                exprs[(slot, name)] = Number(zero if no_highlight else product(term), lk.name)
         if lk.specular:
-            values[(slot, S.SHININESS)] = float(material.shininess)
+            exprs[(slot, S.SHININESS)] = Number(_field("material", "shininess"), lk.name)
         if lk.attenuation:
-            values[(slot, S.CONSTANT)] = float(light.constant_attenuation)
-            values[(slot, S.LINEAR)] = float(light.linear_attenuation)
-            values[(slot, S.QUADRATIC)] = float(light.quadratic_attenuation)
+            for name, path, default in ((S.CONSTANT, "constant_attenuation", 1.0),
+                                        (S.LINEAR, "linear_attenuation", 0.0),
+                                        (S.QUADRATIC, "quadratic_attenuation", 0.0)):
+                exprs[(slot, name)] = Number(_field("light", path, default), lk.name)
         if lk.spot:
-            values[(slot, S.COS_CUTOFF)] = float(light.spot_cos_cutoff)
-            values[(slot, S.EXPONENT)] = float(light.spot_exponent)
-    return values
+            exprs[(slot, S.COS_CUTOFF)] = Number(call("cos", call("min", _field("light", "spot_cutoff", math.pi),
+                                                                  math.pi / 2.0)), lk.name)
+            exprs[(slot, S.EXPONENT)] = Number(_field("light", "spot_exponent"), lk.name)
+    return exprs
 
 
-def alpha_numbers(material: MaterialParams, reads_material: bool = True, reads_reference: bool = True) -> Numbers:
-    """The alpha's numbers: the diffuse alpha (where the program reads the
-    material's) and minus the alpha test's reference (where there is a
-    test), each in [0, 1] (a NaN alpha reads 1, a NaN reference 0)."""
+def numbers(key: MaterialKey, material: MaterialParams, lights: Sequence[LightParams],
+            scene: SceneParams) -> Numbers:
+    """Every number input of ``material_program(key)`` by (slot, name)
+    (its input is ``number_input(slot, name)``), as a float or an RGB
+    tuple: :func:`number_expressions` evaluated for these parameters."""
+    by_name = {light.name: light for light in lights}
+    readers = {"": params_reader(material, None, scene)}
     values: Numbers = {}
-    if reads_reference:
-        values[(ALPHA, 2)] = -min(max(finite(material.alpha_reference, 0.0), 0.0), 1.0)
-    if reads_material:
-        values[(ALPHA, 1)] = min(max(finite(material.alpha, 1.0), 0.0), 1.0)
+    for where, number in number_expressions(key, material.model == "LAMBERT").items():
+        if number.light not in readers:
+            readers[number.light] = params_reader(material, by_name[number.light], scene)
+        values[where] = expression.evaluate(number.expr, readers[number.light])
     return values
-
-
-def fog_numbers(key: MaterialKey, scene: SceneParams) -> Numbers:
-    """The fog's numbers for ``key``'s mode: its colour, and LINEAR's end
-    and scale or the exponential modes' density (at least 0, as GL
-    requires), non-finite values read as GL's defaults."""
-    values: Numbers = {(S.FOG_COLOR, FOG_SLOTS[S.FOG_COLOR]): tuple(finite(v, 0.0) for v in scene.fog_color)}
-    if key.fog == "LINEAR":
-        # within +-1e30, so the scale is a normal float32 (a denormal one flushes to 0 on a GPU)
-        start, end = (min(max(finite(v, d), -1e30), 1e30) for v, d in ((scene.fog_start, 0.0), (scene.fog_end, 1.0)))
-        values[(S.FOG_END, FOG_SLOTS[S.FOG_END])] = end
-        values[(S.FOG_SCALE, FOG_SLOTS[S.FOG_SCALE])] = fog_scale(start, end)
-    else:
-        values[(S.FOG_DENSITY, FOG_SLOTS[S.FOG_DENSITY])] = max(finite(scene.fog_density, 1.0), 0.0)
-    return values
-
-
-def base_numbers(material: MaterialParams, scene: SceneParams, tracked: Sequence[str]) -> Numbers:
-    """Emission plus the material's share of the global ambient; where the
-    current colour is the ambient or the emission colour, the factor and
-    the addend that multiply and add it (``current * Base 1 + Base 2``)."""
-    if "ambient" in tracked:
-        return {(BASE, 1): tuple(scene.global_ambient), (BASE, 2): tuple(material.emission)}
-    if "emission" in tracked:
-        share = tuple(a * g for a, g in zip(material.ambient, scene.global_ambient))
-        return {(BASE, 1): (1.0, 1.0, 1.0), (BASE, 2): share}
-    return {(BASE, 1): base_colour(material, scene)}
 
 
 # --------------------------------------------------------------------------

@@ -1,10 +1,12 @@
 """Numbers that follow their animated sources with no sync: drivers.
 
-A number of the plan (``core.plan.numbers``) whose source is animated (a
-keyframed colour, attenuation, spot size...) is not written but *driven*:
-a driver with a simple expression (no Python, so it runs with auto-run
-off) reads the material's and the light's properties each frame, with the
-value at sync as the fallback where a path cannot be read (the add-on
+A number of the plan (``core.plan.numbers``) that reads an animated
+property (a keyframed colour, attenuation, spot size...) is not written
+but *driven*: a driver with a simple expression (no Python, so it runs
+with auto-run off), written from the number's expression as the plan
+states it (``core.plan.number_expressions``, ``core.expression``), reads
+the material's, the light's and the scene's properties each frame, with
+the value at sync as the fallback where a path cannot be read (the add-on
 disabled).  :func:`material_numbers` gives a tree's numbers with those
 drivers in place; :func:`write` puts numbers and drivers into sockets,
 changing only what differs.
@@ -12,16 +14,16 @@ changing only what differs.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Sequence, cast
 
 import bpy
 
-from ..core.lighting import (COLOR_MATERIAL, FOG_STEP_SCALE, LightParams, MaterialKey, MaterialParams, SceneParams,
-                             finite)
-from ..core.plan import ALPHA, BASE, FOG_SLOTS, base_numbers, chains, fog_numbers, numbers, tracked_slot
-from ..core.sockets import S
+from ..core import expression
+from ..core.lighting import LightParams, MaterialKey, MaterialParams, SceneParams
+from ..core.plan import number_expressions, numbers
+from ..core.plan import Number as PlanNumber
 from .graph import holds, set_vector
 
 
@@ -71,125 +73,96 @@ def digest(values: Values) -> str:
     return repr(sorted((k, spec(v)) for k, v in values.items()))
 
 
-def _product(terms: Sequence[tuple[bpy.types.ID, str, float]], channel: int) -> Driven:
-    """The product of ``(id, property path, default)`` terms, one channel."""
-    names = "abcdefgh"
-    variables = []
-    for name, (owner, path, default) in zip(names, terms):
-        index = "" if channel < 0 else f"[{channel}]"
-        current = owner.path_resolve(path)
-        current = current[channel] if channel >= 0 else current
-        variables.append(Variable(name, owner, path + index, finite(current, default)))
-    return Driven("*".join(names[:len(variables)]), tuple(variables), math.prod(v.fallback for v in variables))
+def animated_paths(owner: bpy.types.ID | None) -> set[str]:
+    """Data paths that an action (active or in the NLA) or a driver of
+    ``owner`` writes."""
+    paths: set[str] = set()
+    data = getattr(owner, "animation_data", None)
+    if data is None:
+        return paths
+    actions = [data.action] + [strip.action for track in data.nla_tracks for strip in track.strips]
+    for action in actions:
+        if action is None:
+            continue
+        for layer in action.layers:
+            for strip in layer.strips:
+                for bag in strip.channelbags:
+                    paths.update(fc.data_path for fc in bag.fcurves)
+    paths.update(fc.data_path for fc in data.drivers)
+    return paths
 
 
 def material_numbers(key: MaterialKey, material: MaterialParams, lights: Sequence[LightParams],
                      scene: SceneParams, blender_material: bpy.types.Material, sources: dict) -> Values:
-    """The plan's numbers for ``key`` (``core.plan.numbers``), each one whose
-    source is animated a :class:`Driven` (which needs the Blender material
-    and the lights' ``sources``: ``nodes.light_instances.LightSource``)."""
+    """The plan's numbers for ``key`` (``core.plan.numbers``), each one that
+    reads an animated property a :class:`Driven` written from the number's
+    own expression (``core.plan.number_expressions``): a property of the
+    material, of a light (``sources``: ``nodes.light_instances.LightSource``
+    by name) or of its object, keyframed or driven; of the scene, keyframed
+    or differing between the scenes sharing the material
+    (``SceneParams.varying``)."""
     values: Values = dict(numbers(key, material, lights, scene))
-    by_name = {light.name: light for light in lights}
-    mat_animated = set(material.animated)
-    tracked = COLOR_MATERIAL.get(key.color_material, ())
-    if key.base:
-        values.update(_driven_base(material, scene, blender_material, tracked))
-    if key.fog != "NONE" and scene.fog_varies:
-        values.update(_driven_fog(key, scene))
-    if material.alpha_animated:  # the numbers the tree has: no alpha where glColor's or the texture's is read
-        alpha, reference = values.get((ALPHA, 1)), values.get((ALPHA, 2))
-        if isinstance(alpha, (int, float)):
-            values[(ALPHA, 1)] = Driven("min(max(a,0),1)", (
-                Variable("a", blender_material, "fixed_function.alpha", alpha),), alpha)
-        if isinstance(reference, (int, float)):
-            values[(ALPHA, 2)] = Driven("-min(max(r,0),1)", (
-                Variable("r", blender_material, "fixed_function.alpha_reference", -reference),), reference)
-    primary, secondary = chains(key)
-    for slot, lk in primary + secondary:
-        light = by_name[lk.name]
-        animated = mat_animated | set(light.animated)
-        if not animated:
+    paths: dict[int, set[str]] = {}
+    varying = {p for name in scene.varying for p in expression.props(expression.FIELDS["scene"][name])}
+    scene_values = {prop: getattr(scene, name) for name, prop in expression.FIELDS["scene"].items()}
+
+    def owner(prop: expression.Prop, light: str) -> bpy.types.ID | None:
+        if prop.owner == "scene":
+            return None
+        if prop.owner == "material":
+            return blender_material
+        return sources[light].obj.data if prop.owner == "light" else sources[light].obj
+
+    def animated(prop: expression.Prop, light: str) -> bool:
+        if prop.owner == "scene":
+            return prop in varying
+        data = owner(prop, light)
+        if id(data) not in paths:
+            paths[id(data)] = animated_paths(data)
+        return prop.path in paths[id(data)]
+
+    for where, number, reads in _expressions(key, material.model == "LAMBERT"):
+        if not any(animated(prop, number.light) for prop in reads):
             continue
-        data = sources[lk.name].obj.data
-        for term, name, present in (("diffuse", S.DIFFUSE, lk.diffuse), ("specular", S.SPECULAR, lk.specular),
-                                    ("ambient", S.AMBIENT, lk.ambient)):
-            if not present:
-                continue
-            if term in tracked:  # the light's colour alone: the current colour multiplies it per point
-                if term in light.animated and not (term == "specular" and material.model == "LAMBERT"):
-                    values[(tracked_slot(slot, term), 1)] = tuple(
-                        _product(((data, f"fixed_function.{term}", 0.0), (data, "color", 1.0)), c) for c in range(3))
-            elif term in animated:
-                terms = ((blender_material, f"fixed_function.{term}", 0.0), (data, f"fixed_function.{term}", 0.0),
-                         (data, "color", 1.0))
-                values[(slot, name)] = tuple(_product(terms, c) for c in range(3))
-
-        def number(owner, path: str, channel: str, name: str, slot: str = slot,
-                   animated: set[str] = animated) -> None:  # this light's, bound as it is defined
-            if channel in animated:
-                plain = cast(float, values[(slot, name)])  # numbers() gave it: not driven yet
-                values[(slot, name)] = _product(((owner, path, plain),), -1)
-
-        if lk.specular:
-            number(blender_material, "fixed_function.shininess", "shininess", S.SHININESS)
-        if lk.attenuation:
-            for path, name in (("constant_attenuation", S.CONSTANT), ("linear_attenuation", S.LINEAR),
-                               ("quadratic_attenuation", S.QUADRATIC)):
-                number(data, f"fixed_function.{path}", "attenuation", name)
-        if lk.spot and "spot" in animated:
-            values[(slot, S.COS_CUTOFF)] = Driven("cos(min(s/2,1.5707963267948966))", (
-                Variable("s", data, "spot_size", light.spot_cutoff * 2.0),), light.spot_cos_cutoff)
-            number(data, "fixed_function.spot_exponent", "spot", S.EXPONENT)
+        owners = {prop: owner(prop, number.light) for prop in reads}
+        current = {prop: expression.read_prop(prop, scene_values[prop] if owners[prop] is None else
+                                              _resolve(owners[prop], prop)) for prop in reads}
+        values[where] = _driven(number.expr, reads, owners, current, cast(expression.Value, values[where]))
     return values
 
 
-def _driven_base(material: MaterialParams, scene: SceneParams, blender_material: bpy.types.Material,
-                 tracked: tuple[str, ...]) -> Values:
-    """The base numbers (``core.plan.base_numbers``) as drivers where the
-    global ambient varies or the material's ambient or emission is
-    animated; nothing otherwise (the constants stand)."""
-    if not (scene.ambient_varies or {"ambient", "emission"} & set(material.animated)):
-        return {}
-    constants = base_numbers(material, scene, tracked)
-
-    def var(name: str, channel: int) -> Variable:
-        if name == "g":
-            return Variable("g", None, f"fixed_function.global_ambient[{channel}]", scene.global_ambient[channel])
-        term = {"e": "emission", "a": "ambient"}[name]
-        return Variable(name, blender_material, f"fixed_function.{term}[{channel}]", getattr(material, term)[channel])
-
-    expressions = ({(BASE, 1): "g", (BASE, 2): "e"} if "ambient" in tracked else
-                   {(BASE, 2): "a*g"} if "emission" in tracked else {(BASE, 1): "e+a*g"})
-    driven: Values = {}
-    for key, expression in expressions.items():
-        names = sorted(set(expression) & {"e", "a", "g"})
-        driven[key] = tuple(Driven(expression, tuple(var(n, c) for n in names), constants[key][c]) for c in range(3))
-    return driven
+@lru_cache(maxsize=1024)
+def _expressions(key: MaterialKey, lambert: bool) -> tuple[tuple[tuple, PlanNumber, tuple[expression.Prop, ...]], ...]:
+    """The key's numbers, each with the properties it reads."""
+    return tuple((where, number, tuple(expression.props(number.expr)))
+                 for where, number in number_expressions(key, lambert).items())
 
 
-def _driven_fog(key: MaterialKey, scene: SceneParams) -> Values:
-    """The fog's numbers (``core.plan.fog_numbers``) as drivers reading the
-    rendering scene's fog settings, where they are keyframed or differ
-    between the scenes sharing the material."""
-    constants = fog_numbers(key, scene)
+@lru_cache(maxsize=None)
+def _expanded(expr: expression.Expr) -> expression.Expr:
+    return expression.expand(expr)
 
-    def var(name: str, path: str, fallback: float) -> Variable:
-        return Variable(name, None, "fixed_function." + path, fallback)
 
-    slot = {name: (name, FOG_SLOTS[name]) for name in FOG_SLOTS}
-    driven: Values = {slot[S.FOG_COLOR]: tuple(
-        Driven("c", (var("c", f"fog_color[{i}]", scene.fog_color[i]),), constants[slot[S.FOG_COLOR]][i])
-        for i in range(3))}
-    if key.fog == "LINEAR":
-        start, end = var("s", "fog_start", scene.fog_start), var("e", "fog_end", scene.fog_end)
-        driven[slot[S.FOG_END]] = Driven("min(max(e,-1e30),1e30)", (end,), constants[slot[S.FOG_END]])
-        # start = end: the step's scale (core.lighting.FOG_STEP_SCALE), no division by zero
-        driven[slot[S.FOG_SCALE]] = Driven(f"1/(e-s) if e!=s else {FOG_STEP_SCALE:g}", (end, start),
-                                           constants[slot[S.FOG_SCALE]])
-    else:
-        driven[slot[S.FOG_DENSITY]] = Driven("max(d,0)", (var("d", "fog_density", scene.fog_density),),
-                                             constants[slot[S.FOG_DENSITY]])
-    return driven
+def _resolve(owner: bpy.types.ID, prop: expression.Prop):
+    value = owner.path_resolve(prop.path)
+    return tuple(value) if prop.size > 1 else float(value)
+
+
+def _driven(expr: expression.Expr, reads: tuple[expression.Prop, ...], owners: dict, current: dict,
+            value: expression.Value) -> "Driven | tuple[Driven, ...]":
+    """``expr`` as a driver per channel, its variables named a, b, c... in
+    the order it reads them, each falling back to its value at sync."""
+    names = {prop: "abcdefghijklmnopqrstuvwxyz"[i] for i, prop in enumerate(reads)}
+    text = _expanded(expr)
+
+    def one(channel: int, at_sync: float) -> Driven:
+        variables = tuple(Variable(names[prop], owners[prop], prop.path + (f"[{channel}]" if prop.size > 1 else ""),
+                                   current[prop][channel] if prop.size > 1 else current[prop])
+                          for prop in reads)
+        return Driven(expression.driver_text(text, names, channel), variables, at_sync)
+    if isinstance(value, tuple):
+        return tuple(one(c, v) for c, v in enumerate(value))
+    return one(-1, value)
 
 
 # --------------------------------------------------------------------------
@@ -276,7 +249,7 @@ def keyless_driver(socket: bpy.types.NodeSocket, index: int = -1) -> bpy.types.F
     return curve
 
 
-_ID_TYPES = {"Material": "MATERIAL", "Scene": "SCENE"}
+_ID_TYPES = {"Material": "MATERIAL", "Scene": "SCENE", "Object": "OBJECT"}
 _ID_TYPES.update({name: "LIGHT" for name in ("PointLight", "SpotLight", "SunLight", "AreaLight", "Light")})
 
 

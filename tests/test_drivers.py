@@ -63,3 +63,28 @@ def test_driven_light_position_is_exact(scene, x):
     group = bpy.data.materials["M"].node_tree.nodes["FF L0"].node_tree
     node = group.nodes["matrix col 3"]
     assert tuple(node.inputs[i].default_value for i in range(3)) == tuple(light.matrix_world.translation)
+
+
+def test_keyframed_colour_of_a_light_without_diffuse_rays_stays_dark(animation_errors):
+    """Blender's startup scene, the material's diffuse and ambient colours
+    keyframed, the light's diffuse ray visibility off: a driven product
+    still has the visibility's factor, so the light adds no diffuse term
+    on any frame (its driver once multiplied the colours alone and lit it).
+    No culling: it would leave the light out, its products being zero."""
+    from devtools.scenes import startup
+    scene = startup()
+    scene.fixed_function.cull_threshold = 0.0
+    material = bpy.data.materials["Material"]
+    ff = material.fixed_function
+    ff.enabled = True
+    for frame, (diffuse, ambient) in ((1, ((0.9, 0.2, 0.1), (0.2, 0.2, 0.2))), (3, ((0.1, 0.8, 0.3), (0.6, 0.5, 0.1)))):
+        ff.diffuse, ff.ambient = diffuse, ambient
+        ff.keyframe_insert("diffuse", frame=frame)
+        ff.keyframe_insert("ambient", frame=frame)
+    bpy.data.objects["Light"].visible_diffuse = False
+    scene.frame_start, scene.frame_end = 1, 3
+    scene.frame_set(1)
+    bpy.ops.fixed_function.sync()
+    errors, images = animation_errors(scene)
+    assert max(errors) <= 1e-4, errors
+    assert np.abs(images[0] - images[2]).max() > 0.05

@@ -131,3 +131,36 @@ def test_a_program_holds_only_the_terms_its_key_needs():
     prims = {op.prim for call in program.lights for op in call.program.ops} | {op.prim for op in program.program.ops}
     assert not prims & {"pow", "length", "normalize", "reflect"}, prims
     assert S.VIEW_AXIS not in {i.name for i in program.program.inputs}
+
+
+@pytest.mark.parametrize("color_material", ["NONE", "AMBIENT", "EMISSION", "AMBIENT_AND_DIFFUSE"])
+@pytest.mark.parametrize("fog", ["LINEAR", "EXP2"])
+def test_a_numbers_driver_computes_what_python_evaluates(color_material, fog):
+    """Each number's one expression, as a driver writes it (its simple
+    expression run here as Python runs it, every property a variable) and
+    as Python evaluates it, gives the same value, for random readings of
+    the properties including negative and equal ones (fog start = end)."""
+    from core import expression
+    rng = np.random.default_rng(7)
+    material = MaterialParams("M", specular=(0.5, 0.5, 0.5), alpha_test="GREATER", color_material=color_material)
+    lights = [LightParams("Spot", kind="SPOT", linear_attenuation=0.5, ambient=(0.1, 0.1, 0.1)),
+              LightParams("Sun", kind="DIRECTIONAL", ambient=(0.2, 0.1, 0.0))]
+    key = material_key(material, lights, SceneParams(fog_mode=fog, global_ambient=(0.1, 0.2, 0.3)))
+    functions = {"min": min, "max": max, "cos": math.cos}
+    checked = 0
+    for where, number in plan.number_expressions(key).items():
+        expanded = expression.expand(number.expr)
+        reads = expression.props(expanded)
+        names = {prop: f"v{i}" for i, prop in enumerate(reads)}
+        for trial in range(20):
+            raw = {prop: tuple(float(v) for v in rng.uniform(-0.5, 3.0, prop.size)) if prop.size > 1
+                   else float(rng.choice([0.0, 1.0, 2.5, -0.5])) if trial % 2 else float(rng.uniform(-1.0, 4.0))
+                   for prop in reads}
+            python = expression.evaluate(expanded, lambda prop, raw=raw: expression.read_prop(prop, raw[prop]))
+            for channel in range(3) if isinstance(python, tuple) else (-1,):
+                text = expression.driver_text(expanded, names, channel)
+                variables = {names[p]: raw[p][channel] if p.size > 1 else raw[p] for p in reads}
+                driven = eval(text, {"__builtins__": {}, **functions}, variables)
+                assert driven == (python[channel] if channel >= 0 else python), (where, text, raw)
+                checked += 1
+    assert checked > 200
