@@ -25,15 +25,13 @@ from dataclasses import dataclass, field
 
 import bpy
 
-from ..core.lighting import SceneParams
-from ..core.plan import chains
 from ..nodes import drivers
 from ..nodes import material as material_tree
 from ..nodes import texture
 from ..nodes import osl, vertex_material
-from ..nodes.light_instances import GATES_PROP, SEQUENTIAL_AFTER, ensure_light_instance
+from ..nodes.light_instances import GATES_PROP, ensure_light_instance
 from ..nodes.tags import UID, Groups
-from . import compat, scene_state, sync_plan, vertex_sync
+from . import compat, sync_plan, vertex_sync
 from .sync_plan import writable
 
 
@@ -140,8 +138,8 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
     inputs = sync_plan.gather(scene, only)
     report.messages.extend(inputs.messages)
     enabled, stale = inputs.enabled, inputs.stale
-    vertex_objects = vertex_sync.vertex_objects(inputs.users, {m: sync_plan.shade_model(m)
-                                                               for m in inputs.vertex_enabled}, inputs.affected)
+    vertex_objects = sync_plan.vertex_objects(inputs.users, {m: sync_plan.shade_model(m)
+                                                             for m in inputs.vertex_enabled}, inputs.affected)
     groups = Groups()
     if not enabled and not stale:
         report.groups_removed = groups.remove_unused() + osl.remove_unused_texts()  # a material deleted
@@ -157,44 +155,28 @@ def _sync(scene: bpy.types.Scene, only: bpy.types.Material | None, verify: bool,
         report.messages = list(stored)  # still true: said again, as the panels keep showing them
         return report
 
-    for material in stale:
-        if writable(material):
-            material_tree.restore(material)
-            compat.restore_nodes(material)
-            report.restored += 1
+    decided = sync_plan.plan(inputs, vertex_objects)
+    report.messages.extend(decided.messages)
+    for material in decided.restore:
+        material_tree.restore(material)
+        compat.restore_nodes(material)
+        report.restored += 1
     gates: dict[str, tuple[str, bpy.types.NodeTree]] = {}  # uid -> (light, its gated group)
-    vertex_params: dict[bpy.types.Material, SceneParams] = {}
-    for material in sorted(enabled, key=lambda m: m.name_full):
-        if not writable(material):
-            what = "is a library override" if material.override_library is not None else "is linked from a library"
-            report.messages.append(f"Material {material.name_full!r} {what}: read, not rebuilt")
-            continue
-        report.messages.extend(scene_state.shaping_limits(material))
-        plan = sync_plan.plan_material(inputs, material, report.messages)
-        if plan.per_vertex:
-            vertex_params[material] = plan.scene
-        _mark_node_tree_only(material, plan.node_tree_only)
+    for plan in decided.materials:
+        _mark_node_tree_only(plan.material, plan.node_tree_only)
         try:
             _apply(plan, inputs.sources, groups, report)
         except Exception as error:  # noqa: BLE001 - one material's failure leaves its previous tree
-            message = f"Material {material.name!r}: {type(error).__name__}: {error} (previous tree kept)"
+            message = f"Material {plan.material.name!r}: {type(error).__name__}: {error} (previous tree kept)"
             report.error = report.error or message
             report.messages.append(message)
             continue
-        sequential = len(plan.key.lights) > SEQUENTIAL_AFTER
-        primary, secondary = chains(plan.key)
-        for _slot, lk in primary + secondary:
-            if lk.name in plan.gated:
-                tree = ensure_light_instance(inputs.sources[lk.name], lk, groups, sequential, True)
-                gates[tree[UID]] = (lk.name, tree)
+        for lk in plan.gates:
+            tree = ensure_light_instance(inputs.sources[lk.name], lk, groups, plan.sequential, True)
+            gates[tree[UID]] = (lk.name, tree)
     _write_gates(inputs.contexts, gates, report)
-    for material in inputs.vertex_enabled.keys() - vertex_params.keys():  # lit on an edited material's objects
-        vertex_params[material] = sync_plan.scene_params_for(material, sync_plan.scenes_using(inputs, material),
-                                                             scene, report.messages)
     vertex_groups = Groups(vertex_sync.TREE_TYPE)
-    vertex_sync.sync_objects(vertex_objects, inputs.vertex_enabled, vertex_params, inputs.lights, inputs.sources,
-                             inputs.placed, inputs.threshold, inputs.specialize, vertex_groups, report,
-                             inputs.affected, verify)
+    vertex_sync.apply(decided.vertex, vertex_groups, report, inputs.affected, verify)
     report.groups_removed = groups.remove_unused() + vertex_groups.remove_unused()
     if report.rebuilt or report.restored:
         report.groups_removed += osl.remove_unused_texts()

@@ -1,9 +1,12 @@
 """What a sync builds, decided before anything is written: the view layers
 that render and what each renders (``scene_state``), the enabled and stale
-materials, the digest of every input, and per material its state key, the
+materials, the digest of every input (:func:`gather`: ``Inputs``), then one
+value, :class:`SyncPlan` (:func:`plan`): per material its state key, the
 lights culling keeps, the lights gated by view layer, the scene settings it
-follows and whether it gets the OSL shader.  Nothing here changes the file;
-``sync`` applies the plan, ``vertex_sync`` lights the objects' corners.
+follows and whether it gets the OSL shader (:class:`MaterialPlan`); per
+group of objects lit alike per vertex, each material's key and lights
+(:class:`VertexGroup`); and the messages.  Nothing here changes the file;
+``sync`` applies the plan, ``vertex_sync`` its per-vertex groups.
 """
 
 from __future__ import annotations
@@ -15,10 +18,13 @@ import bpy
 
 from ..core import culling
 from ..core.expression import FIELDS
-from ..core.lighting import LightParams, MaterialKey, MaterialParams, SceneParams, material_key, separate_specular
+from ..core.lighting import (LightKey, LightParams, MaterialKey, MaterialParams, SceneParams, material_key,
+                             separate_specular)
+from ..core.plan import chains
 from ..nodes import material as material_tree
 from ..nodes import osl
-from ..nodes import vertex_material
+from ..nodes import vertex_lighting, vertex_material
+from ..nodes.light_instances import SEQUENTIAL_AFTER
 from . import scene_state
 
 
@@ -171,6 +177,17 @@ class MaterialPlan:
     node_tree_only: str
     use_osl: bool
 
+    @property
+    def sequential(self) -> bool:
+        """Its light groups are chained one after another (many lights)."""
+        return len(self.key.lights) > SEQUENTIAL_AFTER
+
+    @property
+    def gates(self) -> list[LightKey]:
+        """The light calls (of ``core.plan.chains``) a view-layer gate multiplies."""
+        primary, secondary = chains(self.key)
+        return [lk for _slot, lk in primary + secondary if lk.name in self.gated]
+
 
 def plan_material(inputs: Inputs, material: bpy.types.Material, messages: list[str]) -> MaterialPlan:
     """The key, lights, gates, scene settings and backend of one enabled
@@ -216,3 +233,170 @@ def osl_reason(scenes: list[bpy.types.Scene], key: MaterialKey, sources: dict, g
     if not reason and osl.unavailable():
         reason = f"the OSL shader cannot be compiled here ({osl.unavailable()})"
     return reason
+
+
+# --------------------------------------------------------------------------
+# Per vertex: the objects' modifiers
+
+
+@dataclass
+class VertexUse:
+    """An object that needs per-vertex colours: per material, the contexts
+    and uses it renders with."""
+
+    obj: bpy.types.Object
+    materials: dict = field(default_factory=dict)  # material -> [(context, use)]
+
+
+def vertex_objects(users: dict, shade_models: dict, among: set | None = None) -> dict:
+    """The objects using a vertex-lit material (of those ``among``, when
+    given), by object, with the uses each renders by (a message for one that
+    cannot be lit per vertex, with why)."""
+    found: dict = {}
+    for material, model in shade_models.items():
+        if model == "PIXEL":
+            continue
+        for context, uses in users.get(material, []):
+            if context.scene.render.engine == "FIXED_FUNCTION":
+                continue  # the render engine lights vertices itself: no modifier to evaluate each frame
+            for use in uses:
+                if among is not None and use.obj not in among:
+                    continue
+                if use.obj is None:
+                    key = ("instance", material.name_full)
+                    found.setdefault(key, f"Material {material.name!r} is lit per vertex on an object only "
+                                          "Geometry Nodes instance: it has no vertex colours there (renders black)")
+                    continue
+                if use.obj.type != "MESH":
+                    found.setdefault(("type", use.obj.name_full),
+                                     f"Object {use.obj.name!r} is a {use.obj.type.lower()}, not a mesh: per-vertex "
+                                     f"lighting (material {material.name!r}) needs a mesh; convert it to a mesh or "
+                                     "shade the material per pixel (it renders black)")
+                    continue
+                entry = found.setdefault(use.obj, VertexUse(use.obj))
+                entry.materials.setdefault(material, []).append((context, use))
+    return found
+
+
+@dataclass
+class VertexGroup:
+    """Objects lit alike per vertex (linked duplicates, say): one modifier
+    group, with one entry per vertex-lit material (its key and lights for
+    these objects)."""
+
+    entries: list[vertex_lighting.Entry]
+    objects: list[bpy.types.Object]
+
+
+@dataclass
+class VertexPlan:
+    """The per-vertex half of a sync: the groups to build, and the objects
+    that keep a modifier (every other one loses its own)."""
+
+    groups: list[VertexGroup] = field(default_factory=list)
+    keep: set = field(default_factory=set)
+
+
+def plan_vertex(objects: dict, inputs: Inputs, vertex_params: dict, messages: list[str]) -> VertexPlan:
+    """Each object's vertex-lit materials, each with the lights culling
+    keeps for that object alone, grouped by objects lit alike (the
+    objects of ``vertex_objects``; ``vertex_params`` the scene settings
+    each material follows).  Objects lit by a material with the same lights
+    share its numbers (``vertex_lighting.Shared``), and objects lit alike
+    share one group, whose numbers a colour edit writes once."""
+    enabled, lights, sources = inputs.vertex_enabled, inputs.lights, inputs.sources
+    placed, threshold = inputs.placed, inputs.threshold
+    result = VertexPlan()
+    shared: dict = {}  # objects lit by a material with the same lights: their numbers
+    alike: dict[tuple, VertexGroup] = {}
+    keys: dict = {}
+    by_context: dict = {}
+    models = {m: shade_model(m) for m in enabled}
+    for obj, need in sorted(objects.items(), key=lambda item: str(item[0])
+                            if not isinstance(item[0], bpy.types.Object) else item[0].name_full):
+        if not isinstance(obj, bpy.types.Object):
+            messages.append(need)
+            continue
+        if obj.library is not None or obj.override_library is not None:
+            messages.append(f"Object {obj.name_full!r} is linked from a library: its per-vertex lighting "
+                            "modifier cannot be added")
+            continue
+        parts, fields = [], []
+        default = vertex_lighting.default_attribute(obj)
+        slots = obj.material_slots
+        object_slots = tuple((i, slot.material.name_full if slot.material else "")
+                             for i, slot in enumerate(slots) if slot.link == "OBJECT")
+        last_slot = slots[-1].material.name_full if slots and slots[-1].material else ""
+        for material, context_uses in sorted(need.materials.items(), key=lambda item: item[0].name_full):
+            if material not in vertex_params:
+                continue
+            mparams, params = enabled[material], vertex_params[material]
+            if any(c.instanced and any(pair[1] == obj.as_pointer() for pair in c.instanced) for c, _u in context_uses):
+                message = (f"Object {obj.name!r} is also instanced (a collection instance): its per-vertex lighting "
+                           "is computed where the object itself stands")
+                if message not in messages:
+                    messages.append(message)
+            used: set[str] = set()
+            for context, use in context_uses:
+                if id(context) not in by_context:
+                    by_context[id(context)] = [lights[n] for n in context.lights]
+                used |= culled_lights(mparams, [use], by_context[id(context)], placed, threshold)
+            names = tuple(sorted(used))
+            if (material, names) not in keys:  # objects with the same lights share the key (and its identity)
+                keys[material, names] = material_key(mparams, [lights[n] for n in names], params, inputs.specialize)
+            key = keys[material, names]
+            kept = tuple(lk.name for lk in key.lights)
+            by_object = mparams.tracked and mparams.color_source == "OBJECT"
+            entry = dict(
+                material=material, shade_model=models[material], key=key, params=mparams, scene=params,
+                lights=tuple(lights[n] for n in kept), sources=tuple(sources[n] for n in kept),
+                attribute=(mparams.color_attribute or default) if mparams.tracked and not by_object else "",
+                object_slots=object_slots, slot_count=len(slots), last_slot=last_slot,
+                default_attribute=default, colour_object=obj.name_full if by_object else "")
+            lit = (material, key, kept)
+            if lit not in shared:
+                shared[lit] = vertex_lighting.Entry(**entry).share()
+            parts.append((id(shared[lit]), entry["attribute"], entry["colour_object"]))
+            fields.append(dict(entry, shared=shared[lit]))
+        if fields:
+            result.keep.add(obj)
+            group = (tuple(parts), default, object_slots, len(slots), last_slot)
+            if group not in alike:
+                alike[group] = VertexGroup([vertex_lighting.Entry(**f) for f in fields], [])
+                result.groups.append(alike[group])
+            alike[group].objects.append(obj)
+    return result
+
+
+@dataclass
+class SyncPlan:
+    """Everything a sync changes, decided: the materials whose artist
+    output comes back, each enabled material's plan, the per-vertex groups,
+    and what the report says about them."""
+
+    restore: list[bpy.types.Material]
+    materials: list[MaterialPlan]
+    vertex: VertexPlan
+    messages: list[str]
+
+
+def plan(inputs: Inputs, objects: dict) -> SyncPlan:
+    """The plan of a sync from its ``inputs`` and the objects lit per
+    vertex (``vertex_objects``)."""
+    messages: list[str] = []
+    materials: list[MaterialPlan] = []
+    vertex_params: dict[bpy.types.Material, SceneParams] = {}
+    for material in sorted(inputs.enabled, key=lambda m: m.name_full):
+        if not writable(material):
+            what = "is a library override" if material.override_library is not None else "is linked from a library"
+            messages.append(f"Material {material.name_full!r} {what}: read, not rebuilt")
+            continue
+        messages.extend(scene_state.shaping_limits(material))
+        materials.append(plan_material(inputs, material, messages))
+        if materials[-1].per_vertex:
+            vertex_params[material] = materials[-1].scene
+    for material in sorted(inputs.vertex_enabled.keys() - vertex_params.keys(), key=lambda m: m.name_full):
+        # lit on an edited material's objects
+        vertex_params[material] = scene_params_for(material, scenes_using(inputs, material), inputs.scene, messages)
+    vertex = plan_vertex(objects, inputs, vertex_params, messages)
+    return SyncPlan([m for m in inputs.stale if writable(m)], materials, vertex, messages)
