@@ -200,8 +200,8 @@ def _apply(plan: sync_plan.MaterialPlan, sources: dict, groups: Groups, report: 
     if (material.get(material_tree.KEY_PROP) != material_tree.build_digest(material, plan.key, sources, plan.gated,
                                                                            plan.use_osl)
             or not material_tree.intact(material, groups)):
-        report.values_written += material_tree.build(material, plan.key, sources, plan.gated, groups, emit,
-                                                     plan.use_osl, values, numbers)
+        report.values_written += material_tree.build(material, plan.program, sources, plan.gated, groups, emit,
+                                                     plan.osl_program, values, numbers)
         report.rebuilt += 1
     report.values_written += material_tree.write_values(material, values, numbers)
 

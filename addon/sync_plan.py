@@ -20,7 +20,7 @@ from ..core import culling
 from ..core.expression import FIELDS
 from ..core.lighting import (LightKey, LightParams, MaterialKey, MaterialParams, SceneParams, material_key,
                              separate_specular)
-from ..core.plan import chains
+from ..core.plan import FRAGMENT, MaterialProgram, chains, material_program
 from ..nodes import material as material_tree
 from ..nodes import osl
 from ..nodes import vertex_lighting, vertex_material
@@ -175,7 +175,16 @@ class MaterialPlan:
     per_vertex: bool
     #: why the material keeps the node tree where OSL was wanted ("" if not)
     node_tree_only: str
-    use_osl: bool
+    #: the program its tree emits (``core.plan.material_program`` of the
+    #: key: per vertex, its FRAGMENT stage)
+    program: MaterialProgram
+    #: the program its OSL shader is written from (with the lights' gates),
+    #: None where it gets none
+    osl_program: MaterialProgram | None
+
+    @property
+    def use_osl(self) -> bool:
+        return self.osl_program is not None
 
     @property
     def sequential(self) -> bool:
@@ -208,28 +217,32 @@ def plan_material(inputs: Inputs, material: bpy.types.Material, messages: list[s
         separate = separate_specular(mparams, params)
         key = vertex_material.shader_key(key, inputs.shade_models[material], separate)
         gated = set()
-    reason = osl_reason(scenes, key, inputs.sources, gated, per_vertex)
+    program = material_program(key, FRAGMENT) if per_vertex else material_program(key)
+    shader = (material_program(key, gated=[lk.name in gated or inputs.sources[lk.name].toggles for lk in key.lights])
+              if any(osl.shading_with_osl(s) for s in scenes) else None)
+    reason = osl_reason(scenes, shader, per_vertex) if shader is not None else ""
     if reason:
         messages.append(f"Material {material.name!r}: {reason}: node tree only")
     use_osl = not reason and any(osl.shading_with_osl(s) for s in scenes)
-    return MaterialPlan(material, mparams, params, key, lights, gated, per_vertex, reason, use_osl)
+    return MaterialPlan(material, mparams, params, key, lights, gated, per_vertex, reason, program,
+                        shader if use_osl else None)
 
 
-def osl_reason(scenes: list[bpy.types.Scene], key: MaterialKey, sources: dict, gated: set[str],
-               per_vertex: bool = False) -> str:
+def osl_reason(scenes: list[bpy.types.Scene], shader: MaterialProgram, per_vertex: bool = False) -> str:
     """Why a material keeps the node tree where some scene using it renders
     with OSL ("" where it gets the OSL shader, or no scene asks for it):
     none may render Cycles without OSL (SVM renders a Script node black),
-    the shader must fit (``osl.too_big``), and the compiler be there."""
+    the shader (``shader``: the material's program with its lights'
+    gates) must fit (``osl.too_big``), and the compiler be there."""
     if not any(osl.shading_with_osl(s) for s in scenes):
         return ""
     if any(s.render.engine == "CYCLES" and not osl.shading_with_osl(s) for s in scenes):
         return "shared by scenes rendering Cycles with and without OSL"
     if per_vertex:
         return "lit per vertex, its tree reads the corners' colours"
-    if key.color_material != "NONE" or key.texture != "NONE":
+    if shader.key.color_material != "NONE" or shader.key.texture != "NONE":
         return "glColor and textures are not in the OSL shader"
-    reason = osl.too_big(key, [lk.name in gated or sources[lk.name].toggles for lk in key.lights])
+    reason = osl.too_big(shader)
     if not reason and osl.unavailable():
         reason = f"the OSL shader cannot be compiled here ({osl.unavailable()})"
     return reason
@@ -347,17 +360,20 @@ def plan_vertex(objects: dict, inputs: Inputs, vertex_params: dict, messages: li
             key = keys[material, names]
             kept = tuple(lk.name for lk in key.lights)
             by_object = mparams.tracked and mparams.color_source == "OBJECT"
+            lit = vertex_lighting.lit_key(key, separate_specular(mparams, params))
             entry = dict(
                 material=material, shade_model=models[material], key=key, params=mparams, scene=params,
                 lights=tuple(lights[n] for n in kept), sources=tuple(sources[n] for n in kept),
+                programs=tuple(material_program(lit, stage, sides=1 + lit.two_sided)
+                               for stage in vertex_lighting.stages(lit)),
                 attribute=(mparams.color_attribute or default) if mparams.tracked and not by_object else "",
                 object_slots=object_slots, slot_count=len(slots), last_slot=last_slot,
                 default_attribute=default, colour_object=obj.name_full if by_object else "")
-            lit = (material, key, kept)
-            if lit not in shared:
-                shared[lit] = vertex_lighting.Entry(**entry).share()
-            parts.append((id(shared[lit]), entry["attribute"], entry["colour_object"]))
-            fields.append(dict(entry, shared=shared[lit]))
+            alike_lights = (material, key, kept)
+            if alike_lights not in shared:
+                shared[alike_lights] = vertex_lighting.Entry(**entry).share()
+            parts.append((id(shared[alike_lights]), entry["attribute"], entry["colour_object"]))
+            fields.append(dict(entry, shared=shared[alike_lights]))
         if fields:
             result.keep.add(obj)
             group = (tuple(parts), default, object_slots, len(slots), last_slot)

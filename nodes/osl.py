@@ -26,8 +26,7 @@ import sys
 import bpy
 
 from ..core import codegen
-from ..core.lighting import MaterialKey
-from ..core.plan import Input, material_program
+from ..core.plan import Input, MaterialProgram
 from ..core.sockets import S
 
 TEXT_TAG = "_ff_osl"  # on a generated text datablock: the digest of its source
@@ -63,19 +62,19 @@ def _parameter(item: Input) -> str:
     return f"{type_} {item.name.replace(' ', '_')} = {default}"
 
 
-def shader_inputs(key: MaterialKey, gated: tuple[bool, ...]) -> list[Input]:
-    """The plan's frame and number inputs the shader of ``key`` takes as
-    parameters."""
-    program = material_program(key, gated=gated).program
-    return [i for i in program.inputs if i.role != "surface"]
+def shader_inputs(material: MaterialProgram) -> list[Input]:
+    """The plan's frame and number inputs the shader of ``material`` (a
+    material program, with its lights' gates) takes as parameters."""
+    return [i for i in material.program.inputs if i.role != "surface"]
 
 
-def source(key: MaterialKey, gated: tuple[bool, ...]) -> str:
-    """OSL source for ``key`` (``gated[i]``: light i is multiplied by its
-    gate): the plan's material program (``core.plan``) through the OSL
-    primitive table (``core.codegen``), its numbers and the lights'
-    frames as parameters named after the tree's (slot, input) pairs."""
-    program = material_program(key, gated=gated).program
+def source(material: MaterialProgram) -> str:
+    """OSL source for the material program ``material`` (built with each
+    light's gate where it has one: ``core.plan.material_program``'s
+    ``gated``) through the OSL primitive table (``core.codegen``), its
+    numbers and the lights' frames as parameters named after the tree's
+    (slot, input) pairs."""
+    key, program = material.key, material.program
     surface = [i.name for i in program.inputs if i.role == "surface"]
     feeds = {name: _SURFACE[name] for name in surface}
     feeds.update({i.name: i.name.replace(" ", "_") for i in program.inputs if i.role != "surface"})
@@ -99,11 +98,12 @@ def source(key: MaterialKey, gated: tuple[bool, ...]) -> str:
         "}", ""])
 
 
-def too_big(key: MaterialKey, gated: list[bool]) -> str:
-    """Why ``key``'s shader is too big for OSL here, or ''."""
-    if len(key.lights) > MAX_LIGHTS:
-        return f"{len(key.lights)} lights, more than one OSL shader holds ({MAX_LIGHTS})"
-    count = len(shader_inputs(key, tuple(gated))) + 1
+def too_big(material: MaterialProgram) -> str:
+    """Why the shader of the material program ``material`` is too big for
+    OSL here, or ''."""
+    if len(material.key.lights) > MAX_LIGHTS:
+        return f"{len(material.key.lights)} lights, more than one OSL shader holds ({MAX_LIGHTS})"
+    count = len(shader_inputs(material)) + 1
     if MAX_PARAMETERS is not None and count > MAX_PARAMETERS:
         return f"its OSL shader would have {count} parameters, more than this Blender renders ({MAX_PARAMETERS})"
     return ""
@@ -206,12 +206,13 @@ def blended(blend: str, colour: str, alpha: str | None) -> str:
             "PREMULTIPLIED": f"{colour} * emission() + (1.0 - {alpha}) * transparent()"}[blend]
 
 
-def emit_script(g, key: MaterialKey, lights: list[bpy.types.Node], gated: list[bool]) -> bpy.types.Node:
-    """The Script node for ``key``, compiled, its frame inputs linked from
-    the light groups' outputs (``lights``, in the key's order)."""
+def emit_script(g, material: MaterialProgram, lights: list[bpy.types.Node]) -> bpy.types.Node:
+    """The Script node of the material program ``material``, compiled, its
+    frame inputs linked from the light groups' outputs (``lights``, in the
+    key's order)."""
     node = g.node("ShaderNodeScript", "Lighting OSL", slot=SCRIPT_SLOT)
     node.mode = "INTERNAL"
-    node.script = ensure_text(source(key, tuple(gated)))
+    node.script = ensure_text(source(material))
     compile_script(node)
     for index, light in enumerate(lights):
         for name in FRAME_INPUTS:

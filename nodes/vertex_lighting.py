@@ -43,13 +43,12 @@ per-pixel light groups are.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from functools import cached_property
 from typing import Any, Sequence
 
 import bpy
 
 from ..core.lighting import LightKey, LightParams, MaterialKey, MaterialParams, SceneParams, separate_specular
-from ..core.plan import SIDES, VERTEX, VERTEX_SPECULAR, light_program, material_program
+from ..core.plan import SIDES, VERTEX, VERTEX_SPECULAR, MaterialProgram, light_program
 from ..core.sockets import S
 from . import drivers
 from .emit import SOCKET_TYPES, emit_outputs, interface
@@ -90,6 +89,10 @@ class Entry:
     scene: SceneParams
     lights: tuple[LightParams, ...]
     sources: tuple[LightSource, ...]
+    #: the programs the corners are lit by, as the sync's plan hands them:
+    #: the VERTEX stage and, with the specular sums apart, VERTEX_SPECULAR
+    #: (``core.plan.material_program`` of :attr:`lit_key`)
+    programs: tuple[MaterialProgram, ...] = field(compare=False)
     #: the colour attribute the current colour (glColor) is read from, by
     #: name (the mesh's default one resolved at sync), where it is tracked
     attribute: str = ""
@@ -115,12 +118,10 @@ class Entry:
         """The corners carry their specular sums apart (separate specular)."""
         return separate_specular(self.params, self.scene)
 
-    @cached_property
+    @property
     def lit_key(self) -> MaterialKey:
-        """The key the corners are lit by: the material's, with the specular
-        sums apart where separate specular asks (per vertex that matters
-        even without a texture)."""
-        return replace(self.key, separate_specular=self.separate)
+        """The key the corners are lit by (:func:`lit_key`): its programs'."""
+        return self.programs[0].key
 
     def values(self) -> drivers.Values:
         """The numbers the corners are lit with, by (slot, input), as
@@ -151,6 +152,18 @@ class Entry:
         live), the colour attribute and the slots."""
         return (self.shared.structure if self.shared is not None else self._lighting(), self.attribute,
                 self.object_slots, self.slot_count, self.last_slot, self.default_attribute, self.colour_object)
+
+
+def lit_key(key: MaterialKey, separate: bool) -> MaterialKey:
+    """The key the corners of a material with ``key`` are lit by: with the
+    specular sums apart where separate specular asks (``separate``: per
+    vertex that matters even without a texture)."""
+    return replace(key, separate_specular=separate)
+
+
+def stages(key: MaterialKey) -> tuple[str, ...]:
+    """The stages the corners of a lit key are lit in."""
+    return (VERTEX, VERTEX_SPECULAR)[:1 + key.separate_specular]
 
 
 def _live(source: LightSource) -> bool:
@@ -329,8 +342,7 @@ def _entry_colours(g: Graph, frame: _Frame, entry: Entry, obj: bpy.types.Object,
     if entry.params.tracked:
         surface[S.CURRENT_COLOR] = _current_colour(g, entry, obj)
     totals: list[Any] = []
-    for stage in (VERTEX, VERTEX_SPECULAR)[:1 + key.separate_specular]:
-        program = material_program(key, stage, sides=sides)
+    for program in entry.programs:
         calls = {call.out: call for call in program.lights}
         feeds = dict(surface)
         feeds.update({i.name: Number(prefix + i.number[0], i.number[1])

@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 from ..core.lighting import MaterialKey
-from ..core.plan import FRAGMENT, material_program, reads_current_alpha
+from ..core.plan import MaterialProgram, reads_current_alpha
 from ..core.sockets import S
 from .emit import emit_outputs
 from .graph import Graph, Number
@@ -32,13 +32,15 @@ def shader_key(key: MaterialKey, shade_model: str, separate: bool) -> MaterialKe
                    separate_specular=separate)
 
 
-def emit_material(g: Graph, key: MaterialKey, sources, gated, groups) -> None:
+def emit_material(g: Graph, material: MaterialProgram, sources, gated, groups) -> None:
     """The shader of a vertex-lit material: the plan's FRAGMENT stage
     (``core.plan``) fed by the corner colour attribute (the back one on
     back faces with two-sided lighting, picked by Backfacing) and, where
-    it is kept apart, the specular one; the texture environment per pixel."""
+    it is kept apart, the specular one; the texture environment per pixel.
+    ``material`` is that stage's program, as the sync's plan hands it."""
     from .material import current_alpha, texture_call, viewer_feeds
     from .outputs import output_emission
+    key = material.key
     fog = key.fog != "NONE"
     geometry = g.node("ShaderNodeNewGeometry", "Geometry") if key.two_sided or fog else None
 
@@ -54,7 +56,7 @@ def emit_material(g: Graph, key: MaterialKey, sources, gated, groups) -> None:
     feeds = {S.VERTEX_COLOR: read(FRONT, BACK, "Vertex Colour")}
     if key.separate_specular:
         feeds[S.VERTEX_SPECULAR] = read(FRONT_SPECULAR, BACK_SPECULAR, "Vertex Specular")
-    program = material_program(key, FRAGMENT).program
+    program = material.program
     if reads_current_alpha(key):  # the attribute's alpha at the fragment: what GL interpolates
         feeds[S.CURRENT_ALPHA] = current_alpha(g, key.colour_source)
     for item in program.inputs:

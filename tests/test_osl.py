@@ -32,14 +32,15 @@ def _texts():
 def test_the_shader_holds_only_what_the_key_needs(ff):
     from bl_ext.user_default.fixed_function.core.lighting import (LightParams, MaterialParams, SceneParams,
                                                                   material_key)
+    from bl_ext.user_default.fixed_function.core.plan import material_program
     from bl_ext.user_default.fixed_function.nodes import osl
     sun = LightParams("sun", kind="DIRECTIONAL")
     spot = LightParams("spot", kind="SPOT", quadratic_attenuation=1.0, spot_cutoff=0.5)
     matte = material_key(MaterialParams("m"), [sun], SceneParams())
-    text = osl.source(matte, (False,)).partition("shader fixed_function(")[2]
+    text = osl.source(material_program(matte, gated=(False,))).partition("shader fixed_function(")[2]
     assert "pow" not in text and "transform(" not in text and "length(" not in text and "L0_To_Light" in text
     shiny = material_key(MaterialParams("m", specular=(1, 1, 1), model="PHONG"), [sun, spot], SceneParams())
-    text = osl.source(shiny, (False, True)).partition("shader fixed_function(")[2]
+    text = osl.source(material_program(shiny, gated=(False, True))).partition("shader fixed_function(")[2]
     assert text.count("reflect(") == 1  # the mirrored view, shared by both lights
     assert "L1_Cos_Cutoff" in text and "L1_Gate" in text and "L0_Gate" not in text
     assert "L0_Quadratic" not in text and "L1_Quadratic" in text and "clamp" in text
