@@ -22,7 +22,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Mapping
+from functools import partial
+from typing import Any, Callable, Mapping, cast
 
 #: Who a property belongs to: the Blender material, the light's data, the
 #: rendering scene (a driver's Active Scene) and the light object (its ray
@@ -79,11 +80,13 @@ class Prop(Expr):
 class Field(Expr):
     """A field of the GL state (``core.lighting``'s MaterialParams,
     LightParams or SceneParams by ``owner``), read as ``default`` where it
-    is not finite; :data:`FIELDS` says how Blender's properties make it."""
+    is not finite (None: as it is, the parameters being finite where
+    Blender's data made them); :data:`FIELDS` says how Blender's
+    properties make it."""
 
     owner: str
     name: str
-    default: float = 0.0
+    default: float | None = None
 
 
 @dataclass(frozen=True, eq=True)
@@ -116,36 +119,30 @@ def clamp(value: Expr, low: float, high: float) -> Apply:
 FOG_STEP_SCALE = 1e30
 
 
-def _fog_scale(start: float, end: float) -> float:
-    if end == start:
-        return FOG_STEP_SCALE
-    return min(max(1.0 / (end - start), -FOG_STEP_SCALE), FOG_STEP_SCALE)
-
-
 @dataclass(frozen=True)
 class Function:
-    """A function's Python form and its driver form: ``template`` with the
-    arguments' texts; ``precedence`` binds as Python's operators do (an
-    argument that binds less tightly is put in parentheses)."""
+    """A function as text, which a driver and Python both run (the simple
+    expressions drivers take are Python): ``template`` with the arguments'
+    texts; ``precedence`` binds as Python's operators do (an argument that
+    binds less tightly is put in parentheses)."""
 
-    python: Callable[..., float]
     template: str
     precedence: int
 
 
 ATOM = 9
 FUNCTIONS: dict[str, Function] = {
-    "add": Function(lambda a, b: a + b, "{0}+{1}", 1),
-    "sub": Function(lambda a, b: a - b, "{0}-{1}", 1),
-    "mul": Function(lambda a, b: a * b, "{0}*{1}", 2),
-    "div": Function(lambda a, b: a / b, "{0}/{1}", 2),
-    "neg": Function(lambda a: -a, "-{0}", 3),
-    "min": Function(min, "min({0},{1})", ATOM),
-    "max": Function(max, "max({0},{1})", ATOM),
-    "cos": Function(math.cos, "cos({0})", ATOM),
+    "add": Function("{0}+{1}", 1),
+    "sub": Function("{0}-{1}", 1),
+    "mul": Function("{0}*{1}", 2),
+    "div": Function("{0}/{1}", 2),
+    "neg": Function("-{0}", 3),
+    "min": Function("min({0},{1})", ATOM),
+    "max": Function("max({0},{1})", ATOM),
+    "cos": Function("cos({0})", ATOM),
     # 1 / (end - start), FOG_STEP_SCALE where they are equal, within +-FOG_STEP_SCALE
-    "fog_scale": Function(_fog_scale, f"min(max(1/({{1}}-{{0}}),-{FOG_STEP_SCALE:g}),{FOG_STEP_SCALE:g}) "
-                                      f"if {{1}}!={{0}} else {FOG_STEP_SCALE:g}", 0),
+    "fog_scale": Function(f"min(max(1/({{1}}-{{0}}),-{FOG_STEP_SCALE:g}),{FOG_STEP_SCALE:g}) "
+                          f"if {{1}}!={{0}} else {FOG_STEP_SCALE:g}", 0),
 }
 
 
@@ -198,27 +195,21 @@ FIELDS: dict[str, dict[str, Expr]] = {
 }
 
 
-def product(term: str) -> Expr:
-    """GL's precomputed colour product of a light's ``term`` (ambient,
-    diffuse, specular) in a material: the material's colour times the
-    light's."""
-    return Field("material", term) * Field("light", term)
+#: GL's precomputed colour product of a light's term (ambient, diffuse,
+#: specular) in a material: the material's colour times the light's.
+PRODUCTS: dict[str, Expr] = {term: Field("material", term) * Field("light", term)
+                             for term in ("ambient", "diffuse", "specular")}
 
 
 #: Emission plus the material's share of the global ambient light.
 BASE_COLOUR = Field("material", "emission") + Field("material", "ambient") * Field("scene", "global_ambient")
 
 
-def params_reader(material: object = None, light: object = None, scene: object = None) -> "Reader":
-    """A reader of :class:`Field` s from ``core.lighting``'s parameters."""
-    owners = {"material": material, "light": light, "scene": scene}
-
-    def read(expr: Expr) -> Value:
-        if not isinstance(expr, Field):
-            raise ValueError(f"the parameters hold fields, not {expr!r}")
-        value = getattr(owners[expr.owner], expr.name)
-        return read_field(expr, tuple(value) if isinstance(value, (tuple, list)) else value)
-    return read
+def evaluate_fields(expr: Expr, material: object = None, light: object = None, scene: object = None) -> Value:
+    """``expr`` (over :class:`Field` s) for ``core.lighting``'s parameters:
+    each field is the owner's attribute of its name, non-finite channels
+    read as its default (:func:`evaluate`, with the reads compiled in)."""
+    return _compiled(expr, fields=True)(material, light, scene)
 
 
 def _finite(value: float, default: float) -> float:
@@ -237,31 +228,78 @@ def read_prop(prop: Prop, raw: Value) -> Value:
     return one(raw[0]) if prop.size == 1 else tuple(one(v) for v in raw[:prop.size])
 
 
-def read_field(field: Field, value: Value) -> Value:
-    """A field's value as an expression reads it (non-finite as its default)."""
-    if isinstance(value, tuple):
-        return tuple(_finite(v, field.default) for v in value)
-    return _finite(value, field.default)
-
-
 Reader = Callable[[Expr], Value]
 
 
 def evaluate(expr: Expr, read: Reader) -> Value:
-    """``expr``'s value, ``read`` giving each :class:`Prop` or :class:`Field`
-    (through :func:`read_prop` or :func:`read_field`); an RGB where any
-    argument is one, computed channel by channel."""
-    if isinstance(expr, Const):
-        return expr.value
-    if isinstance(expr, (Prop, Field)):
-        return read(expr)
-    assert isinstance(expr, Apply)
-    args = [evaluate(a, read) for a in expr.args]
-    python = FUNCTIONS[expr.function].python
-    size = max((len(a) for a in args if isinstance(a, tuple)), default=0)
-    if not size:
-        return float(python(*args))
-    return tuple(float(python(*(a[c] if isinstance(a, tuple) else a for a in args))) for c in range(size))
+    """``expr``'s value, ``read`` giving each :class:`Prop` (through
+    :func:`read_prop`); an RGB where it is one, channel by channel.  It
+    runs the text a driver of each channel runs (:func:`driver_text`), as
+    Python, compiled once per expression."""
+    return _compiled(expr)(read)
+
+
+def _field_read(name: str, field: Field) -> str:
+    """The compiled line reading ``field`` into ``name``."""
+    read = f"{field.owner}.{field.name}"
+    if field.default is None:
+        return f"    {name} = {read}\n" if is_colour(field) else f"    {name} = float({read})\n"
+    if is_colour(field):
+        return f"    {name} = finite({read}, {field.default!r})\n"
+    return f"    {name} = float({read})\n    if not isfinite({name}):\n        {name} = {field.default!r}\n"
+
+
+def _finite_field(value: Any, default: float) -> Value:
+    """A field's value as an expression reads it: non-finite as ``default``."""
+    if isinstance(value, (tuple, list)):
+        if all(map(math.isfinite, value)):
+            return value if isinstance(value, tuple) else tuple(value)
+        return tuple(v if math.isfinite(v) else default for v in value)
+    value = float(value)
+    return value if math.isfinite(value) else default
+
+
+#: compiled functions by the expression's identity (quick), for readers and for fields
+_COMPILED: dict[bool, dict[int, tuple[Expr, Callable[..., Value]]]] = {False: {}, True: {}}
+_COMPILED_BY_VALUE: dict[tuple[Expr, bool], Callable[..., Value]] = {}
+
+
+def _compiled(expr: Expr, fields: bool = False) -> Callable[..., Value]:
+    """``expr`` as a Python function: of a reader, or (``fields``) of the
+    material, light and scene parameters its fields are read from."""
+    found = _COMPILED[fields].get(id(expr))
+    if found is not None and found[0] is expr:
+        return found[1]
+    function = _COMPILED_BY_VALUE.get((expr, fields))
+    if function is None:
+        leaves: list[Expr] = []
+
+        def name(leaf: Expr) -> str:
+            if leaf not in leaves:
+                leaves.append(leaf)
+            return f"r{leaves.index(leaf)}"
+        if is_colour(expr):
+            def channel_name(leaf: Expr, channel: int) -> str:  # a colour leaf: read once, indexed per channel
+                return f"{name(leaf)}[{channel}]" if is_colour(leaf) else name(leaf)
+            texts = [_text(expr, partial(channel_name, channel=c), c, python=True)[0] for c in range(3)]
+            body = "(" + ", ".join(texts) + ")"
+        else:
+            body = _text(expr, name, -1, python=True)[0]
+        if fields:
+            if not all(isinstance(leaf, Field) for leaf in leaves):
+                raise ValueError(f"the parameters hold fields, not the properties of {expr!r}")
+            reads = "".join(_field_read(f"r{i}", cast(Field, leaf)) for i, leaf in enumerate(leaves))
+            head = "def value(material, light, scene):\n"
+        else:
+            reads = "".join(f"    r{i} = read(leaves[{i}])\n" for i in range(len(leaves)))
+            head = "def value(read):\n"
+        namespace: dict = {"leaves": tuple(leaves), "finite": _finite_field, "isfinite": math.isfinite,
+                           "min": min, "max": max, "cos": math.cos}
+        exec(f"{head}{reads}    return {body}\n", namespace)  # the text made here, above
+        function = namespace["value"]
+        _COMPILED_BY_VALUE[(expr, fields)] = function
+    _COMPILED[fields][id(expr)] = (expr, function)
+    return function
 
 
 def expand(expr: Expr) -> Expr:
@@ -322,10 +360,12 @@ def text(expr: Expr) -> str:
     return _text(expr, name, 0)[0]
 
 
-def _text(expr: Expr, name: Callable[[Expr], str], channel: int) -> tuple[str, int]:
+def _text(expr: Expr, name: Callable[[Expr], str], channel: int, python: bool = False) -> tuple[str, int]:
+    """The text of ``expr`` and how tightly it binds; ``python``: with
+    every constant a float (Python's 2 is an int, which min and max keep)."""
     if isinstance(expr, Const):
-        value = expr.value[channel] if isinstance(expr.value, tuple) else expr.value
-        written = repr(float(value)).removesuffix(".0") if float(value).is_integer() else repr(float(value))
+        value = float(expr.value[channel] if isinstance(expr.value, tuple) else expr.value)
+        written = repr(value).removesuffix(".0") if value.is_integer() and not python else repr(value)
         return written, ATOM if value >= 0 else 3
     if isinstance(expr, Field):
         return name(expr), ATOM
@@ -338,7 +378,7 @@ def _text(expr: Expr, name: Callable[[Expr], str], channel: int) -> tuple[str, i
     needs = 0 if function.precedence == ATOM else ATOM if function.precedence == 0 else function.precedence
     texts = []
     for index, arg in enumerate(expr.args):
-        written, precedence = _text(arg, name, channel)
+        written, precedence = _text(arg, name, channel, python)
         # a right operand as tight as its operator keeps its own order: a-(b-c), a*(b*c) (floats do not
         # associate)
         if precedence < needs or (index > 0 and precedence == needs < ATOM):

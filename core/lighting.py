@@ -17,7 +17,7 @@ from typing import Any, Sequence, cast
 
 import numpy as np
 
-from .expression import BASE_COLOUR, evaluate, params_reader, product
+from .expression import BASE_COLOUR, PRODUCTS, evaluate_fields
 
 RGB = tuple[float, float, float]
 
@@ -281,9 +281,8 @@ class LightProducts:
 
 
 def light_products(material: MaterialParams, light: LightParams) -> LightProducts:
-    """The products (``expression.product``); no highlight for LAMBERT."""
-    read = params_reader(material, light)
-    ambient, diffuse, specular = (cast(RGB, evaluate(product(term), read))
+    """The products (``expression.PRODUCTS``); no highlight for LAMBERT."""
+    ambient, diffuse, specular = (cast(RGB, evaluate_fields(PRODUCTS[term], material, light))
                                   for term in ("ambient", "diffuse", "specular"))
     return LightProducts(ambient=ambient, diffuse=diffuse,
                          specular=(0.0, 0.0, 0.0) if material.model == "LAMBERT" else specular)
@@ -292,7 +291,7 @@ def light_products(material: MaterialParams, light: LightParams) -> LightProduct
 def base_colour(material: MaterialParams, scene: SceneParams) -> RGB:
     """Emission plus the material's share of the global ambient light
     (``expression.BASE_COLOUR``)."""
-    return cast(RGB, evaluate(BASE_COLOUR, params_reader(material, scene=scene)))
+    return cast(RGB, evaluate_fields(BASE_COLOUR, material, scene=scene))
 
 
 def material_key(material: MaterialParams, lights: Sequence[LightParams],

@@ -45,7 +45,7 @@ from typing import Any, Callable, Mapping, NamedTuple, Sequence
 import numpy as np
 
 from . import expression
-from .expression import BASE_COLOUR, Const, Expr, Field, call, clamp, params_reader, product
+from .expression import BASE_COLOUR, PRODUCTS, Const, Expr, Field, call, clamp
 from .lighting import (ALPHA_BLENDS, ATTENUATION_FLOOR, COLOR_MATERIAL, LightKey, LightParams, MaterialKey,
                        MaterialParams, SceneParams, light_frame)
 from .sockets import S
@@ -732,7 +732,7 @@ def number_expressions(key: MaterialKey, lambert: bool = False) -> dict[tuple[st
     return _number_expressions(key, lambert)
 
 
-def _field(owner: str, name: str, default: float = 0.0) -> Field:
+def _field(owner: str, name: str, default: float | None = None) -> Field:
     return Field(owner, name, default)
 
 
@@ -751,7 +751,7 @@ def _number_expressions(key: MaterialKey, lambert: bool) -> dict[tuple[str, "str
         else:
             exprs[(BASE, 1)] = Number(BASE_COLOUR)
     if key.fog != "NONE":
-        exprs[(S.FOG_COLOR, FOG_SLOTS[S.FOG_COLOR])] = Number(_field("scene", "fog_color"))
+        exprs[(S.FOG_COLOR, FOG_SLOTS[S.FOG_COLOR])] = Number(_field("scene", "fog_color", 0.0))
         if key.fog == "LINEAR":
             # within +-1e30, so the scale is a normal float32 (a denormal one flushes to 0 on a GPU)
             start, end = (clamp(_field("scene", name, default), -1e30, 1e30)
@@ -763,7 +763,7 @@ def _number_expressions(key: MaterialKey, lambert: bool) -> dict[tuple[str, "str
                                                                            0.0))
     if reads_alpha(key):  # minus the alpha test's reference, and the diffuse alpha, each in [0, 1]
         if key.alpha_test not in ("NONE", "NEVER"):
-            exprs[(ALPHA, 2)] = Number(-clamp(_field("material", "alpha_reference"), 0.0, 1.0))
+            exprs[(ALPHA, 2)] = Number(-clamp(_field("material", "alpha_reference", 0.0), 0.0, 1.0))
         if not reads_current_alpha(key) and key.texture != "REPLACE":
             exprs[(ALPHA, 1)] = Number(clamp(_field("material", "alpha", 1.0), 0.0, 1.0))
     primary, secondary = chains(key)
@@ -777,16 +777,15 @@ def _number_expressions(key: MaterialKey, lambert: bool) -> dict[tuple[str, "str
                 exprs[(tracked_slot(slot, term), 1)] = Number(zero if no_highlight else _field("light", term),
                                                               lk.name)
             else:
-                exprs[(slot, name)] = Number(zero if no_highlight else product(term), lk.name)
+                exprs[(slot, name)] = Number(zero if no_highlight else PRODUCTS[term], lk.name)
         if lk.specular:
             exprs[(slot, S.SHININESS)] = Number(_field("material", "shininess"), lk.name)
         if lk.attenuation:
-            for name, path, default in ((S.CONSTANT, "constant_attenuation", 1.0),
-                                        (S.LINEAR, "linear_attenuation", 0.0),
-                                        (S.QUADRATIC, "quadratic_attenuation", 0.0)):
-                exprs[(slot, name)] = Number(_field("light", path, default), lk.name)
+            for name, path in ((S.CONSTANT, "constant_attenuation"), (S.LINEAR, "linear_attenuation"),
+                               (S.QUADRATIC, "quadratic_attenuation")):
+                exprs[(slot, name)] = Number(_field("light", path), lk.name)
         if lk.spot:
-            exprs[(slot, S.COS_CUTOFF)] = Number(call("cos", call("min", _field("light", "spot_cutoff", math.pi),
+            exprs[(slot, S.COS_CUTOFF)] = Number(call("cos", call("min", _field("light", "spot_cutoff"),
                                                                   math.pi / 2.0)), lk.name)
             exprs[(slot, S.EXPONENT)] = Number(_field("light", "spot_exponent"), lk.name)
     return exprs
@@ -798,13 +797,8 @@ def numbers(key: MaterialKey, material: MaterialParams, lights: Sequence[LightPa
     (its input is ``number_input(slot, name)``), as a float or an RGB
     tuple: :func:`number_expressions` evaluated for these parameters."""
     by_name = {light.name: light for light in lights}
-    readers = {"": params_reader(material, None, scene)}
-    values: Numbers = {}
-    for where, number in number_expressions(key, material.model == "LAMBERT").items():
-        if number.light not in readers:
-            readers[number.light] = params_reader(material, by_name[number.light], scene)
-        values[where] = expression.evaluate(number.expr, readers[number.light])
-    return values
+    return {where: expression.evaluate_fields(number.expr, material, by_name.get(number.light), scene)
+            for where, number in number_expressions(key, material.model == "LAMBERT").items()}
 
 
 # --------------------------------------------------------------------------

@@ -102,7 +102,10 @@ def material_numbers(key: MaterialKey, material: MaterialParams, lights: Sequenc
     or differing between the scenes sharing the material
     (``SceneParams.varying``)."""
     values: Values = dict(numbers(key, material, lights, scene))
-    paths: dict[int, set[str]] = {}
+    read_from = [blender_material] + [o for lk in key.lights for o in (sources[lk.name].obj.data, sources[lk.name].obj)]
+    paths: dict[int, set[str]] = {o.as_pointer(): animated_paths(o) for o in read_from}  # by ID: wrappers come and go
+    if not scene.varying and not any(paths.values()):
+        return values  # nothing read is animated: every number a constant
     varying = {p for name in scene.varying for p in expression.props(expression.FIELDS["scene"][name])}
     scene_values = {prop: getattr(scene, name) for name, prop in expression.FIELDS["scene"].items()}
 
@@ -117,9 +120,7 @@ def material_numbers(key: MaterialKey, material: MaterialParams, lights: Sequenc
         if prop.owner == "scene":
             return prop in varying
         data = owner(prop, light)
-        if id(data) not in paths:
-            paths[id(data)] = animated_paths(data)
-        return prop.path in paths[id(data)]
+        return data is not None and prop.path in paths[data.as_pointer()]
 
     for where, number, reads in _expressions(key, material.model == "LAMBERT"):
         if not any(animated(prop, number.light) for prop in reads):
