@@ -262,6 +262,7 @@ def _finite_field(value: Any, default: float) -> Value:
 #: compiled functions by the expression's identity (quick), for readers and for fields
 _COMPILED: dict[bool, dict[int, tuple[Expr, Callable[..., Value]]]] = {False: {}, True: {}}
 _COMPILED_BY_VALUE: dict[tuple[Expr, bool], Callable[..., Value]] = {}
+_COMPILED_MOST = 8192
 
 
 def _compiled(expr: Expr, fields: bool = False) -> Callable[..., Value]:
@@ -298,6 +299,8 @@ def _compiled(expr: Expr, fields: bool = False) -> Callable[..., Value]:
         exec(f"{head}{reads}    return {body}\n", namespace)  # the text made here, above
         function = namespace["value"]
         _COMPILED_BY_VALUE[(expr, fields)] = function
+    if len(_COMPILED[fields]) >= _COMPILED_MOST:  # each key's expressions are new objects: keep it bounded
+        _COMPILED[fields].clear()
     _COMPILED[fields][id(expr)] = (expr, function)
     return function
 

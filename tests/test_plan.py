@@ -164,3 +164,21 @@ def test_a_numbers_driver_computes_what_python_evaluates(color_material, fog):
                 assert driven == (python[channel] if channel >= 0 else python), (where, text, raw)
                 checked += 1
     assert checked > 200
+
+
+def test_the_architecture_page_quotes_the_spot_cutoff_as_the_plan_states_it():
+    """docs/dev/architecture.md gives the spot's cutoff cosine as the plan
+    states it, its field and its driver: the texts the code makes."""
+    from pathlib import Path
+
+    from core import expression
+    from core.lighting import LightKey, MaterialKey
+    page = " ".join((Path(__file__).parent.parent / "docs" / "dev" / "architecture.md").read_text().split())
+    spot = LightKey("Spot", "SPOT", "WORLD", False, False, True, False)
+    key = MaterialKey("LAMBERT", False, False, True, False, (spot,))
+    number = plan.number_expressions(key)[("L0", S.COS_CUTOFF)]
+    expanded = expression.expand(number.expr)
+    names = {prop: "abcd"[i] for i, prop in enumerate(expression.props(expanded))}
+    for text in (expression.text(number.expr), expression.text(expression.FIELDS["light"]["spot_cutoff"]),
+                 expression.driver_text(expanded, names)):
+        assert f"`{text}`" in page
