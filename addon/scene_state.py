@@ -178,10 +178,7 @@ def material_params(material: bpy.types.Material) -> MaterialParams:
     return MaterialParams(name=material.name_full, model=ff.model, animated=material_animation(material),
                           color_material=ff.color_material, color_source=ff.color_source,
                           color_attribute=ff.color_attribute, texture_mode=ff.texture_mode,
-                          alpha_test=ff.alpha_test, blend=ff.blend,
-                          alpha_animated=_any_prefix(animated_paths(material), (
-                              "fixed_function.alpha", "fixed_function.alpha_reference")),
-                          **_fields("material", {"material": material}))
+                          alpha_test=ff.alpha_test, blend=ff.blend, **_fields("material", {"material": material}))
 
 
 #: The fields only a spot has (every other light's: GL's defaults).

@@ -155,7 +155,6 @@ class MaterialParams:
     alpha: float = 1.0
     alpha_test: str = "NONE"  # of ALPHA_TESTS
     alpha_reference: float = 0.0  # clamped to [0, 1] as GL clamps it
-    alpha_animated: bool = False  # the alpha or the reference is keyframed: both are driven
     blend: str = "OPAQUE"  # of BLENDS
 
     @property
