@@ -81,14 +81,17 @@ def shape_animated(obj: bpy.types.Object) -> bool:
     return bool(animated_paths(data) or (keys is not None and animated_paths(keys)))
 
 
-LIGHT_PATHS = {
-    "ambient": ("fixed_function.ambient", "color"),
-    "diffuse": ("fixed_function.diffuse", "color"),
-    "specular": ("fixed_function.specular", "color"),
-    "attenuation": ("fixed_function.constant_attenuation", "fixed_function.linear_attenuation",
-                    "fixed_function.quadratic_attenuation"),
-    "spot": ("fixed_function.spot_exponent", "spot_size"),
-}
+#: Which fields of a light each of its animation channels
+#: (``core.lighting.LIGHT_CHANNELS``) follows: a keyframe on a property one
+#: of them reads (``core.expression.FIELDS``) animates the channel.
+LIGHT_CHANNEL_FIELDS = {"ambient": ("ambient",), "diffuse": ("diffuse",), "specular": ("specular",),
+                        "attenuation": ("constant_attenuation", "linear_attenuation", "quadratic_attenuation"),
+                        "spot": ("spot_cutoff", "spot_exponent")}
+#: The light data's paths each channel follows (its ray visibility, on the
+#: object, is read at sync: ``light_limits``).
+LIGHT_PATHS = {channel: tuple(dict.fromkeys(p.path for name in names for p in props(FIELDS["light"][name])
+                                            if p.owner == "light"))
+               for channel, names in LIGHT_CHANNEL_FIELDS.items()}
 
 
 def light_animation(source: LightSource) -> tuple[str, ...]:
@@ -140,8 +143,9 @@ def light_limits(obj: bpy.types.Object) -> list[str]:
 
 
 def material_animation(material: bpy.types.Material) -> tuple[str, ...]:
+    """The material's animated channels: those whose field reads a keyframed property."""
     paths = animated_paths(material)
-    return tuple(c for c in MATERIAL_CHANNELS if _any_prefix(paths, ("fixed_function." + c,)))
+    return tuple(c for c in MATERIAL_CHANNELS if _any_prefix(paths, [p.path for p in props(FIELDS["material"][c])]))
 
 
 # --------------------------------------------------------------------------
