@@ -26,7 +26,7 @@ import bpy
 from mathutils import Matrix, Vector
 
 from ..core import culling
-from ..core.expression import FIELDS, Prop, evaluate, props, read_prop
+from ..core.expression import FIELDS, evaluate, field_props, read_prop
 from ..core.lighting import MATERIAL_CHANNELS, LightParams, MaterialParams, SceneParams, finite
 from ..nodes.drivers import animated_paths
 from ..nodes.light_instances import LightSource
@@ -89,7 +89,7 @@ LIGHT_CHANNEL_FIELDS = {"ambient": ("ambient",), "diffuse": ("diffuse",), "specu
                         "spot": ("spot_cutoff", "spot_exponent")}
 #: The light data's paths each channel follows (its ray visibility, on the
 #: object, is read at sync: ``light_limits``).
-LIGHT_PATHS = {channel: tuple(dict.fromkeys(p.path for name in names for p in props(FIELDS["light"][name])
+LIGHT_PATHS = {channel: tuple(dict.fromkeys(p.path for name in names for p in field_props("light", name)
                                             if p.owner == "light"))
                for channel, names in LIGHT_CHANNEL_FIELDS.items()}
 
@@ -145,7 +145,9 @@ def light_limits(obj: bpy.types.Object) -> list[str]:
 def material_animation(material: bpy.types.Material) -> tuple[str, ...]:
     """The material's animated channels: those whose field reads a keyframed property."""
     paths = animated_paths(material)
-    return tuple(c for c in MATERIAL_CHANNELS if _any_prefix(paths, [p.path for p in props(FIELDS["material"][c])]))
+    if not paths:
+        return ()
+    return tuple(c for c in MATERIAL_CHANNELS if _any_prefix(paths, [p.path for p in field_props("material", c)]))
 
 
 # --------------------------------------------------------------------------
@@ -155,8 +157,9 @@ def material_animation(material: bpy.types.Material) -> tuple[str, ...]:
 def varying_fields(scene: bpy.types.Scene) -> tuple[str, ...]:
     """The scene's numeric fields that a keyframe or driver changes."""
     paths = animated_paths(scene)
-    return tuple(name for name, expr in FIELDS["scene"].items()
-                 if any(isinstance(p, Prop) and p.path in paths for p in props(expr)))
+    if not paths:
+        return ()
+    return tuple(name for name in FIELDS["scene"] if any(p.path in paths for p in field_props("scene", name)))
 
 
 def scene_params(scene: bpy.types.Scene) -> SceneParams:

@@ -75,6 +75,8 @@ class Inputs:
     specialize: bool = True
     threshold: float = 0.0
     digest: str = ""
+    #: each scene's parameters as read for this sync (``scene_params_for``)
+    scene_reads: dict = field(default_factory=dict)
 
     @property
     def placed(self) -> dict[str, culling.PlacedLight]:
@@ -138,14 +140,20 @@ def _digest(inputs: Inputs) -> str:
 
 
 def scene_params_for(material: bpy.types.Material, scenes: list[bpy.types.Scene], scene: bpy.types.Scene,
-                     messages: list[str]) -> SceneParams:
+                     messages: list[str], read: dict | None = None) -> SceneParams:
     """The scene settings a material's tree follows: those of ``scene``
     when it uses the material, else of the first scene that does.  A
     number (a global ambient, a fog setting) that differs between them is
     driven per rendering scene; the structural flags cannot be, and are said in ``messages``."""
+    read = {} if read is None else read  # each scene's parameters, read once a sync (by ``plan``)
+
+    def params_of(each: bpy.types.Scene) -> SceneParams:
+        if each not in read:
+            read[each] = scene_state.scene_params(each)
+        return read[each]
     chosen = scene if scene in scenes or not scenes else scenes[0]
-    params = scene_state.scene_params(chosen)
-    others = [scene_state.scene_params(s) for s in scenes if s != chosen]
+    params = params_of(chosen)
+    others = [params_of(s) for s in scenes if s != chosen]
     flags = ("local_viewer", "two_sided", "clamp", "separate_specular", "fog", "fog_coordinate")
     differing = [f for f in flags for o in others if getattr(o, f) != getattr(params, f)]
     if differing:
@@ -211,7 +219,7 @@ def plan_material(inputs: Inputs, material: bpy.types.Material, messages: list[s
     lights = [inputs.lights[n] for n in sorted(used)]
     gated = {n for n in used if any(n not in c.lights for c, _ in uses_by_context)}
     scenes = scenes_using(inputs, material)
-    params = scene_params_for(material, scenes, inputs.scene, messages)
+    params = scene_params_for(material, scenes, inputs.scene, messages, inputs.scene_reads)
     key = material_key(mparams, lights, params, inputs.specialize)
     if per_vertex:  # lit per vertex: the tree reads the corner colours
         separate = separate_specular(mparams, params)
@@ -413,6 +421,7 @@ def plan(inputs: Inputs, objects: dict) -> SyncPlan:
             vertex_params[material] = materials[-1].scene
     for material in sorted(inputs.vertex_enabled.keys() - vertex_params.keys(), key=lambda m: m.name_full):
         # lit on an edited material's objects
-        vertex_params[material] = scene_params_for(material, scenes_using(inputs, material), inputs.scene, messages)
+        vertex_params[material] = scene_params_for(material, scenes_using(inputs, material), inputs.scene, messages,
+                                                   inputs.scene_reads)
     vertex = plan_vertex(objects, inputs, vertex_params, messages)
     return SyncPlan([m for m in inputs.stale if writable(m)], materials, vertex, messages)

@@ -209,7 +209,14 @@ def evaluate_fields(expr: Expr, material: object = None, light: object = None, s
     """``expr`` (over :class:`Field` s) for ``core.lighting``'s parameters:
     each field is the owner's attribute of its name, non-finite channels
     read as its default (:func:`evaluate`, with the reads compiled in)."""
-    return _compiled(expr, fields=True)(material, light, scene)
+    return fields_function(expr)(material, light, scene)
+
+
+def fields_function(expr: Expr) -> Callable[[object, object, object], Value]:
+    """:func:`evaluate_fields` of ``expr`` as a function of the material,
+    light and scene parameters (compiled once: for the callers that run it
+    for every material and light)."""
+    return _compiled(expr, fields=True)
 
 
 def _finite(value: float, default: float) -> float:
@@ -315,6 +322,11 @@ def expand(expr: Expr) -> Expr:
     return expr
 
 
+def field_props(owner: str, name: str) -> tuple[Prop, ...]:
+    """The properties the field ``owner.name`` reads (:func:`props` of its definition)."""
+    return _FIELD_PROPS[owner][name]
+
+
 def props(expr: Expr) -> list[Prop]:
     """The properties ``expr`` reads, each once, in order."""
     found: list[Prop] = []
@@ -388,3 +400,6 @@ def _text(expr: Expr, name: Callable[[Expr], str], channel: int, python: bool = 
             written = f"({written})"
         texts.append(written)
     return function.template.format(*texts), function.precedence
+
+
+_FIELD_PROPS = {owner: {name: tuple(props(expr)) for name, expr in table.items()} for owner, table in FIELDS.items()}

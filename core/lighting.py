@@ -17,7 +17,7 @@ from typing import Any, Sequence, cast
 
 import numpy as np
 
-from .expression import BASE_COLOUR, PRODUCTS, evaluate_fields
+from .expression import BASE_COLOUR, PRODUCTS, evaluate_fields, fields_function
 
 RGB = tuple[float, float, float]
 
@@ -281,10 +281,12 @@ class LightProducts:
 
 def light_products(material: MaterialParams, light: LightParams) -> LightProducts:
     """The products (``expression.PRODUCTS``); no highlight for LAMBERT."""
-    ambient, diffuse, specular = (cast(RGB, evaluate_fields(PRODUCTS[term], material, light))
-                                  for term in ("ambient", "diffuse", "specular"))
+    ambient, diffuse, specular = (cast(RGB, product(material, light, None)) for product in _PRODUCTS)
     return LightProducts(ambient=ambient, diffuse=diffuse,
                          specular=(0.0, 0.0, 0.0) if material.model == "LAMBERT" else specular)
+
+
+_PRODUCTS = tuple(fields_function(PRODUCTS[term]) for term in ("ambient", "diffuse", "specular"))
 
 
 def base_colour(material: MaterialParams, scene: SceneParams) -> RGB:

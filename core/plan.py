@@ -797,8 +797,15 @@ def numbers(key: MaterialKey, material: MaterialParams, lights: Sequence[LightPa
     (its input is ``number_input(slot, name)``), as a float or an RGB
     tuple: :func:`number_expressions` evaluated for these parameters."""
     by_name = {light.name: light for light in lights}
-    return {where: expression.evaluate_fields(number.expr, material, by_name.get(number.light), scene)
-            for where, number in number_expressions(key, material.model == "LAMBERT").items()}
+    return {where: function(material, by_name.get(light), scene)
+            for where, light, function in _number_functions(key, material.model == "LAMBERT")}
+
+
+@lru_cache(maxsize=1024)
+def _number_functions(key: MaterialKey, lambert: bool) -> tuple[tuple[tuple, str, Callable], ...]:
+    """The key's numbers, each with its light and its compiled expression."""
+    return tuple((where, number.light, expression.fields_function(number.expr))
+                 for where, number in number_expressions(key, lambert).items())
 
 
 # --------------------------------------------------------------------------
