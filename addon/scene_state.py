@@ -26,7 +26,7 @@ import bpy
 from mathutils import Matrix, Vector
 
 from ..core import culling
-from ..core.expression import FIELDS, evaluate, field_props, read_prop
+from ..core.expression import FIELDS, field_props, properties_function
 from ..core.lighting import MATERIAL_CHANNELS, LightParams, MaterialParams, SceneParams, finite
 from ..nodes.drivers import animated_paths
 from ..nodes.light_instances import LightSource
@@ -45,11 +45,7 @@ MAX_INSTANCE_DEPTH = 8
 def _fields(owner: str, ids: dict[str, object], names: Sequence[str] | None = None) -> dict:
     """The numeric fields of ``owner`` (``core.expression.FIELDS``: those
     ``names``), each read from Blender's properties of ``ids`` by owner."""
-    def read(prop):
-        value = ids[prop.owner].path_resolve(prop.path)
-        return read_prop(prop, tuple(value) if prop.size > 1 else float(value))
-    table = FIELDS[owner]
-    return {name: evaluate(table[name], read) for name in (table if names is None else names)}
+    return properties_function(owner, tuple(FIELDS[owner] if names is None else names))(**ids)
 
 
 # --------------------------------------------------------------------------

@@ -7,12 +7,13 @@ diffuse colour, a light's, the scene's global ambient: ``core.lighting``'s
 parameters), and each field once, in :data:`FIELDS`, over the Blender
 properties it is read from (:class:`Prop`: of the material, the light, the
 rendering scene, or the light object's ray visibility).  Python evaluates
-an expression (:func:`evaluate`: ``core.plan.numbers`` for the node trees,
-the OSL shader and the engine's uniforms; ``scene_state`` for the
-parameters themselves), and the node trees' drivers are written from the
-same expression (:func:`expand` then :func:`driver_text`: a simple
-expression, no Python), so what a driver computes each frame is what the
-sync would write.
+them (:func:`evaluate_fields`: ``core.plan.numbers`` for the node trees,
+the OSL shader and the engine's uniforms; :func:`properties_function`:
+``scene_state``, for the parameters themselves), and the node trees'
+drivers are written from the same expressions (:func:`expand` then
+:func:`driver_text`: a simple expression, no Python).  Python runs the
+very text a driver runs (simple expressions are Python), compiled once, so
+what a driver computes each frame is what the sync would write.
 
 Adding a number is one row: its field here (if it reads a new property)
 and its expression in ``core.plan.number_expressions``; the drivers follow.
@@ -22,7 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import partial
+from functools import lru_cache, partial
 from typing import Any, Callable, Mapping, cast
 
 #: Who a property belongs to: the Blender material, the light's data, the
@@ -208,7 +209,8 @@ BASE_COLOUR = Field("material", "emission") + Field("material", "ambient") * Fie
 def evaluate_fields(expr: Expr, material: object = None, light: object = None, scene: object = None) -> Value:
     """``expr`` (over :class:`Field` s) for ``core.lighting``'s parameters:
     each field is the owner's attribute of its name, non-finite channels
-    read as its default (:func:`evaluate`, with the reads compiled in)."""
+    read as its default; run as the text a driver runs (:func:`driver_text`),
+    compiled once."""
     return fields_function(expr)(material, light, scene)
 
 
@@ -216,7 +218,7 @@ def fields_function(expr: Expr) -> Callable[[object, object, object], Value]:
     """:func:`evaluate_fields` of ``expr`` as a function of the material,
     light and scene parameters (compiled once: for the callers that run it
     for every material and light)."""
-    return _compiled(expr, fields=True)
+    return _compiled(expr)
 
 
 def _finite(value: float, default: float) -> float:
@@ -233,17 +235,6 @@ def read_prop(prop: Prop, raw: Value) -> Value:
     if not isinstance(raw, tuple):
         return one(raw)
     return one(raw[0]) if prop.size == 1 else tuple(one(v) for v in raw[:prop.size])
-
-
-Reader = Callable[[Expr], Value]
-
-
-def evaluate(expr: Expr, read: Reader) -> Value:
-    """``expr``'s value, ``read`` giving each :class:`Prop` (through
-    :func:`read_prop`); an RGB where it is one, channel by channel.  It
-    runs the text a driver of each channel runs (:func:`driver_text`), as
-    Python, compiled once per expression."""
-    return _compiled(expr)(read)
 
 
 def _field_read(name: str, field: Field) -> str:
@@ -266,19 +257,21 @@ def _finite_field(value: Any, default: float) -> Value:
     return value if math.isfinite(value) else default
 
 
-#: compiled functions by the expression's identity (quick), for readers and for fields
-_COMPILED: dict[bool, dict[int, tuple[Expr, Callable[..., Value]]]] = {False: {}, True: {}}
-_COMPILED_BY_VALUE: dict[tuple[Expr, bool], Callable[..., Value]] = {}
+#: compiled functions by the expression's identity (quick), and by its value
+_COMPILED: dict[int, tuple[Expr, Callable[..., Value]]] = {}
+_COMPILED_BY_VALUE: dict[Expr, Callable[..., Value]] = {}
 _COMPILED_MOST = 8192
 
 
-def _compiled(expr: Expr, fields: bool = False) -> Callable[..., Value]:
-    """``expr`` as a Python function: of a reader, or (``fields``) of the
-    material, light and scene parameters its fields are read from."""
-    found = _COMPILED[fields].get(id(expr))
+def _compiled(expr: Expr) -> Callable[..., Value]:
+    """``expr`` as a Python function of the material, light and scene
+    parameters its fields are read from; its body the text a driver of
+    each channel runs (:func:`driver_text`: the simple expressions drivers
+    take are Python)."""
+    found = _COMPILED.get(id(expr))
     if found is not None and found[0] is expr:
         return found[1]
-    function = _COMPILED_BY_VALUE.get((expr, fields))
+    function = _COMPILED_BY_VALUE.get(expr)
     if function is None:
         leaves: list[Expr] = []
 
@@ -293,23 +286,68 @@ def _compiled(expr: Expr, fields: bool = False) -> Callable[..., Value]:
             body = "(" + ", ".join(texts) + ")"
         else:
             body = _text(expr, name, -1, python=True)[0]
-        if fields:
-            if not all(isinstance(leaf, Field) for leaf in leaves):
-                raise ValueError(f"the parameters hold fields, not the properties of {expr!r}")
-            reads = "".join(_field_read(f"r{i}", cast(Field, leaf)) for i, leaf in enumerate(leaves))
-            head = "def value(material, light, scene):\n"
-        else:
-            reads = "".join(f"    r{i} = read(leaves[{i}])\n" for i in range(len(leaves)))
-            head = "def value(read):\n"
-        namespace: dict = {"leaves": tuple(leaves), "finite": _finite_field, "isfinite": math.isfinite,
-                           "min": min, "max": max, "cos": math.cos}
-        exec(f"{head}{reads}    return {body}\n", namespace)  # the text made here, above
+        if not all(isinstance(leaf, Field) for leaf in leaves):
+            raise ValueError(f"the parameters hold fields, not the properties of {expr!r}")
+        reads = "".join(_field_read(f"r{i}", cast(Field, leaf)) for i, leaf in enumerate(leaves))
+        namespace: dict = {"finite": _finite_field, "isfinite": math.isfinite, "min": min, "max": max, "cos": math.cos}
+        exec(f"def value(material, light, scene):\n{reads}    return {body}\n", namespace)  # the text made here
         function = namespace["value"]
-        _COMPILED_BY_VALUE[(expr, fields)] = function
-    if len(_COMPILED[fields]) >= _COMPILED_MOST:  # each key's expressions are new objects: keep it bounded
-        _COMPILED[fields].clear()
-    _COMPILED[fields][id(expr)] = (expr, function)
+        _COMPILED_BY_VALUE[expr] = function
+    if len(_COMPILED) >= _COMPILED_MOST:  # each key's expressions are new objects: keep it bounded
+        _COMPILED.clear()
+    _COMPILED[id(expr)] = (expr, function)
     return function
+
+
+def properties_function(owner: str, names: tuple[str, ...]) -> Callable[..., dict[str, Value]]:
+    """A function of Blender's data (keywords by :data:`OWNERS`: the
+    material, the light, the scene, the light object) giving the fields
+    ``names`` of ``owner`` (:data:`FIELDS`), each property read once as
+    :func:`read_prop` reads it: what ``scene_state`` makes the parameters
+    from, compiled once per table."""
+    return _properties_function(owner, names)
+
+
+@lru_cache(maxsize=None)
+def _properties_function(owner: str, names: tuple[str, ...]) -> Callable[..., dict[str, Value]]:
+    leaves: list[Prop] = []
+
+    def name(leaf: Expr) -> str:
+        assert isinstance(leaf, Prop)
+        if leaf not in leaves:
+            leaves.append(leaf)
+        return f"r{leaves.index(leaf)}"
+
+    def channel_name(leaf: Expr, channel: int) -> str:
+        return f"{name(leaf)}[{channel}]" if is_colour(leaf) else name(leaf)
+    bodies = []
+    for field in names:
+        expr = FIELDS[owner][field]
+        if is_colour(expr):
+            texts = [_text(expr, partial(channel_name, channel=c), c, python=True)[0] for c in range(3)]
+            bodies.append(f"{field!r}: (" + ", ".join(texts) + ")")
+        else:
+            bodies.append(f"{field!r}: " + _text(expr, name, -1, python=True)[0])
+    lines = []
+    for i, prop in enumerate(leaves):
+        read = f"{prop.owner}.{prop.path}"
+        if prop.size > 1:  # read_prop's rule, channel by channel
+            lines.append(f"    r{i} = tuple({read})")
+            channels = []
+            for c in range(prop.size):
+                value = f"r{i}[{c}] if isfinite(r{i}[{c}]) else {prop.default!r}"
+                channels.append(f"max({prop.minimum!r}, {value})" if prop.minimum is not None else f"({value})")
+            lines.append(f"    r{i} = (" + ", ".join(channels) + ")")
+        else:
+            lines.append(f"    r{i} = float({read})")
+            lines.append(f"    if not isfinite(r{i}):\n        r{i} = {prop.default!r}")
+            if prop.minimum is not None:
+                lines.append(f"    r{i} = max({prop.minimum!r}, r{i})")
+    source = ("def value(material=None, light=None, scene=None, visibility=None):\n" + "\n".join(lines)
+              + "\n    return {" + ", ".join(bodies) + "}\n")
+    namespace: dict = {"isfinite": math.isfinite, "min": min, "max": max, "cos": math.cos}
+    exec(source, namespace)  # the text made here, above
+    return namespace["value"]
 
 
 def expand(expr: Expr) -> Expr:
