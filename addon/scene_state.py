@@ -26,7 +26,7 @@ import bpy
 from mathutils import Matrix, Vector
 
 from ..core import culling
-from ..core.expression import FIELDS, field_props, properties_function
+from ..core.expression import FIELDS, FieldOwner, field_props, properties_function
 from ..core.lighting import MATERIAL_CHANNELS, LightParams, MaterialParams, SceneParams, finite
 from ..nodes.drivers import animated_paths
 from ..nodes.light_instances import LightSource
@@ -42,7 +42,7 @@ STATIC_MODIFIERS = {"SUBSURF", "MIRROR", "BEVEL", "SOLIDIFY", "TRIANGULATE", "WE
 MAX_INSTANCE_DEPTH = 8
 
 
-def _fields(owner: str, ids: dict[str, object], names: Sequence[str] | None = None) -> dict:
+def _fields(owner: FieldOwner, ids: dict[str, object], names: Sequence[str] | None = None) -> dict:
     """The numeric fields of ``owner`` (``core.expression.FIELDS``: those
     ``names``), each read from Blender's properties of ``ids`` by owner."""
     return properties_function(owner, tuple(FIELDS[owner] if names is None else names))(**ids)

@@ -24,12 +24,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache, partial
-from typing import Any, Callable, Mapping, cast
+from typing import Any, Callable, Literal, Mapping, cast
 
 #: Who a property belongs to: the Blender material, the light's data, the
 #: rendering scene (a driver's Active Scene) and the light object (its ray
 #: visibility).
-OWNERS = ("material", "light", "scene", "visibility")
+Owner = Literal["material", "light", "scene", "visibility"]
+#: Whose parameters a field is (``core.lighting``'s MaterialParams,
+#: LightParams, SceneParams).
+FieldOwner = Literal["material", "light", "scene"]
 
 #: A number: a float, or an RGB.
 Value = float | tuple[float, ...]
@@ -65,12 +68,12 @@ class Const(Expr):
 
 @dataclass(frozen=True, eq=True)
 class Prop(Expr):
-    """A Blender property of ``owner`` (of :data:`OWNERS`) at RNA ``path``,
+    """A Blender property of ``owner`` (:data:`Owner`) at RNA ``path``,
     ``size`` channels; read as ``default`` where it is not finite and as
     ``minimum`` where below it (a driver reads it as it is, clamped the
     same way)."""
 
-    owner: str
+    owner: Owner
     path: str
     default: float
     size: int = 1
@@ -85,7 +88,7 @@ class Field(Expr):
     Blender's data made them); :data:`FIELDS` says how Blender's
     properties make it."""
 
-    owner: str
+    owner: FieldOwner
     name: str
     default: float | None = None
 
@@ -147,7 +150,7 @@ FUNCTIONS: dict[str, Function] = {
 }
 
 
-def _colour(owner: str, path: str, default: float) -> Prop:
+def _colour(owner: Owner, path: str, default: float) -> Prop:
     return Prop(owner, path, default, size=3, minimum=0.0)
 
 
@@ -159,13 +162,13 @@ def _light_colour(term: str, default: float, rays: str) -> Expr:
             * Prop("visibility", f"visible_{rays}", 1.0))
 
 
-def _positive(owner: str, name: str, default: float) -> Prop:
+def _positive(owner: Owner, name: str, default: float) -> Prop:
     return Prop(owner, f"fixed_function.{name}", default, minimum=0.0)
 
 
 #: Each numeric field of the GL state, by owner and name, as Blender's
 #: properties make it (``scene_state`` reads them through these).
-FIELDS: dict[str, dict[str, Expr]] = {
+FIELDS: dict[FieldOwner, dict[str, Expr]] = {
     "material": {
         "ambient": _colour("material", "fixed_function.ambient", 0.2),
         "diffuse": _colour("material", "fixed_function.diffuse", 0.8),
@@ -299,8 +302,8 @@ def _compiled(expr: Expr) -> Callable[..., Value]:
     return function
 
 
-def properties_function(owner: str, names: tuple[str, ...]) -> Callable[..., dict[str, Value]]:
-    """A function of Blender's data (keywords by :data:`OWNERS`: the
+def properties_function(owner: FieldOwner, names: tuple[str, ...]) -> Callable[..., dict[str, Value]]:
+    """A function of Blender's data (keywords by :data:`Owner`: the
     material, the light, the scene, the light object) giving the fields
     ``names`` of ``owner`` (:data:`FIELDS`), each property read once as
     :func:`read_prop` reads it: what ``scene_state`` makes the parameters
@@ -309,7 +312,7 @@ def properties_function(owner: str, names: tuple[str, ...]) -> Callable[..., dic
 
 
 @lru_cache(maxsize=None)
-def _properties_function(owner: str, names: tuple[str, ...]) -> Callable[..., dict[str, Value]]:
+def _properties_function(owner: FieldOwner, names: tuple[str, ...]) -> Callable[..., dict[str, Value]]:
     leaves: list[Prop] = []
 
     def name(leaf: Expr) -> str:
@@ -360,7 +363,7 @@ def expand(expr: Expr) -> Expr:
     return expr
 
 
-def field_props(owner: str, name: str) -> tuple[Prop, ...]:
+def field_props(owner: FieldOwner, name: str) -> tuple[Prop, ...]:
     """The properties the field ``owner.name`` reads (:func:`props` of its definition)."""
     return _FIELD_PROPS[owner][name]
 

@@ -45,7 +45,7 @@ from typing import Any, Callable, Mapping, NamedTuple, Sequence
 import numpy as np
 
 from . import expression
-from .expression import BASE_COLOUR, PRODUCTS, Const, Expr, Field, call, clamp
+from .expression import BASE_COLOUR, PRODUCTS, Const, Expr, Field, FieldOwner, call, clamp
 from .lighting import (ALPHA_BLENDS, ATTENUATION_FLOOR, COLOR_MATERIAL, LightKey, LightParams, MaterialKey,
                        MaterialParams, SceneParams, light_frame)
 from .sockets import S
@@ -732,7 +732,7 @@ def number_expressions(key: MaterialKey, lambert: bool = False) -> dict[tuple[st
     return _number_expressions(key, lambert)
 
 
-def _field(owner: str, name: str, default: float | None = None) -> Field:
+def _field(owner: FieldOwner, name: str, default: float | None = None) -> Field:
     return Field(owner, name, default)
 
 
