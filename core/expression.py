@@ -402,7 +402,15 @@ def driver_text(expr: Expr, names: Mapping[Prop, str], channel: int = -1) -> str
             raise ValueError(f"a driver reads properties, not the field {leaf.owner}.{leaf.name}: expand it first")
         assert isinstance(leaf, Prop)
         return names[leaf]
-    return _text(expr, name, channel)[0]
+    written = _text(expr, name, channel)[0]
+    if len(written) > DRIVER_EXPRESSION_MOST:
+        raise ValueError(f"a driver holds {DRIVER_EXPRESSION_MOST} characters, not the {len(written)} of {written!r}")
+    return written
+
+
+#: The most characters a driver's expression holds (Blender's
+#: ``ChannelDriver.expression``: 256 bytes with the terminator).
+DRIVER_EXPRESSION_MOST = 255
 
 
 def text(expr: Expr) -> str:
