@@ -26,9 +26,11 @@ import bpy
 from mathutils import Matrix, Vector
 
 from ..core import culling
+from ..core.expression import FIELDS, FieldOwner, field_props, properties_function
 from ..core.identity import LightId, LightSource
 from ..core.lighting import MATERIAL_CHANNELS, LightKind, LightParams, MaterialParams, SceneParams, finite
 from ..core.sockets import S
+from ..nodes.drivers import animated_paths
 from ..nodes.texture import records, texture_node
 from ..nodes.vertex_lighting import is_generated_group
 
@@ -43,32 +45,14 @@ STATIC_MODIFIERS = {"SUBSURF", "MIRROR", "BEVEL", "SOLIDIFY", "TRIANGULATE", "WE
 MAX_INSTANCE_DEPTH = 8
 
 
-def _colour(value: Sequence[float], default: float) -> tuple[float, float, float]:
-    r, g, b = (max(0.0, finite(c, default)) for c in value[:3])
-    return (r, g, b)
+def _fields(owner: FieldOwner, ids: dict[str, object], names: Sequence[str] | None = None) -> dict:
+    """The numeric fields of ``owner`` (``core.expression.FIELDS``: those
+    ``names``), each read from Blender's properties of ``ids`` by owner."""
+    return properties_function(owner, tuple(FIELDS[owner] if names is None else names))(**ids)
 
 
 # --------------------------------------------------------------------------
 # Animation: which inputs can change over the frame range
-
-
-def animated_paths(owner: bpy.types.ID | None) -> set[str]:
-    """Data paths that an action (active or in the NLA) or a driver of
-    ``owner`` writes."""
-    paths: set[str] = set()
-    data = getattr(owner, "animation_data", None)
-    if data is None:
-        return paths
-    actions = [data.action] + [strip.action for track in data.nla_tracks for strip in track.strips]
-    for action in actions:
-        if action is None:
-            continue
-        for layer in action.layers:
-            for strip in layer.strips:
-                for bag in strip.channelbags:
-                    paths.update(fc.data_path for fc in bag.fcurves)
-    paths.update(fc.data_path for fc in data.drivers)
-    return paths
 
 
 def _any_prefix(paths: Iterable[str], prefixes: Sequence[str]) -> bool:
@@ -96,14 +80,17 @@ def shape_animated(obj: bpy.types.Object) -> bool:
     return bool(animated_paths(data) or (keys is not None and animated_paths(keys)))
 
 
-LIGHT_PATHS = {
-    "ambient": ("fixed_function.ambient", "color"),
-    "diffuse": ("fixed_function.diffuse", "color"),
-    "specular": ("fixed_function.specular", "color"),
-    "attenuation": ("fixed_function.constant_attenuation", "fixed_function.linear_attenuation",
-                    "fixed_function.quadratic_attenuation"),
-    "spot": ("fixed_function.spot_exponent", "spot_size"),
-}
+#: Which fields of a light each of its animation channels
+#: (``core.lighting.LIGHT_CHANNELS``) follows: a keyframe on a property one
+#: of them reads (``core.expression.FIELDS``) animates the channel.
+LIGHT_CHANNEL_FIELDS = {"ambient": ("ambient",), "diffuse": ("diffuse",), "specular": ("specular",),
+                        "attenuation": ("constant_attenuation", "linear_attenuation", "quadratic_attenuation"),
+                        "spot": ("spot_cutoff", "spot_exponent")}
+#: The light data's paths each channel follows (its ray visibility, on the
+#: object, is read at sync: ``light_limits``).
+LIGHT_PATHS = {channel: tuple(dict.fromkeys(p.path for name in names for p in field_props("light", name)
+                                            if p.owner == "light"))
+               for channel, names in LIGHT_CHANNEL_FIELDS.items()}
 
 
 def light_animation(source: LightSource) -> tuple[str, ...]:
@@ -122,8 +109,6 @@ MATERIAL_SHAPING = ("enabled", "model", "shade_model", "color_material", "color_
                     "alpha_test", "blend")
 SCENE_SHAPING = ("local_viewer", "two_sided", "clamp", "separate_specular", "specialize", "fog_mode",
                  "fog_coordinate")
-#: The scene's fog numbers: keyframed, they are driven (``nodes.drivers``).
-FOG_NUMBERS = ("fog_color", "fog_density", "fog_start", "fog_end")
 
 
 def shaping_limits(owner: bpy.types.ID) -> list[str]:
@@ -157,24 +142,31 @@ def light_limits(obj: bpy.types.Object) -> list[str]:
 
 
 def material_animation(material: bpy.types.Material) -> tuple[str, ...]:
+    """The material's animated channels: those whose field reads a keyframed property."""
     paths = animated_paths(material)
-    return tuple(c for c in MATERIAL_CHANNELS if _any_prefix(paths, ("fixed_function." + c,)))
+    if not paths:
+        return ()
+    return tuple(c for c in MATERIAL_CHANNELS if _any_prefix(paths, [p.path for p in field_props("material", c)]))
 
 
 # --------------------------------------------------------------------------
 # Parameters
 
 
+def varying_fields(scene: bpy.types.Scene) -> tuple[str, ...]:
+    """The scene's numeric fields that a keyframe or driver changes."""
+    paths = animated_paths(scene)
+    if not paths:
+        return ()
+    return tuple(name for name in FIELDS["scene"] if any(p.path in paths for p in field_props("scene", name)))
+
+
 def scene_params(scene: bpy.types.Scene) -> SceneParams:
     ff = scene.fixed_function
-    varies = _any_prefix(animated_paths(scene), ("fixed_function.global_ambient",))
-    fog_varies = _any_prefix(animated_paths(scene), tuple("fixed_function." + n for n in FOG_NUMBERS))
-    return SceneParams(global_ambient=_colour(ff.global_ambient, 0.2), local_viewer=ff.local_viewer,
-                       two_sided=ff.two_sided, clamp=ff.clamp, ambient_varies=varies,
+    return SceneParams(local_viewer=ff.local_viewer, two_sided=ff.two_sided, clamp=ff.clamp,
                        separate_specular=ff.separate_specular, fog_mode=ff.fog_mode,
-                       fog_color=_colour(ff.fog_color, 0.0), fog_density=max(finite(ff.fog_density, 1.0), 0.0),
-                       fog_start=finite(ff.fog_start, 0.0), fog_end=finite(ff.fog_end, 1.0),
-                       fog_coordinate=ff.fog_coordinate, fog_varies=fog_varies)
+                       fog_coordinate=ff.fog_coordinate, varying=varying_fields(scene),
+                       **_fields("scene", {"scene": scene}))
 
 
 def cull_threshold(scene: bpy.types.Scene) -> float:
@@ -189,16 +181,14 @@ def cull_threshold(scene: bpy.types.Scene) -> float:
 
 def material_params(material: bpy.types.Material) -> MaterialParams:
     ff = material.fixed_function
-    return MaterialParams(name=material.name_full, model=ff.model, ambient=_colour(ff.ambient, 0.2),
-                          diffuse=_colour(ff.diffuse, 0.8), specular=_colour(ff.specular, 0.0),
-                          emission=_colour(ff.emission, 0.0), shininess=max(0.0, finite(ff.shininess, 0.0)),
-                          animated=material_animation(material), color_material=ff.color_material,
-                          color_source=ff.color_source, color_attribute=ff.color_attribute,
-                          texture_mode=ff.texture_mode, alpha=min(max(finite(ff.alpha, 1.0), 0.0), 1.0),
-                          alpha_test=ff.alpha_test, blend=ff.blend,
-                          alpha_reference=min(max(finite(ff.alpha_reference, 0.0), 0.0), 1.0),
-                          alpha_animated=_any_prefix(animated_paths(material), (
-                              "fixed_function.alpha", "fixed_function.alpha_reference")))
+    return MaterialParams(name=material.name_full, model=ff.model, animated=material_animation(material),
+                          color_material=ff.color_material, color_source=ff.color_source,
+                          color_attribute=ff.color_attribute, texture_mode=ff.texture_mode,
+                          alpha_test=ff.alpha_test, blend=ff.blend, **_fields("material", {"material": material}))
+
+
+#: The fields only a spot has (every other light's: GL's defaults).
+SPOT_FIELDS = ("spot_cutoff", "spot_exponent")
 
 
 def light_id(obj: bpy.types.Object, via: Sequence[bpy.types.Object] = (),
@@ -218,27 +208,16 @@ def light_id(obj: bpy.types.Object, via: Sequence[bpy.types.Object] = (),
 
 def light_params(source: LightSource, name: LightId) -> LightParams:
     light = source.obj.data
-    ff = light.fixed_function
-    colour = tuple(light.color)
     kind = KINDS.get(light.type, "POINT")
-    # Cycles' ray visibility of the light: without diffuse rays it lights no
-    # diffuse (nor ambient) term, without glossy rays no highlight.
-    diffuse_rays, glossy_rays = float(source.obj.visible_diffuse), float(source.obj.visible_glossy)
     matrix = source.matrix if source.matrix is not None else tuple(tuple(row) for row in world_matrix(source))
+    # without diffuse rays a light lights no diffuse (nor ambient) term, without glossy rays no highlight
+    diffuse_rays, glossy_rays = source.obj.visible_diffuse, source.obj.visible_glossy
+    names = [n for n in FIELDS["light"] if kind == "SPOT" or n not in SPOT_FIELDS]
     return LightParams(
-        name=name, kind=kind, space=ff.space,
-        ambient=_scaled(colour, ff.ambient, 0.0, diffuse_rays), diffuse=_scaled(colour, ff.diffuse, 1.0, diffuse_rays),
-        specular=_scaled(colour, ff.specular, 1.0, glossy_rays),
-        constant_attenuation=max(0.0, finite(ff.constant_attenuation, 1.0)),
-        linear_attenuation=max(0.0, finite(ff.linear_attenuation, 0.0)),
-        quadratic_attenuation=max(0.0, finite(ff.quadratic_attenuation, 0.0)),
-        spot_cutoff=min(max(finite(light.spot_size, math.radians(45.0)), 0.0), math.pi) / 2.0
-        if kind == "SPOT" else math.pi,
-        spot_exponent=max(0.0, finite(ff.spot_exponent, 0.0)) if kind == "SPOT" else 0.0,
-        matrix=matrix,
+        name=name, kind=kind, space=light.fixed_function.space, matrix=matrix,
         animated=tuple(c for c in light_animation(source)
                        if (diffuse_rays or c not in ("ambient", "diffuse")) and (glossy_rays or c != "specular")),
-    )
+        **_fields("light", {"light": light, "visibility": source.obj}, names))
 
 
 def world_matrix(source: LightSource) -> Matrix:
@@ -283,13 +262,6 @@ def through_reroutes(link: bpy.types.NodeLink) -> tuple[bpy.types.Node, str]:
         upstream = node.inputs[0].links[0]
         node, socket = upstream.from_node, upstream.from_socket
     return node, socket.identifier
-
-
-def _scaled(colour: Sequence[float], term: Sequence[float], default: float,
-            visible: float = 1.0) -> tuple[float, float, float]:
-    base = _colour(colour, 1.0)
-    t = _colour(term, default)
-    return (base[0] * t[0] * visible, base[1] * t[1] * visible, base[2] * t[2] * visible)
 
 
 def bounding_sphere(obj: bpy.types.Object) -> tuple[tuple[float, float, float], float] | None:
