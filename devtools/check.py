@@ -108,7 +108,7 @@ def check_frame(scene: bpy.types.Scene, workdir: Path) -> FrameCheck:
     layer = compared_layer(scene)
     reference, vertex = vertex_adapter.render_references(scene, layer)  # the render's own evaluation
     notes = _leave_out(reference, scene)
-    compare.add_geometry_aovs(scene, reference.blender_materials)
+    compare.add_geometry_aovs(scene, reference.blender_materials, silent=_discarded(reference))
     try:
         # under OSL: its colour at an SVM render's shading points (compare.render_with_points)
         passes, image, seconds = compare.render_with_points(scene, workdir / "check.exr", layer.name)
@@ -333,7 +333,9 @@ def _own_geometry(passes: dict, reference: oracle_adapter.OracleScene,
     covered pixels whose point lies on none of its faces (N,), and the
     check's candidate faces (``fragments.rasterise``)."""
     from . import engine_check, fragments
-    candidates = fragments.rasterise(reference.mesh.triangles, reference.camera, *engine_check.clip_range(scene))
+    # a material the alpha test discards whole is no face a point may lie on: the render shows what is behind it
+    candidates = fragments.rasterise(oracle.without_discarded(reference.mesh, reference.materials).triangles,
+                                     reference.camera, *engine_check.clip_range(scene))
     measured, moved, _turned = compare.aov_measurement(passes, oracle, len(reference.materials))
     written = _covered(passes) & (measured.material_index >= 0)
     found, _weights, normal, back = fragments.locate(reference.mesh, candidates, measured.position, written, moved)
@@ -375,6 +377,13 @@ def _leave_out(reference: oracle_adapter.OracleScene, scene: bpy.types.Scene) ->
     return notes
 
 
+def _discarded(reference: oracle_adapter.OracleScene) -> set[bpy.types.Material]:
+    """The materials whose every fragment the alpha test discards (GL draws
+    nothing of them: ``oracle.without_discarded``)."""
+    return {reference.blender_materials[i] for i, m in enumerate(reference.materials)
+            if m is not None and not oracle.per_point_alpha(m) and not oracle.passes_alpha_test(m)}
+
+
 def _covered(passes: dict) -> np.ndarray:
     return harness.combined(passes)[..., 3].reshape(-1) > 0.5
 
@@ -396,6 +405,7 @@ def _silent_materials(passes: dict, reference: oracle_adapter.OracleScene, centr
     written = set(compare.material_numbers(passes, len(reference.materials)).tolist())
     written |= {i for i, m in enumerate(reference.materials)  # EEVEE's blended surfaces write no AOV
                 if m is not None and getattr(m, "blend", "OPAQUE") != "OPAQUE"}
+    written |= {reference.blender_materials.index(m) for m in _discarded(reference)}
     seen = np.bincount(centre.material_index[centre.hit & (centre.material_index >= 0)],
                        minlength=len(reference.materials))
     return [reference.blender_materials[i].name for i, m in enumerate(reference.materials)

@@ -97,12 +97,14 @@ def _input_aovs(tree) -> None:
             out.inputs["Color"].default_value = tuple(value)[:4] if hasattr(value, "__len__") else (value,) * 3 + (1.0,)
 
 
-def add_geometry_aovs(scene, material_order=None) -> None:
+def add_geometry_aovs(scene, material_order=None, silent=()) -> None:
     """Write each pixel's shading position, Blender normal, backfacing flag
     and material number (its index in ``material_order`` + 1, for the
-    oracle) as AOVs from every material of the scene, and the position's and
-    normal's low-order digits (``FINE``) for a half-float film.  AOVs work in
-    Cycles and EEVEE alike."""
+    oracle) as AOVs from every material of the scene but those ``silent``
+    (whose every fragment the alpha test discards: the render shows what is
+    behind them, which writes its own), and the position's and normal's
+    low-order digits (``FINE``) for a half-float film.  AOVs work in Cycles
+    and EEVEE alike."""
     wanted = list(AOVS) + [(fine, "COLOR", None) for fine, _source, _scale in FINE.values()]
     wanted += [(name, "COLOR", None) for name in INPUT_AOVS]
     for layer in scene.view_layers:
@@ -119,6 +121,8 @@ def add_geometry_aovs(scene, material_order=None) -> None:
             continue
         for node in [n for n in tree.nodes if n.name.startswith("AOV ")]:
             tree.nodes.remove(node)
+        if mat in silent:
+            continue
         _black_stays_opaque(tree)
         geometry = tree.nodes.new("ShaderNodeNewGeometry")
         geometry.name = "AOV Geometry"

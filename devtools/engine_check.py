@@ -162,6 +162,8 @@ def check_frame(scene, image: np.ndarray, passes: dict, layer=None) -> dict:
     (``excess``; ``FLOAT32_REACH``).  ``passes`` is the render's, read for
     nothing (the check takes no geometry from the renderer it verifies):
     kept so that callers hand over the render as they have it."""
+    import oracle
+
     from . import fragments, vertex_adapter
     pixel, vertex = vertex_adapter.render_references(scene, layer)
     untextured = untextured_materials(pixel)
@@ -175,7 +177,9 @@ def check_frame(scene, image: np.ndarray, passes: dict, layer=None) -> dict:
         if material is not None and material.name in left_out:
             pixel.materials[index] = None  # left out, as a material without fixed-function lighting
     camera = pixel.camera
-    frags = fragments.rasterise(pixel.mesh.triangles, camera, *clip_range(scene))
+    # a material whose every fragment the alpha test discards draws nothing: not a face that may show
+    frags = fragments.rasterise(oracle.without_discarded(pixel.mesh, pixel.materials).triangles, camera,
+                                *clip_range(scene))
     surface = fragments.surface(pixel.mesh, frags)
     texture = texture_input(pixel, surface)
     plain = np.array([m is None for m in pixel.materials] + [True], bool)[surface.material_index]

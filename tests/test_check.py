@@ -466,3 +466,22 @@ def test_blended_pixels_are_compared_with_the_composite(tmp_path, engine, blende
     _off_by(2e-2, blended)
     result, summary = _checked(tmp_path, _save(tmp_path, "blended_off.blend"))
     assert result.returncode == 1 and summary["frames"][0]["within_bound"] is False, result.stderr
+
+
+@pytest.mark.parametrize("engine", ["CYCLES", pytest.param(compat.EEVEE, marks=pytest.mark.slow)])
+def test_a_material_the_alpha_test_discards_whole_shows_what_is_behind(tmp_path, engine):
+    """The startup Material at alpha 0.3 under Greater 0.5 over a ground
+    plane: the render shows the ground through the Cube, and the check
+    compares the ground there, not 'a shading point on none of the check's
+    faces' (every pixel the ground covers is compared)."""
+    scene = _startup(engine)
+    ff = bpy.data.materials["Material"].fixed_function
+    ff.alpha, ff.alpha_test, ff.alpha_reference = 0.3, "GREATER", 0.5
+    scenes.add_plane(scene, scenes.ff_material("Ground", diffuse=(0.2, 0.5, 0.3)), location=(0.0, 0.0, -1.5),
+                     size=12.0, name="Ground")
+    result, summary = _checked(tmp_path, _save(tmp_path, "discarded.blend"))
+    assert result.returncode == 0, result.stderr
+    (frame,) = summary["frames"]
+    assert "none of the check's own faces" not in result.stderr, result.stderr
+    assert "not compared" not in result.stderr, result.stderr
+    assert frame["compared_pixels"] > 1000 and frame["compared_materials"] == ["Ground"], frame

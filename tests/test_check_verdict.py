@@ -406,3 +406,18 @@ def test_a_blended_frame_lit_per_vertex_is_checked_against_the_composite(ff, tmp
     for material in (front, middle):
         material.fixed_function.shade_model = shade_model
     assert engine_check.check_frame(scene, per_pixel, {})["max"] > 1e-3
+
+
+def test_a_material_the_alpha_test_discards_whole_is_no_coverage_failure(ff, tmp_path):
+    """The startup Material at alpha 0.3 under Greater 0.5: GL discards every
+    fragment of the Cube, so the frame shows what is behind it (here
+    nothing): the engine's correct frame passes its check, with no pixel
+    'left empty where a face surely shows'."""
+    scene = _startup()
+    ff_settings = bpy.data.materials["Material"].fixed_function
+    ff_settings.alpha, ff_settings.alpha_test, ff_settings.alpha_reference = 0.3, "GREATER", 0.5
+    ground = scenes.ff_material("Ground", diffuse=(0.2, 0.5, 0.3))
+    scenes.add_plane(scene, ground, location=(0.0, 0.0, -1.5), size=12.0, name="Ground")
+    rendered, errors = _checked(scene, tmp_path)
+    assert errors["left_empty"] == 0 and errors["drawn_on_nothing"] == 0, errors
+    assert errors["compared"] > 500 and errors["max"] <= BOUND, errors

@@ -326,3 +326,24 @@ def test_samples_average_the_composite_over_the_same_offsets(ff, tmp_path):
     edges = np.ptp(colour.reshape(shape + (3,)), axis=0).max(axis=-1) > 0.01  # the samples see apart
     print(f"engine 4 samples: max {err[inner].max():.2e} over {int(inner.sum())} px")
     assert inner.sum() > 800 and err[inner].max() <= TOLERANCE and (inner & edges).sum() > 20
+
+
+def test_each_program_compiled_says_what_makes_it_one_of_its_own(ff, tmp_path):
+    """Three materials alike but for the blend, the alpha test and fog: the
+    report's compile lines name each, not one line three times over."""
+    from bl_ext.user_default.fixed_function.addon.engine import final, report
+    from devtools import scenes
+    scene = harness.new_scene()
+    scenes.add_camera(scene, location=(0.0, 0.0, 6.0), target=(0.0, 0.0, 0.0), lens=50)
+    for k, settings in enumerate((dict(alpha=0.5, blend="ALPHA"), dict(alpha_test="GEQUAL", alpha_reference=0.2),
+                                  dict())):
+        material = scenes.ff_material(f"M{k}", diffuse=(0.5, 0.5, 0.5), **settings)
+        scenes.add_plane(scene, material, location=(k - 1.0, 0.0, 0.0), size=0.8, name=f"P{k}")
+    scenes.add_light(scene, "POINT", location=(0.0, -1.0, 3.0))
+    scene.fixed_function.fog_mode = "LINEAR"
+    harness.configure_exact_render(scene, 32, 32)
+    final.reset()
+    engine_check.render(scene, tmp_path / "programs.exr")
+    names = [name for name, _seconds in report.last_report.compiled]
+    assert len(names) == len(set(names)) and any("blend alpha" in n for n in names), names
+    assert any("alpha test gequal" in n for n in names) and all("fog linear" in n for n in names), names

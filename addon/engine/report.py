@@ -32,7 +32,9 @@ LIGHTS_SPELLED = 48
 def describe(key) -> str:
     """A draw key in a few words, one short line however many lights:
     "SMOOTH Blinn-Phong, 3 lights (2 Point Att A D S-Blinn, Sun D)", or
-    "PIXEL Phong, 100 lights of 7 kinds" where the kinds would run long."""
+    "PIXEL Phong, 100 lights of 7 kinds" where the kinds would run long,
+    then what else makes its program one of its own ("fog linear",
+    "alpha test gequal", "blend alpha", ...)."""
     material = key.material
     kinds: dict[str, int] = {}
     for light in material.lights:
@@ -49,6 +51,9 @@ def describe(key) -> str:
                                     (f"glColor {key.colour.lower()}", bool(key.colour)),
                                     (f"texture {material.texture.lower()}" + ("" if key.texture else " (none drawn)"),
                                      material.texture != "NONE"),
-                                    ("separate specular", key.separate or material.separate_specular)) if on]
+                                    ("separate specular", key.separate or material.separate_specular),
+                                    (f"fog {material.fog.lower()}", material.fog != "NONE"),
+                                    (f"alpha test {material.alpha_test.lower()}", material.alpha_test != "NONE"),
+                                    (f"blend {material.blend.lower()}", material.blend != "OPAQUE")) if on]
     return f"{key.shading} {material.model.replace('_', '-').title()}, {lights}" + \
         (f", {', '.join(extras)}" if extras else "")
