@@ -342,10 +342,28 @@ def _names(materials: list, indices: np.ndarray) -> list[str]:
 
 def mesa_errors(scene, image: np.ndarray, context) -> dict:
     """``image`` (SMOOTH or FLAT materials) against Mesa's fixed-function
-    pipeline: interior pixels are those whose 8 neighbours Mesa drew with
-    the same face (GL_FLAT) or object (GL_SMOOTH); a pixel of a primitive
-    with a vertex on a switch (n.l = 0, a spot's cone: Mesa leaves the
-    exact cone edge dark) is counted apart."""
+    pipeline, on :func:`mesa_reference`'s interior pixels that the image
+    covers too."""
+    reference = mesa_reference(scene, context)
+    mesa, hit, switching = reference["mesa"], reference["hit"], reference["switching"]
+    interior = reference["interior"] & (image[..., 3] > 0.5)
+    err = np.abs(image[..., :3] - mesa[..., :3]).max(axis=-1)
+    return {"max": float(err[interior].max(initial=0.0)), "interior": int(interior.sum()),
+            "edge": int((hit & ~interior & ~switching).sum()), "switching": int((hit & switching).sum()),
+            "edge_max": float(err[hit & ~interior].max(initial=0.0)),
+            "coverage_differs": int((hit != (image[..., 3] > 0.5)).sum()), "mesa_seconds": reference["seconds"],
+            "mesa": mesa}
+
+
+def mesa_reference(scene, context) -> dict:
+    """Mesa's fixed-function pipeline drawing ``scene`` (``mesa``, H x W x
+    4), the pixels it covers (``hit``), and its *interior* pixels: those
+    whose 8 neighbours Mesa drew with the same face (GL_FLAT) or object
+    (GL_SMOOTH); a pixel of a primitive with a vertex on a switch (n.l = 0,
+    a spot's cone: Mesa leaves the exact cone edge dark) is counted apart
+    (``switching``).  In a blended frame a pixel is interior where every
+    layer (``mesa_pipeline.layers``: the opaque surfaces, each blended
+    object) has that around it too."""
     from . import mesa_pipeline, vertex_adapter
     reference = mesa_pipeline.mesa_scene(scene)
     mesa, ids, primitives, seconds = mesa_pipeline.render(context, reference)
@@ -361,15 +379,15 @@ def mesa_errors(scene, image: np.ndarray, context) -> dict:
         corners = near[face.obj][first_corner[index]:first_corner[index] + len(face.positions)]
         owner.append(number if triangle is None else -3 - face.obj)  # a GL_FLAT face, or the object
         switching.append(bool(corners.any() if triangle is None else corners[face.triangles[triangle]].any()))
-    owner, switching = np.array(owner + [-1]), np.array(switching + [False])
-    region = owner[ids]  # a face for GL_FLAT, the object for GL_SMOOTH
-    hit = mesa[..., 3] > 0.5
-    interior = hit & (image[..., 3] > 0.5) & _neighbours_equal(region, -2) & ~switching[ids]
-    err = np.abs(image[..., :3] - mesa[..., :3]).max(axis=-1)
-    return {"max": float(err[interior].max(initial=0.0)), "interior": int(interior.sum()),
-            "edge": int((hit & ~interior & ~switching[ids]).sum()), "switching": int((hit & switching[ids]).sum()),
-            "edge_max": float(err[hit & ~interior].max(initial=0.0)),
-            "coverage_differs": int((hit != (image[..., 3] > 0.5)).sum()), "mesa_seconds": seconds, "mesa": mesa}
+    owner_of, switching_of = np.array(owner + [-1]), np.array(switching + [False])
+    region = owner_of[ids]  # a face for GL_FLAT, the object for GL_SMOOTH
+    hit = ids >= 0  # a blend leaves Mesa's alpha as its factors make it
+    interior = hit & _neighbours_equal(region, -2) & ~switching_of[ids]
+    if any(mesa_pipeline.blends(m) for m in reference.materials):  # no edge of any surface behind either
+        for layer in mesa_pipeline.layers(context, reference):
+            interior &= _neighbours_equal(owner_of[layer], -2) & ~switching_of[layer]
+    return {"mesa": mesa, "hit": hit, "interior": interior, "switching": hit & switching_of[ids],
+            "seconds": seconds}
 
 
 #: Cycles' one sample lies within half its box filter (0.01 pixel) of the

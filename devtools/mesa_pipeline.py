@@ -9,6 +9,19 @@ ambient, local viewer, two-sided, separate specular), ``glShadeModel``,
 projection by ``glFrustum``/``glOrtho`` from the camera's view frame, and
 the colour read back from a float framebuffer.
 
+Blending is drawn as GL programs of the time drew it: the opaque
+materials first, with depth writes; then the blended ones with
+``glDepthMask(GL_FALSE)``, ``glEnable(GL_BLEND)`` and each material's
+``glBlendFunc`` (Alpha: SRC_ALPHA, ONE_MINUS_SRC_ALPHA; Add: ONE, ONE;
+Multiply: DST_COLOR, ZERO; Premultiplied: ONE, ONE_MINUS_SRC_ALPHA), their
+primitives sorted back to front by the eye depth of their centroid.  That
+is the per-fragment back-to-front image (the oracle's ``composite``) only
+where blended surfaces neither intersect nor overlap out of their
+centroids' order; elsewhere the sorted image is what a sorted renderer
+drew, and differs.  The fragment's alpha is GL's: the diffuse alpha, or
+glColor4's under GL_COLOR_MATERIAL tracking the diffuse colour
+(interpolated by GL_SMOOTH, the provoking vertex's by GL_FLAT).
+
 GL_SMOOTH draws Blender's loop triangles corner by corner.  GL_FLAT draws
 each face as GL drew it: a triangle or a quad (GL_QUADS), whose last
 vertex provokes the face's colour, and an n-gon as a polygon whose first
@@ -24,6 +37,7 @@ import math
 import os
 import time
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
@@ -33,6 +47,9 @@ COLOR_MATERIAL_MODES = {"AMBIENT_AND_DIFFUSE": "GL_AMBIENT_AND_DIFFUSE", "AMBIEN
                         "DIFFUSE": "GL_DIFFUSE", "SPECULAR": "GL_SPECULAR", "EMISSION": "GL_EMISSION"}
 ALPHA_FUNCTIONS = {name: "GL_" + name for name in
                    ("NEVER", "LESS", "EQUAL", "LEQUAL", "GREATER", "NOTEQUAL", "GEQUAL", "ALWAYS")}
+#: glBlendFunc's source and destination factors, by the material's blend.
+BLEND_FUNCTIONS = {"ALPHA": ("GL_SRC_ALPHA", "GL_ONE_MINUS_SRC_ALPHA"), "ADD": ("GL_ONE", "GL_ONE"),
+                   "MULTIPLY": ("GL_DST_COLOR", "GL_ZERO"), "PREMULTIPLIED": ("GL_ONE", "GL_ONE_MINUS_SRC_ALPHA")}
 MAX_LIGHTS = 8
 #: Primitive numbers are drawn as colours (number + 1) / 2^20, exact in a
 #: float framebuffer (GL clamps an unlit colour to [0, 1]).
@@ -43,7 +60,8 @@ ID_SCALE = float(2 ** 20)
 class Face:
     """One face in world space: corner positions, unit normals and
     current colours (K, 3) each, its loop triangles as corner numbers
-    (T, 3), and which material and object it belongs to."""
+    (T, 3), which material and object it belongs to, and the current
+    colours' alpha (K,: glColor4's)."""
 
     positions: np.ndarray
     normals: np.ndarray
@@ -51,6 +69,10 @@ class Face:
     triangles: np.ndarray
     material: int
     obj: int
+    alphas: np.ndarray | None = None
+
+    def alpha(self, k: int) -> float:
+        return 1.0 if self.alphas is None else float(self.alphas[k])
 
 
 @dataclass
@@ -221,32 +243,83 @@ def _material(material) -> None:
     GL.glMaterialfv(face, GL.GL_EMISSION, (*material.emission, 1.0))
     GL.glMaterialf(face, GL.GL_SHININESS, material.shininess)
     GL.glDisable(GL.GL_COLOR_MATERIAL)
+    _alpha_test(material)
+    if material.color_material in COLOR_MATERIAL_MODES:
+        GL.glColorMaterial(face, getattr(GL, COLOR_MATERIAL_MODES[material.color_material]))
+        GL.glEnable(GL.GL_COLOR_MATERIAL)
+
+
+def _alpha_test(material) -> None:
+    """GL_ALPHA_TEST with ``glAlphaFunc`` as the material tests, or off."""
+    from OpenGL import GL
     function = getattr(material, "alpha_test", "NONE")
     if function in ALPHA_FUNCTIONS:
         GL.glAlphaFunc(getattr(GL, ALPHA_FUNCTIONS[function]), material.alpha_reference)
         GL.glEnable(GL.GL_ALPHA_TEST)
     else:
         GL.glDisable(GL.GL_ALPHA_TEST)
-    if material.color_material in COLOR_MATERIAL_MODES:
-        GL.glColorMaterial(face, getattr(GL, COLOR_MATERIAL_MODES[material.color_material]))
-        GL.glEnable(GL.GL_COLOR_MATERIAL)
+
+
+def blends(material) -> bool:
+    """Whether ``material`` is drawn blended (after the opaque ones)."""
+    return material is not None and getattr(material, "blend", "OPAQUE") in BLEND_FUNCTIONS
+
+
+def _blend(material) -> None:
+    """``glBlendFunc`` of the material's blend (blending is on)."""
+    from OpenGL import GL
+    source, destination = BLEND_FUNCTIONS[material.blend]
+    GL.glBlendFunc(getattr(GL, source), getattr(GL, destination))
+
+
+Primitive = tuple[int, "int | None"]  # a face, and its loop triangle (None: the whole GL_FLAT face)
+
+
+def primitives(scene: MesaScene) -> list[Primitive]:
+    """Every primitive GL is given, numbered as the primitive pass numbers
+    them: material by material (fixed-function ones), face by face, a
+    GL_FLAT face whole, a GL_SMOOTH one loop triangle by loop triangle."""
+    found: list[Primitive] = []
+    for number, material in enumerate(scene.materials):
+        if material is None:
+            continue
+        for i, face in enumerate(scene.faces):
+            if face.material == number:
+                found += [(i, None)] if scene.shade_models[number] == "FLAT" else \
+                    [(i, t) for t in range(len(face.triangles))]
+    return found
+
+
+def back_to_front(scene: MesaScene, chosen: list[int]) -> list[int]:
+    """The primitives numbered ``chosen`` (of :func:`primitives`) sorted
+    farthest first by the eye depth of their centroid (the face's corners
+    for a GL_FLAT face, the loop triangle's otherwise), as sorted renderers
+    sorted; equal depths keep their order."""
+    listed = primitives(scene)
+    camera = np.asarray(scene.camera_matrix, float)
+    axis = camera[:3, 2] / np.linalg.norm(camera[:3, 2])
+    depths = []
+    for number in chosen:
+        index, triangle = listed[number]
+        face = scene.faces[index]
+        corners = face.positions if triangle is None else face.positions[face.triangles[triangle]]
+        depths.append(-float(np.dot(corners.mean(axis=0) - camera[:3, 3], axis)))
+    order = sorted(range(len(chosen)), key=lambda k: -depths[k])
+    return [chosen[k] for k in order]
 
 
 def render(context: Context, scene: MesaScene) -> tuple[np.ndarray, np.ndarray, list, float]:
     """Mesa's image of ``scene`` (H, W, 4, row 0 at the top), the number
-    of the primitive covering each pixel (-1 for none), each primitive as
+    of the nearest primitive drawn at each pixel (-1 for none: what the
+    alpha test discards is not drawn), each primitive as
     (face, loop triangle of the face or None for a whole GL_FLAT face),
-    and the seconds the lit pass took."""
+    and the seconds the lit pass took.  Blended materials are drawn after
+    the opaque ones, sorted back to front (the module's docstring); the
+    image's alpha is then what their blend functions made of it, so
+    coverage is read from the primitive numbers."""
     from OpenGL import GL
-    import oracle
     context.current()
-    GL.glViewport(0, 0, scene.width, scene.height)
-    GL.glClearColor(0.0, 0.0, 0.0, 0.0)
-    GL.glEnable(GL.GL_DEPTH_TEST)
-    GL.glDepthFunc(GL.GL_LEQUAL)
-    GL.glDisable(GL.GL_CULL_FACE)
-    GL.glEnable(GL.GL_NORMALIZE)
-    _projection(scene)
+    _state(scene)
     start = time.perf_counter()
     GL.glClear(GL.GL_COLOR_BUFFER_BIT | GL.GL_DEPTH_BUFFER_BIT)
     GL.glEnable(GL.GL_LIGHTING)
@@ -263,34 +336,85 @@ def render(context: Context, scene: MesaScene) -> tuple[np.ndarray, np.ndarray, 
     clamp = GL.GL_TRUE if params.clamp else GL.GL_FALSE
     GL.glClampColor(GL.GL_CLAMP_FRAGMENT_COLOR, clamp)
     GL.glClampColor(GL.GL_CLAMP_VERTEX_COLOR, clamp)
-    for number, material in enumerate(scene.materials):
-        faces = [f for f in scene.faces if f.material == number]
-        if material is None or not faces:
-            continue
-        _material(material)
-        _draw(faces, scene.shade_models[number], lit=True)
+    listed = primitives(scene)
+    opaque = [n for n, (i, _t) in enumerate(listed) if not blends(scene.materials[scene.faces[i].material])]
+    blended = back_to_front(scene, [n for n in range(len(listed)) if n not in set(opaque)])
+    _draw_all(scene, listed, opaque, lit=True)
+    if blended:
+        GL.glDepthMask(GL.GL_FALSE)
+        GL.glEnable(GL.GL_BLEND)
+        _draw_all(scene, listed, blended, lit=True)
+        GL.glDisable(GL.GL_BLEND)
+        GL.glDepthMask(GL.GL_TRUE)
     GL.glFinish()
     seconds = time.perf_counter() - start
     image = context.read()
-    GL.glClear(GL.GL_COLOR_BUFFER_BIT | GL.GL_DEPTH_BUFFER_BIT)
     GL.glDisable(GL.GL_LIGHTING)
     GL.glDisable(GL.GL_FOG)
-    GL.glDisable(GL.GL_ALPHA_TEST)
-    GL.glDisable(GL.GL_ALPHA_TEST)
-    GL.glDisable(GL.GL_COLOR_MATERIAL)
-    GL.glShadeModel(GL.GL_FLAT)
-    counter, primitives = 0, []
-    for number, material in enumerate(scene.materials):
-        faces = [i for i, f in enumerate(scene.faces) if f.material == number]
-        if material is None or not faces or not oracle.passes_alpha_test(material):  # discarded: not drawn
-            continue
-        counter = _draw([scene.faces[i] for i in faces], scene.shade_models[number], lit=False, first_id=counter)
-        for i in faces:
-            primitives += [(i, None)] if scene.shade_models[number] == "FLAT" else \
-                [(i, t) for t in range(len(scene.faces[i].triangles))]
-    ids = np.rint(context.read()[..., 0].astype(np.float64) * ID_SCALE).astype(np.int64) - 1
+    ids = _ids(context, scene, listed, range(len(listed)))
     context.done()
-    return image, ids, primitives, seconds
+    return image, ids, listed, seconds
+
+
+def layers(context: Context, scene: MesaScene) -> np.ndarray:
+    """The primitive numbers (as :func:`render` numbers them) of each
+    layer a blended frame is made of, (L, H, W): the opaque materials'
+    nearest primitive, then, for each blended material and object, its
+    nearest primitive in front of the opaque ones (-1 for none).  A pixel
+    whose every layer has the same surface around it sees no edge of any."""
+    context.current()
+    _state(scene)
+    listed = primitives(scene)
+    groups: dict[tuple[int, int], list[int]] = {}
+    opaque = []
+    for number, (i, _t) in enumerate(listed):
+        face = scene.faces[i]
+        if blends(scene.materials[face.material]):
+            groups.setdefault((face.material, face.obj), []).append(number)
+        else:
+            opaque.append(number)
+    found = [_ids(context, scene, listed, opaque)]
+    for chosen in groups.values():
+        found.append(_ids(context, scene, listed, chosen, behind=opaque))
+    context.done()
+    return np.stack(found)
+
+
+def _state(scene: MesaScene) -> None:
+    """The frame's state that every pass shares: viewport, depth test, no
+    culling, GL_NORMALIZE, the projection and the camera's modelview."""
+    from OpenGL import GL
+    GL.glViewport(0, 0, scene.width, scene.height)
+    GL.glClearColor(0.0, 0.0, 0.0, 0.0)
+    GL.glEnable(GL.GL_DEPTH_TEST)
+    GL.glDepthFunc(GL.GL_LEQUAL)
+    GL.glDepthMask(GL.GL_TRUE)
+    GL.glDisable(GL.GL_BLEND)
+    GL.glDisable(GL.GL_CULL_FACE)
+    GL.glEnable(GL.GL_NORMALIZE)
+    _projection(scene)
+
+
+def _ids(context: Context, scene: MesaScene, listed: list[Primitive], chosen, behind=()) -> np.ndarray:
+    """The number of the nearest of the ``chosen`` primitives at each pixel
+    (-1 for none), drawn unlit with depth writes, each fragment with the
+    alpha the lit pass gives it (glColor4's, or the material's diffuse
+    alpha) under its material's alpha test, so that what the test discards
+    is not drawn; ``behind`` primitives hide them but are not drawn."""
+    from OpenGL import GL
+    GL.glDisable(GL.GL_LIGHTING)
+    GL.glDisable(GL.GL_FOG)
+    GL.glDisable(GL.GL_BLEND)
+    GL.glDisable(GL.GL_COLOR_MATERIAL)
+    GL.glClear(GL.GL_COLOR_BUFFER_BIT | GL.GL_DEPTH_BUFFER_BIT)
+    if behind:
+        GL.glColorMask(GL.GL_FALSE, GL.GL_FALSE, GL.GL_FALSE, GL.GL_FALSE)
+        _draw_all(scene, listed, list(behind), lit=False)
+        GL.glColorMask(GL.GL_TRUE, GL.GL_TRUE, GL.GL_TRUE, GL.GL_TRUE)
+    _draw_all(scene, listed, list(chosen), lit=False)
+    GL.glDisable(GL.GL_ALPHA_TEST)
+    return np.rint(context.read()[..., 0].astype(np.float64) * ID_SCALE).astype(np.int64) - 1
+
 
 
 def _fog(params) -> None:
@@ -314,49 +438,64 @@ def _fog(params) -> None:
     GL.glHint(GL.GL_FOG_HINT, GL.GL_NICEST)
 
 
-def _draw(faces: list[Face], shade_model: str, lit: bool, first_id: int = 0) -> int:
-    """Draw ``faces`` (lit, or as their primitive numbers from
-    ``first_id``); the next free number."""
-    from OpenGL import GL
-    number = first_id
-    if lit:
-        GL.glShadeModel(GL.GL_FLAT if shade_model == "FLAT" else GL.GL_SMOOTH)
+def _draw_all(scene: MesaScene, listed: list[Primitive], chosen: list[int], lit: bool) -> None:
+    """Draw the primitives numbered ``chosen`` in that order, each
+    material's state set where it changes: lit (``glMaterial``, its alpha
+    test, and its ``glBlendFunc`` where it blends), or as their numbers
+    (the alpha test kept, the fragment's alpha carried in glColor4's)."""
+    current = None
+    for number in chosen:
+        index, triangle = listed[number]
+        face = scene.faces[index]
+        material = scene.materials[face.material]
+        if face.material != current:
+            current = face.material
+            if lit:
+                _material(material)
+                if blends(material):
+                    _blend(material)
+            else:
+                _alpha_test(material)
+        _draw(face, triangle, scene.shade_models[face.material], material, lit, number)
 
-    def corner(face: Face, k: int) -> None:
+
+def _draw(face: Face, triangle: int | None, shade_model: str, material, lit: bool, number: int) -> None:
+    """Draw one primitive: a loop triangle of ``face``, or the whole face
+    for GL_FLAT (``triangle`` None) as GL drew it; lit, or unlit as its
+    ``number``.  Unlit, the fragment's alpha is the one the lit pass
+    gives it (glColor4's where the diffuse colour tracks it, the
+    material's diffuse alpha otherwise), under the same shade model."""
+    from OpenGL import GL
+    flat = shade_model == "FLAT"
+    GL.glShadeModel(GL.GL_FLAT if flat else GL.GL_SMOOTH)
+    tracked = "diffuse" in getattr(material, "tracked", ())
+    own_alpha = float(getattr(material, "alpha", 1.0))
+
+    def corner(k: int) -> None:
         if lit:
-            GL.glColor3d(*face.colours[k])
+            GL.glColor4d(*face.colours[k], face.alpha(k))
             GL.glNormal3d(*face.normals[k])
+        else:
+            GL.glColor4d((number + 1) / ID_SCALE, 0.0, 0.0, face.alpha(k) if tracked else own_alpha)
         GL.glVertex3d(*face.positions[k])
 
-    if shade_model != "FLAT":
+    if triangle is not None:
         GL.glBegin(GL.GL_TRIANGLES)
-        for face in faces:
-            for triangle in face.triangles:
-                if not lit:
-                    GL.glColor3f((number + 1) / ID_SCALE, 0.0, 0.0)
-                for k in triangle:
-                    corner(face, k)
-                number += 1
-        GL.glEnd()
-        return number
-    for face in faces:
+        order: Sequence[int] = face.triangles[triangle]
+    elif len(face.positions) == 3:
+        GL.glBegin(GL.GL_TRIANGLES)
+        order = range(3)
+    elif len(face.positions) == 4:
+        GL.glBegin(GL.GL_QUADS)
+        order = range(4)
+    else:  # GL_POLYGON's first vertex provokes: start at the last corner
         count = len(face.positions)
-        if not lit:
-            GL.glColor3f((number + 1) / ID_SCALE, 0.0, 0.0)
-        if count == 3:
-            GL.glBegin(GL.GL_TRIANGLES)
-            order = range(3)
-        elif count == 4:
-            GL.glBegin(GL.GL_QUADS)
-            order = range(4)
-        else:  # GL_POLYGON's first vertex provokes: start at the last corner
-            GL.glBegin(GL.GL_POLYGON)
-            order = [count - 1, *range(count - 1)]
-        for k in order:
-            corner(face, k)
-        GL.glEnd()
-        number += 1
-    return number
+        GL.glBegin(GL.GL_POLYGON)
+        order = [count - 1, *range(count - 1)]
+    for k in order:
+        corner(int(k))
+    GL.glEnd()
+
 
 
 def mesa_scene(scene) -> MesaScene:
@@ -371,10 +510,12 @@ def mesa_scene(scene) -> MesaScene:
         starts = np.nonzero(np.r_[True, corners.provoking[1:] != corners.provoking[:-1]])[0]
         ends = np.r_[starts[1:], len(corners.provoking)]
         triangles = _loop_triangles(scene, corners.name)
+        alpha = np.ones(len(corners.position)) if corners.alpha is None else corners.alpha
+        alpha = np.where(np.isnan(alpha), 1.0, np.clip(alpha, 0.0, 1.0))  # as the trees clamp glColor's alpha
         for face, (start, end) in enumerate(zip(starts, ends)):
             k = slice(start, end)
             faces.append(Face(corners.position[k], corners.normal[k], np.clip(corners.colour[k], 0.0, 1.0),
-                              triangles[face] - start, int(corners.material_index[start]), number))
+                              triangles[face] - start, int(corners.material_index[start]), number, alpha[k]))
     lights = reference.lights_per_material[0] if reference.lights_per_material else []
     camera = scene.camera.data
     return MesaScene(faces, reference.materials, reference.shade_models, lights, reference.scene,

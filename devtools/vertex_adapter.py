@@ -41,6 +41,7 @@ class Corners:
     colour: np.ndarray          # (C, 3) each corner's current colour (glColor), zero where none is read
     front_specular: np.ndarray | None = None  # stored specular parts (separate specular)
     back_specular: np.ndarray | None = None
+    alpha: np.ndarray | None = None  # (C,) the current colour's alpha (glColor4's), one where none is read
 
 
 @dataclass
@@ -91,16 +92,18 @@ def _attribute(mesh: bpy.types.Mesh, name: str) -> np.ndarray | None:
 
 def _current_colours(evaluated, mesh: bpy.types.Mesh, corner_verts: np.ndarray, slots: list,
                      corner_slot: np.ndarray, corner_face: np.ndarray) -> np.ndarray:
-    """Each corner's current colour, as its material reads it: a colour
-    attribute (by name, or the default one) or the object's colour."""
-    colours = np.zeros((len(corner_verts), 3))
+    """Each corner's current colour and its alpha (C, 4), as its material
+    reads it: a colour attribute (by name, or the default one) or the
+    object's colour; (0, 0, 0, 1) where it reads none."""
+    colours = np.zeros((len(corner_verts), 4))
+    colours[:, 3] = 1.0
     for number, material in enumerate(slots):
         source = oracle_adapter.colour_source(material)
         sel = corner_slot == number
         if source is None or not sel.any():
             continue
         if source == "OBJECT":
-            colours[sel] = tuple(evaluated.color)[:3]
+            colours[sel] = tuple(evaluated.color)[:4]
             continue
         name = source.partition(":")[2] or mesh.color_attributes.default_color_name or ""
         attribute = mesh.attributes.get(name)  # color_attributes leaves face attributes out
@@ -109,7 +112,7 @@ def _current_colours(evaluated, mesh: bpy.types.Mesh, corner_verts: np.ndarray, 
             continue
         values = np.empty(len(attribute.data) * 4)
         attribute.data.foreach_get("color", values)
-        values = values.reshape(-1, 4)[:, :3]
+        values = values.reshape(-1, 4)
         by_corner = {"POINT": values[corner_verts] if attribute.domain == "POINT" else None,
                      "FACE": values[corner_face] if attribute.domain == "FACE" else None}.get(attribute.domain)
         colours[sel] = (values if by_corner is None else by_corner)[sel]
@@ -168,8 +171,9 @@ def vertex_scene(scene: bpy.types.Scene, layer: bpy.types.ViewLayer | None = Non
             slots = [s.material.original if s.material is not None else None
                      for s in evaluated.material_slots] or [None]
             corner_slot = np.minimum(np.repeat(face_materials, totals), len(slots) - 1)
-            colour = _current_colours(evaluated, mesh, corner_verts, slots, corner_slot,
-                                      np.repeat(np.arange(len(totals)), totals))
+            colour4 = _current_colours(evaluated, mesh, corner_verts, slots, corner_slot,
+                                       np.repeat(np.arange(len(totals)), totals))
+            colour, alpha = colour4[:, :3], colour4[:, 3]
         finally:
             evaluated.to_mesh_clear()
         position = verts.reshape(-1, 3)[corner_verts] @ m[:3, :3].T + m[:3, 3]
@@ -180,13 +184,13 @@ def vertex_scene(scene: bpy.types.Scene, layer: bpy.types.ViewLayer | None = Non
         global_of_slot = np.array([index_of.get(mat, -1) for mat in slots])
         corner_material = global_of_slot[slot_of_face][face_of_corner]
         corner_sets.append(Corners(evaluated.original.name, position, normal, provoking, corner_material, front, back,
-                                   colour, *specular))
+                                   colour, *specular, alpha=alpha))
         loops = tri_loops.reshape(-1, 3)
         winding = np.sign(np.linalg.det(m[:3, :3])) or 1.0
         last = (starts + totals - 1)[tri_faces]
         parts.append((position[loops], normal[loops], np.full(len(loops), winding),
                       global_of_slot[slot_of_face[tri_faces]], position[last], normal[last], colour[loops],
-                      colour[last]))
+                      colour[last], alpha[loops], alpha[last]))
         first, count = oracle_range.get(ordinal, (0, -1))  # the oracle's triangles of this instance, in order
         oracle_triangles.append(np.arange(first, first + count) if count == len(loops) else np.full(len(loops), -1))
     if parts:
@@ -194,7 +198,7 @@ def vertex_scene(scene: bpy.types.Scene, layer: bpy.types.ViewLayer | None = Non
     else:
         empty = np.zeros((0, 3, 3))
         vmesh = vertex.VertexMesh(empty, empty, np.zeros(0), np.zeros(0, int), np.zeros((0, 3)), np.zeros((0, 3)),
-                                  empty, np.zeros((0, 3)))
+                                  empty, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0))
     shade_models = [m.fixed_function.shade_model if m is not None and base.materials[i] is not None else "PIXEL"
                     for i, m in enumerate(base.blender_materials)]
     return VertexScene(vmesh, corner_sets, base.camera, base.materials, shade_models, base.lights_per_material,

@@ -510,12 +510,21 @@ def blend_terms(material, colour: np.ndarray, alpha: np.ndarray) -> tuple[np.nda
 
 def composite(mesh: Mesh, camera: Camera, offsets: np.ndarray, materials: Sequence, lights_per_material: Sequence,
               scene, texture_at: Callable[[Surface], np.ndarray | None] | None = None,
-              background: Sequence[float] = (0.0, 0.0, 0.0)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+              background: Sequence[float] = (0.0, 0.0, 0.0),
+              shade_at: Callable[[Surface, np.ndarray | None], Shading] | None = None
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The colour (N, 3) of every ray as GL draws the surfaces along it back
     to front, opaque ones first: each surface's blend (:func:`blend_terms`)
     over everything behind it, down to the first opaque surface or the
     background; with whether the ray hit anything and whether a pixel is
-    ambiguous (N,)."""
+    ambiguous (N,).  ``shade_at`` (a surface and its texture to its
+    shading) lights each layer: per pixel (:func:`shade_surface`) unless
+    given (the per-vertex oracle gives its own); the fragment's alpha is
+    the surface's interpolated ``alpha`` through the texture environment."""
+    if shade_at is None:
+        def shade_at(surface: Surface, texture: np.ndarray | None) -> Shading:
+            return shade_surface(surface, materials, lights_per_material, scene, camera.matrix, background,
+                                 texture=texture)
     origins, dirs = camera_rays(camera, offsets)
     surface = cast_past_discarded(mesh, camera, offsets, materials, texture_at)
     hit = surface.hit.copy()
@@ -525,8 +534,7 @@ def composite(mesh: Mesh, camera: Camera, offsets: np.ndarray, materials: Sequen
     active = np.ones(count, bool)
     for _ in range(BLEND_LAYERS):
         texture = texture_at(surface) if texture_at is not None else None
-        shading = shade_surface(surface, materials, lights_per_material, scene, camera.matrix, background,
-                                texture=texture)
+        shading = shade_at(surface, texture)
         emitted, through = np.zeros((count, 3)), np.ones((count, 3))
         emitted[active], through[active] = shading.colour[active], 0.0
         ambiguous |= shading.ambiguous & active

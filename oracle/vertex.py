@@ -19,12 +19,13 @@ colours a back-facing polygon with the back colours of its vertices.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
-from . import (Camera, Mesh, Shading, cast_camera_rays, fog, light_terms, shade, texture_environment,
+from . import (Camera, Mesh, Shading, Surface, cast_camera_rays, fog, light_terms, shade, texture_environment,
                without_discarded)
+from . import composite as oracle_composite
 
 
 def separate_specular(material, scene) -> bool:
@@ -49,9 +50,20 @@ class VertexMesh:
     provoking_normal: np.ndarray
     colours: np.ndarray | None = None          # (T, 3, 3) the corners' current colours (glColor)
     provoking_colour: np.ndarray | None = None  # (T, 3) the provoking corner's
+    alphas: np.ndarray | None = None           # (T, 3) the corners' current colours' alpha (glColor4's)
+    provoking_alpha: np.ndarray | None = None  # (T,) the provoking corner's
 
-    def mesh(self) -> Mesh:
-        return Mesh(self.triangles, self.corner_normals, self.winding, self.material_index)
+    def mesh(self, shade_models: Sequence[str] | None = None) -> Mesh:
+        """The triangles as the per-pixel oracle casts rays at them, with
+        the current colour and its alpha per corner, as GL carries the
+        alpha to the fragment: interpolated (SMOOTH, and per pixel), the
+        provoking corner's on every corner of a FLAT material's triangle
+        (``shade_models``, by material), so it interpolates to that alpha."""
+        alphas = self.alphas
+        if alphas is not None and shade_models is not None and self.provoking_alpha is not None:
+            flat = np.isin(self.material_index, [i for i, m in enumerate(shade_models) if m == "FLAT"])
+            alphas = np.where(flat[:, None], np.asarray(self.provoking_alpha, float)[:, None], alphas)
+        return Mesh(self.triangles, self.corner_normals, self.winding, self.material_index, self.colours, alphas)
 
 
 @dataclass
@@ -143,6 +155,57 @@ def barycentric(triangles: np.ndarray, points: np.ndarray) -> np.ndarray:
     return np.stack([1.0 - u - v, u, v], axis=-1)
 
 
+def shade_surface(vmesh: VertexMesh, surface: Surface, materials: Sequence, shade_models: Sequence[str],
+                  lights_per_material: Sequence, scene, camera_matrix: np.ndarray,
+                  texture: np.ndarray | None = None) -> Shading:
+    """Every hit point of ``surface`` (rays cast at ``vmesh.mesh()``) lit
+    as its material is: from the corners (:func:`shade_vertex`) or per
+    pixel (``oracle.shade``, with the interpolated current colour);
+    misses black, a material slot of None black and ambiguous."""
+    count = len(surface.hit)
+    colour, ambiguous = np.zeros((count, 3)), np.zeros(count, bool)
+    for index, material in enumerate(materials):
+        sel = surface.hit & (surface.material_index == index)
+        if not sel.any():
+            continue
+        if material is None:
+            ambiguous |= sel
+            continue
+        tex = None if texture is None else texture[sel]
+        if shade_models[index] == "PIXEL":
+            shading = shade(surface.position[sel], surface.normal[sel], surface.backfacing[sel], material,
+                            lights_per_material[index], scene, camera_matrix,
+                            colour=None if surface.colour is None else surface.colour[sel], texture=tex)
+        else:
+            shading = shade_vertex(vmesh, surface.triangle[sel], surface.weights[sel], surface.backfacing[sel],
+                                   shade_models[index], material, lights_per_material[index], scene, camera_matrix,
+                                   texture=tex)
+        colour[sel], ambiguous[sel] = shading.colour, shading.ambiguous
+    return Shading(colour=colour, ambiguous=ambiguous)
+
+
+def composite(vmesh: VertexMesh, camera: Camera, offsets: np.ndarray, materials: Sequence,
+              shade_models: Sequence[str], lights_per_material: Sequence, scene,
+              texture_at: Callable[[Surface], np.ndarray | None] | None = None
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``oracle.composite`` lit per vertex: every surface along each ray
+    back to front, opaque ones first, each lit from its corners (SMOOTH,
+    FLAT) or per pixel, its alpha glColor's interpolated (the provoking
+    corner's for FLAT) or the material's, through the texture environment
+    (``texture_at``); the alpha test per point on the way.  The colour
+    (N, 3), whether each ray hit anything and ambiguity (N,)."""
+    def shade_at(surface: Surface, texture: np.ndarray | None) -> Shading:
+        return shade_surface(vmesh, surface, materials, shade_models, lights_per_material, scene, camera.matrix,
+                             texture)
+    return oracle_composite(without_discarded(vmesh.mesh(shade_models), materials), camera, offsets, materials,
+                            lights_per_material, scene, texture_at, shade_at=shade_at)
+
+
+def blends(materials: Sequence) -> bool:
+    """Whether any of ``materials`` blends (its image is a composite)."""
+    return any(getattr(m, "blend", "OPAQUE") != "OPAQUE" for m in materials if m is not None)
+
+
 def render(vmesh: VertexMesh, camera: Camera, materials: Sequence,
            shade_models: Sequence[str], lights_per_material: Sequence,
            scene, positions: np.ndarray | None = None, normals: np.ndarray | None = None,
@@ -155,7 +218,10 @@ def render(vmesh: VertexMesh, camera: Camera, materials: Sequence,
     triangle is kept): what the renderer interpolated, not the pixel centre;
     ``normals`` (front normals) likewise shade PIXEL materials, with the
     current ``colour`` (H*W, 3) the render read there; ``texture`` (H*W, 4)
-    is each pixel's texture colour and alpha."""
+    is each pixel's texture colour and alpha.  Where a material blends, the
+    image is the surfaces composited back to front at the pixel centres
+    (:func:`composite`, untextured: a render's texture input is its nearest
+    surface's alone)."""
     surface = cast_camera_rays(without_discarded(vmesh.mesh(), materials), camera, np.array([[0.5, 0.5]]))
     hit = surface.hit
     if surface.triangle is None:  # no triangles at all
@@ -188,6 +254,10 @@ def render(vmesh: VertexMesh, camera: Camera, materials: Sequence,
                                    texture=None if texture is None else texture[sel])
         colour[sel] = shading.colour
         ambiguous[sel] = shading.ambiguous
+    if blends(materials):  # what is behind shows through: the surfaces composited at the pixel centres
+        colour, _hit, behind = composite(vmesh, camera, np.array([[0.5, 0.5]]), materials, shade_models,
+                                         lights_per_material, scene)
+        ambiguous |= behind
     shape = (camera.height, camera.width)
     return {"image": colour.reshape(shape + (3,)), "hit": hit.reshape(shape), "ambiguous": ambiguous.reshape(shape),
             "triangle": np.where(hit, surface.triangle, -1).reshape(shape), "weights": weights.reshape(shape + (3,)),
