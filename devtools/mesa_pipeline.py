@@ -235,14 +235,18 @@ def set_light(index: int, light, position, axis) -> None:
 
 
 def _material(material) -> None:
+    """The material's glMaterial, alpha test and glColorMaterial.  Colour
+    tracking goes off first: while it is on, the tracked colours follow
+    the current colour and a glMaterial of them would not hold (the last
+    glColor of the material before would colour this one)."""
     from OpenGL import GL
     face = GL.GL_FRONT_AND_BACK
+    GL.glDisable(GL.GL_COLOR_MATERIAL)
     GL.glMaterialfv(face, GL.GL_AMBIENT, (*material.ambient, 1.0))
     GL.glMaterialfv(face, GL.GL_DIFFUSE, (*material.diffuse, getattr(material, "alpha", 1.0)))
     GL.glMaterialfv(face, GL.GL_SPECULAR, (*(material.specular if material.model != "LAMBERT" else (0, 0, 0)), 1.0))
     GL.glMaterialfv(face, GL.GL_EMISSION, (*material.emission, 1.0))
     GL.glMaterialf(face, GL.GL_SHININESS, material.shininess)
-    GL.glDisable(GL.GL_COLOR_MATERIAL)
     _alpha_test(material)
     if material.color_material in COLOR_MATERIAL_MODES:
         GL.glColorMaterial(face, getattr(GL, COLOR_MATERIAL_MODES[material.color_material]))

@@ -131,6 +131,41 @@ def lit_sphere_scene(scene, model="BLINN_PHONG", lights=("POINT",), back_plane=T
     return mat
 
 
+def lit_layers(scene, blend: str, shade_model: str = "SMOOTH", front_alpha: float = 0.4,
+               middle_blend: str | None = None, colour_alpha: bool = False, subdivisions: int = 3,
+               size: int = 96) -> tuple:
+    """Blended layers seen from above, lit by a point light (per vertex the
+    colours vary across each face): a front and a middle plane that blend,
+    over an opaque back plane, none intersecting.  With ``colour_alpha``
+    the front plane's ambient and diffuse colour is glColor's (a corner
+    colour attribute), whose alpha runs from 0.1 to 0.9 left to right and
+    differs between a face's corners.  The front and middle materials."""
+    add_camera(scene, location=(0.0, 0.0, 6.0), target=(0.0, 0.0, 0.0), lens=50)
+    common = dict(shade_model=shade_model, model="BLINN_PHONG", specular=(0.5, 0.5, 0.5), shininess=12.0)
+    front = ff_material("Front", diffuse=(0.8, 0.4, 0.2), ambient=(0.2, 0.1, 0.1), emission=(0.05, 0.0, 0.0),
+                        alpha=front_alpha, blend=blend,
+                        color_material="AMBIENT_AND_DIFFUSE" if colour_alpha else "NONE", **common)
+    middle = ff_material("Middle", diffuse=(0.1, 0.6, 0.5), ambient=(0.1, 0.2, 0.2), alpha=0.7,
+                         blend=middle_blend or blend, **common)
+    back = ff_material("Back", diffuse=(0.3, 0.3, 0.8), ambient=(0.1, 0.1, 0.3), **common)
+    plane = add_plane(scene, front, location=(-0.4, 0.0, 1.0), size=1.6, name="Front", subdivisions=subdivisions)
+    add_plane(scene, middle, location=(0.4, 0.0, 0.5), size=1.6, name="Middle", subdivisions=subdivisions)
+    add_plane(scene, back, location=(0.0, 0.0, 0.0), size=3.0, name="Back", subdivisions=subdivisions)
+    add_light(scene, "POINT", location=(0.6, -0.8, 2.5), name="Point", ambient=(0.1, 0.1, 0.1))
+    if colour_alpha:
+        mesh = plane.data
+        colours = mesh.color_attributes.new("Col", "FLOAT_COLOR", "CORNER")
+        for loop in mesh.loops:
+            x, y, _z = mesh.vertices[loop.vertex_index].co
+            # the alpha differs between a face's corners: FLAT takes its last corner's
+            colours.data[loop.index].color = (0.9, 0.5 + 0.2 * y, 0.3, 0.1 + 0.8 * (x + 0.8) / 1.6
+                                              - 0.05 * (loop.index % 4 == 3))
+        mesh.color_attributes.active_color = colours
+    from . import harness
+    harness.configure_exact_render(scene, size, size)
+    return front, middle
+
+
 def geometry_nodes_group(name: str) -> tuple[bpy.types.NodeTree, bpy.types.Node, bpy.types.Node]:
     """A new Geometry Nodes modifier group with a Geometry input and output:
     the group, its Group Input and its Group Output node."""

@@ -24,7 +24,8 @@ material:
 * FLAT lights only each face's last corner, GL's provoking vertex of a
   triangle or quad (an n-gon too takes its last corner, where GL's polygon
   would take its first vertex), and copies its colour to the face's other
-  corners;
+  corners; where the fragment's alpha is a colour attribute's (glColor4's),
+  the front colour's alpha carries that corner's, so the face has one;
 * one Store Named Attribute per material, selected by Material Selection, so
   an object's materials of different shade models each get their own.
 
@@ -49,7 +50,7 @@ from typing import Any, Sequence
 import bpy
 
 from ..core.lighting import LightKey, LightParams, MaterialKey, MaterialParams, SceneParams, separate_specular
-from ..core.plan import SIDES, VERTEX, VERTEX_SPECULAR, light_program, material_program
+from ..core.plan import SIDES, VERTEX, VERTEX_SPECULAR, light_program, material_program, reads_current_alpha
 from ..core.sockets import S
 from . import drivers
 from .emit import SOCKET_TYPES, emit_outputs, interface
@@ -59,7 +60,7 @@ from .tags import NODES, SLOT, TAG, VERSION_PROP, Groups, tag_of
 from .vertex_material import BACK, BACK_SPECULAR, FRONT, FRONT_SPECULAR
 
 TREE_TAG = "vertex_lighting"
-VERSION = 6  # 6: a NaN test that -Inf passes (rebuilds groups saved by 5)
+VERSION = 7  # 7: a FLAT material's last corner's glColor4 alpha in its colour's (rebuilds groups saved by 6)
 MATRIX = "Matrix"  # a signature group's input: the light's world matrix
 MODIFIER_NAME = "FF Vertex Lighting"
 DIGEST_PROP = "_ff_vertex_digest"  # what the group was built for: structure only, no numbers
@@ -292,6 +293,43 @@ def _current_colour(g: Graph, entry: Entry, obj: bpy.types.Object):
     return g.clamp01(_nan_to_one(g, colour))
 
 
+def provoking_alpha(entry: Entry) -> bool:
+    """Whether the front colour's alpha carries glColor4's alpha of each
+    face's last corner: a FLAT material whose fragment alpha is a colour
+    attribute's (GL gives the whole face its provoking vertex's, where an
+    attribute read by the shader would interpolate the corners')."""
+    return entry.shade_model == "FLAT" and entry.params.color_source != "OBJECT" and reads_current_alpha(entry.key)
+
+
+def _attribute_alpha(g: Graph, name: str):
+    """The colour attribute's alpha at each corner, a NaN read as 1 and
+    clamped to [0, 1], as the per-pixel trees clamp glColor's alpha."""
+    node = g.node("GeometryNodeInputNamedAttribute", data_type="FLOAT_COLOR")
+    node.inputs["Name"].default_value = name
+    separate = g.node("FunctionNodeSeparateColor")
+    g.feed(separate.inputs[0], node.outputs["Attribute"])
+    alpha = separate.outputs["Alpha"]
+    number = g.node("FunctionNodeCompare", data_type="FLOAT", operation="GREATER_EQUAL")
+    g.feed(number.inputs["A"], alpha)
+    g.feed(number.inputs["B"], alpha)
+    switch = g.node("GeometryNodeSwitch", input_type="FLOAT")
+    g.feed(switch.inputs["Switch"], number.outputs[0])
+    switch.inputs["False"].default_value = 1.0
+    g.feed(switch.inputs["True"], alpha)
+    return g.clamp01_float(switch.outputs[0])
+
+
+def _with_alpha(g: Graph, colour, alpha):
+    """A colour field of ``colour``'s channels and ``alpha``."""
+    separate = g.node("ShaderNodeSeparateXYZ")
+    g.feed(separate.inputs[0], colour)
+    combine = g.node("FunctionNodeCombineColor")
+    for channel in range(3):
+        g.feed(combine.inputs[channel], separate.outputs[channel])
+    g.feed(combine.inputs["Alpha"], alpha)
+    return combine.outputs[0]
+
+
 def _nan_to_one(g: Graph, vector):
     """Each NaN channel as 1, as the per-pixel trees' clamp takes it (a
     Switch, not arithmetic, which would carry the NaN).  The test is
@@ -510,6 +548,8 @@ def build_group(obj: bpy.types.Object, entries: Sequence[Entry], groups: Groups)
             if entry.shade_model == "FLAT":
                 # Light the provoking corners only (one a face), then copy
                 # each face's to its other corners.
+                if provoking_alpha(entry):
+                    colours[0] = _with_alpha(g, colours[0], _attribute_alpha(g, entry.attribute))
                 last = _last_corner(g)
                 provoking = g.node("FunctionNodeBooleanMath", operation="AND")
                 g.feed(provoking.inputs[0], selected)

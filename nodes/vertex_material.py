@@ -49,14 +49,19 @@ def emit_material(g: Graph, key: MaterialKey, sources, gated, groups) -> None:
             back = g.node("ShaderNodeAttribute", label + " Back", attribute_type="GEOMETRY", attribute_name=back_name)
             difference = g.vmath("SUBTRACT", back.outputs["Color"], colour)
             colour = g.vmath("MULTIPLY_ADD", difference, geometry.outputs["Backfacing"], c=colour, name=label + " Side")
-        return colour
+        return colour, front.outputs["Alpha"]
 
-    feeds = {S.VERTEX_COLOR: read(FRONT, BACK, "Vertex Colour")}
+    feeds = {}
+    feeds[S.VERTEX_COLOR], stored_alpha = read(FRONT, BACK, "Vertex Colour")
     if key.separate_specular:
-        feeds[S.VERTEX_SPECULAR] = read(FRONT_SPECULAR, BACK_SPECULAR, "Vertex Specular")
+        feeds[S.VERTEX_SPECULAR] = read(FRONT_SPECULAR, BACK_SPECULAR, "Vertex Specular")[0]
     program = material_program(key, FRAGMENT).program
-    if reads_current_alpha(key):  # the attribute's alpha at the fragment: what GL interpolates
-        feeds[S.CURRENT_ALPHA] = current_alpha(g, key.colour_source)
+    if reads_current_alpha(key):
+        # GL_SMOOTH: the attribute's alpha at the fragment, interpolated as GL
+        # interpolates it; GL_FLAT: the face's last corner's, which the
+        # modifier stored in the colour's alpha (clamped there)
+        flat_attribute = key.model == "VERTEX_FLAT" and key.colour_source != "OBJECT"
+        feeds[S.CURRENT_ALPHA] = stored_alpha if flat_attribute else current_alpha(g, key.colour_source)
     for item in program.inputs:
         if item.number is not None:
             feeds[item.name] = Number(*item.number)
