@@ -122,3 +122,19 @@ def test_mesa_gives_a_material_its_own_colours_after_a_tracking_one(scene, shade
     err, interior, coverage, _colour, _reference = mesa_against_the_oracle(scene, f"after glColor {shade_model}")
     assert interior.sum() > (3000 if shade_model == "SMOOTH" else 1000)
     assert err[interior].max() <= BOUND and coverage == 0
+
+
+def test_sorted_blending_differs_where_blended_surfaces_intersect(scene):
+    """What sorting cannot draw: the front plane tilted through the middle
+    one (one quad each), its two triangles each partly in front and partly
+    behind, sorted by their centroids.  Mesa's sorted image is then not the
+    per-fragment one where the two cross; everywhere else it is."""
+    import math
+    scenes.lit_layers(scene, "ALPHA", subdivisions=0)
+    plane = bpy.data.objects["Front"]
+    plane.location, plane.rotation_euler = (0.0, 0.0, 0.5), (0.0, math.radians(25.0), 0.0)
+    err, interior, _coverage, _colour, reference = mesa_against_the_oracle(scene, "intersecting")
+    layers = mesa_pipeline.layers(mesa_pipeline.context(SIZE, SIZE), mesa_pipeline.mesa_scene(scene))
+    both = (layers[1:] >= 0).sum(axis=0) == 2  # the front and the middle plane on the pixel
+    assert err[interior & both].max() > 0.05  # drawn in the wrong order over part of the crossing
+    assert err[interior & ~both].max() <= BOUND and (interior & ~both).sum() > 1000
