@@ -133,9 +133,10 @@ def lit_sphere_scene(scene, model="BLINN_PHONG", lights=("POINT",), back_plane=T
 
 def lit_layers(scene, blend: str, shade_model: str = "SMOOTH", front_alpha: float = 0.4,
                middle_blend: str | None = None, colour_alpha: bool = False, subdivisions: int = 3,
-               size: int = 96) -> tuple:
+               size: int = 96, light: str = "POINT") -> tuple:
     """Blended layers seen from above, lit by a point light (per vertex the
-    colours vary across each face): a front and a middle plane that blend,
+    colours vary across each face; a ``light`` of "SUN" lights each plane
+    alike per vertex and per pixel): a front and a middle plane that blend,
     over an opaque back plane, none intersecting.  With ``colour_alpha``
     the front plane's ambient and diffuse colour is glColor's (a corner
     colour attribute), whose alpha runs from 0.1 to 0.9 left to right and
@@ -151,7 +152,7 @@ def lit_layers(scene, blend: str, shade_model: str = "SMOOTH", front_alpha: floa
     plane = add_plane(scene, front, location=(-0.4, 0.0, 1.0), size=1.6, name="Front", subdivisions=subdivisions)
     add_plane(scene, middle, location=(0.4, 0.0, 0.5), size=1.6, name="Middle", subdivisions=subdivisions)
     add_plane(scene, back, location=(0.0, 0.0, 0.0), size=3.0, name="Back", subdivisions=subdivisions)
-    add_light(scene, "POINT", location=(0.6, -0.8, 2.5), name="Point", ambient=(0.1, 0.1, 0.1))
+    add_light(scene, light, location=(0.6, -0.8, 2.5), name="Light", ambient=(0.1, 0.1, 0.1))
     if colour_alpha:
         mesh = plane.data
         colours = mesh.color_attributes.new("Col", "FLOAT_COLOR", "CORNER")

@@ -67,3 +67,56 @@ def test_cycles_per_vertex_reads_glcolor4s_alpha_as_gl(scene, tmp_path, shade_mo
           f"excess {(err - bound)[interior].max():.2e}")
     assert np.isfinite(image).all() and interior.sum() > (3000 if shade_model == "SMOOTH" else 1000)
     assert (err <= bound)[interior].all()
+
+
+BLENDS = ("ALPHA", "ADD", "MULTIPLY", "PREMULTIPLIED")
+#: The engine's per-vertex frames against Mesa's pipeline: both float32.
+MESA_BOUND = 1e-5
+
+
+def _engine_layers(blend, shade_model, **options):
+    scene = harness.new_scene()
+    # a sun: per pixel lights each plane as per vertex does, so Mesa's
+    # per-vertex pipeline is the per-pixel frame's reference too
+    front, middle = scenes.lit_layers(scene, blend, shade_model, size=SIZE,
+                                      light="SUN" if shade_model == "PIXEL" else "POINT", **options)
+    return scene, front, middle
+
+
+@pytest.mark.parametrize("shade_model", ["SMOOTH", "FLAT", "PIXEL"])
+@pytest.mark.parametrize("blend", BLENDS)
+def test_engine_blends_as_mesas_pipeline(ff, tmp_path, blend, shade_model):
+    """The engine's blended frames (depth-peeled, per fragment) against
+    Mesa's sorted ones, which are the same image on these planes."""
+    from devtools import engine_check, mesa_pipeline
+    if mesa_pipeline.available() is not None:
+        pytest.skip(mesa_pipeline.available())
+    scene, _front, _middle = _engine_layers(blend, shade_model)
+    image, _passes, _seconds = engine_check.render(scene, tmp_path / "engine.exr")
+    errors = engine_check.mesa_errors(scene, image, mesa_pipeline.context(SIZE, SIZE))
+    print(f"engine {blend} {shade_model}: max {errors['max']:.2e} over {errors['interior']} interior px, "
+          f"edge max {errors['edge_max']:.1e}, coverage differs at {errors['coverage_differs']}")
+    assert errors["interior"] > (1000 if shade_model == "FLAT" else 3000)
+    assert errors["max"] <= MESA_BOUND
+
+
+@pytest.mark.parametrize("case", ["glColor4 alpha", "alpha test", "fog"])
+@pytest.mark.parametrize("shade_model", ["SMOOTH", "FLAT"])
+def test_engine_blends_glcolor4_alpha_tested_and_fogged_as_mesa(ff, tmp_path, shade_model, case):
+    from devtools import engine_check, mesa_pipeline
+    if mesa_pipeline.available() is not None:
+        pytest.skip(mesa_pipeline.available())
+    scene, front, middle = _engine_layers("ALPHA", shade_model, colour_alpha=case != "fog",
+                                          middle_blend="PREMULTIPLIED")
+    if case == "alpha test":
+        front.fixed_function.alpha_test, front.fixed_function.alpha_reference = "GEQUAL", 0.4
+        middle.fixed_function.blend = "ADD"
+    if case == "fog":
+        ff = scene.fixed_function
+        ff.fog_mode, ff.fog_start, ff.fog_end, ff.fog_color = "LINEAR", 4.5, 6.5, (0.3, 0.45, 0.6)
+    image, _passes, _seconds = engine_check.render(scene, tmp_path / "engine.exr")
+    errors = engine_check.mesa_errors(scene, image, mesa_pipeline.context(SIZE, SIZE))
+    print(f"engine {case} {shade_model}: max {errors['max']:.2e} over {errors['interior']} interior px, "
+          f"edge max {errors['edge_max']:.1e}, coverage differs at {errors['coverage_differs']}")
+    assert errors["interior"] > (1000 if shade_model == "FLAT" else 3000)
+    assert errors["max"] <= MESA_BOUND
