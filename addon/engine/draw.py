@@ -14,14 +14,16 @@ pixel wide); one sample is the pixel centre exactly.
 from __future__ import annotations
 
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
+from typing import Iterator
 
 import gpu
 import numpy as np
 
 from ...core import plan
 from ...core.projection import determinant, jittered, normal_matrix, through_lens, view_axis
-from ...core.raster import FRAME_BLOCK, MATERIAL_BLOCK, NO_DEPTH, OBJECT_BLOCK, SAMPLER
+from ...core.raster import FRAME_BLOCK, MATERIAL_BLOCK, NO_DEPTH, OBJECT_BLOCK, BLENDED_SAMPLERS, SAMPLER
 from .meshes import MeshCache, Uploaded
 from .programs import Program, ProgramCache
 from .scene import Frame, MaterialDraw
@@ -41,14 +43,21 @@ class DrawCall:
 
 @dataclass
 class Prepared:
-    """A frame ready to draw: its calls, and its materials' numbers
-    (without the camera-dependent light frames)."""
+    """A frame ready to draw: its calls (opaque ones, and blended ones
+    drawn by depth peeling), and its materials' numbers (without the
+    camera-dependent light frames)."""
 
     frame: Frame
     calls: list[DrawCall]
     numbers: dict[str, dict]  # material name -> input name -> value
     programs: dict[str, Program]  # material name -> program
     timings: dict[str, float] = field(default_factory=dict)
+    blended: list[DrawCall] = field(default_factory=list)
+    #: over the samples drawn since :meth:`Renderer.draw` began: the most
+    #: blended layers a pixel had, and how many pixels had more than the
+    #: frame's Blend Layers (in the sample with the most)
+    most_layers: int = 0
+    pixels_over: int = 0
 
 
 class Renderer:
@@ -64,6 +73,8 @@ class Renderer:
         self._target: tuple | None = None
         self._read_buffers: dict[tuple, gpu.types.Buffer] = {}
         self._reads = 0
+        self._peeling: dict | None = None
+        self._view_projection = np.eye(4)  # the sample's, as the frame block has it
 
     # -- preparing ----------------------------------------------------------
 
@@ -109,7 +120,8 @@ class Renderer:
                 calls.append(DrawCall(program, uploaded, first, count, index, material, texture))
         self.meshes.keep_only(keep)
         calls.sort(key=lambda c: id(c.program))
-        prepared = Prepared(frame, calls, numbers, programs)
+        prepared = Prepared(frame, [c for c in calls if not c.program.source.blended], numbers, programs,
+                            blended=[c for c in calls if c.program.source.blended])
         prepared.timings.update(prepare=time.perf_counter() - start, mesh_reads=self.meshes.reads - reads,
                                 mesh_uploads=self.meshes.uploads - uploads,
                                 programs_compiled=len(self.programs.compiled) - compiled)
@@ -130,6 +142,7 @@ class Renderer:
         sample's colour is the read-back memory itself (valid as
         ``read_target`` says)."""
         start = time.perf_counter()
+        prepared.most_layers = prepared.pixels_over = 0
         colour = np.zeros((height, width, 4), np.float64) if len(offsets) > 1 else None
         depth = np.full((height, width), NO_DEPTH, np.float32) if with_depth else None
         draw_seconds = read_seconds = 0.0
@@ -160,6 +173,11 @@ class Renderer:
         elif len(offsets) > 1:
             colour = (colour / len(offsets)).astype(np.float32)
         prepared.timings.update(draw=draw_seconds, read_back=read_seconds, frame=time.perf_counter() - start)
+        if prepared.blended:
+            prepared.timings.update(blend_layers=prepared.most_layers)
+            line = layers_line(prepared)
+            if line is not None and line not in prepared.frame.problems:
+                prepared.frame.problems.append(line)
         return colour, depth
 
     def draw_target(self, prepared: Prepared, camera_matrix: np.ndarray, view: np.ndarray, projection: np.ndarray,
@@ -171,7 +189,8 @@ class Renderer:
         without ``with_depth`` the depth image is neither cleared nor
         written: less for the rasteriser to fill); its colour texture.  The
         depth values start at :data:`NO_DEPTH`, the colour at the
-        background."""
+        background.  Blended calls are drawn after the opaque ones by depth
+        peeling (:meth:`_peel`), into the same colour."""
         frame = prepared.frame
         if numbers:
             self._write_objects(frame)
@@ -190,9 +209,116 @@ class Renderer:
             gpu.state.depth_mask_set(True)
             gpu.state.face_culling_set("NONE")
             gpu.state.blend_set("NONE")
-            self._draw_calls(prepared)
+            self._draw_calls(prepared.calls)
             gpu.state.depth_test_set("NONE")
+        if prepared.blended:
+            self._peel(prepared, width, height)
         return colour_texture
+
+    # -- blending -----------------------------------------------------------
+
+    def _peel(self, prepared: Prepared, width: int, height: int) -> None:
+        """The blended calls over the opaque image, as GL draws them back to
+        front per fragment (GL 2.1 section 4.1.8), by depth peeling: first
+        each pixel's blended fragments in front of the opaque surfaces are
+        counted; then, nearest first, each layer (the nearest fragment
+        behind the layer before) is drawn "under" the accumulation of the
+        layers in front of it (``core.raster``: C += T_acc E, T_acc *= T,
+        E and T its own blend's).  Each blend is affine in what is behind,
+        so this is the back-to-front image for any mix of blends.  The two
+        accumulations are taken in turn, each layer writing only where it
+        has a fragment: a pixel's own is the one its layer count says
+        (layers nest, so a pixel without a fragment in one layer has none
+        in any later).  At most the frame's Blend Layers are peeled, the
+        nearest ones.  Last, the opaque image D is put under, in place:
+        C + T_acc D, alpha 1 - m (1 - D's alpha) with m the mean of T_acc
+        (what Cycles' film writes: 1 minus the mean transparency the camera
+        ray kept).  Only the pixels the blended meshes' bounding boxes may
+        cover are touched (:meth:`_screen_box`)."""
+        assert self._target is not None
+        box = self._screen_box(prepared, width, height)
+        if box is None:
+            return
+        peel = self._peel_targets(width, height)
+        opaque_depth = self._target[5]
+        accumulations, depths, peels = peel["accumulations"], peel["depth"], peel["peels"]
+
+        @contextmanager
+        def bound(framebuffer: gpu.types.GPUFrameBuffer) -> Iterator[gpu.types.GPUFrameBuffer]:
+            with framebuffer.bind():  # a bind resets the scissor box: set it again
+                gpu.state.scissor_set(*box)
+                gpu.state.scissor_test_set(True)
+                yield framebuffer
+
+        with bound(peels[1]) as framebuffer:  # nothing peeled yet: every fragment is behind depth 0
+            framebuffer.clear(depth=0.0)
+        with bound(accumulations[1][0]) as framebuffer:  # ones, under which every fragment writes 1: counted
+            framebuffer.clear(color=(1.0, 1.0, 1.0, 1.0))
+        with bound(peel["count"]) as framebuffer:
+            framebuffer.clear(color=(0.0, 0.0, 0.0, 0.0))
+            gpu.state.depth_test_set("NONE")
+            gpu.state.depth_mask_set(False)
+            gpu.state.blend_set("ADDITIVE_PREMULT")
+            self._draw_calls(prepared.blended, (opaque_depth, depths[1], *accumulations[1][1:]))
+            gpu.state.blend_set("NONE")
+            counts = self._read_box(framebuffer, box)
+        most = int(counts.max(initial=0.0))
+        limit = max(1, prepared.frame.blend_layers)
+        prepared.most_layers = max(prepared.most_layers, most)
+        prepared.pixels_over = max(prepared.pixels_over, int(np.count_nonzero(counts > limit)))
+        with bound(accumulations[0][0]) as framebuffer:
+            framebuffer.clear(color=(0.0, 0.0, 0.0, 0.0))
+        layers = min(most, limit)
+        for layer in range(layers):  # reads accumulation layer % 2 and the depth before, writes the others
+            with bound(peels[layer % 2]) as framebuffer:
+                framebuffer.clear(depth=1.0)
+                gpu.state.depth_test_set("LESS")
+                gpu.state.depth_mask_set(True)
+                self._draw_calls(prepared.blended, (opaque_depth, depths[(layer + 1) % 2],
+                                                    *accumulations[layer % 2][1:]))
+                gpu.state.depth_test_set("NONE")
+        textures = {"count": peel["count_texture"], "colour_0": accumulations[0][1],
+                    "opacity_0": accumulations[0][2], "colour_1": accumulations[1][1],
+                    "opacity_1": accumulations[1][2]}
+        with bound(peel["colour"]):  # D T_acc (alpha m D.a), then + C (alpha + 1 - m)
+            _full_screen("kept", {k: v for k, v in textures.items() if not k.startswith("colour")}, layers,
+                         "MULTIPLY")
+            _full_screen("added", textures, layers, "ADDITIVE_PREMULT")
+        gpu.state.scissor_test_set(False)
+
+    def _screen_box(self, prepared: Prepared, width: int, height: int) -> tuple[int, int, int, int] | None:
+        """The pixels (x, y, width, height) the blended calls may cover: the
+        box around their meshes' bounding boxes as this sample projects
+        them, a pixel wider each way; the whole frame where one reaches
+        behind the eye or has no finite bounds; None where none is seen."""
+        whole = (0, 0, width, height)
+        corners, matrices = [], []
+        for call in prepared.blended:
+            bounds = call.uploaded.bounds
+            if bounds is None:
+                return whole
+            corners.append(np.array([[bounds[i, 0], bounds[j, 1], bounds[k, 2], 1.0]
+                                     for i in (0, 1) for j in (0, 1) for k in (0, 1)]))
+            matrices.append(self._view_projection @ prepared.frame.objects[call.obj].matrix)
+        clip = np.einsum("nij,ncj->nci", np.array(matrices), np.array(corners)).reshape(-1, 4)
+        if not np.isfinite(clip).all() or (clip[:, 3] <= 1e-6).any():
+            return whole
+        ndc = clip[:, :3] / clip[:, 3:]
+        if (ndc[:, 2] < -1.0).all() or (ndc[:, 2] > 1.0).all():
+            return None
+        size = np.array([width, height])
+        low = np.clip(np.floor((ndc[:, :2].min(axis=0) + 1.0) * 0.5 * size) - 1, 0, size).astype(int)
+        high = np.clip(np.ceil((ndc[:, :2].max(axis=0) + 1.0) * 0.5 * size) + 1, 0, size).astype(int)
+        if (high <= low).any():
+            return None
+        return int(low[0]), int(low[1]), int(high[0] - low[0]), int(high[1] - low[1])
+
+    def _read_box(self, framebuffer: gpu.types.GPUFrameBuffer, box: tuple[int, int, int, int]) -> np.ndarray:
+        """The first attachment's red over ``box`` (x, y, width, height)."""
+        x, y, width, height = box
+        buffer = gpu.types.Buffer("FLOAT", width * height)
+        framebuffer.read_color(x, y, width, height, 1, 0, "FLOAT", data=buffer)
+        return np.frombuffer(memoryview(buffer), np.float32)
 
     def read_target(self, with_depth: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
         """The target's colour (H, W, 4) and depth (H, W) (None without
@@ -220,13 +346,18 @@ class Renderer:
         values = np.frombuffer(memoryview(buffer), np.float32)  # the buffer itself: no copy
         return values.reshape(height, width, channels) if channels > 1 else values.reshape(height, width)
 
-    def _draw_calls(self, prepared: Prepared) -> None:
+    def _draw_calls(self, calls: list[DrawCall], peeling: tuple | None = None) -> None:
+        """Draw ``calls``; blended ones with the textures ``peeling``
+        (``core.raster.BLENDED_SAMPLERS``: the opaque surfaces' depth, the
+        layer peeled before, the accumulation's colour and opacity)."""
         bound = None
-        for call in prepared.calls:
+        for call in calls:
             shader = call.program.shader
             if shader is not bound:
                 shader.bind()
                 shader.uniform_block(FRAME_BLOCK[1], self._frame_buffer)
+                for name, texture in zip(BLENDED_SAMPLERS, peeling or ()):
+                    shader.uniform_sampler(name, texture)
                 bound = shader
             shader.uniform_block(OBJECT_BLOCK[1], self._object_buffers[call.obj])
             shader.uniform_block(MATERIAL_BLOCK[1], self._material_buffers[call.material.name][1])
@@ -240,7 +371,8 @@ class Renderer:
 
     def _write_frame(self, view: np.ndarray, projection: np.ndarray, camera_matrix: np.ndarray) -> None:
         eye = np.asarray(camera_matrix, float)[:3, 3]
-        data = np.concatenate([_column_major(projection @ view), _column_major(view),
+        self._view_projection = projection @ view
+        data = np.concatenate([_column_major(self._view_projection), _column_major(view),
                                [*eye, 1.0], [*view_axis(camera_matrix), 0.0]]).astype(np.float32).tobytes()
         if self._frame_buffer is None:
             self._frame_buffer = gpu.types.GPUUniformBuf(data)
@@ -287,6 +419,31 @@ class Renderer:
             self._target = (width, height, framebuffer, colour, depth_value, depth, depth_values, colour_only)
         return self._target[2], self._target[3], self._target[6]
 
+    def _peel_targets(self, width: int, height: int) -> dict:
+        """Depth peeling's textures and framebuffers at the frame's size:
+        the count, two accumulations (colour, opacity) and two
+        depth textures, taken in turn (a layer's framebuffer: one depth and
+        the other accumulation), and the frame's colour alone (the
+        composite is drawn into it)."""
+        assert self._target is not None
+        if self._peeling is None or self._peeling["size"] != (width, height):
+            def texture(kind: str = "RGBA32F") -> gpu.types.GPUTexture:
+                return gpu.types.GPUTexture((width, height), format=kind)
+            count = texture("R32F")
+            depths = (texture("DEPTH_COMPONENT32F"), texture("DEPTH_COMPONENT32F"))
+            accumulations = []
+            for _ in range(2):
+                colour, opacity = texture(), texture()
+                accumulations.append((gpu.types.GPUFrameBuffer(color_slots=(colour, opacity)), colour, opacity))
+            self._peeling = {
+                "size": (width, height), "count_texture": count, "depth": depths,
+                "peels": tuple(gpu.types.GPUFrameBuffer(depth_slot=depths[n], color_slots=accumulations[1 - n][1:])
+                               for n in range(2)),
+                "count": gpu.types.GPUFrameBuffer(color_slots=(count,)),
+                "accumulations": accumulations,
+                "colour": gpu.types.GPUFrameBuffer(color_slots=(self._target[3],))}
+        return self._peeling
+
     def _colour_only(self) -> gpu.types.GPUFrameBuffer:
         """The target's colour and depth test without the depth values (the
         frame's size: after ``_framebuffer``)."""
@@ -308,3 +465,71 @@ def _translation(point) -> np.ndarray:
 
 def _column_major(matrix: np.ndarray) -> np.ndarray:
     return np.asarray(matrix, float).T.ravel()
+
+
+def layers_line(prepared: Prepared) -> str | None:
+    """The report's line where pixels had more blended layers than Blend
+    Layers draws (None where none had)."""
+    limit = prepared.frame.blend_layers
+    if not prepared.pixels_over:
+        return None
+    return (f"Blend Layers {limit}: {prepared.pixels_over} pixels have more blended surfaces in front of the opaque "
+            f"ones (up to {prepared.most_layers}): the nearest {limit} are drawn over what is behind them, up to "
+            f"{prepared.most_layers - limit} farther ones left out (raise Blend Layers to draw them)")
+
+
+#: The composite's full-screen passes read the accumulation a pixel's
+#: layer count picks (``texel``: the pixel's texel of a sampler).
+_PICK = """
+#define texel(image) texelFetch(image, ivec2(gl_FragCoord.xy), 0)
+#define ff_second (mod(min(texel(count).r, layers), 2.0) > 0.5)
+"""
+#: Depth peeling's full-screen passes, by name: the samplers each reads and
+#: its body.
+_PASSES = {
+    # multiplied into the opaque image D: D T_acc, alpha m D.a (m: the mean of T_acc)
+    "kept": (("count", "opacity_0", "opacity_1"), (
+        "vec3 kept = vec3(1.0) - (ff_second ? texel(opacity_1).rgb : texel(opacity_0).rgb);\n"
+        "  out_colour = vec4(kept, (kept.r + kept.g + kept.b) / 3.0);")),
+    # then added: C, alpha 1 - m
+    "added": (("count", "colour_0", "opacity_0", "colour_1", "opacity_1"), (
+        "bool second = ff_second;\n"
+        "  vec3 kept = vec3(1.0) - (second ? texel(opacity_1).rgb : texel(opacity_0).rgb);\n"
+        "  out_colour = vec4(second ? texel(colour_1).rgb : texel(colour_0).rgb, "
+        "1.0 - (kept.r + kept.g + kept.b) / 3.0);")),
+}
+_pass_programs: dict = {}
+
+
+def _full_screen(name: str, textures: dict, layers: int, blend: str = "NONE") -> None:
+    """Draw the full-screen pass ``name`` (``_PASSES``) reading ``textures``
+    into the bound framebuffer, one fragment per pixel (within the
+    scissor box), with ``blend``; ``layers`` the layers peeled."""
+    from gpu_extras.batch import batch_for_shader
+    if name not in _pass_programs:
+        samplers, body = _PASSES[name]
+        info = gpu.types.GPUShaderCreateInfo()
+        info.vertex_in(0, "VEC2", "pos")
+        for slot, sampler in enumerate(samplers):
+            info.sampler(slot, "FLOAT_2D", sampler)
+        info.push_constant("FLOAT", "layers")
+        info.fragment_out(0, "VEC4", "out_colour")
+        info.vertex_source("void main() { gl_Position = vec4(pos, 0.0, 1.0); }")
+        info.fragment_source(_PICK + "void main()\n{\n  " + body + "\n}\n")
+        shader = gpu.shader.create_from_info(info)
+        corners = ((-1.0, -1.0), (3.0, -1.0), (-1.0, 3.0))  # one triangle over the whole target
+        _pass_programs[name] = (shader, batch_for_shader(shader, "TRIS", {"pos": corners}))
+    shader, batch = _pass_programs[name]
+    shader.bind()
+    for sampler, texture in textures.items():
+        shader.uniform_sampler(sampler, texture)
+    shader.uniform_float("layers", float(layers))
+    gpu.state.depth_test_set("NONE")
+    gpu.state.blend_set(blend)
+    batch.draw(shader)
+    gpu.state.blend_set("NONE")
+
+
+def release() -> None:
+    """Let the full-screen passes' programs go (with the session's GPU data)."""
+    _pass_programs.clear()
