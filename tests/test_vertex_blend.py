@@ -2,7 +2,9 @@
 alpha: the fragment's alpha is glColor's, interpolated from the corners
 (SMOOTH) or the face's last corner's, GL's provoking vertex (FLAT).
 Cycles' per-vertex trees against the per-vertex oracle's composite
-(``oracle.vertex.composite``) of non-intersecting layered planes."""
+(``oracle.vertex.composite``) of non-intersecting layered planes, and the
+render engine's blended frames (per vertex, and per pixel under a sun)
+against Mesa's own fixed-function pipeline drawing them sorted."""
 
 import bpy
 import numpy as np
