@@ -365,7 +365,10 @@ def layers(context: Context, scene: MesaScene) -> np.ndarray:
     layer a blended frame is made of, (L, H, W): the opaque materials'
     nearest primitive, then, for each blended material and object, its
     nearest primitive in front of the opaque ones (-1 for none).  A pixel
-    whose every layer has the same surface around it sees no edge of any."""
+    whose every layer has the same surface around it sees no edge of any
+    (an object's own surfaces behind its nearest are not told apart: for
+    GL_SMOOTH the object is the region, and a GL_FLAT face's edge behind
+    another face of its object is not found)."""
     context.current()
     _state(scene)
     listed = primitives(scene)

@@ -122,3 +122,30 @@ def test_engine_blends_glcolor4_alpha_tested_and_fogged_as_mesa(ff, tmp_path, sh
           f"edge max {errors['edge_max']:.1e}, coverage differs at {errors['coverage_differs']}")
     assert errors["interior"] > (1000 if shade_model == "FLAT" else 3000)
     assert errors["max"] <= MESA_BOUND
+
+
+@pytest.mark.parametrize("blend, two_sided", [("ALPHA", False), ("ADD", True), ("PREMULTIPLIED", True)])
+def test_engine_draws_a_blended_sphere_as_mesa(ff, tmp_path, blend, two_sided):
+    """A closed, convex blended object over an opaque plane, lit per vertex:
+    its back half shows through its front (with two-sided lighting lit
+    from behind), each fragment once per surface.  A convex object's
+    triangles sorted by their centroids are back to front wherever they
+    overlap, so Mesa's sorted image is the per-fragment one here too."""
+    from devtools import engine_check, mesa_pipeline
+    if mesa_pipeline.available() is not None:
+        pytest.skip(mesa_pipeline.available())
+    scene = harness.new_scene()
+    scene.fixed_function.two_sided = two_sided
+    scenes.add_camera(scene, location=(0.5, -5.0, 1.5), target=(0.0, 0.0, 0.0), lens=45)
+    glass = scenes.ff_material("Glass", shade_model="SMOOTH", diffuse=(0.7, 0.5, 0.3), specular=(0.6, 0.6, 0.6),
+                               shininess=32.0, ambient=(0.3, 0.3, 0.3), alpha=0.5, blend=blend)
+    scenes.add_sphere(scene, glass, segments=24, rings=12)
+    wall = scenes.add_plane(scene, scenes.ff_material("Wall", shade_model="SMOOTH", diffuse=(0.2, 0.3, 0.8)),
+                            location=(0.0, 2.0, 0.0), size=6.0, subdivisions=2)
+    wall.rotation_euler = (np.pi / 2, 0.0, 0.0)
+    scenes.add_light(scene, "POINT", location=(2.0, -2.5, 1.5), name="Point", ambient=(0.1, 0.1, 0.1))
+    harness.configure_exact_render(scene, 120, 90)
+    image, _passes, _seconds = engine_check.render(scene, tmp_path / "engine.exr")
+    errors = engine_check.mesa_errors(scene, image, mesa_pipeline.context(120, 90))
+    print(f"engine sphere {blend} two-sided={two_sided}: max {errors['max']:.2e} over {errors['interior']} px")
+    assert errors["interior"] > 5000 and errors["max"] <= MESA_BOUND and errors["coverage_differs"] == 0
