@@ -341,8 +341,9 @@ def render(context: Context, scene: MesaScene) -> tuple[np.ndarray, np.ndarray, 
     GL.glClampColor(GL.GL_CLAMP_FRAGMENT_COLOR, clamp)
     GL.glClampColor(GL.GL_CLAMP_VERTEX_COLOR, clamp)
     listed = primitives(scene)
-    opaque = [n for n, (i, _t) in enumerate(listed) if not blends(scene.materials[scene.faces[i].material])]
-    blended = back_to_front(scene, [n for n in range(len(listed)) if n not in set(opaque)])
+    is_blended = [blends(scene.materials[scene.faces[i].material]) for i, _t in listed]
+    opaque = [n for n, blended_here in enumerate(is_blended) if not blended_here]
+    blended = back_to_front(scene, [n for n, blended_here in enumerate(is_blended) if blended_here])
     _draw_all(scene, listed, opaque, lit=True)
     if blended:
         GL.glDepthMask(GL.GL_FALSE)
@@ -423,7 +424,6 @@ def _ids(context: Context, scene: MesaScene, listed: list[Primitive], chosen, be
     return np.rint(context.read()[..., 0].astype(np.float64) * ID_SCALE).astype(np.int64) - 1
 
 
-
 def _fog(params) -> None:
     """GL_FOG as the scene sets it: its mode, colour, density, start and
     end, the coordinate Mesa's default (|z_eye|, GL_FRAGMENT_DEPTH), the
@@ -450,6 +450,7 @@ def _draw_all(scene: MesaScene, listed: list[Primitive], chosen: list[int], lit:
     material's state set where it changes: lit (``glMaterial``, its alpha
     test, and its ``glBlendFunc`` where it blends), or as their numbers
     (the alpha test kept, the fragment's alpha carried in glColor4's)."""
+    from OpenGL import GL
     current = None
     for number in chosen:
         index, triangle = listed[number]
@@ -457,24 +458,23 @@ def _draw_all(scene: MesaScene, listed: list[Primitive], chosen: list[int], lit:
         material = scene.materials[face.material]
         if face.material != current:
             current = face.material
+            GL.glShadeModel(GL.GL_FLAT if scene.shade_models[face.material] == "FLAT" else GL.GL_SMOOTH)
             if lit:
                 _material(material)
                 if blends(material):
                     _blend(material)
             else:
                 _alpha_test(material)
-        _draw(face, triangle, scene.shade_models[face.material], material, lit, number)
+        _draw(face, triangle, material, lit, number)
 
 
-def _draw(face: Face, triangle: int | None, shade_model: str, material, lit: bool, number: int) -> None:
+def _draw(face: Face, triangle: int | None, material, lit: bool, number: int) -> None:
     """Draw one primitive: a loop triangle of ``face``, or the whole face
     for GL_FLAT (``triangle`` None) as GL drew it; lit, or unlit as its
     ``number``.  Unlit, the fragment's alpha is the one the lit pass
     gives it (glColor4's where the diffuse colour tracks it, the
     material's diffuse alpha otherwise), under the same shade model."""
     from OpenGL import GL
-    flat = shade_model == "FLAT"
-    GL.glShadeModel(GL.GL_FLAT if flat else GL.GL_SMOOTH)
     tracked = "diffuse" in getattr(material, "tracked", ())
     own_alpha = float(getattr(material, "alpha", 1.0))
 
@@ -502,7 +502,6 @@ def _draw(face: Face, triangle: int | None, shade_model: str, material, lit: boo
     for k in order:
         corner(int(k))
     GL.glEnd()
-
 
 
 def mesa_scene(scene) -> MesaScene:
