@@ -149,3 +149,24 @@ def test_engine_draws_a_blended_sphere_as_mesa(ff, tmp_path, blend, two_sided):
     errors = engine_check.mesa_errors(scene, image, mesa_pipeline.context(120, 90))
     print(f"engine sphere {blend} two-sided={two_sided}: max {errors['max']:.2e} over {errors['interior']} px")
     assert errors["interior"] > 5000 and errors["max"] <= MESA_BOUND and errors["coverage_differs"] == 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("shade_model", ["SMOOTH", "FLAT"])
+def test_eevee_per_vertex_reads_glcolor4s_alpha_as_gl(scene, tmp_path, shade_model):
+    """EEVEE's Blended method with the same per-vertex trees: glColor4's
+    alpha per corner (a FLAT face its last corner's), within EEVEE's bound
+    of the oracle's composite away from the planes' and (FLAT) the faces'
+    edges."""
+    from devtools import compare
+    scenes.lit_layers(scene, "ALPHA", shade_model, colour_alpha=True, middle_blend="PREMULTIPLIED", size=SIZE)
+    harness.configure_exact_render(scene, SIZE, SIZE, engine="EEVEE")
+    bpy.ops.fixed_function.sync()
+    passes, _seconds = harness.render_passes(scene, tmp_path / "eevee.exr")
+    eevee = harness.combined(passes)
+    reference, hit, ambiguous = oracle_composite(scene)
+    gradient = neighbour_difference(reference)
+    inner = compare.interior_mask(hit) & ~ambiguous & (gradient <= (FLAT_JUMP if shade_model == "FLAT" else 0.02))
+    err = np.abs(eevee[..., :3] - reference).max(axis=-1)[inner]
+    print(f"EEVEE {shade_model} glColor4 alpha: max against the oracle {err.max():.2e} over {inner.sum()} px")
+    assert inner.sum() > 1000 and err.max() <= compare.BOUNDS["EEVEE"]
