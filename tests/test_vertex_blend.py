@@ -71,6 +71,26 @@ def test_cycles_per_vertex_reads_glcolor4s_alpha_as_gl(scene, tmp_path, shade_mo
     assert (err <= bound)[interior].all()
 
 
+
+def test_cycles_flat_reads_a_non_finite_glcolor4_alpha_as_gl_defaults(scene, tmp_path):
+    """NaN, +Inf and -Inf alphas on faces' last corners (set through the
+    Python API): the face's alpha reads 1, 1 and 0 (a NaN as 1, then
+    clamped, as the per-pixel trees read it), never a NaN in the render."""
+    from devtools import compare
+    scenes.lit_layers(scene, "ALPHA", "FLAT", colour_alpha=True, size=SIZE)
+    colours = bpy.data.objects["Front"].data.color_attributes["Col"]
+    for face in bpy.data.objects["Front"].data.polygons:
+        last = colours.data[face.loop_start + face.loop_total - 1]
+        last.color = (*last.color[:3], (float("nan"), float("inf"), float("-inf"), last.color[3])[face.index % 4])
+    bpy.ops.fixed_function.sync()
+    passes, _seconds = harness.render_passes(scene, tmp_path / "cycles.exr")
+    image = harness.combined(passes)
+    reference, hit, ambiguous = oracle_composite(scene)
+    interior = compare.interior_mask(hit) & ~ambiguous & (neighbour_difference(reference) <= FLAT_JUMP)
+    err = np.abs(image[..., :3] - reference).max(axis=-1)
+    print(f"Cycles FLAT non-finite alphas: max {err[interior].max():.2e} over {int(interior.sum())} px")
+    assert np.isfinite(image).all() and interior.sum() > 1000 and err[interior].max() <= TOLERANCE
+
 BLENDS = ("ALPHA", "ADD", "MULTIPLY", "PREMULTIPLIED")
 #: The engine's per-vertex frames against Mesa's pipeline: both float32.
 MESA_BOUND = 1e-5
