@@ -198,7 +198,7 @@ def composite(vmesh: VertexMesh, camera: Camera, offsets: np.ndarray, materials:
         return shade_surface(vmesh, surface, materials, shade_models, lights_per_material, scene, camera.matrix,
                              texture)
     return oracle_composite(without_discarded(vmesh.mesh(shade_models), materials), camera, offsets, materials,
-                            lights_per_material, scene, texture_at, shade_at=shade_at)
+                            lights_per_material, scene, texture_at, shade=shade_at)
 
 
 def blends(materials: Sequence) -> bool:

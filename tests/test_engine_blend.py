@@ -169,6 +169,10 @@ def test_more_layers_than_blend_layers_is_one_line_and_the_nearest_drawn(ff, tmp
     scene.fixed_function_render.blend_layers = 2
     _image, _passes, _seconds = engine_check.render(scene, tmp_path / "two.exr")
     assert not [line for line in report.last_report.problems if line.startswith("Blend Layers")]
+    scene.fixed_function_render.blend_layers, scene.fixed_function_render.samples = 1, 2
+    scene.render.use_motion_blur = True  # each sample its own frame: the line all the same
+    _image, _passes, _seconds = engine_check.render(scene, tmp_path / "blurred.exr")
+    assert [line for line in report.last_report.problems if line.startswith("Blend Layers 1:")]
 
 
 def test_startup_scene_with_its_material_set_to_alpha(ff, tmp_path):
@@ -226,3 +230,99 @@ def test_the_viewport_blends_as_f12(ff, tmp_path):
         view.close()
     assert np.abs(image - f12).max() <= BOUND
     assert np.abs(image[24, 24, :3] - image[24, 44, :3]).max() > 0.05  # the layers show
+
+
+def test_an_imported_gltf_with_alpha_blend(ff, tmp_path):
+    """A real file: Blender's glTF importer's alphaMode BLEND (the texture's
+    alpha times the factor), converted by From Principled BSDF (Blend Alpha,
+    Modulate), lit by a sun over an opaque plane: the engine blends the
+    texture's alpha per texel column as the oracle composites it."""
+    import json
+
+    import bpy
+
+    from devtools import scenes
+    from test_fragment_alpha import gltf_mask_plane
+    scene = harness.new_scene()
+    path = gltf_mask_plane(tmp_path)
+    gltf = json.loads(path.read_text())
+    gltf["materials"][0]["alphaMode"] = "BLEND"
+    del gltf["materials"][0]["alphaCutoff"]
+    path.write_text(json.dumps(gltf))
+    assert bpy.ops.import_scene.gltf(filepath=str(path)) == {"FINISHED"}
+    leaf = bpy.data.objects["Leaf"]
+    material = leaf.active_material
+    leaf.location = (0.0, 0.0, 0.5)
+    scenes.add_camera(scene, location=(0.0, 0.0, 6.0), target=(0.0, 0.0, 0.0), lens=50)
+    scenes.add_plane(scene, scenes.ff_material("Back", diffuse=(0.1, 0.7, 0.2)), size=4.0, name="Back")
+    scenes.add_light(scene, "SUN", location=(1.0, -1.0, 4.0), name="Sun")
+    harness.configure_exact_render(scene, 48, 48)
+    with bpy.context.temp_override(material=material, scene=scene):
+        assert bpy.ops.fixed_function.apply_preset(preset="CONVERT_PRINCIPLED") == {"FINISHED"}
+    assert (material.fixed_function.blend, material.fixed_function.texture_mode) == ("ALPHA", "MODULATE")
+    image, _passes, _colour, interior, err = engine_against_oracle(scene, tmp_path / "engine.exr")
+    print(f"engine glTF BLEND: max {err[interior].max():.2e} over {int(interior.sum())} px")
+    assert interior.sum() > 1000 and err[interior].max() <= TOLERANCE
+    assert len({tuple(np.round(image[24, x, :3], 3)) for x in range(14, 34)}) >= 3  # the alpha ramp shows
+
+
+def test_blended_surfaces_hidden_behind_an_opaque_one_change_nothing(ff, tmp_path):
+    """Blended planes behind the opaque one: no layer in front of it, the
+    frame as without them, and no line."""
+    from bl_ext.user_default.fixed_function.addon.engine import report
+    scene = harness.new_scene()
+    layered(scene, "ADD")
+    plain, _passes, _seconds = engine_check.render(scene, tmp_path / "in_front.exr")
+    for name in ("Front", "Middle"):
+        scene.objects[name].location.z -= 2.0  # now below the back plane, seen from above
+    image, _passes, _seconds = engine_check.render(scene, tmp_path / "behind.exr")
+    assert report.last_report.timings["blend_layers"] == 0
+    assert np.abs(image - plain).max() > 0.1  # (they showed in front)
+    for y, x in ((24, 24), (24, 12), (24, 36)):
+        assert np.abs(image[y, x] - (0.3, 0.3, 0.8, 1.0)).max() < 1e-6
+    assert not [line for line in report.last_report.problems if "Blend" in line]
+
+
+def test_coincident_blended_faces_are_one_layer(ff, tmp_path):
+    """A second blended plane exactly on the front one: the two are one
+    layer (the depth test keeps one of them, as GL's does for coincident
+    faces), drawn over the layers behind; neither is lost with what is
+    behind it (their two fragments count as two, one layer is peeled)."""
+    from devtools import scenes
+    from test_blend import gl_blend
+    scene = harness.new_scene()
+    layered(scene, "ALPHA")
+    twin = scenes.ff_material("Twin", diffuse=(0.0, 0.0, 0.0), ambient=(0.0, 0.0, 0.0), emission=(0.2, 0.7, 0.9),
+                              alpha=0.5, blend="ALPHA")
+    scenes.add_plane(scene, twin, location=(-0.4, 0.0, 1.0), size=1.6, name="Twin")
+    image, _passes, _seconds = engine_check.render(scene, tmp_path / "twin.exr")
+    back, middle = np.array((0.3, 0.3, 0.8)), gl_blend("ALPHA", np.array((0.1, 0.5, 0.4)), 0.7,
+                                                        np.array((0.3, 0.3, 0.8)))
+    fronts = [(np.array((0.6, 0.3, 0.1)), 0.4), (np.array((0.2, 0.7, 0.9)), 0.5)]
+    for (y, x), behind in (((24, 10), back), ((24, 24), middle)):
+        options = [gl_blend("ALPHA", colour, alpha, behind) for colour, alpha in fronts]
+        assert min(np.abs(image[y, x, :3] - option).max() for option in options) < 1e-6, (image[y, x], options)
+
+
+def test_samples_average_the_composite_over_the_same_offsets(ff, tmp_path):
+    """4 samples: each is peeled on its own and the four averaged, as the
+    oracle's composite averaged over the same sub-pixel offsets (the
+    planes' edges antialiased)."""
+    import oracle
+    from bl_ext.user_default.fixed_function.core.projection import sample_offsets
+    scene = harness.new_scene()
+    layered(scene, "ALPHA", middle_blend="ADD")
+    scene.fixed_function_render.samples = 4
+    image, _passes, _seconds = engine_check.render(scene, tmp_path / "aa.exr")
+    reference = oracle_adapter.oracle_scene(scene)
+    offsets = sample_offsets(4)
+    grid = np.stack([0.5 + offsets[:, 0], 0.5 - offsets[:, 1]], axis=1)
+    colour, hit, ambiguous = oracle.composite(reference.mesh, reference.camera, grid, reference.materials,
+                                              reference.lights_per_material, reference.scene)
+    shape = (len(grid), reference.camera.height, reference.camera.width)
+    mean = colour.reshape(shape + (3,)).mean(axis=0)
+    inner = compare.interior_mask(hit.reshape(shape).all(axis=0)) & ~ambiguous.reshape(shape).any(axis=0)
+    err = np.abs(image[..., :3] - mean).max(axis=-1)
+    edges = np.ptp(colour.reshape(shape + (3,)), axis=0).max(axis=-1) > 0.01  # the samples see apart
+    print(f"engine 4 samples: max {err[inner].max():.2e} over {int(inner.sum())} px")
+    assert inner.sum() > 800 and err[inner].max() <= TOLERANCE and (inner & edges).sum() > 20
