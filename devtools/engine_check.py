@@ -232,7 +232,7 @@ def check_frame(scene, image: np.ndarray, passes: dict, layer=None) -> dict:
                         + [False], bool)[surface.material_index] & ~holdout
     blended = any_of(blending)
     if blended.any():
-        note = _blended_apart(pixel, vertex)
+        note = _blended_apart(pixel)
         if note is not None:
             notes.append(f"{int(blended.sum())} pixels whose nearest surface blends, {note}: not compared")
             compared, other = compared & ~blended, other | blended
@@ -284,7 +284,8 @@ def composite_errors(pixel: oracle_adapter.OracleScene, flat: np.ndarray, vertex
     import oracle
     offsets = _composite_offsets()
     shade = None if vertex is None or vertex_of is None else _layer_shading(pixel, vertex, vertex_of)
-    colour, _hit, ambiguous = oracle.composite(oracle.without_discarded(pixel.mesh, pixel.materials), pixel.camera,
+    mesh = pixel.mesh if shade is None else _provoking_alphas(pixel, vertex, vertex_of)
+    colour, _hit, ambiguous = oracle.composite(oracle.without_discarded(mesh, pixel.materials), pixel.camera,
                                                offsets, pixel.materials, pixel.lights_per_material, pixel.scene,
                                                lambda s: texture_input(pixel, s), shade=shade)
     count = len(flat)
@@ -320,13 +321,26 @@ def _layer_shading(pixel: oracle_adapter.OracleScene, vertex, vertex_of: np.ndar
     return shade
 
 
-def _blended_apart(pixel: oracle_adapter.OracleScene, vertex) -> str | None:
+def _provoking_alphas(pixel: oracle_adapter.OracleScene, vertex, vertex_of: np.ndarray):
+    """``pixel``'s mesh with glColor4's alpha on a FLAT material's triangles
+    its face's last corner's (``vertex.mesh.mesh``: GL's provoking vertex),
+    on each of their corners, so the alpha interpolates to it."""
+    from dataclasses import replace
+    if pixel.mesh.alphas is None:
+        return pixel.mesh
+    corners = vertex.mesh.mesh(vertex.shade_models).alphas
+    if corners is None:
+        return pixel.mesh
+    alphas = np.array(pixel.mesh.alphas, float)
+    flat = np.isin(np.asarray(pixel.mesh.material_index), [i for i, m in enumerate(vertex.shade_models) if m == "FLAT"])
+    mapped = flat & (vertex_of >= 0)
+    alphas[mapped] = corners[vertex_of[mapped]]
+    return replace(pixel.mesh, alphas=alphas)
+
+
+def _blended_apart(pixel: oracle_adapter.OracleScene) -> str | None:
     """Why a frame's blended pixels cannot be compared with the composite
-    (None where they can): the composite has no holdouts, and takes
-    glColor's alpha interpolated (a Flat material's is its last corner's)."""
-    if vertex is not None and any(model == "FLAT" and m is not None and "diffuse" in getattr(m, "tracked", ())
-                                  for model, m in zip(vertex.shade_models, pixel.materials)):
-        return "in a frame with a Flat material whose alpha is glColor's (the oracle's composite interpolates it)"
+    (None where they can): the composite has no holdouts."""
     if pixel.holdout is not None and pixel.holdout.any():
         return "in a frame with a holdout (the oracle's composite has none)"
     return None

@@ -91,6 +91,29 @@ def test_cycles_flat_reads_a_non_finite_glcolor4_alpha_as_gl_defaults(scene, tmp
     print(f"Cycles FLAT non-finite alphas: max {err[interior].max():.2e} over {int(interior.sum())} px")
     assert np.isfinite(image).all() and interior.sum() > 1000 and err[interior].max() <= TOLERANCE
 
+
+def test_engine_check_composites_a_flat_faces_glcolor4_alpha(ff, tmp_path):
+    """``--check`` through the engine on a blended FLAT frame whose alpha is
+    glColor4's: the composite gives each face its last corner's alpha, so
+    the blended pixels are compared (they were set apart), and the frame
+    drawn with the corners' alpha interpolated (SMOOTH) is wrong."""
+    from devtools import engine_check
+    scene = harness.new_scene()
+    front, middle = scenes.lit_layers(scene, "ALPHA", "FLAT", colour_alpha=True, middle_blend="PREMULTIPLIED",
+                                      size=SIZE)
+    image, passes, _seconds = engine_check.render(scene, tmp_path / "engine.exr")
+    errors = engine_check.check_frame(scene, image, passes)
+    print(f"--check FLAT glColor4 alpha: max {errors['max']:.2e} over {errors['compared']} px, "
+          f"{errors['blended']} blended; notes {errors['notes']}")
+    assert not [n for n in errors["notes"] if "blends" in n], errors["notes"]
+    assert errors["max"] <= TOLERANCE and errors["blended"] > 2000 and errors["coverage_differs"] == 0
+    for material in (front, middle):
+        material.fixed_function.shade_model = "SMOOTH"
+    smooth, _passes, _seconds = engine_check.render(scene, tmp_path / "smooth.exr")
+    for material in (front, middle):
+        material.fixed_function.shade_model = "FLAT"
+    assert engine_check.check_frame(scene, smooth, passes)["max"] > 0.05
+
 BLENDS = ("ALPHA", "ADD", "MULTIPLY", "PREMULTIPLIED")
 #: The engine's per-vertex frames against Mesa's pipeline: both float32.
 MESA_BOUND = 1e-5
