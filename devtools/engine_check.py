@@ -236,7 +236,7 @@ def check_frame(scene, image: np.ndarray, passes: dict, layer=None) -> dict:
                         + [False], bool)[surface.material_index] & ~holdout
     blended = any_of(blending)
     if blended.any():
-        note = _blended_apart(pixel, vertex)
+        note = _blended_apart(pixel)
         if note is not None:
             notes.append(f"{int(blended.sum())} pixels whose nearest surface blends, {note}: not compared")
             compared, other = compared & ~blended, other | blended
@@ -288,7 +288,8 @@ def composite_errors(pixel: oracle_adapter.OracleScene, flat: np.ndarray, vertex
     import oracle
     offsets = _composite_offsets()
     shade = None if vertex is None or vertex_of is None else _layer_shading(pixel, vertex, vertex_of)
-    colour, _hit, ambiguous = oracle.composite(oracle.without_discarded(pixel.mesh, pixel.materials), pixel.camera,
+    mesh = pixel.mesh if shade is None else _provoking_alphas(pixel, vertex, vertex_of)
+    colour, _hit, ambiguous = oracle.composite(oracle.without_discarded(mesh, pixel.materials), pixel.camera,
                                                offsets, pixel.materials, pixel.lights_per_material, pixel.scene,
                                                lambda s: texture_input(pixel, s), shade=shade)
     count = len(flat)
@@ -324,13 +325,26 @@ def _layer_shading(pixel: oracle_adapter.OracleScene, vertex, vertex_of: np.ndar
     return shade
 
 
-def _blended_apart(pixel: oracle_adapter.OracleScene, vertex) -> str | None:
+def _provoking_alphas(pixel: oracle_adapter.OracleScene, vertex, vertex_of: np.ndarray):
+    """``pixel``'s mesh with glColor4's alpha on a FLAT material's triangles
+    its face's last corner's (``vertex.mesh.mesh``: GL's provoking vertex),
+    on each of their corners, so the alpha interpolates to it."""
+    from dataclasses import replace
+    if pixel.mesh.alphas is None:
+        return pixel.mesh
+    corners = vertex.mesh.mesh(vertex.shade_models).alphas
+    if corners is None:
+        return pixel.mesh
+    alphas = np.array(pixel.mesh.alphas, float)
+    flat = np.isin(np.asarray(pixel.mesh.material_index), [i for i, m in enumerate(vertex.shade_models) if m == "FLAT"])
+    mapped = flat & (vertex_of >= 0)
+    alphas[mapped] = corners[vertex_of[mapped]]
+    return replace(pixel.mesh, alphas=alphas)
+
+
+def _blended_apart(pixel: oracle_adapter.OracleScene) -> str | None:
     """Why a frame's blended pixels cannot be compared with the composite
-    (None where they can): the composite has no holdouts, and takes
-    glColor's alpha interpolated (a Flat material's is its last corner's)."""
-    if vertex is not None and any(model == "FLAT" and m is not None and "diffuse" in getattr(m, "tracked", ())
-                                  for model, m in zip(vertex.shade_models, pixel.materials)):
-        return "in a frame with a Flat material whose alpha is glColor's (the oracle's composite interpolates it)"
+    (None where they can): the composite has no holdouts."""
     if pixel.holdout is not None and pixel.holdout.any():
         return "in a frame with a holdout (the oracle's composite has none)"
     return None
@@ -437,10 +451,28 @@ def _names(materials: list, indices: np.ndarray) -> list[str]:
 
 def mesa_errors(scene, image: np.ndarray, context) -> dict:
     """``image`` (SMOOTH or FLAT materials) against Mesa's fixed-function
-    pipeline: interior pixels are those whose 8 neighbours Mesa drew with
-    the same face (GL_FLAT) or object (GL_SMOOTH); a pixel of a primitive
-    with a vertex on a switch (n.l = 0, a spot's cone: Mesa leaves the
-    exact cone edge dark) is counted apart."""
+    pipeline, on :func:`mesa_reference`'s interior pixels that the image
+    covers too."""
+    reference = mesa_reference(scene, context)
+    mesa, hit, switching = reference["mesa"], reference["hit"], reference["switching"]
+    interior = reference["interior"] & (image[..., 3] > 0.5)
+    err = np.abs(image[..., :3] - mesa[..., :3]).max(axis=-1)
+    return {"max": float(err[interior].max(initial=0.0)), "interior": int(interior.sum()),
+            "edge": int((hit & ~interior & ~switching).sum()), "switching": int((hit & switching).sum()),
+            "edge_max": float(err[hit & ~interior].max(initial=0.0)),
+            "coverage_differs": int((hit != (image[..., 3] > 0.5)).sum()), "mesa_seconds": reference["seconds"],
+            "mesa": mesa}
+
+
+def mesa_reference(scene, context) -> dict:
+    """Mesa's fixed-function pipeline drawing ``scene`` (``mesa``, H x W x
+    4), the pixels it covers (``hit``), and its *interior* pixels: those
+    whose 8 neighbours Mesa drew with the same face (GL_FLAT) or object
+    (GL_SMOOTH); a pixel of a primitive with a vertex on a switch (n.l = 0,
+    a spot's cone: Mesa leaves the exact cone edge dark) is counted apart
+    (``switching``).  In a blended frame a pixel is interior where every
+    layer (``mesa_pipeline.layers``: the opaque surfaces, each blended
+    object) has that around it too."""
     from . import mesa_pipeline, vertex_adapter
     reference = mesa_pipeline.mesa_scene(scene)
     mesa, ids, primitives, seconds = mesa_pipeline.render(context, reference)
@@ -456,15 +488,15 @@ def mesa_errors(scene, image: np.ndarray, context) -> dict:
         corners = near[face.obj][first_corner[index]:first_corner[index] + len(face.positions)]
         owner.append(number if triangle is None else -3 - face.obj)  # a GL_FLAT face, or the object
         switching.append(bool(corners.any() if triangle is None else corners[face.triangles[triangle]].any()))
-    owner, switching = np.array(owner + [-1]), np.array(switching + [False])
-    region = owner[ids]  # a face for GL_FLAT, the object for GL_SMOOTH
-    hit = mesa[..., 3] > 0.5
-    interior = hit & (image[..., 3] > 0.5) & _neighbours_equal(region, -2) & ~switching[ids]
-    err = np.abs(image[..., :3] - mesa[..., :3]).max(axis=-1)
-    return {"max": float(err[interior].max(initial=0.0)), "interior": int(interior.sum()),
-            "edge": int((hit & ~interior & ~switching[ids]).sum()), "switching": int((hit & switching[ids]).sum()),
-            "edge_max": float(err[hit & ~interior].max(initial=0.0)),
-            "coverage_differs": int((hit != (image[..., 3] > 0.5)).sum()), "mesa_seconds": seconds, "mesa": mesa}
+    owner_of, switching_of = np.array(owner + [-1]), np.array(switching + [False])
+    region = owner_of[ids]  # a face for GL_FLAT, the object for GL_SMOOTH
+    hit = ids >= 0  # a blend leaves Mesa's alpha as its factors make it
+    interior = hit & _neighbours_equal(region, -2) & ~switching_of[ids]
+    if any(mesa_pipeline.blends(m) for m in reference.materials):  # no edge of any surface behind either
+        for layer in mesa_pipeline.layers(context, reference):
+            interior &= _neighbours_equal(owner_of[layer], -2) & ~switching_of[layer]
+    return {"mesa": mesa, "hit": hit, "interior": interior, "switching": hit & switching_of[ids],
+            "seconds": seconds}
 
 
 #: Cycles' one sample lies within half its box filter (0.01 pixel) of the
