@@ -271,8 +271,8 @@ SILENT = """
     early = render._early_stop([])
     from devtools import compare, harness
     original = compare.add_geometry_aovs
-    def without_material(scene, order=None):
-        original(scene, order)
+    def without_material(scene, order=None, silent=()):
+        original(scene, order, silent)
         tree = __import__("bpy").data.materials["Material"].node_tree
         for node in [n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputAOV"]:
             tree.nodes.remove(node)
