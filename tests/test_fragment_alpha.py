@@ -273,14 +273,12 @@ def test_keyframed_reference_with_glcolors_alpha_renders_with_no_sync(scene, tmp
     assert shown[0] == 312 and shown[1] == 0, shown
 
 
-def test_convert_principled_brings_over_gltfs_alpha_blend(scene, tmp_path):
-    """alphaMode BLEND: Blender's glTF importer links the texture's alpha
-    times the factor into Alpha and sets the Blended render method; From
-    Principled BSDF gives Blend Alpha on the same alpha, and Cycles draws
-    the leaf over the back plane as GL's alpha blend, against the oracle."""
+def _converted_gltf_blend_leaf(scene, tmp_path, factor=(1.0, 1.0, 1.0, 0.8)):
+    """``gltf_mask_plane`` as alphaMode BLEND, imported by Blender's glTF
+    importer over a back plane under a sun, converted by From Principled
+    BSDF (its material, before the conversion's sync)."""
     import json
-    from devtools import compare, oracle_adapter
-    path = gltf_mask_plane(tmp_path)
+    path = gltf_mask_plane(tmp_path, factor=factor)
     gltf = json.loads(path.read_text())
     gltf["materials"][0]["alphaMode"] = "BLEND"
     del gltf["materials"][0]["alphaCutoff"]
@@ -294,17 +292,18 @@ def test_convert_principled_brings_over_gltfs_alpha_blend(scene, tmp_path):
     scenes.add_plane(scene, scenes.ff_material("Back", diffuse=(0.1, 0.7, 0.2)), size=4.0, name="Back")
     scenes.add_light(scene, "SUN", location=(1.0, -1.0, 4.0), name="Sun")
     harness.configure_exact_render(scene, 48, 48)
-    with bpy.context.temp_override(material=material, scene=scene):
-        assert bpy.ops.fixed_function.apply_preset(preset="CONVERT_PRINCIPLED") == {"FINISHED"}
-    ff = material.fixed_function
-    assert (ff.blend, ff.alpha_test, round(ff.alpha, 6), ff.texture_mode) == ("ALPHA", "NONE", 0.8, "MODULATE")
-    bpy.ops.fixed_function.sync()
+    return material
+
+
+def _cycles_against_the_composite(scene, tmp_path) -> tuple[float, int]:
+    """Cycles' frame against the oracle's composite with the texture's
+    alpha (``oracle.composite`` at the pixel centres): the max error and
+    how many interior pixels it is over."""
+    import oracle
+    from devtools import compare, engine_check, oracle_adapter
     passes, _seconds = harness.render_passes(scene, tmp_path / "cycles.exr")
     image = harness.combined(passes)
-    # the oracle with the texture's alpha: the ramp's four columns of texels
     reference = oracle_adapter.oracle_scene(scene)
-    import oracle
-    from devtools import engine_check
     camera = reference.camera
     colour, hit, ambiguous = oracle.composite(reference.mesh, camera, np.array([[0.5, 0.5]]), reference.materials,
                                               reference.lights_per_material, reference.scene,
@@ -313,8 +312,24 @@ def test_convert_principled_brings_over_gltfs_alpha_blend(scene, tmp_path):
     interior = compare.interior_mask(hit.reshape(camera.height, camera.width)) & \
         ~ambiguous.reshape(camera.height, camera.width)
     err = np.abs(image[..., :3] - ref).max(axis=-1)
-    print(f"glTF BLEND: max {err[interior].max():.2e} over {int(interior.sum())} px")
-    assert err[interior].max() <= BOUNDS["CYCLES"] and interior.sum() > 1000
+    return float(err[interior].max()), int(interior.sum())
+
+
+def test_convert_principled_brings_over_gltfs_alpha_blend(scene, tmp_path):
+    """alphaMode BLEND: Blender's glTF importer links the texture's alpha
+    times the factor into Alpha and sets the Blended render method; From
+    Principled BSDF gives Blend Alpha on the same alpha, and Cycles draws
+    the leaf over the back plane as GL's alpha blend, against the oracle
+    (the ramp's four columns of texels)."""
+    material = _converted_gltf_blend_leaf(scene, tmp_path)
+    with bpy.context.temp_override(material=material, scene=scene):
+        assert bpy.ops.fixed_function.apply_preset(preset="CONVERT_PRINCIPLED") == {"FINISHED"}
+    ff = material.fixed_function
+    assert (ff.blend, ff.alpha_test, round(ff.alpha, 6), ff.texture_mode) == ("ALPHA", "NONE", 0.8, "MODULATE")
+    bpy.ops.fixed_function.sync()
+    worst, interior = _cycles_against_the_composite(scene, tmp_path)
+    print(f"glTF BLEND: max {worst:.2e} over {interior} px")
+    assert worst <= BOUNDS["CYCLES"] and interior > 1000
 
 
 def test_convert_principled_folds_gltfs_base_colour_factor_into_the_material(scene, tmp_path):
@@ -324,23 +339,9 @@ def test_convert_principled_folds_gltfs_base_colour_factor_into_the_material(sce
     glMaterial with the texture modulating it) and links the Image Texture
     itself, which the render engine and the oracle sample (through the Mix
     the engine drew it untextured): Cycles against the oracle's composite."""
-    import json
     from bl_ext.user_default.fixed_function.addon.engine import textures
-    from devtools import compare, engine_check, oracle_adapter
-    path = gltf_mask_plane(tmp_path, factor=(1.0, 0.4, 0.2, 0.8))
-    gltf = json.loads(path.read_text())
-    gltf["materials"][0]["alphaMode"] = "BLEND"
-    del gltf["materials"][0]["alphaCutoff"]
-    path.write_text(json.dumps(gltf))
-    assert bpy.ops.import_scene.gltf(filepath=str(path)) == {"FINISHED"}
-    leaf = bpy.data.objects["Leaf"]
-    material = leaf.active_material
+    material = _converted_gltf_blend_leaf(scene, tmp_path, factor=(1.0, 0.4, 0.2, 0.8))
     assert any(n.bl_idname == "ShaderNodeMix" for n in material.node_tree.nodes)  # the importer's factor
-    leaf.location = (0.0, 0.0, 0.5)
-    scenes.add_camera(scene, location=(0.0, 0.0, 6.0), target=(0.0, 0.0, 0.0), lens=50)
-    scenes.add_plane(scene, scenes.ff_material("Back", diffuse=(0.1, 0.7, 0.2)), size=4.0, name="Back")
-    scenes.add_light(scene, "SUN", location=(1.0, -1.0, 4.0), name="Sun")
-    harness.configure_exact_render(scene, 48, 48)
     with bpy.context.temp_override(material=material, scene=scene):
         assert bpy.ops.fixed_function.apply_preset(preset="CONVERT_PRINCIPLED") == {"FINISHED"}
     ff = material.fixed_function
@@ -349,16 +350,5 @@ def test_convert_principled_folds_gltfs_base_colour_factor_into_the_material(sce
     bpy.ops.fixed_function.sync()
     source, why = textures.texture_source(material)
     assert why is None and source is not None and source.image.name.startswith("ramp")
-    passes, _seconds = harness.render_passes(scene, tmp_path / "cycles.exr")
-    image = harness.combined(passes)
-    reference = oracle_adapter.oracle_scene(scene)
-    camera = reference.camera
-    import oracle
-    colour, hit, ambiguous = oracle.composite(reference.mesh, camera, np.array([[0.5, 0.5]]), reference.materials,
-                                              reference.lights_per_material, reference.scene,
-                                              lambda s: engine_check.texture_input(reference, s))
-    ref = colour.reshape(camera.height, camera.width, 3)
-    interior = compare.interior_mask(hit.reshape(camera.height, camera.width)) & \
-        ~ambiguous.reshape(camera.height, camera.width)
-    err = np.abs(image[..., :3] - ref).max(axis=-1)
-    assert err[interior].max() <= BOUNDS["CYCLES"] and interior.sum() > 1000, err[interior].max()
+    worst, interior = _cycles_against_the_composite(scene, tmp_path)
+    assert worst <= BOUNDS["CYCLES"] and interior > 1000, worst
