@@ -198,11 +198,14 @@ def light_id(obj: bpy.types.Object, via: Sequence[bpy.types.Object] = (),
     through the instancers ``via`` (a collection instance's, outermost
     first, or the object evaluation instances it from), with
     ``persistent_id`` its id in the depsgraph where only evaluation makes
-    it."""
+    it.  The objects are known by their session ids (``ID.session_uid``),
+    never reused while Blender runs, where a freed object's pointer is: a
+    light added after one was deleted is another light, also to the
+    programs and numbers cached by key."""
     where = " / ".join(o.name_full for o in via)
     if persistent_id:
         where += f" #{','.join(str(i) for i in persistent_id)}"
-    return LightId(obj.as_pointer(), tuple(o.as_pointer() for o in via), tuple(persistent_id), obj.name_full,
+    return LightId(obj.session_uid, tuple(o.session_uid for o in via), tuple(persistent_id), obj.name_full,
                    where.strip())
 
 

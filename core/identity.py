@@ -1,7 +1,7 @@
 """Which light, and where it comes from: the value types the node builders
 (``nodes/``), the sync and the render engine (``addon/``) share.
 
-They hold Blender objects (or their pointers) but import no Blender module,
+They hold Blender objects (or their session ids) but import no Blender module,
 so every layer reads them from here without climbing (the engine imports
 nothing from the node builders).
 """
@@ -14,13 +14,14 @@ from typing import Any
 
 @dataclass(frozen=True, repr=False)
 class LightId:
-    """Which light: its object's pointer and, for a light reached through
-    instances, the instancers' pointers (outermost first) and, for one that
-    only evaluation makes, its persistent id in the depsgraph.  Equal
+    """Which light: its object's session id (Blender's ``session_uid``,
+    never reused while Blender runs) and, for a light reached through
+    instances, the instancers' (outermost first) and, for one that only
+    evaluation makes, its persistent id in the depsgraph.  Equal
     exactly where those are: names are for people (any name works, two
     instancers called "A / B" and "A" then "B" differ).  ``name`` is the
     light's, ``where`` the instance's ("" for the light itself).  Lights
-    sort by their label, which survives save and reload (pointers do not),
+    sort by their label, which survives save and reload (session ids do not),
     and shows as it (in reports, and in the digests stored in a file)."""
 
     obj: int
