@@ -195,13 +195,14 @@ class Composited:
     """Pixels whose centre's ray meets a blended surface first (N,), each
     compared with the oracle's composite of the surfaces along it: the
     colour (N, 3), which pixels to compare (unambiguous, the same surfaces
-    over the film's box) and the materials along each ray."""
+    over the film's box) and each layer's material along the rays."""
 
     through: np.ndarray
     colour: np.ndarray
     steady: np.ndarray
     error: np.ndarray
-    materials: list[set]
+    #: each layer's material per ray (N,), -1 where the ray met none
+    layer_materials: list[np.ndarray]
     #: how many blended surfaces each ray met (N,)
     blended_layers: np.ndarray
     #: the materials whose texture the oracle cannot sample (fed through
@@ -232,23 +233,20 @@ def _composited(reference: oracle_adapter.OracleScene, image: np.ndarray) -> Com
                                 reference.scene, texture_at, layer_triangles=triangles)
     triangles: list[np.ndarray] = []
     colour, _hit, ambiguous = layers(np.array([[0.5, 0.5]]), triangles)
-    through = np.isin(np.asarray(reference.mesh.material_index)[np.maximum(triangles[0], 0)], blended)
-    through &= triangles[0] >= 0
+    index = np.asarray(reference.mesh.material_index)
+    layer_materials = [np.where(layer >= 0, index[np.maximum(layer, 0)], -1) for layer in triangles]
+    through = np.isin(layer_materials[0], blended)
     steady = ~ambiguous
     for corner in BOX_CORNERS:
         others: list[np.ndarray] = []
         _colour, _hit, corner_ambiguous = layers(corner[None], others)
         steady &= ~corner_ambiguous & _same_layers(triangles, others)
-    index = np.asarray(reference.mesh.material_index)
-    along = [{int(index[layer[p]]) for layer in triangles if layer[p] >= 0} for p in np.flatnonzero(through)]
     error = np.abs(image[..., :3].reshape(-1, 3) - colour).max(axis=-1)
-    count = sum((layer >= 0) & np.isin(index[np.maximum(layer, 0)], blended) for layer in triangles)
+    count = sum(np.isin(layer, blended) for layer in layer_materials)
     untextured = engine_check.untextured_materials(reference)
     numbers = [i for i, m in enumerate(reference.blender_materials) if m is not None and m.name in untextured]
-    meets = np.zeros(len(through), bool)
-    for layer in triangles:
-        meets |= (layer >= 0) & np.isin(index[np.maximum(layer, 0)], numbers)
-    return Composited(through, colour, steady, error, along, count, untextured, meets)
+    meets = np.any([np.isin(layer, numbers) for layer in layer_materials], axis=0)
+    return Composited(through, colour, steady, error, layer_materials, count, untextured, meets)
 
 
 def _same_layers(first: list[np.ndarray], second: list[np.ndarray]) -> np.ndarray:
@@ -301,9 +299,8 @@ def _add_composited(blended: Composited, reference: oracle_adapter.OracleScene, 
         return 0, max_error, rms, materials
     errors = blended.error[use]
     seen = set(materials)
-    for p, along in zip(np.flatnonzero(blended.through), blended.materials):
-        if use[p]:
-            seen |= along
+    for layer in blended.layer_materials:
+        seen |= set(np.unique(layer[use & (layer >= 0)]).tolist())
     rms = float(np.sqrt((rms ** 2 * compared + float(np.sum(errors ** 2))) / (compared + count)))
     worst = float(errors.max())
     return count, max(max_error, worst) if compared else worst, rms, sorted(seen)

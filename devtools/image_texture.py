@@ -17,28 +17,17 @@ float, from 5.2.
 
 from __future__ import annotations
 
-import bpy
 import numpy as np
-
-
-def associated(image) -> bool:
-    """Whether Cycles holds the image's colour times its alpha."""
-    return not (image.colorspace_settings.is_data or image.alpha_mode in ("CHANNEL_PACKED", "NONE"))
-
-
-def multiplied_at_load(image) -> bool:
-    """Whether Cycles multiplies the image's colour by its alpha at load."""
-    if bpy.app.version >= (5, 2, 0):
-        return associated(image) and image.alpha_mode == "STRAIGHT"
-    return associated(image) and not image.is_float
 
 
 def texels(image) -> np.ndarray:
     """The image's texels (H, W, 4) as Cycles samples them, row 0 at the
     bottom: as stored (a byte image's sRGB values too, converted after
     sampling: ``sample``), the colour times its alpha where Cycles
-    multiplies it at load (``multiplied_at_load``), alpha 1 where the image's
-    alpha is ignored; one magenta texel for an image without pixels."""
+    multiplies it at load (the Blender's own rule, which the render engine
+    follows too: ``engine.textures.multiplied_at_load``), alpha 1 where the
+    image's alpha is ignored; one magenta texel for an image without pixels."""
+    from bl_ext.user_default.fixed_function.addon.engine.textures import multiplied_at_load
     width, height = image.size
     if width * height == 0 or len(image.pixels) != width * height * 4:
         return np.array([1.0, 0.0, 1.0, 1.0]).reshape(1, 1, 4)
